@@ -1,0 +1,1 @@
+"""The ``mcsynth`` command line: the only part of mcsynth that prints or exits."""

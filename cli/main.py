@@ -1,0 +1,87 @@
+"""Entry point of the ``mcsynth`` command and its error handling.
+
+Exit codes (DESIGN.md): 0 holds / realizable / validated; 1 bad input or
+internal error (one line, ``file:line:col`` where known, never a
+traceback); 2 usage error (click); 3 a definite no (unrealizable,
+refinement fails, validation fails); 4 unknown (timeout, bound reached).
+
+Each command group lives in its own module of this package and is added
+to :data:`main` in :func:`_register`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Any
+
+import click
+
+from mcsynth import __version__
+from mcsynth.errors import McsynthError
+
+__all__ = ["main", "cli", "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_NO", "EXIT_UNKNOWN"]
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_NO, EXIT_UNKNOWN = 0, 1, 2, 3, 4
+
+# command modules, each exposing click commands in ``COMMANDS``
+_COMMAND_MODULES = (
+    "convert", "synth", "check", "scenario", "flow", "codegen", "bench",
+)
+
+
+class _Group(click.Group):
+    """A click group that turns library errors into one-line messages."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except McsynthError as e:
+            click.echo(f"mcsynth: {e.one_line()}" if e.loc is None else e.one_line(), err=True)
+            caret = e.caret()
+            if caret:
+                click.echo(caret, err=True)
+            ctx.exit(EXIT_ERROR)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
+            raise
+        except KeyboardInterrupt:
+            click.echo("mcsynth: interrupted", err=True)
+            ctx.exit(130)
+        except (OSError, RecursionError, MemoryError) as e:
+            click.echo(f"mcsynth: {e}", err=True)
+            ctx.exit(EXIT_ERROR)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="mcsynth")
+def cli() -> None:
+    """Compositional GR(1) synthesis of verified multi-robot control software.
+
+    Contracts are checked (check), synthesized into verified Mealy machines
+    (synth), composed, allocated and validated (flow), and turned into ROS
+    packages (codegen).
+    """
+
+
+def _register() -> None:
+    for name in _COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(f"mcsynth.cli.{name}")
+        except ModuleNotFoundError as e:
+            if e.name == f"mcsynth.cli.{name}":
+                continue  # that command group is not part of this build
+            raise
+        for cmd in getattr(mod, "COMMANDS", ()):
+            cli.add_command(cmd)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI (console-script entry point)."""
+    cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main(sys.argv[1:])

@@ -1,0 +1,182 @@
+"""The immutable formula AST.
+
+Three node kinds keep pattern matching short:
+
+* :class:`Const` -- ``True``/``False``, an integer, or an enum literal (a str);
+* :class:`Name` -- a variable, possibly primed (``x'``, the next value);
+* :class:`Op` -- an operator applied to arguments.
+
+Operators (``Op.op``):
+
+=============  ======================================================
+propositional  ``!`` (1), ``&`` (n>=2), ``|`` (n>=2), ``->``, ``<->``, ``^`` (xor), ``ite`` (3)
+comparison     ``=``, ``!=``, ``<``, ``<=``, ``>``, ``>=``
+arithmetic     ``+``, ``-``, ``*``, ``/`` (floor), ``%``, ``neg`` (1)
+temporal       ``X`` (next), ``G`` (always, ``[]``), ``F`` (eventually, ``<>``), ``U``, ``R``
+=============  ======================================================
+
+Locations are carried but do not take part in equality, so two specs parsed
+from different files (or round-tripped through gr1c) compare equal when
+their formulas are the same.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator, Union
+
+from mcsynth.errors import Loc
+
+__all__ = [
+    "Const", "Name", "Op", "Formula", "TRUE", "FALSE",
+    "BOOL_OPS", "CMP_OPS", "ARITH_OPS", "TEMPORAL_OPS",
+    "conj", "disj", "neg", "implies", "iff", "eq", "prime",
+    "names", "has_temporal", "max_next_depth", "walk", "substitute",
+]
+
+BOOL_OPS = frozenset({"!", "&", "|", "->", "<->", "^", "ite"})
+CMP_OPS = frozenset({"=", "!=", "<", "<=", ">", ">="})
+ARITH_OPS = frozenset({"+", "-", "*", "/", "%", "neg"})
+TEMPORAL_OPS = frozenset({"X", "G", "F", "U", "R"})
+
+
+@dataclass(frozen=True)
+class Const:
+    value: bool | int | str
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # keep True distinct from 1 in equality: (type, value) identifies a constant
+        object.__setattr__(self, "_key", (type(self.value).__name__, self.value))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Const) and self._key == other._key  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash(("Const",) + self._key)  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
+class Name:
+    name: str
+    primed: bool = False
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Op:
+    op: str
+    args: tuple["Formula", ...]
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+Formula = Union[Const, Name, Op]
+
+TRUE = Const(True)
+FALSE = Const(False)
+
+
+def conj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+    """Conjunction of ``parts`` (``TRUE`` when empty), flattening nested ``&``."""
+    flat: list[Formula] = []
+    for p in parts:
+        if isinstance(p, Op) and p.op == "&":
+            flat.extend(p.args)
+        elif p != TRUE:
+            flat.append(p)
+    if not flat:
+        return TRUE
+    if len(flat) == 1:
+        return flat[0]
+    return Op("&", tuple(flat))
+
+
+def disj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+    """Disjunction of ``parts`` (``FALSE`` when empty), flattening nested ``|``."""
+    flat: list[Formula] = []
+    for p in parts:
+        if isinstance(p, Op) and p.op == "|":
+            flat.extend(p.args)
+        elif p != FALSE:
+            flat.append(p)
+    if not flat:
+        return FALSE
+    if len(flat) == 1:
+        return flat[0]
+    return Op("|", tuple(flat))
+
+
+def neg(f: Formula) -> Formula:
+    if f == TRUE:
+        return FALSE
+    if f == FALSE:
+        return TRUE
+    return Op("!", (f,))
+
+
+def implies(a: Formula, b: Formula) -> Formula:
+    return Op("->", (a, b))
+
+
+def iff(a: Formula, b: Formula) -> Formula:
+    return Op("<->", (a, b))
+
+
+def eq(a: Formula, b: Formula | bool | int | str) -> Formula:
+    rhs = b if isinstance(b, (Const, Name, Op)) else Const(b)
+    return Op("=", (a, rhs))
+
+
+def walk(f: Formula) -> Iterator[Formula]:
+    """Every node of ``f``, pre-order."""
+    stack = [f]
+    while stack:
+        node = stack.pop()
+        yield node
+        if isinstance(node, Op):
+            stack.extend(reversed(node.args))
+
+
+def names(f: Formula) -> set[tuple[str, bool]]:
+    """The ``(name, primed)`` pairs that occur in ``f``."""
+    return {(n.name, n.primed) for n in walk(f) if isinstance(n, Name)}
+
+
+def has_temporal(f: Formula) -> bool:
+    return any(isinstance(n, Op) and n.op in TEMPORAL_OPS for n in walk(f))
+
+
+def max_next_depth(f: Formula) -> int:
+    """Nesting depth of next (``X`` and primes) in ``f``."""
+    if isinstance(f, Const):
+        return 0
+    if isinstance(f, Name):
+        return 1 if f.primed else 0
+    inner = max((max_next_depth(a) for a in f.args), default=0)
+    return inner + 1 if f.op == "X" else inner
+
+
+def prime(f: Formula) -> Formula:
+    """``X f`` pushed onto the variables: every name in ``f`` becomes primed.
+
+    ValueError if ``f`` already contains a primed name or a temporal operator
+    (that would be a nested next, outside GR(1)).
+    """
+    if isinstance(f, Const):
+        return f
+    if isinstance(f, Name):
+        if f.primed:
+            raise ValueError(f"nested next on {f.name}'")
+        return Name(f.name, True, f.loc)
+    if f.op in TEMPORAL_OPS:
+        raise ValueError(f"temporal operator {f.op} under next")
+    return Op(f.op, tuple(prime(a) for a in f.args), f.loc)
+
+
+def substitute(f: Formula, mapping: "dict[tuple[str, bool], Formula]") -> Formula:
+    """Replace names by formulas, keyed by ``(name, primed)``."""
+    if isinstance(f, Const):
+        return f
+    if isinstance(f, Name):
+        return mapping.get((f.name, f.primed), f)
+    return Op(f.op, tuple(substitute(a, mapping) for a in f.args), f.loc)

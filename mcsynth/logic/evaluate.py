@@ -1,0 +1,128 @@
+"""Vectorized evaluation of formulas on numpy arrays of encoded values.
+
+:func:`compile_formula` turns a resolved formula into a function from an
+assignment -- a mapping from ``"x"`` (current) and ``"x'"`` (next) to
+integer arrays of encoded values (see :mod:`mcsynth.logic.domains`) -- to
+an array of results.  Engines evaluate whole batches of states at once
+this way, never one state at a time in Python.  Scalars (Python ints)
+are accepted as values too, so the same code evaluates a single state.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.logic.domains import Domain, Variable
+
+__all__ = ["compile_formula", "evaluate", "Assignment", "key"]
+
+Assignment = Mapping[str, Any]
+Evaluator = Callable[[Assignment], Any]
+
+
+def key(name: str, primed: bool = False) -> str:
+    """The assignment key of a variable: ``x`` or ``x'``."""
+    return name + "'" if primed else name
+
+
+def evaluate(f: Formula, values: Assignment, variables: Mapping[str, Variable]) -> Any:
+    """Evaluate ``f`` once (see :func:`compile_formula`)."""
+    return compile_formula(f, variables)(values)
+
+
+def compile_formula(f: Formula, variables: Mapping[str, Variable]) -> Evaluator:
+    """Compile a type-checked formula into a vectorized evaluator.
+
+    Boolean results are numpy bool arrays (or Python bools for scalar
+    input); integer results are int64 arrays.
+    """
+    return _compile(f, variables)
+
+
+def _enum_domain(f: Formula, variables: Mapping[str, Variable]) -> Domain | None:
+    if isinstance(f, Name):
+        v = variables.get(f.name)
+        if v is not None and v.domain.is_enum:
+            return v.domain
+    if isinstance(f, Op) and f.op == "ite":
+        return _enum_domain(f.args[1], variables) or _enum_domain(f.args[2], variables)
+    return None
+
+
+def _compile(f: Formula, variables: Mapping[str, Variable],
+             enum_ctx: Domain | None = None) -> Evaluator:
+    if isinstance(f, Const):
+        v = f.value
+        if isinstance(v, str):
+            if enum_ctx is None:
+                # literal compared with a literal: any consistent code works
+                code = hash(v) & 0x7FFFFFFF
+            else:
+                code = enum_ctx.values.index(v)
+            return lambda a, c=code: c
+        c = bool(v) if isinstance(v, bool) else int(v)
+        return lambda a, c=c: c
+    if isinstance(f, Name):
+        k = key(f.name, f.primed)
+        return lambda a, k=k: a[k]
+    op = f.op
+    if op in ("=", "!="):
+        dom = _enum_domain(f.args[0], variables) or _enum_domain(f.args[1], variables)
+        l = _compile(f.args[0], variables, dom)
+        r = _compile(f.args[1], variables, dom)
+        if op == "=":
+            return lambda a: np.equal(l(a), r(a))
+        return lambda a: np.not_equal(l(a), r(a))
+    if op == "ite":
+        dom = enum_ctx or _enum_domain(f, variables)
+        c, t, e = (_compile(x, variables, dom) for x in f.args)
+        return lambda a: np.where(c(a), t(a), e(a))
+    subs = [_compile(x, variables, enum_ctx) for x in f.args]
+    if op == "!":
+        (s,) = subs
+        return lambda a: np.logical_not(s(a))
+    if op == "&":
+        def _and(a: Assignment) -> Any:
+            out = subs[0](a)
+            for s in subs[1:]:
+                out = np.logical_and(out, s(a))
+            return out
+        return _and
+    if op == "|":
+        def _or(a: Assignment) -> Any:
+            out = subs[0](a)
+            for s in subs[1:]:
+                out = np.logical_or(out, s(a))
+            return out
+        return _or
+    if op == "->":
+        l, r = subs
+        return lambda a: np.logical_or(np.logical_not(l(a)), r(a))
+    if op == "<->":
+        l, r = subs
+        return lambda a: np.equal(np.asarray(l(a), dtype=bool), np.asarray(r(a), dtype=bool))
+    if op == "^":
+        l, r = subs
+        return lambda a: np.not_equal(np.asarray(l(a), dtype=bool), np.asarray(r(a), dtype=bool))
+    binary = {
+        "<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
+        "+": np.add, "-": np.subtract, "*": np.multiply,
+        "/": np.floor_divide, "%": np.mod,
+    }
+    if op in binary:
+        fn = binary[op]
+        l, r = subs
+        if op in ("/", "%"):
+            def _safe(a: Assignment, fn: Any = fn) -> Any:
+                num, den = np.asarray(l(a), dtype=np.int64), np.asarray(r(a), dtype=np.int64)
+                safe = np.where(den == 0, 1, den)
+                return np.where(den == 0, 0, fn(num, safe))
+            return _safe
+        return lambda a, fn=fn: fn(l(a), r(a))
+    if op == "neg":
+        (s,) = subs
+        return lambda a: np.negative(s(a))
+    raise ValueError(f"cannot evaluate temporal operator {op!r}: classify the clause first")

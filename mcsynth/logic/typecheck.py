@@ -1,0 +1,276 @@
+"""Name resolution, type checking and GR(1) classification of clauses.
+
+Parsers and importers produce raw formulas; :func:`build_contract` turns
+them into a checked :class:`~mcsynth.logic.spec.Contract`: every name is
+declared, Booleans and integers are not mixed, literals lie in the domain
+they are compared with, and each clause has the GR(1) shape its section
+demands.  Every error names the clause's location.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Literal, Sequence
+
+from mcsynth.errors import Loc, SpecError
+from mcsynth.logic.ast import (
+    ARITH_OPS, CMP_OPS, TEMPORAL_OPS, Const, Formula, Name, Op, has_temporal, prime, walk,
+)
+from mcsynth.logic.domains import Domain, Variable
+from mcsynth.logic.spec import Assertion, Clause, Contract
+
+__all__ = ["RawClause", "Kind", "check_formula", "classify", "build_contract", "check_names"]
+
+Kind = Literal["init", "safety", "justice", "auto"]
+
+
+@dataclass(frozen=True)
+class RawClause:
+    """A clause as a parser sees it: which side, which kind (or ``auto``), a formula."""
+
+    side: Literal["assume", "guarantee"]
+    kind: Kind
+    formula: Formula
+    loc: Loc | None = None
+    name: str | None = None
+
+
+_IDENT_OK = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_")
+
+
+def check_names(variables: Sequence[Variable]) -> None:
+    """Duplicate names and enum literals clashing with variables are errors."""
+    seen: dict[str, Variable] = {}
+    for v in variables:
+        if v.name in seen:
+            first = seen[v.name]
+            where = f" (first declared at {first.loc})" if first.loc else ""
+            raise SpecError(f'duplicate variable "{v.name}"{where}', v.loc)
+        seen[v.name] = v
+    for v in variables:
+        if v.domain.is_enum:
+            for lit in v.domain.values:
+                if lit in seen:
+                    raise SpecError(
+                        f'enum value "{lit}" of {v.name} is also the name of a variable', v.loc)
+
+
+def _loc(f: Formula, default: Loc | None) -> Loc | None:
+    return f.loc or default
+
+
+def _declared(vars_: dict[str, Variable]) -> str:
+    return ", ".join(sorted(vars_)) or "(none)"
+
+
+def check_formula(f: Formula, vars_: dict[str, Variable], loc: Loc | None = None) -> Formula:
+    """Resolve enum literals and type-check ``f``; it must be Boolean.
+
+    Returns the resolved formula.  Raises :class:`SpecError` at the node.
+    """
+    resolved, typ = _check(f, vars_, loc)
+    if typ != "bool":
+        raise SpecError(f"expected a Boolean formula, got {_typename(typ)}", _loc(f, loc))
+    return resolved
+
+
+_Type = object  # "bool" | "int" | Domain (enum) | ("lit", str)
+
+
+def _typename(t: _Type) -> str:
+    if isinstance(t, Domain):
+        return f"a value of {t}"
+    if isinstance(t, tuple):
+        return f'the enum value "{t[1]}"'
+    return "an integer" if t == "int" else "a Boolean"
+
+
+def _check(f: Formula, vars_: dict[str, Variable], loc: Loc | None) -> tuple[Formula, _Type]:
+    here = _loc(f, loc)
+    if isinstance(f, Const):
+        if isinstance(f.value, bool):
+            return f, "bool"
+        if isinstance(f.value, int):
+            return f, "int"
+        return f, ("lit", f.value)
+    if isinstance(f, Name):
+        v = vars_.get(f.name)
+        if v is None:
+            for other in vars_.values():
+                if other.domain.is_enum and f.name in other.domain.values:
+                    if f.primed:
+                        raise SpecError(f'enum value "{f.name}" cannot be primed', here)
+                    return Const(f.name, f.loc), ("lit", f.name)
+            raise SpecError(
+                f'undeclared variable "{f.name}", the declared variables are: {_declared(vars_)}',
+                here)
+        d = v.domain
+        return f, ("bool" if d.is_bool else "int" if d.is_int else d)
+    op = f.op
+    parts = [_check(a, vars_, loc) for a in f.args]
+    args = tuple(p[0] for p in parts)
+    types = [p[1] for p in parts]
+    out = Op(op, args, f.loc)
+    if op in ("!", "&", "|", "->", "<->", "^") or op in TEMPORAL_OPS:
+        for a, t in zip(f.args, types):
+            if t != "bool":
+                raise SpecError(f'operator "{_sym(op)}" needs Boolean operands, got {_typename(t)}',
+                                _loc(a, here))
+        return out, "bool"
+    if op == "ite":
+        if types[0] != "bool":
+            raise SpecError("the condition of if-then-else must be Boolean", _loc(f.args[0], here))
+        if types[1] != types[2]:
+            raise SpecError("the branches of if-then-else have different types", here)
+        return out, types[1]
+    if op in ARITH_OPS:
+        for a, t in zip(f.args, types):
+            if t != "int":
+                raise SpecError(f'operator "{_sym(op)}" needs integer operands, got {_typename(t)}',
+                                _loc(a, here))
+        return out, "int"
+    if op in CMP_OPS:
+        (a, ta), (b, tb) = parts
+        if op in ("=", "!="):
+            _check_equal_types(f, ta, tb, vars_, here)
+        else:
+            for x, t in ((f.args[0], ta), (f.args[1], tb)):
+                if t != "int":
+                    raise SpecError(f'operator "{op}" needs integer operands, got {_typename(t)}',
+                                    _loc(x, here))
+        _check_literal_range(f, vars_, here)
+        return out, "bool"
+    raise SpecError(f'unknown operator "{op}"', here)
+
+
+def _sym(op: str) -> str:
+    return {"G": "[]", "F": "<>", "neg": "-"}.get(op, op)
+
+
+def _check_equal_types(f: Op, ta: _Type, tb: _Type, vars_: dict[str, Variable],
+                       here: Loc | None) -> None:
+    if ta == tb and not isinstance(ta, tuple):
+        return
+    # enum variable against a literal (either side), or two literals
+    for t_enum, t_lit, node in ((ta, tb, f.args[1]), (tb, ta, f.args[0])):
+        if isinstance(t_enum, Domain) and isinstance(t_lit, tuple):
+            if t_lit[1] not in t_enum.values:
+                raise SpecError(
+                    f'"{t_lit[1]}" is not a value of {t_enum}', _loc(node, here))
+            return
+    if isinstance(ta, tuple) and isinstance(tb, tuple):
+        return
+    raise SpecError(f"cannot compare {_typename(ta)} with {_typename(tb)}", here)
+
+
+def _check_literal_range(f: Op, vars_: dict[str, Variable], here: Loc | None) -> None:
+    a, b = f.args
+    for var_side, const_side in ((a, b), (b, a)):
+        if isinstance(var_side, Name) and isinstance(const_side, Const):
+            v = vars_.get(var_side.name)
+            val = const_side.value
+            if v is None or not v.domain.is_int or isinstance(val, (bool, str)):
+                continue
+            d = v.domain
+            if f.op in ("=", "!=") and not d.lo <= val <= d.hi:
+                raise SpecError(
+                    f"value {val} is outside the domain {d} of {var_side.name}",
+                    _loc(const_side, here))
+
+
+def _strip_g(f: Formula) -> Formula:
+    return f.args[0] if isinstance(f, Op) and f.op == "G" else f
+
+
+def _push_next(f: Formula, here: Loc | None) -> Formula:
+    """Rewrite ``X g`` as ``g`` with primed names; error on nesting."""
+    if isinstance(f, (Const, Name)):
+        return f
+    if f.op == "X":
+        try:
+            return prime(_push_next(f.args[0], here))
+        except ValueError as e:
+            raise SpecError(f"outside GR(1): {e} (only one step of next is allowed)",
+                            _loc(f, here)) from None
+    return Op(f.op, tuple(_push_next(a, here) for a in f.args), f.loc)
+
+
+def classify(formula: Formula, kind: Kind, loc: Loc | None) -> tuple[Kind, Formula]:
+    """The GR(1) kind of a clause and its propositional body.
+
+    ``auto`` classifies by shape: ``[]<> p`` is justice, ``[] p`` safety,
+    a formula without temporal operators an initial condition.  Anything
+    else (``<> p``, ``p U q``, nested next, next in init or justice) is
+    outside GR(1) and an error that says which operator is the problem.
+    """
+    f = formula
+    if kind == "auto":
+        if isinstance(f, Op) and f.op == "G":
+            inner = f.args[0]
+            if isinstance(inner, Op) and inner.op == "F":
+                kind, f = "justice", inner.args[0]
+            else:
+                kind, f = "safety", inner
+        else:
+            kind = "init"
+    elif kind == "safety":
+        f = _strip_g(f)
+    elif kind == "justice":
+        if isinstance(f, Op) and f.op == "G" and isinstance(f.args[0], Op) and f.args[0].op == "F":
+            f = f.args[0].args[0]
+        elif isinstance(f, Op) and f.op == "F":
+            f = f.args[0]
+    f = _push_next(f, loc)
+    for node in walk(f):
+        if isinstance(node, Op) and node.op in TEMPORAL_OPS:
+            what = {"G": "[] (always)", "F": "<> (eventually)", "U": "U (until)",
+                    "R": "R (release)", "X": "X (next)"}[node.op]
+            raise SpecError(
+                f"outside GR(1): {what} cannot appear inside a{'n' if kind == 'init' else ''} "
+                f"{kind} clause; GR(1) allows init, [] safety and []<> justice clauses only",
+                _loc(node, loc))
+        if isinstance(node, Name) and node.primed and kind != "safety":
+            raise SpecError(
+                f"outside GR(1): next value {node.name}' in a{'n' if kind == 'init' else ''} "
+                f"{kind} clause (next is allowed in [] safety clauses only)", _loc(node, loc))
+    assert not has_temporal(f)
+    return kind, f
+
+
+def build_contract(name: str, variables: Sequence[Variable], clauses: Iterable[RawClause],
+                   loc: Loc | None = None) -> Contract:
+    """Check and classify raw clauses into a :class:`Contract`."""
+    check_names(variables)
+    vars_ = {v.name: v for v in variables}
+    sections: dict[tuple[str, str], list[Clause]] = {
+        (s, k): [] for s in ("assume", "guarantee") for k in ("init", "safety", "justice")}
+    for rc in clauses:
+        resolved = check_formula(rc.formula, vars_, rc.loc)
+        kind, body = classify(resolved, rc.kind, rc.loc)
+        if rc.side == "assume":
+            _check_env_side(kind, body, vars_, rc.loc)
+        sections[(rc.side, kind)].append(Clause(body, rc.loc, rc.name))
+    inputs = tuple(v for v in variables if v.owner == "env")
+    outputs = tuple(v for v in variables if v.owner == "sys")
+
+    def assertion(side: str) -> Assertion:
+        return Assertion(tuple(sections[(side, "init")]), tuple(sections[(side, "safety")]),
+                         tuple(sections[(side, "justice")]))
+
+    return Contract(name, inputs, outputs, assertion("assume"), assertion("guarantee"), loc)
+
+
+def _check_env_side(kind: str, body: Formula, vars_: dict[str, Variable],
+                    loc: Loc | None) -> None:
+    for node in walk(body):
+        if not isinstance(node, Name):
+            continue
+        v = vars_[node.name]
+        if kind == "init" and v.owner == "sys":
+            raise SpecError(
+                f'an initial assumption may only mention inputs; "{v.name}" is an output',
+                _loc(node, loc))
+        if kind == "safety" and node.primed and v.owner == "sys":
+            raise SpecError(
+                f"an assumption cannot constrain the next value of output \"{v.name}\" "
+                f"(the environment moves first)", _loc(node, loc))

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# The test command of README.md: installs what the tests need on a fresh
+# Debian machine (ROS 1 from Debian's packages, a virtual environment with
+# the Python dependencies), then runs mypy and pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+ROS_PKGS="build-essential cmake python3-venv python3-pip \
+  python3-rospy python3-roslaunch python3-rostopic python3-rosnode python3-rostest \
+  libroscpp-dev ros-message-generation catkin \
+  ros-std-msgs libstd-msgs-dev python3-std-msgs \
+  ros-geometry-msgs libgeometry-msgs-dev python3-geometry-msgs \
+  ros-nav-msgs libnav-msgs-dev python3-nav-msgs"
+
+need_apt=0
+command -v catkin_make >/dev/null 2>&1 || need_apt=1
+[ -x /usr/bin/python3 ] && /usr/bin/python3 -c 'import rospy, ensurepip' >/dev/null 2>&1 || need_apt=1
+if [ "$need_apt" = 1 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "tests/run.sh: installing ROS 1 and build tools from Debian packages"
+    apt-get update -qq
+    # shellcheck disable=SC2086
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $ROS_PKGS >/dev/null
+  else
+    echo "tests/run.sh: ROS 1 is missing and apt-get is not usable; ROS tests will be skipped" >&2
+  fi
+fi
+
+# Debian's python3 sees rospy; a venv with system site packages keeps both worlds.
+PY=python3
+if [ -x /usr/bin/python3 ] && /usr/bin/python3 -c 'import ensurepip' >/dev/null 2>&1; then
+  PY=/usr/bin/python3
+fi
+VENV=${MCSYNTH_VENV:-.venv}
+if [ ! -x "$VENV/bin/python" ]; then
+  "$PY" -m venv --system-site-packages "$VENV"
+fi
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e '.[test]'
+
+export PATH="$PWD/$VENV/bin:$PATH"
+echo "tests/run.sh: mypy"
+"$VENV/bin/python" -m mypy
+echo "tests/run.sh: pytest"
+"$VENV/bin/python" -m pytest -q "$@"
