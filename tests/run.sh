@@ -31,14 +31,16 @@ PY=python3
 if [ -x /usr/bin/python3 ] && /usr/bin/python3 -c 'import ensurepip' >/dev/null 2>&1; then
   PY=/usr/bin/python3
 fi
-VENV=${MCSYNTH_VENV:-.venv}
+VENV=${MCSYNTH_VENV:-$PWD/.venv}
 if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv --system-site-packages "$VENV"
 fi
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e '.[test]'
+PIP="$VENV/bin/python -m pip --disable-pip-version-check -q"
+$PIP install --upgrade pip 2>&1 | grep -v "is ignored: it is neither" || true
+$PIP install -e '.[test]' 2>&1 | grep -v "is ignored: it is neither" || true
+"$VENV/bin/python" -c 'import mcsynth.cli.main, z3, pysat, lark, dd'  # the install worked
 
-export PATH="$PWD/$VENV/bin:$PATH"
+export PATH="$VENV/bin:$PATH"
 echo "tests/run.sh: mypy"
 "$VENV/bin/python" -m mypy
 echo "tests/run.sh: pytest"

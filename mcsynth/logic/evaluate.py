@@ -42,6 +42,18 @@ def compile_formula(f: Formula, variables: Mapping[str, Variable]) -> Evaluator:
     return _compile(f, variables)
 
 
+def _constant(c: Any) -> Evaluator:
+    return lambda a: c
+
+
+def _lookup(k: str) -> Evaluator:
+    return lambda a: a[k]
+
+
+def _apply2(fn: Any, l: Evaluator, r: Evaluator) -> Evaluator:
+    return lambda a: fn(l(a), r(a))
+
+
 def _enum_domain(f: Formula, variables: Mapping[str, Variable]) -> Domain | None:
     if isinstance(f, Name):
         v = variables.get(f.name)
@@ -62,12 +74,10 @@ def _compile(f: Formula, variables: Mapping[str, Variable],
                 code = hash(v) & 0x7FFFFFFF
             else:
                 code = enum_ctx.values.index(v)
-            return lambda a, c=code: c
-        c = bool(v) if isinstance(v, bool) else int(v)
-        return lambda a, c=c: c
+            return _constant(code)
+        return _constant(bool(v) if isinstance(v, bool) else int(v))
     if isinstance(f, Name):
-        k = key(f.name, f.primed)
-        return lambda a, k=k: a[k]
+        return _lookup(key(f.name, f.primed))
     op = f.op
     if op in ("=", "!="):
         dom = _enum_domain(f.args[0], variables) or _enum_domain(f.args[1], variables)
@@ -78,8 +88,8 @@ def _compile(f: Formula, variables: Mapping[str, Variable],
         return lambda a: np.not_equal(l(a), r(a))
     if op == "ite":
         dom = enum_ctx or _enum_domain(f, variables)
-        c, t, e = (_compile(x, variables, dom) for x in f.args)
-        return lambda a: np.where(c(a), t(a), e(a))
+        cond, then, other = (_compile(x, variables, dom) for x in f.args)
+        return lambda a: np.where(cond(a), then(a), other(a))
     subs = [_compile(x, variables, enum_ctx) for x in f.args]
     if op == "!":
         (s,) = subs
@@ -121,7 +131,7 @@ def _compile(f: Formula, variables: Mapping[str, Variable],
                 safe = np.where(den == 0, 1, den)
                 return np.where(den == 0, 0, fn(num, safe))
             return _safe
-        return lambda a, fn=fn: fn(l(a), r(a))
+        return _apply2(fn, l, r)
     if op == "neg":
         (s,) = subs
         return lambda a: np.negative(s(a))
