@@ -1,0 +1,681 @@
+"""Independent model checking of a Mealy strategy against its GR(1) spec.
+
+:func:`verify` checks the closed loop of a :class:`~mcsynth.strategy.mealy.Mealy`
+machine with every environment the spec's assumptions allow, using nothing
+of the solver that produced the machine:
+
+1. *init* -- the initial nodes cover the initial valuations the chosen
+   :class:`~mcsynth.engines.base.InitSemantics` quantifies universally (every
+   env_init input valuation for ``ALL_ENV_EXIST_SYS_INIT``; every full
+   valuation of env_init & sys_init for the others), and every initial node a
+   run may start from satisfies sys_init;
+2. *safety / deadlock / nondeterminism* -- from every reachable node, every
+   environment move that env_safety allows has exactly one successor (at
+   least one when ``deterministic=False``), and every such transition
+   satisfies sys_safety.  Edges are evaluated all at once with
+   :func:`~mcsynth.logic.evaluate.compile_formula`; the number of allowed
+   moves per node is counted by a clause join: the primed inputs are split
+   into groups that no env_safety clause connects, each group's valuations
+   are enumerated once against the distinct current values its clauses read,
+   and the counts multiply;
+3. *liveness* -- no reachable fair cycle violates the GR(1) implication: for
+   each system goal ``J_j``, the graph restricted to nodes outside ``J_j`` has
+   no non-trivial strongly connected component that meets every env justice
+   (the emptiness check of a generalized Büchi automaton by SCC
+   decomposition, as in Emerson--Lei 1987 and the fair-cycle detection of
+   Clarke, Grumberg and Peled, *Model Checking*, ch. 6).
+
+A failure comes with a counterexample: a finite trace (safety, deadlock,
+init) or a lasso whose suffix from ``loop`` repeats forever (liveness).
+:func:`replay` re-evaluates such a trace from its valuations alone, so tests
+and callers can confirm that it really shows what it claims.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Literal, Mapping, Sequence
+
+import numpy as np
+
+from mcsynth.engines.base import InitSemantics
+from mcsynth.errors import McsynthError
+from mcsynth.logic.ast import Formula, Name, walk
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.evaluate import compile_formula, key
+from mcsynth.logic.spec import Clause, GR1Spec
+from mcsynth.strategy.mealy import Mealy
+
+__all__ = ["verify", "VerifyResult", "FailureKind", "Value", "replay", "ALL_ENV_EXIST_SYS_INIT"]
+
+ALL_ENV_EXIST_SYS_INIT = InitSemantics.ALL_ENV_EXIST_SYS_INIT
+
+FailureKind = Literal["init", "safety", "deadlock", "liveness", "nondeterminism"]
+Value = bool | int | str
+
+# cells of one vectorized evaluation block (rows x grid), to bound memory
+_BLOCK = 1 << 21
+# a clause group whose own valuations exceed this cannot be enumerated
+_GRID_LIMIT = 1 << 24
+
+
+@dataclass(frozen=True)
+class VerifyResult:
+    """The verdict of :func:`verify`.
+
+    ``trace`` lists valuations (variable name -> user-level value), step by
+    step; ``nodes`` the Mealy node of each step (-1 for a state the machine
+    lacks, e.g. an uncovered initial input).  For ``liveness``, ``loop`` is
+    the index where the repeating part starts: the step after the last one
+    is ``trace[loop]``.  For ``deadlock`` the last valuation holds only the
+    inputs of the environment move that has no answer.
+    """
+
+    ok: bool
+    kind: FailureKind | None = None
+    clause: Clause | None = None
+    trace: tuple[dict[str, Value], ...] = ()
+    loop: int | None = None
+    nodes: tuple[int, ...] = ()
+    message: str = ""
+    stats: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+# ---------------------------------------------------------------------------
+# evaluation helpers
+
+
+def _vars_by_name(spec: GR1Spec) -> dict[str, Variable]:
+    return {v.name: v for v in spec.variables}
+
+
+def _truth(fn: Callable[[Mapping[str, Any]], Any], a: Mapping[str, Any], n: int) -> np.ndarray:
+    out = np.asarray(fn(a)).astype(bool, copy=False)
+    if out.shape != (n,):
+        out = np.broadcast_to(out, (n,)).copy()
+    return out
+
+
+def _clause_masks(clauses: Sequence[Clause], vmap: dict[str, Variable],
+                  a: Mapping[str, Any], n: int) -> list[np.ndarray]:
+    return [_truth(compile_formula(c.formula, vmap), a, n) for c in clauses]
+
+
+def _all(masks: list[np.ndarray], n: int) -> np.ndarray:
+    out = np.ones(n, dtype=bool)
+    for m in masks:
+        out &= m
+    return out
+
+
+def _state_assignment(variables: Sequence[Variable], state: np.ndarray,
+                      rows: np.ndarray | None = None, primed: bool = False) -> dict[str, np.ndarray]:
+    cols = state if rows is None else state[rows]
+    return {key(v.name, primed): cols[:, i] for i, v in enumerate(variables)}
+
+
+def _names_in(clauses: Sequence[Clause]) -> set[tuple[str, bool]]:
+    out: set[tuple[str, bool]] = set()
+    for c in clauses:
+        out |= {(n.name, n.primed) for n in walk(c.formula) if isinstance(n, Name)}
+    return out
+
+
+# ---------------------------------------------------------------------------
+# clause join: models of a conjunction over some "free" variables, per context row
+
+
+@dataclass(frozen=True)
+class _Group:
+    free: tuple[int, ...]          # indices into the free-variable list
+    grid: np.ndarray               # (g, len(free)) codes of every valuation of the group
+    rows: np.ndarray               # (n,) index of each context row into ``ok``
+    ok: np.ndarray                 # (u, g) bool: valuation allowed for distinct context u
+
+
+class _Join:
+    """Models of ``AND clauses`` over free variables ``free``, for each context row.
+
+    ``free`` are ``(assignment key, variable)`` pairs enumerated here;
+    ``context`` maps every other key the clauses read to an array of ``n``
+    rows.  Clauses are grouped by the free variables they share (union-find),
+    so the model count is a product of small per-group counts.
+    """
+
+    def __init__(self, clauses: Sequence[Clause], vmap: dict[str, Variable],
+                 free: Sequence[tuple[str, Variable]], context: Mapping[str, np.ndarray],
+                 n: int) -> None:
+        self.free = list(free)
+        self.n = n
+        fidx = {k: i for i, (k, _) in enumerate(self.free)}
+        parent = list(range(len(self.free)))
+
+        def find(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        reads: list[tuple[list[int], list[str]]] = []
+        for c in clauses:
+            ks = {key(nm, pr) for nm, pr in _names_in([c])}
+            fr = sorted(fidx[k] for k in ks if k in fidx)
+            ctx = sorted(k for k in ks if k not in fidx)
+            reads.append((fr, ctx))
+            for i in fr[1:]:
+                parent[find(i)] = find(fr[0])
+        by_root: dict[int, list[int]] = {}
+        for ci, (fr, _) in enumerate(reads):
+            by_root.setdefault(find(fr[0]) if fr else -1, []).append(ci)
+        self.mentioned = {find(i) for fr, _ in reads for i in fr}
+        self.unmentioned = [i for i in range(len(self.free))
+                            if not any(find(i) == r for r in self.mentioned)]
+        self.groups: list[_Group] = []
+        for root, cis in by_root.items():
+            members = tuple(sorted(i for i in range(len(self.free)) if root >= 0 and find(i) == root))
+            ctx_keys = sorted({k for ci in cis for k in reads[ci][1]})
+            self.groups.append(self._evaluate(
+                [clauses[ci] for ci in cis], vmap, members, ctx_keys, context))
+
+    def _evaluate(self, clauses: list[Clause], vmap: dict[str, Variable], members: tuple[int, ...],
+                  ctx_keys: list[str], context: Mapping[str, np.ndarray]) -> _Group:
+        sizes = [self.free[i][1].domain.size for i in members]
+        g = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
+        if g > _GRID_LIMIT:
+            names = ", ".join(self.free[i][0] for i in members)
+            raise McsynthError(f"verify: {g} joint values of {names} are too many to enumerate")
+        grid = np.zeros((g, len(members)), dtype=np.int64)
+        if members:
+            mesh = np.indices(sizes).reshape(len(members), -1).T
+            for j, i in enumerate(members):
+                grid[:, j] = mesh[:, j] + self.free[i][1].domain.lo
+        if ctx_keys and not self.n:
+            return _Group(members, grid, np.zeros(0, dtype=np.int64), np.zeros((0, g), dtype=bool))
+        if ctx_keys:
+            cols = np.stack([np.asarray(context[k], dtype=np.int64) for k in ctx_keys], axis=1)
+            distinct, rows = np.unique(cols, axis=0, return_inverse=True)
+            rows = rows.reshape(-1)
+        else:
+            distinct = np.zeros((1, 0), dtype=np.int64)
+            rows = np.zeros(self.n, dtype=np.int64)
+        u = distinct.shape[0]
+        fns = [compile_formula(c.formula, vmap) for c in clauses]
+        ok = np.empty((u, g), dtype=bool)
+        step = max(1, _BLOCK // g)
+        for lo in range(0, u, step):
+            hi = min(u, lo + step)
+            m = (hi - lo) * g
+            a: dict[str, np.ndarray] = {}
+            for j, k in enumerate(ctx_keys):
+                a[k] = np.repeat(distinct[lo:hi, j], g)
+            for j, i in enumerate(members):
+                a[self.free[i][0]] = np.tile(grid[:, j], hi - lo)
+            block = np.ones(m, dtype=bool)
+            for fn in fns:
+                block &= _truth(fn, a, m)
+            ok[lo:hi] = block.reshape(hi - lo, g)
+        return _Group(members, grid, rows, ok)
+
+    def counts(self) -> np.ndarray:
+        """Number of models of the conjunction for each context row (int64)."""
+        total = np.ones(self.n, dtype=np.int64)
+        for gr in self.groups:
+            total *= gr.ok.sum(axis=1)[gr.rows]
+        for i in self.unmentioned:
+            total *= self.free[i][1].domain.size
+        return total
+
+    def models(self, row: int) -> Iterator[tuple[int, ...]]:
+        """The models for one context row, as codes in ``free`` order (lazily)."""
+        parts: list[tuple[tuple[int, ...], np.ndarray]] = []
+        for gr in self.groups:
+            parts.append((gr.free, gr.grid[gr.ok[gr.rows[row]]]))
+        for i in self.unmentioned:
+            codes = np.asarray(list(self.free[i][1].domain.codes()), dtype=np.int64)
+            parts.append(((i,), codes.reshape(-1, 1)))
+        width = len(self.free)
+        for combo in itertools.product(*(range(p[1].shape[0]) for p in parts)):
+            out = [0] * width
+            for (idx, vals), r in zip(parts, combo):
+                for j, i in enumerate(idx):
+                    out[i] = int(vals[r, j])
+            yield tuple(out)
+
+
+# ---------------------------------------------------------------------------
+# graph helpers (CSR arrays; level-synchronous BFS in numpy)
+
+
+def _edge_index(ptr: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    starts = ptr[nodes]
+    counts = ptr[nodes + 1] - starts
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    offs = np.cumsum(counts) - counts
+    eidx = np.arange(total, dtype=np.int64) - np.repeat(offs, counts) + np.repeat(starts, counts)
+    return eidx, np.repeat(nodes, counts)
+
+
+def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarray,
+         node_ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Distances and BFS parents from ``sources`` along edges with ``edge_ok``."""
+    n = ptr.shape[0] - 1
+    dist = np.full(n, -1, dtype=np.int64)
+    parent = np.full(n, -1, dtype=np.int64)
+    frontier = np.unique(np.asarray(sources, dtype=np.int64))
+    if node_ok is not None:
+        frontier = frontier[node_ok[frontier]]
+    dist[frontier] = 0
+    parent[frontier] = frontier
+    d = 0
+    while frontier.size:
+        eidx, own = _edge_index(ptr, frontier)
+        keep = edge_ok[eidx]
+        tgt, own = to[eidx][keep], own[keep]
+        if node_ok is not None:
+            m = node_ok[tgt]
+            tgt, own = tgt[m], own[m]
+        new = dist[tgt] < 0
+        tgt, first = np.unique(tgt[new], return_index=True)
+        d += 1
+        dist[tgt] = d
+        parent[tgt] = own[new][first]
+        frontier = tgt
+    return dist, parent
+
+
+def _path_to(parent: np.ndarray, node: int) -> list[int]:
+    out = [node]
+    while parent[out[-1]] != out[-1]:
+        out.append(int(parent[out[-1]]))
+    return out[::-1]
+
+
+def _segment(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, node_ok: np.ndarray,
+             src: int, dst: int, at_least_one: bool) -> list[int]:
+    """Nodes strictly after ``src`` up to ``dst`` inside ``node_ok`` (``[]`` if src == dst)."""
+    if src == dst and not at_least_one:
+        return []
+    eidx, _ = _edge_index(ptr, np.asarray([src], dtype=np.int64))
+    starts = to[eidx][edge_ok[eidx]]
+    starts = starts[node_ok[starts]]
+    if dst in set(starts.tolist()):
+        return [dst]
+    _, parent = _bfs(ptr, to, edge_ok, starts, node_ok)
+    if parent[dst] < 0:
+        raise AssertionError("verify: SCC member not reachable inside its SCC")
+    return _path_to(parent, dst)
+
+
+def _scc_labels(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Strongly connected component label of each of ``n`` nodes."""
+    try:
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import connected_components
+    except ImportError:  # pragma: no cover - scipy is optional
+        import networkx as nx
+        g = nx.DiGraph()
+        g.add_nodes_from(range(n))
+        g.add_edges_from(zip(src.tolist(), dst.tolist()))
+        labels = np.empty(n, dtype=np.int64)
+        for i, comp in enumerate(nx.strongly_connected_components(g)):
+            labels[list(comp)] = i
+        return labels
+    mat = csr_matrix((np.ones(src.shape[0], dtype=np.int8), (src, dst)), shape=(n, n))
+    _, labels = connected_components(mat, directed=True, connection="strong")
+    return np.asarray(labels, dtype=np.int64)
+
+
+# ---------------------------------------------------------------------------
+# the verifier
+
+
+def _decode(variables: Sequence[Variable], codes: Sequence[int] | np.ndarray) -> dict[str, Value]:
+    return {v.name: v.domain.decode(int(c)) for v, c in zip(variables, codes)}
+
+
+def _check_variables(mealy: Mealy, spec: GR1Spec) -> None:
+    want = ([(v.name, v.domain) for v in spec.inputs], [(v.name, v.domain) for v in spec.outputs])
+    have = ([(v.name, v.domain) for v in mealy.inputs], [(v.name, v.domain) for v in mealy.outputs])
+    if want != have:
+        raise McsynthError(
+            "verify: the strategy's variables "
+            f"({', '.join(n for n, _ in have[0] + have[1])}) do not match the spec's "
+            f"({', '.join(n for n, _ in want[0] + want[1])}) in order, name and domain")
+    width = len(mealy.inputs) + len(mealy.outputs)
+    if mealy.state.ndim != 2 or mealy.state.shape[1] != width:
+        raise McsynthError(f"verify: strategy states must have {width} columns")
+    if mealy.n_transitions and (mealy.trans_to.min() < 0 or mealy.trans_to.max() >= mealy.n_nodes):
+        raise McsynthError("verify: a transition points to a node that does not exist")
+    if mealy.initial.size and (mealy.initial.min() < 0 or mealy.initial.max() >= mealy.n_nodes):
+        raise McsynthError("verify: an initial node does not exist")
+    for i, v in enumerate(mealy.variables):
+        if mealy.n_nodes:
+            col = mealy.state[:, i]
+            if col.min() < v.domain.lo or col.max() > v.domain.hi:
+                raise McsynthError(f"verify: a node gives {v.name} a value outside {v.domain}")
+
+
+def verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics = ALL_ENV_EXIST_SYS_INIT, *,
+           deterministic: bool = True) -> VerifyResult:
+    """Model-check ``mealy`` in closed loop with every environment ``spec`` admits.
+
+    ``deterministic`` demands at most one successor per allowed environment
+    move (the gr1c layout); with ``False`` every successor is checked.
+    """
+    _check_variables(mealy, spec)
+    return _Verifier(mealy, spec, init, deterministic).run()
+
+
+class _Verifier:
+    def __init__(self, mealy: Mealy, spec: GR1Spec, init: InitSemantics,
+                 deterministic: bool) -> None:
+        self.m = mealy
+        self.spec = spec
+        self.init = init
+        self.deterministic = deterministic
+        self.vmap = _vars_by_name(spec)
+        self.variables = mealy.variables
+        self.k = len(mealy.inputs)
+        self.n = mealy.n_nodes
+        self.ptr = np.asarray(mealy.trans_ptr, dtype=np.int64)
+        self.to = np.asarray(mealy.trans_to, dtype=np.int64)
+        self.src = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.ptr))
+        self.state = np.asarray(mealy.state, dtype=np.int64)
+        self.stats: dict[str, Any] = {"nodes": self.n, "transitions": int(self.to.shape[0])}
+
+    # -- results
+    def _trace(self, nodes: Sequence[int]) -> tuple[dict[str, Value], ...]:
+        return tuple(_decode(self.variables, self.state[i]) for i in nodes)
+
+    def _fail(self, kind: FailureKind, clause: Clause | None, nodes: list[int],
+              message: str, loop: int | None = None,
+              extra: dict[str, Value] | None = None) -> VerifyResult:
+        trace = self._trace([i for i in nodes if i >= 0])
+        if extra is not None:
+            trace = trace + (extra,)
+        return VerifyResult(False, kind, clause, trace, loop, tuple(nodes), message, self.stats)
+
+    # -- 1. initial nodes
+    def _check_init(self) -> tuple[VerifyResult | None, np.ndarray]:
+        spec, m = self.spec, self.m
+        initial = np.unique(np.asarray(m.initial, dtype=np.int64))
+        a = _state_assignment(self.variables, self.state, initial)
+        ni = initial.shape[0]
+        env_ok = _all(_clause_masks(spec.env_init, self.vmap, a, ni), ni)
+        sys_masks = _clause_masks(spec.sys_init, self.vmap, a, ni)
+        starts = initial[env_ok]
+        for c, mask in zip(spec.sys_init, sys_masks):
+            bad = np.nonzero(env_ok & ~mask)[0]
+            if bad.size:
+                node = int(initial[bad[0]])
+                return self._fail("init", c, [node],
+                                  f"initial node {node} violates the initial guarantee "
+                                  f"{c.describe()}"), starts
+        universal = self.init is InitSemantics.ALL_ENV_EXIST_SYS_INIT
+        scope = list(m.inputs) if universal else list(self.variables)
+        clauses = list(spec.env_init) if universal else list(spec.env_init) + list(spec.sys_init)
+        width = len(scope)
+        free = [(v.name, v) for v in scope]
+        stray = {key(nm, pr) for nm, pr in _names_in(clauses)} - {k for k, _ in free}
+        if stray:
+            raise McsynthError(
+                "verify: under " + self.init.value + " the initial condition may not read "
+                + ", ".join(sorted(stray)))
+        join = _Join(clauses, self.vmap, free, {}, 1)
+        need = int(join.counts()[0])
+        covered = {tuple(int(x) for x in row) for row in self.state[starts, :width]}
+        self.stats["initial_valuations"] = need
+        if len(covered) < need:
+            for model in join.models(0):
+                if model not in covered:
+                    val = _decode(scope, model)
+                    what = "input" if universal else "initial state"
+                    shown = ", ".join(f"{k}={v}" for k, v in val.items())
+                    return self._fail("init", None, [-1],
+                                      f"no initial node for the {what} {shown}",
+                                      extra=val), starts
+        return None, starts
+
+    # -- 2. reachability, safety, deadlock
+    def run(self) -> VerifyResult:
+        bad, starts = self._check_init()
+        if bad is not None:
+            return bad
+        spec = self.spec
+        m_edges = self.to.shape[0]
+        a = _state_assignment(self.variables, self.state, self.src)
+        a.update(_state_assignment(self.variables, self.state, self.to, primed=True))
+        env_edge = _all(_clause_masks(spec.env_safety, self.vmap, a, m_edges), m_edges)
+        dist, parent = _bfs(self.ptr, self.to, env_edge, starts)
+        reach = dist >= 0
+        live_edge = env_edge & reach[self.src]
+        self.stats["reachable"] = int(reach.sum())
+        self.stats["env_edges"] = int(live_edge.sum())
+
+        # safety: the shallowest violating transition gives the shortest trace
+        eids = np.nonzero(live_edge)[0]
+        sub = {k: v[eids] for k, v in a.items()}
+        for c in spec.sys_safety:
+            viol = ~_truth(compile_formula(c.formula, self.vmap), sub, eids.shape[0])
+            if viol.any():
+                cand = eids[viol]
+                e = int(cand[np.argmin(dist[self.src[cand]])])
+                path = _path_to(parent, int(self.src[e])) + [int(self.to[e])]
+                return self._fail("safety", c, path,
+                                  f"transition {path[-2]} -> {path[-1]} violates the "
+                                  f"safety guarantee {c.describe()}")
+
+        r = self._check_moves(reach, live_edge, dist, parent)
+        if r is not None:
+            return r
+        return self._check_liveness(reach, live_edge, parent)
+
+    def _input_index(self, nodes: np.ndarray) -> np.ndarray:
+        idx = np.zeros(nodes.shape[0], dtype=np.int64)
+        for i, v in enumerate(self.m.inputs):
+            idx = idx * v.domain.size + (self.state[nodes, i] - v.domain.lo)
+        return idx
+
+    def _check_moves(self, reach: np.ndarray, live_edge: np.ndarray, dist: np.ndarray,
+                     parent: np.ndarray) -> VerifyResult | None:
+        spec, m = self.spec, self.m
+        for nm, pr in _names_in(spec.env_safety):
+            if pr and self.vmap[nm].owner == "sys":
+                raise McsynthError(
+                    f'verify: an assumption reads the next value of output "{nm}"')
+        rnodes = np.nonzero(reach)[0]
+        ctx = _state_assignment(self.variables, self.state, rnodes)
+        free = [(key(v.name, True), v) for v in m.inputs]
+        join = _Join(spec.env_safety, self.vmap, free, ctx, rnodes.shape[0])
+        allowed = join.counts()
+        eids = np.nonzero(live_edge)[0]
+        # a repeated transition u -> v is harmless; only distinct targets count
+        _, uniq = np.unique(self.src[eids] * max(self.n, 1) + self.to[eids], return_index=True)
+        eids = eids[np.sort(uniq)]
+        src = self.src[eids]
+        width = float(np.prod([v.domain.size for v in m.inputs], dtype=np.float64))
+        if width * max(self.n, 1) < 2.0 ** 62:
+            pair = src * int(width) + self._input_index(self.to[eids])
+            upairs, first, mult = np.unique(pair, return_index=True, return_counts=True)
+        else:  # pragma: no cover - astronomically many inputs
+            rows = np.concatenate([src[:, None], self.state[self.to[eids], :self.k]], axis=1)
+            _, first, mult = np.unique(rows, axis=0, return_index=True, return_counts=True)
+        if self.deterministic and (mult > 1).any():
+            e = int(eids[first[np.nonzero(mult > 1)[0][0]]])
+            u = int(self.src[e])
+            inp = _decode(m.inputs, self.state[self.to[e], :self.k])
+            shown = ", ".join(f"{k}={v}" for k, v in inp.items())
+            return self._fail("nondeterminism", None, _path_to(parent, u),
+                              f"node {u} has several successors for the input {shown}",
+                              extra=inp)
+        distinct = np.bincount(src[first], minlength=self.n)[rnodes]
+        short = np.nonzero(distinct < allowed)[0]
+        self.stats["env_moves"] = int(allowed.sum())
+        if short.size == 0:
+            return None
+        row = int(short[np.argmin(dist[rnodes[short]])])
+        u = int(rnodes[row])
+        succ = self.to[self.ptr[u]:self.ptr[u + 1]]
+        eok = live_edge[self.ptr[u]:self.ptr[u + 1]]
+        have = {tuple(int(x) for x in self.state[j, :self.k]) for j in succ[eok]}
+        for model in join.models(row):
+            if model not in have:
+                inp = _decode(m.inputs, model)
+                shown = ", ".join(f"{k}={v}" for k, v in inp.items())
+                return self._fail("deadlock", None, _path_to(parent, u),
+                                  f"node {u} has no successor for the allowed input {shown}",
+                                  extra=inp)
+        raise AssertionError("verify: move count and move enumeration disagree")
+
+    # -- 3. liveness
+    def _check_liveness(self, reach: np.ndarray, live_edge: np.ndarray,
+                        parent: np.ndarray) -> VerifyResult:
+        spec = self.spec
+        if not spec.sys_justice:
+            return VerifyResult(True, stats=self.stats)
+        nodes_a = _state_assignment(self.variables, self.state)
+        goals = _clause_masks(spec.sys_justice, self.vmap, nodes_a, self.n)
+        fair = _clause_masks(spec.env_justice, self.vmap, nodes_a, self.n)
+        for clause, goal in zip(spec.sys_justice, goals):
+            inside = reach & ~goal
+            e_ok = live_edge & inside[self.src] & inside[self.to]
+            s, t = self.src[e_ok], self.to[e_ok]
+            labels = _scc_labels(self.n, s, t)
+            ncomp = int(labels.max()) + 1 if self.n else 0
+            size = np.bincount(labels[inside], minlength=ncomp)
+            nontrivial = size > 1
+            nontrivial[labels[s[s == t]]] = True
+            cand = nontrivial.copy()
+            for fm in fair:
+                hit = np.zeros(ncomp, dtype=bool)
+                hit[labels[inside & fm]] = True
+                cand &= hit
+            if not cand.any():
+                continue
+            comp = int(np.nonzero(cand)[0][0])
+            members = inside & (labels == comp)
+            lasso, loop = self._lasso(members, e_ok, parent, fair)
+            return self._fail("liveness", clause, lasso,
+                              f"a fair cycle never reaches the goal {clause.describe()}",
+                              loop=loop)
+        return VerifyResult(True, stats=self.stats)
+
+    def _lasso(self, members: np.ndarray, e_ok: np.ndarray, parent: np.ndarray,
+               fair: list[np.ndarray]) -> tuple[list[int], int]:
+        entry = int(np.nonzero(members)[0][0])
+        prefix = _path_to(parent, entry)
+        cycle: list[int] = []
+        here = entry
+        for fm in fair:
+            if fm[here] or any(fm[j] for j in cycle):
+                continue
+            w = int(np.nonzero(members & fm)[0][0])
+            cycle += _segment(self.ptr, self.to, e_ok, members, here, w, False)
+            here = w
+        cycle += _segment(self.ptr, self.to, e_ok, members, here, entry, not cycle)
+        # the cycle ends at ``entry``: drop it, the loop jumps back to it
+        loop = len(prefix) - 1
+        return prefix + cycle[:-1], loop
+
+
+# ---------------------------------------------------------------------------
+# independent replay of a counterexample
+
+
+def _encode(spec: GR1Spec, val: Mapping[str, Value]) -> dict[str, int]:
+    return {v.name: v.domain.encode(val[v.name]) for v in spec.variables if v.name in val}
+
+
+def _holds(clauses: Sequence[Clause], vmap: dict[str, Variable], a: Mapping[str, int]) -> list[bool]:
+    return [bool(np.asarray(compile_formula(c.formula, vmap)(a))) for c in clauses]
+
+
+def replay(spec: GR1Spec, result: VerifyResult, mealy: Mealy | None = None) -> str | None:
+    """Re-check a counterexample from its valuations alone; ``None`` if it is genuine.
+
+    Otherwise a sentence saying what is wrong with it.  With ``mealy``, the
+    trace must also follow the machine's transitions (``result.nodes``).
+    """
+    if result.ok:
+        return "not a counterexample"
+    vmap = _vars_by_name(spec)
+    tr = [_encode(spec, s) for s in result.trace]
+    full = [s for s in tr if len(s) == len(spec.variables)]
+
+    def step(i: int) -> dict[str, int]:
+        a: dict[str, int] = dict(tr[i])
+        a.update({key(k, True): v for k, v in tr[i + 1].items()})
+        return a
+
+    if not tr:
+        return "empty trace"
+    if not all(_holds(spec.env_init, vmap, tr[0])):
+        return "the first state violates env_init"
+    if mealy is not None and result.kind != "init":
+        real = [i for i in result.nodes if i >= 0]
+        if not real or real[0] not in set(int(x) for x in mealy.initial):
+            return "the trace does not start in an initial node"
+        for i, j in zip(real, real[1:]):
+            if j not in set(int(x) for x in mealy.successors(i)):
+                return f"{i} -> {j} is not a transition of the machine"
+        for i, s in zip(real, full):
+            if _encode(spec, _decode(mealy.variables, mealy.state[i])) != s:
+                return f"node {i} does not carry the valuation of the trace"
+    last = len(tr) - 1
+    for i in range(last):
+        if not all(_holds(spec.env_safety, vmap, step(i))):
+            return f"step {i} -> {i + 1} violates env_safety"
+    kind = result.kind
+    if kind == "init":
+        if len(tr) != 1:
+            return "an init counterexample has one state"
+        if result.clause is not None:
+            return None if not _holds([result.clause], vmap, tr[0])[0] else "sys_init holds"
+        return None
+    for i in range(last - (1 if kind in ("deadlock", "nondeterminism", "safety") else 0)):
+        if not all(_holds(spec.sys_safety, vmap, step(i))):
+            return f"step {i} -> {i + 1} already violates sys_safety"
+    if kind == "safety":
+        if last < 1 or result.clause is None:
+            return "a safety counterexample needs a transition and a clause"
+        return None if not _holds([result.clause], vmap, step(last - 1))[0] else \
+            "the last transition satisfies the clause"
+    if kind in ("deadlock", "nondeterminism"):
+        if last < 1:
+            return "no move"
+        if mealy is not None:
+            u = [i for i in result.nodes if i >= 0][-1]
+            want = tuple(tr[last][v.name] for v in mealy.inputs)
+            hits = [j for j in mealy.successors(u)
+                    if tuple(int(x) for x in mealy.state[j, :len(mealy.inputs)]) == want]
+            if kind == "deadlock" and hits:
+                return "the machine does answer that move"
+            if kind == "nondeterminism" and len(set(int(h) for h in hits)) < 2:
+                return "the machine answers that move once"
+        return None
+    if kind == "liveness":
+        loop = result.loop
+        if loop is None or not 0 <= loop <= last or result.clause is None:
+            return "a liveness counterexample needs a loop start and a goal"
+        back = dict(tr[last])
+        back.update({key(k, True): v for k, v in tr[loop].items()})
+        if not all(_holds(spec.env_safety, vmap, back)) or not all(_holds(spec.sys_safety, vmap, back)):
+            return "the step back to the loop start violates a safety clause"
+        if mealy is not None:
+            nodes = result.nodes
+            if nodes[loop] not in set(int(x) for x in mealy.successors(nodes[last])):
+                return "the loop does not close in the machine"
+        cyc = tr[loop:]
+        for j, c in enumerate(spec.env_justice):
+            if not any(_holds([c], vmap, s)[0] for s in cyc):
+                return f"the loop never satisfies env justice {j}"
+        if any(_holds([result.clause], vmap, s)[0] for s in cyc):
+            return "the loop reaches the goal"
+        return None
+    return f"unknown kind {kind!r}"
