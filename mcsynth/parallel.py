@@ -1,0 +1,196 @@
+"""Executors for chunked, embarrassingly parallel work: in-process, a local
+process pool, or Dask (``dask.distributed``).
+
+Validation over every admissible initial condition, and benchmark sweeps,
+are cut into chunks (:func:`chunk_ranges`) and mapped with
+:func:`map_chunks`.  Results come back *in chunk order* whatever the
+executor and the number of workers, so verdicts and the first
+counterexample are deterministic.  Dask's own machinery does the
+scheduling and the fault handling: a task whose worker dies is re-run
+(``retries`` and the scheduler's ``allowed-failures``); an exception raised
+by mcsynth's code inside a chunk is reported, never swallowed.  A time-out
+or Ctrl-C cancels outstanding futures and stops a cluster mcsynth started.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any, Callable, Literal, Sequence, TypeVar
+
+from mcsynth.errors import McsynthError, TimeoutExpired
+
+__all__ = ["ExecutorSpec", "parse_executor", "map_chunks", "chunk_ranges", "ChunkFailed"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+# progress(done_chunks, total_chunks, what)
+ChunkProgress = Callable[[int, "int | None", str], None]
+
+
+class ChunkFailed(McsynthError):
+    """A chunk raised inside mcsynth's code on some worker."""
+
+
+@dataclass(frozen=True)
+class ExecutorSpec:
+    """Where chunks run: ``inprocess``, ``local`` (process pool) or ``dask``.
+
+    For ``dask``, ``address`` is ``None`` to start (and later stop) a
+    ``LocalCluster``, or the address of an existing scheduler.
+    """
+
+    kind: Literal["inprocess", "local", "dask"]
+    address: str | None = None
+    workers: int | None = None
+
+    def __str__(self) -> str:
+        if self.kind == "dask" and self.address:
+            return f"dask://{self.address}"
+        return self.kind
+
+
+def parse_executor(text: str, workers: int | None = None) -> ExecutorSpec:
+    """``local`` | ``inprocess`` | ``dask`` | ``dask://HOST:PORT`` | ``tcp://HOST:PORT``."""
+    t = text.strip()
+    if t in ("local", "inprocess"):
+        return ExecutorSpec(t, None, workers)  # type: ignore[arg-type]
+    if t == "dask":
+        return ExecutorSpec("dask", None, workers)
+    for prefix in ("dask://", "tcp://"):
+        if t.startswith(prefix) and len(t) > len(prefix):
+            return ExecutorSpec("dask", "tcp://" + t[len(prefix):], workers)
+    raise McsynthError(
+        f'unknown executor "{text}", expected local, inprocess, dask or dask://HOST:PORT')
+
+
+def chunk_ranges(n: int, n_chunks: int | None = None, min_chunk: int = 4096) -> list[tuple[int, int]]:
+    """Split ``range(n)`` into contiguous ``(start, stop)`` chunks.
+
+    Chunks hold at least ``min_chunk`` items (scheduling overhead stays
+    small against the work) unless ``n`` itself is smaller.
+    """
+    if n <= 0:
+        return []
+    if n_chunks is None:
+        n_chunks = max(1, min(4 * (os.cpu_count() or 1), n // max(min_chunk, 1)))
+    n_chunks = max(1, min(n_chunks, n))
+    size, extra = divmod(n, n_chunks)
+    out, start = [], 0
+    for i in range(n_chunks):
+        stop = start + size + (1 if i < extra else 0)
+        out.append((start, stop))
+        start = stop
+    return out
+
+
+def _remaining(deadline: float | None) -> float | None:
+    if deadline is None:
+        return None
+    left = deadline - time.monotonic()
+    if left <= 0:
+        raise TimeoutExpired("time-out while running chunks")
+    return left
+
+
+def map_chunks(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
+               *, timeout: float | None = None, progress: ChunkProgress | None = None,
+               retries: int = 2) -> list[R]:
+    """``[fn(x) for x in items]`` on ``executor``, results in input order.
+
+    ``fn`` must be a module-level (picklable) function for ``local`` and
+    ``dask``.  Raises :class:`TimeoutExpired` when ``timeout`` seconds run
+    out and :class:`ChunkFailed` when a chunk raises.
+    """
+    deadline = None if timeout is None else time.monotonic() + timeout
+    total = len(items)
+    if progress:
+        progress(0, total, "chunks")
+    if executor.kind == "inprocess" or total == 0:
+        out: list[R] = []
+        for i, x in enumerate(items):
+            _remaining(deadline)
+            out.append(fn(x))
+            if progress:
+                progress(i + 1, total, "chunks")
+        return out
+    if executor.kind == "local":
+        return _map_local(fn, items, executor, deadline, progress)
+    return _map_dask(fn, items, executor, deadline, progress, retries)
+
+
+def _map_local(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
+               deadline: float | None, progress: ChunkProgress | None) -> list[R]:
+    workers = executor.workers or os.cpu_count() or 1
+    results: list[Any] = [None] * len(items)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
+    try:
+        index: dict[Future[R], int] = {pool.submit(fn, x): i for i, x in enumerate(items)}
+        pending = set(index)
+        done_count = 0
+        while pending:
+            done, pending = wait(pending, timeout=_remaining(deadline), return_when=FIRST_COMPLETED)
+            if not done:
+                raise TimeoutExpired("time-out while running chunks")
+            for fut in done:
+                i = index[fut]
+                exc = fut.exception()
+                if exc is not None:
+                    raise ChunkFailed(f"chunk {i} failed: {type(exc).__name__}: {exc}")
+                results[i] = fut.result()
+                done_count += 1
+                if progress:
+                    progress(done_count, len(items), "chunks")
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return results
+
+
+def _map_dask(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
+              deadline: float | None, progress: ChunkProgress | None, retries: int) -> list[R]:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise McsynthError(
+            "the dask executor needs dask.distributed: pip install 'dask[distributed]'") from None
+    cluster = None
+    client = None
+    futures: list[Any] = []
+    try:
+        if executor.address is None:
+            cluster = LocalCluster(n_workers=executor.workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(executor.address, timeout=10)
+            except OSError as e:
+                raise McsynthError(f"cannot reach the Dask scheduler at {executor.address}: {e}") from None
+        futures = client.map(fn, list(items), retries=retries, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: list[Any] = [None] * len(items)
+        done_count = 0
+        for fut in as_completed(futures, timeout=_remaining(deadline)):
+            i = index[fut.key]
+            if fut.status == "error":
+                exc = fut.exception()
+                raise ChunkFailed(f"chunk {i} failed: {type(exc).__name__}: {exc}")
+            results[i] = fut.result()
+            done_count += 1
+            if progress:
+                progress(done_count, len(items), "chunks")
+            _remaining(deadline)
+        return results
+    except TimeoutError:
+        raise TimeoutExpired("time-out while running chunks on Dask") from None
+    finally:
+        if client is not None and futures:
+            client.cancel(futures)
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
