@@ -1,0 +1,352 @@
+"""The ``bdd`` engine: the symbolic GR(1) fixpoint on binary decision diagrams.
+
+Follows gr1c and slugs: every variable is bit-blasted (``name.k`` and its
+next copy ``name.k'``, interleaved), unused codes of a domain are excluded
+by a domain constraint, and the winning region is the triple fixpoint of
+Piterman, Pnueli and Sa'ar as written by Bloem, Jobstmann, Piterman,
+Pnueli and Sa'ar, *Synthesis of Reactive(1) Designs*, JCSS 78(3) 2012,
+eq. (3)::
+
+    Z = nu Z. /\\_j mu Y. \\/_i nu X. (Js_j & cpre(Z)) | cpre(Y) | (!Je_i & cpre(X))
+
+with ``cpre(S) = forall x'. rho_e -> exists y'. rho_s & S'``.  The
+intermediate ``Y_j^r`` and ``X_j^{r,i}`` of the last outer iteration are
+kept so that a strategy can be read off (JCSS 2012, Sec. 5): in mode ``j``
+a state in ``Js_j`` moves anywhere in ``Z`` and the mode advances; otherwise
+it moves to a lower rank ``r`` if it can, else stays inside ``X_j^{r,i}``
+for the least ``i``.  The strategy's reachable states are enumerated
+concretely from the BDDs into a :class:`~mcsynth.strategy.mealy.Mealy`.
+
+Backend: ``dd.cudd`` when importable, else the pure-Python ``dd.autoref``.
+This engine is kept for comparison with the explicit default.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+from mcsynth.engines.base import InitSemantics, Progress, Result, Status
+from mcsynth.engines.bitblast import Compiler, Term, VarBits, bits_needed, make_var_bits
+from mcsynth.engines.support import Deadline, available_backends, verified
+from mcsynth.errors import McsynthError
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.spec import Clause, GR1Spec
+from mcsynth.strategy.mealy import Mealy
+
+__all__ = ["BddEngine", "ENGINE", "SymbolicGame", "bdd_backend"]
+
+
+def bdd_backend(prefer: str | None = None) -> Any:
+    """The ``dd`` BDD class: CUDD when importable, else ``dd.autoref``."""
+    order = [prefer] if prefer else ["cudd", "autoref"]
+    for name in order:
+        try:
+            if name == "cudd":
+                import dd.cudd as mod
+            elif name == "autoref":
+                import dd.autoref as mod  # type: ignore[no-redef]
+            else:
+                break
+            return mod.BDD
+        except ImportError:
+            continue
+    have = ", ".join(available_backends()) or "none"
+    raise McsynthError(f'engine "bdd" needs the package dd (dd.cudd or dd.autoref), which is not '
+                       f"installed; the available backends are: {have}")
+
+
+class _BddAlg:
+    """:class:`~mcsynth.engines.bitblast.BoolAlg` on ``dd`` nodes."""
+
+    def __init__(self, bdd: Any) -> None:
+        self.bdd = bdd
+
+    @property
+    def true(self) -> Any:
+        return self.bdd.true
+
+    @property
+    def false(self) -> Any:
+        return self.bdd.false
+
+    def and_(self, xs: Sequence[Any]) -> Any:
+        out = self.bdd.true
+        for x in xs:
+            out = out & x
+        return out
+
+    def or_(self, xs: Sequence[Any]) -> Any:
+        out = self.bdd.false
+        for x in xs:
+            out = out | x
+        return out
+
+    def not_(self, a: Any) -> Any:
+        return ~a
+
+    def iff(self, a: Any, b: Any) -> Any:
+        return ~(a ^ b)
+
+    def ite(self, c: Any, a: Any, b: Any) -> Any:
+        return self.bdd.ite(c, a, b)
+
+
+class SymbolicGame:
+    """A GR(1) spec as BDDs: initial sets, transition relations, goals, cpre."""
+
+    def __init__(self, spec: GR1Spec, backend: str | None = None) -> None:
+        self.spec = spec
+        self.bdd = bdd_backend(backend)()
+        self.inputs = spec.inputs
+        self.outputs = spec.outputs
+        self.vmap = {v.name: v for v in spec.variables}
+        names: list[str] = []
+        self.bit_names: dict[tuple[str, bool], list[str]] = {}
+        for v in spec.variables:
+            w = max(bits_needed(v.domain), 1) if v.domain.is_bool else bits_needed(v.domain)
+            cur = [f"{v.name}.{k}" for k in range(w)]
+            nxt = [f"{v.name}.{k}'" for k in range(w)]
+            self.bit_names[(v.name, False)] = cur
+            self.bit_names[(v.name, True)] = nxt
+            for a, b in zip(cur, nxt):
+                names += [a, b]
+        if names:
+            self.bdd.declare(*names)
+        alg = _BddAlg(self.bdd)
+        self.alg = alg
+        self.vb: dict[tuple[str, bool], VarBits[Any]] = {}
+        env: dict[str, Term] = {}
+        for v in spec.variables:
+            for primed in (False, True):
+                bits = [self.bdd.var(n) for n in self.bit_names[(v.name, primed)]]
+                vb = make_var_bits(alg, v, bits)
+                self.vb[(v.name, primed)] = vb
+                env[v.name + ("'" if primed else "")] = vb.term()
+        comp = Compiler(alg, self.vmap)
+
+        def conj(clauses: tuple[Clause, ...]) -> Any:
+            return alg.and_([comp.formula(c.formula, env) for c in clauses])
+
+        def dom(vs: tuple[Variable, ...], primed: bool) -> Any:
+            return alg.and_([self.vb[(v.name, primed)].domain_ok for v in vs])
+
+        self.dom_x, self.dom_y = dom(self.inputs, False), dom(self.outputs, False)
+        self.dom = self.dom_x & self.dom_y
+        self.dom_xp, self.dom_yp = dom(self.inputs, True), dom(self.outputs, True)
+        self.env_init = conj(spec.env_init) & self.dom_x
+        self.sys_init = conj(spec.sys_init) & self.dom
+        self.rho_e = conj(spec.env_safety) & self.dom_xp & self.dom
+        self.rho_s = conj(spec.sys_safety) & self.dom_yp & self.dom
+        self.je = [comp.formula(c.formula, env) & self.dom for c in spec.env_justice] or [self.dom]
+        self.js = [comp.formula(c.formula, env) & self.dom for c in spec.sys_justice] or [self.dom]
+        self.xp = [n for v in self.inputs for n in self.bit_names[(v.name, True)]]
+        self.yp = [n for v in self.outputs for n in self.bit_names[(v.name, True)]]
+        self.x = [n for v in self.inputs for n in self.bit_names[(v.name, False)]]
+        self.y = [n for v in self.outputs for n in self.bit_names[(v.name, False)]]
+        self.to_next = {n: n + "'" for n in self.x + self.y}
+        self.to_cur = {n + "'": n for n in self.x + self.y}
+
+    def prime(self, u: Any) -> Any:
+        return self.bdd.let(self.to_next, u) if self.to_next else u
+
+    def unprime(self, u: Any) -> Any:
+        return self.bdd.let(self.to_cur, u) if self.to_cur else u
+
+    def cpre(self, z: Any) -> Any:
+        """States from which, for every env move, some sys answer lands in ``z``."""
+        sys_ok = self.bdd.exist(self.yp, self.rho_s & self.prime(z)) if self.yp else \
+            self.rho_s & self.prime(z)
+        bad_env = self.rho_e & ~sys_ok
+        stuck = self.bdd.exist(self.xp, bad_env) if self.xp else bad_env
+        return self.dom & ~stuck
+
+    # -- concrete states <-> bits
+    def cube(self, vs: tuple[Variable, ...], codes: Sequence[int], primed: bool) -> dict[str, bool]:
+        out: dict[str, bool] = {}
+        for v, c in zip(vs, codes):
+            off = int(c) - v.domain.lo
+            for k, n in enumerate(self.bit_names[(v.name, primed)]):
+                out[n] = bool((off >> k) & 1)
+        return out
+
+    def decode(self, vs: tuple[Variable, ...], model: dict[str, bool], primed: bool) -> tuple[int, ...]:
+        codes = []
+        for v in vs:
+            off = 0
+            for k, n in enumerate(self.bit_names[(v.name, primed)]):
+                if model.get(n, False):
+                    off |= 1 << k
+            codes.append(v.domain.lo + off)
+        return tuple(codes)
+
+    def restrict(self, u: Any, assignment: dict[str, bool]) -> Any:
+        return self.bdd.let(assignment, u) if assignment else u
+
+
+def solve_gr1(g: SymbolicGame, deadline: Deadline,
+              progress: Progress | None = None) -> tuple[Any, list[list[Any]], list[list[list[Any]]]]:
+    """``Z``, ``Y[j][r]`` and ``X[j][r][i]`` of JCSS 2012 eq. (3), last outer iteration."""
+    z = g.dom
+    it = 0
+    while True:
+        it += 1
+        z_old = z
+        ys: list[list[Any]] = []
+        xs: list[list[list[Any]]] = []
+        for j, js in enumerate(g.js):
+            start_goal = js & g.cpre(z)
+            y = g.bdd.false
+            ylist: list[Any] = []
+            xlist: list[list[Any]] = []
+            while True:
+                deadline.check()
+                start = start_goal | g.cpre(y)
+                y_new = g.bdd.false
+                xr: list[Any] = []
+                for je in g.je:
+                    x = z
+                    while True:
+                        x_new = start | (~je & g.cpre(x))
+                        if x_new == x:
+                            break
+                        x = x_new
+                    xr.append(x)
+                    y_new = y_new | x
+                if y_new == y:
+                    break
+                y = y_new
+                ylist.append(y)
+                xlist.append(xr)
+            ys.append(ylist)
+            xs.append(xlist)
+            z = y
+        if progress is not None:
+            progress(it, None, "bdd fixpoint iterations")
+        if z == z_old:
+            return z, ys, xs
+
+
+def _initial_states(g: SymbolicGame, z: Any, init: InitSemantics
+                    ) -> tuple[bool, list[tuple[int, ...]], str]:
+    """Realizability under ``init`` and the initial full states the strategy starts from."""
+    bdd = g.bdd
+    ins, outs = g.inputs, g.outputs
+    if init is InitSemantics.ONE_SIDE_INIT and g.spec.env_init and g.spec.sys_init:
+        raise McsynthError("ONE_SIDE_INIT needs env_init or sys_init to be empty; "
+                           "both are given")
+    if init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+        good = g.sys_init & z
+        good_x = bdd.exist(g.y, good) if g.y else good
+        bad = g.env_init & ~good_x
+        if bad != bdd.false:
+            return False, [], "some initial input valuation has no winning initial output"
+        states = []
+        for m in bdd.pick_iter(g.env_init, care_vars=g.x):
+            xs = g.decode(ins, m, False)
+            choice = g.restrict(good, g.cube(ins, xs, False))
+            pick = bdd.pick(choice, care_vars=g.y) if g.y else {}
+            states.append(xs + g.decode(outs, pick, False))
+        return True, states, ""
+    both = g.env_init & g.sys_init
+    if (both & ~z) != bdd.false:
+        return False, [], "some initial state is not winning"
+    states = [g.decode(ins, m, False) + g.decode(outs, m, False)
+              for m in bdd.pick_iter(both, care_vars=g.x + g.y)]
+    return True, states, ""
+
+
+def extract(g: SymbolicGame, z: Any, ys: list[list[Any]], xs: list[list[list[Any]]],
+            starts: list[tuple[int, ...]], deadline: Deadline) -> Mealy:
+    """Enumerate the reachable part of the JCSS 2012 Sec. 5 strategy into a Mealy machine."""
+    bdd = g.bdd
+    ins, outs = g.inputs, g.outputs
+    k = len(ins)
+    n_goals = len(g.js)
+    ids: dict[tuple[tuple[int, ...], int], int] = {}
+    states: list[tuple[int, ...]] = []
+    modes: list[int] = []
+    succ: list[list[int]] = []
+    ranks: list[int] = []
+
+    def node(s: tuple[int, ...], j: int) -> int:
+        key = (s, j)
+        i = ids.get(key)
+        if i is None:
+            i = ids[key] = len(states)
+            states.append(s)
+            modes.append(j)
+            succ.append([])
+            ranks.append(-1)
+            todo.append(i)
+        return i
+
+    todo: list[int] = []
+    initial = [node(s, 0) for s in starts]
+    zp = g.prime(z)
+    while todo:
+        deadline.check()
+        i = todo.pop()
+        s, j = states[i], modes[i]
+        cube = g.cube(ins, s[:k], False) | g.cube(outs, s[k:], False)
+        if g.restrict(g.js[j], cube) == bdd.true:
+            targets = [zp]
+            nxt = (j + 1) % n_goals
+        else:
+            r = next(r for r, y in enumerate(ys[j]) if g.restrict(y, cube) == bdd.true)
+            ranks[i] = r
+            xi = next(x for x in xs[j][r] if g.restrict(x, cube) == bdd.true)
+            targets = ([g.prime(ys[j][r - 1])] if r > 0 else []) + [g.prime(xi)]
+            nxt = j
+        env_moves = g.restrict(g.rho_e, cube)
+        sys_here = g.restrict(g.rho_s, cube)
+        for m in bdd.pick_iter(env_moves, care_vars=g.xp):
+            xnext = g.decode(ins, m, True)
+            mx = g.cube(ins, xnext, True)
+            answers = g.restrict(sys_here, mx)
+            for t in targets:
+                choice = answers & g.restrict(t, mx)
+                if choice != bdd.false:
+                    pick = bdd.pick(choice, care_vars=g.yp) if g.yp else {}
+                    succ[i].append(node(xnext + g.decode(outs, pick, True), nxt))
+                    break
+            else:
+                raise McsynthError("internal error: bdd strategy has no move from a winning state")
+    return Mealy.from_lists(ins, outs, [list(s) for s in states], modes, initial, succ, ranks,
+                            meta={"engine": "bdd"})
+
+
+class BddEngine:
+    """Symbolic GR(1) synthesis with ``dd`` (see module docstring)."""
+
+    name = "bdd"
+
+    def __init__(self, backend: str | None = None) -> None:
+        self.backend = backend
+
+    def synthesize(self, spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+                   strategy: bool = True, timeout: float | None = None,
+                   progress: Progress | None = None) -> Result:
+        t0 = time.perf_counter()
+        deadline = Deadline(timeout, "bdd synthesis")
+        g = SymbolicGame(spec, self.backend)
+        z, ys, xs = solve_gr1(g, deadline, progress)
+        ok, starts, why = _initial_states(g, z, init)
+        stats: dict[str, Any] = {
+            "backend": type(g.bdd).__module__,
+            "bdd_nodes": len(g.bdd),
+            "winning_states": int(g.bdd.count(z, nvars=len(g.x) + len(g.y))) if g.x or g.y else
+            int(z == g.bdd.true),
+        }
+        if not ok:
+            stats["seconds"] = time.perf_counter() - t0
+            return Result(Status.UNREALIZABLE, self.name, stats=stats, reason=why)
+        mealy = None
+        if strategy:
+            mealy = verified(extract(g, z, ys, xs, starts, deadline), spec, init, self.name)
+            stats["strategy_states"] = mealy.n_nodes
+        stats["seconds"] = time.perf_counter() - t0
+        return Result(Status.REALIZABLE, self.name, strategy=mealy, stats=stats)
+
+
+ENGINE = BddEngine()
