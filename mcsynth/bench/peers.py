@@ -1,0 +1,190 @@
+"""Peer GR(1) tools installable from PyPI, run beside mcsynth for comparison.
+
+Each peer lives in its own virtual environment (created on first use under
+a cache folder) and runs as a separate process per spec with a time-out,
+so that its crash, memory use or time-out cannot disturb the measurement
+of mcsynth's engines.  Peers:
+
+* ``omega`` (BDDs through ``dd``; Filippidis et al.), fed a JSON game whose
+  formulas are printed in omega's TLA+ syntax by :func:`to_omega`;
+* ``gr1py`` (enumerative, pure Python; Livingston), fed gr1c ``.spc`` text.
+
+A verdict that disagrees with mcsynth's is reported by the caller as a
+failure of the run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mcsynth.errors import McsynthError
+from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.spec import Clause, GR1Spec
+
+__all__ = ["PEERS", "PeerResult", "peer_python", "run_peer", "to_omega"]
+
+PEERS: dict[str, list[str]] = {
+    "omega": ["omega==0.4.0", "dd>=0.6"],
+    "gr1py": ["gr1py==0.3.1"],
+}
+
+_SCRIPTS = Path(__file__).resolve().parent / "peer_scripts"
+
+
+@dataclass(frozen=True)
+class PeerResult:
+    """One peer run: ``verdict`` is realizable / unrealizable / timeout / error."""
+
+    peer: str
+    verdict: str
+    seconds: float
+    detail: str = ""
+
+
+def _cache_dir() -> Path:
+    base = os.environ.get("MCSYNTH_PEER_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "mcsynth", "peers")
+    return Path(base)
+
+
+def peer_python(peer: str) -> Path:
+    """The interpreter of ``peer``'s virtual environment, created if missing."""
+    if peer not in PEERS:
+        raise McsynthError(f'unknown peer "{peer}", the peers are: {", ".join(PEERS)}')
+    venv = _cache_dir() / peer
+    py = venv / "bin" / "python"
+    marker = venv / ".installed"
+    if marker.exists() and py.exists():
+        return py
+    venv.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True,
+                       capture_output=True, text=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check",
+                        *PEERS[peer]], check=True, capture_output=True, text=True, timeout=900)
+    except (subprocess.CalledProcessError, subprocess.TimeoutExpired) as e:
+        out = getattr(e, "stderr", "") or ""
+        raise McsynthError(f"could not install peer {peer}: {out.strip()[-300:]}") from None
+    marker.write_text("ok\n")
+    return py
+
+
+def _tla(f: Formula, variables: dict[str, Variable], enum_dom: Any = None) -> str:
+    """``f`` in omega's TLA+ syntax (enums as their integer codes)."""
+    if isinstance(f, Const):
+        v = f.value
+        if isinstance(v, bool):
+            return "TRUE" if v else "FALSE"
+        if isinstance(v, str):
+            return str(enum_dom.values.index(v)) if enum_dom is not None else "0"
+        return str(v) if v >= 0 else f"({v})"
+    if isinstance(f, Name):
+        return f.name + ("'" if f.primed else "")
+    op, args = f.op, f.args
+    if op in ("=", "!="):
+        dom = None
+        for a in args:
+            if isinstance(a, Name) and variables[a.name].domain.is_enum:
+                dom = variables[a.name].domain
+        l, r = (_tla(a, variables, dom) for a in args)
+        return f"({l} {'=' if op == '=' else '#'} {r})"
+    s = [_tla(a, variables) for a in args]
+    if op == "!":
+        return f"(~ {s[0]})"
+    if op in ("&", "|"):
+        return "(" + (r" /\ " if op == "&" else r" \/ ").join(s) + ")"
+    if op == "->":
+        return f"({s[0]} => {s[1]})"
+    if op == "<->":
+        return f"({s[0]} <=> {s[1]})"
+    if op == "^":
+        return f"(~ ({s[0]} <=> {s[1]}))"
+    if op in ("<", "<=", ">", ">=", "+", "-", "*", "/", "%"):
+        return f"({s[0]} {op} {s[1]})"
+    if op == "neg":
+        return f"(0 - {s[0]})"
+    if op == "ite":
+        return f"(({s[0]} => {s[1]}) /\\ (~ {s[0]} => {s[2]}))"
+    raise McsynthError(f"omega export: unsupported operator {op}")
+
+
+def _conj_tla(clauses: tuple[Clause, ...], variables: dict[str, Variable]) -> str:
+    if not clauses:
+        return "TRUE"
+    return r" /\ ".join(_tla(c.formula, variables) for c in clauses)
+
+
+def to_omega(spec: GR1Spec) -> dict[str, Any]:
+    """The JSON game that ``peer_scripts/omega_run.py`` reads."""
+    variables = {v.name: v for v in spec.variables}
+    decl: dict[str, Any] = {}
+    for v in spec.variables:
+        d = v.domain
+        decl[v.name] = "bool" if d.is_bool else [d.lo, d.hi]
+    # omega's actions must keep integers in range themselves
+    env_ranges = [c for v in spec.inputs if not v.domain.is_bool
+                  for c in (f"({v.name}' >= {v.domain.lo})", f"({v.name}' <= {v.domain.hi})")]
+    sys_ranges = [c for v in spec.outputs if not v.domain.is_bool
+                  for c in (f"({v.name}' >= {v.domain.lo})", f"({v.name}' <= {v.domain.hi})")]
+    env_action = r" /\ ".join([_conj_tla(spec.env_safety, variables)] + env_ranges)
+    sys_action = r" /\ ".join([_conj_tla(spec.sys_safety, variables)] + sys_ranges)
+    env_init_r = [f"({v.name} >= {v.domain.lo}) /\\ ({v.name} <= {v.domain.hi})"
+                  for v in spec.inputs if not v.domain.is_bool]
+    sys_init_r = [f"({v.name} >= {v.domain.lo}) /\\ ({v.name} <= {v.domain.hi})"
+                  for v in spec.outputs if not v.domain.is_bool]
+    return {
+        "vars": decl,
+        "env": [v.name for v in spec.inputs],
+        "sys": [v.name for v in spec.outputs],
+        "env_init": r" /\ ".join([_conj_tla(spec.env_init, variables)] + env_init_r),
+        "sys_init": r" /\ ".join([_conj_tla(spec.sys_init, variables)] + sys_init_r),
+        "env_action": env_action,
+        "sys_action": sys_action,
+        "env_justice": [_tla(c.formula, variables) for c in spec.env_justice],
+        "sys_justice": [_tla(c.formula, variables) for c in spec.sys_justice],
+    }
+
+
+def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0) -> PeerResult:
+    """Run ``peer`` on ``spec`` in its own process; never raises for the peer's failures."""
+    py = peer_python(peer)
+    with tempfile.TemporaryDirectory(prefix=f"mcsynth-{peer}-") as tmp:
+        if peer == "omega":
+            path = Path(tmp) / "game.json"
+            path.write_text(json.dumps(to_omega(spec)), encoding="utf-8")
+            cmd = [str(py), str(_SCRIPTS / "omega_run.py"), str(path)]
+        else:
+            from mcsynth.formats import gr1c  # the exporter of the formats module
+            path = Path(tmp) / "spec.spc"
+            path.write_text(gr1c.dumps(spec), encoding="utf-8")  # type: ignore[attr-defined]
+            cmd = [str(py.parent / "gr1py"), "-r", str(path)]
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return PeerResult(peer, "timeout", time.perf_counter() - t0)
+        dt = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return PeerResult(peer, "error", dt, (proc.stderr or proc.stdout).strip()[-400:])
+    out = proc.stdout.strip()
+    if peer == "omega":
+        try:
+            data = json.loads(out.splitlines()[-1])
+        except (ValueError, IndexError):
+            return PeerResult(peer, "error", dt, out[-400:])
+        verdict = "realizable" if data["realizable"] else "unrealizable"
+        return PeerResult(peer, verdict, dt, f"solve {data['solve_seconds']:.3f}s")
+    if "Not realizable" in out:
+        return PeerResult(peer, "unrealizable", dt)
+    if "Realizable" in out:
+        return PeerResult(peer, "realizable", dt)
+    return PeerResult(peer, "error", dt, out[-400:])
