@@ -1,0 +1,300 @@
+"""Helpers shared by the format readers and writers of :mod:`mcsynth.formats`.
+
+* a small regex tokenizer that keeps 1-based line/column positions, so every
+  error and every clause gets a :class:`~mcsynth.errors.Loc` with its source line;
+* ``#@mcsynth`` pragmas: structured comments that peers ignore and mcsynth
+  reads back, recording what a peer format cannot say (enum values, integer
+  offsets, the contract name) so that a round trip gives an equal spec;
+* truth-table expansion of an atom that a target format cannot write
+  (``x' = x + 1`` for gr1c, enum and arithmetic for bit-level formats) into
+  an equivalent propositional formula over elementary ``v = k`` / ``v <= k``
+  atoms, by Shannon decomposition of its table (evaluated with numpy);
+* atomic file writing (temp file + rename).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from mcsynth.errors import Loc, SpecError
+from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, disj, walk
+from mcsynth.logic.domains import Domain, Variable
+from mcsynth.logic.evaluate import compile_formula, key
+
+__all__ = [
+    "Token", "tokenize", "TokenStream", "Pragmas", "parse_pragma", "pragma_lines",
+    "expand_atom", "value_set", "atomic_write", "free_names", "MAX_TABLE",
+]
+
+# largest truth table an atom may expand into (cells)
+MAX_TABLE = 1 << 20
+
+
+@dataclass(frozen=True)
+class Token:
+    kind: str
+    text: str
+    loc: Loc
+
+
+def tokenize(text: str, filename: str, spec: Sequence[tuple[str, str]],
+             skip: Iterable[str] = ("ws", "comment"),
+             line_offset: int = 0, col_offset: int = 0, flags: int = 0) -> list[Token]:
+    """Split ``text`` with the ``(kind, regex)`` pairs of ``spec`` (first match wins).
+
+    A character no pattern matches is a :class:`SpecError` at its position.
+    """
+    lines = text.splitlines()
+    rx = re.compile("|".join(f"(?P<{k}>{p})" for k, p in spec), flags)
+    skip_set = set(skip)
+    out: list[Token] = []
+    pos, line, line_start = 0, 1, 0
+    while pos < len(text):
+        m = rx.match(text, pos)
+        col = pos - line_start + 1
+        src = lines[line - 1] if line - 1 < len(lines) else ""
+        here = Loc(filename, line + line_offset, col + (col_offset if line == 1 else 0), src)
+        if m is None or m.end() == pos:
+            raise SpecError(f"unexpected character {text[pos]!r}", here)
+        kind = m.lastgroup or ""
+        tok = m.group()
+        if kind not in skip_set:
+            out.append(Token(kind, tok, here))
+        nl = tok.count("\n")
+        if nl:
+            line += nl
+            line_start = pos + tok.rindex("\n") + 1
+        pos = m.end()
+    return out
+
+
+class TokenStream:
+    """A cursor over tokens with ``peek``/``take``/``expect`` and EOF handling."""
+
+    def __init__(self, tokens: list[Token], eof_loc: Loc) -> None:
+        self.toks = tokens
+        self.i = 0
+        self.eof = Token("eof", "", eof_loc)
+
+    def peek(self, k: int = 0) -> Token:
+        j = self.i + k
+        return self.toks[j] if j < len(self.toks) else self.eof
+
+    def take(self) -> Token:
+        t = self.peek()
+        if self.i < len(self.toks):
+            self.i += 1
+        return t
+
+    def at(self, *texts: str) -> bool:
+        t = self.peek()
+        return t.kind != "eof" and t.text in texts
+
+    def expect(self, text: str, what: str | None = None) -> Token:
+        t = self.peek()
+        if t.kind == "eof" or t.text != text:
+            found = "end of input" if t.kind == "eof" else f'"{t.text}"'
+            raise SpecError(f'expected {what or repr(text)}, found {found}', t.loc)
+        return self.take()
+
+    def done(self) -> bool:
+        return self.i >= len(self.toks)
+
+
+# ---------------------------------------------------------------- pragmas
+
+@dataclass
+class Pragmas:
+    """What ``#@mcsynth`` comments recorded: contract name, enum values, int ranges."""
+
+    contract: str | None = None
+    enums: dict[str, tuple[str, ...]] | None = None
+    ints: dict[str, tuple[int, int]] | None = None
+
+    def domain_for(self, name: str) -> Domain | None:
+        if self.enums and name in self.enums:
+            return Domain.enum(self.enums[name])
+        if self.ints and name in self.ints:
+            return Domain.int_range(*self.ints[name])
+        return None
+
+
+_PRAGMA = re.compile(r"#@mcsynth\s+(.*)$")
+
+
+def parse_pragma(comment: str, prag: Pragmas, loc: Loc) -> None:
+    """Apply one comment to ``prag`` if it is an ``#@mcsynth`` pragma."""
+    m = _PRAGMA.match(comment.strip())
+    if not m:
+        return
+    words = m.group(1).split()
+    try:
+        if words[0] == "contract" and len(words) == 2:
+            prag.contract = words[1]
+            return
+        if words[0] == "var" and len(words) >= 3:
+            name, kind = words[1], words[2]
+            if kind == "enum" and len(words) >= 4:
+                prag.enums = prag.enums or {}
+                prag.enums[name] = tuple(words[3:])
+                return
+            if kind == "int" and len(words) == 5:
+                lo, hi = int(words[3]), int(words[4])
+                if lo > hi:
+                    raise ValueError
+                prag.ints = prag.ints or {}
+                prag.ints[name] = (lo, hi)
+                return
+    except (ValueError, IndexError):
+        pass
+    raise SpecError("malformed #@mcsynth pragma (expected `contract NAME`, "
+                    "`var NAME enum V...` or `var NAME int LO HI`)", loc)
+
+
+def pragma_lines(contract_name: str | None, variables: Sequence[Variable],
+                 needs_offset: Callable[[Variable], bool]) -> list[str]:
+    """The pragma comments that let mcsynth read back what the peer format loses."""
+    out = []
+    if contract_name:
+        out.append(f"#@mcsynth contract {contract_name}")
+    for v in variables:
+        if v.domain.is_enum:
+            out.append(f"#@mcsynth var {v.name} enum {' '.join(v.domain.values)}")
+        elif v.domain.is_int and needs_offset(v):
+            out.append(f"#@mcsynth var {v.name} int {v.domain.lo} {v.domain.hi}")
+    return out
+
+
+# ---------------------------------------------------------------- expansion
+
+def free_names(f: Formula) -> list[tuple[str, bool]]:
+    """``(name, primed)`` pairs of ``f`` in first-occurrence order (enum literals excluded)."""
+    seen: dict[tuple[str, bool], None] = {}
+    for n in walk(f):
+        if isinstance(n, Name):
+            seen.setdefault((n.name, n.primed), None)
+    return list(seen)
+
+
+def value_set(var: Variable, primed: bool, codes: Sequence[int]) -> Formula:
+    """``var`` (or ``var'``) takes one of the encoded values ``codes``.
+
+    Booleans become literals; integers become runs (``v = k``, ``v <= b``,
+    ``v >= a``, ``v >= a & v <= b``); enums become ``v = value`` disjunctions.
+    """
+    d = var.domain
+    cs = sorted(set(int(c) for c in codes))
+    name = Name(var.name, primed)
+    if len(cs) == d.size:
+        return TRUE
+    if not cs:
+        return FALSE
+    if d.is_bool:
+        return name if cs == [1] else Op("!", (name,))
+    if d.is_enum:
+        return disj([Op("=", (name, Const(d.values[c]))) for c in cs])
+    runs: list[tuple[int, int]] = []
+    for c in cs:
+        if runs and runs[-1][1] == c - 1:
+            runs[-1] = (runs[-1][0], c)
+        else:
+            runs.append((c, c))
+    parts: list[Formula] = []
+    for a, b in runs:
+        if a == b:
+            parts.append(Op("=", (name, Const(a))))
+        elif a == d.lo:
+            parts.append(Op("<=", (name, Const(b))))
+        elif b == d.hi:
+            parts.append(Op(">=", (name, Const(a))))
+        else:
+            parts.append(Op("&", (Op(">=", (name, Const(a))), Op("<=", (name, Const(b))))))
+    return disj(parts)
+
+
+def expand_atom(f: Formula, vars_: dict[str, Variable], what: str = "this format",
+                loc: Loc | None = None) -> Formula:
+    """An equivalent formula over elementary atoms of the variables ``f`` reads.
+
+    The truth table of ``f`` over the domains of its variables is evaluated
+    at once (numpy), then decomposed variable by variable (Shannon), merging
+    values with the same cofactor, so ``x' = x + 1`` becomes
+    ``(x = 0 & x' = 1) | (x = 1 & x' = 2) | ...``.
+    """
+    fn = free_names(f)
+    doms = [vars_[n].domain for n, _ in fn]
+    cells = 1
+    for d in doms:
+        cells *= d.size
+    if cells > MAX_TABLE:
+        raise SpecError(f"cannot write {_show(f)} in {what}: expanding it over the "
+                        f"domains of its variables needs {cells} cases", loc or f.loc)
+    if not fn:
+        val = bool(compile_formula(f, vars_)({}))
+        return TRUE if val else FALSE
+    grids = np.indices(tuple(d.size for d in doms), dtype=np.int64)
+    assignment = {key(n, p): grids[i] + doms[i].lo for i, (n, p) in enumerate(fn)}
+    table = np.broadcast_to(np.asarray(compile_formula(f, vars_)(assignment), dtype=bool),
+                            grids.shape[1:])
+    return _decompose(table, fn, [vars_[n] for n, _ in fn], 0)
+
+
+def _decompose(table: np.ndarray, fn: list[tuple[str, bool]], vs: list[Variable],
+               i: int) -> Formula:
+    if table.all():
+        return TRUE
+    if not table.any():
+        return FALSE
+    groups: dict[bytes, list[int]] = {}
+    subs: dict[bytes, np.ndarray] = {}
+    for j in range(table.shape[0]):
+        sub = table[j]
+        k = np.ascontiguousarray(sub).tobytes()
+        groups.setdefault(k, []).append(j)
+        subs[k] = sub
+    parts: list[Formula] = []
+    v, primed = vs[i], fn[i][1]
+    for k, js in groups.items():
+        sub = subs[k]
+        if not sub.any():
+            continue
+        inner = _decompose(sub, fn, vs, i + 1) if sub.ndim else TRUE
+        member = value_set(v, primed, [j + v.domain.lo for j in js])
+        parts.append(conj([member, inner]))
+    return disj(parts)
+
+
+def _show(f: Formula) -> str:
+    if isinstance(f, Const):
+        return str(f.value)
+    if isinstance(f, Name):
+        return f.name + ("'" if f.primed else "")
+    if len(f.args) == 1:
+        return f"{f.op}({_show(f.args[0])})"
+    return "(" + f" {f.op} ".join(_show(a) for a in f.args) + ")"
+
+
+# ---------------------------------------------------------------- files
+
+def atomic_write(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temp file in the same folder and a rename."""
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise

@@ -1,0 +1,481 @@
+"""gr1c ``.spc`` files: reader and writer.
+
+The language is gr1c's (tulip-control/gr1c, ``doc/spc_format.md`` and its
+Bison grammar): sections ``ENV:`` / ``SYS:`` (declarations, ``name`` Boolean
+or ``name [0,n]``), ``ENVINIT:`` / ``SYSINIT:`` (one propositional formula),
+``ENVTRANS:`` / ``SYSTRANS:`` (a conjunction of ``[]`` formulas, primes
+allowed), ``ENVGOAL:`` / ``SYSGOAL:`` (a conjunction of ``[]<>`` formulas),
+each ended by ``;``; ``#`` comments.  Atoms are ``True``, ``False``, a
+variable, or ``VAR op NUMBER``.  As in gr1c, ``&`` and ``|`` have the *same*
+precedence and associate to the left (``a | b & c`` is ``(a | b) & c``);
+``->`` binds tighter than ``<->``, both left-associative.
+
+Reading checks what gr1c checks (duplicate names, names, at least one
+variable, lower bound 0, duplicate INIT sections, ``[]`` around transition
+conjuncts) and reports it at file:line:col; ``<>`` goals are gr1c's
+reachability games (``gr1c rg``), refused as not GR(1).  Each ``[]`` /
+``[]<>`` conjunct and each top-level conjunct of an INIT becomes its own
+clause (a parenthesized group stays one clause).
+
+Writing is exact where gr1c can say it.  What it cannot is recorded in
+``#@mcsynth`` comments (which gr1c ignores) or rewritten equivalently:
+
+* an integer ``lo..hi`` with ``lo != 0`` is declared ``[0,hi-lo]`` and its
+  literals shifted; an enum of n values is declared ``[0,n-1]`` (literal =
+  index); a ``#@mcsynth var`` pragma records the true domain, so reading the
+  file back gives the original spec (negative ranges work the same way);
+* an atom gr1c has no syntax for (``x' = x + 1``, ``x < y``, ``a ^ b``,
+  comparisons of two Booleans) is written as an equivalent formula over
+  ``VAR op NUMBER`` atoms (truth-table expansion), so such specs round-trip
+  to an *equivalent*, not an identical, spec.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Callable
+
+from mcsynth.errors import Loc, SpecError
+from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
+from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.logic.spec import Contract, GR1Spec, Module
+from mcsynth.logic.typecheck import RawClause, build_contract
+
+from mcsynth.formats._common import (
+    Pragmas, Token, TokenStream, expand_atom, parse_pragma, pragma_lines, tokenize, value_set,
+)
+
+__all__ = ["parse_gr1c", "read_gr1c", "write_gr1c", "GR1C_NAME"]
+
+GR1C_NAME = re.compile(r"[a-zA-Z][a-zA-Z0-9_.]*\Z")
+
+_SECTIONS = ("ENVINIT", "ENVTRANS", "ENVGOAL", "SYSINIT", "SYSTRANS", "SYSGOAL", "ENV", "SYS")
+_TOKENS = [
+    ("section", r"^(?:" + "|".join(_SECTIONS) + r"):"),
+    ("comment", r"#[^\n]*"),
+    ("ws", r"[ \t\r\n]+"),
+    ("op", r"\[\]<>|\[\]|<->|->|<>|<=|>=|!="),
+    ("num", r"[0-9]+(?:\.[0-9]+)?"),
+    ("ident", r"[a-zA-Z][a-zA-Z0-9_.]*"),
+    ("char", r"[()&|!=';,<>\[\]]"),
+]
+
+
+def read_gr1c(path: str | Path) -> Module:
+    """Read a gr1c ``.spc`` file into a one-contract :class:`Module`."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise SpecError(f"{p}: not a UTF-8 text file ({e.reason})") from None
+    return parse_gr1c(text, str(p))
+
+
+def _contract_name(filename: str) -> str:
+    stem = Path(filename).stem if filename and not filename.startswith("<") else "spec"
+    name = re.sub(r"[^A-Za-z0-9_]", "_", stem) or "spec"
+    return name if not name[0].isdigit() else "c_" + name
+
+
+class _Parser:
+    def __init__(self, text: str, filename: str) -> None:
+        self.filename = filename
+        self.lines = text.splitlines()
+        toks = tokenize(text, filename, _TOKENS, skip=("ws",), flags=re.M)
+        self.prag = Pragmas()
+        kept: list[Token] = []
+        for t in toks:
+            if t.kind == "comment":
+                parse_pragma(t.text, self.prag, t.loc)
+            else:
+                kept.append(t)
+        last = len(self.lines)
+        self.ts = TokenStream(kept, Loc(filename, max(last, 1), len(self.lines[-1]) + 1
+                                        if self.lines else 1,
+                                        self.lines[-1] if self.lines else ""))
+
+    # ------------------------------------------------------------ sections
+    def parse(self) -> Module:
+        ts = self.ts
+        decls: list[tuple[str, Token, tuple[int, int] | None]] = []  # owner, name token, range
+        raw: list[tuple[str, str, Formula, Loc]] = []   # side, kind, formula, loc
+        seen_init: dict[str, Token] = {}
+        while not ts.done():
+            t = ts.take()
+            if t.kind != "section":
+                raise SpecError(f'expected a section (ENV:, SYS:, ENVINIT:, ENVTRANS:, ENVGOAL:, '
+                                f'SYSINIT:, SYSTRANS:, SYSGOAL:) at the start of a line, found '
+                                f'"{t.text}"', t.loc)
+            sec = t.text[:-1]
+            side = "assume" if sec.startswith("ENV") else "guarantee"
+            if sec in ("ENV", "SYS"):
+                decls.extend(self._decls("env" if sec == "ENV" else "sys"))
+            elif sec.endswith("INIT"):
+                if sec in seen_init:
+                    raise SpecError(f"duplicate {sec} section (the first is at line "
+                                    f"{seen_init[sec].loc.line})", t.loc)
+                seen_init[sec] = t
+                if ts.at(";"):
+                    ts.take()
+                    continue
+                start = ts.peek().loc
+                f, parts = self._top(())
+                self._end(sec)
+                for part in (parts if parts is not None else [f]):
+                    raw.append((side, "init", part, part.loc or start))
+            elif sec.endswith("TRANS"):
+                self._conjuncts(sec, "[]", side, "safety", raw)
+            else:
+                self._conjuncts(sec, "[]<>", side, "justice", raw)
+        return self._build(decls, raw)
+
+    def _end(self, sec: str) -> None:
+        t = self.ts.peek()
+        if t.kind == "section":
+            raise SpecError(f'missing ";" at the end of the {sec} section', t.loc)
+        self.ts.expect(";", f'"&" or ";" ending the {sec} section')
+
+    def _decls(self, owner: str) -> list[tuple[str, Token, tuple[int, int] | None]]:
+        ts = self.ts
+        out: list[tuple[str, Token, tuple[int, int] | None]] = []
+        while not ts.at(";"):
+            t = ts.take()
+            if t.kind == "eof":
+                raise SpecError('missing ";" after the variable declarations', t.loc)
+            if t.kind == "section":
+                raise SpecError('missing ";" after the variable declarations', t.loc)
+            if t.kind != "ident":
+                raise SpecError(f'invalid variable name "{t.text}" (gr1c names are a letter '
+                                f'followed by letters, digits, "_" or ".")', t.loc)
+            rng: tuple[int, int] | None = None
+            if ts.at("["):
+                br = ts.peek()
+                glued = br.loc.line == t.loc.line and br.loc.col == t.loc.col + len(t.text)
+                rng = self._range(t, glued)
+            out.append((owner, t, rng))
+        ts.take()
+        return out
+
+    def _range(self, name: Token, glued: bool) -> tuple[int, int]:
+        ts = self.ts
+        open_ = ts.take()
+        nums: list[Token] = []
+        try:
+            nums.append(self._num(ts.take()))
+            ts.expect(",", '"," between the bounds')
+            nums.append(self._num(ts.take()))
+            ts.expect("]", '"]" closing the range')
+        except SpecError as e:
+            if glued:
+                raise SpecError(f'invalid variable name "{name.text}{open_.text}" (gr1c names '
+                                f'are a letter followed by letters, digits, "_" or ".")',
+                                name.loc) from None
+            raise e
+        lo, hi = int(nums[0].text), int(nums[1].text)
+        if lo != 0:
+            raise SpecError(f"lower bound of {name.text} must be 0 in gr1c, got [{lo},{hi}] "
+                            f"(write [0,{hi - lo}] and shift the values)", nums[0].loc)
+        return lo, hi
+
+    def _num(self, t: Token) -> Token:
+        if t.kind != "num":
+            found = "end of input" if t.kind == "eof" else f'"{t.text}"'
+            raise SpecError(f"expected a non-negative integer, found {found}", t.loc)
+        if "." in t.text:
+            raise SpecError(f"expected an integer, found {t.text}", t.loc)
+        return t
+
+    def _conjuncts(self, sec: str, wrapper: str, side: str, kind: str,
+                   raw: list[tuple[str, str, Formula, Loc]]) -> None:
+        ts = self.ts
+        if ts.at(";"):
+            ts.take()
+            return
+        while True:
+            t = ts.peek()
+            if t.text == "<>" or (wrapper == "[]<>" and t.text == "[]" and ts.peek(1).text == "<>"):
+                raise SpecError(
+                    f"{sec} uses <> (eventually): this is a reachability game for gr1c's `rg` "
+                    f"tool, not a GR(1) specification; write []<> for a GR(1) goal", t.loc)
+            if t.kind == "section":
+                raise SpecError(f'missing ";" at the end of the {sec} section', t.loc)
+            if t.text != wrapper:
+                shape = "[](...)" if wrapper == "[]" else "[]<>(...)"
+                found = "end of input" if t.kind == "eof" else f'"{t.text}"'
+                raise SpecError(f"{sec} must be a conjunction of {wrapper} formulas, like "
+                                f"{shape} & {shape}; found {found}", t.loc)
+            ts.take()
+            start = ts.peek().loc
+            f, _ = self._top((wrapper,))
+            raw.append((side, kind, f, start))
+            if ts.at("&") and ts.peek(1).text == wrapper:
+                ts.take()
+                continue
+            if wrapper == "[]<>" and ts.at("&") and ts.peek(1).text in ("<>", "[]"):
+                ts.take()
+                continue
+            self._end(sec)
+            return
+
+    # ------------------------------------------------------------ formulas
+    def _top(self, stops: tuple[str, ...]) -> tuple[Formula, list[Formula] | None]:
+        """A formula; and, if it is an unparenthesized ``&`` chain, its operands."""
+        left, parts = self._imp(stops)
+        while self.ts.at("<->"):
+            t = self.ts.take()
+            right, _ = self._imp(stops)
+            left, parts = Op("<->", (left, right), t.loc), None
+        return left, parts
+
+    def _imp(self, stops: tuple[str, ...]) -> tuple[Formula, list[Formula] | None]:
+        left, parts = self._chain(stops)
+        while self.ts.at("->"):
+            t = self.ts.take()
+            right, _ = self._chain(stops)
+            left, parts = Op("->", (left, right), t.loc), None
+        return left, parts
+
+    def _chain(self, stops: tuple[str, ...]) -> tuple[Formula, list[Formula] | None]:
+        ts = self.ts
+        cur = self._unary()
+        parts: list[Formula] | None = [cur]
+        cur_op: str | None = None
+        while ts.at("&", "|"):
+            if ts.at("&") and ts.peek(1).text in stops + (("<>",) if stops else ()):
+                break
+            t = ts.take()
+            rhs = self._unary()
+            if t.text == cur_op and isinstance(cur, Op):
+                cur = Op(cur.op, cur.args + (rhs,), cur.loc)
+            else:
+                cur = Op(t.text, (cur, rhs), t.loc)
+            cur_op = t.text
+            if t.text == "&" and parts is not None:
+                parts.append(rhs)
+            else:
+                parts = None
+        return cur, parts
+
+    def _unary(self) -> Formula:
+        ts = self.ts
+        t = ts.peek()
+        if t.text == "!":
+            ts.take()
+            return Op("!", (self._unary(),), t.loc)
+        if t.text == "(":
+            ts.take()
+            f, _ = self._top(())
+            ts.expect(")", '")"')
+            return f
+        if t.kind == "ident":
+            ts.take()
+            if t.text in ("True", "False"):
+                return Const(t.text == "True", t.loc)
+            primed = False
+            if ts.at("'"):
+                ts.take()
+                primed = True
+            name = Name(t.text, primed, t.loc)
+            if ts.peek().text in CMP_OPS:
+                op = ts.take()
+                num = ts.peek()
+                if num.kind != "num":
+                    raise SpecError(f'gr1c compares a variable with a number only ("{t.text} '
+                                    f'{op.text} 3"); found "{num.text or "end of input"}"',
+                                    num.loc)
+                self._num(ts.take())
+                return Op(op.text, (name, Const(int(num.text), num.loc)), op.loc)
+            return name
+        if t.kind == "section":
+            raise SpecError('missing ";" at the end of the previous section', t.loc)
+        found = "end of input" if t.kind == "eof" else f'"{t.text}"'
+        raise SpecError(f"expected a formula, found {found}", t.loc)
+
+    # ------------------------------------------------------------ checking
+    def _build(self, decls: list[tuple[str, Token, tuple[int, int] | None]],
+               raw: list[tuple[str, str, Formula, Loc]]) -> Module:
+        if not decls:
+            first = Loc(self.filename, 1, 1, self.lines[0] if self.lines else "")
+            raise SpecError("no variables declared: a gr1c spec needs at least one ENV: or "
+                            "SYS: variable", first)
+        variables: list[Variable] = []
+        for owner, tok, rng in decls:
+            dom: Domain = BOOL if rng is None else Domain.int_range(*rng)
+            want = self.prag.domain_for(tok.text)
+            if want is not None:
+                if rng is None or want.size != rng[1] + 1:
+                    raise SpecError(f"the #@mcsynth pragma gives {tok.text} the domain {want} "
+                                    f"({want.size} values) but it is declared "
+                                    f"{'Boolean' if rng is None else f'[0,{rng[1]}]'}", tok.loc)
+                dom = want
+            variables.append(Variable(tok.text, dom, owner, tok.loc))  # type: ignore[arg-type]
+        by_name = {v.name: v for v in variables}
+        clauses = [RawClause(side, kind, _decode(f, by_name), loc)  # type: ignore[arg-type]
+                   for side, kind, f, loc in raw]
+        name = self.prag.contract or _contract_name(self.filename)
+        first = Loc(self.filename, 1, 1, self.lines[0] if self.lines else "")
+        contract = build_contract(name, variables, clauses, first)
+        return Module((contract,), (), self.filename)
+
+
+def _decode(f: Formula, vars_: dict[str, Variable]) -> Formula:
+    """gr1c's ``VAR op NUMBER`` read in the variable's true domain (pragmas, Booleans)."""
+    if isinstance(f, (Const, Name)):
+        return f
+    if f.op in CMP_OPS and isinstance(f.args[0], Name) and isinstance(f.args[1], Const):
+        name, num = f.args[0], f.args[1]
+        v = vars_.get(name.name)
+        if v is None:
+            return f
+        k = int(num.value)
+        d = v.domain
+        if d.is_int and (f.op not in ("=", "!=") or k <= d.hi - d.lo):
+            return Op(f.op, (name, Const(k + d.lo, num.loc)), f.loc)
+        if d.is_enum and f.op in ("=", "!=") and k < d.size:
+            return Op(f.op, (name, Const(d.values[k], num.loc)), f.loc)
+        # gr1c reads Booleans as 0/1 and allows any comparison with them; a literal
+        # outside the domain (gr1c accepts `x = 3` for x in [0,2]) makes a constant
+        codes = [c for c in range(d.size) if _cmp(f.op, c, k)]
+        out = value_set(v, name.primed, [c + d.lo for c in codes])
+        return _with_loc(out, f.loc)
+    return Op(f.op, tuple(_decode(a, vars_) for a in f.args), f.loc)
+
+
+def _with_loc(f: Formula, loc: Loc | None) -> Formula:
+    if isinstance(f, Const):
+        return Const(f.value, loc)
+    if isinstance(f, Name):
+        return Name(f.name, f.primed, loc)
+    return Op(f.op, f.args, loc)
+
+
+def _cmp(op: str, a: int, b: int) -> bool:
+    return {"=": a == b, "!=": a != b, "<": a < b, "<=": a <= b,
+            ">": a > b, ">=": a >= b}[op]
+
+
+def parse_gr1c(text: str, filename: str = "<string>") -> Module:
+    """Parse gr1c ``.spc`` text (see module docstring)."""
+    return _Parser(text, filename).parse()
+
+
+# ---------------------------------------------------------------- writer
+
+_FLIP = {"=": "=", "!=": "!=", "<": ">", "<=": ">=", ">": "<", ">=": "<="}
+
+
+def _atomic(f: Formula) -> bool:
+    return isinstance(f, (Const, Name)) or (isinstance(f, Op) and (f.op in CMP_OPS or f.op == "!"))
+
+
+class _Writer:
+    def __init__(self, variables: tuple[Variable, ...]) -> None:
+        self.vars = {v.name: v for v in variables}
+
+    def emit(self, f: Formula) -> str:
+        if isinstance(f, Const):
+            if isinstance(f.value, bool):
+                return "True" if f.value else "False"
+            raise SpecError(f"cannot write the value {f.value!r} as a gr1c formula", f.loc)
+        if isinstance(f, Name):
+            return f.name + ("'" if f.primed else "")
+        op = f.op
+        if op == "!":
+            a = f.args[0]
+            inner = self.emit(a)
+            return "!" + (inner if isinstance(a, (Const, Name)) else f"({inner})")
+        if op in ("&", "|"):
+            return f" {op} ".join(self.sub(a) for a in f.args)
+        if op in ("->", "<->"):
+            return f"{self.sub(f.args[0])} {op} {self.sub(f.args[1])}"
+        if op == "^":
+            return f"!({self.sub(f.args[0])} <-> {self.sub(f.args[1])})"
+        if op == "ite":
+            c, a, b = (self.sub(x) for x in f.args)
+            return f"({c} -> {a}) & (!{c} -> {b})"
+        if op in CMP_OPS:
+            direct = self.comparison(f)
+            if direct is not None:
+                return direct
+            return self.emit(expand_atom(f, self.vars, "gr1c", f.loc))
+        raise SpecError(f'gr1c has no operator "{op}" in a clause body', f.loc)
+
+    def sub(self, f: Formula) -> str:
+        s = self.emit(f)
+        return s if _atomic(f) else f"({s})"
+
+    def comparison(self, f: Op) -> str | None:
+        a, b = f.args
+        op = f.op
+        if isinstance(a, Const) and isinstance(b, Name):
+            a, b, op = b, a, _FLIP[op]
+        if not (isinstance(a, Name) and isinstance(b, Const)):
+            return None
+        v = self.vars.get(a.name)
+        if v is None:
+            return None
+        d = v.domain
+        lhs = a.name + ("'" if a.primed else "")
+        val = b.value
+        if d.is_bool:
+            if isinstance(val, bool) and op in ("=", "!="):
+                pos = (val if op == "=" else not val)
+                return lhs if pos else f"!{lhs}"
+            return None
+        if d.is_enum:
+            if isinstance(val, str) and op in ("=", "!="):
+                return f"{lhs} {op} {d.values.index(val)}"
+            return None
+        if isinstance(val, bool) or not isinstance(val, int):
+            return None
+        k = val - d.lo
+        if k < 0:
+            # below every encoded value: the comparison is constant
+            return "True" if op in ("!=", ">", ">=") else "False"
+        return f"{lhs} {op} {k}"
+
+
+def write_gr1c(spec: Contract | GR1Spec) -> str:
+    """gr1c ``.spc`` text for a contract or spec (see module docstring)."""
+    c = spec.as_contract() if isinstance(spec, GR1Spec) else spec
+    variables = c.inputs + c.outputs
+    for v in variables:
+        if not GR1C_NAME.match(v.name) or v.name in ("True", "False"):
+            raise SpecError(f'variable "{v.name}" is not a valid gr1c name (a letter followed '
+                            f'by letters, digits, "_" or ".")', v.loc)
+    w = _Writer(variables)
+    offset: Callable[[Variable], bool] = lambda v: v.domain.lo != 0
+    lines = [f"# gr1c specification written by mcsynth from contract {c.name}"]
+    lines += pragma_lines(c.name, variables, offset)
+
+    def decl(v: Variable) -> str:
+        if v.domain.is_bool:
+            return v.name
+        return f"{v.name} [0,{v.domain.size - 1}]"
+
+    for sec, vs in (("ENV", c.inputs), ("SYS", c.outputs)):
+        enums = [f"{v.name} = {{{', '.join(f'{i}: {x}' for i, x in enumerate(v.domain.values))}}}"
+                 for v in vs if v.domain.is_enum]
+        shifted = [f"{v.name} = value - {v.domain.lo}" for v in vs
+                   if v.domain.is_int and v.domain.lo != 0]
+        for note in enums + shifted:
+            lines.append(f"# {sec} encoding: {note}")
+        lines.append(f"{sec}: " + " ".join(decl(v) for v in vs) + ";")
+    lines.append("")
+    for prefix, a in (("ENV", c.assumptions), ("SYS", c.guarantees)):
+        init = [w.sub(cl.formula) if _needs_group(cl.formula) else w.emit(cl.formula)
+                for cl in a.init]
+        lines.append(f"{prefix}INIT: " + "\n  & ".join(init) + ";")
+        trans = [f"[]({w.emit(cl.formula)})" for cl in a.safety]
+        lines.append(f"{prefix}TRANS: " + "\n  & ".join(trans) + ";")
+        goals = [f"[]<>({w.emit(cl.formula)})" for cl in a.justice]
+        lines.append(f"{prefix}GOAL: " + "\n  & ".join(goals) + ";")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _needs_group(f: Formula) -> bool:
+    # a top-level conjunction stays one clause only when parenthesized
+    return not _atomic(f)
+
