@@ -163,9 +163,9 @@ def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0) -> PeerResult:
             path.write_text(json.dumps(to_omega(spec)), encoding="utf-8")
             cmd = [str(py), str(_SCRIPTS / "omega_run.py"), str(path)]
         else:
-            from mcsynth.formats import gr1c  # the exporter of the formats module
+            from mcsynth.formats.gr1c import write_gr1c
             path = Path(tmp) / "spec.spc"
-            path.write_text(gr1c.dumps(spec), encoding="utf-8")  # type: ignore[attr-defined]
+            path.write_text(write_gr1c(spec), encoding="utf-8")
             cmd = [str(py.parent / "gr1py"), "-r", str(path)]
         t0 = time.perf_counter()
         try:
