@@ -1,0 +1,628 @@
+"""Parser of the native mcsynth spec language (``.mcs`` files).
+
+Owns the text -> :class:`~mcsynth.logic.spec.Module` direction: contracts
+with input/output declarations, assume/guarantee blocks of GR(1) clauses,
+and ``check`` statements.  The grammar (``grammar.lark``) is LALR(1) and is
+run by lark with a contextual lexer; the syntax tree is never materialized:
+an embedded transformer builds AST nodes during the reductions (lark's
+"tree-less" LALR mode), which keeps a 10,000-clause file well under a second.
+
+Each contract goes through :func:`mcsynth.logic.typecheck.build_contract`,
+so name resolution, typing and GR(1) classification errors come from one
+place.  Every lark error is translated into a :class:`SpecError` carrying
+the exact :class:`Loc` and a message in plain words (what was found, what
+was expected); nothing else escapes.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+from lark import Lark, Token, Transformer
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from mcsynth.errors import Loc, SpecError
+from mcsynth.logic.ast import Const, Formula, Name, Op, prime
+from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, ContractRef, Module
+from mcsynth.logic.typecheck import Kind, RawClause, build_contract
+
+__all__ = ["parse_text", "parse_file", "RESERVED", "MAX_DEPTH", "CHECK_KINDS"]
+
+#: words of the language that cannot name a variable, enum value or contract
+RESERVED = frozenset({
+    "contract", "input", "output", "bool", "boolean", "assume", "guarantee",
+    "init", "always", "infinitely", "often", "check", "consistent", "compatible",
+    "well_separated", "vacuity", "if", "then", "else", "next", "X", "U", "R",
+    "true", "false", "TRUE", "FALSE", "True", "False",
+})
+
+#: kinds of ``check KIND C;`` statements (besides ``check A <= B;``)
+CHECK_KINDS = ("consistent", "compatible", "well_separated", "vacuity")
+
+#: deepest formula accepted; the recursive passes downstream (type checking,
+#: evaluation, printing) need a few Python frames per level
+MAX_DEPTH = 250
+
+_UNARY = {"NOT": "!", "NEXT_X": "X", "ALWAYS_OP": "G", "EVENTUALLY": "F"}
+_BINARY = {"IFF": "<->", "IMPLIES": "->", "XOR": "^", "UNTIL": "U", "RELEASE": "R",
+           "PLUS": "+", "MINUS": "-"}
+
+
+class _Builder(Transformer):  # type: ignore[type-arg]
+    """Reduction callbacks: build AST nodes with locations as lark reduces."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.reset("<string>", [])
+
+    def reset(self, filename: str, lines: list[str]) -> None:
+        self.filename = filename
+        self.lines = lines
+        # nodes written in parentheses (not flattened into an n-ary parent) and
+        # the leftmost source position of nodes whose first token is not their
+        # loc (``(`` and ``next(``); values keep the nodes alive so ids stay unique
+        self.parens: dict[int, Any] = {}
+        self.starts: dict[int, tuple[tuple[int, int], Any]] = {}
+
+    # ------------------------------------------------------------ helpers
+    def loc(self, tok: Token) -> Loc:
+        line, col = tok.line or 1, tok.column or 1
+        lines = self.lines
+        src = lines[line - 1] if 0 < line <= len(lines) else None
+        return Loc(self.filename, line, col, src)
+
+    def _start(self, f: Formula) -> tuple[int, int]:
+        """Leftmost source position of formula ``f`` (its first token)."""
+        best = (1 << 30, 0)
+        node: Formula = f
+        while True:
+            if node.loc is not None:
+                best = min(best, (node.loc.line, node.loc.col))
+            s = self.starts.get(id(node))
+            if s is not None:
+                best = min(best, s[0])
+            if isinstance(node, Op):
+                node = node.args[0]
+            else:
+                return best
+
+    # ------------------------------------------------------------ atoms
+    def name(self, ch: list[Any]) -> Name:
+        tok = ch[0]
+        return Name(str(tok), False, self.loc(tok))
+
+    def primed(self, ch: list[Any]) -> Name:
+        tok, primes = ch
+        if len(primes) > 1:
+            raise SpecError(
+                f"outside GR(1): {tok}{primes} is a nested next (only one step of next is "
+                "allowed)", self.loc(primes))
+        return Name(str(tok), True, self.loc(tok))
+
+    def int_const(self, ch: list[Any]) -> Const:
+        tok = ch[0]
+        try:
+            value = int(tok)
+        except ValueError:
+            raise SpecError(f"the number {str(tok)[:20]}... is too long", self.loc(tok)) from None
+        return Const(value, self.loc(tok))
+
+    def true(self, ch: list[Any]) -> Const:
+        return Const(True, self.loc(ch[0]))
+
+    def false(self, ch: list[Any]) -> Const:
+        return Const(False, self.loc(ch[0]))
+
+    def paren(self, ch: list[Any]) -> Formula:
+        lpar, f = ch
+        self.parens[id(f)] = f
+        self._note_start(f, lpar)
+        return f
+
+    def _note_start(self, f: Formula, tok: Token) -> None:
+        pos = (tok.line or 1, tok.column or 1)
+        old = self.starts.get(id(f))
+        if old is None or pos < old[0]:
+            self.starts[id(f)] = (pos, f)
+
+    def next_call(self, ch: list[Any]) -> Formula:
+        kw, _lpar, f = ch
+        try:
+            g = prime(f)
+        except ValueError as e:
+            raise SpecError(f"outside GR(1): {e} in next(...) (only one step of next is "
+                            "allowed)", self.loc(kw)) from None
+        except RecursionError:
+            raise SpecError("formula nested too deeply", self.loc(kw)) from None
+        self.parens[id(g)] = g
+        self._note_start(g, kw)
+        return g
+
+    # ------------------------------------------------------------ operators
+    def neg(self, ch: list[Any]) -> Op:
+        tok, f = ch
+        return Op("neg", (f,), self.loc(tok))
+
+    def unop(self, ch: list[Any]) -> Op:
+        tok, f = ch
+        return Op(_UNARY[tok.type], (f,), self.loc(tok))
+
+    def binop(self, ch: list[Any]) -> Op:
+        a, tok, b = ch
+        t = tok.type
+        if t == "CMP":
+            op = "=" if tok == "==" else str(tok)
+        elif t == "MULOP":
+            op = str(tok)
+        else:
+            op = _BINARY[t]
+        return Op(op, (a, b), self.loc(tok))
+
+    def nop(self, ch: list[Any]) -> Op:
+        a, tok, b = ch
+        op = "&" if tok.type == "AND" else "|"
+        if isinstance(a, Op) and a.op == op and id(a) not in self.parens:
+            return Op(op, a.args + (b,), a.loc)
+        return Op(op, (a, b), self.loc(tok))
+
+    def ite(self, ch: list[Any]) -> Op:
+        kw, c, _then, a, _else, b = ch
+        return Op("ite", (c, a, b), self.loc(kw))
+
+    # ------------------------------------------------------------ clauses
+    def kind(self, ch: list[Any]) -> tuple[Kind, Token]:
+        t = ch[0]
+        k: Kind = "init" if t.type == "INIT" else "safety" if t.type == "ALWAYS" else "justice"
+        return k, t
+
+    def _clause(self, label: Token | None, kind: tuple[Kind, Token] | None,
+                f: Formula) -> tuple[Kind, Formula, Loc, Token | None]:
+        if label is not None:
+            where = self.loc(label)
+        elif kind is not None:
+            where = self.loc(kind[1])
+        else:
+            line, col = self._start(f)
+            where = self.loc(Token("X", "", line=line, column=col))
+        depth = _depth(f)
+        if depth > MAX_DEPTH:
+            raise SpecError(f"formula nested too deeply ({depth} levels; at most {MAX_DEPTH})",
+                            where)
+        # nodes of a finished clause are never combined again
+        self.parens.clear()
+        self.starts.clear()
+        return (kind[0] if kind else "auto"), f, where, label
+
+    def clause_lk(self, ch: list[Any]) -> tuple[Kind, Formula, Loc, Token | None]:
+        return self._clause(ch[0], ch[1], ch[2])
+
+    def clause_l(self, ch: list[Any]) -> tuple[Kind, Formula, Loc, Token | None]:
+        return self._clause(ch[0], None, ch[1])
+
+    def clause_k(self, ch: list[Any]) -> tuple[Kind, Formula, Loc, Token | None]:
+        return self._clause(None, ch[0], ch[1])
+
+    def clause_(self, ch: list[Any]) -> tuple[Kind, Formula, Loc, Token | None]:
+        return self._clause(None, None, ch[0])
+
+    def block(self, ch: list[Any]) -> tuple[str, list[tuple[RawClause, Token | None]]]:
+        side = "assume" if ch[0].type == "ASSUME" else "guarantee"
+        out = [(RawClause(side, k, f, where, str(lab) if lab is not None else None), lab)  # type: ignore[arg-type]
+               for k, f, where, lab in ch[1:]]
+        return "block", out
+
+    # ------------------------------------------------------------ declarations
+    def name_list(self, ch: list[Any]) -> list[Token]:
+        return ch
+
+    def bound(self, ch: list[Any]) -> tuple[int, Token]:
+        return self.int_const(ch).value, ch[0]  # type: ignore[return-value]
+
+    def dom_bool(self, ch: list[Any]) -> tuple[Domain, Token]:
+        return BOOL, ch[0]
+
+    def dom_range(self, ch: list[Any]) -> tuple[Domain, Token]:
+        (lo, tlo), (hi, _thi) = ch
+        if lo > hi:
+            raise SpecError(f"empty integer range {lo}..{hi} (the lower bound exceeds the upper)",
+                            self.loc(tlo))
+        return Domain.int_range(lo, hi), tlo
+
+    def dom_enum(self, ch: list[Any]) -> tuple[Domain, Token]:
+        seen: set[str] = set()
+        for tok in ch:
+            self._not_reserved(tok, "an enum value")
+            if str(tok) in seen:
+                raise SpecError(f'duplicate enum value "{tok}"', self.loc(tok))
+            seen.add(str(tok))
+        return Domain.enum([str(t) for t in ch]), ch[0]
+
+    def _not_reserved(self, tok: Token, what: str) -> None:
+        if str(tok) in RESERVED:
+            raise SpecError(f'"{tok}" is a reserved word and cannot be {what}', self.loc(tok))
+
+    def decl(self, ch: list[Any]) -> tuple[str, list[Variable]]:
+        owner_tok, names, (domain, _dtok) = ch
+        owner = "env" if owner_tok.type == "INPUT" else "sys"
+        out = []
+        for tok in names:
+            self._not_reserved(tok, "the name of a variable")
+            out.append(Variable(str(tok), domain, owner, self.loc(tok)))  # type: ignore[arg-type]
+        return "decl", out
+
+    def contract(self, ch: list[Any]) -> Contract:
+        _kw, name_tok = ch[0], ch[1]
+        self._not_reserved(name_tok, "the name of a contract")
+        variables: list[Variable] = []
+        raws: list[RawClause] = []
+        labels: dict[str, Loc] = {}
+        for what, items in ch[2:]:
+            if what == "decl":
+                variables.extend(items)
+                continue
+            for rc, lab in items:
+                if lab is not None:
+                    if rc.name in labels:
+                        raise SpecError(f'duplicate clause label "{rc.name}" (first used at '
+                                        f"{labels[rc.name]})", self.loc(lab))
+                    labels[str(rc.name)] = self.loc(lab)
+                raws.append(rc)
+        try:
+            return build_contract(str(name_tok), variables, raws, self.loc(name_tok))
+        except RecursionError:
+            raise SpecError("formula nested too deeply", self.loc(name_tok)) from None
+
+    # ------------------------------------------------------------ checks
+    def cref(self, ch: list[Any]) -> ContractRef:
+        return ContractRef(str(ch[0]), self.loc(ch[0]))
+
+    def cparen(self, ch: list[Any]) -> ContractExpr:
+        e = ch[1]
+        self.parens[id(e)] = e
+        return e  # type: ignore[no-any-return]
+
+    def cop(self, ch: list[Any]) -> ContractOp:
+        a, tok, b = ch
+        if tok.type == "MULOP" and tok != "/":
+            raise SpecError(f'"{tok}" is not a contract operator; use || (composition), '
+                            "&& (conjunction) or / (quotient)", self.loc(tok))
+        op = "||" if tok.type == "OR" else "&&" if tok.type == "AND" else "/"
+        if op != "/" and isinstance(a, ContractOp) and a.op == op and id(a) not in self.parens:
+            return ContractOp(op, a.args + (b,), a.loc)  # type: ignore[arg-type]
+        return ContractOp(op, (a, b), self.loc(tok))  # type: ignore[arg-type]
+
+    def check_rel(self, ch: list[Any]) -> CheckDecl:
+        kw, a, rel, b = ch
+        if rel != "<=":
+            raise SpecError(f'unknown relation "{rel}" between contracts; '
+                            'use "<=" (refinement)', self.loc(rel))
+        self.parens.clear()
+        return CheckDecl("refines", (a, b), self.loc(kw))
+
+    def check_kind(self, ch: list[Any]) -> Token:
+        return ch[0]  # type: ignore[no-any-return]
+
+    def check_kind_decl(self, ch: list[Any]) -> CheckDecl:
+        kw, kind, e = ch
+        self.parens.clear()
+        return CheckDecl(str(kind), (e,), self.loc(kw))
+
+    def start(self, ch: list[Any]) -> list[Any]:
+        return ch
+
+
+def _depth(f: Formula) -> int:
+    """Nesting depth of ``f``, without recursion (the input may be adversarial)."""
+    best = 0
+    stack: list[tuple[Formula, int]] = [(f, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > best:
+            best = d
+        if isinstance(node, Op):
+            stack.extend((a, d + 1) for a in node.args)
+    return best
+
+
+_GRAMMAR = (Path(__file__).with_name("grammar.lark")).read_text(encoding="utf-8")
+_LOCK = threading.Lock()
+_BUILDER = _Builder()
+_PARSER: Lark | None = None
+
+
+def _parser() -> Lark:
+    global _PARSER
+    if _PARSER is None:
+        _PARSER = Lark(_GRAMMAR, parser="lalr", lexer="contextual", transformer=_BUILDER,
+                       maybe_placeholders=False)
+    return _PARSER
+
+
+def parse_text(text: str, filename: str = "<string>") -> Module:
+    """Parse native spec text into a checked :class:`Module`.
+
+    Raises :class:`SpecError` (with file, line, column and source line) for
+    any syntax, name, type or GR(1) shape error.
+    """
+    lines = [ln.rstrip("\r") for ln in text.split("\n")]
+    with _LOCK:
+        parser = _parser()
+        _BUILDER.reset(filename, lines)
+        try:
+            items: list[Any] = parser.parse(text)  # type: ignore[assignment]
+        except UnexpectedInput as e:
+            raise _syntax_error(e, text, filename, lines) from None
+        except RecursionError:
+            raise SpecError("formula nested too deeply", Loc(filename, 1, 1, lines[0])) from None
+        finally:
+            _BUILDER.reset("<string>", [])
+    contracts: list[Contract] = []
+    checks: list[CheckDecl] = []
+    for it in items:
+        (contracts if isinstance(it, Contract) else checks).append(it)
+    _check_contract_names(contracts, checks)
+    return Module(tuple(contracts), tuple(checks), filename)
+
+
+def parse_file(path: str | Path) -> Module:
+    """Parse a ``.mcs`` file; errors name the file as given."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise SpecError(f"{p} is not UTF-8 text ({e.reason})", Loc(str(path), 1, 1)) from None
+    except OSError as e:
+        raise SpecError(f"cannot read {p}: {e.strerror or e}") from None
+    return parse_text(text, str(path))
+
+
+def _check_contract_names(contracts: Sequence[Contract], checks: Sequence[CheckDecl]) -> None:
+    seen: dict[str, Contract] = {}
+    for c in contracts:
+        if c.name in seen:
+            first = seen[c.name].loc
+            raise SpecError(f'duplicate contract "{c.name}" (first declared at {first})', c.loc)
+        seen[c.name] = c
+    declared = ", ".join(seen) or "(none)"
+    for chk in checks:
+        for ref in _refs(chk.args):
+            if ref.name not in seen:
+                raise SpecError(f'undeclared contract "{ref.name}", the declared contracts are: '
+                                f"{declared}", ref.loc)
+
+
+def _refs(exprs: Iterable[ContractExpr]) -> Iterable[ContractRef]:
+    stack = list(exprs)
+    while stack:
+        e = stack.pop()
+        if isinstance(e, ContractRef):
+            yield e
+        else:
+            stack.extend(e.args)
+
+
+# ---------------------------------------------------------------- syntax errors
+
+_KEYWORD_TERMINALS = {
+    "CONTRACT": "contract", "INPUT": "input", "OUTPUT": "output", "BOOL": "bool",
+    "ASSUME": "assume", "GUARANTEE": "guarantee", "INIT": "init", "ALWAYS": "always",
+    "INFINITELY": "infinitely", "OFTEN": "often", "CHECK": "check",
+    "CONSISTENT": "consistent", "COMPATIBLE": "compatible", "WELL_SEPARATED": "well_separated",
+    "VACUITY": "vacuity", "IF": "if", "THEN": "then", "ELSE": "else", "NEXT": "next",
+    "NEXT_X": "X", "UNTIL": "U", "RELEASE": "R", "TRUE": "true", "FALSE": "false",
+}
+_PUNCT_TERMINALS = {
+    "IFF": "<->", "IMPLIES": "->", "OR": "||", "XOR": "^", "AND": "&&", "NOT": "!",
+    "ALWAYS_OP": "[]", "EVENTUALLY": "<>", "CMP": "a comparison", "PLUS": "+", "MINUS": "-",
+    "MULOP": "*", "PRIME": "'", "LPAR": "(", "_RPAR": ")", "_LBRACE": "{", "_RBRACE": "}",
+    "_SEMI": ";", "_COLON": ":", "_COMMA": ",", "_DOTDOT": "..",
+}
+_FORMULA_START = {"NAME", "INT", "SIGNED_INT", "TRUE", "FALSE", "LPAR", "MINUS", "NEXT",
+                  "NOT", "NEXT_X", "ALWAYS_OP", "EVENTUALLY", "IF"}
+_BOOL_START = {"NOT", "NEXT_X", "ALWAYS_OP", "EVENTUALLY", "IF"}
+_EXPR_START = {"NAME", "INT", "SIGNED_INT", "TRUE", "FALSE", "LPAR", "MINUS", "NEXT"}
+_OPERATORS = {"IFF", "IMPLIES", "OR", "XOR", "AND", "UNTIL", "RELEASE", "CMP", "PLUS",
+              "MINUS", "MULOP", "PRIME"}
+_KINDS = {"INIT", "ALWAYS", "INFINITELY"}
+_DOMAIN_START = {"BOOL", "INT", "SIGNED_INT", "_LBRACE"}
+
+
+def _describe_found(tok: Token) -> str:
+    t = tok.type
+    if t == "$END":
+        return "the end of the file"
+    if t == "NAME":
+        return f'the name "{tok}"'
+    if t in ("INT", "SIGNED_INT"):
+        return f"the number {tok}"
+    if t in _KEYWORD_TERMINALS:
+        return f'the keyword "{tok}"'
+    return f'"{tok}"'
+
+
+def _describe_expected(expected: set[str], context: str) -> str:
+    exp = set(expected)
+    parts: list[str] = []
+    if context == "check" and exp & {"OR", "AND", "MULOP"}:
+        exp -= {"OR", "AND", "MULOP"}
+        parts.append("a contract operator (||, &&, /)")
+    if context == "check" and "CMP" in exp:
+        exp.discard("CMP")
+        parts.append('"<="')
+    if exp & _KINDS and "NAME" in exp and exp & _BOOL_START:
+        exp -= _KINDS | _FORMULA_START
+        parts.append("a clause")
+    elif "NAME" in exp and exp & _BOOL_START:
+        exp -= _FORMULA_START
+        parts.append("a formula")
+    elif {"NAME", "INT", "LPAR"} <= exp:
+        exp -= _EXPR_START
+        parts.append("a value or an expression")
+    elif "CONSISTENT" in exp and "NAME" in exp:
+        exp -= {"NAME", "LPAR", "CONSISTENT", "COMPATIBLE", "WELL_SEPARATED", "VACUITY"}
+        parts.append("a contract name or a check kind (consistent, compatible, "
+                     "well_separated, vacuity)")
+    if _DOMAIN_START <= exp:
+        exp -= _DOMAIN_START
+        parts.append("a domain (bool, a range lo..hi or an enum {a, b, ...})")
+    ops = exp & _OPERATORS
+    if len(ops) >= 3:
+        exp -= _OPERATORS
+        parts.append("an operator")
+    if {"INPUT", "OUTPUT", "ASSUME", "GUARANTEE"} <= exp:
+        exp -= {"INPUT", "OUTPUT", "ASSUME", "GUARANTEE"}
+        parts.append('a declaration ("input", "output") or a block ("assume", "guarantee")')
+    if {"CONTRACT", "CHECK"} <= exp:
+        exp -= {"CONTRACT", "CHECK"}
+        parts.append('"contract" or "check"')
+    for t in sorted(exp):
+        if t == "$END":
+            parts.append("the end of the file")
+        elif t == "NAME":
+            parts.append("a name")
+        elif t in ("INT", "SIGNED_INT"):
+            if "a number" not in parts:
+                parts.append("a number")
+        elif t in _KEYWORD_TERMINALS:
+            parts.append(f'"{_KEYWORD_TERMINALS[t]}"')
+        elif t in _PUNCT_TERMINALS:
+            parts.append(_PUNCT_TERMINALS[t] if t == "CMP" else f'"{_PUNCT_TERMINALS[t]}"')
+        else:
+            parts.append(t.lower())
+    if not parts:
+        return "something else"
+    if len(parts) == 1:
+        return parts[0]
+    return ", ".join(parts[:-1]) + " or " + parts[-1]
+
+
+def _context(state: Any) -> str:
+    """What the parser was in the middle of: from the unreduced tokens on its stack."""
+    stack = getattr(state, "value_stack", None)
+    if not stack:
+        return "top"
+    for v in reversed(stack):
+        if isinstance(v, Token):
+            if v.type in ("INPUT", "OUTPUT"):
+                return "declaration"
+            if v.type in ("ASSUME", "GUARANTEE"):
+                return "clause"
+            if v.type == "CONTRACT":
+                return "contract"
+            if v.type == "CHECK":
+                return "check"
+    return "top"
+
+
+def _expected(e: UnexpectedInput, fallback: Iterable[str]) -> set[str]:
+    """Terminals the parser could take at the error, from its LALR table.
+
+    The table of a merged LALR state also lists ``)``, ``then`` and ``else``
+    where no parenthesis or if-then-else is open; the unreduced tokens on
+    the stack tell which really are.
+    """
+    state = getattr(e, "state", None)
+    try:
+        table = state.parse_conf.states[state.position]  # type: ignore[union-attr]
+        exp = {t for t in table if t.isupper()}
+        stack = list(state.value_stack)  # type: ignore[union-attr]
+    except (AttributeError, KeyError, TypeError):
+        return set(fallback)
+    opened = 0
+    ites: list[str] = []
+    relation: bool | None = None  # in a check: seen "<=" or a check kind
+    for v in stack:
+        if isinstance(v, Token):
+            if v.type == "CHECK":
+                relation = False
+            elif relation is False and v.type in ("CMP", "CONSISTENT", "COMPATIBLE",
+                                                  "WELL_SEPARATED", "VACUITY"):
+                relation = True
+            elif v.type == "LPAR":
+                opened += 1
+            elif v.type == "IF":
+                ites.append("IF")
+            elif v.type == "THEN" and ites:
+                ites[-1] = "THEN"
+            elif v.type == "ELSE" and ites:
+                ites.pop()
+    if not opened:
+        exp.discard("_RPAR")
+    if relation is True:
+        exp.discard("CMP")
+    elif relation is False and "CMP" in exp:
+        exp.discard("_SEMI")
+    if not ites or ites[-1] != "IF":
+        exp.discard("THEN")
+    if not ites or ites[-1] != "THEN":
+        exp.discard("ELSE")
+    return exp or set(fallback)
+
+
+def _end_of_previous_token(lines: list[str], line: int, col: int) -> tuple[int, int] | None:
+    """Position just after the last token before (line, col), skipping comments."""
+    ln = line
+    seg = lines[ln - 1][: col - 1] if 0 < ln <= len(lines) else ""
+    while True:
+        cut = len(seg)
+        for mark in ("#", "//"):
+            i = seg.find(mark)
+            if 0 <= i < cut:
+                cut = i
+        stripped = seg[:cut].rstrip()
+        if stripped:
+            return ln, len(stripped) + 1
+        ln -= 1
+        if ln < 1:
+            return None
+        seg = lines[ln - 1]
+
+
+def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]) -> SpecError:
+    def at(line: int, col: int) -> Loc:
+        src = lines[line - 1] if 0 < line <= len(lines) else None
+        return Loc(filename, line, col, src)
+
+    if isinstance(e, UnexpectedCharacters):
+        i = e.pos_in_stream if e.pos_in_stream is not None else -1
+        ch = text[i] if 0 <= i < len(text) else "?"
+        shown = ch if ch.isprintable() else repr(ch)[1:-1]
+        allowed = _expected(e, e.allowed or ())
+        what = _describe_expected(allowed, _context(e.state)) if allowed else None
+        msg = f'unexpected character "{shown}"'
+        if ch == "'":
+            msg += " (a prime can only follow a variable name, as in x')"
+        elif what:
+            msg += f"; expected {what}"
+        return SpecError(msg, at(e.line, e.column))
+    if isinstance(e, UnexpectedToken):
+        tok = e.token
+        context = _context(e.state)
+        expected = _expected(e, e.expected or ())
+        found = _describe_found(tok)
+        if tok.type == "$END":
+            pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
+        else:
+            pos = (tok.line or 1, tok.column or 1)
+        if "_SEMI" in expected and context in ("clause", "declaration", "check"):
+            rest = expected - {"_SEMI"}
+            what = {"clause": "the clause", "declaration": "the declaration",
+                    "check": "the check"}[context]
+            msg = f'expected ";" after {what}, found {found}'
+            if rest and context != "declaration":
+                msg += f" (or {_describe_expected(rest, context)} to continue it)"
+            # a forgotten ";" shows up on the next line: point where it belongs
+            if tok.type == "$END" or (tok.line or 0) > 0:
+                prev = _end_of_previous_token(lines, pos[0], pos[1])
+                if prev is not None and (prev[0] < pos[0] or tok.type == "$END"):
+                    pos = prev
+            return SpecError(msg, at(*pos))
+        return SpecError(f"expected {_describe_expected(expected, context)}, found {found}",
+                         at(*pos))
+    if isinstance(e, UnexpectedEOF):
+        pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
+        return SpecError("unexpected end of the file", at(*pos))
+    return SpecError(str(e).splitlines()[0] if str(e) else "syntax error", at(1, 1))

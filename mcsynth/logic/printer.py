@@ -1,0 +1,198 @@
+"""Printer of the native mcsynth spec language, and spec summaries.
+
+Owns the AST -> text direction: :func:`format_formula` writes a formula
+with the fewest parentheses the grammar (``grammar.lark``) needs to read it
+back as the same tree, :func:`format_contract` / :func:`format_module`
+write whole contracts and files that :func:`mcsynth.logic.parser.parse_text`
+reads back to an equal :class:`~mcsynth.logic.spec.Module` (equality ignores
+locations).  :func:`describe_spec` gives the numbers ``mcsynth show``
+prints: variables with domains and sizes, clause counts per section and the
+size of the state space.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.logic.domains import Domain, Variable
+from mcsynth.logic.spec import (
+    SECTIONS, Assertion, CheckDecl, Clause, Contract, ContractExpr, ContractRef, GR1Spec, Module,
+)
+
+__all__ = ["format_formula", "format_domain", "format_contract", "format_module",
+           "format_contract_expr", "describe_spec"]
+
+# binding strength, low to high, as in grammar.lark
+_ITE, _IFF, _IMP, _OR, _XOR, _AND, _UNTIL, _UNARY, _CMP, _ADD, _MUL, _NEG, _ATOM = range(13)
+
+_LEVEL = {
+    "ite": _ITE, "<->": _IFF, "->": _IMP, "|": _OR, "^": _XOR, "&": _AND, "U": _UNTIL,
+    "R": _UNTIL, "!": _UNARY, "X": _UNARY, "G": _UNARY, "F": _UNARY,
+    "=": _CMP, "!=": _CMP, "<": _CMP, "<=": _CMP, ">": _CMP, ">=": _CMP,
+    "+": _ADD, "-": _ADD, "*": _MUL, "/": _MUL, "%": _MUL, "neg": _NEG,
+}
+_SYMBOL = {"&": "&&", "|": "||", "G": "[]", "F": "<>"}
+_RIGHT_ASSOC = {"->", "U", "R"}
+_NARY = {"&", "|"}
+
+
+def _fmt(f: Formula) -> tuple[str, int]:
+    """Text of ``f`` and its binding level."""
+    if isinstance(f, Name):
+        return (f.name + "'" if f.primed else f.name), _ATOM
+    if isinstance(f, Const):
+        v = f.value
+        if isinstance(v, bool):
+            return ("true" if v else "false"), _ATOM
+        if isinstance(v, int):
+            # "-1" is one token (a negative literal), weaker than an atom
+            return str(v), (_NEG if v < 0 else _ATOM)
+        return str(v), _ATOM
+    op, args = f.op, f.args
+    level = _LEVEL.get(op)
+    if level is None:
+        raise ValueError(f"cannot print operator {op!r}")
+    if op == "ite":
+        tc, ta, tb = (_fmt(x)[0] for x in args)
+        return f"if {tc} then {ta} else {tb}", _ITE
+    if level in (_UNARY, _NEG):
+        text, lv = _fmt(args[0])
+        # `!x = 1` means !(x = 1) but reads like (!x) = 1: spell it out
+        if (lv < level + (1 if level == _NEG else 0) or (level == _UNARY and lv == _CMP)
+                or (level == _NEG and isinstance(args[0], Const))):
+            # -(1) stays the operator applied to 1: the text -1 is the literal
+            text = f"({text})"
+        if op == "X":
+            return f"X {text}", level
+        sym = "-" if op == "neg" else _SYMBOL.get(op, op)
+        return sym + text, level
+    sym = _SYMBOL.get(op, op)
+    if op in _NARY:
+        parts = []
+        for a in args:
+            part, lv = _fmt(a)
+            parts.append(part if lv > level else f"({part})")
+        return f" {sym} ".join(parts), level
+    left, right = args
+    lt, ll = _fmt(left)
+    rt, rl = _fmt(right)
+    if level == _CMP:
+        need_l, need_r = level + 1, level + 1
+    elif op in _RIGHT_ASSOC:
+        need_l, need_r = level + 1, level
+    else:
+        need_l, need_r = level, level + 1
+    if op in ("U", "R"):
+        need_l = _UNARY  # the left operand of U/R is a unary formula
+    if ll < need_l:
+        lt = f"({lt})"
+    if rl < need_r:
+        rt = f"({rt})"
+    return f"{lt} {sym} {rt}", level
+
+
+def format_formula(f: Formula) -> str:
+    """Native text of a formula, with minimal parentheses (primes as ``x'``)."""
+    return _fmt(f)[0]
+
+
+def format_domain(d: Domain) -> str:
+    """``bool``, ``lo..hi`` or ``{a, b, c}``."""
+    return str(d)
+
+
+def _decl(v: Variable, width: int) -> str:
+    kw = "input " if v.owner == "env" else "output"
+    return f"  {kw} {v.name.ljust(width)} : {format_domain(v.domain)};"
+
+
+def _label(c: Clause) -> str:
+    name = c.name
+    if name and name.isidentifier() and name.isascii():
+        from mcsynth.logic.parser import RESERVED  # late: the parser imports lark
+        if name not in RESERVED:
+            return f"{name}: "
+    return ""
+
+
+def _block(keyword: str, a: Assertion) -> list[str]:
+    if not len(a):
+        return []
+    out = [f"  {keyword} {{"]
+    for kind, word in (("init", "init"), ("safety", "always"), ("justice", "infinitely often")):
+        for c in getattr(a, kind):
+            out.append(f"    {_label(c)}{word} {format_formula(c.formula)};")
+    out.append("  }")
+    return out
+
+
+def format_contract(c: Contract) -> str:
+    """A ``contract NAME { ... }`` block that parses back to ``c``."""
+    width = max((len(v.name) for v in c.variables), default=0)
+    lines = [f"contract {c.name} {{"]
+    lines += [_decl(v, width) for v in c.inputs]
+    lines += [_decl(v, width) for v in c.outputs]
+    lines += _block("assume", c.assumptions)
+    lines += _block("guarantee", c.guarantees)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def _cexpr(e: ContractExpr) -> tuple[str, int]:
+    if isinstance(e, ContractRef):
+        return e.name, 4
+    level = {"||": 1, "&&": 2, "/": 3}[e.op]
+    parts = []
+    for i, a in enumerate(e.args):
+        text, lv = _cexpr(a)
+        # quotient is left-associative: a right operand of the same level needs parentheses
+        need = level + 1 if e.op != "/" or i > 0 else level
+        parts.append(text if lv >= need else f"({text})")
+    return f" {e.op} ".join(parts), level
+
+
+def format_contract_expr(e: ContractExpr) -> str:
+    """``A || (B && C) / D`` -- contract expressions of ``check`` statements."""
+    return _cexpr(e)[0]
+
+
+def _check(chk: CheckDecl) -> str:
+    if chk.kind == "refines":
+        a, b = chk.args
+        return f"check {format_contract_expr(a)} <= {format_contract_expr(b)};"
+    return f"check {chk.kind} {format_contract_expr(chk.args[0])};"
+
+
+def format_module(m: Module) -> str:
+    """Native text of a whole module: its contracts, then its checks."""
+    parts = [format_contract(c) for c in m.contracts]
+    text = "\n".join(parts)
+    if m.checks:
+        text += ("\n" if parts else "") + "".join(_check(c) + "\n" for c in m.checks)
+    return text
+
+
+def describe_spec(spec: GR1Spec | Contract) -> dict[str, Any]:
+    """Summary of a spec for ``mcsynth show``: variables, clause counts, state space."""
+    if isinstance(spec, Contract):
+        spec = spec.to_spec()
+    variables = [
+        {"name": v.name, "owner": "input" if v.owner == "env" else "output",
+         "domain": format_domain(v.domain), "kind": v.domain.kind, "size": v.domain.size}
+        for v in spec.variables
+    ]
+    states = math.prod(v.domain.size for v in spec.variables)
+    return {
+        "name": spec.name,
+        "variables": variables,
+        "inputs": len(spec.inputs),
+        "outputs": len(spec.outputs),
+        "clauses": {s: len(spec.section(s)) for s in SECTIONS},
+        "clause_count": spec.clause_count(),
+        "states": states,
+        "log2_states": sum(math.log2(v.domain.size) for v in spec.variables),
+        "input_states": math.prod(v.domain.size for v in spec.inputs),
+        "output_states": math.prod(v.domain.size for v in spec.outputs),
+    }
