@@ -1,1 +1,14 @@
+"""Grid-world multi-robot scenarios and the paper's contracts C_S, C_R, C_E, C_M.
 
+Spellini et al., "Compositional Design of Multi-Robot Systems Control
+Software on ROS" (CODES+ISSS 2019), sections 2.5 and 4.  Modules:
+``grid`` (cell geometry), ``scenario`` (TOML loader), ``contracts``
+(contract generation), ``system`` (the system file of relations),
+``render`` (terminal and PNG drawings).
+"""
+
+from mcsynth.robots.grid import COMMANDS, DIRECTIONS, Grid
+from mcsynth.robots.scenario import Robot, Scenario, Target, load_scenario, parse_scenario
+
+__all__ = ["COMMANDS", "DIRECTIONS", "Grid", "Robot", "Scenario", "Target",
+           "load_scenario", "parse_scenario"]
