@@ -1,0 +1,582 @@
+"""The composed system simulator (step 4 of the flow): robots + world + scheduler on arrays.
+
+The paper (section 5.1) compiles the robots' Mealy machines, the world
+model generated from C_E and a static task scheduler into one C++
+executable.  Here the same composition is a set of numpy arrays stepped
+for a whole *batch* of runs at once -- one lane per initial condition --
+so that validation can simulate every admissible initial condition:
+
+* each robot's machine becomes a :class:`MachineTable`: the transition
+  relation keyed by ``node * n_codes + input_code`` (mixed-radix code of
+  the input valuation), sorted for ``searchsorted`` lookups, plus a dense
+  fast table ``succ_same[node, sensor_bits]`` for the common step in which
+  the robot's target does not change: the next position is then a function
+  of the node (its position and command), so only the four sensor bits are
+  free;
+* the world (:class:`World`, the model of C_E): the next position of a
+  robot is its neighbour in the commanded direction; a sensor reads true
+  iff the neighbour cell exists, is not an obstacle and holds no robot
+  (occupancy of the other robots included); two robots in one cell is a
+  collision;
+* the scheduler (:class:`Schedule`): each robot pursues the tasks of its
+  allocated sequence in order; a task is *released* once every task
+  ordered before it is reached; until then the robot holds (its target is
+  its own cell) when its machine's target domain allows it.
+
+A run stops when every task is reached (success) or at the first failure:
+collision, a robot input outside its machine's transitions (the robot's
+C_R assumption broken), a move into an obstacle, a task reached out of
+order, a missed deadline, or a repeated global state (deadlock or
+livelock; the global state is every robot's node plus the set of reached
+tasks, found by Brent's cycle detection: save the state at steps 1, 2, 4,
+8, ... and compare every step).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from mcsynth.errors import TimeoutExpired
+from mcsynth.strategy.mealy import Mealy
+
+__all__ = [
+    "DIRS", "Status", "MachineTable", "World", "RobotPort", "Schedule", "ComposedSystem",
+    "BatchResult", "Trace", "run_batch", "run_trace",
+]
+
+DIRS = ("up", "down", "left", "right")
+_NO_DEADLINE = np.iinfo(np.int64).max // 4
+
+
+class Status(enum.IntEnum):
+    """Outcome of one run (lane)."""
+
+    RUNNING = -1
+    OK = 0
+    COLLISION = 1
+    ASSUMPTION = 2      # an input the robot's machine has no transition for
+    OBSTACLE = 3        # a robot commanded a move into an obstacle or off the map
+    ORDER = 4           # a robot sat on a task's cell before the task was released
+    DEADLINE = 5
+    CYCLE = 6           # repeated global state: deadlock or livelock
+    HORIZON = 7
+
+
+@dataclass(frozen=True, eq=False)
+class MachineTable:
+    """A Mealy machine as lookup arrays (see module docstring)."""
+
+    mealy: Mealy
+    lo: np.ndarray          # (n_in,) lowest code of each input's domain
+    stride: np.ndarray      # (n_in,) mixed-radix weights
+    n_codes: int
+    keys: np.ndarray        # sorted node * n_codes + code
+    vals: np.ndarray        # successor node of each key
+    init_codes: np.ndarray  # sorted input codes of the initial nodes
+    init_nodes: np.ndarray
+    node_code: np.ndarray   # (n,) input code of each node
+
+    @staticmethod
+    def from_mealy(m: Mealy) -> "MachineTable":
+        k = len(m.inputs)
+        lo = np.array([v.domain.lo for v in m.inputs], dtype=np.int64)
+        radix = np.array([v.domain.size for v in m.inputs], dtype=np.int64)
+        stride = np.ones(k, dtype=np.int64)
+        for i in range(k - 2, -1, -1):
+            stride[i] = stride[i + 1] * radix[i + 1]
+        n_codes = int(np.prod(radix)) if k else 1
+        node_code = ((m.state[:, :k] - lo) * stride).sum(axis=1).astype(np.int64)
+        src = np.repeat(np.arange(m.n_nodes, dtype=np.int64), np.diff(m.trans_ptr))
+        keys = src * n_codes + node_code[m.trans_to]
+        order = np.argsort(keys, kind="stable")
+        keys, vals = keys[order], m.trans_to[order].astype(np.int64)
+        # a nondeterministic strategy: keep the first listed successor
+        keep = np.ones(keys.shape[0], dtype=bool)
+        keep[1:] = keys[1:] != keys[:-1]
+        ic = node_code[m.initial]
+        o2 = np.argsort(ic, kind="stable")
+        ic, inodes = ic[o2], m.initial[o2].astype(np.int64)
+        k2 = np.ones(ic.shape[0], dtype=bool)
+        k2[1:] = ic[1:] != ic[:-1]
+        return MachineTable(m, lo, stride, n_codes, keys[keep], vals[keep], ic[k2], inodes[k2],
+                            node_code)
+
+    @property
+    def n_nodes(self) -> int:
+        return self.mealy.n_nodes
+
+    def encode(self, values: np.ndarray) -> np.ndarray:
+        """Input codes of valuations ``values[..., n_in]`` (encoded domain values)."""
+        return ((np.asarray(values, dtype=np.int64) - self.lo) * self.stride).sum(axis=-1)
+
+    def lookup(self, nodes: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """Successor nodes for (node, input code) pairs; -1 where there is none."""
+        return _search(self.keys, self.vals, nodes.astype(np.int64) * self.n_codes + codes, nodes >= 0)
+
+    def initial(self, codes: np.ndarray) -> np.ndarray:
+        """An initial node for each input code; -1 where the machine has none."""
+        return _search(self.init_codes, self.init_nodes, codes, np.ones(codes.shape, dtype=bool))
+
+
+def _search(keys: np.ndarray, vals: np.ndarray, q: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    if keys.shape[0] == 0:
+        return np.full(q.shape, -1, dtype=np.int64)
+    i = np.searchsorted(keys, q)
+    i = np.minimum(i, keys.shape[0] - 1)
+    hit = (keys[i] == q) & ok
+    return np.where(hit, vals[i], -1)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """The grid world of C_E: cells, static neighbours, drawing coordinates."""
+
+    nbr: np.ndarray          # (C, 4) neighbour per direction of DIRS, -1 if wall/obstacle/off-map
+    rc: np.ndarray           # (C, 2) row, column of each cell
+    free: np.ndarray         # (C,) bool: the cell is not an obstacle
+    labels: tuple[str, ...] = ()
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.nbr.shape[0])
+
+    @property
+    def move(self) -> np.ndarray:
+        """(C, 5): next cell for direction 0..3 and for 4 = stay."""
+        return np.concatenate([self.nbr, np.arange(self.n_cells)[:, None]], axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotPort:
+    """How one robot's machine is wired into the world and the scheduler.
+
+    Values are encoded domain codes (bool 0/1, int itself, enum index).
+    ``cmd_dir[c - lo]`` is the direction index of command code ``c`` (4 =
+    stay); ``cell_value[cell]`` the position input's value at ``cell``;
+    ``goal_value[task]`` the target input's value for a task; ``hold_value``
+    the target value meaning "stay at this cell" (-1 where impossible).
+    """
+
+    name: str
+    table: MachineTable
+    pos_in: int
+    sensor_in: tuple[int, int, int, int]
+    target_in: int
+    const_in: tuple[tuple[int, int], ...]
+    cmd_out: int
+    cmd_lo: int
+    cmd_dir: np.ndarray
+    cell_value: np.ndarray
+    goal_value: np.ndarray
+    hold_value: np.ndarray
+    succ_same: np.ndarray = field(init=False)
+    node_cell: np.ndarray = field(init=False)
+    node_dir: np.ndarray = field(init=False)
+    node_target: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        st = self.table.mealy.state
+        n_in = len(self.table.mealy.inputs)
+        n = st.shape[0]
+        cell_of_value = {int(v): c for c, v in enumerate(self.cell_value) if v >= 0}
+        node_cell = np.array([cell_of_value.get(int(v), -1) for v in st[:, self.pos_in]],
+                             dtype=np.int64) if n else np.zeros(0, dtype=np.int64)
+        cmd = st[:, n_in + self.cmd_out] - self.cmd_lo
+        node_dir = self.cmd_dir[np.clip(cmd, 0, self.cmd_dir.shape[0] - 1)].astype(np.int64)
+        node_target = (st[:, self.target_in] if self.target_in >= 0
+                       else np.zeros(n, dtype=np.int64)).astype(np.int64)
+        object.__setattr__(self, "node_cell", node_cell)
+        object.__setattr__(self, "node_dir", node_dir)
+        object.__setattr__(self, "node_target", node_target)
+
+    def prepare(self, world: World) -> None:
+        """Fill the dense fast table ``succ_same[node * 16 + sensor_bits]``."""
+        n = self.table.n_nodes
+        move = world.move
+        ok = self.node_cell >= 0
+        nxt = np.where(ok, move[np.maximum(self.node_cell, 0), self.node_dir], -1)
+        vals = np.repeat(self.table.mealy.state[:, :len(self.table.mealy.inputs)], 16, axis=0).copy()
+        bits = np.tile(np.arange(16), n)
+        nxt16 = np.repeat(nxt, 16)
+        vals[:, self.pos_in] = self.cell_value[np.maximum(nxt16, 0)]
+        for d, j in enumerate(self.sensor_in):
+            if j >= 0:
+                vals[:, j] = (bits >> d) & 1
+        for j, c in self.const_in:
+            vals[:, j] = c
+        codes = self.table.encode(vals)
+        succ = self.table.lookup(np.repeat(np.arange(n), 16), codes)
+        succ[nxt16 < 0] = -1
+        object.__setattr__(self, "succ_same", succ.astype(np.int64))
+
+    def codes(self, cells: np.ndarray, sbits: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Input codes for positions, sensor bits and target values (arrays of one shape)."""
+        t = self.table
+        code = (self.cell_value[cells] - t.lo[self.pos_in]) * t.stride[self.pos_in]
+        for d, j in enumerate(self.sensor_in):
+            if j >= 0:
+                code = code + (((sbits >> d) & 1) - t.lo[j]) * t.stride[j]
+        if self.target_in >= 0:
+            code = code + (target - t.lo[self.target_in]) * t.stride[self.target_in]
+        for j, c in self.const_in:
+            code = code + (c - t.lo[j]) * t.stride[j]
+        return np.asarray(code, dtype=np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """The static task scheduler driven by an allocation."""
+
+    tasks: tuple[str, ...]
+    task_cell: np.ndarray      # (T,) cell of each task
+    seq: np.ndarray            # (R, L + 1) task indices of each robot, padded with -1
+    pred_mask: np.ndarray      # (T,) bitmask of the tasks ordered before each task
+    deadline: np.ndarray       # (T,) latest step (a huge number when none)
+
+    @staticmethod
+    def build(tasks: Sequence[str], task_cell: Sequence[int], robots: Sequence[Sequence[str]],
+              preds: dict[str, Sequence[str]], deadlines: dict[str, int]) -> "Schedule":
+        if len(tasks) > 62:
+            raise ValueError("the simulator handles at most 62 tasks")
+        ix = {t: i for i, t in enumerate(tasks)}
+        L = max((len(s) for s in robots), default=0)
+        seq = np.full((len(robots), L + 1), -1, dtype=np.int64)
+        for r, s in enumerate(robots):
+            seq[r, :len(s)] = [ix[t] for t in s]
+        pm = np.zeros(len(tasks), dtype=np.int64)
+        for t, ps in preds.items():
+            for p in ps:
+                pm[ix[t]] |= np.int64(1) << ix[p]
+        dl = np.full(len(tasks), _NO_DEADLINE, dtype=np.int64)
+        for t, d in deadlines.items():
+            dl[ix[t]] = d
+        return Schedule(tuple(tasks), np.asarray(task_cell, dtype=np.int64), seq, pm, dl)
+
+    @property
+    def full_mask(self) -> int:
+        return (1 << len(self.tasks)) - 1
+
+
+@dataclass(frozen=True, eq=False)
+class ComposedSystem:
+    """Robots + world + scheduler: the executable composition of step 4."""
+
+    world: World
+    robots: tuple[RobotPort, ...]
+    schedule: Schedule
+
+    def __post_init__(self) -> None:
+        for p in self.robots:
+            p.prepare(self.world)
+
+
+@dataclass
+class BatchResult:
+    """Per-lane outcome of :func:`run_batch`."""
+
+    status: np.ndarray        # (B,) Status codes
+    step: np.ndarray          # (B,) step of completion or failure
+    robot: np.ndarray         # (B,) robot involved in the failure (-1 if none)
+    other: np.ndarray         # (B,) second robot (collision) or task (order/deadline), -1
+    worst_finish: np.ndarray  # (T,) latest step each task was reached over the passing lanes
+
+
+@dataclass
+class Trace:
+    """One recorded run: per step, every robot's cell, inputs, node and command."""
+
+    status: Status
+    fail_step: int
+    robot: int
+    other: int
+    cells: np.ndarray         # (S, R)
+    nodes: np.ndarray         # (S, R) -1 after a robot lost its transition
+    sensors: np.ndarray       # (S, R, 4) bool
+    targets: np.ndarray       # (S, R) target input value
+    goals: np.ndarray         # (S, R) task index pursued (-1 none)
+    released: np.ndarray      # (S, R) bool
+    commands: np.ndarray      # (S, R) direction index (4 stay), -1 unknown
+    masks: np.ndarray         # (S,) reached-task bitmask
+    reached: dict[int, int]   # task -> step
+    loop_start: int = -1      # first step of the repeated segment (CYCLE)
+
+
+def _goals(sched: Schedule, idx: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Goal task of each robot (-1 when done) and whether it is released."""
+    R = idx.shape[1]
+    goal = sched.seq[np.arange(R)[None, :], idx]
+    pm = sched.pred_mask[np.maximum(goal, 0)]
+    rel = (goal >= 0) & ((mask[:, None] & pm) == pm)
+    return goal, rel
+
+
+def _sensor_bits(world_nbr: np.ndarray, occ: np.ndarray, base: np.ndarray,
+                 cells: np.ndarray) -> np.ndarray:
+    nb = world_nbr[cells]                       # (B, 4)
+    free = (nb >= 0) & (occ[base[:, None] + np.maximum(nb, 0)] == 0)
+    return free[:, 0] | (free[:, 1] << 1) | (free[:, 2] << 2) | (free[:, 3] << 3)
+
+
+def run_batch(system: ComposedSystem, init_cells: np.ndarray, *, horizon: int,
+              record: bool = False, chunk: int | None = None,
+              progress: Callable[[int, int], None] | None = None,
+              deadline: float | None = None) -> tuple[BatchResult, Trace | None]:
+    """Simulate every row of ``init_cells`` ((B, R) cells) for at most ``horizon`` steps.
+
+    With ``record`` (use it for one lane) the run is also returned as a
+    :class:`Trace`.  ``deadline`` is a ``time.monotonic()`` instant after
+    which :class:`TimeoutExpired` is raised.
+    """
+    import time
+    init_cells = np.asarray(init_cells, dtype=np.int64)
+    B = init_cells.shape[0]
+    C = system.world.n_cells
+    if chunk is None:
+        chunk = max(1024, min(1 << 16, (1 << 24) // max(C, 1)))
+    out = BatchResult(
+        status=np.full(B, Status.RUNNING, dtype=np.int64), step=np.zeros(B, dtype=np.int64),
+        robot=np.full(B, -1, dtype=np.int64), other=np.full(B, -1, dtype=np.int64),
+        worst_finish=np.full(len(system.schedule.tasks), -1, dtype=np.int64))
+    trace = None
+    for lo in range(0, B, chunk):
+        if deadline is not None and time.monotonic() > deadline:
+            raise TimeoutExpired("timeout during simulation")
+        hi = min(B, lo + chunk)
+        trace = _run_chunk(system, init_cells[lo:hi], horizon, out, lo, record, deadline)
+        if progress is not None:
+            progress(hi, B)
+    return out, trace
+
+
+def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: BatchResult,
+               offset: int, record: bool, deadline: float | None) -> Trace | None:
+    import time
+    world, ports, sched = system.world, system.robots, system.schedule
+    B, R = cells0.shape
+    C = world.n_cells
+    nbr = world.nbr.astype(np.int64)
+    move = world.move.astype(np.int64)
+    full = np.int64(sched.full_mask)
+    lane = np.arange(B, dtype=np.int64)          # index into the chunk's outputs
+    cells = cells0.copy()
+    occ = np.zeros(B * C, dtype=np.uint8)
+    base = lane * C
+    for r in range(R):
+        occ[base + cells[:, r]] = 1
+    idx = np.zeros((B, R), dtype=np.int64)
+    mask = np.zeros(B, dtype=np.int64)
+    finish = np.full((B, len(sched.tasks)), -1, dtype=np.int64) if record else None
+    status = np.full(B, Status.RUNNING, dtype=np.int64)
+    fstep = np.zeros(B, dtype=np.int64)
+    frob = np.full(B, -1, dtype=np.int64)
+    foth = np.full(B, -1, dtype=np.int64)
+    worst = out.worst_finish
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "cells", "nodes", "sensors", "targets", "goals", "released", "commands", "masks")}
+    reached_at: dict[int, int] = {}
+
+    def fail(sel: np.ndarray, code: Status, t: int, rob: np.ndarray | int, oth: np.ndarray | int) -> None:
+        sel = sel & (status == Status.RUNNING)
+        if not sel.any():
+            return
+        status[sel] = code
+        fstep[sel] = t
+        frob[sel] = rob if isinstance(rob, int) else rob[sel]
+        foth[sel] = oth if isinstance(oth, int) else oth[sel]
+
+    def schedule_step(t: int) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal mask
+        for _ in range(sched.seq.shape[1]):
+            goal, rel = _goals(sched, idx, mask)
+            at = rel & (cells == sched.task_cell[np.maximum(goal, 0)])
+            if not at.any():
+                break
+            for r in range(R):
+                hit = at[:, r]
+                if not hit.any():
+                    continue
+                g = goal[hit, r]
+                mask[hit] |= np.left_shift(np.int64(1), g)
+                late = t > sched.deadline[g]
+                if late.any():
+                    sel = np.zeros(B, dtype=bool)
+                    sel[np.nonzero(hit)[0][late]] = True
+                    fail(sel, Status.DEADLINE, t, r, goal[:, r])
+                np.maximum.at(worst, g, t)
+                if record:
+                    for gi in g:
+                        reached_at.setdefault(int(gi), t)
+                idx[hit, r] += 1
+        goal, rel = _goals(sched, idx, mask)
+        # a task whose deadline passed unreached fails now
+        overdue = np.int64(int(sum(1 << i for i, d in enumerate(sched.deadline) if d < t)))
+        if overdue:
+            miss = overdue & ~mask
+            bad = miss != 0
+            if bad.any():
+                low = miss & -miss
+                task = np.round(np.log2(np.maximum(low, 1).astype(np.float64))).astype(np.int64)
+                fail(bad, Status.DEADLINE, t, -1, task)
+        return goal, rel
+
+    def targets(goal: np.ndarray, rel: np.ndarray) -> np.ndarray:
+        tv = np.zeros((B, R), dtype=np.int64)
+        for r, p in enumerate(ports):
+            want = p.goal_value[np.maximum(goal[:, r], 0)]
+            hold = p.hold_value[cells[:, r]]
+            # done robots and robots waiting for a release hold where they are
+            wait = (goal[:, r] < 0) | ~rel[:, r]
+            tv[:, r] = np.where(wait & (hold >= 0), hold, want)
+            if (wait & (hold < 0)).any():
+                # no hold value: the robot pursues its goal early; sitting on it is an order error
+                early = wait & (hold < 0) & (goal[:, r] >= 0) & \
+                    (cells[:, r] == sched.task_cell[np.maximum(goal[:, r], 0)])
+                fail(early, Status.ORDER, t_now, r, goal[:, r])
+                done = (goal[:, r] < 0) & (hold < 0)
+                if done.any():
+                    # keep the last target value: the robot stays on its last task
+                    last = sched.seq[r, np.maximum(idx[done, r] - 1, 0)]
+                    tv[done, r] = p.goal_value[np.maximum(last, 0)]
+        return tv
+
+    t_now = 0
+    goal, rel = schedule_step(0)
+    tv = targets(goal, rel)
+    nodes = np.zeros((B, R), dtype=np.int64)
+    sbits = np.zeros((B, R), dtype=np.int64)
+    for r, p in enumerate(ports):
+        sbits[:, r] = _sensor_bits(nbr, occ, base, cells[:, r])
+        nodes[:, r] = p.table.initial(p.codes(cells[:, r], sbits[:, r], tv[:, r]))
+        fail(nodes[:, r] < 0, Status.ASSUMPTION, 0, r, -1)
+    fail(mask == full, Status.OK, 0, -1, -1)
+    if record:
+        _record(rec, cells, nodes, sbits, tv, goal, rel, ports, mask)
+    saved_nodes = nodes.copy()
+    saved_mask = mask.copy()
+    next_save = 1
+    t = 0
+    while t < horizon:
+        run = status == Status.RUNNING
+        if not run.any():
+            break
+        if not run.all():
+            keep = np.nonzero(run)[0]
+            # write back the finished lanes, then continue on the running ones only
+            _flush(out, offset, lane, status, fstep, frob, foth, ~run)
+            lane, cells, nodes, idx, mask = lane[keep], cells[keep], nodes[keep], idx[keep], mask[keep]
+            status, fstep, frob, foth = status[keep], fstep[keep], frob[keep], foth[keep]
+            saved_nodes, saved_mask, tv = saved_nodes[keep], saved_mask[keep], tv[keep]
+            if finish is not None:
+                finish = finish[keep]
+            B = keep.shape[0]
+            base = np.arange(B, dtype=np.int64) * C
+            occ = np.zeros(B * C, dtype=np.uint8)
+            for r in range(R):
+                occ[base + cells[:, r]] = 1
+        if deadline is not None and (t & 15) == 0 and time.monotonic() > deadline:
+            raise TimeoutExpired("timeout during simulation")
+        t += 1
+        t_now = t
+        # 1. the world moves every robot by its command
+        old = cells
+        cells = np.empty_like(old)
+        for r, p in enumerate(ports):
+            d = p.node_dir[nodes[:, r]]
+            nxt = move[old[:, r], d]
+            fail(nxt < 0, Status.OBSTACLE, t, r, -1)
+            cells[:, r] = np.where(nxt < 0, old[:, r], nxt)
+            occ[base + old[:, r]] = 0
+        for r in range(R):
+            hit = occ[base + cells[:, r]] != 0
+            if hit.any():
+                other = np.full(B, -1, dtype=np.int64)
+                for q in range(r):
+                    other = np.where(hit & (other < 0) & (cells[:, q] == cells[:, r]), q, other)
+                fail(hit, Status.COLLISION, t, other, r)
+            occ[base + cells[:, r]] = 1
+        # 2. the scheduler marks reached tasks and hands out targets
+        goal, rel = schedule_step(t)
+        ntv = targets(goal, rel)
+        # 3. every robot reads its inputs and steps its machine
+        for r, p in enumerate(ports):
+            sb = _sensor_bits(nbr, occ, base, cells[:, r])
+            sbits_r = sb
+            cur = nodes[:, r]
+            nn = p.succ_same[np.maximum(cur, 0) * 16 + sb]
+            changed = ntv[:, r] != p.node_target[np.maximum(cur, 0)]
+            if changed.any():
+                ch = np.nonzero(changed)[0]
+                nn[ch] = p.table.lookup(cur[ch], p.codes(cells[ch, r], sb[ch], ntv[ch, r]))
+            nn = np.where(cur < 0, -1, nn)
+            fail(nn < 0, Status.ASSUMPTION, t, r, -1)
+            nodes[:, r] = nn
+            if record:
+                sbits[:, r] = sbits_r
+        tv = ntv
+        fail(mask == full, Status.OK, t, -1, -1)
+        if record:
+            _record(rec, cells, nodes, sbits, tv, goal, rel, ports, mask)
+        # 4. a repeated global state means the mission can never complete
+        same = (nodes == saved_nodes).all(axis=1) & (mask == saved_mask)
+        fail(same, Status.CYCLE, t, -1, -1)
+        if t == next_save:
+            saved_nodes = nodes.copy()
+            saved_mask = mask.copy()
+            next_save *= 2
+    run = status == Status.RUNNING
+    fail(run, Status.HORIZON, t, -1, -1)
+    _flush(out, offset, lane, status, fstep, frob, foth, np.ones(B, dtype=bool))
+    if not record:
+        return None
+    arr = {k: np.stack(v) for k, v in rec.items()}
+    tr = Trace(Status(int(status[0])), int(fstep[0]), int(frob[0]), int(foth[0]),
+               arr["cells"], arr["nodes"], arr["sensors"], arr["targets"], arr["goals"],
+               arr["released"], arr["commands"], arr["masks"], dict(reached_at))
+    if tr.status is Status.CYCLE:
+        tr.loop_start = _first_repeat(tr)
+    return tr
+
+
+def _first_repeat(tr: Trace) -> int:
+    seen: dict[tuple[int, ...], int] = {}
+    for s in range(tr.nodes.shape[0]):
+        k = tuple(int(x) for x in tr.nodes[s]) + (int(tr.masks[s]),)
+        if k in seen:
+            return seen[k]
+        seen[k] = s
+    return -1
+
+
+def _record(rec: dict[str, list[np.ndarray]], cells: np.ndarray, nodes: np.ndarray,
+            sbits: np.ndarray, tv: np.ndarray, goal: np.ndarray, rel: np.ndarray,
+            ports: Sequence[RobotPort], mask: np.ndarray) -> None:
+    rec["cells"].append(cells[0].copy())
+    rec["nodes"].append(nodes[0].copy())
+    rec["sensors"].append(np.stack([(sbits[0] >> d) & 1 for d in range(4)], axis=1).astype(bool))
+    rec["targets"].append(tv[0].copy())
+    rec["goals"].append(goal[0].copy())
+    rec["released"].append(rel[0].copy())
+    rec["commands"].append(np.array([p.node_dir[n] if n >= 0 else -1
+                                     for p, n in zip(ports, nodes[0])], dtype=np.int64))
+    rec["masks"].append(np.asarray(mask[0]).copy())
+
+
+def _flush(out: BatchResult, offset: int, lane: np.ndarray, status: np.ndarray, fstep: np.ndarray,
+           frob: np.ndarray, foth: np.ndarray, sel: np.ndarray) -> None:
+    g = offset + lane[sel]
+    out.status[g] = status[sel]
+    out.step[g] = fstep[sel]
+    out.robot[g] = frob[sel]
+    out.other[g] = foth[sel]
+
+
+def run_trace(system: ComposedSystem, init_cells: Sequence[int], *, horizon: int) -> Trace:
+    """Simulate one initial condition and record every step."""
+    _, tr = run_batch(system, np.asarray([list(init_cells)], dtype=np.int64),
+                      horizon=horizon, record=True)
+    assert tr is not None
+    return tr
