@@ -194,7 +194,10 @@ class RobotPort:
         object.__setattr__(self, "node_target", node_target)
 
     def prepare(self, world: World) -> None:
-        """Fill the dense fast table ``succ_same[node * 16 + sensor_bits]``."""
+        """Fill the dense fast table ``succ_same[node * 16 + sensor_bits]`` (once)."""
+        if getattr(self, "_world", None) is world:
+            return
+        object.__setattr__(self, "_world", world)
         n = self.table.n_nodes
         move = world.move
         ok = self.node_cell >= 0
