@@ -1,0 +1,291 @@
+"""SAT bounded model checking of the contract fragment, with a completeness bound.
+
+:func:`find_lasso_bmc` looks for a lasso of exactly ``k`` states
+``s_0 .. s_{k-1}`` with a loop back to ``s_l`` that satisfies a formula of
+:mod:`mcsynth.checking.fragment` (Biere, Cimatti, Clarke and Zhu, TACAS
+1999; the loop selector and ``in-loop`` encoding of Biere, Heljanko,
+Junttila, Latvala and Schuppan, LMCS 2006):
+
+* each variable is one-hot encoded per position; position ``k`` is a copy
+  of the loop state, so every step ``s_t -> s_{t+1}``, ``t < k``, includes
+  the back edge;
+* ``init p`` is ``p(s_0)``; ``G s`` is ``AND_t s(s_t, s_{t+1})``; ``GF p`` is
+  ``OR_t (in_loop_t & p(s_t))``; the Boolean structure is Tseitin-encoded,
+  so the solver does the case split the explicit checker enumerates;
+* comparisons and arithmetic become truth tables over the variables they
+  read; ``x = c`` is the one-hot literal itself.
+
+A lasso ``p L^omega`` with ``|p| + |L| <= k`` is also a lasso of exactly
+``k`` states (unwind the loop), so one query per bound suffices.  Bounds
+grow by doubling up to the completeness bound ``(S + R + 2) * N`` (``N``
+valuations of the cone, ``S`` safety and ``R`` recurrence atoms: a witness
+needs at most ``S + 1`` simple paths before the loop and ``R + 1`` in it);
+when that exceeds ``max_bound`` and no lasso was found the answer is
+``unknown``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from mcsynth.checking.fragment import Atom, BAnd, BAtom, BConst, BExpr, BNot, normalize
+from mcsynth.checking.lasso import Lasso, SearchResult, cone_variables
+from mcsynth.errors import SpecError, TimeoutExpired
+from mcsynth.logic.ast import Const, Formula, Name, Op, names, neg
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.evaluate import compile_formula, key
+
+__all__ = ["find_lasso_bmc", "is_valid_bmc", "completeness_bound"]
+
+_TABLE_LIMIT = 1 << 20
+
+
+def completeness_bound(atoms: Sequence[Atom], cvars: Sequence[Variable]) -> int:
+    n = 1
+    for v in cvars:
+        n *= v.domain.size
+    s = sum(a.kind == "always" for a in atoms)
+    r = sum(a.kind == "recur" for a in atoms)
+    return (s + r + 2) * n
+
+
+class _Enc:
+    def __init__(self, cvars: Sequence[Variable], k: int) -> None:
+        self.k = k
+        self.vars = list(cvars)
+        self.vmap = {v.name: v for v in cvars}
+        self.clauses: list[list[int]] = []
+        self.top = 0
+        # one-hot value literals, positions 0..k (k = copy of the loop state)
+        self.val: dict[str, list[list[int]]] = {}
+        for v in self.vars:
+            rows = []
+            for _t in range(k + 1):
+                lits = [self.fresh() for _ in range(v.domain.size)]
+                self.exactly_one(lits)
+                rows.append(lits)
+            self.val[v.name] = rows
+        self.true = self.fresh()
+        self.clauses.append([self.true])
+        self.loop = [self.fresh() for _ in range(k)]
+        self.exactly_one(self.loop)
+        for j in range(k):
+            for v in self.vars:
+                for a, b in zip(self.val[v.name][j], self.val[v.name][k]):
+                    self.clauses.append([-self.loop[j], -a, b])
+        self.in_loop: list[int] = []
+        prev = None
+        for j in range(k):
+            cur = self.loop[j] if prev is None else self.or_([prev, self.loop[j]])
+            self.in_loop.append(cur)
+            prev = cur
+        self.tables: dict[Formula, tuple[list[tuple[str, bool]], np.ndarray, np.ndarray]] = {}
+        self.cache: dict[tuple[Formula, int], int] = {}
+
+    def fresh(self) -> int:
+        self.top += 1
+        return self.top
+
+    def exactly_one(self, lits: list[int]) -> None:
+        self.clauses.append(list(lits))
+        if len(lits) <= 6:
+            for a, b in itertools.combinations(lits, 2):
+                self.clauses.append([-a, -b])
+            return
+        # sequential counter (Sinz 2005) for at-most-one
+        s = [self.fresh() for _ in lits[:-1]]
+        self.clauses.append([-lits[0], s[0]])
+        for i in range(1, len(lits) - 1):
+            self.clauses.append([-lits[i], s[i]])
+            self.clauses.append([-s[i - 1], s[i]])
+            self.clauses.append([-lits[i], -s[i - 1]])
+        self.clauses.append([-lits[-1], -s[-1]])
+
+    def and_(self, lits: list[int]) -> int:
+        if not lits:
+            return self.true
+        if len(lits) == 1:
+            return lits[0]
+        v = self.fresh()
+        for lit in lits:
+            self.clauses.append([-v, lit])
+        self.clauses.append([v] + [-lit for lit in lits])
+        return v
+
+    def or_(self, lits: list[int]) -> int:
+        if not lits:
+            return -self.true
+        if len(lits) == 1:
+            return lits[0]
+        v = self.fresh()
+        for lit in lits:
+            self.clauses.append([v, -lit])
+        self.clauses.append([-v] + lits)
+        return v
+
+    def iff(self, a: int, b: int) -> int:
+        return self.or_([self.and_([a, b]), self.and_([-a, -b])])
+
+    # -- propositional bodies at position t (primes read position t + 1)
+    def prop(self, f: Formula, t: int) -> int:
+        ck = (f, t)
+        hit = self.cache.get(ck)
+        if hit is not None:
+            return hit
+        out = self._prop(f, t)
+        self.cache[ck] = out
+        return out
+
+    def _prop(self, f: Formula, t: int) -> int:
+        if isinstance(f, Const) and isinstance(f.value, bool):
+            return self.true if f.value else -self.true
+        if isinstance(f, Name):
+            v = self.vmap[f.name]
+            if v.domain.is_bool:
+                return self.val[f.name][t + f.primed][1]
+            raise SpecError(f'"{f.name}" is not Boolean', f.loc)
+        assert isinstance(f, Op)
+        op = f.op
+        if op == "!":
+            return -self.prop(f.args[0], t)
+        if op == "&":
+            return self.and_([self.prop(a, t) for a in f.args])
+        if op == "|":
+            return self.or_([self.prop(a, t) for a in f.args])
+        if op == "->":
+            return self.or_([-self.prop(f.args[0], t), self.prop(f.args[1], t)])
+        if op == "<->":
+            return self.iff(self.prop(f.args[0], t), self.prop(f.args[1], t))
+        if op == "^":
+            return -self.iff(self.prop(f.args[0], t), self.prop(f.args[1], t))
+        if op in ("=", "!=") and isinstance(f.args[0], Name) and isinstance(f.args[1], Const):
+            lit = self._value_literal(f.args[0], f.args[1], t)
+            if lit is not None:
+                return lit if op == "=" else -lit
+        return self._table(f, t)
+
+    def _value_literal(self, n: Name, c: Const, t: int) -> int | None:
+        v = self.vmap[n.name]
+        d = v.domain
+        val = c.value
+        if isinstance(val, bool):
+            return None
+        if isinstance(val, str):
+            if not d.is_enum or val not in d.values:
+                return None
+            code = d.values.index(val)
+        else:
+            code = val
+        if not d.lo <= code <= d.hi:
+            return -self.true
+        return self.val[n.name][t + n.primed][code - d.lo]
+
+    def _table(self, f: Formula, t: int) -> int:
+        tab = self.tables.get(f)
+        if tab is None:
+            reads = sorted(names(f))
+            sizes = [self.vmap[nm].domain.size for nm, _ in reads]
+            total = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
+            if total > _TABLE_LIMIT:
+                raise SpecError(f"bmc: a subformula reads {total} joint values, too many "
+                                "to tabulate", f.loc)
+            mesh = (np.indices(sizes).reshape(len(reads), -1).T if reads
+                    else np.zeros((1, 0), dtype=np.int64))
+            a = {key(nm, pr): mesh[:, i] + self.vmap[nm].domain.lo
+                 for i, (nm, pr) in enumerate(reads)}
+            truth = np.broadcast_to(np.asarray(compile_formula(f, self.vmap)(a), dtype=bool),
+                                    (total,))
+            tab = (reads, mesh, truth)
+            self.tables[f] = tab
+        reads, mesh, truth = tab
+        if truth.all():
+            return self.true
+        if not truth.any():
+            return -self.true
+        y = self.fresh()
+        for row, tv in zip(mesh, truth):
+            cl = [-self.val[nm][t + pr][int(c)] for (nm, pr), c in zip(reads, row)]
+            cl.append(y if tv else -y)
+            self.clauses.append(cl)
+        return y
+
+    def atom(self, a: Atom) -> int:
+        if a.kind == "init":
+            return self.prop(a.body, 0)
+        if a.kind == "always":
+            return self.and_([self.prop(a.body, t) for t in range(self.k)])
+        return self.or_([self.and_([self.in_loop[t], self.prop(a.body, t)])
+                         for t in range(self.k)])
+
+    def bexpr(self, e: BExpr, atom_lits: list[int]) -> int:
+        if isinstance(e, BConst):
+            return self.true if e.value else -self.true
+        if isinstance(e, BAtom):
+            return atom_lits[e.index]
+        if isinstance(e, BNot):
+            return -self.bexpr(e.arg, atom_lits)
+        lits = [self.bexpr(a, atom_lits) for a in e.args]
+        return self.and_(lits) if isinstance(e, BAnd) else self.or_(lits)
+
+    def decode(self, model: list[int]) -> tuple[list[dict[str, int]], int]:
+        pos = {lit for lit in model if lit > 0}
+        states = []
+        for t in range(self.k):
+            s = {}
+            for v in self.vars:
+                idx = [i for i, lit in enumerate(self.val[v.name][t]) if lit in pos]
+                s[v.name] = idx[0] + v.domain.lo
+            states.append(s)
+        loop = [j for j, lit in enumerate(self.loop) if lit in pos][0]
+        return states, loop
+
+
+def _schedule(bound: int) -> list[int]:
+    ks, k = [], 1
+    while k < bound:
+        ks.append(k)
+        k *= 2
+    ks.append(bound)
+    return ks
+
+
+def find_lasso_bmc(f: Formula, variables: Sequence[Variable], *, max_bound: int = 96,
+                   timeout: float | None = None) -> SearchResult:
+    """Search a lasso satisfying ``f`` by SAT (see module docstring)."""
+    from pysat.solvers import Solver
+
+    t0 = time.monotonic()
+    e, atoms = normalize(f)
+    cvars = cone_variables(atoms, variables)
+    complete = completeness_bound(atoms, cvars)
+    bound = min(complete, max_bound)
+    for k in _schedule(bound):
+        if timeout is not None and time.monotonic() - t0 > timeout:
+            raise TimeoutExpired(f"bmc: no answer within {timeout:g} s")
+        enc = _Enc(cvars, k)
+        lits = [enc.atom(a) for a in atoms]
+        enc.clauses.append([enc.bexpr(e, lits)])
+        with Solver(name="minisat22", bootstrap_with=enc.clauses) as s:
+            if s.solve():
+                states, loop = enc.decode(s.get_model() or [])
+                trace = tuple(
+                    {v.name: v.domain.decode(st.get(v.name, v.domain.lo)) for v in variables}
+                    for st in states)
+                return SearchResult("sat", Lasso(trace, loop),
+                                    stats={"bound": k, "completeness_bound": complete,
+                                           "seconds": time.monotonic() - t0})
+    stats: dict[str, Any] = {"bound": bound, "completeness_bound": complete,
+                             "seconds": time.monotonic() - t0}
+    if bound < complete:
+        return SearchResult("unknown", reason=f"no lasso up to {bound} states; completeness "
+                            f"needs {complete}", stats=stats)
+    return SearchResult("unsat", stats=stats)
+
+
+def is_valid_bmc(f: Formula, variables: Sequence[Variable], **kw: Any) -> SearchResult:
+    """Validity of ``f`` by BMC: ``unsat`` of its negation, else a counterexample lasso."""
+    return find_lasso_bmc(neg(f), variables, **kw)

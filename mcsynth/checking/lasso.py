@@ -1,0 +1,364 @@
+"""Explicit-state lasso search for the contract fragment (satisfiability and validity).
+
+:func:`find_lasso` decides whether some infinite word over finite-domain
+variables satisfies a formula of the fragment of
+:mod:`mcsynth.checking.fragment`, and returns a shortest-prefix lasso when
+one does.  The method is the automata-theoretic emptiness check (Vardi and
+Wolper, LICS 1986) specialised to the fragment:
+
+1. the Boolean structure over the atoms is handed to a SAT solver (PySAT),
+   whose models are shrunk to implicants -- *cases* -- by three-valued
+   evaluation; each refuted case is blocked and the next one drawn;
+2. for a case, the positive ``G s`` atoms restrict the edges of the complete
+   graph over all valuations of the variables read (the cone), each negative
+   one (``F !s``) adds a sticky monitor bit set by a violating step, the
+   positive ``init`` atoms restrict the first state;
+3. a witness exists iff a product state with every monitor bit set reaches a
+   non-trivial strongly connected component (Tarjan 1972, via scipy) of the
+   graph restricted to states outside every negative ``GF p`` (``FG !p``)
+   that meets every positive ``GF p`` -- the generalised Büchi emptiness check.
+
+The state space is explicit: all valuations of the cone, capped by
+``max_states``; beyond it the answer is ``unknown`` and
+:mod:`mcsynth.checking.bmc` (SAT) is the tool.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal, Sequence
+
+import numpy as np
+
+from mcsynth.checking.fragment import (
+    Atom, BAnd, BAtom, BConst, BExpr, BNot, BOr, beval3, cone, normalize,
+)
+from mcsynth.errors import SpecError, TimeoutExpired
+from mcsynth.logic.ast import Formula, neg
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.evaluate import compile_formula, key
+
+__all__ = ["Lasso", "SearchResult", "find_lasso", "is_valid", "Status", "cone_variables",
+           "atom_cases"]
+
+Status = Literal["sat", "unsat", "unknown"]
+Value = bool | int | str
+
+
+@dataclass(frozen=True)
+class Lasso:
+    """The word ``trace[:loop] (trace[loop:])^omega`` (valuations by name)."""
+
+    trace: tuple[dict[str, Value], ...]
+    loop: int
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """``sat`` with a lasso, ``unsat``, or ``unknown`` with a reason."""
+
+    status: Status
+    lasso: Lasso | None = None
+    reason: str = ""
+    stats: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+def cone_variables(atoms: Sequence[Atom], variables: Sequence[Variable]) -> list[Variable]:
+    """The declared variables the atoms read, in declaration order."""
+    want = cone(atoms)
+    declared = {v.name for v in variables}
+    missing = sorted(want - declared)
+    if missing:
+        raise SpecError(f'undeclared variable "{missing[0]}" in a checked formula; declared: '
+                        + ", ".join(sorted(declared)))
+    return [v for v in variables if v.name in want]
+
+
+# ---------------------------------------------------------------------------
+# cases: implicants of the Boolean structure, enumerated with a SAT solver
+
+
+def _tseitin(e: BExpr, n_atoms: int) -> tuple[list[list[int]], int]:
+    """CNF whose models restricted to variables 1..n_atoms are the models of ``e``."""
+    clauses: list[list[int]] = []
+    top = [n_atoms]
+
+    def fresh() -> int:
+        top[0] += 1
+        return top[0]
+
+    def enc(x: BExpr) -> int:
+        if isinstance(x, BAtom):
+            return x.index + 1
+        if isinstance(x, BConst):
+            v = fresh()
+            clauses.append([v] if x.value else [-v])
+            return v
+        if isinstance(x, BNot):
+            return -enc(x.arg)
+        lits = [enc(a) for a in x.args]
+        v = fresh()
+        if isinstance(x, BAnd):
+            for lit in lits:
+                clauses.append([-v, lit])
+            clauses.append([v] + [-lit for lit in lits])
+        else:
+            for lit in lits:
+                clauses.append([v, -lit])
+            clauses.append([-v] + lits)
+        return v
+
+    root = enc(e)
+    clauses.append([root])
+    return clauses, top[0]
+
+
+def atom_cases(e: BExpr, n_atoms: int) -> Any:
+    """A generator of implicants (dict atom -> value); ``send(True)`` blocks the last one.
+
+    Simply iterating yields implicants that cover every model of ``e``.
+    """
+    from pysat.solvers import Solver
+
+    cnf, _ = _tseitin(e, n_atoms)
+    with Solver(name="minisat22", bootstrap_with=cnf) as s:
+        while s.solve():
+            model = s.get_model() or []
+            truth = {i: (model[i] > 0) for i in range(min(n_atoms, len(model)))}
+            for i in range(n_atoms):
+                truth.setdefault(i, False)
+            # drop literals whose value does not matter (greedy implicant)
+            for i in sorted(truth):
+                val = truth.pop(i)
+                if beval3(e, truth) is not True:
+                    truth[i] = val
+            yield dict(truth)
+            if not truth:
+                return
+            s.add_clause([-(i + 1) if v else (i + 1) for i, v in truth.items()])
+
+
+# ---------------------------------------------------------------------------
+# graph helpers
+
+
+def _edge_index(ptr: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    starts = ptr[nodes]
+    counts = ptr[nodes + 1] - starts
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    offs = np.cumsum(counts) - counts
+    eidx = np.arange(total, dtype=np.int64) - np.repeat(offs, counts) + np.repeat(starts, counts)
+    return eidx, np.repeat(nodes, counts)
+
+
+def _scc(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+    mat = csr_matrix((np.ones(src.shape[0], dtype=np.int8), (src, dst)), shape=(n, n))
+    _, labels = connected_components(mat, directed=True, connection="strong")
+    return np.asarray(labels, dtype=np.int64)
+
+
+def _bfs(ptr: np.ndarray, to: np.ndarray, sources: np.ndarray,
+         node_ok: np.ndarray) -> np.ndarray:
+    """BFS parents (-1 unreached, self for sources) inside ``node_ok``."""
+    n = ptr.shape[0] - 1
+    parent = np.full(n, -1, dtype=np.int64)
+    frontier = np.unique(sources[node_ok[sources]])
+    parent[frontier] = frontier
+    while frontier.size:
+        eidx, own = _edge_index(ptr, frontier)
+        tgt = to[eidx]
+        keep = node_ok[tgt] & (parent[tgt] < 0)
+        tgt, first = np.unique(tgt[keep], return_index=True)
+        parent[tgt] = own[keep][first]
+        frontier = tgt
+    return parent
+
+
+def _walk_back(parent: np.ndarray, node: int) -> list[int]:
+    out = [node]
+    while parent[out[-1]] != out[-1]:
+        out.append(int(parent[out[-1]]))
+    return out[::-1]
+
+
+# ---------------------------------------------------------------------------
+# the explicit search
+
+
+class _Space:
+    """All valuations of the cone; per-atom truth on states and on state pairs."""
+
+    def __init__(self, atoms: Sequence[Atom], cvars: list[Variable], max_states: int) -> None:
+        sizes = [v.domain.size for v in cvars]
+        self.n = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
+        if self.n > max_states:
+            raise _TooLarge(f"{self.n} valuations of {len(cvars)} variables exceed the explicit "
+                            f"limit of {max_states}")
+        self.vars = cvars
+        self.codes = np.zeros((self.n, len(cvars)), dtype=np.int64)
+        if cvars:
+            mesh = np.indices(sizes).reshape(len(cvars), -1).T
+            for i, v in enumerate(cvars):
+                self.codes[:, i] = mesh[:, i] + v.domain.lo
+        vmap = {v.name: v for v in cvars}
+        cur = {v.name: self.codes[:, i] for i, v in enumerate(cvars)}
+        n = self.n
+        src = np.repeat(np.arange(n), n)
+        dst = np.tile(np.arange(n), n)
+        pair = {v.name: self.codes[src, i] for i, v in enumerate(cvars)}
+        pair.update({key(v.name, True): self.codes[dst, i] for i, v in enumerate(cvars)})
+        self.state_mask: dict[int, np.ndarray] = {}
+        self.pair_mask: dict[int, np.ndarray] = {}
+        for i, a in enumerate(atoms):
+            fn = compile_formula(a.body, vmap)
+            if a.kind == "always":
+                val = np.asarray(fn(pair), dtype=bool)
+                self.pair_mask[i] = np.broadcast_to(val, (n * n,)).reshape(n, n)
+            else:
+                val = np.asarray(fn(cur), dtype=bool)
+                self.state_mask[i] = np.broadcast_to(val, (n,))
+
+    def decode(self, states: Sequence[int], variables: Sequence[Variable]) -> tuple[dict[str, Value], ...]:
+        col = {v.name: i for i, v in enumerate(self.vars)}
+        out = []
+        for s in states:
+            out.append({v.name: v.domain.decode(int(self.codes[s, col[v.name]]) if v.name in col
+                                                else v.domain.lo) for v in variables})
+        return tuple(out)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+def _search_case(sp: _Space, atoms: Sequence[Atom], case: dict[int, bool]) -> tuple[list[int], int] | None:
+    n = sp.n
+    init = np.ones(n, dtype=bool)
+    edge = np.ones((n, n), dtype=bool)
+    region = np.ones(n, dtype=bool)
+    must_visit: list[np.ndarray] = []
+    monitors: list[int] = []
+    for i, val in case.items():
+        a = atoms[i]
+        if a.kind == "init":
+            init &= sp.state_mask[i] if val else ~sp.state_mask[i]
+        elif a.kind == "always":
+            if val:
+                edge &= sp.pair_mask[i]
+            else:
+                monitors.append(i)
+        elif val:
+            must_visit.append(sp.state_mask[i])
+        else:
+            region &= ~sp.state_mask[i]
+    src, dst = np.nonzero(edge)
+    src = src.astype(np.int64)
+    dst = dst.astype(np.int64)
+    k = len(monitors)
+    bits = np.zeros(src.shape[0], dtype=np.int64)
+    for b, i in enumerate(monitors):
+        bits |= (~sp.pair_mask[i][src, dst]).astype(np.int64) << b
+    full = (1 << k) - 1
+    m = 1 << k
+    # product graph (state, monitor bits); node id = state * m + bits
+    psrc = np.repeat(src * m, m) + np.tile(np.arange(m), src.shape[0])
+    pdst = np.repeat(dst * m, m) + (np.tile(np.arange(m), src.shape[0]) | np.repeat(bits, m))
+    order = np.argsort(psrc, kind="stable")
+    psrc, pdst = psrc[order], pdst[order]
+    pn = n * m
+    ptr = np.zeros(pn + 1, dtype=np.int64)
+    np.add.at(ptr, psrc + 1, 1)
+    ptr = np.cumsum(ptr)
+    starts = np.nonzero(init)[0] * m
+    parent = _bfs(ptr, pdst, starts.astype(np.int64), np.ones(pn, dtype=bool))
+    reach_full = np.zeros(n, dtype=bool)
+    reach_full[:] = parent[np.arange(n) * m + full] >= 0
+    inside = reach_full & region
+    e_ok = inside[src] & inside[dst]
+    s_in, d_in = src[e_ok], dst[e_ok]
+    labels = _scc(n, s_in, d_in)
+    ncomp = int(labels.max()) + 1 if n else 0
+    size = np.bincount(labels[inside], minlength=ncomp)
+    good = size > 1
+    good[labels[s_in[s_in == d_in]]] = True
+    members_any = np.zeros(ncomp, dtype=bool)
+    members_any[labels[inside]] = True
+    good &= members_any
+    for mv in must_visit:
+        hit = np.zeros(ncomp, dtype=bool)
+        hit[labels[inside & mv]] = True
+        good &= hit
+    if not good.any():
+        return None
+    # the entry closest to an initial state gives the shortest prefix
+    cand = np.nonzero(inside & good[labels])[0]
+    depth = np.array([len(_walk_back(parent, int(v) * m + full)) for v in cand[:64]])
+    entry = int(cand[:64][int(np.argmin(depth))])
+    comp = labels == labels[entry]
+    comp &= inside
+    prefix = [p // m for p in _walk_back(parent, entry * m + full)]
+    # cycle inside the component through one state of each positive GF atom
+    sub_src, sub_dst = s_in[comp[s_in] & comp[d_in]], d_in[comp[s_in] & comp[d_in]]
+    order2 = np.argsort(sub_src, kind="stable")
+    sub_src, sub_dst = sub_src[order2], sub_dst[order2]
+    cptr = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(cptr, sub_src + 1, 1)
+    cptr = np.cumsum(cptr)
+    cycle: list[int] = []
+    here = entry
+    for mv in must_visit:
+        if mv[here] or any(mv[j] for j in cycle):
+            continue
+        w = int(np.nonzero(comp & mv)[0][0])
+        cycle += _segment(cptr, sub_dst, comp, here, w, False)
+        here = w
+    cycle += _segment(cptr, sub_dst, comp, here, entry, not cycle)
+    return prefix + cycle[:-1], len(prefix) - 1
+
+
+def _segment(ptr: np.ndarray, to: np.ndarray, ok: np.ndarray, src: int, dst: int,
+             at_least_one: bool) -> list[int]:
+    if src == dst and not at_least_one:
+        return []
+    starts = to[ptr[src]:ptr[src + 1]]
+    if dst in set(starts.tolist()):
+        return [dst]
+    parent = _bfs(ptr, to, starts, ok)
+    return _walk_back(parent, dst)
+
+
+def find_lasso(f: Formula, variables: Sequence[Variable], *, max_states: int = 2048,
+               timeout: float | None = None) -> SearchResult:
+    """Search a lasso satisfying ``f`` over ``variables`` (see module docstring)."""
+    t0 = time.monotonic()
+    e, atoms = normalize(f)
+    cvars = cone_variables(atoms, variables)
+    try:
+        sp = _Space(atoms, cvars, max_states)
+    except _TooLarge as exc:
+        return SearchResult("unknown", reason=str(exc))
+    cases = 0
+    gen = atom_cases(e, len(atoms))
+    for case in gen:
+        cases += 1
+        if timeout is not None and time.monotonic() - t0 > timeout:
+            raise TimeoutExpired(f"lasso search: no answer within {timeout:g} s")
+        found = _search_case(sp, atoms, case)
+        if found is not None:
+            states, loop = found
+            gen.close()
+            return SearchResult("sat", Lasso(sp.decode(states, variables), loop),
+                                stats={"cases": cases, "states": sp.n,
+                                       "seconds": time.monotonic() - t0})
+    return SearchResult("unsat", stats={"cases": cases, "states": sp.n,
+                                        "seconds": time.monotonic() - t0})
+
+
+def is_valid(f: Formula, variables: Sequence[Variable], **kw: Any) -> SearchResult:
+    """Validity of ``f``: ``unsat`` of its negation; a ``sat`` lasso is a counterexample."""
+    return find_lasso(neg(f), variables, **kw)
