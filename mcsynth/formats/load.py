@@ -1,0 +1,128 @@
+"""Reading and writing spec files in any supported format, chosen by extension.
+
+=============  ==========================  ======  ======
+format         extensions                  read    write
+=============  ==========================  ======  ======
+``native``     ``.mcs``                    yes     yes
+``gr1c``       ``.spc``                    yes     yes
+``slugs``      ``.structuredslugs``        yes     yes
+``slugsin``    ``.slugsin``                yes     yes
+``spin``       ``.ltl``, ``.pml``          no      yes
+=============  ==========================  ======  ======
+
+Every reader returns a :class:`~mcsynth.logic.spec.Module`; the peer formats
+hold one contract each.  Files are written through a temp file and a
+rename, so a failed conversion never leaves half a file behind.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from mcsynth.errors import SpecError
+from mcsynth.logic.spec import Contract, GR1Spec, Module
+
+from mcsynth.formats._common import atomic_write
+
+__all__ = ["FORMATS", "READABLE", "format_of", "load_module", "dumps_module", "save_module",
+           "pick_contract"]
+
+FORMATS = ("native", "gr1c", "slugs", "slugsin", "spin")
+READABLE = ("native", "gr1c", "slugs", "slugsin")
+_EXT = {
+    ".mcs": "native", ".spc": "gr1c", ".structuredslugs": "slugs",
+    ".structureslugs": "slugs", ".slugsin": "slugsin", ".ltl": "spin", ".pml": "spin",
+}
+_ALIASES = {"mcs": "native", "spc": "gr1c", "structuredslugs": "slugs", "ltl": "spin"}
+
+
+def format_of(path: str | Path, fmt: str | None = None) -> str:
+    """The format named by ``fmt`` or, failing that, by the extension of ``path``."""
+    if fmt is not None:
+        f = _ALIASES.get(fmt.lower(), fmt.lower())
+        if f not in FORMATS:
+            raise SpecError(f'unknown format "{fmt}"; the formats are {", ".join(FORMATS)}')
+        return f
+    ext = Path(path).suffix.lower()
+    if ext in _EXT:
+        return _EXT[ext]
+    raise SpecError(f'cannot tell the format of "{path}" from its extension; known extensions: '
+                    + ", ".join(sorted(_EXT)) + " (or name the format explicitly)")
+
+
+def load_module(path: str | Path, fmt: str | None = None) -> Module:
+    """Read a spec file (format from ``fmt`` or the extension)."""
+    f = format_of(path, fmt)
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(f"cannot read {path}: " + ("it is a directory" if p.is_dir()
+                                                   else "no such file"))
+    try:
+        if f == "native":
+            from mcsynth.logic.parser import parse_file
+            return parse_file(p)
+        if f == "gr1c":
+            from mcsynth.formats.gr1c import read_gr1c
+            return read_gr1c(p)
+        if f == "slugs":
+            from mcsynth.formats.slugs import read_structuredslugs
+            return read_structuredslugs(p)
+        if f == "slugsin":
+            from mcsynth.formats.slugs import read_slugsin
+            return read_slugsin(p)
+    except OSError as e:
+        raise SpecError(f"cannot read {path}: {e.strerror or e}") from None
+    raise SpecError(f"mcsynth writes {f} files but does not read them")
+
+
+def pick_contract(module: Module, name: str | None = None) -> Contract:
+    """The contract called ``name``, or the only one when ``name`` is None."""
+    if name is not None:
+        try:
+            return module.contract(name)
+        except KeyError:
+            raise SpecError(f'no contract "{name}" in {module.filename}; it has: '
+                            + (", ".join(module.names) or "none")) from None
+    if len(module.contracts) == 1:
+        return module.contracts[0]
+    if not module.contracts:
+        raise SpecError(f"{module.filename} declares no contract")
+    raise SpecError(f"{module.filename} declares {len(module.contracts)} contracts ("
+                    + ", ".join(module.names) + "); choose one with --contract")
+
+
+def dumps_module(obj: Module | Contract | GR1Spec, fmt: str,
+                 contract: str | None = None) -> str:
+    """Text of ``obj`` in format ``fmt`` (peer formats take one contract)."""
+    f = format_of("", fmt)
+    if f == "native":
+        from mcsynth.logic.printer import format_contract, format_module
+        if isinstance(obj, Module):
+            if contract is None:
+                return format_module(obj)
+            return format_contract(pick_contract(obj, contract))
+        return format_contract(obj.as_contract() if isinstance(obj, GR1Spec) else obj)
+    c = pick_contract(obj, contract) if isinstance(obj, Module) else obj
+    writer: Callable[[Contract | GR1Spec], str]
+    if f == "gr1c":
+        from mcsynth.formats.gr1c import write_gr1c as writer
+    elif f == "slugs":
+        from mcsynth.formats.slugs import write_structuredslugs as writer
+    elif f == "slugsin":
+        from mcsynth.formats.slugs import write_slugsin as writer
+    else:
+        from mcsynth.formats.spin import write_spin as writer
+    return writer(c)
+
+
+def save_module(obj: Module | Contract | GR1Spec, path: str | Path, fmt: str | None = None,
+                contract: str | None = None) -> str:
+    """Write ``obj`` to ``path`` atomically; returns the format used."""
+    f = format_of(path, fmt)
+    text = dumps_module(obj, f, contract)
+    try:
+        atomic_write(path, text)
+    except OSError as e:
+        raise SpecError(f"cannot write {path}: {e.strerror or e}") from None
+    return f

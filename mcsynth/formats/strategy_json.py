@@ -1,0 +1,248 @@
+"""Strategies as JSON in gr1c's automaton layout (version 1), both ways.
+
+The layout is gr1c's (``doc/formats.md``, ``gr1c -t json``): ``version`` 1,
+``gr1c`` (producer), ``date``, ``extra``, ``ENV`` and ``SYS`` (ordered lists of
+one-key objects ``{"x": "boolean"}`` or ``{"x": [lo, hi]}``) and ``nodes``: node
+id (string) -> ``{"state", "mode", "rgrad", "initial", "trans"}``, the state
+listing the values of ENV then SYS, Booleans as 0/1.  That is exactly the
+:class:`~mcsynth.strategy.mealy.Mealy` IR, so TuLiP and gr1c users can load
+our strategies and we can load theirs.
+
+What gr1c cannot express goes into one extra top-level key, ``"mcsynth"``,
+that gr1c's readers ignore: enum value names (an enum of n values is
+declared ``[0, n-1]`` and stored by index) and free-form metadata.
+A malformed file is a :class:`~mcsynth.errors.SpecError` naming the node and
+field at fault (JSON syntax errors carry their line and column).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+from mcsynth import __version__
+from mcsynth.errors import Loc, SpecError
+from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.strategy.mealy import Mealy
+
+from mcsynth.formats._common import atomic_write
+
+__all__ = ["mealy_to_json", "dumps_strategy", "loads_strategy", "read_strategy",
+           "write_strategy"]
+
+
+def _domain_json(d: Domain) -> Any:
+    if d.is_bool:
+        return "boolean"
+    return [d.lo, d.hi]
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (str, int, float, bool)) or x is None:
+        return x
+    try:
+        return x.item()  # numpy scalars
+    except AttributeError:
+        return str(x)
+
+
+def mealy_to_json(m: Mealy, extra: str = "") -> dict[str, Any]:
+    """The gr1c automaton object of ``m`` (node ids are the node indices)."""
+    initial = set(int(i) for i in m.initial)
+    rgrad = m.rgrad
+    nodes: dict[str, Any] = {}
+    for i in range(m.n_nodes):
+        nodes[str(i)] = {
+            "state": [int(x) for x in m.state[i]],
+            "mode": int(m.mode[i]),
+            "rgrad": int(rgrad[i]) if rgrad is not None else -1,
+            "initial": i in initial,
+            "trans": [int(j) for j in m.successors(i)],
+        }
+    out: dict[str, Any] = {
+        "version": 1,
+        "gr1c": f"mcsynth {__version__}",
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "extra": extra,
+        "ENV": [{v.name: _domain_json(v.domain)} for v in m.inputs],
+        "SYS": [{v.name: _domain_json(v.domain)} for v in m.outputs],
+        "nodes": nodes,
+    }
+    enums = {v.name: list(v.domain.values) for v in m.variables if v.domain.is_enum}
+    meta = _jsonable(m.meta) if m.meta else {}
+    if enums or meta:
+        out["mcsynth"] = {"enums": enums, "meta": meta}
+    return out
+
+
+def dumps_strategy(m: Mealy, extra: str = "") -> str:
+    """JSON text of ``m`` (gr1c layout); one node per line keeps diffs readable."""
+    obj = mealy_to_json(m, extra)
+    nodes = obj.pop("nodes")
+    head = json.dumps(obj, indent=1)[:-2]
+    body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in nodes.items())
+    return head + ',\n "nodes": {\n' + body + "\n }\n}\n"
+
+
+def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
+    """Write ``m`` as gr1c JSON, atomically."""
+    atomic_write(path, dumps_strategy(m, extra))
+
+
+def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None) -> Mealy:
+    """Read a gr1c automaton JSON file (see :func:`loads_strategy`)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise SpecError(f"{p}: not a UTF-8 text file ({e.reason})") from None
+    return loads_strategy(text, str(p), variables)
+
+
+def _err(filename: str, msg: str) -> SpecError:
+    return SpecError(f"{filename}: malformed strategy: {msg}")
+
+
+def _parse_decls(obj: Any, side: str, filename: str, enums: dict[str, Any]) -> list[Variable]:
+    if not isinstance(obj, list):
+        raise _err(filename, f'"{side}" must be a list of {{"name": domain}} objects')
+    out: list[Variable] = []
+    for i, item in enumerate(obj):
+        if not isinstance(item, dict) or len(item) != 1:
+            raise _err(filename, f'{side}[{i}] must be a one-key object like {{"x": "boolean"}}')
+        (name, dom), = item.items()
+        d: Domain
+        if dom == "boolean":
+            d = BOOL
+        elif (isinstance(dom, list) and len(dom) == 2
+              and all(isinstance(x, int) and not isinstance(x, bool) for x in dom)
+              and dom[0] <= dom[1]):
+            if name in enums:
+                vals = enums[name]
+                if not (isinstance(vals, list) and len(vals) == dom[1] - dom[0] + 1
+                        and all(isinstance(x, str) for x in vals)):
+                    raise _err(filename, f'the enum values of "{name}" do not fit {dom}')
+                d = Domain.enum(vals)
+            else:
+                d = Domain.int_range(dom[0], dom[1])
+        else:
+            raise _err(filename, f'{side}[{i}] ("{name}"): domain must be "boolean" or '
+                       f'[lo, hi], got {json.dumps(dom)}')
+        out.append(Variable(str(name), d, "env" if side == "ENV" else "sys"))
+    return out
+
+
+def loads_strategy(text: str, filename: str = "<string>",
+                   variables: Sequence[Variable] | None = None) -> Mealy:
+    """Parse gr1c automaton JSON into a :class:`Mealy`.
+
+    ``variables`` (inputs then outputs of a spec), if given, must match the
+    file's ENV and SYS names in order and size; the Mealy then carries the
+    spec's own variables (with their enum names).
+    """
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as e:
+        lines = text.splitlines()
+        src = lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None
+        raise SpecError(f"malformed strategy JSON: {e.msg}",
+                        Loc(filename, e.lineno, e.colno, src)) from None
+    if not isinstance(obj, dict):
+        raise _err(filename, "the top level must be a JSON object")
+    for k in ("ENV", "SYS", "nodes"):
+        if k not in obj:
+            raise _err(filename, f'missing key "{k}"')
+    if obj.get("version", 1) != 1:
+        raise _err(filename, f"unsupported version {obj.get('version')!r} (expected 1)")
+    ext_raw = obj.get("mcsynth")
+    ext: dict[str, Any] = ext_raw if isinstance(ext_raw, dict) else {}
+    enums_raw = ext.get("enums")
+    enums: dict[str, Any] = enums_raw if isinstance(enums_raw, dict) else {}
+    inputs = _parse_decls(obj["ENV"], "ENV", filename, enums)
+    outputs = _parse_decls(obj["SYS"], "SYS", filename, enums)
+    if variables is not None:
+        want = list(variables)
+        got = inputs + outputs
+        if [(v.name, v.owner) for v in want] != [(v.name, v.owner) for v in got]:
+            raise _err(filename, "its variables " + ", ".join(v.name for v in got)
+                       + " do not match the spec's " + ", ".join(v.name for v in want))
+        for a, b in zip(want, got):
+            if a.domain.size != b.domain.size:
+                raise _err(filename, f'"{a.name}" has domain {b.domain} in the strategy '
+                           f'but {a.domain} in the spec')
+        # gr1c numbers integers from 0: shift into the spec's own range
+        shift = [a.domain.lo - b.domain.lo if a.domain.is_int else 0 for a, b in zip(want, got)]
+        inputs = [v for v in want if v.owner == "env"]
+        outputs = [v for v in want if v.owner == "sys"]
+    else:
+        shift = [0] * (len(inputs) + len(outputs))
+    nodes = obj["nodes"]
+    if not isinstance(nodes, dict):
+        raise _err(filename, '"nodes" must be an object from node id to node')
+    ids = list(nodes)
+    index = {nid: i for i, nid in enumerate(ids)}
+    allvars = inputs + outputs
+    states: list[list[int]] = []
+    modes: list[int] = []
+    initial: list[int] = []
+    succ: list[list[int]] = []
+    rgrad: list[int] = []
+    for nid in ids:
+        node = nodes[nid]
+        where = f"node {nid}"
+        if not isinstance(node, dict):
+            raise _err(filename, f"{where} must be an object")
+        for k in ("state", "trans"):
+            if k not in node:
+                raise _err(filename, f'{where} has no "{k}"')
+        state = node["state"]
+        if not isinstance(state, list) or len(state) != len(allvars):
+            raise _err(filename, f"{where}: state must list {len(allvars)} values "
+                       f"(ENV then SYS), got {json.dumps(state)}")
+        row = []
+        for v, x, sh in zip(allvars, state, shift):
+            if isinstance(x, bool):
+                x = int(x)
+            if not isinstance(x, int):
+                raise _err(filename, f"{where}: value {json.dumps(x)} of {v.name} is not an "
+                           f"integer")
+            code = x + sh
+            if not v.domain.lo <= code <= v.domain.hi:
+                raise _err(filename, f"{where}: value {x} of {v.name} is outside {v.domain}")
+            row.append(code)
+        states.append(row)
+        mode = node.get("mode", 0)
+        rg = node.get("rgrad", -1)
+        if not isinstance(mode, int) or not isinstance(rg, int):
+            raise _err(filename, f"{where}: mode and rgrad must be integers")
+        modes.append(mode)
+        rgrad.append(rg)
+        init = node.get("initial", False)
+        if not isinstance(init, bool):
+            raise _err(filename, f'{where}: "initial" must be true or false')
+        if init:
+            initial.append(index[nid])
+        trans = node["trans"]
+        if not isinstance(trans, list):
+            raise _err(filename, f'{where}: "trans" must be a list of node ids')
+        out = []
+        for t in trans:
+            key = str(t)
+            if key not in index:
+                raise _err(filename, f"{where}: transition to unknown node {json.dumps(t)}")
+            out.append(index[key])
+        succ.append(out)
+    meta: dict[str, Any] = {"node_ids": ids}
+    if isinstance(ext.get("meta"), dict):
+        meta.update(ext["meta"])
+    for k in ("gr1c", "date", "extra"):
+        if k in obj:
+            meta[k] = obj[k]
+    return Mealy.from_lists(tuple(inputs), tuple(outputs), states, modes, initial, succ,
+                            rgrad, meta)
