@@ -1,0 +1,651 @@
+"""The paper's contracts of a scenario: C_S, C_R (plain and robust), C_E, C_M.
+
+Spellini et al., CODES+ISSS 2019, section 4, made into a generator.  Every
+contract is built through :func:`mcsynth.logic.typecheck.build_contract`, so
+it is type-checked and classified into GR(1) sections like a parsed file.
+Formulas are written as the paper writes them, one clause per cell, value
+and command, comparing a variable with a constant (``position_r = n &
+command_r = c -> position_r' = m``); gr1c can read such atoms directly.
+
+Variables (robot ``r``'s names carry the suffix ``_r``, so contracts of
+different robots share nothing and the composition lines them up by name):
+
+==================  =============================  ==========================
+``sensor_up_r``     bool (also down, left, right)  is the cell that way free
+``position_r``      ``0..ncells-1``                the robot's cell
+``target_r``        ``0..ncells-1``                the cell it is sent to
+``command_r``       ``{stay, up, down, left, right}``
+``steps_r``         ``0..B``                       moves since the last target
+``free_p``          bool, one per cell             no obstacle, no robot in p
+``timer``           ``0..H``                       global time, saturating
+``done_t``          bool, one per target           target t was reached
+``by_t``            ``0..R-1``, per chain head     which robot did the head
+==================  =============================  ==========================
+
+Choices the paper leaves open, and why:
+
+* **Movement.**  A command into a wall or an obstacle leaves the robot
+  where it is, so the movement relation is total and deterministic.
+* **Targets.**  ``target_r`` is an input of C_R that only changes when it is
+  reached (``target_r = t & position_r != t -> target_r' = t``), and then
+  to any cell the mission may send the robot to: every target and the
+  robot's own start cells (so an idle robot can park).  One robot machine
+  thus serves any sequence of targets, which is how the flow uses it.
+* **At the target the robot stays** (``position_r = target_r -> command_r =
+  stay``, written on the next state): the paper's guarantee, stated as an
+  invariant so that no step is lost when a new target arrives.
+* **steps_r** counts moves (a command other than ``stay`` moves the robot,
+  since it only commands towards free cells) and restarts at 0 the step
+  after a target is reached, so at arrival it is the leg's travel time.  It
+  saturates at ``B`` = :meth:`Scenario.steps_bound` (the longest shortest
+  path between two cells a robot is sent between): an optimal robot never
+  reaches it, and the counter keeps the state space at ``B+1`` times the
+  counter-free one instead of unbounded.
+* **timer** exists when there is a deadline or ``max_steps``; it counts
+  from 0 and saturates at ``H`` = the largest of them.  Deadlines are
+  safety (``timer' >= d -> done_t'``) instead of the paper's goal
+  ``[]<>(position = target & timer <= T)``, which no run with a saturating
+  timer can satisfy infinitely often.
+* **done_t** becomes true when a robot whose current target is t stands on
+  t and every predecessor of t was done before; a chain member after the
+  head only counts when the robot is ``by_head``.
+* **C_E resolves conflicts.**  Robots command on the sensors they saw, so
+  two may claim the same free cell in one step; C_E lets the robot with
+  the lowest index move and keeps the others in place, so it can guarantee
+  both the movement and "no two robots in one cell".  (GR(1) cannot let
+  C_E assume the robots' sensor discipline: in C_E the robots move first
+  and would have to react to sensors not yet produced.)
+* **Robust C_R** (beyond the paper): a sensor may also be False towards a
+  free cell (another robot is there), with a justice assumption per
+  direction that a statically free neighbour is eventually reported free
+  again; the robot then waits or detours instead of colliding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping
+
+from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj, disj, neg, prime
+from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.logic.spec import Contract
+from mcsynth.logic.typecheck import Kind, RawClause, build_contract
+from mcsynth.robots.grid import COMMANDS, DIRECTIONS
+from mcsynth.robots.scenario import Scenario
+
+__all__ = [
+    "COMMAND_DOMAIN", "TravelTimes", "robot_contract", "environment_contract",
+    "mission_contract", "system_contract", "all_contracts", "contract_name",
+    "var", "horizon", "normalize_travel_times",
+]
+
+COMMAND_DOMAIN = Domain.enum(COMMANDS)
+
+# (robot, from cell, to cell) -> steps, or robot -> {(from, to): steps}
+TravelTimes = Mapping[tuple[str, int, int], int] | Mapping[str, Mapping[tuple[int, int], int]]
+
+
+def var(base: str, owner: str) -> str:
+    """The variable name of ``base`` for robot (or target) ``owner``: ``position_r1``."""
+    return f"{base}_{owner}"
+
+
+def contract_name(kind: str, robot: str | None = None) -> str:
+    """``C_S``, ``C_R_r1``, ``C_E``, ``C_M``."""
+    return f"C_{kind}_{robot}" if robot else f"C_{kind}"
+
+
+def horizon(scenario: Scenario) -> int:
+    """The timer's saturation value: the latest deadline or ``max_steps`` (0: no timer)."""
+    vals = [t.deadline for t in scenario.targets if t.deadline is not None]
+    if scenario.max_steps is not None:
+        vals.append(scenario.max_steps)
+    return max(vals, default=0)
+
+
+# ---------------------------------------------------------------- formula helpers
+
+def _n(name: str, primed: bool = False) -> Name:
+    return Name(name, primed)
+
+
+def _eq(name: str, value: int | str | bool, primed: bool = False) -> Formula:
+    return Op("=", (Name(name, primed), Const(value)))
+
+
+def _ne(name: str, value: int | str, primed: bool = False) -> Formula:
+    return Op("!=", (Name(name, primed), Const(value)))
+
+
+def _imp(a: Formula, b: Formula) -> Formula:
+    return Op("->", (a, b))
+
+
+def _iff(a: Formula, b: Formula) -> Formula:
+    return Op("<->", (a, b))
+
+
+def _lit(name: str, value: bool, primed: bool = False) -> Formula:
+    n = Name(name, primed)
+    return n if value else neg(n)
+
+
+def _in(name: str, values: Iterable[int], primed: bool = False) -> Formula:
+    return disj([_eq(name, v, primed) for v in values])
+
+
+def _same(a: str, b: str, values: Iterable[int], primed: bool = False) -> Formula:
+    """``a = b`` over the given possible values, with constant atoms only."""
+    return disj([conj([_eq(a, v, primed), _eq(b, v, primed)]) for v in values])
+
+
+@dataclass
+class _Builder:
+    """Collects variables and raw clauses; labels are made unique."""
+
+    variables: list[Variable] = field(default_factory=list)
+    clauses: list[RawClause] = field(default_factory=list)
+    labels: set[str] = field(default_factory=set)
+
+    def add_var(self, name: str, domain: Domain, owner: str) -> None:
+        self.variables.append(Variable(name, domain, "env" if owner == "env" else "sys"))
+
+    def _label(self, label: str | None) -> str | None:
+        if label is None:
+            return None
+        lab, k = label, 2
+        while lab in self.labels:
+            lab, k = f"{label}_{k}", k + 1
+        self.labels.add(lab)
+        return lab
+
+    def assume(self, kind: Kind, f: Formula, label: str | None = None) -> None:
+        if f != TRUE:
+            self.clauses.append(RawClause("assume", kind, f, None, self._label(label)))
+
+    def guarantee(self, kind: Kind, f: Formula, label: str | None = None) -> None:
+        if f != TRUE:
+            self.clauses.append(RawClause("guarantee", kind, f, None, self._label(label)))
+
+    def build(self, name: str) -> Contract:
+        return build_contract(name, self.variables, self.clauses)
+
+
+def _primed_or_not(f: Formula, primed: bool) -> Formula:
+    return prime(f) if primed else f
+
+
+# ---------------------------------------------------------------- shared pieces
+
+def _declare_robot_inputs(b: _Builder, s: Scenario, r: str, *, with_target: bool) -> None:
+    n = s.grid.ncells
+    for d in DIRECTIONS:
+        b.add_var(var(f"sensor_{d}", r), BOOL, "env")
+    b.add_var(var("position", r), Domain.int_range(0, n - 1), "env")
+    if with_target:
+        b.add_var(var("target", r), Domain.int_range(0, n - 1), "env")
+
+
+def _static_sensor_clauses(b: _Builder, s: Scenario, r: str, *, robust: bool,
+                           init_cells: Iterable[int]) -> None:
+    """Sensors from the map alone: C_R's free-movement assumption (4.2)."""
+    g = s.grid
+    pos = var("position", r)
+    init_set = set(init_cells)
+    for n in g.free_cells:
+        lits = []
+        for d in DIRECTIONS:
+            open_ = g.is_open(n, d)
+            if robust and open_:
+                continue  # another robot may be there: the sensor is unconstrained
+            lits.append(_lit(var(f"sensor_{d}", r), open_))
+        if not lits:
+            continue
+        body = conj(lits)
+        if n in init_set:
+            b.assume("init", _imp(_eq(pos, n), body), f"sensors_init_{r}_{n}")
+        b.assume("safety", _imp(_eq(pos, n, True), _primed_or_not(body, True)),
+                 f"sensors_{r}_{n}")
+
+
+def _movement_clauses(b: _Builder, s: Scenario, r: str, side: str) -> None:
+    """``position = n & command = c -> position' = m`` (blocked: stay)."""
+    g = s.grid
+    pos, cmd = var("position", r), var("command", r)
+    add = b.assume if side == "assume" else b.guarantee
+    for n in g.free_cells:
+        for c in COMMANDS:
+            m = g.move(n, c)
+            add("safety", _imp(conj([_eq(pos, n), _eq(cmd, c)]), _eq(pos, m, True)),
+                f"move_{r}_{n}_{c}")
+
+
+def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int) -> None:
+    """The robot's part of C_S (4.1) that C_R keeps (4.2)."""
+    pos, tgt, cmd, steps = (var(x, r) for x in ("position", "target", "command", "steps"))
+    allowed = s.allowed_targets(r)
+    b.guarantee("init", _eq(cmd, "stay"), f"init_command_{r}")
+    b.guarantee("init", _eq(steps, 0), f"init_steps_{r}")
+    for d in DIRECTIONS:
+        b.guarantee("safety", _imp(_eq(cmd, d, True), _n(var(f"sensor_{d}", r), True)),
+                    f"obey_{d}_{r}")
+    b.guarantee("safety", _imp(_same(pos, tgt, allowed, True), _eq(cmd, "stay", True)),
+                f"stay_at_target_{r}")
+    reached = _same(pos, tgt, allowed)
+    b.guarantee("safety", _imp(reached, _eq(steps, 0, True)), f"steps_reset_{r}")
+    for k in range(bound + 1):
+        b.guarantee("safety", _imp(conj([_ne(cmd, "stay"), _eq(steps, k)]),
+                                   _eq(steps, min(k + 1, bound), True)), f"steps_count_{r}_{k}")
+        b.guarantee("safety", _imp(conj([_eq(cmd, "stay"), neg(reached), _eq(steps, k)]),
+                                   _eq(steps, k, True)), f"steps_hold_{r}_{k}")
+
+
+def _target_rules(b: _Builder, s: Scenario, r: str, side: str) -> None:
+    """The target ranges over the allowed cells and changes only once reached."""
+    pos, tgt = var("position", r), var("target", r)
+    allowed = s.allowed_targets(r)
+    add = b.assume if side == "assume" else b.guarantee
+    add("init", _in(tgt, allowed), f"init_target_{r}")
+    add("safety", _in(tgt, allowed, True), f"target_range_{r}")
+    for t in allowed:
+        add("safety", _imp(conj([_eq(tgt, t), _ne(pos, t)]), _eq(tgt, t, True)),
+            f"keep_target_{r}_{t}")
+
+
+def _goal_label(s: Scenario, r: str, cell: int) -> str:
+    for t in s.targets:
+        if t.cell == cell:
+            return f"reach_{t.name}"
+    return f"reach_home_{r}_{cell}"
+
+
+# ---------------------------------------------------------------- C_R
+
+def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
+                   per_target_goals: bool = False, steps_bound: int | None = None,
+                   name: str | None = None) -> Contract:
+    """C_R for ``robot`` (section 4.2), or its robust variant.
+
+    Inputs: the four sensors, ``position``, ``target``; outputs ``command``
+    and ``steps``.  Assumptions: the robot starts in one of its admissible
+    cells, the sensors show the static map (robust: a sensor may also show
+    another robot, and a statically free neighbour is infinitely often
+    shown free), the position follows the command, the target changes only
+    when reached.  Guarantees: initial ``stay`` and ``steps = 0``, commands
+    only towards free cells, ``stay`` at the target, the ``steps`` counter,
+    and the goal ``[]<> position = target`` -- one goal (``reach_target``)
+    or, with ``per_target_goals``, one per cell the robot may be sent to
+    (``reach_<target>``: ``[]<>(target != t | position = t)``), which lets an
+    unrealizable core name the target that cannot be reached.
+    """
+    s = scenario
+    s.robot(robot)
+    r = robot
+    bound = s.steps_bound() if steps_bound is None else steps_bound
+    if bound < 1:
+        raise ValueError(f"steps_bound must be at least 1, got {bound}")
+    b = _Builder()
+    _declare_robot_inputs(b, s, r, with_target=True)
+    b.add_var(var("command", r), COMMAND_DOMAIN, "sys")
+    b.add_var(var("steps", r), Domain.int_range(0, bound), "sys")
+    pos, tgt = var("position", r), var("target", r)
+    init = s.robot(r).initial
+    b.assume("init", _in(pos, init), f"init_position_{r}")
+    _target_rules(b, s, r, "assume")
+    _static_sensor_clauses(b, s, r, robust=robust, init_cells=init)
+    _movement_clauses(b, s, r, "assume")
+    if robust:
+        g = s.grid
+        for d in DIRECTIONS:
+            blocked = [n for n in g.free_cells if not g.is_open(n, d)]
+            b.assume("justice", disj([_n(var(f"sensor_{d}", r))] + [_eq(pos, n) for n in blocked]),
+                     f"free_again_{d}_{r}")
+    _robot_guarantees(b, s, r, bound)
+    allowed = s.allowed_targets(r)
+    if per_target_goals:
+        for t in allowed:
+            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t)]), _goal_label(s, r, t))
+    else:
+        b.guarantee("justice", _same(pos, tgt, allowed), f"reach_target_{r}")
+    kind = "R" if not robust else "Rrobust"
+    return b.build(name or contract_name(kind, r))
+
+
+# ---------------------------------------------------------------- occupancy
+
+def _declare_free(b: _Builder, s: Scenario, owner: str) -> None:
+    for p in range(s.grid.ncells):
+        b.add_var(f"free_{p}", BOOL, owner)
+
+
+def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) -> None:
+    """``free_p`` from the obstacles and the positions; sensors from ``free`` (4.1)."""
+    g = s.grid
+    add = b.assume if side == "assume" else b.guarantee
+    robots = s.robot_names
+    for primed in ((False, True) if initial else (True,)):
+        kind: Kind = "safety" if primed else "init"
+        tag = "" if primed else "init_"
+        for p in range(g.ncells):
+            fp = _n(f"free_{p}", primed)
+            if p in g.obstacles:
+                add(kind, neg(fp), f"{tag}obstacle_{p}")
+            else:
+                add(kind, _iff(fp, conj([_ne(var("position", r), p, primed) for r in robots])),
+                    f"{tag}free_{p}")
+        for r in robots:
+            pos = var("position", r)
+            for n in g.free_cells:
+                parts = []
+                for d in DIRECTIONS:
+                    m = g.neighbor(n, d)
+                    sens = _n(var(f"sensor_{d}", r), primed)
+                    parts.append(neg(sens) if m is None else _iff(sens, _n(f"free_{m}", primed)))
+                add(kind, _imp(_eq(pos, n, primed), conj(parts)), f"{tag}sensors_{r}_{n}")
+
+
+def _distinct_positions(b: _Builder, s: Scenario, side: str, kind: Kind) -> None:
+    add = b.assume if side == "assume" else b.guarantee
+    primed = kind == "safety"
+    robots = s.robots
+    for i, ri in enumerate(robots):
+        for rj in robots[i + 1:]:
+            if kind == "init":
+                cells = sorted(set(ri.initial) & set(rj.initial))
+            else:
+                cells = list(s.grid.free_cells)
+            for n in cells:
+                add(kind, neg(conj([_eq(var("position", ri.name), n, primed),
+                                    _eq(var("position", rj.name), n, primed)])),
+                    f"{'no_collision' if primed else 'init_apart'}_{ri.name}_{rj.name}_{n}")
+
+
+def _initial_positions(b: _Builder, s: Scenario, side: str) -> None:
+    add = b.assume if side == "assume" else b.guarantee
+    for r in s.robots:
+        add("init", _in(var("position", r.name), r.initial), f"init_position_{r.name}")
+
+
+# ---------------------------------------------------------------- C_E
+
+def environment_contract(scenario: Scenario, *, name: str | None = None) -> Contract:
+    """C_E (section 4.3): the world computes positions, occupancy and sensors.
+
+    Inputs: every robot's ``command``; outputs: every ``position``, the
+    sensors and ``free_p``.  It assumes the robots start with ``stay`` and
+    guarantees the start cells, the occupancy grid, the sensors, the
+    movement (a move into a cell that is occupied, or claimed in the same
+    step by a robot listed earlier, is refused: the robot stays) and that
+    no two robots ever share a cell.
+    """
+    s = scenario
+    g = s.grid
+    b = _Builder()
+    for r in s.robot_names:
+        b.add_var(var("command", r), COMMAND_DOMAIN, "env")
+    for r in s.robot_names:
+        for d in DIRECTIONS:
+            b.add_var(var(f"sensor_{d}", r), BOOL, "sys")
+        b.add_var(var("position", r), Domain.int_range(0, g.ncells - 1), "sys")
+    _declare_free(b, s, "sys")
+    for r in s.robot_names:
+        b.assume("init", _eq(var("command", r), "stay"), f"init_command_{r}")
+    _initial_positions(b, s, "guarantee")
+    _distinct_positions(b, s, "guarantee", "init")
+    _occupancy_clauses(b, s, "guarantee", initial=True)
+    names = s.robot_names
+    for i, r in enumerate(names):
+        pos, cmd = var("position", r), var("command", r)
+        for n in g.free_cells:
+            for c in COMMANDS:
+                here = conj([_eq(pos, n), _eq(cmd, c)])
+                m = g.move(n, c)
+                if m == n:
+                    b.guarantee("safety", _imp(here, _eq(pos, n, True)), f"move_{r}_{n}_{c}")
+                    continue
+                claims = []
+                for j in names[:i]:
+                    for a in g.neighbors(m):
+                        for d in DIRECTIONS:
+                            if g.neighbor(a, d) == m:
+                                claims.append(conj([_eq(var("position", j), a),
+                                                    _eq(var("command", j), d)]))
+                ok = conj([_n(f"free_{m}"), neg(disj(claims))]) if claims else _n(f"free_{m}")
+                b.guarantee("safety", _imp(conj([here, ok]), _eq(pos, m, True)),
+                            f"move_{r}_{n}_{c}")
+                b.guarantee("safety", _imp(conj([here, neg(ok)]), _eq(pos, n, True)),
+                            f"refuse_{r}_{n}_{c}")
+    _distinct_positions(b, s, "guarantee", "safety")
+    return b.build(name or contract_name("E"))
+
+
+# ---------------------------------------------------------------- mission pieces
+
+def normalize_travel_times(scenario: Scenario,
+                           travel_times: TravelTimes | None) -> dict[tuple[str, int, int], int]:
+    """``{(robot, from_cell, to_cell): steps}`` from either accepted shape."""
+    out: dict[tuple[str, int, int], int] = {}
+    if not travel_times:
+        return out
+    items: list[tuple[object, object]] = list(travel_times.items())
+    for k, v in items:
+        if isinstance(k, tuple) and isinstance(v, int):
+            rname, a, d = k
+            out[(str(rname), int(a), int(d))] = int(v)
+        elif isinstance(k, str) and isinstance(v, Mapping):
+            for (a, d), t in v.items():
+                out[(k, int(a), int(d))] = int(t)
+        else:
+            raise ValueError(f"travel times: expected (robot, from, to) -> steps or "
+                             f"robot -> {{(from, to): steps}}, got {k!r}: {v!r}")
+    names = set(scenario.robot_names)
+    for (rname, a, d), t in out.items():
+        if rname not in names:
+            raise ValueError(f'travel time for unknown robot "{rname}"')
+        if t < 0:
+            raise ValueError(f"negative travel time {t} for {rname} {a}->{d}")
+    return out
+
+
+def _declare_mission_outputs(b: _Builder, s: Scenario) -> None:
+    for r in s.robot_names:
+        b.add_var(var("target", r), Domain.int_range(0, s.grid.ncells - 1), "sys")
+    for t in s.targets:
+        b.add_var(f"done_{t.name}", BOOL, "sys")
+    nrob = len(s.robots)
+    for ch in s.chains:
+        b.add_var(f"by_{ch[0]}", Domain.int_range(0, nrob - 1), "sys")
+
+
+def _timer_assumptions(b: _Builder, H: int) -> None:
+    b.assume("init", _eq("timer", 0), "init_timer")
+    for t in range(H + 1):
+        b.assume("safety", _imp(_eq("timer", t), _eq("timer", min(t + 1, H), True)),
+                 f"timer_{t}")
+
+
+def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
+    """Targets, done flags, chain owners, order, deadlines, completion."""
+    names = s.robot_names
+    for r in names:
+        _target_rules(b, s, r, "guarantee")
+    for t in s.targets:
+        b.guarantee("init", neg(_n(f"done_{t.name}")), f"init_done_{t.name}")
+    for ch in s.chains:
+        b.guarantee("init", _eq(f"by_{ch[0]}", 0), f"init_by_{ch[0]}")
+    heads = {ch[0]: ch for ch in s.chains}
+    head_of = {x: ch[0] for ch in s.chains for x in ch[1:]}
+
+    def visit(r: str, cell: int) -> Formula:
+        return conj([_eq(var("position", r), cell, True), _eq(var("target", r), cell, True)])
+
+    for t in s.targets:
+        done = f"done_{t.name}"
+        pre = conj([_n(f"done_{a}") for a in s.predecessors(t.name)])
+        if t.name in head_of:
+            h = head_of[t.name]
+            visits = disj([conj([_eq(f"by_{h}", i), visit(r, t.cell)]) for i, r in enumerate(names)])
+        else:
+            visits = disj([visit(r, t.cell) for r in names])
+        b.guarantee("safety", _iff(_n(done, True), disj([_n(done), conj([pre, visits])])),
+                    f"done_{t.name}")
+        if t.name in heads:
+            by = f"by_{t.name}"
+            newly = conj([neg(_n(done)), pre])
+            for i, r in enumerate(names):
+                first = conj([newly, visit(r, t.cell)] +
+                             [neg(visit(q, t.cell)) for q in names[:i]])
+                b.guarantee("safety", _imp(first, _eq(by, i, True)), f"by_{t.name}_{r}")
+                b.guarantee("safety", _imp(conj([_n(done), _eq(by, i)]), _eq(by, i, True)),
+                            f"by_kept_{t.name}_{r}")
+            b.guarantee("safety", _imp(neg(_n(done, True)), _eq(by, 0, True)),
+                        f"by_unset_{t.name}")
+        if t.deadline is not None:
+            b.guarantee("safety", _imp(Op(">=", (_n("timer", True), Const(t.deadline))),
+                                       _n(done, True)), f"deadline_{t.name}")
+    if s.max_steps is not None:
+        b.guarantee("safety", _imp(Op(">=", (_n("timer", True), Const(s.max_steps))),
+                                   conj([_n(f"done_{t.name}", True) for t in s.targets])),
+                    "mission_in_time")
+    b.guarantee("justice", conj([_n(f"done_{t.name}") for t in s.targets]), "mission_done")
+
+
+# ---------------------------------------------------------------- C_M
+
+def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None, *,
+                     name: str | None = None) -> Contract:
+    """C_M (section 4.4): the mission over abstract robots.
+
+    Inputs: every ``position`` and the ``timer`` (when there is a time
+    bound); with ``travel_times`` also, per robot, ``from_r`` (where the
+    current leg started) and ``leg_r`` (steps since then).  Outputs: the
+    targets, ``done_t`` and the chain owners.
+
+    Assumptions: the robots start in their cells, time advances, a robot
+    stays on its target until it gets a new one, every robot infinitely
+    often reaches its target, and for every triple (I, D, T) of
+    ``travel_times`` (``{(robot, I, D): T}`` or ``{robot: {(I, D): T}}``,
+    cells): a leg of that robot from I to D ends within T steps.
+    Guarantees: targets change only when reached, the order, the chains,
+    the deadlines, completion within ``max_steps`` and ``[]<>`` all done.
+    """
+    s = scenario
+    g = s.grid
+    H = horizon(s)
+    tt = normalize_travel_times(s, travel_times)
+    lmax = max(tt.values(), default=0)
+    b = _Builder()
+    for r in s.robot_names:
+        b.add_var(var("position", r), Domain.int_range(0, g.ncells - 1), "env")
+    if H:
+        b.add_var("timer", Domain.int_range(0, H), "env")
+    if tt:
+        for r in s.robot_names:
+            b.add_var(var("from", r), Domain.int_range(0, g.ncells - 1), "env")
+            b.add_var(var("leg", r), Domain.int_range(0, lmax + 1), "env")
+    _declare_mission_outputs(b, s)
+    _initial_positions(b, s, "assume")
+    if H:
+        _timer_assumptions(b, H)
+    for r in s.robot_names:
+        pos, tgt = var("position", r), var("target", r)
+        allowed = s.allowed_targets(r)
+        for c in allowed:
+            b.assume("safety", _imp(conj([_eq(pos, c), _eq(tgt, c)]), _eq(pos, c, True)),
+                     f"wait_at_target_{r}_{c}")
+        b.assume("justice", _same(pos, tgt, allowed), f"robot_reaches_{r}")
+    if tt:
+        for r in s.robot_names:
+            pos, tgt, frm, leg = (var(x, r) for x in ("position", "target", "from", "leg"))
+            allowed = s.allowed_targets(r)
+            reached = _same(pos, tgt, allowed)
+            b.assume("init", conj([_eq(leg, 0)] + [_imp(_eq(pos, c), _eq(frm, c))
+                                                   for c in s.robot(r).initial]),
+                     f"init_leg_{r}")
+            b.assume("safety", _imp(reached, _eq(leg, 0, True)), f"leg_reset_{r}")
+            for k in range(lmax + 2):
+                b.assume("safety", _imp(conj([neg(reached), _eq(leg, k)]),
+                                        _eq(leg, min(k + 1, lmax + 1), True)), f"leg_{r}_{k}")
+            for c in allowed:
+                b.assume("safety", _imp(conj([_eq(pos, c), _eq(tgt, c)]), _eq(frm, c, True)),
+                         f"leg_from_{r}_{c}")
+                b.assume("safety", _imp(conj([neg(reached), _eq(frm, c)]), _eq(frm, c, True)),
+                         f"leg_keep_{r}_{c}")
+        for (r, a, d), t in sorted(tt.items()):
+            if a == d or t == 0:
+                continue
+            pos, tgt, frm, leg = (var(x, r) for x in ("position", "target", "from", "leg"))
+            b.assume("safety", _imp(conj([_eq(frm, a), _eq(tgt, d), _ne(pos, d),
+                                          Op(">=", (_n(leg), Const(t - 1)))]),
+                                    _eq(pos, d, True)), f"travel_{r}_{a}_{d}")
+    _mission_guarantees(b, s, H)
+    return b.build(name or contract_name("M"))
+
+
+# ---------------------------------------------------------------- C_S
+
+def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
+                    name: str | None = None) -> Contract:
+    """C_S (section 4.1): every robot, the occupancy grid, timer and mission in one game.
+
+    Inputs: every robot's sensors and position, ``free_p`` for every cell,
+    the ``timer``.  Outputs: every robot's ``command``, ``steps`` and
+    ``target`` (the holistic system allocates the targets itself), the
+    ``done_t`` flags and chain owners.  Assumptions: distinct start cells,
+    occupancy and sensors from the positions (initially and at every step),
+    the movement of the paper, time advancing.  Guarantees: no two robots
+    in one cell, every robot's guarantees of C_R, and the mission of C_M.
+    """
+    s = scenario
+    g = s.grid
+    H = horizon(s)
+    bound = s.steps_bound() if steps_bound is None else steps_bound
+    b = _Builder()
+    for r in s.robot_names:
+        _declare_robot_inputs(b, s, r, with_target=False)
+    _declare_free(b, s, "env")
+    if H:
+        b.add_var("timer", Domain.int_range(0, H), "env")
+    for r in s.robot_names:
+        b.add_var(var("command", r), COMMAND_DOMAIN, "sys")
+        b.add_var(var("steps", r), Domain.int_range(0, bound), "sys")
+    _declare_mission_outputs(b, s)
+    _initial_positions(b, s, "assume")
+    _distinct_positions(b, s, "assume", "init")
+    _occupancy_clauses(b, s, "assume", initial=True)
+    for r in s.robot_names:
+        _movement_clauses(b, s, r, "assume")
+    if H:
+        _timer_assumptions(b, H)
+    _distinct_positions(b, s, "guarantee", "safety")
+    for r in s.robot_names:
+        _robot_guarantees(b, s, r, bound)
+    _mission_guarantees(b, s, H)
+    for r in s.robot_names:
+        b.guarantee("justice", _same(var("position", r), var("target", r), s.allowed_targets(r)),
+                    f"reach_target_{r}")
+    return b.build(name or contract_name("S"))
+
+
+def all_contracts(scenario: Scenario, *, robust: bool = False,
+                  travel_times: TravelTimes | None = None) -> dict[str, Contract]:
+    """Every contract of the decomposition, by name: C_S, C_R_<r>..., C_E, C_M.
+
+    With ``robust`` the robust robot contracts are added as ``C_Rrobust_<r>``.
+    """
+    out: dict[str, Contract] = {}
+    c = system_contract(scenario)
+    out[c.name] = c
+    for r in scenario.robot_names:
+        c = robot_contract(scenario, r)
+        out[c.name] = c
+    if robust:
+        for r in scenario.robot_names:
+            c = robot_contract(scenario, r, robust=True)
+            out[c.name] = c
+    c = environment_contract(scenario)
+    out[c.name] = c
+    c = mission_contract(scenario, travel_times)
+    out[c.name] = c
+    return out
+
