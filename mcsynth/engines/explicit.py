@@ -1,0 +1,561 @@
+"""The ``explicit`` engine: GR(1) synthesis on the enumerated game graph (the default).
+
+Pipeline: :func:`mcsynth.engines.game.build_game` enumerates the reachable
+game; :func:`solve` runs the nested fixpoint of Piterman, Pnueli and Sa'ar
+in the form of Bloem, Jobstmann, Piterman, Pnueli and Sa'ar, *Synthesis of
+Reactive(1) Designs*, JCSS 78(3) 2012, eq. (3)::
+
+    Z = nu Z. /\\_j mu Y. \\/_i nu X. (Js_j & cpre(Z)) | cpre(Y) | (!Je_i & cpre(X))
+
+on boolean numpy arrays over the states, with the controllable predecessor
+``cpre(S) = {s : every env move of s has an answer in S}`` computed by
+segment reductions (``logical_or.reduceat`` over each move's answers, then
+``logical_and.reduceat`` over each state's moves).  A state without env
+moves is winning for the system (the environment cannot keep its safety
+assumption); an env move without answers is a dead end the system loses.
+``Z`` is updated as ``Z & Y_j`` after each goal, as omega does, so it
+decreases monotonically and each state leaves ``Z`` at exactly one
+*removal event* (outer iteration, goal) -- the environment's counterstrategy
+is read off those events (:mod:`mcsynth.strategy.counter`).  Empty
+sys_justice is one goal ``true``; empty env_justice one assumption ``true``.
+
+Strategy (JCSS 2012, Sec. 5): memory is the goal ``j`` pursued (gr1c's
+``mode``); a Mealy node is ``(mode, state)``.  For the last outer iteration
+the engine keeps, per goal ``j`` and assumption ``i``, the first ``r`` with
+``s`` in ``X_j^{r,i}`` (``Y_j^{r+1}`` is the union over ``i``), as int32
+arrays.  At a node in mode ``j`` whose state is not a ``j``-goal, each env
+move is answered by a successor of lower rank if there is one, else one
+that stays in ``X_j^{r,i}`` for the least ``i`` the state belongs to (so
+``i`` never increases while the rank stays, and a run stuck at one rank
+stays out of ``Je_i`` forever).  When a successor satisfies the goal of its
+mode, the mode advances (possibly several times on one state).  Ties are
+broken by the smallest output code, so the machine reuses the same answers
+and stays small; :mod:`mcsynth.strategy.minimize` then merges equivalent
+nodes.  Every strategy is checked by :func:`mcsynth.strategy.verify.verify`
+before it is returned.
+
+Initial states (:class:`~mcsynth.engines.base.InitSemantics`), and what
+mcsynth answers on the edge cases where peers differ:
+
+* ``ALL_ENV_EXIST_SYS_INIT``: every input valuation of env_init has an output
+  valuation with env_init & sys_init in ``Z``.  A false (unsatisfiable)
+  ENVINIT makes the spec *realizable, vacuously*: no run satisfies the
+  assumptions, so the GR(1) implication holds on every run; the strategy has
+  no initial node and ``Result.reason`` says so.  An unsatisfiable SYSINIT
+  with a satisfiable ENVINIT is *unrealizable*: the environment starts
+  anywhere in ENVINIT and the system has no initial output at all (the core
+  then consists of sys_init clauses).
+* ``ALL_INIT`` and ``ROBOTICS`` (slugs' robotics semantics: the world, not
+  the robot, picks the start): every state of env_init & sys_init is in ``Z``.
+  Taken literally, as gr1c and slugs do: if env_init & sys_init is empty
+  there is no initial state and the spec is realizable *vacuously*; the
+  reason says so.
+* ``ONE_SIDE_INIT`` (gr1c's definition): at most one of env_init / sys_init
+  is nonempty (both nonempty is an error); a nonempty ENVINIT is quantified
+  universally (every state satisfying it is initial), a nonempty SYSINIT
+  existentially (the strategy picks one winning state satisfying it; an
+  unsatisfiable one is unrealizable); both empty means ``ENVINIT: True``.
+  The strategy is verified against the spec restricted to the state it
+  picked.
+
+Vacuity is reported, never hidden: ``Result.stats['vacuous']`` is set and
+``mcsynth explain`` prints why.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mcsynth.engines.base import InitSemantics, Progress, Result, Status
+from mcsynth.engines.game import Game, GameLimits, build_game
+from mcsynth.errors import McsynthError, TimeoutExpired
+from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
+from mcsynth.logic.ast import Name as NameNode
+from mcsynth.logic.spec import Clause, GR1Spec
+from mcsynth.strategy.mealy import Mealy
+
+__all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_strategy",
+           "initial_check", "InitCheck", "synthesize"]
+
+_INF = np.int32(np.iinfo(np.int32).max)
+
+
+class Arena:
+    """Index arrays for the predecessor operators over a :class:`Game`."""
+
+    def __init__(self, game: Game) -> None:
+        self.game = game
+        self.n, self.m = game.n_states, game.n_moves
+        self.ans_to = game.ans_to
+        na = np.diff(game.ans_ptr)
+        self.move_has = na > 0
+        self.move_starts = game.ans_ptr[:-1][self.move_has]
+        nm = np.diff(game.mv_ptr)
+        self.state_has = nm > 0
+        self.state_starts = game.mv_ptr[:-1][self.state_has]
+
+    def move_any(self, z: np.ndarray) -> np.ndarray:
+        """Per env move: some answer lies in ``z``."""
+        out = np.zeros(self.m, dtype=bool)
+        if self.move_starts.size:
+            out[self.move_has] = np.logical_or.reduceat(z[self.ans_to], self.move_starts)
+        return out
+
+    def move_all(self, z: np.ndarray) -> np.ndarray:
+        """Per env move: every answer lies in ``z`` (true for a system dead end)."""
+        out = np.ones(self.m, dtype=bool)
+        if self.move_starts.size:
+            out[self.move_has] = np.logical_and.reduceat(z[self.ans_to], self.move_starts)
+        return out
+
+    def cpre(self, z: np.ndarray) -> np.ndarray:
+        """``forall x' exists y'``: the system can force the next state into ``z``."""
+        out = np.ones(self.n, dtype=bool)
+        if self.state_starts.size:
+            out[self.state_has] = np.logical_and.reduceat(self.move_any(z), self.state_starts)
+        return out
+
+    def epre(self, z: np.ndarray) -> np.ndarray:
+        """``exists x' forall y'``: the environment can force the next state into ``z``."""
+        out = np.zeros(self.n, dtype=bool)
+        if self.state_starts.size:
+            out[self.state_has] = np.logical_or.reduceat(self.move_all(z), self.state_starts)
+        return out
+
+
+@dataclass
+class Solution:
+    """The fixpoint: winning set, last-iteration ranks, removal events."""
+
+    z: np.ndarray                  # (n,) bool, the system's winning states
+    js: np.ndarray                 # (k, n) bool, system goals
+    je: np.ndarray                 # (a, n) bool, environment assumptions
+    xr: np.ndarray | None          # (k, a, n) int32, first r with s in X_j^{r,i} (last iteration)
+    event: np.ndarray              # (n,) int32 removal event, _INF for states in z
+    event_goal: list[int]          # goal of each event
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+def _justice(game: Game, clauses: tuple[Clause, ...]) -> np.ndarray:
+    if not clauses:
+        return np.ones((1, game.n_states), dtype=bool)
+    return np.stack([game.mask(c.formula) for c in clauses])
+
+
+def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray,
+                xr_j: np.ndarray | None, deadline: float | None, count: list[int]) -> np.ndarray:
+    """``mu Y. \\/_i nu X. start_goal | cpre(Y) | (!Je_i & cpre(X))``; fills ``xr_j[i]``."""
+    n = z.shape[0]
+    a = je.shape[0]
+    trivial = [bool(je[i].all()) for i in range(a)]
+    y = np.zeros(n, dtype=bool)
+    r = 0
+    while True:
+        if deadline is not None and time.perf_counter() > deadline:
+            raise TimeoutExpired("the GR(1) fixpoint did not finish within the timeout")
+        start = start_goal | ar.cpre(y)
+        count[0] += 1
+        y_new = np.zeros(n, dtype=bool)
+        for i in range(a):
+            if trivial[i]:
+                # Je_i = true: !Je_i & cpre(X) is empty, X is just ``start``
+                x = start
+            else:
+                x = z.copy()
+                notje = ~je[i]
+                while True:
+                    x_new = start | (notje & ar.cpre(x))
+                    count[0] += 1
+                    if np.array_equal(x_new, x):
+                        break
+                    x = x_new
+            if xr_j is not None:
+                fresh = x & (xr_j[i] == _INF)
+                xr_j[i][fresh] = r
+            y_new |= x
+        r += 1
+        if np.array_equal(y_new, y):
+            return y
+        y = y_new
+
+
+def solve(game: Game, arena: Arena | None = None, *, keep_ranks: bool = True,
+          deadline: float | None = None, progress: Progress | None = None) -> Solution:
+    """The GR(1) fixpoint of JCSS 2012 eq. (3) over ``game`` (see module docstring).
+
+    With ``keep_ranks`` a last pass over the final ``Z`` records the ranks
+    the strategy needs (``Solution.xr``).
+    """
+    t0 = time.perf_counter()
+    ar = arena or Arena(game)
+    n = game.n_states
+    js = _justice(game, game.spec.sys_justice)
+    je = _justice(game, game.spec.env_justice)
+    k, a = js.shape[0], je.shape[0]
+    z = np.ones(n, dtype=bool)
+    event = np.full(n, _INF, dtype=np.int32)
+    event_goal: list[int] = []
+    outer = 0
+    count = [0]
+    while True:
+        outer += 1
+        changed = False
+        for j in range(k):
+            start_goal = js[j] & ar.cpre(z)
+            count[0] += 1
+            y = _y_fixpoint(ar, z, start_goal, je, None, deadline, count)
+            removed = z & ~y
+            if removed.any():
+                event[removed] = len(event_goal)
+                event_goal.append(j)
+                z = z & y
+                changed = True
+        if progress is not None:
+            progress(outer, None, "fixpoint iterations")
+        if not changed:
+            break
+    xr: np.ndarray | None = None
+    if keep_ranks:
+        parts = []
+        cz = ar.cpre(z)
+        for j in range(k):
+            xr_j = np.full((a, n), _INF, dtype=np.int32)
+            _y_fixpoint(ar, z, js[j] & cz, je, xr_j, deadline, count)
+            parts.append(xr_j)
+        xr = np.stack(parts) if parts else np.zeros((0, a, n), dtype=np.int32)
+    t1 = time.perf_counter()
+    stats = {
+        "fixpoint_seconds": t1 - t0, "outer_iterations": outer, "cpre_calls": count[0],
+        "winning_states": int(z.sum()),
+        "fixpoint_states_per_second": n * count[0] / max(t1 - t0, 1e-9),
+    }
+    return Solution(z, js, je, xr, event, event_goal, stats)
+
+
+@dataclass(frozen=True)
+class InitCheck:
+    """Whether the initial condition holds, and the states a strategy starts from."""
+
+    ok: bool
+    starts: np.ndarray          # state ids the strategy starts from (ok) / env's losing picks
+    vacuous: bool = False
+    reason: str = ""
+    bad_x: int | None = None    # ALL_ENV_EXIST_SYS_INIT: an input code with no winning start
+
+
+def _one_side(spec: GR1Spec) -> str:
+    if spec.env_init and spec.sys_init:
+        raise McsynthError("ONE_SIDE_INIT needs env_init or sys_init to be empty; both are given")
+    return "sys" if spec.sys_init else "env"
+
+
+def init_roots(spec: GR1Spec, init: InitSemantics) -> str:
+    """Which init sections select the root states of the game for ``init``."""
+    if init is InitSemantics.ONE_SIDE_INIT:
+        side = _one_side(spec)
+        return side if (spec.sys_init or spec.env_init) else "all"
+    return "both"
+
+
+def _rank_of(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    if sol.xr is None:
+        return np.zeros(ids.shape[0], dtype=np.int64)
+    return sol.xr[mode, :, ids].min(axis=1).astype(np.int64)
+
+
+def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
+    """Realizability of the initial condition under ``init`` (see module docstring)."""
+    spec = game.spec
+    z = sol.z
+    roots = game.roots
+    if init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+        ex = game.env_init_x
+        if ex.size == 0:
+            return InitCheck(True, roots[:0], True,
+                             "vacuous: env_init is unsatisfiable, so no run satisfies the "
+                             "assumptions and the GR(1) implication holds on every run")
+        rx = game.root_x()
+        win = roots[z[roots]]
+        wx = rx[z[roots]]
+        covered = np.isin(ex, wx)
+        if not covered.all():
+            bx = int(ex[~covered][0])
+            has = np.isin(ex[~covered][:1], rx)
+            why = ("for some initial input valuation no output valuation satisfies sys_init"
+                   if not has[0] else
+                   "for some initial input valuation every initial output valuation is losing")
+            return InitCheck(False, roots[rx == bx], False, why, bx)
+        # one start per input valuation: the winning root of least rank, then least code
+        modes = _advance(sol, np.zeros(win.shape[0], dtype=np.int64), win)
+        rank = _rank_of(sol, modes, win)
+        order = np.lexsort((game.codes[win], rank, wx))
+        w_sorted, x_sorted = win[order], wx[order]
+        first = np.unique(x_sorted, return_index=True)[1]
+        return InitCheck(True, w_sorted[first])
+    if init is InitSemantics.ONE_SIDE_INIT and _one_side(spec) == "sys" and spec.sys_init:
+        if roots.size == 0:
+            return InitCheck(False, roots, False, "sys_init is unsatisfiable")
+        win = roots[z[roots]]
+        if win.size == 0:
+            return InitCheck(False, roots, False, "no state satisfying sys_init is winning")
+        modes = _advance(sol, np.zeros(win.shape[0], dtype=np.int64), win)
+        best = int(np.lexsort((game.codes[win], _rank_of(sol, modes, win)))[0])
+        return InitCheck(True, win[best:best + 1])
+    if roots.size == 0:
+        what = ("env_init & sys_init" if init is not InitSemantics.ONE_SIDE_INIT else "env_init")
+        return InitCheck(True, roots, True,
+                         f"vacuous: {what} is unsatisfiable, so there is no initial state and "
+                         f"every strategy satisfies the spec")
+    bad = roots[~z[roots]]
+    if bad.size:
+        return InitCheck(False, bad[:1], False, "some initial state is losing for the system")
+    return InitCheck(True, roots)
+
+
+def _advance(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """The goal pursued after visiting ``ids`` in ``mode``: skip goals met there (at most k)."""
+    k = sol.js.shape[0]
+    m = mode.copy()
+    live = np.ones(ids.shape[0], dtype=bool)
+    for _ in range(k):
+        hit = live & sol.js[m, ids]
+        if not hit.any():
+            break
+        m = np.where(hit, (m + 1) % k, m)
+        live &= hit
+    return m
+
+
+def _segment_argmin(keys: np.ndarray, seg: np.ndarray, nseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment (rows sorted by ``seg``): the row of least key and that key."""
+    order_first = np.ones(keys.shape[0], dtype=bool)
+    if keys.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=keys.dtype)
+    starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+    mins = np.minimum.reduceat(keys, starts)
+    segs = seg[starts]
+    best = np.full(nseg, np.iinfo(np.int64).max, dtype=np.int64)
+    best[segs] = mins
+    hit = keys == best[seg]
+    order_first &= hit
+    rows = np.flatnonzero(order_first)
+    _, first = np.unique(seg[rows], return_index=True)
+    return rows[first], best
+
+
+def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
+                     deadline: float | None = None) -> Mealy:
+    """The reachable part of the JCSS 2012 strategy as a :class:`Mealy` (see module docstring)."""
+    n = game.n_states
+    k = sol.js.shape[0]
+    assert sol.xr is not None
+    xr = sol.xr
+    rank = xr.min(axis=1).astype(np.int64)           # (k, n): rank - 1
+    inner = xr.argmin(axis=1).astype(np.int64)       # (k, n): least i at that rank
+    z = sol.z
+    ysize = game.ysize
+    ycode = game.codes % ysize if ysize > 1 else np.zeros(n, dtype=np.int64)
+    tie = ysize if ysize <= (1 << 29) else 1
+    big = np.int64(1) << 32
+    node_mode: list[np.ndarray] = []
+    node_state: list[np.ndarray] = []
+    succ_parts: list[np.ndarray] = []
+    cnt_parts: list[np.ndarray] = []
+    key_space = k * n
+    dense = key_space <= (1 << 26)
+    ids_dense = np.full(key_space, -1, dtype=np.int64) if dense else None
+    known: dict[int, int] = {}
+    total = 0
+
+    def add(keys: np.ndarray) -> np.ndarray:
+        nonlocal total
+        if ids_dense is not None:
+            uniq, inv = np.unique(keys, return_inverse=True)
+            uid = ids_dense[uniq]
+            new = uid < 0
+            cnt = int(new.sum())
+            if cnt:
+                uid[new] = np.arange(total, total + cnt)
+                ids_dense[uniq[new]] = uid[new]
+                node_mode.append(uniq[new] // n)
+                node_state.append(uniq[new] % n)
+                total += cnt
+            return uid[inv]
+        out = np.empty(keys.shape[0], dtype=np.int64)
+        for idx, kk in enumerate(keys.tolist()):
+            got = known.get(kk)
+            if got is None:
+                got = known[kk] = total
+                node_mode.append(np.array([kk // n]))
+                node_state.append(np.array([kk % n]))
+                total += 1
+            out[idx] = got
+        return out
+
+    m0 = _advance(sol, np.zeros(starts.shape[0], dtype=np.int64), starts)
+    initial = add(m0 * n + starts)
+    done = 0
+    modes_all = np.zeros(0, dtype=np.int64)
+    states_all = np.zeros(0, dtype=np.int64)
+    while done < total:
+        if deadline is not None and time.perf_counter() > deadline:
+            raise TimeoutExpired("strategy extraction did not finish within the timeout")
+        if modes_all.shape[0] < total:
+            modes_all = np.concatenate(node_mode)
+            states_all = np.concatenate(node_state)
+            node_mode[:] = [modes_all]
+            node_state[:] = [states_all]
+        b = min(total - done, 1 << 18)
+        nid = np.arange(done, done + b, dtype=np.int64)
+        ms, ss = modes_all[nid], states_all[nid]
+        # env moves of each node
+        mstart, mend = game.mv_ptr[ss], game.mv_ptr[ss + 1]
+        mc = mend - mstart
+        mrow = np.repeat(np.arange(b, dtype=np.int64), mc)
+        mv = np.repeat(mstart, mc) + (np.arange(int(mc.sum()), dtype=np.int64)
+                                      - np.repeat(np.cumsum(mc) - mc, mc))
+        # answers of each move
+        astart, aend = game.ans_ptr[mv], game.ans_ptr[mv + 1]
+        ac = aend - astart
+        erow = np.repeat(np.arange(mv.shape[0], dtype=np.int64), ac)
+        eid = np.repeat(astart, ac) + (np.arange(int(ac.sum()), dtype=np.int64)
+                                       - np.repeat(np.cumsum(ac) - ac, ac))
+        t = game.ans_to[eid]
+        node_of_e = mrow[erow]
+        mj = ms[node_of_e]
+        sj = ss[node_of_e]
+        goal_here = sol.js[mj, sj]
+        r_here = rank[mj, sj]
+        i_here = inner[mj, sj]
+        r_t = rank[mj, t]
+        x_t = xr[mj, i_here, t].astype(np.int64)
+        score = np.where(goal_here, 0,
+                         np.where(r_t < r_here, r_t,
+                                  np.where((r_t == r_here) & (x_t <= r_here), big, big * 2)))
+        score = np.where(z[t], score, big * 2)
+        keys = score * tie + (ycode[t] if tie > 1 else 0)
+        rows, best = _segment_argmin(keys, erow, mv.shape[0])
+        if rows.shape[0] != mv.shape[0] or (best[:mv.shape[0]] >= big * 2 * tie).any():
+            raise McsynthError("internal error: the explicit strategy has no answer for an "
+                               "environment move from a winning state")
+        chosen_t = t[rows]
+        chosen_mode = _advance(sol, mj[rows], chosen_t)
+        succ = add(chosen_mode * n + chosen_t)
+        succ_parts.append(succ)
+        cnt_parts.append(mc)
+        done += b
+    modes_all = np.concatenate(node_mode) if node_mode else np.zeros(0, dtype=np.int64)
+    states_all = np.concatenate(node_state) if node_state else np.zeros(0, dtype=np.int64)
+    ptr = np.zeros(total + 1, dtype=np.int64)
+    if cnt_parts:
+        np.cumsum(np.concatenate(cnt_parts), out=ptr[1:])
+    to = np.concatenate(succ_parts) if succ_parts else np.zeros(0, dtype=np.int64)
+    state = game.state_matrix(states_all) if total else np.zeros(
+        (0, len(game.variables)), dtype=np.int64)
+    rg = rank[modes_all, states_all] if total else np.zeros(0, dtype=np.int64)
+    rg = np.where(rg >= int(_INF), -1, rg)
+    return Mealy(game.inputs, game.outputs, state, modes_all.astype(np.int64),
+                 np.unique(initial).astype(np.int64), ptr, to, rg.astype(np.int64),
+                 {"engine": "explicit"})
+
+
+def _state_formula(game: Game, sid: int) -> Formula:
+    vals = game.state_matrix(np.array([sid]))[0]
+    parts: list[Formula] = []
+    for v, c in zip(game.variables, vals):
+        if v.domain.is_bool:
+            parts.append(NameNode(v.name) if c else Op("!", (NameNode(v.name),)))
+        elif v.domain.is_enum:
+            parts.append(eq(NameNode(v.name), Const(v.domain.values[int(c)])))
+        else:
+            parts.append(eq(NameNode(v.name), Const(int(c))))
+    return conj(parts) if parts else TRUE
+
+
+def _verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics, game: Game,
+            chk: InitCheck) -> dict[str, Any]:
+    from mcsynth.strategy.verify import verify
+    vspec, vinit = spec, init
+    if init is InitSemantics.ONE_SIDE_INIT and spec.sys_init:
+        # the strategy picked one state of sys_init: check it from exactly that state
+        f = _state_formula(game, int(chk.starts[0]))
+        vspec = spec.with_sections(sys_init=(Clause(f, None, "chosen initial state"),))
+    t0 = time.perf_counter()
+    res = verify(mealy, vspec, vinit)
+    if not res.ok:
+        raise McsynthError(f"internal error: the explicit engine's strategy fails verification "
+                           f"({res.kind}: {res.message})")
+    return {"verify_seconds": time.perf_counter() - t0, "verified": True}
+
+
+def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+               strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
+               timeout: float | None = None, progress: Progress | None = None,
+               limits: GameLimits | None = None, verify: bool = True) -> Result:
+    """Decide realizability of ``spec`` explicitly; optionally a verified Mealy machine."""
+    t0 = time.perf_counter()
+    deadline = None if timeout is None else t0 + timeout
+    try:
+        game = build_game(spec, init_roots=init_roots(spec, init), deadline=deadline,
+                          progress=progress, limits=limits)
+        arena = Arena(game)
+        sol = solve(game, arena, keep_ranks=strategy, deadline=deadline, progress=progress)
+    except TimeoutExpired as e:
+        return Result(Status.UNKNOWN, "explicit", reason=e.message,
+                      stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
+    chk = initial_check(game, sol, init)
+    stats: dict[str, Any] = dict(game.stats)
+    stats.update(sol.stats)
+    stats["init"] = init.value
+    if chk.vacuous:
+        stats["vacuous"] = True
+    if not chk.ok:
+        cs = None
+        if counterstrategy:
+            from mcsynth.strategy.counter import counterstrategy as build_cs
+            try:
+                cs = build_cs(game, sol, chk, init, arena=arena, deadline=deadline)
+            except TimeoutExpired:
+                cs = None
+        stats["seconds"] = time.perf_counter() - t0
+        return Result(Status.UNREALIZABLE, "explicit", counterstrategy=cs, stats=stats,
+                      reason=chk.reason)
+    mealy = None
+    if strategy:
+        try:
+            mealy = extract_strategy(game, sol, chk.starts, deadline=deadline)
+        except TimeoutExpired as e:
+            return Result(Status.UNKNOWN, "explicit", reason=e.message,
+                          stats=dict(stats, seconds=time.perf_counter() - t0))
+        stats["strategy_states_before"] = mealy.n_nodes
+        if minimize:
+            from mcsynth.strategy.minimize import minimize as _min
+            mealy = _min(mealy)
+        stats["strategy_states"] = mealy.n_nodes
+        stats["strategy_transitions"] = mealy.n_transitions
+        if verify:
+            stats.update(_verify(mealy, spec, init, game, chk))
+    stats["seconds"] = time.perf_counter() - t0
+    return Result(Status.REALIZABLE, "explicit", strategy=mealy, stats=stats, reason=chk.reason)
+
+
+class ExplicitEngine:
+    """Explicit-state GR(1) synthesis (see module docstring)."""
+
+    name = "explicit"
+
+    def __init__(self, limits: GameLimits | None = None) -> None:
+        self.limits = limits
+
+    def synthesize(self, spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+                   strategy: bool = True, timeout: float | None = None,
+                   progress: Progress | None = None) -> Result:
+        return synthesize(spec, init=init, strategy=strategy, timeout=timeout,
+                          progress=progress, limits=self.limits)
+
+
+ENGINE = ExplicitEngine()
