@@ -16,11 +16,14 @@ was expected); nothing else escapes.
 
 from __future__ import annotations
 
+import re
 import threading
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 from lark import Lark, Token, Transformer
+from lark.parse_tree_builder import ExpandSingleChild
+from lark.parsers.lalr_analysis import Shift
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from mcsynth.errors import Loc, SpecError
@@ -66,6 +69,8 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         # loc (``(`` and ``next(``); values keep the nodes alive so ids stay unique
         self.parens: dict[int, Any] = {}
         self.starts: dict[int, tuple[tuple[int, int], Any]] = {}
+        # operator nodes built since the last clause: a bound on its depth
+        self.ops = 0
 
     # ------------------------------------------------------------ helpers
     def loc(self, tok: Token) -> Loc:
@@ -143,25 +148,29 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     # ------------------------------------------------------------ operators
     def neg(self, ch: list[Any]) -> Op:
+        self.ops += 1
         tok, f = ch
         return Op("neg", (f,), self.loc(tok))
 
     def unop(self, ch: list[Any]) -> Op:
+        self.ops += 1
         tok, f = ch
         return Op(_UNARY[tok.type], (f,), self.loc(tok))
 
     def binop(self, ch: list[Any]) -> Op:
+        self.ops += 1
         a, tok, b = ch
         t = tok.type
         if t == "CMP":
-            op = "=" if tok == "==" else str(tok)
+            op = "=" if tok.value == "==" else tok.value
         elif t == "MULOP":
-            op = str(tok)
+            op = tok.value
         else:
             op = _BINARY[t]
         return Op(op, (a, b), self.loc(tok))
 
     def nop(self, ch: list[Any]) -> Op:
+        self.ops += 1
         a, tok, b = ch
         op = "&" if tok.type == "AND" else "|"
         if isinstance(a, Op) and a.op == op and id(a) not in self.parens:
@@ -169,6 +178,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         return Op(op, (a, b), self.loc(tok))
 
     def ite(self, ch: list[Any]) -> Op:
+        self.ops += 1
         kw, c, _then, a, _else, b = ch
         return Op("ite", (c, a, b), self.loc(kw))
 
@@ -187,7 +197,8 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         else:
             line, col = self._start(f)
             where = self.loc(Token("X", "", line=line, column=col))
-        depth = _depth(f)
+        depth = _depth(f) if self.ops >= MAX_DEPTH else 0
+        self.ops = 0
         if depth > MAX_DEPTH:
             raise SpecError(f"formula nested too deeply ({depth} levels; at most {MAX_DEPTH})",
                             where)
@@ -327,17 +338,225 @@ def _depth(f: Formula) -> int:
     return best
 
 
+class _DriverState:
+    """The parser state lark's contextual lexer and our error reporting look at."""
+
+    __slots__ = ("state_stack", "value_stack", "parse_conf")
+
+    def __init__(self, start: int, parse_conf: Any) -> None:
+        self.state_stack = [start]
+        self.value_stack: list[Any] = []
+        self.parse_conf = parse_conf
+
+    @property
+    def position(self) -> int:
+        return self.state_stack[-1]
+
+
+# ---------------------------------------------------------------- fast lexer
+#
+# The same tokens as grammar.lark, scanned by one regular expression.  The
+# one context-dependent token is SIGNED_INT: lark's contextual lexer only
+# offers it where the parser can take a literal, which is exactly "not
+# right after an operand" -- so `x-1` is x minus 1 and `x = -1` a literal.
+
+_KEYWORDS = {
+    "contract": "CONTRACT", "input": "INPUT", "output": "OUTPUT", "bool": "BOOL",
+    "boolean": "BOOL", "assume": "ASSUME", "guarantee": "GUARANTEE", "init": "INIT",
+    "always": "ALWAYS", "infinitely": "INFINITELY", "often": "OFTEN", "check": "CHECK",
+    "consistent": "CONSISTENT", "compatible": "COMPATIBLE", "well_separated": "WELL_SEPARATED",
+    "vacuity": "VACUITY", "if": "IF", "then": "THEN", "else": "ELSE", "next": "NEXT",
+    "X": "NEXT_X", "U": "UNTIL", "R": "RELEASE",
+    "true": "TRUE", "TRUE": "TRUE", "True": "TRUE",
+    "false": "FALSE", "FALSE": "FALSE", "False": "FALSE",
+}
+_SYMBOLS = {
+    "<->": "IFF", "->": "IMPLIES", "||": "OR", "|": "OR", "&&": "AND", "&": "AND", "^": "XOR",
+    "!=": "CMP", "!": "NOT", "[]": "ALWAYS_OP", "<>": "EVENTUALLY", "==": "CMP", "<=": "CMP",
+    ">=": "CMP", "=": "CMP", "<": "CMP", ">": "CMP", "+": "PLUS", "-": "MINUS", "*": "MULOP",
+    "/": "MULOP", "%": "MULOP", "(": "LPAR", ")": "_RPAR", "{": "_LBRACE", "}": "_RBRACE",
+    ";": "_SEMI", ":": "_COLON", ",": "_COMMA", "..": "_DOTDOT",
+}
+_SYM_RE = "|".join(re.escape(k) for k in sorted(_SYMBOLS, key=len, reverse=True))
+_COMMON = r"(?P<NL>\n)|(?P<WS>[ \t\r\f]+)|(?P<COMMENT>#[^\n]*|//[^\n]*)|" \
+          r"(?P<NAME>[A-Za-z_][A-Za-z0-9_]*)|(?P<INT>[0-9]+)|(?P<PRIME>'+)|"
+_SCAN_LITERAL = re.compile(_COMMON + r"(?P<SIGNED_INT>-[0-9]+)|(?P<SYM>" + _SYM_RE + ")")
+_SCAN_AFTER_OPERAND = re.compile(_COMMON + r"(?P<SYM>" + _SYM_RE + ")")
+_OPERAND_END = frozenset({"NAME", "INT", "SIGNED_INT", "PRIME", "_RPAR", "TRUE", "FALSE"})
+
+
+def _tokens(text: str, state: _DriverState) -> Iterator[Token]:
+    """Tokens of ``text`` with lark positions (1-based line and column)."""
+    pos, n = 0, len(text)
+    line, line_start = 1, 0
+    scan = _SCAN_LITERAL.match
+    keywords, symbols, after = _KEYWORDS, _SYMBOLS, _OPERAND_END
+    new = str.__new__
+    while pos < n:
+        m = scan(text, pos)
+        if m is None:
+            raise UnexpectedCharacters(text, pos, line, pos - line_start + 1, state=state)
+        kind = m.lastgroup
+        end = m.end()
+        if kind == "NL":
+            line += 1
+            line_start = end
+        elif kind != "WS" and kind != "COMMENT":
+            value = m.group()
+            if kind == "NAME":
+                kind = keywords.get(value, "NAME")
+            elif kind == "SYM":
+                kind = symbols[value]
+            col = pos - line_start + 1
+            # lark's Token.__new__ is a two-level Python call; fill the slots directly
+            tok = new(Token, value)
+            tok.type = kind  # type: ignore[assignment]
+            tok.value = value
+            tok.start_pos = pos
+            tok.line = tok.end_line = line
+            tok.column = col
+            tok.end_column = col + end - pos
+            tok.end_pos = end
+            yield tok
+            scan = _SCAN_AFTER_OPERAND.match if kind in after else _SCAN_LITERAL.match
+        pos = end
+
+
+class _FastLALR:
+    """lark's LALR tables and callbacks, driven by a loop over integer tables.
+
+    lark's own driver looks reductions up in dicts keyed by ``Rule`` objects
+    (hashed in Python) and calls a pass-through for every unit rule of the
+    precedence chain; here the tables are plain dicts of ints, chains of
+    unit reductions are memoized, and tokens come from one regular
+    expression (:func:`_tokens`).  Same tables, same callbacks, same
+    exceptions: a 10,000-clause file parses about twice as fast.
+    """
+
+    def __init__(self, lk: Lark) -> None:
+        frontend = lk.parser
+        inner = frontend.parser.parser  # type: ignore[attr-defined]
+        table = inner.parse_table
+        self.parse_conf = _Conf(table.states)
+        self.start = table.start_states["start"]
+        self.end = table.end_states["start"]
+        rule_index: dict[Any, int] = {}
+        self.rules: list[tuple[int, str, Any]] = []
+        n = max(table.states) + 1
+        self.actions: list[dict[str, int]] = [{} for _ in range(n)]
+        self.gotos: list[dict[str, int]] = [{} for _ in range(n)]
+        for st, row in table.states.items():
+            for sym, (action, arg) in row.items():
+                if sym.isupper():
+                    if action is Shift:
+                        self.actions[st][sym] = arg
+                    else:
+                        i = rule_index.get(arg)
+                        if i is None:
+                            i = rule_index[arg] = len(self.rules)
+                            cb = inner.callbacks[arg]
+                            # a `?rule` reduced from one child returns that child:
+                            # only the state changes, no call needed
+                            if len(arg.expansion) == 1 and isinstance(cb, ExpandSingleChild):
+                                cb = None
+                            self.rules.append((len(arg.expansion), arg.origin.name, cb))
+                        self.actions[st][sym] = ~i
+                else:
+                    self.gotos[st][sym] = arg
+        # (state below, state on top, token type) -> top state after all unit reductions
+        self.chains: dict[tuple[int, int, str], int] = {}
+
+    def _chain(self, below: int, top: int, ttype: str) -> int:
+        while True:
+            a = self.actions[top].get(ttype)
+            if a is None or a >= 0 or self.rules[~a][2] is not None:
+                break
+            top = self.gotos[below][self.rules[~a][1]]
+        self.chains[(below, top, ttype)] = top
+        return top
+
+    def parse(self, text: str) -> Any:
+        state = _DriverState(self.start, self.parse_conf)
+        sstack, vstack = state.state_stack, state.value_stack
+        actions, gotos, rules, chains = self.actions, self.gotos, self.rules, self.chains
+        token: Token | None = None
+        for token in _tokens(text, state):
+            ttype = token.type
+            while True:
+                a = actions[sstack[-1]].get(ttype)
+                if a is None:
+                    raise UnexpectedToken(token, set(actions[sstack[-1]]), state=state)
+                if a >= 0:
+                    sstack.append(a)
+                    vstack.append(token)
+                    break
+                size, origin, callback = rules[~a]
+                if callback is None:
+                    key = (sstack[-2], sstack[-1], ttype)
+                    top = chains.get(key)
+                    if top is None:
+                        top = self._chain(key[0], key[1], ttype)
+                        chains[key] = top
+                    sstack[-1] = top
+                    continue
+                if size:
+                    args = vstack[-size:]
+                    del vstack[-size:]
+                    del sstack[-size:]
+                else:
+                    args = []
+                vstack.append(callback(args))
+                sstack.append(gotos[sstack[-1]][origin])
+        if token is None:
+            end = Token("$END", "", 0, 1, 1)
+        else:
+            end = Token("$END", "", token.end_pos, token.end_line, token.end_column)
+        while True:
+            a = actions[sstack[-1]].get("$END")
+            if a is None or a >= 0:
+                raise UnexpectedToken(end, set(actions[sstack[-1]]), state=state)
+            size, origin, callback = rules[~a]
+            if callback is None:
+                sstack[-1] = gotos[sstack[-2]][origin]
+                if sstack[-1] == self.end:
+                    return vstack[-1]
+                continue
+            if size:
+                args = vstack[-size:]
+                del vstack[-size:]
+                del sstack[-size:]
+            else:
+                args = []
+            value = callback(args)
+            sstack.append(gotos[sstack[-1]][origin])
+            vstack.append(value)
+            if sstack[-1] == self.end:
+                return value
+
+
+class _Conf:
+    __slots__ = ("states",)
+
+    def __init__(self, states: Any) -> None:
+        self.states = states
+
+
 _GRAMMAR = (Path(__file__).with_name("grammar.lark")).read_text(encoding="utf-8")
 _LOCK = threading.Lock()
 _BUILDER = _Builder()
-_PARSER: Lark | None = None
+_PARSER: Any = None
 
 
-def _parser() -> Lark:
+def _parser() -> Any:
+    """The parser, built on first use: fast driver, or lark's own if its internals moved."""
     global _PARSER
     if _PARSER is None:
-        _PARSER = Lark(_GRAMMAR, parser="lalr", lexer="contextual", transformer=_BUILDER,
-                       maybe_placeholders=False)
+        lk = Lark(_GRAMMAR, parser="lalr", lexer="contextual", transformer=_BUILDER,
+                  maybe_placeholders=False)
+        try:
+            _PARSER = _FastLALR(lk)
+        except (AttributeError, KeyError, TypeError):
+            _PARSER = lk
     return _PARSER
 
 
