@@ -1,0 +1,125 @@
+"""A Mealy machine as a compact, sorted transition table (shared by the C++ and Python emitters).
+
+The paper's generator (Spellini et al., Sec. 6, Listing 1) emits one
+string-compared ``if`` branch per (state, input) pair.  Here the input
+valuation of a node is packed into one mixed-radix integer *key*
+(``sum((code_j - lo_j) * stride_j)`` over the strategy's inputs), the
+successors of each node are stored CSR-style sorted by key, and a step is a
+binary search: ``O(log deg)`` per message, a few bytes per transition.
+All of it is computed with numpy so that large strategies stay fast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcsynth.codegen.design import command_codes
+from mcsynth.errors import McsynthError
+from mcsynth.strategy.mealy import Mealy
+
+__all__ = ["MealyTable", "build_table", "uint_bits"]
+
+
+@dataclass(frozen=True, eq=False)
+class MealyTable:
+    """CSR transition table keyed by packed input valuations.
+
+    ``inputs[j] = (name, lo, hi, stride)``; ``succ_key[ptr[i]:ptr[i+1]]``
+    are sorted, with ``succ_node`` the matching successors; ``init_key`` /
+    ``init_node`` the same for the initial nodes.  ``command`` holds the
+    canonical command of every node, ``steps`` its ``steps`` output (or None).
+    """
+
+    inputs: tuple[tuple[str, int, int, int], ...]
+    n_nodes: int
+    ptr: np.ndarray
+    succ_key: np.ndarray
+    succ_node: np.ndarray
+    init_key: np.ndarray
+    init_node: np.ndarray
+    command: np.ndarray
+    steps: np.ndarray | None
+    dropped: int   # transitions dropped because another successor had the same key
+
+    @property
+    def n_keys(self) -> int:
+        n = 1
+        for _, lo, hi, _ in self.inputs:
+            n *= hi - lo + 1
+        return n
+
+    def digest(self) -> bytes:
+        """Bytes identifying the table's content (robots with equal strategies share code)."""
+        parts = [repr(self.inputs).encode()]
+        for a in (self.ptr, self.succ_key, self.succ_node, self.init_key, self.init_node,
+                  self.command, self.steps if self.steps is not None else np.zeros(0)):
+            parts.append(np.ascontiguousarray(a, dtype=np.int64).tobytes())
+            parts.append(b"|")
+        return b"".join(parts)
+
+
+def uint_bits(max_value: int) -> int:
+    """The width of the smallest unsigned integer type that holds ``max_value``."""
+    for bits in (8, 16, 32, 64):
+        if max_value < (1 << bits):
+            return bits
+    raise McsynthError(f"table value {max_value} exceeds 64 bits")
+
+
+def _dedupe_sorted(node_of_row: np.ndarray, key: np.ndarray,
+                   target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Sort rows by (node, key); keep the first of equal (node, key) pairs."""
+    order = np.lexsort((key, node_of_row))
+    node_s, key_s, tgt_s = node_of_row[order], key[order], target[order]
+    if node_s.size:
+        keep = np.ones(node_s.size, dtype=bool)
+        keep[1:] = (node_s[1:] != node_s[:-1]) | (key_s[1:] != key_s[:-1])
+    else:
+        keep = np.zeros(0, dtype=bool)
+    dropped = int(node_s.size - keep.sum())
+    return node_s[keep], key_s[keep], tgt_s[keep], dropped
+
+
+def build_table(m: Mealy, robot: str = "?") -> MealyTable:
+    """The compact table of ``m`` (see the module docstring)."""
+    k = len(m.inputs)
+    strides = []
+    stride = 1
+    for v in reversed(m.inputs):
+        strides.append(stride)
+        stride *= v.domain.size
+    strides.reverse()
+    if stride > (1 << 62):
+        raise McsynthError(f"robot {robot!r}: {stride} input valuations do not fit a 64-bit key")
+    inputs = tuple((v.name, v.domain.lo, v.domain.hi, s) for v, s in zip(m.inputs, strides))
+    n = m.n_nodes
+    state = np.asarray(m.state, dtype=np.int64).reshape(n, k + len(m.outputs))
+    lo = np.array([v.domain.lo for v in m.inputs], dtype=np.int64)
+    st = np.array(strides, dtype=np.int64)
+    node_key = ((state[:, :k] - lo) * st).sum(axis=1) if k else np.zeros(n, dtype=np.int64)
+
+    ptr_in = np.asarray(m.trans_ptr, dtype=np.int64)
+    to = np.asarray(m.trans_to, dtype=np.int64)
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr_in))
+    src_s, key_s, to_s, dropped = _dedupe_sorted(src, node_key[to], to)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src_s, minlength=n), out=ptr[1:])
+
+    init = np.asarray(m.initial, dtype=np.int64)
+    _, ikey, inode, idrop = _dedupe_sorted(np.zeros(init.size, dtype=np.int64),
+                                           node_key[init], init)
+
+    out_names = [v.name for v in m.outputs]
+    ci = out_names.index("command")
+    cmd_var = m.outputs[ci]
+    canon = np.asarray(command_codes(m, robot), dtype=np.int64)
+    command = canon[state[:, k + ci] - cmd_var.domain.lo]
+    steps = None
+    if "steps" in out_names:
+        sv = m.outputs[out_names.index("steps")]
+        if sv.domain.is_enum:
+            raise McsynthError(f"robot {robot!r}: output 'steps' must be an integer, not {sv.domain}")
+        steps = state[:, k + out_names.index("steps")].copy()
+    return MealyTable(inputs, n, ptr, key_s, to_s, ikey, inode, command, steps, dropped + idrop)

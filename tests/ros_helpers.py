@@ -1,0 +1,469 @@
+"""Helpers for the code generation and ROS tests.
+
+* :func:`greedy_mealy`: a hand-built Mealy machine in the robot-contract
+  shape (inputs: four sensors, position, target; outputs: command, steps)
+  that moves along a shortest path of the static grid when the next cell is
+  sensed free and stays otherwise -- a stand-in strategy for small designs.
+* :func:`lockstep_simulation`: the composed system run in the lock-step
+  semantics of the generated environment node, on the Mealy IR.
+* ROS process handling: :class:`RosMaster` (``roscore -p PORT`` in its own
+  session, stopped by process group), :func:`build_workspace`,
+  :func:`run_launch` (records a rosbag while a launch file runs) and
+  :func:`read_bag` (read with Debian's ``/usr/bin/python3`` and ``rosbag`` in
+  a subprocess, since the test interpreter may not have rospy).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+from mcsynth.codegen.design import COMMANDS, DELTAS, RobotDesign, RosDesign, step_cell
+from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.strategy.mealy import Mealy
+
+DEBIAN_PY = "/usr/bin/python3"
+
+
+# --------------------------------------------------------------------- strategies
+
+def _next_hop(width: int, height: int, free: tuple[bool, ...], target: int) -> dict[int, int]:
+    """For every cell, the canonical command of a shortest path towards ``target`` (BFS)."""
+    hop: dict[int, int] = {target: 0}
+    todo = deque([target])
+    while todo:
+        c = todo.popleft()
+        r, k = divmod(c, width)
+        for cmd in range(1, 5):
+            dr, dc = DELTAS[cmd]
+            nr, nk = r - dr, k - dc   # the cell from which `cmd` leads to c
+            if 0 <= nr < height and 0 <= nk < width:
+                n = nr * width + nk
+                if free[n] and n not in hop:
+                    hop[n] = cmd
+                    todo.append(n)
+    return hop
+
+
+def greedy_mealy(width: int, height: int, free: tuple[bool, ...], targets: list[int],
+                 initial: list[int], max_steps: int = 40) -> Mealy:
+    """A robot strategy over the reachable (inputs, outputs) states (see the module docstring).
+
+    Environment moves: the position follows the last command (when the
+    sensor of that direction was free), the target may change only when
+    reached (to any of ``targets``), the sensors are arbitrary.
+    """
+    n_cells = width * height
+    tset = sorted(set(targets))
+    hops = {t: _next_hop(width, height, free, t) for t in tset}
+    inputs = (Variable("sensor_up", BOOL, "env"), Variable("sensor_down", BOOL, "env"),
+              Variable("sensor_left", BOOL, "env"), Variable("sensor_right", BOOL, "env"),
+              Variable("position", Domain.int_range(0, n_cells - 1), "env"),
+              Variable("target", Domain.int_range(0, n_cells - 1), "env"))
+    outputs = (Variable("command", Domain.enum(list(COMMANDS)), "sys"),
+               Variable("steps", Domain.int_range(0, max_steps), "sys"))
+
+    def answer(sensors: tuple[int, ...], pos: int, tgt: int) -> int:
+        cmd = hops[tgt].get(pos, 0)
+        return cmd if cmd and sensors[cmd - 1] else 0
+
+    index: dict[tuple[int, ...], int] = {}
+    states: list[list[int]] = []
+    succ: list[list[int]] = []
+
+    def node(s: tuple[int, ...]) -> int:
+        if s not in index:
+            index[s] = len(states)
+            states.append(list(s))
+            succ.append([])
+            todo.append(s)
+        return index[s]
+
+    todo: deque[tuple[int, ...]] = deque()
+    sensor_vals = [tuple((m >> b) & 1 for b in (3, 2, 1, 0)) for m in range(16)]
+    init = []
+    for p in initial:
+        for t in tset:
+            for sv in sensor_vals:
+                init.append(node(sv + (p, t, answer(sv, p, t), 0)))
+    while todo:
+        s = todo.popleft()
+        i = index[s]
+        sv, pos, tgt, cmd, steps = s[:4], s[4], s[5], s[6], s[7]
+        nxt = step_cell(_Grid(width, height, free), pos, cmd) if cmd else pos  # type: ignore[arg-type]
+        npos = pos if nxt is None else nxt
+        moved = int(npos != pos)
+        nsteps = min(steps + moved, max_steps)
+        tgts = tset if pos == tgt else [tgt]
+        for t in tgts:
+            for nsv in sensor_vals:
+                succ[i].append(node(nsv + (npos, t, answer(nsv, npos, t), nsteps)))
+    return Mealy.from_lists(inputs, outputs, states, [0] * len(states), init, succ)
+
+
+@dataclass(frozen=True)
+class _Grid:
+    width: int
+    height: int
+    free: tuple[bool, ...]
+
+
+def corridor_design(name: str = "corridor", robot_names: tuple[str, str] = ("r1", "r2"),
+                    target_names: tuple[str, ...] = ("t1", "t2", "t3", "t4")) -> RosDesign:
+    """Two robots in a 2x4 grid with an obstacle, two targets each, a greedy strategy each.
+
+    ::
+
+        0 1 2 3      r1 starts in 0: t1 = 4, then t2 = 2
+        4 # 6 7      r2 starts in 7: t3 = 3, then t4 = 6
+    """
+    width, height = 4, 2
+    free = (True, True, True, True,
+            True, False, True, True)
+    starts = [0, 7]
+    c1, c2 = [4, 2], [3, 6]
+    m = greedy_mealy(width, height, free, c1 + c2, starts)
+    r1 = RobotDesign(robot_names[0], starts[0], m, tuple(c1), target_names[:2])
+    r2 = RobotDesign(robot_names[1], starts[1], m, tuple(c2), target_names[2:])
+    return RosDesign(name, width, height, free, (r1, r2))
+
+
+# --------------------------------------------------------------- reference run
+
+@dataclass
+class SimRun:
+    rounds: int                       # rounds published (the last one: everyone done)
+    positions: list[list[int]]        # per round, per robot
+    steps: list[int]                  # moves per robot
+    reached: list[list[int]]          # per robot, cells reached in order
+    collisions: int = 0
+    deviations: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def lockstep_simulation(design: RosDesign, max_rounds: int = 10_000) -> SimRun:
+    """The run of the generated system (environment node semantics) on the Mealy IR."""
+    robots = design.robots
+    n = len(robots)
+    pos = [r.initial for r in robots]
+    idx = [0] * n
+    goals = [list(r.targets) or [r.initial] for r in robots]
+    nodes: list[int | None] = [None] * n
+    steps = [0] * n
+    reached: list[list[int]] = [[] for _ in range(n)]
+    done = [False] * n
+    run = SimRun(0, [], steps, reached)
+    for k in range(max_rounds):
+        run.positions.append(list(pos))
+        run.rounds = k + 1
+        cmds = []
+        for i, r in enumerate(robots):
+            sens = []
+            for cmd in (1, 2, 3, 4):
+                c = step_cell(design, pos[i], cmd)
+                sens.append(int(c is not None and c not in pos))
+            m = r.strategy
+            codes = {"sensor_up": sens[0], "sensor_down": sens[1], "sensor_left": sens[2],
+                     "sensor_right": sens[3], "position": pos[i], "target": goals[i][idx[i]]}
+            key = [codes[v.name] for v in m.inputs]
+            nxt: int | None
+            if nodes[i] is None:
+                hit = [int(j) for j in m.initial
+                       if list(m.state[int(j), :len(m.inputs)]) == key]
+                nxt = hit[0] if hit else None
+            else:
+                nxt = m.step(nodes[i], key)  # type: ignore[arg-type]
+            if nxt is None:
+                run.deviations += 1
+                cmds.append(0)
+                continue
+            nodes[i] = nxt
+            ci = [v.name for v in m.outputs].index("command")
+            from mcsynth.codegen.design import command_codes
+            cmds.append(command_codes(m)[int(m.state[nxt, len(m.inputs) + ci])
+                                         - m.outputs[ci].domain.lo])
+        # the mission node's view of round k
+        for i in range(n):
+            if not done[i] and pos[i] == goals[i][idx[i]]:
+                if robots[i].targets:
+                    reached[i].append(pos[i])
+                if idx[i] + 1 < len(goals[i]):
+                    idx[i] += 1
+                else:
+                    done[i] = True
+        if all(done):
+            return run
+        nxt_pos = []
+        for i in range(n):
+            c = step_cell(design, pos[i], cmds[i]) if cmds[i] else pos[i]
+            nxt_pos.append(pos[i] if c is None else c)
+        for i in range(n):
+            for j in range(i + 1, n):
+                if nxt_pos[i] == nxt_pos[j] or (nxt_pos[i] == pos[j] and nxt_pos[j] == pos[i]
+                                                and nxt_pos[i] != pos[i]):
+                    run.collisions += 1
+        for i in range(n):
+            steps[i] += int(nxt_pos[i] != pos[i])
+        pos = nxt_pos
+    raise AssertionError(f"no mission end within {max_rounds} rounds")
+
+
+# ------------------------------------------------------------------ ROS processes
+
+def ros_available() -> bool:
+    return bool(shutil.which("catkin_make") and shutil.which("roscore")
+                and os.path.exists(DEBIAN_PY))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def ros_env(port: int, ros_home: Path) -> dict[str, str]:
+    """An environment for ROS commands: Debian's python first, no pyenv python path."""
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("PYTHON", "ROS_", "PYENV", "VIRTUAL_ENV", "CMAKE_PREFIX"))}
+    env["PATH"] = "/usr/bin:/bin:" + env.get("PATH", "")
+    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
+    env["ROS_IP"] = "127.0.0.1"
+    env["ROS_HOME"] = str(ros_home)
+    env["ROS_LOG_DIR"] = str(ros_home / "log")
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+def _stop(proc: subprocess.Popen[Any], sig: int = signal.SIGINT, grace: float = 10.0) -> None:
+    """Stop a process started with start_new_session=True, and its whole group."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            pass
+    try:  # whatever is left of the group (children that outlived their parent)
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    if proc.poll() is None:
+        proc.wait(5)
+
+
+def build_workspace(ws: Path, log: Path, timeout: float = 300.0,
+                    werror: bool = True) -> float:
+    """``catkin_make`` in ``ws`` (warnings as errors); returns wall seconds."""
+    flags = "-Wall -Wextra -Werror" if werror else "-Wall -Wextra"
+    cmd = ["catkin_make", "-DPYTHON_EXECUTABLE=/usr/bin/python3", f"-DCMAKE_CXX_FLAGS={flags}",
+           "-DCATKIN_ENABLE_TESTING=OFF", "-j2"]
+    env = ros_env(11311, ws / ".ros_home")
+    t0 = time.perf_counter()
+    with open(log, "w") as out:
+        proc = subprocess.Popen(cmd, cwd=ws, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        try:
+            rc = proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            _stop(proc, signal.SIGTERM)
+            raise AssertionError(f"catkin_make timed out after {timeout} s; see {log}")
+        finally:
+            _stop(proc, signal.SIGTERM, 1.0)
+    if rc != 0:
+        raise AssertionError(f"catkin_make failed ({rc}):\n{log.read_text()[-6000:]}")
+    return time.perf_counter() - t0
+
+
+class RosMaster:
+    """``roscore -p PORT`` in its own session; stopped (by process group) on exit."""
+
+    def __init__(self, home: Path) -> None:
+        self.port = free_port()
+        self.home = home
+        self.home.mkdir(parents=True, exist_ok=True)
+        self.env = ros_env(self.port, home)
+        self.proc: subprocess.Popen[Any] | None = None
+
+    def __enter__(self) -> "RosMaster":
+        self.log = open(self.home / "roscore.log", "w")
+        self.proc = subprocess.Popen(["roscore", "-p", str(self.port)], env=self.env,
+                                     stdout=self.log, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise AssertionError(f"roscore exited: {(self.home / 'roscore.log').read_text()}")
+            try:
+                with socket.create_connection(("127.0.0.1", self.port), timeout=0.5):
+                    break
+            except OSError:
+                time.sleep(0.1)
+        else:
+            self.__exit__()
+            raise AssertionError("roscore did not come up")
+        # the master answers before the parameter server is set up: wait for /run_id
+        out = ""
+        while time.monotonic() < deadline:
+            r = subprocess.run([DEBIAN_PY, "-c", "import rosgraph;print(rosgraph.Master('/t')"
+                                ".getParam('/run_id'))"],
+                               env=self.env, capture_output=True, text=True, timeout=20)
+            out = r.stdout
+            if r.returncode == 0:
+                break
+            time.sleep(0.2)
+        else:
+            self.__exit__()
+            raise AssertionError(f"roscore parameter server not ready: {out}")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.proc is not None:
+            _stop(self.proc)
+            self.proc = None
+        self.log.close()
+
+
+@dataclass
+class LaunchResult:
+    wall_s: float
+    returncode: int
+    log: str
+    bag: Path
+
+
+def run_launch(master: RosMaster, ws: Path, launch: str, bag: Path, topics: list[str],
+               timeout: float = 60.0, package: str = "mcsynth_control") -> LaunchResult:
+    """Record ``topics`` into ``bag`` while ``roslaunch package launch`` runs (with a timeout)."""
+    setup = ws / "devel" / "setup.bash"
+    env = dict(master.env)
+    prefix = f"set +u; source {setup}; export ROS_MASTER_URI={env['ROS_MASTER_URI']}; "
+    rec = subprocess.Popen(
+        ["bash", "-c", prefix + "exec rosbag record -O " + str(bag) + " " + " ".join(topics)],
+        env=env, stdout=open(master.home / "rosbag.log", "w"), stderr=subprocess.STDOUT,
+        start_new_session=True)
+    launch_log = master.home / f"{launch}.log"
+    lp: subprocess.Popen[Any] | None = None
+    try:
+        t0 = time.perf_counter()
+        with open(launch_log, "w") as out:
+            lp = subprocess.Popen(
+                ["bash", "-c", prefix + f"exec roslaunch --wait {package} {launch} "
+                 "extra_subscribers:=1"],
+                env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+            try:
+                rc = lp.wait(timeout)
+            except subprocess.TimeoutExpired:
+                rc = -999
+        wall = time.perf_counter() - t0
+    finally:
+        if lp is not None:
+            _stop(lp)
+        time.sleep(0.5)     # let the recorder write what is in flight
+        _stop(rec)
+    text = launch_log.read_text(errors="replace")
+    if rc == -999:
+        raise AssertionError(f"{launch} did not finish within {timeout} s:\n{text[-5000:]}")
+    return LaunchResult(wall, rc, text, bag)
+
+
+_READ_BAG = r"""
+import json, sys, rosbag
+out = {}
+with rosbag.Bag(sys.argv[1]) as bag:
+    for topic, msg, t in bag.read_messages():
+        rec = {"t": t.to_sec()}
+        if topic.endswith("/odom"):
+            p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+            rec.update(x=p.x, y=p.y, qz=q.z, qw=q.w, qx=q.x, qy=q.y, v=tw.linear.x, w=tw.angular.z)
+        elif topic.endswith("/cmd_vel"):
+            rec.update(v=msg.linear.x, vy=msg.linear.y, w=msg.angular.z)
+        elif hasattr(msg, "__slots__"):
+            for s in msg.__slots__:
+                v = getattr(msg, s)
+                if isinstance(v, (bool, int, float, str)):
+                    rec[s] = v
+        out.setdefault(topic, []).append(rec)
+json.dump(out, sys.stdout)
+"""
+
+
+def read_bag(bag: Path, env: dict[str, str]) -> dict[str, list[dict[str, Any]]]:
+    """Messages of a bag by topic, in recording order, as plain dicts."""
+    r = subprocess.run([DEBIAN_PY, "-c", _READ_BAG, str(bag)], env=env, capture_output=True,
+                       text=True, timeout=120)
+    if r.returncode != 0:
+        raise AssertionError(f"reading {bag} failed: {r.stderr[-3000:]}")
+    data: dict[str, list[dict[str, Any]]] = json.loads(r.stdout)
+    return data
+
+
+def by_round(msgs: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+    out: dict[int, dict[str, Any]] = {}
+    for m in msgs:
+        assert m["round"] not in out, f"round {m['round']} published twice"
+        out[m["round"]] = m
+    return out
+
+
+@dataclass
+class BagRun:
+    rounds: int
+    positions: list[list[int]]
+    steps: list[int]
+    reached: list[list[int]]
+    messages: dict[str, int]
+    deviations: int
+
+
+def analyse_bag(design: RosDesign, data: dict[str, list[dict[str, Any]]]) -> BagRun:
+    """The run as seen in a bag: positions per round, steps, targets reached, counts."""
+    n = len(design.robots)
+    env = [by_round(data.get(f"/r{i + 1:02d}/environment/output", [])) for i in range(n)]
+    rounds = len(env[0])
+    for i in range(n):
+        assert sorted(env[i]) == list(range(rounds)), f"robot {i}: rounds missing in the bag"
+    positions = [[env[i][k]["position"] for i in range(n)] for k in range(rounds)]
+    steps = [sum(positions[k][i] != positions[k + 1][i] for k in range(rounds - 1))
+             for i in range(n)]
+    reached: list[list[int]] = [[] for _ in range(n)]
+    for i in range(n):
+        # every round in which a robot stands on its target is one target reached (the
+        # environment waits for the mission's next target before the next round) until
+        # its last one; robots without targets are given their initial cell
+        assigned = len(data.get(f"/r{i + 1:02d}/mission/target", []))
+        for k in range(rounds):
+            e = env[i][k]
+            if e["position"] == e["target"] and len(reached[i]) < assigned:
+                reached[i].append(e["target"])
+        if not design.robots[i].targets:
+            reached[i] = []
+    deviations = sum(bool(m.get("deviated")) for i in range(n)
+                     for m in data.get(f"/r{i + 1:02d}/robot/output", []))
+    counts = {t: len(v) for t, v in data.items()}
+    return BagRun(rounds, positions, steps, reached, counts, deviations)
+
+
+@dataclass
+class Workspace:
+    root: Path
+    build_s: float
+
+
+def iter_pairs(xs: list[Any]) -> Iterator[tuple[Any, Any]]:
+    return zip(xs, xs[1:])
+
+
+def tmp_home() -> Path:
+    return Path(tempfile.mkdtemp(prefix="mcsynth-ros-"))
