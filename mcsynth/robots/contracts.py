@@ -81,8 +81,9 @@ __all__ = [
 
 COMMAND_DOMAIN = Domain.enum(COMMANDS)
 
-# (robot, from cell, to cell) -> steps, or robot -> {(from, to): steps}
-TravelTimes = Mapping[tuple[str, int, int], int] | Mapping[str, Mapping[tuple[int, int], int]]
+# (robot, from cell, to cell) -> steps, robot -> {(from, to): steps}, or (robot, I, D, T) rows
+TravelTimes = (Mapping[tuple[str, int, int], int] | Mapping[str, Mapping[tuple[int, int], int]]
+               | Iterable[tuple[str, int, int, int]])
 
 
 def var(base: str, owner: str) -> str:
@@ -423,27 +424,37 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
 
 def normalize_travel_times(scenario: Scenario,
                            travel_times: TravelTimes | None) -> dict[tuple[str, int, int], int]:
-    """``{(robot, from_cell, to_cell): steps}`` from either accepted shape."""
+    """``{(robot, from_cell, to_cell): steps}`` from any accepted shape.
+
+    Accepted: ``{(robot, I, D): T}``, ``{robot: {(I, D): T}}`` or an iterable
+    of ``(robot, I, D, T)`` triples (``TravelTable.triples()`` of the flow);
+    a leg given twice keeps its largest time (the worst admissible start).
+    """
     out: dict[tuple[str, int, int], int] = {}
     if not travel_times:
         return out
-    items: list[tuple[object, object]] = list(travel_times.items())
-    for k, v in items:
-        if isinstance(k, tuple) and isinstance(v, int):
-            rname, a, d = k
-            out[(str(rname), int(a), int(d))] = int(v)
-        elif isinstance(k, str) and isinstance(v, Mapping):
-            for (a, d), t in v.items():
-                out[(k, int(a), int(d))] = int(t)
-        else:
-            raise ValueError(f"travel times: expected (robot, from, to) -> steps or "
-                             f"robot -> {{(from, to): steps}}, got {k!r}: {v!r}")
+    rows: list[tuple[str, int, int, int]] = []
+    if isinstance(travel_times, Mapping):
+        for k, v in travel_times.items():
+            if isinstance(k, tuple) and len(k) == 3 and isinstance(v, int):
+                rows.append((str(k[0]), int(k[1]), int(k[2]), int(v)))
+            elif isinstance(k, str) and isinstance(v, Mapping):
+                rows.extend((k, int(a), int(d), int(t)) for (a, d), t in v.items())
+            else:
+                raise ValueError(f"travel times: expected (robot, from, to) -> steps or "
+                                 f"robot -> {{(from, to): steps}}, got {k!r}: {v!r}")
+    else:
+        for row in travel_times:
+            if not (isinstance(row, tuple) and len(row) == 4):
+                raise ValueError(f"travel times: expected (robot, from, to, steps), got {row!r}")
+            rows.append((str(row[0]), int(row[1]), int(row[2]), int(row[3])))
     names = set(scenario.robot_names)
-    for (rname, a, d), t in out.items():
+    for rname, a, d, t in rows:
         if rname not in names:
             raise ValueError(f'travel time for unknown robot "{rname}"')
         if t < 0:
             raise ValueError(f"negative travel time {t} for {rname} {a}->{d}")
+        out[(rname, a, d)] = max(out.get((rname, a, d), 0), t)
     return out
 
 

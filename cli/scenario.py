@@ -1,0 +1,131 @@
+"""``mcsynth scenario``: look at a multi-robot scenario and generate its contracts.
+
+``scenario show FILE`` draws the map with robots and targets in the
+terminal (``--png OUT.png`` also as a picture, ``--json`` as data).
+``scenario contracts FILE -o DIR`` writes the paper's contracts (section 4
+of Spellini et al. 2019) in the native language (``C_S.mcs``,
+``C_R_<robot>.mcs``, ``C_E.mcs``, ``C_M.mcs``), the system file
+``system.mcs`` with the relations to check, and for every contract its gr1c
+(``.spc``) and slugs (``.structuredslugs``) export.  Every file is written
+to a temp file and renamed.  Bad scenarios exit 1 with ``file:line:col``
+pointing into the map (see :mod:`mcsynth.cli.main`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import click
+
+from mcsynth.errors import McsynthError
+from mcsynth.robots.render import render_png, render_text, scenario_data
+from mcsynth.robots.scenario import load_scenario
+from mcsynth.robots.system import contract_files
+
+__all__ = ["COMMANDS", "scenario"]
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _travel_times(path: str) -> list[tuple[str, int, int, int]]:
+    """(robot, from_cell, to_cell, steps) rows of a travel-time JSON file of the flow."""
+    try:
+        rows: Any = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise McsynthError(f"{path}: cannot read travel times: {e}") from None
+    if isinstance(rows, dict):
+        rows = rows.get("legs", rows.get("travel_times"))
+    if not isinstance(rows, list):
+        raise McsynthError(f"{path}: expected a list of legs "
+                           f'{{"robot", "from_cell", "to_cell", "steps"}}')
+    out = []
+    for i, row in enumerate(rows):
+        try:
+            if row.get("steps") is None:
+                continue  # an unreachable leg
+            out.append((str(row["robot"]), int(row["from_cell"]), int(row["to_cell"]),
+                        int(row["steps"])))
+        except (AttributeError, KeyError, TypeError, ValueError):
+            raise McsynthError(f"{path}: leg {i + 1} needs robot, from_cell, to_cell and "
+                               f"steps, got {row!r}") from None
+    return out
+
+
+@click.group("scenario")
+def scenario() -> None:
+    """Multi-robot scenarios (TOML): draw them, generate their contracts."""
+
+
+@scenario.command("show")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--png", "png", type=click.Path(dir_okay=False), default=None,
+              help="Also draw the map into this PNG file.")
+@click.option("--json", "as_json", is_flag=True, help="Print the scenario as JSON data.")
+@click.option("--numbers", is_flag=True, help="Show the cell numbers of free cells.")
+def show(file: str, png: str | None, as_json: bool, numbers: bool) -> None:
+    """Draw the map of FILE with its robots and targets."""
+    s = load_scenario(file)
+    if png:
+        _atomic_write(Path(png), render_png(s))
+    if as_json:
+        data = scenario_data(s)
+        if png:
+            data["png"] = png
+        click.echo(json.dumps(data, indent=2))
+    else:
+        click.echo(render_text(s, numbers=numbers), nl=False)
+        if png:
+            click.echo(f"wrote {png}")
+
+
+@scenario.command("contracts")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              help="Directory for the contract files (created if missing).")
+@click.option("--robust", is_flag=True,
+              help="Also write the robust robot contracts C_Rrobust_<robot>.")
+@click.option("--travel-times", "travel", type=click.Path(dir_okay=False), default=None,
+              help="JSON legs (robot, from_cell, to_cell, steps) of the flow for C_M.")
+@click.option("--export", "exports", multiple=True, type=click.Choice(["gr1c", "slugs"]),
+              help="Export formats (default: gr1c and slugs); repeat the option.")
+@click.option("--no-export", is_flag=True, help="Write the native files only.")
+@click.option("--json", "as_json", is_flag=True, help="List the written files as JSON.")
+def contracts(file: str, outdir: str, robust: bool, travel: str | None,
+              exports: tuple[str, ...], no_export: bool, as_json: bool) -> None:
+    """Write the contracts C_S, C_R_*, C_E, C_M of FILE and the system file into DIR."""
+    s = load_scenario(file)
+    tt = _travel_times(travel) if travel else None
+    formats: tuple[str, ...] = () if no_export else (exports or ("gr1c", "slugs"))
+    try:
+        files = contract_files(s, robust=robust, travel_times=tt, formats=formats)
+    except ValueError as e:
+        raise McsynthError(str(e)) from None
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        _atomic_write(out / name, text.encode("utf-8"))
+    if as_json:
+        click.echo(json.dumps({"scenario": s.name, "directory": str(out),
+                               "files": sorted(files)}, indent=2))
+    else:
+        click.echo(f"wrote {len(files)} files to {out}: " + ", ".join(sorted(files)))
+
+
+COMMANDS = [scenario]
