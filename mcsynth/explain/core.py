@@ -1,0 +1,167 @@
+"""Unrealizable cores and the text of ``mcsynth explain``.
+
+:func:`unrealizable_core` shrinks the system guarantees of an unrealizable
+spec to a minimal set that is still unrealizable, by deletion (the
+classic linear deletion filter for minimal unsatisfiable subsets, e.g.
+Marques-Silva, *Minimal unsatisfiability: models, algorithms and
+applications*, ISMVL 2010; used for GR(1) by Cimatti, Roveri, Schuppan and
+Tchaltsev, *Diagnostic information for realizability*, VMCAI 2008): try
+each guarantee clause in turn, drop it for good when the rest is still
+unrealizable.  Every clause that remains is necessary: without it (and
+with the other remaining ones) the spec becomes realizable.  Assumptions
+are kept whole.  Each realizability check is one run of the explicit
+engine without strategy extraction.
+
+:func:`explain` builds the report: the verdict, the initial-state semantics
+and what mcsynth answers on its edge cases, for an unrealizable spec the
+core (each clause with its ``file:line``) and the environment's
+counterstrategy played against a system that always takes its first legal
+answer, as a step table (:func:`mcsynth.strategy.counter.play_table`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from mcsynth.engines.base import InitSemantics, Result, Status
+from mcsynth.errors import TimeoutExpired
+from mcsynth.logic.spec import Clause, GR1Spec
+
+__all__ = ["unrealizable_core", "explain", "Explanation", "SEMANTICS_NOTE"]
+
+_GUARANTEES = ("sys_init", "sys_safety", "sys_justice")
+
+SEMANTICS_NOTE = {
+    InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+        "for every input valuation of env_init some output valuation satisfying sys_init must "
+        "be winning; an unsatisfiable env_init makes the spec vacuously realizable (no run "
+        "satisfies the assumptions), an unsatisfiable sys_init makes it unrealizable",
+    InitSemantics.ALL_INIT:
+        "every state satisfying env_init & sys_init must be winning; if there is no such state "
+        "the spec is vacuously realizable (gr1c's reading)",
+    InitSemantics.ROBOTICS:
+        "the world picks the start: every state satisfying env_init & sys_init must be winning; "
+        "if there is none the spec is vacuously realizable (slugs' reading)",
+    InitSemantics.ONE_SIDE_INIT:
+        "only one of env_init / sys_init may be given: every state of env_init must be winning, "
+        "or some state of sys_init (the strategy picks it); both empty means env_init = true",
+}
+
+
+def _check(spec: GR1Spec, init: InitSemantics, deadline: float | None) -> Status:
+    from mcsynth.engines.explicit import synthesize
+    left = None if deadline is None else deadline - time.perf_counter()
+    if left is not None and left <= 0:
+        raise TimeoutExpired("the unrealizable core did not finish within the timeout")
+    r = synthesize(spec, init=init, strategy=False, counterstrategy=False, timeout=left)
+    if r.status is Status.UNKNOWN:
+        raise TimeoutExpired("the unrealizable core did not finish within the timeout")
+    return r.status
+
+
+def unrealizable_core(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+                      timeout: float | None = None,
+                      progress: Callable[[int, int | None, str], None] | None = None
+                      ) -> tuple[Clause, ...]:
+    """A minimal set of guarantee clauses that is still unrealizable (see module docstring).
+
+    ``spec`` must be unrealizable under ``init``; the result is in the
+    order of the spec's sections (sys_init, sys_safety, sys_justice).
+    """
+    deadline = None if timeout is None else time.perf_counter() + timeout
+    keep: dict[str, list[Clause]] = {s: list(spec.section(s)) for s in _GUARANTEES}  # type: ignore[arg-type]
+    total = sum(len(v) for v in keep.values())
+    done = 0
+    for sec in _GUARANTEES:
+        idx = 0
+        while idx < len(keep[sec]):
+            trial = {s: tuple(v) for s, v in keep.items()}
+            trial[sec] = tuple(keep[sec][:idx] + keep[sec][idx + 1:])
+            if _check(spec.with_sections(**trial), init, deadline) is Status.UNREALIZABLE:
+                keep[sec].pop(idx)
+            else:
+                idx += 1
+            done += 1
+            if progress is not None:
+                progress(done, total, "core candidates")
+    return tuple(c for s in _GUARANTEES for c in keep[s])
+
+
+@dataclass
+class Explanation:
+    """What ``mcsynth explain`` reports, as data (``--json``) and as text."""
+
+    realizable: bool | None
+    semantics: str
+    note: str
+    reason: str = ""
+    vacuous: bool = False
+    core: list[dict[str, Any]] = field(default_factory=list)
+    play: dict[str, Any] | None = None
+    table: str = ""
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def text(self) -> str:
+        lines = []
+        if self.realizable is None:
+            lines.append(f"unknown: {self.reason}")
+        elif self.realizable:
+            lines.append("realizable" + (" (vacuously)" if self.vacuous else ""))
+            if self.reason:
+                lines.append(f"  {self.reason}")
+        else:
+            lines.append("unrealizable" + (f": {self.reason}" if self.reason else ""))
+        lines.append(f"initial states ({self.semantics}): {self.note}")
+        if self.core:
+            lines.append("unrealizable core (a minimal set of guarantees that cannot all be met):")
+            for c in self.core:
+                lines.append(f"  {c['where']}: [{c['section']}] {c['text']}")
+        if self.play is not None:
+            lines.append(f"counterstrategy against the system ({self.play['kind']}): "
+                         f"{self.play['message']}")
+            if self.table:
+                lines.append(self.table)
+        return "\n".join(lines)
+
+
+def _clause_text(c: Clause) -> str:
+    loc = c.loc
+    if loc is not None and loc.source_line:
+        return loc.source_line.strip()
+    from mcsynth.logic.printer import format_formula
+    return format_formula(c.formula)
+
+
+def explain(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+            timeout: float | None = None, result: Result | None = None,
+            progress: Callable[[int, int | None, str], None] | None = None) -> Explanation:
+    """Realizability, and for an unrealizable spec its core and a played counterstrategy."""
+    from mcsynth.engines.explicit import synthesize
+    from mcsynth.strategy.counter import play_table, replay
+    t0 = time.perf_counter()
+    r = result or synthesize(spec, init=init, strategy=False, timeout=timeout, progress=progress)
+    ex = Explanation(None if r.status is Status.UNKNOWN else r.realizable, init.value,
+                     SEMANTICS_NOTE[init], r.reason, bool(r.stats.get("vacuous")),
+                     stats=dict(r.stats))
+    if r.status is not Status.UNREALIZABLE:
+        return ex
+    left = None if timeout is None else max(timeout - (time.perf_counter() - t0), 0.0)
+    sections = {id(c): s for s, c in spec.all_clauses()}
+    try:
+        core = unrealizable_core(spec, init=init, timeout=left, progress=progress)
+        ex.core = [{"where": c.describe(), "section": sections.get(id(c), "?"),
+                    "text": _clause_text(c),
+                    "file": c.loc.file if c.loc else None,
+                    "line": c.loc.line if c.loc else None} for c in core]
+    except TimeoutExpired:
+        ex.reason += " (the core computation timed out)"
+    cs = r.counterstrategy
+    if cs is not None:
+        play = replay(cs, spec)
+        ex.play = {"kind": play.kind, "message": play.message, "loop": play.loop,
+                   "trace": [dict(v) for v in play.trace],
+                   "clause": play.clause.describe() if play.clause else None}
+        ex.table = play_table(play, spec.variables)
+    return ex
