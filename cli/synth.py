@@ -1,0 +1,208 @@
+"""``mcsynth synth``, ``mcsynth verify`` and ``mcsynth explain``.
+
+* ``synth SPEC [-o OUT.json] [--dot OUT.dot] [--engine E] [--init SEM]
+  [--contract NAME] [--timeout S] [--json]``: decide realizability; when
+  realizable write the verified, minimized Mealy machine as gr1c JSON (and
+  DOT).  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
+  timeout.
+* ``verify SPEC STRATEGY.json``: model-check a strategy file against the
+  spec (exit 0 holds, 3 fails, with the counterexample).
+* ``explain SPEC``: the verdict, the initial-state semantics and its edge
+  cases, and for an unrealizable spec the core (clauses with file:line) and
+  the environment's counterstrategy played against the system.
+
+Specs are read by :func:`mcsynth.formats.load.load_module` (native ``.mcs``,
+gr1c ``.spc``, slugs); the library does the work, this module only prints.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import click
+
+from mcsynth.engines.base import InitSemantics, Result, Status
+from mcsynth.errors import McsynthError, TimeoutExpired
+from mcsynth.logic.spec import GR1Spec
+
+__all__ = ["COMMANDS", "synth", "verify_cmd", "explain_cmd", "load_spec"]
+
+EXIT_OK, EXIT_NO, EXIT_UNKNOWN = 0, 3, 4
+
+_INIT_CHOICES = [s.value for s in InitSemantics]
+
+
+def load_spec(path: str, contract: str | None) -> GR1Spec:
+    """The GR(1) spec of ``contract`` (or the only contract) in ``path``."""
+    from mcsynth.formats.load import load_module, pick_contract
+    module = load_module(path)
+    return pick_contract(module, contract).to_spec()
+
+
+def _init(value: str) -> InitSemantics:
+    return InitSemantics(value.upper())
+
+
+class _Bar:
+    """A progress display on a terminal (rich), silent otherwise."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and sys.stderr.isatty()
+        self._prog: Any = None
+        self._tasks: dict[str, Any] = {}
+
+    def __enter__(self) -> "_Bar":
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import Progress
+            self._prog = Progress(console=Console(stderr=True), transient=True)
+            self._prog.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._prog is not None:
+            self._prog.__exit__(*exc)
+
+    def callback(self) -> Callable[[int, int | None, str], None] | None:
+        if self._prog is None:
+            return None
+
+        def cb(done: int, total: int | None, what: str) -> None:
+            t = self._tasks.get(what)
+            if t is None:
+                t = self._tasks[what] = self._prog.add_task(what, total=total)
+            self._prog.update(t, completed=done, total=total)
+        return cb
+
+
+def _summary(r: Result) -> dict[str, Any]:
+    def clean(v: Any) -> Any:
+        if isinstance(v, (bool, int, float, str)) or v is None:
+            return v
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return str(v)
+    return {"status": r.status.value, "engine": r.engine, "reason": r.reason,
+            "stats": {k: clean(v) for k, v in r.stats.items()}}
+
+
+@click.command("synth")
+@click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="write the strategy as gr1c JSON here")
+@click.option("--dot", "dot_path", type=click.Path(dir_okay=False), default=None,
+              help="also write the strategy as Graphviz DOT")
+@click.option("--engine", default="explicit", show_default=True,
+              help="synthesis engine (explicit, bdd, sat, smt)")
+@click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
+              default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True,
+              help="initial-state semantics")
+@click.option("--contract", default=None, help="contract to synthesize (files with several)")
+@click.option("--timeout", type=float, default=None, help="give up after S seconds (exit 4)")
+@click.option("--json", "as_json", is_flag=True, help="print the result as JSON")
+def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str, init_sem: str,
+          contract: str | None, timeout: float | None, as_json: bool) -> None:
+    """Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable / 4 timeout)."""
+    from mcsynth.engines import get_engine
+    spec = load_spec(spec_path, contract)
+    eng = get_engine(engine)
+    init = _init(init_sem)
+    with _Bar(not as_json) as bar:
+        try:
+            r = eng.synthesize(spec, init=init, strategy=True, timeout=timeout,
+                               progress=bar.callback())
+        except TimeoutExpired as e:
+            r = Result(Status.UNKNOWN, engine, reason=e.message)
+    if r.status is Status.REALIZABLE and r.strategy is not None:
+        if output:
+            from mcsynth.formats.strategy_json import write_strategy
+            write_strategy(r.strategy, output, extra=f"mcsynth {engine} {spec.name}")
+        if dot_path:
+            from mcsynth.formats.dot import write_dot
+            write_dot(r.strategy, dot_path, name=spec.name)
+    if as_json:
+        click.echo(json.dumps(_summary(r), indent=1))
+    else:
+        st = r.stats
+        if r.status is Status.REALIZABLE:
+            extra = f" ({r.reason})" if r.reason else ""
+            click.echo(f"realizable{extra}: {st.get('states', '?')} states, strategy "
+                       f"{st.get('strategy_states', '?')} nodes, "
+                       f"{float(st.get('seconds', 0.0)):.3f} s")
+            if output:
+                click.echo(f"wrote {output}")
+        elif r.status is Status.UNREALIZABLE:
+            click.echo(f"unrealizable: {r.reason or 'the system cannot win'} "
+                       f"(mcsynth explain {spec_path} shows why)")
+        else:
+            click.echo(f"unknown: {r.reason}")
+    sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
+             EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
+
+
+@click.command("verify")
+@click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
+@click.argument("strategy_path", metavar="STRATEGY.json", type=click.Path(dir_okay=False))
+@click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
+              default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True)
+@click.option("--contract", default=None)
+@click.option("--json", "as_json", is_flag=True)
+def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str | None,
+               as_json: bool) -> None:
+    """Model-check STRATEGY.json against SPEC (exit 0 holds / 3 fails)."""
+    from mcsynth.formats.strategy_json import read_strategy
+    from mcsynth.strategy.verify import verify
+    spec = load_spec(spec_path, contract)
+    if not Path(strategy_path).is_file():
+        raise McsynthError(f"cannot read {strategy_path}: no such file")
+    mealy = read_strategy(strategy_path, spec.variables)
+    res = verify(mealy, spec, _init(init_sem))
+    if as_json:
+        click.echo(json.dumps({"ok": res.ok, "kind": res.kind, "message": res.message,
+                               "clause": res.clause.describe() if res.clause else None,
+                               "trace": [dict(t) for t in res.trace], "loop": res.loop},
+                              indent=1, default=str))
+    elif res.ok:
+        click.echo(f"holds: {mealy.n_nodes} nodes satisfy {spec.name}")
+    else:
+        click.echo(f"fails ({res.kind}): {res.message}")
+        if res.trace:
+            from mcsynth.strategy.counter import Play, play_table
+            kind = "liveness" if res.loop is not None else "safety"
+            click.echo(play_table(Play(kind, tuple(res.trace), res.loop), spec.variables))
+    sys.exit(EXIT_OK if res.ok else EXIT_NO)
+
+
+@click.command("explain")
+@click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
+@click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
+              default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True)
+@click.option("--contract", default=None)
+@click.option("--timeout", type=float, default=None)
+@click.option("--json", "as_json", is_flag=True)
+def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: float | None,
+                as_json: bool) -> None:
+    """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
+    from mcsynth.explain.core import explain
+    spec = load_spec(spec_path, contract)
+    with _Bar(not as_json) as bar:
+        ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+    if as_json:
+        d = dict(ex.__dict__)
+        click.echo(json.dumps(d, indent=1, default=str))
+    else:
+        click.echo(ex.text())
+    sys.exit(EXIT_UNKNOWN if ex.realizable is None else EXIT_OK if ex.realizable else EXIT_NO)
+
+
+def _commands() -> Iterator[click.Command]:
+    yield synth
+    yield verify_cmd
+    yield explain_cmd
+
+
+COMMANDS = list(_commands())
