@@ -161,4 +161,5 @@ def test_enumeration_yields_distinct_allocations_in_objective_order() -> None:
     allocs = [o.allocation for o in outs if o.allocation is not None]
     assert len(allocs) == 5
     assert len({a.key() for a in allocs}) == 5
-    assert [a.algorithm_cost for a in allocs] == sorted(a.algorithm_cost for a in allocs)
+    costs = [float(a.algorithm_cost or 0) for a in allocs]
+    assert costs == sorted(costs)

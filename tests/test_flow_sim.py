@@ -40,7 +40,8 @@ def test_single_robot_reaches_its_tasks_in_bfs_time() -> None:
     starts = np.array([[c] for c in grid.free_cells if c not in (15, 4)])
     res, _ = run_batch(sys_, starts, horizon=100)
     assert (res.status == Status.OK).all()
-    assert (res.step == dist[starts[:, 0], 15] + dist[15, 4]).all()
+    # one hand-over step: the next target arrives the step after the first is reached
+    assert (res.step == dist[starts[:, 0], 15] + 1 + dist[15, 4]).all()
 
 
 def test_head_on_in_a_corridor_is_a_deadlock() -> None:
@@ -66,7 +67,9 @@ def test_two_robots_entering_one_cell_collide() -> None:
     sys_ = _system(grid, [["a"], ["b"]], {"a": 2, "b": 0})
     tr = run_trace(sys_, [0, 2], horizon=20)
     assert tr.status is Status.COLLISION and tr.fail_step == 1
-    assert (tr.robot, tr.other) == (0, 1)
+    # C_E lets the first robot in and refuses the second: r2 is the one that breaks
+    assert (tr.robot, tr.other) == (1, 0)
+    assert (tr.cells[1] == [1, 2]).all()
 
 
 def test_order_waits_for_release_and_deadline_is_checked() -> None:

@@ -77,6 +77,8 @@ class AllocationProblem:
     chains: tuple[tuple[str, str], ...] = ()
     deadlines: Mapping[str, int] = field(default_factory=dict)
     locs: Mapping[str, Loc] = field(default_factory=dict, compare=False)
+    # steps between reaching a task and leaving for the next (C_R's target hand-over)
+    handover: int = 0
 
     def __post_init__(self) -> None:
         known = set(self.tasks)
@@ -226,8 +228,8 @@ def schedule(problem: AllocationProblem, robots: Mapping[str, tuple[str, ...]]
              ) -> tuple[dict[str, int], dict[str, int], dict[str, int]]:
     """Estimated (release, finish, robot_costs) of an allocation under the release rule.
 
-    A robot leaves for its next task at ``max(finish of its previous task,
-    finish of every task ordered before it)``.  Raises AllocationError if the
+    A robot leaves for its next task at ``max(finish of its previous task +
+    handover, finish of every task ordered before it)``.  Raises AllocationError if the
     robots' sequences contradict the order (the schedule would deadlock).
     """
     prev: dict[str, str] = {}
@@ -263,7 +265,8 @@ def schedule(problem: AllocationProblem, robots: Mapping[str, tuple[str, ...]]
         c = problem.cost(r, p, t)
         if c is None:
             raise AllocationError(f"robot {r} cannot travel from {p} to {t}")
-        rel = max([finish[p] if p != START else 0] + [finish[q] for q in problem.preds(t)])
+        rel = max([finish[p] + problem.handover if p != START else 0]
+                  + [finish[q] for q in problem.preds(t)])
         release[t] = rel
         finish[t] = rel + c
         robot_costs[r] += c

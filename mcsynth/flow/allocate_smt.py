@@ -93,7 +93,7 @@ class _Model:
             h.append(z3.Implies(b, self.rob[v] == idx[r]))
             h.append(z3.Implies(b, self.fin[v] >= self.dep[v] + c))
             if u != START:
-                h.append(z3.Implies(b, self.dep[v] >= self.fin[u]))
+                h.append(z3.Implies(b, self.dep[v] >= self.fin[u] + problem.handover))
                 h.append(z3.Implies(b, self.seq[v] >= self.seq[u] + 1))
         for t in tasks:
             if not into[t]:

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -159,6 +159,9 @@ class RobotPort:
     stay); ``cell_value[cell]`` the position input's value at ``cell``;
     ``goal_value[task]`` the target input's value for a task; ``hold_value``
     the target value meaning "stay at this cell" (-1 where impossible).
+    Target values are cell numbers.  With ``latch_target`` a new target is
+    handed over only the step after the previous one was reached (C_R's
+    ``keep_target`` assumption), which costs one step per hand-over.
     """
 
     name: str
@@ -173,6 +176,7 @@ class RobotPort:
     cell_value: np.ndarray
     goal_value: np.ndarray
     hold_value: np.ndarray
+    latch_target: bool = True
     succ_same: np.ndarray = field(init=False)
     node_cell: np.ndarray = field(init=False)
     node_dir: np.ndarray = field(init=False)
@@ -242,7 +246,7 @@ class Schedule:
 
     @staticmethod
     def build(tasks: Sequence[str], task_cell: Sequence[int], robots: Sequence[Sequence[str]],
-              preds: dict[str, Sequence[str]], deadlines: dict[str, int]) -> "Schedule":
+              preds: Mapping[str, Sequence[str]], deadlines: Mapping[str, int]) -> "Schedule":
         if len(tasks) > 62:
             raise ValueError("the simulator handles at most 62 tasks")
         ix = {t: i for i, t in enumerate(tasks)}
@@ -391,11 +395,12 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
         frob[sel] = rob if isinstance(rob, int) else rob[sel]
         foth[sel] = oth if isinstance(oth, int) else oth[sel]
 
-    def schedule_step(t: int) -> tuple[np.ndarray, np.ndarray]:
+    def schedule_step(t: int, keep: np.ndarray, tv_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         nonlocal mask
         for _ in range(sched.seq.shape[1]):
             goal, rel = _goals(sched, idx, mask)
-            at = rel & (cells == sched.task_cell[np.maximum(goal, 0)])
+            # a latched target counts only once it is the goal itself
+            at = rel & (cells == sched.task_cell[np.maximum(goal, 0)]) & (~keep | (tv_prev == gval(goal)))
             if not at.any():
                 break
             for r in range(R):
@@ -426,7 +431,11 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
                 fail(bad, Status.DEADLINE, t, -1, task)
         return goal, rel
 
-    def targets(goal: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    def gval(goal: np.ndarray) -> np.ndarray:
+        g = np.maximum(goal, 0)
+        return np.stack([p.goal_value[g[:, r]] for r, p in enumerate(ports)], axis=1)
+
+    def targets(goal: np.ndarray, rel: np.ndarray, keep: np.ndarray, tv_prev: np.ndarray) -> np.ndarray:
         tv = np.zeros((B, R), dtype=np.int64)
         for r, p in enumerate(ports):
             want = p.goal_value[np.maximum(goal[:, r], 0)]
@@ -444,11 +453,14 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
                     # keep the last target value: the robot stays on its last task
                     last = sched.seq[r, np.maximum(idx[done, r] - 1, 0)]
                     tv[done, r] = p.goal_value[np.maximum(last, 0)]
-        return tv
+        return np.where(keep, tv_prev, tv)
 
     t_now = 0
-    goal, rel = schedule_step(0)
-    tv = targets(goal, rel)
+    latch = np.array([p.latch_target for p in ports], dtype=bool)
+    no_keep = np.zeros((B, R), dtype=bool)
+    tv = np.zeros((B, R), dtype=np.int64)
+    goal, rel = schedule_step(0, no_keep, tv)
+    tv = targets(goal, rel, no_keep, tv)
     nodes = np.zeros((B, R), dtype=np.int64)
     sbits = np.zeros((B, R), dtype=np.int64)
     for r, p in enumerate(ports):
@@ -496,14 +508,19 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
         for r in range(R):
             hit = occ[base + cells[:, r]] != 0
             if hit.any():
+                # C_E refuses the move of the later robot: it stays, its C_R assumption breaks
                 other = np.full(B, -1, dtype=np.int64)
                 for q in range(r):
                     other = np.where(hit & (other < 0) & (cells[:, q] == cells[:, r]), q, other)
-                fail(hit, Status.COLLISION, t, other, r)
+                fail(hit, Status.COLLISION, t, r, other)
+                back = hit & (occ[base + old[:, r]] == 0)
+                cells[back, r] = old[back, r]
             occ[base + cells[:, r]] = 1
-        # 2. the scheduler marks reached tasks and hands out targets
-        goal, rel = schedule_step(t)
-        ntv = targets(goal, rel)
+        # 2. the scheduler marks reached tasks and hands out targets; a target
+        # latches until reached (C_R: it changes only the step after it is reached)
+        keep = latch[None, :] & (old != tv)
+        goal, rel = schedule_step(t, keep, tv)
+        ntv = targets(goal, rel, keep, tv)
         # 3. every robot reads its inputs and steps its machine
         for r, p in enumerate(ports):
             sb = _sensor_bits(nbr, occ, base, cells[:, r])

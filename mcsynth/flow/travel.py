@@ -11,7 +11,8 @@ Here all legs of one robot are lanes of one vectorized run over its
 :class:`~mcsynth.flow.simulate.RobotPort`: a lane first drives the robot
 from an initial cell to the leg's source (target = source), then switches
 the target to the destination at the step the source is reached -- the
-same moment the validation scheduler switches it -- and counts the steps
+same moment the validation scheduler switches it: the step after, as
+C_R's ``keep_target`` assumption demands -- and counts the steps
 until the destination is reached.  The robot is alone, so its sensors read
 the static map only (C_R's free-movement environment).  A leg that is not
 completed within the horizon is unreachable for that robot.
@@ -107,6 +108,7 @@ def robot_legs(port: RobotPort, world: World, starts: Sequence[int], tasks: Sequ
     nbr = world.nbr
     static_bits = ((nbr >= 0).astype(np.int64) * (1 << np.arange(4))).sum(axis=1)
     phase2 = np.zeros(n, dtype=bool)
+    pending = np.zeros(n, dtype=bool)
     switched = np.zeros(n, dtype=np.int64)
     result = np.full(n, -1, dtype=np.int64)
     cells = c0.copy()
@@ -117,29 +119,25 @@ def robot_legs(port: RobotPort, world: World, starts: Sequence[int], tasks: Sequ
 
     def arrive(t: int) -> None:
         nonlocal goal
+        if t > 0:
+            # the hand-over: the next target arrives the step after the first was reached
+            goal = np.where(pending, g2, goal)
+            phase2[pending] = True
+            pending[:] = False
         at = active & (cells == cells_t[goal])
-        first = at & ~phase2
+        first = at & ~phase2 & ~pending
         done1 = first & (g2 < 0)
         result[done1] = t
         active[done1] = False
         go2 = first & (g2 >= 0)
-        phase2[go2] = True
-        switched[go2] = t
-        goal = np.where(go2, g2, goal)
-        at2 = active & phase2 & (cells == cells_t[goal]) & ~go2
-        # a destination equal to the source is reached at once
-        same = go2 & (cells == cells_t[goal])
-        fin = at2 | same
+        pending[go2] = True
+        switched[go2] = t + 1
+        fin = at & phase2
         result[fin] = t - switched[fin]
         active[fin] = False
 
     arrive(0)
     nodes = np.where(active, nodes, -1)
-    tv = port.goal_value[goal]
-    # the target may have changed at step 0: re-pick the initial node for those lanes
-    redo = active & phase2
-    if redo.any():
-        nodes[redo] = port.table.initial(port.codes(cells[redo], static_bits[cells[redo]], tv[redo]))
     for t in range(1, horizon + 1):
         if not active.any():
             break
@@ -190,7 +188,7 @@ def travel_times(ports: Mapping[str, RobotPort], world: World, starts: Mapping[s
 
 def allocation_problem(robots: Sequence[str], tasks: Sequence[str], table: TravelTable,
                        before: Sequence[tuple[str, str]], chains: Sequence[Sequence[str]],
-                       deadlines: Mapping[str, int]) -> AllocationProblem:
+                       deadlines: Mapping[str, int], handover: int = 1) -> AllocationProblem:
     """C_M with its travel-time assumptions filled in, as an allocation problem."""
     chain_pairs = tuple((a, b) for ch in chains for a, b in zip(ch, ch[1:]))
     order = tuple(p for p in dict.fromkeys((a, b) for a, b in before) if p not in chain_pairs)
@@ -201,4 +199,4 @@ def allocation_problem(robots: Sequence[str], tasks: Sequence[str], table: Trave
     dag.add_edges_from(order + chain_pairs)
     task_list = tuple(nx.lexicographical_topological_sort(dag, key=lambda t: pos[t]))
     return AllocationProblem(tuple(robots), task_list, table.travel(), order, chain_pairs,
-                             dict(deadlines))
+                             dict(deadlines), handover=handover)

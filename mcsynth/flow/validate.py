@@ -1,0 +1,448 @@
+"""Validation by simulation of every admissible initial condition (step 7 of the flow).
+
+The paper (section 5.3) validates the composition of the solutions of the
+sub-problems -- the robots' controllers (C_R), the world model (C_E) and the
+task allocation (C_M) -- by simulating it "for all the possible combination
+of initial conditions admissible according to the system contract": every
+combination of the robots' admissible initial cells except those with two
+robots in one cell (C_S's initial assumption).  The composition passes only
+if no run violates C_S: no collision, every target reached (in order: the
+scheduler releases a target only after its predecessors), deadlines met,
+no deadlock or livelock (a repeated global state before the mission is
+complete).
+
+On failure the shortest failing run is replayed and explained
+(:class:`Failure`): the step-aligned trace, the C_S clause it violates
+(evaluated on the trace, with its label and location from the generated
+C_S) and the *blame*: which sub-contract's assumption the composition broke
+-- a robot's C_R assumed the neighbour cell free but another robot was
+there; a robust C_R assumed a blocked cell is eventually freed but the
+other robot never left; C_E assumed the robots never enter one free cell
+at the same step; C_M assumed the travel times of the (I, D, T) triples but
+the robots were delayed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from mcsynth.errors import TimeoutExpired
+from mcsynth.flow.simulate import DIRS, BatchResult, ComposedSystem, Status, Trace, run_batch, run_trace
+from mcsynth.logic.evaluate import compile_formula
+from mcsynth.logic.printer import format_formula
+from mcsynth.logic.spec import Clause, Contract
+
+__all__ = ["Blame", "Failure", "Validation", "admissible_initial_conditions", "count_initial_conditions",
+           "validate", "explain", "trace_rows", "KIND"]
+
+KIND = {
+    Status.COLLISION: "collision", Status.ASSUMPTION: "assumption", Status.OBSTACLE: "obstacle",
+    Status.ORDER: "order", Status.DEADLINE: "deadline", Status.CYCLE: "deadlock",
+    Status.HORIZON: "livelock", Status.OK: "ok",
+}
+
+
+@dataclass(frozen=True)
+class Blame:
+    """The sub-contract whose assumption (or guarantee) the composition broke."""
+
+    contract: str
+    side: str                      # "assumption" or "guarantee"
+    message: str
+    clause: Clause | None = None
+    clause_text: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {"contract": self.contract, "side": self.side, "message": self.message,
+                "clause": self.clause_text or None,
+                "where": self.clause.describe() if self.clause is not None else None}
+
+
+@dataclass(frozen=True)
+class Failure:
+    """The shortest failing run, explained."""
+
+    kind: str                      # collision, assumption, deadlock, livelock, deadline, order, obstacle
+    step: int
+    initial: tuple[int, ...]
+    message: str
+    violated: Clause | None
+    violated_text: str
+    blame: Blame
+    trace: Trace = field(repr=False)
+    failing_runs: int = 0
+
+    def to_json(self, robots: Sequence[str], tasks: Sequence[str]) -> dict[str, Any]:
+        return {
+            "kind": self.kind, "step": self.step,
+            "initial": {r: int(c) for r, c in zip(robots, self.initial)},
+            "message": self.message,
+            "violated_clause": self.violated_text or None,
+            "violated_where": self.violated.describe() if self.violated is not None else None,
+            "blame": self.blame.to_json(),
+            "failing_runs": self.failing_runs,
+            "loop_start": self.trace.loop_start if self.trace.loop_start >= 0 else None,
+            "trace": trace_rows(self.trace, robots, tasks),
+        }
+
+
+@dataclass(frozen=True)
+class Validation:
+    """The verdict over every admissible initial condition."""
+
+    passed: bool
+    initial_conditions: int
+    counts: Mapping[str, int]
+    seconds: float
+    failure: Failure | None
+    worst_finish: Mapping[str, int]
+    example: Trace | None = field(default=None, repr=False)   # a passing run, for the picture
+
+    @property
+    def rate(self) -> float:
+        return self.initial_conditions / self.seconds if self.seconds > 0 else float("inf")
+
+    def to_json(self, robots: Sequence[str], tasks: Sequence[str]) -> dict[str, Any]:
+        return {"passed": self.passed, "initial_conditions": self.initial_conditions,
+                "counts": dict(self.counts), "seconds": self.seconds,
+                "initial_conditions_per_second": self.rate,
+                "worst_finish": dict(self.worst_finish),
+                "failure": self.failure.to_json(robots, tasks) if self.failure else None}
+
+
+def count_initial_conditions(initial: Sequence[Sequence[int]]) -> int:
+    """Closed form: combinations of distinct cells, by inclusion-exclusion over set partitions.
+
+    For robots with admissible sets A_1..A_n, the number of injective choices
+    is sum over set partitions P of the robots of
+    prod_{B in P} (-1)^{|B|-1} (|B|-1)! |intersection of A_i, i in B|.
+    """
+    sets = [frozenset(a) for a in initial]
+    n = len(sets)
+    total = 0
+
+    def partitions(items: list[int]) -> Any:
+        if not items:
+            yield []
+            return
+        first, rest = items[0], items[1:]
+        for p in partitions(rest):
+            for i in range(len(p)):
+                yield p[:i] + [[first] + p[i]] + p[i + 1:]
+            yield [[first]] + p
+
+    from math import factorial
+    for p in partitions(list(range(n))):
+        term = 1
+        for block in p:
+            inter = frozenset.intersection(*(sets[i] for i in block))
+            term *= (-1) ** (len(block) - 1) * factorial(len(block) - 1) * len(inter)
+        total += term
+    return total
+
+
+def admissible_initial_conditions(initial: Sequence[Sequence[int]]) -> np.ndarray:
+    """Every combination of admissible initial cells with no two robots in one cell, (N, R)."""
+    R = len(initial)
+    if R == 0:
+        return np.zeros((1, 0), dtype=np.int64)
+    grids = np.meshgrid(*[np.asarray(sorted(set(a)), dtype=np.int64) for a in initial],
+                        indexing="ij")
+    ics = np.stack([g.reshape(-1) for g in grids], axis=1)
+    ok = np.ones(ics.shape[0], dtype=bool)
+    for i, j in itertools.combinations(range(R), 2):
+        ok &= ics[:, i] != ics[:, j]
+    return ics[ok]
+
+
+def validate(system: ComposedSystem, initial: Sequence[Sequence[int]], *, horizon: int,
+             robots: Sequence[str], contracts: Mapping[str, Contract] | None = None,
+             planned: Mapping[str, int] | None = None,
+             progress: Callable[[int, int], None] | None = None,
+             timeout: float | None = None) -> Validation:
+    """Simulate every admissible initial condition; explain the shortest failure."""
+    t0 = time.perf_counter()
+    deadline = None if timeout is None else time.monotonic() + timeout
+    ics = admissible_initial_conditions(initial)
+    res, _ = run_batch(system, ics, horizon=horizon, progress=progress, deadline=deadline)
+    seconds = time.perf_counter() - t0
+    tasks = system.schedule.tasks
+    counts = _counts(res)
+    worst = {t: int(v) for t, v in zip(tasks, res.worst_finish) if v >= 0}
+    failing = np.nonzero(res.status != Status.OK)[0]
+    if failing.size == 0:
+        example = run_trace(system, ics[0], horizon=horizon) if ics.shape[0] else None
+        return Validation(True, int(ics.shape[0]), counts, seconds, None, worst, example)
+    if deadline is not None and time.monotonic() > deadline:
+        raise TimeoutExpired("timeout during validation")
+    k = int(failing[np.argmin(res.step[failing])])
+    tr = run_trace(system, ics[k], horizon=horizon)
+    fail = explain(system, tr, tuple(int(c) for c in ics[k]), robots, contracts or {}, planned or {})
+    fail = Failure(fail.kind, fail.step, fail.initial, fail.message, fail.violated, fail.violated_text,
+                   fail.blame, fail.trace, int(failing.size))
+    return Validation(False, int(ics.shape[0]), counts, seconds, fail, worst)
+
+
+def _counts(res: BatchResult) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for s in np.unique(res.status):
+        st = Status(int(s))
+        out[KIND.get(st, st.name.lower())] = int((res.status == s).sum())
+    return out
+
+
+# ---------------------------------------------------------------------------
+# explanation
+
+def trace_rows(tr: Trace, robots: Sequence[str], tasks: Sequence[str]) -> list[dict[str, Any]]:
+    """The run as step-aligned rows (one per step; per robot: cell, sensors, target, command)."""
+    rows = []
+    for s in range(tr.cells.shape[0]):
+        row: dict[str, Any] = {"step": s}
+        for r, name in enumerate(robots):
+            sens = "".join(d[0].upper() if tr.sensors[s, r, k] else "-" for k, d in enumerate(DIRS))
+            g = int(tr.goals[s, r])
+            row[name] = {
+                "cell": int(tr.cells[s, r]), "sensors": sens, "target": int(tr.targets[s, r]),
+                "task": tasks[g] if g >= 0 else None, "released": bool(tr.released[s, r]),
+                "command": _cmd_name(int(tr.commands[s, r])),
+            }
+        m = int(tr.masks[s])
+        row["reached"] = [t for i, t in enumerate(tasks) if m >> i & 1]
+        rows.append(row)
+    return rows
+
+
+def _cmd_name(d: int) -> str:
+    return "stay" if d == 4 else (DIRS[d] if 0 <= d < 4 else "-")
+
+
+def _robot_contract(contracts: Mapping[str, Contract], robot: str) -> tuple[str, Contract | None]:
+    for name in (f"C_R_{robot}", f"C_R{robot}", f"CR_{robot}", robot):
+        if name in contracts:
+            return name, contracts[name]
+    return f"C_R_{robot}", None
+
+
+def _assignments(system: ComposedSystem, tr: Trace, r: int) -> tuple[dict[str, np.ndarray], int]:
+    """The robot's inputs and outputs at every step, by its machine's variable names."""
+    port = system.robots[r]
+    m = port.table.mealy
+    S = tr.cells.shape[0]
+    vals: dict[str, np.ndarray] = {}
+    for j, v in enumerate(m.inputs):
+        if j == port.pos_in:
+            vals[v.name] = port.cell_value[tr.cells[:, r]]
+        elif j in port.sensor_in:
+            vals[v.name] = tr.sensors[:, r, port.sensor_in.index(j)].astype(np.int64)
+        elif j == port.target_in:
+            vals[v.name] = tr.targets[:, r].astype(np.int64)
+        else:
+            vals[v.name] = np.full(S, v.domain.lo, dtype=np.int64)
+    n_in = len(m.inputs)
+    for j, v in enumerate(m.outputs):
+        col = np.full(S, v.domain.lo, dtype=np.int64)
+        ok = tr.nodes[:, r] >= 0
+        col[ok] = m.state[tr.nodes[ok, r], n_in + j]
+        # after a lost transition the last known output stays
+        for s in range(1, S):
+            if not ok[s]:
+                col[s] = col[s - 1]
+        vals[v.name] = col
+    return vals, S
+
+
+def _first_violation(contract: Contract, clauses: Sequence[Clause], vals: Mapping[str, np.ndarray],
+                     steps: Sequence[int], kind: str) -> tuple[Clause | None, int]:
+    """The first clause false at one of ``steps`` (safety: transition step -> step + 1)."""
+    byname = {v.name: v for v in contract.variables}
+    for s in steps:
+        for c in clauses:
+            try:
+                f = compile_formula(c.formula, byname)
+                a: dict[str, Any] = {}
+                for n, arr in vals.items():
+                    if kind == "init":
+                        a[n] = int(arr[s])
+                    else:
+                        a[n] = int(arr[s])
+                        a[n + "'"] = int(arr[min(s + 1, arr.shape[0] - 1)])
+                if not bool(f(a)):
+                    return c, s
+            except (KeyError, ValueError, TypeError, IndexError):
+                continue
+    return None, -1
+
+
+def _cs_clause(contracts: Mapping[str, Contract], words: Sequence[str]) -> tuple[Clause | None, str]:
+    """The C_S clause best matching a failure: every word among its variable names."""
+    cs = contracts.get("C_S")
+    if cs is None:
+        return None, ""
+    from mcsynth.logic.ast import names as _names
+    best = None
+    for kind, c in list(cs.guarantees.clauses()) + list(cs.assumptions.clauses()):
+        vn = " ".join(sorted(n for n, _ in _names(c.formula)))
+        text = (c.name or "") + " " + vn
+        if all(w in text for w in words):
+            best = c
+            break
+    if best is None:
+        return None, ""
+    return best, format_formula(best.formula)
+
+
+def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots: Sequence[str],
+            contracts: Mapping[str, Contract], planned: Mapping[str, int]) -> Failure:
+    """Kind, violated C_S clause and blame of one failing run (see module docstring)."""
+    st, s = tr.status, tr.fail_step
+    tasks = system.schedule.tasks
+    cell_of = {i: int(c) for i, c in enumerate(system.schedule.task_cell)}
+
+    def who(cell: int, step: int, but: int) -> str:
+        for q in range(len(robots)):
+            if q != but and int(tr.cells[step, q]) == cell:
+                return robots[q]
+        return "an obstacle"
+
+    if st is Status.COLLISION:
+        a, b = tr.robot, tr.other
+        cell = int(tr.cells[s, b])
+        msg = f"step {s}: robots {robots[a]} and {robots[b]} are both in cell {cell}"
+        clause, text = _cs_clause(contracts, [f"position_{robots[a]}", f"position_{robots[b]}"])
+        blame = Blame("C_E", "assumption",
+                      f"C_E guarantees no two robots in one cell assuming the robots never enter "
+                      f"the same free cell at once; at step {s - 1} cell {cell} was free for both "
+                      f"{robots[a]} ({_cmd_name(int(tr.commands[s - 1, a]))}) and {robots[b]} "
+                      f"({_cmd_name(int(tr.commands[s - 1, b]))}), each move allowed by its C_R")
+        return Failure("collision", s, initial, msg, clause, text, blame, tr)
+    if st is Status.ASSUMPTION:
+        r = tr.robot
+        name, cr = _robot_contract(contracts, robots[r])
+        port = system.robots[r]
+        static = system.world.nbr[int(tr.cells[s, r])] >= 0
+        blocked = [k for k in range(4) if static[k] and not tr.sensors[s, r, k]]
+        if blocked:
+            k = blocked[0]
+            nb = int(system.world.nbr[int(tr.cells[s, r]), k])
+            detail = (f"robot {robots[r]}'s C_R assumed the cell {DIRS[k]} (cell {nb}) was free at "
+                      f"step {s}, but {who(nb, s, r)} was there")
+        else:
+            detail = (f"robot {robots[r]}'s machine has no move for its inputs at step {s} "
+                      f"(cell {int(tr.cells[s, r])}, target {int(tr.targets[s, r])})")
+        clause, text = None, ""
+        if cr is not None:
+            vals, _ = _assignments(system, tr, r)
+            if s == 0:
+                clause, _ = _first_violation(cr, cr.assumptions.init, vals, [0], "init")
+            else:
+                clause, _ = _first_violation(cr, cr.assumptions.safety, vals, [s - 1], "safety")
+            if clause is not None:
+                text = format_formula(clause.formula)
+        blame = Blame(name, "assumption", detail, clause, text)
+        kind = "deadlock"
+        msg = (f"step {s}: robot {robots[r]} cannot move (deadlock): {detail}")
+        v, vt = _goal_clause(contracts, robots[r], tr, tasks, system)
+        del port
+        return Failure(kind, s, initial, msg, v, vt, blame, tr)
+    if st is Status.CYCLE or st is Status.HORIZON:
+        lo = tr.loop_start if tr.loop_start >= 0 else max(0, s - 1)
+        seg = tr.cells[lo:s + 1]
+        moving = bool((seg != seg[0]).any())
+        kind = "livelock" if moving else "deadlock"
+        stuck = []
+        for r in range(len(robots)):
+            g = int(tr.goals[s, r])
+            if g >= 0 and tr.released[s, r] and int(tr.cells[s, r]) != cell_of[g]:
+                stuck.append(r)
+        parts = []
+        blame = Blame("C_M", "assumption", "C_M assumed every robot reaches its targets in the "
+                      "simulated travel times, but the mission never completes")
+        for r in stuck:
+            c = int(tr.cells[s, r])
+            blocked = [k for k in range(4) if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]]
+            by = [f"{who(int(system.world.nbr[c, k]), s, r)} in cell {int(system.world.nbr[c, k])}"
+                  f" ({DIRS[k]})" for k in blocked]
+            parts.append(f"{robots[r]} at cell {c} heading for {tasks[int(tr.goals[s, r])]}"
+                         + (f", blocked by {', '.join(by)}" if by else ""))
+        waiting = [r for r in range(len(robots)) if int(tr.goals[s, r]) >= 0 and not tr.released[s, r]]
+        for r in waiting:
+            parts.append(f"{robots[r]} waits for {tasks[int(tr.goals[s, r])]} to be released")
+        if stuck:
+            r = stuck[0]
+            name, cr = _robot_contract(contracts, robots[r])
+            jc = None
+            if cr is not None and cr.assumptions.justice:
+                jc = cr.assumptions.justice[0]
+            c = int(tr.cells[s, r])
+            others = [q for q in range(len(robots)) if q != r and
+                      any(int(tr.cells[s, q]) == int(system.world.nbr[c, k]) for k in range(4))]
+            if jc is not None:
+                blame = Blame(name, "assumption",
+                              f"robot {robots[r]}'s C_R assumed a blocked neighbour cell is "
+                              f"eventually free, but "
+                              + (" and ".join(robots[q] for q in others) or "the blocking robot")
+                              + f" stayed there from step {lo} on", jc, format_formula(jc.formula))
+            else:
+                blame = Blame(name, "assumption",
+                              f"robot {robots[r]}'s C_R assumed no other robot in its way, but "
+                              + (" and ".join(robots[q] for q in others) or "another robot")
+                              + f" blocked it from step {lo} on")
+        msg = (f"{kind}: the global state of step {s} repeats that of step {lo}"
+               if st is Status.CYCLE else f"{kind}: the mission is not complete after {s} steps")
+        if parts:
+            msg += "; " + "; ".join(parts)
+        r0 = stuck[0] if stuck else 0
+        v, vt = _goal_clause(contracts, robots[r0], tr, tasks, system)
+        return Failure(kind, s, initial, msg, v, vt, blame, tr)
+    if st is Status.DEADLINE:
+        t = tr.other
+        tn = tasks[t] if 0 <= t < len(tasks) else "?"
+        dl = int(system.schedule.deadline[t]) if 0 <= t < len(tasks) else -1
+        when = tr.reached.get(t)
+        msg = (f"task {tn} reached at step {when}, after its deadline {dl}" if when is not None
+               else f"task {tn} not reached by its deadline {dl}")
+        plan = planned.get(tn)
+        blame = Blame("C_M", "assumption",
+                      f"C_M assumed, from the (I, D, T) travel times, that {tn} is reached at step "
+                      f"{plan}" + (f" (deadline {dl})" if plan is not None else "")
+                      + "; in the composition the robots were delayed (waiting for cells or releases)")
+        v, vt = _cs_clause(contracts, ["timer"])
+        return Failure("deadline", s, initial, msg, v, vt, blame, tr)
+    if st is Status.ORDER:
+        r, t = tr.robot, tr.other
+        msg = (f"step {s}: robot {robots[r]} is on {tasks[t]} before the tasks ordered before it "
+               f"were reached")
+        blame = Blame("C_M", "guarantee", f"the scheduler could not hold robot {robots[r]} (its "
+                      f"target domain has no value for its cell), so it reached {tasks[t]} early")
+        return Failure("order", s, initial, msg, None, "", blame, tr)
+    if st is Status.OBSTACLE:
+        r = tr.robot
+        name, _ = _robot_contract(contracts, robots[r])
+        msg = f"step {s}: robot {robots[r]} commanded a move into an obstacle or off the map"
+        blame = Blame(name, "guarantee", f"robot {robots[r]}'s machine broke its C_R guarantee "
+                      f"of moving only into cells its sensors report free")
+        return Failure("obstacle", s, initial, msg, None, "", blame, tr)
+    return Failure(KIND.get(st, "unknown"), s, initial, f"run ended with {st.name}", None, "",
+                   Blame("?", "assumption", ""), tr)
+
+
+def _goal_clause(contracts: Mapping[str, Contract], robot: str, tr: Trace, tasks: Sequence[str],
+                 system: ComposedSystem) -> tuple[Clause | None, str]:
+    cs = contracts.get("C_S")
+    if cs is None:
+        return None, ""
+    from mcsynth.logic.ast import names as _names
+    for c in cs.guarantees.justice:
+        ns = {n for n, _ in _names(c.formula)}
+        if any(robot in n for n in ns):
+            return c, format_formula(c.formula)
+    if cs.guarantees.justice:
+        c = cs.guarantees.justice[0]
+        return c, format_formula(c.formula)
+    return None, ""
