@@ -1,0 +1,61 @@
+"""``mcsynth check FILE``: run the ``check`` statements of a system file.
+
+Prints one line per proof obligation (``OK`` / ``FAILS`` / ``UNKNOWN`` and
+its title), then, for each failure, the explanation of
+:func:`mcsynth.explain.trace.explain`: the lasso as a step-aligned table,
+the failing clause with file:line, its kind and the side and sub-contract
+to blame.  ``--json`` prints the same as one JSON document.  A file without
+checks has the consistency (realizability) of each contract checked.
+
+Exit codes (DESIGN.md): 0 every obligation OK, 3 some FAILS, 4 none fails
+but some UNKNOWN, 1 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from mcsynth.checking.obligations import Options, run_checks
+from mcsynth.explain.trace import explain, obligation_json
+from mcsynth.logic.parser import parse_file
+
+__all__ = ["COMMANDS", "check"]
+
+
+@click.command("check")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the obligations as JSON.")
+@click.option("--engine", default=None,
+              help="Synthesis engine for consistency and well-separation (default: explicit).")
+@click.option("--method", type=click.Choice(["auto", "explicit", "bmc", "both"]), default="auto",
+              show_default=True, help="Model checker for the trace-set questions.")
+@click.option("--timeout", type=float, default=None, help="Seconds per query.")
+def check(file: str, as_json: bool, engine: str | None, method: str,
+          timeout: float | None) -> None:
+    """Check the contracts and relations declared in FILE (a native .mcs system file)."""
+    module = parse_file(file)
+    obs = run_checks(module, Options(method=method, engine=engine,  # type: ignore[arg-type]
+                                     timeout=timeout))
+    verdicts = {o.verdict for o in obs}
+    code = 3 if "FAILS" in verdicts else 4 if "UNKNOWN" in verdicts else 0
+    if as_json:
+        click.echo(json.dumps({
+            "file": file,
+            "verdict": "FAILS" if code == 3 else "UNKNOWN" if code == 4 else "OK",
+            "obligations": [obligation_json(o) for o in obs],
+        }, indent=2, default=str))
+    else:
+        width = max(len(o.verdict) for o in obs)
+        for o in obs:
+            extra = f"  ({o.message})" if o.verdict == "UNKNOWN" and o.message else ""
+            click.echo(f"{o.verdict.ljust(width)}  {o.title}{extra}")
+        for o in obs:
+            if o.verdict == "FAILS":
+                click.echo("")
+                click.echo(explain(o))
+    click.get_current_context().exit(code)
+
+
+COMMANDS = [check]
