@@ -38,18 +38,23 @@ def generate_spec(n_clauses: int, n_vars: int = 100) -> str:
 def bench_parse(n_clauses: int = 10_000, repeat: int = 3) -> dict[str, Any]:
     """Generate a ``n_clauses`` spec and time parsing it (best of ``repeat``).
 
-    Returns ``{"n_clauses", "bytes", "lines", "seconds", "clauses_per_second",
-    "first_seconds"}``; ``first_seconds`` includes building the LALR tables
-    when this is the first parse of the process.
+    Returns ``{"n_clauses", "parsed_clauses", "bytes", "lines", "seconds",
+    "cpu_seconds", "first_seconds", "clauses_per_second"}``: ``seconds`` is
+    wall time, ``cpu_seconds`` this process's CPU time (steadier on a shared
+    machine), ``first_seconds`` the first run, which includes building the
+    LALR tables when it is the first parse of the process.
     """
     text = generate_spec(n_clauses)
     times: list[float] = []
+    cpu: list[float] = []
     module = None
     for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         module = parse_text(text, "<bench>")
         times.append(time.perf_counter() - t0)
-    assert module is not None
+        cpu.append(time.process_time() - c0)
+    if module is None:  # pragma: no cover - repeat >= 1
+        raise RuntimeError("nothing parsed")
     parsed = module.contracts[0].to_spec().clause_count()
     best = min(times)
     return {
@@ -58,6 +63,7 @@ def bench_parse(n_clauses: int = 10_000, repeat: int = 3) -> dict[str, Any]:
         "bytes": len(text.encode()),
         "lines": text.count("\n"),
         "seconds": best,
+        "cpu_seconds": min(cpu),
         "first_seconds": times[0],
         "clauses_per_second": parsed / best if best > 0 else float("inf"),
     }

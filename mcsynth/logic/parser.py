@@ -32,7 +32,7 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, ContractRef, Module
 from mcsynth.logic.typecheck import Kind, RawClause, build_contract
 
-__all__ = ["parse_text", "parse_file", "RESERVED", "MAX_DEPTH", "CHECK_KINDS"]
+__all__ = ["parse_text", "parse_file", "parse_formula", "RESERVED", "MAX_DEPTH", "CHECK_KINDS"]
 
 #: words of the language that cannot name a variable, enum value or contract
 RESERVED = frozenset({
@@ -191,6 +191,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
     def _clause(self, label: Token | None, kind: tuple[Kind, Token] | None,
                 f: Formula) -> tuple[Kind, Formula, Loc, Token | None]:
         if label is not None:
+            self._not_reserved(label, "a clause label")
             where = self.loc(label)
         elif kind is not None:
             where = self.loc(kind[1])
@@ -438,8 +439,8 @@ class _FastLALR:
         inner = frontend.parser.parser  # type: ignore[attr-defined]
         table = inner.parse_table
         self.parse_conf = _Conf(table.states)
-        self.start = table.start_states["start"]
-        self.end = table.end_states["start"]
+        self.starts = dict(table.start_states)
+        self.ends = dict(table.end_states)
         rule_index: dict[Any, int] = {}
         self.rules: list[tuple[int, str, Any]] = []
         n = max(table.states) + 1
@@ -475,8 +476,9 @@ class _FastLALR:
         self.chains[(below, top, ttype)] = top
         return top
 
-    def parse(self, text: str) -> Any:
-        state = _DriverState(self.start, self.parse_conf)
+    def parse(self, text: str, start: str = "start") -> Any:
+        state = _DriverState(self.starts[start], self.parse_conf)
+        final = self.ends[start]
         sstack, vstack = state.state_stack, state.value_stack
         actions, gotos, rules, chains = self.actions, self.gotos, self.rules, self.chains
         token: Token | None = None
@@ -518,7 +520,7 @@ class _FastLALR:
             size, origin, callback = rules[~a]
             if callback is None:
                 sstack[-1] = gotos[sstack[-2]][origin]
-                if sstack[-1] == self.end:
+                if sstack[-1] == final:
                     return vstack[-1]
                 continue
             if size:
@@ -530,7 +532,7 @@ class _FastLALR:
             value = callback(args)
             sstack.append(gotos[sstack[-1]][origin])
             vstack.append(value)
-            if sstack[-1] == self.end:
+            if sstack[-1] == final:
                 return value
 
 
@@ -544,20 +546,52 @@ class _Conf:
 _GRAMMAR = (Path(__file__).with_name("grammar.lark")).read_text(encoding="utf-8")
 _LOCK = threading.Lock()
 _BUILDER = _Builder()
+_LARK: Lark | None = None
 _PARSER: Any = None
+
+
+def _lark() -> Lark:
+    """lark's own LALR parser (contextual lexer, embedded transformer)."""
+    global _LARK
+    if _LARK is None:
+        _LARK = Lark(_GRAMMAR, parser="lalr", lexer="contextual", transformer=_BUILDER,
+                     start=["start", "formula_only"], maybe_placeholders=False)
+    return _LARK
+
+
+class _LarkDriver:
+    """lark's own driver behind the interface of :class:`_FastLALR`."""
+
+    def __init__(self, lk: Lark) -> None:
+        self.lk = lk
+
+    def parse(self, text: str, start: str = "start") -> Any:
+        return self.lk.parse(text, start=start)
 
 
 def _parser() -> Any:
     """The parser, built on first use: fast driver, or lark's own if its internals moved."""
     global _PARSER
     if _PARSER is None:
-        lk = Lark(_GRAMMAR, parser="lalr", lexer="contextual", transformer=_BUILDER,
-                  maybe_placeholders=False)
         try:
-            _PARSER = _FastLALR(lk)
+            _PARSER = _FastLALR(_lark())
         except (AttributeError, KeyError, TypeError):
-            _PARSER = lk
+            _PARSER = _LarkDriver(_lark())
     return _PARSER
+
+
+def _run(parser: Any, text: str, filename: str, start: str) -> tuple[Any, list[str]]:
+    lines = [ln.rstrip("\r") for ln in text.split("\n")]
+    with _LOCK:
+        _BUILDER.reset(filename, lines)
+        try:
+            return parser.parse(text, start), lines
+        except UnexpectedInput as e:
+            raise _syntax_error(e, text, filename, lines) from None
+        except RecursionError:
+            raise SpecError("formula nested too deeply", Loc(filename, 1, 1, lines[0])) from None
+        finally:
+            _BUILDER.reset("<string>", [])
 
 
 def parse_text(text: str, filename: str = "<string>") -> Module:
@@ -566,24 +600,32 @@ def parse_text(text: str, filename: str = "<string>") -> Module:
     Raises :class:`SpecError` (with file, line, column and source line) for
     any syntax, name, type or GR(1) shape error.
     """
-    lines = [ln.rstrip("\r") for ln in text.split("\n")]
-    with _LOCK:
-        parser = _parser()
-        _BUILDER.reset(filename, lines)
-        try:
-            items: list[Any] = parser.parse(text)  # type: ignore[assignment]
-        except UnexpectedInput as e:
-            raise _syntax_error(e, text, filename, lines) from None
-        except RecursionError:
-            raise SpecError("formula nested too deeply", Loc(filename, 1, 1, lines[0])) from None
-        finally:
-            _BUILDER.reset("<string>", [])
+    return _module(_parser(), text, filename)
+
+
+def _module(parser: Any, text: str, filename: str) -> Module:
+    items, _lines = _run(parser, text, filename, "start")
     contracts: list[Contract] = []
     checks: list[CheckDecl] = []
     for it in items:
         (contracts if isinstance(it, Contract) else checks).append(it)
     _check_contract_names(contracts, checks)
     return Module(tuple(contracts), tuple(checks), filename)
+
+
+def parse_formula(text: str, filename: str = "<string>") -> Formula:
+    """Parse one formula, without name resolution or type checking.
+
+    Names stay :class:`Name` nodes (enum literals included) and temporal
+    operators stay as written; use :func:`mcsynth.logic.typecheck.check_formula`
+    to resolve and type-check the result against declared variables.
+    """
+    f, lines = _run(_parser(), text, filename, "formula_only")
+    depth = _depth(f)
+    if depth > MAX_DEPTH:
+        raise SpecError(f"formula nested too deeply ({depth} levels; at most {MAX_DEPTH})",
+                        Loc(filename, 1, 1, lines[0]))
+    return f  # type: ignore[no-any-return]
 
 
 def parse_file(path: str | Path) -> Module:
@@ -839,8 +881,10 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
                 if prev is not None and (prev[0] < pos[0] or tok.type == "$END"):
                     pos = prev
             return SpecError(msg, at(*pos))
-        return SpecError(f"expected {_describe_expected(expected, context)}, found {found}",
-                         at(*pos))
+        msg = f"expected {_describe_expected(expected, context)}, found {found}"
+        if tok.type in _KEYWORD_TERMINALS and "NAME" in expected:
+            msg += " (a reserved word cannot be a name)"
+        return SpecError(msg, at(*pos))
     if isinstance(e, UnexpectedEOF):
         pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
         return SpecError("unexpected end of the file", at(*pos))
