@@ -205,6 +205,8 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     # 7. validation, with the next allocation after a failure
     horizon = _horizon(scenario, problem, first)
     initial = [scenario.robot(r).initial for r in names]
+    blame_cs = dict(contracts)
+    blame_cs.update({f"robot:{r}": c for r, c in robot_cs.items()})
     alloc: Allocation | None = first
     tried: list[Allocation] = []
     while alloc is not None and len(tried) < options.max_allocations:
@@ -212,14 +214,16 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
         system = result.system(alloc)
         n = result.expected_initial_conditions
         val = validate(system, initial, horizon=max(horizon, _horizon(scenario, problem, alloc)),
-                       robots=names, contracts=contracts, planned=alloc.finish,
+                       robots=names, contracts=blame_cs, planned=alloc.finish,
                        progress=lambda done, total: note("validate", done, total),
                        timeout=clock.left())
         del n
         timed("validate", t0)
         result.tried.append((alloc, val))
         tried.append(alloc)
-        result.allocation, result.validation = alloc, val
+        if val.passed or result.allocation is None:
+            # report the passing allocation, else the first one tried
+            result.allocation, result.validation = alloc, val
         if val.passed:
             break
         t0 = time.perf_counter()

@@ -223,7 +223,12 @@ def _cmd_name(d: int) -> str:
 
 
 def _robot_contract(contracts: Mapping[str, Contract], robot: str) -> tuple[str, Contract | None]:
-    for name in (f"C_R_{robot}", f"C_R{robot}", f"CR_{robot}", robot):
+    # the caller puts the contract the robot's machine was synthesized from under "robot:<name>"
+    key = f"robot:{robot}"
+    if key in contracts:
+        c = contracts[key]
+        return c.name, c
+    for name in (f"C_R_{robot}", f"C_Rrobust_{robot}", robot):
         if name in contracts:
             return name, contracts[name]
     return f"C_R_{robot}", None
@@ -377,9 +382,15 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
             r = stuck[0]
             name, cr = _robot_contract(contracts, robots[r])
             jc = None
+            c = int(tr.cells[s, r])
             if cr is not None and cr.assumptions.justice:
                 jc = cr.assumptions.justice[0]
-            c = int(tr.cells[s, r])
+                dirs = [DIRS[k] for k in range(4)
+                        if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]]
+                for cand in cr.assumptions.justice:
+                    if dirs and cand.name and f"_{dirs[0]}_" in cand.name:
+                        jc = cand
+                        break
             others = [q for q in range(len(robots)) if q != r and
                       any(int(tr.cells[s, q]) == int(system.world.nbr[c, k]) for k in range(4))]
             if jc is not None:
