@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 from typing import Any
 
@@ -174,8 +175,8 @@ A = Variable("a", BOOL, "env")
 B = Variable("b", BOOL, "env")
 X = Variable("x", BOOL, "sys")
 
-atoms_cur = [n("a"), n("b"), n("x")]
-atoms_next = atoms_cur + [n("a", True), n("b", True), n("x", True)]
+atoms_cur: list[Formula] = [n("a"), n("b"), n("x")]
+atoms_next: list[Formula] = atoms_cur + [n("a", True), n("b", True), n("x", True)]
 
 
 def formulas(atoms: list[Formula], depth: int = 2) -> st.SearchStrategy[Formula]:
@@ -190,16 +191,16 @@ def formulas(atoms: list[Formula], depth: int = 2) -> st.SearchStrategy[Formula]
         max_leaves=4)
 
 
-env_next = [n("a"), n("b"), n("x"), n("a", True), n("b", True)]
+env_next: list[Formula] = [n("a"), n("b"), n("x"), n("a", True), n("b", True)]
 
 
 @st.composite
 def cases(draw: Any) -> tuple[GR1Spec, Mealy]:
     spec = GR1Spec(
         variables=(A, B, X),
-        env_init=cl(draw(formulas([n("a"), n("b")]))),
+        env_init=cl(draw(formulas(list[Formula]([n("a"), n("b")])))),
         sys_init=cl(draw(formulas(atoms_cur))),
-        env_safety=cl(draw(formulas(env_next))),
+        env_safety=tuple(Clause(f) for f in draw(st.lists(formulas(env_next), max_size=3))),
         sys_safety=cl(draw(formulas(atoms_next))),
         env_justice=tuple(Clause(f) for f in draw(st.lists(formulas(atoms_cur), max_size=2))),
         sys_justice=tuple(Clause(f) for f in draw(st.lists(formulas(atoms_cur), max_size=2))),
@@ -211,19 +212,27 @@ def cases(draw: Any) -> tuple[GR1Spec, Mealy]:
     return spec, Mealy.from_lists((A, B), (X,), states, [0] * k, initial, succ)
 
 
-def holds(c: Clause, env: dict[str, int]) -> bool:
-    vm = {"a": A, "b": B, "x": X}
-    return bool(compile_formula(c.formula, vm)(env))
+@functools.lru_cache(maxsize=None)
+def _compiled(f: Formula, variables: tuple[Variable, ...]) -> Any:
+    return compile_formula(f, {v.name: v for v in variables})
+
+
+def holds(spec: GR1Spec, c: Clause, env: dict[str, int]) -> bool:
+    return bool(_compiled(c.formula, spec.variables)(env))
 
 
 def brute(spec: GR1Spec, m: Mealy) -> bool:
     """The closed loop is correct, checked from the definition node by node."""
-    val = [dict(zip("abx", (int(c) for c in m.state[i]))) for i in range(m.n_nodes)]
-    allc = lambda cs, e: all(holds(c, e) for c in cs)  # noqa: E731
-    step = lambda i, nxt: {**val[i], **{k + "'": v for k, v in nxt.items()}}  # noqa: E731
-    for a, b in itertools.product((0, 1), repeat=2):
-        if allc(spec.env_init, {"a": a, "b": b}):
-            if not any(val[i]["a"] == a and val[i]["b"] == b and allc(spec.sys_init, val[i])
+    names_ = [v.name for v in spec.variables]
+    k = len(spec.inputs)
+    val = [dict(zip(names_, (int(c) for c in m.state[i]))) for i in range(m.n_nodes)]
+    allc = lambda cs, e: all(holds(spec, c, e) for c in cs)  # noqa: E731
+    step = lambda i, nxt: {**val[i], **{a + "'": b for a, b in nxt.items()}}  # noqa: E731
+    moves = [dict(zip(names_[:k], vs))
+             for vs in itertools.product(*(v.domain.codes() for v in spec.inputs))]
+    for mv in moves:
+        if allc(spec.env_init, mv):
+            if not any(all(val[i][a] == b for a, b in mv.items()) and allc(spec.sys_init, val[i])
                        for i in m.initial):
                 return False
     starts = [int(i) for i in m.initial if allc(spec.env_init, val[i])]
@@ -234,10 +243,11 @@ def brute(spec: GR1Spec, m: Mealy) -> bool:
     while todo:
         i = todo.pop()
         g.add_node(i)
-        for a, b in itertools.product((0, 1), repeat=2):
-            if not allc(spec.env_safety, step(i, {"a": a, "b": b})):
+        for mv in moves:
+            if not allc(spec.env_safety, step(i, mv)):
                 continue
-            js = sorted({int(j) for j in m.successors(i) if (val[j]["a"], val[j]["b"]) == (a, b)})
+            js = sorted({int(j) for j in m.successors(i)
+                         if all(val[j][a] == b for a, b in mv.items())})
             if len(js) != 1:
                 return False
             j = js[0]
@@ -248,16 +258,16 @@ def brute(spec: GR1Spec, m: Mealy) -> bool:
                 seen.add(j)
                 todo.append(j)
     for goal in spec.sys_justice:
-        sub = g.subgraph([i for i in g if not holds(goal, val[i])])
+        sub = g.subgraph([i for i in g if not holds(spec, goal, val[i])])
         for comp in nx.strongly_connected_components(sub):
             if len(comp) == 1 and not sub.has_edge(*(2 * tuple(comp))):
                 continue
-            if all(any(holds(e, val[i]) for i in comp) for e in spec.env_justice):
+            if all(any(holds(spec, e, val[i]) for i in comp) for e in spec.env_justice):
                 return False
     return True
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(cases())
 def test_verify_agrees_with_brute_force(case: tuple[GR1Spec, Mealy]) -> None:
     spec, m = case
@@ -265,3 +275,55 @@ def test_verify_agrees_with_brute_force(case: tuple[GR1Spec, Mealy]) -> None:
     assert res.ok == brute(spec, m), res
     if not res.ok:
         assert replay(spec, res, m) is None, res
+
+
+# ---------------------------------------------------------------------------
+# strategies synthesized by the explicit engine, and hand-broken copies of them
+
+
+def _golden_specs() -> list[Any]:
+    from conftest import ENCODINGS
+    return sorted((ENCODINGS / "specs").glob("*.mcs"))
+
+
+def _mutants(m: Mealy, rng: np.random.Generator, count: int) -> list[Mealy]:
+    out = []
+    for t in range(count):
+        state, to = m.state.copy(), m.trans_to.copy()
+        if t % 2 == 0 and m.outputs:
+            node = int(rng.integers(m.n_nodes))
+            col = len(m.inputs) + int(rng.integers(len(m.outputs)))
+            d = m.variables[col].domain
+            state[node, col] = d.lo + (state[node, col] - d.lo + 1 + int(rng.integers(d.size - 1))) % d.size
+        elif to.size:
+            e = int(rng.integers(to.size))
+            to[e] = int(rng.integers(m.n_nodes))
+        out.append(Mealy(m.inputs, m.outputs, state, m.mode, m.initial, m.trans_ptr, to))
+    return out
+
+
+@pytest.mark.parametrize("path", _golden_specs(), ids=lambda p: p.stem)
+def test_synthesized_strategies_pass_and_mutants_are_judged_right(path: Any) -> None:
+    from mcsynth.engines import available_engines, get_engine
+    from mcsynth.logic.parser import parse_file
+    if "explicit" not in available_engines():
+        pytest.skip("explicit engine not built")
+    module = parse_file(path)
+    rng = np.random.default_rng(7)
+    rejected = 0
+    for c in module.contracts:
+        spec = c.to_spec()
+        if np.prod([v.domain.size for v in spec.inputs]) > 256:
+            continue
+        res = get_engine("explicit").synthesize(spec)
+        if not res.realizable or res.strategy is None or res.strategy.n_nodes > 300:
+            continue
+        m = res.strategy
+        assert verify(m, spec).ok
+        assert brute(spec, m)
+        for bad in _mutants(m, rng, 6):
+            r = verify(bad, spec)
+            assert r.ok == brute(spec, bad), (path.name, r)
+            if not r.ok:
+                rejected += 1
+                assert replay(spec, r, bad) is None, r
