@@ -1,0 +1,127 @@
+"""``mcsynth flow SCENARIO -o DIR``: the compositional flow end to end (issue 6).
+
+Steps 1-7 of the paper's Fig. 3 (:mod:`mcsynth.flow.pipeline`), the design
+directory (:mod:`mcsynth.flow.report`) and, when the ROS generator is part
+of the build, step 8 into ``DIR/ros/src``.  Exit codes: 0 validated, 3
+validation fails (or no allocation meets the deadlines), 1 bad input, 4
+timeout.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from mcsynth.errors import ScenarioError, TimeoutExpired
+
+__all__ = ["COMMANDS", "flow"]
+
+EXIT_NO, EXIT_UNKNOWN = 3, 4
+
+
+class _Bars:
+    """One rich progress bar per flow step, on stderr."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.progress: Any = None
+        self.tasks: dict[str, Any] = {}
+
+    def __enter__(self) -> "_Bars":
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            self.progress = Progress(TextColumn("{task.description:<12}"), BarColumn(),
+                                     MofNCompleteColumn(), TimeElapsedColumn(),
+                                     console=Console(stderr=True), transient=False)
+            self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.progress is not None:
+            self.progress.__exit__(*exc)
+
+    def __call__(self, step: str, done: int, total: int | None) -> None:
+        if self.progress is None:
+            return
+        if step not in self.tasks:
+            self.tasks[step] = self.progress.add_task(step, total=total)
+        self.progress.update(self.tasks[step], completed=done, total=total)
+
+
+@click.command("flow")
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              required=True, help="design directory to write")
+@click.option("--json", "as_json", is_flag=True, help="print the summary (flow.json) on stdout")
+@click.option("--timeout", type=float, default=None, help="seconds for the whole flow")
+@click.option("--allocator", type=click.Choice(["greedy", "smt"]), default="greedy",
+              show_default=True, help="Algorithm 1 of the paper, or the exact Z3 allocation")
+@click.option("--objective", type=click.Choice(["makespan", "cost"]), default="makespan",
+              show_default=True, help="what the Z3 allocation minimizes")
+@click.option("--robust", is_flag=True,
+              help="robust robot contracts: sensors also see other robots, the robots wait or detour")
+@click.option("--engine", default="explicit", show_default=True, help="synthesis engine")
+@click.option("--max-allocations", type=click.IntRange(1, 1000), default=5, show_default=True,
+              help="allocations to validate before giving up")
+@click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
+@click.option("--quiet", "-q", is_flag=True, help="no progress bars")
+def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
+         objective: str, robust: bool, engine: str, max_allocations: int, no_ros: bool,
+         quiet: bool) -> None:
+    """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.flow.report import generate_ros, write_design, write_summary
+    from mcsynth.robots.scenario import load_scenario
+
+    try:
+        text = scenario.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{scenario}: cannot read scenario: {e}") from None
+    scen = load_scenario(scenario)
+    opts = FlowOptions(allocator=allocator, objective=objective, robust=robust,  # type: ignore[arg-type]
+                       engine=engine, timeout=timeout, max_allocations=max_allocations)
+    t0 = time.monotonic()
+    try:
+        with _Bars(not quiet) as bars:
+            result = run_flow(scen, opts, progress=bars)
+    except TimeoutExpired as e:
+        click.echo(f"mcsynth: {e.one_line()}", err=True)
+        raise click.exceptions.Exit(EXIT_UNKNOWN)
+    files = write_design(result, out_dir, text)
+    extra: dict[str, Any] = {}
+    if result.verdict == "validated" and not no_ros:
+        if timeout is not None and time.monotonic() - t0 > timeout:
+            click.echo("mcsynth: timeout before ROS code generation", err=True)
+            raise click.exceptions.Exit(EXIT_UNKNOWN)
+        extra["ros"] = generate_ros(out_dir)
+        if "seconds" in extra["ros"]:
+            result.seconds["codegen"] = float(extra["ros"]["seconds"])
+    data = write_summary(result, out_dir, files, extra=extra)
+    if as_json:
+        click.echo(json.dumps(data, indent=1))
+    else:
+        v = result.validation
+        click.echo(f"{scen.name}: {result.verdict}"
+                   + (f" ({v.initial_conditions} initial conditions simulated)" if v else ""))
+        if result.allocation is not None:
+            for r, seq in result.allocation.robots.items():
+                click.echo(f"  {r}: {', '.join(seq) or '-'}")
+        if v is not None and v.failure is not None:
+            click.echo(f"  {v.failure.kind}: {v.failure.message}")
+            click.echo(f"  blame: {v.failure.blame.contract} ({v.failure.blame.side}): "
+                       f"{v.failure.blame.message}")
+        if result.conflict is not None:
+            click.echo(f"  {result.conflict.message}")
+        secs = ", ".join(f"{k} {s:.3f}s" for k, s in data["seconds"].items())
+        click.echo(f"  {secs}")
+        click.echo(f"  design written to {out_dir}/")
+    if result.verdict != "validated":
+        raise click.exceptions.Exit(EXIT_NO)
+
+
+COMMANDS = [flow]

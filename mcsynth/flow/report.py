@@ -1,0 +1,348 @@
+"""The design directory written by ``mcsynth flow``: contracts, strategies, tables, reports.
+
+Layout (every file written atomically: a temp file in the same folder,
+then a rename)::
+
+    DIR/scenario.toml              copy of the input
+    DIR/contracts/C_*.mcs          each contract in the native language
+    DIR/contracts/C_*.spc          ... and as gr1c input
+    DIR/contracts/system.mcs       every contract plus the relations to check
+    DIR/strategies/<robot>.json    the robot's Mealy machine (gr1c automaton layout)
+    DIR/strategies/<robot>.dot
+    DIR/travel_times.csv / .json   the (I, D, T) triples of C_M
+    DIR/allocation.json            {"method", "robots", "cost", "makespan", ...}
+    DIR/validation.md / .json      verdict, counts, the failing run and its blame
+    DIR/paths.png                  the map with each robot's path
+    DIR/flow.json                  summary: verdict, allocation, seconds per step
+
+:func:`summary` is the data of ``flow.json`` (and of ``mcsynth flow --json``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from mcsynth.flow.pipeline import STEPS, FlowResult
+from mcsynth.flow.simulate import Trace
+from mcsynth.flow.validate import trace_rows
+from mcsynth.logic.spec import Clause
+
+__all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
+           "clause_location", "generate_ros", "write_summary"]
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write through a temp file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _write(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _json(path: Path, data: Any) -> None:
+    _write(path, json.dumps(data, indent=1, sort_keys=False) + "\n")
+
+
+def clause_location(text: str, filename: str, clause: Clause | None) -> str | None:
+    """``file:line:col`` of a labelled clause in a written ``.mcs`` file."""
+    if clause is None or not clause.name:
+        return None
+    want = f"{clause.name}:"
+    for i, line in enumerate(text.splitlines(), 1):
+        col = line.find(want)
+        if col >= 0 and (col == 0 or not (line[col - 1].isalnum() or line[col - 1] == "_")):
+            return f"{filename}:{i}:{col + 1}"
+    return None
+
+
+def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None = None) -> dict[str, Any]:
+    """The ``flow.json`` data (see the module docstring)."""
+    s = result.scenario
+    v = result.validation
+    seconds = {k: round(result.seconds.get(k, 0.0), 6) for k in STEPS + ("write", "codegen")
+               if k in result.seconds}
+    seconds["total"] = round(sum(result.seconds.values()), 6)
+    out: dict[str, Any] = {
+        "scenario": s.name,
+        "verdict": result.verdict,
+        "robots": list(s.robot_names),
+        "targets": list(s.target_names),
+        "robust": result.options.robust,
+        "engine": result.options.engine,
+        "allocator": result.options.allocator,
+        "allocation": result.allocation.to_json() if result.allocation else None,
+        "initial_conditions_validated": v.initial_conditions if v else 0,
+        "initial_conditions_expected": result.expected_initial_conditions,
+        "initial_conditions_per_second": round(v.rate, 1) if v and v.seconds > 0 else None,
+        "validation_counts": dict(v.counts) if v else {},
+        "allocations_tried": [{"robots": {r: list(q) for r, q in a.robots.items()},
+                               "method": a.method, "makespan": a.makespan, "passed": val.passed,
+                               "counts": dict(val.counts)} for a, val in result.tried],
+        "seconds": seconds,
+        "synthesis": result.synthesis,
+        "files": list(files),
+    }
+    if v and v.failure:
+        f = v.failure
+        out["failure"] = {"kind": f.kind, "step": f.step, "message": f.message,
+                          "violated_clause": f.violated.name if f.violated else None,
+                          "violated_where": cs_where,
+                          "blame": f.blame.to_json()}
+    if result.conflict:
+        out["deadline_conflict"] = {"core": list(result.conflict.core),
+                                    "message": result.conflict.message}
+    return out
+
+
+def _sensor_cell(row: dict[str, Any]) -> str:
+    return f"{row['cell']} {row['sensors']} ->{row['target']} {row['command']}"
+
+
+def validation_markdown(result: FlowResult, cs_where: str | None = None, max_rows: int = 80) -> str:
+    s = result.scenario
+    v = result.validation
+    lines = [f"# Validation of {s.name}", ""]
+    lines.append(f"**Verdict: {result.verdict}**")
+    lines.append("")
+    if result.conflict is not None:
+        lines += ["## Mission timing (C_M)", "", result.conflict.message, "",
+                  "Unsat core: " + ", ".join(f"`{c}`" for c in result.conflict.core), ""]
+    if v is not None:
+        lines += [f"- initial conditions simulated: {v.initial_conditions} "
+                  f"(closed form: {result.expected_initial_conditions})",
+                  f"- outcomes: " + ", ".join(f"{k} {n}" for k, n in v.counts.items()),
+                  f"- {v.seconds:.4f} s, {v.rate:,.0f} initial conditions per second", ""]
+    a = result.allocation
+    if a is not None:
+        lines += ["## Allocation", "", f"method `{a.method}`, total cost {a.cost} steps, "
+                  f"estimated makespan {a.makespan}", "",
+                  "| robot | tasks (in order) |", "|---|---|"]
+        for r, seq in a.robots.items():
+            lines.append(f"| {r} | {', '.join(seq) or '-'} |")
+        lines += ["", "| task | cell | released | reached (estimate) | deadline |", "|---|---|---|---|---|"]
+        for t in s.target_names:
+            dl = s.target(t).deadline
+            lines.append(f"| {t} | {s.target(t).cell} | {a.release.get(t, '-')} | "
+                         f"{a.finish.get(t, '-')} | {dl if dl is not None else '-'} |")
+        lines.append("")
+    if len(result.tried) > 1 or (result.tried and not result.tried[-1][1].passed):
+        lines += ["## Allocations tried", "", "| # | method | allocation | verdict |", "|---|---|---|---|"]
+        for i, (al, val) in enumerate(result.tried, 1):
+            desc = "; ".join(f"{r}: {', '.join(q) or '-'}" for r, q in al.robots.items())
+            verdict = "passes" if val.passed else (val.failure.kind if val.failure else "fails")
+            lines.append(f"| {i} | {al.method} | {desc} | {verdict} |")
+        lines.append("")
+        if not any(val.passed for _, val in result.tried):
+            lines += [f"None of the {len(result.tried)} allocations tried passes.", ""]
+    if v is not None and v.failure is not None:
+        f = v.failure
+        lines += ["## Counterexample (shortest failing run)", "",
+                  f"- kind: **{f.kind}** at step {f.step}",
+                  f"- initial cells: " + ", ".join(f"{r} {c}" for r, c in zip(s.robot_names, f.initial)),
+                  f"- failing runs: {f.failing_runs} of {v.initial_conditions}",
+                  f"- {f.message}", ""]
+        if f.violated is not None:
+            lines += [f"Violated clause of C_S: `{f.violated.name}`"
+                      + (f" ({cs_where})" if cs_where else ""), "",
+                      "```", _clip(f.violated_text), "```", ""]
+        b = f.blame
+        lines += [f"Blame: **{b.contract}** ({b.side}): {b.message}", ""]
+        if b.clause is not None:
+            lines += [f"Broken clause `{b.clause.name}`:", "", "```", _clip(b.clause_text), "```", ""]
+        rows = trace_rows(f.trace, s.robot_names, s.target_names)
+        lines += ["Each robot: `cell sensors ->target command` (sensors U D L R, `-` = blocked)."
+                  + (f" The loop starts at step {f.trace.loop_start}." if f.trace.loop_start >= 0 else ""),
+                  "", "| step | " + " | ".join(s.robot_names) + " | reached |",
+                  "|---|" + "---|" * len(s.robot_names) + "---|"]
+        for row in rows[:max_rows]:
+            mark = " (loop)" if f.trace.loop_start >= 0 and row["step"] == f.trace.loop_start else ""
+            lines.append(f"| {row['step']}{mark} | " + " | ".join(_sensor_cell(row[r]) for r in s.robot_names)
+                         + f" | {', '.join(row['reached']) or '-'} |")
+        if len(rows) > max_rows:
+            lines.append(f"| ... {len(rows) - max_rows} more steps | " + " | " * len(s.robot_names))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _clip(text: str, n: int = 600) -> str:
+    return text if len(text) <= n else text[:n] + " ..."
+
+
+def paths_png(result: FlowResult, trace: Trace | None, dpi: int = 100) -> bytes:
+    """The map with each robot's path in ``trace`` (a failing run's last cell marked)."""
+    import io
+
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Rectangle
+
+    s = result.scenario
+    g = s.grid
+    size = max(3.0, min(12.0, 0.6 * max(g.rows, g.cols)))
+    fig = Figure(figsize=(size * g.cols / max(g.rows, g.cols) + 0.5, size + 0.4), dpi=dpi)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.set_xlim(0, g.cols)
+    ax.set_ylim(g.rows, 0)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    fs = max(5.0, 11.0 - 0.25 * max(g.rows, g.cols))
+    for c in range(g.ncells):
+        row, col = g.coords(c)
+        obstacle = c in g.obstacles
+        ax.add_patch(Rectangle((col, row), 1, 1, facecolor="#444444" if obstacle else "white",
+                               edgecolor="#bbbbbb", linewidth=0.5))
+        ax.text(col + 0.05, row + 0.07, str(c), fontsize=fs * 0.6, va="top", ha="left",
+                color="white" if obstacle else "#999999")
+    for t in s.targets:
+        row, col = g.coords(t.cell)
+        ax.plot(col + 0.5, row + 0.5, marker="*", markersize=fs * 2.0, color="#f5b800",
+                markeredgecolor="#8a6500", zorder=2)
+        ax.text(col + 0.5, row + 0.92, t.name, fontsize=fs * 0.7, ha="center", va="bottom")
+    colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
+              "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
+    if trace is not None:
+        R = trace.cells.shape[1]
+        for r in range(R):
+            color = colors[r % len(colors)]
+            pts = [g.coords(int(c)) for c in trace.cells[:, r]]
+            off = (r - (R - 1) / 2) * min(0.08, 0.3 / max(R, 1))
+            xs = [p[1] + 0.5 + off for p in pts]
+            ys = [p[0] + 0.5 + off for p in pts]
+            ax.plot(xs, ys, "-", color=color, linewidth=2.0, alpha=0.8, zorder=3)
+            ax.add_patch(Circle((xs[0], ys[0]), 0.22, facecolor=color, edgecolor="black",
+                                linewidth=0.6, zorder=4))
+            ax.text(xs[0], ys[0], s.robot_names[r], fontsize=fs * 0.7, ha="center", va="center",
+                    color="white", zorder=5)
+            ax.plot(xs[-1], ys[-1], marker="s", markersize=fs * 0.9, color=color, zorder=4)
+        v = result.validation
+        if v is not None and v.failure is not None:
+            f = v.failure
+            rr = max(f.trace.robot, 0)
+            row, col = g.coords(int(trace.cells[-1, rr]))
+            ax.plot(col + 0.5, row + 0.5, marker="x", markersize=fs * 2.5, color="red",
+                    markeredgewidth=3, zorder=6)
+            ax.set_title(f"{s.name}: {f.kind} at step {f.step}", fontsize=fs)
+        else:
+            ax.set_title(f"{s.name}: validated (one run shown)", fontsize=fs)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    return buf.getvalue()
+
+
+def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) -> list[str]:
+    """Write the design directory (see module docstring); returns the files written."""
+    from mcsynth.formats.dot import mealy_to_dot
+    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.strategy_json import dumps_strategy
+    from mcsynth.logic.printer import format_contract, format_module
+
+    t0 = time.perf_counter()
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    files: list[str] = []
+
+    def put(rel: str, text: str | bytes) -> None:
+        p = d / rel
+        atomic_write_bytes(p, text if isinstance(text, bytes) else text.encode("utf-8"))
+        files.append(rel)
+
+    s = result.scenario
+    put("scenario.toml", scenario_text)
+    cs_text = ""
+    for name, c in result.contracts.items():
+        text = format_contract(c)
+        if name == "C_S":
+            cs_text = text
+        put(f"contracts/{name}.mcs", text)
+        try:
+            put(f"contracts/{name}.spc", write_gr1c(c))
+        except (ValueError, KeyError) as e:  # a construct gr1c cannot express
+            put(f"contracts/{name}.spc", f"# not expressible in gr1c: {e}\n")
+    try:
+        from mcsynth.robots.system import system_module
+        mod = system_module(s, result.contracts, robust=result.options.robust)
+        put("contracts/system.mcs", format_module(mod))
+    except ImportError:
+        pass
+    for r, m in result.machines.items():
+        put(f"strategies/{r}.json", dumps_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
+        put(f"strategies/{r}.dot", mealy_to_dot(m, name=r, max_nodes=2000))
+    put("travel_times.csv", result.travel.to_csv())
+    put("travel_times.json", json.dumps(result.travel.to_json(), indent=1) + "\n")
+    alloc = result.allocation.to_json() if result.allocation else {
+        "method": result.options.allocator, "robots": {}, "cost": None, "makespan": None}
+    put("allocation.json", json.dumps(alloc, indent=1) + "\n")
+    v = result.validation
+    cs_where = None
+    if v is not None and v.failure is not None:
+        cs_where = clause_location(cs_text, "contracts/C_S.mcs", v.failure.violated)
+    put("validation.md", validation_markdown(result, cs_where))
+    vj: dict[str, Any] = {"verdict": result.verdict}
+    if v is not None:
+        vj.update(v.to_json(s.robot_names, s.target_names))
+        if v.failure is not None:
+            vj["failure"]["violated_where"] = cs_where or vj["failure"]["violated_where"]
+    if result.conflict is not None:
+        vj["deadline_conflict"] = {"core": list(result.conflict.core),
+                                   "earliest": [list(e) for e in result.conflict.earliest],
+                                   "message": result.conflict.message}
+    vj["allocations_tried"] = [{"robots": {r: list(q) for r, q in a.robots.items()},
+                                "passed": val.passed,
+                                "failure": val.failure.kind if val.failure else None}
+                               for a, val in result.tried]
+    put("validation.json", json.dumps(vj, indent=1) + "\n")
+    trace = None
+    if v is not None:
+        trace = v.failure.trace if v.failure is not None else v.example
+    put("paths.png", paths_png(result, trace))
+    result.seconds["write"] = time.perf_counter() - t0
+    files.append("flow.json")
+    write_summary(result, d, files, cs_where)
+    return files
+
+
+def write_summary(result: FlowResult, out_dir: str | Path, files: Sequence[str],
+                  cs_where: str | None = None, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """(Re)write ``DIR/flow.json``; returns its data."""
+    data = summary(result, files, cs_where)
+    if extra:
+        data.update(extra)
+    _json(Path(out_dir) / "flow.json", data)
+    return data
+
+
+def generate_ros(design_dir: str | Path) -> dict[str, Any]:
+    """Step 8: ROS packages under ``DIR/ros/src`` via :mod:`mcsynth.codegen.ros`, when present."""
+    import importlib
+    t0 = time.perf_counter()
+    try:
+        ros = importlib.import_module("mcsynth.codegen.ros")
+    except ImportError as e:
+        return {"status": "skipped", "reason": f"no ROS code generator in this build ({e})"}
+    from mcsynth.errors import McsynthError
+    d = Path(design_dir)
+    try:
+        files = ros.generate(d, d / "ros" / "src")
+    except (McsynthError, TypeError, ValueError, KeyError, AttributeError) as e:
+        # the generator is another component: report its failure, keep the design
+        return {"status": "failed", "reason": str(e), "seconds": time.perf_counter() - t0}
+    return {"status": "generated", "files": len(files), "seconds": time.perf_counter() - t0}
