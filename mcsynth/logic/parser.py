@@ -863,6 +863,8 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
         tok = e.token
         context = _context(e.state)
         expected = _expected(e, e.expected or ())
+        if context != "top":
+            expected.discard("$END")
         found = _describe_found(tok)
         if tok.type == "$END":
             pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
@@ -884,6 +886,8 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
         msg = f"expected {_describe_expected(expected, context)}, found {found}"
         if tok.type in _KEYWORD_TERMINALS and "NAME" in expected:
             msg += " (a reserved word cannot be a name)"
+        elif tok.type == "PRIME":
+            msg += " (a prime can only follow a variable name, as in x')"
         return SpecError(msg, at(*pos))
     if isinstance(e, UnexpectedEOF):
         pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
