@@ -392,13 +392,13 @@ class _Writer:
         if op == "^":
             return f"!({self.sub(f.args[0])} <-> {self.sub(f.args[1])})"
         if op == "ite":
-            c, a, b = (self.sub(x) for x in f.args)
-            return f"({c} -> {a}) & (!{c} -> {b})"
+            cs, ts, es = (self.sub(x) for x in f.args)
+            return f"({cs} -> {ts}) & (!{cs} -> {es})"
         if op in CMP_OPS:
             direct = self.comparison(f)
             if direct is not None:
                 return direct
-            return self.emit(expand_atom(f, self.vars, "gr1c", f.loc))
+            return f"({self.emit(expand_atom(f, self.vars, 'gr1c', f.loc))})"
         raise SpecError(f'gr1c has no operator "{op}" in a clause body', f.loc)
 
     def sub(self, f: Formula) -> str:

@@ -119,8 +119,9 @@ def _declare(entries: list[tuple[str, Loc]], owner: str, prag: Pragmas, structur
             dom = Domain.int_range(lo, hi)
         else:
             name, dom = body, BOOL
-        if not re.fullmatch(r"[A-Za-z_.@][A-Za-z0-9_.@]*", name) or (
-                structured and "@" in name):
+        ok = (r"[A-Za-z_.][A-Za-z0-9_.]*" if structured
+              else r"[A-Za-z_.@][A-Za-z0-9_.@\-]*")  # slugsin bits: x@0.-3.4
+        if not re.fullmatch(ok, name):
             raise SpecError(f'invalid variable name "{name}"', vloc)
         want = prag.domain_for(name)
         if want is not None:
