@@ -58,7 +58,7 @@ _TOKENS = [
     ("op", r"\[\]<>|\[\]|<->|->|<>|<=|>=|!="),
     ("num", r"[0-9]+(?:\.[0-9]+)?"),
     ("ident", r"[a-zA-Z][a-zA-Z0-9_.]*"),
-    ("char", r"[()&|!=';,<>\[\]]"),
+    ("char", r"[()&|!=';,<>\[\]:]"),
 ]
 
 
@@ -103,6 +103,9 @@ class _Parser:
         seen_init: dict[str, Token] = {}
         while not ts.done():
             t = ts.take()
+            if t.kind != "section" and t.text in _SECTIONS and ts.at(":"):
+                raise SpecError(f"the section header {t.text}: must start at the beginning of "
+                                f"a line (gr1c)", t.loc)
             if t.kind != "section":
                 raise SpecError(f'expected a section (ENV:, SYS:, ENVINIT:, ENVTRANS:, ENVGOAL:, '
                                 f'SYSINIT:, SYSTRANS:, SYSGOAL:) at the start of a line, found '
