@@ -28,8 +28,8 @@ from typing import Any, Sequence
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bitblast import Compiler, Term, VarBits, bits_needed, make_var_bits
-from mcsynth.engines.support import Deadline, available_backends, verified
-from mcsynth.errors import McsynthError
+from mcsynth.engines.support import Deadline, available_backends, verified_for_init
+from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
@@ -248,9 +248,17 @@ def _initial_states(g: SymbolicGame, z: Any, init: InitSemantics
             pick = bdd.pick(choice, care_vars=g.y) if g.y else {}
             states.append(xs + g.decode(outs, pick, False))
         return True, states, ""
-    both = g.env_init & g.sys_init
+    if init is InitSemantics.ONE_SIDE_INIT and g.spec.sys_init:
+        # gr1c: a nonempty SYSINIT alone is quantified existentially
+        good = g.sys_init & z
+        if good == bdd.false:
+            return False, [], ("sys_init is unsatisfiable" if g.sys_init == bdd.false else
+                               "no state satisfying sys_init is winning")
+        m = bdd.pick(good, care_vars=g.x + g.y)
+        return True, [g.decode(ins, m, False) + g.decode(outs, m, False)], ""
+    both = g.env_init & g.dom if init is InitSemantics.ONE_SIDE_INIT else g.env_init & g.sys_init
     if (both & ~z) != bdd.false:
-        return False, [], "some initial state is not winning"
+        return False, [], "some initial state is losing for the system"
     states = [g.decode(ins, m, False) + g.decode(outs, m, False)
               for m in bdd.pick_iter(both, care_vars=g.x + g.y)]
     return True, states, ""
@@ -328,10 +336,21 @@ class BddEngine:
                    strategy: bool = True, timeout: float | None = None,
                    progress: Progress | None = None) -> Result:
         t0 = time.perf_counter()
-        deadline = Deadline(timeout, "bdd synthesis")
+        try:
+            return self._synthesize(spec, init, strategy, Deadline(timeout, "bdd synthesis"),
+                                    progress)
+        except TimeoutExpired as e:
+            return Result(Status.UNKNOWN, self.name, reason=e.message,
+                          stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
+
+    def _synthesize(self, spec: GR1Spec, init: InitSemantics, strategy: bool, deadline: Deadline,
+                    progress: Progress | None) -> Result:
+        t0 = deadline.start
         g = SymbolicGame(spec, self.backend)
         z, ys, xs = solve_gr1(g, deadline, progress)
         ok, starts, why = _initial_states(g, z, init)
+        if ok and not starts:
+            why = "vacuous: there is no initial state, so every strategy satisfies the spec"
         stats: dict[str, Any] = {
             "backend": type(g.bdd).__module__,
             "bdd_nodes": len(g.bdd),
@@ -343,10 +362,15 @@ class BddEngine:
             return Result(Status.UNREALIZABLE, self.name, stats=stats, reason=why)
         mealy = None
         if strategy:
-            mealy = verified(extract(g, z, ys, xs, starts, deadline), spec, init, self.name)
+            from mcsynth.strategy.minimize import minimize
+            raw = extract(g, z, ys, xs, starts, deadline)
+            stats["strategy_states_before"] = raw.n_nodes
+            mealy = verified_for_init(minimize(raw), spec, init, self.name)
             stats["strategy_states"] = mealy.n_nodes
         stats["seconds"] = time.perf_counter() - t0
-        return Result(Status.REALIZABLE, self.name, strategy=mealy, stats=stats)
+        if why:
+            stats["vacuous"] = True
+        return Result(Status.REALIZABLE, self.name, strategy=mealy, stats=stats, reason=why)
 
 
 ENGINE = BddEngine()

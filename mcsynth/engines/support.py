@@ -16,10 +16,12 @@ from dataclasses import dataclass
 
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError, TimeoutExpired
-from mcsynth.logic.spec import GR1Spec
+from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj, eq
+from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["Deadline", "available_backends", "require", "verified", "BACKENDS"]
+__all__ = ["Deadline", "available_backends", "require", "verified", "verified_for_init",
+           "state_formula", "BACKENDS"]
 
 # backend name -> module to import
 BACKENDS: dict[str, str] = {
@@ -81,3 +83,29 @@ def verified(mealy: Mealy, spec: GR1Spec, init: InitSemantics, engine: str) -> M
             f'internal error: the strategy of engine "{engine}" for {spec.name} fails '
             f"verification ({res.kind}: {res.message})")
     return mealy
+
+
+def state_formula(mealy: Mealy, node: int) -> Formula:
+    """The conjunction ``v = value`` fixing every variable to its value at ``node``."""
+    parts: list[Formula] = []
+    for v, c in zip(mealy.variables, mealy.state[node]):
+        if v.domain.is_bool:
+            parts.append(Name(v.name) if c else Op("!", (Name(v.name),)))
+        elif v.domain.is_enum:
+            parts.append(eq(Name(v.name), Const(v.domain.values[int(c)])))
+        else:
+            parts.append(eq(Name(v.name), Const(int(c))))
+    return conj(parts) if parts else TRUE
+
+
+def verified_for_init(mealy: Mealy, spec: GR1Spec, init: InitSemantics, engine: str) -> Mealy:
+    """:func:`verified`, where ONE_SIDE_INIT with a sys_init checks from the state picked.
+
+    gr1c's ONE_SIDE_INIT quantifies a nonempty SYSINIT existentially: the
+    strategy starts in one state of its choice, so (as the explicit engine
+    does) the check is against the spec restricted to that state.
+    """
+    if init is InitSemantics.ONE_SIDE_INIT and spec.sys_init and mealy.initial.size:
+        f = state_formula(mealy, int(mealy.initial[0]))
+        spec = spec.with_sections(sys_init=(Clause(f, None, "chosen initial state"),))
+    return verified(mealy, spec, init, engine)
