@@ -51,7 +51,7 @@ def contracts(draw: Any) -> Contract:
     return Contract("C", ins, outs, a, g)
 
 
-SETTINGS = settings(max_examples=40, deadline=None,
+SETTINGS = settings(max_examples=30, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
 

@@ -22,13 +22,16 @@ words of Sistla and Clarke, J. ACM 1985, suffice for this fragment).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal, Mapping, Sequence, Union
 
 import numpy as np
 
 from mcsynth.errors import SpecError
-from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, has_temporal, neg, prime
+from mcsynth.logic.ast import (
+    FALSE, TEMPORAL_OPS, TRUE, Const, Formula, Name, Op, conj, neg, prime,
+)
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 
@@ -93,9 +96,21 @@ def persist(f: Formula) -> Formula:
     return Op("F", (Op("G", (f,)),))
 
 
+@functools.lru_cache(maxsize=65536)
 def _has_prime(f: Formula) -> bool:
-    from mcsynth.logic.ast import walk
-    return any(isinstance(n, Name) and n.primed for n in walk(f))
+    if isinstance(f, Name):
+        return f.primed
+    if isinstance(f, Op):
+        return any(_has_prime(a) for a in f.args)
+    return False
+
+
+@functools.lru_cache(maxsize=65536)
+def has_temporal(f: Formula) -> bool:
+    """Memoized: normalization asks it of every subformula."""
+    if isinstance(f, Op):
+        return f.op in TEMPORAL_OPS or any(has_temporal(a) for a in f.args)
+    return False
 
 
 def _push_x(f: Formula) -> Formula:

@@ -35,7 +35,7 @@ from mcsynth.checking.fragment import (
     Atom, BAnd, BAtom, BConst, BExpr, BNot, BOr, beval3, cone, normalize,
 )
 from mcsynth.errors import SpecError, TimeoutExpired
-from mcsynth.logic.ast import Formula, neg
+from mcsynth.logic.ast import Formula, names, neg
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 
@@ -114,29 +114,46 @@ def _tseitin(e: BExpr, n_atoms: int) -> tuple[list[list[int]], int]:
     return clauses, top[0]
 
 
-def atom_cases(e: BExpr, n_atoms: int) -> Any:
-    """A generator of implicants (dict atom -> value); ``send(True)`` blocks the last one.
+class atom_cases:
+    """Implicants (dict atom -> value) of ``e`` drawn from a SAT solver, one at a time.
 
-    Simply iterating yields implicants that cover every model of ``e``.
+    :meth:`next` gives a fresh implicant (``None`` when every model is
+    covered or blocked); :meth:`block` excludes every model that agrees
+    with a (possibly smaller) partial assignment.
     """
-    from pysat.solvers import Solver
 
-    cnf, _ = _tseitin(e, n_atoms)
-    with Solver(name="minisat22", bootstrap_with=cnf) as s:
-        while s.solve():
-            model = s.get_model() or []
-            truth = {i: (model[i] > 0) for i in range(min(n_atoms, len(model)))}
-            for i in range(n_atoms):
-                truth.setdefault(i, False)
-            # drop literals whose value does not matter (greedy implicant)
-            for i in sorted(truth):
-                val = truth.pop(i)
-                if beval3(e, truth) is not True:
-                    truth[i] = val
-            yield dict(truth)
-            if not truth:
-                return
-            s.add_clause([-(i + 1) if v else (i + 1) for i, v in truth.items()])
+    def __init__(self, e: BExpr, n_atoms: int) -> None:
+        from pysat.solvers import Solver
+        self.e = e
+        self.n = n_atoms
+        cnf, _ = _tseitin(e, n_atoms)
+        self.solver = Solver(name="minisat22", bootstrap_with=cnf)
+        self.done = False
+
+    def next(self) -> dict[int, bool] | None:
+        if self.done or not self.solver.solve():
+            self.close()
+            return None
+        model = self.solver.get_model() or []
+        truth = {i: (model[i] > 0) for i in range(min(self.n, len(model)))}
+        for i in range(self.n):
+            truth.setdefault(i, False)
+        # drop literals whose value does not matter (greedy implicant)
+        for i in sorted(truth):
+            val = truth.pop(i)
+            if beval3(self.e, truth) is not True:
+                truth[i] = val
+        return truth
+
+    def block(self, partial: dict[int, bool]) -> None:
+        if not partial:
+            self.done = True
+            return
+        self.solver.add_clause([-(i + 1) if v else (i + 1) for i, v in partial.items()])
+
+    def close(self) -> None:
+        self.done = True
+        self.solver.delete()
 
 
 # ---------------------------------------------------------------------------
@@ -208,20 +225,48 @@ class _Space:
         vmap = {v.name: v for v in cvars}
         cur = {v.name: self.codes[:, i] for i, v in enumerate(cvars)}
         n = self.n
-        src = np.repeat(np.arange(n), n)
-        dst = np.tile(np.arange(n), n)
-        pair = {v.name: self.codes[src, i] for i, v in enumerate(cvars)}
-        pair.update({key(v.name, True): self.codes[dst, i] for i, v in enumerate(cvars)})
         self.state_mask: dict[int, np.ndarray] = {}
         self.pair_mask: dict[int, np.ndarray] = {}
         for i, a in enumerate(atoms):
             fn = compile_formula(a.body, vmap)
             if a.kind == "always":
-                val = np.asarray(fn(pair), dtype=bool)
-                self.pair_mask[i] = np.broadcast_to(val, (n * n,)).reshape(n, n)
+                self.pair_mask[i] = self._pairs(a.body, fn, vmap)
             else:
                 val = np.asarray(fn(cur), dtype=bool)
                 self.state_mask[i] = np.broadcast_to(val, (n,))
+
+    def _project(self, names_: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Index of each state's projection on ``names_``, and the projections' codes."""
+        col = {v.name: i for i, v in enumerate(self.vars)}
+        sizes = [self.vars[col[nm]].domain.size for nm in names_]
+        idx = np.zeros(self.n, dtype=np.int64)
+        for nm, sz in zip(names_, sizes):
+            v = self.vars[col[nm]]
+            idx = idx * sz + (self.codes[:, col[nm]] - v.domain.lo)
+        total = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
+        grid = np.zeros((total, len(names_)), dtype=np.int64)
+        if names_:
+            mesh = np.indices(sizes).reshape(len(names_), -1).T
+            for j, nm in enumerate(names_):
+                grid[:, j] = mesh[:, j] + self.vars[col[nm]].domain.lo
+        return idx, grid
+
+    def _pairs(self, body: Formula, fn: Any, vmap: dict[str, Variable]) -> np.ndarray:
+        """Truth on every (state, next state) pair, through a table over the names read."""
+        read = names(body)
+        cur_names = sorted(nm for nm, pr in read if not pr)
+        nxt_names = sorted(nm for nm, pr in read if pr)
+        ci, cg = self._project(cur_names)
+        ni, ng = self._project(nxt_names)
+        a: dict[str, np.ndarray] = {}
+        for j, nm in enumerate(cur_names):
+            a[nm] = np.repeat(cg[:, j], ng.shape[0])
+        for j, nm in enumerate(nxt_names):
+            a[key(nm, True)] = np.tile(ng[:, j], cg.shape[0])
+        size = cg.shape[0] * ng.shape[0]
+        table = np.broadcast_to(np.asarray(fn(a), dtype=bool), (size,)).reshape(
+            cg.shape[0], ng.shape[0])
+        return table[ci[:, None], ni[None, :]]
 
     def decode(self, states: Sequence[int], variables: Sequence[Variable]) -> tuple[dict[str, Value], ...]:
         col = {v.name: i for i, v in enumerate(self.vars)}
@@ -344,9 +389,13 @@ def find_lasso(f: Formula, variables: Sequence[Variable], *, max_states: int = 2
         return SearchResult("unknown", reason=str(exc))
     cases = 0
     gen = atom_cases(e, len(atoms))
-    for case in gen:
+    while True:
+        case = gen.next()
+        if case is None:
+            break
         cases += 1
         if timeout is not None and time.monotonic() - t0 > timeout:
+            gen.close()
             raise TimeoutExpired(f"lasso search: no answer within {timeout:g} s")
         found = _search_case(sp, atoms, case)
         if found is not None:
@@ -355,8 +404,22 @@ def find_lasso(f: Formula, variables: Sequence[Variable], *, max_states: int = 2
             return SearchResult("sat", Lasso(sp.decode(states, variables), loop),
                                 stats={"cases": cases, "states": sp.n,
                                        "seconds": time.monotonic() - t0})
+        gen.block(_core(sp, atoms, case))
     return SearchResult("unsat", stats={"cases": cases, "states": sp.n,
                                         "seconds": time.monotonic() - t0})
+
+
+def _core(sp: "_Space", atoms: Sequence[Atom], case: dict[int, bool]) -> dict[int, bool]:
+    """A subset of a refuted case that is refuted already (deletion), to block more models."""
+    core = dict(case)
+    # small cases are cheaper to enumerate than to shrink
+    if len(core) <= 4:
+        return core
+    for i in sorted(core, key=lambda j: (atoms[j].kind != "init", j)):
+        val = core.pop(i)
+        if _search_case(sp, atoms, core) is not None:
+            core[i] = val
+    return core
 
 
 def is_valid(f: Formula, variables: Sequence[Variable], **kw: Any) -> SearchResult:

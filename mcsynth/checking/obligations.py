@@ -272,8 +272,11 @@ def _verdict(check: str, oid: str, title: str, verdict: Verdict, loc: Loc | None
 
 def _check_refines(decl: CheckDecl, module: Module, pr: _Prover) -> list[Obligation]:
     left, right = decl.args
+    # a named contract against a composition: the parts implement it (OCRA);
+    # anything else is the algebra's refinement, left refines right
     for parent_expr, parts_expr in ((left, right), (right, left)):
-        if isinstance(parts_expr, ContractOp) and parts_expr.op == "||":
+        if isinstance(parent_expr, ContractRef) and isinstance(parts_expr, ContractOp) \
+                and parts_expr.op == "||":
             return _check_decomposition(decl, parent_expr, parts_expr, module, pr)
     return _check_plain_refinement(decl, left, right, module, pr)
 
@@ -451,7 +454,13 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
 
 
 def _check_well_separated(decl: CheckDecl, module: Module, opts: Options) -> list[Obligation]:
-    c = _named(decl.args[0], module, "well_separated")
+    expr = decl.args[0]
+    if not isinstance(expr, ContractRef):
+        text = format_contract_expr(expr)
+        return [_verdict("well_separated", "well_separated", f"well_separated {text}",
+                         "UNKNOWN", decl.loc, "well-separation is a property of a GR(1) game; "
+                         f"{text} is a combination of contracts, outside GR(1)")]
+    c = _named(expr, module, "well_separated")
     title = f"well_separated {c.name}: the system cannot force the environment to violate " \
             "its assumptions"
     spec = c.to_spec().with_sections(sys_justice=(Clause(FALSE, c.loc, "false"),))
