@@ -147,10 +147,11 @@ _OR, _AND = ("|", "||", "\\/"), ("&", "&&", "/\\")
 
 
 class _Infix:
-    def __init__(self, text: str, loc: Loc, bools: set[str]) -> None:
+    def __init__(self, text: str, loc: Loc, bools: set[str], known: set[str]) -> None:
         toks = tokenize(text, loc.file, _INFIX_TOKENS, line_offset=loc.line - 1)
         self.ts = TokenStream(toks, Loc(loc.file, loc.line, len(text) + 1, loc.source_line))
         self.bools = bools
+        self.known = known
         self.src = loc.source_line
 
     def parse(self) -> Formula:
@@ -244,6 +245,9 @@ class _Infix:
 
     def _name(self, t: Token) -> Name:
         base = t.text.rstrip("'")
+        if base not in self.known:
+            raise SpecError(f'undeclared variable "{base}", the declared variables are: '
+                            + (", ".join(sorted(self.known)) or "(none)"), t.loc)
         primes = len(t.text) - len(base)
         if primes > 1 or "'" in base:
             raise SpecError(f'bad name "{t.text}" (one trailing \' marks the next value)', t.loc)
@@ -481,11 +485,12 @@ def parse_structuredslugs(text: str, filename: str = "<string>") -> Module:
     variables = (_declare(secs["INPUT"], "env", prag, True)
                  + _declare(secs["OUTPUT"], "sys", prag, True))
     bools = {v.name for v in variables if v.domain.is_bool}
+    known = {v.name for v in variables}
 
     def line(text: str, loc: Loc) -> Formula:
         if _is_prefix(text, bools):
             return _Prefix(text, loc, {}, bools).parse()
-        return _Infix(text, loc, bools).parse()
+        return _Infix(text, loc, bools, known).parse()
 
     return _build(secs, variables, line, filename, prag, _first(text, filename))
 
