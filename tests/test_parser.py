@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ENCODINGS
+from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import SpecError
 from mcsynth.logic.ast import Const, Name, Op, walk
 from mcsynth.logic.domains import Domain
@@ -60,8 +61,12 @@ def test_spec_parses_and_round_trips(path: Path) -> None:
 
 @pytest.mark.parametrize("path", SPECS, ids=ids(SPECS))
 def test_spec_header_states_a_verdict(path: Path) -> None:
-    first = path.read_text(encoding="utf-8").splitlines()[0]
+    first, second = path.read_text(encoding="utf-8").splitlines()[:2]
     assert re.fullmatch(r"# verdict: (realizable|unrealizable)", first), first
+    if second.startswith("# init-semantics:"):
+        semantics = "|".join(s.value for s in InitSemantics)
+        assert re.fullmatch(rf"# init-semantics: ({semantics}) (realizable|unrealizable)",
+                            second), second
 
 
 @pytest.mark.parametrize("path", SPECS, ids=ids(SPECS))
