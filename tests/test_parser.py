@@ -358,3 +358,23 @@ def test_crlf_lines_keep_clean_source_lines() -> None:
     with pytest.raises(SpecError) as info:
         parse_text("contract A {\r\n output b : bool;\r\n guarantee { init c; }\r\n}\r\n")
     assert info.value.loc is not None and info.value.loc.source_line == " guarantee { init c; }"
+
+
+def test_fast_lexer_agrees_with_lark_on_every_fixed_token() -> None:
+    from mcsynth.logic.parser import _KEYWORDS, _SYMBOLS, _DriverState, _tokens
+    lk = _lark()
+    for text, kind in {**_KEYWORDS, **_SYMBOLS}.items():
+        # lark's context-free lexer splits "<>" into two comparisons; its
+        # contextual lexer never offers both at once, and neither do we
+        if text != "<>":
+            (tok,) = list(lk.lex(text))
+            assert tok.type == kind, text
+        (mine,) = list(_tokens(text, _DriverState(0, None)))
+        assert (mine.type, str(mine), mine.line, mine.column) == (kind, text, 1, 1)
+    # and the variable-length ones, with positions across lines and comments
+    text = "a1 # c\n  = -12 x'' // d\n\t42"
+    mine = [(t.type, str(t), t.line, t.column) for t in _tokens(text, _DriverState(0, None))]
+    assert mine == [("NAME", "a1", 1, 1), ("CMP", "=", 2, 3), ("SIGNED_INT", "-12", 2, 5),
+                    ("NAME", "x", 2, 9), ("PRIME", "''", 2, 10), ("INT", "42", 3, 2)]
+    after_operand = [t.type for t in _tokens("x -1", _DriverState(0, None))]
+    assert after_operand == ["NAME", "MINUS", "INT"]

@@ -2,10 +2,19 @@
 
 Owns the text -> :class:`~mcsynth.logic.spec.Module` direction: contracts
 with input/output declarations, assume/guarantee blocks of GR(1) clauses,
-and ``check`` statements.  The grammar (``grammar.lark``) is LALR(1) and is
-run by lark with a contextual lexer; the syntax tree is never materialized:
-an embedded transformer builds AST nodes during the reductions (lark's
-"tree-less" LALR mode), which keeps a 10,000-clause file well under a second.
+and ``check`` statements.  The grammar (``grammar.lark``) is LALR(1); lark
+builds its tables.  The syntax tree is never materialized: an embedded
+transformer builds AST nodes during the reductions (lark's "tree-less"
+LALR mode).  By default those tables are driven by :class:`_FastLALR`, an
+integer-table loop fed by a one-regex lexer that makes the same context
+decision as lark's contextual lexer; lark's own driver and contextual lexer
+remain available (:class:`_LarkDriver`), are used if lark's internals ever
+change shape, and are checked against the fast path in the tests.  A
+10,000-clause file parses in about a third of a second.
+
+Locations: every Name, Const and Op node, variable, clause, contract and
+check carries a :class:`Loc` with its source line; an operator node sits at
+its operator token, a clause at its first token (label, kind or formula).
 
 Each contract goes through :func:`mcsynth.logic.typecheck.build_contract`,
 so name resolution, typing and GR(1) classification errors come from one
@@ -870,12 +879,21 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
             pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
         else:
             pos = (tok.line or 1, tok.column or 1)
+        hint = ""
+        if tok.type in _KEYWORD_TERMINALS and "NAME" in expected:
+            hint = " (a reserved word cannot be a name)"
+        elif tok.type == "PRIME":
+            hint = " (a prime can only follow a variable name, as in x')"
+        elif tok.type == "EVENTUALLY" and "CMP" in expected:
+            hint = ' (not-equal is written "!="; "<>" means eventually)'
         if "_SEMI" in expected and context in ("clause", "declaration", "check"):
             rest = expected - {"_SEMI"}
             what = {"clause": "the clause", "declaration": "the declaration",
                     "check": "the check"}[context]
             msg = f'expected ";" after {what}, found {found}'
-            if rest and context != "declaration":
+            if hint:
+                msg += hint
+            elif rest and context != "declaration":
                 msg += f" (or {_describe_expected(rest, context)} to continue it)"
             # a forgotten ";" shows up on the next line: point where it belongs
             if tok.type == "$END" or (tok.line or 0) > 0:
@@ -883,11 +901,7 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
                 if prev is not None and (prev[0] < pos[0] or tok.type == "$END"):
                     pos = prev
             return SpecError(msg, at(*pos))
-        msg = f"expected {_describe_expected(expected, context)}, found {found}"
-        if tok.type in _KEYWORD_TERMINALS and "NAME" in expected:
-            msg += " (a reserved word cannot be a name)"
-        elif tok.type == "PRIME":
-            msg += " (a prime can only follow a variable name, as in x')"
+        msg = f"expected {_describe_expected(expected, context)}, found {found}{hint}"
         return SpecError(msg, at(*pos))
     if isinstance(e, UnexpectedEOF):
         pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
