@@ -404,14 +404,9 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
                 if m == n:
                     b.guarantee("safety", _imp(here, _eq(pos, n, True)), f"move_{r}_{n}_{c}")
                     continue
-                claims = []
-                for j in names[:i]:
-                    for a in g.neighbors(m):
-                        for d in DIRECTIONS:
-                            if g.neighbor(a, d) == m:
-                                claims.append(conj([_eq(var("position", j), a),
-                                                    _eq(var("command", j), d)]))
-                ok = conj([_n(f"free_{m}"), neg(disj(claims))]) if claims else _n(f"free_{m}")
+                # robots listed earlier move first: the cell is taken iff one of them ends there
+                taken = [_eq(var("position", j), m, True) for j in names[:i]]
+                ok = conj([_n(f"free_{m}")] + [neg(t) for t in taken])
                 b.guarantee("safety", _imp(conj([here, ok]), _eq(pos, m, True)),
                             f"move_{r}_{n}_{c}")
                 b.guarantee("safety", _imp(conj([here, neg(ok)]), _eq(pos, n, True)),

@@ -250,6 +250,11 @@ class _Loader:
             m = pat.match(self.lines[i])
             if m:
                 return self.loc(i + 1, len(self.lines[i]) - len(self.lines[i].lstrip()) + 1)
+        if section is None:
+            head = re.compile(r"\s*\[\[?\s*[\"']?" + re.escape(key) + r"[\"']?\s*[\].]")
+            for i, ln in enumerate(self.lines):
+                if head.match(ln):
+                    return self.loc(i + 1, ln.index("[") + 1)
         if section is not None:
             sub = re.compile(r"\s*\[\s*" + re.escape(section) + r"\s*\.\s*[\"']?"
                              + re.escape(key) + r"[\"']?\s*\]")
