@@ -175,8 +175,10 @@ def test_malformed_corpus_covers_every_kind_of_error() -> None:
     ("next(x) = x' + 1", Op("=", (Name("x", True), Op("+", (Name("x", True), Const(1)))))),
     ("true | TRUE | True", Op("|", (Const(True), Const(True), Const(True)))),
     ("false & FALSE", Op("&", (Const(False), Const(False)))),
-    ("if a then b else c -> d", Op("ite", (Name("a"), Name("b"), Op("->", (Name("c"), Name("d")))))),
-    ("x' = (if a then x else 0)", Op("=", (Name("x", True), Op("ite", (Name("a"), Name("x"), Const(0)))))),
+    ("if a then b else c -> d",
+     Op("ite", (Name("a"), Name("b"), Op("->", (Name("c"), Name("d")))))),
+    ("x' = (if a then x else 0)",
+     Op("=", (Name("x", True), Op("ite", (Name("a"), Name("x"), Const(0)))))),
 ])
 def test_precedence(text: str, expected: object) -> None:
     assert parse_formula(text) == expected
@@ -283,7 +285,8 @@ def test_clause_without_keyword_starts_at_its_first_token() -> None:
 # ---------------------------------------------------------------- errors
 
 @pytest.mark.parametrize("text, line, col, fragment", [
-    ("contract A { output b : bool; guarantee { init b\n}}", 1, 49, 'expected ";" after the clause'),
+    ("contract A { output b : bool; guarantee { init b\n}}", 1, 49,
+     'expected ";" after the clause'),
     ("contract A { output b : bool guarantee {} }", 1, 30, 'expected ";" after the declaration'),
     ("contract A { output b : bool; }\ncheck consistent A", 2, 19, 'expected ";" after the check'),
     ("contract A { output b : bool; guarantee { init (b; }}", 1, 50, 'expected ")"'),

@@ -67,7 +67,8 @@ def test_format_formula_minimal_parentheses(f: object, text: str) -> None:
 
 
 def test_format_contract_and_module_round_trip() -> None:
-    variables = [Variable("r", Domain.boolean(), "env"), Variable("lvl", Domain.int_range(-2, 2), "env"),
+    variables = [Variable("r", Domain.boolean(), "env"),
+                 Variable("lvl", Domain.int_range(-2, 2), "env"),
                  Variable("g", Domain.boolean(), "sys"),
                  Variable("mode", Domain.enum(["idle", "busy"]), "sys")]
     raws = [

@@ -230,8 +230,8 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         return self._clause(None, None, ch[0])
 
     def block(self, ch: list[Any]) -> tuple[str, list[tuple[RawClause, Token | None]]]:
-        side = "assume" if ch[0].type == "ASSUME" else "guarantee"
-        out = [(RawClause(side, k, f, where, str(lab) if lab is not None else None), lab)  # type: ignore[arg-type]
+        side: Any = "assume" if ch[0].type == "ASSUME" else "guarantee"
+        out = [(RawClause(side, k, f, where, str(lab) if lab is not None else None), lab)
                for k, f, where, lab in ch[1:]]
         return "block", out
 

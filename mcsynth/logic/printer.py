@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.logic.ast import Const, Formula, Name
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.spec import (
     SECTIONS, Assertion, CheckDecl, Clause, Contract, ContractExpr, ContractRef, GR1Spec, Module,
