@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import CORPUS
 from mcsynth.errors import SpecError
@@ -208,3 +210,23 @@ def test_invalid_names_cannot_be_written() -> None:
     c = build_contract("C", [Variable("_x", BOOL, "sys")], [])
     with pytest.raises(SpecError, match="not a valid gr1c name"):
         write_gr1c(c)
+
+
+_SEED_TEXT = ("ENV: x;\nSYS: y [0,3] z;\nENVINIT: !x;\nENVTRANS: [](x -> !x');\n"
+              "ENVGOAL: []<>x;\nSYSINIT: y = 0 & z;\n"
+              "SYSTRANS: [](y' <= 2 | z') & [](x -> y' != 1);\nSYSGOAL: []<>(y = 3) & []<>!z;\n")
+_PIECES = list("()[]<>-=!&|'$;:,#. \n0123xyz") + ["[]<>", "[]", "SYSINIT:", "True", "[0,"]
+
+
+@settings(max_examples=150, deadline=None, database=None)
+@given(st.lists(st.tuples(st.integers(0, len(_SEED_TEXT)), st.sampled_from(["del", "ins"]),
+                          st.sampled_from(_PIECES)), min_size=1, max_size=4))
+def test_mutated_text_gives_a_spec_or_a_located_error(edits: list[tuple[int, str, str]]) -> None:
+    text = _SEED_TEXT
+    for pos, what, piece in edits:
+        pos = min(pos, len(text))
+        text = text[:pos] + text[pos + 1:] if what == "del" else text[:pos] + piece + text[pos:]
+    try:
+        parse_gr1c(text, "fuzz.spc")
+    except SpecError as e:
+        assert e.loc is not None and e.loc.file == "fuzz.spc"

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import CORPUS
 from mcsynth.errors import SpecError
@@ -165,3 +167,24 @@ def test_writer_refuses_names_slugs_cannot_read() -> None:
     bad = build_contract("C", [Variable("next", BOOL, "sys")], [])
     with pytest.raises(SpecError, match="not a valid slugs name"):
         write_structuredslugs(bad)
+
+
+_SEED = ("[INPUT]\nr\nx:0...3\n[OUTPUT]\ny:1...4\nz\n[ENV_TRANS]\n| ! r ! r'\nx' <= x + 1\n"
+         "[SYS_TRANS]\n(y' = x + 1) | z'\n!(z & r) -> y' != 2\n[SYS_LIVENESS]\ny = 4\nz' & y > x\n")
+_BITS = list("()[]<>-=!&|^'$?:.~+* \n0123xyzr") + ["...", "[SYS_INIT]", "TRUE", "X ", "->"]
+
+
+@settings(max_examples=150, deadline=None, database=None)
+@given(st.lists(st.tuples(st.integers(0, len(_SEED)), st.sampled_from(["del", "ins"]),
+                          st.sampled_from(_BITS)), min_size=1, max_size=4),
+       st.booleans())
+def test_mutated_text_gives_a_spec_or_a_clean_error(edits: list[tuple[int, str, str]],
+                                                    slugsin: bool) -> None:
+    text = _SEED
+    for pos, what, piece in edits:
+        pos = min(pos, len(text))
+        text = text[:pos] + text[pos + 1:] if what == "del" else text[:pos] + piece + text[pos:]
+    try:
+        (parse_slugsin if slugsin else parse_structuredslugs)(text, "fuzz")
+    except SpecError as e:
+        assert e.loc is None or e.loc.file == "fuzz"
