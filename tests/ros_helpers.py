@@ -4,8 +4,8 @@
   shape (inputs: four sensors, position, target; outputs: command, steps)
   that moves along a shortest path of the static grid when the next cell is
   sensed free and stays otherwise -- a stand-in strategy for small designs.
-* :func:`lockstep_simulation`: the composed system run in the lock-step
-  semantics of the generated environment node, on the Mealy IR.
+* :func:`flow_design` / :func:`flow_trace`: a scenario through the flow
+  (steps 1-7) and the flow's system-level simulation of the same run.
 * ROS process handling: :class:`RosMaster` (``roscore -p PORT`` in its own
   session, stopped by process group), :func:`build_workspace`,
   :func:`run_launch` (records a rosbag while a launch file runs) and
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
-from mcsynth.codegen.design import COMMANDS, DELTAS, RobotDesign, RosDesign, step_cell
+from mcsynth.codegen.design import COMMANDS, DELTAS, RobotDesign, RosDesign, Task, step_cell
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.strategy.mealy import Mealy
 
@@ -118,104 +118,71 @@ class _Grid:
     free: tuple[bool, ...]
 
 
-def corridor_design(name: str = "corridor", robot_names: tuple[str, str] = ("r1", "r2"),
-                    target_names: tuple[str, ...] = ("t1", "t2", "t3", "t4")) -> RosDesign:
-    """Two robots in a 2x4 grid with an obstacle, two targets each, a greedy strategy each.
-
-    ::
-
-        0 1 2 3      r1 starts in 0: t1 = 4, then t2 = 2
-        4 # 6 7      r2 starts in 7: t3 = 3, then t4 = 6
-    """
-    width, height = 4, 2
-    free = (True, True, True, True,
-            True, False, True, True)
-    starts = [0, 7]
-    c1, c2 = [4, 2], [3, 6]
-    m = greedy_mealy(width, height, free, c1 + c2, starts)
-    r1 = RobotDesign(robot_names[0], starts[0], m, tuple(c1), target_names[:2])
-    r2 = RobotDesign(robot_names[1], starts[1], m, tuple(c2), target_names[2:])
-    return RosDesign(name, width, height, free, (r1, r2))
+CORRIDOR_TOML = '''
+name = "corridor"
+map = """
+A . . 1
+2 # 3 B
+"""
+[robots]
+r1 = "A"
+r2 = "B"
+[targets]
+t1 = "2"
+t2 = 2
+t3 = "1"
+t4 = { at = "3", after = ["t3"] }
+'''
 
 
-# --------------------------------------------------------------- reference run
+def scenario_of(text: str) -> Any:
+    from mcsynth.robots.scenario import parse_scenario
+    return parse_scenario(text)
+
 
 @dataclass
-class SimRun:
-    rounds: int                       # rounds published (the last one: everyone done)
-    positions: list[list[int]]        # per round, per robot
-    steps: list[int]                  # moves per robot
-    reached: list[list[int]]          # per robot, cells reached in order
-    collisions: int = 0
-    deviations: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
+class FlowDesign:
+    scenario: Any
+    machines: dict[str, Mealy]
+    allocation: dict[str, tuple[str, ...]]
+    design: RosDesign
 
 
-def lockstep_simulation(design: RosDesign, max_rounds: int = 10_000) -> SimRun:
-    """The run of the generated system (environment node semantics) on the Mealy IR."""
-    robots = design.robots
-    n = len(robots)
-    pos = [r.initial for r in robots]
-    idx = [0] * n
-    goals = [list(r.targets) or [r.initial] for r in robots]
-    nodes: list[int | None] = [None] * n
-    steps = [0] * n
-    reached: list[list[int]] = [[] for _ in range(n)]
-    done = [False] * n
-    run = SimRun(0, [], steps, reached)
-    for k in range(max_rounds):
-        run.positions.append(list(pos))
-        run.rounds = k + 1
-        cmds = []
-        for i, r in enumerate(robots):
-            sens = []
-            for cmd in (1, 2, 3, 4):
-                c = step_cell(design, pos[i], cmd)
-                sens.append(int(c is not None and c not in pos))
-            m = r.strategy
-            codes = {"sensor_up": sens[0], "sensor_down": sens[1], "sensor_left": sens[2],
-                     "sensor_right": sens[3], "position": pos[i], "target": goals[i][idx[i]]}
-            key = [codes[v.name] for v in m.inputs]
-            nxt: int | None
-            if nodes[i] is None:
-                hit = [int(j) for j in m.initial
-                       if list(m.state[int(j), :len(m.inputs)]) == key]
-                nxt = hit[0] if hit else None
-            else:
-                nxt = m.step(nodes[i], key)  # type: ignore[arg-type]
-            if nxt is None:
-                run.deviations += 1
-                cmds.append(0)
-                continue
-            nodes[i] = nxt
-            ci = [v.name for v in m.outputs].index("command")
-            from mcsynth.codegen.design import command_codes
-            cmds.append(command_codes(m)[int(m.state[nxt, len(m.inputs) + ci])
-                                         - m.outputs[ci].domain.lo])
-        # the mission node's view of round k
-        for i in range(n):
-            if not done[i] and pos[i] == goals[i][idx[i]]:
-                if robots[i].targets:
-                    reached[i].append(pos[i])
-                if idx[i] + 1 < len(goals[i]):
-                    idx[i] += 1
-                else:
-                    done[i] = True
-        if all(done):
-            return run
-        nxt_pos = []
-        for i in range(n):
-            c = step_cell(design, pos[i], cmds[i]) if cmds[i] else pos[i]
-            nxt_pos.append(pos[i] if c is None else c)
-        for i in range(n):
-            for j in range(i + 1, n):
-                if nxt_pos[i] == nxt_pos[j] or (nxt_pos[i] == pos[j] and nxt_pos[j] == pos[i]
-                                                and nxt_pos[i] != pos[i]):
-                    run.collisions += 1
-        for i in range(n):
-            steps[i] += int(nxt_pos[i] != pos[i])
-        pos = nxt_pos
-    raise AssertionError(f"no mission end within {max_rounds} rounds")
+def flow_design(scenario: Any, *, robust: bool = True) -> FlowDesign:
+    """Steps 1-7 of the flow on ``scenario``; the design of its validated allocation."""
+    from mcsynth.codegen.design import design_from_scenario
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
+    res = run_flow(scenario, FlowOptions(robust=robust))
+    assert res.allocation is not None and res.validation is not None and res.validation.passed, \
+        f"the flow did not validate {scenario.name}"
+    alloc = {r: tuple(ts) for r, ts in res.allocation.robots.items()}
+    return FlowDesign(scenario, dict(res.machines), alloc,
+                      design_from_scenario(scenario, res.machines, alloc))
+
+
+def flow_trace(fd: FlowDesign) -> Any:
+    """The flow's system-level simulation of the design's initial condition (a Trace)."""
+    from mcsynth.flow.compose import compose
+    from mcsynth.flow.simulate import Status, run_trace
+    system = compose(fd.scenario, fd.machines, fd.allocation)
+    tr = run_trace(system, [r.initial for r in fd.design.robots], horizon=10_000)
+    assert tr.status == Status.OK, tr.status
+    return tr
+
+
+def greedy_design(names: tuple[str, str] = ("r1", "r2"),
+                  task_names: tuple[str, ...] = ("t1", "t2", "t3", "t4"),
+                  name: str = "greedy") -> RosDesign:
+    """The corridor with :func:`greedy_mealy` strategies and any robot/task names."""
+    width, height = 4, 2
+    free = (True, True, True, True, True, False, True, True)
+    cells = [4, 2, 3, 6]
+    m = greedy_mealy(width, height, free, cells + [0, 7], [0, 7])
+    tasks = tuple(Task(n, c) for n, c in zip(task_names, cells))
+    hold = frozenset(cells + [0, 7])
+    return RosDesign(name, width, height, free,
+                     (RobotDesign(names[0], 0, m, (0, 1), hold),
+                      RobotDesign(names[1], 7, m, (2, 3), hold)), tasks)
 
 
 # ------------------------------------------------------------------ ROS processes
@@ -267,9 +234,10 @@ def build_workspace(ws: Path, log: Path, timeout: float = 300.0,
                     werror: bool = True) -> float:
     """``catkin_make`` in ``ws`` (warnings as errors); returns wall seconds."""
     flags = "-Wall -Wextra -Werror" if werror else "-Wall -Wextra"
-    cmd = ["catkin_make", "-DPYTHON_EXECUTABLE=/usr/bin/python3", f"-DCMAKE_CXX_FLAGS={flags}",
+    cmd = ["catkin_make", "-C", str(ws), "-DPYTHON_EXECUTABLE=/usr/bin/python3", f"-DCMAKE_CXX_FLAGS={flags}",
            "-DCATKIN_ENABLE_TESTING=OFF", "-j2"]
     env = ros_env(11311, ws / ".ros_home")
+    env["PWD"] = str(ws)
     t0 = time.perf_counter()
     with open(log, "w") as out:
         proc = subprocess.Popen(cmd, cwd=ws, env=env, stdout=out, stderr=subprocess.STDOUT,
@@ -394,6 +362,8 @@ with rosbag.Bag(sys.argv[1]) as bag:
                 v = getattr(msg, s)
                 if isinstance(v, (bool, int, float, str)):
                     rec[s] = v
+                elif isinstance(v, (list, tuple)):
+                    rec[s] = list(v)
         out.setdefault(topic, []).append(rec)
 json.dump(out, sys.stdout)
 """
@@ -419,40 +389,39 @@ def by_round(msgs: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
 
 @dataclass
 class BagRun:
-    rounds: int
-    positions: list[list[int]]
-    steps: list[int]
-    reached: list[list[int]]
+    final_round: int                  # the round in which the mission was complete
+    positions: list[list[int]]        # per round, per robot
+    targets: list[list[int]]          # per round, per robot (the MissionState answers)
+    steps: list[int]                  # moves per robot
+    reached: list[int]                # tasks reached per robot at the end
     messages: dict[str, int]
     deviations: int
+    done: bool
 
 
 def analyse_bag(design: RosDesign, data: dict[str, list[dict[str, Any]]]) -> BagRun:
-    """The run as seen in a bag: positions per round, steps, targets reached, counts."""
+    """The run as recorded: positions and targets per round, steps, counts."""
     n = len(design.robots)
-    env = [by_round(data.get(f"/r{i + 1:02d}/environment/output", [])) for i in range(n)]
-    rounds = len(env[0])
-    for i in range(n):
-        assert sorted(env[i]) == list(range(rounds)), f"robot {i}: rounds missing in the bag"
-    positions = [[env[i][k]["position"] for i in range(n)] for k in range(rounds)]
-    steps = [sum(positions[k][i] != positions[k + 1][i] for k in range(rounds - 1))
+    world = by_round(data.get("/environment/state", []))
+    mission = by_round(data.get("/mission/state", []))
+    k_last = max(world) if world else -1
+    assert sorted(world) == list(range(k_last + 1)), "world states missing in the bag"
+    assert sorted(mission) == sorted(world), "mission answers missing in the bag"
+    positions = [list(world[k]["position"]) for k in range(k_last + 1)]
+    targets = [list(mission[k]["target"]) for k in range(k_last + 1)]
+    steps = [sum(positions[k][i] != positions[k + 1][i] for k in range(k_last))
              for i in range(n)]
-    reached: list[list[int]] = [[] for _ in range(n)]
+    done = bool(mission[k_last]["done"]) if mission else False
     for i in range(n):
-        # every round in which a robot stands on its target is one target reached (the
-        # environment waits for the mission's next target before the next round) until
-        # its last one; robots without targets are given their initial cell
-        assigned = len(data.get(f"/r{i + 1:02d}/mission/target", []))
-        for k in range(rounds):
-            e = env[i][k]
-            if e["position"] == e["target"] and len(reached[i]) < assigned:
-                reached[i].append(e["target"])
-        if not design.robots[i].targets:
-            reached[i] = []
+        env = by_round(data.get(f"/r{i + 1:02d}/environment/output", []))
+        assert sorted(env) == list(range(k_last)), f"robot {i}: environment outputs missing"
+        for k, e in env.items():
+            assert e["position"] == positions[k][i] and e["target"] == targets[k][i]
     deviations = sum(bool(m.get("deviated")) for i in range(n)
                      for m in data.get(f"/r{i + 1:02d}/robot/output", []))
+    reached = list(mission[k_last]["reached"]) if mission else [0] * n
     counts = {t: len(v) for t, v in data.items()}
-    return BagRun(rounds, positions, steps, reached, counts, deviations)
+    return BagRun(k_last, positions, targets, steps, reached, counts, deviations, done)
 
 
 @dataclass

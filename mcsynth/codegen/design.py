@@ -19,14 +19,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 from mcsynth.errors import McsynthError
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = [
-    "COMMANDS", "DELTAS", "SENSOR_INPUTS", "RobotDesign", "RosDesign",
-    "load_design", "command_codes", "cell_of", "step_cell",
+    "COMMANDS", "DELTAS", "SENSOR_INPUTS", "Task", "RobotDesign", "RosDesign",
+    "load_design", "design_from_scenario", "command_codes", "command_index", "output_index",
+    "input_fields", "cell_of", "step_cell",
 ]
 
 # canonical command numbering on the ROS wire (RobotOutput.command)
@@ -37,26 +38,42 @@ SENSOR_INPUTS: tuple[str, ...] = ("sensor_up", "sensor_down", "sensor_left", "se
 _KNOWN_INPUTS = SENSOR_INPUTS + ("position", "target")
 
 
+@dataclass(frozen=True)
+class Task:
+    """A target of the mission: its cell, the tasks that must be reached first, a deadline."""
+
+    name: str
+    cell: int
+    preds: tuple[int, ...] = ()
+    deadline: int | None = None
+
+
 @dataclass(frozen=True, eq=False)
 class RobotDesign:
-    """One robot: its scenario name, initial cell, strategy and targets (cells, in order)."""
+    """One robot: its scenario name, initial cell, strategy, allocated tasks in order.
+
+    ``tasks`` index :attr:`RosDesign.tasks`; ``hold_cells`` are the cells the
+    mission may give as target to make the robot wait where it is (the flow
+    parks a robot on its own cell while its next task is not released).
+    """
 
     name: str
     initial: int
     strategy: Mealy
-    targets: tuple[int, ...] = ()
-    target_names: tuple[str, ...] = ()
+    tasks: tuple[int, ...] = ()
+    hold_cells: frozenset[int] = frozenset()
 
 
 @dataclass(frozen=True, eq=False)
 class RosDesign:
-    """The grid (row-major ``free`` flags) and the robots; see the module docstring."""
+    """The grid (row-major ``free`` flags), the tasks and the robots; see the module docstring."""
 
     name: str
     width: int
     height: int
     free: tuple[bool, ...]
     robots: tuple[RobotDesign, ...]
+    tasks: tuple[Task, ...] = ()
     cell_size: float = 0.5
 
     @property
@@ -65,7 +82,11 @@ class RosDesign:
 
     @property
     def n_targets(self) -> int:
-        return sum(len(r.targets) for r in self.robots)
+        return sum(len(r.tasks) for r in self.robots)
+
+    def robot_cells(self, i: int) -> tuple[int, ...]:
+        """The cells of robot ``i``'s tasks, in allocated order."""
+        return tuple(self.tasks[t].cell for t in self.robots[i].tasks)
 
     def validate(self) -> None:
         """Raise :class:`McsynthError` if the design cannot be turned into ROS code."""
@@ -78,38 +99,73 @@ class RosDesign:
             raise McsynthError(f"design {self.name!r}: at most 99 robots (topics /r01../r99)")
         if not 0.05 <= self.cell_size <= 100.0:
             raise McsynthError(f"cell size {self.cell_size} m is outside 0.05..100")
+        for t in self.tasks:
+            if not 0 <= t.cell < self.n_cells or not self.free[t.cell]:
+                raise McsynthError(f"task {t.name!r}: cell {t.cell} is not a free cell")
+            if any(not 0 <= p < len(self.tasks) for p in t.preds):
+                raise McsynthError(f"task {t.name!r}: unknown predecessor")
         starts: set[int] = set()
         for r in self.robots:
-            for cell in (r.initial,) + r.targets:
-                if not 0 <= cell < self.n_cells or not self.free[cell]:
-                    raise McsynthError(f"robot {r.name!r}: cell {cell} is not a free cell "
-                                       f"of the {self.width}x{self.height} grid")
+            if not 0 <= r.initial < self.n_cells or not self.free[r.initial]:
+                raise McsynthError(f"robot {r.name!r}: initial cell {r.initial} is not a free "
+                                   f"cell of the {self.width}x{self.height} grid")
             if r.initial in starts:
                 raise McsynthError(f"robot {r.name!r} starts in an occupied cell {r.initial}")
             starts.add(r.initial)
-            if len(r.target_names) not in (0, len(r.targets)):
-                raise McsynthError(f"robot {r.name!r}: {len(r.target_names)} target names "
-                                   f"for {len(r.targets)} targets")
+            if any(not 0 <= t < len(self.tasks) for t in r.tasks):
+                raise McsynthError(f"robot {r.name!r}: allocated an unknown task")
+            if any(not 0 <= c < self.n_cells for c in r.hold_cells):
+                raise McsynthError(f"robot {r.name!r}: hold cell outside the grid")
             m = r.strategy
-            names = [v.name for v in m.inputs]
-            extra = [n for n in names if n not in _KNOWN_INPUTS]
-            if extra:
-                raise McsynthError(
-                    f"robot {r.name!r}: strategy input {extra[0]!r} is not carried by "
-                    f"EnvOutput; the inputs must be among {', '.join(_KNOWN_INPUTS)}")
-            outs = [v.name for v in m.outputs]
-            if "command" not in outs:
-                raise McsynthError(f"robot {r.name!r}: strategy has no output 'command' "
-                                   f"(outputs: {', '.join(outs) or 'none'})")
+            input_fields(m, r.name)
+            command_index(m, r.name)
             command_codes(m, r.name)
             if m.initial.size == 0:
                 raise McsynthError(f"robot {r.name!r}: strategy has no initial node")
 
 
+def _find(names: list[str], base: str, robot: str) -> int:
+    # the paper's contracts suffix every variable with its robot: position_r1
+    for want in (base, f"{base}_{robot}", f"{robot}_{base}"):
+        if want in names:
+            return names.index(want)
+    return -1
+
+
+def input_fields(m: Mealy, robot: str = "?") -> list[str | None]:
+    """For each strategy input, the EnvOutput field carrying it (None: a one-value constant)."""
+    names = [v.name for v in m.inputs]
+    out: list[str | None] = [None] * len(names)
+    for f in _KNOWN_INPUTS:
+        j = _find(names, f, robot)
+        if j >= 0:
+            out[j] = f
+    for j, v in enumerate(m.inputs):
+        if out[j] is None and v.domain.size != 1:
+            raise McsynthError(
+                f"robot {robot!r}: strategy input {v.name!r} is not carried by EnvOutput; "
+                f"the inputs must be among {', '.join(_KNOWN_INPUTS)} (or have one value)")
+        if out[j] is not None and v.domain.is_enum:
+            raise McsynthError(f"robot {robot!r}: input {v.name!r} must be Boolean or integer")
+    return out
+
+
+def output_index(m: Mealy, base: str, robot: str = "?") -> int:
+    return _find([v.name for v in m.outputs], base, robot)
+
+
+def command_index(m: Mealy, robot: str = "?") -> int:
+    j = output_index(m, "command", robot)
+    if j < 0:
+        outs = [v.name for v in m.outputs]
+        raise McsynthError(f"robot {robot!r}: strategy has no output 'command' "
+                           f"(outputs: {', '.join(outs) or 'none'})")
+    return j
+
+
 def command_codes(m: Mealy, robot: str = "?") -> list[int]:
     """For each code of the strategy's ``command`` domain, its canonical command index."""
-    var = next(v for v in m.outputs if v.name == "command")
-    dom = var.domain
+    dom = m.outputs[command_index(m, robot)].domain
     if dom.is_enum:
         out = []
         for val in dom.values:
@@ -140,52 +196,73 @@ def step_cell(design: RosDesign, cell: int, command: int) -> int | None:
     return nxt if design.free[nxt] else None
 
 
-def load_design(design_dir: str | Path) -> RosDesign:
+def design_from_scenario(scenario: Any, machines: Mapping[str, Mealy],
+                         allocation: Mapping[str, Sequence[str]], *,
+                         initial: Mapping[str, int] | None = None,
+                         cell_size: float = 0.5) -> RosDesign:
+    """The design of a scenario (:class:`mcsynth.robots.scenario.Scenario`), its robots'
+    machines and an allocation (robot -> task names in order).
+
+    A robot with several admissible initial cells starts in the first one
+    unless ``initial`` names another (the generated launch file runs one
+    initial condition; the flow validated them all).
+    """
+    grid = scenario.grid
+    names = list(scenario.target_names)
+    ix = {t: i for i, t in enumerate(names)}
+    tasks = tuple(Task(t.name, int(t.cell), tuple(ix[p] for p in scenario.predecessors(t.name)),
+                       t.deadline) for t in scenario.targets)
+    robots = []
+    for r in scenario.robots:
+        if r.name not in machines:
+            raise McsynthError(f"no strategy for robot {r.name!r}")
+        seq = list(allocation.get(r.name, ()))
+        unknown = [t for t in seq if t not in ix]
+        if unknown:
+            raise McsynthError(f"robot {r.name!r} is allocated unknown target {unknown[0]!r}")
+        start = int((initial or {}).get(r.name, r.initial[0]))
+        if start not in r.initial:
+            raise McsynthError(f"robot {r.name!r}: {start} is not one of its admissible initial "
+                               f"cells {', '.join(map(str, r.initial))}")
+        m = machines[r.name]
+        fields = input_fields(m, r.name)
+        hold = set(scenario.allowed_targets(r.name))
+        if "target" in fields:
+            dom = m.inputs[fields.index("target")].domain
+            hold = {c for c in hold if dom.lo <= c <= dom.hi}
+        robots.append(RobotDesign(r.name, start, m, tuple(ix[t] for t in seq), frozenset(hold)))
+    design = RosDesign(str(scenario.name), int(grid.cols), int(grid.rows),
+                       tuple(bool(grid.is_free(c)) for c in range(grid.ncells)),
+                       tuple(robots), tasks, cell_size)
+    design.validate()
+    return design
+
+
+def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = None) -> RosDesign:
     """Read a design directory written by ``mcsynth flow`` (see the module docstring)."""
     d = Path(design_dir)
     scen_path = d / "scenario.toml"
     if not scen_path.is_file():
         raise McsynthError(f"{d}: not a design directory (no scenario.toml); "
                            f"write one with `mcsynth flow SCENARIO -o {d}`")
-    try:
-        from mcsynth.robots import load_scenario  # type: ignore[attr-defined]
-        from mcsynth.formats import strategy_json  # type: ignore[attr-defined]
-    except ImportError as e:  # the scenario/format helpers are not part of this build
-        raise McsynthError(f"cannot read design directories in this build: {e}") from e
-    scen: Any = load_scenario(scen_path)
+    from mcsynth.formats.strategy_json import read_strategy
+    from mcsynth.robots.scenario import load_scenario
+    scen = load_scenario(scen_path)
     alloc_path = d / "allocation.json"
     try:
         alloc = json.loads(alloc_path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise McsynthError(f"{alloc_path}: missing (run `mcsynth flow` first)") from None
+        raise McsynthError(f"{alloc_path}: missing (the flow found no allocation?)") from None
     except json.JSONDecodeError as e:
         raise McsynthError(f"{alloc_path}:{e.lineno}:{e.colno}: {e.msg}") from None
-    return _design_from_scenario(d, scen, alloc, strategy_json)
-
-
-def _design_from_scenario(d: Path, scen: Any, alloc: dict[str, Any],
-                          strategy_json: Any) -> RosDesign:
-    grid = scen.grid
-    width, height = int(grid.width), int(grid.height)
-    free = tuple(bool(grid.is_free(c)) for c in range(width * height))
-    targets = {t.name: t for t in scen.targets}
-    by_robot = alloc.get("robots", {})
-    robots = []
+    robots = alloc.get("robots") if isinstance(alloc, dict) else None
+    if not isinstance(robots, dict) or not all(
+            isinstance(v, list) and all(isinstance(t, str) for t in v) for v in robots.values()):
+        raise McsynthError(f"{alloc_path}: expected {{\"robots\": {{robot: [target, ...]}}}}")
+    machines = {}
     for r in scen.robots:
         path = d / "strategies" / f"{r.name}.json"
         if not path.is_file():
             raise McsynthError(f"{path}: missing strategy for robot {r.name!r}")
-        m = strategy_json.load(path)
-        names = list(by_robot.get(r.name, []))
-        unknown = [n for n in names if n not in targets]
-        if unknown:
-            raise McsynthError(f"{d / 'allocation.json'}: robot {r.name!r} is allocated "
-                               f"unknown target {unknown[0]!r}")
-        robots.append(RobotDesign(
-            name=r.name, initial=int(r.initial), strategy=m,
-            targets=tuple(int(targets[n].cell) for n in names),
-            target_names=tuple(names)))
-    design = RosDesign(name=str(getattr(scen, "name", d.name)), width=width, height=height,
-                       free=free, robots=tuple(robots))
-    design.validate()
-    return design
+        machines[r.name] = read_strategy(path)
+    return design_from_scenario(scen, machines, robots, initial=initial)

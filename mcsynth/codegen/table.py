@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcsynth.codegen.design import command_codes
+from mcsynth.codegen.design import command_codes, command_index, input_fields, output_index
 from mcsynth.errors import McsynthError
 from mcsynth.strategy.mealy import Mealy
 
@@ -26,7 +26,7 @@ __all__ = ["MealyTable", "build_table", "uint_bits"]
 class MealyTable:
     """CSR transition table keyed by packed input valuations.
 
-    ``inputs[j] = (name, lo, hi, stride)``; ``succ_key[ptr[i]:ptr[i+1]]``
+    ``inputs[j] = (EnvOutput field, lo, hi, stride)`` (one-value inputs omitted); ``succ_key[ptr[i]:ptr[i+1]]``
     are sorted, with ``succ_node`` the matching successors; ``init_key`` /
     ``init_node`` the same for the initial nodes.  ``command`` holds the
     canonical command of every node, ``steps`` its ``steps`` output (or None).
@@ -93,7 +93,10 @@ def build_table(m: Mealy, robot: str = "?") -> MealyTable:
     strides.reverse()
     if stride > (1 << 62):
         raise McsynthError(f"robot {robot!r}: {stride} input valuations do not fit a 64-bit key")
-    inputs = tuple((v.name, v.domain.lo, v.domain.hi, s) for v, s in zip(m.inputs, strides))
+    fields = input_fields(m, robot)
+    # one-value inputs contribute nothing to the key
+    inputs = tuple((f, v.domain.lo, v.domain.hi, s)
+                   for f, v, s in zip(fields, m.inputs, strides) if f is not None)
     n = m.n_nodes
     state = np.asarray(m.state, dtype=np.int64).reshape(n, k + len(m.outputs))
     lo = np.array([v.domain.lo for v in m.inputs], dtype=np.int64)
@@ -111,15 +114,15 @@ def build_table(m: Mealy, robot: str = "?") -> MealyTable:
     _, ikey, inode, idrop = _dedupe_sorted(np.zeros(init.size, dtype=np.int64),
                                            node_key[init], init)
 
-    out_names = [v.name for v in m.outputs]
-    ci = out_names.index("command")
+    ci = command_index(m, robot)
     cmd_var = m.outputs[ci]
     canon = np.asarray(command_codes(m, robot), dtype=np.int64)
     command = canon[state[:, k + ci] - cmd_var.domain.lo]
     steps = None
-    if "steps" in out_names:
-        sv = m.outputs[out_names.index("steps")]
+    si = output_index(m, "steps", robot)
+    if si >= 0:
+        sv = m.outputs[si]
         if sv.domain.is_enum:
-            raise McsynthError(f"robot {robot!r}: output 'steps' must be an integer, not {sv.domain}")
-        steps = state[:, k + out_names.index("steps")].copy()
+            raise McsynthError(f"robot {robot!r}: output {sv.name!r} must be an integer, not {sv.domain}")
+        steps = state[:, k + si].copy()
     return MealyTable(inputs, n, ptr, key_s, to_s, ikey, inode, command, steps, dropped + idrop)

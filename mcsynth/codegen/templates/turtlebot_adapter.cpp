@@ -3,8 +3,9 @@
 // Turtlebot3 adapter of one robot (paper, Sec. 7.2): turns the cell command
 // on robot/output into geometry_msgs/Twist on cmd_vel.  The robot first
 // turns in place to face the centre of the next cell (atan2 of the offset;
-// yaw from the odometry quaternion), stops, then drives straight to it, so
-// its heading changes only while it is not translating.  Speeds stay within
+// yaw from the odometry quaternion), stops, then drives straight to it and
+// stops again (correcting, still without turning while it moves, if it
+// ended off the centre), so its heading changes only while it is stopped.  Speeds stay within
 // the Burger's limits (0.22 m/s, 2.84 rad/s).  When the robot has arrived
 // (or the command was "stay") it publishes the round on motion/done, which
 // the environment waits for before the next round.
@@ -37,7 +38,7 @@ class Adapter {
  public:
   Adapter(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
     pnh.param("yaw_tolerance", yaw_tol_, 0.002);
-    pnh.param("position_tolerance", pos_tol_, 0.002);
+    pnh.param("position_tolerance", pos_tol_, 0.003);
     pnh.param("turn_gain", turn_gain_, 4.0);
     pnh.param("drive_gain", drive_gain_, 2.0);
     pnh.param("cell", cell_, -1);
@@ -56,7 +57,7 @@ class Adapter {
   }
 
  private:
-  enum class Phase { kIdle, kTurn, kDrive };
+  enum class Phase { kIdle, kTurn, kDrive, kSettle };
 
   void on_robot(const mcsynth_msgs::RobotOutput::ConstPtr& m) {
     round_ = m->round;
@@ -78,16 +79,38 @@ class Adapter {
     x_ = m->pose.pose.position.x;
     y_ = m->pose.pose.position.y;
     yaw_ = yaw_of(m->pose.pose.orientation);
+    // the simulator (like the robot's odometry) reports the velocity it applies
+    stopped_ = m->twist.twist.linear.x == 0.0 && m->twist.twist.angular.z == 0.0;
     have_odom_ = true;
     if (phase_ != Phase::kIdle) control();
   }
 
+  // One control step.  Each phase ends with a zero twist and is only judged
+  // once the odometry shows the robot stopped, so late commands (a loaded
+  // machine, a slow network) cannot carry the robot past a decision point.
   void control() {
-    geometry_msgs::Twist cmd;
+    geometry_msgs::Twist cmd;  // zero
+    const double dx = gx_ - x_, dy = gy_ - y_;
+    const double ahead = dx * std::cos(yaw_) + dy * std::sin(yaw_);  // along the heading
+    const double lateral = -dx * std::sin(yaw_) + dy * std::cos(yaw_);
+    if (phase_ == Phase::kSettle) {
+      send(cmd);
+      if (!stopped_) return;
+      if (std::fabs(ahead) <= pos_tol_ && std::fabs(lateral) <= pos_tol_) {
+        finish();
+        return;
+      }
+      // close and on the line: straighten out along the heading; else face the centre
+      phase_ = std::fabs(lateral) <= pos_tol_ ? Phase::kDrive : Phase::kTurn;
+    }
     if (phase_ == Phase::kTurn) {
-      const double err = wrap(std::atan2(gy_ - y_, gx_ - x_) - yaw_);
+      const double err = wrap(std::atan2(dy, dx) - yaw_);
       if (std::fabs(err) <= yaw_tol_) {
-        phase_ = Phase::kDrive;  // stopped and facing the cell: now translate
+        phase_ = stopped_ ? Phase::kDrive : Phase::kSettle;
+        if (phase_ == Phase::kSettle) {
+          send(cmd);
+          return;
+        }
       } else {
         const double w = std::clamp(turn_gain_ * err, -kMaxAngular, kMaxAngular);
         cmd.angular.z = std::copysign(std::max(std::fabs(w), 0.02), err);
@@ -96,14 +119,13 @@ class Adapter {
       }
     }
     if (phase_ == Phase::kDrive) {
-      // distance still to go along the heading; negative once past the centre
-      const double ahead = (gx_ - x_) * std::cos(yaw_) + (gy_ - y_) * std::sin(yaw_);
-      if (ahead <= pos_tol_) {
-        send(cmd);  // zero twist: stop
-        finish();
+      if (std::fabs(ahead) <= pos_tol_) {
+        phase_ = Phase::kSettle;
+        send(cmd);
         return;
       }
-      cmd.linear.x = std::clamp(drive_gain_ * ahead, 0.01, kMaxLinear);
+      const double v = std::clamp(drive_gain_ * ahead, -kMaxLinear, kMaxLinear);
+      cmd.linear.x = std::copysign(std::max(std::fabs(v), 0.01), ahead);
       send(cmd);
     }
   }
@@ -126,9 +148,9 @@ class Adapter {
   ros::Subscriber odom_sub_, robot_sub_;
   geometry_msgs::Twist last_;
   Phase phase_ = Phase::kIdle;
-  double yaw_tol_ = 0.002, pos_tol_ = 0.002, turn_gain_ = 4.0, drive_gain_ = 2.0;
+  double yaw_tol_ = 0.002, pos_tol_ = 0.003, turn_gain_ = 4.0, drive_gain_ = 2.0;
   double x_ = 0.0, y_ = 0.0, yaw_ = 0.0, gx_ = 0.0, gy_ = 0.0;
-  bool have_odom_ = false;
+  bool have_odom_ = false, stopped_ = true;
   int cell_ = -1, goal_ = -1;
   std::uint32_t round_ = 0;
 };

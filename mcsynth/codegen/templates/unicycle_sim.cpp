@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
     tick.sleep();
   }
   std::uint64_t n = 0;
+  bool was_moving = false;
   while (ros::ok()) {
     ros::spinOnce();
     const double v = std::clamp(g_cmd.linear.x, -kMaxLinear, kMaxLinear);
@@ -62,7 +63,8 @@ int main(int argc, char** argv) {
       y -= v / w * (std::cos(yaw1) - std::cos(yaw));
     }
     yaw = std::atan2(std::sin(yaw + w * dt), std::cos(yaw + w * dt));
-    if (moving || n % 20 == 0) {
+    // every tick in motion, the first tick at rest, then a slow heartbeat
+    if (moving || was_moving || n % 20 == 0) {
       nav_msgs::Odometry odom;
       odom.header.stamp = ros::Time::now();
       odom.header.frame_id = prefix + "odom";
@@ -75,6 +77,7 @@ int main(int argc, char** argv) {
       odom.twist.twist.angular.z = w;
       pub.publish(odom);
     }
+    was_moving = moving;
     ++n;
     tick.sleep();
   }
