@@ -160,15 +160,21 @@ def decide(f: Formula, variables: Sequence[Variable], *, method: Method = "auto"
            timeout: float | None = None, max_bound: int = 96) -> SearchResult:
     """Satisfiability of ``f``: ``sat`` with a lasso, ``unsat``, or ``unknown``.
 
-    ``auto`` uses the explicit search when the cone has at most
-    ``EXPLICIT_LIMIT`` valuations and the SAT BMC otherwise; ``both`` runs
-    the two and raises if they disagree (a bug).
+    ``auto`` first asks the SAT BMC for a lasso of at most 16 states (the
+    common counterexample), then decides with the explicit search when the
+    cone has at most ``EXPLICIT_LIMIT`` valuations, else with the BMC up to
+    ``max_bound``; ``both`` runs the two and raises if they disagree (a bug).
     """
     if method == "explicit":
         return find_lasso(f, variables, max_states=EXPLICIT_LIMIT, timeout=timeout)
     if method == "bmc":
         return find_lasso_bmc(f, variables, timeout=timeout, max_bound=max_bound)
     if method == "auto":
+        # short lassos are found fastest by SAT; proofs need the explicit
+        # search unless the completeness bound is small
+        quick = find_lasso_bmc(f, variables, timeout=timeout, max_bound=min(16, max_bound))
+        if quick.status != "unknown":
+            return quick
         _, atoms = normalize(f)
         n = 1
         for v in cone_variables(atoms, variables):

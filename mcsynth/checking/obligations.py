@@ -85,6 +85,9 @@ class Obligation:
     failing: tuple[tuple[str, Clause | None], ...] = ()
     blame: tuple[str, ...] = ()
     evidence: dict[str, Any] = field(default_factory=dict, compare=False)
+    # what the trace satisfies (e.g. hypothesis & !clause), over ``scope``: for replay
+    claim: Formula | None = field(default=None, compare=False, repr=False)
+    scope: tuple[Variable, ...] = field(default=(), compare=False, repr=False)
 
     def lasso_value(self) -> Lasso:
         return Lasso(self.trace, self.loop if self.loop is not None else len(self.trace) - 1)
@@ -180,6 +183,7 @@ class _Prover:
     def __init__(self, opts: Options) -> None:
         self.opts = opts
         self.queries = 0
+        self.claims: dict[int, Formula] = {}
 
     def decide(self, f: Formula, variables: Sequence[Variable]) -> SearchResult:
         self.queries += 1
@@ -199,8 +203,10 @@ class _Prover:
         failing: list[tuple[_Item, Lasso]] = []
         unknown = whole.reason if whole.status == "unknown" else ""
         for it in items:
-            r = self.decide(conj([hyp, neg(it.formula)]), variables)
+            claim = conj([hyp, neg(it.formula)])
+            r = self.decide(claim, variables)
             if r.status == "sat" and r.lasso is not None:
+                self.claims[id(r.lasso)] = claim
                 failing.append((it, r.lasso))
             elif r.status == "unknown":
                 unknown = unknown or r.reason
@@ -250,15 +256,15 @@ def _describe(item: _Item) -> str:
 
 
 def _failure(check: str, oid: str, title: str, side: Side, failing: list[tuple[_Item, Lasso]],
-             variables: Sequence[Variable], loc: Loc | None, message: str,
+             variables: Sequence[Variable], loc: Loc | None, message: str, pr: "_Prover",
              blame: Callable[[Lasso], tuple[str, ...]] | None = None) -> Obligation:
     item, lasso = failing[0]
-    why = message
     return Obligation(
         check, oid, title, "FAILS", _kind_of(item, variables, lasso), item.clause, item.owner,
-        side, lasso.trace, lasso.loop, _relevant(item, lasso, variables), why, loc,
+        side, lasso.trace, lasso.loop, _relevant(item, lasso, variables), message, loc,
         tuple((it.owner, it.clause) for it, _ in failing),
-        blame(lasso) if blame else (item.owner,))
+        blame(lasso) if blame else (item.owner,),
+        claim=pr.claims.get(id(lasso)), scope=tuple(variables))
 
 
 def _verdict(check: str, oid: str, title: str, verdict: Verdict, loc: Loc | None,
@@ -292,7 +298,7 @@ def _check_plain_refinement(decl: CheckDecl, left: ContractExpr, right: Contract
     if verdict == "FAILS":
         out.append(_failure("refines", "assumptions", title, "assumption", failing, vs, decl.loc,
                             f"{c.name} assumes more than {d.name}: a run allowed by "
-                            f"{d.name}'s assumptions violates one of {c.name}'s"))
+                            f"{d.name}'s assumptions violates one of {c.name}'s", pr))
     else:
         out.append(_verdict("refines", "assumptions", title, verdict, decl.loc, why))
     hyp = conj([d.a, c.implication])
@@ -302,7 +308,7 @@ def _check_plain_refinement(decl: CheckDecl, left: ContractExpr, right: Contract
         out.append(_failure("refines", "guarantees", title, "guarantee", failing, vs, decl.loc,
                             f"{c.name} guarantees less than {d.name}: a run of {c.name} "
                             f"within {d.name}'s assumptions violates one of {d.name}'s "
-                            "guarantees", blame=_fixed(c.name)))
+                            "guarantees", pr, blame=_fixed(c.name)))
     else:
         out.append(_verdict("refines", "guarantees", title, verdict, decl.loc, why))
     return out
@@ -331,7 +337,7 @@ def _check_decomposition(decl: CheckDecl, parent_expr: ContractExpr, parts_expr:
         ob = _failure("refines", "impl", title, "guarantee", failing, vs, decl.loc,
                       f"the composition of {', '.join(p.name for p in parts)} does not "
                       f"guarantee {parent.name}: on this run {parent.name}'s assumptions and "
-                      "every part's contract hold, yet a guarantee fails")
+                      "every part's contract hold, yet a guarantee fails", pr)
         # parts whose assumptions fail on the run promise nothing on it: they
         # are to blame; otherwise the parts' guarantees are too weak together
         out_of_contract = broken(ob.lasso_value())
@@ -353,7 +359,7 @@ def _check_decomposition(decl: CheckDecl, parent_expr: ContractExpr, parts_expr:
             out.append(_failure(
                 "refines", oid, title, "assumption", failing, vs, decl.loc,
                 f"{pj.name} assumes something that {parent.name}'s assumptions and the other "
-                "parts do not ensure", blame=_fixed(pj.name)))
+                "parts do not ensure", pr, blame=_fixed(pj.name)))
         else:
             out.append(_verdict("refines", oid, title, verdict, decl.loc, why))
     return out
@@ -366,7 +372,8 @@ def _check_compatible(decl: CheckDecl, module: Module, pr: _Prover) -> list[Obli
     if r.status == "sat" and r.lasso is not None:
         return [_verdict("compatible", "compatible", title, "OK", decl.loc,
                          trace=r.lasso.trace, loop=r.lasso.loop,
-                         variables=tuple(v.name for v in p.variables))]
+                         variables=tuple(v.name for v in p.variables),
+                         claim=p.a, scope=tuple(p.variables))]
     if r.status == "unknown":
         return [_verdict("compatible", "compatible", title, "UNKNOWN", decl.loc, r.reason)]
     core = _unsat_core(p.A, p.variables, pr)
@@ -405,12 +412,17 @@ def _engine(opts: Options) -> Any:
 
 
 def _synth(spec: Any, opts: Options) -> Any:
+    from mcsynth.engines.base import Result, Status
     engine = _engine(opts)
     try:
         return engine.synthesize(spec, strategy=False, timeout=opts.timeout)
     except TimeoutExpired as e:
-        from mcsynth.engines.base import Result, Status
         return Result(Status.UNKNOWN, engine.name, reason=e.message)
+    except McsynthError:
+        raise
+    except Exception as e:  # noqa: BLE001 - an engine bug must not hide the other checks
+        return Result(Status.UNKNOWN, engine.name,
+                      reason=f"internal error in engine {engine.name}: {type(e).__name__}: {e}")
 
 
 def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Options
