@@ -7,10 +7,16 @@ and "an implementation of the composition of the multiple instances of
 C_R, C_E and C_M must implement the initial contract C_S".  Each claim
 becomes a ``check`` statement of the native language, next to the
 consistency (realizability) of every part, so ``mcsynth check system.mcs``
-decides them.  The verdicts are the checker's: on trace sets the
-refinements between contracts over different variables may well fail,
-which is the point of writing them out (DESIGN.md: composition leaves
-GR(1), the checks are model checking of trace sets).
+decides them.  The verdicts are the checker's.  What to expect (checked
+on a one-robot corridor with ``mcsynth check``): every part is consistent
+and compatible; the refinements, read on trace sets, fail, and their
+counterexamples say why -- C_R's free-movement assumptions leave
+``free_p`` and the other robots unconstrained, so A_R is not inside A_S,
+and the parts' assumptions are each other's guarantees (C_R assumes the
+targets C_M assigns, C_M that the robot waits at its target, C_E that the
+robot starts with ``stay``), so no part's environment obligation holds
+without the part itself.  That circularity is why the paper validates the
+composition by simulating it (step 7) instead of proving it.
 
 :func:`contract_files` returns every file of ``mcsynth scenario
 contracts`` as ``{file name: text}``; writing them is the caller's job.
@@ -96,6 +102,9 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
     mod = system_module(scenario, cons, robust=robust)
     files["system.mcs"] = (_header(scenario, "system file (contracts and relations)")
                            + "# the relations of section 4: each part consistent, C_S <= each\n"
-                           + "# part, and the parts composed refine C_S\n"
+                           + "# part, and the parts composed refine C_S.  Expected: the parts are\n"
+                           + "# consistent; the refinements fail on trace sets (free movement leaves\n"
+                           + "# the other robots unconstrained; the parts assume each other), which\n"
+                           + "# is why the composition is validated by simulation (paper, step 7)\n"
                            + format_module(mod))
     return files
