@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 from hypothesis import HealthCheck, assume, given, settings
@@ -22,7 +23,10 @@ from mcsynth.logic.printer import format_formula, format_module
 from mcsynth.logic.spec import Module
 from mcsynth.logic.typecheck import check_formula
 
-SETTINGS = settings(max_examples=300, deadline=None,
+# MCSYNTH_FUZZ_EXAMPLES scales every test here (e.g. 5000 for a long run);
+# no example database, so nothing is written into the working tree
+SCALE = int(os.environ.get("MCSYNTH_FUZZ_EXAMPLES", "300"))
+SETTINGS = settings(max_examples=SCALE, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 CORPUS_TEXTS = [p.read_text(encoding="utf-8")
@@ -135,7 +139,8 @@ def _extend(children: st.SearchStrategy[Formula]) -> st.SearchStrategy[Formula]:
 FORMULAS = st.recursive(LEAVES, _extend, max_leaves=25)
 
 
-@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=SCALE * 5 // 3, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(FORMULAS)
 def test_random_formula_prints_and_parses_back(f: Formula) -> None:
     text = format_formula(f)
@@ -167,7 +172,8 @@ BOOLS = st.recursive(ATOMS, lambda ch: st.one_of(
               st.lists(ch, min_size=2, max_size=3))), max_leaves=12)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=SCALE, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(BOOLS)
 def test_typed_formula_round_trips_through_a_contract(f: Formula) -> None:
     try:
