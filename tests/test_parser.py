@@ -381,3 +381,12 @@ def test_fast_lexer_agrees_with_lark_on_every_fixed_token() -> None:
                     ("NAME", "x", 2, 9), ("PRIME", "''", 2, 10), ("INT", "42", 3, 2)]
     after_operand = [t.type for t in _tokens("x -1", _DriverState(0, None))]
     assert after_operand == ["NAME", "MINUS", "INT"]
+
+
+def test_bench_parse_counts_what_it_generates() -> None:
+    from mcsynth.bench.parse import bench_parse, generate_spec
+    r = bench_parse(300, repeat=1)
+    assert r["n_clauses"] == 300 and r["parsed_clauses"] == 302
+    assert r["lines"] == generate_spec(300).count("\n") and r["seconds"] > 0
+    spec = parse_text(generate_spec(300)).contracts[0].to_spec()
+    assert len(spec.sys_safety) == 300 and len(spec.inputs) == len(spec.outputs) == 100
