@@ -12,8 +12,9 @@ Zemlin) exclude sub-tours even when a travel time is zero.  Same-robot
 chains tie the robot variables; deadlines bound ``fin``.
 
 Objectives: makespan (``max fin``) or total cost (sum of travel on the arcs
-used), minimized by Z3's ``Optimize`` under a time budget; the best model
-found is returned with ``optimal`` telling whether optimality was proved.
+used), minimized by descent on a Z3 ``Solver`` (a model, then "better than
+it" until unsat) under a time budget: anytime, the best model found is
+returned with ``optimal`` telling whether optimality was proved.
 
 The order, chain and deadline constraints are *named* (``deadline t5``,
 ``order t1<t3``, ``chain t2->t4``) and tracked, so that when no allocation
@@ -162,26 +163,48 @@ def _remaining(deadline: float | None) -> int:
 
 
 def _optimize(model: _Model, which: Objective, extra: list[z3.BoolRef],
-              deadline: float | None) -> tuple[z3.ModelRef | None, bool, z3.CheckSatResult]:
-    """Minimize, keeping the best model found; ``optimal`` when Z3 proved it."""
-    opt = z3.Optimize()
-    ms = _remaining(deadline)
-    if ms:
-        opt.set("timeout", ms)
-    opt.add(*model.hard, *model.named.values(), *extra)
-    opt.minimize(model.objective(which))
-    res = opt.check()
-    if res == z3.sat:
-        return opt.model(), True, res
-    if res == z3.unknown:
+              deadline: float | None, bound: int | None = None
+              ) -> tuple[z3.ModelRef | None, bool, z3.CheckSatResult]:
+    """Minimize by descent: a model, then ``objective < best`` until unsat or out of time.
+
+    Anytime: on timeout the best model so far is returned (``optimal``
+    False); with none, :class:`TimeoutExpired`.  ``bound`` (e.g. the greedy
+    allocation's value) is tried first as ``objective <= bound``.
+    """
+    s = z3.Solver()
+    s.add(*model.hard, *model.named.values(), *extra)
+    obj = model.objective(which)
+    best: z3.ModelRef | None = None
+    first = True
+    while True:
         try:
-            m = opt.model()
-        except z3.Z3Exception:
-            m = None
-        if m is not None and len(m) > 0:
-            return m, False, res
-        raise TimeoutExpired("timeout during SMT task allocation")
-    return None, False, res
+            ms = _remaining(deadline)
+        except TimeoutExpired:
+            if best is not None:
+                return best, False, z3.unknown
+            raise
+        if ms:
+            s.set("timeout", ms)
+        s.push()
+        if best is not None:
+            s.add(obj < best.eval(obj, model_completion=True))
+        elif first and bound is not None:
+            s.add(obj <= bound)
+        res = s.check()
+        m = s.model() if res == z3.sat else None
+        s.pop()
+        if res == z3.sat:
+            best = m
+            first = False
+            continue
+        if res == z3.unknown:
+            if best is not None:
+                return best, False, res
+            raise TimeoutExpired("timeout during SMT task allocation")
+        if best is None and first and bound is not None:
+            first = False   # nothing within the bound: search without it
+            continue
+        return best, best is not None, z3.sat if best is not None else res
 
 
 def _conflict(problem: AllocationProblem, deadline: float | None) -> DeadlineConflict:
@@ -228,15 +251,16 @@ def _conflict(problem: AllocationProblem, deadline: float | None) -> DeadlineCon
 
 def smt_allocate(problem: AllocationProblem, *, objective: Objective = "makespan",
                  timeout: float | None = None,
-                 exclude: tuple[Allocation, ...] = ()) -> SmtOutcome:
+                 exclude: tuple[Allocation, ...] = (), bound: int | None = None) -> SmtOutcome:
     """The optimal allocation (or the best within ``timeout``), or why none meets the deadlines.
 
-    ``exclude``: allocations (task sequences) that must not be returned again.
+    ``exclude``: allocations (task sequences) that must not be returned
+    again; ``bound``: a known value of the objective to start below or at.
     """
     deadline = None if timeout is None else time.monotonic() + timeout
     model = _Model(problem)
     blocks = [model.blocking(dict(a.robots)) for a in exclude]
-    m, optimal, res = _optimize(model, objective, blocks, deadline)
+    m, optimal, res = _optimize(model, objective, blocks, deadline, bound)
     if m is None:
         if exclude:
             # is it the blocking or the deadlines? without blocks it was sat once

@@ -98,6 +98,7 @@ def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None 
         "seconds": seconds,
         "synthesis": result.synthesis,
         "files": list(files),
+        "notes": list(result.notes),
     }
     if v and v.failure:
         f = v.failure
@@ -151,6 +152,8 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
         lines.append("")
         if not any(val.passed for _, val in result.tried):
             lines += [f"None of the {len(result.tried)} allocations tried passes.", ""]
+    for n in result.notes:
+        lines += [f"Note: {n}", ""]
     if v is not None and v.failure is not None:
         f = v.failure
         lines += ["## Counterexample (shortest failing run)", "",
