@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -61,7 +62,8 @@ def greedy_mealy(width: int, height: int, free: tuple[bool, ...], targets: list[
 
     Environment moves: the position follows the last command (when the
     sensor of that direction was free), the target may change only when
-    reached (to any of ``targets``), the sensors are arbitrary.
+    reached (to any of ``targets``), the sensors show the static map with
+    at most one free neighbour taken by another robot.
     """
     n_cells = width * height
     tset = sorted(set(targets))
@@ -90,23 +92,33 @@ def greedy_mealy(width: int, height: int, free: tuple[bool, ...], targets: list[
         return index[s]
 
     todo: deque[tuple[int, ...]] = deque()
-    sensor_vals = [tuple((m >> b) & 1 for b in (3, 2, 1, 0)) for m in range(16)]
+    grid = _Grid(width, height, free)
+
+    def readings(pos: int) -> list[tuple[int, ...]]:
+        # the static map, and the map with one free neighbour taken by another robot
+        base = tuple(int(step_cell(grid, pos, c) is not None) for c in (1, 2, 3, 4))  # type: ignore[arg-type]
+        out = [base]
+        for j in range(4):
+            if base[j]:
+                out.append(tuple(0 if k == j else b for k, b in enumerate(base)))
+        return out
+
     init = []
     for p in initial:
         for t in tset:
-            for sv in sensor_vals:
+            for sv in readings(p):
                 init.append(node(sv + (p, t, answer(sv, p, t), 0)))
     while todo:
         s = todo.popleft()
         i = index[s]
         sv, pos, tgt, cmd, steps = s[:4], s[4], s[5], s[6], s[7]
-        nxt = step_cell(_Grid(width, height, free), pos, cmd) if cmd else pos  # type: ignore[arg-type]
+        nxt = step_cell(grid, pos, cmd) if cmd else pos  # type: ignore[arg-type]
         npos = pos if nxt is None else nxt
         moved = int(npos != pos)
         nsteps = min(steps + moved, max_steps)
         tgts = tset if pos == tgt else [tgt]
         for t in tgts:
-            for nsv in sensor_vals:
+            for nsv in readings(npos):
                 succ[i].append(node(nsv + (npos, t, answer(nsv, npos, t), nsteps)))
     return Mealy.from_lists(inputs, outputs, states, [0] * len(states), init, succ)
 
@@ -170,6 +182,13 @@ def flow_trace(fd: FlowDesign) -> Any:
     return tr
 
 
+@functools.lru_cache(maxsize=1)
+def _greedy_corridor_mealy() -> Mealy:
+    free = (True, True, True, True, True, False, True, True)
+    return greedy_mealy(4, 2, free, [4, 2, 3, 6, 0, 7], [0, 7])
+
+
+@functools.lru_cache(maxsize=8)
 def greedy_design(names: tuple[str, str] = ("r1", "r2"),
                   task_names: tuple[str, ...] = ("t1", "t2", "t3", "t4"),
                   name: str = "greedy") -> RosDesign:
@@ -177,12 +196,41 @@ def greedy_design(names: tuple[str, str] = ("r1", "r2"),
     width, height = 4, 2
     free = (True, True, True, True, True, False, True, True)
     cells = [4, 2, 3, 6]
-    m = greedy_mealy(width, height, free, cells + [0, 7], [0, 7])
+    m = _greedy_corridor_mealy()
     tasks = tuple(Task(n, c) for n, c in zip(task_names, cells))
-    hold = frozenset(cells + [0, 7])
+    # as the flow's scenarios: a robot may hold on any target and on its own start
     return RosDesign(name, width, height, free,
-                     (RobotDesign(names[0], 0, m, (0, 1), hold),
-                      RobotDesign(names[1], 7, m, (2, 3), hold)), tasks)
+                     (RobotDesign(names[0], 0, m, (0, 1), frozenset(cells + [0])),
+                      RobotDesign(names[1], 7, m, (2, 3), frozenset(cells + [7]))), tasks)
+
+
+GREEDY_TOML = '''
+name = "greedy"
+map = """
+A . . 3
+1 # 4 B
+"""
+[robots]
+r1 = "A"
+r2 = "B"
+[targets]
+t1 = "1"
+t2 = 2
+t3 = "3"
+t4 = "4"
+'''
+
+
+def greedy_trace(design: RosDesign) -> Any:
+    """The flow's simulation of :func:`greedy_design` (same grid, machines, allocation)."""
+    from mcsynth.flow.compose import compose
+    from mcsynth.flow.simulate import Status, run_trace
+    scen = scenario_of(GREEDY_TOML)
+    machines = {"r1": design.robots[0].strategy, "r2": design.robots[1].strategy}
+    system = compose(scen, machines, {"r1": ["t1", "t2"], "r2": ["t3", "t4"]})
+    tr = run_trace(system, [0, 7], horizon=1000)
+    assert tr.status == Status.OK, tr.status
+    return tr
 
 
 # ------------------------------------------------------------------ ROS processes
