@@ -1,0 +1,150 @@
+"""``mcsynth bench``: benchmarks that write results/ (Markdown, CSV, PNG).
+
+Subcommands: ``paper`` (the paper's Tables 1-2, holistic against
+decomposed), ``engines`` (our engines against peer tools), ``parse``
+(parser throughput), ``smoke`` (the smallest rows, quickly; what the tests
+run).  Every file records commit, machine, versions and date.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import click
+
+__all__ = ["COMMANDS", "bench"]
+
+
+class _Bar:
+    """A rich progress bar on a terminal's stderr, silent otherwise."""
+
+    def __init__(self, label: str, quiet: bool) -> None:
+        self.label = label
+        self.enabled = not quiet and sys.stderr.isatty()
+        self.progress: Any = None
+        self.task: Any = None
+
+    def __enter__(self) -> Callable[[int, int, str], None]:
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+            self.progress = Progress(TextColumn("{task.description:<28}"), BarColumn(),
+                                     MofNCompleteColumn(), console=Console(stderr=True))
+            self.progress.__enter__()
+            self.task = self.progress.add_task(self.label, total=None)
+
+        def update(done: int, total: int, what: str) -> None:
+            if self.progress is not None:
+                self.progress.update(self.task, completed=done, total=total,
+                                     description=f"{self.label}: {what}"[:28])
+        return update
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.progress is not None:
+            self.progress.__exit__(*exc)
+
+
+def _rows(text: str | None) -> tuple[tuple[int, int, int], ...]:
+    from mcsynth.bench.paper import TABLE1_ROWS
+    if not text:
+        return TABLE1_ROWS
+    out = []
+    for part in text.split(","):
+        try:
+            c, r, t = (int(x) for x in part.strip().split("_"))
+        except ValueError:
+            raise click.BadParameter(f'"{part}" is not CELLS_ROBOTS_TARGETS, e.g. 16_2_2') from None
+        if (c, r, t) not in TABLE1_ROWS:
+            raise click.BadParameter(f'"{part}" is not a row of Table 1')
+        out.append((c, r, t))
+    return tuple(out)
+
+
+@click.group()
+def bench() -> None:
+    """Benchmarks; results go to results/ (or -o DIR)."""
+
+
+@bench.command("paper")
+@click.option("--rows", help="comma-separated rows CELLS_ROBOTS_TARGETS (default: all 13)")
+@click.option("--engines", default="explicit", show_default=True,
+              help="engines for holistic C_S synthesis, comma-separated")
+@click.option("--timeout", type=float, default=600.0, show_default=True,
+              help="seconds per holistic synthesis run")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--no-plots", is_flag=True)
+@click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
+@click.option("--quiet", "-q", is_flag=True)
+def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: int,
+              no_plots: bool, as_json: bool, quiet: bool) -> None:
+    """The paper's Tables 1 and 2: holistic C_S against the decomposed flow."""
+    from mcsynth.bench.paper import PaperOptions, bench_paper
+    opts = PaperOptions(rows=_rows(rows), engines=tuple(e for e in engines.split(",") if e),
+                        holistic_timeout=timeout, out=out, seed=seed, plots=not no_plots)
+    with _Bar("paper", quiet or as_json) as update:
+        res = bench_paper(opts, progress=update)
+    if as_json:
+        click.echo(json.dumps(res, default=str, indent=2))
+    else:
+        click.echo(f"wrote {out / 'table1.md'} and {out / 'table2.md'}")
+
+
+@bench.command("engines")
+@click.option("--engines", default="explicit", show_default=True)
+@click.option("--peers", default="omega,gr1py", show_default=True)
+@click.option("--family", "families", multiple=True,
+              help="only these families (robot C_R, holistic C_S, arbiter, lift, gridworld)")
+@click.option("--timeout", type=float, default=120.0, show_default=True)
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--quiet", "-q", is_flag=True)
+def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: float, out: Path,
+                as_json: bool, quiet: bool) -> None:
+    """Our engines against omega and gr1py on the same specs; exit 3 if verdicts disagree."""
+    from mcsynth.bench.peers_bench import EnginesOptions, bench_engines
+    opts = EnginesOptions(engines=tuple(e for e in engines.split(",") if e),
+                          peers=tuple(p for p in peers.split(",") if p), timeout=timeout,
+                          out=out, only=families)
+    with _Bar("engines", quiet or as_json) as update:
+        res = bench_engines(opts, progress=update)
+    if as_json:
+        click.echo(json.dumps(res, default=str, indent=2))
+    else:
+        click.echo(f"wrote {out / 'engines_vs_peers.md'}")
+    if res["disagreements"]:
+        for d in res["disagreements"]:
+            click.echo(f"mcsynth: VERDICTS DISAGREE: {d}", err=True)
+        sys.exit(3)
+
+
+@bench.command("parse")
+@click.option("--clauses", type=int, default=10_000, show_default=True)
+@click.option("--json", "as_json", is_flag=True)
+def parse_cmd(clauses: int, as_json: bool) -> None:
+    """Parser throughput on a generated spec of N clauses."""
+    from mcsynth.bench.parse import bench_parse
+    res = bench_parse(clauses)
+    click.echo(json.dumps(res, default=str, indent=2) if as_json else
+               "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
+@bench.command("smoke")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--timeout", type=float, default=60.0, show_default=True)
+def smoke_cmd(out: Path, timeout: float) -> None:
+    """The two smallest rows of Table 1, quickly (what the test suite runs)."""
+    from mcsynth.bench.paper import PaperOptions, bench_paper
+    res = bench_paper(PaperOptions(rows=((9, 2, 2), (16, 1, 2)), holistic_timeout=timeout,
+                                   out=out, plots=True))
+    for r in res["rows"]:
+        click.echo(f"{r['cells']}/{r['robots']}/{r['targets']}: decomposed {r['dec_total']:.3f} s "
+                   f"({r['dec_verdict']}), holistic explicit: {r.get('hol_explicit_total')}")
+
+
+COMMANDS = [bench]
