@@ -291,7 +291,7 @@ def test_clause_without_keyword_starts_at_its_first_token() -> None:
     ("contract A { output b : bool; }\ncheck consistent A", 2, 19, 'expected ";" after the check'),
     ("contract A { output b : bool; guarantee { init (b; }}", 1, 50, 'expected ")"'),
     ("contract A { output b : 0..; }", 1, 28, "expected a number"),
-    ("contract A { output b : bool; } }", 1, 33, '"contract" or "check"'),
+    ("contract A { output b : bool; } }", 1, 33, 'expected "contract" or "check", found "}"'),
     ("contract { }", 1, 10, "expected a name"),
     ("contract A { output b : bool; guarantee { init b $; }}", 1, 50, 'unexpected character "$"'),
     ("contract A { output b : bool; guarantee { init 'b; }}", 1, 48, "a prime can only follow"),

@@ -25,6 +25,7 @@ was expected); nothing else escapes.
 
 from __future__ import annotations
 
+import difflib
 import re
 import threading
 from pathlib import Path
@@ -83,7 +84,9 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     # ------------------------------------------------------------ helpers
     def loc(self, tok: Token) -> Loc:
-        line, col = tok.line or 1, tok.column or 1
+        return self.loc_at(tok.line or 1, tok.column or 1)
+
+    def loc_at(self, line: int, col: int) -> Loc:
         lines = self.lines
         src = lines[line - 1] if 0 < line <= len(lines) else None
         return Loc(self.filename, line, col, src)
@@ -205,8 +208,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         elif kind is not None:
             where = self.loc(kind[1])
         else:
-            line, col = self._start(f)
-            where = self.loc(Token("X", "", line=line, column=col))
+            where = self.loc_at(*self._start(f))
         depth = _depth(f) if self.ops >= MAX_DEPTH else 0
         self.ops = 0
         if depth > MAX_DEPTH:
@@ -744,10 +746,12 @@ def _describe_expected(expected: set[str], context: str) -> str:
         parts.append("an operator")
     if {"INPUT", "OUTPUT", "ASSUME", "GUARANTEE"} <= exp:
         exp -= {"INPUT", "OUTPUT", "ASSUME", "GUARANTEE"}
-        parts.append('a declaration ("input", "output") or a block ("assume", "guarantee")')
+        parts.append('a declaration ("input", "output")')
+        parts.append('a block ("assume", "guarantee")')
     if {"CONTRACT", "CHECK"} <= exp:
         exp -= {"CONTRACT", "CHECK"}
-        parts.append('"contract" or "check"')
+        parts.append('"contract"')
+        parts.append('"check"')
     for t in sorted(exp):
         if t == "$END":
             parts.append("the end of the file")
@@ -886,6 +890,11 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
             hint = " (a prime can only follow a variable name, as in x')"
         elif tok.type == "EVENTUALLY" and "CMP" in expected:
             hint = ' (not-equal is written "!="; "<>" means eventually)'
+        elif tok.type == "NAME":
+            words = [_KEYWORD_TERMINALS[t] for t in expected if t in _KEYWORD_TERMINALS]
+            close = difflib.get_close_matches(str(tok), words, n=1, cutoff=0.7)
+            if close:
+                hint = f' (did you mean "{close[0]}"?)'
         if "_SEMI" in expected and context in ("clause", "declaration", "check"):
             rest = expected - {"_SEMI"}
             what = {"clause": "the clause", "declaration": "the declaration",
