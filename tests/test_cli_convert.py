@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from click.testing import CliRunner, Result
 
 from conftest import CORPUS
 from mcsynth.cli.main import cli
@@ -34,7 +34,7 @@ contract Door {
 TWO = NATIVE + "contract Other {\n  output y : bool;\n  guarantee { infinitely often y; }\n}\n"
 
 
-def run(*args: str) -> "object":
+def run(*args: str) -> Result:
     return CliRunner().invoke(cli, list(args))
 
 
@@ -53,27 +53,27 @@ def test_convert_native_to_peer_and_back_gives_an_equal_spec(tmp_path: Path,
     door.write_text(NATIVE if fmt == "slugs" else NATIVE.replace("pos' = pos", "pos' = 2"))
     out = tmp_path / ("door" + ext)
     r = run("convert", str(door), str(out))
-    assert r.exit_code == 0, r.output  # type: ignore[attr-defined]
-    assert f"({fmt})" in r.output  # type: ignore[attr-defined]
+    assert r.exit_code == 0, r.output
+    assert f"({fmt})" in r.output
     back = tmp_path / "back.mcs"
     r = run("convert", str(out), str(back))
-    assert r.exit_code == 0, r.output  # type: ignore[attr-defined]
+    assert r.exit_code == 0, r.output
     assert load_module(back).contracts == load_module(door).contracts
 
 
 def test_convert_with_to_and_stdout(door: Path) -> None:
     r = run("convert", str(door), "-", "--to", "spin")
     assert r.exit_code == 0
-    assert "ltl Door {" in r.output  # type: ignore[attr-defined]
+    assert "ltl Door {" in r.output
     r = run("convert", str(door), "-", "--to", "slugsin")
-    assert r.exit_code == 0 and "pos@0.0.3" in r.output  # type: ignore[attr-defined]
+    assert r.exit_code == 0 and "pos@0.0.3" in r.output
 
 
 def test_convert_json_report(door: Path, tmp_path: Path) -> None:
     out = tmp_path / "x.txt"
     r = run("convert", str(door), str(out), "--to", "gr1c", "--json")
     assert r.exit_code == 0
-    rep = json.loads(r.output)  # type: ignore[attr-defined]
+    rep = json.loads(r.output)
     assert rep["output_format"] == "gr1c" and rep["contracts"] == ["Door"]
     assert out.read_text().startswith("# gr1c specification")
 
@@ -84,7 +84,7 @@ def test_several_contracts_need_a_choice(tmp_path: Path) -> None:
     out = tmp_path / "o.spc"
     r = run("convert", str(p), str(out))
     assert r.exit_code == 1
-    assert "--contract" in r.output and "Traceback" not in r.output  # type: ignore[attr-defined]
+    assert "--contract" in r.output and "Traceback" not in r.output
     assert not out.exists()
     r = run("convert", str(p), str(out), "--contract", "Other")
     assert r.exit_code == 0 and "Other" in out.read_text()
@@ -93,7 +93,7 @@ def test_several_contracts_need_a_choice(tmp_path: Path) -> None:
 def test_show_prints_variables_sizes_and_counts(door: Path) -> None:
     r = run("show", str(door))
     assert r.exit_code == 0
-    text = r.output  # type: ignore[attr-defined]
+    text = r.output
     assert "contract Door" in text
     assert "pos" in text and "0..3" in text and "(4 values)" in text
     assert "guarantee init 1, always 1, infinitely often 2" in text
@@ -103,7 +103,7 @@ def test_show_prints_variables_sizes_and_counts(door: Path) -> None:
 def test_show_json(door: Path) -> None:
     r = run("show", str(door), "--json")
     assert r.exit_code == 0
-    info = json.loads(r.output)  # type: ignore[attr-defined]
+    info = json.loads(r.output)
     (c,) = info["contracts"]
     assert c["name"] == "Door" and c["states"] == 2 * 4 * 2
     assert c["clauses"]["sys_justice"] == 2
@@ -114,7 +114,7 @@ def test_show_json(door: Path) -> None:
 def test_show_a_peer_file() -> None:
     r = run("show", str(CORPUS / "gr1c" / "gen_arbiter3.spc"), "--json")
     assert r.exit_code == 0
-    (c,) = json.loads(r.output)["contracts"]  # type: ignore[attr-defined]
+    (c,) = json.loads(r.output)["contracts"]
     assert c["inputs"] == 3 and c["outputs"] == 3 and c["states"] == 64
 
 
@@ -123,11 +123,11 @@ def test_bad_peer_file_gives_one_line_and_a_caret() -> None:
     p = CORPUS / "gr1c" / "tests_flawed_specs_invalidvarnames.spc"
     r = CliRunner().invoke(cli, ["show", str(p)])
     assert r.exit_code == 1
-    lines = r.output.splitlines()  # type: ignore[attr-defined]
+    lines = r.output.splitlines()
     assert lines[0].startswith(f"{p}:1:6: invalid variable name")
     assert lines[1] == "SYS: y[ [0,2];"
     assert lines[2] == "     ^"
-    assert "Traceback" not in r.output  # type: ignore[attr-defined]
+    assert "Traceback" not in r.output
 
 
 def test_bad_native_file_is_exit_1_with_caret(tmp_path: Path) -> None:
@@ -135,9 +135,9 @@ def test_bad_native_file_is_exit_1_with_caret(tmp_path: Path) -> None:
     p.write_text("contract C {\n  output y : bool;\n  guarantee { init z; }\n}\n")
     r = run("show", str(p))
     assert r.exit_code == 1
-    first = r.output.splitlines()[0]  # type: ignore[attr-defined]
+    first = r.output.splitlines()[0]
     assert first.startswith(f"{p}:3:") and "z" in first
-    assert "^" in r.output and "Traceback" not in r.output  # type: ignore[attr-defined]
+    assert "^" in r.output and "Traceback" not in r.output
 
 
 @pytest.mark.parametrize("args,code", [
@@ -146,14 +146,14 @@ def test_bad_native_file_is_exit_1_with_caret(tmp_path: Path) -> None:
     (["show"], 2),
 ])
 def test_usage_errors_exit_2(args: list[str], code: int) -> None:
-    assert run(*args).exit_code == code  # type: ignore[attr-defined]
+    assert run(*args).exit_code == code
 
 
 def test_missing_file_and_unknown_extension_exit_1(tmp_path: Path, door: Path) -> None:
     r = run("show", str(tmp_path / "nope.spc"))
-    assert r.exit_code == 1 and "no such file" in r.output  # type: ignore[attr-defined]
+    assert r.exit_code == 1 and "no such file" in r.output
     r = run("convert", str(door), str(tmp_path / "out.xyz"))
-    assert r.exit_code == 1 and "extension" in r.output  # type: ignore[attr-defined]
+    assert r.exit_code == 1 and "extension" in r.output
     r = run("convert", str(door), "-")
     assert r.exit_code == 2
 
@@ -161,9 +161,9 @@ def test_missing_file_and_unknown_extension_exit_1(tmp_path: Path, door: Path) -
 def test_failed_conversion_leaves_no_file(tmp_path: Path) -> None:
     p = tmp_path / "u.mcs"
     p.write_text("contract C {\n  output _y : bool;\n  guarantee { init _y; }\n}\n")
-    if run("show", str(p)).exit_code != 0:  # type: ignore[attr-defined]
+    if run("show", str(p)).exit_code != 0:
         pytest.skip("the native language does not accept this name")
     out = tmp_path / "u.spc"
     r = run("convert", str(p), str(out))
-    assert r.exit_code == 1 and "not a valid gr1c name" in r.output  # type: ignore[attr-defined]
+    assert r.exit_code == 1 and "not a valid gr1c name" in r.output
     assert list(tmp_path.iterdir()) == [p]

@@ -93,10 +93,12 @@ def slugs_literal(c: Contract) -> bool:
                 a, b = n.args
                 if isinstance(a, Name) and vars_[a.name].domain.is_bool:
                     return False
-                if isinstance(a, Name) and isinstance(b, Const) and (
-                        vars_[a.name].domain.is_enum or vars_[a.name].domain.lo >= 0
-                        or isinstance(b.value, int) and b.value >= vars_[a.name].domain.lo):
-                    continue
+                if isinstance(a, Name) and isinstance(b, Const):
+                    d = vars_[a.name].domain
+                    # negative ranges are shifted to 0; a literal below the range folds
+                    if d.is_enum or isinstance(b.value, int) and b.value >= min(d.lo, 0):
+                        continue
+                    return False
                 if isinstance(a, Name) and isinstance(b, Name) and vars_[a.name].domain.is_enum:
                     continue
                 if not (num_ok(a) and num_ok(b)):
@@ -131,7 +133,7 @@ def atoms(vs: list[Variable], primable: set[str], exotic: bool) -> st.SearchStra
     for v in vs:
         d = v.domain
         if d.is_bool:
-            choices.append(primed(v).map(lambda p, v=v: Name(v.name, p)))
+            choices.append(st.builds(Name, st.just(v.name), primed(v)))
         elif d.is_int:
             choices.append(st.builds(
                 lambda p, op, k, v=v: Op(op, (Name(v.name, p), Const(k))),

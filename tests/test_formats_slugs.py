@@ -85,7 +85,7 @@ def test_prefix_lines_and_integers_with_arithmetic() -> None:
     assert s0 == Op("|", (Op("!", (Name("inflow"),)), Op("!", (Name("inflow", True),))))
     assert s1 == Op("->", (Name("inflow"), Op("=", (Name("level", True),
                                                      Op("+", (Name("level"), Const(1)))))))
-    assert s2.op == "|"
+    assert isinstance(s2, Op) and s2.op == "|"
     assert [cl.loc.line for cl in c.guarantees.safety if cl.loc] == [6, 7, 8]
 
 
@@ -98,7 +98,8 @@ def test_primed_liveness_goals_keep_their_meaning() -> None:
     assert aux.name.startswith("slugs_live_sys") and aux.domain == BOOL
     assert c.guarantees.justice[0].formula == Name(aux.name)
     (defn,) = c.guarantees.safety
-    assert defn.formula.op == "<->" and defn.formula.args[0] == Name(aux.name, True)
+    f = defn.formula
+    assert isinstance(f, Op) and f.op == "<->" and f.args[0] == Name(aux.name, True)
 
 
 @pytest.mark.parametrize("text,where,msg", [
