@@ -86,7 +86,7 @@ class _BddAlg:
         return ~a
 
     def iff(self, a: Any, b: Any) -> Any:
-        return ~(a ^ b)
+        return (a & b) | (~a & ~b)
 
     def ite(self, c: Any, a: Any, b: Any) -> Any:
         return self.bdd.ite(c, a, b)

@@ -186,7 +186,7 @@ def make_var_bits(alg: BoolAlg[T], var: Variable, bits: Sequence[T]) -> VarBits[
     return VarBits(var, tuple(bits), vals, ok)
 
 
-class Compiler(Generic[T]):
+class Compiler:
     """Compile resolved formulas on ``alg`` given a term per assignment key.
 
     ``env`` maps ``"x"`` / ``"x'"`` to a Boolean condition (bool variables)
@@ -194,8 +194,8 @@ class Compiler(Generic[T]):
     :meth:`VarBits.term`, or a concrete code via :meth:`const_term`.
     """
 
-    def __init__(self, alg: BoolAlg[T], variables: Mapping[str, Variable]) -> None:
-        self.alg = alg
+    def __init__(self, alg: BoolAlg[Any], variables: Mapping[str, Variable]) -> None:
+        self.alg: BoolAlg[Any] = alg
         self.variables = variables
 
     def const_term(self, var: Variable, code: int) -> Term:
@@ -203,11 +203,11 @@ class Compiler(Generic[T]):
             return self.alg.true if code else self.alg.false
         return {int(code): self.alg.true}
 
-    def formula(self, f: Formula, env: Mapping[str, Term]) -> T:
+    def formula(self, f: Formula, env: Mapping[str, Term]) -> Any:
         out = self._c(f, env, None)
         if isinstance(out, dict):
             raise ValueError("formula is not Boolean")
-        return out  # type: ignore[no-any-return]
+        return out
 
     def _enum_domain(self, f: Formula) -> Domain | None:
         if isinstance(f, Name):

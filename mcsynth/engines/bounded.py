@@ -88,6 +88,14 @@ class Encoder(Protocol):
 
     def assert_under(self, guard: Any, lit: Any) -> None: ...
 
+    def begin(self) -> Any:
+        """Open a query scope; returns the guard its assertions hang off."""
+        ...
+
+    def end(self, guard: Any) -> None:
+        """Close the scope of ``guard``: its assertions no longer hold."""
+        ...
+
     def solve(self, assumptions: Sequence[Any]) -> bool: ...
 
     def value(self, var: Variable, term: Any) -> int: ...
@@ -145,6 +153,13 @@ class SatEncoder:
     def assert_under(self, guard: Any, lit: Any) -> None:
         self._solver.add_clause([-guard, lit])
 
+    def begin(self) -> Any:
+        return self._new()
+
+    def end(self, guard: Any) -> None:
+        # an activation literal retired for good: its clauses are satisfied from now on
+        self._solver.add_clause([-guard])
+
     def solve(self, assumptions: Sequence[Any]) -> bool:
         ok = bool(self._solver.solve(assumptions=list(assumptions)))
         self._model = set(self._solver.get_model() or []) if ok else set()
@@ -190,8 +205,8 @@ def all_models(enc: Encoder, vs: Sequence[Variable], build: Callable[[Terms], An
     The query and its blocking clauses hang off one activation literal that
     is retired afterwards, so the solver can be reused.
     """
+    guard = enc.begin()
     terms, ok = enc.fresh(vs)
-    guard = enc.flag()
     enc.assert_under(guard, enc.and_([ok, build(terms)]))
     out: list[Codes] = []
     while enc.solve([guard]):
@@ -205,7 +220,7 @@ def all_models(enc: Encoder, vs: Sequence[Variable], build: Callable[[Terms], An
                                          for v, c in zip(vs, codes)]))
         if not vs:
             break
-    enc.assert_under(guard, enc.false)
+    enc.end(guard)
     return out
 
 
@@ -307,6 +322,7 @@ class BoundedGame:
         """The player's first move in the abstraction, or None (player loses)."""
         self.deadline.check()
         e = self.enc_sys if p == "sys" else self.enc_env
+        guard = e.begin()
         cur = e.const(self.spec.variables, state)
         flags: list[Any] = []
         if p == "sys":
@@ -323,7 +339,6 @@ class BoundedGame:
             root = e.and_([ok, e.formula(self.rho_e, _env_of(self.spec, cur, xp)),
                            self._enc_I(e, p, cur, xp, r, tree, flags)])
             move_vars, move_terms = self.ins, xp
-        guard = e.flag()
         e.assert_under(guard, root)
         found = False
         for relaxed in (False, True):
@@ -335,7 +350,7 @@ class BoundedGame:
             if not flags:
                 break
         move = tuple(e.value(v, move_terms[v.name]) for v in move_vars) if found else None
-        e.assert_under(guard, e.false)   # retire the query
+        e.end(guard)
         return move
 
     # -- the recursion: returns (player wins, first move, certificate tree)
@@ -539,7 +554,7 @@ def check_bounded(mealy: Mealy, spec: GR1Spec, goal: Formula, k: int) -> str:
             continue
         if depth[i] >= k:
             return f"node {i} is {depth[i]} rounds deep without reaching the goal"
-        a = dict(a_cur)
+        a: dict[str, Any] = dict(a_cur)
         a.update({key(v.name, True): grid[:, j] for j, v in enumerate(ins)})
         allowed = np.broadcast_to(np.asarray(rho_e(a), dtype=bool), (grid.shape[0],))
         succ = mealy.successors(i)

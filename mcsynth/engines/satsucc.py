@@ -77,11 +77,13 @@ class SuccessorEnumerator:
 
     def _enumerate(self, enc: Encoder, assume: list[Any], vs: Sequence[Variable],
                    terms: Terms) -> list[Codes]:
-        guard = enc.flag()
+        guard = enc.begin()
+        # the fixed current state is asserted inside the scope (Z3 simplifies with it)
+        enc.assert_under(guard, enc.and_(assume))
         out: list[Codes] = []
         while True:
             self.calls += 1
-            if not enc.solve(assume + [guard]):
+            if not enc.solve([guard]):
                 break
             codes = tuple(enc.value(v, terms[v.name]) for v in vs)
             out.append(codes)
@@ -89,7 +91,7 @@ class SuccessorEnumerator:
                 break
             enc.assert_under(guard, enc.or_([enc.not_(enc.equals(v, terms[v.name], c))
                                              for v, c in zip(vs, codes)]))
-        enc.assert_under(guard, enc.false)
+        enc.end(guard)
         return out
 
     def env_moves(self, state: Codes) -> list[Codes]:
@@ -109,7 +111,7 @@ def _models(spec: GR1Spec, backend: str, clauses: Sequence[Clause], vs: Sequence
     terms, ok = enc.fresh(spec.variables)
     enc.assert_under(enc.true, enc.and_([ok, enc.formula(conj([c.formula for c in clauses]),
                                                          dict(terms))]))
-    guard = enc.flag()
+    guard = enc.begin()
     out: list[Codes] = []
     while enc.solve([guard]):
         codes = tuple(enc.value(v, terms[v.name]) for v in vs)

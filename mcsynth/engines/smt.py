@@ -58,7 +58,8 @@ class Z3Encoder:
         self._model: Any = None
 
     def _is(self, a: Any, val: bool) -> bool:
-        return bool(self.z3.is_true(a)) if val else bool(self.z3.is_false(a))
+        # constants are shared objects (see const, formula), so identity decides cheaply
+        return a is (self.true if val else self.false)
 
     def and_(self, xs: Sequence[Any]) -> Any:
         parts = [x for x in xs if not self._is(x, True)]
@@ -102,11 +103,16 @@ class Z3Encoder:
 
     def const(self, vs: Sequence[Variable], codes: Sequence[int]) -> Terms:
         z3 = self.z3
-        return {v.name: (z3.BoolVal(bool(c)) if v.domain.is_bool else z3.IntVal(int(c)))
-                for v, c in zip(vs, codes)}
+        return {v.name: ((self.true if c else self.false) if v.domain.is_bool
+                         else z3.IntVal(int(c))) for v, c in zip(vs, codes)}
 
     def formula(self, f: Formula, env: dict[str, Any]) -> Any:
-        return _compile(self.z3, f, env, self.vmap, None)
+        out = _compile(self.z3, f, env, self.vmap, None)
+        if self.z3.is_true(out):
+            return self.true
+        if self.z3.is_false(out):
+            return self.false
+        return out
 
     def equals(self, var: Variable, term: Any, code: int) -> Any:
         if var.domain.is_bool:
@@ -119,8 +125,15 @@ class Z3Encoder:
         else:
             self.solver.add(self.z3.Implies(guard, lit))
 
+    def begin(self) -> Any:
+        self.solver.push()
+        return self.true
+
+    def end(self, guard: Any) -> None:
+        self.solver.pop()
+
     def solve(self, assumptions: Sequence[Any]) -> bool:
-        res = self.solver.check(*assumptions)
+        res = self.solver.check(*[a for a in assumptions if not self._is(a, True)])
         if res == self.z3.unknown:
             raise McsynthError(f"Z3 gave up: {self.solver.reason_unknown()}")
         ok = bool(res == self.z3.sat)
