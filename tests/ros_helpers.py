@@ -442,6 +442,7 @@ class BagRun:
     targets: list[list[int]]          # per round, per robot (the MissionState answers)
     steps: list[int]                  # moves per robot
     reached: list[int]                # tasks reached per robot at the end
+    reached_per_round: list[list[int]]  # tasks reached per robot, per round
     messages: dict[str, int]
     deviations: int
     done: bool
@@ -467,9 +468,10 @@ def analyse_bag(design: RosDesign, data: dict[str, list[dict[str, Any]]]) -> Bag
             assert e["position"] == positions[k][i] and e["target"] == targets[k][i]
     deviations = sum(bool(m.get("deviated")) for i in range(n)
                      for m in data.get(f"/r{i + 1:02d}/robot/output", []))
-    reached = list(mission[k_last]["reached"]) if mission else [0] * n
+    per_round = [list(mission[k]["reached"]) for k in range(k_last + 1)]
+    reached = per_round[-1] if per_round else [0] * n
     counts = {t: len(v) for t, v in data.items()}
-    return BagRun(k_last, positions, targets, steps, reached, counts, deviations, done)
+    return BagRun(k_last, positions, targets, steps, reached, per_round, counts, deviations, done)
 
 
 @dataclass
@@ -484,3 +486,18 @@ def iter_pairs(xs: list[Any]) -> Iterator[tuple[Any, Any]]:
 
 def tmp_home() -> Path:
     return Path(tempfile.mkdtemp(prefix="mcsynth-ros-"))
+
+
+def design_dir_trace(design_dir: Path, initial: list[int]) -> Any:
+    """The flow's simulation of a design directory's allocation from ``initial`` (a Trace)."""
+    from mcsynth.flow.compose import compose
+    from mcsynth.flow.simulate import Status, run_trace
+    from mcsynth.formats.strategy_json import read_strategy
+    from mcsynth.robots.scenario import load_scenario
+    scen = load_scenario(design_dir / "scenario.toml")
+    machines = {r: read_strategy(design_dir / "strategies" / f"{r}.json") for r in scen.robot_names}
+    alloc = json.loads((design_dir / "allocation.json").read_text())["robots"]
+    system = compose(scen, machines, alloc)
+    tr = run_trace(system, initial, horizon=10_000)
+    assert tr.status == Status.OK, tr.status
+    return tr
