@@ -43,7 +43,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
-from mcsynth.logic.ast import Formula, Op, names
+from mcsynth.logic.ast import Const, Formula, Name, Op, names
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -60,6 +60,8 @@ class GameLimits:
     table_cells: int = 1 << 22      # largest truth table built for one clause group
     batch_rows: int = 1 << 21       # target number of answer rows per BFS batch
     dense_codes: int = 1 << 25      # state spaces up to this size use a dense id map
+    max_rows: int = 1 << 24         # a join step needing more rows than this splits its batch
+    full_space: int = 1 << 16       # state spaces up to this size are enumerated whole
 
 
 def split_conjuncts(f: Formula) -> list[Formula]:
@@ -209,6 +211,227 @@ def _guarded(f: Formula) -> tuple[Formula | None, Formula | None]:
     return None, None
 
 
+Eval3 = Callable[[Mapping[str, np.ndarray]], tuple[Any, Any]]
+
+
+def compile3(f: Formula, bound: set[str], vmap: Mapping[str, Variable]) -> Eval3:
+    """Kleene evaluation under a partial assignment: ``(may be true, may be false)``.
+
+    Keys outside ``bound`` are unknown; a Boolean connective combines the
+    two possibilities of its arguments, any other operator reading an
+    unknown key is unknown.  Used to drop partial rows of a join as soon
+    as a clause can no longer hold, whatever the unbound variables become.
+    """
+    ks = set(_support(f))
+    if ks <= bound:
+        fn = compile_formula(f, vmap)
+
+        def known(a: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
+            v = np.asarray(fn(a), dtype=bool)
+            return v, ~v
+        return known
+    if isinstance(f, Op) and f.op in ("!", "&", "|", "->", "<->", "^", "ite"):
+        subs = [compile3(x, bound, vmap) for x in f.args]
+        op = f.op
+
+        def comb(a: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
+            vals = [s(a) for s in subs]
+            if op == "!":
+                return vals[0][1], vals[0][0]
+            if op == "&":
+                t, fl = vals[0]
+                for vt, vf in vals[1:]:
+                    t, fl = t & vt, fl | vf
+                return t, fl
+            if op == "|":
+                t, fl = vals[0]
+                for vt, vf in vals[1:]:
+                    t, fl = t | vt, fl & vf
+                return t, fl
+            if op == "->":
+                (at, af), (bt, bf) = vals
+                return af | bt, at & bf
+            if op == "ite":
+                (ct, cf), (at, af), (bt, bf) = vals
+                return (ct & at) | (cf & bt), (ct & af) | (cf & bf)
+            (at, af), (bt, bf) = vals
+            same_t, same_f = (at & bt) | (af & bf), (at & bf) | (af & bt)
+            return (same_t, same_f) if op == "<->" else (same_f, same_t)
+        return comb
+    return lambda a: (True, True)
+
+
+def _literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int, bool] | None:
+    """``(key, code, positive)`` when ``f`` is ``k = c``, ``k != c``, ``b`` or ``!b``."""
+    neg = False
+    while isinstance(f, Op) and f.op == "!":
+        neg, f = not neg, f.args[0]
+    if isinstance(f, Name):
+        v = vmap.get(f.name)
+        if v is not None and v.domain.is_bool:
+            return key(f.name, f.primed), 1, not neg
+        return None
+    if isinstance(f, Op) and f.op in ("=", "!=") and len(f.args) == 2:
+        a, b = f.args
+        if isinstance(b, Name) and isinstance(a, Const):
+            a, b = b, a
+        if isinstance(a, Name) and isinstance(b, Const) and a.name in vmap:
+            dom = vmap[a.name].domain
+            val = b.value
+            if isinstance(val, str):
+                if not dom.is_enum or val not in dom.values:
+                    return None
+                code = dom.values.index(val)
+            else:
+                code = int(val)
+            pos = (f.op == "=") != neg
+            return key(a.name, a.primed), code, pos
+    return None
+
+
+def _dnf(f: Formula, vmap: Mapping[str, Variable]) -> list[list[tuple[str, int, bool]]] | None:
+    """``f`` as a disjunction of conjunctions of literals, if it syntactically is one."""
+    if isinstance(f, Op) and f.op == "!" and isinstance(f.args[0], Op) and f.args[0].op == "&":
+        lits = [_literal(Op("!", (a,)), vmap) for a in f.args[0].args]
+        return None if any(x is None for x in lits) else [[x] for x in lits if x is not None]
+    if isinstance(f, Op) and f.op == "->":
+        return _dnf(Op("|", (Op("!", (f.args[0],)), f.args[1])), vmap)
+    disj = list(f.args) if isinstance(f, Op) and f.op == "|" else [f]
+    terms: list[list[tuple[str, int, bool]]] = []
+    for d in disj:
+        if isinstance(d, Op) and d.op == "|":
+            sub = _dnf(d, vmap)
+            if sub is None:
+                return None
+            terms.extend(sub)
+            continue
+        if isinstance(d, Op) and d.op == "!" and isinstance(d.args[0], Op) and \
+                d.args[0].op == "&":
+            sub = _dnf(d, vmap)
+            if sub is None:
+                return None
+            terms.extend(sub)
+            continue
+        parts = list(d.args) if isinstance(d, Op) and d.op == "&" else [d]
+        lits = [_literal(x, vmap) for x in parts]
+        if any(x is None for x in lits):
+            return None
+        terms.append([x for x in lits if x is not None])
+    return terms
+
+
+class _Points:
+    """Clauses that list points: allowed tuples (``exactly one of ...`` encodings) or a
+    forbidden tuple (``!(x = 1 & y' = 2 & ...)``), checked by binary search on codes.
+
+    With ``bound`` a subset of the keys (partial rows), allowed points are
+    projected onto the bound keys: a row survives when some allowed point
+    agrees with it there.  Forbidden points are only checked on complete rows.
+    """
+
+    def __init__(self, keys: tuple[str, ...], points: np.ndarray,
+                 domains: Mapping[str, tuple[int, int]], allowed: bool) -> None:
+        self.keys = keys
+        self.allowed = allowed
+        self.lo = np.array([domains[k][0] for k in keys], dtype=np.int64)
+        size = np.array([domains[k][1] for k in keys], dtype=np.int64)
+        self.strides = np.ones(len(keys), dtype=np.int64)
+        for i in range(len(keys) - 2, -1, -1):
+            self.strides[i] = self.strides[i + 1] * size[i + 1]
+        self.codes = np.unique(self._encode(points))
+
+    def _encode(self, vals: np.ndarray) -> np.ndarray:
+        return np.asarray(((vals - self.lo) * self.strides).sum(axis=1), dtype=np.int64)
+
+    def project(self, bound: set[str], points: np.ndarray,
+                domains: Mapping[str, tuple[int, int]]) -> "_Points":
+        idx = [i for i, k in enumerate(self.keys) if k in bound]
+        return _Points(tuple(self.keys[i] for i in idx), points[:, idx], domains, True)
+
+    def member(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+        code = np.zeros(n, dtype=np.int64)
+        for i, k in enumerate(self.keys):
+            code += (cols[k] - self.lo[i]) * self.strides[i]
+        if self.codes.size == 0:
+            return np.zeros(n, dtype=bool)
+        pos = np.minimum(np.searchsorted(self.codes, code), self.codes.shape[0] - 1)
+        return np.asarray(self.codes[pos] == code)
+
+    def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+        hit = self.member(cols, n)
+        return hit if self.allowed else ~hit
+
+
+def _points(f: Formula, vmap: Mapping[str, Variable], domains: Mapping[str, tuple[int, int]]
+            ) -> tuple[tuple[str, ...], np.ndarray, bool] | None:
+    """``(keys, points, allowed)`` when ``f`` is a point list (see :class:`_Points`)."""
+    terms = _dnf(f, vmap)
+    if not terms:
+        return None
+    space = 1
+    keys = sorted({k for t in terms for (k, _, _) in t})
+    for k in keys:
+        space *= domains[k][1]
+    if space >= 1 << 62:
+        return None
+    if all(len(t) == 1 for t in terms) and len({t[0][0] for t in terms}) == len(terms):
+        point = {}
+        for ((k, c, pos),) in terms:
+            if domains[k] == (0, 2) and vmap[k.rstrip("'")].domain.is_bool:
+                point[k] = 0 if pos else 1
+            elif not pos:
+                point[k] = c
+            else:
+                point = {}
+                break
+        if point and len(point) == len(keys):
+            return tuple(keys), np.array([[point[k] for k in keys]], dtype=np.int64), False
+    rows = []
+    for t in terms:
+        pin: dict[str, int] = {}
+        ok = True
+        for (k, c, pos) in t:
+            boolean = vmap[k.rstrip("'")].domain.is_bool
+            if boolean:
+                val = c if pos else 1 - c
+            elif pos:
+                val = c
+            else:
+                return None
+            if pin.get(k, val) != val:
+                ok = False  # a contradictory term never holds
+            pin[k] = val
+        if not ok:
+            continue
+        if len(pin) != len(keys):
+            return None
+        rows.append([pin[k] for k in keys])
+    if len(rows) < 1:
+        return None
+    return tuple(keys), np.array(rows, dtype=np.int64), True
+
+
+class JoinTooLarge(Exception):
+    """A join step would exceed :attr:`GameLimits.max_rows` rows."""
+
+    def __init__(self, rows: int) -> None:
+        super().__init__(rows)
+        self.rows = rows
+
+
+@dataclass
+class _Step:
+    var: str
+    index: "_Group | None"
+    tables: list["_Group"]
+    full_points: list["_Points"]
+    full_fns: list[Callable[[Mapping[str, np.ndarray]], Any]]
+    full_keys: set[str]
+    part_points: list["_Points"]
+    part_fns: list[Eval3]
+    part_keys: set[str]
+
+
 class Join:
     """Enumerate the assignments of some variables that satisfy a set of clauses.
 
@@ -235,17 +458,25 @@ class Join:
                 fs, cs = by_keys.setdefault(ks, ([], []))
                 fs.append(f)
                 cs.append(c)
+        self.vmap = vmap
+        self.max_rows = limits.max_rows
+        self._pt_cache: dict[int, tuple[Formula, Any]] = {}
         groups = [_Group(ks, fs, cs, domains, vmap, limits.table_cells)
                   for ks, (fs, cs) in by_keys.items()]
         self.groups = _merge_subsets(groups)
         self.order = self._plan()
 
-    def _plan(self) -> list[tuple[str, _Group | None, list[_Group]]]:
-        """Binding order: each step binds one key, expands by an index, filters by the rest."""
+    def _plan(self) -> list["_Step"]:
+        """Binding order: each step binds one key, expands by an index, filters by the rest.
+
+        Clauses still waiting for other keys are checked in three-valued
+        logic (or, for literal-DNF clauses, by a :class:`_DnfBank` over the
+        bound literals) when a step has multiplied the rows.
+        """
         bound = set(self.fixed)
         pending = [g for g in self.groups if set(g.keys) - bound]
         self.pre = [g for g in self.groups if not set(g.keys) - bound]
-        plan: list[tuple[str, _Group | None, list[_Group]]] = []
+        plan: list[_Step] = []
         todo = list(self.bind)
         while todo:
             def score(v: str) -> tuple[int, int, int]:
@@ -260,8 +491,49 @@ class Join:
             tables = [g for g in complete if g.table is not None]
             index = min(tables, key=lambda g: g.selectivity(v)) if tables else None
             rest = [g for g in complete if g is not index]
-            plan.append((v, index, rest))
+            full_tab = [g for g in rest if g.table is not None]
+            full_pts: dict[tuple[tuple[str, ...], bool], list[np.ndarray]] = {}
+            full_fns: list[Callable[[Mapping[str, np.ndarray]], Any]] = []
+            full_keys: set[str] = set()
+            for g in rest:
+                if g.table is None:
+                    full_keys |= set(g.keys)
+                    for f, fn in zip(g.formulas, g.fns):
+                        pt = self._point_of(f)
+                        if pt is None:
+                            full_fns.append(fn)
+                        elif pt[2]:
+                            full_pts.setdefault((pt[0], True), []).append(pt[1])
+                        else:
+                            full_pts.setdefault((pt[0], False), []).append(pt[1])
+            points: list[_Points] = []
+            for (ks, allowed), arrs in full_pts.items():
+                if allowed:
+                    points.extend(_Points(ks, a, self.domains, True) for a in arrs)
+                else:
+                    points.append(_Points(ks, np.concatenate(arrs), self.domains, False))
+            open_groups = [g for g in pending if set(g.keys) & bound]
+            p_pts: list[_Points] = []
+            p_fns: list[Eval3] = []
+            p_keys: set[str] = set()
+            for g in open_groups:
+                p_keys |= set(g.keys) & bound
+                for f in g.formulas:
+                    pt = self._point_of(f)
+                    if pt is None:
+                        p_fns.append(compile3(f, bound, self.vmap))
+                    elif pt[2]:
+                        full_p = _Points(pt[0], pt[1], self.domains, True)
+                        p_pts.append(full_p.project(bound, pt[1], self.domains))
+            plan.append(_Step(v, index, full_tab, points, full_fns, full_keys,
+                              p_pts, p_fns, p_keys))
         return plan
+
+    def _point_of(self, f: Formula) -> tuple[tuple[str, ...], np.ndarray, bool] | None:
+        hit = self._pt_cache.get(id(f))
+        if hit is None:
+            hit = self._pt_cache[id(f)] = (f, _points(f, self.vmap, self.domains))
+        return hit[1]
 
     def run(self, cols: Mapping[str, np.ndarray], n: int
             ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -280,7 +552,9 @@ class Join:
                     out[k] = bound[k] if k in bound else cols[k][src]
             return out
 
-        for v, index, rest in self.order:
+        grown = 1.0
+        for st in self.order:
+            v, index = st.var, st.index
             lo, size = self.domains[v]
             r = src.shape[0]
             if index is not None:
@@ -293,25 +567,48 @@ class Join:
                 start = ptr[kidx]
                 counts = ptr[kidx + 1] - start
                 total = int(counts.sum())
+                if total > self.max_rows:
+                    raise JoinTooLarge(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), counts)
                 first = np.cumsum(counts) - counts
                 offs = np.arange(total, dtype=np.int64) - np.repeat(first, counts)
                 newv = vals[np.repeat(start, counts) + offs]
             else:
+                total = r * size
+                if total > self.max_rows:
+                    raise JoinTooLarge(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), size)
                 newv = np.tile(np.arange(lo, lo + size, dtype=np.int64), r)
-                total = r * size
             src = src[rep]
             bound = {k: a[rep] for k, a in bound.items()}
             bound[v] = newv
-            if rest:
-                cur = view(k for g in rest for k in g.keys)
-                keep = np.ones(total, dtype=bool)
-                for g in rest:
+            grown *= total / max(r, 1)
+            keep = np.ones(total, dtype=bool)
+            if st.tables:
+                cur = view(k for g in st.tables for k in g.keys)
+                for g in st.tables:
                     keep &= g.holds(cur, total)
-                if not keep.all():
-                    src = src[keep]
-                    bound = {k: a[keep] for k, a in bound.items()}
+            if st.full_fns or st.full_points:
+                cur = view(st.full_keys)
+                for fn in st.full_fns:
+                    keep &= _truth(fn(cur), total)
+                for pt in st.full_points:
+                    keep &= pt.holds(cur, total)
+            # point lists prune partial rows cheaply; three-valued checks cost more,
+            # so they run once the rows have multiplied
+            if st.part_points:
+                cur = view(st.part_keys)
+                for pt in st.part_points:
+                    keep &= pt.holds(cur, total)
+            if grown > 4.0 and st.part_fns:
+                cur = view(st.part_keys)
+                for p3 in st.part_fns:
+                    keep &= _truth(p3(cur)[0], total)
+                grown = 1.0
+            if not keep.all():
+                src = src[keep]
+                bound = {k: a[keep] for k, a in bound.items()}
+                grown *= src.shape[0] / max(total, 1)
         return src, bound
 
 
@@ -543,9 +840,16 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         env_x = np.zeros(1 if esrc.shape[0] else 0, dtype=np.int64)
 
     idmap = _IdMap(space, limits.dense_codes)
+    # a small state space is enumerated whole, in a few large batches, then cut down
+    # to its reachable part: cheaper than many tiny BFS layers
+    full = space <= limits.full_space
+    if full:
+        idmap.lookup_or_add(np.arange(space, dtype=np.int64))
+        codes_parts: list[np.ndarray] = [np.arange(space, dtype=np.int64)]
+    else:
+        # unique() sorts the codes and ids are given in that order
+        codes_parts = [np.unique(root_codes)]
     root_ids, _ = idmap.lookup_or_add(root_codes)
-    codes_parts: list[np.ndarray] = [np.unique(root_codes)]
-    # unique() sorted the codes and ids were given in that order
     roots = np.unique(root_ids)
     mv_counts: list[np.ndarray] = []
     mv_x_parts: list[np.ndarray] = []
@@ -553,24 +857,35 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     ans_parts: list[np.ndarray] = []
     done = 0
     all_codes = codes_parts[0]
+    answers_so_far = 0
+    cap = float(limits.batch_rows)
     while done < idmap.n:
         check()
         if all_codes.shape[0] < idmap.n:
             all_codes = np.concatenate(codes_parts)
             codes_parts = [all_codes]
         # pick a batch whose answer table should stay near ``batch_rows``
-        avg = (sum(int(a.sum()) for a in ans_counts) / max(done, 1)) if done else 8.0
-        b = int(max(1, min(idmap.n - done, limits.batch_rows / max(avg, 1.0))))
+        avg = answers_so_far / done if done else 8.0
+        b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
         ids = np.arange(done, done + b, dtype=np.int64)
         cols = decode_codes(variables, all_codes[ids])
-        msrc, mcols = env_join.run(cols, b)
+        try:
+            msrc, mcols = env_join.run(cols, b)
+            mx = encode_cols(inputs, mcols, primed=True) if inputs else np.zeros(
+                msrc.shape[0], dtype=np.int64)
+            mfix = {k: a[msrc] for k, a in cols.items()}
+            mfix.update(mcols)
+            asrc, acols = sys_join.run(mfix, msrc.shape[0])
+        except JoinTooLarge as e:
+            if b == 1:
+                raise McsynthError(
+                    f"the explicit engine would need {e.rows} intermediate rows for the moves "
+                    f"of one state: the spec is too large for explicit enumeration "
+                    f"(try --engine bdd)") from None
+            cap = max(1.0, (b // 2) * max(avg, 1.0))
+            continue
         # moves: (state, x') rows; sorted by state since the join preserves source order
         nmv = np.bincount(msrc, minlength=b)
-        mx = encode_cols(inputs, mcols, primed=True) if inputs else np.zeros(msrc.shape[0],
-                                                                              dtype=np.int64)
-        mfix = {k: a[msrc] for k, a in cols.items()}
-        mfix.update(mcols)
-        asrc, acols = sys_join.run(mfix, msrc.shape[0])
         nans = np.bincount(asrc, minlength=msrc.shape[0])
         ay = encode_cols(outputs, acols, primed=True) if outputs else np.zeros(asrc.shape[0],
                                                                                dtype=np.int64)
@@ -582,6 +897,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         mv_x_parts.append(mx)
         ans_counts.append(nans)
         ans_parts.append(succ_ids)
+        answers_so_far += int(succ_ids.shape[0])
         done += b
         if progress is not None:
             progress(done, idmap.n, "game states")
@@ -596,6 +912,12 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     if ans_counts:
         np.cumsum(np.concatenate(ans_counts), out=ans_ptr[1:])
     ans_to = np.concatenate(ans_parts) if ans_parts else np.zeros(0, dtype=np.int64)
+    if full:
+        keep = _reachable(roots, mv_ptr, ans_ptr, ans_to, n)
+        all_codes, mv_ptr, mv_x, ans_ptr, ans_to, roots = _subgraph(
+            keep, all_codes, mv_ptr, mv_x, ans_ptr, ans_to, roots)
+        n = int(all_codes.shape[0])
+        m = int(mv_x.shape[0])
     t1 = time.perf_counter()
     stats = {
         "states": n, "env_moves": int(m), "edges": int(ans_to.shape[0]),
@@ -606,5 +928,44 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     }
     return Game(spec, inputs, outputs, all_codes[:n], mv_ptr, mv_x, ans_ptr, ans_to,
                 roots, env_x, stats)
+
+
+def expand(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(s, s + c) for s, c in zip(starts, counts)])``, vectorized."""
+    total = int(counts.sum())
+    first = np.cumsum(counts) - counts
+    return np.repeat(starts, counts) + (np.arange(total, dtype=np.int64)
+                                        - np.repeat(first, counts))
+
+
+def _reachable(roots: np.ndarray, mv_ptr: np.ndarray, ans_ptr: np.ndarray,
+               ans_to: np.ndarray, n: int) -> np.ndarray:
+    seen = np.zeros(n, dtype=bool)
+    seen[roots] = True
+    frontier = np.unique(roots)
+    while frontier.size:
+        mv = expand(mv_ptr[frontier], mv_ptr[frontier + 1] - mv_ptr[frontier])
+        e = expand(ans_ptr[mv], ans_ptr[mv + 1] - ans_ptr[mv])
+        t = np.unique(ans_to[e])
+        frontier = t[~seen[t]]
+        seen[frontier] = True
+    return seen
+
+
+def _subgraph(keep: np.ndarray, codes: np.ndarray, mv_ptr: np.ndarray, mv_x: np.ndarray,
+              ans_ptr: np.ndarray, ans_to: np.ndarray, roots: np.ndarray
+              ) -> tuple[np.ndarray, ...]:
+    new_id = np.cumsum(keep) - 1
+    states = np.flatnonzero(keep)
+    mc = mv_ptr[states + 1] - mv_ptr[states]
+    mv = expand(mv_ptr[states], mc)
+    new_mv_ptr = np.zeros(states.shape[0] + 1, dtype=np.int64)
+    np.cumsum(mc, out=new_mv_ptr[1:])
+    ac = ans_ptr[mv + 1] - ans_ptr[mv]
+    e = expand(ans_ptr[mv], ac)
+    new_ans_ptr = np.zeros(mv.shape[0] + 1, dtype=np.int64)
+    np.cumsum(ac, out=new_ans_ptr[1:])
+    return (codes[states], new_mv_ptr, mv_x[mv], new_ans_ptr, new_id[ans_to[e]],
+            new_id[roots])
 
 
