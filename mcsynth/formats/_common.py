@@ -14,12 +14,13 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -37,11 +38,15 @@ __all__ = [
 MAX_TABLE = 1 << 20
 
 
-@dataclass(frozen=True)
-class Token:
+class Token(NamedTuple):
     kind: str
     text: str
     loc: Loc
+
+
+@functools.lru_cache(maxsize=32)
+def _compile(spec: tuple[tuple[str, str], ...], flags: int) -> "re.Pattern[str]":
+    return re.compile("|".join(f"(?P<{k}>{p})" for k, p in spec), flags)
 
 
 def tokenize(text: str, filename: str, spec: Sequence[tuple[str, str]],
@@ -51,25 +56,26 @@ def tokenize(text: str, filename: str, spec: Sequence[tuple[str, str]],
 
     A character no pattern matches is a :class:`SpecError` at its position.
     """
-    lines = text.splitlines()
-    rx = re.compile("|".join(f"(?P<{k}>{p})" for k, p in spec), flags)
+    lines = text.split("\n")
+    rx = _compile(tuple(spec), flags)
     skip_set = set(skip)
     out: list[Token] = []
     pos, line, line_start = 0, 1, 0
-    while pos < len(text):
-        m = rx.match(text, pos)
-        col = pos - line_start + 1
-        src = lines[line - 1] if line - 1 < len(lines) else ""
-        here = Loc(filename, line + line_offset, col + (col_offset if line == 1 else 0), src)
+    n = len(text)
+    match = rx.match
+    while pos < n:
+        m = match(text, pos)
         if m is None or m.end() == pos:
-            raise SpecError(f"unexpected character {text[pos]!r}", here)
+            col = pos - line_start + 1 + (col_offset if line == 1 else 0)
+            raise SpecError(f"unexpected character {text[pos]!r}",
+                            Loc(filename, line + line_offset, col, lines[line - 1]))
         kind = m.lastgroup or ""
         tok = m.group()
         if kind not in skip_set:
-            out.append(Token(kind, tok, here))
-        nl = tok.count("\n")
-        if nl:
-            line += nl
+            col = pos - line_start + 1 + (col_offset if line == 1 else 0)
+            out.append(Token(kind, tok, Loc(filename, line + line_offset, col, lines[line - 1])))
+        if "\n" in tok:
+            line += tok.count("\n")
             line_start = pos + tok.rindex("\n") + 1
         pos = m.end()
     return out

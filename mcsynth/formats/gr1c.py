@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Callable
 
 from mcsynth.errors import Loc, SpecError
-from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
+from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
@@ -466,6 +466,13 @@ def write_gr1c(spec: Contract | GR1Spec) -> str:
             lines.append(f"# {sec} encoding: {note}")
         lines.append(f"{sec}: " + " ".join(decl(v) for v in vs) + ";")
     lines.append("")
+    inputs = {v.name for v in c.inputs}
+    if any(n.name in inputs for cl in c.guarantees.init for n in walk(cl.formula)
+           if isinstance(n, Name)):
+        # gr1c checks this itself; say why its verdict may differ from mcsynth's
+        lines.append("# note: SYSINIT reads ENV variables; gr1c's default initial-state semantics "
+                     "(ALL_ENV_EXIST_SYS_INIT) takes SYSINIT over SYS variables only, so gr1c may "
+                     "refuse this file or need another -n mode")
     for prefix, a in (("ENV", c.assumptions), ("SYS", c.guarantees)):
         init = [w.sub(cl.formula) if _needs_group(cl.formula) else w.emit(cl.formula)
                 for cl in a.init]
