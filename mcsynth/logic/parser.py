@@ -598,7 +598,7 @@ def _run(parser: Any, text: str, filename: str, start: str) -> tuple[Any, list[s
         try:
             return parser.parse(text, start), lines
         except UnexpectedInput as e:
-            raise _syntax_error(e, text, filename, lines) from None
+            raise _syntax_error(e, text, filename, lines, start) from None
         except RecursionError:
             raise SpecError("formula nested too deeply", Loc(filename, 1, 1, lines[0])) from None
         finally:
@@ -791,48 +791,99 @@ def _context(state: Any) -> str:
     return "top"
 
 
-def _expected(e: UnexpectedInput, fallback: Iterable[str]) -> set[str]:
-    """Terminals the parser could take at the error, from its LALR table.
+_START_SYMBOLS = ("start", "formula_only")
 
-    The table of a merged LALR state also lists ``)``, ``then`` and ``else``
-    where no parenthesis or if-then-else is open; the unreduced tokens on
-    the stack tell which really are.
+
+def _can_shift(states: Any, stack: list[int], term: str) -> bool:
+    """Whether the parser, from state ``stack``, would eventually shift ``term``.
+
+    The row of a merged LALR state lists lookaheads that only lead to an
+    error after some reductions (a ``)`` with no parenthesis open, say);
+    running those reductions on a copy of the state stack tells.
+    """
+    stack = list(stack)
+    for _ in range(10_000):  # every reduction shortens the input-independent work
+        row = states[stack[-1]]
+        if term not in row:
+            return False
+        action, arg = row[term]
+        if action is Shift:
+            return True
+        if arg.origin.name in _START_SYMBOLS:
+            return term == "$END"
+        size = len(arg.expansion)
+        if size:
+            del stack[-size:]
+        stack.append(states[stack[-1]][arg.origin.name][1])
+    return False
+
+
+class _Config:
+    """The parser configuration just before the offending token was looked at."""
+
+    def __init__(self, states: Any, state_stack: list[int], value_stack: list[Any]) -> None:
+        self.states = states
+        self.state_stack = state_stack
+        self.value_stack = value_stack
+
+
+def _configuration(e: UnexpectedInput, text: str, start: str) -> _Config | None:
+    """Replay the tokens before the error without callbacks, stopping short of it.
+
+    An LALR parser may reduce on a lookahead before it finds that the
+    lookahead cannot be shifted; the configuration before those reductions
+    is the one that knows everything that could have come next.
     """
     state = getattr(e, "state", None)
     try:
-        table = state.parse_conf.states[state.position]  # type: ignore[union-attr]
-        exp = {t for t in table if t.isupper()}
-        stack = list(state.value_stack)  # type: ignore[union-attr]
+        states = state.parse_conf.states  # type: ignore[union-attr]
+        sstack: list[int] = [_parser_start_state(start)]
     except (AttributeError, KeyError, TypeError):
+        return None
+    stop = e.pos_in_stream if e.pos_in_stream is not None else len(text)
+    if isinstance(e, UnexpectedToken) and e.token.type == "$END":
+        stop = len(text) + 1
+    vstack: list[Any] = []
+    try:
+        for tok in _tokens(text, _DriverState(0, None)):
+            if (tok.start_pos or 0) >= stop:
+                break
+            while True:
+                action, arg = states[sstack[-1]][tok.type]
+                if action is Shift:
+                    sstack.append(arg)
+                    vstack.append(tok)
+                    break
+                size = len(arg.expansion)
+                if size:
+                    del sstack[-size:]
+                    del vstack[-size:]
+                sstack.append(states[sstack[-1]][arg.origin.name][1])
+                vstack.append(None)
+    except UnexpectedCharacters as bad:
+        if (bad.pos_in_stream or 0) < stop:
+            return None
+    except (KeyError, UnexpectedInput):
+        return None  # the replay disagrees with the parse: keep lark's view
+    return _Config(states, sstack, vstack)
+
+
+def _parser_start_state(start: str) -> int:
+    parser = _parser()
+    if isinstance(parser, _FastLALR):
+        return parser.starts[start]
+    return _lark().parser.parser.parser.parse_table.start_states[start]  # type: ignore[attr-defined, no-any-return]
+
+
+def _expected(config: _Config | None, fallback: Iterable[str]) -> set[str]:
+    """Terminals the parser could really take at the error."""
+    if config is None:
         return set(fallback)
-    opened = 0
-    ites: list[str] = []
-    relation: bool | None = None  # in a check: seen "<=" or a check kind
-    for v in stack:
-        if isinstance(v, Token):
-            if v.type == "CHECK":
-                relation = False
-            elif relation is False and v.type in ("CMP", "CONSISTENT", "COMPATIBLE",
-                                                  "WELL_SEPARATED", "VACUITY"):
-                relation = True
-            elif v.type == "LPAR":
-                opened += 1
-            elif v.type == "IF":
-                ites.append("IF")
-            elif v.type == "THEN" and ites:
-                ites[-1] = "THEN"
-            elif v.type == "ELSE" and ites:
-                ites.pop()
-    if not opened:
-        exp.discard("_RPAR")
-    if relation is True:
-        exp.discard("CMP")
-    elif relation is False and "CMP" in exp:
-        exp.discard("_SEMI")
-    if not ites or ites[-1] != "IF":
-        exp.discard("THEN")
-    if not ites or ites[-1] != "THEN":
-        exp.discard("ELSE")
+    states, stack = config.states, config.state_stack
+    try:
+        exp = {t for t in states[stack[-1]] if t.isupper() and _can_shift(states, stack, t)}
+    except (KeyError, IndexError):
+        return set(fallback)
     return exp or set(fallback)
 
 
@@ -855,7 +906,8 @@ def _end_of_previous_token(lines: list[str], line: int, col: int) -> tuple[int, 
         seg = lines[ln - 1]
 
 
-def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]) -> SpecError:
+def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str],
+                  start: str = "start") -> SpecError:
     def at(line: int, col: int) -> Loc:
         src = lines[line - 1] if 0 < line <= len(lines) else None
         return Loc(filename, line, col, src)
@@ -864,8 +916,9 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
         i = e.pos_in_stream if e.pos_in_stream is not None else -1
         ch = text[i] if 0 <= i < len(text) else "?"
         shown = ch if ch.isprintable() else repr(ch)[1:-1]
-        allowed = _expected(e, e.allowed or ())
-        what = _describe_expected(allowed, _context(e.state)) if allowed else None
+        config = _configuration(e, text, start)
+        allowed = _expected(config, e.allowed or ())
+        what = _describe_expected(allowed, _context(config or e.state)) if allowed else None
         msg = f'unexpected character "{shown}"'
         if ch == "'":
             msg += " (a prime can only follow a variable name, as in x')"
@@ -874,10 +927,9 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
         return SpecError(msg, at(e.line, e.column))
     if isinstance(e, UnexpectedToken):
         tok = e.token
-        context = _context(e.state)
-        expected = _expected(e, e.expected or ())
-        if context != "top":
-            expected.discard("$END")
+        config = _configuration(e, text, start)
+        context = _context(config or e.state)
+        expected = _expected(config, e.expected or ())
         found = _describe_found(tok)
         if tok.type == "$END":
             pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)
