@@ -59,7 +59,13 @@ def describe(c: Contract) -> dict[str, Any]:
 @click.option("--json", "as_json", is_flag=True, help="Report what was written as JSON.")
 def convert(infile: str, outfile: str, to: str | None, from_: str | None,
             contract: str | None, as_json: bool) -> None:
-    """Convert a spec between native, gr1c, slugs, slugsin and SPIN formats."""
+    """Convert a spec between native, gr1c, slugs, slugsin and SPIN formats.
+
+    A strategy (gr1c automaton ``.json``) converts to DOT (``OUT.dot``).
+    """
+    if infile.lower().endswith(".json"):
+        _convert_strategy(infile, outfile, as_json)
+        return
     module = load_module(infile, from_)
     src_fmt = format_of(infile, from_)
     if outfile == "-":
@@ -76,6 +82,34 @@ def convert(infile: str, outfile: str, to: str | None, from_: str | None,
                                "output_format": fmt, "contracts": written}))
     else:
         click.echo(f"wrote {outfile} ({fmt}): " + ", ".join(written))
+
+
+def _convert_strategy(infile: str, outfile: str, as_json: bool) -> None:
+    from pathlib import Path
+
+    from mcsynth.errors import SpecError
+    from mcsynth.formats.dot import mealy_to_dot, write_dot
+    from mcsynth.formats.strategy_json import read_strategy, write_strategy
+    if not Path(infile).is_file():
+        raise SpecError(f"cannot read {infile}: no such file")
+    m = read_strategy(infile)
+    name = Path(infile).stem
+    if outfile == "-":
+        click.echo(mealy_to_dot(m, name), nl=False)
+        return
+    ext = Path(outfile).suffix.lower()
+    if ext == ".dot":
+        write_dot(m, outfile, name)
+    elif ext == ".json":
+        write_strategy(m, outfile)
+    else:
+        raise SpecError(f'a strategy converts to .dot or .json, not "{ext or outfile}"')
+    fmt = ext[1:]
+    if as_json:
+        click.echo(json.dumps({"input": infile, "input_format": "strategy", "output": outfile,
+                               "output_format": fmt, "nodes": m.n_nodes}))
+    else:
+        click.echo(f"wrote {outfile} ({fmt}): strategy with {m.n_nodes} nodes")
 
 
 @click.command("show")

@@ -167,3 +167,21 @@ def test_failed_conversion_leaves_no_file(tmp_path: Path) -> None:
     r = run("convert", str(p), str(out))
     assert r.exit_code == 1 and "not a valid gr1c name" in r.output
     assert list(tmp_path.iterdir()) == [p]
+
+
+def test_strategy_json_converts_to_dot(tmp_path: Path) -> None:
+    from mcsynth.engines.explicit import synthesize
+    from mcsynth.formats.gr1c import parse_gr1c
+    from mcsynth.formats.strategy_json import write_strategy
+    spec = parse_gr1c("ENV: x;\nSYS: y;\nSYSTRANS: [](y' <-> x');\n").contracts[0].to_spec()
+    m = synthesize(spec).strategy
+    assert m is not None
+    j = tmp_path / "s.json"
+    write_strategy(m, j)
+    r = run("convert", str(j), str(tmp_path / "s.dot"))
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "s.dot").read_text().count("[label=") == m.n_nodes
+    j.write_text('{"version": 1}')
+    r = run("convert", str(j), str(tmp_path / "t.dot"))
+    assert r.exit_code == 1 and "malformed strategy" in r.output
+    assert not (tmp_path / "t.dot").exists()
