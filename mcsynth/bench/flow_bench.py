@@ -1,0 +1,159 @@
+"""Benchmarks of the compositional flow (issue 6): whole-flow times and validation throughput.
+
+* ``flow``: :func:`mcsynth.flow.pipeline.run_flow` on a scenario, the
+  seconds of every step (the paper's Table 1 columns: contracts,
+  synthesis, composition, travel times, allocation, validation) and the
+  verdict.  Targets of issue 6: 25 cells / 5 robots / 15 targets under 1 s,
+  20x20 with 10 robots and 30 targets under 30 s.
+* ``validation``: initial conditions validated per second on one core, on
+  a generated scenario of separate rooms (every run completes its mission,
+  so each run is simulated to the end): target >= 100,000 per second.
+
+Run with ``python -m mcsynth.bench.flow_bench [-o results/]``; results go to
+``flow_bench.csv`` and ``flow_bench.md`` (written atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+__all__ = ["bench_flow", "bench_validation", "rooms_scenario", "run_all", "main"]
+
+_ROOT = Path(__file__).resolve().parent.parent.parent
+SCENARIOS = _ROOT / "encodings" / "scenarios"
+
+
+def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "greedy",
+               timeout: float | None = None) -> dict[str, Any]:
+    """One flow run: seconds per step, total of steps 1-7, verdict."""
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.robots import load_scenario
+
+    s = load_scenario(path)
+    t0 = time.perf_counter()
+    r = run_flow(s, FlowOptions(robust=robust, allocator=allocator, timeout=timeout,  # type: ignore[arg-type]
+                                max_allocations=1))
+    total = time.perf_counter() - t0
+    g = s.grid
+    row: dict[str, Any] = {
+        "bench": "flow", "scenario": s.name, "cells": g.ncells, "robots": len(s.robots),
+        "targets": len(s.targets), "robust": robust, "allocator": allocator,
+        "verdict": r.verdict, "failure": r.validation.failure.kind
+        if r.validation and r.validation.failure else "",
+        "initial_conditions": r.validation.initial_conditions if r.validation else 0,
+        "total_s": round(total, 4),
+        "own_s": round(sum(r.seconds.get(k, 0.0) for k in
+                           ("environment", "compose", "travel", "allocate", "validate")), 4),
+    }
+    for k, v in r.seconds.items():
+        row[f"{k}_s"] = round(v, 4)
+    return row
+
+
+def rooms_scenario(rooms: int = 4, size: int = 5) -> str:
+    """TOML text: ``rooms`` square rooms side by side, one robot per room, any start cell.
+
+    Each robot's admissible cells are its room's cells but the target, so
+    there are ``(size * size - 1) ** rooms`` initial conditions; a robot's
+    shortest way to its target stays in its room, so the robots never meet.
+    """
+    cols = rooms * size + (rooms - 1)
+    rows = []
+    for y in range(size):
+        line = []
+        for x in range(cols):
+            # walls between the rooms, with a door in the top row
+            line.append("#" if (x + 1) % (size + 1) == 0 and y > 0 else ".")
+        rows.append(" ".join(line))
+    robots, targets = [], []
+    for k in range(rooms):
+        x0 = k * (size + 1)
+        tcell = (size - 1) * cols + x0 + size - 1          # the room's bottom-right corner
+        cells = [y * cols + x0 + x for y in range(size) for x in range(size)]
+        robots.append(f"r{k + 1} = {[c for c in cells if c != tcell]}")
+        targets.append(f"t{k + 1} = {tcell}")
+    return (f'name = "rooms_{rooms}x{size}"\nmap = """\n' + "\n".join(rows) + '\n"""\n\n'
+            "[robots]\n" + "\n".join(robots) + "\n\n[targets]\n" + "\n".join(targets) + "\n")
+
+
+def bench_validation(rooms: int = 4, size: int = 5, repeat: int = 3) -> dict[str, Any]:
+    """Initial conditions per second of :func:`mcsynth.flow.validate.validate` (best of ``repeat``)."""
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.flow.validate import validate
+    from mcsynth.robots import parse_scenario
+
+    s = parse_scenario(rooms_scenario(rooms, size), "rooms.toml")
+    # the flow with one initial condition per robot gives the machines and the allocation
+    r = run_flow(s, FlowOptions(max_allocations=1))
+    assert r.allocation is not None
+    system = r.system(r.allocation)
+    initial = [x.initial for x in s.robots]
+    best = None
+    for _ in range(repeat):
+        v = validate(system, initial, horizon=200, robots=s.robot_names)
+        if best is None or v.seconds < best.seconds:
+            best = v
+    assert best is not None
+    return {"bench": "validation", "scenario": s.name, "cells": s.grid.ncells,
+            "robots": len(s.robots), "targets": len(s.targets), "verdict":
+            "validated" if best.passed else "fails",
+            "initial_conditions": best.initial_conditions, "validate_s": round(best.seconds, 4),
+            "initial_conditions_per_s": round(best.rate), "steps_per_run": max(best.worst_finish.values())}
+
+
+def _atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[dict[str, Any]]:
+    """Every benchmark of this module; with ``out_dir`` also the CSV and Markdown tables."""
+    rows = [bench_flow(SCENARIOS / "table1_25_5_15.toml"),
+            bench_flow(SCENARIOS / "paper_fig2.toml")]
+    if not quick:
+        rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml"))
+    rows.append(bench_validation())
+    if out_dir is not None:
+        d = Path(out_dir)
+        keys: list[str] = []
+        for row in rows:
+            keys += [k for k in row if k not in keys]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        _atomic(d / "flow_bench.csv", buf.getvalue())
+        _atomic(d / "flow_bench.md", _markdown(rows, keys))
+    return rows
+
+
+def _markdown(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
+    lines = ["# mcsynth flow benchmarks (issue 6)", "",
+             "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for row in rows:
+        lines.append("| " + " | ".join(str(row.get(k, "")) for k in keys) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", default=None, help="folder for flow_bench.csv / .md")
+    ap.add_argument("--quick", action="store_true", help="skip the 20x20 scenario")
+    args = ap.parse_args(argv)
+    for row in run_all(args.output, quick=args.quick):
+        print(row)  # the benchmark's own command line, not the library
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
