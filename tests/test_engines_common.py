@@ -149,7 +149,7 @@ def _primed(f: Formula) -> bool:
     return any(p for _, p in names(f))
 
 
-_SETTINGS = settings(max_examples=40, deadline=None,
+_SETTINGS = settings(max_examples=40, deadline=None, database=None,
                      suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
@@ -241,7 +241,7 @@ def attractor_layers(spec: GR1Spec, goal: Formula) -> tuple[np.ndarray, np.ndarr
 
 
 @pytest.mark.parametrize("backend", ["sat", "smt"])
-@settings(max_examples=15, deadline=None,
+@settings(max_examples=15, deadline=None, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(spec=random_specs(), data=st.data())
 def test_bounded_horizon_matches_attractor_layers(backend: str, spec: GR1Spec, data: Any) -> None:
@@ -270,6 +270,20 @@ def test_bounded_horizon_corridor_closed_form(backend: str) -> None:
     the barrier is down now and 2s - 1 when it is up (it must drop next round)."""
     from mcsynth.engines.bounded import BoundedGame
     n = 4
+    spec, goal = corridor_spec(n)
+    game = BoundedGame(spec, goal, backend)
+    for c in range(n + 1):
+        for a in (0, 1):
+            steps = n - c
+            want = 0 if steps == 0 else 2 * steps - a
+            assert game.layer((a, c), 2 * n + 1) == want, (a, c)
+    states, layer = attractor_layers(spec, goal)
+    for s, k in zip(states, layer):
+        assert game.layer(tuple(int(v) for v in s), 2 * n + 1) == int(k)
+
+
+def corridor_spec(n: int) -> tuple[GR1Spec, Formula]:
+    """The corridor of :func:`test_bounded_horizon_corridor_closed_form` and its goal."""
     pos = Variable("pos", Domain.int_range(0, n), "sys")
     x, xp = Name("pos"), Name("pos", True)
     spec = build_contract("Corridor", (_IN[0], pos), [
@@ -280,13 +294,4 @@ def test_bounded_horizon_corridor_closed_form(backend: str) -> None:
         # the barrier never stays up two rounds in a row
         RawClause("assume", "safety", Op("->", (Name("a"), Op("!", (Name("a", True),))))),
     ]).to_spec()
-    goal = Op("=", (x, Const(n)))
-    game = BoundedGame(spec, goal, backend)
-    for c in range(n + 1):
-        for a in (0, 1):
-            steps = n - c
-            want = 0 if steps == 0 else 2 * steps - a
-            assert game.layer((a, c), 2 * n + 1) == want, (a, c)
-    states, layer = attractor_layers(spec, goal)
-    for s, k in zip(states, layer):
-        assert game.layer(tuple(int(v) for v in s), 2 * n + 1) == int(k)
+    return spec, Op("=", (x, Const(n)))

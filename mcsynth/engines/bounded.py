@@ -170,7 +170,10 @@ class SatEncoder:
             return True
         if lit == self.false:
             return False
-        return lit in self._model
+        if lit in self._model:
+            return True
+        # a variable no clause mentions is absent from the model: read it as false
+        return lit < 0 and -lit not in self._model
 
     def value(self, var: Variable, term: Any) -> int:
         if var.domain.is_bool:

@@ -77,6 +77,23 @@ def machine_of_size(spec: GR1Spec, n: int, *, init: InitSemantics, backend: str 
     if len(grid) > MAX_INPUT_VALUATIONS:
         raise McsynthError(f"bounded synthesis tabulates the input valuations; {spec.name} has "
                            f"{len(grid)} (more than {MAX_INPUT_VALUATIONS})")
+    env_init = conj([c.formula for c in spec.env_init])
+    sys_init = conj([c.formula for c in spec.sys_init])
+    scratch = make_encoder(spec, backend)
+    one_side_sys = init is InitSemantics.ONE_SIDE_INIT and bool(spec.sys_init)
+    if init is InitSemantics.ONE_SIDE_INIT and spec.env_init and spec.sys_init:
+        raise McsynthError("ONE_SIDE_INIT needs env_init or sys_init to be empty; both are given")
+    if one_side_sys:
+        starts: list[Codes] = []
+    elif init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+        starts = all_models(scratch, ins, lambda t: scratch.formula(env_init, t), deadline)
+    else:
+        f = env_init if init is InitSemantics.ONE_SIDE_INIT else conj([env_init, sys_init])
+        starts = all_models(scratch, vs, lambda t: scratch.formula(f, t), deadline)
+    if not one_side_sys and not starts:
+        # vacuous: no run starts, the machine without nodes satisfies the spec
+        return Mealy.from_lists(ins, outs, [], [], [], [],
+                                meta={"engine": f"bounded-synthesis-{backend}", "bound": 0})
     e = make_encoder(spec, backend)
     rho_e = conj([c.formula for c in spec.env_safety])
     rho_s = conj([c.formula for c in spec.sys_safety])
@@ -136,35 +153,24 @@ def machine_of_size(spec: GR1Spec, n: int, *, init: InitSemantics, backend: str 
                         out_je[gi][v])]))
                 e.assert_under(edge, e.and_(need))
     # initial nodes
-    initial: list[tuple[list[Any], Codes | None]] = []
-    env_init = conj([c.formula for c in spec.env_init])
-    sys_init = conj([c.formula for c in spec.sys_init])
+    initial: list[list[Any]] = []
 
     def same(v: int, s: Codes, over: Sequence[Variable]) -> Any:
         return e.and_([e.equals(x, nodes[v][x.name], c) for x, c in zip(over, s)])
 
-    scratch = make_encoder(spec, backend)
-    one_side_sys = init is InitSemantics.ONE_SIDE_INIT and bool(spec.sys_init)
-    if init is InitSemantics.ONE_SIDE_INIT and spec.env_init and spec.sys_init:
-        raise McsynthError("ONE_SIDE_INIT needs env_init or sys_init to be empty; both are given")
     if one_side_sys:
         e.assert_under(e.true, e.formula(sys_init, dict(nodes[0])))
-        initial.append(([e.true] + [e.false] * (n - 1), None))
-    elif init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
-        for x in all_models(scratch, ins, lambda t: scratch.formula(env_init, t), deadline):
-            sel = _one_hot(e, n, e.true)
-            for v in range(n):
-                e.assert_under(sel[v], e.and_([same(v, x, ins),
+        initial.append([e.true] + [e.false] * (n - 1))
+    for s0 in starts:
+        sel = _one_hot(e, n, e.true)
+        for v in range(n):
+            if init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+                e.assert_under(sel[v], e.and_([same(v, s0, ins),
                                                e.formula(sys_init, dict(nodes[v]))]))
-            initial.append((sel, x))
-    else:
-        f = env_init if init is InitSemantics.ONE_SIDE_INIT else conj([env_init, sys_init])
-        for s in all_models(scratch, vs, lambda t: scratch.formula(f, t), deadline):
-            sel = _one_hot(e, n, e.true)
-            for v in range(n):
-                e.assert_under(sel[v], same(v, s, vs))
-            initial.append((sel, s))
-    _break_symmetry(e, n, len(grid), selectors, [sel for sel, _ in initial], allowed_at)
+            else:
+                e.assert_under(sel[v], same(v, s0, vs))
+        initial.append(sel)
+    _break_symmetry(e, n, len(grid), selectors, initial, allowed_at)
     deadline.check()
     if not e.solve([]):
         return None
@@ -172,7 +178,7 @@ def machine_of_size(spec: GR1Spec, n: int, *, init: InitSemantics, backend: str 
     def on(lit: Any) -> bool:
         return _truth(e, lit)
 
-    start = sorted({next(v for v in range(n) if on(sel[v])) for sel, _ in initial})
+    start = sorted({next(v for v in range(n) if on(sel[v])) for sel in initial})
     succ: list[list[int]] = []
     for v in range(n):
         row = []
