@@ -183,3 +183,16 @@ def test_bit_blasted_arithmetic_matches_the_evaluator() -> None:
                 for a, b in itertools.product(x.domain.codes(), y.domain.codes()):
                     fix = [enc.equals(x, terms["x"], a), enc.equals(y, terms["y"], b)]
                     assert enc.solve(fix + [lit]) == bool(fn({"x": a, "y": b})), (f, a, b)
+
+
+@pytest.mark.parametrize("init", [InitSemantics.ALL_INIT, InitSemantics.ROBOTICS])
+def test_bounded_horizon_universal_starts(init: InitSemantics) -> None:
+    """Every state of env_init & sys_init must win: the horizon is their largest layer."""
+    spec = _spec("door")
+    goal = Op("=", (Name("pos"), Const(3)))
+    states, layer = attractor_layers(spec, goal)
+    lookup = {tuple(int(v) for v in s): int(k) for s, k in zip(states, layer)}
+    game = build_game(spec)
+    need = max(lookup[tuple(int(v) for v in row)] for row in game.state_matrix(game.roots))
+    assert solve_bounded(spec, need, goal, init=init, strategy=False).wins
+    assert not solve_bounded(spec, need - 1, goal, init=init, strategy=False).wins

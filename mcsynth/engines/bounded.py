@@ -45,7 +45,7 @@ from mcsynth.engines.base import InitSemantics
 from mcsynth.engines.bitblast import CnfAlg, Compiler, Term, bits_needed, make_var_bits
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError
-from mcsynth.logic.ast import Formula, conj
+from mcsynth.logic.ast import TRUE, Formula, conj
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -472,6 +472,8 @@ def initial_states(spec: GR1Spec, enc: Encoder, init: InitSemantics,
     or the full states satisfying both (the other semantics, keyed by their inputs)."""
     env_init = conj([c.formula for c in spec.env_init])
     sys_init = conj([c.formula for c in spec.sys_init])
+    if init is InitSemantics.ONE_SIDE_INIT and not spec.sys_init:
+        sys_init = TRUE     # ENVINIT alone (or neither): every output is a start
     xs = all_models(enc, spec.inputs, lambda t: enc.formula(env_init, t), deadline)
     outs: dict[Codes, list[Codes]] = {}
     for x in xs:
@@ -504,7 +506,13 @@ def solve_bounded(spec: GR1Spec, k: int, goal: Formula | Clause | None = None, *
         raise McsynthError("ONE_SIDE_INIT needs env_init or sys_init to be empty; both are given")
     xs, ys = initial_states(spec, game.enc_env, init, deadline)
     starts: list[Codes] = []
-    for x in xs:
+    if init is InitSemantics.ONE_SIDE_INIT and spec.sys_init:
+        # gr1c's ONE_SIDE_INIT: a SYSINIT alone is existential, one winning start suffices
+        pick = next((x + y for x in xs for y in ys[x] if game.wins(x + y, k)), None)
+        if pick is None:
+            return BoundedResult(False, k, None, None, _stats(game))
+        starts.append(pick)
+    for x in xs if not starts else ():
         if init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
             pick = next((x + y for y in ys[x] if game.wins(x + y, k)), None)
             if pick is None:

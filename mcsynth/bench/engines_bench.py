@@ -1,0 +1,129 @@
+"""Benchmark: every engine on every spec family, side by side.
+
+:func:`engines_table` runs each engine (explicit, sat, smt, bdd by default)
+on the spec families of :func:`mcsynth.bench.peers_bench.families` -- the
+paper's robot contract C_R by grid size, the holistic C_S, gr1c's
+arbiters, lifts and gridworlds -- and on the golden specs in
+``encodings/specs`` (arbiters, lift, gridworld with a moving obstacle),
+each run in its own process with a hard time-out
+(:func:`mcsynth.bench.harness.run_isolated`).  Per run it records the
+verdict, the wall time of ``synthesize`` including verification, the peak
+memory (the child's peak resident set above its start, from
+``getrusage``, which counts the C heaps of CUDD, CaDiCaL and Z3 too, and
+the Python heap peak from ``tracemalloc``), the strategy size, and the time
+ratio to the explicit engine on the same spec.  :func:`write_engines_table`
+writes ``engines_table.csv`` and ``engines_table.md`` under ``results/``.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+import tracemalloc
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+__all__ = ["EngineRun", "default_specs", "measure", "engines_table", "write_engines_table",
+           "COLUMNS"]
+
+_ROOT = Path(__file__).resolve().parents[2]
+
+COLUMNS: tuple[tuple[str, str], ...] = (
+    ("family", "family"), ("spec", "spec"), ("engine", "engine"), ("verdict", "verdict"),
+    ("seconds", "time (s)"), ("ratio", "time / explicit"), ("peak_rss_mib", "peak RSS (MiB)"),
+    ("peak_py_mib", "peak Python heap (MiB)"), ("states", "game states"),
+    ("strategy_states", "strategy states"))
+
+
+@dataclass(frozen=True)
+class EngineRun:
+    """One spec to run: family, display name and a loader string (see ``peers_bench``)."""
+
+    family: str
+    name: str
+    loader: str
+
+
+def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) -> list[EngineRun]:
+    """Robot C_R by grid size, holistic C_S (smallest row), gr1c's families, our golden specs."""
+    out = [EngineRun("robot C_R", f"grid {n}x{n}", f"robot:{n}") for n in grid_sizes]
+    if corpus:
+        from mcsynth.bench.peers_bench import families
+        for b in families():
+            if b.family == "robot C_R":
+                continue
+            out.append(EngineRun(b.family, b.name, b.loader))
+    for name, fam in (("arbiter2", "arbiter"), ("arbiter3", "arbiter"), ("lift3", "lift"),
+                      ("gridworld_obstacle", "gridworld"),
+                      ("gridworld_obstacle_unrealizable", "gridworld")):
+        p = _ROOT / "encodings" / "specs" / f"{name}.mcs"
+        if p.is_file():
+            out.append(EngineRun(fam, name, f"file:{p}"))
+    return out
+
+
+def measure(loader: str, engine: str, timeout: float) -> dict[str, Any]:
+    """Synthesize (with a verified strategy) and measure; runs in the child process."""
+    from mcsynth.bench.peers_bench import load_bench_spec
+    from mcsynth.engines import get_engine
+    spec = load_bench_spec(loader)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    res = get_engine(engine).synthesize(spec, timeout=timeout)
+    seconds = time.perf_counter() - t0
+    _, py_peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {
+        "verdict": res.status.value, "seconds": seconds,
+        "peak_rss_mib": max(rss1 - rss0, 0) / 1024.0, "peak_py_mib": py_peak / 2**20,
+        "states": res.stats.get("states", res.stats.get("winning_states")),
+        "strategy_states": res.stats.get("strategy_states"),
+    }
+
+
+def engines_table(engines: Sequence[str] = ("explicit", "sat", "smt", "bdd"),
+                  specs: Sequence[EngineRun] | None = None, *, timeout: float = 60.0,
+                  progress: Callable[[int, int, str], None] | None = None) -> list[dict[str, Any]]:
+    """One row per (spec, engine); ``ratio`` is the time over explicit's on that spec."""
+    from mcsynth.bench.harness import run_isolated
+    specs = list(specs) if specs is not None else default_specs()
+    rows: list[dict[str, Any]] = []
+    total = len(specs) * len(engines)
+    for si, s in enumerate(specs):
+        base: float | None = None
+        for ei, e in enumerate(engines):
+            m = run_isolated(measure, s.loader, e, timeout, timeout=timeout + 30)
+            row: dict[str, Any] = {"family": s.family, "spec": s.name, "engine": e}
+            if m.status == "ok":
+                row.update(m.value)
+            else:
+                row.update({"verdict": m.status if m.status == "timeout" else "error",
+                            "seconds": m.seconds, "error": m.error.splitlines()[0] if m.error
+                            else ""})
+            if e == "explicit" and row.get("verdict") in ("realizable", "unrealizable"):
+                base = float(row["seconds"])
+            if base and row.get("verdict") in ("realizable", "unrealizable"):
+                row["ratio"] = float(row["seconds"]) / base
+            rows.append(row)
+            if progress is not None:
+                progress(si * len(engines) + ei + 1, total, f"{s.name} / {e}")
+    return rows
+
+
+def write_engines_table(rows: Sequence[dict[str, Any]], out: Path | None = None,
+                        notes: str = "") -> Path:
+    """``engines_table.csv`` and ``engines_table.md`` (with provenance) under ``out``."""
+    from mcsynth.bench.harness import machine_info, markdown_table, provenance_header, \
+        write_atomic, write_csv
+    out = out or _ROOT / "results"
+    write_csv(out / "engines_table.csv", rows, [k for k, _ in COLUMNS] + ["error"])
+    text = ("# Engines side by side\n\n" + provenance_header(machine_info())
+            + "\nEach run synthesizes and verifies a strategy in its own process; "
+              "`time / explicit` compares with the explicit engine on the same spec.\n\n"
+            + markdown_table(rows, COLUMNS) + ("\n" + notes if notes else ""))
+    md = out / "engines_table.md"
+    write_atomic(md, text)
+    return md
