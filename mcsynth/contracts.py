@@ -32,6 +32,7 @@ from typing import Literal, Sequence
 from mcsynth.checking.bmc import find_lasso_bmc
 from mcsynth.checking.fragment import always, normalize, recur
 from mcsynth.checking.lasso import SearchResult, cone_variables, find_lasso
+from mcsynth.checking.lemmas import refute
 from mcsynth.errors import McsynthError, SpecError
 from mcsynth.logic.ast import Formula, Op, conj, disj, neg
 from mcsynth.logic.domains import Variable
@@ -160,28 +161,39 @@ def decide(f: Formula, variables: Sequence[Variable], *, method: Method = "auto"
            timeout: float | None = None, max_bound: int = 96) -> SearchResult:
     """Satisfiability of ``f``: ``sat`` with a lasso, ``unsat``, or ``unknown``.
 
-    ``auto`` first asks the SAT BMC for a lasso of at most 16 states (the
-    common counterexample), then decides with the explicit search when the
-    cone has at most ``EXPLICIT_LIMIT`` valuations, else with the BMC up to
-    ``max_bound``; ``both`` runs the two and raises if they disagree (a bug).
+    ``auto``: when the cone has at most ``EXPLICIT_LIMIT`` valuations, the
+    SAT BMC looks for a lasso of at most 16 states (the common
+    counterexample) and the explicit search decides; beyond, a proof by
+    :func:`~mcsynth.checking.lemmas.refute`, else a lasso of at most 8
+    states by BMC, else ``unknown``.  ``both`` runs the explicit search and
+    the BMC and raises if they disagree (a bug).
     """
     if method == "explicit":
         return find_lasso(f, variables, max_states=EXPLICIT_LIMIT, timeout=timeout)
     if method == "bmc":
         return find_lasso_bmc(f, variables, timeout=timeout, max_bound=max_bound)
     if method == "auto":
-        # short lassos are found fastest by SAT; proofs need the explicit
-        # search unless the completeness bound is small
-        quick = find_lasso_bmc(f, variables, timeout=timeout, max_bound=min(16, max_bound))
-        if quick.status != "unknown":
-            return quick
         _, atoms = normalize(f)
         n = 1
         for v in cone_variables(atoms, variables):
             n *= v.domain.size
         if n <= EXPLICIT_LIMIT:
+            # short lassos are found fastest by SAT; the explicit search is complete
+            quick = find_lasso_bmc(f, variables, timeout=timeout, max_bound=min(16, max_bound))
+            if quick.status != "unknown":
+                return quick
             return find_lasso(f, variables, max_states=EXPLICIT_LIMIT, timeout=timeout)
-        return find_lasso_bmc(f, variables, timeout=timeout, max_bound=max_bound)
+        # too many states to enumerate: a proof from the skeleton and local
+        # lemmas, else a counterexample by BMC, else unknown
+        proof = refute(f, variables, timeout=timeout)
+        if proof.status == "unsat":
+            return proof
+        found = find_lasso_bmc(f, variables, timeout=timeout, max_bound=min(8, max_bound))
+        if found.status == "sat":
+            return found
+        return SearchResult("unknown", reason=f"{n:.3g} states: no proof by local lemmas and "
+                            f"no lasso of at most {min(8, max_bound)} states",
+                            stats={"states": n})
     if method == "both":
         ex = find_lasso(f, variables, max_states=EXPLICIT_LIMIT, timeout=timeout)
         sat = find_lasso_bmc(f, variables, timeout=timeout, max_bound=max_bound)

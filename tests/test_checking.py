@@ -24,8 +24,8 @@ def op(o: str, *a: Formula) -> Op:
     return Op(o, tuple(a))
 
 
-cur_atoms = [Name("p"), Name("q"), op("=", Name("n"), Const(1)), op("<", Name("n"), Const(2))]
-next_atoms = cur_atoms + [Name("p", True), Name("q", True),
+cur_atoms: list[Formula] = [Name("p"), Name("q"), op("=", Name("n"), Const(1)), op("<", Name("n"), Const(2))]
+next_atoms: list[Formula] = cur_atoms + [Name("p", True), Name("q", True),
                           op("=", Name("n", True), op("+", Name("n"), Const(1)))]
 
 
@@ -99,3 +99,13 @@ def test_explicit_reports_unknown_beyond_its_limit() -> None:
                       op("=", op("+", Name("v1"), Name("v2")), Name("v3"))))
     assert find_lasso(f, big).status == "unknown"
     assert find_lasso_bmc(f, big).status == "sat"
+
+
+@settings(max_examples=200, deadline=None)
+@given(ltl)
+def test_lemma_refutation_is_sound(f0: Formula) -> None:
+    from mcsynth.checking.lemmas import refute
+    for f in (f0, op("!", f0)):
+        r = refute(f, VARS)
+        if r.status == "unsat":
+            assert find_lasso(f, VARS).status == "unsat", f

@@ -101,7 +101,9 @@ def test_explicit_and_bmc_agree_on_golden_systems(path: Path) -> None:
         assert b.verdict in (a.verdict, "UNKNOWN"), (oid, a.verdict, b.verdict)
         if a.verdict == "FAILS":
             assert b.verdict == "FAILS", oid
-            assert (b.contract, b.clause) == (a.contract, a.clause) or b.failing == a.failing
+            # the lassos may differ, and with them the clauses they violate,
+            # but not the sub-contract the failing clause belongs to
+            assert b.contract == a.contract, oid
             if b.trace:
                 replays(b)
 

@@ -39,7 +39,7 @@ from mcsynth.logic.ast import Const, Formula, Name, Op, names, neg
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 
-__all__ = ["find_lasso_bmc", "is_valid_bmc", "completeness_bound"]
+__all__ = ["find_lasso_bmc", "is_valid_bmc", "completeness_bound", "Encoder"]
 
 _TABLE_LIMIT = 1 << 20
 
@@ -54,7 +54,9 @@ def completeness_bound(atoms: Sequence[Atom], cvars: Sequence[Variable]) -> int:
 
 
 class _Enc:
-    def __init__(self, cvars: Sequence[Variable], k: int) -> None:
+    """CNF of a k-state lasso (or, with ``lasso=False``, of k + 1 unconstrained states)."""
+
+    def __init__(self, cvars: Sequence[Variable], k: int, lasso: bool = True) -> None:
         self.k = k
         self.vars = list(cvars)
         self.vmap = {v.name: v for v in cvars}
@@ -71,15 +73,16 @@ class _Enc:
             self.val[v.name] = rows
         self.true = self.fresh()
         self.clauses.append([self.true])
-        self.loop = [self.fresh() for _ in range(k)]
-        self.exactly_one(self.loop)
-        for j in range(k):
+        self.loop = [self.fresh() for _ in range(k)] if lasso else []
+        if lasso:
+            self.exactly_one(self.loop)
+        for j in range(len(self.loop)):
             for v in self.vars:
                 for a, b in zip(self.val[v.name][j], self.val[v.name][k]):
                     self.clauses.append([-self.loop[j], -a, b])
         self.in_loop: list[int] = []
         prev = None
-        for j in range(k):
+        for j in range(len(self.loop)):
             cur = self.loop[j] if prev is None else self.or_([prev, self.loop[j]])
             self.in_loop.append(cur)
             prev = cur
@@ -242,6 +245,9 @@ class _Enc:
             states.append(s)
         loop = [j for j, lit in enumerate(self.loop) if lit in pos][0]
         return states, loop
+
+
+Encoder = _Enc
 
 
 def _schedule(bound: int) -> list[int]:

@@ -96,39 +96,74 @@ def persist(f: Formula) -> Formula:
     return Op("F", (Op("G", (f,)),))
 
 
-@functools.lru_cache(maxsize=65536)
-def _has_prime(f: Formula) -> bool:
+def _has_prime(f: Formula, memo: dict[int, bool] | None = None) -> bool:
     if isinstance(f, Name):
         return f.primed
-    if isinstance(f, Op):
+    if not isinstance(f, Op):
+        return False
+    if memo is None:
         return any(_has_prime(a) for a in f.args)
-    return False
+    k = id(f)
+    v = memo.get(k)
+    if v is None:
+        v = any(_has_prime(a, memo) for a in f.args)
+        memo[k] = v
+    return v
 
 
-@functools.lru_cache(maxsize=65536)
-def has_temporal(f: Formula) -> bool:
-    """Memoized: normalization asks it of every subformula."""
-    if isinstance(f, Op):
+def has_temporal(f: Formula, memo: dict[int, bool] | None = None) -> bool:
+    """Is there a temporal operator in ``f``?  ``memo`` (by node id) keeps it linear."""
+    if not isinstance(f, Op):
+        return False
+    if memo is None:
         return f.op in TEMPORAL_OPS or any(has_temporal(a) for a in f.args)
-    return False
+    k = id(f)
+    v = memo.get(k)
+    if v is None:
+        v = f.op in TEMPORAL_OPS or any(has_temporal(a, memo) for a in f.args)
+        memo[k] = v
+    return v
 
 
-def _push_x(f: Formula) -> Formula:
+def _push_x(f: Formula, memo: dict[int, bool]) -> Formula:
     """``X`` applied to temporal-free subformulas becomes primes."""
     if isinstance(f, (Const, Name)):
+        return f
+    if not _has_x(f, memo):
         return f
     if f.op == "X" and not has_temporal(f.args[0]):
         try:
             return prime(f.args[0])
         except ValueError as e:
             raise SpecError(f"outside the checkable fragment: {e}", f.loc) from None
-    return Op(f.op, tuple(_push_x(a) for a in f.args), f.loc)
+    return Op(f.op, tuple(_push_x(a, memo) for a in f.args), f.loc)
+
+
+def _has_x(f: Formula, memo: dict[int, bool]) -> bool:
+    if not isinstance(f, Op):
+        return False
+    k = id(f)
+    v = memo.get(k)
+    if v is None:
+        v = f.op == "X" or any(_has_x(a, memo) for a in f.args)
+        memo[k] = v
+    return v
 
 
 class _Normalizer:
     def __init__(self) -> None:
         self.atoms: list[Atom] = []
         self.index: dict[Atom, int] = {}
+        self.tmemo: dict[int, bool] = {}
+        self.pmemo: dict[int, bool] = {}
+        # formulas are shared between the parts of an obligation: one result per node
+        self.done: dict[int, tuple[Formula, BExpr]] = {}
+
+    def temporal(self, f: Formula) -> bool:
+        return has_temporal(f, self.tmemo)
+
+    def primed(self, f: Formula) -> bool:
+        return _has_prime(f, self.pmemo)
 
     def atom(self, kind: AtomKind, body: Formula) -> BExpr:
         if body == TRUE:
@@ -144,12 +179,20 @@ class _Normalizer:
         return BAtom(self.index[a])
 
     def run(self, f: Formula) -> BExpr:
+        hit = self.done.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        out = self._run(f)
+        self.done[id(f)] = (f, out)
+        return out
+
+    def _run(self, f: Formula) -> BExpr:
         if isinstance(f, Const):
             if isinstance(f.value, bool):
                 return BConst(f.value)
             raise SpecError("expected a Boolean formula", f.loc)
-        if not has_temporal(f):
-            if _has_prime(f):
+        if not self.temporal(f):
+            if self.primed(f):
                 raise SpecError("outside the checkable fragment: a next value outside []",
                                 f.loc)
             return self.atom("init", f)
@@ -176,15 +219,15 @@ class _Normalizer:
             f.loc)
 
     def run_g(self, body: Formula, whole: Formula) -> BExpr:
-        if not has_temporal(body):
+        if not self.temporal(body):
             return self.atom("always", body)
         if isinstance(body, Op):
             if body.op == "&":
                 return BAnd(tuple(self.run_g(a, whole) for a in body.args))
             if body.op == "G":
                 return self.run_g(body.args[0], whole)
-            if body.op == "F" and not has_temporal(body.args[0]):
-                if _has_prime(body.args[0]):
+            if body.op == "F" and not self.temporal(body.args[0]):
+                if self.primed(body.args[0]):
                     raise SpecError("outside the checkable fragment: next inside []<>", whole.loc)
                 return self.atom("recur", body.args[0])
             if body.op == "F" and isinstance(body.args[0], Op) and body.args[0].op == "G":
@@ -194,15 +237,15 @@ class _Normalizer:
 
     def run_f(self, body: Formula, whole: Formula) -> BExpr:
         # F s == !G !s ; F G p == !GF !p ; F(a | b) == F a | F b
-        if not has_temporal(body):
+        if not self.temporal(body):
             return BNot(self.atom("always", neg(body)))
         if isinstance(body, Op):
             if body.op == "|":
                 return BOr(tuple(self.run_f(a, whole) for a in body.args))
             if body.op == "F":
                 return self.run_f(body.args[0], whole)
-            if body.op == "G" and not has_temporal(body.args[0]):
-                if _has_prime(body.args[0]):
+            if body.op == "G" and not self.temporal(body.args[0]):
+                if self.primed(body.args[0]):
                     raise SpecError("outside the checkable fragment: next inside <>[]", whole.loc)
                 return BNot(self.atom("recur", neg(body.args[0])))
             if body.op == "G" and isinstance(body.args[0], Op) and body.args[0].op == "F":
@@ -213,9 +256,21 @@ class _Normalizer:
 
 def normalize(f: Formula) -> tuple[BExpr, tuple[Atom, ...]]:
     """The Boolean structure of ``f`` over its temporal atoms."""
+    hit = _CACHE.get(id(f))
+    if hit is not None and hit[0] is f:
+        return hit[1], hit[2]
     n = _Normalizer()
-    e = n.run(_push_x(f))
-    return e, tuple(n.atoms)
+    e = n.run(_push_x(f, {}))
+    out = (e, tuple(n.atoms))
+    if len(_CACHE) > 256:
+        _CACHE.clear()
+    _CACHE[id(f)] = (f, out[0], out[1])
+    return out
+
+
+# normalize(f) by object identity: one obligation asks it of the same
+# formula from several checkers (the entry keeps ``f`` alive, so ids are not reused)
+_CACHE: dict[int, tuple[Formula, BExpr, tuple[Atom, ...]]] = {}
 
 
 def beval(e: BExpr, truth: Sequence[bool]) -> bool:

@@ -114,6 +114,53 @@ def _tseitin(e: BExpr, n_atoms: int) -> tuple[list[list[int]], int]:
     return clauses, top[0]
 
 
+def _justify(e: BExpr, truth: list[bool]) -> dict[int, bool]:
+    """An implicant of ``e`` inside the model ``truth``: the atoms that make ``e`` true.
+
+    One pass (a justification, as in ATPG and circuit SAT): a true AND needs
+    all its children, a true OR one true child (the first), dually for false.
+    """
+    memo: dict[int, bool] = {}
+
+    def value(x: BExpr) -> bool:
+        k = id(x)
+        v = memo.get(k)
+        if v is None:
+            if isinstance(x, BConst):
+                v = x.value
+            elif isinstance(x, BAtom):
+                v = truth[x.index]
+            elif isinstance(x, BNot):
+                v = not value(x.arg)
+            elif isinstance(x, BAnd):
+                v = all([value(a) for a in x.args])
+            else:
+                v = any([value(a) for a in x.args])
+            memo[k] = v
+        return v
+
+    out: dict[int, bool] = {}
+    seen: set[tuple[int, bool]] = set()
+    stack: list[tuple[BExpr, bool]] = [(e, True)]
+    while stack:
+        x, want = stack.pop()
+        if (id(x), want) in seen:
+            continue
+        seen.add((id(x), want))
+        if isinstance(x, BConst):
+            continue
+        if isinstance(x, BAtom):
+            out[x.index] = want
+        elif isinstance(x, BNot):
+            stack.append((x.arg, not want))
+        elif isinstance(x, BAnd) == want:
+            # AND wanted true / OR wanted false: every child must agree
+            stack.extend((a, want) for a in x.args)
+        else:
+            stack.append((next(a for a in x.args if value(a) == want), want))
+    return out
+
+
 class atom_cases:
     """Implicants (dict atom -> value) of ``e`` drawn from a SAT solver, one at a time.
 
@@ -135,15 +182,8 @@ class atom_cases:
             self.close()
             return None
         model = self.solver.get_model() or []
-        truth = {i: (model[i] > 0) for i in range(min(self.n, len(model)))}
-        for i in range(self.n):
-            truth.setdefault(i, False)
-        # drop literals whose value does not matter (greedy implicant)
-        for i in sorted(truth):
-            val = truth.pop(i)
-            if beval3(self.e, truth) is not True:
-                truth[i] = val
-        return truth
+        full = [i < len(model) and model[i] > 0 for i in range(self.n)]
+        return _justify(self.e, full)
 
     def block(self, partial: dict[int, bool]) -> None:
         if not partial:

@@ -201,6 +201,15 @@ class _Prover:
         if whole.status == "unsat":
             return "OK", [], ""
         failing: list[tuple[_Item, Lasso]] = []
+        if whole.status == "sat" and whole.lasso is not None:
+            # the counterexample of the conjunction names the items it violates
+            lasso = whole.lasso
+            for it in items:
+                if not holds_on_lasso(it.formula, variables, lasso.trace, lasso.loop):
+                    failing.append((it, lasso))
+            if failing:
+                self.claims[id(lasso)] = conj([hyp, neg(failing[0][0].formula)])
+                return "FAILS", failing, ""
         unknown = whole.reason if whole.status == "unknown" else ""
         for it in items:
             claim = conj([hyp, neg(it.formula)])
@@ -208,6 +217,7 @@ class _Prover:
             if r.status == "sat" and r.lasso is not None:
                 self.claims[id(r.lasso)] = claim
                 failing.append((it, r.lasso))
+                break  # one counterexample explains the obligation
             elif r.status == "unknown":
                 unknown = unknown or r.reason
         if failing:
