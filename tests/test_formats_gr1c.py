@@ -230,3 +230,15 @@ def test_mutated_text_gives_a_spec_or_a_located_error(edits: list[tuple[int, str
         parse_gr1c(text, "fuzz.spc")
     except SpecError as e:
         assert e.loc is not None and e.loc.file == "fuzz.spc"
+
+
+@needs_corpus
+@pytest.mark.parametrize("name", ["examples_jit_1troll.spc", "examples_counter.spc",
+                                  "gen_lift5_unreal.spc", "tests_specs_trivial_un.spc",
+                                  "examples_PitPnuSaa2006_liftcon3.spc"])
+def test_read_specs_get_the_gr1c_verdict(name: str) -> None:
+    from mcsynth.engines.explicit import synthesize
+    expected = dict(ROWS)[name]
+    spec = read_gr1c(GR1C / name).contracts[0].to_spec()
+    res = synthesize(spec, strategy=False, counterstrategy=False, timeout=60)
+    assert res.status.value == expected

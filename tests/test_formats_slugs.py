@@ -189,3 +189,25 @@ def test_mutated_text_gives_a_spec_or_a_clean_error(edits: list[tuple[int, str, 
         (parse_slugsin if slugsin else parse_structuredslugs)(text, "fuzz")
     except SpecError as e:
         assert e.loc is None or e.loc.file == "fuzz"
+
+
+# small files whose reading involves the primed-liveness encoding, arithmetic or
+# bit-level names: the explicit engine must give the verdict slugs gives
+_VERDICT_FILES = [
+    ("slugs", "maximallyPermissiveTest.structuredslugs"),
+    ("slugs", "firefighting.slugsin"),
+    ("slugs", "water_reservoir.structuredslugs"),
+    ("slugs", "unrealizable_waiter.txt"),
+    ("slugs", "specification_debugging_examples_abstract_counterstrategy_example.structureslugs"),
+    ("slugs", "specification_debugging_examples_multi_robot_scenario.structuredslugs"),
+]
+
+
+@pytest.mark.skipif(not ROWS, reason="peer corpus not present")
+@pytest.mark.parametrize("folder,name", _VERDICT_FILES)
+def test_read_specs_get_the_peer_verdict(folder: str, name: str) -> None:
+    from mcsynth.engines.explicit import synthesize
+    expected = {f: e for d, f, e in ROWS if d == folder}[name]
+    spec = _read(CORPUS / folder / name).contracts[0].to_spec()
+    res = synthesize(spec, strategy=False, counterstrategy=False, timeout=60)
+    assert res.status.value == expected
