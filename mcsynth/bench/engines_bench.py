@@ -65,8 +65,18 @@ def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) ->
 
 def measure(loader: str, engine: str, timeout: float) -> dict[str, Any]:
     """Synthesize (with a verified strategy) and measure; runs in the child process."""
+    import importlib
+
     from mcsynth.bench.peers_bench import load_bench_spec
     from mcsynth.engines import get_engine
+    # lazy imports (scipy via minimize, the solvers) are not part of the engine's time
+    for mod in ("mcsynth.engines.explicit", "mcsynth.engines.sat", "mcsynth.engines.smt",
+                "mcsynth.engines.bdd", "mcsynth.engines.satsucc", "mcsynth.strategy.minimize",
+                "mcsynth.strategy.verify", "mcsynth.strategy.counter", "z3", "pysat.solvers"):
+        try:
+            importlib.import_module(mod)
+        except ImportError:
+            pass
     spec = load_bench_spec(loader)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()

@@ -147,6 +147,22 @@ class SymbolicGame:
         self.to_next = {n: n + "'" for n in self.x + self.y}
         self.to_cur = {n + "'": n for n in self.x + self.y}
 
+    def reachable(self, start: Any, deadline: Deadline) -> Any:
+        """States reachable from ``start`` by env-move-then-sys-answer steps (forward image)."""
+        qvars = self.x + self.y
+        reach = frontier = start
+        while frontier != self.bdd.false:
+            deadline.check()
+            step = self.rho_e & self.rho_s & frontier
+            post = self.unprime(self.bdd.exist(qvars, step) if qvars else step)
+            frontier = post & ~reach
+            reach = reach | frontier
+        return reach
+
+    def count(self, u: Any) -> int:
+        n = len(self.x) + len(self.y)
+        return int(self.bdd.count(u, nvars=n)) if n else int(u == self.bdd.true)
+
     def prime(self, u: Any) -> Any:
         return self.bdd.let(self.to_next, u) if self.to_next else u
 
@@ -278,6 +294,13 @@ def extract(g: SymbolicGame, z: Any, ys: list[list[Any]], xs: list[list[list[Any
     ranks: list[int] = []
 
     def node(s: tuple[int, ...], j: int) -> int:
+        # goals met on arrival advance the mode at once (at most one round of goals), so
+        # (s, j) and (s, j + 1) are not both created for a state that meets goal j
+        cube = g.cube(ins, s[:k], False) | g.cube(outs, s[k:], False)
+        for _ in range(n_goals - 1):
+            if g.restrict(g.js[j], cube) != bdd.true:
+                break
+            j = (j + 1) % n_goals
         key = (s, j)
         i = ids.get(key)
         if i is None:
@@ -315,13 +338,22 @@ def extract(g: SymbolicGame, z: Any, ys: list[list[Any]], xs: list[list[list[Any
             for t in targets:
                 choice = answers & g.restrict(t, mx)
                 if choice != bdd.false:
-                    pick = bdd.pick(choice, care_vars=g.yp) if g.yp else {}
-                    succ[i].append(node(xnext + g.decode(outs, pick, True), nxt))
+                    succ[i].append(node(xnext + _least_answer(g, choice), nxt))
                     break
             else:
                 raise McsynthError("internal error: bdd strategy has no move from a winning state")
     return Mealy.from_lists(ins, outs, [list(s) for s in states], modes, initial, succ, ranks,
                             meta={"engine": "bdd"})
+
+
+def _least_answer(g: SymbolicGame, choice: Any, limit: int = 256) -> tuple[int, ...]:
+    """The smallest output codes among the allowed answers: reusing the same answers keeps
+    the machine small for minimization (as the explicit engine's tie-break does)."""
+    if not g.yp:
+        return ()
+    if g.bdd.count(choice, nvars=len(g.yp)) > limit:
+        return g.decode(g.outputs, g.bdd.pick(choice, care_vars=g.yp), True)
+    return min(g.decode(g.outputs, m, True) for m in g.bdd.pick_iter(choice, care_vars=g.yp))
 
 
 class BddEngine:
@@ -354,9 +386,13 @@ class BddEngine:
         stats: dict[str, Any] = {
             "backend": type(g.bdd).__module__,
             "bdd_nodes": len(g.bdd),
-            "winning_states": int(g.bdd.count(z, nvars=len(g.x) + len(g.y))) if g.x or g.y else
-            int(z == g.bdd.true),
+            "winning_states": g.count(z),
         }
+        roots = g.env_init & g.sys_init
+        if init is InitSemantics.ONE_SIDE_INIT:
+            roots = g.sys_init if spec.sys_init else g.env_init & g.dom
+        # the states explicit enumeration would visit, for comparison of sizes
+        stats["states"] = g.count(g.reachable(roots, deadline))
         if not ok:
             stats["seconds"] = time.perf_counter() - t0
             return Result(Status.UNREALIZABLE, self.name, stats=stats, reason=why)
