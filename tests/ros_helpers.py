@@ -6,34 +6,25 @@
   sensed free and stays otherwise -- a stand-in strategy for small designs.
 * :func:`flow_design` / :func:`flow_trace`: a scenario through the flow
   (steps 1-7) and the flow's system-level simulation of the same run.
-* ROS process handling: :class:`RosMaster` (``roscore -p PORT`` in its own
-  session, stopped by process group), :func:`build_workspace`,
-  :func:`run_launch` (records a rosbag while a launch file runs) and
-  :func:`read_bag` (read with Debian's ``/usr/bin/python3`` and ``rosbag`` in
-  a subprocess, since the test interpreter may not have rospy).
+* the ROS process handling of :mod:`mcsynth.codegen.rosrun`, re-exported.
 """
 
 from __future__ import annotations
 
 import functools
 import json
-import os
-import shutil
-import signal
-import socket
-import subprocess
-import tempfile
-import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from mcsynth.codegen.design import COMMANDS, DELTAS, RobotDesign, RosDesign, Task, step_cell
+from mcsynth.codegen.rosrun import (  # noqa: F401  (re-exported for the tests)
+    DEBIAN_PY, BagRun, LaunchResult, RosMaster, analyse_bag, build_workspace, free_port,
+    read_bag, ros_available, ros_env, run_launch, tmp_home)
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.strategy.mealy import Mealy
 
-DEBIAN_PY = "/usr/bin/python3"
 
 
 # --------------------------------------------------------------------- strategies
@@ -233,259 +224,6 @@ def greedy_trace(design: RosDesign) -> Any:
     return tr
 
 
-# ------------------------------------------------------------------ ROS processes
-
-def ros_available() -> bool:
-    return bool(shutil.which("catkin_make") and shutil.which("roscore")
-                and os.path.exists(DEBIAN_PY))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def ros_env(port: int, ros_home: Path) -> dict[str, str]:
-    """An environment for ROS commands: Debian's python first, no pyenv python path."""
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("PYTHON", "ROS_", "PYENV", "VIRTUAL_ENV", "CMAKE_PREFIX"))}
-    env["PATH"] = "/usr/bin:/bin:" + env.get("PATH", "")
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
-    env["ROS_IP"] = "127.0.0.1"
-    env["ROS_HOME"] = str(ros_home)
-    env["ROS_LOG_DIR"] = str(ros_home / "log")
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
-    return env
-
-
-def _stop(proc: subprocess.Popen[Any], sig: int = signal.SIGINT, grace: float = 10.0) -> None:
-    """Stop a process started with start_new_session=True, and its whole group."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            pass
-        try:
-            proc.wait(grace)
-        except subprocess.TimeoutExpired:
-            pass
-    try:  # whatever is left of the group (children that outlived their parent)
-        os.killpg(proc.pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
-    if proc.poll() is None:
-        proc.wait(5)
-
-
-def build_workspace(ws: Path, log: Path, timeout: float = 300.0,
-                    werror: bool = True) -> float:
-    """``catkin_make`` in ``ws`` (warnings as errors); returns wall seconds."""
-    flags = "-Wall -Wextra -Werror" if werror else "-Wall -Wextra"
-    cmd = ["catkin_make", "-C", str(ws), "-DPYTHON_EXECUTABLE=/usr/bin/python3", f"-DCMAKE_CXX_FLAGS={flags}",
-           "-DCATKIN_ENABLE_TESTING=OFF", "-j2"]
-    env = ros_env(11311, ws / ".ros_home")
-    env["PWD"] = str(ws)
-    t0 = time.perf_counter()
-    with open(log, "w") as out:
-        proc = subprocess.Popen(cmd, cwd=ws, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-        try:
-            rc = proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            _stop(proc, signal.SIGTERM)
-            raise AssertionError(f"catkin_make timed out after {timeout} s; see {log}")
-        finally:
-            _stop(proc, signal.SIGTERM, 1.0)
-    if rc != 0:
-        raise AssertionError(f"catkin_make failed ({rc}):\n{log.read_text()[-6000:]}")
-    return time.perf_counter() - t0
-
-
-class RosMaster:
-    """``roscore -p PORT`` in its own session; stopped (by process group) on exit."""
-
-    def __init__(self, home: Path) -> None:
-        self.port = free_port()
-        self.home = home
-        self.home.mkdir(parents=True, exist_ok=True)
-        self.env = ros_env(self.port, home)
-        self.proc: subprocess.Popen[Any] | None = None
-
-    def __enter__(self) -> "RosMaster":
-        self.log = open(self.home / "roscore.log", "w")
-        self.proc = subprocess.Popen(["roscore", "-p", str(self.port)], env=self.env,
-                                     stdout=self.log, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise AssertionError(f"roscore exited: {(self.home / 'roscore.log').read_text()}")
-            try:
-                with socket.create_connection(("127.0.0.1", self.port), timeout=0.5):
-                    break
-            except OSError:
-                time.sleep(0.1)
-        else:
-            self.__exit__()
-            raise AssertionError("roscore did not come up")
-        # the master answers before the parameter server is set up: wait for /run_id
-        out = ""
-        while time.monotonic() < deadline:
-            r = subprocess.run([DEBIAN_PY, "-c", "import rosgraph;print(rosgraph.Master('/t')"
-                                ".getParam('/run_id'))"],
-                               env=self.env, capture_output=True, text=True, timeout=20)
-            out = r.stdout
-            if r.returncode == 0:
-                break
-            time.sleep(0.2)
-        else:
-            self.__exit__()
-            raise AssertionError(f"roscore parameter server not ready: {out}")
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.proc is not None:
-            _stop(self.proc)
-            self.proc = None
-        self.log.close()
-
-
-@dataclass
-class LaunchResult:
-    wall_s: float
-    returncode: int
-    log: str
-    bag: Path
-
-
-def run_launch(master: RosMaster, ws: Path, launch: str, bag: Path, topics: list[str],
-               timeout: float = 60.0, package: str = "mcsynth_control") -> LaunchResult:
-    """Record ``topics`` into ``bag`` while ``roslaunch package launch`` runs (with a timeout)."""
-    setup = ws / "devel" / "setup.bash"
-    env = dict(master.env)
-    prefix = f"set +u; source {setup}; export ROS_MASTER_URI={env['ROS_MASTER_URI']}; "
-    rec = subprocess.Popen(
-        ["bash", "-c", prefix + "exec rosbag record -O " + str(bag) + " " + " ".join(topics)],
-        env=env, stdout=open(master.home / "rosbag.log", "w"), stderr=subprocess.STDOUT,
-        start_new_session=True)
-    launch_log = master.home / f"{launch}.log"
-    lp: subprocess.Popen[Any] | None = None
-    try:
-        t0 = time.perf_counter()
-        with open(launch_log, "w") as out:
-            lp = subprocess.Popen(
-                ["bash", "-c", prefix + f"exec roslaunch --wait {package} {launch} "
-                 "extra_subscribers:=1"],
-                env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
-            try:
-                rc = lp.wait(timeout)
-            except subprocess.TimeoutExpired:
-                rc = -999
-        wall = time.perf_counter() - t0
-    finally:
-        if lp is not None:
-            _stop(lp)
-        time.sleep(0.5)     # let the recorder write what is in flight
-        _stop(rec)
-    text = launch_log.read_text(errors="replace")
-    if rc == -999:
-        raise AssertionError(f"{launch} did not finish within {timeout} s:\n{text[-5000:]}")
-    return LaunchResult(wall, rc, text, bag)
-
-
-_READ_BAG = r"""
-import json, sys, rosbag
-out = {}
-with rosbag.Bag(sys.argv[1]) as bag:
-    for topic, msg, t in bag.read_messages():
-        rec = {"t": t.to_sec()}
-        if topic.endswith("/odom"):
-            p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-            rec.update(x=p.x, y=p.y, qz=q.z, qw=q.w, qx=q.x, qy=q.y, v=tw.linear.x, w=tw.angular.z)
-        elif topic.endswith("/cmd_vel"):
-            rec.update(v=msg.linear.x, vy=msg.linear.y, w=msg.angular.z)
-        elif hasattr(msg, "__slots__"):
-            for s in msg.__slots__:
-                v = getattr(msg, s)
-                if isinstance(v, (bool, int, float, str)):
-                    rec[s] = v
-                elif isinstance(v, (list, tuple)):
-                    rec[s] = list(v)
-        out.setdefault(topic, []).append(rec)
-json.dump(out, sys.stdout)
-"""
-
-
-def read_bag(bag: Path, env: dict[str, str]) -> dict[str, list[dict[str, Any]]]:
-    """Messages of a bag by topic, in recording order, as plain dicts."""
-    r = subprocess.run([DEBIAN_PY, "-c", _READ_BAG, str(bag)], env=env, capture_output=True,
-                       text=True, timeout=120)
-    if r.returncode != 0:
-        raise AssertionError(f"reading {bag} failed: {r.stderr[-3000:]}")
-    data: dict[str, list[dict[str, Any]]] = json.loads(r.stdout)
-    return data
-
-
-def by_round(msgs: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
-    out: dict[int, dict[str, Any]] = {}
-    for m in msgs:
-        assert m["round"] not in out, f"round {m['round']} published twice"
-        out[m["round"]] = m
-    return out
-
-
-@dataclass
-class BagRun:
-    final_round: int                  # the round in which the mission was complete
-    positions: list[list[int]]        # per round, per robot
-    targets: list[list[int]]          # per round, per robot (the MissionState answers)
-    steps: list[int]                  # moves per robot
-    reached: list[int]                # tasks reached per robot at the end
-    reached_per_round: list[list[int]]  # tasks reached per robot, per round
-    messages: dict[str, int]
-    deviations: int
-    done: bool
-
-
-def analyse_bag(design: RosDesign, data: dict[str, list[dict[str, Any]]]) -> BagRun:
-    """The run as recorded: positions and targets per round, steps, counts."""
-    n = len(design.robots)
-    world = by_round(data.get("/environment/state", []))
-    mission = by_round(data.get("/mission/state", []))
-    k_last = max(world) if world else -1
-    assert sorted(world) == list(range(k_last + 1)), "world states missing in the bag"
-    assert sorted(mission) == sorted(world), "mission answers missing in the bag"
-    positions = [list(world[k]["position"]) for k in range(k_last + 1)]
-    targets = [list(mission[k]["target"]) for k in range(k_last + 1)]
-    steps = [sum(positions[k][i] != positions[k + 1][i] for k in range(k_last))
-             for i in range(n)]
-    done = bool(mission[k_last]["done"]) if mission else False
-    for i in range(n):
-        env = by_round(data.get(f"/r{i + 1:02d}/environment/output", []))
-        assert sorted(env) == list(range(k_last)), f"robot {i}: environment outputs missing"
-        for k, e in env.items():
-            assert e["position"] == positions[k][i] and e["target"] == targets[k][i]
-    deviations = sum(bool(m.get("deviated")) for i in range(n)
-                     for m in data.get(f"/r{i + 1:02d}/robot/output", []))
-    per_round = [list(mission[k]["reached"]) for k in range(k_last + 1)]
-    reached = per_round[-1] if per_round else [0] * n
-    counts = {t: len(v) for t, v in data.items()}
-    return BagRun(k_last, positions, targets, steps, reached, per_round, counts, deviations, done)
-
-
-@dataclass
-class Workspace:
-    root: Path
-    build_s: float
-
-
-def iter_pairs(xs: list[Any]) -> Iterator[tuple[Any, Any]]:
-    return zip(xs, xs[1:])
-
-
-def tmp_home() -> Path:
-    return Path(tempfile.mkdtemp(prefix="mcsynth-ros-"))
 
 
 def design_dir_trace(design_dir: Path, initial: list[int]) -> Any:

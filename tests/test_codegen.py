@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
+import subprocess
 import types
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -22,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mcsynth.cli.main import cli
-from mcsynth.codegen.design import RobotDesign, RosDesign, load_design
+from mcsynth.codegen.design import RobotDesign, RosDesign, input_fields, load_design
 from mcsynth.codegen.mealy_py import emit_strategy_py
 from mcsynth.codegen.names import CPP_KEYWORDS, c_identifier, c_string, comment_text, unique_identifiers
 from mcsynth.codegen.ros import generate_files, topics, write_tree
@@ -142,10 +144,75 @@ def test_table_steps_like_the_mealy_machine() -> None:
             node = want
 
 
+_DRIVER = r"""
+#include <cstdint>
+#include <cstdio>
+#include "mcsynth_control/strategies.h"
+int main() {
+  const mcsynth_control::Strategy& s = mcsynth_control::strategy_s0();
+  long long f[6];
+  std::int64_t node = -1;
+  while (std::scanf("%lld %lld %lld %lld %lld %lld", &f[0], &f[1], &f[2], &f[3], &f[4], &f[5]) == 6) {
+    std::int64_t in[6];
+    for (int i = 0; i < 6; ++i) in[i] = f[i];
+    const std::int64_t key = s.input_key(in);
+    const std::int64_t nxt = key < 0 ? -1 : s.next(node, static_cast<std::uint64_t>(key));
+    if (nxt >= 0) node = nxt;
+    std::printf("%lld %d %d\n", static_cast<long long>(nxt), s.command(node), s.steps(node));
+  }
+  return 0;
+}
+"""
+
+
+@pytest.mark.skipif(shutil.which("g++") is None, reason="no C++ compiler")
+def test_cpp_table_steps_like_the_mealy_machine(tmp_path: Path) -> None:
+    """The generated C++ table (plain C++, no ROS) compiled -Werror, replayed against Mealy.step."""
+    d = _corridor()
+    m = d.robots[0].strategy
+    files = generate_files(d)
+    for rel in ("include/mcsynth_control/strategy.h", "include/mcsynth_control/strategies.h",
+                "src/strategies/s0.cpp"):
+        p = tmp_path / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(files[f"mcsynth_control/{rel}"])
+    (tmp_path / "driver.cpp").write_text(_DRIVER)
+    exe = tmp_path / "driver"
+    r = subprocess.run(["g++", "-std=c++17", "-O1", "-Wall", "-Wextra", "-Werror", "-I",
+                        str(tmp_path / "include"), str(tmp_path / "src/strategies/s0.cpp"),
+                        str(tmp_path / "driver.cpp"), "-o", str(exe)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    fields = input_fields(m)
+    order = ["sensor_up", "sensor_down", "sensor_left", "sensor_right", "position", "target"]
+    rng = np.random.default_rng(3)
+    lines, want = [], []
+    node = int(rng.choice(m.initial))
+    first = True
+    for _ in range(400):
+        if not first and rng.random() < 0.1:
+            vals = [int(rng.integers(v.domain.lo, v.domain.hi + 1)) for v in m.inputs]
+            nxt = m.step(node, tuple(vals))
+        else:
+            nxt = node if first else int(rng.choice(m.successors(node)))
+            vals = m.state[nxt, :len(m.inputs)].tolist()
+        first = False
+        by_field = {f: v for f, v in zip(fields, vals) if f is not None}
+        lines.append(" ".join(str(by_field.get(f, 0)) for f in order))
+        node = node if nxt is None else nxt
+        out = m.valuation(node)
+        want.append(f"{-1 if nxt is None else nxt} "
+                    f"{('stay', 'up', 'down', 'left', 'right').index(out['command'])} {out['steps']}")
+    r = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True,
+                       text=True, timeout=60)
+    assert r.stdout.split("\n")[:-1] == want
+
+
 def test_table_is_compact_and_sorted() -> None:
     m = _corridor().robots[0].strategy
     t = build_table(m)
-    assert t.succ_key.size == m.n_transitions - t.dropped
+    assert t.succ_node.size == m.n_transitions - t.dropped
+    assert np.array_equal(t.succ_key, t.node_key[t.succ_node])
     for i in range(t.n_nodes):
         seg = t.succ_key[t.ptr[i]:t.ptr[i + 1]]
         assert np.all(np.diff(seg) > 0)

@@ -1,8 +1,9 @@
 """C++ for a Mealy machine: a compact static transition table (see :mod:`.table`).
 
 Replaces the string-compared ``if`` chains of the paper's generator
-(Spellini et al., Sec. 6, Listing 1) by sorted ``const`` arrays of the
-smallest fitting unsigned types and a binary search per step; the file
+(Spellini et al., Sec. 6, Listing 1) by ``const`` arrays of the smallest
+fitting unsigned types -- one input key per node, the successors of each
+node sorted by key -- and a binary search per step; the file
 defines ``mcsynth_control::strategy_<id>()`` returning the
 ``mcsynth_control::Strategy`` of ``strategy.h``.  Only numbers and
 sanitized identifiers reach the output.
@@ -14,16 +15,17 @@ import numpy as np
 
 from mcsynth.codegen.names import c_identifier, comment_text
 from mcsynth.codegen.table import MealyTable, uint_bits
+from mcsynth.codegen.textfmt import hex_initializer
 
 __all__ = ["emit_strategy_cpp", "strategy_function"]
 
-_FIELDS = {  # EnvOutput field -> C++ expression of its code
-    "sensor_up": "in.sensor_up ? 1 : 0",
-    "sensor_down": "in.sensor_down ? 1 : 0",
-    "sensor_left": "in.sensor_left ? 1 : 0",
-    "sensor_right": "in.sensor_right ? 1 : 0",
-    "position": "in.position",
-    "target": "in.target",
+_FIELDS = {  # EnvOutput field -> its index in the Field enum of strategy.h
+    "sensor_up": "kSensorUp",
+    "sensor_down": "kSensorDown",
+    "sensor_left": "kSensorLeft",
+    "sensor_right": "kSensorRight",
+    "position": "kPosition",
+    "target": "kTarget",
 }
 
 
@@ -62,6 +64,12 @@ def _utype(max_value: int) -> str:
     return f"std::uint{uint_bits(max(int(max_value), 0))}_t"
 
 
+def _hex_array(bits: int, name: str, values: np.ndarray) -> str:
+    # the big tables: fixed-width hex literals, formatted by numpy (see textfmt)
+    size = max(int(values.size), 1)
+    return f"const std::uint{bits}_t {name}[{size}] = {{\n{hex_initializer(values, bits)}}};\n"
+
+
 def _stype(lo: int, hi: int) -> str:
     for bits in (8, 16, 32, 64):
         if -(1 << (bits - 1)) <= lo and hi < (1 << (bits - 1)):
@@ -71,11 +79,11 @@ def _stype(lo: int, hi: int) -> str:
 
 def emit_strategy_cpp(table: MealyTable, ident: str, robots: list[str]) -> str:
     """The translation unit of one strategy, shared by the robots named in ``robots``."""
-    n, m = table.n_nodes, int(table.succ_key.size)
+    n, m = table.n_nodes, int(table.succ_node.size)
     max_key = max(table.n_keys - 1, 0)
-    key_t = _utype(max_key)
-    node_t = _utype(max(n - 1, 0))
-    ptr_t = _utype(m)
+    key_b = uint_bits(max_key)
+    node_b = uint_bits(max(n - 1, 0))
+    ptr_b = uint_bits(m)
     steps = table.steps if table.steps is not None else np.zeros(n, dtype=np.int64)
     steps_t = _stype(int(steps.min()) if n else 0, int(steps.max()) if n else 0)
     fn = strategy_function(ident)
@@ -84,7 +92,7 @@ def emit_strategy_cpp(table: MealyTable, ident: str, robots: list[str]) -> str:
     for name, lo, hi, stride in table.inputs:
         expr = _FIELDS[name]
         key_lines.append(
-            f"  {{\n    const std::int64_t v = static_cast<std::int64_t>({expr});\n"
+            f"  {{\n    const std::int64_t v = in[mcsynth_control::{expr}];\n"
             f"    if (v < {lo}LL || v > {hi}LL) return -1;\n"
             f"    key += static_cast<std::uint64_t>(v - ({lo}LL)) * {stride}ULL;\n  }}")
     inputs_doc = ", ".join(f"{name} {lo}..{hi}" for name, lo, hi, _ in table.inputs)
@@ -93,28 +101,28 @@ def emit_strategy_cpp(table: MealyTable, ident: str, robots: list[str]) -> str:
         f"// Mealy machine of robot(s): {who}\n",
         f"// {n} nodes, {m} transitions; inputs packed mixed-radix: {comment_text(inputs_doc, 200)}\n",
         "#include <cstddef>\n#include <cstdint>\n\n",
-        "#include <mcsynth_msgs/EnvOutput.h>\n\n",
         '#include "mcsynth_control/strategy.h"\n\n',
         "namespace {\n\n",
         f"constexpr std::size_t kNodes = {n};\n",
         f"constexpr std::size_t kTransitions = {m};\n",
-        f"constexpr std::size_t kInitial = {int(table.init_key.size)};\n",
-        _array(ptr_t, "kPtr", table.ptr),
-        _array(key_t, "kKey", table.succ_key),
-        _array(node_t, "kNext", table.succ_node),
-        _array(key_t, "kInitKey", table.init_key),
-        _array(node_t, "kInitNode", table.init_node),
+        f"constexpr std::size_t kInitial = {int(table.init_node.size)};\n",
+        "// kNodeKey[i]: the packed input valuation of node i; the successors of node i\n"
+        "// are kNext[kPtr[i]..kPtr[i+1]), sorted by their kNodeKey\n",
+        _hex_array(key_b, "kNodeKey", table.node_key),
+        _hex_array(ptr_b, "kPtr", table.ptr),
+        _hex_array(node_b, "kNext", table.succ_node),
+        _hex_array(node_b, "kInitNode", table.init_node),
         _array("std::uint8_t", "kCommand", table.command),
         _array(steps_t, "kSteps", steps),
-        "\nstd::int64_t input_key(const mcsynth_msgs::EnvOutput& in) {\n",
+        "\nstd::int64_t input_key(const std::int64_t* in) {\n",
         "  std::uint64_t key = 0;\n" if table.inputs else "  (void)in;\n  const std::uint64_t key = 0;\n",
         "\n".join(key_lines) + ("\n" if key_lines else ""),
         "  return static_cast<std::int64_t>(key);\n}\n\n",
         "std::int64_t next(std::int64_t node, std::uint64_t key) {\n",
-        "  if (node < 0) return mcsynth_control::find_successor(kInitKey, kInitNode, 0, kInitial, key);\n",
+        "  if (node < 0) return mcsynth_control::find_successor(kNodeKey, kInitNode, 0, kInitial, key);\n",
         "  if (static_cast<std::size_t>(node) >= kNodes) return -1;\n",
         "  const std::size_t i = static_cast<std::size_t>(node);\n",
-        "  return mcsynth_control::find_successor(kKey, kNext, kPtr[i], kPtr[i + 1], key);\n}\n\n",
+        "  return mcsynth_control::find_successor(kNodeKey, kNext, kPtr[i], kPtr[i + 1], key);\n}\n\n",
         "std::int32_t command(std::int64_t node) {\n",
         "  return node < 0 || static_cast<std::size_t>(node) >= kNodes ? 0 : "
         "static_cast<std::int32_t>(kCommand[node]);\n}\n\n",

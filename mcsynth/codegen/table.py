@@ -6,7 +6,10 @@ valuation of a node is packed into one mixed-radix integer *key*
 (``sum((code_j - lo_j) * stride_j)`` over the strategy's inputs), the
 successors of each node are stored CSR-style sorted by key, and a step is a
 binary search: ``O(log deg)`` per message, a few bytes per transition.
-All of it is computed with numpy so that large strategies stay fast.
+The keys of a node's successors are the successors' own input keys, so
+the generated code stores one key per node and only node ids per
+transition.  All of it is computed with numpy so that large strategies
+stay fast.
 """
 
 from __future__ import annotations
@@ -26,7 +29,9 @@ __all__ = ["MealyTable", "build_table", "uint_bits"]
 class MealyTable:
     """CSR transition table keyed by packed input valuations.
 
-    ``inputs[j] = (EnvOutput field, lo, hi, stride)`` (one-value inputs omitted); ``succ_key[ptr[i]:ptr[i+1]]``
+    ``inputs[j] = (EnvOutput field, lo, hi, stride)`` (one-value inputs omitted);
+    ``node_key[i]`` is node ``i``'s own input key, so ``succ_key`` is
+    ``node_key[succ_node]`` and generated code stores only the latter; ``succ_key[ptr[i]:ptr[i+1]]``
     are sorted, with ``succ_node`` the matching successors; ``init_key`` /
     ``init_node`` the same for the initial nodes.  ``command`` holds the
     canonical command of every node, ``steps`` its ``steps`` output (or None).
@@ -34,6 +39,7 @@ class MealyTable:
 
     inputs: tuple[tuple[str, int, int, int], ...]
     n_nodes: int
+    node_key: np.ndarray      # (n,) packed input valuation of each node
     ptr: np.ndarray
     succ_key: np.ndarray
     succ_node: np.ndarray
@@ -53,7 +59,7 @@ class MealyTable:
     def digest(self) -> bytes:
         """Bytes identifying the table's content (robots with equal strategies share code)."""
         parts = [repr(self.inputs).encode()]
-        for a in (self.ptr, self.succ_key, self.succ_node, self.init_key, self.init_node,
+        for a in (self.node_key, self.ptr, self.succ_key, self.succ_node, self.init_key, self.init_node,
                   self.command, self.steps if self.steps is not None else np.zeros(0)):
             parts.append(np.ascontiguousarray(a, dtype=np.int64).tobytes())
             parts.append(b"|")
@@ -68,10 +74,13 @@ def uint_bits(max_value: int) -> int:
     raise McsynthError(f"table value {max_value} exceeds 64 bits")
 
 
-def _dedupe_sorted(node_of_row: np.ndarray, key: np.ndarray,
-                   target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _dedupe_sorted(node_of_row: np.ndarray, key: np.ndarray, target: np.ndarray,
+                   n_keys: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Sort rows by (node, key); keep the first of equal (node, key) pairs."""
-    order = np.lexsort((key, node_of_row))
+    if n_keys and int(node_of_row.max(initial=0)) < (1 << 62) // max(n_keys, 1):
+        order = np.argsort(node_of_row * n_keys + key, kind="stable")   # one int64 sort
+    else:
+        order = np.lexsort((key, node_of_row))
     node_s, key_s, tgt_s = node_of_row[order], key[order], target[order]
     if node_s.size:
         keep = np.ones(node_s.size, dtype=bool)
@@ -106,13 +115,13 @@ def build_table(m: Mealy, robot: str = "?") -> MealyTable:
     ptr_in = np.asarray(m.trans_ptr, dtype=np.int64)
     to = np.asarray(m.trans_to, dtype=np.int64)
     src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr_in))
-    src_s, key_s, to_s, dropped = _dedupe_sorted(src, node_key[to], to)
+    src_s, key_s, to_s, dropped = _dedupe_sorted(src, node_key[to], to, stride)
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(src_s, minlength=n), out=ptr[1:])
 
     init = np.asarray(m.initial, dtype=np.int64)
     _, ikey, inode, idrop = _dedupe_sorted(np.zeros(init.size, dtype=np.int64),
-                                           node_key[init], init)
+                                           node_key[init], init, stride)
 
     ci = command_index(m, robot)
     cmd_var = m.outputs[ci]
@@ -125,4 +134,5 @@ def build_table(m: Mealy, robot: str = "?") -> MealyTable:
         if sv.domain.is_enum:
             raise McsynthError(f"robot {robot!r}: output {sv.name!r} must be an integer, not {sv.domain}")
         steps = state[:, k + si].copy()
-    return MealyTable(inputs, n, ptr, key_s, to_s, ikey, inode, command, steps, dropped + idrop)
+    return MealyTable(inputs, n, node_key, ptr, key_s, to_s, ikey, inode, command, steps,
+                      dropped + idrop)

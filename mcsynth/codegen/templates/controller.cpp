@@ -26,7 +26,14 @@ class Controller {
     mcsynth_msgs::RobotOutput out;
     out.round = in->round;
     out.target = in->target;
-    const std::int64_t key = strategy_.input_key(*in);
+    std::int64_t fields[kFieldCount];
+    fields[kSensorUp] = in->sensor_up ? 1 : 0;
+    fields[kSensorDown] = in->sensor_down ? 1 : 0;
+    fields[kSensorLeft] = in->sensor_left ? 1 : 0;
+    fields[kSensorRight] = in->sensor_right ? 1 : 0;
+    fields[kPosition] = in->position;
+    fields[kTarget] = in->target;
+    const std::int64_t key = strategy_.input_key(fields);
     const std::int64_t nxt = key < 0 ? -1 : strategy_.next(node_, static_cast<std::uint64_t>(key));
     if (nxt < 0) {
       // The input is outside what the strategy's contract assumes: hold the

@@ -10,19 +10,24 @@
 #include <cstddef>
 #include <cstdint>
 
-#include <mcsynth_msgs/EnvOutput.h>
-
+// Plain C++ (no ROS header): the tables compile fast and can be tested alone.
 namespace mcsynth_control {
 
 // Canonical commands carried by RobotOutput.command.
 enum Command : std::int32_t { kStay = 0, kUp = 1, kDown = 2, kLeft = 3, kRight = 4 };
 
+// The EnvOutput fields a strategy reads, in this order.
+enum Field : int {
+  kSensorUp = 0, kSensorDown = 1, kSensorLeft = 2, kSensorRight = 3, kPosition = 4, kTarget = 5,
+  kFieldCount = 6
+};
+
 struct Strategy {
   std::size_t num_nodes;
   std::size_t num_transitions;
-  // The packed input valuation of a message, -1 if a field lies outside the
-  // strategy's input domains.
-  std::int64_t (*input_key)(const mcsynth_msgs::EnvOutput& in);
+  // The packed input valuation of the fields of a message (indexed by
+  // Field), -1 if a field lies outside the strategy's input domains.
+  std::int64_t (*input_key)(const std::int64_t* in);
   // The node reached from `node` on input `key` (node < 0: choose an initial
   // node), -1 when the strategy has no answer (its assumptions were broken).
   std::int64_t (*next)(std::int64_t node, std::uint64_t key);
@@ -30,16 +35,18 @@ struct Strategy {
   std::int32_t (*steps)(std::int64_t node);
 };
 
-// Binary search of `key` among keys[begin, end), which are sorted.
+// Binary search of `key` among the successors nodes[begin, end), which are
+// sorted by their input keys node_key[...].
 template <typename K, typename N>
-inline std::int64_t find_successor(const K* keys, const N* nodes, std::size_t begin,
+inline std::int64_t find_successor(const K* node_key, const N* nodes, std::size_t begin,
                                    std::size_t end, std::uint64_t key) {
-  const K* first = keys + begin;
-  const K* last = keys + end;
-  const K* it = std::lower_bound(first, last, key,
-                                 [](K a, std::uint64_t k) { return static_cast<std::uint64_t>(a) < k; });
-  if (it == last || static_cast<std::uint64_t>(*it) != key) return -1;
-  return static_cast<std::int64_t>(nodes[begin + static_cast<std::size_t>(it - first)]);
+  const N* first = nodes + begin;
+  const N* last = nodes + end;
+  const N* it = std::lower_bound(first, last, key, [node_key](N a, std::uint64_t k) {
+    return static_cast<std::uint64_t>(node_key[a]) < k;
+  });
+  if (it == last || static_cast<std::uint64_t>(node_key[*it]) != key) return -1;
+  return static_cast<std::int64_t>(*it);
 }
 
 // Runs the controller node of one robot (topics relative to the node's
