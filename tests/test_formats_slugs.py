@@ -211,3 +211,19 @@ def test_read_specs_get_the_peer_verdict(folder: str, name: str) -> None:
     spec = _read(CORPUS / folder / name).contracts[0].to_spec()
     res = synthesize(spec, strategy=False, counterstrategy=False, timeout=60)
     assert res.status.value == expected
+
+
+@pytest.mark.skipif(not ROWS, reason="peer corpus not present")
+@pytest.mark.parametrize("name", [
+    "maximallyPermissiveTest.structuredslugs",
+    "specification_debugging_examples_multi_robot_scenario.structuredslugs",
+    "specification_debugging_examples_abstract_counterstrategy_example.structureslugs",
+])
+def test_bit_blasted_export_keeps_the_verdict(name: str) -> None:
+    from mcsynth.engines.explicit import synthesize
+    expected = {f: e for d, f, e in ROWS if d == "slugs"}[name]
+    c = read_structuredslugs(CORPUS / "slugs" / name).contracts[0]
+    bits = parse_slugsin(write_slugsin(c), "b.slugsin").contracts[0]
+    assert all(v.domain == BOOL for v in bits.variables)
+    res = synthesize(bits.to_spec(), strategy=False, counterstrategy=False, timeout=60)
+    assert res.status.value == expected
