@@ -186,7 +186,8 @@ class SymbolicGame:
                 out[n] = bool((off >> k) & 1)
         return out
 
-    def decode(self, vs: tuple[Variable, ...], model: dict[str, bool], primed: bool) -> tuple[int, ...]:
+    def decode(self, vs: tuple[Variable, ...], model: dict[str, bool],
+               primed: bool) -> tuple[int, ...]:
         codes = []
         for v in vs:
             off = 0
@@ -201,7 +202,8 @@ class SymbolicGame:
 
 
 def solve_gr1(g: SymbolicGame, deadline: Deadline,
-              progress: Progress | None = None) -> tuple[Any, list[list[Any]], list[list[list[Any]]]]:
+              progress: Progress | None = None
+              ) -> tuple[Any, list[list[Any]], list[list[list[Any]]]]:
     """``Z``, ``Y[j][r]`` and ``X[j][r][i]`` of JCSS 2012 eq. (3), last outer iteration."""
     z = g.dom
     it = 0
@@ -364,7 +366,8 @@ class BddEngine:
     def __init__(self, backend: str | None = None) -> None:
         self.backend = backend
 
-    def synthesize(self, spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+    def synthesize(self, spec: GR1Spec, *,
+                   init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
                    strategy: bool = True, timeout: float | None = None,
                    progress: Progress | None = None) -> Result:
         t0 = time.perf_counter()

@@ -286,7 +286,8 @@ class BoundedGame:
             legal = e.and_([ok, e.formula(self.rho_e, _env_of(self.spec, cur, xp))])
             stuck = e.flag()
             flags.append(stuck)
-            return e.or_([win_here, stuck, e.and_([legal, self._enc_I(e, p, cur, xp, r, {}, flags)])])
+            rest = self._enc_I(e, p, cur, xp, r, {}, flags)
+            return e.or_([win_here, stuck, e.and_([legal, rest])])
         branches = []
         for c, sub in tree.items():
             xp = e.const(self.ins, c)
@@ -317,7 +318,8 @@ class BoundedGame:
         branches = []
         for c, sub in tree.items():
             yp = e.const(self.outs, c)
-            branches.append(e.or_([e.not_(legal_of(yp)), self._enc_S(e, p, nxt(yp), r - 1, sub, flags)]))
+            rest = self._enc_S(e, p, nxt(yp), r - 1, sub, flags)
+            branches.append(e.or_([e.not_(legal_of(yp)), rest]))
         return e.and_(branches)
 
     def _candidate(self, p: str, state: Codes, xnext: Codes | None, r: int,
@@ -419,7 +421,8 @@ class BoundedGame:
     def env_moves(self, state: Codes) -> list[Codes]:
         e = self.enc_env
         cur = e.const(self.spec.variables, state)
-        return all_models(e, self.ins, lambda xp: e.formula(self.rho_e, _env_of(self.spec, cur, xp)),
+        return all_models(e, self.ins,
+                          lambda xp: e.formula(self.rho_e, _env_of(self.spec, cur, xp)),
                           self.deadline)
 
     def strategy(self, starts: Sequence[Codes], k: int) -> Mealy:
@@ -452,7 +455,8 @@ class BoundedGame:
                     raise McsynthError("internal error: bounded strategy lost from a winning state")
                 succ[i].append(node(x + d, r - 1))
         return Mealy.from_lists(self.ins, self.outs, [list(s) for s in states], modes, initial,
-                                succ, modes, meta={"engine": f"bounded-{self.backend}", "horizon": k})
+                                succ, modes,
+                                meta={"engine": f"bounded-{self.backend}", "horizon": k})
 
 
 @dataclass(frozen=True)
@@ -467,7 +471,8 @@ class BoundedResult:
 
 
 def initial_states(spec: GR1Spec, enc: Encoder, init: InitSemantics,
-                   deadline: Deadline | None = None) -> tuple[list[Codes], dict[Codes, list[Codes]]]:
+                   deadline: Deadline | None = None
+                   ) -> tuple[list[Codes], dict[Codes, list[Codes]]]:
     """Inputs satisfying env_init with their sys_init outputs (ALL_ENV_EXIST_SYS_INIT),
     or the full states satisfying both (the other semantics, keyed by their inputs)."""
     env_init = conj([c.formula for c in spec.env_init])

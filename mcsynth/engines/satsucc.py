@@ -100,7 +100,8 @@ class SuccessorEnumerator:
 
     def sys_answers(self, state: Codes, xnext: Codes) -> list[Codes]:
         s = self.sys_enc
-        assume = self._fix(s, self.vars, self.s_cur, state) + self._fix(s, self.ins, self.s_xp, xnext)
+        assume = (self._fix(s, self.vars, self.s_cur, state)
+                  + self._fix(s, self.ins, self.s_xp, xnext))
         return self._enumerate(s, assume, self.outs, self.s_yp)
 
 

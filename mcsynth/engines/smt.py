@@ -234,7 +234,8 @@ class SmtEngine:
         self.method = method
         self.max_states = max_states
 
-    def synthesize(self, spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+    def synthesize(self, spec: GR1Spec, *,
+                   init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
                    strategy: bool = True, timeout: float | None = None,
                    progress: Progress | None = None) -> Result:
         _z3mod()
