@@ -85,16 +85,21 @@ def test_order_waits_for_release_and_deadline_is_checked() -> None:
     assert tr2.status is Status.DEADLINE and tr2.other == 1 and tr2.fail_step == 8
 
 
-def test_batch_agrees_with_one_run_at_a_time() -> None:
+@pytest.mark.parametrize("fleet", [6, 0])
+def test_batch_agrees_with_one_run_at_a_time(fleet: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    # fleet 0 forces the occupancy-grid path that large fleets take
+    import mcsynth.flow.simulate as sim
+    monkeypatch.setattr(sim, "SMALL_FLEET", fleet)
     grid = Grid(3, 3, frozenset({4}))
-    sys_ = _system(grid, [["a", "c"], ["b"]], {"a": 8, "b": 0, "c": 2}, before={"c": ["b"]})
+    sys_ = _system(grid, [["a", "c"], ["b"], []], {"a": 8, "b": 0, "c": 2}, before={"c": ["b"]})
     free = grid.free_cells
-    ics = np.array([p for p in itertools.product(free, repeat=2) if p[0] != p[1]])
+    ics = np.array([p for p in itertools.product(free, repeat=3) if len(set(p)) == 3])
     res, _ = run_batch(sys_, ics, horizon=60, chunk=7)
     for k, ic in enumerate(ics):
         tr = run_trace(sys_, ic, horizon=60)
         assert (int(res.status[k]), int(res.step[k])) == (int(tr.status), tr.fail_step)
-    assert {Status(int(s)) for s in res.status} >= {Status.OK}
+    kinds = {Status(int(s)) for s in res.status}
+    assert kinds >= {Status.OK, Status.COLLISION}
 
 
 @pytest.mark.parametrize("robust", [True, False])

@@ -50,6 +50,8 @@ __all__ = [
 
 DIRS = ("up", "down", "left", "right")
 _NO_DEADLINE = np.iinfo(np.int64).max // 4
+# up to this many robots, sensors and conflicts compare cells pairwise; above, an occupancy grid
+SMALL_FLEET = 6
 
 
 class Status(enum.IntEnum):
@@ -312,22 +314,6 @@ class Trace:
     loop_start: int = -1      # first step of the repeated segment (CYCLE)
 
 
-def _goals(sched: Schedule, idx: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Goal task of each robot (-1 when done) and whether it is released."""
-    R = idx.shape[1]
-    goal = sched.seq[np.arange(R)[None, :], idx]
-    pm = sched.pred_mask[np.maximum(goal, 0)]
-    rel = (goal >= 0) & ((mask[:, None] & pm) == pm)
-    return goal, rel
-
-
-def _sensor_bits(world_nbr: np.ndarray, occ: np.ndarray, base: np.ndarray,
-                 cells: np.ndarray) -> np.ndarray:
-    nb = world_nbr[cells]                       # (B, 4)
-    free = (nb >= 0) & (occ[base[:, None] + np.maximum(nb, 0)] == 0)
-    return free[:, 0] | (free[:, 1] << 1) | (free[:, 2] << 2) | (free[:, 3] << 3)
-
-
 def run_batch(system: ComposedSystem, init_cells: np.ndarray, *, horizon: int,
               record: bool = False, chunk: int | None = None,
               progress: Callable[[int, int], None] | None = None,
@@ -361,22 +347,54 @@ def run_batch(system: ComposedSystem, init_cells: np.ndarray, *, horizon: int,
 
 def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: BatchResult,
                offset: int, record: bool, deadline: float | None) -> Trace | None:
+    """Simulate one chunk of lanes; arrays are (robot, lane) so every per-robot op is contiguous."""
     import time
     world, ports, sched = system.world, system.robots, system.schedule
     B, R = cells0.shape
     C = world.n_cells
-    nbr = world.nbr.astype(np.int64)
+    W = C + 1                      # slot C of every lane is a wall: always occupied
+    nbrw = [np.where(world.nbr[:, d] >= 0, world.nbr[:, d], C).astype(np.int64) for d in range(4)]
     move = world.move.astype(np.int64)
     full = np.int64(sched.full_mask)
-    lane = np.arange(B, dtype=np.int64)          # index into the chunk's outputs
-    cells = cells0.copy()
-    occ = np.zeros(B * C, dtype=np.uint8)
-    base = lane * C
-    for r in range(R):
-        occ[base + cells[:, r]] = 1
-    idx = np.zeros((B, R), dtype=np.int64)
+    T = len(sched.tasks)
+    # per robot and position k of its sequence: task, cell, predecessors, target value, deadline
+    seq_task = sched.seq
+    pad = seq_task < 0
+    st0 = np.maximum(seq_task, 0)
+    seq_cell = np.where(pad, -1, sched.task_cell[st0])
+    seq_pm = np.where(pad, 0, sched.pred_mask[st0])
+    seq_bit = np.where(pad, 0, np.left_shift(np.int64(1), st0))
+    seq_dl = np.where(pad, _NO_DEADLINE, sched.deadline[st0])
+    seq_gv = np.stack([np.where(pad[r], -1, p.goal_value[st0[r]]) for r, p in enumerate(ports)]) \
+        if R else np.zeros((0, seq_task.shape[1]), dtype=np.int64)
+    # a robot done with its sequence and no hold value keeps its last target
+    last_gv = np.stack([np.concatenate([seq_gv[r, :1], seq_gv[r, :-1]]) for r in range(R)]) \
+        if R else seq_gv
+    has_pm = bool((seq_pm != 0).any())
+    L1 = seq_task.shape[1]
+    row_off = (np.arange(R, dtype=np.int64) * L1)[:, None]
+    f_task, f_cell, f_pm, f_gv = (a.ravel() for a in (seq_task, seq_cell, seq_pm, seq_gv))
+    # few robots: sensors and conflicts by comparing cells pairwise against a small
+    # adjacency table (cache resident); many robots: an occupancy grid per lane
+    small = R <= SMALL_FLEET
+    static_bits = ((world.nbr >= 0).astype(np.int64) * (1 << np.arange(4))).sum(axis=1)
+    adj = np.zeros(C * C, dtype=np.int64)
+    for d in range(4):
+        src = np.nonzero(world.nbr[:, d] >= 0)[0]
+        adj[src * C + world.nbr[src, d]] |= 1 << d
+    deadlines = [(int(d), i) for i, d in enumerate(sched.deadline) if d < _NO_DEADLINE]
+    latch = [p.latch_target for p in ports]
+
+    lane = np.arange(B, dtype=np.int64)
+    cells = np.ascontiguousarray(cells0.T)          # (R, B)
+    base = lane * W
+    occ = np.zeros(B * W if not small else 1, dtype=np.uint8)
+    if not small:
+        occ[base + C] = 1
+        for r in range(R):
+            occ[base + cells[r]] = 1
+    idx = np.zeros((R, B), dtype=np.int64)
     mask = np.zeros(B, dtype=np.int64)
-    finish = np.full((B, len(sched.tasks)), -1, dtype=np.int64) if record else None
     status = np.full(B, Status.RUNNING, dtype=np.int64)
     fstep = np.zeros(B, dtype=np.int64)
     frob = np.full(B, -1, dtype=np.int64)
@@ -395,35 +413,61 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
         frob[sel] = rob if isinstance(rob, int) else rob[sel]
         foth[sel] = oth if isinstance(oth, int) else oth[sel]
 
-    def schedule_step(t: int, keep: np.ndarray, tv_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # the current goal of every robot and lane, refreshed only where ``idx`` moves
+    g_task, g_cell, g_gv, g_pm = (f[idx + row_off] for f in (f_task, f_cell, f_gv, f_pm))
+
+    def advance(r: int, hit: np.ndarray) -> None:
+        h = np.nonzero(hit)[0]
+        k = idx[r, h] + 1
+        idx[r, h] = k
+        fi = k + r * L1
+        g_task[r, h] = f_task[fi]
+        g_cell[r, h] = f_cell[fi]
+        g_gv[r, h] = f_gv[fi]
+        g_pm[r, h] = f_pm[fi]
+
+    def goals() -> tuple[np.ndarray, np.ndarray]:
+        if not has_pm:
+            return g_task, g_task >= 0
+        return g_task, (g_task >= 0) & ((mask[None, :] & g_pm) == g_pm)
+
+    def schedule_step(t: int, keep: np.ndarray | None, tv_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         nonlocal mask
-        for _ in range(sched.seq.shape[1]):
-            goal, rel = _goals(sched, idx, mask)
-            # a latched target counts only once it is the goal itself
-            at = rel & (cells == sched.task_cell[np.maximum(goal, 0)]) & (~keep | (tv_prev == gval(goal)))
+        for _ in range(seq_task.shape[1]):
+            goal, rel = goals()
+            at = rel & (cells == g_cell)
+            if keep is not None:
+                # a latched target counts only once it is the goal itself
+                at &= ~keep | (tv_prev == g_gv)
             if not at.any():
                 break
             for r in range(R):
-                hit = at[:, r]
+                hit = at[r]
                 if not hit.any():
                     continue
-                g = goal[hit, r]
-                mask[hit] |= np.left_shift(np.int64(1), g)
-                late = t > sched.deadline[g]
+                k = idx[r, hit]
+                mask[hit] |= seq_bit[r, k]
+                late = t > seq_dl[r, k]
                 if late.any():
                     sel = np.zeros(B, dtype=bool)
                     sel[np.nonzero(hit)[0][late]] = True
-                    fail(sel, Status.DEADLINE, t, r, goal[:, r])
-                np.maximum.at(worst, g, t)
+                    fail(sel, Status.DEADLINE, t, r, goal[r])
+                live = hit & (status == Status.RUNNING)
+                if live.any():
+                    seen = np.bincount(seq_task[r, idx[r, live]], minlength=T) > 0
+                    worst[seen] = np.maximum(worst[seen], t)
                 if record:
-                    for gi in g:
+                    for gi in seq_task[r, k]:
                         reached_at.setdefault(int(gi), t)
-                idx[hit, r] += 1
-        goal, rel = _goals(sched, idx, mask)
+                advance(r, hit)
+        goal, rel = goals()
         # a task whose deadline passed unreached fails now
-        overdue = np.int64(int(sum(1 << i for i, d in enumerate(sched.deadline) if d < t)))
+        overdue = 0
+        for d, i in deadlines:
+            if d < t:
+                overdue |= 1 << i
         if overdue:
-            miss = overdue & ~mask
+            miss = np.int64(overdue) & ~mask
             bad = miss != 0
             if bad.any():
                 low = miss & -miss
@@ -431,42 +475,49 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
                 fail(bad, Status.DEADLINE, t, -1, task)
         return goal, rel
 
-    def gval(goal: np.ndarray) -> np.ndarray:
-        g = np.maximum(goal, 0)
-        return np.stack([p.goal_value[g[:, r]] for r, p in enumerate(ports)], axis=1)
-
-    def targets(goal: np.ndarray, rel: np.ndarray, keep: np.ndarray, tv_prev: np.ndarray) -> np.ndarray:
-        tv = np.zeros((B, R), dtype=np.int64)
+    def targets(goal: np.ndarray, rel: np.ndarray, keep: np.ndarray | None,
+                tv_prev: np.ndarray, t: int) -> np.ndarray:
+        tv = np.empty((R, B), dtype=np.int64)
+        want_all = g_gv
         for r, p in enumerate(ports):
-            want = p.goal_value[np.maximum(goal[:, r], 0)]
-            hold = p.hold_value[cells[:, r]]
+            hold = p.hold_value[cells[r]]
             # done robots and robots waiting for a release hold where they are
-            wait = (goal[:, r] < 0) | ~rel[:, r]
-            tv[:, r] = np.where(wait & (hold >= 0), hold, want)
-            if (wait & (hold < 0)).any():
+            wait = ~rel[r]
+            row = np.where(wait & (hold >= 0), hold, want_all[r])
+            nohold = wait & (hold < 0)
+            if nohold.any():
                 # no hold value: the robot pursues its goal early; sitting on it is an order error
-                early = wait & (hold < 0) & (goal[:, r] >= 0) & \
-                    (cells[:, r] == sched.task_cell[np.maximum(goal[:, r], 0)])
-                fail(early, Status.ORDER, t_now, r, goal[:, r])
-                done = (goal[:, r] < 0) & (hold < 0)
-                if done.any():
-                    # keep the last target value: the robot stays on its last task
-                    last = sched.seq[r, np.maximum(idx[done, r] - 1, 0)]
-                    tv[done, r] = p.goal_value[np.maximum(last, 0)]
-        return np.where(keep, tv_prev, tv)
+                k = idx[r]
+                early = nohold & (goal[r] >= 0) & (cells[r] == seq_cell[r, k])
+                fail(early, Status.ORDER, t, r, goal[r])
+                done = nohold & (goal[r] < 0)
+                row[done] = last_gv[r, k[done]]
+            tv[r] = row
+        return tv if keep is None else np.where(keep, tv_prev, tv)
 
-    t_now = 0
-    latch = np.array([p.latch_target for p in ports], dtype=bool)
-    no_keep = np.zeros((B, R), dtype=bool)
-    tv = np.zeros((B, R), dtype=np.int64)
-    goal, rel = schedule_step(0, no_keep, tv)
-    tv = targets(goal, rel, no_keep, tv)
-    nodes = np.zeros((B, R), dtype=np.int64)
-    sbits = np.zeros((B, R), dtype=np.int64)
+    def sensor_bits(r: int) -> np.ndarray:
+        c = cells[r]
+        if small:
+            blocked = np.zeros(c.shape[0], dtype=np.int64)
+            cc = c * C
+            for q in range(R):
+                if q != r:
+                    blocked |= adj[cc + cells[q]]
+            return static_bits[c] & ~blocked
+        sb = (occ[base + nbrw[0][c]] == 0).astype(np.int64)
+        for d in range(1, 4):
+            sb |= (occ[base + nbrw[d][c]] == 0).astype(np.int64) << d
+        return sb
+
+    tv = np.zeros((R, B), dtype=np.int64)
+    goal, rel = schedule_step(0, None, tv)
+    tv = targets(goal, rel, None, tv, 0)
+    nodes = np.zeros((R, B), dtype=np.int64)
+    sbits = np.zeros((R, B), dtype=np.int64)
     for r, p in enumerate(ports):
-        sbits[:, r] = _sensor_bits(nbr, occ, base, cells[:, r])
-        nodes[:, r] = p.table.initial(p.codes(cells[:, r], sbits[:, r], tv[:, r]))
-        fail(nodes[:, r] < 0, Status.ASSUMPTION, 0, r, -1)
+        sbits[r] = sensor_bits(r)
+        nodes[r] = p.table.initial(p.codes(cells[r], sbits[r], tv[r]))
+        fail(nodes[r] < 0, Status.ASSUMPTION, 0, r, -1)
     fail(mask == full, Status.OK, 0, -1, -1)
     if record:
         _record(rec, cells, nodes, sbits, tv, goal, rel, ports, mask)
@@ -474,75 +525,102 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     saved_mask = mask.copy()
     next_save = 1
     t = 0
+    latch_rows = [r for r in range(R) if latch[r]]
     while t < horizon:
         run = status == Status.RUNNING
-        if not run.any():
+        n_run = int(run.sum())
+        if n_run == 0:
             break
-        if not run.all():
-            keep = np.nonzero(run)[0]
+        if n_run < 0.7 * B:
+            keep_l = np.nonzero(run)[0]
             # write back the finished lanes, then continue on the running ones only
             _flush(out, offset, lane, status, fstep, frob, foth, ~run)
-            lane, cells, nodes, idx, mask = lane[keep], cells[keep], nodes[keep], idx[keep], mask[keep]
-            status, fstep, frob, foth = status[keep], fstep[keep], frob[keep], foth[keep]
-            saved_nodes, saved_mask, tv = saved_nodes[keep], saved_mask[keep], tv[keep]
-            if finish is not None:
-                finish = finish[keep]
-            B = keep.shape[0]
-            base = np.arange(B, dtype=np.int64) * C
-            occ = np.zeros(B * C, dtype=np.uint8)
-            for r in range(R):
-                occ[base + cells[:, r]] = 1
+            lane, mask = lane[keep_l], mask[keep_l]
+            g_task, g_cell, g_gv, g_pm = (a[:, keep_l] for a in (g_task, g_cell, g_gv, g_pm))
+            cells, nodes, idx, tv = cells[:, keep_l], nodes[:, keep_l], idx[:, keep_l], tv[:, keep_l]
+            status, fstep, frob, foth = status[keep_l], fstep[keep_l], frob[keep_l], foth[keep_l]
+            saved_nodes, saved_mask = saved_nodes[:, keep_l], saved_mask[keep_l]
+            B = keep_l.shape[0]
+            base = np.arange(B, dtype=np.int64) * W
+            if not small:
+                occ = np.zeros(B * W, dtype=np.uint8)
+                occ[base + C] = 1
+                for r in range(R):
+                    occ[base + cells[r]] = 1
         if deadline is not None and (t & 15) == 0 and time.monotonic() > deadline:
             raise TimeoutExpired("timeout during simulation")
         t += 1
-        t_now = t
         # 1. the world moves every robot by its command
         old = cells
         cells = np.empty_like(old)
         for r, p in enumerate(ports):
-            d = p.node_dir[nodes[:, r]]
-            nxt = move[old[:, r], d]
-            fail(nxt < 0, Status.OBSTACLE, t, r, -1)
-            cells[:, r] = np.where(nxt < 0, old[:, r], nxt)
-            occ[base + old[:, r]] = 0
+            nxt = move[old[r], p.node_dir[np.maximum(nodes[r], 0)]]
+            blocked = nxt < 0
+            if blocked.any():
+                fail(blocked, Status.OBSTACLE, t, r, -1)
+                nxt = np.where(blocked, old[r], nxt)
+            cells[r] = nxt
+            if not small:
+                occ[base + old[r]] = 0
         for r in range(R):
-            hit = occ[base + cells[:, r]] != 0
+            if small:
+                hit = np.zeros(B, dtype=bool)
+                for q in range(r):
+                    hit |= cells[q] == cells[r]
+                if hit.any():
+                    other = np.full(B, -1, dtype=np.int64)
+                    for q in range(r):
+                        other = np.where(hit & (other < 0) & (cells[q] == cells[r]), q, other)
+                    fail(hit, Status.COLLISION, t, r, other)
+                    free_old = np.ones(B, dtype=bool)
+                    for q in range(r):
+                        free_old &= cells[q] != old[r]
+                    back = hit & free_old
+                    cells[r, back] = old[r, back]
+                continue
+            pos = base + cells[r]
+            hit = occ[pos] != 0
             if hit.any():
                 # C_E refuses the move of the later robot: it stays, its C_R assumption breaks
                 other = np.full(B, -1, dtype=np.int64)
                 for q in range(r):
-                    other = np.where(hit & (other < 0) & (cells[:, q] == cells[:, r]), q, other)
+                    other = np.where(hit & (other < 0) & (cells[q] == cells[r]), q, other)
                 fail(hit, Status.COLLISION, t, r, other)
-                back = hit & (occ[base + old[:, r]] == 0)
-                cells[back, r] = old[back, r]
-            occ[base + cells[:, r]] = 1
+                back = hit & (occ[base + old[r]] == 0)
+                cells[r, back] = old[r, back]
+                pos = base + cells[r]
+            occ[pos] = 1
         # 2. the scheduler marks reached tasks and hands out targets; a target
         # latches until reached (C_R: it changes only the step after it is reached)
-        keep = latch[None, :] & (old != tv)
+        keep = np.zeros((R, B), dtype=bool)
+        for r in latch_rows:
+            keep[r] = old[r] != tv[r]
         goal, rel = schedule_step(t, keep, tv)
-        ntv = targets(goal, rel, keep, tv)
+        ntv = targets(goal, rel, keep, tv, t)
         # 3. every robot reads its inputs and steps its machine
         for r, p in enumerate(ports):
-            sb = _sensor_bits(nbr, occ, base, cells[:, r])
-            sbits_r = sb
-            cur = nodes[:, r]
-            nn = p.succ_same[np.maximum(cur, 0) * 16 + sb]
-            changed = ntv[:, r] != p.node_target[np.maximum(cur, 0)]
+            sb = sensor_bits(r)
+            cur = nodes[r]
+            cur0 = np.maximum(cur, 0)
+            nn = p.succ_same[cur0 * 16 + sb]
+            changed = (ntv[r] != p.node_target[cur0]) | (cells[r] != move[old[r], p.node_dir[cur0]])
             if changed.any():
                 ch = np.nonzero(changed)[0]
-                nn[ch] = p.table.lookup(cur[ch], p.codes(cells[ch, r], sb[ch], ntv[ch, r]))
-            nn = np.where(cur < 0, -1, nn)
-            fail(nn < 0, Status.ASSUMPTION, t, r, -1)
-            nodes[:, r] = nn
+                nn[ch] = p.table.lookup(cur[ch], p.codes(cells[r, ch], sb[ch], ntv[r, ch]))
+            nn[cur < 0] = -1
+            if (nn < 0).any():
+                fail(nn < 0, Status.ASSUMPTION, t, r, -1)
+            nodes[r] = nn
             if record:
-                sbits[:, r] = sbits_r
+                sbits[r] = sb
         tv = ntv
         fail(mask == full, Status.OK, t, -1, -1)
         if record:
             _record(rec, cells, nodes, sbits, tv, goal, rel, ports, mask)
         # 4. a repeated global state means the mission can never complete
-        same = (nodes == saved_nodes).all(axis=1) & (mask == saved_mask)
-        fail(same, Status.CYCLE, t, -1, -1)
+        same = (nodes == saved_nodes).all(axis=0) & (mask == saved_mask)
+        if same.any():
+            fail(same, Status.CYCLE, t, -1, -1)
         if t == next_save:
             saved_nodes = nodes.copy()
             saved_mask = mask.copy()
@@ -574,14 +652,15 @@ def _first_repeat(tr: Trace) -> int:
 def _record(rec: dict[str, list[np.ndarray]], cells: np.ndarray, nodes: np.ndarray,
             sbits: np.ndarray, tv: np.ndarray, goal: np.ndarray, rel: np.ndarray,
             ports: Sequence[RobotPort], mask: np.ndarray) -> None:
-    rec["cells"].append(cells[0].copy())
-    rec["nodes"].append(nodes[0].copy())
-    rec["sensors"].append(np.stack([(sbits[0] >> d) & 1 for d in range(4)], axis=1).astype(bool))
-    rec["targets"].append(tv[0].copy())
-    rec["goals"].append(goal[0].copy())
-    rec["released"].append(rel[0].copy())
+    """Append lane 0 of (robot, lane) arrays to the recording."""
+    rec["cells"].append(cells[:, 0].copy())
+    rec["nodes"].append(nodes[:, 0].copy())
+    rec["sensors"].append(np.stack([(sbits[:, 0] >> d) & 1 for d in range(4)], axis=1).astype(bool))
+    rec["targets"].append(tv[:, 0].copy())
+    rec["goals"].append(goal[:, 0].copy())
+    rec["released"].append(rel[:, 0].copy())
     rec["commands"].append(np.array([p.node_dir[n] if n >= 0 else -1
-                                     for p, n in zip(ports, nodes[0])], dtype=np.int64))
+                                     for p, n in zip(ports, nodes[:, 0])], dtype=np.int64))
     rec["masks"].append(np.asarray(mask[0]).copy())
 
 
