@@ -306,3 +306,16 @@ def test_system_file_states_the_papers_relations() -> None:
     assert len(back.checks) == len(lines)
     files = contract_files(DEMO)
     assert {"C_S.mcs", "C_S.spc", "C_R_r1.structuredslugs", "C_M.spc", "system.mcs"} <= set(files)
+
+
+@pytest.mark.parametrize("engine", ["bdd"])
+def test_other_engines_agree_on_the_robot_and_world_contracts(engine: str) -> None:
+    small = _scenario("A . 1\n. # .", 'r1 = "A"\nr2 = 3', 'T1 = "1"')
+    walled = _scenario(*WALLED, strict=False)
+    other = get_engine(engine)
+    for c in (robot_contract(small, "r1"), robot_contract(small, "r2", robust=True),
+              robot_contract(walled, "r1"), environment_contract(small), mission_contract(small)):
+        spec = c.to_spec()
+        want = ENGINE.synthesize(spec, strategy=False, timeout=120).status
+        assert want is not Status.UNKNOWN
+        assert other.synthesize(spec, strategy=False, timeout=120).status is want, c.name
