@@ -127,6 +127,7 @@ def _map_local(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
     workers = executor.workers or os.cpu_count() or 1
     results: list[Any] = [None] * len(items)
     pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
+    finished = False
     try:
         index: dict[Future[R], int] = {pool.submit(fn, x): i for i, x in enumerate(items)}
         pending = set(index)
@@ -144,8 +145,14 @@ def _map_local(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
                 done_count += 1
                 if progress:
                     progress(done_count, len(items), "chunks")
+        finished = True
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if not finished:
+            # a time-out, a failed chunk or Ctrl-C: do not wait for running chunks;
+            # the pool offers no public way to stop its workers, so stop them here
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=finished, cancel_futures=True)
     return results
 
 
