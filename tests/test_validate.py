@@ -130,3 +130,39 @@ def test_unmeetable_deadline(tmp_path: Path) -> None:
     assert greedy.validation is not None and greedy.validation.failure is not None
     assert greedy.validation.failure.kind == "deadline"
     assert greedy.validation.failure.blame.contract == "C_M"
+
+
+_CLASH = '''
+name = "clash"
+map = """
+x a A . B b y
+"""
+[robots]
+r1 = "A"
+r2 = "B"
+[targets]
+pick_a = "a"
+pick_b = "b"
+east = "y"
+west = "x"
+[mission]
+chains = [["pick_a", "east"], ["pick_b", "west"]]
+'''
+
+
+def test_two_robots_claiming_one_cell_blame_the_later_robots_movement_assumption(
+        tmp_path: Path) -> None:
+    p = tmp_path / "clash.toml"
+    p.write_text(_CLASH)
+    r = run_flow(load_scenario(p), FlowOptions(max_allocations=1))
+    # each robot picks up beside it, then crosses the three free cells between them
+    assert dict(r.tried[0][0].robots) == {"r1": ("pick_a", "east"), "r2": ("pick_b", "west")}
+    v = r.validation
+    assert v is not None and v.failure is not None
+    f = v.failure
+    assert f.kind == "collision"
+    assert f.blame.contract == "C_R_r2" and f.blame.side == "assumption"
+    assert f.blame.clause is not None and f.blame.clause.name == "move_r2_4_left"
+    assert f.blame.clause in r.contracts["C_R_r2"].assumptions.safety
+    assert f.violated is not None and f.violated.name == "no_collision_r1_r2_3"
+    assert list(f.trace.cells[f.step]) == [3, 4]

@@ -284,6 +284,19 @@ def _first_violation(contract: Contract, clauses: Sequence[Clause], vals: Mappin
     return None, -1
 
 
+def _labelled(contracts: Mapping[str, Contract], labels: Sequence[str]) -> tuple[Clause | None, str]:
+    """The first C_S clause carrying one of ``labels`` (the generator's clause names)."""
+    cs = contracts.get("C_S")
+    if cs is None:
+        return None, ""
+    by = {c.name: c for _, c in list(cs.guarantees.clauses()) + list(cs.assumptions.clauses())
+          if c.name}
+    for lab in labels:
+        if lab in by:
+            return by[lab], format_formula(by[lab].formula)
+    return None, ""
+
+
 def _cs_clause(contracts: Mapping[str, Contract], words: Sequence[str]) -> tuple[Clause | None, str]:
     """The C_S clause best matching a failure: every word among its variable names."""
     cs = contracts.get("C_S")
@@ -316,15 +329,29 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         return "an obstacle"
 
     if st is Status.COLLISION:
+        # C_E arbitrates: the earlier robot b got the cell, the later robot a was kept in place
         a, b = tr.robot, tr.other
-        cell = int(tr.cells[s, b])
-        msg = f"step {s}: robots {robots[a]} and {robots[b]} are both in cell {cell}"
-        clause, text = _cs_clause(contracts, [f"position_{robots[a]}", f"position_{robots[b]}"])
-        blame = Blame("C_E", "assumption",
-                      f"C_E guarantees no two robots in one cell assuming the robots never enter "
-                      f"the same free cell at once; at step {s - 1} cell {cell} was free for both "
-                      f"{robots[a]} ({_cmd_name(int(tr.commands[s - 1, a]))}) and {robots[b]} "
-                      f"({_cmd_name(int(tr.commands[s - 1, b]))}), each move allowed by its C_R")
+        cell = int(tr.cells[s, b]) if b >= 0 else -1
+        stay = int(tr.cells[s, a])
+        cmd = _cmd_name(int(tr.commands[s - 1, a])) if s > 0 else "stay"
+        msg = (f"step {s}: robots {robots[b]} and {robots[a]} both moved into cell {cell}; "
+               f"C_E let {robots[b]} in and kept {robots[a]} in cell {stay}")
+        lo_r, hi_r = sorted((a, b))
+        clause, text = _labelled(contracts, [f"no_collision_{robots[lo_r]}_{robots[hi_r]}_{cell}"])
+        if clause is None:
+            clause, text = _cs_clause(contracts, [f"position_{robots[a]}", f"position_{robots[b]}"])
+        name, cr = _robot_contract(contracts, robots[a])
+        bc, btext = None, ""
+        if cr is not None:
+            for c in cr.assumptions.safety:
+                if c.name == f"move_{robots[a]}_{stay}_{cmd}":
+                    bc, btext = c, format_formula(c.formula)
+                    break
+        blame = Blame(name, "assumption",
+                      f"robot {robots[a]}'s C_R assumed that command {cmd} at step {s - 1} takes it "
+                      f"from cell {stay} to cell {cell}, but {robots[b]} entered cell {cell} at the "
+                      f"same step (cell {cell} was free for both at step {s - 1}; C_E guarantees "
+                      f"no two robots in one cell by refusing the later move)", bc, btext)
         return Failure("collision", s, initial, msg, clause, text, blame, tr)
     if st is Status.ASSUMPTION:
         r = tr.robot
@@ -423,7 +450,7 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                       f"C_M assumed, from the (I, D, T) travel times, that {tn} is reached at step "
                       f"{plan}" + (f" (deadline {dl})" if plan is not None else "")
                       + "; in the composition the robots were delayed (waiting for cells or releases)")
-        v, vt = _cs_clause(contracts, ["timer"])
+        v, vt = _labelled(contracts, [f"deadline_{tn}", "mission_in_time"])
         return Failure("deadline", s, initial, msg, v, vt, blame, tr)
     if st is Status.ORDER:
         r, t = tr.robot, tr.other
