@@ -188,6 +188,14 @@ def decide(f: Formula, variables: Sequence[Variable], *, method: Method = "auto"
         proof = refute(f, variables, timeout=timeout)
         if proof.status == "unsat":
             return proof
+        # the case that survived the lemmas is a smaller formula implying f:
+        # a lasso of it is a lasso of f
+        case = proof.stats.get("case")
+        if case is not None:
+            found = find_lasso_bmc(case, variables, timeout=timeout,
+                                   max_bound=min(8, max_bound))
+            if found.status == "sat":
+                return found
         found = find_lasso_bmc(f, variables, timeout=timeout, max_bound=min(8, max_bound))
         if found.status == "sat":
             return found

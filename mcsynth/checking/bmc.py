@@ -86,8 +86,11 @@ class _Enc:
             cur = self.loop[j] if prev is None else self.or_([prev, self.loop[j]])
             self.in_loop.append(cur)
             prev = cur
-        self.tables: dict[Formula, tuple[list[tuple[str, bool]], np.ndarray, np.ndarray]] = {}
-        self.cache: dict[tuple[Formula, int], int] = {}
+        # keyed by node identity: hashing formula trees is linear in their size,
+        # and every node stays alive while the encoder runs
+        self.tables: dict[int, tuple[list[tuple[str, bool]], np.ndarray, np.ndarray]] = {}
+        self.cache: dict[tuple[int, int], int] = {}
+        self.alive: list[Formula] = []
 
     def fresh(self) -> int:
         self.top += 1
@@ -135,12 +138,13 @@ class _Enc:
 
     # -- propositional bodies at position t (primes read position t + 1)
     def prop(self, f: Formula, t: int) -> int:
-        ck = (f, t)
+        ck = (id(f), t)
         hit = self.cache.get(ck)
         if hit is not None:
             return hit
         out = self._prop(f, t)
         self.cache[ck] = out
+        self.alive.append(f)
         return out
 
     def _prop(self, f: Formula, t: int) -> int:
@@ -188,7 +192,7 @@ class _Enc:
         return self.val[n.name][t + n.primed][code - d.lo]
 
     def _table(self, f: Formula, t: int) -> int:
-        tab = self.tables.get(f)
+        tab = self.tables.get(id(f))
         if tab is None:
             reads = sorted(names(f))
             sizes = [self.vmap[nm].domain.size for nm, _ in reads]
@@ -203,7 +207,8 @@ class _Enc:
             truth = np.broadcast_to(np.asarray(compile_formula(f, self.vmap)(a), dtype=bool),
                                     (total,))
             tab = (reads, mesh, truth)
-            self.tables[f] = tab
+            self.tables[id(f)] = tab
+            self.alive.append(f)
         reads, mesh, truth = tab
         if truth.all():
             return self.true
@@ -251,7 +256,9 @@ Encoder = _Enc
 
 
 def _schedule(bound: int) -> list[int]:
-    ks, k = [], 1
+    # a lasso of at most k states is also one of exactly k (see the module
+    # docstring), so k = 1 is covered by k = 2
+    ks, k = [], 2 if bound >= 2 else 1
     while k < bound:
         ks.append(k)
         k *= 2

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Literal, Mapping, Sequence, Union
+from typing import Any, Literal, Mapping, Sequence, Union
 
 import numpy as np
 
@@ -38,7 +38,7 @@ from mcsynth.logic.evaluate import compile_formula, key
 __all__ = [
     "Atom", "AtomKind", "BExpr", "BAtom", "BNot", "BAnd", "BOr", "BConst",
     "normalize", "beval", "beval3", "atom_truth", "holds_on_lasso", "cone",
-    "always", "eventually", "recur", "persist",
+    "always", "eventually", "recur", "persist", "holds_many",
 ]
 
 AtomKind = Literal["init", "always", "recur"]
@@ -125,7 +125,7 @@ def has_temporal(f: Formula, memo: dict[int, bool] | None = None) -> bool:
     return v
 
 
-def _push_x(f: Formula, memo: dict[int, bool]) -> Formula:
+def _push_x(f: Formula, memo: dict[int, tuple[Formula, bool]]) -> Formula:
     """``X`` applied to temporal-free subformulas becomes primes."""
     if isinstance(f, (Const, Name)):
         return f
@@ -139,44 +139,113 @@ def _push_x(f: Formula, memo: dict[int, bool]) -> Formula:
     return Op(f.op, tuple(_push_x(a, memo) for a in f.args), f.loc)
 
 
-def _has_x(f: Formula, memo: dict[int, bool]) -> bool:
+def _has_x(f: Formula, memo: dict[int, tuple[Formula, bool]]) -> bool:
     if not isinstance(f, Op):
         return False
-    k = id(f)
-    v = memo.get(k)
-    if v is None:
-        v = f.op == "X" or any(_has_x(a, memo) for a in f.args)
-        memo[k] = v
+    hit = memo.get(id(f))
+    if hit is not None and hit[0] is f:
+        return hit[1]
+    v = f.op == "X" or any(_has_x(a, memo) for a in f.args)
+    memo[id(f)] = (f, v)
     return v
 
 
+_XMEMO: dict[int, tuple[Formula, bool]] = {}
+
+
+# Interning (by object identity, keeping the objects alive): the clauses of a
+# module occur in many obligations, and hashing a formula tree is linear in
+# its size; an atom is hashed structurally once, then found by identity.
+_ATOMS_BY_ID: dict[tuple[str, int], tuple[Formula, "Atom"]] = {}
+_ATOMS: dict["Atom", "Atom"] = {}
+_NEG: dict[int, tuple[Formula, Formula]] = {}
+_NAMES: dict[int, tuple[Formula, frozenset[str]]] = {}
+
+
+def _interned(kind: AtomKind, body: Formula) -> "Atom":
+    hit = _ATOMS_BY_ID.get((kind, id(body)))
+    if hit is not None and hit[0] is body:
+        return hit[1]
+    a = Atom(kind, body)
+    a = _ATOMS.setdefault(a, a)
+    if len(_ATOMS_BY_ID) > 200000:
+        _ATOMS_BY_ID.clear()
+    _ATOMS_BY_ID[(kind, id(body))] = (body, a)
+    return a
+
+
+def _negated(f: Formula) -> Formula:
+    hit = _NEG.get(id(f))
+    if hit is not None and hit[0] is f:
+        return hit[1]
+    out = neg(f)
+    if len(_NEG) > 200000:
+        _NEG.clear()
+    _NEG[id(f)] = (f, out)
+    return out
+
+
+def _names_of(f: Formula) -> frozenset[str]:
+    hit = _NAMES.get(id(f))
+    if hit is not None and hit[0] is f:
+        return hit[1]
+    from mcsynth.logic.ast import names
+    out = frozenset(nm for nm, _ in names(f))
+    if len(_NAMES) > 200000:
+        _NAMES.clear()
+    _NAMES[id(f)] = (f, out)
+    return out
+
+
 class _Normalizer:
+    """Formula -> BExpr over *global* atom serials, memoized by node identity.
+
+    One instance lives for the process (until :func:`_reset`): the clauses of
+    a module recur in every obligation built from it, so each subformula is
+    normalized once.  Entries keep their formula alive, so ids stay unique.
+    """
+
     def __init__(self) -> None:
         self.atoms: list[Atom] = []
-        self.index: dict[Atom, int] = {}
-        self.tmemo: dict[int, bool] = {}
-        self.pmemo: dict[int, bool] = {}
-        # formulas are shared between the parts of an obligation: one result per node
+        self.serial: dict[int, int] = {}   # id(interned atom) -> serial
+        self.tmemo: dict[int, tuple[Formula, bool]] = {}
+        self.pmemo: dict[int, tuple[Formula, bool]] = {}
         self.done: dict[int, tuple[Formula, BExpr]] = {}
 
+    def size(self) -> int:
+        return len(self.done) + len(self.tmemo) + len(self.pmemo)
+
     def temporal(self, f: Formula) -> bool:
-        return has_temporal(f, self.tmemo)
+        if not isinstance(f, Op):
+            return False
+        hit = self.tmemo.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        v = f.op in TEMPORAL_OPS or any(self.temporal(a) for a in f.args)
+        self.tmemo[id(f)] = (f, v)
+        return v
 
     def primed(self, f: Formula) -> bool:
-        return _has_prime(f, self.pmemo)
+        if isinstance(f, Name):
+            return f.primed
+        if not isinstance(f, Op):
+            return False
+        hit = self.pmemo.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        v = any(self.primed(a) for a in f.args)
+        self.pmemo[id(f)] = (f, v)
+        return v
 
     def atom(self, kind: AtomKind, body: Formula) -> BExpr:
-        if body == TRUE:
-            return BConst(True)
-        if body == FALSE and kind != "recur":
-            return BConst(False)
-        if body == FALSE:
-            return BConst(False)
-        a = Atom(kind, body)
-        if a not in self.index:
-            self.index[a] = len(self.atoms)
+        if isinstance(body, Const) and isinstance(body.value, bool):
+            return BConst(body.value)
+        a = _interned(kind, body)
+        i = self.serial.get(id(a))
+        if i is None:
+            i = self.serial[id(a)] = len(self.atoms)
             self.atoms.append(a)
-        return BAtom(self.index[a])
+        return BAtom(i)
 
     def run(self, f: Formula) -> BExpr:
         hit = self.done.get(id(f))
@@ -238,7 +307,7 @@ class _Normalizer:
     def run_f(self, body: Formula, whole: Formula) -> BExpr:
         # F s == !G !s ; F G p == !GF !p ; F(a | b) == F a | F b
         if not self.temporal(body):
-            return BNot(self.atom("always", neg(body)))
+            return BNot(self.atom("always", _negated(body)))
         if isinstance(body, Op):
             if body.op == "|":
                 return BOr(tuple(self.run_f(a, whole) for a in body.args))
@@ -247,25 +316,72 @@ class _Normalizer:
             if body.op == "G" and not self.temporal(body.args[0]):
                 if self.primed(body.args[0]):
                     raise SpecError("outside the checkable fragment: next inside <>[]", whole.loc)
-                return BNot(self.atom("recur", neg(body.args[0])))
+                return BNot(self.atom("recur", _negated(body.args[0])))
             if body.op == "G" and isinstance(body.args[0], Op) and body.args[0].op == "F":
                 return self.run_g(body.args[0], whole)
         raise SpecError("outside the checkable fragment: <> over a temporal formula other "
                         "than [] p", whole.loc)
 
 
+_NORM = _Normalizer()
+
+
+def _reset() -> None:
+    """Drop every memo (bounded memory in long processes)."""
+    global _NORM
+    _NORM = _Normalizer()
+    _CACHE.clear()
+    _XMEMO.clear()
+    _ATOMS_BY_ID.clear()
+    _ATOMS.clear()
+    _NEG.clear()
+    _NAMES.clear()
+
+
+def _localize(e: BExpr, serial_atoms: list[Atom]) -> tuple[BExpr, tuple[Atom, ...]]:
+    """Renumber the atoms of ``e`` 0.. in order of first occurrence."""
+    local: dict[int, int] = {}
+    atoms: list[Atom] = []
+    memo: dict[int, BExpr] = {}
+
+    def go(x: BExpr) -> BExpr:
+        hit = memo.get(id(x))
+        if hit is not None:
+            return hit
+        out: BExpr
+        if isinstance(x, BConst):
+            out = x
+        elif isinstance(x, BAtom):
+            i = local.get(x.index)
+            if i is None:
+                i = local[x.index] = len(atoms)
+                atoms.append(serial_atoms[x.index])
+            out = BAtom(i)
+        elif isinstance(x, BNot):
+            out = BNot(go(x.arg))
+        elif isinstance(x, BAnd):
+            out = BAnd(tuple(go(a) for a in x.args))
+        else:
+            out = BOr(tuple(go(a) for a in x.args))
+        memo[id(x)] = out
+        return out
+
+    return go(e), tuple(atoms)
+
+
 def normalize(f: Formula) -> tuple[BExpr, tuple[Atom, ...]]:
-    """The Boolean structure of ``f`` over its temporal atoms."""
+    """The Boolean structure of ``f`` over its temporal atoms (numbered 0..)."""
     hit = _CACHE.get(id(f))
     if hit is not None and hit[0] is f:
         return hit[1], hit[2]
-    n = _Normalizer()
-    e = n.run(_push_x(f, {}))
-    out = (e, tuple(n.atoms))
+    if _NORM.size() > 2_000_000:
+        _reset()
+    g = _NORM.run(_push_x(f, _XMEMO))
+    e, atoms = _localize(g, _NORM.atoms)
     if len(_CACHE) > 256:
         _CACHE.clear()
-    _CACHE[id(f)] = (f, out[0], out[1])
-    return out
+    _CACHE[id(f)] = (f, e, atoms)
+    return e, atoms
 
 
 # normalize(f) by object identity: one obligation asks it of the same
@@ -307,10 +423,9 @@ def beval3(e: BExpr, truth: Mapping[int, bool]) -> bool | None:
 
 def cone(atoms: Sequence[Atom]) -> set[str]:
     """Names of the variables the atoms read."""
-    from mcsynth.logic.ast import names
     out: set[str] = set()
     for a in atoms:
-        out |= {nm for nm, _ in names(a.body)}
+        out |= _names_of(a.body)
     return out
 
 
@@ -323,6 +438,11 @@ def _encode_trace(trace: Sequence[Mapping[str, object]], variables: Sequence[Var
     return codes
 
 
+# compiled evaluators of (interned atom, variable declarations)
+_COMPILED: dict[tuple[int, int], tuple[Atom, Any]] = {}
+_VKEYS: dict[tuple[tuple[str, Any], ...], int] = {}
+
+
 def atom_truth(atoms: Sequence[Atom], variables: Sequence[Variable], codes: np.ndarray,
                loop: int) -> list[bool]:
     """Truth of each atom on the lasso ``codes[:loop] (codes[loop:])^omega``."""
@@ -330,13 +450,20 @@ def atom_truth(atoms: Sequence[Atom], variables: Sequence[Variable], codes: np.n
     if k == 0 or not 0 <= loop < k:
         raise ValueError("a lasso needs at least one state and a loop start inside it")
     vmap = {v.name: v for v in variables}
+    vkey = _VKEYS.setdefault(tuple((v.name, v.domain) for v in variables), len(_VKEYS))
     nxt = np.concatenate([np.arange(1, k), [loop]])
     cur_a = {v.name: codes[:, i] for i, v in enumerate(variables)}
     step_a = dict(cur_a)
     step_a.update({key(v.name, True): codes[nxt, i] for i, v in enumerate(variables)})
     out: list[bool] = []
     for a in atoms:
-        fn = compile_formula(a.body, vmap)
+        hit = _COMPILED.get((id(a), vkey))
+        if hit is None or hit[0] is not a:
+            hit = (a, compile_formula(a.body, vmap))
+            if len(_COMPILED) > 100000:
+                _COMPILED.clear()
+            _COMPILED[(id(a), vkey)] = hit
+        fn = hit[1]
         if a.kind == "init":
             val = np.broadcast_to(np.asarray(fn(cur_a), dtype=bool), (k,))
             out.append(bool(val[0]))
@@ -347,6 +474,22 @@ def atom_truth(atoms: Sequence[Atom], variables: Sequence[Variable], codes: np.n
             val = np.broadcast_to(np.asarray(fn(cur_a), dtype=bool), (k,))
             out.append(bool(val[loop:].any()))
     return out
+
+
+def holds_many(fs: Sequence[Formula], variables: Sequence[Variable],
+               trace: Sequence[Mapping[str, object]], loop: int) -> list[bool]:
+    """:func:`holds_on_lasso` of several formulas on one lasso, sharing the atoms' work."""
+    codes = _encode_trace(trace, variables)
+    parts = [normalize(f) for f in fs]
+    index: dict[int, int] = {}
+    uniq: list[Atom] = []
+    for _, atoms in parts:
+        for a in atoms:
+            if id(a) not in index:
+                index[id(a)] = len(uniq)
+                uniq.append(a)
+    truth = atom_truth(uniq, variables, codes, loop)
+    return [beval(e, [truth[index[id(a)]] for a in atoms]) for e, atoms in parts]
 
 
 def holds_on_lasso(f: Formula, variables: Sequence[Variable],

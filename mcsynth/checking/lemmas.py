@@ -33,12 +33,23 @@ import time
 from typing import Sequence
 
 from mcsynth.checking.bmc import Encoder
-from mcsynth.checking.fragment import normalize
+from mcsynth.checking.fragment import Atom, always, normalize, recur
 from mcsynth.checking.lasso import SearchResult, atom_cases, cone_variables
-from mcsynth.logic.ast import Formula
+from mcsynth.logic.ast import Formula, conj, neg
 from mcsynth.logic.domains import Variable
 
-__all__ = ["refute"]
+__all__ = ["refute", "case_formula"]
+
+
+def case_formula(atoms: Sequence[Atom], case: dict[int, bool]) -> Formula:
+    """The conjunction of a case's atom literals, as a formula of the fragment."""
+    parts: list[Formula] = []
+    for i, v in sorted(case.items()):
+        a = atoms[i]
+        f = a.body if a.kind == "init" else always(a.body) if a.kind == "always" \
+            else recur(a.body)
+        parts.append(f if v else neg(f))
+    return conj(parts)
 
 
 def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
@@ -77,7 +88,8 @@ def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
             if core is None:
                 cases.close()
                 return SearchResult("unknown", reason="a case survives the local lemmas",
-                                    stats={"cases": done})
+                                    stats={"cases": done,
+                                           "case": case_formula(atoms, case)})
             cases.block(core)
             case = cases.next()
         return SearchResult("unsat", reason="every case refuted by local lemmas",

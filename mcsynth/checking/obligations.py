@@ -36,7 +36,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
 
-from mcsynth.checking.fragment import holds_on_lasso, normalize
+from mcsynth.checking.fragment import holds_many, holds_on_lasso, normalize
 from mcsynth.checking.lasso import Lasso, SearchResult
 from mcsynth.contracts import (
     Method, TraceContract, clause_formula, compose, conjoin, decide, merge_variables, quotient,
@@ -204,9 +204,8 @@ class _Prover:
         if whole.status == "sat" and whole.lasso is not None:
             # the counterexample of the conjunction names the items it violates
             lasso = whole.lasso
-            for it in items:
-                if not holds_on_lasso(it.formula, variables, lasso.trace, lasso.loop):
-                    failing.append((it, lasso))
+            ok = holds_many([it.formula for it in items], variables, lasso.trace, lasso.loop)
+            failing = [(it, lasso) for it, good in zip(items, ok) if not good]
             if failing:
                 self.claims[id(lasso)] = conj([hyp, neg(failing[0][0].formula)])
                 return "FAILS", failing, ""
