@@ -467,11 +467,37 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
     if core:
         msg += "; unrealizable core: " + "; ".join(
             f"{format_formula(cl.formula)} ({cl.describe()})" for cl in core)
+    extra: dict[str, Any] = {}
     if res.counterstrategy is not None:
         ev["counterstrategy"] = type(res.counterstrategy).__name__
+        play = _play(res.counterstrategy, c)
+        if play is not None:
+            # the environment's winning play against a system that answers legally
+            extra = {"trace": play.trace, "loop": play.loop,
+                     "variables": tuple(v.name for v in c.variables)}
+            msg += f"; the counterstrategy wins this play ({play.kind}" + \
+                (f": {play.message})" if play.message else ")")
+            if first is None and play.clause is not None:
+                first = play.clause
+            if kind is None:
+                kind = {"init": "initial", "safety": "safety", "deadlock": "safety",
+                        "liveness": "liveness"}.get(play.kind)
     return [_verdict("consistent", "consistent", title, "FAILS", decl.loc, msg,
                      kind=kind, clause=first, contract=c.name, side="guarantee",  # type: ignore[arg-type]
-                     failing=tuple((c.name, cl) for cl in core), blame=(c.name,), evidence=ev)]
+                     failing=tuple((c.name, cl) for cl in core), blame=(c.name,), evidence=ev,
+                     **extra)]
+
+
+def _play(cs: Any, c: Contract) -> Any:
+    """Replay an engine's counterstrategy against the first legal system answer."""
+    try:
+        from mcsynth.strategy.counter import CounterStrategy, replay
+    except ImportError:  # pragma: no cover - the counterstrategy module ships with mcsynth
+        return None
+    if not isinstance(cs, CounterStrategy):
+        return None
+    play = replay(cs, c.to_spec(), max_steps=1000)
+    return play if play.kind != "max_steps" else None
 
 
 def _check_well_separated(decl: CheckDecl, module: Module, opts: Options) -> list[Obligation]:
