@@ -2,10 +2,17 @@
 
 A :class:`RosDesign` is what step 8 of the paper's flow (Spellini et al.,
 Sec. 6) needs from steps 1-7: the occupancy grid, each robot's initial cell,
-its synthesized Mealy machine (the C_R strategy) and its allocated targets
-in order.  :func:`load_design` reads it from a design directory written by
-``mcsynth flow`` (``scenario.toml``, ``strategies/<robot>.json``,
-``allocation.json``); tests may build one directly.
+its synthesized Mealy machine (the C_R strategy), the mission's tasks (cell,
+predecessors, deadline) and each robot's allocated tasks in order, with the
+cells it may be told to hold in (the flow's scheduler parks a robot on its
+own cell while its next task is not released).  :func:`load_design` reads
+it from a design directory written by ``mcsynth flow`` (``scenario.toml``,
+``strategies/<robot>.json``, ``allocation.json``);
+:func:`design_from_scenario` builds it from the flow's objects.
+
+Strategy variables may carry the robot's name as in the paper's contracts
+(``position_r1``); :func:`input_fields` maps them onto the ``EnvOutput``
+fields (four sensors, position, target).
 
 Grid convention: cells are numbered row-major from the top-left corner,
 ``cell = row * width + col``; ``up`` decreases the row.  Commands are

@@ -60,18 +60,43 @@ def ros_env(port: int, ros_home: Path) -> dict[str, str]:
     return env
 
 
+def _group_members(pgid: int) -> list[int]:
+    """Live (non-zombie) processes of process group ``pgid``, from /proc."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{d}/stat").read_text()
+        except OSError:
+            continue
+        # fields after the command name (which may contain spaces): state ppid pgrp ...
+        fields = stat[stat.rfind(")") + 2:].split()
+        if len(fields) > 2 and fields[0] != "Z" and int(fields[2]) == pgid:
+            out.append(int(d))
+    return out
+
+
 def _stop(proc: subprocess.Popen[Any], sig: int = signal.SIGINT, grace: float = 10.0) -> None:
-    """Stop a process started with start_new_session=True, and its whole group."""
+    """Stop a process started with start_new_session=True, and its whole group.
+
+    The leader may exit before its children (``rosbag record`` is a wrapper
+    around the recorder, which still has to close the bag): wait for every
+    member of the group, up to ``grace`` seconds, before killing what is left.
+    """
+    end = time.monotonic() + grace
     if proc.poll() is None:
         try:
             os.killpg(proc.pid, sig)
         except ProcessLookupError:
             pass
         try:
-            proc.wait(grace)
+            proc.wait(max(end - time.monotonic(), 0.1))
         except subprocess.TimeoutExpired:
             pass
-    try:  # whatever is left of the group (children that outlived their parent)
+    while _group_members(proc.pid) and time.monotonic() < end:
+        time.sleep(0.1)
+    try:  # whatever is left of the group
         os.killpg(proc.pid, signal.SIGKILL)
     except (ProcessLookupError, PermissionError):
         pass
@@ -200,8 +225,15 @@ def run_launch(master: RosMaster, ws: Path, launch: str, bag: Path, topics: list
             _stop(lp)
         _stop_pids(pids, env["ROS_MASTER_URI"])
         time.sleep(0.5)     # let the recorder write what is in flight
-        _stop(rec)
+        _stop(rec, grace=60.0)   # closing a bag can take long on a loaded machine
         rec_log.close()
+    active = bag.with_name(bag.name + ".active")
+    if not bag.exists() and active.exists():
+        # the recorder was killed before it closed the bag: rebuild its index
+        subprocess.run(["bash", "-c", prefix + f"exec rosbag reindex {q(str(active))}"],
+                       env=env, capture_output=True, timeout=120)
+        if active.exists():
+            os.replace(active, bag)
     text = launch_log.read_text(errors="replace")
     if rc == -999:
         raise RuntimeError(f"{launch} did not finish within {timeout} s:\n{text[-5000:]}")
