@@ -43,7 +43,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
-from mcsynth.logic.ast import Const, Formula, Name, Op, names
+from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -59,9 +59,9 @@ class GameLimits:
 
     table_cells: int = 1 << 22      # largest truth table built for one clause group
     batch_rows: int = 1 << 21       # target number of answer rows per BFS batch
-    dense_codes: int = 1 << 25      # state spaces up to this size use a dense id map
+    dense_codes: int = 1 << 28      # state spaces up to this size use a dense id map
     max_rows: int = 1 << 24         # a join step needing more rows than this splits its batch
-    full_space: int = 1 << 16       # state spaces up to this size are enumerated whole
+    full_space: int = 0             # state spaces up to this size are enumerated whole
 
 
 def split_conjuncts(f: Formula) -> list[Formula]:
@@ -75,7 +75,16 @@ def split_conjuncts(f: Formula) -> list[Formula]:
 
 
 def _support(f: Formula) -> tuple[str, ...]:
-    return tuple(sorted(key(n, p) for n, p in names(f)))
+    """The sorted keys (``x`` / ``x'``) that ``f`` reads."""
+    out: set[str] = set()
+    stack = [f]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, Name):
+            out.add(g.name + "'" if g.primed else g.name)
+        elif isinstance(g, Op):
+            stack.extend(g.args)
+    return tuple(sorted(out))
 
 
 def _truth(val: Any, n: int) -> np.ndarray:
@@ -102,8 +111,10 @@ class _Group:
         self.cells = cells
         self.vmap = vmap
         self.table: np.ndarray | None = None
-        self.fns = [compile_formula(f, vmap) for f in formulas]
-        if cells <= limit:
+        self._fns: list[Callable[[Mapping[str, np.ndarray]], Any]] | None = None
+        # a table pays off as a join index over few variables; over many (wide
+        # Boolean encodings) building it costs more than evaluating the clauses
+        if cells <= limit and (len(keys) <= 6 or cells <= 1 << 12):
             self.table = self._tabulate(domains)
         self.strides = np.ones(len(keys), dtype=np.int64)
         for i in range(len(keys) - 2, -1, -1):
@@ -113,43 +124,83 @@ class _Group:
     # -- tabulation
     def _grid(self, keys: Sequence[str], domains: Mapping[str, tuple[int, int]]
               ) -> dict[str, np.ndarray]:
-        sizes = [domains[k][1] for k in keys]
         if not keys:
             return {}
-        grids = np.indices(sizes, dtype=np.int64).reshape(len(keys), -1)
-        return {k: grids[i] + domains[k][0] for i, k in enumerate(keys)}
+        ck = tuple((k, domains[k]) for k in keys)
+        hit = _GRIDS.get(ck)
+        if hit is None:
+            sizes = [domains[k][1] for k in keys]
+            grids = np.indices(sizes, dtype=np.int64).reshape(len(keys), -1)
+            hit = {k: grids[i] + domains[k][0] for i, k in enumerate(keys)}
+            if len(_GRIDS) > 256:
+                _GRIDS.clear()
+            _GRIDS[ck] = hit
+        return hit
 
     def _tabulate(self, domains: Mapping[str, tuple[int, int]]) -> np.ndarray:
         keys = self.keys
-        full = self._grid(keys, domains)
-        n = self.cells
-        table = np.ones(n, dtype=bool)
-        sizes = [domains[k][1] for k in keys]
-        for f, fn in zip(self.formulas, self.fns):
+        shape = tuple(int(x) for x in self.size)
+        table = np.ones(shape, dtype=bool)
+        for f in self.formulas:
             guard, rest = _guarded(f)
-            if guard is not None:
+            pin = _pin(guard, self.vmap) if guard is not None else None
+            if pin is not None and rest is not None and set(pin) < set(keys):
+                # ``point -> rest``: only the slice where the guard holds is constrained
+                idx = tuple(pin[k] - domains[k][0] if k in pin else slice(None) for k in keys)
+                sub = table[idx]
+                others = [k for k in keys if k not in pin]
+                rpin = _pin(rest, self.vmap)
+                if rpin is not None and set(rpin) <= set(others):
+                    # ``point -> point'``: one cell of the slice stays allowed
+                    mask = np.zeros(sub.shape, dtype=bool)
+                    mask[tuple(rpin[k] - domains[k][0] if k in rpin else slice(None)
+                               for k in others)] = True
+                    sub &= mask
+                    continue
+                rp = _points(rest, self.vmap, domains)
+                if rp is not None and rp[2] and set(rp[0]) <= set(others):
+                    rkeys, pts, _ = rp
+                    mask = np.zeros(sub.shape, dtype=bool)
+                    ix = tuple(pts[:, rkeys.index(k)] - domains[k][0] if k in rkeys
+                               else slice(None) for k in others)
+                    mask[ix] = True
+                    sub &= mask
+                else:
+                    a = dict(self._grid(others, domains))
+                    cnt = int(np.prod(sub.shape)) if sub.shape else 1
+                    for k, c in pin.items():
+                        a[k] = np.full(cnt, c, dtype=np.int64)
+                    sub &= _truth(compile_formula(rest, self.vmap)(a), cnt).reshape(sub.shape)
+                continue
+            if guard is not None and rest is not None:
                 gkeys = _support(guard)
-                if set(gkeys) < set(keys) and rest is not None:
-                    sub = self._grid(gkeys, domains)
+                if set(gkeys) < set(keys):
+                    g = self._grid(gkeys, domains)
                     m = int(np.prod([domains[k][1] for k in gkeys]))
-                    hot = np.nonzero(_truth(compile_formula(guard, self.vmap)(sub), m))[0]
-                    # where the guard is false the clause holds; evaluate the rest there only
+                    hot = np.nonzero(_truth(compile_formula(guard, self.vmap)(g), m))[0]
                     if hot.size == 0:
                         continue
                     others = [k for k in keys if k not in gkeys]
                     osub = self._grid(others, domains)
                     r = int(np.prod([domains[k][1] for k in others])) if others else 1
-                    a = {k: np.repeat(v[hot], r) for k, v in sub.items()}
+                    a = {k: np.repeat(v[hot], r) for k, v in g.items()}
                     for k, v in osub.items():
                         a[k] = np.tile(v, hot.size)
                     val = _truth(compile_formula(rest, self.vmap)(a), hot.size * r)
                     flat = np.zeros(hot.size * r, dtype=np.int64)
-                    for i, k in enumerate(keys):
-                        flat = flat * sizes[i] + (a[k] - domains[k][0])
-                    table[flat[~val]] = False
+                    for k in keys:
+                        flat = flat * domains[k][1] + (a[k] - domains[k][0])
+                    table.reshape(-1)[flat[~val]] = False
                     continue
-            table &= _truth(fn(full), n)
-        return table
+            full = self._grid(keys, domains)
+            table &= _truth(compile_formula(f, self.vmap)(full), self.cells).reshape(shape)
+        return table.reshape(-1)
+
+    @property
+    def fns(self) -> list[Callable[[Mapping[str, np.ndarray]], Any]]:
+        if self._fns is None or len(self._fns) != len(self.formulas):
+            self._fns = [compile_formula(f, self.vmap) for f in self.formulas]
+        return self._fns
 
     # -- use
     def flat_index(self, cols: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -202,6 +253,32 @@ class _Group:
         assert self.table is not None
         pos = self.keys.index(var)
         return float(self.table.sum()) / max(self.cells // int(self.size[pos]), 1)
+
+
+_GRIDS: dict[tuple[tuple[str, tuple[int, int]], ...], dict[str, np.ndarray]] = {}
+
+
+def _pin(f: Formula | None, vmap: Mapping[str, Variable]) -> dict[str, int] | None:
+    """``{key: code}`` when ``f`` is a conjunction of literals each fixing its variable."""
+    if f is None:
+        return None
+    parts = list(f.args) if isinstance(f, Op) and f.op == "&" else [f]
+    out: dict[str, int] = {}
+    for p in parts:
+        lit = _literal(p, vmap)
+        if lit is None:
+            return None
+        k, c, pos = lit
+        if vmap[k.rstrip("'")].domain.is_bool:
+            val = c if pos else 1 - c
+        elif pos:
+            val = c
+        else:
+            return None
+        if out.get(k, val) != val:
+            return None
+        out[k] = val
+    return out
 
 
 def _guarded(f: Formula) -> tuple[Formula | None, Formula | None]:
@@ -479,15 +556,17 @@ class Join:
         plan: list[_Step] = []
         todo = list(self.bind)
         while todo:
+            missing = {id(g): set(g.keys) - bound for g in pending}
+
             def score(v: str) -> tuple[int, int, int]:
-                done = sum(1 for g in pending if set(g.keys) - bound == {v})
-                touch = sum(1 for g in pending if v in g.keys)
+                done = sum(1 for g in pending if missing[id(g)] == {v})
+                touch = sum(1 for g in pending if v in missing[id(g)])
                 return (-done, -touch, self.domains[v][1])
             v = min(todo, key=score)
             todo.remove(v)
             bound.add(v)
-            complete = [g for g in pending if not set(g.keys) - bound]
-            pending = [g for g in pending if set(g.keys) - bound]
+            complete = [g for g in pending if missing[id(g)] <= {v}]
+            pending = [g for g in pending if not missing[id(g)] <= {v}]
             tables = [g for g in complete if g.table is not None]
             index = min(tables, key=lambda g: g.selectivity(v)) if tables else None
             rest = [g for g in complete if g is not index]
@@ -634,7 +713,7 @@ def _merge_subsets(groups: list[_Group]) -> list[_Group]:
         host.table = host.table & g.holds(cols, host.cells)
         host.formulas = host.formulas + g.formulas
         host.clauses = host.clauses + g.clauses
-        host.fns = host.fns + g.fns
+        host._fns = None
         host._index.clear()
     return out
 
@@ -745,7 +824,9 @@ class _IdMap:
         self.dense = space <= dense_limit
         self.n = 0
         if self.dense:
-            self.ids = np.full(space, -1, dtype=np.int64 if space >= 1 << 31 else np.int32)
+            # id + 1, 0 = unseen: np.zeros maps lazily zeroed pages, so only the
+            # pages the reachable codes touch cost memory
+            self.ids = np.zeros(space, dtype=np.int64 if space >= 1 << 31 else np.int32)
         else:
             self.skeys = np.zeros(0, dtype=np.int64)
             self.svals = np.zeros(0, dtype=np.int64)
@@ -754,12 +835,12 @@ class _IdMap:
         """Ids of ``codes``; new codes get fresh ids.  Returns (ids, new_codes)."""
         uniq, inv = np.unique(codes, return_inverse=True)
         if self.dense:
-            uid = self.ids[uniq].astype(np.int64)
+            uid = self.ids[uniq].astype(np.int64) - 1
             new = uid < 0
             k = int(new.sum())
             if k:
                 uid[new] = np.arange(self.n, self.n + k, dtype=np.int64)
-                self.ids[uniq[new]] = uid[new]
+                self.ids[uniq[new]] = uid[new] + 1
                 self.n += k
             return uid[inv], uniq[new]
         pos = np.searchsorted(self.skeys, uniq)
