@@ -32,3 +32,20 @@ def test_travel_times_are_the_bfs_distances_of_a_shortest_path_robot() -> None:
     assert len(tt.to_csv().splitlines()) == 1 + len(starts) * 4 + 4 * 3
     p = allocation_problem(["r1"], list(cells), tt, [("d", "a")], [("c", "b")], {"b": 30})
     assert p.tasks.index("d") < p.tasks.index("a") and p.chains == (("c", "b"),)
+
+
+def test_reference_machines_through_the_scenario_wiring_travel_in_bfs_time() -> None:
+    from mcsynth.flow.compose import robot_port, world_of as scen_world
+    from mcsynth.flow.reference import policy_mealy as reference
+    from mcsynth.robots import load_scenario
+    from conftest import ENCODINGS
+
+    s = load_scenario(ENCODINGS / "scenarios" / "paper_fig2.toml")
+    tasks = s.target_names
+    cells = [s.target(t).cell for t in tasks]
+    world = scen_world(s.grid)
+    ports = {r: robot_port(r, reference(s.grid, s.allowed_targets(r), robust=False, suffix=r),
+                           s, tasks) for r in s.robot_names}
+    tt = travel_times(ports, world, {r: s.robot(r).initial for r in s.robot_names}, tasks, cells)
+    dist = s.grid.distance_matrix()
+    assert all(g.steps == dist[g.src_cell, g.dst_cell] for g in tt.legs)

@@ -24,7 +24,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["bench_flow", "bench_validation", "rooms_scenario", "run_all", "main"]
+__all__ = ["bench_flow", "bench_composition", "bench_validation", "rooms_scenario", "run_all",
+           "main"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIOS = _ROOT / "encodings" / "scenarios"
@@ -57,6 +58,38 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
     return row
 
 
+def bench_composition(path: str | Path, *, robust: bool = False) -> dict[str, Any]:
+    """Steps 3-7 alone (world, composition, travel times, allocation, validation).
+
+    The robots run the reference shortest-path machines of
+    :mod:`mcsynth.flow.reference` instead of synthesized ones, and no
+    contract is generated, so this measures the flow's own machinery on
+    scenarios whose synthesis takes long.
+    """
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.flow.reference import policy_mealy
+    from mcsynth.robots import load_scenario
+
+    s = load_scenario(path)
+    t0 = time.perf_counter()
+    machines = {r: policy_mealy(s.grid, s.allowed_targets(r), robust=robust, suffix=r)
+                for r in s.robot_names}
+    build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = run_flow(s, FlowOptions(contracts=False, max_allocations=1), machines=machines)
+    total = time.perf_counter() - t0
+    row: dict[str, Any] = {
+        "bench": "composition", "scenario": s.name, "cells": s.grid.ncells,
+        "robots": len(s.robots), "targets": len(s.targets), "robust": robust,
+        "verdict": r.verdict, "failure": r.validation.failure.kind
+        if r.validation and r.validation.failure else "",
+        "initial_conditions": r.validation.initial_conditions if r.validation else 0,
+        "machines_s": round(build, 4), "total_s": round(total, 4)}
+    for k, v in r.seconds.items():
+        row[f"{k}_s"] = round(v, 4)
+    return row
+
+
 def rooms_scenario(rooms: int = 4, size: int = 5) -> str:
     """TOML text: ``rooms`` square rooms side by side, one robot per room, any start cell.
 
@@ -83,15 +116,22 @@ def rooms_scenario(rooms: int = 4, size: int = 5) -> str:
             "[robots]\n" + "\n".join(robots) + "\n\n[targets]\n" + "\n".join(targets) + "\n")
 
 
-def bench_validation(rooms: int = 4, size: int = 5, repeat: int = 3) -> dict[str, Any]:
-    """Initial conditions per second of :func:`mcsynth.flow.validate.validate` (best of ``repeat``)."""
+def bench_validation(rooms: int = 4, size: int = 5, repeat: int = 3,
+                     synthesized: bool = False) -> dict[str, Any]:
+    """Initial conditions per second of :func:`mcsynth.flow.validate.validate` (best of ``repeat``).
+
+    The robots run reference shortest-path machines unless ``synthesized``
+    (synthesizing C_R with every room cell as a start takes minutes here).
+    """
     from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.flow.reference import policy_mealy
     from mcsynth.flow.validate import validate
     from mcsynth.robots import parse_scenario
 
     s = parse_scenario(rooms_scenario(rooms, size), "rooms.toml")
-    # the flow with one initial condition per robot gives the machines and the allocation
-    r = run_flow(s, FlowOptions(max_allocations=1))
+    machines = None if synthesized else {
+        r: policy_mealy(s.grid, s.allowed_targets(r), robust=False, suffix=r) for r in s.robot_names}
+    r = run_flow(s, FlowOptions(max_allocations=1, contracts=synthesized), machines=machines)
     assert r.allocation is not None
     system = r.system(r.allocation)
     initial = [x.initial for x in s.robots]
@@ -102,10 +142,12 @@ def bench_validation(rooms: int = 4, size: int = 5, repeat: int = 3) -> dict[str
             best = v
     assert best is not None
     return {"bench": "validation", "scenario": s.name, "cells": s.grid.ncells,
-            "robots": len(s.robots), "targets": len(s.targets), "verdict":
-            "validated" if best.passed else "fails",
+            "robots": len(s.robots), "targets": len(s.targets),
+            "machines": "synthesized" if synthesized else "reference",
+            "verdict": "validated" if best.passed else "fails",
             "initial_conditions": best.initial_conditions, "validate_s": round(best.seconds, 4),
-            "initial_conditions_per_s": round(best.rate), "steps_per_run": max(best.worst_finish.values())}
+            "initial_conditions_per_s": round(best.rate),
+            "steps_per_run": max(best.worst_finish.values())}
 
 
 def _atomic(path: Path, text: str) -> None:
@@ -118,8 +160,10 @@ def _atomic(path: Path, text: str) -> None:
 
 def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[dict[str, Any]]:
     """Every benchmark of this module; with ``out_dir`` also the CSV and Markdown tables."""
-    rows = [bench_flow(SCENARIOS / "table1_25_5_15.toml"),
-            bench_flow(SCENARIOS / "paper_fig2.toml")]
+    rows = [bench_flow(SCENARIOS / "paper_fig2.toml"),
+            bench_flow(SCENARIOS / "table1_25_5_15.toml"),
+            bench_composition(SCENARIOS / "table1_25_5_15.toml"),
+            bench_composition(SCENARIOS / "large_20x20_10_30.toml")]
     if not quick:
         rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml"))
     rows.append(bench_validation())

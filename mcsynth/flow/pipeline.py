@@ -59,6 +59,8 @@ class FlowOptions:
     timeout: float | None = None
     max_allocations: int = 5
     smt_budget: float = 10.0    # seconds per Z3 allocation (anytime: the best found so far)
+    # False: no contract generation (benchmarks of the composition with given machines)
+    contracts: bool = True
 
 
 @dataclass
@@ -112,8 +114,13 @@ class _Clock:
 
 
 def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
-             progress: FlowProgress | None = None) -> FlowResult:
-    """Run steps 1-7 on ``scenario`` (see the module docstring)."""
+             progress: FlowProgress | None = None,
+             machines: dict[str, Mealy] | None = None) -> FlowResult:
+    """Run steps 1-7 on ``scenario`` (see the module docstring).
+
+    ``machines``: robot machines to use instead of synthesizing them (step 2
+    is then skipped; e.g. :mod:`mcsynth.flow.reference` machines).
+    """
     from mcsynth.engines import get_engine
     from mcsynth.robots.contracts import (
         environment_contract, mission_contract, robot_contract, system_contract)
@@ -130,23 +137,29 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     t0 = time.perf_counter()
     note("contracts", 0, 1)
     contracts: dict[str, Contract] = {}
-    c = system_contract(scenario)
-    contracts[c.name] = c
     robot_cs: dict[str, Contract] = {}
-    for r in names:
-        c = robot_contract(scenario, r, robust=options.robust)
-        contracts[c.name] = robot_cs[r] = c
-    c = environment_contract(scenario)
-    contracts[c.name] = c
+    if options.contracts:
+        c = system_contract(scenario)
+        contracts[c.name] = c
+        for r in names:
+            c = robot_contract(scenario, r, robust=options.robust)
+            contracts[c.name] = robot_cs[r] = c
+        c = environment_contract(scenario)
+        contracts[c.name] = c
     note("contracts", 1, 1)
     timed("contracts", t0)
 
     # 2. synthesis of every C_R
     t0 = time.perf_counter()
     engine = get_engine(options.engine)
-    machines: dict[str, Mealy] = {}
+    given = machines
+    machines = {}
     synth: dict[str, dict[str, Any]] = {}
     for i, r in enumerate(names):
+        if given is not None:
+            machines[r] = given[r]
+            synth[r] = {"status": "given", "strategy_states": given[r].n_nodes}
+            continue
         note("synthesis", i, len(names))
         res = engine.synthesize(robot_cs[r].to_spec(), timeout=clock.left())
         synth[r] = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, bool))}
@@ -193,7 +206,8 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     timed("travel", t0)
     # C_M refined by the triples is contract generation (step 1's generator), timed as such
     t0 = time.perf_counter()
-    contracts["C_M"] = mission_contract(scenario, triples)
+    if options.contracts:
+        contracts["C_M"] = mission_contract(scenario, triples)
     timed("contracts", t0)
 
     result = FlowResult(scenario, options, contracts, machines, synth, table, problem, None, None,
