@@ -343,9 +343,9 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         name, cr = _robot_contract(contracts, robots[a])
         bc, btext = None, ""
         if cr is not None:
-            for c in cr.assumptions.safety:
-                if c.name == f"move_{robots[a]}_{stay}_{cmd}":
-                    bc, btext = c, format_formula(c.formula)
+            for cl in cr.assumptions.safety:
+                if cl.name == f"move_{robots[a]}_{stay}_{cmd}":
+                    bc, btext = cl, format_formula(cl.formula)
                     break
         blame = Blame(name, "assumption",
                       f"robot {robots[a]}'s C_R assumed that command {cmd} at step {s - 1} takes it "
