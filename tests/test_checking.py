@@ -24,7 +24,8 @@ def op(o: str, *a: Formula) -> Op:
     return Op(o, tuple(a))
 
 
-cur_atoms: list[Formula] = [Name("p"), Name("q"), op("=", Name("n"), Const(1)), op("<", Name("n"), Const(2))]
+cur_atoms: list[Formula] = [Name("p"), Name("q"), op("=", Name("n"), Const(1)),
+                            op("<", Name("n"), Const(2))]
 next_atoms: list[Formula] = cur_atoms + [Name("p", True), Name("q", True),
                           op("=", Name("n", True), op("+", Name("n"), Const(1)))]
 

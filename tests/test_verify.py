@@ -294,7 +294,8 @@ def _mutants(m: Mealy, rng: np.random.Generator, count: int) -> list[Mealy]:
             node = int(rng.integers(m.n_nodes))
             col = len(m.inputs) + int(rng.integers(len(m.outputs)))
             d = m.variables[col].domain
-            state[node, col] = d.lo + (state[node, col] - d.lo + 1 + int(rng.integers(d.size - 1))) % d.size
+            shift = 1 + int(rng.integers(d.size - 1))
+            state[node, col] = d.lo + (state[node, col] - d.lo + shift) % d.size
         elif to.size:
             e = int(rng.integers(to.size))
             to[e] = int(rng.integers(m.n_nodes))

@@ -22,7 +22,6 @@ words of Sistla and Clarke, J. ACM 1985, suffice for this fragment).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Any, Literal, Mapping, Sequence, Union
 
@@ -30,7 +29,7 @@ import numpy as np
 
 from mcsynth.errors import SpecError
 from mcsynth.logic.ast import (
-    FALSE, TEMPORAL_OPS, TRUE, Const, Formula, Name, Op, conj, neg, prime,
+    TEMPORAL_OPS, Const, Formula, Name, Op, conj, neg, prime,
 )
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
@@ -429,7 +428,8 @@ def cone(atoms: Sequence[Atom]) -> set[str]:
     return out
 
 
-def _encode_trace(trace: Sequence[Mapping[str, object]], variables: Sequence[Variable]) -> np.ndarray:
+def _encode_trace(trace: Sequence[Mapping[str, object]],
+                  variables: Sequence[Variable]) -> np.ndarray:
     codes = np.zeros((len(trace), len(variables)), dtype=np.int64)
     for t, s in enumerate(trace):
         for i, v in enumerate(variables):

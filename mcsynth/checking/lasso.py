@@ -32,7 +32,7 @@ from typing import Any, Literal, Sequence
 import numpy as np
 
 from mcsynth.checking.fragment import (
-    Atom, BAnd, BAtom, BConst, BExpr, BNot, BOr, beval3, cone, normalize,
+    Atom, BAnd, BAtom, BConst, BExpr, BNot, cone, normalize,
 )
 from mcsynth.errors import SpecError, TimeoutExpired
 from mcsynth.logic.ast import Formula, names, neg
@@ -308,7 +308,8 @@ class _Space:
             cg.shape[0], ng.shape[0])
         return table[ci[:, None], ni[None, :]]
 
-    def decode(self, states: Sequence[int], variables: Sequence[Variable]) -> tuple[dict[str, Value], ...]:
+    def decode(self, states: Sequence[int],
+               variables: Sequence[Variable]) -> tuple[dict[str, Value], ...]:
         col = {v.name: i for i, v in enumerate(self.vars)}
         out = []
         for s in states:
@@ -321,7 +322,8 @@ class _TooLarge(Exception):
     pass
 
 
-def _search_case(sp: _Space, atoms: Sequence[Atom], case: dict[int, bool]) -> tuple[list[int], int] | None:
+def _search_case(sp: _Space, atoms: Sequence[Atom],
+                 case: dict[int, bool]) -> tuple[list[int], int] | None:
     n = sp.n
     init = np.ones(n, dtype=bool)
     edge = np.ones((n, n), dtype=bool)

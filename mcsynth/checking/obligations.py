@@ -40,13 +40,14 @@ from mcsynth.checking.fragment import holds_many, holds_on_lasso, normalize
 from mcsynth.checking.lasso import Lasso, SearchResult
 from mcsynth.contracts import (
     Method, TraceContract, clause_formula, compose, conjoin, decide, merge_variables, quotient,
-    saturate,
 )
 from mcsynth.errors import Loc, McsynthError, SpecError, TimeoutExpired
 from mcsynth.logic.ast import FALSE, Formula, Op, conj, names, neg
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.printer import format_contract_expr, format_formula
-from mcsynth.logic.spec import CheckDecl, Clause, Contract, ContractExpr, ContractOp, ContractRef, Module
+from mcsynth.logic.spec import (
+    CheckDecl, Clause, Contract, ContractExpr, ContractOp, ContractRef, Module,
+)
 
 __all__ = ["Obligation", "Verdict", "FailKind", "run_checks", "check_decl", "Options"]
 
@@ -55,7 +56,11 @@ FailKind = Literal["initial", "safety", "liveness"]
 Side = Literal["assumption", "guarantee"]
 Value = bool | int | str
 
-_KIND = {"init": "initial", "safety": "safety", "justice": "liveness"}
+_KIND: dict[str, FailKind] = {"init": "initial", "safety": "safety", "justice": "liveness"}
+
+
+def _kind_word(kind: str | None) -> FailKind | None:
+    return _KIND.get(kind or "")
 
 
 @dataclass(frozen=True)
@@ -230,7 +235,7 @@ class _Prover:
 
 def _kind_of(item: _Item, variables: Sequence[Variable], lasso: Lasso) -> FailKind:
     if item.kind is not None:
-        return _KIND[item.kind]  # type: ignore[return-value]
+        return _KIND[item.kind]
     # a whole formula: the first conjunct that fails on the lasso decides
     f = item.formula
     parts = f.args if isinstance(f, Op) and f.op == "&" else (f,)
@@ -391,7 +396,7 @@ def _check_compatible(decl: CheckDecl, module: Module, pr: _Prover) -> list[Obli
     if core:
         msg += ": " + "; ".join(_describe(i) for i in core)
     return [_verdict("compatible", "compatible", title, "FAILS", decl.loc, msg,
-                     kind=_KIND.get(first.kind or "", None) if first else None,  # type: ignore[arg-type]
+                     kind=_kind_word(first.kind) if first else None,
                      clause=first.clause if first else None, contract=p.name,
                      side="assumption", failing=tuple((i.owner, i.clause) for i in core),
                      blame=(p.name,))]
@@ -441,7 +446,8 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
         p = _part(expr, module)
         title = f"consistent {p.name}: its guarantees admit some behaviour"
         r = pr.decide(p.g, p.variables)
-        verdict: Verdict = {"sat": "OK", "unsat": "FAILS", "unknown": "UNKNOWN"}[r.status]  # type: ignore[assignment]
+        verdict: Verdict = "OK" if r.status == "sat" else \
+            "FAILS" if r.status == "unsat" else "UNKNOWN"
         return [_verdict("consistent", "consistent", title, verdict, decl.loc, r.reason,
                          contract=p.name, side="guarantee" if verdict == "FAILS" else None)]
     c = _named(expr, module, "consistent")
@@ -457,7 +463,7 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
                          res.reason or "the engine gave no answer", evidence=ev)]
     core = tuple(res.core or ())
     first = core[0] if core else None
-    kind = None
+    kind: FailKind | None = None
     if first is not None:
         for sec, cl in c.to_spec().all_clauses():
             if cl == first and cl.loc == first.loc:
@@ -480,10 +486,12 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
             if first is None and play.clause is not None:
                 first = play.clause
             if kind is None:
-                kind = {"init": "initial", "safety": "safety", "deadlock": "safety",
-                        "liveness": "liveness"}.get(play.kind)
+                play_kinds: dict[str, FailKind] = {
+                    "init": "initial", "safety": "safety", "deadlock": "safety",
+                    "liveness": "liveness"}
+                kind = play_kinds.get(play.kind)
     return [_verdict("consistent", "consistent", title, "FAILS", decl.loc, msg,
-                     kind=kind, clause=first, contract=c.name, side="guarantee",  # type: ignore[arg-type]
+                     kind=kind, clause=first, contract=c.name, side="guarantee",
                      failing=tuple((c.name, cl) for cl in core), blame=(c.name,), evidence=ev,
                      **extra)]
 
@@ -552,7 +560,7 @@ def _check_vacuity(decl: CheckDecl, module: Module, pr: _Prover) -> list[Obligat
         out.append(_verdict(
             "vacuity", "vacuity:redundant", title, "FAILS", decl.loc,
             "implied by the other assumptions: " + "; ".join(_describe(i) for i in redundant),
-            kind=_KIND.get(first.kind or "", None),  # type: ignore[arg-type]
+            kind=_kind_word(first.kind),
             clause=first.clause, contract=p.name, side="assumption",
             failing=tuple((i.owner, i.clause) for i in redundant), blame=(p.name,)))
     else:

@@ -41,7 +41,7 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError
-from mcsynth.logic.ast import Formula, Name, walk
+from mcsynth.logic.ast import Name, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -113,7 +113,8 @@ def _all(masks: list[np.ndarray], n: int) -> np.ndarray:
 
 
 def _state_assignment(variables: Sequence[Variable], state: np.ndarray,
-                      rows: np.ndarray | None = None, primed: bool = False) -> dict[str, np.ndarray]:
+                      rows: np.ndarray | None = None,
+                      primed: bool = False) -> dict[str, np.ndarray]:
     cols = state if rows is None else state[rows]
     return {key(v.name, primed): cols[:, i] for i, v in enumerate(variables)}
 
@@ -176,7 +177,8 @@ class _Join:
                             if not any(find(i) == r for r in self.mentioned)]
         self.groups: list[_Group] = []
         for root, cis in by_root.items():
-            members = tuple(sorted(i for i in range(len(self.free)) if root >= 0 and find(i) == root))
+            members = tuple(sorted(i for i in range(len(self.free))
+                                   if root >= 0 and find(i) == root))
             ctx_keys = sorted({k for ci in cis for k in reads[ci][1]})
             self.groups.append(self._evaluate(
                 [clauses[ci] for ci in cis], vmap, members, ctx_keys, context))
@@ -592,7 +594,8 @@ def _encode(spec: GR1Spec, val: Mapping[str, Value]) -> dict[str, int]:
     return {v.name: v.domain.encode(val[v.name]) for v in spec.variables if v.name in val}
 
 
-def _holds(clauses: Sequence[Clause], vmap: dict[str, Variable], a: Mapping[str, int]) -> list[bool]:
+def _holds(clauses: Sequence[Clause], vmap: dict[str, Variable],
+           a: Mapping[str, int]) -> list[bool]:
     return [bool(np.asarray(compile_formula(c.formula, vmap)(a))) for c in clauses]
 
 
@@ -665,7 +668,8 @@ def replay(spec: GR1Spec, result: VerifyResult, mealy: Mealy | None = None) -> s
             return "a liveness counterexample needs a loop start and a goal"
         back = dict(tr[last])
         back.update({key(k, True): v for k, v in tr[loop].items()})
-        if not all(_holds(spec.env_safety, vmap, back)) or not all(_holds(spec.sys_safety, vmap, back)):
+        if not all(_holds(spec.env_safety, vmap, back)) or \
+                not all(_holds(spec.sys_safety, vmap, back)):
             return "the step back to the loop start violates a safety clause"
         if mealy is not None:
             nodes = result.nodes
