@@ -210,6 +210,7 @@ class _Normalizer:
         self.tmemo: dict[int, tuple[Formula, bool]] = {}
         self.pmemo: dict[int, tuple[Formula, bool]] = {}
         self.done: dict[int, tuple[Formula, BExpr]] = {}
+        self.xmemo: dict[int, tuple[Formula, bool]] = {}
 
     def size(self) -> int:
         return len(self.done) + len(self.tmemo) + len(self.pmemo)
@@ -259,8 +260,8 @@ class _Normalizer:
             if isinstance(f.value, bool):
                 return BConst(f.value)
             raise SpecError("expected a Boolean formula", f.loc)
-        if not self.temporal(f):
-            if self.primed(f):
+        if not self.temporal(f) or self.only_x(f):
+            if self.primed(f) or self.temporal(f):
                 raise SpecError("outside the checkable fragment: a next value outside []",
                                 f.loc)
             return self.atom("init", f)
@@ -286,9 +287,21 @@ class _Normalizer:
             f"outside the checkable fragment: {op} (contracts combine init, [] and []<> parts)",
             f.loc)
 
+    def only_x(self, f: Formula) -> bool:
+        """Temporal only through ``X`` (a next value written as an operator)?"""
+        hit = self.xmemo.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        v = not isinstance(f, Op) or (f.op not in TEMPORAL_OPS or f.op == "X") and all(
+            self.only_x(a) for a in f.args)
+        self.xmemo[id(f)] = (f, v)
+        return v
+
     def run_g(self, body: Formula, whole: Formula) -> BExpr:
         if not self.temporal(body):
             return self.atom("always", body)
+        if self.only_x(body):
+            return self.atom("always", _push_x(body, _XMEMO))
         if isinstance(body, Op):
             if body.op == "&":
                 return BAnd(tuple(self.run_g(a, whole) for a in body.args))
@@ -307,6 +320,8 @@ class _Normalizer:
         # F s == !G !s ; F G p == !GF !p ; F(a | b) == F a | F b
         if not self.temporal(body):
             return BNot(self.atom("always", _negated(body)))
+        if self.only_x(body):
+            return BNot(self.atom("always", _negated(_push_x(body, _XMEMO))))
         if isinstance(body, Op):
             if body.op == "|":
                 return BOr(tuple(self.run_f(a, whole) for a in body.args))
@@ -375,7 +390,7 @@ def normalize(f: Formula) -> tuple[BExpr, tuple[Atom, ...]]:
         return hit[1], hit[2]
     if _NORM.size() > 2_000_000:
         _reset()
-    g = _NORM.run(_push_x(f, _XMEMO))
+    g = _NORM.run(f)
     e, atoms = _localize(g, _NORM.atoms)
     if len(_CACHE) > 256:
         _CACHE.clear()

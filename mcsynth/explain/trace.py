@@ -17,6 +17,9 @@ from mcsynth.logic.printer import format_formula
 
 __all__ = ["lasso_table", "explain", "obligation_json", "format_value"]
 
+# clauses listed beside the explained one; the JSON lists them all
+_MAX_OTHERS = 4
+
 
 def format_value(v: object) -> str:
     if isinstance(v, bool):
@@ -91,8 +94,12 @@ def explain(ob: Obligation) -> str:
         out.append(f"  blame:  {side}{', '.join(ob.blame)}")
     others = [(o, c) for o, c in ob.failing[1:]]
     if others:
-        out.append("  also failing: " + "; ".join(
-            f"{o}: {format_formula(c.formula)} [{c.describe()}]" if c else o for o, c in others))
+        shown = others[:_MAX_OTHERS]
+        text = "; ".join(f"{o}: {format_formula(c.formula)} [{c.describe()}]" if c else o
+                         for o, c in shown)
+        if len(others) > len(shown):
+            text += f"; and {len(others) - len(shown)} more (see --json)"
+        out.append("  also failing: " + text)
     if ob.trace:
         out.append("  counterexample:")
         table = lasso_table(ob.trace, ob.loop, ob.variables or tuple(ob.trace[0]))
