@@ -166,3 +166,14 @@ def test_two_robots_claiming_one_cell_blame_the_later_robots_movement_assumption
     assert f.blame.clause in r.contracts["C_R_r2"].assumptions.safety
     assert f.violated is not None and f.violated.name == "no_collision_r1_r2_3"
     assert list(f.trace.cells[f.step]) == [3, 4]
+
+
+def test_one_shared_machine_serves_every_robot() -> None:
+    s = load_scenario(SCEN / "flow_two_rooms.toml")
+    r = run_flow(s, FlowOptions(shared=True))
+    assert r.verdict == "validated"
+    assert all(r.synthesis[x].get("shared") for x in s.robot_names)
+    m1, m2 = (r.machines[x] for x in s.robot_names)
+    assert m1.state is m2.state                       # one machine ...
+    assert [v.name for v in m2.inputs] == [v.name for v in r.contracts["C_R_r2"].inputs]
+    assert r.validation is not None and r.validation.initial_conditions == 8

@@ -61,6 +61,8 @@ class FlowOptions:
     smt_budget: float = 10.0    # seconds per Z3 allocation (anytime: the best found so far)
     # False: no contract generation (benchmarks of the composition with given machines)
     contracts: bool = True
+    # one synthesis for all robots: a template C_R over every robot's start cells (see _shared)
+    shared: bool = False
 
 
 @dataclass
@@ -153,9 +155,19 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     t0 = time.perf_counter()
     engine = get_engine(options.engine)
     given = machines
+    if given is None and options.shared and len(names) > 1:
+        note("synthesis", 0, 1)
+        given, tstats = _shared(scenario, engine, options, clock)
+        note("synthesis", 1, 1)
+    else:
+        tstats = None
     machines = {}
     synth: dict[str, dict[str, Any]] = {}
     for i, r in enumerate(names):
+        if given is not None and tstats is not None:
+            machines[r] = given[r]
+            synth[r] = dict(tstats, shared=True)
+            continue
         if given is not None:
             machines[r] = given[r]
             synth[r] = {"status": "given", "strategy_states": given[r].n_nodes}
@@ -286,6 +298,49 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
         alloc = nxt.allocation
     result.seconds = clock.seconds
     return result
+
+
+_TEMPLATE = "rshared"
+
+
+def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
+            ) -> tuple[dict[str, Mealy] | None, dict[str, Any] | None]:
+    """One machine for every robot, or (None, None) when the template is not realizable.
+
+    The template C_R is the robot contract of a robot that may start in any
+    robot's start cell (so it may also be sent to any of them).  Its
+    assumptions contain those of every C_R_r (more initial cells, more
+    target values) and on the runs of C_R_r its guarantees are C_R_r's, so
+    its strategy, with the variables renamed to robot r's, implements C_R_r:
+    one synthesis instead of one per robot.  The template strategy is
+    verified by the engine against the template contract.
+    """
+    from dataclasses import replace
+
+    from mcsynth.robots.contracts import robot_contract
+    from mcsynth.robots.scenario import Robot
+
+    cells = tuple(sorted({c for r in scenario.robots for c in r.initial}))
+    tmpl = replace(scenario, robots=(Robot(_TEMPLATE, cells),))
+    contract = robot_contract(tmpl, _TEMPLATE, robust=options.robust,
+                              steps_bound=scenario.steps_bound())
+    res = engine.synthesize(contract.to_spec(), timeout=clock.left())
+    if res.status.value == "unknown":
+        raise TimeoutExpired(f"synthesis of the shared robot contract: {res.reason or 'timeout'}")
+    if not res.realizable or res.strategy is None:
+        return None, None
+    m: Mealy = res.strategy
+    stats = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, bool))}
+    stats["status"] = res.status.value
+    out: dict[str, Mealy] = {}
+    suffix = f"_{_TEMPLATE}"
+    for r in scenario.robot_names:
+        def rn(v: Any, r: str = r) -> Any:
+            return replace(v, name=v.name[:-len(suffix)] + f"_{r}") if v.name.endswith(suffix) else v
+        out[r] = replace(m, inputs=tuple(rn(v) for v in m.inputs),
+                         outputs=tuple(rn(v) for v in m.outputs),
+                         meta=dict(m.meta, shared_from=contract.name))
+    return out, stats
 
 
 def _budget(clock: _Clock, budget: float) -> float:
