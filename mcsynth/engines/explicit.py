@@ -71,7 +71,7 @@ from typing import Any
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
-from mcsynth.engines.game import Game, GameLimits, build_game
+from mcsynth.engines.game import Game, GameLimits, build_game, expand
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
 from mcsynth.logic.ast import Name as NameNode
@@ -97,6 +97,71 @@ class Arena:
         nm = np.diff(game.mv_ptr)
         self.state_has = nm > 0
         self.state_starts = game.mv_ptr[:-1][self.state_has]
+
+    # -- reverse edges, for the incremental (attractor) fixpoints
+    def _reverse(self) -> None:
+        if getattr(self, "rev_ptr", None) is not None:
+            return
+        g = self.game
+        order = np.argsort(g.ans_to, kind="stable")
+        self.rev_move = g.edge_move()[order]
+        self.rev_ptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(g.ans_to, minlength=self.n), out=self.rev_ptr[1:])
+        self.src = g.move_src()
+
+    def _in_moves(self, states: np.ndarray) -> np.ndarray:
+        return self.rev_move[expand(self.rev_ptr[states],
+                                    self.rev_ptr[states + 1] - self.rev_ptr[states])]
+
+    def attractor(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``mu Y. target | cpre(Y)`` and the round each state joins (0 = target).
+
+        Incremental, in time linear in the edges: a move turns good when one
+        answer joins, a state joins when all its moves are good.  States
+        without env moves join in round 0, as ``cpre`` of the empty set.
+        """
+        self._reverse()
+        g = self.game
+        iny = target | ~self.state_has
+        layer = np.full(self.n, _INF, dtype=np.int32)
+        layer[iny] = 0
+        remaining = np.diff(g.mv_ptr).copy()
+        good = np.zeros(self.m, dtype=bool)
+        frontier = np.flatnonzero(iny)
+        r = 0
+        while frontier.size:
+            r += 1
+            mv = self._in_moves(frontier)
+            mv = mv[~good[mv]]
+            if mv.size > 1:
+                mv = np.unique(mv)
+            good[mv] = True
+            u = self.src[mv]
+            np.subtract.at(remaining, u, 1)
+            new = np.unique(u[(remaining[u] == 0) & ~iny[u]])
+            iny[new] = True
+            layer[new] = r
+            frontier = new
+        return iny, layer
+
+    def stay_or_reach(self, start: np.ndarray, je: np.ndarray) -> np.ndarray:
+        """``nu X. start | (!je & cpre(X))``, as the complement of the environment's
+        attractor ``mu W. !start & (je | epre(W))`` (linear in the edges)."""
+        self._reverse()
+        g = self.game
+        cnt = np.diff(g.ans_ptr).copy()      # answers of each move not yet in W
+        inw = ~start & je
+        dead = np.unique(self.src[cnt == 0])
+        inw[dead[~start[dead]]] = True
+        frontier = np.flatnonzero(inw)
+        while frontier.size:
+            u = self._in_moves(frontier)
+            np.subtract.at(cnt, u, 1)
+            st = np.unique(self.src[u[cnt[u] == 0]])
+            new = st[~inw[st] & ~start[st]]
+            inw[new] = True
+            frontier = new
+        return ~inw
 
     def move_any(self, z: np.ndarray) -> np.ndarray:
         """Per env move: some answer lies in ``z``."""
@@ -148,10 +213,24 @@ def _justice(game: Game, clauses: tuple[Clause, ...]) -> np.ndarray:
 
 def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray,
                 xr_j: np.ndarray | None, deadline: float | None, count: list[int]) -> np.ndarray:
-    """``mu Y. \\/_i nu X. start_goal | cpre(Y) | (!Je_i & cpre(X))``; fills ``xr_j[i]``."""
+    """``mu Y. \\/_i nu X. start_goal | cpre(Y) | (!Je_i & cpre(X))``; fills ``xr_j[i]``.
+
+    With a single trivial assumption (``Je = true``) the ``nu X`` is empty
+    and ``mu Y`` is the system's attractor of ``start_goal``, computed in
+    one incremental pass; otherwise each ``nu X`` is the complement of an
+    environment attractor (:meth:`Arena.stay_or_reach`).
+    """
     n = z.shape[0]
     a = je.shape[0]
+    if deadline is not None and time.perf_counter() > deadline:
+        raise TimeoutExpired("the GR(1) fixpoint did not finish within the timeout")
     trivial = [bool(je[i].all()) for i in range(a)]
+    if a == 1 and trivial[0]:
+        y, layer = ar.attractor(start_goal)
+        count[0] += 1
+        if xr_j is not None:
+            xr_j[0] = layer
+        return y
     y = np.zeros(n, dtype=bool)
     r = 0
     while True:
@@ -162,17 +241,10 @@ def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray
         y_new = np.zeros(n, dtype=bool)
         for i in range(a):
             if trivial[i]:
-                # Je_i = true: !Je_i & cpre(X) is empty, X is just ``start``
                 x = start
             else:
-                x = z.copy()
-                notje = ~je[i]
-                while True:
-                    x_new = start | (notje & ar.cpre(x))
-                    count[0] += 1
-                    if np.array_equal(x_new, x):
-                        break
-                    x = x_new
+                x = ar.stay_or_reach(start, je[i])
+                count[0] += 1
             if xr_j is not None:
                 fresh = x & (xr_j[i] == _INF)
                 xr_j[i][fresh] = r

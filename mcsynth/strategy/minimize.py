@@ -28,10 +28,23 @@ __all__ = ["minimize", "equivalence_classes"]
 
 
 def _renumber(rows: np.ndarray) -> np.ndarray:
-    if rows.shape[0] == 0:
+    """Dense ids ``0..k-1`` of the distinct rows of a 2-D integer array (equal rows, equal id).
+
+    Columns are folded in one at a time, renumbering after each, so every
+    intermediate key stays below ``n * (max + 1)`` and fits an int64; this
+    is much faster than ``numpy.unique(axis=0)``.
+    """
+    n = rows.shape[0]
+    if n == 0:
         return np.zeros(0, dtype=np.int64)
-    _, inv = np.unique(rows, axis=0, return_inverse=True)
-    return np.asarray(inv, dtype=np.int64).reshape(-1)
+    key = np.zeros(n, dtype=np.int64)
+    for j in range(rows.shape[1]):
+        col = rows[:, j].astype(np.int64)
+        col = col - col.min()
+        key = key * (int(col.max()) + 1) + col
+        _, inv = np.unique(key, return_inverse=True)
+        key = np.asarray(inv, dtype=np.int64).reshape(-1)
+    return key
 
 
 def equivalence_classes(m: Mealy) -> np.ndarray:
@@ -51,6 +64,8 @@ def equivalence_classes(m: Mealy) -> np.ndarray:
         to = to[order]
     block = _renumber(np.asarray(m.state, dtype=np.int64))
     nblocks = int(block.max()) + 1
+    if nblocks == n:
+        return block
     by_deg = [(d, np.flatnonzero(deg == d)) for d in np.unique(deg)]
     while True:
         new = np.empty(n, dtype=np.int64)
