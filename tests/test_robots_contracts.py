@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import random
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -319,3 +320,33 @@ def test_other_engines_agree_on_the_robot_and_world_contracts(engine: str) -> No
         want = ENGINE.synthesize(spec, strategy=False, timeout=120).status
         assert want is not Status.UNKNOWN
         assert other.synthesize(spec, strategy=False, timeout=120).status is want, c.name
+
+
+def test_dropping_the_step_counter_keeps_shortest_paths() -> None:
+    s = load_scenario(ENCODINGS / "scenarios" / "table1_16_2_4.toml")
+    g = s.grid
+    c = robot_contract(s, "r1", steps_bound=0)
+    assert c.outputs[1].domain.size == 1
+    res = ENGINE.synthesize(c.to_spec(), timeout=120)
+    assert res.status is Status.REALIZABLE and res.strategy is not None
+    m = res.strategy
+    assert m.n_nodes < ENGINE.synthesize(robot_contract(s, "r1").to_spec(),
+                                         timeout=120).stats["strategy_states"]
+    start = s.robot("r1").initial[0]
+    for a, b in itertools.permutations(s.allowed_targets("r1"), 2):
+        node = _initial_node(m, "r1", start, a)
+        node, _moves, _steps = _drive(m, s, "r1", node, a)
+        _node, moves, steps = _drive(m, s, "r1", node, b)
+        assert moves == g.shortest_path_lengths(a)[b] and steps == 0
+
+
+SCENARIO_FILES = sorted(p for p in (ENCODINGS / "scenarios").glob("*.toml")
+                        if not p.stem.startswith("large_"))
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=[p.stem for p in SCENARIO_FILES])
+def test_every_robot_of_every_scenario_file_is_realizable(path: Path) -> None:
+    s = load_scenario(path)
+    for r in s.robot_names:
+        res = ENGINE.synthesize(robot_contract(s, r).to_spec(), strategy=False, timeout=120)
+        assert res.status is Status.REALIZABLE, (r, res.reason)

@@ -232,6 +232,8 @@ def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int) -> None:
                     f"obey_{d}_{r}")
     b.guarantee("safety", _imp(_same(pos, tgt, allowed, True), _eq(cmd, "stay", True)),
                 f"stay_at_target_{r}")
+    if bound == 0:
+        return  # the counter was dropped: a one-value output needs no clauses
     reached = _same(pos, tgt, allowed)
     b.guarantee("safety", _imp(reached, _eq(steps, 0, True)), f"steps_reset_{r}")
     for k in range(bound + 1):
@@ -278,13 +280,18 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     or, with ``per_target_goals``, one per cell the robot may be sent to
     (``reach_<target>``: ``[]<>(target != t | position = t)``), which lets an
     unrealizable core name the target that cannot be reached.
+
+    ``steps_bound`` overrides the counter's saturation bound; 0 drops the
+    counter (``steps`` becomes the one-value output ``0..0``), which divides
+    the state space by ``B+1`` on large maps where travel times are
+    measured by simulation anyway.
     """
     s = scenario
     s.robot(robot)
     r = robot
     bound = s.steps_bound() if steps_bound is None else steps_bound
-    if bound < 1:
-        raise ValueError(f"steps_bound must be at least 1, got {bound}")
+    if bound < 0:
+        raise ValueError(f"steps_bound must be at least 0, got {bound}")
     b = _Builder()
     _declare_robot_inputs(b, s, r, with_target=True)
     b.add_var(var("command", r), COMMAND_DOMAIN, "sys")
