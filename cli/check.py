@@ -13,6 +13,7 @@ but some UNKNOWN, 1 bad input.
 
 from __future__ import annotations
 
+import gc
 import json
 
 import click
@@ -36,6 +37,9 @@ def check(file: str, as_json: bool, engine: str | None, method: str,
           timeout: float | None) -> None:
     """Check the contracts and relations declared in FILE (a native .mcs system file)."""
     module = parse_file(file)
+    # the parsed module lives to the end: keep the collector off its objects
+    gc.collect()
+    gc.freeze()
     obs = run_checks(module, Options(method=method, engine=engine,  # type: ignore[arg-type]
                                      timeout=timeout))
     verdicts = {o.verdict for o in obs}

@@ -16,6 +16,7 @@ bench harness.
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,9 @@ def time_checks(source: str | Path | Module, opts: Options = Options(), *,
         from mcsynth.logic.parser import parse_file
         module = parse_file(source)
     from mcsynth.logic.printer import format_contract_expr
+    # as the CLI does: the module's objects are permanent for the collector
+    gc.collect()
+    gc.freeze()
     rows: list[CheckTiming] = []
     total = 0.0
     for i, d in enumerate(module.checks):

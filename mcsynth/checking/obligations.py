@@ -140,8 +140,24 @@ class _Part:
         return Op("->", (self.a, self.g))
 
 
+# one formula object per clause, so that the model checkers' identity-keyed
+# memos recognise a clause in every obligation it takes part in
+_CLAUSE_FORMULAS: dict[tuple[str, int], tuple[Clause, Formula]] = {}
+
+
+def _clause_formula(kind: str, c: Clause) -> Formula:
+    hit = _CLAUSE_FORMULAS.get((kind, id(c)))
+    if hit is not None and hit[0] is c:
+        return hit[1]
+    f = clause_formula(kind, c)
+    if len(_CLAUSE_FORMULAS) > 200000:
+        _CLAUSE_FORMULAS.clear()
+    _CLAUSE_FORMULAS[(kind, id(c))] = (c, f)
+    return f
+
+
 def _items(owner: str, a: Any) -> tuple[_Item, ...]:
-    return tuple(_Item(clause_formula(k, c), k, c, owner) for k, c in a.clauses())
+    return tuple(_Item(_clause_formula(k, c), k, c, owner) for k, c in a.clauses())
 
 
 def _part(expr: ContractExpr, module: Module) -> _Part:
