@@ -7,8 +7,12 @@ Software on ROS" (CODES+ISSS 2019), sections 2.5 and 4.  Modules:
 ``render`` (terminal and PNG drawings).
 """
 
+from mcsynth.robots.contracts import (
+    all_contracts, environment_contract, mission_contract, robot_contract, system_contract,
+)
 from mcsynth.robots.grid import COMMANDS, DIRECTIONS, Grid
 from mcsynth.robots.scenario import Robot, Scenario, Target, load_scenario, parse_scenario
 
 __all__ = ["COMMANDS", "DIRECTIONS", "Grid", "Robot", "Scenario", "Target",
-           "load_scenario", "parse_scenario"]
+           "load_scenario", "parse_scenario", "robot_contract", "environment_contract",
+           "mission_contract", "system_contract", "all_contracts"]
