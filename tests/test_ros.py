@@ -39,6 +39,7 @@ HOSTILE_TASKS = ("</launch>", "t\n#define int void", "\\\"??=", "ä☃ --")
 
 pytestmark = [
     pytest.mark.ros,
+    pytest.mark.slow,   # ~2-3 minutes in all, most of it three catkin builds (in parallel)
     pytest.mark.skipif(not ros_available(), reason="ROS 1 (catkin_make, roscore) not installed"),
 ]
 
