@@ -147,6 +147,10 @@ def test_walled_off_target_is_unrealizable_and_the_core_names_its_goal() -> None
     assert res.status is Status.UNREALIZABLE
     core = unrealizable_core(spec, timeout=120)
     assert [cl.name for cl in core] == ["reach_T1"]
+    # ... and points at the target's line of the scenario file
+    where = core[0].loc
+    assert where is not None and where.file == "test.toml"
+    assert where.source_line is not None and where.source_line.startswith("T1 =")
     # with the paper's single goal the core is that goal
     single = robot_contract(s, "r1").to_spec()
     assert ENGINE.synthesize(single, strategy=False, timeout=60).status is Status.UNREALIZABLE

@@ -66,6 +66,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
+from mcsynth.errors import Loc
 from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj, disj, neg, prime
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract
@@ -147,6 +148,8 @@ class _Builder:
     variables: list[Variable] = field(default_factory=list)
     clauses: list[RawClause] = field(default_factory=list)
     labels: set[str] = field(default_factory=set)
+    # the scenario location given to the clauses added next (see Scenario.locs)
+    where: Loc | None = None
 
     def add_var(self, name: str, domain: Domain, owner: str) -> None:
         self.variables.append(Variable(name, domain, "env" if owner == "env" else "sys"))
@@ -162,11 +165,11 @@ class _Builder:
 
     def assume(self, kind: Kind, f: Formula, label: str | None = None) -> None:
         if f != TRUE:
-            self.clauses.append(RawClause("assume", kind, f, None, self._label(label)))
+            self.clauses.append(RawClause("assume", kind, f, self.where, self._label(label)))
 
     def guarantee(self, kind: Kind, f: Formula, label: str | None = None) -> None:
         if f != TRUE:
-            self.clauses.append(RawClause("guarantee", kind, f, None, self._label(label)))
+            self.clauses.append(RawClause("guarantee", kind, f, self.where, self._label(label)))
 
     def build(self, name: str) -> Contract:
         return build_contract(name, self.variables, self.clauses)
@@ -194,6 +197,7 @@ def _static_sensor_clauses(b: _Builder, s: Scenario, r: str, *, robust: bool,
     pos = var("position", r)
     init_set = set(init_cells)
     for n in g.free_cells:
+        b.where = s.loc(f"cell:{n}")
         lits = []
         for d in DIRECTIONS:
             open_ = g.is_open(n, d)
@@ -215,6 +219,7 @@ def _movement_clauses(b: _Builder, s: Scenario, r: str, side: str) -> None:
     pos, cmd = var("position", r), var("command", r)
     add = b.assume if side == "assume" else b.guarantee
     for n in g.free_cells:
+        b.where = s.loc(f"cell:{n}")
         for c in COMMANDS:
             m = g.move(n, c)
             add("safety", _imp(conj([_eq(pos, n), _eq(cmd, c)]), _eq(pos, m, True)),
@@ -225,6 +230,7 @@ def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int) -> None:
     """The robot's part of C_S (4.1) that C_R keeps (4.2)."""
     pos, tgt, cmd, steps = (var(x, r) for x in ("position", "target", "command", "steps"))
     allowed = s.allowed_targets(r)
+    b.where = s.loc(f"robot:{r}")
     b.guarantee("init", _eq(cmd, "stay"), f"init_command_{r}")
     b.guarantee("init", _eq(steps, 0), f"init_steps_{r}")
     for d in DIRECTIONS:
@@ -248,6 +254,7 @@ def _target_rules(b: _Builder, s: Scenario, r: str, side: str) -> None:
     pos, tgt = var("position", r), var("target", r)
     allowed = s.allowed_targets(r)
     add = b.assume if side == "assume" else b.guarantee
+    b.where = s.loc(f"robot:{r}")
     add("init", _in(tgt, allowed), f"init_target_{r}")
     add("safety", _in(tgt, allowed, True), f"target_range_{r}")
     for t in allowed:
@@ -298,12 +305,14 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     b.add_var(var("steps", r), Domain.int_range(0, bound), "sys")
     pos, tgt = var("position", r), var("target", r)
     init = s.robot(r).initial
+    b.where = s.loc(f"robot:{r}")
     b.assume("init", _in(pos, init), f"init_position_{r}")
     _target_rules(b, s, r, "assume")
     _static_sensor_clauses(b, s, r, robust=robust, init_cells=init)
     _movement_clauses(b, s, r, "assume")
     if robust:
         g = s.grid
+        b.where = s.loc(f"robot:{r}")
         for d in DIRECTIONS:
             blocked = [n for n in g.free_cells if not g.is_open(n, d)]
             b.assume("justice", disj([_n(var(f"sensor_{d}", r))] + [_eq(pos, n) for n in blocked]),
@@ -312,8 +321,11 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     allowed = s.allowed_targets(r)
     if per_target_goals:
         for t in allowed:
-            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t)]), _goal_label(s, r, t))
+            label = _goal_label(s, r, t)
+            b.where = s.loc(f"target:{label[len('reach_'):]}") or s.loc(f"robot:{r}")
+            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t)]), label)
     else:
+        b.where = s.loc(f"robot:{r}")
         b.guarantee("justice", _same(pos, tgt, allowed), f"reach_target_{r}")
     kind = "R" if not robust else "Rrobust"
     return b.build(name or contract_name(kind, r))
@@ -335,6 +347,7 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) ->
         kind: Kind = "safety" if primed else "init"
         tag = "" if primed else "init_"
         for p in range(g.ncells):
+            b.where = s.loc(f"cell:{p}")
             fp = _n(f"free_{p}", primed)
             if p in g.obstacles:
                 add(kind, neg(fp), f"{tag}obstacle_{p}")
@@ -344,6 +357,7 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) ->
         for r in robots:
             pos = var("position", r)
             for n in g.free_cells:
+                b.where = s.loc(f"cell:{n}")
                 parts = []
                 for d in DIRECTIONS:
                     m = g.neighbor(n, d)
@@ -363,6 +377,7 @@ def _distinct_positions(b: _Builder, s: Scenario, side: str, kind: Kind) -> None
             else:
                 cells = list(s.grid.free_cells)
             for n in cells:
+                b.where = s.loc(f"cell:{n}")
                 add(kind, neg(conj([_eq(var("position", ri.name), n, primed),
                                     _eq(var("position", rj.name), n, primed)])),
                     f"{'no_collision' if primed else 'init_apart'}_{ri.name}_{rj.name}_{n}")
@@ -371,6 +386,7 @@ def _distinct_positions(b: _Builder, s: Scenario, side: str, kind: Kind) -> None
 def _initial_positions(b: _Builder, s: Scenario, side: str) -> None:
     add = b.assume if side == "assume" else b.guarantee
     for r in s.robots:
+        b.where = s.loc(f"robot:{r.name}")
         add("init", _in(var("position", r.name), r.initial), f"init_position_{r.name}")
 
 
@@ -397,6 +413,7 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
         b.add_var(var("position", r), Domain.int_range(0, g.ncells - 1), "sys")
     _declare_free(b, s, "sys")
     for r in s.robot_names:
+        b.where = s.loc(f"robot:{r}")
         b.assume("init", _eq(var("command", r), "stay"), f"init_command_{r}")
     _initial_positions(b, s, "guarantee")
     _distinct_positions(b, s, "guarantee", "init")
@@ -405,6 +422,7 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
     for i, r in enumerate(names):
         pos, cmd = var("position", r), var("command", r)
         for n in g.free_cells:
+            b.where = s.loc(f"cell:{n}")
             for c in COMMANDS:
                 here = conj([_eq(pos, n), _eq(cmd, c)])
                 m = g.move(n, c)
@@ -470,7 +488,8 @@ def _declare_mission_outputs(b: _Builder, s: Scenario) -> None:
         b.add_var(f"by_{ch[0]}", Domain.int_range(0, nrob - 1), "sys")
 
 
-def _timer_assumptions(b: _Builder, H: int) -> None:
+def _timer_assumptions(b: _Builder, s: Scenario, H: int) -> None:
+    b.where = s.loc("max_steps")
     b.assume("init", _eq("timer", 0), "init_timer")
     for t in range(H + 1):
         b.assume("safety", _imp(_eq("timer", t), _eq("timer", min(t + 1, H), True)),
@@ -483,7 +502,9 @@ def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
     for r in names:
         _target_rules(b, s, r, "guarantee")
     for t in s.targets:
+        b.where = s.loc(f"target:{t.name}")
         b.guarantee("init", neg(_n(f"done_{t.name}")), f"init_done_{t.name}")
+    b.where = s.loc("chains")
     for ch in s.chains:
         b.guarantee("init", _eq(f"by_{ch[0]}", 0), f"init_by_{ch[0]}")
     heads = {ch[0]: ch for ch in s.chains}
@@ -493,6 +514,7 @@ def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
         return conj([_eq(var("position", r), cell, True), _eq(var("target", r), cell, True)])
 
     for t in s.targets:
+        b.where = s.loc(f"target:{t.name}")
         done = f"done_{t.name}"
         pre = conj([_n(f"done_{a}") for a in s.predecessors(t.name)])
         if t.name in head_of:
@@ -516,6 +538,7 @@ def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
         if t.deadline is not None:
             b.guarantee("safety", _imp(Op(">=", (_n("timer", True), Const(t.deadline))),
                                        _n(done, True)), f"deadline_{t.name}")
+    b.where = s.loc("max_steps")
     if s.max_steps is not None:
         b.guarantee("safety", _imp(Op(">=", (_n("timer", True), Const(s.max_steps))),
                                    conj([_n(f"done_{t.name}", True) for t in s.targets])),
@@ -559,8 +582,9 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
     _declare_mission_outputs(b, s)
     _initial_positions(b, s, "assume")
     if H:
-        _timer_assumptions(b, H)
+        _timer_assumptions(b, s, H)
     for r in s.robot_names:
+        b.where = s.loc(f"robot:{r}")
         pos, tgt = var("position", r), var("target", r)
         allowed = s.allowed_targets(r)
         for c in allowed:
@@ -569,6 +593,7 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
         b.assume("justice", _same(pos, tgt, allowed), f"robot_reaches_{r}")
     if tt:
         for r in s.robot_names:
+            b.where = s.loc(f"robot:{r}")
             pos, tgt, frm, leg = (var(x, r) for x in ("position", "target", "from", "leg"))
             allowed = s.allowed_targets(r)
             reached = _same(pos, tgt, allowed)
@@ -588,6 +613,7 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
             if a == d or t == 0:
                 continue
             pos, tgt, frm, leg = (var(x, r) for x in ("position", "target", "from", "leg"))
+            b.where = s.loc(f"robot:{r}")
             b.assume("safety", _imp(conj([_eq(frm, a), _eq(tgt, d), _ne(pos, d),
                                           Op(">=", (_n(leg), Const(t - 1)))]),
                                     _eq(pos, d, True)), f"travel_{r}_{a}_{d}")
@@ -629,12 +655,13 @@ def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
     for r in s.robot_names:
         _movement_clauses(b, s, r, "assume")
     if H:
-        _timer_assumptions(b, H)
+        _timer_assumptions(b, s, H)
     _distinct_positions(b, s, "guarantee", "safety")
     for r in s.robot_names:
         _robot_guarantees(b, s, r, bound)
     _mission_guarantees(b, s, H)
     for r in s.robot_names:
+        b.where = s.loc(f"robot:{r}")
         b.guarantee("justice", _same(var("position", r), var("target", r), s.allowed_targets(r)),
                     f"reach_target_{r}")
     return b.build(name or contract_name("S"))

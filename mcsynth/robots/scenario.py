@@ -100,6 +100,14 @@ class Scenario:
     description: str = ""
     markers: tuple[tuple[str, int], ...] = ()
     path: str | None = field(default=None, compare=False)
+    # where things are written in the file: "cell:5" (the map character),
+    # "robot:r1", "target:T1", "max_steps", "chains"; generated clauses carry
+    # these locations so that explanations point into the scenario
+    locs: Mapping[str, Loc] = field(default_factory=dict, compare=False, repr=False)
+
+    def loc(self, key: str) -> Loc | None:
+        """The source location of ``key`` (see ``locs``), if known."""
+        return self.locs.get(key)
 
     # -- lookups ---------------------------------------------------------
     def robot(self, name: str) -> Robot:
@@ -331,11 +339,20 @@ class _Loader:
                     raise self.err(
                         f"the deadline {t.deadline} of target {t.name} is after max_steps = "
                         f"{max_steps}", self._deadline_loc(t.name))
+        locs: dict[str, Loc] = {f"cell:{c}": loc for c, loc in self.cell_loc.items()}
+        for r in robots:
+            locs[f"robot:{r.name}"] = self.key_loc(r.name, "robots")
+        for t in targets:
+            locs[f"target:{t.name}"] = self.key_loc(t.name, "targets")
+        if max_steps is not None:
+            locs["max_steps"] = self.key_loc("max_steps")
+        if chains:
+            locs["chains"] = self.key_loc("chains", "mission")
         return Scenario(
             name=name, grid=grid, robots=robots, targets=targets, order=order,
             chains=chains, max_steps=max_steps, description=description,
             markers=tuple(sorted(markers.items(), key=lambda kv: kv[1])),
-            path=self.filename)
+            path=self.filename, locs=locs)
 
     # the map -------------------------------------------------------------
     def _map_origin(self, value: str) -> tuple[int, int] | None:
