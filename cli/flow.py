@@ -72,11 +72,14 @@ class _Bars:
               help="seconds per Z3 allocation (the best one found so far is used)")
 @click.option("--shared", is_flag=True,
               help="synthesize one robot machine for all robots (a C_R over every start cell)")
+@click.option("--steps", type=click.Choice(["auto", "keep", "drop"]), default="auto",
+              show_default=True,
+              help="C_R's step counter: auto drops it on maps over 49 cells")
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
          objective: str, robust: bool, engine: str, max_allocations: int, smt_budget: float,
-         shared: bool, no_ros: bool, quiet: bool) -> None:
+         shared: bool, steps: str, no_ros: bool, quiet: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.flow.report import generate_ros, write_design, write_summary
@@ -89,7 +92,7 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
     scen = load_scenario(scenario)
     opts = FlowOptions(allocator=allocator, objective=objective, robust=robust,  # type: ignore[arg-type]
                        engine=engine, timeout=timeout, max_allocations=max_allocations,
-                       smt_budget=smt_budget, shared=shared)
+                       smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]
     t0 = time.monotonic()
     try:
         with _Bars(not quiet) as bars:

@@ -63,6 +63,18 @@ class FlowOptions:
     contracts: bool = True
     # one synthesis for all robots: a template C_R over every robot's start cells (see _shared)
     shared: bool = False
+    # C_R's ``steps`` counter: "auto" drops it on maps over LARGE_MAP cells (the flow
+    # measures travel times by simulation; the counter multiplies the game by B+1)
+    steps: Literal["auto", "keep", "drop"] = "auto"
+
+
+LARGE_MAP = 49
+
+
+def _steps_bound(scenario: Scenario, options: FlowOptions) -> int | None:
+    drop = options.steps == "drop" or (options.steps == "auto"
+                                       and scenario.grid.ncells > LARGE_MAP)
+    return 0 if drop else None
 
 
 @dataclass
@@ -144,7 +156,8 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
         c = system_contract(scenario)
         contracts[c.name] = c
         for r in names:
-            c = robot_contract(scenario, r, robust=options.robust)
+            c = robot_contract(scenario, r, robust=options.robust,
+                               steps_bound=_steps_bound(scenario, options))
             contracts[c.name] = robot_cs[r] = c
         c = environment_contract(scenario)
         contracts[c.name] = c
@@ -322,8 +335,9 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
 
     cells = tuple(sorted({c for r in scenario.robots for c in r.initial}))
     tmpl = replace(scenario, robots=(Robot(_TEMPLATE, cells),))
+    bound = _steps_bound(scenario, options)
     contract = robot_contract(tmpl, _TEMPLATE, robust=options.robust,
-                              steps_bound=scenario.steps_bound())
+                              steps_bound=scenario.steps_bound() if bound is None else bound)
     res = engine.synthesize(contract.to_spec(), timeout=clock.left())
     if res.status.value == "unknown":
         raise TimeoutExpired(f"synthesis of the shared robot contract: {res.reason or 'timeout'}")
