@@ -31,7 +31,7 @@ from mcsynth.codegen.ros import generate_files, topics, write_tree
 from mcsynth.codegen.table import build_table
 from mcsynth.errors import McsynthError
 from mcsynth.strategy.mealy import Mealy
-from ros_helpers import greedy_design, greedy_mealy
+from ros_helpers import greedy_design
 
 ROOT = Path(__file__).resolve().parent.parent
 TEMPLATES = ROOT / "mcsynth" / "codegen" / "templates"
@@ -354,6 +354,24 @@ def test_load_design_from_flow_output(design_dir: Path) -> None:
     assert [d.tasks[p].name for p in t2.preds] == ["t1"]
     with pytest.raises(McsynthError, match="admissible"):
         load_design(design_dir, initial={"r1": 5})
+
+
+def test_load_design_reports_broken_directories(design_dir: Path, tmp_path: Path) -> None:
+    broken = tmp_path / "d"
+    shutil.copytree(design_dir, broken)
+    (broken / "allocation.json").write_text('{"robots": {"r1": ["t1"],')
+    with pytest.raises(McsynthError, match=r"allocation.json:1:\d+"):
+        load_design(broken)
+    (broken / "allocation.json").write_text('{"robots": {"r1": ["nowhere"]}}')
+    with pytest.raises(McsynthError, match="unknown target 'nowhere'"):
+        load_design(broken)
+    (broken / "allocation.json").write_text('{"robots": ["r1"]}')
+    with pytest.raises(McsynthError, match="expected"):
+        load_design(broken)
+    shutil.copy(design_dir / "allocation.json", broken / "allocation.json")
+    (broken / "strategies" / "r2.json").unlink()
+    with pytest.raises(McsynthError, match="missing strategy for robot 'r2'"):
+        load_design(broken)
 
 
 def test_cli_codegen_ros(design_dir: Path, tmp_path: Path) -> None:
