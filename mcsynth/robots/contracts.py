@@ -46,6 +46,11 @@ Choices the paper leaves open, and why:
   safety (``timer' >= d -> done_t'``) instead of the paper's goal
   ``[]<>(position = target & timer <= T)``, which no run with a saturating
   timer can satisfy infinitely often.
+* **C_S keeps occupancy on the environment's side.**  The paper repeats
+  C_S's initial assumptions as safety guarantees; occupancy and sensors
+  are functions of the positions, which the environment moves, so they
+  are safety *assumptions* here, and only "no two robots in one cell",
+  which the commands decide, is a guarantee.
 * **done_t** becomes true when a robot whose current target is t stands on
   t and every predecessor of t was done before; a chain member after the
   head only counts when the robot is ``by_head``.
