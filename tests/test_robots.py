@@ -228,3 +228,16 @@ def test_unknown_table_is_located() -> None:
 def test_missing_file_is_a_scenario_error(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="cannot read scenario"):
         load_scenario(tmp_path / "nope.toml")
+
+
+def test_the_documented_format_example_loads() -> None:
+    import textwrap
+
+    import mcsynth.robots.scenario as mod
+    doc = mod.__doc__ or ""
+    example = doc.split("format (read with the standard library's ``tomllib``)::", 1)[1]
+    example = example.split("\nErrors are", 1)[0]
+    s = parse_scenario(textwrap.dedent(example), "doc.toml")
+    assert (s.grid.rows, s.grid.cols) == (4, 4) and s.robot("r2").initial == (12, 13)
+    assert s.deadlines == {"drop": 25, "last": 40} and s.max_steps == 40
+    assert s.chains == (("pick", "drop"),)
