@@ -38,7 +38,6 @@ def check(file: str, as_json: bool, engine: str | None, method: str,
     """Check the contracts and relations declared in FILE (a native .mcs system file)."""
     module = parse_file(file)
     # the parsed module lives to the end: keep the collector off its objects
-    gc.collect()
     gc.freeze()
     obs = run_checks(module, Options(method=method, engine=engine,  # type: ignore[arg-type]
                                      timeout=timeout))

@@ -62,7 +62,6 @@ def time_checks(source: str | Path | Module, opts: Options = Options(), *,
         module = parse_file(source)
     from mcsynth.logic.printer import format_contract_expr
     # as the CLI does: the module's objects are permanent for the collector
-    gc.collect()
     gc.freeze()
     rows: list[CheckTiming] = []
     total = 0.0

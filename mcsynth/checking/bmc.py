@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mcsynth.checking.fragment import Atom, BAnd, BAtom, BConst, BExpr, BNot, normalize
+from mcsynth.checking.fragment import Atom, BAnd, BAtom, BConst, BExpr, BNot, _names_of, normalize
 from mcsynth.checking.lasso import Lasso, SearchResult, cone_variables
 from mcsynth.errors import SpecError, TimeoutExpired
 from mcsynth.logic.ast import Const, Formula, Name, Op, names, neg
@@ -223,11 +223,31 @@ class _Enc:
 
     def atom(self, a: Atom) -> int:
         if a.kind == "init":
-            return self.prop(a.body, 0)
+            return self.inst(a.body, 0)
         if a.kind == "always":
-            return self.and_([self.prop(a.body, t) for t in range(self.k)])
-        return self.or_([self.and_([self.in_loop[t], self.prop(a.body, t)])
+            return self.and_([self.inst(a.body, t) for t in range(self.k)])
+        return self.or_([self.and_([self.in_loop[t], self.inst(a.body, t)])
                          for t in range(self.k)])
+
+    def inst(self, f: Formula, t: int) -> int:
+        """``prop(f, t)`` by instantiating a cached CNF template of ``f``."""
+        read = _names_of(f)
+        dkey = tuple((nm, self.vmap[nm].domain) for nm in sorted(read))
+        tk = (id(f), dkey)
+        hit = _TEMPLATES.get(tk)
+        if hit is None or hit[0] is not f:
+            hit = (f, _template(f, [self.vmap[nm] for nm in sorted(read)]))
+            if len(_TEMPLATES) > 100000:
+                _TEMPLATES.clear()
+            _TEMPLATES[tk] = hit
+        slots, clauses, out, n_aux = hit[1]
+        base = self.top
+        true, val = self.true, self.val
+        m = [0] + [true if sl == "true" else base + sl if isinstance(sl, int)
+                   else val[sl[0]][t + sl[1]][sl[2]] for sl in slots[1:]]
+        self.top += n_aux
+        self.clauses.extend([[m[x] if x > 0 else -m[-x] for x in cl] for cl in clauses])
+        return m[out] if out > 0 else -m[-out]
 
     def bexpr(self, e: BExpr, atom_lits: list[int]) -> int:
         if isinstance(e, BConst):
@@ -253,6 +273,37 @@ class _Enc:
 
 
 Encoder = _Enc
+
+# CNF templates of propositional bodies, by (formula identity, domains read):
+# slots (None, "true", an aux number, or (name, primed, value index)), clauses
+# over slot numbers, the output slot, and the number of aux variables
+_Template = tuple[list[Any], list[list[int]], int, int]
+_TEMPLATES: dict[tuple[int, tuple[Any, ...]], tuple[Formula, _Template]] = {}
+
+
+def _template(f: Formula, read_vars: list[Variable]) -> _Template:
+    enc = _Enc(read_vars, 1, lasso=False)
+    n0 = len(enc.clauses)
+    top0 = enc.top
+    out = enc.prop(f, 0)
+    slots: list[Any] = [None] * (enc.top + 1)
+    for v in read_vars:
+        for pos in (0, 1):
+            for c, lit in enumerate(enc.val[v.name][pos]):
+                slots[lit] = (v.name, pos, c)
+    slots[enc.true] = "true"
+    n_aux = 0
+    for i in range(top0 + 1, enc.top + 1):
+        n_aux += 1
+        slots[i] = n_aux
+    # renumber densely: only the variables the clauses use are mapped per instance
+    clauses = enc.clauses[n0:]
+    used = sorted({abs(x) for cl in clauses for x in cl} | {abs(out)})
+    dense = {u: i + 1 for i, u in enumerate(used)}
+    dslots: list[Any] = [None] + [slots[u] for u in used]
+    dclauses = [[dense[x] if x > 0 else -dense[-x] for x in cl] for cl in clauses]
+    dout = dense[out] if out > 0 else -dense[-out]
+    return dslots, dclauses, dout, n_aux
 
 
 def _schedule(bound: int) -> list[int]:

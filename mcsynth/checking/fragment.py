@@ -392,7 +392,7 @@ def normalize(f: Formula) -> tuple[BExpr, tuple[Atom, ...]]:
         _reset()
     g = _NORM.run(f)
     e, atoms = _localize(g, _NORM.atoms)
-    if len(_CACHE) > 256:
+    if len(_CACHE) > 100000:
         _CACHE.clear()
     _CACHE[id(f)] = (f, e, atoms)
     return e, atoms
