@@ -505,7 +505,7 @@ class _Step:
     full_fns: list[Callable[[Mapping[str, np.ndarray]], Any]]
     full_keys: set[str]
     part_points: list["_Points"]
-    part_fns: list[Eval3]
+    part_fns: list[tuple[Eval3, frozenset[str]]]
     part_keys: set[str]
 
 
@@ -542,6 +542,10 @@ class Join:
                   for ks, (fs, cs) in by_keys.items()]
         self.groups = _merge_subsets(groups)
         self.order = self._plan()
+        # values are codes of the bound keys; int16 keeps the row matrix small
+        big = max((max(abs(domains[k][0]), abs(domains[k][0] + domains[k][1]))
+                   for k in self.bind), default=0)
+        self.dtype = np.int16 if big < 1 << 15 else np.int32 if big < 1 << 31 else np.int64
 
     def _plan(self) -> list["_Step"]:
         """Binding order: each step binds one key, expands by an index, filters by the rest.
@@ -593,14 +597,14 @@ class Join:
                     points.append(_Points(ks, np.concatenate(arrs), self.domains, False))
             open_groups = [g for g in pending if set(g.keys) & bound]
             p_pts: list[_Points] = []
-            p_fns: list[Eval3] = []
+            p_fns: list[tuple[Eval3, frozenset[str]]] = []
             p_keys: set[str] = set()
             for g in open_groups:
                 p_keys |= set(g.keys) & bound
                 for f in g.formulas:
                     pt = self._point_of(f)
                     if pt is None:
-                        p_fns.append(compile3(f, bound, self.vmap))
+                        p_fns.append((compile3(f, bound, self.vmap), frozenset(g.keys)))
                     elif pt[2]:
                         full_p = _Points(pt[0], pt[1], self.domains, True)
                         p_pts.append(full_p.project(bound, pt[1], self.domains))
@@ -616,22 +620,31 @@ class Join:
 
     def run(self, cols: Mapping[str, np.ndarray], n: int
             ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Rows ``(src, assignment)``: ``src`` indexes the ``n`` source rows of ``cols``."""
+        """Rows ``(src, assignment)``: ``src`` indexes the ``n`` source rows of ``cols``.
+
+        The bound values live in one matrix (a column per step, the
+        narrowest integer type that holds the domains), so that expanding
+        or filtering the rows is a single gather however many keys are bound.
+        """
         src = np.arange(n, dtype=np.int64)
         ok = np.ones(n, dtype=bool)
         for g in self.pre:
             ok &= g.holds(cols, n)
         src = src[ok]
-        bound: dict[str, np.ndarray] = {}
+        col_of = {st.var: i for i, st in enumerate(self.order)}
+        mat = np.zeros((src.shape[0], len(self.order)), dtype=self.dtype)
+        done: set[str] = set()
 
         def view(keys: Iterable[str]) -> dict[str, np.ndarray]:
             out: dict[str, np.ndarray] = {}
             for k in keys:
                 if k not in out:
-                    out[k] = bound[k] if k in bound else cols[k][src]
+                    out[k] = (mat[:, col_of[k]].astype(np.int64) if k in done
+                              else cols[k][src])
             return out
 
         grown = 1.0
+        since: set[str] = set()
         for st in self.order:
             v, index = st.var, st.index
             lo, size = self.domains[v]
@@ -658,9 +671,11 @@ class Join:
                     raise JoinTooLarge(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), size)
                 newv = np.tile(np.arange(lo, lo + size, dtype=np.int64), r)
-            src = src[rep]
-            bound = {k: a[rep] for k, a in bound.items()}
-            bound[v] = newv
+            if total != r or not np.array_equal(rep, np.arange(r)):
+                src = src[rep]
+                mat = mat[rep]
+            mat[:, col_of[v]] = newv
+            done.add(v)
             grown *= total / max(r, 1)
             keep = np.ones(total, dtype=bool)
             if st.tables:
@@ -679,15 +694,21 @@ class Join:
                 cur = view(st.part_keys)
                 for pt in st.part_points:
                     keep &= pt.holds(cur, total)
+            since.add(v)
             if grown > 4.0 and st.part_fns:
-                cur = view(st.part_keys)
-                for p3 in st.part_fns:
-                    keep &= _truth(p3(cur)[0], total)
+                # only clauses reading a key bound since the last check can have changed
+                todo = [p3 for p3, ks in st.part_fns if ks & since]
+                if todo:
+                    cur = view(st.part_keys)
+                    for p3 in todo:
+                        keep &= _truth(p3(cur)[0], total)
                 grown = 1.0
+                since = set()
             if not keep.all():
                 src = src[keep]
-                bound = {k: a[keep] for k, a in bound.items()}
+                mat = mat[keep]
                 grown *= src.shape[0] / max(total, 1)
+        bound = {st.var: mat[:, i].astype(np.int64) for i, st in enumerate(self.order)}
         return src, bound
 
 
