@@ -246,6 +246,7 @@ def test_packages_and_launch_files_follow_catkin_conventions() -> None:
         root = ET.fromstring(files[f"mcsynth_control/launch/{launch}"])
         top = {n.get("name"): n for n in root.findall("node")}
         assert top["environment"].get("required") == "true" and "mission" in top
+        assert all(n.get("required") == "true" for n in root.iter("node"))
         groups = {g.get("ns"): {n.get("name"): n.get("type") for n in g.findall("node")}
                   for g in root.findall("group")}
         assert set(groups) == {"r01", "r02"}

@@ -288,23 +288,26 @@ def _launch(design: RosDesign, language: Language, turtlebot: bool) -> str:
         f'  <node pkg="{CONTROL_PKG}" type="environment" name="environment" required="true" output="screen">\n',
         f'    <param name="wait_motion" value="{"true" if turtlebot else "false"}"/>\n',
         "  </node>\n",
-        f'  <node pkg="{CONTROL_PKG}" type="mission" name="mission" output="screen"/>\n',
+        f'  <node pkg="{CONTROL_PKG}" type="mission" name="mission" required="true" output="screen"/>\n',
     ]
     for i, r in enumerate(design.robots):
         ns = robot_ns(i)
         out.append(f"  <!-- robot {comment_text(r.name)} -->\n")
         out.append(f'  <group ns="{ns}">\n')
-        out.append(f'    <node pkg="{CONTROL_PKG}" type="{ns}_controller" name="controller" output="screen">\n'
+        out.append(f'    <node pkg="{CONTROL_PKG}" type="{ns}_controller" name="controller" required="true"\n'
+                   '          output="screen">\n'
                    f'      <param name="listeners" value="{2 if turtlebot else 1}"/>\n'
                    "    </node>\n")
         if turtlebot:
             x, y = cell_centre(design, r.initial)
-            out.append(f'    <node pkg="{CONTROL_PKG}" type="turtlebot_adapter" name="adapter" output="screen">\n'
+            out.append(f'    <node pkg="{CONTROL_PKG}" type="turtlebot_adapter" name="adapter" required="true"\n'
+                       '          output="screen">\n'
                        f'      <param name="cell" value="{r.initial}"/>\n'
                        '      <param name="turn_gain" value="6.0"/>\n'
                        '      <param name="drive_gain" value="4.0"/>\n'
                        "    </node>\n"
-                       f'    <node pkg="{CONTROL_PKG}" type="unicycle_sim" name="sim" output="screen">\n'
+                       f'    <node pkg="{CONTROL_PKG}" type="unicycle_sim" name="sim" required="true"\n'
+                       '          output="screen">\n'
                        f'      <param name="x" value="{x!r}"/>\n'
                        f'      <param name="y" value="{y!r}"/>\n'
                        '      <param name="yaw" value="0.0"/>\n'
@@ -378,8 +381,9 @@ roslaunch {CONTROL_PKG} system.launch
 ```
 
 The run ends when the mission node reports on `/mission/state` that every
-target is reached; the environment node is `required`, so the launch ends
-with it. To record it: start `rosbag record` on the topics
+target is reached: the environment node then exits, and since every node is
+`required`, the launch ends with it (as it does when any node fails, instead
+of leaving the lock step waiting). To record it: start `rosbag record` on the topics
 listed in `{CONTROL_PKG}/config/mission.json`, and launch with
 `extra_subscribers:=1` so that no node starts before the recorder listens.
 
