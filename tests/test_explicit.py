@@ -276,3 +276,12 @@ def test_other_engines_agree_on_golden(other: str) -> None:
             if theirs.status is Status.UNKNOWN:
                 continue
             assert theirs.status is synthesize(spec, strategy=False).status, path.name
+
+
+def test_core_in_result() -> None:
+    x, y = _xy()
+    contra = Clause(Op("&", (Name("y"), Op("!", (Name("y"),)))))
+    keep = Clause(Op("|", (Name("y"), Name("x"))))
+    spec = GR1Spec((x, y), sys_init=(contra,), sys_safety=(keep,))
+    r = synthesize(spec, core=True)
+    assert r.status is Status.UNREALIZABLE and r.core == (contra,)

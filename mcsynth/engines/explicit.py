@@ -567,8 +567,14 @@ def _verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics, game: Game,
 def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
                strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
                timeout: float | None = None, progress: Progress | None = None,
-               limits: GameLimits | None = None, verify: bool = True) -> Result:
-    """Decide realizability of ``spec`` explicitly; optionally a verified Mealy machine."""
+               limits: GameLimits | None = None, verify: bool = True,
+               core: bool = False) -> Result:
+    """Decide realizability of ``spec`` explicitly; optionally a verified Mealy machine.
+
+    Unrealizable: ``Result.counterstrategy`` (unless ``counterstrategy`` is
+    False) and, with ``core``, ``Result.core`` from
+    :func:`mcsynth.explain.core.unrealizable_core` (one synthesis per clause).
+    """
     t0 = time.perf_counter()
     deadline = None if timeout is None else t0 + timeout
     try:
@@ -579,6 +585,8 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
     except TimeoutExpired as e:
         return Result(Status.UNKNOWN, "explicit", reason=e.message,
                       stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
+    except MemoryError:
+        raise McsynthError("the explicit game does not fit in memory; try --engine bdd") from None
     chk = initial_check(game, sol, init)
     stats: dict[str, Any] = dict(game.stats)
     stats.update(sol.stats)
@@ -593,9 +601,17 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
                 cs = build_cs(game, sol, chk, init, arena=arena, deadline=deadline)
             except TimeoutExpired:
                 cs = None
+        core_clauses = None
+        if core:
+            from mcsynth.explain.core import unrealizable_core
+            left = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
+            try:
+                core_clauses = unrealizable_core(spec, init=init, timeout=left)
+            except TimeoutExpired:
+                core_clauses = None
         stats["seconds"] = time.perf_counter() - t0
-        return Result(Status.UNREALIZABLE, "explicit", counterstrategy=cs, stats=stats,
-                      reason=chk.reason)
+        return Result(Status.UNREALIZABLE, "explicit", counterstrategy=cs, core=core_clauses,
+                      stats=stats, reason=chk.reason)
     mealy = None
     if strategy:
         try:
