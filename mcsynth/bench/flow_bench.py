@@ -32,7 +32,7 @@ SCENARIOS = _ROOT / "encodings" / "scenarios"
 
 
 def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "greedy",
-               timeout: float | None = None) -> dict[str, Any]:
+               timeout: float | None = None, shared: bool = False) -> dict[str, Any]:
     """One flow run: seconds per step, total of steps 1-7, verdict."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.robots import load_scenario
@@ -40,12 +40,12 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
     s = load_scenario(path)
     t0 = time.perf_counter()
     r = run_flow(s, FlowOptions(robust=robust, allocator=allocator, timeout=timeout,  # type: ignore[arg-type]
-                                max_allocations=1))
+                                max_allocations=1, shared=shared))
     total = time.perf_counter() - t0
     g = s.grid
     row: dict[str, Any] = {
         "bench": "flow", "scenario": s.name, "cells": g.ncells, "robots": len(s.robots),
-        "targets": len(s.targets), "robust": robust, "allocator": allocator,
+        "targets": len(s.targets), "robust": robust, "allocator": allocator, "shared": shared,
         "verdict": r.verdict, "failure": r.validation.failure.kind
         if r.validation and r.validation.failure else "",
         "initial_conditions": r.validation.initial_conditions if r.validation else 0,
@@ -165,7 +165,9 @@ def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[d
             bench_composition(SCENARIOS / "table1_25_5_15.toml"),
             bench_composition(SCENARIOS / "large_20x20_10_30.toml")]
     if not quick:
-        rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml"))
+        rows.append(bench_flow(SCENARIOS / "table1_25_5_15.toml", shared=True))
+        rows.append(bench_flow(SCENARIOS / "large_10x10_10_30.toml", shared=True))
+        rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml", shared=True))
     rows.append(bench_validation())
     if out_dir is not None:
         d = Path(out_dir)

@@ -16,12 +16,16 @@ so that validation can simulate every admissible initial condition:
 * the world (:class:`World`, the model of C_E): the next position of a
   robot is its neighbour in the commanded direction; a sensor reads true
   iff the neighbour cell exists, is not an obstacle and holds no robot
-  (occupancy of the other robots included); two robots in one cell is a
-  collision;
+  (occupancy of the other robots included); when two robots move into one
+  free cell at the same step, C_E lets the robot listed first in and keeps
+  the other in place -- the second robot's C_R movement assumption breaks,
+  which the run reports as a collision;
 * the scheduler (:class:`Schedule`): each robot pursues the tasks of its
   allocated sequence in order; a task is *released* once every task
   ordered before it is reached; until then the robot holds (its target is
-  its own cell) when its machine's target domain allows it.
+  its own cell) when its machine's target domain allows it.  A new target
+  is handed over the step after the previous one was reached (C_R assumes
+  the target changes only once reached).
 
 A run stops when every task is reached (success) or at the first failure:
 collision, a robot input outside its machine's transitions (the robot's
@@ -35,6 +39,7 @@ tasks, found by Brent's cycle detection: save the state at steps 1, 2, 4,
 from __future__ import annotations
 
 import enum
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
 
@@ -324,7 +329,6 @@ def run_batch(system: ComposedSystem, init_cells: np.ndarray, *, horizon: int,
     :class:`Trace`.  ``deadline`` is a ``time.monotonic()`` instant after
     which :class:`TimeoutExpired` is raised.
     """
-    import time
     init_cells = np.asarray(init_cells, dtype=np.int64)
     B = init_cells.shape[0]
     C = system.world.n_cells
@@ -348,7 +352,6 @@ def run_batch(system: ComposedSystem, init_cells: np.ndarray, *, horizon: int,
 def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: BatchResult,
                offset: int, record: bool, deadline: float | None) -> Trace | None:
     """Simulate one chunk of lanes; arrays are (robot, lane) so every per-robot op is contiguous."""
-    import time
     world, ports, sched = system.world, system.robots, system.schedule
     B, R = cells0.shape
     C = world.n_cells
