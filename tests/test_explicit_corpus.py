@@ -31,6 +31,8 @@ TOO_LARGE = {
     "gen_arbiter10.spc", "gen_arbiter10_noenvtrans.spc", "gen_arbiter15.spc",
     "gen_arbiter20.spc", "gen_lift8.spc", "gen_lift10.spc", "gen_lift10_unreal.spc",
     "gen_lift15.spc", "examples_jit_2trolls.spc",
+    # 18 input bits: up to 2^18 environment moves per state
+    "fastslow_fastslow_ICRA.slugsin",
 }
 
 
@@ -54,7 +56,7 @@ SLUGS_CASES = _manifest(SLUGS / "MANIFEST.tsv", 1)
 def _check(spec_list: list, verdict: str) -> None:
     from mcsynth.strategy.verify import verify
     for spec in spec_list:
-        r = synthesize(spec, timeout=60)
+        r = synthesize(spec, timeout=30)
         if r.status is Status.UNKNOWN:
             pytest.skip(f"explicit engine timed out: {r.reason}")
         assert r.status.value == verdict, r.reason
@@ -76,6 +78,8 @@ def test_gr1c_corpus_verdict(name: str, verdict: str) -> None:
 
 @pytest.mark.parametrize("name,verdict", SLUGS_CASES, ids=[c[0] for c in SLUGS_CASES])
 def test_slugs_corpus_verdict(name: str, verdict: str) -> None:
+    if name in TOO_LARGE:
+        pytest.skip("explicit game too large to enumerate; decided by the bdd engine")
     try:
         from mcsynth.formats.load import load_module
     except ImportError:

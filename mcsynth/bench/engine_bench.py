@@ -89,12 +89,13 @@ def robot_spec(n: int, *, target: int | None = None) -> GR1Spec:
 
 
 def bench_engine(sizes: Sequence[int] = (5, 10, 20), *, fixed_target: bool = True,
-                 repeat: int = 3, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT
-                 ) -> list[dict[str, Any]]:
+                 repeat: int = 3, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+                 verify: bool = True) -> list[dict[str, Any]]:
     """One row per grid size: best-of-``repeat`` times of synthesis + verification.
 
     ``fixed_target`` fixes the target at the far corner (one robot contract
     per target, as the flow uses it); otherwise every target is in one game.
+    ``verify=False`` times the engine alone (``verify_seconds`` is then None).
     """
     from mcsynth.engines.explicit import synthesize
     rows = []
@@ -103,7 +104,7 @@ def bench_engine(sizes: Sequence[int] = (5, 10, 20), *, fixed_target: bool = Tru
         best: dict[str, Any] | None = None
         for _ in range(repeat):
             t0 = time.perf_counter()
-            r = synthesize(spec, init=init)
+            r = synthesize(spec, init=init, verify=verify)
             wall = time.perf_counter() - t0
             if best is None or wall < best["seconds"]:
                 st = r.stats
