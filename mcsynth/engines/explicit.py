@@ -29,8 +29,9 @@ that stays in ``X_j^{r,i}`` for the least ``i`` the state belongs to (so
 ``i`` never increases while the rank stays, and a run stuck at one rank
 stays out of ``Je_i`` forever).  When a successor satisfies the goal of its
 mode, the mode advances (possibly several times on one state).  Ties are
-broken by the smallest output code, so the machine reuses the same answers
-and stays small; :mod:`mcsynth.strategy.minimize` then merges equivalent
+broken first in favour of an answer whose node exists already, then by the
+lower rank and the smaller output code, so the machine reuses nodes and
+stays small; :mod:`mcsynth.strategy.minimize` then merges equivalent
 nodes.  Every strategy is checked by :func:`mcsynth.strategy.verify.verify`
 before it is returned.
 
@@ -402,23 +403,6 @@ def _advance(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return m
 
 
-def _segment_argmin(keys: np.ndarray, seg: np.ndarray, nseg: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per segment (rows sorted by ``seg``): the row of least key and that key."""
-    order_first = np.ones(keys.shape[0], dtype=bool)
-    if keys.shape[0] == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=keys.dtype)
-    starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
-    mins = np.minimum.reduceat(keys, starts)
-    segs = seg[starts]
-    best = np.full(nseg, np.iinfo(np.int64).max, dtype=np.int64)
-    best[segs] = mins
-    hit = keys == best[seg]
-    order_first &= hit
-    rows = np.flatnonzero(order_first)
-    _, first = np.unique(seg[rows], return_index=True)
-    return rows[first], best
-
-
 def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
                      deadline: float | None = None) -> Mealy:
     """The reachable part of the JCSS 2012 strategy as a :class:`Mealy` (see module docstring)."""
@@ -431,8 +415,6 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     z = sol.z
     ysize = game.ysize
     ycode = game.codes % ysize if ysize > 1 else np.zeros(n, dtype=np.int64)
-    tie = ysize if ysize <= (1 << 29) else 1
-    big = np.int64(1) << 32
     node_mode: list[np.ndarray] = []
     node_state: list[np.ndarray] = []
     succ_parts: list[np.ndarray] = []
@@ -505,13 +487,23 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
         i_here = inner[mj, sj]
         r_t = rank[mj, t]
         x_t = xr[mj, i_here, t].astype(np.int64)
-        score = np.where(goal_here, 0,
-                         np.where(r_t < r_here, r_t,
-                                  np.where((r_t == r_here) & (x_t <= r_here), big, big * 2)))
-        score = np.where(z[t], score, big * 2)
-        keys = score * tie + (ycode[t] if tie > 1 else 0)
-        rows, best = _segment_argmin(keys, erow, mv.shape[0])
-        if rows.shape[0] != mv.shape[0] or (best[:mv.shape[0]] >= big * 2 * tie).any():
+        # class 0: the goal holds here (any winning answer) or the rank drops;
+        # class 1: stay inside X_j^{r,i}; class 2: not allowed
+        cls = np.where(goal_here | (r_t < r_here), 0,
+                       np.where((r_t == r_here) & (x_t <= r_here), 1, 2))
+        cls = np.where(z[t], cls, 2)
+        # within a class prefer an answer whose node exists already (a smaller
+        # machine), then the lower rank, then the smaller output code
+        if ids_dense is not None:
+            cand = _advance(sol, mj, t) * n + t
+            fresh = (ids_dense[cand] < 0).astype(np.int64)
+        else:
+            fresh = np.zeros(t.shape[0], dtype=np.int64)
+        order = np.lexsort((ycode[t], r_t, fresh, cls, erow))
+        es = erow[order]
+        firsts = np.flatnonzero(np.r_[True, es[1:] != es[:-1]]) if es.size else es
+        rows = order[firsts]
+        if rows.shape[0] != mv.shape[0] or (cls[rows] >= 2).any():
             raise McsynthError("internal error: the explicit strategy has no answer for an "
                                "environment move from a winning state")
         chosen_t = t[rows]
