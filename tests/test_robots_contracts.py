@@ -354,3 +354,21 @@ def test_every_robot_of_every_scenario_file_is_realizable(path: Path) -> None:
     for r in s.robot_names:
         res = ENGINE.synthesize(robot_contract(s, r).to_spec(), strategy=False, timeout=120)
         assert res.status is Status.REALIZABLE, (r, res.reason)
+
+
+def test_system_file_refers_only_to_the_contracts_it_holds() -> None:
+    from mcsynth.logic.spec import ContractOp, ContractRef
+
+    def refs(e: object) -> list[str]:
+        if isinstance(e, ContractRef):
+            return [e.name]
+        assert isinstance(e, ContractOp)
+        return [n for a in e.args for n in refs(a)]
+
+    robust_only = {c.name: c for c in [system_contract(DEMO), environment_contract(DEMO),
+                                       mission_contract(DEMO)]
+                   + [robot_contract(DEMO, r, robust=True) for r in DEMO.robot_names]}
+    for mod in (system_module(DEMO, robust_only, robust=True), system_module(DEMO, robust=True)):
+        held = set(mod.names)
+        used = {n for chk in mod.checks for a in chk.args for n in refs(a)}
+        assert used <= held and used == held

@@ -43,11 +43,21 @@ def _ref(name: str) -> ContractRef:
 
 def system_checks(scenario: Scenario, names: Mapping[str, Contract] | None = None,
                   *, robust: bool = False) -> tuple[CheckDecl, ...]:
-    """The checks of the system file, in the order the paper makes its claims."""
+    """The checks of the system file, in the order the paper makes its claims.
+
+    With ``names`` (the contracts of the module) only the robot contracts it
+    holds are referred to; otherwise ``robust`` adds the robust robots.
+    """
     s = scenario
     cs, ce, cm = contract_name("S"), contract_name("E"), contract_name("M")
     robots = [contract_name("R", r) for r in s.robot_names]
-    robust_robots = [contract_name("Rrobust", r) for r in s.robot_names] if robust else []
+    robust_robots = [contract_name("Rrobust", r) for r in s.robot_names]
+    if names is not None:
+        # only what the module holds: a flow run may carry the robust robots alone
+        robots = [n for n in robots if n in names]
+        robust_robots = [n for n in robust_robots if n in names]
+    elif not robust:
+        robust_robots = []
     checks: list[CheckDecl] = []
     # each part must be consistent: a GR(1) contract is consistent iff realizable
     for n in robots + robust_robots + [ce, cm, cs]:
@@ -57,7 +67,7 @@ def system_checks(scenario: Scenario, names: Mapping[str, Contract] | None = Non
     for n in robots + robust_robots + [ce, cm]:
         checks.append(CheckDecl("refines", (_ref(cs), _ref(n))))
     # 4: the composition of the parts implements C_S
-    groups: list[list[str]] = [robots] + ([robust_robots] if robust else [])
+    groups = [g for g in (robots, robust_robots) if g]
     for group in groups:
         parts: list[ContractExpr] = [_ref(n) for n in group + [ce, cm]]
         checks.append(CheckDecl("refines", (ContractOp("||", tuple(parts)), _ref(cs))))
