@@ -133,3 +133,20 @@ def test_timeout_exit_4(tmp_path: Path) -> None:
     r = CliRunner().invoke(cli, ["synth", str(p), "--timeout", "0"])
     assert r.exit_code == 4, r.output
     assert "unknown" in r.output
+
+
+def _rejected() -> list[str]:
+    from tests.conftest import CORPUS
+    manifest = CORPUS / "gr1c" / "VERDICTS.tsv"
+    if not manifest.is_file():
+        return []
+    rows = [ln.split("\t") for ln in manifest.read_text().splitlines()[1:] if ln.strip()]
+    return [r[0] for r in rows if len(r) > 3 and r[3] in ("reject", "reachability-game")]
+
+
+@pytest.mark.parametrize("name", _rejected())
+def test_synth_rejects_what_gr1c_rejects(name: str) -> None:
+    from tests.conftest import CORPUS
+    r = CliRunner().invoke(cli, ["synth", str(CORPUS / "gr1c" / name)])
+    assert r.exit_code == 1, r.output
+    assert f"{name}:" in r.output and "Traceback" not in r.output
