@@ -196,3 +196,36 @@ def test_bounded_horizon_universal_starts(init: InitSemantics) -> None:
     need = max(lookup[tuple(int(v) for v in row)] for row in game.state_matrix(game.roots))
     assert solve_bounded(spec, need, goal, init=init, strategy=False).wins
     assert not solve_bounded(spec, need - 1, goal, init=init, strategy=False).wins
+
+
+def test_bit_vector_arithmetic_on_large_domains() -> None:
+    """Domains above the table limit are bit-vectors: + - * const and comparisons exact."""
+    import itertools
+
+    from mcsynth.engines.bitblast import TABLE_LIMIT
+    from mcsynth.engines.bounded import SatEncoder
+    from mcsynth.logic.domains import Domain, Variable
+    from mcsynth.logic.evaluate import compile_formula
+    x = Variable("x", Domain.int_range(-70, 60), "env")
+    y = Variable("y", Domain.int_range(3, 100), "sys")
+    assert x.domain.size > TABLE_LIMIT and y.domain.size > TABLE_LIMIT
+    spec = GR1Spec((x, y))
+    vmap = {"x": x, "y": y}
+    enc = SatEncoder(spec)
+    terms, ok = enc.fresh((x, y))
+    exprs = [Op("+", (Name("x"), Name("y"))), Op("-", (Name("x"), Name("y"))),
+             Op("*", (Name("x"), Const(-3))), Op("neg", (Name("y"),)),
+             Op("-", (Op("*", (Const(2), Name("y"))), Const(5)))]
+    samples = list(itertools.product((-70, -1, 0, 7, 60), (3, 4, 50, 99, 100)))
+    for term in exprs:
+        for cmp, r in itertools.product(("=", "<", ">="), (-130, -3, 0, 57, 150)):
+            f = Op(cmp, (term, Const(r)))
+            fn = compile_formula(f, vmap)
+            lit = enc.formula(f, dict(terms))
+            for a, b in samples:
+                fix = [enc.equals(x, terms["x"], a), enc.equals(y, terms["y"], b)]
+                assert enc.solve(fix + [lit]) == bool(fn({"x": a, "y": b})), (f, a, b)
+    # the domain constraint excludes the unused codes, and values read back exactly
+    assert not enc.solve([ok, enc.equals(y, terms["y"], 101)])
+    assert enc.solve([ok, enc.equals(x, terms["x"], -70), enc.equals(y, terms["y"], 100)])
+    assert (enc.value(x, terms["x"]), enc.value(y, terms["y"])) == (-70, 100)

@@ -9,9 +9,10 @@ each run in its own process with a hard time-out
 (:func:`mcsynth.bench.harness.run_isolated`).  Per run it records the
 verdict, the wall time of ``synthesize`` including verification, the peak
 memory (the child's peak resident set above its start, from
-``getrusage``, which counts the C heaps of CUDD, CaDiCaL and Z3 too, and
-the Python heap peak from ``tracemalloc``), the strategy size, and the time
-ratio to the explicit engine on the same spec.  :func:`write_engines_table`
+``getrusage``, which counts the C heaps of CUDD, CaDiCaL and Z3 too; with
+``python_heap`` also the Python heap peak from ``tracemalloc`` in a second,
+untimed run), the strategy size, and the time ratio to the explicit engine
+on the same spec.  :func:`write_engines_table`
 writes ``engines_table.csv`` and ``engines_table.md`` under ``results/``.
 """
 
@@ -63,7 +64,8 @@ def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) ->
     return out
 
 
-def measure(loader: str, engine: str, timeout: float) -> dict[str, Any]:
+def measure(loader: str, engine: str, timeout: float, python_heap: bool = False
+            ) -> dict[str, Any]:
     """Synthesize (with a verified strategy) and measure; runs in the child process."""
     import importlib
 
@@ -79,16 +81,20 @@ def measure(loader: str, engine: str, timeout: float) -> dict[str, Any]:
             pass
     spec = load_bench_spec(loader)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    tracemalloc.start()
     t0 = time.perf_counter()
     res = get_engine(engine).synthesize(spec, timeout=timeout)
     seconds = time.perf_counter() - t0
-    _, py_peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    py_peak = float("nan")
+    if python_heap:
+        # a second run under tracemalloc, which slows Python down too much to time
+        tracemalloc.start()
+        get_engine(engine).synthesize(spec, timeout=timeout)
+        py_peak = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
     return {
         "verdict": res.status.value, "seconds": seconds,
-        "peak_rss_mib": max(rss1 - rss0, 0) / 1024.0, "peak_py_mib": py_peak / 2**20,
+        "peak_rss_mib": max(rss1 - rss0, 0) / 1024.0, "peak_py_mib": py_peak,
         "states": res.stats.get("states", res.stats.get("winning_states")),
         "strategy_states": res.stats.get("strategy_states"),
     }
@@ -96,7 +102,7 @@ def measure(loader: str, engine: str, timeout: float) -> dict[str, Any]:
 
 def engines_table(engines: Sequence[str] = ("explicit", "sat", "smt", "bdd"),
                   specs: Sequence[EngineRun] | None = None, *, timeout: float = 60.0,
-                  progress: Callable[[int, int, str], None] | None = None) -> list[dict[str, Any]]:
+                  python_heap: bool = False, progress: Callable[[int, int, str], None] | None = None) -> list[dict[str, Any]]:
     """One row per (spec, engine); ``ratio`` is the time over explicit's on that spec."""
     from mcsynth.bench.harness import run_isolated
     specs = list(specs) if specs is not None else default_specs()
@@ -105,7 +111,8 @@ def engines_table(engines: Sequence[str] = ("explicit", "sat", "smt", "bdd"),
     for si, s in enumerate(specs):
         base: float | None = None
         for ei, e in enumerate(engines):
-            m = run_isolated(measure, s.loader, e, timeout, timeout=timeout + 30)
+            m = run_isolated(measure, s.loader, e, timeout, python_heap,
+                             timeout=(2 if python_heap else 1) * timeout + 30)
             row: dict[str, Any] = {"family": s.family, "spec": s.name, "engine": e}
             if m.status == "ok":
                 row.update(m.value)

@@ -20,9 +20,10 @@ from dataclasses import dataclass
 from typing import Any, Callable, Generic, Mapping, Protocol, Sequence, TypeVar, Union
 
 from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.errors import McsynthError
 from mcsynth.logic.domains import Domain, Variable
 
-__all__ = ["BoolAlg", "CnfAlg", "IntTerm", "Term", "VarBits", "Compiler", "bits_needed",
+__all__ = ["BoolAlg", "CnfAlg", "IntTerm", "BV", "Term", "VarBits", "bv_width", "Compiler", "bits_needed",
            "value_conditions", "make_var_bits", "floor_div", "floor_mod"]
 
 T = TypeVar("T")
@@ -129,7 +130,37 @@ class CnfAlg:
 
 
 IntTerm = dict[int, Any]   # value -> condition (exclusive)
-Term = Union[Any, IntTerm]
+
+# domains larger than this are bit-vectors from the start, not value tables
+TABLE_LIMIT = 64
+# pairwise table arithmetic beyond this many value pairs switches to bit-vectors
+PAIR_LIMIT = 4096
+
+
+@dataclass(frozen=True)
+class BV:
+    """A two's complement bit-vector (LSB first) whose value lies in ``lo..hi``.
+
+    The log encoding for large domains: adders, subtractors and comparators
+    are ripple-carry circuits (the textbook bit-blasting of SMT solvers,
+    Kroening and Strichman, *Decision Procedures*, ch. 6), linear in the
+    width instead of in the domain size.
+    """
+
+    bits: tuple[Any, ...]
+    lo: int
+    hi: int
+
+
+Term = Union[Any, IntTerm, BV]
+
+
+def bv_width(lo: int, hi: int) -> int:
+    """Bits of the smallest two's complement type holding ``lo..hi``."""
+    w = 1
+    while not (-(1 << (w - 1)) <= lo and hi <= (1 << (w - 1)) - 1):
+        w += 1
+    return w
 
 
 def bits_needed(d: Domain) -> int:
@@ -170,17 +201,29 @@ class VarBits(Generic[T]):
 
     var: Variable
     bits: tuple[T, ...]
-    values: IntTerm          # empty for Booleans
+    values: IntTerm          # empty for Booleans and for bit-vector variables
     domain_ok: T             # the code lies in the domain
+    vector: BV | None = None
 
     def term(self) -> Term:
-        return self.bits[0] if self.var.domain.is_bool else self.values
+        if self.var.domain.is_bool:
+            return self.bits[0]
+        return self.vector if self.vector is not None else self.values
 
 
 def make_var_bits(alg: BoolAlg[T], var: Variable, bits: Sequence[T]) -> VarBits[T]:
     d = var.domain
     if d.is_bool:
         return VarBits(var, tuple(bits), {}, alg.true)
+    if d.is_int and d.size > TABLE_LIMIT:
+        # value = lo + unsigned offset bits
+        comp = Compiler(alg, {})
+        off = BV(tuple(bits) + (alg.false,), 0, (1 << len(bits)) - 1)
+        vec = comp.bv_add(off, comp.to_bv({d.lo: alg.true}))
+        vec = BV(vec.bits, d.lo, d.lo + (1 << len(bits)) - 1)
+        ok = alg.true if d.size == 1 << len(bits) else \
+            comp.bv_less(vec, comp.to_bv({d.hi + 1: alg.true}))
+        return VarBits(var, tuple(bits), {}, ok, vec)
     vals = value_conditions(alg, d, bits)
     ok = alg.true if d.size == 1 << len(bits) else alg.or_(list(vals.values()))
     return VarBits(var, tuple(bits), vals, ok)
@@ -236,17 +279,24 @@ class Compiler:
             dom = self._enum_domain(f.args[0]) or self._enum_domain(f.args[1])
             a = self._c(f.args[0], env, dom)
             b = self._c(f.args[1], env, dom)
-            if not isinstance(a, dict):
-                if isinstance(b, dict):
+            if not isinstance(a, (dict, BV)):
+                if isinstance(b, (dict, BV)):
                     raise ValueError("Boolean compared with an integer")
                 return alg.iff(a, b) if op == "=" else alg.not_(alg.iff(a, b))
-            assert isinstance(b, dict)
-            return self._compare(op, a, b)
+            if isinstance(a, dict) and isinstance(b, dict):
+                return self._compare(op, a, b)
+            return self._bv_compare(op, self.to_bv(a), self.to_bv(b))
         if op == "ite":
             dom = ctx or self._enum_domain(f)
             c = self._c(f.args[0], env, None)
             t = self._c(f.args[1], env, dom)
             e = self._c(f.args[2], env, dom)
+            if isinstance(t, BV) or isinstance(e, BV):
+                tb, eb = self.to_bv(t), self.to_bv(e)
+                w = max(len(tb.bits), len(eb.bits))
+                return BV(tuple(alg.ite(c, x, y) for x, y in zip(self._ext(tb, w),
+                                                                 self._ext(eb, w))),
+                          min(tb.lo, eb.lo), max(tb.hi, eb.hi))
             if isinstance(t, dict):
                 assert isinstance(e, dict)
                 out: dict[int, list[Any]] = {}
@@ -259,7 +309,10 @@ class Compiler:
         if op in _ARITH:
             a = self._c(f.args[0], env, ctx)
             b = self._c(f.args[1], env, ctx)
-            assert isinstance(a, dict) and isinstance(b, dict)
+            # floor division and modulo stay tables: exact, if large
+            if not (isinstance(a, dict) and isinstance(b, dict)
+                    and (len(a) * len(b) <= PAIR_LIMIT or op in ("/", "%"))):
+                return self._bv_arith(op, a, b)
             fn = _ARITH[op]
             acc: dict[int, list[Any]] = {}
             for va, ca in a.items():
@@ -268,6 +321,8 @@ class Compiler:
             return {val: alg.or_(cs) for val, cs in acc.items()}
         if op == "neg":
             a = self._c(f.args[0], env, ctx)
+            if isinstance(a, BV):
+                return self.bv_sub(self.to_bv({0: alg.true}), a)
             assert isinstance(a, dict)
             return {-val: cond for val, cond in a.items()}
         subs = [self._c(x, env, None) for x in f.args]
@@ -305,3 +360,92 @@ class Compiler:
             return alg.or_(parts)
         # > and >= are the mirrored comparisons
         return self._compare({">": "<", ">=": "<="}[op], b, a)
+
+    # -- bit-vectors (large domains)
+    def to_bv(self, t: Term) -> BV:
+        """A value table (or a bit-vector) as a bit-vector."""
+        if isinstance(t, BV):
+            return t
+        assert isinstance(t, dict) and t
+        lo, hi = min(t), max(t)
+        w = bv_width(lo, hi)
+        mask = (1 << w) - 1
+        bits = tuple(self.alg.or_([c for v, c in t.items() if ((v & mask) >> k) & 1])
+                     for k in range(w))
+        return BV(bits, lo, hi)
+
+    def _ext(self, a: BV, w: int) -> tuple[Any, ...]:
+        return a.bits + (a.bits[-1],) * (w - len(a.bits))
+
+    def _ripple(self, xs: Sequence[Any], ys: Sequence[Any], carry: Any) -> tuple[Any, ...]:
+        alg = self.alg
+        out = []
+        for x, y in zip(xs, ys):
+            xy = alg.not_(alg.iff(x, y))
+            out.append(alg.not_(alg.iff(xy, carry)))
+            carry = alg.or_([alg.and_([x, y]), alg.and_([carry, xy])])
+        return tuple(out)
+
+    def bv_add(self, a: BV, b: BV) -> BV:
+        lo, hi = a.lo + b.lo, a.hi + b.hi
+        w = max(bv_width(lo, hi), len(a.bits), len(b.bits))
+        return BV(self._ripple(self._ext(a, w), self._ext(b, w), self.alg.false), lo, hi)
+
+    def bv_sub(self, a: BV, b: BV) -> BV:
+        lo, hi = a.lo - b.hi, a.hi - b.lo
+        w = max(bv_width(lo, hi), len(a.bits), len(b.bits)) + 1
+        nb = tuple(self.alg.not_(x) for x in self._ext(b, w))
+        return BV(self._ripple(self._ext(a, w), nb, self.alg.true), lo, hi)
+
+    def bv_less(self, a: BV, b: BV) -> Any:
+        """``a < b``: the sign of ``a - b`` computed wide enough not to overflow."""
+        d = self.bv_sub(a, b)
+        return d.bits[-1]
+
+    def _bv_equal(self, a: BV, b: BV) -> Any:
+        w = max(len(a.bits), len(b.bits))
+        return self.alg.and_([self.alg.iff(x, y) for x, y in zip(self._ext(a, w),
+                                                                 self._ext(b, w))])
+
+    def _bv_compare(self, op: str, a: BV, b: BV) -> Any:
+        alg = self.alg
+        if op in ("=", "!="):
+            eq = self._bv_equal(a, b)
+            return eq if op == "=" else alg.not_(eq)
+        if op == "<":
+            return self.bv_less(a, b)
+        if op == ">":
+            return self.bv_less(b, a)
+        if op == "<=":
+            return alg.not_(self.bv_less(b, a))
+        return alg.not_(self.bv_less(a, b))
+
+    def _bv_arith(self, op: str, a: Term, b: Term) -> BV:
+        if op == "+":
+            return self.bv_add(self.to_bv(a), self.to_bv(b))
+        if op == "-":
+            return self.bv_sub(self.to_bv(a), self.to_bv(b))
+        if op == "*":
+            for x, y in ((a, b), (b, a)):
+                if isinstance(y, dict) and len(y) == 1 and self.alg.true in y.values():
+                    return self._bv_times(self.to_bv(x), next(iter(y)))
+        raise McsynthError(
+            f'the bit-blasted encoding supports "{op}" on large integer domains (more than '
+            f"{TABLE_LIMIT} values) only with a constant factor; the smt engine keeps integers "
+            f"as integers and has no such limit")
+
+    def _bv_times(self, a: BV, c: int) -> BV:
+        """``a * c`` by shifts and adds."""
+        alg = self.alg
+        acc = self.to_bv({0: alg.true})
+        mag = abs(c)
+        k = 0
+        while mag:
+            if mag & 1:
+                shifted = BV((alg.false,) * k + a.bits, a.lo << k, a.hi << k)
+                acc = self.bv_add(acc, shifted)
+            mag >>= 1
+            k += 1
+        if c < 0:
+            acc = self.bv_sub(self.to_bv({0: alg.true}), acc)
+        return acc

@@ -42,10 +42,10 @@ from typing import Any, Callable, Protocol, Sequence
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.bitblast import CnfAlg, Compiler, Term, bits_needed, make_var_bits
+from mcsynth.engines.bitblast import BV, CnfAlg, Compiler, Term, bits_needed, make_var_bits
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError
-from mcsynth.logic.ast import TRUE, Formula, conj
+from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -88,6 +88,10 @@ class Encoder(Protocol):
 
     def assert_under(self, guard: Any, lit: Any) -> None: ...
 
+    def assert_clause(self, guard: Any, lits: Sequence[Any]) -> None:
+        """``guard -> (l1 | l2 | ...)``, without a gate for the disjunction."""
+        ...
+
     def begin(self) -> Any:
         """Open a query scope; returns the guard its assertions hang off."""
         ...
@@ -112,7 +116,7 @@ class SatEncoder:
         self.alg = CnfAlg(self._solver.add_clause, self._new)
         self.true, self.false = self.alg.true, self.alg.false
         self.comp = Compiler(self.alg, {v.name: v for v in spec.variables})
-        self._model: set[int] = set()
+        self._model: list[int] = []
 
     def _new(self) -> int:
         self._top += 1
@@ -148,10 +152,18 @@ class SatEncoder:
     def equals(self, var: Variable, term: Any, code: int) -> Any:
         if var.domain.is_bool:
             return term if code else -term
+        if isinstance(term, BV):
+            return self.comp.formula(Op("=", (Name("_t"), Const(int(code)))), {"_t": term})
         return term.get(int(code), self.false)
 
     def assert_under(self, guard: Any, lit: Any) -> None:
         self._solver.add_clause([-guard, lit])
+
+    def assert_clause(self, guard: Any, lits: Sequence[Any]) -> None:
+        if guard == self.true:
+            self._solver.add_clause(list(lits))
+        else:
+            self._solver.add_clause([-guard] + list(lits))
 
     def begin(self) -> Any:
         return self._new()
@@ -162,22 +174,23 @@ class SatEncoder:
 
     def solve(self, assumptions: Sequence[Any]) -> bool:
         ok = bool(self._solver.solve(assumptions=list(assumptions)))
-        self._model = set(self._solver.get_model() or []) if ok else set()
+        self._model = (self._solver.get_model() or []) if ok else []
         return ok
 
     def _true_in_model(self, lit: Any) -> bool:
-        if lit == self.true:
-            return True
-        if lit == self.false:
-            return False
-        if lit in self._model:
-            return True
-        # a variable no clause mentions is absent from the model: read it as false
-        return lit < 0 and -lit not in self._model
+        v = abs(lit)
+        # the model lists variable v at index v - 1; a variable no clause mentions may be
+        # missing at the end: read it as false
+        val = v <= len(self._model) and self._model[v - 1] > 0
+        return val if lit > 0 else not val
 
     def value(self, var: Variable, term: Any) -> int:
         if var.domain.is_bool:
             return int(self._true_in_model(term))
+        if isinstance(term, BV):
+            w = len(term.bits)
+            u = sum(1 << k for k, b in enumerate(term.bits) if self._true_in_model(b))
+            return u - (1 << w) if u >= 1 << (w - 1) else u
         for code, cond in term.items():
             if self._true_in_model(cond):
                 return int(code)
@@ -219,10 +232,8 @@ def all_models(enc: Encoder, vs: Sequence[Variable], build: Callable[[Terms], An
         out.append(codes)
         if limit is not None and len(out) >= limit:
             break
-        enc.assert_under(guard, enc.or_([enc.not_(enc.equals(v, terms[v.name], c))
-                                         for v, c in zip(vs, codes)]))
-        if not vs:
-            break
+        enc.assert_clause(guard, [enc.not_(enc.equals(v, terms[v.name], c))
+                                  for v, c in zip(vs, codes)])
     enc.end(guard)
     return out
 

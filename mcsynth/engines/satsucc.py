@@ -53,11 +53,20 @@ def _env(cur: Terms, nxt: Terms) -> dict[str, Any]:
 class SuccessorEnumerator:
     """All env moves of a state and all sys answers of a move, by projected AllSAT."""
 
+    # retired activation literals pile up in a SAT solver; start afresh this often
+    REBUILD_EVERY = 2000
+
     def __init__(self, spec: GR1Spec, backend: str = "sat") -> None:
         self.spec = spec
+        self.backend = backend
         self.ins, self.outs = spec.inputs, spec.outputs
         self.vars = spec.variables
         self.calls = 0
+        self._queries = 0
+        self._build()
+
+    def _build(self) -> None:
+        spec, backend = self.spec, self.backend
         rho_e = conj([c.formula for c in spec.env_safety])
         rho_s = conj([c.formula for c in spec.sys_safety])
         e = self.env_enc = make_encoder(spec, backend)
@@ -79,7 +88,8 @@ class SuccessorEnumerator:
                    terms: Terms) -> list[Codes]:
         guard = enc.begin()
         # the fixed current state is asserted inside the scope (Z3 simplifies with it)
-        enc.assert_under(guard, enc.and_(assume))
+        for lit in assume:
+            enc.assert_clause(guard, [lit])
         out: list[Codes] = []
         while True:
             self.calls += 1
@@ -89,9 +99,12 @@ class SuccessorEnumerator:
             out.append(codes)
             if not vs:
                 break
-            enc.assert_under(guard, enc.or_([enc.not_(enc.equals(v, terms[v.name], c))
-                                             for v, c in zip(vs, codes)]))
+            enc.assert_clause(guard, [enc.not_(enc.equals(v, terms[v.name], c))
+                                      for v, c in zip(vs, codes)])
         enc.end(guard)
+        self._queries += 1
+        if self.backend != "smt" and self._queries % self.REBUILD_EVERY == 0:
+            self._build()
         return out
 
     def env_moves(self, state: Codes) -> list[Codes]:
@@ -119,8 +132,8 @@ def _models(spec: GR1Spec, backend: str, clauses: Sequence[Clause], vs: Sequence
         out.append(codes)
         if not vs:
             break
-        enc.assert_under(guard, enc.or_([enc.not_(enc.equals(v, terms[v.name], c))
-                                         for v, c in zip(vs, codes)]))
+        enc.assert_clause(guard, [enc.not_(enc.equals(v, terms[v.name], c))
+                                  for v, c in zip(vs, codes)])
     return out
 
 

@@ -125,6 +125,9 @@ class Z3Encoder:
         else:
             self.solver.add(self.z3.Implies(guard, lit))
 
+    def assert_clause(self, guard: Any, lits: Sequence[Any]) -> None:
+        self.assert_under(guard, self.or_(list(lits)))
+
     def begin(self) -> Any:
         self.solver.push()
         return self.true
