@@ -110,6 +110,15 @@ class Arena:
         np.cumsum(np.bincount(g.ans_to, minlength=self.n), out=self.rev_ptr[1:])
         self.src = g.move_src()
 
+    @staticmethod
+    def _dedupe(a: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+        """The distinct values of ``a`` (ids below ``len(scratch)``), without sorting."""
+        if a.size < 2:
+            return a
+        idx = np.arange(a.shape[0], dtype=scratch.dtype)
+        scratch[a] = idx
+        return a[scratch[a] == idx]
+
     def _in_moves(self, states: np.ndarray) -> np.ndarray:
         return self.rev_move[expand(self.rev_ptr[states],
                                     self.rev_ptr[states + 1] - self.rev_ptr[states])]
@@ -129,17 +138,17 @@ class Arena:
         remaining = np.diff(g.mv_ptr).copy()
         good = np.zeros(self.m, dtype=bool)
         frontier = np.flatnonzero(iny)
+        s_m = np.empty(self.m, dtype=np.int64)
+        s_n = np.empty(self.n, dtype=np.int64)
         r = 0
         while frontier.size:
             r += 1
             mv = self._in_moves(frontier)
-            mv = mv[~good[mv]]
-            if mv.size > 1:
-                mv = np.unique(mv)
+            mv = self._dedupe(mv[~good[mv]], s_m)
             good[mv] = True
             u = self.src[mv]
             np.subtract.at(remaining, u, 1)
-            new = np.unique(u[(remaining[u] == 0) & ~iny[u]])
+            new = self._dedupe(u[(remaining[u] == 0) & ~iny[u]], s_n)
             iny[new] = True
             layer[new] = r
             frontier = new
@@ -152,14 +161,15 @@ class Arena:
         g = self.game
         cnt = np.diff(g.ans_ptr).copy()      # answers of each move not yet in W
         inw = ~start & je
-        dead = np.unique(self.src[cnt == 0])
+        dead = self.src[cnt == 0]
         inw[dead[~start[dead]]] = True
         frontier = np.flatnonzero(inw)
+        s_n = np.empty(self.n, dtype=np.int64)
         while frontier.size:
             u = self._in_moves(frontier)
             np.subtract.at(cnt, u, 1)
-            st = np.unique(self.src[u[cnt[u] == 0]])
-            new = st[~inw[st] & ~start[st]]
+            st = self.src[u[cnt[u] == 0]]
+            new = self._dedupe(st[~inw[st] & ~start[st]], s_n)
             inw[new] = True
             frontier = new
         return ~inw
