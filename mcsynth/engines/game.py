@@ -30,8 +30,17 @@ table or clause whose variables are now all bound.  Intermediate tables
 thus stay close to the size of the final answer.  Clauses of the form
 ``guard -> consequence`` (the usual ``pos = n & cmd = c -> pos' = m``
 families) are tabulated by evaluating the consequence only where the guard
-holds.  The same join enumerates the initial states (binding unprimed
-variables against the init sections).
+holds.  Clauses that cannot be tabulated are checked as soon as their
+variables are bound; clauses that list points (the ``exactly one of``
+disjunctions of one-hot encodings, or ``!(x = 1 & y' = 2 & ...)``
+exclusions) are checked by binary search on encoded tuples, allowed-point
+lists already on partial rows (projected onto the bound variables); other
+clauses still waiting for variables prune partial rows by Kleene
+three-valued evaluation once a step has multiplied the rows.  The same join
+enumerates the initial states (binding unprimed variables against the init
+sections).  A batch whose join would exceed ``GameLimits.max_rows`` rows is
+split; a single state that would is reported as too large for explicit
+enumeration.
 """
 
 from __future__ import annotations
@@ -48,7 +57,8 @@ from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 
-__all__ = ["Game", "build_game", "split_conjuncts", "Join", "GameLimits"]
+__all__ = ["Game", "build_game", "split_conjuncts", "Join", "JoinTooLarge", "GameLimits",
+           "compile3", "expand", "encode_cols", "decode_codes"]
 
 Progress = Callable[[int, "int | None", str], None]
 
