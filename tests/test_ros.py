@@ -190,3 +190,42 @@ def test_hostile_names_build_and_run(built: Built) -> None:
     run, _, _ = _run(built.ws["hostile"], d, "system.launch")
     _check_against_flow(d, greedy_trace(d), run)
     assert not Path("/tmp/pwned").exists()
+
+
+def _processes_of(master_uri: str) -> list[int]:
+    """Live processes whose environment points at ``master_uri`` (this run's nodes)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            env = (d / "environ").read_bytes().split(b"\0")
+            state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z" and f"ROS_MASTER_URI={master_uri}".encode() in env:
+            out.append(int(d.name))
+    return out
+
+
+def _cmdline(pid: int) -> list[bytes]:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[:2]
+    except OSError:
+        return [b"roscore (exited)"]
+
+
+def test_a_failed_run_leaves_nothing_running(built: Built) -> None:
+    """A launch stopped by its timeout: roslaunch, every node, rosbag and roscore are gone."""
+    home = tmp_home()
+    with RosMaster(home) as master:
+        uri = master.env["ROS_MASTER_URI"]
+        with pytest.raises(RuntimeError, match="did not finish"):
+            run_launch(master, built.ws["cpp"], "turtlebot.launch", home / "run.bag",
+                       topics(built.design, True), timeout=4.0)
+        # only the master's own processes (roscore, rosmaster, rosout) may remain
+        left = [_cmdline(p) for p in _processes_of(uri)]
+        assert all(any(b"ros" + w in part for part in c for w in (b"core", b"master", b"out"))
+                   for c in left), left
+    assert _processes_of(uri) == []
+

@@ -175,7 +175,11 @@ class RosMaster:
 
     def __exit__(self, *exc: object) -> None:
         if self.proc is not None:
+            # roscore starts rosmaster and rosout in sessions of their own: learn their
+            # pids before stopping roscore, and stop whatever outlives it by pid
+            pids = _node_pids(self.env, master=True) if self.proc.poll() is None else []
             _stop(self.proc)
+            _stop_pids(pids, self.env["ROS_MASTER_URI"])
             self.proc = None
         self.log.close()
 
@@ -241,8 +245,10 @@ def run_launch(master: RosMaster, ws: Path, launch: str, bag: Path, topics: list
 
 
 _NODE_PIDS = r"""
-import rosgraph, xmlrpc.client
+import sys, rosgraph, xmlrpc.client
 m = rosgraph.Master("/mcsynth_pids")
+if sys.argv[1:] == ["master"]:
+    print(m.getPid())
 names = set()
 for kind in m.getSystemState():
     for _, nodes in kind:
@@ -255,11 +261,11 @@ for n in sorted(names):
 """
 
 
-def _node_pids(env: dict[str, str]) -> list[int]:
-    """Pids of the nodes registered with the master of ``env`` (empty if it is down)."""
+def _node_pids(env: dict[str, str], master: bool = False) -> list[int]:
+    """Pids of the nodes registered with the master of ``env`` (and of the master itself)."""
     try:
-        r = subprocess.run([DEBIAN_PY, "-c", _NODE_PIDS], env=env, capture_output=True,
-                           text=True, timeout=30)
+        r = subprocess.run([DEBIAN_PY, "-c", _NODE_PIDS] + (["master"] if master else []),
+                           env=env, capture_output=True, text=True, timeout=30)
     except subprocess.TimeoutExpired:
         return []
     return [int(x) for x in r.stdout.split() if x.isdigit()]
