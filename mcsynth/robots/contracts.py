@@ -524,7 +524,8 @@ def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
         pre = conj([_n(f"done_{a}") for a in s.predecessors(t.name)])
         if t.name in head_of:
             h = head_of[t.name]
-            visits = disj([conj([_eq(f"by_{h}", i), visit(r, t.cell)]) for i, r in enumerate(names)])
+            visits = disj([conj([_eq(f"by_{h}", i), visit(r, t.cell)])
+                           for i, r in enumerate(names)])
         else:
             visits = disj([visit(r, t.cell) for r in names])
         b.guarantee("safety", _iff(_n(done, True), disj([_n(done), conj([pre, visits])])),

@@ -45,7 +45,8 @@ class Grid:
 
     def __post_init__(self) -> None:
         if self.rows < 1 or self.cols < 1:
-            raise ValueError(f"a grid needs at least one row and column, got {self.rows}x{self.cols}")
+            raise ValueError(f"a grid needs at least one row and column, "
+                             f"got {self.rows}x{self.cols}")
         bad = [o for o in self.obstacles if not 0 <= o < self.rows * self.cols]
         if bad:
             raise ValueError(f"obstacle cells outside the grid: {sorted(bad)}")
@@ -102,7 +103,8 @@ class Grid:
     def move(self, cell: int, command: str) -> int:
         """Where a robot at ``cell`` is after ``command``: blocked moves stay put."""
         if command not in _DELTA:
-            raise ValueError(f'unknown command "{command}", the commands are: {", ".join(COMMANDS)}')
+            raise ValueError(f'unknown command "{command}", '
+                             f'the commands are: {", ".join(COMMANDS)}')
         if command == "stay":
             return cell
         m = self.neighbor(cell, command)

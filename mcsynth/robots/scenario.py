@@ -157,7 +157,7 @@ class Scenario:
         return None
 
     def allowed_targets(self, robot: str) -> tuple[int, ...]:
-        """Cells the mission may send ``robot`` to: every target, and its own start cells (parking)."""
+        """Cells the mission may send ``robot`` to: every target and its start cells (parking)."""
         cells = list(self.target_cells) + list(self.robot(robot).initial)
         return tuple(sorted(set(cells)))
 
@@ -326,7 +326,7 @@ class _Loader:
                 raise self.err(f'unknown key "{k}" in [mission], the keys are: '
                                f'{", ".join(_MISSION_KEYS)}', self.key_loc(k, "mission"))
         targets, after = self.parse_targets(data.get("targets"), mission.get("deadlines", {}))
-        self.check_markers_used(data)
+        self.check_markers_used()
         order = self.parse_order(mission.get("order", []), after, {t.name for t in targets})
         chains = self.parse_chains(mission.get("chains", []), {t.name for t in targets})
         self.check_acyclic(order, chains)
@@ -559,7 +559,7 @@ class _Loader:
                                f'{", ".join(sorted(names))}', self.key_loc(d, "mission"))
         return tuple(targets), after
 
-    def check_markers_used(self, data: Mapping[str, Any]) -> None:
+    def check_markers_used(self) -> None:
         for m, _cell in self.markers.items():
             if m not in self.used_markers:
                 raise self.err(f'map marker "{m}" is not used by any robot or target',

@@ -113,8 +113,9 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
     files["system.mcs"] = (_header(scenario, "system file (contracts and relations)")
                            + "# the relations of section 4: each part consistent, C_S <= each\n"
                            + "# part, and the parts composed refine C_S.  Expected: the parts are\n"
-                           + "# consistent; the refinements fail on trace sets (free movement leaves\n"
-                           + "# the other robots unconstrained; the parts assume each other), which\n"
-                           + "# is why the composition is validated by simulation (paper, step 7)\n"
+                           + "# consistent; the refinements fail on trace sets (free movement\n"
+                           + "# leaves the other robots unconstrained; the parts assume each\n"
+                           + "# other), which is why the composition is validated by\n"
+                           + "# simulation (paper, step 7)\n"
                            + format_module(mod))
     return files
