@@ -229,3 +229,14 @@ def test_bit_vector_arithmetic_on_large_domains() -> None:
     assert not enc.solve([ok, enc.equals(y, terms["y"], 101)])
     assert enc.solve([ok, enc.equals(x, terms["x"], -70), enc.equals(y, terms["y"], 100)])
     assert (enc.value(x, terms["x"]), enc.value(y, terms["y"])) == (-70, 100)
+
+
+@pytest.mark.parametrize("engine", ["sat", "smt"])
+def test_solver_engines_handle_domains_too_large_to_tabulate(engine: str) -> None:
+    """A million-value counter with 156 reachable states: solved by successor enumeration."""
+    from mcsynth.bench.engines_bench import LARGE_DOMAIN_SPEC, load_spec
+    spec = load_spec("inline:" + LARGE_DOMAIN_SPEC)
+    res = get_engine(engine).synthesize(spec, timeout=120)
+    assert res.status is Status.REALIZABLE and res.strategy is not None
+    assert res.stats["states"] == 2 * 78
+    assert verify(res.strategy, spec).ok

@@ -4,7 +4,8 @@
 on the spec families of :func:`mcsynth.bench.peers_bench.families` -- the
 paper's robot contract C_R by grid size, the holistic C_S, gr1c's
 arbiters, lifts and gridworlds -- and on the golden specs in
-``encodings/specs`` (arbiters, lift, gridworld with a moving obstacle),
+``encodings/specs`` (arbiters, lift, gridworld with a moving obstacle) and
+a counter over a million values (:data:`LARGE_DOMAIN_SPEC`),
 each run in its own process with a hard time-out
 (:func:`mcsynth.bench.harness.run_isolated`).  Per run it records the
 verdict, the wall time of ``synthesize`` including verification, the peak
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-__all__ = ["EngineRun", "default_specs", "measure", "engines_table", "write_engines_table",
+__all__ = ["EngineRun", "default_specs", "load_spec", "LARGE_DOMAIN_SPEC", "measure", "engines_table", "write_engines_table",
            "COLUMNS"]
 
 _ROOT = Path(__file__).resolve().parents[2]
@@ -35,6 +36,33 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("seconds", "time (s)"), ("ratio", "time / explicit"), ("peak_rss_mib", "peak RSS (MiB)"),
     ("peak_py_mib", "peak Python heap (MiB)"), ("states", "game states"),
     ("strategy_states", "strategy states"))
+
+
+# a counter over a million values whose reachable part is tiny: enumeration by table or
+# a symbolic fixpoint over the whole domain loses, successor enumeration by a solver wins
+LARGE_DOMAIN_SPEC = """
+contract Creep {
+  input  t : 0..1000000;
+  input  go : bool;
+  output c : 0..1000000;
+  assume { init t = 777777; always t' = t; infinitely often go; }
+  guarantee {
+    init c = 777700;
+    always (go' && c < t) -> c' = c + 1;
+    always !(go' && c < t) -> c' = c;
+    infinitely often c = t;
+  }
+}
+"""
+
+
+def load_spec(loader: str) -> Any:
+    """``inline:<native text>`` or any loader of :func:`mcsynth.bench.peers_bench.load_bench_spec`."""
+    if loader.startswith("inline:"):
+        from mcsynth.logic.parser import parse_text
+        return parse_text(loader[len("inline:"):], "<bench>").contracts[0].to_spec()
+    from mcsynth.bench.peers_bench import load_bench_spec
+    return load_bench_spec(loader)
 
 
 @dataclass(frozen=True)
@@ -55,6 +83,7 @@ def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) ->
             if b.family == "robot C_R":
                 continue
             out.append(EngineRun(b.family, b.name, b.loader))
+    out.append(EngineRun("large domains", "counter 0..10^6", "inline:" + LARGE_DOMAIN_SPEC))
     for name, fam in (("arbiter2", "arbiter"), ("arbiter3", "arbiter"), ("lift3", "lift"),
                       ("gridworld_obstacle", "gridworld"),
                       ("gridworld_obstacle_unrealizable", "gridworld")):
@@ -69,7 +98,6 @@ def measure(loader: str, engine: str, timeout: float, python_heap: bool = False
     """Synthesize (with a verified strategy) and measure; runs in the child process."""
     import importlib
 
-    from mcsynth.bench.peers_bench import load_bench_spec
     from mcsynth.engines import get_engine
     # lazy imports (scipy via minimize, the solvers) are not part of the engine's time
     for mod in ("mcsynth.engines.explicit", "mcsynth.engines.sat", "mcsynth.engines.smt",
@@ -79,7 +107,7 @@ def measure(loader: str, engine: str, timeout: float, python_heap: bool = False
             importlib.import_module(mod)
         except ImportError:
             pass
-    spec = load_bench_spec(loader)
+    spec = load_spec(loader)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
     res = get_engine(engine).synthesize(spec, timeout=timeout)
