@@ -398,7 +398,10 @@ positions (`/environment/state`), the mission answers with every robot's
 target (`/mission/state`: the next task of its allocation once the previous
 one was reached and every task ordered before it is done; its own cell
 while it waits), the environment sends each robot its inputs, and round
-k+1 starts when all {n} robots have answered. Commands: 0 stay, 1 up, 2 down, 3 left, 4 right.
+k+1 starts when all {n} robots have answered: {2 + 2 * n} messages a round
+({2 + 3 * n} with Turtlebot3s, which also report `/rNN/motion/done`), and 2 in
+the round in which the mission is complete. Commands: 0 stay, 1 up, 2 down,
+3 left, 4 right.
 Cells are numbered row-major from the top-left corner of the
 {design.width}x{design.height} grid.
 
