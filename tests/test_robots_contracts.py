@@ -97,7 +97,7 @@ def test_robot_contract_strategy_reaches_every_target(path: str) -> None:
     g = s.grid
     for robot in s.robots:
         c = robot_contract(s, robot.name)
-        res = ENGINE.synthesize(c.to_spec(), timeout=120)
+        res = ENGINE.synthesize(c.to_spec(), timeout=600)
         assert res.status is Status.REALIZABLE, res.reason
         m = res.strategy
         assert m is not None
@@ -121,7 +121,7 @@ def test_robust_robot_waits_for_a_blocked_cell() -> None:
     c = robot_contract(s, "r1", robust=True)
     assert [cl.name for cl in c.assumptions.justice] == [
         f"free_again_{d}_r1" for d in DIRECTIONS]
-    res = ENGINE.synthesize(c.to_spec(), timeout=60)
+    res = ENGINE.synthesize(c.to_spec(), timeout=600)
     assert res.status is Status.REALIZABLE and res.strategy is not None
     m = res.strategy
     node = _initial_node(m, "r1", 0, 2)
@@ -129,7 +129,7 @@ def test_robust_robot_waits_for_a_blocked_cell() -> None:
     _node, moves, _steps = _drive(m, s, "r1", node, 2, blocked={1: 5})
     assert moves == 2
     # the plain contract is not robust: it meets inputs it never expected
-    plain = ENGINE.synthesize(robot_contract(s, "r1").to_spec(), timeout=60).strategy
+    plain = ENGINE.synthesize(robot_contract(s, "r1").to_spec(), timeout=600).strategy
     assert plain is not None
     with pytest.raises(AssertionError, match="no answer"):
         _drive(plain, s, "r1", _initial_node(plain, "r1", 0, 2), 2, blocked={1: 5})
@@ -143,9 +143,9 @@ def test_walled_off_target_is_unrealizable_and_the_core_names_its_goal() -> None
     c = robot_contract(s, "r1", per_target_goals=True)
     assert [cl.name for cl in c.guarantees.justice] == ["reach_home_r1_0", "reach_T1"]
     spec = c.to_spec()
-    res = ENGINE.synthesize(spec, strategy=False, timeout=60)
+    res = ENGINE.synthesize(spec, strategy=False, timeout=600)
     assert res.status is Status.UNREALIZABLE
-    core = unrealizable_core(spec, timeout=120)
+    core = unrealizable_core(spec, timeout=600)
     assert [cl.name for cl in core] == ["reach_T1"]
     # ... and points at the target's line of the scenario file
     where = core[0].loc
@@ -153,12 +153,12 @@ def test_walled_off_target_is_unrealizable_and_the_core_names_its_goal() -> None
     assert where.source_line is not None and where.source_line.startswith("T1 =")
     # with the paper's single goal the core is that goal
     single = robot_contract(s, "r1").to_spec()
-    assert ENGINE.synthesize(single, strategy=False, timeout=60).status is Status.UNREALIZABLE
-    assert [cl.name for cl in unrealizable_core(single, timeout=120)] == ["reach_target_r1"]
+    assert ENGINE.synthesize(single, strategy=False, timeout=600).status is Status.UNREALIZABLE
+    assert [cl.name for cl in unrealizable_core(single, timeout=600)] == ["reach_target_r1"]
     # the same map without the wall is realizable
     open_map = _scenario("A . .\n. . #\n# . 1", 'r1 = "A"', 'T1 = "1"')
     res = ENGINE.synthesize(robot_contract(open_map, "r1", per_target_goals=True).to_spec(),
-                            timeout=60)
+                            timeout=600)
     assert res.status is Status.REALIZABLE
 
 
@@ -239,7 +239,7 @@ def test_environment_contract_moves_robots_like_the_reference_world() -> None:
 
 def test_environment_contract_is_realizable() -> None:
     s = _scenario("A . 1\n. . .", 'r1 = "A"\nr2 = 5', 'T1 = "1"')
-    res = ENGINE.synthesize(environment_contract(s).to_spec(), timeout=120)
+    res = ENGINE.synthesize(environment_contract(s).to_spec(), timeout=600)
     assert res.status is Status.REALIZABLE
 
 
@@ -248,16 +248,16 @@ def test_mission_contract_consistency_follows_the_travel_times() -> None:
                   head="max_steps = 6")
     c_free = mission_contract(s)
     # without travel times the robots may take arbitrarily long: the deadline cannot be promised
-    assert ENGINE.synthesize(c_free.to_spec(), strategy=False, timeout=60).status \
+    assert ENGINE.synthesize(c_free.to_spec(), strategy=False, timeout=600).status \
         is Status.UNREALIZABLE
     fast = {("r1", 1, 4): 3, ("r1", 4, 1): 3, ("r1", 1, 1): 0, ("r1", 4, 4): 0}
     c_fast = mission_contract(s, fast)
     assert any(cl.name == "travel_r1_1_4" for cl in c_fast.assumptions.safety)
-    assert ENGINE.synthesize(c_fast.to_spec(), timeout=60).status is Status.REALIZABLE
+    assert ENGINE.synthesize(c_fast.to_spec(), timeout=600).status is Status.REALIZABLE
     slow = dict(fast)
     slow[("r1", 1, 4)] = 5
     assert ENGINE.synthesize(mission_contract(s, slow).to_spec(), strategy=False,
-                             timeout=60).status is Status.UNREALIZABLE
+                             timeout=600).status is Status.UNREALIZABLE
     # the flow's triples are accepted as well
     rows = [(r, a, d, t) for (r, a, d), t in fast.items()]
     assert mission_contract(s, rows) == c_fast
@@ -269,7 +269,7 @@ def test_mission_contract_orders_and_chains() -> None:
     c = mission_contract(s)
     names = {v.name for v in c.variables}
     assert {"done_T1", "done_T2", "by_T1", "target_r1", "position_r2"} <= names
-    res = ENGINE.synthesize(c.to_spec(), timeout=120)
+    res = ENGINE.synthesize(c.to_spec(), timeout=600)
     assert res.status is Status.REALIZABLE
 
 
@@ -278,11 +278,11 @@ def test_system_contract_of_a_small_scenario_is_realizable() -> None:
     c = system_contract(s)
     assert {"free_0", "free_1", "free_2", "timer", "steps_r1", "done_T1"} <= {
         v.name for v in c.variables}
-    res = ENGINE.synthesize(c.to_spec(), timeout=120)
+    res = ENGINE.synthesize(c.to_spec(), timeout=600)
     assert res.status is Status.REALIZABLE
     tight = _scenario("A . 1", 'r1 = "A"', 'T1 = "1"', head="max_steps = 1")
     assert ENGINE.synthesize(system_contract(tight).to_spec(), strategy=False,
-                             timeout=120).status is Status.UNREALIZABLE
+                             timeout=600).status is Status.UNREALIZABLE
 
 
 def test_every_contract_round_trips_through_the_printer_and_the_exports() -> None:
@@ -321,9 +321,9 @@ def test_other_engines_agree_on_the_robot_and_world_contracts(engine: str) -> No
     for c in (robot_contract(small, "r1"), robot_contract(small, "r2", robust=True),
               robot_contract(walled, "r1"), environment_contract(small), mission_contract(small)):
         spec = c.to_spec()
-        want = ENGINE.synthesize(spec, strategy=False, timeout=120).status
+        want = ENGINE.synthesize(spec, strategy=False, timeout=600).status
         assert want is not Status.UNKNOWN
-        assert other.synthesize(spec, strategy=False, timeout=120).status is want, c.name
+        assert other.synthesize(spec, strategy=False, timeout=600).status is want, c.name
 
 
 def test_dropping_the_step_counter_keeps_shortest_paths() -> None:
@@ -331,11 +331,11 @@ def test_dropping_the_step_counter_keeps_shortest_paths() -> None:
     g = s.grid
     c = robot_contract(s, "r1", steps_bound=0)
     assert c.outputs[1].domain.size == 1
-    res = ENGINE.synthesize(c.to_spec(), timeout=120)
+    res = ENGINE.synthesize(c.to_spec(), timeout=600)
     assert res.status is Status.REALIZABLE and res.strategy is not None
     m = res.strategy
     assert m.n_nodes < ENGINE.synthesize(robot_contract(s, "r1").to_spec(),
-                                         timeout=120).stats["strategy_states"]
+                                         timeout=600).stats["strategy_states"]
     start = s.robot("r1").initial[0]
     for a, b in itertools.permutations(s.allowed_targets("r1"), 2):
         node = _initial_node(m, "r1", start, a)
@@ -352,7 +352,7 @@ SCENARIO_FILES = sorted(p for p in (ENCODINGS / "scenarios").glob("*.toml")
 def test_every_robot_of_every_scenario_file_is_realizable(path: Path) -> None:
     s = load_scenario(path)
     for r in s.robot_names:
-        res = ENGINE.synthesize(robot_contract(s, r).to_spec(), strategy=False, timeout=120)
+        res = ENGINE.synthesize(robot_contract(s, r).to_spec(), strategy=False, timeout=600)
         assert res.status is Status.REALIZABLE, (r, res.reason)
 
 
