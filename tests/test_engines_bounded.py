@@ -240,3 +240,22 @@ def test_solver_engines_handle_domains_too_large_to_tabulate(engine: str) -> Non
     assert res.status is Status.REALIZABLE and res.strategy is not None
     assert res.stats["states"] == 2 * 78
     assert verify(res.strategy, spec).ok
+
+
+@pytest.mark.parametrize("solver", ["glucose4", "cadical195"])
+def test_sat_engine_on_other_solvers(solver: str) -> None:
+    for name in ("arbiter3", "lift3_unrealizable", "gridworld_obstacle"):
+        spec = _spec(name)
+        ref = get_engine("explicit").synthesize(spec, strategy=False)
+        res = SatEngine(solver=solver).synthesize(spec)
+        assert res.status is ref.status
+        if res.strategy is not None:
+            assert verify(res.strategy, spec).ok
+
+
+def test_unknown_sat_solver_lists_the_solvers() -> None:
+    from mcsynth.errors import McsynthError
+    with pytest.raises(McsynthError, match='unknown SAT solver "nosuch".*glucose4'):
+        SatEngine(solver="nosuch").synthesize(_spec("toy_copy"))
+    with pytest.raises(McsynthError, match="the methods are: graph, bounded"):
+        SatEngine(method="bdd")

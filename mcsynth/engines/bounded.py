@@ -111,7 +111,12 @@ class SatEncoder:
     def __init__(self, spec: GR1Spec, solver: str = "cadical153") -> None:
         from mcsynth.engines.support import require
         solvers: Any = require("pysat", "sat")
-        self._solver = solvers.Solver(name=solver)
+        try:
+            self._solver = solvers.Solver(name=solver)
+        except solvers.NoSuchSolverError:
+            names = sorted(k for k in vars(solvers.SolverNames) if not k.startswith("_"))
+            raise McsynthError(f'unknown SAT solver "{solver}"; PySAT offers: '
+                               + ", ".join(names)) from None
         self._top = 0
         self.alg = CnfAlg(self._solver.add_clause, self._new)
         self.true, self.false = self.alg.true, self.alg.false
