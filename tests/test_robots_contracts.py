@@ -372,3 +372,21 @@ def test_system_file_refers_only_to_the_contracts_it_holds() -> None:
         held = set(mod.names)
         used = {n for chk in mod.checks for a in chk.args for n in refs(a)}
         assert used <= held and used == held
+
+
+def test_any_cell_robot_contract_does_not_depend_on_the_mission() -> None:
+    two = load_scenario(ENCODINGS / "scenarios" / "table1_16_2_2.toml")
+    six = load_scenario(ENCODINGS / "scenarios" / "table1_16_2_6.toml")
+    a = robot_contract(two, "r1", any_cell=True)
+    assert a == robot_contract(six, "r1", any_cell=True)
+    assert a != robot_contract(two, "r1")
+    small = load_scenario(ENCODINGS / "scenarios" / "table1_9_2_2.toml")
+    res = ENGINE.synthesize(robot_contract(small, "r1", any_cell=True).to_spec(), timeout=600)
+    assert res.status is Status.REALIZABLE and res.strategy is not None
+    m, g = res.strategy, small.grid
+    start = small.robot("r1").initial[0]
+    for a_cell, b_cell in itertools.permutations(g.free_cells, 2):
+        node = _initial_node(m, "r1", start, a_cell)
+        node, _moves, _steps = _drive(m, small, "r1", node, a_cell)
+        _node, moves, steps = _drive(m, small, "r1", node, b_cell)
+        assert moves == steps == g.shortest_path_lengths(a_cell)[b_cell]

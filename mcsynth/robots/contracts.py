@@ -31,6 +31,8 @@ Choices the paper leaves open, and why:
   to any cell the mission may send the robot to: every target and the
   robot's own start cells (so an idle robot can park).  One robot machine
   thus serves any sequence of targets, which is how the flow uses it.
+  With ``any_cell`` the target may be any free cell and the machine does
+  not depend on the mission at all (as in the paper's Table 2).
 * **At the target the robot stays** (``position_r = target_r -> command_r =
   stay``, written on the next state): the paper's guarantee, stated as an
   invariant so that no step is lost when a new target arrives.
@@ -231,10 +233,11 @@ def _movement_clauses(b: _Builder, s: Scenario, r: str, side: str) -> None:
                 f"move_{r}_{n}_{c}")
 
 
-def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int) -> None:
+def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int,
+                      allowed: tuple[int, ...] | None = None) -> None:
     """The robot's part of C_S (4.1) that C_R keeps (4.2)."""
     pos, tgt, cmd, steps = (var(x, r) for x in ("position", "target", "command", "steps"))
-    allowed = s.allowed_targets(r)
+    allowed = s.allowed_targets(r) if allowed is None else allowed
     b.where = s.loc(f"robot:{r}")
     b.guarantee("init", _eq(cmd, "stay"), f"init_command_{r}")
     b.guarantee("init", _eq(steps, 0), f"init_steps_{r}")
@@ -254,10 +257,11 @@ def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int) -> None:
                                    _eq(steps, k, True)), f"steps_hold_{r}_{k}")
 
 
-def _target_rules(b: _Builder, s: Scenario, r: str, side: str) -> None:
+def _target_rules(b: _Builder, s: Scenario, r: str, side: str,
+                  allowed: tuple[int, ...] | None = None) -> None:
     """The target ranges over the allowed cells and changes only once reached."""
     pos, tgt = var("position", r), var("target", r)
-    allowed = s.allowed_targets(r)
+    allowed = s.allowed_targets(r) if allowed is None else allowed
     add = b.assume if side == "assume" else b.guarantee
     b.where = s.loc(f"robot:{r}")
     add("init", _in(tgt, allowed), f"init_target_{r}")
@@ -278,7 +282,7 @@ def _goal_label(s: Scenario, r: str, cell: int) -> str:
 
 def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
                    per_target_goals: bool = False, steps_bound: int | None = None,
-                   name: str | None = None) -> Contract:
+                   any_cell: bool = False, name: str | None = None) -> Contract:
     """C_R for ``robot`` (section 4.2), or its robust variant.
 
     Inputs: the four sensors, ``position``, ``target``; outputs ``command``
@@ -297,11 +301,24 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     counter (``steps`` becomes the one-value output ``0..0``), which divides
     the state space by ``B+1`` on large maps where travel times are
     measured by simulation anyway.
+
+    ``any_cell`` lets the target be any free cell, not only the mission's
+    targets and the robot's start cells: the machine then does not depend
+    on the mission at all, as in the paper's Table 2, where the robot
+    machines have the same size for 2, 4 and 6 targets.  The default
+    step bound then covers the whole map (the longest shortest path from a
+    start cell or between two free cells).
     """
     s = scenario
     s.robot(robot)
     r = robot
-    bound = s.steps_bound() if steps_bound is None else steps_bound
+    allowed = tuple(s.grid.free_cells) if any_cell else s.allowed_targets(r)
+    if steps_bound is not None:
+        bound = steps_bound
+    elif any_cell:
+        bound = max(1, int(s.grid.distance_matrix().max()))
+    else:
+        bound = s.steps_bound()
     if bound < 0:
         raise ValueError(f"steps_bound must be at least 0, got {bound}")
     b = _Builder()
@@ -312,7 +329,7 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     init = s.robot(r).initial
     b.where = s.loc(f"robot:{r}")
     b.assume("init", _in(pos, init), f"init_position_{r}")
-    _target_rules(b, s, r, "assume")
+    _target_rules(b, s, r, "assume", allowed)
     _static_sensor_clauses(b, s, r, robust=robust, init_cells=init)
     _movement_clauses(b, s, r, "assume")
     if robust:
@@ -322,8 +339,7 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
             blocked = [n for n in g.free_cells if not g.is_open(n, d)]
             b.assume("justice", disj([_n(var(f"sensor_{d}", r))] + [_eq(pos, n) for n in blocked]),
                      f"free_again_{d}_{r}")
-    _robot_guarantees(b, s, r, bound)
-    allowed = s.allowed_targets(r)
+    _robot_guarantees(b, s, r, bound, allowed)
     if per_target_goals:
         for t in allowed:
             label = _goal_label(s, r, t)
