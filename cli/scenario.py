@@ -106,15 +106,22 @@ def show(file: str, png: str | None, as_json: bool, numbers: bool) -> None:
 @click.option("--export", "exports", multiple=True, type=click.Choice(["gr1c", "slugs"]),
               help="Export formats (default: gr1c and slugs); repeat the option.")
 @click.option("--no-export", is_flag=True, help="Write the native files only.")
+@click.option("--steps-bound", type=click.IntRange(min=0), default=None,
+              help="Saturation bound of the robots' steps counters (0: no counter; "
+                   "default: the longest shortest path between cells a robot is sent between).")
+@click.option("--any-cell", is_flag=True,
+              help="Robot contracts accept any free cell as target (mission-independent).")
 @click.option("--json", "as_json", is_flag=True, help="List the written files as JSON.")
 def contracts(file: str, outdir: str, robust: bool, travel: str | None,
-              exports: tuple[str, ...], no_export: bool, as_json: bool) -> None:
+              exports: tuple[str, ...], no_export: bool, steps_bound: int | None,
+              any_cell: bool, as_json: bool) -> None:
     """Write the contracts C_S, C_R_*, C_E, C_M of FILE and the system file into DIR."""
     s = load_scenario(file)
     tt = _travel_times(travel) if travel else None
     formats: tuple[str, ...] = () if no_export else (exports or ("gr1c", "slugs"))
     try:
-        files = contract_files(s, robust=robust, travel_times=tt, formats=formats)
+        files = contract_files(s, robust=robust, travel_times=tt, formats=formats,
+                               steps_bound=steps_bound, any_cell=any_cell)
     except ValueError as e:
         raise McsynthError(str(e)) from None
     out = Path(outdir)

@@ -96,3 +96,16 @@ def test_bad_map_is_one_line_with_a_caret(tmp_path: Path) -> None:
     assert src == ". . . ." and caret == "      ^"
     res = CliRunner().invoke(cli, ["scenario", "contracts", str(bad), "-o", str(tmp_path / "o")])
     assert res.exit_code == 1 and not (tmp_path / "o").exists()
+
+
+def test_contracts_steps_bound_and_any_cell(tmp_path: Path) -> None:
+    res = CliRunner().invoke(cli, ["scenario", "contracts", str(SMALL), "-o", str(tmp_path),
+                                   "--no-export", "--steps-bound", "0", "--any-cell"])
+    assert res.exit_code == 0, res.output
+    c = parse_file(tmp_path / "C_R_r1.mcs").contracts[0]
+    assert str(c.outputs[1].domain) == "0..0"
+    assert "target_r1' = 8" in (tmp_path / "C_R_r1.mcs").read_text().split("target_range_r1:")[1] \
+        .splitlines()[0]
+    res = CliRunner().invoke(cli, ["scenario", "contracts", str(SMALL), "-o", str(tmp_path),
+                                   "--steps-bound", "-1"])
+    assert res.exit_code == 2

@@ -690,20 +690,21 @@ def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
 
 
 def all_contracts(scenario: Scenario, *, robust: bool = False,
-                  travel_times: TravelTimes | None = None) -> dict[str, Contract]:
+                  travel_times: TravelTimes | None = None, steps_bound: int | None = None,
+                  any_cell: bool = False) -> dict[str, Contract]:
     """Every contract of the decomposition, by name: C_S, C_R_<r>..., C_E, C_M.
 
-    With ``robust`` the robust robot contracts are added as ``C_Rrobust_<r>``.
+    With ``robust`` the robust robot contracts are added as ``C_Rrobust_<r>``;
+    ``steps_bound`` and ``any_cell`` are passed to :func:`robot_contract`
+    (``steps_bound`` also to :func:`system_contract`).
     """
     out: dict[str, Contract] = {}
-    c = system_contract(scenario)
+    c = system_contract(scenario, steps_bound=steps_bound)
     out[c.name] = c
-    for r in scenario.robot_names:
-        c = robot_contract(scenario, r)
-        out[c.name] = c
-    if robust:
+    for rob in (False, True) if robust else (False,):
         for r in scenario.robot_names:
-            c = robot_contract(scenario, r, robust=True)
+            c = robot_contract(scenario, r, robust=rob, steps_bound=steps_bound,
+                               any_cell=any_cell)
             out[c.name] = c
     c = environment_contract(scenario)
     out[c.name] = c

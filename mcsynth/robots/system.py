@@ -94,7 +94,8 @@ def _header(scenario: Scenario, what: str) -> str:
 
 def contract_files(scenario: Scenario, *, robust: bool = False,
                    travel_times: TravelTimes | None = None,
-                   formats: tuple[str, ...] = ("gr1c", "slugs")) -> dict[str, str]:
+                   formats: tuple[str, ...] = ("gr1c", "slugs"),
+                   steps_bound: int | None = None, any_cell: bool = False) -> dict[str, str]:
     """``{file name: text}``: ``C_*.mcs``, ``system.mcs`` and the exports of each contract."""
     from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.slugs import write_structuredslugs
@@ -103,7 +104,8 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
         if f not in writers:
             raise ValueError(f'unknown export format "{f}", the formats are: '
                              f'{", ".join(writers)}')
-    cons = all_contracts(scenario, robust=robust, travel_times=travel_times)
+    cons = all_contracts(scenario, robust=robust, travel_times=travel_times,
+                         steps_bound=steps_bound, any_cell=any_cell)
     files: dict[str, str] = {}
     for name, c in cons.items():
         files[f"{name}.mcs"] = _header(scenario, f"contract {name}") + format_contract(c)
