@@ -864,16 +864,23 @@ class _IdMap:
 
     def lookup_or_add(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ids of ``codes``; new codes get fresh ids.  Returns (ids, new_codes)."""
-        uniq, inv = np.unique(codes, return_inverse=True)
         if self.dense:
-            uid = self.ids[uniq].astype(np.int64) - 1
-            new = uid < 0
-            k = int(new.sum())
-            if k:
-                uid[new] = np.arange(self.n, self.n + k, dtype=np.int64)
-                self.ids[uniq[new]] = uid[new] + 1
-                self.n += k
-            return uid[inv], uniq[new]
+            ids = self.ids[codes].astype(np.int64) - 1
+            newpos = np.flatnonzero(ids < 0)
+            if newpos.size == 0:
+                return ids, codes[:0]
+            nc = codes[newpos]
+            # deduplicate the new codes through the table itself (no sort): every
+            # occurrence writes its position, exactly one per code reads it back
+            mark = np.arange(1, nc.shape[0] + 1, dtype=np.int64)
+            self.ids[nc] = -mark
+            uniq = nc[-self.ids[nc].astype(np.int64) == mark]
+            k = uniq.shape[0]
+            self.ids[uniq] = np.arange(self.n + 1, self.n + k + 1, dtype=np.int64)
+            self.n += k
+            ids[newpos] = self.ids[nc].astype(np.int64) - 1
+            return ids, uniq
+        uniq, inv = np.unique(codes, return_inverse=True)
         pos = np.searchsorted(self.skeys, uniq)
         pos_c = np.minimum(pos, max(self.skeys.shape[0] - 1, 0))
         found = (self.skeys.shape[0] > 0) & (self.skeys[pos_c] == uniq) if self.skeys.size else \
@@ -957,11 +964,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     full = space <= limits.full_space
     if full:
         idmap.lookup_or_add(np.arange(space, dtype=np.int64))
-        codes_parts: list[np.ndarray] = [np.arange(space, dtype=np.int64)]
-    else:
-        # unique() sorts the codes and ids are given in that order
-        codes_parts = [np.unique(root_codes)]
-    root_ids, _ = idmap.lookup_or_add(root_codes)
+    root_ids, root_new = idmap.lookup_or_add(root_codes)
+    # codes in id order: ids are handed out in the order lookup_or_add returns them
+    codes_parts: list[np.ndarray] = [np.arange(space, dtype=np.int64) if full else root_new]
     roots = np.unique(root_ids)
     mv_counts: list[np.ndarray] = []
     mv_x_parts: list[np.ndarray] = []
