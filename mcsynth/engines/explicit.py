@@ -72,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
-from mcsynth.engines.game import Game, GameLimits, build_game, expand
+from mcsynth.engines.game import Game, GameLimits, build_game, expand, unique, unique_inverse
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
 from mcsynth.logic.ast import Name as NameNode
@@ -377,7 +377,7 @@ def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
         rank = _rank_of(sol, modes, win)
         order = np.lexsort((game.codes[win], rank, wx))
         w_sorted, x_sorted = win[order], wx[order]
-        first = np.unique(x_sorted, return_index=True)[1]
+        first = unique_inverse(x_sorted)[2]
         return InitCheck(True, w_sorted[first])
     if init is InitSemantics.ONE_SIDE_INIT and _one_side(spec) == "sys" and spec.sys_init:
         if roots.size == 0:
@@ -438,7 +438,7 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     def add(keys: np.ndarray) -> np.ndarray:
         nonlocal total
         if ids_dense is not None:
-            uniq, inv = np.unique(keys, return_inverse=True)
+            uniq, inv, _ = unique_inverse(keys)
             uid = ids_dense[uniq]
             new = uid < 0
             cnt = int(new.sum())
@@ -533,7 +533,7 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     rg = rank[modes_all, states_all] if total else np.zeros(0, dtype=np.int64)
     rg = np.where(rg >= int(_INF), -1, rg)
     return Mealy(game.inputs, game.outputs, state, modes_all.astype(np.int64),
-                 np.unique(initial).astype(np.int64), ptr, to, rg.astype(np.int64),
+                 unique(initial).astype(np.int64), ptr, to, rg.astype(np.int64),
                  {"engine": "explicit"})
 
 

@@ -58,7 +58,7 @@ from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 
 __all__ = ["Game", "build_game", "split_conjuncts", "Join", "JoinTooLarge", "GameLimits",
-           "compile3", "expand", "encode_cols", "decode_codes"]
+           "compile3", "expand", "encode_cols", "decode_codes", "unique", "unique_inverse"]
 
 Progress = Callable[[int, "int | None", str], None]
 
@@ -72,6 +72,28 @@ class GameLimits:
     dense_codes: int = 1 << 28      # state spaces up to this size use a dense id map
     max_rows: int = 1 << 24         # a join step needing more rows than this splits its batch
     full_space: int = 0             # state spaces up to this size are enumerated whole
+
+
+def unique(a: np.ndarray) -> np.ndarray:
+    """Sorted distinct values of a 1-D array (by sorting: ``numpy.unique`` may hash, slowly)."""
+    b = np.sort(np.asarray(a).reshape(-1), kind="stable")
+    if b.size < 2:
+        return b
+    return b[np.r_[True, b[1:] != b[:-1]]]
+
+
+def unique_inverse(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(values, inverse, first_index)`` of a 1-D array, as ``numpy.unique`` would give."""
+    a = np.asarray(a).reshape(-1)
+    order = np.argsort(a, kind="stable")
+    b = a[order]
+    flag = np.ones(b.shape[0], dtype=bool)
+    if b.size > 1:
+        flag[1:] = b[1:] != b[:-1]
+    ids = np.cumsum(flag) - 1
+    inv = np.empty(a.shape[0], dtype=np.int64)
+    inv[order] = ids
+    return b[flag], inv, order[flag]
 
 
 def split_conjuncts(f: Formula) -> list[Formula]:
@@ -425,7 +447,7 @@ class _Points:
         self.strides = np.ones(len(keys), dtype=np.int64)
         for i in range(len(keys) - 2, -1, -1):
             self.strides[i] = self.strides[i + 1] * size[i + 1]
-        self.codes = np.unique(self._encode(points))
+        self.codes = unique(self._encode(points))
 
     def _encode(self, vals: np.ndarray) -> np.ndarray:
         return np.asarray(((vals - self.lo) * self.strides).sum(axis=1), dtype=np.int64)
@@ -880,7 +902,7 @@ class _IdMap:
             self.n += k
             ids[newpos] = self.ids[nc].astype(np.int64) - 1
             return ids, uniq
-        uniq, inv = np.unique(codes, return_inverse=True)
+        uniq, inv, _ = unique_inverse(codes)
         pos = np.searchsorted(self.skeys, uniq)
         pos_c = np.minimum(pos, max(self.skeys.shape[0] - 1, 0))
         found = (self.skeys.shape[0] > 0) & (self.skeys[pos_c] == uniq) if self.skeys.size else \
@@ -954,7 +976,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     ex_join = Join(spec.env_init, (), in_names + env_keys, domains, vmap, limits)
     esrc, ecols = ex_join.run({}, 1)
     if inputs:
-        env_x = np.unique(encode_cols(inputs, ecols))
+        env_x = unique(encode_cols(inputs, ecols))
     else:
         env_x = np.zeros(1 if esrc.shape[0] else 0, dtype=np.int64)
 
@@ -967,7 +989,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     root_ids, root_new = idmap.lookup_or_add(root_codes)
     # codes in id order: ids are handed out in the order lookup_or_add returns them
     codes_parts: list[np.ndarray] = [np.arange(space, dtype=np.int64) if full else root_new]
-    roots = np.unique(root_ids)
+    roots = unique(root_ids)
     mv_counts: list[np.ndarray] = []
     mv_x_parts: list[np.ndarray] = []
     ans_counts: list[np.ndarray] = []
@@ -1059,11 +1081,11 @@ def _reachable(roots: np.ndarray, mv_ptr: np.ndarray, ans_ptr: np.ndarray,
                ans_to: np.ndarray, n: int) -> np.ndarray:
     seen = np.zeros(n, dtype=bool)
     seen[roots] = True
-    frontier = np.unique(roots)
+    frontier = unique(roots)
     while frontier.size:
         mv = expand(mv_ptr[frontier], mv_ptr[frontier + 1] - mv_ptr[frontier])
         e = expand(ans_ptr[mv], ans_ptr[mv + 1] - ans_ptr[mv])
-        t = np.unique(ans_to[e])
+        t = unique(ans_to[e])
         frontier = t[~seen[t]]
         seen[frontier] = True
     return seen

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcsynth.engines.game import unique, unique_inverse
+
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["minimize", "equivalence_classes"]
@@ -42,8 +44,7 @@ def _renumber(rows: np.ndarray) -> np.ndarray:
         col = rows[:, j].astype(np.int64)
         col = col - col.min()
         key = key * (int(col.max()) + 1) + col
-        _, inv = np.unique(key, return_inverse=True)
-        key = np.asarray(inv, dtype=np.int64).reshape(-1)
+        key = unique_inverse(key)[1]
     return key
 
 
@@ -66,7 +67,7 @@ def equivalence_classes(m: Mealy) -> np.ndarray:
     nblocks = int(block.max()) + 1
     if nblocks == n:
         return block
-    by_deg = [(d, np.flatnonzero(deg == d)) for d in np.unique(deg)]
+    by_deg = [(d, np.flatnonzero(deg == d)) for d in unique(deg)]
     while True:
         new = np.empty(n, dtype=np.int64)
         offset = 0
@@ -97,7 +98,7 @@ def minimize(m: Mealy) -> Mealy:
         return Mealy(m.inputs, m.outputs, m.state, m.mode, m.initial, m.trans_ptr, m.trans_to,
                      m.rgrad, dict(m.meta, nodes_before=n))
     # representative: the first node of each block, in the original node order
-    _, first = np.unique(block, return_index=True)
+    first = unique_inverse(block)[2]
     rep = np.asarray(first, dtype=np.int64)
     # keep the initial blocks first and the original order otherwise (stable ids)
     order = np.argsort(rep, kind="stable")
@@ -111,7 +112,7 @@ def minimize(m: Mealy) -> Mealy:
     idx = np.repeat(ptr[reps], deg) + (np.arange(int(deg.sum()), dtype=np.int64)
                                         - np.repeat(new_ptr[:-1], deg))
     new_to = new_id[block[np.asarray(m.trans_to, dtype=np.int64)[idx]]]
-    initial = np.unique(new_id[block[np.asarray(m.initial, dtype=np.int64)]])
+    initial = unique(new_id[block[np.asarray(m.initial, dtype=np.int64)]])
     rg = None if m.rgrad is None else np.asarray(m.rgrad)[reps]
     return Mealy(m.inputs, m.outputs, np.asarray(m.state)[reps], np.asarray(m.mode)[reps],
                  initial, new_ptr, new_to, rg, dict(m.meta, nodes_before=n))
