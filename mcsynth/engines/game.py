@@ -236,10 +236,16 @@ class _Group:
 
     # -- use
     def flat_index(self, cols: Mapping[str, np.ndarray]) -> np.ndarray:
+        # tables have at most 2^22 cells: int32 arithmetic halves the memory traffic
         idx: np.ndarray | None = None
         for i, k in enumerate(self.keys):
-            part = (cols[k] - self.lo[i]) * self.strides[i]
-            idx = part if idx is None else idx + part
+            part = cols[k].astype(np.int32)
+            part -= np.int32(self.lo[i])
+            part *= np.int32(self.strides[i])
+            if idx is None:
+                idx = part
+            else:
+                idx += part
         assert idx is not None
         return idx
 
@@ -675,6 +681,14 @@ class Join:
                               else cols[k][src])
             return out
 
+        def raw(keys: Iterable[str]) -> dict[str, np.ndarray]:
+            # narrow columns, for table lookups only (formulas get int64 from view)
+            out: dict[str, np.ndarray] = {}
+            for k in keys:
+                if k not in out:
+                    out[k] = mat[:, col_of[k]] if k in done else cols[k][src]
+            return out
+
         grown = 1.0
         since: set[str] = set()
         for st in self.order:
@@ -684,10 +698,13 @@ class Join:
             if index is not None:
                 ptr, vals, ostr, olo = index.index_for(v)
                 okeys = [k for k in index.keys if k != v]
-                cur = view(okeys)
-                kidx = np.zeros(r, dtype=np.int64)
+                cur = raw(okeys)
+                kidx = np.zeros(r, dtype=np.int32)
                 for i, k in enumerate(okeys):
-                    kidx += (cur[k] - olo[i]) * ostr[i]
+                    part = cur[k].astype(np.int32)
+                    part -= np.int32(olo[i])
+                    part *= np.int32(ostr[i])
+                    kidx += part
                 start = ptr[kidx]
                 counts = ptr[kidx + 1] - start
                 total = int(counts.sum())
@@ -711,7 +728,7 @@ class Join:
             grown *= total / max(r, 1)
             keep = np.ones(total, dtype=bool)
             if st.tables:
-                cur = view(k for g in st.tables for k in g.keys)
+                cur = raw(k for g in st.tables for k in g.keys)
                 for g in st.tables:
                     keep &= g.holds(cur, total)
             if st.full_fns or st.full_points:
