@@ -172,8 +172,8 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
         click.echo(f"fails ({res.kind}): {res.message}")
         if res.trace:
             from mcsynth.strategy.counter import Play, play_table
-            kind = "liveness" if res.loop is not None else "safety"
-            click.echo(play_table(Play(kind, tuple(res.trace), res.loop), spec.variables))
+            click.echo(play_table(Play("liveness" if res.loop is not None else "safety",
+                                       tuple(res.trace), res.loop), spec.variables))
     sys.exit(EXIT_OK if res.ok else EXIT_NO)
 
 
