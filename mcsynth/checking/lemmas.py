@@ -81,7 +81,7 @@ def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
                                     stats={"cases": done - 1})
             for i in case:
                 if i not in lits:
-                    lits[i] = enc.prop(atoms[i].body, 0)
+                    lits[i] = enc.inst(atoms[i].body, 0)
             solver.append_formula(enc.clauses)
             enc.clauses = []
             core = _lemma_core(solver, atoms, case, lits, selectors, enc)
