@@ -16,7 +16,7 @@ from typing import Any
 
 import click
 
-from mcsynth.errors import ScenarioError, TimeoutExpired
+from mcsynth.errors import McsynthError, ScenarioError, TimeoutExpired
 
 __all__ = ["COMMANDS", "flow"]
 
@@ -35,8 +35,8 @@ class _Bars:
         if self.enabled:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-            self.progress = Progress(TextColumn("{task.description:<12}"), BarColumn(),
-                                     MofNCompleteColumn(), TimeElapsedColumn(),
+            self.progress = Progress(TextColumn("{task.description:<15}"), BarColumn(),
+                                     MofNCompleteColumn(), _rate_column(), TimeElapsedColumn(),
                                      console=Console(stderr=True), transient=False)
             self.progress.__enter__()
         return self
@@ -51,6 +51,19 @@ class _Bars:
         if step not in self.tasks:
             self.tasks[step] = self.progress.add_task(step, total=total)
         self.progress.update(self.tasks[step], completed=done, total=total)
+
+
+def _rate_column() -> Any:
+    """Items per second of a bar (initial conditions per second for ``validate``)."""
+    from rich.progress import ProgressColumn
+    from rich.text import Text
+
+    class Rate(ProgressColumn):
+        def render(self, task: Any) -> Text:
+            speed = task.finished_speed or task.speed
+            return Text(f"{speed:,.0f}/s" if speed else "", style="progress.data.speed")
+
+    return Rate()
 
 
 @click.command("flow")
@@ -75,11 +88,17 @@ class _Bars:
 @click.option("--steps", type=click.Choice(["auto", "keep", "drop"]), default="auto",
               show_default=True,
               help="C_R's step counter: auto drops it on maps over 49 cells")
+@click.option("--executor", default="local", show_default=True,
+              help="where validation runs: local (a process pool; in-process for small runs), "
+                   "inprocess, dask (a LocalCluster started and stopped here) or dask://HOST:PORT")
+@click.option("--workers", type=click.IntRange(1, 4096), default=None,
+              help="processes of the local pool or of the LocalCluster (default: the cores)")
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
          objective: str, robust: bool, engine: str, max_allocations: int, smt_budget: float,
-         shared: bool, steps: str, no_ros: bool, quiet: bool) -> None:
+         shared: bool, steps: str, executor: str, workers: int | None, no_ros: bool,
+         quiet: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.flow.report import generate_ros, write_design, write_summary
@@ -89,9 +108,15 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         text = scenario.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{scenario}: cannot read scenario: {e}") from None
+    from mcsynth.parallel import parse_executor
+
+    try:
+        parse_executor(executor, workers)
+    except McsynthError as e:
+        raise click.BadParameter(str(e), param_hint="--executor") from None
     scen = load_scenario(scenario)
     opts = FlowOptions(allocator=allocator, objective=objective, robust=robust,  # type: ignore[arg-type]
-                       engine=engine, timeout=timeout, max_allocations=max_allocations,
+                       executor=executor, workers=workers, engine=engine, timeout=timeout, max_allocations=max_allocations,
                        smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]
     t0 = time.monotonic()
     try:
@@ -115,7 +140,8 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
     else:
         v = result.validation
         click.echo(f"{scen.name}: {result.verdict}"
-                   + (f" ({v.initial_conditions} initial conditions simulated)" if v else ""))
+                   + (f" ({v.initial_conditions} initial conditions simulated, {v.executor}, "
+                      f"{v.chunks} chunk{'s' if v.chunks != 1 else ''}, {v.rate:,.0f}/s)" if v else ""))
         if result.allocation is not None:
             for r, seq in result.allocation.robots.items():
                 click.echo(f"  {r}: {', '.join(seq) or '-'}")

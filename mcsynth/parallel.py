@@ -14,21 +14,34 @@ or Ctrl-C cancels outstanding futures and stops a cluster mcsynth started.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
-from typing import Any, Callable, Literal, Sequence, TypeVar
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Iterator, Literal, Sequence, TypeVar
 
 from mcsynth.errors import McsynthError, TimeoutExpired
 
-__all__ = ["ExecutorSpec", "parse_executor", "map_chunks", "chunk_ranges", "ChunkFailed"]
+__all__ = ["ExecutorSpec", "parse_executor", "map_chunks", "chunk_ranges", "ChunkFailed",
+           "open_executor", "NO_SHARED"]
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 # progress(done_chunks, total_chunks, what)
 ChunkProgress = Callable[[int, "int | None", str], None]
+# on_result(chunk_index, result): called in the driver as each chunk's result arrives
+OnResult = Callable[[int, Any], None]
+
+
+class _NoShared:
+    def __repr__(self) -> str:
+        return "NO_SHARED"
+
+
+NO_SHARED: Any = _NoShared()
+"""Default of ``shared=``: call ``fn(item)`` rather than ``fn(shared, item)``."""
 
 
 class ChunkFailed(McsynthError):
@@ -96,14 +109,20 @@ def _remaining(deadline: float | None) -> float | None:
     return left
 
 
-def map_chunks(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
+def map_chunks(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpec,
                *, timeout: float | None = None, progress: ChunkProgress | None = None,
-               retries: int = 2) -> list[R]:
+               retries: int = 2, shared: Any = NO_SHARED,
+               on_result: OnResult | None = None) -> list[R]:
     """``[fn(x) for x in items]`` on ``executor``, results in input order.
 
     ``fn`` must be a module-level (picklable) function for ``local`` and
-    ``dask``.  Raises :class:`TimeoutExpired` when ``timeout`` seconds run
-    out and :class:`ChunkFailed` when a chunk raises.
+    ``dask``.  With ``shared`` the calls are ``fn(shared, x)`` and
+    ``shared`` travels once per worker, not once per chunk: the pool's
+    worker initializer for ``local``, ``client.scatter(broadcast=True)``
+    for ``dask``.  ``on_result(i, r)`` runs in the caller's process as
+    chunk ``i``'s result arrives (in completion order).  Raises
+    :class:`TimeoutExpired` when ``timeout`` seconds run out and
+    :class:`ChunkFailed` when a chunk raises.
     """
     deadline = None if timeout is None else time.monotonic() + timeout
     total = len(items)
@@ -113,23 +132,45 @@ def map_chunks(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
         out: list[R] = []
         for i, x in enumerate(items):
             _remaining(deadline)
-            out.append(fn(x))
+            r = fn(x) if shared is NO_SHARED else fn(shared, x)
+            out.append(r)
+            if on_result:
+                on_result(i, r)
             if progress:
                 progress(i + 1, total, "chunks")
         return out
     if executor.kind == "local":
-        return _map_local(fn, items, executor, deadline, progress)
-    return _map_dask(fn, items, executor, deadline, progress, retries)
+        return _map_local(fn, items, executor, deadline, progress, shared, on_result)
+    return _map_dask(fn, items, executor, deadline, progress, retries, shared, on_result)
 
 
-def _map_local(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
-               deadline: float | None, progress: ChunkProgress | None) -> list[R]:
+_SHARED: Any = NO_SHARED
+
+
+def _set_shared(value: Any) -> None:
+    global _SHARED
+    _SHARED = value
+
+
+def _call_shared(fn: Callable[[Any, T], R], x: T) -> R:
+    return fn(_SHARED, x)
+
+
+def _map_local(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpec,
+               deadline: float | None, progress: ChunkProgress | None,
+               shared: Any = NO_SHARED, on_result: OnResult | None = None) -> list[R]:
     workers = executor.workers or os.cpu_count() or 1
     results: list[Any] = [None] * len(items)
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
+    if shared is NO_SHARED:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
+    else:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(items)),
+                                   initializer=_set_shared, initargs=(shared,))
     finished = False
     try:
-        index: dict[Future[R], int] = {pool.submit(fn, x): i for i, x in enumerate(items)}
+        index: dict[Future[R], int] = {
+            (pool.submit(fn, x) if shared is NO_SHARED else pool.submit(_call_shared, fn, x)): i
+            for i, x in enumerate(items)}
         pending = set(index)
         done_count = 0
         while pending:
@@ -143,6 +184,8 @@ def _map_local(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
                     raise ChunkFailed(f"chunk {i} failed: {type(exc).__name__}: {exc}")
                 results[i] = fut.result()
                 done_count += 1
+                if on_result:
+                    on_result(i, results[i])
                 if progress:
                     progress(done_count, len(items), "chunks")
         finished = True
@@ -156,8 +199,9 @@ def _map_local(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
     return results
 
 
-def _map_dask(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
-              deadline: float | None, progress: ChunkProgress | None, retries: int) -> list[R]:
+def _map_dask(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpec,
+              deadline: float | None, progress: ChunkProgress | None, retries: int,
+              shared: Any = NO_SHARED, on_result: OnResult | None = None) -> list[R]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -177,7 +221,12 @@ def _map_dask(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
                 client = Client(executor.address, timeout=10)
             except OSError as e:
                 raise McsynthError(f"cannot reach the Dask scheduler at {executor.address}: {e}") from None
-        futures = client.map(fn, list(items), retries=retries, pure=False)
+        if shared is NO_SHARED:
+            futures = client.map(fn, list(items), retries=retries, pure=False)
+        else:
+            # one copy per worker: a chunk's task then carries only its range
+            held = client.scatter(shared, broadcast=True, hash=False)
+            futures = client.map(fn, [held] * len(items), list(items), retries=retries, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         results: list[Any] = [None] * len(items)
         done_count = 0
@@ -188,6 +237,8 @@ def _map_dask(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
                 raise ChunkFailed(f"chunk {i} failed: {type(exc).__name__}: {exc}")
             results[i] = fut.result()
             done_count += 1
+            if on_result:
+                on_result(i, results[i])
             if progress:
                 progress(done_count, len(items), "chunks")
             _remaining(deadline)
@@ -201,3 +252,29 @@ def _map_dask(fn: Callable[[T], R], items: Sequence[T], executor: ExecutorSpec,
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextlib.contextmanager
+def open_executor(executor: ExecutorSpec) -> Iterator[ExecutorSpec]:
+    """Start once what several :func:`map_chunks` calls will share.
+
+    For ``dask`` without an address a ``LocalCluster`` is started here and
+    the yielded spec points at its scheduler; it is closed on leaving the
+    block, whatever the exit (a time-out, a failed chunk, Ctrl-C).  Other
+    executors are yielded unchanged.
+    """
+    if executor.kind != "dask" or executor.address is not None:
+        yield executor
+        return
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        raise McsynthError(
+            "the dask executor needs dask.distributed: pip install 'dask[distributed]'") from None
+    cluster = LocalCluster(n_workers=executor.workers or os.cpu_count() or 1,
+                           threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None, silence_logs=40)
+    try:
+        yield replace(executor, address=cluster.scheduler_address)
+    finally:
+        cluster.close()

@@ -18,7 +18,11 @@ Table 1):
    also checks C_M's deadlines and explains an infeasible mission;
 7. ``validate``: every admissible initial condition simulated; on
    failure the next allocation is tried (Z3, with the failed ones
-   blocked) until one passes or ``max_allocations`` were tried.
+   blocked) until one passes or ``max_allocations`` were tried.  The
+   initial conditions are cut into chunks run on ``options.executor``
+   (:mod:`mcsynth.parallel`: in-process, a process pool or Dask); a
+   ``LocalCluster`` is started once for all the allocations tried and
+   stopped when the step ends, however it ends.
 
 The result (:class:`FlowResult`) is written by :mod:`mcsynth.flow.report`.
 """
@@ -35,8 +39,9 @@ from mcsynth.flow.allocate_smt import DeadlineConflict, smt_allocate
 from mcsynth.flow.compose import robot_port, schedule_of, world_of
 from mcsynth.flow.simulate import ComposedSystem, MachineTable, RobotPort, World
 from mcsynth.flow.travel import TravelTable, allocation_problem, travel_times
-from mcsynth.flow.validate import Validation, count_initial_conditions, validate
+from mcsynth.flow.validate import CHUNK_SIZE, Validation, count_initial_conditions, validate
 from mcsynth.logic.spec import Contract
+from mcsynth.parallel import open_executor, parse_executor
 from mcsynth.robots.scenario import Scenario
 from mcsynth.strategy.mealy import Mealy
 
@@ -66,6 +71,11 @@ class FlowOptions:
     # C_R's ``steps`` counter: "auto" drops it on maps over LARGE_MAP cells (the flow
     # measures travel times by simulation; the counter multiplies the game by B+1)
     steps: Literal["auto", "keep", "drop"] = "auto"
+    # where validation's chunks run: local | inprocess | dask | dask://HOST:PORT
+    # (local falls back to in-process below two chunks of initial conditions)
+    executor: str = "local"
+    workers: int | None = None
+    chunk_size: int = CHUNK_SIZE
 
 
 LARGE_MAP = 49
@@ -272,43 +282,50 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     blame_cs.update({f"robot:{r}": c for r, c in robot_cs.items()})
     alloc: Allocation | None = first
     tried: list[Allocation] = []
-    while alloc is not None and len(tried) < options.max_allocations:
-        t0 = time.perf_counter()
-        system = result.system(alloc)
-        n = result.expected_initial_conditions
-        val = validate(system, initial, horizon=max(horizon, _horizon(scenario, problem, alloc)),
-                       robots=names, contracts=blame_cs, planned=alloc.finish,
-                       progress=lambda done, total: note("validate", done, total),
-                       timeout=clock.left())
-        del n
-        timed("validate", t0)
-        result.tried.append((alloc, val))
-        tried.append(alloc)
-        if val.passed or result.allocation is None:
-            # report the passing allocation, else the first one tried
-            result.allocation, result.validation = alloc, val
-        if val.passed or len(tried) >= options.max_allocations:
-            break
-        f = val.failure
-        if f is not None and f.step == 0 and f.kind != "deadline":
-            # broken before any target was pursued: no allocation can change that
-            result.notes.append(f"the composition fails at step 0 ({f.kind}: {f.message}); "
-                                "no other allocation can pass")
-            break
-        t0 = time.perf_counter()
-        try:
-            nxt = smt_allocate(problem, objective=options.objective,
-                               timeout=_budget(clock, options.smt_budget), exclude=tuple(tried))
-        except TimeoutExpired:
-            clock.left()
-            result.notes.append(f"no further allocation found within {options.smt_budget} s")
+    spec = parse_executor(options.executor, options.workers)
+    if spec.kind == "local" and result.expected_initial_conditions < 2 * options.chunk_size:
+        spec = parse_executor("inprocess")        # a pool's start-up would cost more than it saves
+    t0 = time.perf_counter()
+    with open_executor(spec) as executor:
+        timed("validate", t0)           # a LocalCluster's start-up is part of the step
+        while alloc is not None and len(tried) < options.max_allocations:
+            t0 = time.perf_counter()
+            system = result.system(alloc)
+            n = result.expected_initial_conditions
+            val = validate(system, initial, horizon=max(horizon, _horizon(scenario, problem, alloc)),
+                           robots=names, contracts=blame_cs, planned=alloc.finish,
+                           progress=lambda done, total: note("validate", done, total),
+                           chunk_progress=lambda done, total: note("validate chunks", done, total),
+                           timeout=clock.left(), executor=executor, chunk_size=options.chunk_size)
+            del n
+            timed("validate", t0)
+            result.tried.append((alloc, val))
+            tried.append(alloc)
+            if val.passed or result.allocation is None:
+                # report the passing allocation, else the first one tried
+                result.allocation, result.validation = alloc, val
+            if val.passed or len(tried) >= options.max_allocations:
+                break
+            f = val.failure
+            if f is not None and f.step == 0 and f.kind != "deadline":
+                # broken before any target was pursued: no allocation can change that
+                result.notes.append(f"the composition fails at step 0 ({f.kind}: {f.message}); "
+                                    "no other allocation can pass")
+                break
+            t0 = time.perf_counter()
+            try:
+                nxt = smt_allocate(problem, objective=options.objective,
+                                   timeout=_budget(clock, options.smt_budget), exclude=tuple(tried))
+            except TimeoutExpired:
+                clock.left()
+                result.notes.append(f"no further allocation found within {options.smt_budget} s")
+                timed("allocate", t0)
+                break
             timed("allocate", t0)
-            break
-        timed("allocate", t0)
-        if nxt.allocation is None:
-            result.notes.append("no further allocation exists" if nxt.exhausted else
-                                (nxt.conflict.message if nxt.conflict else "no further allocation"))
-        alloc = nxt.allocation
+            if nxt.allocation is None:
+                result.notes.append("no further allocation exists" if nxt.exhausted else
+                                    (nxt.conflict.message if nxt.conflict else "no further allocation"))
+            alloc = nxt.allocation
     result.seconds = clock.seconds
     return result
 

@@ -20,11 +20,25 @@ there; a robust C_R assumed a blocked cell is eventually freed but the
 other robot never left; C_E assumed the robots never enter one free cell
 at the same step; C_M assumed the travel times of the (I, D, T) triples but
 the robots were delayed.
+
+Scale-out (issue 10): the admissible initial conditions are enumerated in
+a fixed order (the row-major product of each robot's sorted admissible
+cells, minus the combinations with two robots in one cell) and cut into
+contiguous ranges of that order; each range is simulated by the picklable
+module-level :func:`validate_chunk` on an executor of
+:mod:`mcsynth.parallel` (in-process, a process pool or Dask), the composed
+system travelling once per worker.  The merge is a pure function of the
+chunk results in chunk order -- totals, counts per outcome, the first
+failing initial condition in enumeration order and the shortest failing
+run (ties: the first in enumeration order) -- so the verdict and the
+counterexample do not depend on the executor, the chunking or the number
+of workers.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
@@ -32,13 +46,18 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from mcsynth.errors import TimeoutExpired
+from mcsynth.parallel import ExecutorSpec, chunk_ranges, map_chunks
 from mcsynth.flow.simulate import DIRS, BatchResult, ComposedSystem, Status, Trace, run_batch, run_trace
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.printer import format_formula
 from mcsynth.logic.spec import Clause, Contract
 
 __all__ = ["Blame", "Failure", "Validation", "admissible_initial_conditions", "count_initial_conditions",
-           "validate", "explain", "trace_rows", "KIND"]
+           "validate", "explain", "trace_rows", "KIND", "ValidationInput", "ChunkResult",
+           "validate_chunk", "initial_conditions_in", "validation_chunks", "CHUNK_SIZE"]
+
+CHUNK_SIZE = 65_536
+"""Admissible initial conditions per chunk (a chunk then runs for about half a second)."""
 
 KIND = {
     Status.COLLISION: "collision", Status.ASSUMPTION: "assumption", Status.OBSTACLE: "obstacle",
@@ -102,6 +121,12 @@ class Validation:
     failure: Failure | None
     worst_finish: Mapping[str, int]
     example: Trace | None = field(default=None, repr=False)   # a passing run, for the picture
+    executor: str = "inprocess"
+    chunks: int = 1
+    # the first failing initial condition in enumeration order, its index and outcome
+    first_failing: tuple[int, ...] | None = None
+    first_failing_index: int = -1
+    first_failing_kind: str = ""
 
     @property
     def rate(self) -> float:
@@ -112,6 +137,10 @@ class Validation:
                 "counts": dict(self.counts), "seconds": self.seconds,
                 "initial_conditions_per_second": self.rate,
                 "worst_finish": dict(self.worst_finish),
+                "executor": self.executor, "chunks": self.chunks,
+                "first_failing": ({"index": self.first_failing_index, "kind": self.first_failing_kind,
+                                   "initial": {r: int(c) for r, c in zip(robots, self.first_failing)}}
+                                  if self.first_failing is not None else None),
                 "failure": self.failure.to_json(robots, tasks) if self.failure else None}
 
 
@@ -160,32 +189,177 @@ def admissible_initial_conditions(initial: Sequence[Sequence[int]]) -> np.ndarra
     return ics[ok]
 
 
+@dataclass(frozen=True, eq=False)
+class ValidationInput:
+    """What every chunk needs, shipped once per worker: the system, the enumeration, the horizon."""
+
+    system: ComposedSystem
+    cells: tuple[tuple[int, ...], ...]   # each robot's admissible cells, sorted, distinct
+    horizon: int
+
+    @property
+    def raw_size(self) -> int:
+        """Size of the product of the admissible sets (before removing shared cells)."""
+        return math.prod(len(c) for c in self.cells)
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkResult:
+    """The outcome of one contiguous range of the enumeration (see :func:`validate_chunk`).
+
+    Indices are local to the chunk's admissible initial conditions; the
+    merge adds the chunk's offset (the counts of the chunks before it).
+    """
+
+    count: int
+    status_counts: tuple[tuple[int, int], ...]     # (Status code, lanes)
+    worst_finish: np.ndarray                       # (T,) -1 where never reached
+    first: tuple[int, ...] | None                  # the chunk's first initial condition
+    first_failing: int = -1
+    first_failing_ic: tuple[int, ...] = ()
+    first_failing_status: int = 0
+    shortest: int = -1
+    shortest_step: int = 0
+    shortest_ic: tuple[int, ...] = ()
+    failing: int = 0
+
+
+def initial_conditions_in(cells: Sequence[Sequence[int]], start: int, stop: int) -> np.ndarray:
+    """The admissible initial conditions among raw product indices ``start..stop-1``, (n, R).
+
+    The product is row-major over each robot's sorted cells, as in
+    :func:`admissible_initial_conditions`, so concatenating consecutive
+    ranges gives exactly its rows, in its order.
+    """
+    R = len(cells)
+    if R == 0:
+        return np.zeros((max(0, stop - start), 0), dtype=np.int64)
+    shape = tuple(len(c) for c in cells)
+    idx = np.arange(start, stop, dtype=np.int64)
+    coords = np.unravel_index(idx, shape)
+    ics = np.empty((idx.shape[0], R), dtype=np.int64)
+    for r in range(R):
+        ics[:, r] = np.asarray(cells[r], dtype=np.int64)[coords[r]]
+    ok = np.ones(ics.shape[0], dtype=bool)
+    for i, j in itertools.combinations(range(R), 2):
+        ok &= ics[:, i] != ics[:, j]
+    return ics[ok]
+
+
+def validate_chunk(inp: ValidationInput, rng: tuple[int, int]) -> ChunkResult:
+    """Simulate the admissible initial conditions of raw product range ``rng``."""
+    ics = initial_conditions_in(inp.cells, rng[0], rng[1])
+    first = tuple(int(c) for c in ics[0]) if ics.shape[0] else None
+    T = len(inp.system.schedule.tasks)
+    if ics.shape[0] == 0:
+        return ChunkResult(0, (), np.full(T, -1, dtype=np.int64), None)
+    res, _ = run_batch(inp.system, ics, horizon=inp.horizon)
+    codes, n = np.unique(res.status, return_counts=True)
+    counts = tuple((int(c), int(k)) for c, k in zip(codes, n))
+    failing = np.nonzero(res.status != Status.OK)[0]
+    if failing.size == 0:
+        return ChunkResult(int(ics.shape[0]), counts, res.worst_finish.copy(), first)
+    f0 = int(failing[0])
+    k = int(failing[np.argmin(res.step[failing])])
+    return ChunkResult(int(ics.shape[0]), counts, res.worst_finish.copy(), first,
+                       f0, tuple(int(c) for c in ics[f0]), int(res.status[f0]),
+                       k, int(res.step[k]), tuple(int(c) for c in ics[k]), int(failing.size))
+
+
+def validation_chunks(inp: ValidationInput, expected: int, chunk_size: int = CHUNK_SIZE
+                      ) -> list[tuple[int, int]]:
+    """Raw product ranges holding about ``chunk_size`` admissible initial conditions each."""
+    n_chunks = max(1, math.ceil(expected / max(chunk_size, 1)))
+    return chunk_ranges(inp.raw_size, n_chunks, min_chunk=1)
+
+
+def _merge(parts: Sequence[ChunkResult]) -> tuple[int, dict[int, int], np.ndarray | None,
+                                                  tuple[int, ...] | None, int, int,
+                                                  tuple[int, ...] | None, int]:
+    """In chunk order: total, counts per Status, worst finish, the first initial condition,
+    the first failing one (global index, Status, cells) and the number of failing runs."""
+    total, failing = 0, 0
+    counts: dict[int, int] = {}
+    worst: np.ndarray | None = None
+    first: tuple[int, ...] | None = None
+    ff_ic: tuple[int, ...] | None = None
+    ff_index, ff_status = -1, 0
+    for p in parts:
+        if first is None and p.first is not None:
+            first = p.first
+        for c, k in p.status_counts:
+            counts[c] = counts.get(c, 0) + k
+        worst = p.worst_finish.copy() if worst is None else np.maximum(worst, p.worst_finish)
+        if p.failing and ff_ic is None:
+            ff_ic, ff_index, ff_status = p.first_failing_ic, total + p.first_failing, p.first_failing_status
+        failing += p.failing
+        total += p.count
+    return total, counts, worst, first, ff_index, ff_status, ff_ic, failing
+
+
 def validate(system: ComposedSystem, initial: Sequence[Sequence[int]], *, horizon: int,
              robots: Sequence[str], contracts: Mapping[str, Contract] | None = None,
              planned: Mapping[str, int] | None = None,
              progress: Callable[[int, int], None] | None = None,
-             timeout: float | None = None) -> Validation:
-    """Simulate every admissible initial condition; explain the shortest failure."""
+             timeout: float | None = None, executor: ExecutorSpec | None = None,
+             chunk_size: int = CHUNK_SIZE,
+             chunk_progress: Callable[[int, int], None] | None = None) -> Validation:
+    """Simulate every admissible initial condition; explain the shortest failure.
+
+    ``executor`` (default in-process) runs the chunks of about
+    ``chunk_size`` initial conditions; ``local`` falls back to in-process
+    when there are fewer than two chunks' worth (a process pool's start-up
+    would cost more than it saves).  ``progress(done, total)`` counts
+    initial conditions, ``chunk_progress(done, total)`` chunks.
+    """
     t0 = time.perf_counter()
     deadline = None if timeout is None else time.monotonic() + timeout
-    ics = admissible_initial_conditions(initial)
-    res, _ = run_batch(system, ics, horizon=horizon, progress=progress, deadline=deadline)
+    spec = executor or ExecutorSpec("inprocess")
+    cells = tuple(tuple(sorted(set(int(c) for c in a))) for a in initial)
+    inp = ValidationInput(system, cells, horizon)
+    expected = count_initial_conditions(cells)
+    chunks = validation_chunks(inp, expected, chunk_size) if expected > 0 else []
+    if spec.kind == "local" and expected < 2 * chunk_size:
+        spec = ExecutorSpec("inprocess")
+    done = [0]
+
+    def arrived(i: int, r: ChunkResult) -> None:
+        done[0] += r.count
+        if progress is not None:
+            progress(done[0], expected)
+
+    def chunk_note(d: int, total: int | None, what: str) -> None:
+        if chunk_progress is not None:
+            chunk_progress(d, total or 0)
+
+    if progress is not None:
+        progress(0, expected)
+    parts = map_chunks(validate_chunk, chunks, spec, shared=inp, on_result=arrived,
+                       progress=chunk_note,
+                       timeout=None if deadline is None else max(deadline - time.monotonic(), 1e-3))
+    total, codes, worst_arr, first, ff_index, ff_status, ff_ic, n_failing = _merge(parts)
     seconds = time.perf_counter() - t0
     tasks = system.schedule.tasks
-    counts = _counts(res)
-    worst = {t: int(v) for t, v in zip(tasks, res.worst_finish) if v >= 0}
-    failing = np.nonzero(res.status != Status.OK)[0]
-    if failing.size == 0:
-        example = run_trace(system, ics[0], horizon=horizon) if ics.shape[0] else None
-        return Validation(True, int(ics.shape[0]), counts, seconds, None, worst, example)
+    counts = {KIND.get(Status(c), Status(c).name.lower()): k for c, k in sorted(codes.items())}
+    worst = ({t: int(v) for t, v in zip(tasks, worst_arr) if v >= 0} if worst_arr is not None else {})
+    where = str(spec)
+    if n_failing == 0:
+        example = run_trace(system, list(first), horizon=horizon) \
+            if first is not None else None
+        return Validation(True, total, counts, seconds, None, worst, example, where, len(chunks))
     if deadline is not None and time.monotonic() > deadline:
         raise TimeoutExpired("timeout during validation")
-    k = int(failing[np.argmin(res.step[failing])])
-    tr = run_trace(system, ics[k], horizon=horizon)
-    fail = explain(system, tr, tuple(int(c) for c in ics[k]), robots, contracts or {}, planned or {})
+    shortest = min(((p.shortest_step, off + p.shortest, p.shortest_ic)
+                    for p, off in zip(parts, itertools.accumulate([0] + [q.count for q in parts]))
+                    if p.failing), key=lambda x: (x[0], x[1]))
+    k_ic = shortest[2]
+    tr = run_trace(system, list(k_ic), horizon=horizon)
+    fail = explain(system, tr, k_ic, robots, contracts or {}, planned or {})
     fail = Failure(fail.kind, fail.step, fail.initial, fail.message, fail.violated, fail.violated_text,
-                   fail.blame, fail.trace, int(failing.size))
-    return Validation(False, int(ics.shape[0]), counts, seconds, fail, worst)
+                   fail.blame, fail.trace, n_failing)
+    st = Status(ff_status)
+    return Validation(False, total, counts, seconds, fail, worst, None, where, len(chunks),
+                      ff_ic, ff_index, KIND.get(st, st.name.lower()))
 
 
 def _counts(res: BatchResult) -> dict[str, int]:
