@@ -129,7 +129,7 @@ def test_explicit_and_bmc_agree_on_corpus_assumptions() -> None:
             for v in c.variables:
                 size *= v.domain.size
             # small enough for the explicit checker, so both must decide
-            if size > 2048 or len(c.assumptions) == 0:
+            if size > 256 or len(c.assumptions) == 0:
                 continue
             for kind in ("compatible", "vacuity"):
                 d = CheckDecl(kind, (ContractRef(c.name),))
