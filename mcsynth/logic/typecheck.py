@@ -237,6 +237,194 @@ def classify(formula: Formula, kind: Kind, loc: Loc | None) -> tuple[Kind, Formu
     return kind, f
 
 
+# ---------------------------------------------------------------- fast path
+#
+# One pass per clause instead of the four walks above (_check, _push_next,
+# classify's walk, _check_env_side).  It only *accepts*: whenever it sees
+# anything the slow path would reject or rewrite beyond enum resolution (a
+# type error, a temporal operator or X below the clause's wrapper, a prime
+# or an output where the section forbids it), it gives up and the clause
+# goes through the slow path, which raises the exact error at the exact
+# position.  So messages stay those of the slow path by construction.
+
+_PRIMED, _SYS, _PRIMED_SYS, _TEMPORAL = 1, 2, 4, 8
+_PROP_OPS = frozenset({"!", "&", "|", "->", "<->", "^"}) | TEMPORAL_OPS
+
+
+class _Slow(Exception):
+    """The fast path declines a formula; the slow path decides."""
+
+
+# a node's summary: (type, resolved node, flags)
+_Summary = tuple[_Type, Formula, int]
+
+
+class _FastChecker:
+    """Memoized one-pass checker over the variables of one contract.
+
+    Summaries are memoized by node identity, so a subformula the generator
+    shares between clauses is checked once; the memo keeps each node alive,
+    so an identity is never reused while the checker lives.
+    """
+
+    def __init__(self, vars_: dict[str, Variable]) -> None:
+        self.vars_ = vars_
+        # name -> (type, flags unprimed, flags primed)
+        self.info: dict[str, tuple[_Type, int, int]] = {}
+        self.ranges: dict[str, tuple[int, int]] = {}
+        self.lits: set[str] = set()
+        for v in vars_.values():
+            d = v.domain
+            t: _Type = "bool" if d.is_bool else "int" if d.is_int else d
+            sys_ = v.owner == "sys"
+            self.info[v.name] = (t, _SYS if sys_ else 0,
+                                 _PRIMED | (_SYS | _PRIMED_SYS if sys_ else 0))
+            if d.is_int:
+                self.ranges[v.name] = (d.lo, d.hi)
+            if d.is_enum:
+                self.lits.update(str(x) for x in d.values)
+        self.memo: dict[int, tuple[Formula, _Type, Formula, int]] = {}
+
+    def visit(self, f: Formula) -> _Summary:
+        cls = type(f)
+        if cls is Name:
+            assert isinstance(f, Name)
+            info = self.info.get(f.name)
+            if info is None:
+                if f.primed or f.name in self.vars_ or f.name not in self.lits:
+                    raise _Slow
+                return ("lit", f.name), Const(f.name, f.loc), 0
+            return info[0], f, info[2] if f.primed else info[1]
+        if cls is Const:
+            assert isinstance(f, Const)
+            v = f.value
+            if isinstance(v, bool):
+                return "bool", f, 0
+            if isinstance(v, int):
+                return "int", f, 0
+            return ("lit", v), f, 0
+        if cls is not Op:
+            raise _Slow
+        assert isinstance(f, Op)
+        hit = self.memo.get(id(f))
+        if hit is not None:
+            return hit[1], hit[2], hit[3]
+        op, args = f.op, f.args
+        visit = self.visit
+        parts = [visit(a) for a in args]
+        flags = 0
+        changed = False
+        for a, p in zip(args, parts):
+            flags |= p[2]
+            if p[1] is not a:
+                changed = True
+        t: _Type
+        if op in _PROP_OPS:
+            for p in parts:
+                if p[0] != "bool":
+                    raise _Slow
+            if op in TEMPORAL_OPS:
+                flags |= _TEMPORAL
+            t = "bool"
+        elif op in CMP_OPS:
+            if len(parts) != 2:
+                raise _Slow
+            ta, tb = parts[0][0], parts[1][0]
+            if op == "=" or op == "!=":
+                if not (ta == tb and not isinstance(ta, tuple)):
+                    if isinstance(ta, Domain) and isinstance(tb, tuple):
+                        if tb[1] not in ta.values:
+                            raise _Slow
+                    elif isinstance(tb, Domain) and isinstance(ta, tuple):
+                        if ta[1] not in tb.values:
+                            raise _Slow
+                    elif not (isinstance(ta, tuple) and isinstance(tb, tuple)):
+                        raise _Slow
+                a, b = args
+                for var_side, const_side in ((a, b), (b, a)):
+                    if type(var_side) is Name and type(const_side) is Const:
+                        assert isinstance(var_side, Name) and isinstance(const_side, Const)
+                        rng = self.ranges.get(var_side.name)
+                        val = const_side.value
+                        if rng is None or isinstance(val, (bool, str)):
+                            continue
+                        if not rng[0] <= val <= rng[1]:
+                            raise _Slow
+            elif ta != "int" or tb != "int":
+                raise _Slow
+            t = "bool"
+        elif op in ARITH_OPS:
+            for p in parts:
+                if p[0] != "int":
+                    raise _Slow
+            t = "int"
+        elif op == "ite":
+            if len(parts) != 3 or parts[0][0] != "bool" or parts[1][0] != parts[2][0]:
+                raise _Slow
+            t = parts[1][0]
+        else:
+            raise _Slow
+        out: Formula = Op(op, tuple(p[1] for p in parts), f.loc) if changed else f
+        self.memo[id(f)] = (f, t, out, flags)
+        return t, out, flags
+
+    def clause(self, rc: RawClause) -> tuple[Kind, Formula]:
+        """``classify(check_formula(...))`` plus the assumption rules, or :class:`_Slow`."""
+        f, kind = rc.formula, rc.kind
+        wrapped = False
+        if isinstance(f, Op) and f.op in ("G", "F"):
+            if len(f.args) != 1:
+                raise _Slow
+            if kind == "auto":
+                if f.op == "G":
+                    inner = f.args[0]
+                    if isinstance(inner, Op) and inner.op == "F":
+                        if len(inner.args) != 1:
+                            raise _Slow
+                        kind, f, wrapped = "justice", inner, True
+                    else:
+                        kind, f, wrapped = "safety", f, True
+                else:
+                    kind = "init"
+            elif kind == "safety":
+                if f.op == "G":
+                    wrapped = True
+            elif kind == "justice":
+                if f.op == "G" and isinstance(f.args[0], Op) and f.args[0].op == "F":
+                    if len(f.args[0].args) != 1:
+                        raise _Slow
+                    f, wrapped = f.args[0], True
+                elif f.op == "F":
+                    wrapped = True
+        elif kind == "auto":
+            kind = "init"
+        if wrapped:
+            assert isinstance(f, Op)
+            if len(f.args) != 1:
+                raise _Slow
+            f = f.args[0]
+        t, body, flags = self.visit(f)
+        if t != "bool" or flags & _TEMPORAL:
+            raise _Slow
+        if kind != "safety" and flags & _PRIMED:
+            raise _Slow
+        if rc.side == "assume":
+            if kind == "init" and flags & _SYS:
+                raise _Slow
+            if kind == "safety" and flags & _PRIMED_SYS:
+                raise _Slow
+        return kind, body
+
+
+def _slow_clause(rc: RawClause, vars_: dict[str, Variable]) -> tuple[Kind, Formula]:
+    """The reference path: every check in its own walk, exact errors."""
+    resolved = check_formula(rc.formula, vars_, rc.loc)
+    kind, body = classify(resolved, rc.kind, rc.loc)
+    if rc.side == "assume":
+        _check_env_side(kind, body, vars_, rc.loc)
+    return kind, body
+
+
 def build_contract(name: str, variables: Sequence[Variable], clauses: Iterable[RawClause],
                    loc: Loc | None = None) -> Contract:
     """Check and classify raw clauses into a :class:`Contract`."""
@@ -244,11 +432,12 @@ def build_contract(name: str, variables: Sequence[Variable], clauses: Iterable[R
     vars_ = {v.name: v for v in variables}
     sections: dict[tuple[str, str], list[Clause]] = {
         (s, k): [] for s in ("assume", "guarantee") for k in ("init", "safety", "justice")}
+    fast = _FastChecker(vars_)
     for rc in clauses:
-        resolved = check_formula(rc.formula, vars_, rc.loc)
-        kind, body = classify(resolved, rc.kind, rc.loc)
-        if rc.side == "assume":
-            _check_env_side(kind, body, vars_, rc.loc)
+        try:
+            kind, body = fast.clause(rc)
+        except _Slow:
+            kind, body = _slow_clause(rc, vars_)
         sections[(rc.side, kind)].append(Clause(body, rc.loc, rc.name))
     inputs = tuple(v for v in variables if v.owner == "env")
     outputs = tuple(v for v in variables if v.owner == "sys")
