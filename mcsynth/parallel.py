@@ -62,7 +62,9 @@ class ExecutorSpec:
 
     def __str__(self) -> str:
         if self.kind == "dask" and self.address:
-            return f"dask://{self.address}"
+            # parse_executor's inverse: addresses are stored as tcp://HOST:PORT
+            host = self.address[len("tcp://"):] if self.address.startswith("tcp://") else self.address
+            return f"dask://{host}"
         return self.kind
 
 
