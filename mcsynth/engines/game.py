@@ -526,6 +526,72 @@ def _points(f: Formula, vmap: Mapping[str, Variable], domains: Mapping[str, tupl
     return tuple(keys), np.array(rows, dtype=np.int64), True
 
 
+Fast = Callable[[Mapping[str, np.ndarray], dict[int, Any]], Any]
+
+
+def fast_compile(f: Formula, vmap: Mapping[str, Variable],
+                 domains: Mapping[str, tuple[int, int]], memo: dict[Formula, Fast]) -> Fast:
+    """A row evaluator for ``f`` that shares work between clauses.
+
+    Sub-formulas that list points (``pos = 0 & tgt = 0 | pos = 1 & tgt = 1 | ...``)
+    become one binary search on encoded tuples; equal sub-formulas are compiled
+    once (``memo``) and evaluated once per call (the ``cache`` argument).
+    """
+    hit = memo.get(f)
+    if hit is not None:
+        return hit
+    fn: Fast
+    pt = None
+    if isinstance(f, Op) and f.op in ("|", "&", "!") and sum(1 for _ in _walk_names(f)) >= 4:
+        pt = _points(f, vmap, domains)
+    if pt is not None:
+        pts = _Points(pt[0], pt[1], domains, pt[2])
+
+        def fn(a: Mapping[str, np.ndarray], cache: dict[int, Any], pts: _Points = pts) -> Any:
+            n = a[pts.keys[0]].shape[0]
+            return pts.holds(a, n)
+    elif isinstance(f, Op) and f.op in ("!", "&", "|", "->"):
+        subs = [fast_compile(x, vmap, domains, memo) for x in f.args]
+        op = f.op
+
+        def fn(a: Mapping[str, np.ndarray], cache: dict[int, Any],
+               subs: list[Fast] = subs, op: str = op) -> Any:
+            vals = [np.asarray(s(a, cache), dtype=bool) for s in subs]
+            if op == "!":
+                return ~vals[0]
+            if op == "->":
+                return ~vals[0] | vals[1]
+            out = vals[0]
+            for v in vals[1:]:
+                out = (out & v) if op == "&" else (out | v)
+            return out
+    else:
+        plain = compile_formula(f, vmap)
+
+        def fn(a: Mapping[str, np.ndarray], cache: dict[int, Any],
+               plain: Callable[[Mapping[str, np.ndarray]], Any] = plain) -> Any:
+            return plain(a)
+    memo[f] = fn
+
+    def cached(a: Mapping[str, np.ndarray], cache: dict[int, Any], fn: Fast = fn) -> Any:
+        k = id(fn)
+        if k not in cache:
+            cache[k] = fn(a, cache)
+        return cache[k]
+    memo[f] = cached
+    return cached
+
+
+def _walk_names(f: Formula) -> Iterable[Name]:
+    stack = [f]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, Name):
+            yield g
+        elif isinstance(g, Op):
+            stack.extend(g.args)
+
+
 class JoinTooLarge(Exception):
     """A join step would exceed :attr:`GameLimits.max_rows` rows."""
 
@@ -540,7 +606,7 @@ class _Step:
     index: "_Group | None"
     tables: list["_Group"]
     full_points: list["_Points"]
-    full_fns: list[Callable[[Mapping[str, np.ndarray]], Any]]
+    full_fns: list[Fast]
     full_keys: set[str]
     part_points: list["_Points"]
     part_fns: list[tuple[Eval3, frozenset[str]]]
@@ -576,6 +642,7 @@ class Join:
         self.vmap = vmap
         self.max_rows = limits.max_rows
         self._pt_cache: dict[int, tuple[Formula, Any]] = {}
+        self._memo: dict[Formula, Fast] = {}
         groups = [_Group(ks, fs, cs, domains, vmap, limits.table_cells)
                   for ks, (fs, cs) in by_keys.items()]
         self.groups = _merge_subsets(groups)
@@ -614,15 +681,15 @@ class Join:
             rest = [g for g in complete if g is not index]
             full_tab = [g for g in rest if g.table is not None]
             full_pts: dict[tuple[tuple[str, ...], bool], list[np.ndarray]] = {}
-            full_fns: list[Callable[[Mapping[str, np.ndarray]], Any]] = []
+            full_fns: list[Fast] = []
             full_keys: set[str] = set()
             for g in rest:
                 if g.table is None:
                     full_keys |= set(g.keys)
-                    for f, fn in zip(g.formulas, g.fns):
+                    for f in g.formulas:
                         pt = self._point_of(f)
                         if pt is None:
-                            full_fns.append(fn)
+                            full_fns.append(fast_compile(f, self.vmap, self.domains, self._memo))
                         elif pt[2]:
                             full_pts.setdefault((pt[0], True), []).append(pt[1])
                         else:
@@ -733,8 +800,9 @@ class Join:
                     keep &= g.holds(cur, total)
             if st.full_fns or st.full_points:
                 cur = view(st.full_keys)
+                cache: dict[int, Any] = {}
                 for fn in st.full_fns:
-                    keep &= _truth(fn(cur), total)
+                    keep &= _truth(fn(cur, cache), total)
                 for pt in st.full_points:
                     keep &= pt.holds(cur, total)
             # point lists prune partial rows cheaply; three-valued checks cost more,
@@ -776,9 +844,8 @@ def _merge_subsets(groups: list[_Group]) -> list[_Group]:
             out.append(g)
             continue
         # broadcast g's table onto host's grid
-        shape = [int(s) for s in host.size]
-        grids = np.indices(shape, dtype=np.int64).reshape(len(shape), -1)
-        cols = {k: grids[i] + host.lo[i] for i, k in enumerate(host.keys)}
+        doms = {k: (int(host.lo[i]), int(host.size[i])) for i, k in enumerate(host.keys)}
+        cols = host._grid(host.keys, doms)
         assert host.table is not None
         host.table = host.table & g.holds(cols, host.cells)
         host.formulas = host.formulas + g.formulas
