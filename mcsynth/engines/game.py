@@ -329,7 +329,9 @@ def _guarded(f: Formula) -> tuple[Formula | None, Formula | None]:
 Eval3 = Callable[[Mapping[str, np.ndarray]], tuple[Any, Any]]
 
 
-def compile3(f: Formula, bound: set[str], vmap: Mapping[str, Variable]) -> Eval3:
+def compile3(f: Formula, bound: set[str], vmap: Mapping[str, Variable],
+             domains: Mapping[str, tuple[int, int]] | None = None,
+             memo: "dict[Formula, Fast] | None" = None) -> Eval3:
     """Kleene evaluation under a partial assignment: ``(may be true, may be false)``.
 
     Keys outside ``bound`` are unknown; a Boolean connective combines the
@@ -339,6 +341,13 @@ def compile3(f: Formula, bound: set[str], vmap: Mapping[str, Variable]) -> Eval3
     """
     ks = set(_support(f))
     if ks <= bound:
+        if domains is not None and memo is not None:
+            fc = fast_compile(f, vmap, domains, memo)
+
+            def known_fast(a: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
+                v = np.asarray(fc(a, {}), dtype=bool)
+                return v, ~v
+            return known_fast
         fn = compile_formula(f, vmap)
 
         def known(a: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
@@ -346,7 +355,7 @@ def compile3(f: Formula, bound: set[str], vmap: Mapping[str, Variable]) -> Eval3
             return v, ~v
         return known
     if isinstance(f, Op) and f.op in ("!", "&", "|", "->", "<->", "^", "ite"):
-        subs = [compile3(x, bound, vmap) for x in f.args]
+        subs = [compile3(x, bound, vmap, domains, memo) for x in f.args]
         op = f.op
 
         def comb(a: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
@@ -709,7 +718,8 @@ class Join:
                 for f in g.formulas:
                     pt = self._point_of(f)
                     if pt is None:
-                        p_fns.append((compile3(f, bound, self.vmap), frozenset(g.keys)))
+                        p_fns.append((compile3(f, bound, self.vmap, self.domains, self._memo),
+                                      frozenset(g.keys)))
                     elif pt[2]:
                         full_p = _Points(pt[0], pt[1], self.domains, True)
                         p_pts.append(full_p.project(bound, pt[1], self.domains))
