@@ -5,6 +5,8 @@ the attractor layers of the explicit game graph."""
 
 from __future__ import annotations
 
+import functools
+import math
 import re
 import sys
 from pathlib import Path
@@ -295,3 +297,53 @@ def corridor_spec(n: int) -> tuple[GR1Spec, Formula]:
         RawClause("assume", "safety", Op("->", (Name("a"), Op("!", (Name("a", True),))))),
     ]).to_spec()
     return spec, Op("=", (x, Const(n)))
+
+
+# ---------------------------------------------------------------------------
+# the peers' corpus: gr1c's own specs, with the verdict gr1c and omega give
+
+def _corpus_cases() -> list[tuple[str, str]]:
+    import csv
+
+    from conftest import CORPUS
+    tsv = CORPUS / "gr1c" / "VERDICTS.tsv"
+    if not tsv.is_file():
+        return []
+    with tsv.open(encoding="utf-8") as f:
+        rows = list(csv.DictReader((line for line in f if not line.startswith("# ")),
+                                   fieldnames=["file", "gr1c", "omega", "expected", "note"],
+                                   delimiter="\t"))
+    return [(r["file"], r["expected"]) for r in rows
+            if r["expected"] in ("realizable", "unrealizable")]
+
+
+_CORPUS_CASES = _corpus_cases()
+# explicit game states above which a corpus spec is left to the benchmark
+_CORPUS_STATES = 130
+
+
+@functools.lru_cache(maxsize=None)
+def _corpus_spec(name: str) -> tuple[GR1Spec, int]:
+    """The spec and its explicit game size (-1 when even that is too slow for a unit test)."""
+    from conftest import CORPUS
+
+    from mcsynth.engines.game import build_game
+    from mcsynth.formats.load import load_module
+    spec = load_module(CORPUS / "gr1c" / name).contracts[0].to_spec()
+    if math.prod(v.domain.size for v in spec.variables) > 1 << 12:
+        return spec, -1
+    try:
+        return spec, build_game(spec, timeout=2).n_states
+    except McsynthError:
+        return spec, -1
+
+
+@pytest.mark.parametrize("engine", OTHER_ENGINES)
+@pytest.mark.parametrize("name,expected", _CORPUS_CASES, ids=[c[0] for c in _CORPUS_CASES])
+def test_gr1c_corpus_verdicts(engine: str, name: str, expected: str) -> None:
+    spec, size = _corpus_spec(name)
+    if size < 0 or size > _CORPUS_STATES:
+        pytest.skip(f"{size} states: left to the engines benchmark")
+    res = get_engine(engine).synthesize(spec, timeout=120)
+    assert res.status is Status(expected), res.reason
+    _check(res, spec, InitSemantics.ALL_ENV_EXIST_SYS_INIT)
