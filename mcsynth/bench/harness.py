@@ -37,7 +37,23 @@ class Measured:
     error: str = ""
 
 
+def _die_with_parent() -> None:
+    """Ask Linux to kill this process when its parent dies (PR_SET_PDEATHSIG).
+
+    A benchmark killed by its own time-out must not leave a holistic
+    synthesis running for hours behind it.
+    """
+    try:
+        import ctypes
+        import signal
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+    _die_with_parent()
     t0 = time.perf_counter()
     try:
         value = fn(*args)

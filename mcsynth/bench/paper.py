@@ -177,6 +177,10 @@ def _fmt_status(d: dict[str, Any], key: str) -> Any:
 def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | None = None
                 ) -> dict[str, Any]:
     """Run every requested row; write results/table1.md, table2.md and their CSVs."""
+    # fail before hours of work, not after, when results cannot be written
+    opts.out.mkdir(parents=True, exist_ok=True)
+    write_atomic(opts.out / ".write-test", "")
+    (opts.out / ".write-test").unlink()
     info = machine_info()
     rows: list[dict[str, Any]] = []
     n = len(opts.rows)

@@ -98,6 +98,7 @@ class EnginesOptions:
 
 def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None] | None = None
                   ) -> dict[str, Any]:
+    opts.out.mkdir(parents=True, exist_ok=True)
     specs = [s for s in families() if not opts.only or s.family in opts.only]
     rows: list[dict[str, Any]] = []
     disagreements: list[str] = []
