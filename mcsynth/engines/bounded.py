@@ -42,7 +42,7 @@ from typing import Any, Callable, Protocol, Sequence
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.bitblast import BV, CnfAlg, Compiler, Term, bits_needed, make_var_bits
+from mcsynth.engines.bitblast import BV, CnfAlg, Compiler, bits_needed, make_var_bits
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError
 from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj
