@@ -40,14 +40,24 @@ ARITH_OPS = frozenset({"+", "-", "*", "/", "%", "neg"})
 TEMPORAL_OPS = frozenset({"X", "G", "F", "U", "R"})
 
 
-@dataclass(frozen=True)
+# The constructors below write the instance dict directly instead of the
+# generated frozen ``__init__`` (one ``object.__setattr__`` per field): the
+# contract generators build hundreds of thousands of nodes, and this halves
+# the cost of each.  The classes stay frozen dataclasses (fields, repr,
+# ``replace``, no assignment after construction).
+
+
+@dataclass(frozen=True, init=False)
 class Const:
     value: bool | int | str
     loc: Loc | None = field(default=None, compare=False, repr=False)
 
-    def __post_init__(self) -> None:
+    def __init__(self, value: bool | int | str, loc: Loc | None = None) -> None:
+        d = self.__dict__
+        d["value"] = value
+        d["loc"] = loc
         # keep True distinct from 1 in equality: (type, value) identifies a constant
-        object.__setattr__(self, "_key", (type(self.value).__name__, self.value))
+        d["_key"] = (type(value).__name__, value)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Const) and self._key == other._key  # type: ignore[attr-defined]
@@ -56,18 +66,63 @@ class Const:
         return hash(("Const",) + self._key)  # type: ignore[attr-defined]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Name:
     name: str
     primed: bool = False
     loc: Loc | None = field(default=None, compare=False, repr=False)
 
+    def __init__(self, name: str, primed: bool = False, loc: Loc | None = None) -> None:
+        d = self.__dict__
+        d["name"] = name
+        d["primed"] = primed
+        d["loc"] = loc
 
-@dataclass(frozen=True)
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not Name:
+            return NotImplemented
+        assert isinstance(other, Name)
+        return self.name == other.name and self.primed == other.primed
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.primed))
+
+
+@dataclass(frozen=True, init=False)
 class Op:
     op: str
     args: tuple["Formula", ...]
     loc: Loc | None = field(default=None, compare=False, repr=False)
+
+    def __init__(self, op: str, args: tuple["Formula", ...], loc: Loc | None = None) -> None:
+        d = self.__dict__
+        d["op"] = op
+        d["args"] = args
+        d["loc"] = loc
+
+    def __eq__(self, other: object) -> bool:
+        if self is other:
+            return True
+        if other.__class__ is not Op:
+            return NotImplemented
+        assert isinstance(other, Op)
+        # differing cached hashes settle inequality without walking the trees
+        h1, h2 = self.__dict__.get("_hash"), other.__dict__.get("_hash")
+        if h1 is not None and h2 is not None and h1 != h2:
+            return False
+        return self.op == other.op and self.args == other.args
+
+    def __hash__(self) -> int:
+        # a frozen node's hash is computed once: the generated one rehashes the subtree
+        h: int | None = self.__dict__.get("_hash")
+        if h is None:
+            h = hash((self.op, self.args))
+            self.__dict__["_hash"] = h
+        return h
+
+    def __getstate__(self) -> dict[str, object]:
+        # str hashes differ between processes: never ship the cached one
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
 
 
 Formula = Union[Const, Name, Op]
@@ -80,9 +135,14 @@ def conj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
     """Conjunction of ``parts`` (``TRUE`` when empty), flattening nested ``&``."""
     flat: list[Formula] = []
     for p in parts:
-        if isinstance(p, Op) and p.op == "&":
-            flat.extend(p.args)
-        elif p != TRUE:
+        # only a Const can equal TRUE; `!=` on an Op would take two
+        # reflected __eq__ calls to find that out
+        if isinstance(p, Op):
+            if p.op == "&":
+                flat.extend(p.args)
+            else:
+                flat.append(p)
+        elif not isinstance(p, Const) or p != TRUE:
             flat.append(p)
     if not flat:
         return TRUE
@@ -95,9 +155,12 @@ def disj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
     """Disjunction of ``parts`` (``FALSE`` when empty), flattening nested ``|``."""
     flat: list[Formula] = []
     for p in parts:
-        if isinstance(p, Op) and p.op == "|":
-            flat.extend(p.args)
-        elif p != FALSE:
+        if isinstance(p, Op):
+            if p.op == "|":
+                flat.extend(p.args)
+            else:
+                flat.append(p)
+        elif not isinstance(p, Const) or p != FALSE:
             flat.append(p)
     if not flat:
         return FALSE
@@ -107,10 +170,11 @@ def disj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
 
 
 def neg(f: Formula) -> Formula:
-    if f == TRUE:
-        return FALSE
-    if f == FALSE:
-        return TRUE
+    if isinstance(f, Const):
+        if f == TRUE:
+            return FALSE
+        if f == FALSE:
+            return TRUE
     return Op("!", (f,))
 
 

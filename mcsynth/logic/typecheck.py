@@ -24,7 +24,7 @@ __all__ = ["RawClause", "Kind", "check_formula", "classify", "build_contract", "
 Kind = Literal["init", "safety", "justice", "auto"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class RawClause:
     """A clause as a parser sees it: which side, which kind (or ``auto``), a formula."""
 
@@ -33,6 +33,17 @@ class RawClause:
     formula: Formula
     loc: Loc | None = None
     name: str | None = None
+
+    def __init__(self, side: Literal["assume", "guarantee"], kind: Kind, formula: Formula,
+                 loc: Loc | None = None, name: str | None = None) -> None:
+        # the generated frozen __init__ costs one object.__setattr__ per field;
+        # generators create one RawClause per clause, 10^5 on a large map
+        d = self.__dict__
+        d["side"] = side
+        d["kind"] = kind
+        d["formula"] = formula
+        d["loc"] = loc
+        d["name"] = name
 
 
 _IDENT_OK = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_")
@@ -285,51 +296,73 @@ class _FastChecker:
                 self.lits.update(str(x) for x in d.values)
         self.memo: dict[int, tuple[Formula, _Type, Formula, int]] = {}
 
-    def visit(self, f: Formula) -> _Summary:
-        cls = type(f)
-        if cls is Name:
-            assert isinstance(f, Name)
+    def _leaf(self, f: Formula) -> _Summary:
+        if isinstance(f, Name):
             info = self.info.get(f.name)
             if info is None:
-                if f.primed or f.name in self.vars_ or f.name not in self.lits:
+                if f.primed or f.name not in self.lits:
                     raise _Slow
                 return ("lit", f.name), Const(f.name, f.loc), 0
             return info[0], f, info[2] if f.primed else info[1]
-        if cls is Const:
-            assert isinstance(f, Const)
+        if isinstance(f, Const):
             v = f.value
             if isinstance(v, bool):
                 return "bool", f, 0
             if isinstance(v, int):
                 return "int", f, 0
             return ("lit", v), f, 0
-        if cls is not Op:
-            raise _Slow
+        raise _Slow
+
+    def visit(self, f: Formula) -> _Summary:
+        if f.__class__ is not Op:
+            return self._leaf(f)
         assert isinstance(f, Op)
         hit = self.memo.get(id(f))
         if hit is not None:
             return hit[1], hit[2], hit[3]
         op, args = f.op, f.args
-        visit = self.visit
-        parts = [visit(a) for a in args]
+        info_of = self.info.get
+        types: list[_Type] = []
+        outs: list[Formula] = []
         flags = 0
         changed = False
-        for a, p in zip(args, parts):
-            flags |= p[2]
-            if p[1] is not a:
-                changed = True
-        t: _Type
+        # leaves inline: most nodes are names and constants under an atom
+        for a in args:
+            ca = a.__class__
+            t: _Type
+            r: Formula
+            if ca is Name:
+                assert isinstance(a, Name)
+                info = info_of(a.name)
+                if info is None:
+                    t, r, fl = self._leaf(a)
+                    changed = True
+                else:
+                    t, r = info[0], a
+                    flags |= info[2] if a.primed else info[1]
+            elif ca is Const:
+                assert isinstance(a, Const)
+                v = a.value
+                t = "bool" if isinstance(v, bool) else "int" if isinstance(v, int) else ("lit", v)
+                r = a
+            else:
+                t, r, fl = self.visit(a)
+                flags |= fl
+                if r is not a:
+                    changed = True
+            types.append(t)
+            outs.append(r)
         if op in _PROP_OPS:
-            for p in parts:
-                if p[0] != "bool":
+            for t in types:
+                if t != "bool":
                     raise _Slow
             if op in TEMPORAL_OPS:
                 flags |= _TEMPORAL
             t = "bool"
         elif op in CMP_OPS:
-            if len(parts) != 2:
+            if len(types) != 2:
                 raise _Slow
-            ta, tb = parts[0][0], parts[1][0]
+            ta, tb = types
             if op == "=" or op == "!=":
                 if not (ta == tb and not isinstance(ta, tuple)):
                     if isinstance(ta, Domain) and isinstance(tb, tuple):
@@ -340,31 +373,32 @@ class _FastChecker:
                             raise _Slow
                     elif not (isinstance(ta, tuple) and isinstance(tb, tuple)):
                         raise _Slow
+                # a literal outside an integer variable's domain (either side)
                 a, b = args
-                for var_side, const_side in ((a, b), (b, a)):
-                    if type(var_side) is Name and type(const_side) is Const:
-                        assert isinstance(var_side, Name) and isinstance(const_side, Const)
-                        rng = self.ranges.get(var_side.name)
-                        val = const_side.value
-                        if rng is None or isinstance(val, (bool, str)):
-                            continue
-                        if not rng[0] <= val <= rng[1]:
-                            raise _Slow
+                if a.__class__ is Const:
+                    a, b = b, a
+                if a.__class__ is Name and b.__class__ is Const:
+                    assert isinstance(a, Name) and isinstance(b, Const)
+                    rng = self.ranges.get(a.name)
+                    val = b.value
+                    if (rng is not None and not isinstance(val, (bool, str))
+                            and not rng[0] <= val <= rng[1]):
+                        raise _Slow
             elif ta != "int" or tb != "int":
                 raise _Slow
             t = "bool"
         elif op in ARITH_OPS:
-            for p in parts:
-                if p[0] != "int":
+            for t in types:
+                if t != "int":
                     raise _Slow
             t = "int"
         elif op == "ite":
-            if len(parts) != 3 or parts[0][0] != "bool" or parts[1][0] != parts[2][0]:
+            if len(types) != 3 or types[0] != "bool" or types[1] != types[2]:
                 raise _Slow
-            t = parts[1][0]
+            t = types[1]
         else:
             raise _Slow
-        out: Formula = Op(op, tuple(p[1] for p in parts), f.loc) if changed else f
+        out: Formula = Op(op, tuple(outs), f.loc) if changed else f
         self.memo[id(f)] = (f, t, out, flags)
         return t, out, flags
 

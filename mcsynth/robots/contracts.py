@@ -70,15 +70,19 @@ Choices the paper leaves open, and why:
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping
+from functools import lru_cache, wraps
+from typing import Any, Callable, Iterable, Mapping, TypeVar, cast
+
+import numpy as np
 
 from mcsynth.errors import Loc
 from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj, disj, neg, prime
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract
 from mcsynth.logic.typecheck import Kind, RawClause, build_contract
-from mcsynth.robots.grid import COMMANDS, DIRECTIONS
+from mcsynth.robots.grid import COMMANDS, DIRECTIONS, Grid
 from mcsynth.robots.scenario import Scenario
 
 __all__ = [
@@ -112,18 +116,102 @@ def horizon(scenario: Scenario) -> int:
     return max(vals, default=0)
 
 
+# ---------------------------------------------------------------- speed
+#
+# A large map means ~10^5 clauses and ~10^6 nodes.  Three things keep that
+# cheap: atoms are shared (cached below: the same ``position_r = n`` node in
+# every clause that mentions it, so build_contract's memo checks it once),
+# per-cell pieces are built once per cell rather than once per clause, and
+# the cyclic garbage collector is paused while a contract is generated --
+# formula trees are acyclic, so it would only rescan the growing heap of
+# live nodes again and again (over half the time on a 20x20 map).
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _gc_paused(fn: _F) -> _F:
+    """Run ``fn`` with the cyclic GC off (restored after, also on errors)."""
+    @wraps(fn)
+    def inner(*args: Any, **kwargs: Any) -> Any:
+        was = gc.isenabled()
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if was:
+                gc.enable()
+    return cast(_F, inner)
+
+
+# typed: True and 1 must not share a cache entry (Const(True) != Const(1))
+_atom_cache = lru_cache(maxsize=1 << 17, typed=True)
+
+
+def _bfs_rows(g: Grid, sources: Iterable[int]) -> np.ndarray:
+    """BFS distances from each source, ``(len(sources), ncells)``, -1 where unreachable.
+
+    Row ``i`` equals ``g.shortest_path_lengths(sources[i])``; all sources
+    advance together, one array shift per direction and step.
+    """
+    src = np.asarray(list(sources), dtype=np.int64)
+    rows, cols = g.rows, g.cols
+    free = np.ones(g.ncells, dtype=bool)
+    free[list(g.obstacles)] = False
+    free2 = free.reshape(rows, cols)
+    dist = np.full((len(src), rows, cols), -1, dtype=np.int64)
+    front = np.zeros((len(src), rows, cols), dtype=bool)
+    ok = np.nonzero(free[src])[0] if len(src) else src
+    front[ok, src[ok] // cols, src[ok] % cols] = True
+    dist[front] = 0
+    seen = front.copy()
+    k = 0
+    while front.any():
+        k += 1
+        nxt = np.zeros_like(front)
+        nxt[:, 1:, :] |= front[:, :-1, :]
+        nxt[:, :-1, :] |= front[:, 1:, :]
+        nxt[:, :, 1:] |= front[:, :, :-1]
+        nxt[:, :, :-1] |= front[:, :, 1:]
+        nxt &= free2
+        nxt &= ~seen
+        dist[nxt] = k
+        seen |= nxt
+        front = nxt
+    return dist.reshape(len(src), g.ncells)
+
+
+@lru_cache(maxsize=8)
+def _steps_bound(s: Scenario) -> int:
+    """:meth:`Scenario.steps_bound`, from one batched BFS, once per scenario."""
+    best = 1
+    for r in s.robots:
+        ends = list(s.allowed_targets(r.name))
+        d = _bfs_rows(s.grid, ends)
+        best = max(best, int(d[:, ends].max()))
+    return best
+
+
+@lru_cache(maxsize=8)
+def _distance_max(s: Scenario) -> int:
+    """The largest entry of ``grid.distance_matrix()``."""
+    return int(_bfs_rows(s.grid, range(s.grid.ncells)).max())
+
+
 # ---------------------------------------------------------------- formula helpers
 
+@_atom_cache
 def _n(name: str, primed: bool = False) -> Name:
     return Name(name, primed)
 
 
+@_atom_cache
 def _eq(name: str, value: int | str | bool, primed: bool = False) -> Formula:
-    return Op("=", (Name(name, primed), Const(value)))
+    return Op("=", (_n(name, primed), Const(value)))
 
 
+@_atom_cache
 def _ne(name: str, value: int | str, primed: bool = False) -> Formula:
-    return Op("!=", (Name(name, primed), Const(value)))
+    return Op("!=", (_n(name, primed), Const(value)))
 
 
 def _imp(a: Formula, b: Formula) -> Formula:
@@ -134,8 +222,9 @@ def _iff(a: Formula, b: Formula) -> Formula:
     return Op("<->", (a, b))
 
 
+@_atom_cache
 def _lit(name: str, value: bool, primed: bool = False) -> Formula:
-    n = Name(name, primed)
+    n = _n(name, primed)
     return n if value else neg(n)
 
 
@@ -280,6 +369,7 @@ def _goal_label(s: Scenario, r: str, cell: int) -> str:
 
 # ---------------------------------------------------------------- C_R
 
+@_gc_paused
 def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
                    per_target_goals: bool = False, steps_bound: int | None = None,
                    any_cell: bool = False, name: str | None = None) -> Contract:
@@ -316,9 +406,9 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     if steps_bound is not None:
         bound = steps_bound
     elif any_cell:
-        bound = max(1, int(s.grid.distance_matrix().max()))
+        bound = max(1, _distance_max(s))
     else:
-        bound = s.steps_bound()
+        bound = _steps_bound(s)
     if bound < 0:
         raise ValueError(f"steps_bound must be at least 0, got {bound}")
     b = _Builder()
@@ -413,6 +503,7 @@ def _initial_positions(b: _Builder, s: Scenario, side: str) -> None:
 
 # ---------------------------------------------------------------- C_E
 
+@_gc_paused
 def environment_contract(scenario: Scenario, *, name: str | None = None) -> Contract:
     """C_E (section 4.3): the world computes positions, occupancy and sensors.
 
@@ -570,6 +661,7 @@ def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
 
 # ---------------------------------------------------------------- C_M
 
+@_gc_paused
 def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None, *,
                      name: str | None = None) -> Contract:
     """C_M (section 4.4): the mission over abstract robots.
@@ -645,6 +737,7 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
 
 # ---------------------------------------------------------------- C_S
 
+@_gc_paused
 def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
                     name: str | None = None) -> Contract:
     """C_S (section 4.1): every robot, the occupancy grid, timer and mission in one game.
@@ -660,7 +753,7 @@ def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
     s = scenario
     g = s.grid
     H = horizon(s)
-    bound = s.steps_bound() if steps_bound is None else steps_bound
+    bound = _steps_bound(s) if steps_bound is None else steps_bound
     b = _Builder()
     for r in s.robot_names:
         _declare_robot_inputs(b, s, r, with_target=False)
@@ -689,6 +782,7 @@ def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
     return b.build(name or contract_name("S"))
 
 
+@_gc_paused
 def all_contracts(scenario: Scenario, *, robust: bool = False,
                   travel_times: TravelTimes | None = None, steps_bound: int | None = None,
                   any_cell: bool = False) -> dict[str, Contract]:
