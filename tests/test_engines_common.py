@@ -347,3 +347,13 @@ def test_gr1c_corpus_verdicts(engine: str, name: str, expected: str) -> None:
     res = get_engine(engine).synthesize(spec, timeout=120)
     assert res.status is Status(expected), res.reason
     _check(res, spec, InitSemantics.ALL_ENV_EXIST_SYS_INIT)
+
+
+@pytest.mark.parametrize("engine", ALL_ENGINES)
+def test_timeout_is_unknown(engine: str) -> None:
+    """A budget that runs out is UNKNOWN (exit 4), never a wrong verdict or a traceback."""
+    spec = _specs(ENCODINGS / "specs" / "lift3.mcs")[0]
+    res = get_engine(engine).synthesize(spec, timeout=1e-9)
+    assert res.status is Status.UNKNOWN, res.status
+    assert "timeout" in res.reason or "within" in res.reason, res.reason
+    assert res.strategy is None
