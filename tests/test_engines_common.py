@@ -357,3 +357,14 @@ def test_timeout_is_unknown(engine: str) -> None:
     assert res.status is Status.UNKNOWN, res.status
     assert "timeout" in res.reason or "within" in res.reason, res.reason
     assert res.strategy is None
+
+
+@pytest.mark.parametrize("path", SPECS[:8], ids=[p.stem for p in SPECS[:8]])
+def test_bdd_pure_python_backend_agrees(path: Path) -> None:
+    """dd.autoref (no CUDD) gives the same verdicts and verified strategies."""
+    from mcsynth.engines.bdd import BddEngine
+    want = _verdicts(path)[InitSemantics.ALL_ENV_EXIST_SYS_INIT]
+    for spec in _specs(path):
+        res = BddEngine(backend="autoref").synthesize(spec)
+        assert res.status is want and res.stats["backend"] == "dd.autoref"
+        _check(res, spec, InitSemantics.ALL_ENV_EXIST_SYS_INIT)
