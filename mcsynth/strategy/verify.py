@@ -41,7 +41,7 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError
-from mcsynth.logic.ast import Name, walk
+from mcsynth.logic.ast import Const, Formula, Name, Op, conj, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -127,6 +127,131 @@ def _names_in(clauses: Sequence[Clause]) -> set[tuple[str, bool]]:
 
 
 # ---------------------------------------------------------------------------
+# guard-aware clause evaluation
+#
+# A clause ``G -> H`` whose guard ``G`` reads only values already known (the
+# current state, or every value when whole edges are checked) constrains
+# nothing where ``G`` is false.  Families such as ``pos = p & cmd = c ->
+# pos' = q`` have thousands of members of which one or two hold at any
+# state, so each clause is split into conjunctive *pieces* (guard, body),
+# the guards are matched against the rows first -- a conjunction of
+# ``x = constant`` by sorting and binary search, for all pieces with the same
+# guard variables at once -- and each body is evaluated only on its rows.
+
+
+@dataclass(frozen=True)
+class _Piece:
+    guard: Formula | None                          # None: holds everywhere
+    eqs: tuple[tuple[str, int], ...] | None        # guard as ``key = code`` conjunction
+    body: Formula
+    reads: frozenset[str]                          # assignment keys the body reads
+
+
+def _keys(f: Formula) -> set[str]:
+    return {key(x.name, x.primed) for x in walk(f) if isinstance(x, Name)}
+
+
+def _equalities(f: Formula, vmap: Mapping[str, Variable]) -> tuple[tuple[str, int], ...] | None:
+    """``f`` as a conjunction of ``variable = constant`` (codes), else None."""
+    parts = f.args if isinstance(f, Op) and f.op == "&" else (f,)
+    out: dict[str, int] = {}
+    for p in parts:
+        nm: Name | None = None
+        val: Any = None
+        if isinstance(p, Name):
+            nm, val = p, True
+        elif isinstance(p, Op) and p.op == "!" and isinstance(p.args[0], Name):
+            nm, val = p.args[0], False
+        elif isinstance(p, Op) and p.op == "=":
+            a, b = p.args
+            if isinstance(a, Name) and isinstance(b, Const):
+                nm, val = a, b.value
+            elif isinstance(b, Name) and isinstance(a, Const):
+                nm, val = b, a.value
+        if nm is None or nm.name not in vmap:
+            return None
+        dom = vmap[nm.name].domain
+        try:
+            code = dom.encode(val)
+        except Exception:  # noqa: BLE001 - a constant of another type: not this fast path
+            return None
+        k = key(nm.name, nm.primed)
+        if out.get(k, code) != code:
+            return None
+        out[k] = code
+    return tuple(sorted(out.items()))
+
+
+def _split(f: Formula, known: Callable[[str], bool]) -> list[tuple[list[Formula], Formula]]:
+    """Conjunctive pieces ``(guards, body)`` of ``f``; each guard reads known keys only."""
+    if isinstance(f, Op) and f.op == "&":
+        return [p for a in f.args for p in _split(a, known)]
+    if isinstance(f, Op) and f.op == "->":
+        lhs, rhs = f.args
+        parts = lhs.args if isinstance(lhs, Op) and lhs.op == "&" else (lhs,)
+        fixed = [p for p in parts if all(known(k) for k in _keys(p))]
+        if fixed:
+            rest = [p for p in parts if not all(known(k) for k in _keys(p))]
+            body = rhs if not rest else Op("->", (conj(rest), rhs))
+            return [(fixed + g, b) for g, b in _split(body, known)]
+    return [([], f)]
+
+
+def _pieces(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
+            known: Callable[[str], bool]) -> list[_Piece]:
+    out = []
+    for c in clauses:
+        for guards, body in _split(c.formula, known):
+            g = conj(guards) if guards else None
+            eqs = _equalities(g, vmap) if g is not None else None
+            out.append(_Piece(g, eqs, body, frozenset(_keys(body))))
+    return out
+
+
+def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
+                ctx: Mapping[str, np.ndarray], n: int) -> list[np.ndarray | None]:
+    """For each piece, the rows of ``ctx`` where its guard holds (None: all rows)."""
+    out: list[np.ndarray | None] = [None] * len(pieces)
+    by_keys: dict[tuple[str, ...], list[int]] = {}
+    for i, p in enumerate(pieces):
+        if p.eqs is not None:
+            by_keys.setdefault(tuple(k for k, _ in p.eqs), []).append(i)
+        elif p.guard is not None:
+            out[i] = np.nonzero(_truth(compile_formula(p.guard, vmap), ctx, n))[0]
+    for ks, idx in by_keys.items():
+        # one mixed-radix code per row and per guard, then a sorted join
+        code = np.zeros(n, dtype=np.int64)
+        want = np.zeros(len(idx), dtype=np.int64)
+        consts = np.asarray([[c for _, c in pieces[i].eqs or ()] for i in idx], dtype=np.int64)
+        for j, k in enumerate(ks):
+            dom = vmap[k.rstrip("'")].domain
+            code = code * dom.size + (np.asarray(ctx[k], dtype=np.int64) - dom.lo)
+            want = want * dom.size + (consts[:, j] - dom.lo)
+        order = np.argsort(code, kind="stable")
+        sc = code[order]
+        lo = np.searchsorted(sc, want, side="left")
+        hi = np.searchsorted(sc, want, side="right")
+        for i, a, b in zip(idx, lo.tolist(), hi.tolist()):
+            out[i] = np.sort(order[a:b])
+    return out
+
+
+def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
+               a: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+    """Rows of the full assignment ``a`` satisfying every clause (guard-aware)."""
+    pieces = _pieces(clauses, vmap, lambda k: True)
+    out = np.ones(n, dtype=bool)
+    for p, rows in zip(pieces, _guard_rows(pieces, vmap, a, n)):
+        fn = compile_formula(p.body, vmap)
+        if rows is None:
+            out &= _truth(fn, a, n)
+        elif rows.size:
+            sub = {k: a[k][rows] for k in p.reads}
+            out[rows] &= _truth(fn, sub, rows.shape[0])
+    return out
+
+
+# ---------------------------------------------------------------------------
 # clause join: models of a conjunction over some "free" variables, per context row
 
 
@@ -161,29 +286,31 @@ class _Join:
                 i = parent[i]
             return i
 
+        # pieces, not whole clauses, are grouped: a guard reads no free variable
+        pieces = _pieces(clauses, vmap, lambda k: k not in fidx)
         reads: list[tuple[list[int], list[str]]] = []
-        for c in clauses:
-            ks = {key(nm, pr) for nm, pr in _names_in([c])}
+        for p in pieces:
+            ks = set(p.reads) | (_keys(p.guard) if p.guard is not None else set())
             fr = sorted(fidx[k] for k in ks if k in fidx)
             ctx = sorted(k for k in ks if k not in fidx)
             reads.append((fr, ctx))
             for i in fr[1:]:
                 parent[find(i)] = find(fr[0])
         by_root: dict[int, list[int]] = {}
-        for ci, (fr, _) in enumerate(reads):
-            by_root.setdefault(find(fr[0]) if fr else -1, []).append(ci)
+        for pi, (fr, _) in enumerate(reads):
+            by_root.setdefault(find(fr[0]) if fr else -1, []).append(pi)
         self.mentioned = {find(i) for fr, _ in reads for i in fr}
         self.unmentioned = [i for i in range(len(self.free))
                             if not any(find(i) == r for r in self.mentioned)]
         self.groups: list[_Group] = []
-        for root, cis in by_root.items():
+        for root, pis in by_root.items():
             members = tuple(sorted(i for i in range(len(self.free))
                                    if root >= 0 and find(i) == root))
-            ctx_keys = sorted({k for ci in cis for k in reads[ci][1]})
+            ctx_keys = sorted({k for pi in pis for k in reads[pi][1]})
             self.groups.append(self._evaluate(
-                [clauses[ci] for ci in cis], vmap, members, ctx_keys, context))
+                [pieces[pi] for pi in pis], vmap, members, ctx_keys, context))
 
-    def _evaluate(self, clauses: list[Clause], vmap: dict[str, Variable], members: tuple[int, ...],
+    def _evaluate(self, pieces: list[_Piece], vmap: dict[str, Variable], members: tuple[int, ...],
                   ctx_keys: list[str], context: Mapping[str, np.ndarray]) -> _Group:
         sizes = [self.free[i][1].domain.size for i in members]
         g = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
@@ -205,21 +332,29 @@ class _Join:
             distinct = np.zeros((1, 0), dtype=np.int64)
             rows = np.zeros(self.n, dtype=np.int64)
         u = distinct.shape[0]
-        fns = [compile_formula(c.formula, vmap) for c in clauses]
-        ok = np.empty((u, g), dtype=bool)
+        ctx = {k: distinct[:, j] for j, k in enumerate(ctx_keys)}
+        cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
+        ok = np.ones((u, g), dtype=bool)
         step = max(1, _BLOCK // g)
-        for lo in range(0, u, step):
-            hi = min(u, lo + step)
-            m = (hi - lo) * g
-            a: dict[str, np.ndarray] = {}
-            for j, k in enumerate(ctx_keys):
-                a[k] = np.repeat(distinct[lo:hi, j], g)
-            for j, i in enumerate(members):
-                a[self.free[i][0]] = np.tile(grid[:, j], hi - lo)
-            block = np.ones(m, dtype=bool)
-            for fn in fns:
-                block &= _truth(fn, a, m)
-            ok[lo:hi] = block.reshape(hi - lo, g)
+        for p, sel in zip(pieces, _guard_rows(pieces, vmap, ctx, u)):
+            if sel is not None and not sel.size:
+                continue
+            fn = compile_formula(p.body, vmap)
+            own = [k for k in p.reads if k not in cells]
+            if not own:
+                # the body reads free variables only: one row serves every context
+                vec = _truth(fn, {k: cells[k] for k in p.reads}, g)
+                if sel is None:
+                    ok &= vec[None, :]
+                else:
+                    ok[sel] &= vec[None, :]
+                continue
+            todo = np.arange(u) if sel is None else sel
+            for lo in range(0, todo.shape[0], step):
+                r = todo[lo:lo + step]
+                a: dict[str, np.ndarray] = {k: ctx[k][r][:, None] for k in own}
+                a.update({k: cells[k][None, :] for k in p.reads if k in cells})
+                ok[r] &= np.broadcast_to(np.asarray(fn(a), dtype=bool), (r.shape[0], g))
         return _Group(members, grid, rows, ok)
 
     def counts(self) -> np.ndarray:
@@ -453,7 +588,7 @@ class _Verifier:
         m_edges = self.to.shape[0]
         a = _state_assignment(self.variables, self.state, self.src)
         a.update(_state_assignment(self.variables, self.state, self.to, primed=True))
-        env_edge = _all(_clause_masks(spec.env_safety, self.vmap, a, m_edges), m_edges)
+        env_edge = _conj_mask(spec.env_safety, self.vmap, a, m_edges)
         dist, parent = _bfs(self.ptr, self.to, env_edge, starts)
         reach = dist >= 0
         live_edge = env_edge & reach[self.src]
