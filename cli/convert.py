@@ -20,7 +20,8 @@ import click
 from mcsynth.formats.load import (
     FORMATS, READABLE, dumps_module, format_of, load_module, pick_contract, save_module,
 )
-from mcsynth.logic.spec import SECTIONS, Contract
+from mcsynth.errors import Loc, SpecError
+from mcsynth.logic.spec import SECTIONS, Contract, Module
 
 __all__ = ["COMMANDS", "convert", "show", "describe"]
 
@@ -48,6 +49,15 @@ def describe(c: Contract) -> dict[str, Any]:
     }
 
 
+def _load(path: str, fmt: str | None) -> Module:
+    """The module in ``path``; a file without a contract is an error, not an empty result."""
+    module = load_module(path, fmt)
+    if not module.contracts:
+        raise SpecError("no contract in this file (a spec declares contract NAME { ... })",
+                        Loc(path, 1, 1))
+    return module
+
+
 @click.command("convert")
 @click.argument("infile", metavar="IN")
 @click.argument("outfile", metavar="OUT")
@@ -66,7 +76,7 @@ def convert(infile: str, outfile: str, to: str | None, from_: str | None,
     if infile.lower().endswith(".json"):
         _convert_strategy(infile, outfile, as_json)
         return
-    module = load_module(infile, from_)
+    module = _load(infile, from_)
     src_fmt = format_of(infile, from_)
     if outfile == "-":
         if to is None:
@@ -87,11 +97,8 @@ def convert(infile: str, outfile: str, to: str | None, from_: str | None,
 def _convert_strategy(infile: str, outfile: str, as_json: bool) -> None:
     from pathlib import Path
 
-    from mcsynth.errors import SpecError
     from mcsynth.formats.dot import mealy_to_dot, write_dot
     from mcsynth.formats.strategy_json import read_strategy, write_strategy
-    if not Path(infile).is_file():
-        raise SpecError(f"cannot read {infile}: no such file")
     m = read_strategy(infile)
     name = Path(infile).stem
     if outfile == "-":
@@ -120,7 +127,7 @@ def _convert_strategy(infile: str, outfile: str, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def show(file: str, from_: str | None, contract: str | None, as_json: bool) -> None:
     """Summarize a spec: variables, domain sizes, clause counts, state space."""
-    module = load_module(file, from_)
+    module = _load(file, from_)
     contracts = [pick_contract(module, contract)] if contract else list(module.contracts)
     infos = [describe(c) for c in contracts]
     if as_json:

@@ -14,14 +14,13 @@ pointing into the map (see :mod:`mcsynth.cli.main`).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import click
 
-from mcsynth.errors import McsynthError
+from mcsynth.errors import Loc, McsynthError, read_source
+from mcsynth.formats._common import atomic_write
 from mcsynth.robots.render import render_png, render_text, scenario_data
 from mcsynth.robots.scenario import load_scenario
 from mcsynth.robots.system import contract_files
@@ -29,27 +28,17 @@ from mcsynth.robots.system import contract_files
 __all__ = ["COMMANDS", "scenario"]
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def _travel_times(path: str) -> list[tuple[str, int, int, int]]:
     """(robot, from_cell, to_cell, steps) rows of a travel-time JSON file of the flow."""
+    text = read_source(path, "travel-time file", McsynthError)
     try:
-        rows: Any = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise McsynthError(f"{path}: cannot read travel times: {e}") from None
+        rows: Any = json.loads(text)
+    except json.JSONDecodeError as e:
+        lines = text.splitlines()
+        raise McsynthError(f"malformed travel-time JSON: {e.msg}",
+                           Loc(path, e.lineno, e.colno,
+                               lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None)
+                           ) from None
     if isinstance(rows, dict):
         rows = rows.get("legs", rows.get("travel_times"))
     if not isinstance(rows, list):
@@ -83,7 +72,7 @@ def show(file: str, png: str | None, as_json: bool, numbers: bool) -> None:
     """Draw the map of FILE with its robots and targets."""
     s = load_scenario(file)
     if png:
-        _atomic_write(Path(png), render_png(s))
+        atomic_write(png, render_png(s))
     if as_json:
         data = scenario_data(s)
         if png:
@@ -125,9 +114,12 @@ def contracts(file: str, outdir: str, robust: bool, travel: str | None,
     except ValueError as e:
         raise McsynthError(str(e)) from None
     out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise McsynthError(f"cannot create directory {outdir}: {e.strerror or e}") from None
     for name, text in files.items():
-        _atomic_write(out / name, text.encode("utf-8"))
+        atomic_write(out / name, text)
     if as_json:
         click.echo(json.dumps({"scenario": s.name, "directory": str(out),
                                "files": sorted(files)}, indent=2))

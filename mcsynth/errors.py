@@ -10,7 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Loc", "McsynthError", "SpecError", "ScenarioError", "TimeoutExpired"]
+__all__ = ["Loc", "McsynthError", "SpecError", "ScenarioError", "TimeoutExpired",
+           "read_source", "decode_loc"]
+
+
+# longest source line shown above a caret (longer ones are cut after the caret)
+_CARET_WIDTH = 160
 
 
 @dataclass(frozen=True, order=True)
@@ -55,7 +60,11 @@ class McsynthError(Exception):
                 text = None
         if text is None:
             return None
-        text = text.rstrip("\n").expandtabs(1)
+        text = text.rstrip("\r\n").expandtabs(1)
+        # a binary file's line must not send control sequences to the terminal
+        text = "".join(ch if ch.isprintable() else "?" for ch in text)
+        if len(text) > _CARET_WIDTH:
+            text = text[:max(_CARET_WIDTH, loc.col + 20)]
         pad = " " * max(loc.col - 1, 0)
         return f"{text}\n{pad}^"
 
@@ -73,3 +82,37 @@ class ScenarioError(McsynthError):
 
 class TimeoutExpired(McsynthError):
     """The ``--timeout`` budget ran out before an answer was found."""
+
+
+def decode_loc(filename: str, data: bytes, err: UnicodeDecodeError) -> Loc:
+    """The line and column of the first byte that is not UTF-8 (columns count characters)."""
+    start = data.rfind(b"\n", 0, err.start) + 1
+    line = data.count(b"\n", 0, err.start) + 1
+    col = len(data[start:err.start].decode("utf-8", errors="replace")) + 1
+    end = data.find(b"\n", err.start)
+    text = data[start:end if end >= 0 else len(data)].decode("utf-8", errors="replace")
+    return Loc(filename, line, col, text)
+
+
+def read_source(path: str | Path, what: str = "file",
+                error: type[McsynthError] = SpecError) -> str:
+    """The UTF-8 text of ``path``, or an ``error`` a user can act on.
+
+    A missing file, a directory or an unreadable file is one line without a
+    position; bytes that are not UTF-8 are reported at their line and column.
+    """
+    p = Path(path)
+    name = str(path)
+    if p.is_dir():
+        raise error(f"cannot read {what} {name}: it is a directory")
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise error(f"cannot read {what} {name}: no such file") from None
+    except OSError as e:
+        raise error(f"cannot read {what} {name}: {e.strerror or e}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise error(f"{what} is not UTF-8 text (byte 0x{data[e.start]:02x}: {e.reason})",
+                    decode_loc(name, data, e)) from None

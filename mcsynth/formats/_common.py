@@ -289,18 +289,41 @@ def _show(f: Formula) -> str:
 
 # ---------------------------------------------------------------- files
 
-def atomic_write(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temp file in the same folder and a rename."""
+def _new_file_mode(p: Path) -> int:
+    """The mode a plain ``open(p, "w")`` would give (mkstemp's is 0600)."""
+    try:
+        return p.stat().st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+def atomic_write(path: str | Path, text: str | bytes) -> None:
+    """Write ``text`` to ``path`` through a temp file in the same folder and a rename.
+
+    A failure is a :class:`SpecError` naming ``path`` (never the temp file),
+    and leaves neither the temp file nor a partial ``path`` behind.
+    """
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+    if p.is_dir():
+        raise SpecError(f"cannot write {path}: it is a directory")
+    data = text.encode("utf-8") if isinstance(text, str) else text
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise SpecError(f"cannot write {path}: {e.strerror or e}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, _new_file_mode(p))
         os.replace(tmp, p)
-    except BaseException:
+    except BaseException as e:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(e, OSError):
+            raise SpecError(f"cannot write {path}: {e.strerror or e}") from None
         raise

@@ -36,7 +36,7 @@ import re
 from pathlib import Path
 from typing import Callable
 
-from mcsynth.errors import Loc, SpecError
+from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract, GR1Spec, Module
@@ -65,10 +65,7 @@ _TOKENS = [
 def read_gr1c(path: str | Path) -> Module:
     """Read a gr1c ``.spc`` file into a one-contract :class:`Module`."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SpecError(f"{p}: not a UTF-8 text file ({e.reason})") from None
+    text = read_source(p, "gr1c file")
     return parse_gr1c(text, str(p))
 
 

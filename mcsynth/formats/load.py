@@ -55,7 +55,7 @@ def load_module(path: str | Path, fmt: str | None = None) -> Module:
     """Read a spec file (format from ``fmt`` or the extension)."""
     f = format_of(path, fmt)
     p = Path(path)
-    if not p.is_file():
+    if not p.exists() or p.is_dir():
         raise SpecError(f"cannot read {path}: " + ("it is a directory" if p.is_dir()
                                                    else "no such file"))
     try:

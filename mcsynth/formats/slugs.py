@@ -37,7 +37,7 @@ import re
 from pathlib import Path
 from typing import Callable
 
-from mcsynth.errors import Loc, SpecError
+from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import (
     CMP_OPS, TRUE, Const, Formula, Name, Op, conj, disj, prime, walk,
 )
@@ -467,10 +467,7 @@ def _unprime(f: Formula) -> Formula:
 
 
 def _read(path: str | Path) -> str:
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SpecError(f"{path}: not a UTF-8 text file ({e.reason})") from None
+    return read_source(path, "slugs file")
 
 
 def _first(text: str, filename: str) -> Loc:

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from mcsynth import __version__
-from mcsynth.errors import Loc, SpecError
+from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.strategy.mealy import Mealy
 
@@ -98,10 +98,7 @@ def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
 def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None) -> Mealy:
     """Read a gr1c automaton JSON file (see :func:`loads_strategy`)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SpecError(f"{p}: not a UTF-8 text file ({e.reason})") from None
+    text = read_source(p, "strategy")
     return loads_strategy(text, str(p), variables)
 
 

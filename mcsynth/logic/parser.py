@@ -36,7 +36,7 @@ from lark.parse_tree_builder import ExpandSingleChild
 from lark.parsers.lalr_analysis import Shift
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from mcsynth.errors import Loc, SpecError
+from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import Const, Formula, Name, Op, prime
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, ContractRef, Module
@@ -642,12 +642,7 @@ def parse_formula(text: str, filename: str = "<string>") -> Formula:
 def parse_file(path: str | Path) -> Module:
     """Parse a ``.mcs`` file; errors name the file as given."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SpecError(f"{p} is not UTF-8 text ({e.reason})", Loc(str(path), 1, 1)) from None
-    except OSError as e:
-        raise SpecError(f"cannot read {p}: {e.strerror or e}") from None
+    text = read_source(path, "spec file")
     return parse_text(text, str(path))
 
 

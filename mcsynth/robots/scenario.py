@@ -53,7 +53,7 @@ from typing import Any, Mapping
 
 import networkx as nx
 
-from mcsynth.errors import Loc, ScenarioError
+from mcsynth.errors import Loc, ScenarioError, read_source
 from mcsynth.robots.grid import UNREACHABLE, Grid
 
 __all__ = ["Robot", "Target", "Scenario", "load_scenario", "parse_scenario"]
@@ -197,10 +197,7 @@ def load_scenario(path: str | Path, *, strict: bool = True) -> Scenario:
     target can be turned into an unrealizable contract.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"cannot read scenario: {e}", Loc(str(p), 1, 1)) from None
+    text = read_source(p, "scenario", ScenarioError)
     return parse_scenario(text, str(p), strict=strict, default_name=p.stem)
 
 
