@@ -147,4 +147,48 @@ def smoke_cmd(out: Path, timeout: float) -> None:
                    f"({r['dec_verdict']}), holistic explicit: {r.get('hol_explicit_total')}")
 
 
+@bench.command("table")
+@click.option("--engines", default="explicit,sat,smt,bdd", show_default=True)
+@click.option("--timeout", type=float, default=60.0, show_default=True)
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--quiet", "-q", is_flag=True)
+def table_cmd(engines: str, timeout: float, out: Path, quiet: bool) -> None:
+    """Our engines side by side per spec family: time, memory, strategy states, ratio to explicit."""
+    from mcsynth.bench.engines_bench import engines_table, write_engines_table
+    out.mkdir(parents=True, exist_ok=True)
+    with _Bar("engines", quiet) as update:
+        rows = engines_table(tuple(e for e in engines.split(",") if e), timeout=timeout,
+                             progress=update)
+    click.echo(f"wrote {write_engines_table(rows, out)}")
+
+
+@bench.command("flow")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--quick", is_flag=True, help="skip the 20x20 scenario")
+def flow_cmd(out: Path, quick: bool) -> None:
+    """The flow's speed: whole flow, composition alone, validation throughput."""
+    from mcsynth.bench.flow_bench import run_all
+    out.mkdir(parents=True, exist_ok=True)
+    rows = run_all(out, quick=quick)
+    click.echo(f"wrote {out / 'flow_bench.md'} ({len(rows)} rows)")
+
+
+@bench.command("codegen")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--ros", is_flag=True, help="also build and run the C++ workspace on ROS")
+@click.option("--repeats", type=int, default=5, show_default=True)
+def codegen_cmd(out: Path, ros: bool, repeats: int) -> None:
+    """Code generation time, and with --ros the build and mission wall times."""
+    from mcsynth.bench import codegen_bench
+    from mcsynth.bench.harness import machine_info, write_atomic, write_csv
+    out.mkdir(parents=True, exist_ok=True)
+    rows = codegen_bench.run_all(repeats=repeats, ros=ros)
+    write_csv(out / "codegen_bench.csv", rows, codegen_bench.COLUMNS)
+    write_atomic(out / "codegen_bench.md", codegen_bench._markdown(rows, machine_info()))
+    click.echo(f"wrote {out / 'codegen_bench.md'}")
+
+
 COMMANDS = [bench]

@@ -12,19 +12,18 @@
   and ROS messages -- the columns of the paper's Table 3 -- next to the
   paper's own message count model (5 per step + 2 per target).
 
-Run with ``python -m mcsynth.bench.codegen_bench [-o results/] [--ros]``;
+Run with ``mcsynth bench codegen [-o results/] [--ros]``;
 results go to ``codegen_bench.csv`` and ``codegen_bench.md`` (atomically).
 """
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 import time
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["DEFAULT_CASES", "bench_case", "run_all", "main"]
+__all__ = ["DEFAULT_CASES", "bench_case", "run_all"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIOS = _ROOT / "encodings" / "scenarios"
@@ -113,22 +112,3 @@ def _markdown(rows: list[dict[str, Any]], info: dict[str, Any]) -> str:
             "columns of the paper's Table 3, `paper_model_messages` its own count "
             "(5 per step + 2 per target) for comparison.\n\n"
             + markdown_table(rows, [(c, c) for c in COLUMNS]) + "\n")
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    from mcsynth.bench.harness import machine_info, write_atomic, write_csv
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("-o", "--out", type=Path, default=_ROOT / "results")
-    ap.add_argument("--ros", action="store_true", help="also build and run the C++ workspace")
-    ap.add_argument("--repeats", type=int, default=5)
-    args = ap.parse_args(argv)
-    rows = run_all(repeats=args.repeats, ros=args.ros)
-    write_csv(args.out / "codegen_bench.csv", rows, COLUMNS)
-    write_atomic(args.out / "codegen_bench.md", _markdown(rows, machine_info()))
-    for r in rows:
-        print(", ".join(f"{k}={r.get(k, '')}" for k in COLUMNS if k in r))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -9,13 +9,12 @@
   a generated scenario of separate rooms (every run completes its mission,
   so each run is simulated to the end): target >= 100,000 per second.
 
-Run with ``python -m mcsynth.bench.flow_bench [-o results/]``; results go to
+Run with ``mcsynth bench flow [-o results/]``; results go to
 ``flow_bench.csv`` and ``flow_bench.md`` (written atomically).
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import os
@@ -24,8 +23,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["bench_flow", "bench_composition", "bench_validation", "rooms_scenario", "run_all",
-           "main"]
+__all__ = ["bench_flow", "bench_composition", "bench_validation", "rooms_scenario", "run_all"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIOS = _ROOT / "encodings" / "scenarios"
@@ -189,17 +187,3 @@ def _markdown(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
     for row in rows:
         lines.append("| " + " | ".join(str(row.get(k, "")) for k in keys) + " |")
     return "\n".join(lines) + "\n"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("-o", "--output", default=None, help="folder for flow_bench.csv / .md")
-    ap.add_argument("--quick", action="store_true", help="skip the 20x20 scenario")
-    args = ap.parse_args(argv)
-    for row in run_all(args.output, quick=args.quick):
-        print(row)  # the benchmark's own command line, not the library
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
