@@ -9,7 +9,8 @@ that is a bug somewhere and is shown loudly, never averaged away.
 
 Families: the paper's robot contract C_R by grid size, the holistic C_S
 of the smallest Table 1 rows, and the peers' own arbiter, lift and
-gridworld specs from the corpus beside the checkout (when present).
+gridworld specs and slugs' moving-obstacle family from the corpus beside
+the checkout (when present).
 """
 
 from __future__ import annotations
@@ -67,9 +68,12 @@ def families(corpus: Path = _CORPUS) -> list[BenchSpec]:
     out += [BenchSpec("holistic C_S", f"table1 {r}", f"holistic:{r}") for r in ("9_2_2", "16_1_2")]
     gr1c = corpus / "gr1c"
     for fam, pattern in (("arbiter", "gen_arbiter*.spc"), ("lift", "gen_lift*.spc"),
-                         ("gridworld", "examples_gridworld*.spc")):
+                         ("gridworld", "*gridworld*.spc")):
         for p in sorted(gr1c.glob(pattern)):
-            out.append(BenchSpec(fam, p.stem, f"file:{p}"))
+            if "dreach" not in p.name:  # a reachability game (gr1c rg), not GR(1)
+                out.append(BenchSpec(fam, p.stem, f"file:{p}"))
+    for p in sorted((corpus / "slugs-generated").glob("moving_obstacle_16x16*.structuredslugs")):
+        out.append(BenchSpec("moving obstacle", p.stem, f"file:{p}"))
     return out
 
 

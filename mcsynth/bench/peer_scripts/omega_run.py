@@ -47,4 +47,10 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # omega's parser recurses once per operand of a long conjunction
+    import threading
+    sys.setrecursionlimit(1_000_000)
+    threading.stack_size(512 * 1024 * 1024)
+    t = threading.Thread(target=main)
+    t.start()
+    t.join()
