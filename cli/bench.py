@@ -63,6 +63,48 @@ def _rows(text: str | None) -> tuple[tuple[int, int, int], ...]:
     return tuple(out)
 
 
+# a time budget: positive seconds
+_SECONDS = click.FloatRange(min=0, min_open=True)
+
+
+def _engines(text: str) -> tuple[str, ...]:
+    """Engine names of ``--engines``, checked before hours of benchmarking start."""
+    from mcsynth.engines import ENGINE_MODULES, available_engines
+    names = tuple(e.strip() for e in text.split(",") if e.strip())
+    have = available_engines()
+    for e in names:
+        if e not in ENGINE_MODULES or e not in have:
+            raise click.BadParameter(f'unknown engine "{e}"; the available engines are: '
+                                     + ", ".join(have), param_hint="--engines")
+    if not names:
+        raise click.BadParameter("name at least one engine", param_hint="--engines")
+    return names
+
+
+def _peers(text: str) -> tuple[str, ...]:
+    from mcsynth.bench.peers import PEERS
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    for p in names:
+        if p not in PEERS:
+            raise click.BadParameter(f'unknown peer "{p}"; the peers are: ' + ", ".join(PEERS),
+                                     param_hint="--peers")
+    return names
+
+
+def _out_dir(out: Path) -> Path:
+    """``out``, created and known to be writable before the benchmark runs (not after)."""
+    import tempfile
+
+    from mcsynth.errors import McsynthError
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        raise McsynthError(f"cannot write results into {out}: {e.strerror or e}") from None
+    return out
+
+
 @click.group()
 def bench() -> None:
     """Benchmarks; results go to results/ (or -o DIR)."""
@@ -72,7 +114,7 @@ def bench() -> None:
 @click.option("--rows", help="comma-separated rows CELLS_ROBOTS_TARGETS (default: all 13)")
 @click.option("--engines", default="explicit", show_default=True,
               help="engines for holistic C_S synthesis, comma-separated")
-@click.option("--timeout", type=float, default=600.0, show_default=True,
+@click.option("--timeout", type=_SECONDS, default=600.0, show_default=True,
               help="seconds per holistic synthesis run")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results"), show_default=True)
@@ -84,8 +126,8 @@ def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: i
               no_plots: bool, as_json: bool, quiet: bool) -> None:
     """The paper's Tables 1 and 2: holistic C_S against the decomposed flow."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
-    opts = PaperOptions(rows=_rows(rows), engines=tuple(e for e in engines.split(",") if e),
-                        holistic_timeout=timeout, out=out, seed=seed, plots=not no_plots)
+    opts = PaperOptions(rows=_rows(rows), engines=_engines(engines),
+                        holistic_timeout=timeout, out=_out_dir(out), seed=seed, plots=not no_plots)
     with _Bar("paper", quiet or as_json) as update:
         res = bench_paper(opts, progress=update)
     if as_json:
@@ -99,7 +141,7 @@ def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: i
 @click.option("--peers", default="omega,gr1py", show_default=True)
 @click.option("--family", "families", multiple=True,
               help="only these families (robot C_R, holistic C_S, arbiter, lift, gridworld)")
-@click.option("--timeout", type=float, default=120.0, show_default=True)
+@click.option("--timeout", type=_SECONDS, default=120.0, show_default=True)
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results"), show_default=True)
 @click.option("--json", "as_json", is_flag=True)
@@ -108,9 +150,8 @@ def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: fl
                 as_json: bool, quiet: bool) -> None:
     """Our engines against omega and gr1py on the same specs; exit 3 if verdicts disagree."""
     from mcsynth.bench.peers_bench import EnginesOptions, bench_engines
-    opts = EnginesOptions(engines=tuple(e for e in engines.split(",") if e),
-                          peers=tuple(p for p in peers.split(",") if p), timeout=timeout,
-                          out=out, only=families)
+    opts = EnginesOptions(engines=_engines(engines), peers=_peers(peers), timeout=timeout,
+                          out=_out_dir(out), only=families)
     with _Bar("engines", quiet or as_json) as update:
         res = bench_engines(opts, progress=update)
     if as_json:
@@ -124,7 +165,7 @@ def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: fl
 
 
 @bench.command("parse")
-@click.option("--clauses", type=int, default=10_000, show_default=True)
+@click.option("--clauses", type=click.IntRange(min=1), default=10_000, show_default=True)
 @click.option("--json", "as_json", is_flag=True)
 def parse_cmd(clauses: int, as_json: bool) -> None:
     """Parser throughput on a generated spec of N clauses."""
@@ -136,12 +177,12 @@ def parse_cmd(clauses: int, as_json: bool) -> None:
 
 @bench.command("smoke")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--timeout", type=float, default=60.0, show_default=True)
+@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
 def smoke_cmd(out: Path, timeout: float) -> None:
     """The two smallest rows of Table 1, quickly (what the test suite runs)."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
     res = bench_paper(PaperOptions(rows=((9, 2, 2), (16, 1, 2)), holistic_timeout=timeout,
-                                   out=out, plots=True))
+                                   out=_out_dir(out), plots=True))
     for r in res["rows"]:
         click.echo(f"{r['cells']}/{r['robots']}/{r['targets']}: decomposed {r['dec_total']:.3f} s "
                    f"({r['dec_verdict']}), holistic explicit: {r.get('hol_explicit_total')}")
@@ -149,16 +190,16 @@ def smoke_cmd(out: Path, timeout: float) -> None:
 
 @bench.command("table")
 @click.option("--engines", default="explicit,sat,smt,bdd", show_default=True)
-@click.option("--timeout", type=float, default=60.0, show_default=True)
+@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results"), show_default=True)
 @click.option("--quiet", "-q", is_flag=True)
 def table_cmd(engines: str, timeout: float, out: Path, quiet: bool) -> None:
     """Our engines side by side per spec family: time, memory, strategy states, ratio to explicit."""
     from mcsynth.bench.engines_bench import engines_table, write_engines_table
-    out.mkdir(parents=True, exist_ok=True)
+    _out_dir(out)
     with _Bar("engines", quiet) as update:
-        rows = engines_table(tuple(e for e in engines.split(",") if e), timeout=timeout,
+        rows = engines_table(_engines(engines), timeout=timeout,
                              progress=update)
     click.echo(f"wrote {write_engines_table(rows, out)}")
 
@@ -170,7 +211,7 @@ def table_cmd(engines: str, timeout: float, out: Path, quiet: bool) -> None:
 def flow_cmd(out: Path, quick: bool) -> None:
     """The flow's speed: whole flow, composition alone, validation throughput."""
     from mcsynth.bench.flow_bench import run_all
-    out.mkdir(parents=True, exist_ok=True)
+    _out_dir(out)
     rows = run_all(out, quick=quick)
     click.echo(f"wrote {out / 'flow_bench.md'} ({len(rows)} rows)")
 
@@ -179,12 +220,12 @@ def flow_cmd(out: Path, quick: bool) -> None:
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results"), show_default=True)
 @click.option("--ros", is_flag=True, help="also build and run the C++ workspace on ROS")
-@click.option("--repeats", type=int, default=5, show_default=True)
+@click.option("--repeats", type=click.IntRange(min=1), default=5, show_default=True)
 def codegen_cmd(out: Path, ros: bool, repeats: int) -> None:
     """Code generation time, and with --ros the build and mission wall times."""
     from mcsynth.bench import codegen_bench
     from mcsynth.bench.harness import machine_info, write_atomic, write_csv
-    out.mkdir(parents=True, exist_ok=True)
+    _out_dir(out)
     rows = codegen_bench.run_all(repeats=repeats, ros=ros)
     write_csv(out / "codegen_bench.csv", rows, codegen_bench.COLUMNS)
     write_atomic(out / "codegen_bench.md", codegen_bench._markdown(rows, machine_info()))

@@ -58,7 +58,8 @@ def ros(design_dir: Path, out_dir: Path, language: str, turtlebot: bool,
     try:
         write_tree(files, out_dir)
     except OSError as e:
-        raise McsynthError(f"cannot write {out_dir}: {e}") from None
+        where = f" ({e.filename})" if e.filename and str(e.filename) != str(out_dir) else ""
+        raise McsynthError(f"cannot write {out_dir}: {e.strerror or e}{where}") from None
     seconds = time.perf_counter() - t0
     launches = ["system.launch"] + (["turtlebot.launch"] if turtlebot else [])
     if as_json:

@@ -12,6 +12,7 @@ to :data:`main` in :func:`_register`.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from typing import Any
 
@@ -47,9 +48,60 @@ class _Group(click.Group):
         except KeyboardInterrupt:
             click.echo("mcsynth: interrupted", err=True)
             ctx.exit(130)
-        except (OSError, RecursionError, MemoryError) as e:
-            click.echo(f"mcsynth: {e}", err=True)
+        except BrokenPipeError:
+            # the reader went away (`mcsynth ... | head`): stop quietly, as cat does
+            _silence_stdout()
             ctx.exit(EXIT_ERROR)
+        except OSError as e:
+            click.echo(f"mcsynth: {_os_message(e)}", err=True)
+            ctx.exit(EXIT_ERROR)
+        except RecursionError:
+            click.echo("mcsynth: input nested too deeply", err=True)
+            ctx.exit(EXIT_ERROR)
+        except MemoryError:
+            click.echo("mcsynth: out of memory", err=True)
+            ctx.exit(EXIT_ERROR)
+        except Exception as e:
+            # DESIGN.md: an internal error is still one line and exit 1, never a traceback;
+            # MCSYNTH_DEBUG=1 shows the traceback to whoever fixes it
+            if os.environ.get("MCSYNTH_DEBUG"):
+                raise
+            where = _origin(e)
+            click.echo(f"mcsynth: internal error: {type(e).__name__}: {e}{where} "
+                       "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
+            ctx.exit(EXIT_ERROR)
+
+
+def _os_message(e: OSError) -> str:
+    """``path: reason`` without errno numbers or the names of temp files."""
+    reason = e.strerror or str(e)
+    name = e.filename
+    if name is None:
+        return reason
+    base = os.path.basename(str(name))
+    if base.startswith(".") and base.endswith(".tmp"):
+        name = os.path.join(os.path.dirname(str(name)), base[1:].rsplit(".", 2)[0])
+    return f"cannot access {name}: {reason}"
+
+
+def _origin(e: BaseException) -> str:
+    tb = e.__traceback__
+    last = None
+    while tb is not None:
+        last = tb
+        tb = tb.tb_next
+    if last is None:
+        return ""
+    code = last.tb_frame.f_code
+    return f" at {os.path.basename(code.co_filename)}:{last.tb_lineno} in {code.co_name}"
+
+
+def _silence_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})

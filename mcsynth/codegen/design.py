@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from mcsynth.errors import McsynthError
+from mcsynth.errors import Loc, McsynthError, read_source
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = [
@@ -219,6 +219,11 @@ def design_from_scenario(scenario: Any, machines: Mapping[str, Mealy],
     ix = {t: i for i, t in enumerate(names)}
     tasks = tuple(Task(t.name, int(t.cell), tuple(ix[p] for p in scenario.predecessors(t.name)),
                        t.deadline) for t in scenario.targets)
+    known = {r.name for r in scenario.robots}
+    strangers = sorted(set(initial or {}) - known)
+    if strangers:
+        raise McsynthError(f"no robot {strangers[0]!r} in scenario {scenario.name!r}; its robots "
+                           f"are {', '.join(sorted(known))}")
     robots = []
     for r in scenario.robots:
         if r.name not in machines:
@@ -256,12 +261,17 @@ def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = N
     from mcsynth.robots.scenario import load_scenario
     scen = load_scenario(scen_path)
     alloc_path = d / "allocation.json"
+    if not alloc_path.is_file():
+        raise McsynthError(f"{alloc_path}: missing (the flow found no allocation?)")
+    text = read_source(alloc_path, "allocation", McsynthError)
     try:
-        alloc = json.loads(alloc_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise McsynthError(f"{alloc_path}: missing (the flow found no allocation?)") from None
+        alloc = json.loads(text)
     except json.JSONDecodeError as e:
-        raise McsynthError(f"{alloc_path}:{e.lineno}:{e.colno}: {e.msg}") from None
+        lines = text.splitlines()
+        raise McsynthError(f"malformed allocation JSON: {e.msg}",
+                           Loc(str(alloc_path), e.lineno, e.colno,
+                               lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None)
+                           ) from None
     robots = alloc.get("robots") if isinstance(alloc, dict) else None
     if not isinstance(robots, dict) or not all(
             isinstance(v, list) and all(isinstance(t, str) for t in v) for v in robots.values()):
