@@ -20,7 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from mcsynth.errors import SpecError
+from mcsynth.errors import Loc, SpecError
 from mcsynth.logic.spec import Contract, GR1Spec, Module
 
 from mcsynth.formats._common import atomic_write
@@ -87,7 +87,8 @@ def pick_contract(module: Module, name: str | None = None) -> Contract:
     if len(module.contracts) == 1:
         return module.contracts[0]
     if not module.contracts:
-        raise SpecError(f"{module.filename} declares no contract")
+        raise SpecError("no contract in this file (a spec declares contract NAME { ... })",
+                        Loc(module.filename, 1, 1))
     raise SpecError(f"{module.filename} declares {len(module.contracts)} contracts ("
                     + ", ".join(module.names) + "); choose one with --contract")
 
