@@ -317,9 +317,48 @@ class _FastChecker:
         if f.__class__ is not Op:
             return self._leaf(f)
         assert isinstance(f, Op)
-        hit = self.memo.get(id(f))
+        memo = self.memo
+        hit = memo.get(id(f))
         if hit is not None:
             return hit[1], hit[2], hit[3]
+        if f.op not in _PROP_OPS:
+            return self._general(f)
+        # the common case, Boolean connectives: no lists, no rebuilding; any
+        # enum literal to resolve below sends the node to the general path
+        flags = 0
+        info_of = self.info.get
+        for a in f.args:
+            ca = a.__class__
+            if ca is Op:
+                hit = memo.get(id(a))
+                if hit is None:
+                    t, r, fl = self.visit(a)
+                else:
+                    t, r, fl = hit[1], hit[2], hit[3]
+                if r is not a:
+                    return self._general(f)
+            elif ca is Name:
+                assert isinstance(a, Name)
+                info = info_of(a.name)
+                if info is None:
+                    return self._general(f)
+                t, fl = info[0], info[2] if a.primed else info[1]
+            elif ca is Const:
+                assert isinstance(a, Const)
+                if not isinstance(a.value, bool):
+                    raise _Slow
+                t, fl = "bool", 0
+            else:
+                raise _Slow
+            if t != "bool":
+                raise _Slow
+            flags |= fl
+        if f.op in TEMPORAL_OPS:
+            flags |= _TEMPORAL
+        memo[id(f)] = (f, "bool", f, flags)
+        return "bool", f, flags
+
+    def _general(self, f: Op) -> _Summary:
         op, args = f.op, f.args
         info_of = self.info.get
         types: list[_Type] = []

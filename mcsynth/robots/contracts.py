@@ -533,6 +533,9 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
     names = s.robot_names
     for i, r in enumerate(names):
         pos, cmd = var("position", r), var("command", r)
+        # "cell m can be entered by robot i", and its negation: one node per cell, shared
+        # by the up to four moves into m
+        entry: dict[int, tuple[Formula, Formula]] = {}
         for n in g.free_cells:
             b.where = s.loc(f"cell:{n}")
             for c in COMMANDS:
@@ -541,12 +544,15 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
                 if m == n:
                     b.guarantee("safety", _imp(here, _eq(pos, n, True)), f"move_{r}_{n}_{c}")
                     continue
-                # robots listed earlier move first: the cell is taken iff one of them ends there
-                taken = [_eq(var("position", j), m, True) for j in names[:i]]
-                ok = conj([_n(f"free_{m}")] + [neg(t) for t in taken])
+                if m not in entry:
+                    # robots listed earlier move first: the cell is taken iff one of them ends there
+                    taken = [_eq(var("position", j), m, True) for j in names[:i]]
+                    ok = conj([_n(f"free_{m}")] + [neg(t) for t in taken])
+                    entry[m] = (ok, neg(ok))
+                ok, blocked = entry[m]
                 b.guarantee("safety", _imp(conj([here, ok]), _eq(pos, m, True)),
                             f"move_{r}_{n}_{c}")
-                b.guarantee("safety", _imp(conj([here, neg(ok)]), _eq(pos, n, True)),
+                b.guarantee("safety", _imp(conj([here, blocked]), _eq(pos, n, True)),
                             f"refuse_{r}_{n}_{c}")
     _distinct_positions(b, s, "guarantee", "safety")
     return b.build(name or contract_name("E"))
