@@ -7,8 +7,11 @@ of the solver that produced the machine:
 1. *init* -- the initial nodes cover the initial valuations the chosen
    :class:`~mcsynth.engines.base.InitSemantics` quantifies universally (every
    env_init input valuation for ``ALL_ENV_EXIST_SYS_INIT``; every full
-   valuation of env_init & sys_init for the others), and every initial node a
-   run may start from satisfies sys_init;
+   valuation of env_init & sys_init for ``ALL_INIT`` and ``ROBOTICS``; for
+   ``ONE_SIDE_INIT``, as gr1c defines it, every full valuation of a nonempty
+   env_init (or of ``True`` when both are empty), while a nonempty sys_init
+   is existential: at least one initial node), and every initial node a run
+   may start from satisfies sys_init;
 2. *safety / deadlock / nondeterminism* -- from every reachable node, every
    environment move that env_safety allows has exactly one successor (at
    least one when ``deterministic=False``), and every such transition
@@ -17,7 +20,13 @@ of the solver that produced the machine:
    moves per node is counted by a clause join: the primed inputs are split
    into groups that no env_safety clause connects, each group's valuations
    are enumerated once against the distinct current values its clauses read,
-   and the counts multiply;
+   and the counts multiply.  Both are *guard-aware*: a clause ``G -> H`` whose
+   guard reads only known values is evaluated only where ``G`` holds
+   (guards ``x = c & y = d`` are matched by a sorted join), so a family of
+   thousands of motion clauses costs about one clause per state; unguarded
+   clauses over primed inputs alone (``s' <-> f(pos')``) prune a group's
+   valuations once for every state.  Only when a node has fewer distinct
+   successors than allowed moves are the moves enumerated, to name one;
 3. *liveness* -- no reachable fair cycle violates the GR(1) implication: for
    each system goal ``J_j``, the graph restricted to nodes outside ``J_j`` has
    no non-trivial strongly connected component that meets every env justice
@@ -41,7 +50,7 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError
-from mcsynth.logic.ast import Const, Formula, Name, Op, conj, walk
+from mcsynth.logic.ast import Const, Formula, Name, Op, conj
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -119,11 +128,6 @@ def _state_assignment(variables: Sequence[Variable], state: np.ndarray,
     return {key(v.name, primed): cols[:, i] for i, v in enumerate(variables)}
 
 
-def _names_in(clauses: Sequence[Clause]) -> set[tuple[str, bool]]:
-    out: set[tuple[str, bool]] = set()
-    for c in clauses:
-        out |= {(n.name, n.primed) for n in walk(c.formula) if isinstance(n, Name)}
-    return out
 
 
 # ---------------------------------------------------------------------------
@@ -145,10 +149,19 @@ class _Piece:
     eqs: tuple[tuple[str, int], ...] | None        # guard as ``key = code`` conjunction
     body: Formula
     reads: frozenset[str]                          # assignment keys the body reads
+    guard_reads: frozenset[str]                    # assignment keys the guard reads
 
 
 def _keys(f: Formula) -> set[str]:
-    return {key(x.name, x.primed) for x in walk(f) if isinstance(x, Name)}
+    # plain recursion: thousands of small clauses make a generator walk the hot spot
+    if isinstance(f, Name):
+        return {key(f.name, f.primed)}
+    if isinstance(f, Op):
+        out: set[str] = set()
+        for x in f.args:
+            out |= _keys(x)
+        return out
+    return set()
 
 
 def _equalities(f: Formula, vmap: Mapping[str, Variable]) -> tuple[tuple[str, int], ...] | None:
@@ -182,29 +195,38 @@ def _equalities(f: Formula, vmap: Mapping[str, Variable]) -> tuple[tuple[str, in
     return tuple(sorted(out.items()))
 
 
-def _split(f: Formula, known: Callable[[str], bool]) -> list[tuple[list[Formula], Formula]]:
-    """Conjunctive pieces ``(guards, body)`` of ``f``; each guard reads known keys only."""
+_Split = tuple[list[Formula], frozenset[str], Formula, frozenset[str]]
+
+
+def _split(f: Formula, known: Callable[[str], bool]) -> list[_Split]:
+    """Conjunctive pieces ``(guards, their keys, body, its keys)`` of ``f``.
+
+    Each guard reads known keys only.
+    """
     if isinstance(f, Op) and f.op == "&":
         return [p for a in f.args for p in _split(a, known)]
     if isinstance(f, Op) and f.op == "->":
         lhs, rhs = f.args
         parts = lhs.args if isinstance(lhs, Op) and lhs.op == "&" else (lhs,)
-        fixed = [p for p in parts if all(known(k) for k in _keys(p))]
-        if fixed:
-            rest = [p for p in parts if not all(known(k) for k in _keys(p))]
+        pkeys = [_keys(p) for p in parts]
+        mine = [all(known(k) for k in ks) for ks in pkeys]
+        if any(mine):
+            fixed = [p for p, m in zip(parts, mine) if m]
+            fkeys = frozenset().union(*(ks for ks, m in zip(pkeys, mine) if m))
+            rest = [p for p, m in zip(parts, mine) if not m]
             body = rhs if not rest else Op("->", (conj(rest), rhs))
-            return [(fixed + g, b) for g, b in _split(body, known)]
-    return [([], f)]
+            return [(fixed + g, fkeys | gk, b, bk) for g, gk, b, bk in _split(body, known)]
+    return [([], frozenset(), f, frozenset(_keys(f)))]
 
 
 def _pieces(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
             known: Callable[[str], bool]) -> list[_Piece]:
     out = []
     for c in clauses:
-        for guards, body in _split(c.formula, known):
+        for guards, greads, body, reads in _split(c.formula, known):
             g = conj(guards) if guards else None
             eqs = _equalities(g, vmap) if g is not None else None
-            out.append(_Piece(g, eqs, body, frozenset(_keys(body))))
+            out.append(_Piece(g, eqs, body, reads, greads))
     return out
 
 
@@ -290,7 +312,7 @@ class _Join:
         pieces = _pieces(clauses, vmap, lambda k: k not in fidx)
         reads: list[tuple[list[int], list[str]]] = []
         for p in pieces:
-            ks = set(p.reads) | (_keys(p.guard) if p.guard is not None else set())
+            ks = p.reads | p.guard_reads
             fr = sorted(fidx[k] for k in ks if k in fidx)
             ctx = sorted(k for k in ks if k not in fidx)
             reads.append((fr, ctx))
@@ -322,6 +344,21 @@ class _Join:
             mesh = np.indices(sizes).reshape(len(members), -1).T
             for j, i in enumerate(members):
                 grid[:, j] = mesh[:, j] + self.free[i][1].domain.lo
+        cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
+        # unguarded pieces over free variables alone (``s' <-> f(pos')``) rule
+        # valuations out for every context: drop them from the grid first
+        rest: list[_Piece] = []
+        keep = np.ones(g, dtype=bool)
+        for p in pieces:
+            if p.guard is None and all(k in cells for k in p.reads):
+                keep &= _truth(compile_formula(p.body, vmap), cells, g)
+            else:
+                rest.append(p)
+        if not keep.all():
+            grid = grid[keep]
+            g = grid.shape[0]
+            cells = {k: v[keep] for k, v in cells.items()}
+        pieces = rest
         if ctx_keys and not self.n:
             return _Group(members, grid, np.zeros(0, dtype=np.int64), np.zeros((0, g), dtype=bool))
         if ctx_keys:
@@ -333,9 +370,8 @@ class _Join:
             rows = np.zeros(self.n, dtype=np.int64)
         u = distinct.shape[0]
         ctx = {k: distinct[:, j] for j, k in enumerate(ctx_keys)}
-        cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
         ok = np.ones((u, g), dtype=bool)
-        step = max(1, _BLOCK // g)
+        step = max(1, _BLOCK // max(g, 1))
         for p, sel in zip(pieces, _guard_rows(pieces, vmap, ctx, u)):
             if sel is not None and not sel.size:
                 continue
@@ -554,12 +590,24 @@ class _Verifier:
                 return self._fail("init", c, [node],
                                   f"initial node {node} violates the initial guarantee "
                                   f"{c.describe()}"), starts
+        if self.init is InitSemantics.ONE_SIDE_INIT and spec.sys_init:
+            if spec.env_init:
+                raise McsynthError("verify: ONE_SIDE_INIT needs env_init or sys_init to be "
+                                   "empty; both are given")
+            # gr1c's reading: the strategy picks one state of SYSINIT, so one
+            # initial node suffices (each was checked against sys_init above)
+            self.stats["initial_valuations"] = 1
+            if not starts.size:
+                return self._fail("init", spec.sys_init[0], [-1],
+                                  "no initial node: under ONE_SIDE_INIT the strategy must "
+                                  "start in a state of sys_init"), starts
+            return None, starts
         universal = self.init is InitSemantics.ALL_ENV_EXIST_SYS_INIT
         scope = list(m.inputs) if universal else list(self.variables)
         clauses = list(spec.env_init) if universal else list(spec.env_init) + list(spec.sys_init)
         width = len(scope)
         free = [(v.name, v) for v in scope]
-        stray = {key(nm, pr) for nm, pr in _names_in(clauses)} - {k for k, _ in free}
+        stray = set().union(*(_keys(c.formula) for c in clauses)) - {k for k, _ in free}
         if stray:
             raise McsynthError(
                 "verify: under " + self.init.value + " the initial condition may not read "
@@ -622,10 +670,13 @@ class _Verifier:
     def _check_moves(self, reach: np.ndarray, live_edge: np.ndarray, dist: np.ndarray,
                      parent: np.ndarray) -> VerifyResult | None:
         spec, m = self.spec, self.m
-        for nm, pr in _names_in(spec.env_safety):
-            if pr and self.vmap[nm].owner == "sys":
+        read: set[str] = set()
+        for c in spec.env_safety:
+            read |= _keys(c.formula)
+        for out in m.outputs:
+            if key(out.name, True) in read:
                 raise McsynthError(
-                    f'verify: an assumption reads the next value of output "{nm}"')
+                    f'verify: an assumption reads the next value of output "{out.name}"')
         rnodes = np.nonzero(reach)[0]
         ctx = _state_assignment(self.variables, self.state, rnodes)
         free = [(key(v.name, True), v) for v in m.inputs]
@@ -752,6 +803,9 @@ def replay(spec: GR1Spec, result: VerifyResult, mealy: Mealy | None = None) -> s
         return a
 
     if not tr:
+        # only "the machine has no initial node at all" has nothing to show
+        if result.kind == "init" and mealy is not None and not mealy.initial.size:
+            return None
         return "empty trace"
     if not all(_holds(spec.env_init, vmap, tr[0])):
         return "the first state violates env_init"
