@@ -15,6 +15,7 @@ contracts and of the spec corpus.  Speed itself is measured by
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import get_args
 
 import pytest
@@ -143,3 +144,38 @@ def test_fast_path_agrees_on_the_spec_corpus() -> None:
             vars_ = {v.name: v for v in c.inputs + c.outputs}
             for rc in _reclauses(c):
                 agree(rc, vars_)
+
+
+# ---------------------------------------------------------------- the AST's cheaper nodes
+
+def test_nodes_keep_their_equality_semantics() -> None:
+    import pickle
+    from mcsynth.errors import Loc
+
+    here, there = Loc("a.mcs", 1, 1), Loc("b.mcs", 9, 9)
+    a = Op("&", (Name("a", False, here), Op("=", (Name("x"), Const(1)), here)))
+    b = Op("&", (Name("a", False, there), Op("=", (Name("x"), Const(1)))), there)
+    assert a == b and hash(a) == hash(b)  # locations take no part
+    assert Const(True) != Const(1) and Const(0) != Const(False)
+    assert Op("=", (Name("x"), Const(True))) != Op("=", (Name("x"), Const(1)))
+    assert Name("x") != Name("x", True) and Op("!", (Name("x"),)) != Name("x")
+    assert {a: 1}[b] == 1
+    # a cached hash never travels: str hashes differ between processes
+    c = pickle.loads(pickle.dumps(a))
+    assert c == a and "_hash" not in c.__dict__ and c.args[0].loc == here
+    with pytest.raises(AttributeError):
+        a.op = "|"  # type: ignore[misc]
+
+
+# ---------------------------------------------------------------- the batched BFS
+
+@pytest.mark.parametrize("path", sorted((ENCODINGS / "scenarios").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_batched_bfs_gives_the_scenarios_step_bound(path: Path) -> None:
+    from mcsynth.robots.contracts import _bfs_rows, _steps_bound
+
+    s = load_scenario(path)
+    assert _steps_bound(s) == s.steps_bound()
+    g = s.grid
+    if g.ncells <= 100:
+        assert (_bfs_rows(g, range(g.ncells)) == g.distance_matrix()).all()
