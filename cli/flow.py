@@ -116,7 +116,8 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         raise click.BadParameter(str(e), param_hint="--executor") from None
     scen = load_scenario(scenario)
     opts = FlowOptions(allocator=allocator, objective=objective, robust=robust,  # type: ignore[arg-type]
-                       executor=executor, workers=workers, engine=engine, timeout=timeout, max_allocations=max_allocations,
+                       executor=executor, workers=workers, engine=engine, timeout=timeout,
+                       max_allocations=max_allocations,
                        smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]
     t0 = time.monotonic()
     try:
@@ -141,7 +142,8 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         v = result.validation
         click.echo(f"{scen.name}: {result.verdict}"
                    + (f" ({v.initial_conditions} initial conditions simulated, {v.executor}, "
-                      f"{v.chunks} chunk{'s' if v.chunks != 1 else ''}, {v.rate:,.0f}/s)" if v else ""))
+                      f"{v.chunks} chunk{'s' if v.chunks != 1 else ''}, {v.rate:,.0f}/s)"
+                      if v else ""))
         if result.allocation is not None:
             for r, seq in result.allocation.robots.items():
                 click.echo(f"  {r}: {', '.join(seq) or '-'}")

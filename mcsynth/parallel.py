@@ -201,11 +201,26 @@ def _map_local(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpe
     return results
 
 
+def _local_cluster(workers: int | None) -> Any:
+    """A LocalCluster of one-thread worker processes on loopback, without a dashboard."""
+    import dask
+    from distributed import LocalCluster
+
+    # Dask's default MALLOC_TRIM_THRESHOLD_ for its workers turns off glibc's adaptive
+    # mmap threshold, so every large numpy temporary of the simulator is mmap'ed and
+    # page-faulted afresh: validation then needs twice the CPU time (measured in
+    # results/dask.md).  Workers keep glibc's defaults instead.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                            processes=True, host="127.0.0.1", dashboard_address=None,
+                            silence_logs=40)
+
+
 def _map_dask(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpec,
               deadline: float | None, progress: ChunkProgress | None, retries: int,
               shared: Any = NO_SHARED, on_result: OnResult | None = None) -> list[R]:
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
     except ImportError:
         raise McsynthError(
             "the dask executor needs dask.distributed: pip install 'dask[distributed]'") from None
@@ -214,9 +229,7 @@ def _map_dask(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpec
     futures: list[Any] = []
     try:
         if executor.address is None:
-            cluster = LocalCluster(n_workers=executor.workers or os.cpu_count() or 1,
-                                   threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+            cluster = _local_cluster(executor.workers)
             client = Client(cluster)
         else:
             try:
@@ -232,12 +245,16 @@ def _map_dask(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpec
         index = {f.key: i for i, f in enumerate(futures)}
         results: list[Any] = [None] * len(items)
         done_count = 0
-        for fut in as_completed(futures, timeout=_remaining(deadline)):
+        # results come with the completions, fetched on the client's own event loop:
+        # a later fut.result() from this thread can meet an asyncio.Event bound to another
+        # loop when several clients live in one process (seen with a worker killed mid-run)
+        for fut, res in as_completed(futures, timeout=_remaining(deadline), with_results=True,
+                                     raise_errors=False):
             i = index[fut.key]
-            if fut.status == "error":
-                exc = fut.exception()
+            if fut.status == "error" or fut.cancelled():
+                exc = res[1] if isinstance(res, tuple) and len(res) == 3 else res
                 raise ChunkFailed(f"chunk {i} failed: {type(exc).__name__}: {exc}")
-            results[i] = fut.result()
+            results[i] = res
             done_count += 1
             if on_result:
                 on_result(i, results[i])
@@ -269,13 +286,11 @@ def open_executor(executor: ExecutorSpec) -> Iterator[ExecutorSpec]:
         yield executor
         return
     try:
-        from distributed import LocalCluster
+        import distributed  # noqa: F401
     except ImportError:
         raise McsynthError(
             "the dask executor needs dask.distributed: pip install 'dask[distributed]'") from None
-    cluster = LocalCluster(n_workers=executor.workers or os.cpu_count() or 1,
-                           threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=40)
+    cluster = _local_cluster(executor.workers)
     try:
         yield replace(executor, address=cluster.scheduler_address)
     finally:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import time
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -16,6 +17,7 @@ from click.testing import CliRunner
 
 from mcsynth.bench.flow_bench import rooms_scenario
 from mcsynth.cli.main import cli
+from mcsynth.errors import TimeoutExpired
 from mcsynth.flow.pipeline import FlowOptions, FlowResult, run_flow
 from mcsynth.flow.reference import policy_mealy
 from mcsynth.flow.simulate import ComposedSystem, Status, run_batch
@@ -100,7 +102,8 @@ def _executors(cluster: Any) -> list[ExecutorSpec]:
 
 @pytest.mark.parametrize("text, passes", [(OPEN, False), (rooms_scenario(3, 4), True)],
                          ids=["mixed", "rooms"])
-def test_executors_and_chunkings_agree_with_one_batch(cluster: Any, text: str, passes: bool) -> None:
+def test_executors_and_chunkings_agree_with_one_batch(cluster: Any, text: str,
+                                                     passes: bool) -> None:
     system, initial, robots = _reference(text)
     n, counts, first, shortest = _oracle(system, initial, 200)
     assert n == count_initial_conditions(initial) > 500
@@ -172,6 +175,16 @@ def test_chunk_failing_inside_mcsynth_is_reported(cluster: Any) -> None:
             validate(system, bad, horizon=50, robots=robots, executor=spec, chunk_size=2)
         if spec.kind != "inprocess":
             assert e.type is ChunkFailed and "IndexError" in str(e.value)
+
+
+def test_timeout_cancels_the_chunks(cluster: Any) -> None:
+    system, initial, robots = _reference(rooms_scenario(3, 4))
+    for spec in (ExecutorSpec("local", workers=2), _dask(cluster)):
+        t0 = time.monotonic()
+        with pytest.raises(TimeoutExpired):
+            validate(system, initial, horizon=200, robots=robots, executor=spec, chunk_size=5,
+                     timeout=0.05)
+        assert time.monotonic() - t0 < 15
 
 
 def test_cli_executor_options(tmp_path: Path, cluster: Any) -> None:

@@ -138,9 +138,10 @@ class Validation:
                 "initial_conditions_per_second": self.rate,
                 "worst_finish": dict(self.worst_finish),
                 "executor": self.executor, "chunks": self.chunks,
-                "first_failing": ({"index": self.first_failing_index, "kind": self.first_failing_kind,
-                                   "initial": {r: int(c) for r, c in zip(robots, self.first_failing)}}
-                                  if self.first_failing is not None else None),
+                "first_failing": (
+                    {"index": self.first_failing_index, "kind": self.first_failing_kind,
+                     "initial": {r: int(c) for r, c in zip(robots, self.first_failing)}}
+                    if self.first_failing is not None else None),
                 "failure": self.failure.to_json(robots, tasks) if self.failure else None}
 
 
@@ -291,7 +292,8 @@ def _merge(parts: Sequence[ChunkResult]) -> tuple[int, dict[int, int], np.ndarra
             counts[c] = counts.get(c, 0) + k
         worst = p.worst_finish.copy() if worst is None else np.maximum(worst, p.worst_finish)
         if p.failing and ff_ic is None:
-            ff_ic, ff_index, ff_status = p.first_failing_ic, total + p.first_failing, p.first_failing_status
+            ff_ic, ff_status = p.first_failing_ic, p.first_failing_status
+            ff_index = total + p.first_failing
         failing += p.failing
         total += p.count
     return total, counts, worst, first, ff_index, ff_status, ff_ic, failing
@@ -341,7 +343,8 @@ def validate(system: ComposedSystem, initial: Sequence[Sequence[int]], *, horizo
     seconds = time.perf_counter() - t0
     tasks = system.schedule.tasks
     counts = {KIND.get(Status(c), Status(c).name.lower()): k for c, k in sorted(codes.items())}
-    worst = ({t: int(v) for t, v in zip(tasks, worst_arr) if v >= 0} if worst_arr is not None else {})
+    worst = ({t: int(v) for t, v in zip(tasks, worst_arr) if v >= 0}
+             if worst_arr is not None else {})
     where = str(spec)
     if n_failing == 0:
         example = run_trace(system, list(first), horizon=horizon) \
