@@ -279,3 +279,17 @@ def test_non_utf8_byte_is_located(work: Path) -> None:
     assert col == len(text) - (text.rfind("\n") + 1) + 1
     assert caret.index("^") == col - 1
     assert "\x1b" not in r.stderr  # a binary line is not echoed raw to the terminal
+
+
+def test_strategy_error_points_at_the_node(work: Path, tmp_path: Path) -> None:
+    obj = json.loads((work / "ok.json").read_text(encoding="utf-8"))
+    last = list(obj["nodes"])[-1]
+    obj["nodes"][last]["trans"] = [987654]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(obj, indent=1), encoding="utf-8")
+    r = _run(["verify", str(work / "door.mcs"), str(bad)])
+    assert r.exit_code == 1 and "Traceback" not in r.stderr
+    first, source, caret = r.stderr.splitlines()[:3]
+    assert POSITION.match(first) and "987654" in first
+    assert source.strip().startswith(json.dumps(last) + ":")
+    assert caret.index("^") == source.index('"')

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import re
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -103,7 +104,36 @@ def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None)
 
 
 def _err(filename: str, msg: str) -> SpecError:
-    return SpecError(f"{filename}: malformed strategy: {msg}")
+    # located later by :func:`_locate`, which has the text
+    return SpecError(f"malformed strategy: {msg}")
+
+
+_NODE_MSG = re.compile(r"node (.+?)(?:: | must | has )")
+
+
+def _locate(text: str, filename: str, msg: str) -> Loc:
+    """The position of the JSON key an error of :func:`_err` is about (else 1:1)."""
+    body = msg.removeprefix("malformed strategy: ")
+    start = 0
+    m = _NODE_MSG.match(body)
+    if m:
+        nodes = re.search(r'"nodes"\s*:', text)
+        start = nodes.end() if nodes else 0
+        key = m.group(1)
+    elif body.startswith(("ENV", '"ENV"')):
+        key = "ENV"
+    elif body.startswith(("SYS", '"SYS"')):
+        key = "SYS"
+    elif body.startswith('"nodes"'):
+        key = "nodes"
+    else:
+        key = ""
+    hit = re.compile(re.escape(json.dumps(key)) + r"\s*:").search(text, start) if key else None
+    pos = hit.start() if hit else 0
+    line = text.count("\n", 0, pos) + 1
+    line_start = text.rfind("\n", 0, pos) + 1
+    end = text.find("\n", pos)
+    return Loc(filename, line, pos - line_start + 1, text[line_start:end if end >= 0 else None])
 
 
 def _parse_decls(obj: Any, side: str, filename: str, enums: dict[str, Any]) -> list[Variable]:
@@ -150,6 +180,15 @@ def loads_strategy(text: str, filename: str = "<string>",
         src = lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None
         raise SpecError(f"malformed strategy JSON: {e.msg}",
                         Loc(filename, e.lineno, e.colno, src)) from None
+    try:
+        return _from_json(obj, filename, variables)
+    except SpecError as e:
+        if e.loc is not None:
+            raise
+        raise SpecError(e.message, _locate(text, filename, e.message)) from None
+
+
+def _from_json(obj: Any, filename: str, variables: Sequence[Variable] | None) -> Mealy:
     if not isinstance(obj, dict):
         raise _err(filename, "the top level must be a JSON object")
     for k in ("ENV", "SYS", "nodes"):
