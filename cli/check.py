@@ -32,7 +32,7 @@ __all__ = ["COMMANDS", "check"]
               help="Synthesis engine for consistency and well-separation (default: explicit).")
 @click.option("--method", type=click.Choice(["auto", "explicit", "bmc", "both"]), default="auto",
               show_default=True, help="Model checker for the trace-set questions.")
-@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--timeout", type=click.FloatRange(min=0), default=None,
               help="Seconds per query.")
 def check(file: str, as_json: bool, engine: str | None, method: str,
           timeout: float | None) -> None:

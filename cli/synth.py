@@ -102,7 +102,7 @@ def _summary(r: Result) -> dict[str, Any]:
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True,
               help="initial-state semantics")
 @click.option("--contract", default=None, help="contract to synthesize (files with several)")
-@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--timeout", type=click.FloatRange(min=0), default=None,
               help="give up after S seconds (exit 4)")
 @click.option("--json", "as_json", is_flag=True, help="print the result as JSON")
 def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str, init_sem: str,
@@ -183,7 +183,7 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True)
 @click.option("--contract", default=None)
-@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--timeout", type=click.FloatRange(min=0), default=None,
               help="give up after S seconds (exit 4)")
 @click.option("--json", "as_json", is_flag=True)
 def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: float | None,
