@@ -249,12 +249,12 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
             dom = vmap[k.rstrip("'")].domain
             code = code * dom.size + (np.asarray(ctx[k], dtype=np.int64) - dom.lo)
             want = want * dom.size + (consts[:, j] - dom.lo)
-        order = np.argsort(code, kind="stable")
+        order = np.argsort(code)
         sc = code[order]
         lo = np.searchsorted(sc, want, side="left")
         hi = np.searchsorted(sc, want, side="right")
         for i, a, b in zip(idx, lo.tolist(), hi.tolist()):
-            out[i] = np.sort(order[a:b])
+            out[i] = order[a:b]
     return out
 
 
@@ -508,6 +508,18 @@ def _scc_labels(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 # the verifier
 
 
+def _distinct_rows(variables: Sequence[Variable], rows: np.ndarray) -> int:
+    """Number of distinct rows of codes (one mixed-radix integer each when it fits)."""
+    if not rows.shape[0]:
+        return 0
+    if float(np.prod([v.domain.size for v in variables], dtype=np.float64)) >= 2.0 ** 62:
+        return int(np.unique(rows, axis=0).shape[0])  # pragma: no cover - huge domains
+    code = np.zeros(rows.shape[0], dtype=np.int64)
+    for j, v in enumerate(variables):
+        code = code * v.domain.size + (rows[:, j] - v.domain.lo)
+    return int(np.unique(code).shape[0])
+
+
 def _decode(variables: Sequence[Variable], codes: Sequence[int] | np.ndarray) -> dict[str, Value]:
     return {v.name: v.domain.decode(int(c)) for v, c in zip(variables, codes)}
 
@@ -614,9 +626,11 @@ class _Verifier:
                 + ", ".join(sorted(stray)))
         join = _Join(clauses, self.vmap, free, {}, 1)
         need = int(join.counts()[0])
-        covered = {tuple(int(x) for x in row) for row in self.state[starts, :width]}
+        start_rows = self.state[starts, :width]
+        have = _distinct_rows(scope, start_rows)
         self.stats["initial_valuations"] = need
-        if len(covered) < need:
+        if have < need:
+            covered = {tuple(int(x) for x in row) for row in start_rows}
             for model in join.models(0):
                 if model not in covered:
                     val = _decode(scope, model)
@@ -683,26 +697,30 @@ class _Verifier:
         join = _Join(spec.env_safety, self.vmap, free, ctx, rnodes.shape[0])
         allowed = join.counts()
         eids = np.nonzero(live_edge)[0]
-        # a repeated transition u -> v is harmless; only distinct targets count
-        _, uniq = np.unique(self.src[eids] * max(self.n, 1) + self.to[eids], return_index=True)
-        eids = eids[np.sort(uniq)]
-        src = self.src[eids]
+        src, dst = self.src[eids], self.to[eids]
         width = float(np.prod([v.domain.size for v in m.inputs], dtype=np.float64))
         if width * max(self.n, 1) < 2.0 ** 62:
-            pair = src * int(width) + self._input_index(self.to[eids])
-            upairs, first, mult = np.unique(pair, return_index=True, return_counts=True)
+            pair = src * int(width) + self._input_index(dst)
         else:  # pragma: no cover - astronomically many inputs
-            rows = np.concatenate([src[:, None], self.state[self.to[eids], :self.k]], axis=1)
-            _, first, mult = np.unique(rows, axis=0, return_index=True, return_counts=True)
-        if self.deterministic and (mult > 1).any():
-            e = int(eids[first[np.nonzero(mult > 1)[0][0]]])
+            rows = np.concatenate([src[:, None], self.state[dst, :self.k]], axis=1)
+            pair = np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
+        # one sort by (node, input, target): a repeated transition u -> v is
+        # harmless, a second target for the same (node, input) is not
+        order = np.lexsort((dst, pair))
+        ps, ds = pair[order], dst[order]
+        new_pair = np.ones(ps.shape[0], dtype=bool)
+        new_pair[1:] = ps[1:] != ps[:-1]
+        other = ~new_pair
+        other[1:] &= ds[1:] != ds[:-1]
+        if self.deterministic and other.any():
+            e = int(eids[order[int(np.argmax(other))]])
             u = int(self.src[e])
             inp = _decode(m.inputs, self.state[self.to[e], :self.k])
             shown = ", ".join(f"{k}={v}" for k, v in inp.items())
             return self._fail("nondeterminism", None, _path_to(parent, u),
                               f"node {u} has several successors for the input {shown}",
                               extra=inp)
-        distinct = np.bincount(src[first], minlength=self.n)[rnodes]
+        distinct = np.bincount(src[order[new_pair]], minlength=self.n)[rnodes]
         short = np.nonzero(distinct < allowed)[0]
         self.stats["env_moves"] = int(allowed.sum())
         if short.size == 0:
