@@ -258,6 +258,26 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
     return out
 
 
+def _distinct_contexts(ks: Sequence[str], vmap: Mapping[str, Variable],
+                       context: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct rows of the columns ``ks`` and each row's index among them."""
+    doms = [vmap[k.rstrip("'")].domain for k in ks]
+    cols = [np.asarray(context[k], dtype=np.int64) for k in ks]
+    if float(np.prod([d.size for d in doms], dtype=np.float64)) >= 2.0 ** 62:
+        distinct, rows = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
+        return distinct, rows.reshape(-1)  # pragma: no cover - huge domains
+    # one mixed-radix code per row: a 1-D unique is much cheaper than rows-unique
+    code = np.zeros(cols[0].shape[0], dtype=np.int64)
+    for d, c in zip(doms, cols):
+        code = code * d.size + (c - d.lo)
+    ucode, rows = np.unique(code, return_inverse=True)
+    distinct = np.empty((ucode.shape[0], len(ks)), dtype=np.int64)
+    for j in range(len(ks) - 1, -1, -1):
+        distinct[:, j] = ucode % doms[j].size + doms[j].lo
+        ucode = ucode // doms[j].size
+    return distinct, rows.reshape(-1)
+
+
 def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
                a: Mapping[str, np.ndarray], n: int) -> np.ndarray:
     """Rows of the full assignment ``a`` satisfying every clause (guard-aware)."""
@@ -362,9 +382,7 @@ class _Join:
         if ctx_keys and not self.n:
             return _Group(members, grid, np.zeros(0, dtype=np.int64), np.zeros((0, g), dtype=bool))
         if ctx_keys:
-            cols = np.stack([np.asarray(context[k], dtype=np.int64) for k in ctx_keys], axis=1)
-            distinct, rows = np.unique(cols, axis=0, return_inverse=True)
-            rows = rows.reshape(-1)
+            distinct, rows = _distinct_contexts(ctx_keys, vmap, context)
         else:
             distinct = np.zeros((1, 0), dtype=np.int64)
             rows = np.zeros(self.n, dtype=np.int64)
