@@ -28,11 +28,11 @@ from typing import Any, Sequence
 from mcsynth.bench.harness import (machine_info, markdown_table, provenance_header, write_atomic,
                                    write_csv)
 
-__all__ = ["bench_executors", "main", "COLUMNS"]
+__all__ = ["bench_executors", "bench_overhead", "main", "COLUMNS"]
 
-COLUMNS = ("executor", "workers", "initial_conditions", "chunks", "startup_s", "validate_s",
+COLUMNS = ("kind", "executor", "workers", "initial_conditions", "chunks", "startup_s", "validate_s",
            "initial_conditions_per_s", "speedup_vs_inprocess", "overhead_vs_local_s", "verdict",
-           "same_result")
+           "same_result", "per_chunk_ms")
 
 
 def _system(rooms: int, size: int) -> tuple[Any, list[tuple[int, ...]], tuple[str, ...]]:
@@ -86,7 +86,7 @@ def bench_executors(rooms: int = 4, size: int = 6, workers: Sequence[int] = (1, 
                          chunk_size=cs)
             secs = min(secs, time.perf_counter() - t0)
             keys.append(_key(v))
-        rows.append({"executor": label, "workers": n_workers,
+        rows.append({"kind": "throughput", "executor": label, "workers": n_workers,
                      "initial_conditions": v.initial_conditions, "chunks": v.chunks,
                      "startup_s": round(startup, 2), "validate_s": round(secs, 2),
                      "initial_conditions_per_s": round(v.initial_conditions / secs),
@@ -124,6 +124,47 @@ def bench_executors(rooms: int = 4, size: int = 6, workers: Sequence[int] = (1, 
     return rows
 
 
+def bench_overhead(rooms: int = 3, size: int = 5, chunk_size: int = 64, workers: int = 2,
+                   repeat: int = 3) -> list[dict[str, Any]]:
+    """Scheduling cost per chunk: many tiny chunks, each executor against in-process."""
+    from mcsynth.flow.validate import validate
+    from mcsynth.parallel import ExecutorSpec, open_executor
+
+    system, initial, robots = _system(rooms, size)
+    rows: list[dict[str, Any]] = []
+
+    def best(spec: ExecutorSpec, cs: int) -> tuple[float, Any]:
+        secs, v = float("inf"), None
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            v = validate(system, initial, horizon=200, robots=robots, executor=spec, chunk_size=cs)
+            secs = min(secs, time.perf_counter() - t0)
+        return secs, v
+
+    whole, v0 = best(ExecutorSpec("inprocess"), 1 << 30)
+    for label in ("inprocess", "local", "dask"):
+        if label == "dask":
+            with open_executor(ExecutorSpec("dask", workers=workers)) as spec:
+                secs, v = best(spec, chunk_size)
+        elif label == "local":
+            secs, v = best(ExecutorSpec("local", workers=workers), chunk_size)
+        else:
+            secs, v = best(ExecutorSpec("inprocess"), chunk_size)
+        rows.append({"kind": "overhead", "executor": label,
+                     "workers": 1 if label == "inprocess" else workers,
+                     "initial_conditions": v.initial_conditions, "chunks": v.chunks,
+                     "validate_s": round(secs, 3),
+                     "initial_conditions_per_s": round(v.initial_conditions / secs),
+                     "per_chunk_ms": round(1000 * (secs - whole) / v.chunks, 2),
+                     "verdict": "validated" if v.passed else "fails",
+                     "same_result": _key(v) == _key(v0)})
+    return rows
+
+
+_OVERHEAD = [("executor", "executor"), ("workers", "workers"), ("chunks", "chunks"),
+             ("validate_s", "validation (s)"), ("per_chunk_ms", "cost per chunk (ms)"),
+             ("same_result", "same result")]
+
 _HEADERS = [("executor", "executor"), ("workers", "workers"),
             ("initial_conditions", "initial conditions"), ("chunks", "chunks"),
             ("startup_s", "cluster start-up (s)"), ("validate_s", "validation (s)"),
@@ -133,16 +174,19 @@ _HEADERS = [("executor", "executor"), ("workers", "workers"),
             ("same_result", "same result")]
 
 
-def _markdown(rows: Sequence[dict[str, Any]], info: dict[str, Any], load: tuple[float, ...],
-              rooms: int, size: int) -> str:
+def _markdown(rows: Sequence[dict[str, Any]], over: Sequence[dict[str, Any]],
+              info: dict[str, Any], load: tuple[float, ...], rooms: int, size: int) -> str:
     n = rows[0]["initial_conditions"] if rows else 0
+    n_over = over[0]["initial_conditions"] if over else 0
     return "\n".join([
         "# Validation scaled out: in-process, local process pool, Dask (issue 10)", "",
         provenance_header(info),
         f"**Shared machine:** {os.cpu_count()} cores shared with other engineers; load average "
         f"{', '.join(f'{x:.1f}' for x in load)} (1, 5, 15 min) when the run started, so the numbers "
-        "below are noisy and the 2-worker rows are bounded by whatever the other sessions left "
-        "free.  `python -m mcsynth.bench.dask_bench` regenerates them.", "",
+        "below are noisy (runs a few minutes apart differed by up to a factor of two) and the "
+        "2-worker rows are bounded by whatever the other sessions left free: with a load above "
+        "the core count no executor can show a speed-up here.  "
+        "`python -m mcsynth.bench.dask_bench` regenerates them.", "",
         f"Scenario: `rooms_scenario({rooms}, {size})` of `mcsynth.bench.flow_bench` ({rooms} robots "
         f"in separate {size}x{size} rooms, any room cell as a start: {n:,} initial conditions), "
         "reference shortest-path machines (`mcsynth.flow.reference`), horizon 200.  "
@@ -150,6 +194,14 @@ def _markdown(rows: Sequence[dict[str, Any]], info: dict[str, Any], load: tuple[
         "starting the process pool, as in the flow); the LocalCluster's start-up is apart, since "
         "`mcsynth flow --executor dask` starts it once for every allocation it validates.", "",
         markdown_table(rows, _HEADERS), "",
+        "## Overhead per chunk", "",
+        f"The same system on `rooms_scenario(3, 5)` ({n_over:,} initial conditions) cut into "
+        "chunks of 64, best of three: `cost per chunk` is (time - one in-process batch) / chunks, "
+        "i.e. what scheduling, shipping and merging a chunk costs on each executor (for `local` "
+        "it includes the pool's start-up, for `dask` not the cluster's).  Validation's default "
+        "chunks hold 65,536 initial conditions (about half a second of work), so these costs "
+        "stay around one per cent of the work on real runs.", "",
+        markdown_table(over, _OVERHEAD), "",
         "## When to use which executor", "",
         "- `inprocess`: small runs (up to about 10^5 initial conditions, a second or so), tests, "
         "and debugging; no start-up at all.  `local`, the default, falls back to it below two "
@@ -183,12 +235,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     load = os.getloadavg()
     info = machine_info()
     rows = bench_executors(rooms, size, repeat=a.repeat)
+    over = bench_overhead()
     out = Path(a.out)
-    write_csv(out / "dask.csv", rows, COLUMNS)
-    write_atomic(out / "dask.md", _markdown(rows, info, load, rooms, size))
-    for r in rows:
+    write_csv(out / "dask.csv", [*rows, *over], COLUMNS)
+    write_atomic(out / "dask.md", _markdown(rows, over, info, load, rooms, size))
+    for r in [*rows, *over]:
         print(", ".join(f"{k}={r.get(k)}" for k in COLUMNS))
-    return 0 if all(r["same_result"] for r in rows) else 1
+    return 0 if all(r["same_result"] for r in [*rows, *over]) else 1
 
 
 if __name__ == "__main__":
