@@ -7,8 +7,9 @@ type-checks and classifies its clauses through
 (25 cells / 5 robots / 15 targets under 1 s, 20x20 / 10 robots / 30
 targets under 30 s) leave contract generation a small share of them.
 
-The machine the team shares is loaded, so absolute seconds drift; what a
-result claims is a *ratio* measured in one run: with ``--baseline DIR``
+The machine the team shares is loaded, so absolute seconds drift: times are
+CPU seconds of the generating process, and what a result claims is a
+*ratio* measured in one run: with ``--baseline DIR``
 (an older checkout, e.g. ``git archive <commit> mcsynth | tar -x -C DIR``)
 every scenario is timed alternately with that code and with this one, each
 in a fresh process, and the row gives both medians and their ratio.  The
@@ -47,33 +48,37 @@ import json, sys, time
 from mcsynth.robots.scenario import load_scenario
 from mcsynth.robots import contracts as C
 s = load_scenario(sys.argv[1])
+clock = getattr(time, sys.argv[2])
 out = {}
-t = time.perf_counter()
+t = clock()
 C.system_contract(s)
-out["C_S"] = time.perf_counter() - t
-t = time.perf_counter()
+out["C_S"] = clock() - t
+t = clock()
 for r in s.robot_names:
     C.robot_contract(s, r)
-out["C_R"] = time.perf_counter() - t
-t = time.perf_counter()
+out["C_R"] = clock() - t
+t = clock()
 C.environment_contract(s)
-out["C_E"] = time.perf_counter() - t
-t = time.perf_counter()
+out["C_E"] = clock() - t
+t = clock()
 c = C.mission_contract(s)
-out["C_M"] = time.perf_counter() - t
+out["C_M"] = clock() - t
 print(json.dumps(out))
 """
 
 
 def time_contracts(path: str | Path, *, root: str | Path | None = None,
-                   timeout: float = 900.0) -> dict[str, float]:
+                   timeout: float = 900.0, clock: str = "process_time") -> dict[str, float]:
     """Seconds per part (``C_S``, ``C_R`` = all robots, ``C_E``, ``C_M``) in a fresh process.
 
     ``root``: the checkout whose ``mcsynth`` is measured (default: this one).
+    ``clock``: a :mod:`time` function name; the default counts CPU seconds,
+    which the other processes on a shared machine disturb far less than
+    wall-clock seconds (``"perf_counter"``).
     """
     root = Path(root) if root is not None else _ROOT
     env = dict(os.environ, PYTHONPATH=str(root))
-    proc = subprocess.run([sys.executable, "-c", _PROGRAM, str(Path(path).resolve())],
+    proc = subprocess.run([sys.executable, "-c", _PROGRAM, str(Path(path).resolve()), clock],
                           cwd=root, env=env, capture_output=True, text=True, timeout=timeout)
     if proc.returncode != 0:
         raise RuntimeError(f"contract generation failed under {root}: "

@@ -454,6 +454,7 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) ->
     g = s.grid
     add = b.assume if side == "assume" else b.guarantee
     robots = s.robot_names
+    around = {n: [(d, g.neighbor(n, d)) for d in DIRECTIONS] for n in g.free_cells}
     for primed in ((False, True) if initial else (True,)):
         kind: Kind = "safety" if primed else "init"
         tag = "" if primed else "init_"
@@ -470,8 +471,7 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) ->
             for n in g.free_cells:
                 b.where = s.loc(f"cell:{n}")
                 parts = []
-                for d in DIRECTIONS:
-                    m = g.neighbor(n, d)
+                for d, m in around[n]:
                     sens = _n(var(f"sensor_{d}", r), primed)
                     parts.append(neg(sens) if m is None else _iff(sens, _n(f"free_{m}", primed)))
                 add(kind, _imp(_eq(pos, n, primed), conj(parts)), f"{tag}sensors_{r}_{n}")
