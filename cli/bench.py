@@ -120,10 +120,12 @@ def bench() -> None:
               default=Path("results"), show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--no-plots", is_flag=True)
+@click.option("--executor", default="local", show_default=True,
+              help="where the flow validates: local, inprocess, dask or dask://HOST:PORT")
 @click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
 @click.option("--quiet", "-q", is_flag=True)
 def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: int,
-              no_plots: bool, as_json: bool, quiet: bool) -> None:
+              no_plots: bool, executor: str, as_json: bool, quiet: bool) -> None:
     """The paper's Tables 1 and 2: holistic C_S against the decomposed flow."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
     opts = PaperOptions(rows=_rows(rows), engines=_engines(engines),
@@ -230,6 +232,22 @@ def codegen_cmd(out: Path, ros: bool, repeats: int) -> None:
     write_csv(out / "codegen_bench.csv", rows, codegen_bench.COLUMNS)
     write_atomic(out / "codegen_bench.md", codegen_bench._markdown(rows, machine_info()))
     click.echo(f"wrote {out / 'codegen_bench.md'}")
+
+
+@bench.command("dask")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--quick", is_flag=True, help="3 rooms of 5 x 5 (13,824 initial conditions)")
+@click.option("--repeat", type=click.IntRange(min=1), default=2, show_default=True)
+def dask_cmd(out: Path, quick: bool, repeat: int) -> None:
+    """Validation throughput against executor and worker count (in-process, pool, Dask)."""
+    from mcsynth.bench.dask_bench import run_dask_bench
+    out.mkdir(parents=True, exist_ok=True)
+    rows = run_dask_bench(out, *((3, 5) if quick else (4, 6)), repeat=repeat)
+    click.echo(f"wrote {out / 'dask.md'}")
+    if not all(r["same_result"] for r in rows):
+        click.echo("mcsynth: executors disagree on the validation result", err=True)
+        sys.exit(3)
 
 
 COMMANDS = [bench]

@@ -39,3 +39,11 @@ def test_bench_smoke_writes_tables(tmp_path: Path) -> None:
         assert float(row["dec_total"]) > 0
     text = (tmp_path / "table1.md").read_text()
     assert "Commit" in text and "cores" in text  # provenance recorded
+
+
+def test_bench_paper_validates_on_dask(tmp_path: Path) -> None:
+    r = CliRunner().invoke(cli, ["bench", "paper", "--rows", "16_1_2", "--executor", "dask",
+                                 "--timeout", "2", "--no-plots", "-o", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader((tmp_path / "table1.csv").open()))
+    assert [row["dec_verdict"] for row in rows] == ["validated"]

@@ -12,13 +12,12 @@ per validation as the flow does) and ``dask`` (a ``LocalCluster``, its
 start-up measured apart, as the flow starts it once for every allocation
 it tries).  Every run must give the same verdict, count and counterexample.
 
-``python -m mcsynth.bench.dask_bench [--out results] [--quick]`` writes
+``mcsynth bench dask [--out results] [--quick]`` writes
 ``dask.md`` and ``dask.csv``.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from dataclasses import replace
@@ -28,7 +27,7 @@ from typing import Any, Sequence
 from mcsynth.bench.harness import (machine_info, markdown_table, provenance_header, write_atomic,
                                    write_csv)
 
-__all__ = ["bench_executors", "bench_overhead", "main", "COLUMNS"]
+__all__ = ["bench_executors", "bench_overhead", "run_dask_bench", "COLUMNS"]
 
 COLUMNS = ("kind", "executor", "workers", "initial_conditions", "chunks", "startup_s", "validate_s",
            "initial_conditions_per_s", "speedup_vs_inprocess", "overhead_vs_local_s", "verdict",
@@ -186,7 +185,7 @@ def _markdown(rows: Sequence[dict[str, Any]], over: Sequence[dict[str, Any]],
         "below are noisy (runs a few minutes apart differed by up to a factor of two) and the "
         "2-worker rows are bounded by whatever the other sessions left free: with a load above "
         "the core count no executor can show a speed-up here.  "
-        "`python -m mcsynth.bench.dask_bench` regenerates them.", "",
+        "`mcsynth bench dask` regenerates them.", "",
         f"Scenario: `rooms_scenario({rooms}, {size})` of `mcsynth.bench.flow_bench` ({rooms} robots "
         f"in separate {size}x{size} rooms, any room cell as a start: {n:,} initial conditions), "
         "reference shortest-path machines (`mcsynth.flow.reference`), horizon 200.  "
@@ -222,27 +221,12 @@ def _markdown(rows: Sequence[dict[str, Any]], over: Sequence[dict[str, Any]],
         "LocalCluster unsets it).", ""])
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mcsynth.bench.dask_bench", description=__doc__)
-    ap.add_argument("--out", default="results", help="directory for dask.md and dask.csv")
-    ap.add_argument("--rooms", type=int, default=4)
-    ap.add_argument("--size", type=int, default=6)
-    ap.add_argument("--repeat", type=int, default=2, help="best of this many runs per row")
-    ap.add_argument("--quick", action="store_true",
-                    help="3 rooms of 5 x 5 (13,824 initial conditions)")
-    a = ap.parse_args(argv)
-    rooms, size = (3, 5) if a.quick else (a.rooms, a.size)
+def run_dask_bench(out: Path, rooms: int = 4, size: int = 6, repeat: int = 2) -> list[dict[str, Any]]:
+    """Every row of the executor benchmark; writes ``dask.csv`` and ``dask.md`` under ``out``."""
     load = os.getloadavg()
     info = machine_info()
-    rows = bench_executors(rooms, size, repeat=a.repeat)
+    rows = bench_executors(rooms, size, repeat=repeat)
     over = bench_overhead()
-    out = Path(a.out)
     write_csv(out / "dask.csv", [*rows, *over], COLUMNS)
     write_atomic(out / "dask.md", _markdown(rows, over, info, load, rooms, size))
-    for r in [*rows, *over]:
-        print(", ".join(f"{k}={r.get(k)}" for k in COLUMNS))
-    return 0 if all(r["same_result"] for r in [*rows, *over]) else 1
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    return [*rows, *over]

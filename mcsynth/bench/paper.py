@@ -91,6 +91,7 @@ class PaperOptions:
     scenarios: Path | None = None
     seed: int = 0
     plots: bool = True
+    executor: str = "local"
 
 
 def _holistic(path: str, engine: str) -> dict[str, Any]:
@@ -133,14 +134,18 @@ def holistic_row(row: tuple[int, int, int], engine: str, timeout: float,
     return out
 
 
-def decomposed_row(row: tuple[int, int, int], scenarios: Path | None = None) -> dict[str, Any]:
-    """The decomposed flow of one row, in this process, with code generation."""
-    from mcsynth.flow.pipeline import run_flow
+def decomposed_row(row: tuple[int, int, int], scenarios: Path | None = None,
+                   executor: str = "local") -> dict[str, Any]:
+    """The decomposed flow of one row, in this process, with code generation.
+
+    ``executor`` runs the validation step (see :mod:`mcsynth.parallel`).
+    """
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.robots.scenario import load_scenario
 
     t0 = time.perf_counter()
     scenario = load_scenario(scenario_path(row, scenarios))
-    result = run_flow(scenario)
+    result = run_flow(scenario, FlowOptions(executor=executor))
     flow_total = time.perf_counter() - t0
     sec = dict(result.seconds)
     codegen = float("nan")
@@ -187,7 +192,7 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
     for i, row in enumerate(opts.rows):
         if progress:
             progress(i, n, f"{row[0]}/{row[1]}/{row[2]}")
-        dec = decomposed_row(row, opts.scenarios)
+        dec = decomposed_row(row, opts.scenarios, opts.executor)
         entry: dict[str, Any] = {"cells": row[0], "robots": row[1], "targets": row[2],
                                  "dec_synthesis": dec["synthesis"], "dec_codegen": dec["codegen"],
                                  "dec_validation": dec["validation"], "dec_total": dec["total"],
