@@ -179,3 +179,18 @@ def test_batched_bfs_gives_the_scenarios_step_bound(path: Path) -> None:
     g = s.grid
     if g.ncells <= 100:
         assert (_bfs_rows(g, range(g.ncells)) == g.distance_matrix()).all()
+
+
+def test_contracts_bench_row_is_complete() -> None:
+    # plumbing only (the numbers belong in results/contracts_bench.md): this
+    # checkout as its own baseline, on the smallest scenario
+    from conftest import ROOT
+    from mcsynth.bench.contracts_bench import PARTS, bench_contracts
+
+    row = bench_contracts(ENCODINGS / "scenarios" / "table1_9_2_2.toml", reps=1, baseline=ROOT)
+    s = load_scenario(ENCODINGS / "scenarios" / "table1_9_2_2.toml")
+    assert row["clauses"] == sum(len(c.assumptions) + len(c.guarantees)
+                                 for c in all_contracts(s).values())
+    for key in PARTS + ("total",):
+        assert row[f"{key}_s"] > 0 and row[f"base_{key}_s"] > 0
+    assert row["speedup"] > 0

@@ -89,7 +89,7 @@ def time_contracts(path: str | Path, *, root: str | Path | None = None,
 
 
 def bench_contracts(path: str | Path, *, reps: int = 3, baseline: str | Path | None = None,
-                    timeout: float = 900.0) -> dict[str, Any]:
+                    timeout: float = 900.0, clock: str = "process_time") -> dict[str, Any]:
     """One scenario: median seconds per part over ``reps`` runs, and against ``baseline``.
 
     With a baseline the runs alternate (baseline, this, baseline, ...) so both
@@ -104,12 +104,12 @@ def bench_contracts(path: str | Path, *, reps: int = 3, baseline: str | Path | N
     base: list[dict[str, float]] = []
     for _ in range(reps):
         if baseline is not None:
-            base.append(time_contracts(path, root=baseline, timeout=timeout))
-        ours.append(time_contracts(path, timeout=timeout))
+            base.append(time_contracts(path, root=baseline, timeout=timeout, clock=clock))
+        ours.append(time_contracts(path, timeout=timeout, clock=clock))
     g = s.grid
     row: dict[str, Any] = {"bench": "contracts", "scenario": s.name, "cells": g.ncells,
                            "robots": len(s.robots), "targets": len(s.targets),
-                           "clauses": clauses, "reps": reps}
+                           "clauses": clauses, "reps": reps, "clock": clock}
     for key in PARTS + ("total",):
         row[f"{key}_s"] = round(statistics.median(t[key] for t in ours), 4)
     if base:
@@ -132,10 +132,13 @@ def _markdown(rows: Sequence[dict[str, Any]], keys: Sequence[str], baseline: str
 
 
 def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
-            reps: int = 3, baseline: str | Path | None = None) -> list[dict[str, Any]]:
-    """Every scenario of ``scenarios``; with ``out_dir`` also the CSV and Markdown tables."""
+            reps: int = 3, baseline: str | Path | None = None,
+            clocks: Sequence[str] = ("process_time",),
+            baseline_label: str | None = None) -> list[dict[str, Any]]:
+    """Every scenario of ``scenarios`` under every clock; with ``out_dir`` also the tables."""
     rows = [bench_contracts(SCENARIOS / name if not Path(name).exists() else name,
-                            reps=reps, baseline=baseline) for name in scenarios]
+                            reps=reps, baseline=baseline, clock=clock)
+            for clock in clocks for name in scenarios]
     if out_dir is not None:
         d = Path(out_dir)
         keys: list[str] = []
@@ -143,7 +146,7 @@ def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEF
             keys += [k for k in row if k not in keys]
         write_csv(d / "contracts_bench.csv", rows, keys)
         write_atomic(d / "contracts_bench.md",
-                     _markdown(rows, keys, str(baseline) if baseline else None))
+                     _markdown(rows, keys, baseline_label or (str(baseline) if baseline else None)))
     return rows
 
 
@@ -152,12 +155,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("-o", "--output", default=None, help="folder for contracts_bench.csv / .md")
     ap.add_argument("--baseline", default=None,
                     help="an older checkout (folder holding mcsynth/) to compare with")
+    ap.add_argument("--label", default=None, help="how the results name the baseline")
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--clock", action="append", choices=("process_time", "perf_counter"),
+                    help="CPU seconds (process_time, the default) and/or wall seconds")
     ap.add_argument("scenarios", nargs="*", default=list(DEFAULT_SCENARIOS))
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     for row in run_all(args.output, scenarios=args.scenarios, reps=args.reps,
-                       baseline=args.baseline):
+                       baseline=args.baseline, clocks=args.clock or ("process_time",),
+                       baseline_label=args.label):
         print(row)  # the benchmark's own command line, not the library
     print(f"{time.perf_counter() - t0:.1f} s")
     return 0
