@@ -16,7 +16,8 @@ in a fresh process, and the row gives both medians and their ratio.  The
 measurement only uses the generators' public functions, so any checkout
 that has them can be the baseline.
 
-Run with ``python -m mcsynth.bench.contracts_bench [-o results/] [--baseline DIR]``;
+Run with ``python -m mcsynth.bench.contracts_bench [-o results/] [--baseline DIR
+--label TEXT] [--clock process_time --clock perf_counter] [SCENARIO ...]``;
 results go to ``contracts_bench.csv`` and ``contracts_bench.md`` (atomically).
 """
 
@@ -28,7 +29,6 @@ import os
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -63,7 +63,7 @@ out["C_E"] = clock() - t
 t = clock()
 c = C.mission_contract(s)
 out["C_M"] = clock() - t
-print(json.dumps(out))
+sys.stdout.write(json.dumps(out) + "\n")
 """
 
 
@@ -152,7 +152,8 @@ def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEF
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("-o", "--output", default=None, help="folder for contracts_bench.csv / .md")
+    ap.add_argument("-o", "--output", default="results",
+                    help="folder for contracts_bench.csv / .md (default: results)")
     ap.add_argument("--baseline", default=None,
                     help="an older checkout (folder holding mcsynth/) to compare with")
     ap.add_argument("--label", default=None, help="how the results name the baseline")
@@ -161,12 +162,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="CPU seconds (process_time, the default) and/or wall seconds")
     ap.add_argument("scenarios", nargs="*", default=list(DEFAULT_SCENARIOS))
     args = ap.parse_args(argv)
-    t0 = time.perf_counter()
-    for row in run_all(args.output, scenarios=args.scenarios, reps=args.reps,
-                       baseline=args.baseline, clocks=args.clock or ("process_time",),
-                       baseline_label=args.label):
-        print(row)  # the benchmark's own command line, not the library
-    print(f"{time.perf_counter() - t0:.1f} s")
+    run_all(args.output, scenarios=args.scenarios, reps=args.reps, baseline=args.baseline,
+            clocks=args.clock or ("process_time",), baseline_label=args.label)
     return 0
 
 
