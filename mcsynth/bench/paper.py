@@ -207,8 +207,8 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
             entry[f"hol_{eng}_total"] = _fmt_status(hol, "total")
             entry[f"hol_{eng}_states"] = _fmt_status(hol, "strategy_states")
             entry[f"hol_{eng}_status"] = hol.get("status")
-            if hol.get("status") == "ok" and hol.get("status") != dec["verdict"]:
-                entry[f"hol_{eng}_verdict"] = hol.get("status")
+            if hol.get("status") == "error":
+                entry[f"hol_{eng}_status"] = "error: " + str(hol.get("error", ""))[:40]
         entry["speedup_vs_paper"] = paper[6] / dec["total"] if dec["total"] else None
         rows.append(entry)
     if progress:
@@ -222,7 +222,8 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
     cols1: list[tuple[str, str]] = [("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets")]
     for eng in opts.engines:
         cols1 += [(f"hol_{eng}_synthesis", f"holistic {eng} synthesis (s)"),
-                  (f"hol_{eng}_total", f"holistic {eng} total (s)")]
+                  (f"hol_{eng}_total", f"holistic {eng} total (s)"),
+                  (f"hol_{eng}_status", f"holistic {eng} verdict")]
     cols1 += [("paper_hol_total", "paper holistic total (s)"),
               ("dec_synthesis", "decomposed synthesis (s)"), ("dec_codegen", "code generation (s)"),
               ("dec_validation", "validation (s)"), ("dec_total", "decomposed total (s)"),
@@ -230,7 +231,9 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
               ("speedup_vs_paper", "paper / ours"), ("dec_verdict", "validation")]
     text = ("# Table 1: holistic against decomposed synthesis\n\n" + provenance_header(info) +
             f"\nHolistic runs: one process each, time-out {opts.holistic_timeout:.0f} s "
-            "(the paper's was 6 h, shown as inf). Written by `mcsynth bench paper`.\n\n" +
+            "(the paper's was 6 h, shown as inf). An unrealizable holistic C_S and a "
+            "decomposed validation that fails are the same answer reached two ways: the "
+            "mission cannot be guaranteed on that map. Written by `mcsynth bench paper`.\n\n" +
             markdown_table(rows, cols1))
     write_atomic(out / "table1.md", text)
     write_csv(out / "table1.csv", rows, [k for k, _ in cols1])
