@@ -250,4 +250,21 @@ def dask_cmd(out: Path, quick: bool, repeat: int) -> None:
         sys.exit(3)
 
 
+@bench.command("strategies")
+@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--quiet", "-q", is_flag=True)
+def strategies_cmd(timeout: float, out: Path, quiet: bool) -> None:
+    """Strategy sizes of our engines against omega's on the corpus; exit 3 if ours is larger."""
+    from mcsynth.bench.strategy_sizes import StrategyOptions, bench_strategies
+    with _Bar("strategies", quiet) as update:
+        res = bench_strategies(StrategyOptions(timeout=timeout, out=out), progress=update)
+    click.echo(f"wrote {out / 'strategy_sizes.md'}")
+    if res["larger"]:
+        for x in res["larger"]:
+            click.echo(f"mcsynth: strategy larger than the peer's: {x}", err=True)
+        sys.exit(3)
+
+
 COMMANDS = [bench]

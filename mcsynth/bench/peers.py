@@ -48,6 +48,7 @@ class PeerResult:
     verdict: str
     seconds: float
     detail: str = ""
+    strategy_states: int | None = None
 
 
 def _cache_dir() -> Path:
@@ -154,14 +155,21 @@ def to_omega(spec: GR1Spec) -> dict[str, Any]:
     }
 
 
-def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0) -> PeerResult:
-    """Run ``peer`` on ``spec`` in its own process; never raises for the peer's failures."""
+def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0,
+             strategy: bool = False) -> PeerResult:
+    """Run ``peer`` on ``spec`` in its own process; never raises for the peer's failures.
+
+    With ``strategy`` (omega only) the peer also enumerates its strategy and
+    ``PeerResult.strategy_states`` holds its number of states.
+    """
     py = peer_python(peer)
     with tempfile.TemporaryDirectory(prefix=f"mcsynth-{peer}-") as tmp:
         if peer == "omega":
             path = Path(tmp) / "game.json"
             path.write_text(json.dumps(to_omega(spec)), encoding="utf-8")
             cmd = [str(py), str(_SCRIPTS / "omega_run.py"), str(path)]
+            if strategy:
+                cmd.append("--strategy")
         else:
             from mcsynth.formats.gr1c import write_gr1c
             path = Path(tmp) / "spec.spc"
@@ -182,7 +190,8 @@ def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0) -> PeerResult:
         except (ValueError, IndexError):
             return PeerResult(peer, "error", dt, out[-400:])
         verdict = "realizable" if data["realizable"] else "unrealizable"
-        return PeerResult(peer, verdict, dt, f"solve {data['solve_seconds']:.3f}s")
+        return PeerResult(peer, verdict, dt, f"solve {data['solve_seconds']:.3f}s",
+                          data.get("strategy_states"))
     if "Not realizable" in out:
         return PeerResult(peer, "unrealizable", dt)
     if "Realizable" in out:

@@ -42,8 +42,15 @@ def main() -> None:
     z, yij, xijk = gr1.solve_streett_game(aut)
     realizable = bool(gr1.is_realizable(z, aut))
     t1 = time.perf_counter()
-    json.dump({"realizable": realizable, "seconds": t1 - t0,
-               "solve_seconds": t1 - t_build}, sys.stdout)
+    out = {"realizable": realizable, "seconds": t1 - t0, "solve_seconds": t1 - t_build}
+    if realizable and len(sys.argv) > 2 and sys.argv[2] == "--strategy":
+        # the enumerated strategy, as omega builds it, for strategy-size comparisons
+        import omega.games.enumeration as enum
+        gr1.make_streett_transducer(z, yij, xijk, aut)
+        g = enum.action_to_steps(aut, env="env", sys="impl", qinit=aut.qinit)
+        out["strategy_states"] = len(g)
+        out["seconds"] = time.perf_counter() - t0
+    json.dump(out, sys.stdout)
 
 
 if __name__ == "__main__":
