@@ -112,8 +112,13 @@ def _holistic(path: str, engine: str) -> dict[str, Any]:
     if res.strategy is not None:
         from mcsynth.codegen.mealy_cpp import emit_strategy_cpp
         from mcsynth.codegen.table import build_table
-        emit_strategy_cpp(build_table(res.strategy, "system"), "holistic", ["system"])
-        codegen = time.perf_counter() - t1
+        from mcsynth.errors import McsynthError
+        try:
+            emit_strategy_cpp(build_table(res.strategy, "system"), "holistic", ["system"])
+            codegen = time.perf_counter() - t1
+        except McsynthError:
+            # the table layout is the robots'; a holistic machine's codegen stays unmeasured
+            pass
     return {"status": res.status.value, "spec_seconds": t_spec, "synthesis": t_syn,
             "strategy_states": states, "codegen": codegen,
             "game_states": res.stats.get("states")}
