@@ -10,6 +10,7 @@ timeout.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -71,7 +72,8 @@ def _rate_column() -> Any:
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               required=True, help="design directory to write")
 @click.option("--json", "as_json", is_flag=True, help="print the summary (flow.json) on stdout")
-@click.option("--timeout", type=float, default=None, help="seconds for the whole flow")
+@click.option("--timeout", type=click.FloatRange(min=0), default=None,
+              help="seconds for the whole flow")
 @click.option("--allocator", type=click.Choice(["greedy", "smt"]), default="greedy",
               show_default=True, help="Algorithm 1 of the paper, or the exact Z3 allocation")
 @click.option("--objective", type=click.Choice(["makespan", "cost"]), default="makespan",
@@ -121,10 +123,14 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
                        smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]
     t0 = time.monotonic()
     try:
-        with _Bars(not quiet) as bars:
+        # bars only for a person at a terminal: never mixed into --json or a log
+        with _Bars(not quiet and not as_json and sys.stderr.isatty()) as bars:
             result = run_flow(scen, opts, progress=bars)
     except TimeoutExpired as e:
         click.echo(f"mcsynth: {e.one_line()}", err=True)
+        if as_json:
+            click.echo(json.dumps({"scenario": scen.name, "verdict": "unknown",
+                                   "reason": e.one_line()}, indent=1))
         raise click.exceptions.Exit(EXIT_UNKNOWN)
     files = write_design(result, out_dir, text)
     extra: dict[str, Any] = {}
