@@ -35,6 +35,7 @@ from mcsynth.checking.fragment import (
     Atom, BAnd, BAtom, BConst, BExpr, BNot, cone, normalize,
 )
 from mcsynth.errors import SpecError, TimeoutExpired
+from mcsynth.graphs import edge_index, scc_labels
 from mcsynth.logic.ast import Formula, names, neg
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
@@ -200,25 +201,6 @@ class atom_cases:
 # graph helpers
 
 
-def _edge_index(ptr: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    starts = ptr[nodes]
-    counts = ptr[nodes + 1] - starts
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    offs = np.cumsum(counts) - counts
-    eidx = np.arange(total, dtype=np.int64) - np.repeat(offs, counts) + np.repeat(starts, counts)
-    return eidx, np.repeat(nodes, counts)
-
-
-def _scc(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
-    mat = csr_matrix((np.ones(src.shape[0], dtype=np.int8), (src, dst)), shape=(n, n))
-    _, labels = connected_components(mat, directed=True, connection="strong")
-    return np.asarray(labels, dtype=np.int64)
-
-
 def _bfs(ptr: np.ndarray, to: np.ndarray, sources: np.ndarray,
          node_ok: np.ndarray) -> np.ndarray:
     """BFS parents (-1 unreached, self for sources) inside ``node_ok``."""
@@ -227,7 +209,7 @@ def _bfs(ptr: np.ndarray, to: np.ndarray, sources: np.ndarray,
     frontier = np.unique(sources[node_ok[sources]])
     parent[frontier] = frontier
     while frontier.size:
-        eidx, own = _edge_index(ptr, frontier)
+        eidx, own = edge_index(ptr, frontier)
         tgt = to[eidx]
         keep = node_ok[tgt] & (parent[tgt] < 0)
         tgt, first = np.unique(tgt[keep], return_index=True)
@@ -368,7 +350,7 @@ def _search_case(sp: _Space, atoms: Sequence[Atom],
     inside = reach_full & region
     e_ok = inside[src] & inside[dst]
     s_in, d_in = src[e_ok], dst[e_ok]
-    labels = _scc(n, s_in, d_in)
+    labels = scc_labels(n, s_in, d_in)
     ncomp = int(labels.max()) + 1 if n else 0
     size = np.bincount(labels[inside], minlength=ncomp)
     good = size > 1

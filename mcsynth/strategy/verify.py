@@ -50,6 +50,7 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError
+from mcsynth.graphs import edge_index, scc_labels
 from mcsynth.logic.ast import Const, Formula, Name, Op, conj
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
@@ -441,17 +442,6 @@ class _Join:
 # graph helpers (CSR arrays; level-synchronous BFS in numpy)
 
 
-def _edge_index(ptr: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    starts = ptr[nodes]
-    counts = ptr[nodes + 1] - starts
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    offs = np.cumsum(counts) - counts
-    eidx = np.arange(total, dtype=np.int64) - np.repeat(offs, counts) + np.repeat(starts, counts)
-    return eidx, np.repeat(nodes, counts)
-
-
 def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarray,
          node_ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Distances and BFS parents from ``sources`` along edges with ``edge_ok``."""
@@ -465,7 +455,7 @@ def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarr
     parent[frontier] = frontier
     d = 0
     while frontier.size:
-        eidx, own = _edge_index(ptr, frontier)
+        eidx, own = edge_index(ptr, frontier)
         keep = edge_ok[eidx]
         tgt, own = to[eidx][keep], own[keep]
         if node_ok is not None:
@@ -492,7 +482,7 @@ def _segment(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, node_ok: np.n
     """Nodes strictly after ``src`` up to ``dst`` inside ``node_ok`` (``[]`` if src == dst)."""
     if src == dst and not at_least_one:
         return []
-    eidx, _ = _edge_index(ptr, np.asarray([src], dtype=np.int64))
+    eidx, _ = edge_index(ptr, np.asarray([src], dtype=np.int64))
     starts = to[eidx][edge_ok[eidx]]
     starts = starts[node_ok[starts]]
     if dst in set(starts.tolist()):
@@ -501,29 +491,6 @@ def _segment(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, node_ok: np.n
     if parent[dst] < 0:
         raise AssertionError("verify: SCC member not reachable inside its SCC")
     return _path_to(parent, dst)
-
-
-def _scc_labels(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Strongly connected component label of each of ``n`` nodes."""
-    try:
-        from scipy.sparse import csr_matrix
-        from scipy.sparse.csgraph import connected_components
-    except ImportError:  # pragma: no cover - scipy is optional
-        import networkx as nx
-        g = nx.DiGraph()
-        g.add_nodes_from(range(n))
-        g.add_edges_from(zip(src.tolist(), dst.tolist()))
-        labels = np.empty(n, dtype=np.int64)
-        for i, comp in enumerate(nx.strongly_connected_components(g)):
-            labels[list(comp)] = i
-        return labels
-    mat = csr_matrix((np.ones(src.shape[0], dtype=np.int8), (src, dst)), shape=(n, n))
-    _, labels = connected_components(mat, directed=True, connection="strong")
-    return np.asarray(labels, dtype=np.int64)
-
-
-# ---------------------------------------------------------------------------
-# the verifier
 
 
 def _distinct_rows(variables: Sequence[Variable], rows: np.ndarray) -> int:
@@ -770,7 +737,7 @@ class _Verifier:
             inside = reach & ~goal
             e_ok = live_edge & inside[self.src] & inside[self.to]
             s, t = self.src[e_ok], self.to[e_ok]
-            labels = _scc_labels(self.n, s, t)
+            labels = scc_labels(self.n, s, t)
             ncomp = int(labels.max()) + 1 if self.n else 0
             size = np.bincount(labels[inside], minlength=ncomp)
             nontrivial = size > 1
