@@ -192,36 +192,19 @@ def paths_png(result: FlowResult, trace: Trace | None, dpi: int = 100) -> bytes:
     """The map with each robot's path in ``trace`` (a failing run's last cell marked)."""
     import io
 
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Rectangle
+    from matplotlib.patches import Circle
+
+    from mcsynth.robots.render import ROBOT_COLORS, grid_figure
 
     s = result.scenario
     g = s.grid
-    size = max(3.0, min(12.0, 0.6 * max(g.rows, g.cols)))
-    fig = Figure(figsize=(size * g.cols / max(g.rows, g.cols) + 0.5, size + 0.4), dpi=dpi)
-    ax = fig.add_subplot(1, 1, 1)
-    ax.set_xlim(0, g.cols)
-    ax.set_ylim(g.rows, 0)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    fs = max(5.0, 11.0 - 0.25 * max(g.rows, g.cols))
-    for c in range(g.ncells):
-        row, col = g.coords(c)
-        obstacle = c in g.obstacles
-        ax.add_patch(Rectangle((col, row), 1, 1, facecolor="#444444" if obstacle else "white",
-                               edgecolor="#bbbbbb", linewidth=0.5))
-        ax.text(col + 0.05, row + 0.07, str(c), fontsize=fs * 0.6, va="top", ha="left",
-                color="white" if obstacle else "#999999")
+    fig, ax, fs = grid_figure(g, dpi=dpi, pad=(0.5, 0.4), faint=True)
     for t in s.targets:
         row, col = g.coords(t.cell)
         ax.plot(col + 0.5, row + 0.5, marker="*", markersize=fs * 2.0, color="#f5b800",
                 markeredgecolor="#8a6500", zorder=2)
         ax.text(col + 0.5, row + 0.92, t.name, fontsize=fs * 0.7, ha="center", va="bottom")
-    colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
-              "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
+    colors = ROBOT_COLORS
     if trace is not None:
         R = trace.cells.shape[1]
         for r in range(R):

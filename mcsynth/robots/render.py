@@ -12,9 +12,10 @@ import io
 from typing import Any
 
 from mcsynth.robots.contracts import horizon
+from mcsynth.robots.grid import Grid
 from mcsynth.robots.scenario import Scenario
 
-__all__ = ["render_text", "render_png", "scenario_data"]
+__all__ = ["render_text", "render_png", "scenario_data", "grid_figure", "ROBOT_COLORS"]
 
 
 def _cell_labels(s: Scenario) -> dict[int, list[str]]:
@@ -98,16 +99,25 @@ def scenario_data(s: Scenario) -> dict[str, Any]:
     }
 
 
-def render_png(s: Scenario, *, dpi: int = 100) -> bytes:
-    """A PNG drawing of the map (cells numbered, obstacles dark, targets as stars)."""
+ROBOT_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
+                "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
+
+
+def grid_figure(g: Grid, *, dpi: int = 100, pad: tuple[float, float] = (0.0, 0.0),
+                faint: bool = False) -> tuple[Any, Any, float]:
+    """A matplotlib figure with the grid drawn: numbered cells, dark obstacles.
+
+    Returns the figure, its axes (row 0 at the top) and a font size fitted
+    to the grid.  ``pad`` adds inches of width and height (for a legend);
+    ``faint`` draws lighter lines and numbers, under paths drawn on top.
+    """
     import matplotlib
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Rectangle
+    from matplotlib.patches import Rectangle
 
-    g = s.grid
     size = max(3.0, min(12.0, 0.6 * max(g.rows, g.cols)))
-    fig = Figure(figsize=(size * g.cols / max(g.rows, g.cols) + 2.5, size), dpi=dpi)
+    fig = Figure(figsize=(size * g.cols / max(g.rows, g.cols) + pad[0], size + pad[1]), dpi=dpi)
     ax = fig.add_subplot(1, 1, 1)
     ax.set_xlim(0, g.cols)
     ax.set_ylim(g.rows, 0)
@@ -115,15 +125,25 @@ def render_png(s: Scenario, *, dpi: int = 100) -> bytes:
     ax.set_xticks([])
     ax.set_yticks([])
     fs = max(5.0, 11.0 - 0.25 * max(g.rows, g.cols))
+    edge, width, off, scale, ink = (("#bbbbbb", 0.5, (0.05, 0.07), 0.6, "#999999") if faint
+                                    else ("#999999", 0.6, (0.06, 0.08), 0.7, "#777777"))
     for c in range(g.ncells):
         row, col = g.coords(c)
         obstacle = c in g.obstacles
         ax.add_patch(Rectangle((col, row), 1, 1, facecolor="#444444" if obstacle else "white",
-                               edgecolor="#999999", linewidth=0.6))
-        ax.text(col + 0.06, row + 0.08, str(c), fontsize=fs * 0.7, va="top", ha="left",
-                color="white" if obstacle else "#777777")
-    colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
-              "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
+                               edgecolor=edge, linewidth=width))
+        ax.text(col + off[0], row + off[1], str(c), fontsize=fs * scale, va="top", ha="left",
+                color="white" if obstacle else ink)
+    return fig, ax, fs
+
+
+def render_png(s: Scenario, *, dpi: int = 100) -> bytes:
+    """A PNG drawing of the map (cells numbered, obstacles dark, targets as stars)."""
+    from matplotlib.patches import Circle
+
+    g = s.grid
+    fig, ax, fs = grid_figure(g, dpi=dpi, pad=(2.5, 0.0))
+    colors = ROBOT_COLORS
     for t in s.targets:
         row, col = g.coords(t.cell)
         ax.plot(col + 0.5, row + 0.45, marker="*", markersize=fs * 2.2, color="#f5b800",
