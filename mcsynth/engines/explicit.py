@@ -80,7 +80,7 @@ from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_strategy",
-           "initial_check", "InitCheck", "synthesize"]
+           "initial_check", "InitCheck", "synthesize", "solve_game"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
 
@@ -582,10 +582,35 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
     try:
         game = build_game(spec, init_roots=init_roots(spec, init), deadline=deadline,
                           progress=progress, limits=limits)
+    except TimeoutExpired as e:
+        return Result(Status.UNKNOWN, "explicit", reason=e.message,
+                      stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
+    except MemoryError:
+        raise McsynthError("the explicit game does not fit in memory; try --engine bdd") from None
+    return solve_game(spec, game, engine="explicit", init=init, strategy=strategy,
+                      counterstrategy=counterstrategy, minimize=minimize, verify=verify,
+                      core=core, t0=t0, timeout=timeout, progress=progress)
+
+
+def solve_game(spec: GR1Spec, game: Game, *, engine: str, init: InitSemantics,
+               strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
+               verify: bool = True, core: bool = False, t0: float | None = None,
+               timeout: float | None = None, progress: Progress | None = None) -> Result:
+    """Solve an enumerated game of ``spec`` and build the :class:`Result` of ``engine``.
+
+    Shared by every engine that enumerates the game its own way (explicit
+    clause joins, SAT or SMT successor enumeration): the fixpoint, the
+    initial-state check, the counterstrategy, strategy extraction,
+    minimization and verification are the same for all of them.  ``t0`` is
+    when the engine started; ``timeout`` counts from it.
+    """
+    t0 = time.perf_counter() if t0 is None else t0
+    deadline = None if timeout is None else t0 + timeout
+    try:
         arena = Arena(game)
         sol = solve(game, arena, keep_ranks=strategy, deadline=deadline, progress=progress)
     except TimeoutExpired as e:
-        return Result(Status.UNKNOWN, "explicit", reason=e.message,
+        return Result(Status.UNKNOWN, engine, reason=e.message,
                       stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
     except MemoryError:
         raise McsynthError("the explicit game does not fit in memory; try --engine bdd") from None
@@ -612,14 +637,14 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
             except TimeoutExpired:
                 core_clauses = None
         stats["seconds"] = time.perf_counter() - t0
-        return Result(Status.UNREALIZABLE, "explicit", counterstrategy=cs, core=core_clauses,
+        return Result(Status.UNREALIZABLE, engine, counterstrategy=cs, core=core_clauses,
                       stats=stats, reason=chk.reason)
     mealy = None
     if strategy:
         try:
             mealy = extract_strategy(game, sol, chk.starts, deadline=deadline)
         except TimeoutExpired as e:
-            return Result(Status.UNKNOWN, "explicit", reason=e.message,
+            return Result(Status.UNKNOWN, engine, reason=e.message,
                           stats=dict(stats, seconds=time.perf_counter() - t0))
         stats["strategy_states_before"] = mealy.n_nodes
         if minimize:
@@ -630,7 +655,7 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
         if verify:
             stats.update(_verify(mealy, spec, init, game, chk))
     stats["seconds"] = time.perf_counter() - t0
-    return Result(Status.REALIZABLE, "explicit", strategy=mealy, stats=stats, reason=chk.reason)
+    return Result(Status.REALIZABLE, engine, strategy=mealy, stats=stats, reason=chk.reason)
 
 
 class ExplicitEngine:

@@ -19,11 +19,9 @@ Every strategy goes through :func:`mcsynth.strategy.verify.verify`.
 from __future__ import annotations
 
 import time
-from typing import Any
-
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bounded import solve_bounded
-from mcsynth.engines.support import Deadline, require, verified_for_init
+from mcsynth.engines.support import Deadline, require
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.spec import GR1Spec
 
@@ -34,48 +32,18 @@ def synthesize_via_graph(spec: GR1Spec, engine: str, backend: str, *,
                          init: InitSemantics, strategy: bool, timeout: float | None,
                          progress: Progress | None) -> Result:
     """Solver-enumerated game graph + the explicit fixpoint (see module docstring)."""
-    from mcsynth.engines.explicit import Arena, extract_strategy, init_roots, initial_check, solve
+    from mcsynth.engines.explicit import init_roots, solve_game
     from mcsynth.engines.satsucc import build_game_sat
     t0 = time.perf_counter()
     deadline = Deadline(timeout, f"{engine} synthesis")
-    abs_deadline = None if timeout is None else deadline.start + timeout
     try:
         game = build_game_sat(spec, init_roots=init_roots(spec, init), backend=backend,
                               deadline=deadline, progress=progress)
-        arena = Arena(game)
-        sol = solve(game, arena, keep_ranks=strategy, deadline=abs_deadline, progress=progress)
     except TimeoutExpired as e:
         return Result(Status.UNKNOWN, engine, reason=e.message,
                       stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
-    chk = initial_check(game, sol, init)
-    stats: dict[str, Any] = dict(game.stats)
-    stats.update(sol.stats)
-    stats["init"] = init.value
-    if chk.vacuous:
-        stats["vacuous"] = True
-    if not chk.ok:
-        cs = None
-        try:
-            from mcsynth.strategy.counter import counterstrategy
-            cs = counterstrategy(game, sol, chk, init, arena=arena, deadline=abs_deadline)
-        except (ImportError, TimeoutExpired):
-            cs = None
-        stats["seconds"] = time.perf_counter() - t0
-        return Result(Status.UNREALIZABLE, engine, counterstrategy=cs, stats=stats,
-                      reason=chk.reason)
-    mealy = None
-    if strategy:
-        try:
-            mealy = extract_strategy(game, sol, chk.starts, deadline=abs_deadline)
-        except TimeoutExpired as e:
-            return Result(Status.UNKNOWN, engine, reason=e.message,
-                          stats=dict(stats, seconds=time.perf_counter() - t0))
-        stats["strategy_states_before"] = mealy.n_nodes
-        from mcsynth.strategy.minimize import minimize
-        mealy = verified_for_init(minimize(mealy), spec, init, engine)
-        stats["strategy_states"] = mealy.n_nodes
-    stats["seconds"] = time.perf_counter() - t0
-    return Result(Status.REALIZABLE, engine, strategy=mealy, stats=stats, reason=chk.reason)
+    return solve_game(spec, game, engine=engine, init=init, strategy=strategy,
+                      t0=deadline.start, timeout=timeout, progress=progress)
 
 
 class SatEngine:
