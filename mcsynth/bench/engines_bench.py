@@ -22,9 +22,10 @@ from __future__ import annotations
 import resource
 import time
 import tracemalloc
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
+
+from mcsynth.bench.peers_bench import BenchSpec
 
 __all__ = ["EngineRun", "default_specs", "load_spec", "LARGE_DOMAIN_SPEC", "measure", "engines_table", "write_engines_table",
            "COLUMNS"]
@@ -65,13 +66,8 @@ def load_spec(loader: str) -> Any:
     return load_bench_spec(loader)
 
 
-@dataclass(frozen=True)
-class EngineRun:
-    """One spec to run: family, display name and a loader string (see ``peers_bench``)."""
-
-    family: str
-    name: str
-    loader: str
+# one spec to run: family, display name and a loader string, as the peers benchmark has it
+EngineRun = BenchSpec
 
 
 def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) -> list[EngineRun]:
@@ -79,10 +75,7 @@ def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) ->
     out = [EngineRun("robot C_R", f"grid {n}x{n}", f"robot:{n}") for n in grid_sizes]
     if corpus:
         from mcsynth.bench.peers_bench import families
-        for b in families():
-            if b.family == "robot C_R":
-                continue
-            out.append(EngineRun(b.family, b.name, b.loader))
+        out += [b for b in families() if b.family != "robot C_R"]
     out.append(EngineRun("large domains", "counter 0..10^6", "inline:" + LARGE_DOMAIN_SPEC))
     for name, fam in (("arbiter2", "arbiter"), ("arbiter3", "arbiter"), ("lift3", "lift"),
                       ("gridworld_obstacle", "gridworld"),
