@@ -77,6 +77,7 @@ from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
 from mcsynth.logic.ast import Name as NameNode
 from mcsynth.logic.spec import Clause, GR1Spec
+from mcsynth.strategy.extract import advance_mode, extract_strategy
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_strategy",
@@ -270,8 +271,8 @@ def solve(game: Game, arena: Arena | None = None, *, keep_ranks: bool = True,
           deadline: float | None = None, progress: Progress | None = None) -> Solution:
     """The GR(1) fixpoint of JCSS 2012 eq. (3) over ``game`` (see module docstring).
 
-    With ``keep_ranks`` a last pass over the final ``Z`` records the ranks
-    the strategy needs (``Solution.xr``).
+    With ``keep_ranks`` the ranks the strategy needs (``Solution.xr``) are
+    recorded during the last outer iteration, which runs on the final ``Z``.
     """
     t0 = time.perf_counter()
     ar = arena or Arena(game)
@@ -284,13 +285,19 @@ def solve(game: Game, arena: Arena | None = None, *, keep_ranks: bool = True,
     event_goal: list[int] = []
     outer = 0
     count = [0]
+    xr: np.ndarray | None = None
     while True:
         outer += 1
         changed = False
+        # The last outer iteration changes nothing, so every goal of it runs
+        # on the final Z: ranks recorded there are the strategy's, without a
+        # separate pass (a changed iteration's ranks are simply discarded).
+        ranks = np.full((k, a, n), _INF, dtype=np.int32) if keep_ranks else None
         for j in range(k):
             start_goal = js[j] & ar.cpre(z)
             count[0] += 1
-            y = _y_fixpoint(ar, z, start_goal, je, None, deadline, count)
+            y = _y_fixpoint(ar, z, start_goal, je, None if ranks is None else ranks[j],
+                            deadline, count)
             removed = z & ~y
             if removed.any():
                 event[removed] = len(event_goal)
@@ -300,16 +307,8 @@ def solve(game: Game, arena: Arena | None = None, *, keep_ranks: bool = True,
         if progress is not None:
             progress(outer, None, "fixpoint iterations")
         if not changed:
+            xr = ranks
             break
-    xr: np.ndarray | None = None
-    if keep_ranks:
-        parts = []
-        cz = ar.cpre(z)
-        for j in range(k):
-            xr_j = np.full((a, n), _INF, dtype=np.int32)
-            _y_fixpoint(ar, z, js[j] & cz, je, xr_j, deadline, count)
-            parts.append(xr_j)
-        xr = np.stack(parts) if parts else np.zeros((0, a, n), dtype=np.int32)
     t1 = time.perf_counter()
     stats = {
         "fixpoint_seconds": t1 - t0, "outer_iterations": outer, "cpre_calls": count[0],
@@ -373,7 +372,7 @@ def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
                    "for some initial input valuation every initial output valuation is losing")
             return InitCheck(False, roots[rx == bx], False, why, bx)
         # one start per input valuation: the winning root of least rank, then least code
-        modes = _advance(sol, np.zeros(win.shape[0], dtype=np.int64), win)
+        modes = advance_mode(sol, np.zeros(win.shape[0], dtype=np.int64), win)
         rank = _rank_of(sol, modes, win)
         order = np.lexsort((game.codes[win], rank, wx))
         w_sorted, x_sorted = win[order], wx[order]
@@ -385,7 +384,7 @@ def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
         win = roots[z[roots]]
         if win.size == 0:
             return InitCheck(False, roots, False, "no state satisfying sys_init is winning")
-        modes = _advance(sol, np.zeros(win.shape[0], dtype=np.int64), win)
+        modes = advance_mode(sol, np.zeros(win.shape[0], dtype=np.int64), win)
         best = int(np.lexsort((game.codes[win], _rank_of(sol, modes, win)))[0])
         return InitCheck(True, win[best:best + 1])
     if roots.size == 0:
@@ -397,144 +396,6 @@ def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
     if bad.size:
         return InitCheck(False, bad[:1], False, "some initial state is losing for the system")
     return InitCheck(True, roots)
-
-
-def _advance(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """The goal pursued after visiting ``ids`` in ``mode``: skip goals met there (at most k)."""
-    k = sol.js.shape[0]
-    m = mode.copy()
-    live = np.ones(ids.shape[0], dtype=bool)
-    for _ in range(k):
-        hit = live & sol.js[m, ids]
-        if not hit.any():
-            break
-        m = np.where(hit, (m + 1) % k, m)
-        live &= hit
-    return m
-
-
-def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
-                     deadline: float | None = None) -> Mealy:
-    """The reachable part of the JCSS 2012 strategy as a :class:`Mealy` (see module docstring)."""
-    n = game.n_states
-    k = sol.js.shape[0]
-    assert sol.xr is not None
-    xr = sol.xr
-    rank = xr.min(axis=1).astype(np.int64)           # (k, n): rank - 1
-    inner = xr.argmin(axis=1).astype(np.int64)       # (k, n): least i at that rank
-    z = sol.z
-    ysize = game.ysize
-    ycode = game.codes % ysize if ysize > 1 else np.zeros(n, dtype=np.int64)
-    node_mode: list[np.ndarray] = []
-    node_state: list[np.ndarray] = []
-    succ_parts: list[np.ndarray] = []
-    cnt_parts: list[np.ndarray] = []
-    key_space = k * n
-    dense = key_space <= (1 << 26)
-    ids_dense = np.full(key_space, -1, dtype=np.int64) if dense else None
-    known: dict[int, int] = {}
-    total = 0
-
-    def add(keys: np.ndarray) -> np.ndarray:
-        nonlocal total
-        if ids_dense is not None:
-            uniq, inv, _ = unique_inverse(keys)
-            uid = ids_dense[uniq]
-            new = uid < 0
-            cnt = int(new.sum())
-            if cnt:
-                uid[new] = np.arange(total, total + cnt)
-                ids_dense[uniq[new]] = uid[new]
-                node_mode.append(uniq[new] // n)
-                node_state.append(uniq[new] % n)
-                total += cnt
-            return uid[inv]
-        out = np.empty(keys.shape[0], dtype=np.int64)
-        for idx, kk in enumerate(keys.tolist()):
-            got = known.get(kk)
-            if got is None:
-                got = known[kk] = total
-                node_mode.append(np.array([kk // n]))
-                node_state.append(np.array([kk % n]))
-                total += 1
-            out[idx] = got
-        return out
-
-    m0 = _advance(sol, np.zeros(starts.shape[0], dtype=np.int64), starts)
-    initial = add(m0 * n + starts)
-    done = 0
-    modes_all = np.zeros(0, dtype=np.int64)
-    states_all = np.zeros(0, dtype=np.int64)
-    while done < total:
-        if deadline is not None and time.perf_counter() > deadline:
-            raise TimeoutExpired("strategy extraction did not finish within the timeout")
-        if modes_all.shape[0] < total:
-            modes_all = np.concatenate(node_mode)
-            states_all = np.concatenate(node_state)
-            node_mode[:] = [modes_all]
-            node_state[:] = [states_all]
-        b = min(total - done, 1 << 18)
-        nid = np.arange(done, done + b, dtype=np.int64)
-        ms, ss = modes_all[nid], states_all[nid]
-        # env moves of each node
-        mstart, mend = game.mv_ptr[ss], game.mv_ptr[ss + 1]
-        mc = mend - mstart
-        mrow = np.repeat(np.arange(b, dtype=np.int64), mc)
-        mv = np.repeat(mstart, mc) + (np.arange(int(mc.sum()), dtype=np.int64)
-                                      - np.repeat(np.cumsum(mc) - mc, mc))
-        # answers of each move
-        astart, aend = game.ans_ptr[mv], game.ans_ptr[mv + 1]
-        ac = aend - astart
-        erow = np.repeat(np.arange(mv.shape[0], dtype=np.int64), ac)
-        eid = np.repeat(astart, ac) + (np.arange(int(ac.sum()), dtype=np.int64)
-                                       - np.repeat(np.cumsum(ac) - ac, ac))
-        t = game.ans_to[eid]
-        node_of_e = mrow[erow]
-        mj = ms[node_of_e]
-        sj = ss[node_of_e]
-        goal_here = sol.js[mj, sj]
-        r_here = rank[mj, sj]
-        i_here = inner[mj, sj]
-        r_t = rank[mj, t]
-        x_t = xr[mj, i_here, t].astype(np.int64)
-        # class 0: the goal holds here (any winning answer) or the rank drops;
-        # class 1: stay inside X_j^{r,i}; class 2: not allowed
-        cls = np.where(goal_here | (r_t < r_here), 0,
-                       np.where((r_t == r_here) & (x_t <= r_here), 1, 2))
-        cls = np.where(z[t], cls, 2)
-        # within a class prefer an answer whose node exists already (a smaller
-        # machine), then the lower rank, then the smaller output code
-        if ids_dense is not None:
-            cand = _advance(sol, mj, t) * n + t
-            fresh = (ids_dense[cand] < 0).astype(np.int64)
-        else:
-            fresh = np.zeros(t.shape[0], dtype=np.int64)
-        order = np.lexsort((ycode[t], r_t, fresh, cls, erow))
-        es = erow[order]
-        firsts = np.flatnonzero(np.r_[True, es[1:] != es[:-1]]) if es.size else es
-        rows = order[firsts]
-        if rows.shape[0] != mv.shape[0] or (cls[rows] >= 2).any():
-            raise McsynthError("internal error: the explicit strategy has no answer for an "
-                               "environment move from a winning state")
-        chosen_t = t[rows]
-        chosen_mode = _advance(sol, mj[rows], chosen_t)
-        succ = add(chosen_mode * n + chosen_t)
-        succ_parts.append(succ)
-        cnt_parts.append(mc)
-        done += b
-    modes_all = np.concatenate(node_mode) if node_mode else np.zeros(0, dtype=np.int64)
-    states_all = np.concatenate(node_state) if node_state else np.zeros(0, dtype=np.int64)
-    ptr = np.zeros(total + 1, dtype=np.int64)
-    if cnt_parts:
-        np.cumsum(np.concatenate(cnt_parts), out=ptr[1:])
-    to = np.concatenate(succ_parts) if succ_parts else np.zeros(0, dtype=np.int64)
-    state = game.state_matrix(states_all) if total else np.zeros(
-        (0, len(game.variables)), dtype=np.int64)
-    rg = rank[modes_all, states_all] if total else np.zeros(0, dtype=np.int64)
-    rg = np.where(rg >= int(_INF), -1, rg)
-    return Mealy(game.inputs, game.outputs, state, modes_all.astype(np.int64),
-                 unique(initial).astype(np.int64), ptr, to, rg.astype(np.int64),
-                 {"engine": "explicit"})
 
 
 def _state_formula(game: Game, sid: int) -> Formula:
