@@ -73,6 +73,7 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.game import Game, GameLimits, build_game, expand, unique, unique_inverse
+from mcsynth.engines.reduce import reduce_spec
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
 from mcsynth.logic.ast import Name as NameNode
@@ -431,14 +432,23 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
                strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
                timeout: float | None = None, progress: Progress | None = None,
                limits: GameLimits | None = None, verify: bool = True,
-               core: bool = False) -> Result:
+               core: bool = False, reduce: bool = True) -> Result:
     """Decide realizability of ``spec`` explicitly; optionally a verified Mealy machine.
 
     Unrealizable: ``Result.counterstrategy`` (unless ``counterstrategy`` is
     False) and, with ``core``, ``Result.core`` from
     :func:`mcsynth.explain.core.unrealizable_core` (one synthesis per clause).
+    With ``reduce`` (gr1c's default init semantics only) the game is first
+    solved without the outputs nobody reads (:mod:`mcsynth.engines.reduce`).
     """
     t0 = time.perf_counter()
+    if reduce and init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+        got = _synthesize_reduced(spec, init=init, strategy=strategy,
+                                  counterstrategy=counterstrategy, minimize=minimize,
+                                  timeout=timeout, progress=progress, limits=limits,
+                                  verify=verify, core=core, t0=t0)
+        if got is not None:
+            return got
     deadline = None if timeout is None else t0 + timeout
     try:
         game = build_game(spec, init_roots=init_roots(spec, init), deadline=deadline,
@@ -451,6 +461,57 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
     return solve_game(spec, game, engine="explicit", init=init, strategy=strategy,
                       counterstrategy=counterstrategy, minimize=minimize, verify=verify,
                       core=core, t0=t0, timeout=timeout, progress=progress)
+
+
+def _synthesize_reduced(spec: GR1Spec, *, init: InitSemantics, strategy: bool,
+                        counterstrategy: bool, minimize: bool, timeout: float | None,
+                        progress: Progress | None, limits: GameLimits | None, verify: bool,
+                        core: bool, t0: float) -> Result | None:
+    """Synthesis through the cone-of-influence reduction, or None to solve the full game.
+
+    The reduced game drops guarantees, so its UNREALIZABLE is final; but the
+    counterstrategy and core of the full game are what users replay, so the
+    full game is solved when they are asked for.  A realizable reduced game
+    counts only once its strategy lifts back to the original variables; the
+    lifted machine is minimized and verified against the original ``spec``.
+    """
+    red = reduce_spec(spec)
+    if red is None:
+        return None
+    res = synthesize(red.spec, init=init, strategy=True, counterstrategy=False,
+                     minimize=minimize, timeout=timeout, progress=progress, limits=limits,
+                     verify=False, core=False, reduce=False)
+    if res.status is Status.UNKNOWN:
+        return res
+    stats = dict(res.stats, reduced_outputs=list(red.names))
+    if res.status is Status.UNREALIZABLE:
+        if counterstrategy or core:
+            return None
+        stats["seconds"] = time.perf_counter() - t0
+        return Result(Status.UNREALIZABLE, "explicit", stats=stats, reason=res.reason)
+    assert res.strategy is not None
+    t1 = time.perf_counter()
+    mealy = red.lift(res.strategy)
+    if mealy is None:
+        return None
+    stats["lift_seconds"] = time.perf_counter() - t1
+    stats["strategy_states_before"] = mealy.n_nodes
+    if minimize:
+        from mcsynth.strategy.minimize import minimize as _min
+        mealy = _min(mealy)
+    stats["strategy_states"] = mealy.n_nodes
+    stats["strategy_transitions"] = mealy.n_transitions
+    if verify:
+        from mcsynth.strategy.verify import verify as _check
+        t2 = time.perf_counter()
+        vres = _check(mealy, spec, init)
+        if not vres.ok:
+            raise McsynthError(f"internal error: the lifted strategy fails verification "
+                               f"({vres.kind}: {vres.message})")
+        stats.update(verify_seconds=time.perf_counter() - t2, verified=True)
+    stats["seconds"] = time.perf_counter() - t0
+    return Result(Status.REALIZABLE, "explicit", strategy=mealy if strategy else None,
+                  stats=stats, reason=res.reason)
 
 
 def solve_game(spec: GR1Spec, game: Game, *, engine: str, init: InitSemantics,

@@ -1,0 +1,288 @@
+"""Cone-of-influence reduction for GR(1): solve without the outputs nobody reads.
+
+A system variable ``v`` is *unobserved* when no environment clause (init,
+safety, justice) and no system goal mentions it: only system init and
+safety clauses do.  The paper's per-robot ``steps`` counter (Spellini et
+al., CODES+ISSS 2019, Sec. 4.1: "each robot stores an integer value to
+represent the number of steps it performed") is such a variable; it
+multiplies the game by its domain size per robot (8 for one robot, 8^k for
+the holistic C_S of k robots) without influencing who wins.
+
+The reduction is the classic cone of influence of model checking
+(Clarke, Grumberg and Peled, *Model Checking*, Sec. 13), used in the
+direction that is always sound for games:
+
+* The *reduced* spec drops the unobserved outputs and every system clause
+  that mentions one.  Dropping guarantees can only help the system, and the
+  environment's constraints do not change, so an unrealizable reduced spec
+  means an unrealizable original.
+* A realizable reduced spec gives a strategy over the other variables;
+  :meth:`Reduction.lift` re-adds the dropped outputs by a forward search
+  over the machine: at each transition it picks, among the values of the
+  dropped outputs, the first that satisfies every dropped clause (given the
+  current node, its dropped values and the successor).  If some transition
+  has no such value, lifting fails (the dropped clauses did constrain the
+  game) and the caller solves the full game instead.
+
+Whatever comes out is a machine over the original variables, which the
+caller model-checks against the *original* spec; the reduction is never
+trusted.  Variables whose dropped clauses mention other dropped variables
+are handled together (connected groups); an unobserved output kept in a
+clause with a temporal operator beyond one prime is left alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from mcsynth.engines.game import split_conjuncts
+from mcsynth.logic.ast import TEMPORAL_OPS, Formula, Op, conj, names, walk
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.evaluate import compile_formula
+from mcsynth.logic.spec import Clause, GR1Spec
+from mcsynth.strategy.mealy import Mealy
+
+__all__ = ["Reduction", "reduce_spec", "unobserved_outputs"]
+
+_MAX_COMBOS = 1 << 16          # joint values of the dropped outputs we enumerate per step
+
+
+def _support(f: Formula) -> set[str]:
+    return {n for n, _ in names(f)}
+
+
+def _temporal(f: Formula) -> bool:
+    return any(isinstance(n, Op) and n.op in TEMPORAL_OPS for n in walk(f))
+
+
+def unobserved_outputs(spec: GR1Spec) -> tuple[str, ...]:
+    """System variables read only by system init and safety clauses (see module docstring)."""
+    observed: set[str] = set()
+    for sec in ("env_init", "env_safety", "env_justice", "sys_justice"):
+        for c in spec.section(sec):  # type: ignore[arg-type]
+            observed |= _support(c.formula)
+    for sec in ("sys_init", "sys_safety"):
+        for c in spec.section(sec):  # type: ignore[arg-type]
+            if _temporal(c.formula):
+                observed |= _support(c.formula)
+    return tuple(v.name for v in spec.outputs if v.name not in observed)
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """A reduced spec and what is needed to lift its strategies back."""
+
+    original: GR1Spec
+    spec: GR1Spec                          # without the dropped outputs and their clauses
+    dropped: tuple[Variable, ...]          # in the original's variable order
+    init_clauses: tuple[Clause, ...]       # dropped sys_init clauses
+    safety_clauses: tuple[Clause, ...]     # dropped sys_safety clauses
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(v.name for v in self.dropped)
+
+    def lift(self, m: Mealy) -> Mealy | None:
+        """``m`` (over the reduced spec) with the dropped outputs re-added, or None.
+
+        None when some reachable transition has no value of the dropped
+        outputs satisfying the dropped clauses.
+        """
+        return _lift(self, m)
+
+
+def reduce_spec(spec: GR1Spec) -> Reduction | None:
+    """The cone-of-influence reduction of ``spec``, or None when nothing can be dropped."""
+    drop = set(unobserved_outputs(spec))
+    if not drop or len(drop) == len(spec.variables):
+        return None             # nothing to drop, or nothing left to play on
+    dropped = tuple(v for v in spec.variables if v.name in drop)
+    combos = 1
+    for v in dropped:
+        combos *= v.domain.size
+    if combos > _MAX_COMBOS:
+        return None
+    keep_init, gone_init = _split(spec.sys_init, drop)
+    keep_safe, gone_safe = _split(spec.sys_safety, drop)
+    reduced = GR1Spec(
+        tuple(v for v in spec.variables if v.name not in drop),
+        spec.env_init, keep_init, spec.env_safety, keep_safe,
+        spec.env_justice, spec.sys_justice, name=spec.name)
+    return Reduction(spec, reduced, dropped, gone_init, gone_safe)
+
+
+def _split(clauses: Sequence[Clause], drop: set[str]) -> tuple[tuple[Clause, ...],
+                                                                tuple[Clause, ...]]:
+    """(kept, dropped) clauses; a clause's top-level conjuncts are split first, so
+    ``init pos = 0 && steps = 0`` keeps ``pos = 0`` in the reduced spec."""
+    keep: list[Clause] = []
+    gone: list[Clause] = []
+    for c in clauses:
+        if not (_support(c.formula) & drop):
+            keep.append(c)
+            continue
+        parts = split_conjuncts(c.formula)
+        mine = [f for f in parts if _support(f) & drop]
+        rest = [f for f in parts if not (_support(f) & drop)]
+        if rest:
+            keep.append(Clause(conj(rest), c.loc, c.name))
+        gone.append(Clause(conj(mine), c.loc, c.name))
+    return tuple(keep), tuple(gone)
+
+
+def _combos(vs: Sequence[Variable]) -> np.ndarray:
+    """Every joint code of ``vs``, one row each (first variable slowest)."""
+    if not vs:
+        return np.zeros((1, 0), dtype=np.int64)
+    grids = np.meshgrid(*[np.asarray(list(v.domain.codes()), dtype=np.int64) for v in vs],
+                        indexing="ij")
+    return np.stack([g.ravel() for g in grids], axis=1)
+
+
+def _conj(clauses: Sequence[Clause], vmap: dict[str, Variable]
+          ) -> Callable[[dict[str, Any], int], np.ndarray]:
+    fns = [compile_formula(c.formula, vmap) for c in clauses]
+
+    def holds(a: dict[str, Any], n: int) -> np.ndarray:
+        out = np.ones(n, dtype=bool)
+        for fn in fns:
+            out &= np.broadcast_to(np.asarray(fn(a), dtype=bool), (n,))
+        return out
+    return holds
+
+
+def _first_choice(ok: np.ndarray) -> np.ndarray:
+    """Per row of ``ok`` (rows x combos), the first true column, -1 where none."""
+    first = ok.argmax(axis=1)
+    return np.where(ok[np.arange(ok.shape[0]), first], first, -1)
+
+
+def _rows_key(cols: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct rows of the (nonempty) column stack ``cols``: representatives, inverse.
+
+    The columns hold small codes, so each row is packed into one int64
+    (mixed radix) and deduplicated in one flat ``np.unique``.
+    """
+    key = np.zeros(cols[0].shape[0], dtype=np.int64)
+    span = 1
+    for col in cols:
+        lo = int(col.min()) if col.size else 0
+        width = (int(col.max()) - lo + 1) if col.size else 1
+        if span * width >= (1 << 62):
+            mat = np.stack(cols, axis=1)
+            _, first, inv = np.unique(mat, axis=0, return_index=True, return_inverse=True)
+            return first.astype(np.int64), inv.reshape(-1).astype(np.int64)
+        key += (col - lo) * span
+        span *= width
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    return first.astype(np.int64), inv.reshape(-1).astype(np.int64)
+
+
+def _lift(red: Reduction, m: Mealy) -> Mealy | None:
+    orig = red.original
+    vmap = {v.name: v for v in orig.variables}
+    cols = {v.name: i for i, v in enumerate(m.variables)}
+    full_vars = orig.inputs + orig.outputs
+    combos = _combos(red.dropped)                  # (nc, d)
+    nc = combos.shape[0]
+    dnames = [v.name for v in red.dropped]
+    init_ok = _conj(red.init_clauses, vmap)
+    step_ok = _conj(red.safety_clauses, vmap)
+    state = np.asarray(m.state, dtype=np.int64)
+    # the dropped clauses read few of the kept variables: evaluate them once
+    # per distinct context (support values, dropped values), not per transition
+    sup_init = sorted({n for c in red.init_clauses for n in _support(c.formula)} & set(cols))
+    sup_cur = sorted({n for c in red.safety_clauses for n, p in names(c.formula) if not p}
+                     & set(cols))
+    sup_next = sorted({n for c in red.safety_clauses for n, p in names(c.formula) if p}
+                      & set(cols))
+
+    def choose(holds: Callable[[dict[str, Any], int], np.ndarray], cur: dict[str, np.ndarray],
+               nxt: dict[str, np.ndarray], c_cur: np.ndarray | None, primed: bool,
+               n: int) -> np.ndarray:
+        keycols = list(cur.values()) + list(nxt.values())
+        if c_cur is not None:
+            keycols.append(c_cur)
+        if keycols:
+            rep, inv = _rows_key(keycols)
+        else:
+            rep, inv = np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        u = rep.shape[0]
+        a: dict[str, Any] = {}
+        for name, col in cur.items():
+            a[name] = np.repeat(col[rep], nc)
+        for name, col in nxt.items():
+            a[name + "'" if primed else name] = np.repeat(col[rep], nc)
+        for k, name in enumerate(dnames):
+            a[name + "'" if primed else name] = np.tile(combos[:, k], u)
+            if c_cur is not None:
+                a[name] = np.repeat(combos[c_cur[rep], k], nc)
+        ok = holds(a, u * nc).reshape(u, nc)
+        return _first_choice(ok)[inv]
+
+    init_nodes = np.asarray(m.initial, dtype=np.int64)
+    c0 = choose(init_ok, {}, {nm: state[init_nodes, cols[nm]] for nm in sup_init}, None,
+                False, init_nodes.shape[0])
+    if (c0 < 0).any():
+        return None
+    ids: dict[int, int] = {}
+    node_src: list[int] = []          # reduced node of each lifted node
+    node_c: list[int] = []            # dropped-values combo of each lifted node
+
+    def intern(keys: np.ndarray) -> np.ndarray:
+        uniq, inv = np.unique(keys, return_inverse=True)
+        got = np.empty(uniq.shape[0], dtype=np.int64)
+        for i, key in enumerate(uniq.tolist()):
+            g = ids.get(key)
+            if g is None:
+                g = ids[key] = len(node_src)
+                node_src.append(key // nc)
+                node_c.append(key % nc)
+            got[i] = g
+        return got[inv.reshape(-1)]
+
+    initial = intern(init_nodes * nc + c0)
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
+    to = np.asarray(m.trans_to, dtype=np.int64)
+    succ_parts: list[np.ndarray] = []
+    deg_parts: list[np.ndarray] = []
+    done = 0
+    while done < len(node_src):
+        hi = len(node_src)
+        src = np.asarray(node_src[done:hi], dtype=np.int64)
+        cc = np.asarray(node_c[done:hi], dtype=np.int64)
+        deg = ptr[src + 1] - ptr[src]
+        e = np.repeat(ptr[src], deg) + (np.arange(int(deg.sum()), dtype=np.int64)
+                                        - np.repeat(np.cumsum(deg) - deg, deg))
+        rows_cur = np.repeat(src, deg)
+        c_cur = np.repeat(cc, deg)
+        rows_next = to[e]
+        if rows_next.size:
+            c1 = choose(step_ok, {nm: state[rows_cur, cols[nm]] for nm in sup_cur},
+                        {nm: state[rows_next, cols[nm]] for nm in sup_next}, c_cur,
+                        True, rows_next.shape[0])
+            if (c1 < 0).any():
+                return None
+            succ_parts.append(intern(rows_next * nc + c1))
+        deg_parts.append(deg)
+        done = hi
+    src_all = np.asarray(node_src, dtype=np.int64)
+    c_all = np.asarray(node_c, dtype=np.int64)
+    n = src_all.shape[0]
+    new_state = np.empty((n, len(full_vars)), dtype=np.int64)
+    for j, v in enumerate(full_vars):
+        if v.name in cols:
+            new_state[:, j] = state[src_all, cols[v.name]]
+        else:
+            new_state[:, j] = combos[c_all, dnames.index(v.name)]
+    new_ptr = np.zeros(n + 1, dtype=np.int64)
+    if deg_parts:
+        np.cumsum(np.concatenate(deg_parts), out=new_ptr[1:])
+    new_to = np.concatenate(succ_parts) if succ_parts else np.zeros(0, dtype=np.int64)
+    rg = None if m.rgrad is None else np.asarray(m.rgrad, dtype=np.int64)[src_all]
+    return Mealy(orig.inputs, orig.outputs, new_state,
+                 np.asarray(m.mode, dtype=np.int64)[src_all], np.unique(initial),
+                 new_ptr, new_to, rg, dict(m.meta, reduced=list(dnames)))

@@ -1,0 +1,142 @@
+"""The cone-of-influence reduction (mcsynth.engines.reduce): same verdicts as the full
+game and as the brute-force reference, lifted strategies verified against the original
+spec, and the fallback when the dropped clauses do constrain the game."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mcsynth.engines.base import InitSemantics, Status
+from mcsynth.engines.explicit import synthesize
+from mcsynth.engines.reduce import reduce_spec, unobserved_outputs
+from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.logic.domains import Domain, Variable
+from mcsynth.logic.parser import parse_text
+from mcsynth.logic.spec import GR1Spec
+from mcsynth.logic.typecheck import RawClause, build_contract
+from mcsynth.strategy.verify import verify
+
+from reference_solver import realizable
+from test_engines_common import _formulas, random_specs
+
+ALL_ENV = InitSemantics.ALL_ENV_EXIST_SYS_INIT
+_CNT = Variable("cnt", Domain.int_range(0, 2), "sys")
+
+
+def _spec(text: str) -> GR1Spec:
+    return parse_text(text, "<test>").contracts[0].to_spec()
+
+
+@st.composite
+def _with_counter(draw: Any) -> GR1Spec:
+    """A random spec plus an output ``cnt`` only system clauses read (maybe unsatisfiable)."""
+    base = draw(random_specs())
+    allv = base.variables + (_CNT,)
+    cnt, cnt1 = Name("cnt"), Name("cnt", True)
+    raws: list[RawClause] = []
+    for sec, clauses in (("env_init", base.env_init), ("sys_init", base.sys_init),
+                         ("env_safety", base.env_safety), ("sys_safety", base.sys_safety),
+                         ("env_justice", base.env_justice), ("sys_justice", base.sys_justice)):
+        side = "assume" if sec.startswith("env") else "guarantee"
+        kind = sec.split("_")[1]
+        raws += [RawClause(side, kind, c.formula) for c in clauses]
+    raws.append(RawClause("guarantee", "init", Op("=", (cnt, Const(0)))))
+    # counting: cnt' is cnt + 1 (saturating) when a random condition holds, else 0
+    cond: Formula = draw(_formulas(base.variables, True))
+    step = Op("=", (cnt1, Op("+", (cnt, Const(1)))))
+    raws.append(RawClause("guarantee", "safety", Op("->", (
+        Op("&", (cond, Op("<", (cnt, Const(2))))), step))))
+    raws.append(RawClause("guarantee", "safety", Op("->", (
+        Op("!", (cond,)), Op("=", (cnt1, Const(0)))))))
+    if draw(st.booleans()):
+        # a guarantee tying cnt to another output: lifting may fail, the full game decides
+        raws.append(RawClause("guarantee", "safety", Op("->", (
+            Op("=", (cnt1, Const(2))), draw(_formulas(base.variables, True))))))
+    return build_contract("Counted", allv, raws).to_spec()
+
+
+@settings(max_examples=60, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(spec=_with_counter())
+def test_reduction_agrees_with_full_game_and_reference(spec: GR1Spec) -> None:
+    assert "cnt" in unobserved_outputs(spec)
+    full = synthesize(spec, reduce=False)
+    red = synthesize(spec, reduce=True, counterstrategy=False)
+    assert red.status is full.status
+    assert (red.status is Status.REALIZABLE) == realizable(spec, ALL_ENV)
+    if red.status is Status.REALIZABLE:
+        assert red.strategy is not None
+        assert [v.name for v in red.strategy.variables] == \
+            [v.name for v in spec.inputs + spec.outputs]
+        assert verify(red.strategy, spec, ALL_ENV).ok
+
+
+def test_steps_counter_shrinks_the_game() -> None:
+    spec = _spec("""
+contract Walk {
+  input  go : bool;
+  output pos : 0..3;
+  output steps : 0..3;
+  assume { infinitely often go; }
+  guarantee {
+    init pos = 0 && steps = 0;
+    always !go' -> pos' = pos;
+    always pos' = pos || pos' = pos + 1 || pos' + 1 = pos;
+    always pos' != pos && steps < 3 -> steps' = steps + 1;
+    always pos' = pos -> steps' = steps;
+    always pos' != pos && steps = 3 -> steps' = 3;
+    infinitely often pos = 3;
+    infinitely often pos = 0;
+  }
+}""")
+    assert unobserved_outputs(spec) == ("steps",)
+    red = reduce_spec(spec)
+    assert red is not None and [v.name for v in red.spec.variables] == ["go", "pos"]
+    full = synthesize(spec, reduce=False)
+    small = synthesize(spec)
+    assert full.status is small.status is Status.REALIZABLE
+    assert small.stats["states"] < full.stats["states"]
+    assert small.stats["reduced_outputs"] == ["steps"]
+    assert small.strategy is not None and verify(small.strategy, spec, ALL_ENV).ok
+
+
+def test_lifting_fails_then_the_full_game_decides() -> None:
+    # `c` is read only by guarantees, but those forbid y forever: the reduced
+    # game (GF y) is realizable, its strategy cannot be lifted, and the full
+    # game is unrealizable.
+    spec = _spec("""
+contract Trap {
+  input  x : bool;
+  output y : bool;
+  output c : bool;
+  guarantee {
+    init c;
+    always c';
+    always c' -> !y';
+    infinitely often y;
+  }
+}""")
+    assert unobserved_outputs(spec) == ("c",)
+    red = reduce_spec(spec)
+    assert red is not None
+    reduced = synthesize(red.spec)
+    assert reduced.status is Status.REALIZABLE and reduced.strategy is not None
+    assert red.lift(reduced.strategy) is None
+    res = synthesize(spec)
+    assert res.status is Status.UNREALIZABLE
+    assert res.counterstrategy is not None
+
+
+def test_observed_outputs_are_kept() -> None:
+    spec = _spec("""
+contract Seen {
+  input  x : bool;
+  output y : bool;
+  assume { always y -> x'; }
+  guarantee { infinitely often y; }
+}""")
+    assert unobserved_outputs(spec) == ()
+    assert reduce_spec(spec) is None
