@@ -4,7 +4,7 @@ spec, and the fallback when the dropped clauses do constrain the game."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -15,7 +15,7 @@ from mcsynth.engines.reduce import reduce_spec, unobserved_outputs
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.parser import parse_text
-from mcsynth.logic.spec import GR1Spec
+from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.logic.typecheck import RawClause, build_contract
 from mcsynth.strategy.verify import verify
 
@@ -37,11 +37,12 @@ def _with_counter(draw: Any) -> GR1Spec:
     allv = base.variables + (_CNT,)
     cnt, cnt1 = Name("cnt"), Name("cnt", True)
     raws: list[RawClause] = []
-    for sec, clauses in (("env_init", base.env_init), ("sys_init", base.sys_init),
-                         ("env_safety", base.env_safety), ("sys_safety", base.sys_safety),
-                         ("env_justice", base.env_justice), ("sys_justice", base.sys_justice)):
-        side = "assume" if sec.startswith("env") else "guarantee"
-        kind = sec.split("_")[1]
+    sections: tuple[tuple[Literal["assume", "guarantee"],
+                          Literal["init", "safety", "justice"], tuple[Clause, ...]], ...] = (
+        ("assume", "init", base.env_init), ("guarantee", "init", base.sys_init),
+        ("assume", "safety", base.env_safety), ("guarantee", "safety", base.sys_safety),
+        ("assume", "justice", base.env_justice), ("guarantee", "justice", base.sys_justice))
+    for side, kind, clauses in sections:
         raws += [RawClause(side, kind, c.formula) for c in clauses]
     raws.append(RawClause("guarantee", "init", Op("=", (cnt, Const(0)))))
     # counting: cnt' is cnt + 1 (saturating) when a random condition holds, else 0
