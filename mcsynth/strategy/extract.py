@@ -4,13 +4,25 @@ Implements the strategy construction of Bloem, Jobstmann, Piterman, Pnueli
 and Sa'ar, *Synthesis of Reactive(1) Designs*, JCSS 78(3) 2012, Sec. 5, over
 the ranks the explicit fixpoint keeps (:class:`mcsynth.engines.explicit.Solution`):
 a node is ``(mode, state)`` where ``mode`` is the system goal pursued.  At a
-node whose state is not a goal of its mode, each env move is answered by a
-successor of lower rank if there is one, else one that stays in
-``X_j^{r,i}`` for the least ``i`` the state belongs to.  When a successor
-satisfies the goal of its mode, the mode advances (possibly several times on
-one state).  Ties are broken in favour of an answer whose node exists
-already, then the lower rank, then the smaller output code, so the machine
-reuses nodes; :mod:`mcsynth.strategy.minimize` then merges equivalent nodes.
+node whose state is not a goal of its mode, each env move may be answered by
+a successor of lower rank, or -- if the state is outside ``Je_i`` -- by one
+that stays in ``X_j^{r,i}`` for the least ``i`` the state belongs to
+(*allowed* answers).  When a successor
+satisfies the goal of its mode, the mode advances (possibly several times
+on one state).  Any choice of allowed answers gives a winning strategy, so
+the choice is free to make the machine small:
+
+1. *greedy*: breadth-first from the initial nodes, each env move takes an
+   allowed answer whose node exists already if there is one, then the lower
+   rank, then the smaller output code;
+2. *shrink*: the nodes reachable under *some* allowed choice (the
+   permissive closure, when it is small enough) are the candidates; each
+   round every env move of a live node picks, among its allowed answers
+   whose node is live, the one the most live moves could pick (its
+   potential in-degree), and the live set becomes what the initial nodes
+   reach under those picks.  Live sets only shrink, so this stops; nodes
+   few moves can use starve and drop out.  The smaller machine of the two
+   (after :mod:`mcsynth.strategy.minimize`) is returned.
 
 Kept apart from the engine so extraction heuristics can change without
 touching the fixpoint; every machine it returns is verified by the caller.
@@ -19,55 +31,150 @@ touching the fixpoint; every machine it returns is verified by the caller.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mcsynth.engines.game import Game, unique, unique_inverse
+from mcsynth.engines.game import Game, expand, unique, unique_inverse
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.strategy.mealy import Mealy
 
 if TYPE_CHECKING:
     from mcsynth.engines.explicit import Solution
 
-__all__ = ["extract_strategy", "advance_mode"]
+__all__ = ["extract_strategy", "advance_mode", "VARIANT_NODES"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
+
+# the extra extractions (popular greedy, shrink rounds) run when the first
+# greedy machine has at most this many nodes: there they cost a few ms, and
+# larger machines are not worth several times the extraction time
+VARIANT_NODES = 2048
+# (mode, state) key spaces up to this size use dense id maps
+_DENSE_KEYS = 1 << 26
 
 
 def advance_mode(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """The goal pursued after visiting ``ids`` in ``mode``: skip goals met there (at most k)."""
-    k = sol.js.shape[0]
-    m = mode.copy()
-    live = np.ones(ids.shape[0], dtype=bool)
+    k, n = sol.js.shape
+    flat = sol.js.reshape(-1)
+    m = np.array(mode, dtype=np.int64, copy=True)
+    ids = np.asarray(ids, dtype=np.int64)
+    act = np.flatnonzero(flat[m * n + ids])
     for _ in range(k):
-        hit = live & sol.js[m, ids]
-        if not hit.any():
+        if act.size == 0:
             break
-        m = np.where(hit, (m + 1) % k, m)
-        live &= hit
+        m[act] = (m[act] + 1) % k
+        act = act[flat[m[act] * n + ids[act]]]
     return m
 
 
-def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
-                     deadline: float | None = None) -> Mealy:
-    """The reachable part of the JCSS 2012 strategy as a :class:`Mealy` (see module docstring)."""
-    n = game.n_states
-    k = sol.js.shape[0]
+@dataclass(frozen=True)
+class _Ranks:
+    """What the choice of answers reads from the solution, flattened over (mode, state)."""
+
+    sol: Solution
+    rank: np.ndarray    # (k * n,) int64: least r with s in Y_j^{r+1}
+    inner: np.ndarray   # (k * n,) int64: least i at that rank
+    stay_ok: np.ndarray  # (k * n,) bool: not a goal of j and outside Je_inner
+    goal: np.ndarray    # (k * n,) bool: s is a goal of j
+    ycode: np.ndarray   # (n,) int64 output code of each state
+    n: int
+    a: int
+
+
+def _ranks(game: Game, sol: Solution) -> _Ranks:
     assert sol.xr is not None
-    xr = sol.xr
-    rank = xr.min(axis=1).astype(np.int64)           # (k, n): rank - 1
-    inner = xr.argmin(axis=1).astype(np.int64)       # (k, n): least i at that rank
-    z = sol.z
+    n = game.n_states
+    k, a = sol.js.shape[0], sol.je.shape[0]
     ysize = game.ysize
     ycode = game.codes % ysize if ysize > 1 else np.zeros(n, dtype=np.int64)
-    node_mode: list[np.ndarray] = []
-    node_state: list[np.ndarray] = []
+    inner = sol.xr.argmin(axis=1).astype(np.int64)
+    # Je_i of the inner i of each (mode, state)
+    je_inner = sol.je[inner, np.arange(n, dtype=np.int64)[None, :]]
+    goal = sol.js.reshape(-1)
+    return _Ranks(sol, sol.xr.min(axis=1).astype(np.int64).reshape(-1), inner.reshape(-1),
+                  ~je_inner.reshape(-1) & ~goal, goal, ycode, n, a)
+
+
+@dataclass(frozen=True)
+class _Answers:
+    """The answers of every env move of a batch of nodes, flattened."""
+
+    mc: np.ndarray      # (b,) env moves of each node
+    erow: np.ndarray    # (e,) move of each answer (index into the batch's moves)
+    t: np.ndarray       # (e,) successor state
+    ok: np.ndarray      # (e,) the answer is allowed (module docstring)
+    r_t: np.ndarray     # (e,) rank of the successor in the node's mode
+    key: np.ndarray     # (e,) node key ``mode * n + state`` of the successor
+
+
+def _answers(game: Game, rk: _Ranks, keys: np.ndarray) -> _Answers:
+    """Every answer of every env move of the nodes ``keys``, and whether it is allowed.
+
+    Allowed: any winning answer at a goal of the mode, else one of lower
+    rank, else -- from outside ``Je_i`` -- one that stays in ``X_j^{r,i}``
+    (``i`` the least at the rank; a state of ``X_j^{r,i}`` inside ``Je_i``
+    is there because it can force the rank down, so it must).
+    """
+    sol = rk.sol
+    assert sol.xr is not None
+    n = rk.n
+    ms, ss = keys // n, keys % n
+    mstart = game.mv_ptr[ss]
+    mc = game.mv_ptr[ss + 1] - mstart
+    mv = expand(mstart, mc)
+    astart = game.ans_ptr[mv]
+    ac = game.ans_ptr[mv + 1] - astart
+    erow = np.repeat(np.arange(mv.shape[0], dtype=np.int64), ac)
+    t = game.ans_to[expand(astart, ac)]
+    node_ac = game.ans_ptr[game.mv_ptr[ss + 1]] - game.ans_ptr[mstart]
+    base = np.repeat(ms * n, node_ac)
+    here = np.repeat(keys, node_ac)
+    r_here = rk.rank[here]
+    r_t = rk.rank[base + t]
+    ok = rk.goal[here] | (r_t < r_here)
+    st = np.repeat(rk.stay_ok[keys], node_ac)
+    if st.any():
+        w = np.flatnonzero(st & ~ok & (r_t == r_here))
+        xi = ((base[w] // n) * rk.a + rk.inner[here[w]]) * n + t[w]
+        ok[w] = sol.xr.reshape(-1)[xi] <= r_here[w]
+    ok &= sol.z[t]
+    return _Answers(mc, erow, t, ok, r_t, advance_mode(sol, base // n, t) * n + t)
+
+
+class _Machine:
+    """A machine over (mode, state) nodes: keys ``mode * n + state``, CSR successors."""
+
+    def __init__(self, keys: np.ndarray, initial: np.ndarray, ptr: np.ndarray,
+                 to: np.ndarray) -> None:
+        self.keys, self.initial, self.ptr, self.to = keys, initial, ptr, to
+
+
+def _first_per_group(group: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Row of ``order`` that comes first in each run of equal ``group[order]``."""
+    g = group[order]
+    if g.size == 0:
+        return order
+    return order[np.flatnonzero(np.r_[True, g[1:] != g[:-1]])]
+
+
+def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | None, *,
+            popular: bool = False, batch: int = 1 << 18) -> _Machine:
+    """Breadth-first extraction preferring answers whose node exists (module docstring, 1).
+
+    With ``popular``, among answers whose node is new the one most moves of
+    the batch could take wins (each move spreads one vote over its allowed
+    answers), so moves of one batch tend to share their new nodes.
+    """
+    n = rk.n
+    k = rk.sol.js.shape[0]
+    node_key: list[np.ndarray] = []
     succ_parts: list[np.ndarray] = []
     cnt_parts: list[np.ndarray] = []
-    key_space = k * n
-    dense = key_space <= (1 << 26)
-    ids_dense = np.full(key_space, -1, dtype=np.int64) if dense else None
+    dense = k * n <= _DENSE_KEYS
+    ids_dense = np.full(k * n, -1, dtype=np.int64) if dense else None
     known: dict[int, int] = {}
     total = 0
 
@@ -81,8 +188,7 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
             if cnt:
                 uid[new] = np.arange(total, total + cnt)
                 ids_dense[uniq[new]] = uid[new]
-                node_mode.append(uniq[new] // n)
-                node_state.append(uniq[new] % n)
+                node_key.append(uniq[new])
                 total += cnt
             return uid[inv]
         out = np.empty(keys.shape[0], dtype=np.int64)
@@ -90,84 +196,155 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
             got = known.get(kk)
             if got is None:
                 got = known[kk] = total
-                node_mode.append(np.array([kk // n]))
-                node_state.append(np.array([kk % n]))
+                node_key.append(np.array([kk], dtype=np.int64))
                 total += 1
             out[idx] = got
         return out
 
-    m0 = advance_mode(sol, np.zeros(starts.shape[0], dtype=np.int64), starts)
-    initial = add(m0 * n + starts)
+    initial = add(init_keys)
     done = 0
-    modes_all = np.zeros(0, dtype=np.int64)
-    states_all = np.zeros(0, dtype=np.int64)
+    keys_all = np.zeros(0, dtype=np.int64)
     while done < total:
         if deadline is not None and time.perf_counter() > deadline:
             raise TimeoutExpired("strategy extraction did not finish within the timeout")
-        if modes_all.shape[0] < total:
-            modes_all = np.concatenate(node_mode)
-            states_all = np.concatenate(node_state)
-            node_mode[:] = [modes_all]
-            node_state[:] = [states_all]
-        b = min(total - done, 1 << 18)
-        nid = np.arange(done, done + b, dtype=np.int64)
-        ms, ss = modes_all[nid], states_all[nid]
-        # env moves of each node
-        mstart, mend = game.mv_ptr[ss], game.mv_ptr[ss + 1]
-        mc = mend - mstart
-        mrow = np.repeat(np.arange(b, dtype=np.int64), mc)
-        mv = np.repeat(mstart, mc) + (np.arange(int(mc.sum()), dtype=np.int64)
-                                      - np.repeat(np.cumsum(mc) - mc, mc))
-        # answers of each move
-        astart, aend = game.ans_ptr[mv], game.ans_ptr[mv + 1]
-        ac = aend - astart
-        erow = np.repeat(np.arange(mv.shape[0], dtype=np.int64), ac)
-        eid = np.repeat(astart, ac) + (np.arange(int(ac.sum()), dtype=np.int64)
-                                       - np.repeat(np.cumsum(ac) - ac, ac))
-        t = game.ans_to[eid]
-        node_of_e = mrow[erow]
-        mj = ms[node_of_e]
-        sj = ss[node_of_e]
-        goal_here = sol.js[mj, sj]
-        r_here = rank[mj, sj]
-        i_here = inner[mj, sj]
-        r_t = rank[mj, t]
-        x_t = xr[mj, i_here, t].astype(np.int64)
-        # class 0: the goal holds here (any winning answer) or the rank drops;
-        # class 1: stay inside X_j^{r,i}; class 2: not allowed
-        cls = np.where(goal_here | (r_t < r_here), 0,
-                       np.where((r_t == r_here) & (x_t <= r_here), 1, 2))
-        cls = np.where(z[t], cls, 2)
-        # within a class prefer an answer whose node exists already (a smaller
-        # machine), then the lower rank, then the smaller output code
+        if keys_all.shape[0] < total:
+            keys_all = np.concatenate(node_key)
+            node_key[:] = [keys_all]
+        b = min(total - done, batch)
+        ans = _answers(game, rk, keys_all[done:done + b])
+        moves = int(ans.mc.sum())
+        t, erow, cand = ans.t, ans.erow, ans.key
+        # an answer whose node exists already first (a smaller machine), then
+        # (popular) the new node most moves could share, then the lower rank,
+        # then the smaller output code
         if ids_dense is not None:
-            cand = advance_mode(sol, mj, t) * n + t
-            fresh = (ids_dense[cand] < 0).astype(np.int64)
+            fresh = ids_dense[cand] < 0
         else:
-            fresh = np.zeros(t.shape[0], dtype=np.int64)
-        order = np.lexsort((ycode[t], r_t, fresh, cls, erow))
-        es = erow[order]
-        firsts = np.flatnonzero(np.r_[True, es[1:] != es[:-1]]) if es.size else es
-        rows = order[firsts]
-        if rows.shape[0] != mv.shape[0] or (cls[rows] >= 2).any():
+            fresh = np.zeros(t.shape[0], dtype=bool)
+        cols: list[np.ndarray] = [rk.ycode[t], ans.r_t]
+        if popular:
+            deg = np.bincount(erow[ans.ok], minlength=moves).astype(np.float64)
+            inv = unique_inverse(cand)[1]
+            vote = np.where(ans.ok, 1.0 / np.maximum(deg[erow], 1.0), 0.0)
+            cols.append(-np.bincount(inv, weights=vote)[inv])
+        cols += [fresh, ~ans.ok, erow]
+        rows = _first_per_group(erow, np.lexsort(tuple(cols)))
+        if rows.shape[0] != moves or not ans.ok[rows].all():
             raise McsynthError("internal error: the explicit strategy has no answer for an "
                                "environment move from a winning state")
-        chosen_t = t[rows]
-        chosen_mode = advance_mode(sol, mj[rows], chosen_t)
-        succ = add(chosen_mode * n + chosen_t)
-        succ_parts.append(succ)
-        cnt_parts.append(mc)
+        succ_parts.append(add(cand[rows]))
+        cnt_parts.append(ans.mc)
         done += b
-    modes_all = np.concatenate(node_mode) if node_mode else np.zeros(0, dtype=np.int64)
-    states_all = np.concatenate(node_state) if node_state else np.zeros(0, dtype=np.int64)
+    keys_all = np.concatenate(node_key) if node_key else np.zeros(0, dtype=np.int64)
     ptr = np.zeros(total + 1, dtype=np.int64)
     if cnt_parts:
         np.cumsum(np.concatenate(cnt_parts), out=ptr[1:])
     to = np.concatenate(succ_parts) if succ_parts else np.zeros(0, dtype=np.int64)
-    state = game.state_matrix(states_all) if total else np.zeros(
+    return _Machine(keys_all, unique(initial).astype(np.int64), ptr, to)
+
+
+def _shrink(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | None,
+            within: np.ndarray, rounds: int = 64) -> _Machine:
+    """The popularity rounds of the module docstring (2) over the nodes ``within``.
+
+    ``within`` holds the keys of a closed machine (every env move of each of
+    its nodes has an allowed answer among them, as in a greedy machine).
+    """
+    init_keys = unique(init_keys)
+    node_keys = unique(np.concatenate([init_keys, within]))
+    index = np.full(int(node_keys[-1]) + 1, -1, dtype=np.int64)
+    index[node_keys] = np.arange(node_keys.shape[0], dtype=np.int64)
+    ans = _answers(game, rk, node_keys)
+    inside = np.zeros(ans.key.shape[0], dtype=bool)
+    fits = ans.key < index.shape[0]
+    inside[fits] = index[ans.key[fits]] >= 0
+    ok = ans.ok & inside
+    mc, src = ans.mc, ans.erow[ok]
+    tgt = index[ans.key[ok]]
+    pref = ans.r_t[ok] * (int(rk.ycode.max(initial=0)) + 1) + rk.ycode[ans.t[ok]]
+    moves = int(mc.sum())
+    nn = node_keys.shape[0]
+    mptr = np.zeros(nn + 1, dtype=np.int64)
+    np.cumsum(mc, out=mptr[1:])
+    src_node = np.repeat(np.arange(nn, dtype=np.int64), mc)[src]
+    init_idx = index[init_keys]
+    alive = np.ones(nn, dtype=bool)
+    size = nn + 1
+    best: tuple[np.ndarray, np.ndarray] | None = None
+    for _ in range(rounds):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise TimeoutExpired("strategy extraction did not finish within the timeout")
+        ok = alive[tgt] & alive[src_node]
+        s_ok, t_ok = src[ok], tgt[ok]
+        # each live move spreads one vote over the live answers it may take
+        deg = np.bincount(s_ok, minlength=moves).astype(np.float64)
+        score = np.bincount(t_ok, weights=1.0 / deg[s_ok], minlength=nn)
+        rows = _first_per_group(s_ok, np.lexsort((pref[ok], -score[t_ok], s_ok)))
+        choice = np.full(moves, -1, dtype=np.int64)
+        choice[s_ok[rows]] = t_ok[rows]
+        # what the initial nodes reach under these picks
+        reach = np.zeros(nn, dtype=bool)
+        reach[init_idx] = True
+        front = init_idx
+        while front.size:
+            nxt = choice[expand(mptr[front], mc[front])]
+            if (nxt < 0).any():
+                raise McsynthError("internal error: a live strategy node lost every answer")
+            nxt = unique(nxt)
+            front = nxt[~reach[nxt]]
+            reach[front] = True
+        new_size = int(reach.sum())
+        if new_size >= size:
+            break
+        best = (reach, choice)
+        alive, size = reach, new_size
+    assert best is not None
+    reach, choice = best
+    live = np.flatnonzero(reach)
+    new_id = np.full(nn, -1, dtype=np.int64)
+    new_id[live] = np.arange(live.shape[0], dtype=np.int64)
+    cnt = mc[live]
+    ptr = np.zeros(live.shape[0] + 1, dtype=np.int64)
+    np.cumsum(cnt, out=ptr[1:])
+    to = new_id[choice[expand(mptr[live], cnt)]]
+    return _Machine(node_keys[live], unique(new_id[init_idx]), ptr, to)
+
+
+def _to_mealy(game: Game, rk: _Ranks, mac: _Machine) -> Mealy:
+    n = rk.n
+    total = mac.keys.shape[0]
+    modes = mac.keys // n
+    states = mac.keys % n
+    state = game.state_matrix(states) if total else np.zeros(
         (0, len(game.variables)), dtype=np.int64)
-    rg = rank[modes_all, states_all] if total else np.zeros(0, dtype=np.int64)
+    rg = rk.rank[mac.keys] if total else np.zeros(0, dtype=np.int64)
     rg = np.where(rg >= int(_INF), -1, rg)
-    return Mealy(game.inputs, game.outputs, state, modes_all.astype(np.int64),
-                 unique(initial).astype(np.int64), ptr, to, rg.astype(np.int64),
+    return Mealy(game.inputs, game.outputs, state, modes.astype(np.int64),
+                 mac.initial.astype(np.int64), mac.ptr, mac.to, rg.astype(np.int64),
                  {"engine": "explicit"})
+
+
+def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
+                     deadline: float | None = None, shrink: bool = True) -> Mealy:
+    """The reachable part of a JCSS 2012 strategy as a :class:`Mealy` (see module docstring).
+
+    ``shrink=False`` returns the first greedy machine alone.
+    """
+    from mcsynth.strategy.minimize import minimize
+    rk = _ranks(game, sol)
+    n = rk.n
+    k = sol.js.shape[0]
+    init_keys = advance_mode(sol, np.zeros(starts.shape[0], dtype=np.int64), starts) * n + starts
+    first = _greedy(game, rk, init_keys, deadline)
+    if not shrink or not 0 < first.keys.shape[0] <= VARIANT_NODES:
+        return _to_mealy(game, rk, first)
+    best = _to_mealy(game, rk, first)
+    best_size = minimize(best).n_nodes
+    second = _greedy(game, rk, init_keys, deadline, popular=True)
+    for mac in (second, _shrink(game, rk, init_keys, deadline, first.keys),
+                _shrink(game, rk, init_keys, deadline, second.keys)):
+        m = _to_mealy(game, rk, mac)
+        size = minimize(m).n_nodes
+        if size < best_size:
+            best, best_size = m, size
+    return best
