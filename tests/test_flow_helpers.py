@@ -5,7 +5,9 @@ in the gr1c layout: one node per (position, sensors, target) input valuation
 with the policy's command as output.  ``robust=False`` gives the paper's
 C_R reading (sensors report static obstacles only: any other reading has no
 transition); ``robust=True`` accepts any sensor reading at least as blocked
-as the map and waits when the shortest way is blocked.
+as the map and waits when the shortest way is blocked; ``blind=True`` accepts
+any reading too but ignores the sensors (it breaks C_R's guarantee of
+commanding only towards free cells: the way to provoke a collision).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def world_of(grid: Grid) -> World:
     return World(nbr, rc, free)
 
 
-def policy_mealy(grid: Grid, targets: list[int], *, robust: bool) -> Mealy:
+def policy_mealy(grid: Grid, targets: list[int], *, robust: bool, blind: bool = False) -> Mealy:
     C = grid.ncells
     inputs = (Variable("position", Domain.int_range(0, C - 1), "env"),
               *(Variable(f"sensor_{d}", BOOL, "env") for d in DIRECTIONS),
@@ -44,7 +46,7 @@ def policy_mealy(grid: Grid, targets: list[int], *, robust: bool) -> Mealy:
 
     def readings(cell: int) -> list[tuple[int, int, int, int]]:
         static = grid.sensors(cell)
-        if not robust:
+        if not robust and not blind:
             return [tuple(int(s) for s in static)]  # type: ignore[list-item]
         opts = [(0, 1) if s else (0,) for s in static]
         return [tuple(x) for x in itertools.product(*opts)]  # type: ignore[misc]
@@ -55,7 +57,7 @@ def policy_mealy(grid: Grid, targets: list[int], *, robust: bool) -> Mealy:
         dd = dist[tgt]
         for k, name in enumerate(DIRECTIONS):
             m = grid.neighbor(cell, name)
-            if m is not None and sens[k] and dd[m] >= 0 and dd[m] == dd[cell] - 1:
+            if m is not None and (sens[k] or blind) and dd[m] >= 0 and dd[m] == dd[cell] - 1:
                 return COMMANDS.index(name)
         return 0
 

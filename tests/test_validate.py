@@ -132,40 +132,81 @@ def test_unmeetable_deadline(tmp_path: Path) -> None:
     assert greedy.validation.failure.blame.contract == "C_M"
 
 
-_CLASH = '''
-name = "clash"
+_CROSSING = '''
+name = "crossing"
 map = """
-x a A . B b y
+. A .
+B . b
+. a .
 """
 [robots]
 r1 = "A"
 r2 = "B"
 [targets]
-pick_a = "a"
-pick_b = "b"
-east = "y"
-west = "x"
-[mission]
-chains = [["pick_a", "east"], ["pick_b", "west"]]
+south = "a"
+east = "b"
 '''
 
 
-def test_two_robots_claiming_one_cell_blame_the_later_robots_movement_assumption(
-        tmp_path: Path) -> None:
-    p = tmp_path / "clash.toml"
-    p.write_text(_CLASH)
-    r = run_flow(load_scenario(p), FlowOptions(max_allocations=1))
-    # each robot picks up beside it, then crosses the three free cells between them
-    assert dict(r.tried[0][0].robots) == {"r1": ("pick_a", "east"), "r2": ("pick_b", "west")}
+@pytest.fixture(scope="module")
+def crossing(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    p = tmp_path_factory.mktemp("crossing") / "crossing.toml"
+    p.write_text(_CROSSING)
+    return p
+
+
+def test_robust_robots_crossing_one_cell_wait_for_the_claim_instead_of_colliding(
+        crossing: Path) -> None:
+    # r1 goes 1 -> 4 -> 7, r2 goes 3 -> 4 -> 5: both command into cell 4 at step 1.  When
+    # every robot read only occupancy, both entered it and collided; now r1 (listed first)
+    # claims it, r2 reads it occupied, waits, and crosses behind r1.
+    r = run_flow(load_scenario(crossing), FlowOptions(robust=True, max_allocations=1))
+    assert dict(r.tried[0][0].robots) == {"r1": ("south",), "r2": ("east",)}
+    assert r.verdict == "validated"
+    v = r.validation
+    assert v is not None and v.counts == {"ok": 1} and v.example is not None
+    tr = v.example
+    cells = tr.cells.tolist()
+    assert cells[2] == [4, 3]               # r1 in the crossing, r2 held back
+    assert not tr.sensors[1, 1, 3]          # r2's right sensor at step 1: claimed by r1
+    assert cells[-1] == [7, 5]
+    assert all(len(set(c)) == 2 for c in cells)
+
+
+def test_a_claimed_cell_breaks_the_plain_robot_contract_and_the_blame_names_the_claim(
+        crossing: Path) -> None:
+    r = run_flow(load_scenario(crossing), FlowOptions(max_allocations=1))
     v = r.validation
     assert v is not None and v.failure is not None
     f = v.failure
-    assert f.kind == "collision"
+    assert f.kind == "deadlock" and f.step == 1
+    # the plain C_R assumes the sensors show the static map only: a claim breaks it
     assert f.blame.contract == "C_R_r2" and f.blame.side == "assumption"
-    assert f.blame.clause is not None and f.blame.clause.name == "move_r2_4_left"
+    assert f.blame.clause is not None and f.blame.clause.name == "sensors_r2_3"
     assert f.blame.clause in r.contracts["C_R_r2"].assumptions.safety
-    assert f.violated is not None and f.violated.name == "no_collision_r1_r2_3"
-    assert list(f.trace.cells[f.step]) == [3, 4]
+    assert "r1 was entering it" in f.blame.message
+
+
+def test_a_robot_moving_against_its_sensor_collides_and_breaks_its_own_guarantee(
+        crossing: Path) -> None:
+    from mcsynth.flow.compose import compose
+    from mcsynth.flow.validate import validate
+    from mcsynth.robots.contracts import robot_contract
+    from test_flow_helpers import policy_mealy
+    s = load_scenario(crossing)
+    blind = policy_mealy(s.grid, list(s.grid.free_cells), robust=False, blind=True)
+    system = compose(s, {"r1": blind, "r2": blind}, {"r1": ["south"], "r2": ["east"]})
+    contracts = {f"robot:{x}": robot_contract(s, x, robust=True) for x in s.robot_names}
+    v = validate(system, [x.initial for x in s.robots], horizon=40, robots=s.robot_names,
+                 contracts=contracts)
+    assert not v.passed and v.failure is not None
+    f = v.failure
+    assert f.kind == "collision"
+    # r2 moved into the cell r1 claimed: r2 broke its guarantee, r1 got the cell
+    assert f.blame.contract == "C_Rrobust_r2" and f.blame.side == "guarantee"
+    assert f.blame.clause is not None and f.blame.clause.name == "obey_right_r2"
+    assert f.blame.clause in contracts["robot:r2"].guarantees.safety
+    assert list(f.trace.cells[f.step]) == [4, 3]
 
 
 def test_one_shared_machine_serves_every_robot() -> None:

@@ -14,12 +14,21 @@ so that validation can simulate every admissible initial condition:
   of the node (its position and command), so only the four sensor bits are
   free;
 * the world (:class:`World`, the model of C_E): the next position of a
-  robot is its neighbour in the commanded direction; a sensor reads true
-  iff the neighbour cell exists, is not an obstacle and holds no robot
-  (occupancy of the other robots included); when two robots move into one
-  free cell at the same step, C_E lets the robot listed first in and keeps
-  the other in place -- the second robot's C_R movement assumption breaks,
-  which the run reports as a collision;
+  robot is its neighbour in the commanded direction.  Within a step the
+  robots read their inputs and answer in priority order (the order they
+  are listed in; the paper's scheduling procedure that "reproduces the
+  concurrency", section 5.1): a sensor of robot i reads true iff the
+  neighbour cell exists, is not an obstacle, holds no robot and is not
+  *claimed* -- entered by the command a robot listed before i has just
+  given in this step.  Two robots that obey their sensors can therefore
+  never enter one cell at the same step (nor swap, nor follow each other
+  into a cell being left), and a claim blocks a cell for one step only: the
+  claiming robot is in it at the next step, so the claim adds no blocking
+  beyond occupancy that the robust C_R's "a blocked neighbour is free again
+  infinitely often" could not absorb.  A robot that moves against its
+  sensors into a cell another robot enters in the same step is still
+  refused by C_E (the robot listed first gets the cell, the other stays)
+  and the run reports a collision;
 * the scheduler (:class:`Schedule`): each robot pursues the tasks of its
   allocated sequence in order; a task is *released* once every task
   ordered before it is reached; until then the robot holds (its target is
@@ -498,7 +507,13 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             tv[r] = row
         return tv if keep is None else np.where(keep, tv_prev, tv)
 
-    def sensor_bits(r: int) -> np.ndarray:
+    def sensor_bits(r: int, dest: np.ndarray) -> np.ndarray:
+        """Robot r's sensors: no obstacle, no robot, no claim of a robot listed before r.
+
+        ``dest[q]`` (q < r) is the cell robot q's command of this step takes
+        it to (its own cell when it stays); the occupancy-grid path reads the
+        claims from bit 1 of ``occ`` instead.
+        """
         c = cells[r]
         if small:
             blocked = np.zeros(c.shape[0], dtype=np.int64)
@@ -506,21 +521,40 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             for q in range(R):
                 if q != r:
                     blocked |= adj[cc + cells[q]]
+                if q < r:
+                    blocked |= adj[cc + dest[q]]
             return static_bits[c] & ~blocked
         sb = (occ[base + nbrw[0][c]] == 0).astype(np.int64)
         for d in range(1, 4):
             sb |= (occ[base + nbrw[d][c]] == 0).astype(np.int64) << d
         return sb
 
+    def claim(r: int, nn: np.ndarray, dest: np.ndarray) -> None:
+        """Record where robot r's new command takes it, for the sensors of the robots after it."""
+        d = move[cells[r], p_dir[r][np.maximum(nn, 0)]]
+        d = np.where((nn < 0) | (d < 0), cells[r], d)
+        dest[r] = d
+        if not small:
+            occ[base + d] |= 2
+
+    def unclaim(dest: np.ndarray) -> None:
+        if not small:
+            for r in range(R):
+                occ[base + dest[r]] &= 1
+
+    p_dir = [p.node_dir for p in ports]
     tv = np.zeros((R, B), dtype=np.int64)
     goal, rel = schedule_step(0, None, tv)
     tv = targets(goal, rel, None, tv, 0)
     nodes = np.zeros((R, B), dtype=np.int64)
     sbits = np.zeros((R, B), dtype=np.int64)
+    dest = np.empty((R, B), dtype=np.int64)
     for r, p in enumerate(ports):
-        sbits[r] = sensor_bits(r)
+        sbits[r] = sensor_bits(r, dest)
         nodes[r] = p.table.initial(p.codes(cells[r], sbits[r], tv[r]))
         fail(nodes[r] < 0, Status.ASSUMPTION, 0, r, -1)
+        claim(r, nodes[r], dest)
+    unclaim(dest)
     fail(mask == full, Status.OK, 0, -1, -1)
     if record:
         _record(rec, cells, nodes, sbits, tv, goal, rel, ports, mask)
@@ -600,9 +634,10 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             keep[r] = old[r] != tv[r]
         goal, rel = schedule_step(t, keep, tv)
         ntv = targets(goal, rel, keep, tv, t)
-        # 3. every robot reads its inputs and steps its machine
+        # 3. every robot, in priority order, reads its inputs and steps its machine
+        dest = np.empty((R, B), dtype=np.int64)
         for r, p in enumerate(ports):
-            sb = sensor_bits(r)
+            sb = sensor_bits(r, dest)
             cur = nodes[r]
             cur0 = np.maximum(cur, 0)
             nn = p.succ_same[cur0 * 16 + sb]
@@ -614,8 +649,10 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             if (nn < 0).any():
                 fail(nn < 0, Status.ASSUMPTION, t, r, -1)
             nodes[r] = nn
+            claim(r, nn, dest)
             if record:
                 sbits[r] = sb
+        unclaim(dest)
         tv = ntv
         fail(mask == full, Status.OK, t, -1, -1)
         if record:

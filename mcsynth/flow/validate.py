@@ -16,10 +16,13 @@ On failure the shortest failing run is replayed and explained
 (evaluated on the trace, with its label and location from the generated
 C_S) and the *blame*: which sub-contract's assumption the composition broke
 -- a robot's C_R assumed the neighbour cell free but another robot was
-there; a robust C_R assumed a blocked cell is eventually freed but the
-other robot never left; C_E assumed the robots never enter one free cell
-at the same step; C_M assumed the travel times of the (I, D, T) triples but
-the robots were delayed.
+there (or, within the step, was entering it: the world model reads a cell
+claimed by a robot listed earlier as occupied, see
+:mod:`mcsynth.flow.simulate`); a robust C_R assumed a blocked cell is
+eventually freed but the other robot never left; a robot that entered a
+cell its sensor read occupied broke its own C_R guarantee (``obey_<dir>``),
+which is the only way two robots can still collide; C_M assumed the travel
+times of the (I, D, T) triples but the robots were delayed.
 
 Scale-out (issue 10): the admissible initial conditions are enumerated in
 a fixed order (the row-major product of each robot's sorted admissible
@@ -492,6 +495,33 @@ def _cs_clause(contracts: Mapping[str, Contract], words: Sequence[str]) -> tuple
     return best, format_formula(best.formula)
 
 
+def _occupant(system: ComposedSystem, tr: Trace, cell: int, step: int, but: int) -> tuple[int, str]:
+    """Why ``cell`` read occupied for robot ``but`` at ``step``: (robot, "there" | "entering").
+
+    A robot in the cell, else a robot listed before ``but`` whose command of
+    ``step`` takes it into the cell (its claim, see :mod:`mcsynth.flow.simulate`);
+    (-1, "") when neither (a wall or an obstacle).
+    """
+    R = tr.cells.shape[1]
+    for q in range(R):
+        if q != but and int(tr.cells[step, q]) == cell:
+            return q, "there"
+    move = system.world.move
+    for q in range(min(but, R)):
+        d = int(tr.commands[step, q])
+        if 0 <= d < 4 and int(move[int(tr.cells[step, q]), d]) == cell:
+            return q, "entering"
+    return -1, ""
+
+
+def _by(system: ComposedSystem, tr: Trace, robots: Sequence[str], cell: int, step: int,
+        but: int) -> str:
+    q, how = _occupant(system, tr, cell, step, but)
+    if q < 0:
+        return "an obstacle"
+    return robots[q] if how == "there" else f"{robots[q]} (entering)"
+
+
 def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots: Sequence[str],
             contracts: Mapping[str, Contract], planned: Mapping[str, int]) -> Failure:
     """Kind, violated C_S clause and blame of one failing run (see module docstring)."""
@@ -500,13 +530,19 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
     cell_of = {i: int(c) for i, c in enumerate(system.schedule.task_cell)}
 
     def who(cell: int, step: int, but: int) -> str:
-        for q in range(len(robots)):
-            if q != but and int(tr.cells[step, q]) == cell:
-                return robots[q]
-        return "an obstacle"
+        q, how = _occupant(system, tr, cell, step, but)
+        if q < 0:
+            return "an obstacle was there"
+        if how == "there":
+            return f"{robots[q]} was there"
+        return (f"{robots[q]} was entering it (a robot listed before {robots[but]}: its command of "
+                f"step {step} claims the cell)")
 
     if st is Status.COLLISION:
-        # C_E arbitrates: the earlier robot b got the cell, the later robot a was kept in place
+        # C_E arbitrates: the earlier robot b got the cell, the later robot a was kept in place.
+        # With the claim semantics of the sensors this happens only when a robot moved against
+        # its sensor: that robot broke its C_R guarantee (obey_<dir>), and so C_E's assumption
+        # that robots command only into cells they read free.
         a, b = tr.robot, tr.other
         cell = int(tr.cells[s, b]) if b >= 0 else -1
         stay = int(tr.cells[s, a])
@@ -517,6 +553,29 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         clause, text = _labelled(contracts, [f"no_collision_{robots[lo_r]}_{robots[hi_r]}_{cell}"])
         if clause is None:
             clause, text = _cs_clause(contracts, [f"position_{robots[a]}", f"position_{robots[b]}"])
+        culprit, cdir = -1, ""
+        if s > 0:
+            for q in (a, b):
+                d = int(tr.commands[s - 1, q])
+                if 0 <= d < 4 and not tr.sensors[s - 1, q, d]:
+                    culprit, cdir = q, DIRS[d]
+                    break
+        if culprit >= 0:
+            name, cr = _robot_contract(contracts, robots[culprit])
+            bc, btext = None, ""
+            if cr is not None:
+                for cl in cr.guarantees.safety:
+                    if cl.name == f"obey_{cdir}_{robots[culprit]}":
+                        bc, btext = cl, format_formula(cl.formula)
+                        break
+            src = int(tr.cells[s - 1, culprit])
+            blame = Blame(name, "guarantee",
+                          f"robot {robots[culprit]} commanded {cdir} at step {s - 1} from cell {src} "
+                          f"although its {cdir} sensor read occupied (cell {cell} held or claimed by "
+                          f"a robot listed before it); its machine broke its C_R guarantee of moving "
+                          f"only into cells read free, so C_E, which resolves contention through "
+                          f"the sensors, had to refuse {robots[a]}'s move", bc, btext)
+            return Failure("collision", s, initial, msg, clause, text, blame, tr)
         name, cr = _robot_contract(contracts, robots[a])
         bc, btext = None, ""
         if cr is not None:
@@ -527,8 +586,9 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         blame = Blame(name, "assumption",
                       f"robot {robots[a]}'s C_R assumed that command {cmd} at step {s - 1} takes it "
                       f"from cell {stay} to cell {cell}, but {robots[b]} entered cell {cell} at the "
-                      f"same step (cell {cell} was free for both at step {s - 1}; C_E guarantees "
-                      f"no two robots in one cell by refusing the later move)", bc, btext)
+                      f"same step although both read it free at step {s - 1} (the world model broke "
+                      f"C_E's sensor guarantee: a cell claimed by a robot listed earlier reads "
+                      f"occupied)", bc, btext)
         return Failure("collision", s, initial, msg, clause, text, blame, tr)
     if st is Status.ASSUMPTION:
         r = tr.robot
@@ -540,7 +600,7 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
             k = blocked[0]
             nb = int(system.world.nbr[int(tr.cells[s, r]), k])
             detail = (f"robot {robots[r]}'s C_R assumed the cell {DIRS[k]} (cell {nb}) was free at "
-                      f"step {s}, but {who(nb, s, r)} was there")
+                      f"step {s}, but {who(nb, s, r)}")
         else:
             detail = (f"robot {robots[r]}'s machine has no move for its inputs at step {s} "
                       f"(cell {int(tr.cells[s, r])}, target {int(tr.targets[s, r])})")
@@ -575,8 +635,8 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         for r in stuck:
             c = int(tr.cells[s, r])
             blocked = [k for k in range(4) if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]]
-            by = [f"{who(int(system.world.nbr[c, k]), s, r)} in cell {int(system.world.nbr[c, k])}"
-                  f" ({DIRS[k]})" for k in blocked]
+            by = [f"{_by(system, tr, robots, int(system.world.nbr[c, k]), s, r)} in cell "
+                  f"{int(system.world.nbr[c, k])} ({DIRS[k]})" for k in blocked]
             parts.append(f"{robots[r]} at cell {c} heading for {tasks[int(tr.goals[s, r])]}"
                          + (f", blocked by {', '.join(by)}" if by else ""))
         waiting = [r for r in range(len(robots)) if int(tr.goals[s, r]) >= 0 and not tr.released[s, r]]
@@ -595,8 +655,10 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                     if dirs and cand.name and f"_{dirs[0]}_" in cand.name:
                         jc = cand
                         break
-            others = [q for q in range(len(robots)) if q != r and
-                      any(int(tr.cells[s, q]) == int(system.world.nbr[c, k]) for k in range(4))]
+            others = sorted({q for k in range(4)
+                             if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]
+                             for q in [_occupant(system, tr, int(system.world.nbr[c, k]), s, r)[0]]
+                             if q >= 0})
             if jc is not None:
                 blame = Blame(name, "assumption",
                               f"robot {robots[r]}'s C_R assumed a blocked neighbour cell is "

@@ -449,9 +449,27 @@ def _declare_free(b: _Builder, s: Scenario, owner: str) -> None:
         b.add_var(f"free_{p}", BOOL, owner)
 
 
-def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) -> None:
-    """``free_p`` from the obstacles and the positions; sensors from ``free`` (4.1)."""
+def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool,
+                       claims: bool = False) -> None:
+    """``free_p`` from the obstacles and the positions; sensors from ``free`` (4.1).
+
+    With ``claims`` (C_E) the robots read their sensors in the order they are
+    listed, and a free cell that a robot listed earlier is commanded into in
+    the same step reads occupied: ``sensor_d_r' <-> free_m' & !entering_q(m)'``
+    for every q before r, so robots that obey their sensors never claim one
+    cell together (the flow's simulator and the ROS environment node do the
+    same).
+    """
     g = s.grid
+    entering: dict[tuple[str, int], Formula] = {}
+
+    def claimed(q: str, m: int) -> Formula:
+        if (q, m) not in entering:
+            entering[q, m] = disj([conj([_eq(var("position", q), n, True),
+                                         _eq(var("command", q), c, True)])
+                                   for _, n in around[m] if n in around
+                                   for c in DIRECTIONS if g.move(n, c) == m])
+        return entering[q, m]
     add = b.assume if side == "assume" else b.guarantee
     robots = s.robot_names
     around = {n: [(d, g.neighbor(n, d)) for d in DIRECTIONS] for n in g.free_cells}
@@ -473,7 +491,10 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool) ->
                 parts = []
                 for d, m in around[n]:
                     sens = _n(var(f"sensor_{d}", r), primed)
-                    parts.append(neg(sens) if m is None else _iff(sens, _n(f"free_{m}", primed)))
+                    free: Formula = _n(f"free_{m}", primed) if m is not None else TRUE
+                    if claims and primed and m in around:
+                        free = conj([free] + [neg(claimed(q, m)) for q in robots[:robots.index(r)]])
+                    parts.append(neg(sens) if m is None else _iff(sens, free))
                 add(kind, _imp(_eq(pos, n, primed), conj(parts)), f"{tag}sensors_{r}_{n}")
 
 
@@ -529,7 +550,7 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
         b.assume("init", _eq(var("command", r), "stay"), f"init_command_{r}")
     _initial_positions(b, s, "guarantee")
     _distinct_positions(b, s, "guarantee", "init")
-    _occupancy_clauses(b, s, "guarantee", initial=True)
+    _occupancy_clauses(b, s, "guarantee", initial=True, claims=True)
     names = s.robot_names
     for i, r in enumerate(names):
         pos, cmd = var("position", r), var("command", r)

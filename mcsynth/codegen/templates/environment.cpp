@@ -6,18 +6,24 @@
 //   1. it publishes every position on /environment/state (WorldState k);
 //   2. the mission node answers on /mission/state with every robot's target
 //      for round k (or that the mission is complete);
-//   3. it publishes to each robot its sensors (a neighbour cell is free when
-//      it is on the grid, not an obstacle and not occupied by a robot), its
-//      position and its target on /rNN/environment/output;
-//   4. it waits for every command on /rNN/robot/output (and, with
-//      Turtlebot3s, for every robot to finish moving on /rNN/motion/done),
-//      applies them, and starts round k+1.
-// This is the step semantics of the flow's system-level simulation (world
-// moves, scheduler hands out targets, each Mealy machine answers the new
-// inputs), so a ROS run reproduces the simulated run step for step.  Like
-// C_E, a move into a cell another robot holds is refused (robots in index
-// order) and reported as a collision; two robots swapping cells and moves
-// into walls are reported as well.
+//   3. robot by robot, in index order (the robots' priority), it publishes
+//      the robot's sensors, position and target on /rNN/environment/output
+//      and waits for its command on /rNN/robot/output before serving the
+//      next robot.  A neighbour cell reads free when it is on the grid, not
+//      an obstacle, not occupied by a robot and not claimed: entered by the
+//      command a robot served earlier in this round has just given.  So two
+//      robots that obey their sensors never enter one cell together, and a
+//      claim blocks a cell for one round only (the claiming robot is in it
+//      in the next round);
+//   4. once every robot has answered (and, with Turtlebot3s, finished moving
+//      on /rNN/motion/done), it applies the commands and starts round k+1.
+// This is the step semantics of the flow's system-level simulation and of
+// C_E's sensor guarantees (world moves, scheduler hands out targets, each
+// Mealy machine in priority order answers its new inputs), so a ROS run
+// reproduces the simulated run step for step.  A robot that moves against
+// its sensors is still caught: like C_E, a move into a cell another robot
+// holds is refused (robots in index order) and reported as a collision;
+// two robots swapping cells and moves into walls are reported as well.
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -103,8 +109,14 @@ class Environment {
       ROS_ERROR("environment: robot %d answered round %u during round %u", i + 1, m->round, round_);
       return;
     }
+    if (i != serving_ || have_output_[i]) {
+      ROS_ERROR("environment: robot %d answered out of turn in round %u (serving robot %d)", i + 1,
+                round_, serving_ + 1);
+      return;
+    }
     command_[i] = m->command;
     have_output_[i] = true;
+    if (++serving_ < scenario::kRobots) publish_input(serving_);
     try_advance();
   }
 
@@ -174,9 +186,13 @@ class Environment {
     pos_ = next;
   }
 
-  bool occupied(int cell) const {
+  // Held by a robot, or claimed by the command of a robot served before robot `i` this round.
+  bool occupied(int cell, int i) const {
     for (int p : pos_) {
       if (p == cell) return true;
+    }
+    for (int j = 0; j < i; ++j) {
+      if (command_[j] != kStayCommand && neighbour(pos_[j], command_[j]) == cell) return true;
     }
     return false;
   }
@@ -196,19 +212,22 @@ class Environment {
       have_motion_[i] = false;
     }
     wait_ = Wait::kRobots;
-    for (int i = 0; i < n; ++i) {
-      mcsynth_msgs::EnvOutput out;
-      out.round = round_;
-      const int up = neighbour(pos_[i], 1), down = neighbour(pos_[i], 2);
-      const int left = neighbour(pos_[i], 3), right = neighbour(pos_[i], 4);
-      out.sensor_up = up >= 0 && !occupied(up);
-      out.sensor_down = down >= 0 && !occupied(down);
-      out.sensor_left = left >= 0 && !occupied(left);
-      out.sensor_right = right >= 0 && !occupied(right);
-      out.position = pos_[i];
-      out.target = target_[i];
-      pubs_[i].publish(out);
-    }
+    serving_ = 0;
+    if (n > 0) publish_input(0);
+  }
+
+  void publish_input(int i) {
+    mcsynth_msgs::EnvOutput out;
+    out.round = round_;
+    const int up = neighbour(pos_[i], 1), down = neighbour(pos_[i], 2);
+    const int left = neighbour(pos_[i], 3), right = neighbour(pos_[i], 4);
+    out.sensor_up = up >= 0 && !occupied(up, i);
+    out.sensor_down = down >= 0 && !occupied(down, i);
+    out.sensor_left = left >= 0 && !occupied(left, i);
+    out.sensor_right = right >= 0 && !occupied(right, i);
+    out.position = pos_[i];
+    out.target = target_[i];
+    pubs_[i].publish(out);
   }
 
   const bool wait_motion_;
@@ -220,6 +239,7 @@ class Environment {
   std::vector<bool> have_output_, have_motion_;
   std::vector<std::int32_t> command_;
   Wait wait_ = Wait::kNone;
+  int serving_ = 0;  // the robot whose command round round_ waits for
   std::uint32_t round_ = 0;
   std::uint32_t steps_ = 0, collisions_ = 0, blocked_ = 0;
   bool finished_ = false;
