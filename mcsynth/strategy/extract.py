@@ -4,25 +4,34 @@ Implements the strategy construction of Bloem, Jobstmann, Piterman, Pnueli
 and Sa'ar, *Synthesis of Reactive(1) Designs*, JCSS 78(3) 2012, Sec. 5, over
 the ranks the explicit fixpoint keeps (:class:`mcsynth.engines.explicit.Solution`):
 a node is ``(mode, state)`` where ``mode`` is the system goal pursued.  At a
-node whose state is not a goal of its mode, each env move may be answered by
+node whose state is not a goal of its mode, an env move may be answered by
 a successor of lower rank, or -- if the state is outside ``Je_i`` -- by one
-that stays in ``X_j^{r,i}`` for the least ``i`` the state belongs to
-(*allowed* answers).  When a successor
-satisfies the goal of its mode, the mode advances (possibly several times
-on one state).  Any choice of allowed answers gives a winning strategy, so
-the choice is free to make the machine small:
+that stays in ``X_j^{r,i}``, ``i`` the least assumption the state belongs
+to at its rank (the *allowed* answers; from inside ``Je_i`` the state is in
+``X_j^{r,i}`` only because it can force the rank down, so it must).  When a
+successor satisfies the goal of its mode, the mode advances (possibly
+several times on one state).  Any choice of allowed answers is winning: the
+rank never rises within a mode, and a run stuck at one rank eventually
+keeps one ``i`` and stays outside ``Je_i``.  So the choice is free to make
+the machine small (peers' strategies are known to be bloated), and
+:func:`candidate_strategies` makes it in several ways:
 
-1. *greedy*: breadth-first from the initial nodes, each env move takes an
-   allowed answer whose node exists already if there is one, then the lower
-   rank, then the smaller output code;
-2. *shrink*: the nodes reachable under *some* allowed choice (the
-   permissive closure, when it is small enough) are the candidates; each
-   round every env move of a live node picks, among its allowed answers
-   whose node is live, the one the most live moves could pick (its
-   potential in-degree), and the live set becomes what the initial nodes
-   reach under those picks.  Live sets only shrink, so this stops; nodes
-   few moves can use starve and drop out.  The smaller machine of the two
-   (after :mod:`mcsynth.strategy.minimize`) is returned.
+1. *greedy*: breadth-first from the initial nodes in batches, each env move
+   takes an allowed answer whose node exists already if there is one --
+   before preferring a lower rank, which would open new nodes -- then the
+   lower rank, then the smaller output code;
+2. *popular greedy*: the same, but among new nodes the one most moves of
+   the batch could share wins (each move spreads one vote over its allowed
+   answers);
+3. *shrink* (over the nodes of machine 1, then of machine 2): each round
+   every env move of a live node picks, among its allowed answers whose
+   node is live, the one with the most votes of live moves, and the live
+   set becomes what the initial nodes reach under those picks.  Live sets
+   only shrink, so the rounds stop; nodes few moves can use starve out.
+
+:func:`extract_strategy` returns the candidate that is smallest after
+:mod:`mcsynth.strategy.minimize` (the extra candidates only for machines of
+at most :data:`VARIANT_NODES` nodes, where they cost milliseconds).
 
 Kept apart from the engine so extraction heuristics can change without
 touching the fixpoint; every machine it returns is verified by the caller.
@@ -43,7 +52,7 @@ from mcsynth.strategy.mealy import Mealy
 if TYPE_CHECKING:
     from mcsynth.engines.explicit import Solution
 
-__all__ = ["extract_strategy", "advance_mode", "VARIANT_NODES"]
+__all__ = ["extract_strategy", "candidate_strategies", "advance_mode", "VARIANT_NODES"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
 
@@ -162,11 +171,10 @@ def _first_per_group(group: np.ndarray, order: np.ndarray) -> np.ndarray:
 
 def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | None, *,
             popular: bool = False, batch: int = 1 << 18) -> _Machine:
-    """Breadth-first extraction preferring answers whose node exists (module docstring, 1).
+    """Breadth-first extraction preferring answers whose node exists (module docstring, 1, 2).
 
-    With ``popular``, among answers whose node is new the one most moves of
-    the batch could take wins (each move spreads one vote over its allowed
-    answers), so moves of one batch tend to share their new nodes.
+    Nodes of one batch do not see each other's new nodes; with ``popular``
+    the moves of a batch tend to share them anyway.
     """
     n = rk.n
     k = rk.sol.js.shape[0]
@@ -245,7 +253,7 @@ def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | Non
 
 def _shrink(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | None,
             within: np.ndarray, rounds: int = 64) -> _Machine:
-    """The popularity rounds of the module docstring (2) over the nodes ``within``.
+    """The shrink rounds of the module docstring (3) over the nodes ``within``.
 
     ``within`` holds the keys of a closed machine (every env move of each of
     its nodes has an allowed answer among them, as in a greedy machine).
@@ -324,27 +332,37 @@ def _to_mealy(game: Game, rk: _Ranks, mac: _Machine) -> Mealy:
                  {"engine": "explicit"})
 
 
-def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
-                     deadline: float | None = None, shrink: bool = True) -> Mealy:
-    """The reachable part of a JCSS 2012 strategy as a :class:`Mealy` (see module docstring).
+def candidate_strategies(game: Game, sol: Solution, starts: np.ndarray, *,
+                         deadline: float | None = None, variants: bool = True) -> list[Mealy]:
+    """The machines extraction chooses from, the plain greedy one first (module docstring).
 
-    ``shrink=False`` returns the first greedy machine alone.
+    Every one is a JCSS 2012 strategy over the same allowed answers, so each
+    is winning on its own.  With ``variants=False``, or when the first
+    machine has more than :data:`VARIANT_NODES` nodes, only the first.
     """
-    from mcsynth.strategy.minimize import minimize
     rk = _ranks(game, sol)
     n = rk.n
-    k = sol.js.shape[0]
     init_keys = advance_mode(sol, np.zeros(starts.shape[0], dtype=np.int64), starts) * n + starts
     first = _greedy(game, rk, init_keys, deadline)
-    if not shrink or not 0 < first.keys.shape[0] <= VARIANT_NODES:
-        return _to_mealy(game, rk, first)
-    best = _to_mealy(game, rk, first)
-    best_size = minimize(best).n_nodes
-    second = _greedy(game, rk, init_keys, deadline, popular=True)
-    for mac in (second, _shrink(game, rk, init_keys, deadline, first.keys),
-                _shrink(game, rk, init_keys, deadline, second.keys)):
-        m = _to_mealy(game, rk, mac)
-        size = minimize(m).n_nodes
-        if size < best_size:
-            best, best_size = m, size
-    return best
+    macs = [first]
+    if variants and 0 < first.keys.shape[0] <= VARIANT_NODES:
+        second = _greedy(game, rk, init_keys, deadline, popular=True)
+        macs += [second, _shrink(game, rk, init_keys, deadline, first.keys),
+                 _shrink(game, rk, init_keys, deadline, second.keys)]
+    return [_to_mealy(game, rk, mac) for mac in macs]
+
+
+def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
+                     deadline: float | None = None, shrink: bool = True) -> Mealy:
+    """The candidate (:func:`candidate_strategies`) smallest after minimization.
+
+    Ties go to the earlier candidate; ``shrink=False`` returns the first
+    greedy machine alone.  The machine is returned unminimized (the caller
+    minimizes and verifies it).
+    """
+    from mcsynth.strategy.minimize import minimize
+    cands = candidate_strategies(game, sol, starts, deadline=deadline, variants=shrink)
+    if len(cands) == 1:
+        return cands[0]
+    sizes = [minimize(m).n_nodes for m in cands]
+    return cands[sizes.index(min(sizes))]
