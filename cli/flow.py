@@ -85,8 +85,9 @@ def _rate_column() -> Any:
               help="allocations to validate before giving up")
 @click.option("--smt-budget", type=float, default=10.0, show_default=True,
               help="seconds per Z3 allocation (the best one found so far is used)")
-@click.option("--shared", is_flag=True,
-              help="synthesize one robot machine for all robots (a C_R over every start cell)")
+@click.option("--shared/--per-robot", default=True, show_default=True,
+              help="one robot synthesis for all robots (a C_R over every start cell and target, "
+                   "instantiated and verified per robot), or one per robot")
 @click.option("--steps", type=click.Choice(["auto", "keep", "drop"]), default="auto",
               show_default=True,
               help="C_R's step counter: auto drops it on maps over 49 cells")

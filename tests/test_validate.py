@@ -215,6 +215,6 @@ def test_one_shared_machine_serves_every_robot() -> None:
     assert r.verdict == "validated"
     assert all(r.synthesis[x].get("shared") for x in s.robot_names)
     m1, m2 = (r.machines[x] for x in s.robot_names)
-    assert m1.state is m2.state                       # one machine ...
+    assert m1.meta["shared_from"] == m2.meta["shared_from"]   # one synthesis ...
     assert [v.name for v in m2.inputs] == [v.name for v in r.contracts["C_R_r2"].inputs]
     assert r.validation is not None and r.validation.initial_conditions == 8

@@ -30,8 +30,10 @@ The result (:class:`FlowResult`) is written by :mod:`mcsynth.flow.report`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any, Callable, Literal
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Literal, Sequence
+
+import numpy as np
 
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.flow.allocate import Allocation, AllocationProblem, greedy_allocate
@@ -40,6 +42,7 @@ from mcsynth.flow.compose import robot_port, schedule_of, world_of
 from mcsynth.flow.simulate import ComposedSystem, MachineTable, RobotPort, World
 from mcsynth.flow.travel import TravelTable, allocation_problem, travel_times
 from mcsynth.flow.validate import CHUNK_SIZE, Validation, count_initial_conditions, validate
+from mcsynth.logic.domains import Variable
 from mcsynth.logic.spec import Contract
 from mcsynth.parallel import open_executor, parse_executor
 from mcsynth.robots.scenario import Scenario
@@ -66,8 +69,9 @@ class FlowOptions:
     smt_budget: float = 10.0    # seconds per Z3 allocation (anytime: the best found so far)
     # False: no contract generation (benchmarks of the composition with given machines)
     contracts: bool = True
-    # one synthesis for all robots: a template C_R over every robot's start cells (see _shared)
-    shared: bool = False
+    # one synthesis for all robots: a C_R over every robot's start cells and targets,
+    # instantiated and verified per robot (see _shared); False: one synthesis per robot
+    shared: bool = True
     # C_R's ``steps`` counter: "auto" drops it on maps over LARGE_MAP cells (the flow
     # measures travel times by simulation; the counter multiplies the game by B+1)
     steps: Literal["auto", "keep", "drop"] = "auto"
@@ -178,18 +182,16 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     t0 = time.perf_counter()
     engine = get_engine(options.engine)
     given = machines
-    if given is None and options.shared and len(names) > 1:
-        note("synthesis", 0, 1)
-        given, tstats = _shared(scenario, engine, options, clock)
-        note("synthesis", 1, 1)
-    else:
-        tstats = None
-    machines = {}
+    shared: dict[str, Mealy] = {}
     synth: dict[str, dict[str, Any]] = {}
+    notes: list[str] = []
+    if given is None and options.shared and options.contracts and len(names) > 1:
+        note("synthesis", 0, len(names))
+        shared, synth, notes = _shared(scenario, engine, options, clock, robot_cs)
+    machines = {}
     for i, r in enumerate(names):
-        if given is not None and tstats is not None:
-            machines[r] = given[r]
-            synth[r] = dict(tstats, shared=True)
+        if r in shared:
+            machines[r] = shared[r]
             continue
         if given is not None:
             machines[r] = given[r]
@@ -250,6 +252,7 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
                         expected_initial_conditions=count_initial_conditions(
                             [scenario.robot(r).initial for r in names]))
     result.seconds = clock.seconds
+    result.notes.extend(notes)
 
     # 6. allocation
     t0 = time.perf_counter()
@@ -330,48 +333,136 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     return result
 
 
-_TEMPLATE = "rshared"
+def _synthesize(engine: Any, spec: Any, timeout: float | None, *, verify: bool) -> Any:
+    """``engine.synthesize``; the explicit engine may skip its own check (``verify=False``).
 
-
-def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
-            ) -> tuple[dict[str, Mealy] | None, dict[str, Any] | None]:
-    """One machine for every robot, or (None, None) when the template is not realizable.
-
-    The template C_R is the robot contract of a robot that may start in any
-    robot's start cell (so it may also be sent to any of them).  Its
-    assumptions contain those of every C_R_r (more initial cells, more
-    target values) and on the runs of C_R_r its guarantees are C_R_r's, so
-    its strategy, with the variables renamed to robot r's, implements C_R_r:
-    one synthesis instead of one per robot.  The template strategy is
-    verified by the engine against the template contract.
+    Only the shared template is synthesized unchecked: every robot's
+    instance of it is then model-checked against that robot's own contract,
+    which is the check that matters (and is cheaper than the template's:
+    the instance is smaller).
     """
-    from dataclasses import replace
+    if not verify and getattr(engine, "name", None) == "explicit":
+        from mcsynth.engines import explicit
+        return explicit.synthesize(spec, timeout=timeout, verify=False,
+                                   limits=getattr(engine, "limits", None))
+    return engine.synthesize(spec, timeout=timeout)
 
-    from mcsynth.robots.contracts import robot_contract
-    from mcsynth.robots.scenario import Robot
 
-    cells = tuple(sorted({c for r in scenario.robots for c in r.initial}))
-    tmpl = replace(scenario, robots=(Robot(_TEMPLATE, cells),))
+def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock,
+            robot_cs: dict[str, Contract]
+            ) -> tuple[dict[str, Mealy], dict[str, dict[str, Any]], list[str]]:
+    """One synthesis for every robot: the machines and stats of the robots it serves.
+
+    The template is :func:`~mcsynth.robots.contracts.shared_robot_contract`
+    (every robot's start cells and target range).  Robot ``r``'s machine is
+    the template's restricted to the runs C_R_r allows (:func:`instantiate`)
+    with the variables renamed, and it is model-checked against C_R_r itself
+    (:func:`mcsynth.strategy.verify.verify`); a robot whose instance fails,
+    or every robot when the template is unrealizable, is left out of the
+    answer (the caller synthesizes those one by one).  Returns the machines,
+    their stats and notes for the report.
+    """
+    from mcsynth.robots.contracts import shared_robot_contract, shared_robot_name
+    from mcsynth.strategy.verify import verify
+
+    names = scenario.robot_names
     bound = _steps_bound(scenario, options)
-    contract = robot_contract(tmpl, _TEMPLATE, robust=options.robust,
-                              steps_bound=scenario.steps_bound() if bound is None else bound)
-    res = engine.synthesize(contract.to_spec(), timeout=clock.left())
+    contract = shared_robot_contract(scenario, robust=options.robust, steps_bound=bound)
+    t0 = time.perf_counter()
+    res = _synthesize(engine, contract.to_spec(), clock.left(), verify=False)
+    tsyn = time.perf_counter() - t0
     if res.status.value == "unknown":
-        raise TimeoutExpired(f"synthesis of the shared robot contract: {res.reason or 'timeout'}")
+        raise TimeoutExpired(f"synthesis of {contract.name}: {res.reason or 'timeout'}")
     if not res.realizable or res.strategy is None:
-        return None, None
-    m: Mealy = res.strategy
-    stats = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, bool))}
-    stats["status"] = res.status.value
+        return {}, {}, [f"{contract.name} (one machine for every robot) is unrealizable; "
+                        "each robot was synthesized on its own"]
+    tmpl: Mealy = res.strategy
+    base = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, bool))}
+    base.update(status=res.status.value, shared=contract.name, template_seconds=tsyn,
+                template_states=tmpl.n_nodes)
+    base.pop("verified", None)
+    base.pop("verify_seconds", None)
+    suffix = "_" + shared_robot_name(scenario)
     out: dict[str, Mealy] = {}
-    suffix = f"_{_TEMPLATE}"
-    for r in scenario.robot_names:
-        def rn(v: Any, r: str = r) -> Any:
-            return replace(v, name=v.name[:-len(suffix)] + f"_{r}") if v.name.endswith(suffix) else v
-        out[r] = replace(m, inputs=tuple(rn(v) for v in m.inputs),
-                         outputs=tuple(rn(v) for v in m.outputs),
-                         meta=dict(m.meta, shared_from=contract.name))
-    return out, stats
+    stats: dict[str, dict[str, Any]] = {}
+    notes: list[str] = []
+    for r in names:
+        clock.left()
+        t1 = time.perf_counter()
+        rob = scenario.robot(r)
+        m = instantiate(tmpl, suffix, f"_{r}", position=rob.initial,
+                        targets=scenario.allowed_targets(r))
+        m = replace(m, meta=dict(m.meta, shared_from=contract.name, contract=robot_cs[r].name))
+        t2 = time.perf_counter()
+        chk = verify(m, robot_cs[r].to_spec())
+        t3 = time.perf_counter()
+        if not chk.ok:
+            notes.append(f"the shared machine fails {robot_cs[r].name} ({chk.kind}: {chk.message}); "
+                         f"{r} was synthesized on its own")
+            continue
+        out[r] = m
+        stats[r] = dict(base, strategy_states=m.n_nodes, strategy_transitions=m.n_transitions,
+                        instantiate_seconds=t2 - t1, verify_seconds=t3 - t2, verified=True)
+    return out, stats, notes
+
+
+def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
+                targets: Sequence[int]) -> Mealy:
+    """Robot ``new``'s machine from a shared robot machine (see :func:`_shared`).
+
+    Variables ending in ``old`` are renamed to end in ``new``.  Kept: the
+    initial nodes whose ``position`` is one of the robot's start cells and
+    whose ``target`` one of its targets, the nodes whose ``target`` is one
+    of its targets (any other target value breaks the robot's assumption
+    ``target_range``, so its contract never sees it), and of those the
+    part reachable from the kept initial nodes.  One vectorized pass: a
+    breadth-first search on the CSR graph (scipy).
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    names = [v.name for v in template.inputs]
+    ip, it = names.index("position" + old), names.index("target" + old)
+    width = int(max(template.state[:, ip].max(initial=0), template.state[:, it].max(initial=0),
+                    max(position, default=0), max(targets, default=0))) + 1
+    in_targets = np.zeros(width, dtype=bool)
+    in_targets[list(targets)] = True
+    in_start = np.zeros(width, dtype=bool)
+    in_start[list(position)] = True
+    n = template.n_nodes
+    ok = in_targets[template.state[:, it]]
+    init = template.initial[ok[template.initial] & in_start[template.state[template.initial, ip]]]
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(template.trans_ptr))
+    dst = template.trans_to
+    edge = ok[src] & ok[dst]
+    # one search from a virtual root (node n) whose successors are the kept initial nodes
+    rows = np.concatenate([src[edge], np.full(init.size, n, dtype=np.int64)])
+    cols = np.concatenate([dst[edge], init])
+    g = csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n + 1, n + 1))
+    order = breadth_first_order(g, n, directed=True, return_predecessors=False)
+    reach = np.zeros(n + 1, dtype=bool)
+    reach[order] = True
+    inputs = tuple(_renamed(v, old, new) for v in template.inputs)
+    outputs = tuple(_renamed(v, old, new) for v in template.outputs)
+    edge &= reach[src]
+    if reach[:n].all() and edge.all():
+        # nothing to cut: the robot's machine shares the template's arrays
+        return replace(template, inputs=inputs, outputs=outputs, initial=np.sort(init),
+                       meta=dict(template.meta))
+    keep = np.nonzero(reach[:n])[0]
+    renum = np.full(n, -1, dtype=np.int64)
+    renum[keep] = np.arange(keep.size, dtype=np.int64)
+    # CSR order is by source, and the kept sources keep their order: the edges stay sorted
+    to = renum[dst[edge]]
+    ptr = np.zeros(keep.size + 1, dtype=np.int64)
+    np.cumsum(np.bincount(renum[src[edge]], minlength=keep.size), out=ptr[1:])
+    return Mealy(inputs, outputs, template.state[keep], template.mode[keep],
+                 np.sort(renum[init]), ptr, to,
+                 None if template.rgrad is None else template.rgrad[keep], dict(template.meta))
+
+
+def _renamed(v: Variable, old: str, new: str) -> Variable:
+    return replace(v, name=v.name[:-len(old)] + new) if v.name.endswith(old) else v
 
 
 def _budget(clock: _Clock, budget: float) -> float:

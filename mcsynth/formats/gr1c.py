@@ -28,6 +28,10 @@ Writing is exact where gr1c can say it.  What it cannot is recorded in
   comparisons of two Booleans) is written as an equivalent formula over
   ``VAR op NUMBER`` atoms (truth-table expansion), so such specs round-trip
   to an *equivalent*, not an identical, spec.
+
+The writer formats a node shared by many clauses once (by identity) and
+pauses the garbage collector while it builds the text, as the native
+printer does (:mod:`mcsynth.logic.printer`).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from typing import Callable
 from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.logic.printer import gc_paused
 from mcsynth.logic.spec import Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
 
@@ -370,16 +375,32 @@ def _atomic(f: Formula) -> bool:
 
 
 class _Writer:
+    """Formula text, each shared node once.
+
+    The text of an operator node is kept by node identity (generated
+    contracts share atoms and per-cell pieces among many clauses); a
+    formula made here (the expansion of an atom gr1c has no syntax for) is
+    kept alive with the writer, so no ``id`` is reused while it runs.
+    """
+
     def __init__(self, variables: tuple[Variable, ...]) -> None:
         self.vars = {v.name: v for v in variables}
+        self.memo: dict[int, str] = {}
+        self.made: list[Formula] = []
 
     def emit(self, f: Formula) -> str:
+        if isinstance(f, Name):
+            return f.name + ("'" if f.primed else "")
         if isinstance(f, Const):
             if isinstance(f.value, bool):
                 return "True" if f.value else "False"
             raise SpecError(f"cannot write the value {f.value!r} as a gr1c formula", f.loc)
-        if isinstance(f, Name):
-            return f.name + ("'" if f.primed else "")
+        got = self.memo.get(id(f))
+        if got is None:
+            got = self.memo[id(f)] = self._op(f)
+        return got
+
+    def _op(self, f: Op) -> str:
         op = f.op
         if op == "!":
             a = f.args[0]
@@ -398,12 +419,19 @@ class _Writer:
             direct = self.comparison(f)
             if direct is not None:
                 return direct
-            return f"({self.emit(expand_atom(f, self.vars, 'gr1c', f.loc))})"
+            expanded = expand_atom(f, self.vars, 'gr1c', f.loc)
+            self.made.append(expanded)
+            return f"({self.emit(expanded)})"
         raise SpecError(f'gr1c has no operator "{op}" in a clause body', f.loc)
 
     def sub(self, f: Formula) -> str:
-        s = self.emit(f)
-        return s if _atomic(f) else f"({s})"
+        if isinstance(f, Op) and f.op not in CMP_OPS and f.op != "!":
+            key = ~id(f)            # the parenthesized text, beside the bare one
+            got = self.memo.get(key)
+            if got is None:
+                got = self.memo[key] = f"({self.emit(f)})"
+            return got
+        return self.emit(f)
 
     def comparison(self, f: Op) -> str | None:
         a, b = f.args
@@ -444,6 +472,11 @@ def write_gr1c(spec: Contract | GR1Spec) -> str:
         if not GR1C_NAME.match(v.name) or v.name in ("True", "False"):
             raise SpecError(f'variable "{v.name}" is not a valid gr1c name (a letter followed '
                             f'by letters, digits, "_" or ".")', v.loc)
+    with gc_paused():
+        return _write(c, variables)
+
+
+def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
     w = _Writer(variables)
     offset: Callable[[Variable], bool] = lambda v: v.domain.lo != 0
     lines = [f"# gr1c specification written by mcsynth from contract {c.name}"]

@@ -8,21 +8,31 @@ reads back to an equal :class:`~mcsynth.logic.spec.Module` (equality ignores
 locations).  :func:`describe_spec` gives the numbers ``mcsynth show``
 prints: variables with domains and sizes, clause counts per section and the
 size of the state space.
+
+Speed (a 20x20 design prints ~10^5 clauses): a shared node is formatted
+once per contract (:class:`_Printer`), the garbage collector is paused
+while the text is built (:func:`gc_paused`), and the text of a contract
+is kept while the contract lives, since a design directory prints each
+contract twice (its own file and ``system.mcs``).
 """
 
 from __future__ import annotations
 
+import gc
 import math
-from typing import Any
+import weakref
+from contextlib import contextmanager
+from functools import lru_cache, partial
+from typing import Any, Iterator
 
-from mcsynth.logic.ast import Const, Formula, Name
+from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.spec import (
     SECTIONS, Assertion, CheckDecl, Clause, Contract, ContractExpr, ContractRef, GR1Spec, Module,
 )
 
 __all__ = ["format_formula", "format_domain", "format_contract", "format_module",
-           "format_contract_expr", "describe_spec"]
+           "format_contract_expr", "describe_spec", "gc_paused"]
 
 # binding strength, low to high, as in grammar.lark
 _ITE, _IFF, _IMP, _OR, _XOR, _AND, _UNTIL, _UNARY, _CMP, _ADD, _MUL, _NEG, _ATOM = range(13)
@@ -38,8 +48,7 @@ _RIGHT_ASSOC = {"->", "U", "R"}
 _NARY = {"&", "|"}
 
 
-def _fmt(f: Formula) -> tuple[str, int]:
-    """Text of ``f`` and its binding level."""
+def _leaf(f: Formula) -> tuple[str, int]:
     if isinstance(f, Name):
         return (f.name + "'" if f.primed else f.name), _ATOM
     if isinstance(f, Const):
@@ -50,52 +59,80 @@ def _fmt(f: Formula) -> tuple[str, int]:
             # "-1" is one token (a negative literal), weaker than an atom
             return str(v), (_NEG if v < 0 else _ATOM)
         return str(v), _ATOM
-    op, args = f.op, f.args
-    level = _LEVEL.get(op)
-    if level is None:
-        raise ValueError(f"cannot print operator {op!r}")
-    if op == "ite":
-        tc, ta, tb = (_fmt(x)[0] for x in args)
-        return f"if {tc} then {ta} else {tb}", _ITE
-    if level in (_UNARY, _NEG):
-        text, lv = _fmt(args[0])
-        # `!x = 1` means !(x = 1) but reads like (!x) = 1: spell it out
-        if (lv < level + (1 if level == _NEG else 0) or (level == _UNARY and lv == _CMP)
-                or (level == _NEG and isinstance(args[0], Const))):
-            # -(1) stays the operator applied to 1: the text -1 is the literal
-            text = f"({text})"
-        if op == "X":
-            return f"X {text}", level
-        sym = "-" if op == "neg" else _SYMBOL.get(op, op)
-        return sym + text, level
-    sym = _SYMBOL.get(op, op)
-    if op in _NARY:
-        parts = []
-        for a in args:
-            part, lv = _fmt(a)
-            parts.append(part if lv > level else f"({part})")
-        return f" {sym} ".join(parts), level
-    left, right = args
-    lt, ll = _fmt(left)
-    rt, rl = _fmt(right)
-    if level == _CMP:
-        need_l, need_r = level + 1, level + 1
-    elif op in _RIGHT_ASSOC:
-        need_l, need_r = level + 1, level
-    else:
-        need_l, need_r = level, level + 1
-    if op in ("U", "R"):
-        need_l = _UNARY  # the left operand of U/R is a unary formula
-    if ll < need_l:
-        lt = f"({lt})"
-    if rl < need_r:
-        rt = f"({rt})"
-    return f"{lt} {sym} {rt}", level
+    raise ValueError(f"cannot print {f!r}")
+
+
+class _Printer:
+    """Formats formulas, each shared node once.
+
+    Generated contracts share sub-formulas (one ``position_r = n`` node in
+    every clause that reads it, per-cell pieces used by many clauses), so
+    the text of a node is kept by node identity for as long as
+    the printer lives (one contract); the nodes stay alive meanwhile, so an
+    ``id`` is never reused.  The text of a node is a pure function of the
+    node, so the output is that of formatting every occurrence anew.
+    """
+
+    __slots__ = ("memo",)
+
+    def __init__(self) -> None:
+        self.memo: dict[int, tuple[str, int]] = {}
+
+    def fmt(self, f: Formula) -> tuple[str, int]:
+        """Text of ``f`` and its binding level."""
+        got = self.memo.get(id(f))
+        if got is None:
+            got = self.memo[id(f)] = self._op(f) if isinstance(f, Op) else _leaf(f)
+        return got
+
+    def _op(self, f: Op) -> tuple[str, int]:
+        op, args = f.op, f.args
+        level = _LEVEL.get(op)
+        if level is None:
+            raise ValueError(f"cannot print operator {op!r}")
+        fmt = self.fmt
+        if op == "ite":
+            tc, ta, tb = (fmt(x)[0] for x in args)
+            return f"if {tc} then {ta} else {tb}", _ITE
+        if level in (_UNARY, _NEG):
+            text, lv = fmt(args[0])
+            # `!x = 1` means !(x = 1) but reads like (!x) = 1: spell it out
+            if (lv < level + (1 if level == _NEG else 0) or (level == _UNARY and lv == _CMP)
+                    or (level == _NEG and isinstance(args[0], Const))):
+                # -(1) stays the operator applied to 1: the text -1 is the literal
+                text = f"({text})"
+            if op == "X":
+                return f"X {text}", level
+            sym = "-" if op == "neg" else _SYMBOL.get(op, op)
+            return sym + text, level
+        sym = _SYMBOL.get(op, op)
+        if op in _NARY:
+            parts = []
+            for a in args:
+                part, lv = fmt(a)
+                parts.append(part if lv > level else f"({part})")
+            return f" {sym} ".join(parts), level
+        left, right = args
+        lt, ll = fmt(left)
+        rt, rl = fmt(right)
+        if level == _CMP:
+            need_l, need_r = level + 1, level + 1
+        elif op in _RIGHT_ASSOC:
+            need_l, need_r = level + 1, level
+        else:
+            need_l, need_r = level, level + 1
+        if op in ("U", "R"):
+            need_l = _UNARY  # the left operand of U/R is a unary formula
+        if ll < need_l:
+            lt = f"({lt})"
+        if rl < need_r:
+            rt = f"({rt})"
+        return f"{lt} {sym} {rt}", level
 
 
 def format_formula(f: Formula) -> str:
     """Native text of a formula, with minimal parentheses (primes as ``x'``)."""
-    return _fmt(f)[0]
+    return _Printer().fmt(f)[0]
 
 
 def format_domain(d: Domain) -> str:
@@ -108,36 +145,82 @@ def _decl(v: Variable, width: int) -> str:
     return f"  {kw} {v.name.ljust(width)} : {format_domain(v.domain)};"
 
 
+@lru_cache(maxsize=1)
+def _reserved() -> frozenset[str]:
+    from mcsynth.logic.parser import RESERVED  # late: the parser imports lark
+    return frozenset(RESERVED)
+
+
 def _label(c: Clause) -> str:
     name = c.name
-    if name and name.isidentifier() and name.isascii():
-        from mcsynth.logic.parser import RESERVED  # late: the parser imports lark
-        if name not in RESERVED:
-            return f"{name}: "
+    if name and name.isidentifier() and name.isascii() and name not in _reserved():
+        return f"{name}: "
     return ""
 
 
-def _block(keyword: str, a: Assertion) -> list[str]:
+def _block(keyword: str, a: Assertion, p: _Printer) -> list[str]:
     if not len(a):
         return []
     out = [f"  {keyword} {{"]
     for kind, word in (("init", "init"), ("safety", "always"), ("justice", "infinitely often")):
         for c in getattr(a, kind):
-            out.append(f"    {_label(c)}{word} {format_formula(c.formula)};")
+            out.append(f"    {_label(c)}{word} {p.fmt(c.formula)[0]};")
     out.append("  }")
     return out
 
 
+# the text of recently printed contracts, by identity: a design directory prints
+# every contract to its own file and then again into system.mcs
+_TEXTS: dict[int, tuple["weakref.ref[Contract]", str]] = {}
+
+
+@contextmanager
+def gc_paused() -> Iterator[None]:
+    """The cyclic garbage collector off for a while (restored after, also on errors).
+
+    Printing a large contract allocates ~10^5 strings and tuples while ~10^6
+    formula nodes are alive; every collection the allocations trigger would
+    rescan that heap (over two thirds of the time on a 20x20 C_S), and the
+    printer makes no cycles.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def format_contract(c: Contract) -> str:
     """A ``contract NAME { ... }`` block that parses back to ``c``."""
+    got = _TEXTS.get(id(c))
+    if got is not None and got[0]() is c:
+        return got[1]
     width = max((len(v.name) for v in c.variables), default=0)
+    p = _Printer()
     lines = [f"contract {c.name} {{"]
     lines += [_decl(v, width) for v in c.inputs]
     lines += [_decl(v, width) for v in c.outputs]
-    lines += _block("assume", c.assumptions)
-    lines += _block("guarantee", c.guarantees)
+    with gc_paused():
+        lines += _block("assume", c.assumptions, p)
+        lines += _block("guarantee", c.guarantees, p)
     lines.append("}")
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    key = id(c)
+    try:
+        ref = weakref.ref(c, partial(_forget, key))
+    except TypeError:      # not weakly referenceable: not kept
+        return text
+    _TEXTS[key] = (ref, text)
+    return text
+
+
+def _forget(key: int, ref: "weakref.ref[Contract]") -> None:
+    """The contract is gone: its entry goes too (unless the id has a new owner already)."""
+    got = _TEXTS.get(key)
+    if got is not None and got[0] is ref:
+        del _TEXTS[key]
 
 
 def _cexpr(e: ContractExpr) -> tuple[str, int]:

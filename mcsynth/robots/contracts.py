@@ -88,7 +88,8 @@ from mcsynth.robots.scenario import Scenario
 __all__ = [
     "COMMAND_DOMAIN", "TravelTimes", "robot_contract", "environment_contract",
     "mission_contract", "system_contract", "all_contracts", "contract_name",
-    "var", "horizon", "normalize_travel_times",
+    "var", "horizon", "normalize_travel_times", "shared_robot_contract", "shared_robot_name",
+    "SHARED_ROBOT",
 ]
 
 COMMAND_DOMAIN = Domain.enum(COMMANDS)
@@ -440,6 +441,49 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
         b.guarantee("justice", _same(pos, tgt, allowed), f"reach_target_{r}")
     kind = "R" if not robust else "Rrobust"
     return b.build(name or contract_name(kind, r))
+
+
+SHARED_ROBOT = "rshared"
+
+
+def shared_robot_name(scenario: Scenario) -> str:
+    """The robot name of :func:`shared_robot_contract`: ``rshared``, unless a robot has it."""
+    names = set(scenario.robot_names)
+    name, k = SHARED_ROBOT, 2
+    while name in names:
+        name, k = f"{SHARED_ROBOT}{k}", k + 1
+    return name
+
+
+@_gc_paused
+def shared_robot_contract(scenario: Scenario, *, robust: bool = False,
+                          steps_bound: int | None = None) -> Contract:
+    """One C_R shape for every robot of ``scenario`` (a synthesis shared by all robots).
+
+    The robot contracts C_R_r differ only in their names, their initial
+    cells and their target range (the tasks plus r's own start cells).
+    This is :func:`robot_contract` for a robot named
+    :func:`shared_robot_name` that may start in any robot's start cell and
+    be sent to any cell some robot may be sent to.  Its environment
+    includes every C_R_r's (more initial cells, more target values), and on
+    the runs C_R_r allows its guarantees read as C_R_r's (``position =
+    target`` compared over the larger range agrees where the target lies in
+    the smaller one), so its strategy, with the variables renamed, serves
+    every robot -- the reuse of strategies across targets the paper notes
+    in section 7.1.  ``steps_bound`` defaults to the robots' own bound (the
+    one :func:`robot_contract` uses), so the counter means the same thing.
+    """
+    from dataclasses import replace
+
+    from mcsynth.robots.scenario import Robot
+
+    name = shared_robot_name(scenario)
+    cells = tuple(sorted({c for r in scenario.robots for c in r.initial}))
+    allowed = tuple(sorted({c for r in scenario.robot_names for c in scenario.allowed_targets(r)}))
+    tmpl = replace(scenario, robots=(Robot(name, cells),))
+    assert tmpl.allowed_targets(name) == allowed
+    bound = _steps_bound(scenario) if steps_bound is None else steps_bound
+    return robot_contract(tmpl, name, robust=robust, steps_bound=bound)
 
 
 # ---------------------------------------------------------------- occupancy
