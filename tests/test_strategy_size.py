@@ -5,7 +5,9 @@ the independent ``verify`` (on hypothesis-drawn tiny specs and on corpus
 gridworlds with moving obstacles); the chosen machine is no larger after
 minimization than any candidate; minimization never grows a machine and
 keeps its input/output behaviour, checked exactly by exploring the product
-of the two machines.  Bound: on corpus specs the minimized strategy is no
+of the two machines.  Merging nodes of equal label: the liveness check it
+relies on agrees with ``verify`` on arbitrary (unchecked) merges, and the
+merged machines verify.  Bound: on corpus specs the minimized strategy is no
 larger than the one a sequential, omega-style enumeration of the same
 strategy relation builds (depth first, one node at a time, an answer whose
 node was visited if there is one), implemented here from the definition.
@@ -28,7 +30,7 @@ from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.spec import GR1Spec
 from mcsynth.strategy.extract import candidate_strategies, extract_strategy
 from mcsynth.strategy.mealy import Mealy
-from mcsynth.strategy.minimize import minimize
+from mcsynth.strategy.minimize import _fair_cycle_free, _reach, merge_equal_labels, minimize
 from mcsynth.strategy.verify import verify
 
 from tests.conftest import CORPUS
@@ -150,9 +152,9 @@ def test_every_candidate_verifies_on_random_specs(spec: GR1Spec) -> None:
     cands = candidate_strategies(game, sol, chk.starts)
     for m in cands:
         assert verify(m, spec, INIT).ok
-    chosen = extract_strategy(game, sol, chk.starts)
-    assert minimize(chosen).n_nodes == min(minimize(m).n_nodes for m in cands)
-    assert verify(minimize(chosen), spec, INIT).ok
+    chosen = minimize(extract_strategy(game, sol, chk.starts))
+    assert chosen.n_nodes <= min(minimize(m).n_nodes for m in cands)
+    assert verify(chosen, spec, INIT).ok
 
 
 @pytest.mark.parametrize("name", SIZE_SPECS)
@@ -256,3 +258,55 @@ def test_behaviour_check_sees_a_changed_output() -> None:
     bad = Mealy(m.inputs, m.outputs, state, m.mode, m.initial, m.trans_ptr, m.trans_to)
     assert _same_behaviour(m, m)
     assert not _same_behaviour(m, bad)
+
+
+def _redirect(m: Mealy, v: int, u: int) -> Mealy:
+    """``m`` with every edge into ``v`` (and ``v`` as an initial node) sent to ``u``."""
+    to = np.where(m.trans_to == v, u, m.trans_to)
+    initial = np.unique(np.where(m.initial == v, u, m.initial))
+    return Mealy(m.inputs, m.outputs, m.state, m.mode, initial, m.trans_ptr, to)
+
+
+@pytest.mark.parametrize("name", ["tests_specs_arbiter4", "examples_jit_gw2goals1obs"])
+def test_liveness_check_agrees_with_verify_on_arbitrary_merges(name: str) -> None:
+    spec = _corpus_spec(name)
+    game, sol, chk = _solved(spec)
+    m = minimize(candidate_strategies(game, sol, chk.starts, variants=False)[0])
+    # the game state of each node, by its valuation
+    lookup = {tuple(row): i for i, row in enumerate(game.state_matrix(
+        np.arange(game.n_states, dtype=np.int64)).tolist())}
+    sid = np.array([lookup[tuple(row)] for row in m.state.tolist()], dtype=np.int64)
+    labels: dict[tuple[int, ...], list[int]] = {}
+    for i, row in enumerate(m.state.tolist()):
+        labels.setdefault(tuple(row), []).append(i)
+    pairs = [(c[a], c[b]) for c in labels.values() for a in range(len(c))
+             for b in range(len(c)) if a != b]
+    assert pairs, "the machine has nodes of equal label"
+    rng = random.Random(7)
+    verdicts = set()
+    for v, u in rng.sample(pairs, min(25, len(pairs))):
+        trial = _redirect(m, v, u)
+        src = np.repeat(np.arange(trial.n_nodes), np.diff(trial.trans_ptr))
+        reach = _reach(trial.n_nodes, trial.trans_ptr, trial.trans_to, trial.initial)
+        mine = _fair_cycle_free(trial.n_nodes, src, trial.trans_to, reach,
+                                sol.js[:, sid], sol.je[:, sid])
+        res = verify(trial, spec, INIT)
+        assert res.ok or res.kind == "liveness", res.kind
+        assert mine == res.ok, (v, u, res.message)
+        verdicts.add(mine)
+    # both answers occur: arbiters mostly merge, gridworlds with two goals do not
+    assert (False if name == "examples_jit_gw2goals1obs" else True) in verdicts
+    merged = merge_equal_labels(m, sol.js[:, sid], sol.je[:, sid])
+    assert merged.n_nodes <= m.n_nodes
+    assert verify(merged, spec, INIT).ok
+
+
+def test_merging_shrinks_arbiters_and_verifies() -> None:
+    spec = _corpus_spec("tests_specs_arbiter4")
+    game, sol, chk = _solved(spec)
+    plain = min(minimize(m).n_nodes for m in candidate_strategies(game, sol, chk.starts))
+    r = synthesize(spec)
+    assert r.strategy is not None and verify(r.strategy, spec, INIT).ok
+    # arbiters grant by round robin: many nodes of one valuation differ only in
+    # the goal they pursue, and most of them can share a node
+    assert r.strategy.n_nodes < plain

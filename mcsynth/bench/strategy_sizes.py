@@ -90,6 +90,11 @@ def bench_strategies(opts: StrategyOptions,
     text = ("# Strategy sizes\n\n" + provenance_header(info) +
             "\nStates of the minimized Mealy machines of our engines, and of the strategy omega "
             "0.4 enumerates (`make_streett_transducer`, `action_to_steps`) for the same spec. "
+            "Both count the nodes reachable from the initial ones (one per initial input "
+            "valuation, `\\A \\E` / ALL_ENV_EXIST_SYS_INIT), each node a full valuation of "
+            "inputs and outputs; omega's nodes also carry its goal counter `_goal` and are not "
+            "minimized, ours carry the goal pursued (`mode`) until minimization merges nodes "
+            "of equal valuation and equal behaviour. "
             f"One process per cell, {opts.timeout:.0f} s time-out. Written by "
             "`mcsynth bench strategies`.\n" + loud + "\n" + markdown_table(rows, cols))
     write_atomic(opts.out / "strategy_sizes.md", text)

@@ -52,7 +52,8 @@ from mcsynth.strategy.mealy import Mealy
 if TYPE_CHECKING:
     from mcsynth.engines.explicit import Solution
 
-__all__ = ["extract_strategy", "candidate_strategies", "advance_mode", "VARIANT_NODES"]
+__all__ = ["extract_strategy", "candidate_strategies", "advance_mode", "VARIANT_NODES",
+           "MERGE_CHECKS"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
 
@@ -60,6 +61,8 @@ _INF = np.int32(np.iinfo(np.int32).max)
 # greedy machine has at most this many nodes: there they cost a few ms, and
 # larger machines are not worth several times the extraction time
 VARIANT_NODES = 2048
+# liveness checks spent merging nodes of equal valuation (about 2 ms each)
+MERGE_CHECKS = 128
 # (mode, state) key spaces up to this size use dense id maps
 _DENSE_KEYS = 1 << 26
 
@@ -341,15 +344,20 @@ def candidate_strategies(game: Game, sol: Solution, starts: np.ndarray, *,
     machine has more than :data:`VARIANT_NODES` nodes, only the first.
     """
     rk = _ranks(game, sol)
-    n = rk.n
-    init_keys = advance_mode(sol, np.zeros(starts.shape[0], dtype=np.int64), starts) * n + starts
+    return [_to_mealy(game, rk, mac) for mac in _candidates(game, rk, starts, deadline, variants)]
+
+
+def _candidates(game: Game, rk: _Ranks, starts: np.ndarray, deadline: float | None,
+                variants: bool) -> list[_Machine]:
+    init_keys = advance_mode(rk.sol, np.zeros(starts.shape[0], dtype=np.int64),
+                             starts) * rk.n + starts
     first = _greedy(game, rk, init_keys, deadline)
     macs = [first]
     if variants and 0 < first.keys.shape[0] <= VARIANT_NODES:
         second = _greedy(game, rk, init_keys, deadline, popular=True)
         macs += [second, _shrink(game, rk, init_keys, deadline, first.keys),
                  _shrink(game, rk, init_keys, deadline, second.keys)]
-    return [_to_mealy(game, rk, mac) for mac in macs]
+    return macs
 
 
 def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
@@ -357,12 +365,22 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     """The candidate (:func:`candidate_strategies`) smallest after minimization.
 
     Ties go to the earlier candidate; ``shrink=False`` returns the first
-    greedy machine alone.  The machine is returned unminimized (the caller
-    minimizes and verifies it).
+    greedy machine alone.  With the variants, the chosen machine is
+    minimized and its nodes of equal valuation are merged where the
+    liveness condition allows (:func:`mcsynth.strategy.minimize.merge_equal_labels`,
+    at most :data:`MERGE_CHECKS` checks); otherwise it is returned
+    unminimized.  The caller minimizes and verifies it.
     """
-    from mcsynth.strategy.minimize import minimize
-    cands = candidate_strategies(game, sol, starts, deadline=deadline, variants=shrink)
-    if len(cands) == 1:
-        return cands[0]
-    sizes = [minimize(m).n_nodes for m in cands]
-    return cands[sizes.index(min(sizes))]
+    from mcsynth.strategy.minimize import merge_equal_labels, quotient
+    rk = _ranks(game, sol)
+    macs = _candidates(game, rk, starts, deadline, shrink)
+    if len(macs) == 1:
+        return _to_mealy(game, rk, macs[0])
+    small = [quotient(_to_mealy(game, rk, mac)) for mac in macs]
+    sizes = [q.n_nodes for q, _ in small]
+    at = sizes.index(min(sizes))
+    best, reps = small[at]
+    sid = macs[at].keys[reps] % rk.n
+    merged = merge_equal_labels(best, sol.js[:, sid], sol.je[:, sid], max_checks=MERGE_CHECKS)
+    return Mealy(merged.inputs, merged.outputs, merged.state, merged.mode, merged.initial,
+                 merged.trans_ptr, merged.trans_to, merged.rgrad, {"engine": "explicit"})

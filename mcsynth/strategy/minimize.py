@@ -16,6 +16,16 @@ The quotient machine keeps one node per block (the representative's mode
 and rank annotation); its language from every initial node is unchanged,
 so a verified strategy stays verified.  :func:`minimize` returns it;
 ``meta['nodes_before']`` records the size it started from.
+
+:func:`merge_equal_labels` goes beyond language equivalence, using the
+freedom a GR(1) strategy has: any two nodes of equal label may be merged
+(the edges into one redirected to the other) without touching safety, and
+a merge is kept when the machine still has no reachable cycle that avoids
+a goal while meeting every assumption -- the liveness condition
+``verify`` checks, decided here by one SCC decomposition over a copy of
+the graph per goal (Emerson--Lei 1987).  This is a greedy heuristic
+(finding the fewest nodes is NP-hard, as for incompletely specified
+machines, Pfleeger 1973).
 """
 
 from __future__ import annotations
@@ -23,10 +33,9 @@ from __future__ import annotations
 import numpy as np
 
 from mcsynth.engines.game import unique, unique_inverse
-
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["minimize", "equivalence_classes"]
+__all__ = ["minimize", "quotient", "equivalence_classes", "merge_equal_labels"]
 
 
 def _renumber(rows: np.ndarray) -> np.ndarray:
@@ -89,18 +98,23 @@ def equivalence_classes(m: Mealy) -> np.ndarray:
 
 def minimize(m: Mealy) -> Mealy:
     """The quotient of ``m`` by :func:`equivalence_classes` (see module docstring)."""
+    return quotient(m)[0]
+
+
+def quotient(m: Mealy) -> tuple[Mealy, np.ndarray]:
+    """:func:`minimize`, and the node of ``m`` each node of the quotient stands for."""
     n = m.n_nodes
     if n == 0:
-        return m
+        return m, np.zeros(0, dtype=np.int64)
     block = equivalence_classes(m)
     nb = int(block.max()) + 1
     if nb == n:
         return Mealy(m.inputs, m.outputs, m.state, m.mode, m.initial, m.trans_ptr, m.trans_to,
-                     m.rgrad, dict(m.meta, nodes_before=n))
+                     m.rgrad, dict(m.meta, nodes_before=n)), np.arange(n, dtype=np.int64)
     # representative: the first node of each block, in the original node order
     first = unique_inverse(block)[2]
     rep = np.asarray(first, dtype=np.int64)
-    # keep the initial blocks first and the original order otherwise (stable ids)
+    # keep the original order of the representatives (stable ids)
     order = np.argsort(rep, kind="stable")
     new_id = np.empty(nb, dtype=np.int64)
     new_id[order] = np.arange(nb, dtype=np.int64)
@@ -115,4 +129,166 @@ def minimize(m: Mealy) -> Mealy:
     initial = unique(new_id[block[np.asarray(m.initial, dtype=np.int64)]])
     rg = None if m.rgrad is None else np.asarray(m.rgrad)[reps]
     return Mealy(m.inputs, m.outputs, np.asarray(m.state)[reps], np.asarray(m.mode)[reps],
-                 initial, new_ptr, new_to, rg, dict(m.meta, nodes_before=n))
+                 initial, new_ptr, new_to, rg, dict(m.meta, nodes_before=n)), reps
+
+
+def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray) -> np.ndarray:
+    """Nodes reachable from ``roots`` over CSR edges ``ptr``/``to`` (one BFS, scipy)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+    # a virtual root n with an edge to every root: one traversal for all of them
+    r = unique(roots)
+    full_ptr = np.concatenate([ptr, [ptr[-1] + r.shape[0]]])
+    mat = csr_matrix((np.ones(to.shape[0] + r.shape[0], dtype=np.int8),
+                      np.concatenate([to, r]), full_ptr), shape=(n + 1, n + 1))
+    seen = np.zeros(n + 1, dtype=bool)
+    seen[breadth_first_order(mat, n, directed=True, return_predecessors=False)] = True
+    return seen[:n]
+
+
+def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """:func:`mcsynth.graphs.scc_labels` for edges already sorted by source (CSR built
+    directly, without the sparse COO conversion that dominates on small graphs)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=ptr[1:])
+    mat = csr_matrix((np.ones(src.shape[0], dtype=np.int8), dst, ptr), shape=(n, n))
+    return np.asarray(connected_components(mat, directed=True, connection="strong")[1],
+                      dtype=np.int64)
+
+
+def _fair_cycle_free(n: int, src: np.ndarray, dst: np.ndarray, reach: np.ndarray,
+                     goals: np.ndarray, assumptions: np.ndarray) -> bool:
+    """No cycle among the ``reach`` nodes avoids some goal while meeting every assumption.
+
+    The GR(1) liveness condition on a machine's graph: for each goal ``j``,
+    the reachable nodes outside ``J_j`` have no non-trivial strongly
+    connected component meeting every ``Je_i`` (generalized Büchi emptiness
+    by SCC decomposition, Emerson--Lei 1987).  Only the goals in ``goals``
+    are checked (a caller may skip goals a change cannot affect).
+    """
+    # one SCC decomposition for all goals: copy j of the graph keeps the
+    # reachable nodes outside J_j, copies are disjoint (node j * n + v)
+    k = goals.shape[0]
+    if k == 0:
+        return True
+    keep = reach[None, :] & ~goals                         # (k, n)
+    e = keep[:, src] & keep[:, dst]                        # (k, edges)
+    cj, ce = np.nonzero(e)
+    if ce.size == 0:
+        return True
+    es, ed = src[ce] + cj * n, dst[ce] + cj * n
+    lab = _scc_sorted(k * n, es, ed)
+    nodes = np.flatnonzero(keep.reshape(-1))
+    bad = np.bincount(lab[nodes], minlength=k * n) >= 2
+    bad[lab[es[es == ed]]] = True
+    for i in range(assumptions.shape[0]):
+        meets = np.zeros(k * n, dtype=bool)
+        meets[lab[nodes[assumptions[i][nodes % n]]]] = True
+        bad &= meets
+    return not bad.any()
+
+
+def merge_equal_labels(m: Mealy, goals: np.ndarray, assumptions: np.ndarray, *,
+                       max_checks: int = 256) -> Mealy:
+    """Merge nodes of equal label where the GR(1) liveness condition survives.
+
+    Redirecting every edge into a node ``v`` to a node ``u`` of the same
+    label (full valuation) keeps every transition's valuations, so safety,
+    completeness, determinism and the initial condition of a strategy are
+    unchanged; only new cycles can appear.  ``goals`` (k, n) and
+    ``assumptions`` (a, n) give the truth of the sys / env justice on each
+    node's label; a merge is kept when no reachable cycle avoids a goal
+    while meeting every assumption (:func:`_fair_cycle_free`).  Each label
+    class is first merged whole into its first node; if that fails, its
+    nodes are merged one at a time into the first compatible earlier one,
+    while at most ``max_checks`` liveness checks run in all.  The result is
+    quotiented by :func:`minimize` (``meta['nodes_before']`` is ``m``'s size).
+    """
+    n = m.n_nodes
+    if n == 0:
+        return m
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
+    to = np.asarray(m.trans_to, dtype=np.int64)
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr))
+    initial = np.asarray(m.initial, dtype=np.int64)
+    label = _renumber(np.asarray(m.state, dtype=np.int64))
+    order = np.argsort(label, kind="stable")
+    cuts = np.flatnonzero(np.diff(label[order])) + 1
+    classes = [c for c in np.split(order, cuts) if c.shape[0] > 1]
+    ident = np.arange(n, dtype=np.int64)
+    rep = ident.copy()
+    reach = _reach(n, ptr, to, initial)
+    checks = 0
+
+    def try_merge(groups: list[np.ndarray]) -> bool:
+        """Redirect the edges into the later nodes of each group to its first node;
+        keep that if liveness survives.
+
+        Every node of a group is reachable, so the merged machine reaches a
+        subset of what it reached before, and a new cycle passes through a
+        head: checking the old reachable set (minus merged nodes), and only
+        the goals false at some head, is sound, if conservative.
+        """
+        nonlocal rep, reach, checks
+        groups = [g for g in groups if g.shape[0] > 1]
+        if not groups:
+            return True
+        checks += 1
+        trial = rep.copy()
+        for g in groups:
+            trial[g[1:]] = g[0]
+        tto = trial[to]
+        heads = np.array([int(g[0]) for g in groups], dtype=np.int64)
+        need = (~goals[:, heads]).any(axis=1)
+        if need.any() and not _fair_cycle_free(n, src, tto, reach & (trial == ident),
+                                               goals[need], assumptions):
+            return False
+        rep = trial
+        reach = _reach(n, ptr, tto, trial[initial])
+        return True
+
+    def members(cls: np.ndarray) -> np.ndarray:
+        return cls[reach[cls]]
+
+    # whole classes, in runs that double after a success and restart at one
+    # class after a failure (few checks when most merges hold, one per class
+    # when none does)
+    i, run = 0, 1
+    while i < len(classes) and checks < max_checks:
+        chunk = classes[i:i + run]
+        if try_merge([members(c) for c in chunk]):
+            i += len(chunk)
+            run *= 2
+            continue
+        if run > 1:
+            run = 1
+            continue
+        cls = members(classes[i])
+        i += 1
+        # one node at a time into the first compatible earlier one
+        heads = [int(cls[0])]
+        for v in cls[1:].tolist() if cls.shape[0] > 2 else []:
+            if checks >= max_checks:
+                break
+            if not any(checks < max_checks and reach[u] and try_merge([np.array([u, v])])
+                       for u in heads):
+                heads.append(v)
+    if (rep == ident).all():
+        return minimize(m)
+    # keep the representatives the initial nodes reach
+    keep = np.flatnonzero(reach)
+    new_id = np.full(n, -1, dtype=np.int64)
+    new_id[keep] = np.arange(keep.shape[0], dtype=np.int64)
+    deg = np.diff(ptr)[keep]
+    new_ptr = np.zeros(keep.shape[0] + 1, dtype=np.int64)
+    np.cumsum(deg, out=new_ptr[1:])
+    idx = np.repeat(ptr[keep], deg) + (np.arange(int(deg.sum()), dtype=np.int64)
+                                        - np.repeat(new_ptr[:-1], deg))
+    rg = None if m.rgrad is None else np.asarray(m.rgrad)[keep]
+    merged = Mealy(m.inputs, m.outputs, np.asarray(m.state)[keep], np.asarray(m.mode)[keep],
+                   unique(new_id[rep[initial]]), new_ptr, new_id[rep[to[idx]]], rg, dict(m.meta))
+    out = minimize(merged)
+    return Mealy(out.inputs, out.outputs, out.state, out.mode, out.initial, out.trans_ptr,
+                 out.trans_to, out.rgrad, dict(out.meta, nodes_before=n))
