@@ -1,9 +1,12 @@
 """``mcsynth bench``: benchmarks that write results/ (Markdown, CSV, PNG).
 
-Subcommands: ``paper`` (the paper's Tables 1-2, holistic against
-decomposed), ``engines`` (our engines against peer tools), ``parse``
-(parser throughput), ``smoke`` (the smallest rows, quickly; what the tests
-run).  Every file records commit, machine, versions and date.
+Subcommands: ``paper`` (the paper's Tables 1-3, holistic against
+decomposed, the generated code on a real ROS master), ``scaling`` (beyond
+the paper: the largest instance each engine solves, the decomposed flow on
+the same instances), ``engines`` (our engines against peer tools),
+``parse`` (parser throughput), ``smoke`` (the smallest rows, quickly; what
+the tests run).  Every file records commit, machine, versions, date and
+the seed.
 """
 
 from __future__ import annotations
@@ -122,20 +125,79 @@ def bench() -> None:
 @click.option("--no-plots", is_flag=True)
 @click.option("--executor", default="local", show_default=True,
               help="where the flow validates: local, inprocess, dask or dask://HOST:PORT")
+@click.option("--no-ros", is_flag=True,
+              help="Table 3 from the flow's simulation only, no ROS missions")
+@click.option("--ros-timeout", type=_SECONDS, default=120.0, show_default=True,
+              help="seconds per ROS mission (roslaunch)")
 @click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
 @click.option("--quiet", "-q", is_flag=True)
 def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: int,
-              no_plots: bool, executor: str, as_json: bool, quiet: bool) -> None:
-    """The paper's Tables 1 and 2: holistic C_S against the decomposed flow."""
+              no_plots: bool, executor: str, no_ros: bool, ros_timeout: float, as_json: bool,
+              quiet: bool) -> None:
+    """The paper's Tables 1-3: holistic C_S against the decomposed flow; ROS missions."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
     opts = PaperOptions(rows=_rows(rows), engines=_engines(engines),
-                        holistic_timeout=timeout, out=_out_dir(out), seed=seed, plots=not no_plots)
+                        holistic_timeout=timeout, out=_out_dir(out), seed=seed,
+                        plots=not no_plots, executor=executor, ros=not no_ros,
+                        ros_timeout=ros_timeout)
     with _Bar("paper", quiet or as_json) as update:
         res = bench_paper(opts, progress=update)
     if as_json:
         click.echo(json.dumps(res, default=str, indent=2))
     else:
-        click.echo(f"wrote {out / 'table1.md'} and {out / 'table2.md'}")
+        click.echo(f"wrote {out / 'table1.md'}, {out / 'table2.md'} and {out / 'table3.md'}"
+                   + ("" if res["ros"] == "ran" else f" ({res['ros']})"))
+
+
+def _ladder(families: tuple[str, ...]) -> Any:
+    from mcsynth.bench.scaling import LADDER
+    if not families:
+        return LADDER
+    known = list(dict.fromkeys(i.family for i in LADDER))
+    for f in families:
+        if f not in known:
+            raise click.BadParameter(f'unknown ladder "{f}"; the ladders are: ' + ", ".join(known),
+                                     param_hint="--ladder")
+    return tuple(i for i in LADDER if i.family in families)
+
+
+@bench.command("scaling")
+@click.option("--engines", default="explicit,sat,smt,bdd", show_default=True,
+              help="engines for holistic C_S synthesis, comma-separated")
+@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True,
+              help="seconds per holistic synthesis run")
+@click.option("--flow-timeout", type=_SECONDS, default=120.0, show_default=True,
+              help="seconds per decomposed flow run")
+@click.option("--ladder", "families", multiple=True,
+              help='only these ladders (e.g. "grid", "robots 10x10"); repeatable')
+@click.option("--no-decomposed", is_flag=True, help="holistic runs only")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results"), show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="generates the instances (obstacles, starts, targets)")
+@click.option("--no-plots", is_flag=True)
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--quiet", "-q", is_flag=True)
+def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tuple[str, ...],
+                no_decomposed: bool, out: Path, seed: int, no_plots: bool, as_json: bool,
+                quiet: bool) -> None:
+    """Beyond the paper: grow each instance until each engine times out; the flow beside."""
+    from mcsynth.bench.scaling import ScalingOptions, bench_scaling
+    opts = ScalingOptions(ladder=_ladder(families), engines=_engines(engines), timeout=timeout,
+                          flow_timeout=flow_timeout, out=_out_dir(out), seed=seed,
+                          plots=not no_plots, decomposed=not no_decomposed)
+    with _Bar("scaling", quiet or as_json) as update:
+        res = bench_scaling(opts, progress=update)
+    if as_json:
+        click.echo(json.dumps(res, default=str, indent=2))
+    else:
+        click.echo(f"wrote {out / 'scaling.md'}")
+        for eng, best in res["largest"].items():
+            click.echo(f"largest holistic instance ({eng}): {best or 'none'}")
+    if res["disagreements"]:
+        for d in res["disagreements"]:
+            click.echo(f"mcsynth: VERDICTS DISAGREE: {d}", err=True)
+        sys.exit(3)
 
 
 @bench.command("engines")
@@ -180,14 +242,24 @@ def parse_cmd(clauses: int, as_json: bool) -> None:
 @bench.command("smoke")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
-def smoke_cmd(out: Path, timeout: float) -> None:
-    """The two smallest rows of Table 1, quickly (what the test suite runs)."""
+@click.option("--ros", is_flag=True, help="run Table 3's ROS missions too (slow: catkin builds)")
+@click.option("--seed", type=int, default=0, show_default=True)
+def smoke_cmd(out: Path, timeout: float, ros: bool, seed: int) -> None:
+    """The two smallest rows of Table 1 and a tiny scaling sweep, quickly (what the tests run)."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
+    from mcsynth.bench.scaling import SMOKE_LADDER, ScalingOptions, bench_scaling
     res = bench_paper(PaperOptions(rows=((9, 2, 2), (16, 1, 2)), holistic_timeout=timeout,
-                                   out=_out_dir(out), plots=True))
+                                   out=_out_dir(out), plots=True, ros=ros, seed=seed))
     for r in res["rows"]:
         click.echo(f"{r['cells']}/{r['robots']}/{r['targets']}: decomposed {r['dec_total']:.3f} s "
                    f"({r['dec_verdict']}), holistic explicit: {r.get('hol_explicit_total')}")
+    for r3 in res["table3"]:
+        click.echo(f"table 3 {r3['cells']}/{r3['robots']}/{r3['targets']}: {r3.get('status')}, "
+                   f"{r3.get('steps', r3.get('sim_steps'))} steps")
+    sc = bench_scaling(ScalingOptions(ladder=SMOKE_LADDER, engines=("explicit",),
+                                      timeout=timeout, flow_timeout=timeout, out=out, seed=seed))
+    for eng, best in sc["largest"].items():
+        click.echo(f"scaling: largest holistic instance ({eng}): {best or 'none'}")
 
 
 @bench.command("table")
@@ -230,7 +302,7 @@ def codegen_cmd(out: Path, ros: bool, repeats: int) -> None:
     _out_dir(out)
     rows = codegen_bench.run_all(repeats=repeats, ros=ros)
     write_csv(out / "codegen_bench.csv", rows, codegen_bench.COLUMNS)
-    write_atomic(out / "codegen_bench.md", codegen_bench._markdown(rows, machine_info()))
+    write_atomic(out / "codegen_bench.md", codegen_bench.markdown(rows, machine_info()))
     click.echo(f"wrote {out / 'codegen_bench.md'}")
 
 

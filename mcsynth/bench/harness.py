@@ -1,10 +1,12 @@
 """Benchmark plumbing: isolated timed runs, machine facts, atomic result files.
 
-Every results file records the commit, the machine (cores, memory), the
-package versions and the date, so a reader can tell what was measured
-where.  Runs that may take long or exhaust memory (holistic synthesis) go
-through :func:`run_isolated`: a separate process with a hard time-out, so
-one slow case cannot stall a whole sweep.
+Every results file records the commit, the machine (cores, memory, load
+when the run started), the package versions, the date and -- for the
+benchmarks that take one -- the ``--seed``, so a reader can tell what was
+measured where and rerun it.  Runs that may take long or exhaust memory
+(holistic synthesis) go through :func:`run_isolated`: a separate process
+with a hard time-out and optionally a cap on its address space, so one slow
+or huge case cannot stall a whole sweep or the shared machine.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 __all__ = ["Measured", "run_isolated", "machine_info", "write_atomic", "write_csv",
-           "markdown_table", "provenance_header"]
+           "markdown_table", "provenance_header", "figure", "save_png", "draw_series"]
 
 
 @dataclass(frozen=True)
@@ -52,8 +54,22 @@ def _die_with_parent() -> None:
         pass
 
 
-def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+def _cap_memory(gib: float | None) -> None:
+    """Cap this process's address space at ``gib`` GiB (RLIMIT_AS): MemoryError, not swap."""
+    if gib is None:
+        return
+    try:
+        import resource
+        limit = int(gib * 2**30)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    except (ImportError, ValueError, OSError):
+        pass
+
+
+def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...],
+           memory_gib: float | None = None) -> None:
     _die_with_parent()
+    _cap_memory(memory_gib)
     t0 = time.perf_counter()
     try:
         value = fn(*args)
@@ -65,15 +81,18 @@ def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
         conn.close()
 
 
-def run_isolated(fn: Callable[..., Any], *args: Any, timeout: float) -> Measured:
+def run_isolated(fn: Callable[..., Any], *args: Any, timeout: float,
+                 memory_gib: float | None = None) -> Measured:
     """Run ``fn(*args)`` in a fresh process, killed after ``timeout`` seconds.
 
     ``fn`` and its result must be picklable.  The time is measured inside
-    the child (process start-up excluded).
+    the child (process start-up excluded).  ``memory_gib`` caps the child's
+    address space, so an instance too large for memory ends as an error
+    (``MemoryError``) instead of pushing the machine into swap.
     """
     ctx: Any = mp.get_context("fork" if hasattr(os, "fork") else "spawn")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+    proc = ctx.Process(target=_child, args=(child, fn, args, memory_gib), daemon=True)
     t0 = time.perf_counter()
     proc.start()
     child.close()
@@ -114,29 +133,40 @@ def _memory_gib() -> float:
     return float("nan")
 
 
-def machine_info(root: Path | None = None) -> dict[str, Any]:
-    """Commit, machine, package versions and date of a benchmark run."""
+def machine_info(root: Path | None = None, seed: int | None = None) -> dict[str, Any]:
+    """Commit, machine, package versions, date (and ``seed``, if any) of a benchmark run."""
     root = root or Path(__file__).resolve().parents[2]
     versions = {}
-    for pkg in ("mcsynth", "numpy", "networkx", "z3-solver", "python-sat", "dd", "lark", "dask"):
+    for pkg in ("mcsynth", "numpy", "scipy", "networkx", "z3-solver", "python-sat", "dd", "lark",
+                "dask", "matplotlib"):
         try:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             pass
-    return {
+    try:
+        load = f"{os.getloadavg()[0]:.1f}"
+    except OSError:
+        load = "unknown"
+    info: dict[str, Any] = {
         "commit": _git_commit(root),
         "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, {_memory_gib():.0f} GiB",
+        "load": load,
         "versions": versions,
     }
+    if seed is not None:
+        info["seed"] = seed
+    return info
 
 
 def provenance_header(info: Mapping[str, Any]) -> str:
-    """A Markdown paragraph naming commit, machine, versions and date."""
+    """A Markdown paragraph naming commit, machine, load, versions, date and seed."""
     vers = ", ".join(f"{k} {v}" for k, v in info["versions"].items())
-    return (f"Commit `{info['commit']}`, {info['date']}, {info['machine']}, "
-            f"Python {info['python']}; {vers}.\n")
+    load = f", load {info['load']} at the start" if "load" in info else ""
+    seed = f"; `--seed {info['seed']}`" if "seed" in info else ""
+    return (f"Commit `{info['commit']}`, {info['date']}, {info['machine']}{load}, "
+            f"Python {info['python']}; {vers}{seed}.\n")
 
 
 def write_atomic(path: Path, text: str | bytes) -> None:
@@ -173,3 +203,39 @@ def markdown_table(rows: Iterable[Mapping[str, Any]], columns: Sequence[tuple[st
     sep = "|" + "|".join("---" for _ in columns) + "|"
     body = ["| " + " | ".join(_cell(r.get(k)) for k, _ in columns) + " |" for r in rows]
     return "\n".join([head, sep, *body]) + "\n"
+
+
+def figure() -> Any:
+    """A matplotlib module on the Agg backend (no display needed)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def save_png(fig: Any, path: Path, dpi: int = 110) -> None:
+    """Write a matplotlib figure to ``path`` atomically, and close it."""
+    import matplotlib.pyplot as plt
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def draw_series(ax: Any, label: str, xs: Sequence[float], values: Sequence[Any],
+                statuses: Sequence[str], timeout: float | None, style: str) -> None:
+    """One line of a log-scale time plot: solved runs joined, time-outs marked.
+
+    ``values`` are seconds; ``statuses`` say "ok" for a measured value and
+    "timeout" for a run stopped at ``timeout`` -- drawn as a hollow marker
+    on the time-out line, the same colour, so a reader sees where a method
+    stopped.  Other statuses (errors, not run) are left out.
+    """
+    ok = [(x, float(v)) for x, v, s in zip(xs, values, statuses)
+          if s == "ok" and isinstance(v, (int, float)) and v == v and v > 0]
+    line = ax.plot([x for x, _ in ok], [v for _, v in ok], style, label=label)[0]
+    if timeout is not None:
+        tx = [x for x, s in zip(xs, statuses) if s == "timeout"]
+        if tx:
+            ax.plot(tx, [timeout] * len(tx), linestyle="none", marker="^", markersize=8,
+                    markerfacecolor="none", color=line.get_color())

@@ -9,28 +9,46 @@ measures, in one run on one machine:
   engine, each in its own process with a time-out (the paper's
   "non-decomposed" columns);
 * decomposed: the flow of :mod:`mcsynth.flow.pipeline` (synthesis of every
-  C_R, simulation, allocation, validation) plus ROS code generation.
+  C_R, simulation, allocation, validation) plus ROS code generation; where
+  the paper's (plain) robot contracts fail validation, the flow again with
+  the robust ones (``FlowOptions.robust``), reported separately;
+* Table 3: the validated design of each row (plain robots, else robust;
+  the table says which) as generated C++ ROS packages, built with
+  ``catkin_make`` and run under a real roscore
+  (:func:`mcsynth.bench.codegen_bench.ros_mission`): steps, rounds, ROS
+  messages and mission wall time, with the flow's own simulation of the
+  same run beside them.  Where ROS 1 is not installed the table says so and
+  shows the simulated steps only.  The paper ran Gazebo; our lock-step
+  system has no physics, so its mission time is message latency, not
+  driving time (the table's note says so).
 
 The paper's own figures stand beside ours (they are data from its
 Tables 1-3, quoted, not results of this program).  Ratios are taken
-within this run only.
+within this run only.  The rows are fixed scenario files and every step is
+deterministic; ``--seed`` is recorded for uniformity with the scaling sweep
+(:mod:`mcsynth.bench.scaling`), whose instances it generates.
 """
 
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from mcsynth.bench.harness import (
     Measured, machine_info, markdown_table, provenance_header, run_isolated, write_atomic,
     write_csv,
 )
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "PAPER_TABLE3", "TABLE1_ROWS", "scenario_path",
-           "holistic_row", "decomposed_row", "bench_paper", "PaperOptions"]
+if TYPE_CHECKING:
+    from mcsynth.flow.pipeline import FlowResult
+
+__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "PAPER_TABLE3", "TABLE1_ROWS", "TABLE3_COLUMNS",
+           "scenario_path", "warm_up", "holistic_run", "holistic_row", "decomposed_row", "ros_row",
+           "bench_paper", "PaperOptions"]
 
 # (cells, robots, targets) of Table 1, in the paper's order
 TABLE1_ROWS: tuple[tuple[int, int, int], ...] = (
@@ -92,6 +110,11 @@ class PaperOptions:
     seed: int = 0
     plots: bool = True
     executor: str = "local"
+    # Table 3: run each validated design on a real roscore (when ROS 1 is installed)
+    ros: bool = True
+    ros_timeout: float = 120.0
+    # robust robot contracts where the plain ones fail validation (Table 1 shows both)
+    robust_fallback: bool = True
 
 
 def _holistic(path: str, engine: str) -> dict[str, Any]:
@@ -124,12 +147,23 @@ def _holistic(path: str, engine: str) -> dict[str, Any]:
             "game_states": res.stats.get("states")}
 
 
-def holistic_row(row: tuple[int, int, int], engine: str, timeout: float,
-                 scenarios: Path | None = None) -> dict[str, Any]:
-    """Holistic C_S synthesis of one row with one engine, isolated, with a time-out."""
-    m: Measured = run_isolated(_holistic, str(scenario_path(row, scenarios)), engine,
-                               timeout=timeout)
-    out: dict[str, Any] = {"engine": engine, "status": m.status}
+# a holistic run past this many GiB ends as MemoryError instead of swapping the shared machine
+HOLISTIC_MEMORY_GIB = 8.0
+
+
+def holistic_run(path: str | Path, engine: str, timeout: float,
+                 memory_gib: float | None = HOLISTIC_MEMORY_GIB) -> dict[str, Any]:
+    """Holistic C_S synthesis of the scenario at ``path``, isolated, with a time-out.
+
+    ``run`` is ok / timeout / error (``error`` holds its first line);
+    ``status`` the engine's verdict (realizable, unrealizable, unknown) when
+    the run was ok, else ``run`` again; when ok, the synthesis fields of
+    :func:`_holistic` and ``total``.
+    """
+    m: Measured = run_isolated(_holistic, str(path), engine, timeout=timeout,
+                               memory_gib=memory_gib)
+    out: dict[str, Any] = {"engine": engine, "run": m.status, "status": m.status,
+                           "seconds": m.seconds}
     if m.status == "ok":
         out.update(m.value)
         out["total"] = m.value["spec_seconds"] + m.value["synthesis"] + (
@@ -139,18 +173,41 @@ def holistic_row(row: tuple[int, int, int], engine: str, timeout: float,
     return out
 
 
-def decomposed_row(row: tuple[int, int, int], scenarios: Path | None = None,
-                   executor: str = "local") -> dict[str, Any]:
-    """The decomposed flow of one row, in this process, with code generation.
+def warm_up(engines: Sequence[str]) -> None:
+    """One tiny holistic synthesis per engine in this process, before any isolated run.
 
-    ``executor`` runs the validation step (see :mod:`mcsynth.parallel`).
+    The children of :func:`run_isolated` are forked from this process: with
+    the engines' lazily imported modules already loaded they time the
+    synthesis, not a second of imports.
     """
+    from mcsynth.engines import get_engine
+    from mcsynth.robots.contracts import system_contract
+    from mcsynth.robots.scenario import parse_scenario
+
+    spec = system_contract(parse_scenario(
+        'map = """\nA 1\n"""\n[robots]\nr1 = "A"\n[targets]\nT1 = "1"\n',
+        default_name="warm_up")).to_spec()
+    for eng in engines:
+        try:
+            get_engine(eng).synthesize(spec, strategy=True, timeout=30)
+        except Exception:  # noqa: BLE001 -- a broken engine shows up in its own runs
+            pass
+
+
+def holistic_row(row: tuple[int, int, int], engine: str, timeout: float,
+                 scenarios: Path | None = None) -> dict[str, Any]:
+    """Holistic C_S synthesis of one row with one engine, isolated, with a time-out."""
+    return holistic_run(scenario_path(row, scenarios), engine, timeout)
+
+
+def _decomposed(row: tuple[int, int, int], scenarios: Path | None, executor: str,
+                robust: bool) -> tuple[dict[str, Any], "FlowResult"]:
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.robots.scenario import load_scenario
 
     t0 = time.perf_counter()
     scenario = load_scenario(scenario_path(row, scenarios))
-    result = run_flow(scenario, FlowOptions(executor=executor))
+    result = run_flow(scenario, FlowOptions(executor=executor, robust=robust))
     flow_total = time.perf_counter() - t0
     sec = dict(result.seconds)
     codegen = float("nan")
@@ -165,6 +222,7 @@ def decomposed_row(row: tuple[int, int, int], scenarios: Path | None = None,
     val = result.validation
     return {
         "verdict": result.verdict,
+        "robust": robust,
         "synthesis": sec.get("synthesis", float("nan")),
         "validation": sec.get("validate", float("nan")),
         "codegen": codegen,
@@ -172,8 +230,72 @@ def decomposed_row(row: tuple[int, int, int], scenarios: Path | None = None,
         "strategy_states": " + ".join(str(s) for s in states),
         "max_states": max(states) if states else None,
         "initial_conditions": getattr(val, "initial_conditions", None),
+        "allocations_tried": len(result.tried),
         "seconds": sec,
-    }
+    }, result
+
+
+def decomposed_row(row: tuple[int, int, int], scenarios: Path | None = None,
+                   executor: str = "local", robust: bool = False) -> dict[str, Any]:
+    """The decomposed flow of one row, in this process, with code generation.
+
+    ``executor`` runs the validation step (see :mod:`mcsynth.parallel`);
+    ``robust`` selects the robust robot contracts.
+    """
+    return _decomposed(row, scenarios, executor, robust)[0]
+
+
+TABLE3_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets"),
+    ("contracts", "robot contracts"), ("steps", "steps"), ("rounds", "rounds"),
+    ("messages", "ROS messages"), ("model_messages", "paper's model (5/step + 2/target)"),
+    ("mission_s", "mission (s)"), ("launch_s", "roslaunch wall (s)"), ("build_s", "build (s)"),
+    ("sim_steps", "simulator steps"), ("agrees", "ROS = simulator"),
+    ("paper_steps", "paper steps"), ("paper_messages", "paper messages"),
+    ("paper_time", "paper Gazebo time (s)"), ("status", "status"),
+)
+
+
+def ros_row(row: tuple[int, int, int], result: "FlowResult", ws: Path | None, *,
+            timeout: float = 120.0) -> dict[str, Any]:
+    """Table 3 for one row: the validated ``result`` simulated, and run on ROS into ``ws``.
+
+    ``ws`` None: no ROS run (the simulated steps only).  A failed build or
+    mission is reported in ``status``, not raised.
+    """
+    from mcsynth.codegen.design import design_from_scenario
+    from mcsynth.errors import McsynthError
+    from mcsynth.flow.simulate import run_trace
+
+    p = PAPER_TABLE3[row]
+    out: dict[str, Any] = {"cells": row[0], "robots": row[1], "targets": row[2],
+                           "contracts": "robust" if result.options.robust else "plain",
+                           "paper_steps": p[0], "paper_messages": p[1], "paper_time": p[2]}
+    if result.allocation is None or result.verdict != "validated":
+        out.update(contracts="–", status="no validated design")
+        return out
+    alloc = result.allocation
+    design = design_from_scenario(result.scenario, result.machines, alloc.robots)
+    trace = run_trace(result.system(alloc), [r.initial for r in design.robots], horizon=10_000)
+    cells = trace.cells.tolist()
+    out["sim_steps"] = sum(a != b for k in range(len(cells) - 1)
+                           for a, b in zip(cells[k], cells[k + 1]))
+    out["sim_rounds"] = len(cells) - 1
+    if ws is None:
+        out["status"] = "simulated only"
+        return out
+    from mcsynth.bench.codegen_bench import ros_mission
+    try:
+        m = ros_mission(design, ws, timeout=timeout)
+    except (RuntimeError, OSError, McsynthError) as e:
+        out["status"] = "ROS run failed: " + (str(e).splitlines() or ["?"])[0][:80]
+        return out
+    out.update(steps=m.moves, rounds=m.rounds, messages=m.messages,
+               model_messages=5 * m.moves + 2 * design.n_targets,
+               mission_s=m.mission_s, launch_s=m.launch_s, build_s=m.build_s,
+               agrees="yes" if [list(x) for x in m.positions] == cells else "NO",
+               status="completed" if m.completed else "mission incomplete")
+    return out
 
 
 def _fmt_status(d: dict[str, Any], key: str) -> Any:
@@ -184,42 +306,84 @@ def _fmt_status(d: dict[str, Any], key: str) -> Any:
     return d.get(key)
 
 
+def _ros_note(opts: PaperOptions) -> str | None:
+    """Why Table 3 runs no ROS mission, or None when it does."""
+    from mcsynth.codegen.rosrun import ros_available
+    if not opts.ros:
+        return "ROS missions not run (`--no-ros`): the steps below are the flow's simulation."
+    if not ros_available():
+        return ("ROS 1 is not installed here (`catkin_make`, `roscore` or Debian's "
+                "`/usr/bin/python3` not found): no mission was run; the steps below are "
+                "the flow's simulation. See shared/ROS.md for the install.")
+    return None
+
+
+def _ros_version() -> str:
+    import subprocess
+    try:
+        r = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", "python3-rospy"],
+                           capture_output=True, text=True, timeout=10)
+        return r.stdout.strip() if r.returncode == 0 else "unknown"
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+
+
 def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | None = None
                 ) -> dict[str, Any]:
-    """Run every requested row; write results/table1.md, table2.md and their CSVs."""
+    """Run every requested row; write results/table1-3.md, their CSVs and table1.png."""
     # fail before hours of work, not after, when results cannot be written
     opts.out.mkdir(parents=True, exist_ok=True)
     write_atomic(opts.out / ".write-test", "")
     (opts.out / ".write-test").unlink()
-    info = machine_info()
+    info = machine_info(seed=opts.seed)
+    ros_note = _ros_note(opts)
+    warm_up(opts.engines)
     rows: list[dict[str, Any]] = []
+    rows3: list[dict[str, Any]] = []
     n = len(opts.rows)
-    for i, row in enumerate(opts.rows):
-        if progress:
-            progress(i, n, f"{row[0]}/{row[1]}/{row[2]}")
-        dec = decomposed_row(row, opts.scenarios, opts.executor)
-        entry: dict[str, Any] = {"cells": row[0], "robots": row[1], "targets": row[2],
-                                 "dec_synthesis": dec["synthesis"], "dec_codegen": dec["codegen"],
-                                 "dec_validation": dec["validation"], "dec_total": dec["total"],
-                                 "dec_verdict": dec["verdict"],
-                                 "dec_states": dec["strategy_states"],
-                                 "initial_conditions": dec["initial_conditions"]}
-        paper = PAPER_TABLE1[row]
-        entry.update({"paper_hol_total": paper[2], "paper_dec_total": paper[6]})
-        for eng in opts.engines:
-            hol = holistic_row(row, eng, opts.holistic_timeout, opts.scenarios)
-            entry[f"hol_{eng}_synthesis"] = _fmt_status(hol, "synthesis")
-            entry[f"hol_{eng}_total"] = _fmt_status(hol, "total")
-            entry[f"hol_{eng}_states"] = _fmt_status(hol, "strategy_states")
-            entry[f"hol_{eng}_status"] = hol.get("status")
-            if hol.get("status") == "error":
-                entry[f"hol_{eng}_status"] = "error: " + str(hol.get("error", ""))[:40]
-        entry["speedup_vs_paper"] = paper[6] / dec["total"] if dec["total"] else None
-        rows.append(entry)
+    # one catkin workspace for every row: later builds are incremental
+    with tempfile.TemporaryDirectory(prefix="mcsynth-table3-") as tmp:
+        ws = None if ros_note else Path(tmp) / "ws"
+        for i, row in enumerate(opts.rows):
+            label = f"{row[0]}/{row[1]}/{row[2]}"
+            if progress:
+                progress(i, n, label)
+            dec, result = _decomposed(row, opts.scenarios, opts.executor, robust=False)
+            entry: dict[str, Any] = {
+                "cells": row[0], "robots": row[1], "targets": row[2],
+                "dec_synthesis": dec["synthesis"], "dec_codegen": dec["codegen"],
+                "dec_validation": dec["validation"], "dec_total": dec["total"],
+                "dec_verdict": dec["verdict"], "dec_states": dec["strategy_states"],
+                "initial_conditions": dec["initial_conditions"]}
+            if dec["verdict"] != "validated" and opts.robust_fallback:
+                rob, result = _decomposed(row, opts.scenarios, opts.executor, robust=True)
+                entry.update(rob_total=rob["total"], rob_verdict=rob["verdict"],
+                             rob_states=rob["strategy_states"],
+                             rob_allocations=rob["allocations_tried"])
+            paper = PAPER_TABLE1[row]
+            entry.update({"paper_hol_total": paper[2], "paper_dec_total": paper[6]})
+            for eng in opts.engines:
+                if progress:
+                    progress(i, n, f"{label} {eng}")
+                hol = holistic_row(row, eng, opts.holistic_timeout, opts.scenarios)
+                entry[f"hol_{eng}_synthesis"] = _fmt_status(hol, "synthesis")
+                entry[f"hol_{eng}_total"] = _fmt_status(hol, "total")
+                entry[f"hol_{eng}_states"] = _fmt_status(hol, "strategy_states")
+                entry[f"hol_{eng}_status"] = hol.get("status")
+                if hol.get("status") == "error":
+                    entry[f"hol_{eng}_status"] = "error: " + str(hol.get("error", ""))[:40]
+            entry["speedup_vs_paper"] = paper[6] / dec["total"] if dec["total"] else None
+            rows.append(entry)
+            if progress:
+                progress(i, n, f"{label} ROS")
+            rows3.append(ros_row(row, result, ws, timeout=opts.ros_timeout))
     if progress:
         progress(n, n, "done")
     _write_tables(rows, opts, info)
-    return {"rows": rows, "info": info}
+    _write_table3(rows3, info, ros_note, opts.out)
+    if opts.plots:
+        _plot(rows, opts, opts.out / "table1.png")
+    return {"rows": rows, "table3": rows3, "info": info, "ros": ros_note or "ran"}
 
 
 def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict[str, Any]) -> None:
@@ -233,13 +397,16 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
               ("dec_synthesis", "decomposed synthesis (s)"), ("dec_codegen", "code generation (s)"),
               ("dec_validation", "validation (s)"), ("dec_total", "decomposed total (s)"),
               ("paper_dec_total", "paper decomposed total (s)"),
-              ("speedup_vs_paper", "paper / ours"), ("dec_verdict", "validation")]
+              ("speedup_vs_paper", "paper / ours"), ("dec_verdict", "validation"),
+              ("rob_total", "robust C_R: total (s)"), ("rob_verdict", "robust C_R: validation")]
     text = ("# Table 1: holistic against decomposed synthesis\n\n" + provenance_header(info) +
             f"\nHolistic runs: one process each, time-out {opts.holistic_timeout:.0f} s "
             "(the paper's was 6 h, shown as inf). An unrealizable holistic C_S and a "
             "decomposed validation that fails are the same answer reached two ways: the "
-            "mission cannot be guaranteed on that map. Written by `mcsynth bench paper`.\n\n" +
-            markdown_table(rows, cols1))
+            "mission cannot be guaranteed on that map. Where the paper's (plain) robot "
+            "contracts fail validation, the last two columns give the flow with the robust "
+            "ones (`flow --robust`), which Table 3 then runs. Written by `mcsynth bench "
+            "paper`.\n\n" + markdown_table(rows, cols1))
     write_atomic(out / "table1.md", text)
     write_csv(out / "table1.csv", rows, [k for k, _ in cols1])
     rows2 = []
@@ -252,55 +419,113 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
     cols2: list[tuple[str, str]] = [("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets")]
     cols2 += [(f"hol_{e}_states", f"holistic states ({e})") for e in opts.engines]
     cols2 += [("paper_hol_states", "paper holistic states"), ("dec_states", "decomposed states"),
-              ("paper_dec_states", "paper decomposed states")]
+              ("paper_dec_states", "paper decomposed states"),
+              ("rob_states", "decomposed states (robust C_R)")]
     text2 = ("# Table 2: strategy sizes, holistic against decomposed\n\n" + provenance_header(info) +
              "\nStates of the minimized Mealy machines (decomposed: one per robot).\n\n" +
              markdown_table(rows2, cols2))
     write_atomic(out / "table2.md", text2)
     write_csv(out / "table2.csv", rows2, [k for k, _ in cols2])
-    if opts.plots:
-        _plot(rows, opts, out / "table1.png")
+
+
+def _write_table3(rows3: Sequence[dict[str, Any]], info: dict[str, Any], ros_note: str | None,
+                  out: Path | None = None) -> None:
+    """``table3.md`` / ``table3.csv``: missions of the generated ROS code."""
+    out = out or Path("results")
+    ran = [r for r in rows3 if r.get("status") == "completed"]
+    if ros_note:
+        how = f"**{ros_note}**"
+    else:
+        how = (f"ROS 1 from Debian (rospy {_ros_version()}; no Gazebo is packaged, so no "
+               "physics): each row's C++ packages built with `catkin_make` (one workspace "
+               "for all rows, so later builds are incremental), then `system.launch` under "
+               "a real roscore, recorded with rosbag. "
+               f"{len(ran)} of {len(rows3)} missions completed.")
+    text = ("# Table 3: the generated ROS code on a real ROS master\n\n" + provenance_header(info)
+            + "\n" + how + "\n\n"
+            "*steps*: cells moved, summed over the robots (the paper's steps: its message "
+            "count, 5 per step + 2 per target, does not grow with the robot count); "
+            "*rounds*: rounds of the lock-step system until the mission was complete; "
+            "*ROS messages*: every message on the system's topics (world state, mission "
+            "answer, per robot its inputs and outputs), beside the paper's own model applied "
+            "to our steps; *mission*: first to last recorded message; *roslaunch wall*: the "
+            "whole launch, node start-up included. The paper's time is Gazebo's simulated "
+            "driving; ours is a lock-step system without motion, so its mission time is "
+            "message latency only and the two are not comparable. *robot contracts*: "
+            "plain where the paper's contracts validate, robust otherwise (Table 1). "
+            "*ROS = simulator*: the recorded positions equal the flow's simulation of the "
+            "same initial condition, round for round. Our maps and allocations are ours "
+            "(the paper gives only the three dimensions), so steps differ from the paper's.\n\n"
+            + markdown_table(rows3, TABLE3_COLUMNS))
+    write_atomic(out / "table3.md", text)
+    write_csv(out / "table3.csv", rows3, [k for k, _ in TABLE3_COLUMNS] + ["sim_rounds"])
+
+
+def _num(v: Any) -> float:
+    return float(v) if isinstance(v, (int, float)) and v == v and v != math.inf else float("nan")
+
+
+def _status(v: Any, status: Any) -> str:
+    if status == "timeout":
+        return "timeout"
+    return "ok" if isinstance(v, (int, float)) and v == v and v != math.inf else "other"
 
 
 def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> None:
-    import io
+    from mcsynth.bench.harness import draw_series, figure, save_png
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    plt = figure()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     labels = [f"{r['cells']}/{r['robots']}/{r['targets']}" for r in rows]
     xs = list(range(len(rows)))
-
-    def num(v: Any) -> float:
-        return float(v) if isinstance(v, (int, float)) and v == v else float("nan")
-
     ax = axes[0]
-    ax.plot(xs, [num(r["dec_total"]) for r in rows], "o-", label="mcsynth decomposed")
+    draw_series(ax, "mcsynth decomposed", xs, [r["dec_total"] for r in rows],
+                ["ok"] * len(rows), None, "o-")
     for eng in opts.engines:
-        ax.plot(xs, [num(r.get(f"hol_{eng}_total")) for r in rows], "s--", label=f"mcsynth holistic ({eng})")
-    ax.plot(xs, [num(r["paper_dec_total"]) for r in rows], "^:", label="paper decomposed")
-    ax.plot(xs, [num(r["paper_hol_total"]) if r["paper_hol_total"] != math.inf else float("nan")
-                 for r in rows], "v:", label="paper holistic")
+        draw_series(ax, f"mcsynth holistic ({eng}; \u25b3 time-out)", xs,
+                    [r.get(f"hol_{eng}_total") for r in rows],
+                    [_status(r.get(f"hol_{eng}_total"), r.get(f"hol_{eng}_status")) for r in rows],
+                    opts.holistic_timeout, "s--")
+    draw_series(ax, "paper decomposed", xs, [r["paper_dec_total"] for r in rows],
+                ["ok"] * len(rows), None, "^:")
+    draw_series(ax, "paper holistic (6 h time-outs left out)", xs,
+                [r["paper_hol_total"] for r in rows],
+                [_status(r["paper_hol_total"], None) for r in rows], None, "v:")
     ax.set_yscale("log")
     ax.set_xticks(xs, labels, rotation=60, fontsize=7)
     ax.set_ylabel("seconds (log)")
     ax.set_title("time per row (blocks/robots/targets)")
     ax.legend(fontsize=7)
+    # against robot count: per grid size the slowest row of each robot count
     ax = axes[1]
-    by_robots: dict[int, list[float]] = {}
-    for r in rows:
-        by_robots.setdefault(r["robots"], []).append(num(r["dec_total"]))
-    ks = sorted(by_robots)
-    ax.plot(ks, [max(by_robots[k]) for k in ks], "o-", label="mcsynth decomposed (max)")
+    for cells, style in ((16, "o-"), (25, "s-")):
+        sub = [r for r in rows if r["cells"] == cells]
+        ks = sorted({r["robots"] for r in sub})
+        if not ks:
+            continue
+        dec = [max(_num(r["dec_total"]) for r in sub if r["robots"] == k) for k in ks]
+        draw_series(ax, f"decomposed, {cells} blocks", ks, dec, ["ok"] * len(ks), None, style)
+        for eng in opts.engines:
+            vals, sts = [], []
+            for k in ks:
+                rk = [r for r in sub if r["robots"] == k]
+                st = [_status(r.get(f"hol_{eng}_total"), r.get(f"hol_{eng}_status")) for r in rk]
+                if "timeout" in st:
+                    vals.append(opts.holistic_timeout)
+                    sts.append("timeout")
+                elif all(x == "ok" for x in st):
+                    vals.append(max(_num(r.get(f"hol_{eng}_total")) for r in rk))
+                    sts.append("ok")
+                else:
+                    vals.append(float("nan"))
+                    sts.append("other")
+            draw_series(ax, f"holistic {eng}, {cells} blocks", ks, vals, sts,
+                        opts.holistic_timeout, style.replace("-", "--"))
+    ax.axhline(opts.holistic_timeout, color="grey", linewidth=0.6, linestyle=":")
     ax.set_yscale("log")
     ax.set_xlabel("robots")
     ax.set_ylabel("seconds (log)")
-    ax.set_title("decomposed flow against robot count")
+    ax.set_title("against robot count (slowest row; \u25b3 time-out)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    write_atomic(path, buf.getvalue())
+    save_png(fig, path)
