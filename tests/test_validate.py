@@ -26,6 +26,20 @@ def test_initial_conditions_match_the_closed_form(seed: int) -> None:
     assert ics.shape[0] == len(brute) == count_initial_conditions(sets)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_closed_form_factors_over_robots_that_share_no_cell(seed: int) -> None:
+    # groups of robots on separate cell ranges (some chained through a shared cell only)
+    rng = random.Random(50 + seed)
+    sets: list[list[int]] = []
+    for g in range(rng.randint(2, 4)):
+        lo = 10 * g
+        for _ in range(rng.randint(1, 3)):
+            sets.append(rng.sample(range(lo, lo + 5), rng.randint(1, 3)))
+    rng.shuffle(sets)
+    brute = sum(1 for p in itertools.product(*sets) if len(set(p)) == len(p))
+    assert count_initial_conditions(sets) == brute == admissible_initial_conditions(sets).shape[0]
+
+
 @pytest.fixture(scope="module")
 def two_rooms() -> FlowResult:
     return run_flow(load_scenario(SCEN / "flow_two_rooms.toml"))

@@ -202,9 +202,15 @@ class RobotPort:
         st = self.table.mealy.state
         n_in = len(self.table.mealy.inputs)
         n = st.shape[0]
-        cell_of_value = {int(v): c for c, v in enumerate(self.cell_value) if v >= 0}
-        node_cell = np.array([cell_of_value.get(int(v), -1) for v in st[:, self.pos_in]],
-                             dtype=np.int64) if n else np.zeros(0, dtype=np.int64)
+        # position value -> cell, by an inverse array instead of a dict per node
+        cv = np.asarray(self.cell_value, dtype=np.int64)
+        have = np.nonzero(cv >= 0)[0]
+        pos = st[:, self.pos_in].astype(np.int64) if n else np.zeros(0, dtype=np.int64)
+        vlo = int(min(cv[have].min(), pos.min())) if have.size and n else 0
+        vhi = int(max(cv[have].max(), pos.max())) if have.size and n else 0
+        inv = np.full(vhi - vlo + 1, -1, dtype=np.int64)
+        inv[cv[have][::-1] - vlo] = have[::-1]          # the first cell of a value wins
+        node_cell = inv[pos - vlo] if have.size else np.full(n, -1, dtype=np.int64)
         cmd = st[:, n_in + self.cmd_out] - self.cmd_lo
         node_dir = self.cmd_dir[np.clip(cmd, 0, self.cmd_dir.shape[0] - 1)].astype(np.int64)
         node_target = (st[:, self.target_in] if self.target_in >= 0
@@ -218,23 +224,29 @@ class RobotPort:
         if getattr(self, "_world", None) is world:
             return
         object.__setattr__(self, "_world", world)
-        n = self.table.n_nodes
+        t = self.table
+        n = t.n_nodes
+        st = t.mealy.state
         move = world.move
         ok = self.node_cell >= 0
         nxt = np.where(ok, move[np.maximum(self.node_cell, 0), self.node_dir], -1)
-        vals = np.repeat(self.table.mealy.state[:, :len(self.table.mealy.inputs)], 16, axis=0).copy()
-        bits = np.tile(np.arange(16), n)
-        nxt16 = np.repeat(nxt, 16)
-        vals[:, self.pos_in] = self.cell_value[np.maximum(nxt16, 0)]
+        # the input code of (node's own inputs, next position, constants, sensors = 0) ...
+        base = t.node_code.copy()
+        pj = self.pos_in
+        base += (self.cell_value[np.maximum(nxt, 0)] - st[:, pj]) * t.stride[pj]
+        for j, c in self.const_in:
+            base += (c - st[:, j]) * t.stride[j]
+        sens = np.zeros(16, dtype=np.int64)
+        bits = np.arange(16, dtype=np.int64)
         for d, j in enumerate(self.sensor_in):
             if j >= 0:
-                vals[:, j] = (bits >> d) & 1
-        for j, c in self.const_in:
-            vals[:, j] = c
-        codes = self.table.encode(vals)
-        succ = self.table.lookup(np.repeat(np.arange(n), 16), codes)
-        succ[nxt16 < 0] = -1
-        object.__setattr__(self, "succ_same", succ.astype(np.int64))
+                base -= (st[:, j] - t.lo[j]) * t.stride[j]
+                sens += (((bits >> d) & 1) - t.lo[j]) * t.stride[j]
+        # ... plus each of the 16 sensor readings: no (node * 16, n_in) valuation matrix
+        codes = (base[:, None] + sens[None, :]).reshape(-1)
+        succ = t.lookup(np.repeat(np.arange(n, dtype=np.int64), 16), codes)
+        succ[np.repeat(nxt < 0, 16)] = -1
+        object.__setattr__(self, "succ_same", succ)
 
     def codes(self, cells: np.ndarray, sbits: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Input codes for positions, sensor bits and target values (arrays of one shape)."""

@@ -154,10 +154,34 @@ def count_initial_conditions(initial: Sequence[Sequence[int]]) -> int:
     For robots with admissible sets A_1..A_n, the number of injective choices
     is sum over set partitions P of the robots of
     prod_{B in P} (-1)^{|B|-1} (|B|-1)! |intersection of A_i, i in B|.
+    Robots whose sets share no cell (directly or through other robots) never
+    constrain each other, so the count is the product of that sum over the
+    connected components of the "sets intersect" graph: a partition block
+    spanning two components has an empty intersection and adds nothing.
     """
     sets = [frozenset(a) for a in initial]
     n = len(sets)
-    total = 0
+    comp = list(range(n))
+
+    def root(i: int) -> int:
+        while comp[i] != i:
+            comp[i] = comp[comp[i]]
+            i = comp[i]
+        return i
+
+    for i, j in itertools.combinations(range(n), 2):
+        if sets[i] & sets[j]:
+            comp[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return math.prod(_injective(sets, g) for g in groups.values())
+
+
+def _injective(sets: Sequence[frozenset[int]], robots: list[int]) -> int:
+    """The partition sum of :func:`count_initial_conditions` over ``robots``."""
+    if len(robots) == 1:
+        return len(sets[robots[0]])
 
     def partitions(items: list[int]) -> Any:
         if not items:
@@ -169,12 +193,14 @@ def count_initial_conditions(initial: Sequence[Sequence[int]]) -> int:
                 yield p[:i] + [[first] + p[i]] + p[i + 1:]
             yield [[first]] + p
 
-    from math import factorial
-    for p in partitions(list(range(n))):
+    total = 0
+    for p in partitions(robots):
         term = 1
         for block in p:
             inter = frozenset.intersection(*(sets[i] for i in block))
-            term *= (-1) ** (len(block) - 1) * factorial(len(block) - 1) * len(inter)
+            term *= (-1) ** (len(block) - 1) * math.factorial(len(block) - 1) * len(inter)
+            if term == 0:
+                break
         total += term
     return total
 

@@ -505,15 +505,22 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool,
     same).
     """
     g = s.grid
-    entering: dict[tuple[str, int], Formula] = {}
+    # open_[i, m]: m is free and no robot before robots[i] enters it; one node per (i, m),
+    # each built on the previous robot's
+    open_: dict[tuple[int, int], Formula] = {}
 
-    def claimed(q: str, m: int) -> Formula:
-        if (q, m) not in entering:
-            entering[q, m] = disj([conj([_eq(var("position", q), n, True),
-                                         _eq(var("command", q), c, True)])
-                                   for _, n in around[m] if n in around
-                                   for c in DIRECTIONS if g.move(n, c) == m])
-        return entering[q, m]
+    def unclaimed(i: int, m: int) -> Formula:
+        if (i, m) not in open_:
+            if i == 0:
+                open_[i, m] = _n(f"free_{m}", True)
+            else:
+                q = robots[i - 1]
+                entering = disj([conj([_eq(var("position", q), n, True),
+                                       _eq(var("command", q), c, True)])
+                                 for _, n in around[m] if n in around
+                                 for c in DIRECTIONS if g.move(n, c) == m])
+                open_[i, m] = conj([unclaimed(i - 1, m), neg(entering)])
+        return open_[i, m]
     add = b.assume if side == "assume" else b.guarantee
     robots = s.robot_names
     around = {n: [(d, g.neighbor(n, d)) for d in DIRECTIONS] for n in g.free_cells}
@@ -537,7 +544,7 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool,
                     sens = _n(var(f"sensor_{d}", r), primed)
                     free: Formula = _n(f"free_{m}", primed) if m is not None else TRUE
                     if claims and primed and m in around:
-                        free = conj([free] + [neg(claimed(q, m)) for q in robots[:robots.index(r)]])
+                        free = unclaimed(robots.index(r), m)
                     parts.append(neg(sens) if m is None else _iff(sens, free))
                 add(kind, _imp(_eq(pos, n, primed), conj(parts)), f"{tag}sensors_{r}_{n}")
 
