@@ -49,6 +49,7 @@ from typing import Any, Callable, Iterator, Literal, Mapping, Sequence
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics
+from mcsynth.engines.game import GameLimits, Join, JoinTooLarge
 from mcsynth.errors import McsynthError
 from mcsynth.graphs import edge_index, scc_labels
 from mcsynth.logic.ast import Const, Formula, Name, Op, conj
@@ -66,8 +67,12 @@ Value = bool | int | str
 
 # cells of one vectorized evaluation block (rows x grid), to bound memory
 _BLOCK = 1 << 21
-# a clause group whose own valuations exceed this cannot be enumerated
+# a clause group whose own valuations exceed this is never enumerated densely
 _GRID_LIMIT = 1 << 24
+# a group whose valuations times distinct contexts exceed this is joined, not gridded
+_DENSE_CELLS = float(1 << 22)
+# rows one batch of the sparse clause join may hold
+_JOIN_ROWS = 1 << 23
 
 
 @dataclass(frozen=True)
@@ -300,10 +305,29 @@ def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
 
 @dataclass(frozen=True)
 class _Group:
+    """The models of one group of free variables, for each distinct context.
+
+    Dense (``grid``/``ok``): every valuation of the group against every
+    distinct context.  Sparse (``ptr``/``vals``): only the models, found by a
+    clause join that binds the group's variables one at a time, for groups
+    whose grid is too large to enumerate (wide one-hot or sensor encodings
+    that the assumptions tie to a few positions).
+    """
+
     free: tuple[int, ...]          # indices into the free-variable list
-    grid: np.ndarray               # (g, len(free)) codes of every valuation of the group
-    rows: np.ndarray               # (n,) index of each context row into ``ok``
-    ok: np.ndarray                 # (u, g) bool: valuation allowed for distinct context u
+    rows: np.ndarray               # (n,) index of each context row among the distinct ones
+    count: np.ndarray              # (u,) int64 number of models per distinct context
+    grid: np.ndarray | None = None  # dense: (g, len(free)) codes of every valuation
+    ok: np.ndarray | None = None    # dense: (u, g) valuation allowed for context u
+    ptr: np.ndarray | None = None   # sparse: (u + 1,) CSR into ``vals``
+    vals: np.ndarray | None = None  # sparse: (k, len(free)) models, context by context
+
+    def models_at(self, u: int) -> np.ndarray:
+        """The models for distinct context ``u``, one row of codes each."""
+        if self.grid is not None and self.ok is not None:
+            return self.grid[self.ok[u]]
+        assert self.ptr is not None and self.vals is not None
+        return self.vals[int(self.ptr[u]):int(self.ptr[u + 1])]
 
 
 class _Join:
@@ -317,9 +341,10 @@ class _Join:
 
     def __init__(self, clauses: Sequence[Clause], vmap: dict[str, Variable],
                  free: Sequence[tuple[str, Variable]], context: Mapping[str, np.ndarray],
-                 n: int) -> None:
+                 n: int, dense_cells: float = _DENSE_CELLS) -> None:
         self.free = list(free)
         self.n = n
+        self.dense_cells = dense_cells
         fidx = {k: i for i, (k, _) in enumerate(self.free)}
         parent = list(range(len(self.free)))
 
@@ -356,10 +381,26 @@ class _Join:
     def _evaluate(self, pieces: list[_Piece], vmap: dict[str, Variable], members: tuple[int, ...],
                   ctx_keys: list[str], context: Mapping[str, np.ndarray]) -> _Group:
         sizes = [self.free[i][1].domain.size for i in members]
+        g = int(np.prod(sizes, dtype=np.float64)) if sizes else 1
+        if ctx_keys and not self.n:
+            empty = np.zeros(0, dtype=np.int64)
+            return _Group(members, empty, empty, ptr=np.zeros(1, dtype=np.int64),
+                          vals=np.zeros((0, len(members)), dtype=np.int64))
+        if ctx_keys:
+            distinct, rows = _distinct_contexts(ctx_keys, vmap, context)
+        else:
+            distinct = np.zeros((1, 0), dtype=np.int64)
+            rows = np.zeros(self.n, dtype=np.int64)
+        u = distinct.shape[0]
+        ctx = {k: distinct[:, j] for j, k in enumerate(ctx_keys)}
+        if g <= _GRID_LIMIT and float(g) * u <= self.dense_cells:
+            return self._dense(pieces, vmap, members, sizes, ctx, rows, u)
+        return self._sparse(pieces, vmap, members, ctx_keys, ctx, rows, u)
+
+    def _dense(self, pieces: list[_Piece], vmap: dict[str, Variable], members: tuple[int, ...],
+               sizes: list[int], ctx: Mapping[str, np.ndarray], rows: np.ndarray,
+               u: int) -> _Group:
         g = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
-        if g > _GRID_LIMIT:
-            names = ", ".join(self.free[i][0] for i in members)
-            raise McsynthError(f"verify: {g} joint values of {names} are too many to enumerate")
         grid = np.zeros((g, len(members)), dtype=np.int64)
         if members:
             mesh = np.indices(sizes).reshape(len(members), -1).T
@@ -380,15 +421,6 @@ class _Join:
             g = grid.shape[0]
             cells = {k: v[keep] for k, v in cells.items()}
         pieces = rest
-        if ctx_keys and not self.n:
-            return _Group(members, grid, np.zeros(0, dtype=np.int64), np.zeros((0, g), dtype=bool))
-        if ctx_keys:
-            distinct, rows = _distinct_contexts(ctx_keys, vmap, context)
-        else:
-            distinct = np.zeros((1, 0), dtype=np.int64)
-            rows = np.zeros(self.n, dtype=np.int64)
-        u = distinct.shape[0]
-        ctx = {k: distinct[:, j] for j, k in enumerate(ctx_keys)}
         ok = np.ones((u, g), dtype=bool)
         step = max(1, _BLOCK // max(g, 1))
         for p, sel in zip(pieces, _guard_rows(pieces, vmap, ctx, u)):
@@ -410,13 +442,59 @@ class _Join:
                 a: dict[str, np.ndarray] = {k: ctx[k][r][:, None] for k in own}
                 a.update({k: cells[k][None, :] for k in p.reads if k in cells})
                 ok[r] &= np.broadcast_to(np.asarray(fn(a), dtype=bool), (r.shape[0], g))
-        return _Group(members, grid, rows, ok)
+        return _Group(members, rows, ok.sum(axis=1).astype(np.int64), grid=grid, ok=ok)
+
+    def _sparse(self, pieces: list[_Piece], vmap: dict[str, Variable], members: tuple[int, ...],
+                ctx_keys: list[str], ctx: Mapping[str, np.ndarray], rows: np.ndarray,
+                u: int) -> _Group:
+        """Models by a clause join (:class:`mcsynth.engines.game.Join`), contexts in batches.
+
+        The join binds one free variable at a time and drops partial rows as
+        soon as a clause fails, so its work follows the number of models, not
+        the size of the grid.  It is the same enumeration the explicit game
+        construction uses for env moves; none of the solver's fixpoint code.
+        """
+        bind = [self.free[i][0] for i in members]
+        domains: dict[str, tuple[int, int]] = {}
+        for k in list(ctx_keys) + bind:
+            d = vmap[k.rstrip("'")].domain
+            domains[k] = (d.lo, d.size)
+        clauses = [Clause(p.body if p.guard is None else Op("->", (p.guard, p.body)))
+                   for p in pieces]
+        join = Join(clauses, ctx_keys, bind, domains, vmap, GameLimits(max_rows=_JOIN_ROWS))
+        counts: list[np.ndarray] = []
+        parts: list[np.ndarray] = []
+        lo, chunk = 0, u
+        while lo < u:
+            hi = min(u, lo + chunk)
+            sub = {k: v[lo:hi] for k, v in ctx.items()}
+            try:
+                src, bound = join.run(sub, hi - lo)
+            except JoinTooLarge as e:
+                if hi - lo == 1:
+                    names = ", ".join(bind)
+                    raise McsynthError(f"verify: the assumptions allow more than {e.rows} joint "
+                                       f"values of {names} in one state: too many to "
+                                       "enumerate") from None
+                chunk = max(1, (hi - lo) // 2)
+                continue
+            counts.append(np.bincount(src, minlength=hi - lo))
+            vals = np.empty((src.shape[0], len(bind)), dtype=np.int64)
+            for j, k in enumerate(bind):
+                vals[:, j] = bound[k]
+            parts.append(vals)
+            lo = hi
+        count = np.concatenate(counts).astype(np.int64) if counts else np.zeros(0, np.int64)
+        ptr = np.zeros(u + 1, dtype=np.int64)
+        np.cumsum(count, out=ptr[1:])
+        allv = np.concatenate(parts) if parts else np.zeros((0, len(bind)), dtype=np.int64)
+        return _Group(members, rows, count, ptr=ptr, vals=allv)
 
     def counts(self) -> np.ndarray:
         """Number of models of the conjunction for each context row (int64)."""
         total = np.ones(self.n, dtype=np.int64)
         for gr in self.groups:
-            total *= gr.ok.sum(axis=1)[gr.rows]
+            total *= gr.count[gr.rows]
         for i in self.unmentioned:
             total *= self.free[i][1].domain.size
         return total
@@ -425,7 +503,7 @@ class _Join:
         """The models for one context row, as codes in ``free`` order (lazily)."""
         parts: list[tuple[tuple[int, ...], np.ndarray]] = []
         for gr in self.groups:
-            parts.append((gr.free, gr.grid[gr.ok[gr.rows[row]]]))
+            parts.append((gr.free, gr.models_at(int(gr.rows[row]))))
         for i in self.unmentioned:
             codes = np.asarray(list(self.free[i][1].domain.codes()), dtype=np.int64)
             parts.append(((i,), codes.reshape(-1, 1)))
@@ -642,18 +720,26 @@ class _Verifier:
         self.stats["reachable"] = int(reach.sum())
         self.stats["env_edges"] = int(live_edge.sum())
 
-        # safety: the shallowest violating transition gives the shortest trace
+        # safety: the shallowest violating transition over all clauses gives the
+        # shortest trace, and a BFS path to it crosses only shallower, hence
+        # safe, transitions (the first clause's shallowest one need not)
         eids = np.nonzero(live_edge)[0]
         sub = {k: v[eids] for k, v in a.items()}
+        best: tuple[int, int, Clause] | None = None
         for c in spec.sys_safety:
             viol = ~_truth(compile_formula(c.formula, self.vmap), sub, eids.shape[0])
             if viol.any():
                 cand = eids[viol]
                 e = int(cand[np.argmin(dist[self.src[cand]])])
-                path = _path_to(parent, int(self.src[e])) + [int(self.to[e])]
-                return self._fail("safety", c, path,
-                                  f"transition {path[-2]} -> {path[-1]} violates the "
-                                  f"safety guarantee {c.describe()}")
+                d = int(dist[self.src[e]])
+                if best is None or d < best[0]:
+                    best = (d, e, c)
+        if best is not None:
+            _, e, c = best
+            path = _path_to(parent, int(self.src[e])) + [int(self.to[e])]
+            return self._fail("safety", c, path,
+                              f"transition {path[-2]} -> {path[-1]} violates the "
+                              f"safety guarantee {c.describe()}")
 
         r = self._check_moves(reach, live_edge, dist, parent)
         if r is not None:
