@@ -1,10 +1,13 @@
 """Benchmarks of the compositional flow (issue 6): whole-flow times and validation throughput.
 
-* ``flow``: :func:`mcsynth.flow.pipeline.run_flow` on a scenario, the
-  seconds of every step (the paper's Table 1 columns: contracts,
-  synthesis, composition, travel times, allocation, validation) and the
-  verdict.  Targets of issue 6: 25 cells / 5 robots / 15 targets under 1 s,
-  20x20 with 10 robots and 30 targets under 30 s.
+* ``flow``: the whole ``mcsynth flow`` on a scenario
+  (:func:`mcsynth.flow.pipeline.run_flow`, then the design directory and
+  the ROS packages), the seconds of every step (the paper's Table 1
+  columns: contracts, synthesis, composition, travel times, allocation,
+  validation; then write and codegen), wall and CPU totals, and the
+  verdict; robots share one synthesis unless ``shared=False``.  Targets of
+  issue 6: 25 cells / 5 robots / 15 targets under 1 s, 20x20 with 10 robots
+  and 30 targets under 30 s.
 * ``validation``: initial conditions validated per second on one core, on
   a generated scenario of separate rooms (every run completes its mission,
   so each run is simulated to the end): target >= 100,000 per second.
@@ -30,15 +33,39 @@ SCENARIOS = _ROOT / "encodings" / "scenarios"
 
 
 def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "greedy",
-               timeout: float | None = None, shared: bool = False) -> dict[str, Any]:
-    """One flow run: seconds per step, total of steps 1-7, verdict."""
+               timeout: float | None = None, shared: bool = True,
+               design: bool = True) -> dict[str, Any]:
+    """One whole ``mcsynth flow``: seconds per step, totals, verdict.
+
+    With ``design`` the design directory is written (``write``: contracts,
+    strategies, tables, report) into a temporary folder and, when the flow
+    validates, the ROS packages generated (``codegen``), as ``mcsynth flow
+    -o DIR`` does.  ``total_s`` is the wall time of all of it, ``cpu_s`` the
+    process CPU time (steadier on a shared machine), ``synth_cpu_s`` the CPU
+    time of the contracts and synthesis steps alone.
+    """
     from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.flow.report import generate_ros, write_design
     from mcsynth.robots import load_scenario
 
     s = load_scenario(path)
-    t0 = time.perf_counter()
+    cpu: dict[str, float] = {}
+
+    def progress(step: str, done: int, total: int | None) -> None:
+        # the CPU clock when the composition starts: steps 1-3 are behind (3 takes ~ms)
+        if step == "compose" and "compose" not in cpu:
+            cpu["compose"] = time.process_time()
+
+    c0, t0 = time.process_time(), time.perf_counter()
     r = run_flow(s, FlowOptions(robust=robust, allocator=allocator, timeout=timeout,  # type: ignore[arg-type]
-                                max_allocations=1, shared=shared))
+                                max_allocations=1, shared=shared), progress=progress)
+    if design:
+        with tempfile.TemporaryDirectory(prefix="mcsynth-flow-bench-") as tmp:
+            write_design(r, tmp, Path(path).read_text(encoding="utf-8"))
+            if r.verdict == "validated":
+                ros = generate_ros(tmp)
+                if "seconds" in ros:
+                    r.seconds["codegen"] = float(ros["seconds"])
     total = time.perf_counter() - t0
     g = s.grid
     row: dict[str, Any] = {
@@ -48,8 +75,12 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
         if r.validation and r.validation.failure else "",
         "initial_conditions": r.validation.initial_conditions if r.validation else 0,
         "total_s": round(total, 4),
+        "cpu_s": round(time.process_time() - c0, 4),
+        "synth_cpu_s": round(cpu.get("compose", time.process_time()) - c0, 4),
         "own_s": round(sum(r.seconds.get(k, 0.0) for k in
                            ("environment", "compose", "travel", "allocate", "validate")), 4),
+        "strategy_states": max((int(x.get("strategy_states", 0)) for x in r.synthesis.values()),
+                               default=0),
     }
     for k, v in r.seconds.items():
         row[f"{k}_s"] = round(v, 4)
@@ -159,13 +190,13 @@ def _atomic(path: Path, text: str) -> None:
 def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[dict[str, Any]]:
     """Every benchmark of this module; with ``out_dir`` also the CSV and Markdown tables."""
     rows = [bench_flow(SCENARIOS / "paper_fig2.toml"),
-            bench_flow(SCENARIOS / "table1_25_5_15.toml"),
+            bench_flow(SCENARIOS / "table1_25_5_15.toml", robust=True),
+            bench_flow(SCENARIOS / "table1_25_5_15.toml", robust=True, shared=False),
             bench_composition(SCENARIOS / "table1_25_5_15.toml"),
             bench_composition(SCENARIOS / "large_20x20_10_30.toml")]
     if not quick:
-        rows.append(bench_flow(SCENARIOS / "table1_25_5_15.toml", shared=True))
-        rows.append(bench_flow(SCENARIOS / "large_10x10_10_30.toml", shared=True))
-        rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml", shared=True))
+        rows.append(bench_flow(SCENARIOS / "large_10x10_10_30.toml", robust=True))
+        rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml", robust=True))
     rows.append(bench_validation())
     if out_dir is not None:
         d = Path(out_dir)

@@ -415,12 +415,9 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
     whose ``target`` one of its targets, the nodes whose ``target`` is one
     of its targets (any other target value breaks the robot's assumption
     ``target_range``, so its contract never sees it), and of those the
-    part reachable from the kept initial nodes.  One vectorized pass: a
-    breadth-first search on the CSR graph (scipy).
+    part reachable from the kept initial nodes (a breadth-first search on
+    the CSR arrays, one numpy step per level).
     """
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import breadth_first_order
-
     names = [v.name for v in template.inputs]
     ip, it = names.index("position" + old), names.index("target" + old)
     width = int(max(template.state[:, ip].max(initial=0), template.state[:, it].max(initial=0),
@@ -432,24 +429,18 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
     n = template.n_nodes
     ok = in_targets[template.state[:, it]]
     init = template.initial[ok[template.initial] & in_start[template.state[template.initial, ip]]]
-    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(template.trans_ptr))
-    dst = template.trans_to
+    ptr, dst = template.trans_ptr, template.trans_to
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr))
     edge = ok[src] & ok[dst]
-    # one search from a virtual root (node n) whose successors are the kept initial nodes
-    rows = np.concatenate([src[edge], np.full(init.size, n, dtype=np.int64)])
-    cols = np.concatenate([dst[edge], init])
-    g = csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n + 1, n + 1))
-    order = breadth_first_order(g, n, directed=True, return_predecessors=False)
-    reach = np.zeros(n + 1, dtype=bool)
-    reach[order] = True
+    reach = _reachable(ptr, dst, edge, init, n)
     inputs = tuple(_renamed(v, old, new) for v in template.inputs)
     outputs = tuple(_renamed(v, old, new) for v in template.outputs)
     edge &= reach[src]
-    if reach[:n].all() and edge.all():
+    if reach.all() and edge.all():
         # nothing to cut: the robot's machine shares the template's arrays
         return replace(template, inputs=inputs, outputs=outputs, initial=np.sort(init),
                        meta=dict(template.meta))
-    keep = np.nonzero(reach[:n])[0]
+    keep = np.nonzero(reach)[0]
     renum = np.full(n, -1, dtype=np.int64)
     renum[keep] = np.arange(keep.size, dtype=np.int64)
     # CSR order is by source, and the kept sources keep their order: the edges stay sorted
@@ -459,6 +450,24 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
     return Mealy(inputs, outputs, template.state[keep], template.mode[keep],
                  np.sort(renum[init]), ptr, to,
                  None if template.rgrad is None else template.rgrad[keep], dict(template.meta))
+
+
+def _reachable(ptr: np.ndarray, dst: np.ndarray, edge: np.ndarray, sources: np.ndarray,
+               n: int) -> np.ndarray:
+    """Nodes reachable from ``sources`` over the edges where ``edge`` holds (CSR, BFS by levels)."""
+    seen = np.zeros(n, dtype=bool)
+    seen[sources] = True
+    front = np.unique(sources)
+    while front.size:
+        lo, hi = ptr[front], ptr[front + 1]
+        cnt = hi - lo
+        # the edge indices of every frontier node, concatenated
+        idx = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+        nxt = dst[idx[edge[idx]]]
+        nxt = np.unique(nxt[~seen[nxt]])
+        seen[nxt] = True
+        front = nxt
+    return seen
 
 
 def _renamed(v: Variable, old: str, new: str) -> Variable:
