@@ -156,12 +156,14 @@ def _answers(game: Game, rk: _Ranks, keys: np.ndarray) -> _Answers:
     return _Answers(mc, erow, t, ok, r_t, advance_mode(sol, base // n, t) * n + t)
 
 
+@dataclass(frozen=True)
 class _Machine:
     """A machine over (mode, state) nodes: keys ``mode * n + state``, CSR successors."""
 
-    def __init__(self, keys: np.ndarray, initial: np.ndarray, ptr: np.ndarray,
-                 to: np.ndarray) -> None:
-        self.keys, self.initial, self.ptr, self.to = keys, initial, ptr, to
+    keys: np.ndarray     # (nodes,) key of each node
+    initial: np.ndarray  # node ids
+    ptr: np.ndarray      # (nodes + 1,) one successor per env move of the node's state
+    to: np.ndarray
 
 
 def _first_per_group(group: np.ndarray, order: np.ndarray) -> np.ndarray:
@@ -368,8 +370,9 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     greedy machine alone.  With the variants, the chosen machine is
     minimized and its nodes of equal valuation are merged where the
     liveness condition allows (:func:`mcsynth.strategy.minimize.merge_equal_labels`,
-    at most :data:`MERGE_CHECKS` checks); otherwise it is returned
-    unminimized.  The caller minimizes and verifies it.
+    at most :data:`MERGE_CHECKS` checks; ``meta['nodes_extracted']`` keeps
+    its size before), otherwise it is returned unminimized.  The caller
+    minimizes and verifies it.
     """
     from mcsynth.strategy.minimize import merge_equal_labels, quotient
     rk = _ranks(game, sol)
@@ -382,5 +385,7 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     best, reps = small[at]
     sid = macs[at].keys[reps] % rk.n
     merged = merge_equal_labels(best, sol.js[:, sid], sol.je[:, sid], max_checks=MERGE_CHECKS)
+    # meta: the size of the chosen machine as extracted, before any merging
     return Mealy(merged.inputs, merged.outputs, merged.state, merged.mode, merged.initial,
-                 merged.trans_ptr, merged.trans_to, merged.rgrad, {"engine": "explicit"})
+                 merged.trans_ptr, merged.trans_to, merged.rgrad,
+                 {"engine": "explicit", "nodes_extracted": int(macs[at].keys.shape[0])})
