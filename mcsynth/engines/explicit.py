@@ -87,8 +87,42 @@ __all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_st
 _INF = np.int32(np.iinfo(np.int32).max)
 
 
+_MIX = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _mix(h: np.ndarray) -> np.ndarray:
+    """A nonlinear 64-bit mixer (xor-shift-multiply), so sums of mixed values hash sets."""
+    h = h ^ (h >> np.uint64(31))
+    h = h * _MIX
+    return h ^ (h >> np.uint64(29))
+
+
+def _set_hash(values: np.ndarray, starts: np.ndarray, has: np.ndarray, n: int,
+              empty: int) -> np.ndarray:
+    """Per segment (``starts`` of the nonempty ones), the wrapping sum of ``values``."""
+    out = np.full(n, np.uint64(empty), dtype=np.uint64)
+    if starts.size:
+        out[has] = np.add.reduceat(values, starts)
+    return out
+
+
 class Arena:
-    """Index arrays for the predecessor operators over a :class:`Game`."""
+    """Index arrays for the predecessor operators over a :class:`Game`.
+
+    The operators of the fixpoint run on a *compressed* arena: states whose
+    sets of env moves are equal (each move a set of answer states) have
+    equal predecessors' views, so they share one *core* and its moves are
+    stored once.  An env input the safety clauses read only primed (the
+    robot's sensors, which the environment picks afresh every step) makes
+    many states differ in nothing but that input; the robust robot
+    contract's arena shrinks 16-fold in moves and edges.  Cores are found by
+    a 128-bit set hash of the move lists (random weights per answer state,
+    then per move), checked against the states' edge counts; the state-level
+    results are identical to the uncompressed operators'.
+
+    The full-game views (``move_any``, ``move_all``, ``move_has``, ...) stay
+    for the counterstrategy, which picks concrete env moves.
+    """
 
     def __init__(self, game: Game) -> None:
         self.game = game
@@ -100,17 +134,64 @@ class Arena:
         nm = np.diff(game.mv_ptr)
         self.state_has = nm > 0
         self.state_starts = game.mv_ptr[:-1][self.state_has]
+        self._compress(na, nm)
 
-    # -- reverse edges, for the incremental (attractor) fixpoints
-    def _reverse(self) -> None:
-        if getattr(self, "rev_ptr", None) is not None:
-            return
+    # -- compression into cores
+    def _compress(self, na: np.ndarray, nm: np.ndarray) -> None:
         g = self.game
-        order = np.argsort(g.ans_to, kind="stable")
-        self.rev_move = g.edge_move()[order]
-        self.rev_ptr = np.zeros(self.n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(g.ans_to, minlength=self.n), out=self.rev_ptr[1:])
-        self.src = g.move_src()
+        n = self.n
+        rng = np.random.default_rng(0x6D63)
+        keys = []
+        for _ in range(2):
+            w = rng.integers(1, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
+            hm = _set_hash(w[g.ans_to], self.move_starts, self.move_has, self.m, 0x51ED)
+            keys.append(_set_hash(_mix(hm), self.state_starts, self.state_has, n, 0))
+        edges = np.zeros(n, dtype=np.int64)
+        if self.m:
+            per_move_edges = na
+            cs = np.concatenate(([0], np.cumsum(per_move_edges)))
+            edges = cs[g.mv_ptr[1:]] - cs[g.mv_ptr[:-1]]
+        order = np.lexsort((keys[1], keys[0], nm))
+        ks0, ks1, knm = keys[0][order], keys[1][order], nm[order]
+        brk = np.ones(n, dtype=bool)
+        if n > 1:
+            brk[1:] = (ks0[1:] != ks0[:-1]) | (ks1[1:] != ks1[:-1]) | (knm[1:] != knm[:-1])
+        core_sorted = np.cumsum(brk) - 1
+        core_of = np.empty(n, dtype=np.int64)
+        core_of[order] = core_sorted
+        rep = order[brk]
+        if not np.array_equal(edges, edges[rep][core_of]):
+            # a hash collision (never seen; cheap to guard): no compression
+            core_of = np.arange(n, dtype=np.int64)
+            rep = core_of.copy()
+        k = rep.shape[0]
+        self.k = k
+        self.core_of = core_of
+        sizes = np.bincount(core_of, minlength=k)
+        self.cstate_ptr = np.zeros(k + 1, dtype=np.int64)
+        np.cumsum(sizes, out=self.cstate_ptr[1:])
+        self.cstate_idx = np.argsort(core_of, kind="stable")
+        cnm = nm[rep]
+        self.cnm = cnm
+        self.cmv = expand(g.mv_ptr[rep], cnm)                 # global move ids
+        self.cmv_core = np.repeat(np.arange(k, dtype=np.int64), cnm)
+        self.cmv_ptr = np.zeros(k + 1, dtype=np.int64)
+        np.cumsum(cnm, out=self.cmv_ptr[1:])
+        cna = na[self.cmv]
+        self.cna = cna
+        self.ce_to = g.ans_to[expand(g.ans_ptr[self.cmv], cna)]
+        self.ce_ptr = np.zeros(self.cmv.shape[0] + 1, dtype=np.int64)
+        np.cumsum(cna, out=self.ce_ptr[1:])
+        self.cmove_has = cna > 0
+        self.cmove_starts = self.ce_ptr[:-1][self.cmove_has]
+        self.core_has = cnm > 0
+        self.core_starts = self.cmv_ptr[:-1][self.core_has]
+        ce_move = np.repeat(np.arange(self.cmv.shape[0], dtype=np.int64), cna)
+        by_to = np.argsort(self.ce_to, kind="stable")
+        self.rev_move = ce_move[by_to]
+        self.rev_ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.ce_to, minlength=n), out=self.rev_ptr[1:])
+        self.stats = {"arena_cores": int(k), "arena_edges": int(self.ce_to.shape[0])}
 
     @staticmethod
     def _dedupe(a: np.ndarray, scratch: np.ndarray) -> np.ndarray:
@@ -122,35 +203,48 @@ class Arena:
         return a[scratch[a] == idx]
 
     def _in_moves(self, states: np.ndarray) -> np.ndarray:
+        """Compressed moves with an answer in ``states`` (once per such edge)."""
         return self.rev_move[expand(self.rev_ptr[states],
                                     self.rev_ptr[states + 1] - self.rev_ptr[states])]
+
+    def _states_of(self, cores: np.ndarray) -> np.ndarray:
+        return self.cstate_idx[expand(self.cstate_ptr[cores],
+                                      self.cstate_ptr[cores + 1] - self.cstate_ptr[cores])]
+
+    @staticmethod
+    def _decrement(cnt: np.ndarray, idx: np.ndarray) -> None:
+        if idx.size * 8 < cnt.shape[0]:
+            np.subtract.at(cnt, idx, 1)
+        else:
+            cnt -= np.bincount(idx, minlength=cnt.shape[0]).astype(cnt.dtype)
 
     def attractor(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``mu Y. target | cpre(Y)`` and the round each state joins (0 = target).
 
-        Incremental, in time linear in the edges: a move turns good when one
-        answer joins, a state joins when all its moves are good.  States
-        without env moves join in round 0, as ``cpre`` of the empty set.
+        Incremental, in time linear in the (compressed) edges: a move turns
+        good when one answer joins, a core when all its moves are good, and
+        then every state of the core joins.  States without env moves join
+        in round 0, as ``cpre`` of the empty set.
         """
-        self._reverse()
-        g = self.game
         iny = target | ~self.state_has
         layer = np.full(self.n, _INF, dtype=np.int32)
         layer[iny] = 0
-        remaining = np.diff(g.mv_ptr).copy()
-        good = np.zeros(self.m, dtype=bool)
+        remaining = self.cnm.copy()
+        good = np.zeros(self.cmv.shape[0], dtype=bool)
         frontier = np.flatnonzero(iny)
-        s_m = np.empty(self.m, dtype=np.int64)
-        s_n = np.empty(self.n, dtype=np.int64)
+        s_m = np.empty(self.cmv.shape[0], dtype=np.int64)
+        s_k = np.empty(self.k, dtype=np.int64)
         r = 0
         while frontier.size:
             r += 1
             mv = self._in_moves(frontier)
             mv = self._dedupe(mv[~good[mv]], s_m)
             good[mv] = True
-            u = self.src[mv]
-            np.subtract.at(remaining, u, 1)
-            new = self._dedupe(u[(remaining[u] == 0) & ~iny[u]], s_n)
+            c = self.cmv_core[mv]
+            self._decrement(remaining, c)
+            done = self._dedupe(c[remaining[c] == 0], s_k)
+            st = self._states_of(done)
+            new = st[~iny[st]]
             iny[new] = True
             layer[new] = r
             frontier = new
@@ -158,20 +252,21 @@ class Arena:
 
     def stay_or_reach(self, start: np.ndarray, je: np.ndarray) -> np.ndarray:
         """``nu X. start | (!je & cpre(X))``, as the complement of the environment's
-        attractor ``mu W. !start & (je | epre(W))`` (linear in the edges)."""
-        self._reverse()
-        g = self.game
-        cnt = np.diff(g.ans_ptr).copy()      # answers of each move not yet in W
-        inw = ~start & je
-        dead = self.src[cnt == 0]
-        inw[dead[~start[dead]]] = True
+        attractor ``mu W. !start & (je | epre(W))`` (linear in the compressed edges)."""
+        cnt = self.cna.copy()               # answers of each move not yet in W
+        forcing = np.zeros(self.k, dtype=bool)
+        forcing[self.cmv_core[cnt == 0]] = True
+        inw = ~start & (je | forcing[self.core_of])
         frontier = np.flatnonzero(inw)
-        s_n = np.empty(self.n, dtype=np.int64)
+        s_k = np.empty(self.k, dtype=np.int64)
         while frontier.size:
             u = self._in_moves(frontier)
-            np.subtract.at(cnt, u, 1)
-            st = self.src[u[cnt[u] == 0]]
-            new = self._dedupe(st[~inw[st] & ~start[st]], s_n)
+            self._decrement(cnt, u)
+            c = self.cmv_core[u[cnt[u] == 0]]
+            c = self._dedupe(c[~forcing[c]], s_k)
+            forcing[c] = True
+            st = self._states_of(c)
+            new = st[~inw[st] & ~start[st]]
             inw[new] = True
             frontier = new
         return ~inw
@@ -192,17 +287,23 @@ class Arena:
 
     def cpre(self, z: np.ndarray) -> np.ndarray:
         """``forall x' exists y'``: the system can force the next state into ``z``."""
-        out = np.ones(self.n, dtype=bool)
-        if self.state_starts.size:
-            out[self.state_has] = np.logical_and.reduceat(self.move_any(z), self.state_starts)
-        return out
+        anym = np.zeros(self.cmv.shape[0], dtype=bool)
+        if self.cmove_starts.size:
+            anym[self.cmove_has] = np.logical_or.reduceat(z[self.ce_to], self.cmove_starts)
+        out = np.ones(self.k, dtype=bool)
+        if self.core_starts.size:
+            out[self.core_has] = np.logical_and.reduceat(anym, self.core_starts)
+        return out[self.core_of]
 
     def epre(self, z: np.ndarray) -> np.ndarray:
         """``exists x' forall y'``: the environment can force the next state into ``z``."""
-        out = np.zeros(self.n, dtype=bool)
-        if self.state_starts.size:
-            out[self.state_has] = np.logical_or.reduceat(self.move_all(z), self.state_starts)
-        return out
+        allm = np.ones(self.cmv.shape[0], dtype=bool)
+        if self.cmove_starts.size:
+            allm[self.cmove_has] = np.logical_and.reduceat(z[self.ce_to], self.cmove_starts)
+        out = np.zeros(self.k, dtype=bool)
+        if self.core_starts.size:
+            out[self.core_has] = np.logical_or.reduceat(allm, self.core_starts)
+        return out[self.core_of]
 
 
 @dataclass

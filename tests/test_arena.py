@@ -1,0 +1,90 @@
+"""The compressed arena of the explicit engine: its predecessor operators and attractors
+equal the same operators computed directly on the uncompressed game graph."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mcsynth.engines.explicit import Arena
+from mcsynth.engines.game import Game, build_game
+from mcsynth.logic.parser import parse_text
+
+from test_engines_common import random_specs
+
+
+def _succ(game: Game) -> list[list[list[int]]]:
+    """For each state, its env moves, each the list of answer states."""
+    out = []
+    for s in range(game.n_states):
+        moves = []
+        for mv in range(int(game.mv_ptr[s]), int(game.mv_ptr[s + 1])):
+            moves.append([int(t) for t in game.ans_to[game.ans_ptr[mv]:game.ans_ptr[mv + 1]]])
+        out.append(moves)
+    return out
+
+
+def _cpre(succ: list[list[list[int]]], z: np.ndarray) -> np.ndarray:
+    return np.array([all(any(z[t] for t in mv) for mv in moves) for moves in succ], dtype=bool)
+
+
+def _epre(succ: list[list[list[int]]], z: np.ndarray) -> np.ndarray:
+    return np.array([any(all(z[t] for t in mv) for mv in moves) for moves in succ], dtype=bool)
+
+
+def _check_arena(game: Game, seed: int) -> None:
+    ar = Arena(game)
+    succ = _succ(game)
+    rng = np.random.default_rng(seed)
+    n = game.n_states
+    for _ in range(4):
+        z = rng.random(n) < 0.5
+        je = rng.random(n) < 0.5
+        assert np.array_equal(ar.cpre(z), _cpre(succ, z))
+        assert np.array_equal(ar.epre(z), _epre(succ, z))
+        # mu Y. z | cpre(Y), by plain iteration
+        y = np.zeros(n, dtype=bool)
+        while True:
+            y2 = z | _cpre(succ, y)
+            if np.array_equal(y2, y):
+                break
+            y = y2
+        got, layer = ar.attractor(z)
+        assert np.array_equal(got, y)
+        assert ((layer == 0) == (z | np.array([not m for m in succ], dtype=bool))).all()
+        # nu X. z | (!je & cpre(X)), by plain iteration from the top
+        x = np.ones(n, dtype=bool)
+        while True:
+            x2 = z | (~je & _cpre(succ, x))
+            if np.array_equal(x2, x):
+                break
+            x = x2
+        assert np.array_equal(ar.stay_or_reach(z, je), x)
+
+
+@settings(max_examples=40, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(spec=random_specs(), seed=st.integers(0, 2**31))
+def test_compressed_operators_match_the_game_graph(spec, seed) -> None:  # type: ignore[no-untyped-def]
+    _check_arena(build_game(spec), seed)
+
+
+def test_inputs_read_only_primed_compress() -> None:
+    # `s` is picked afresh every step and read only primed by the safety
+    # clauses: states that differ only in `s` share one core
+    spec = parse_text("""
+contract Sense {
+  input  s : 0..3;
+  output p : 0..4;
+  assume { infinitely often s = 0; }
+  guarantee {
+    always s' = 0 -> p' = p;
+    always p' = p || p' = p + 1 || p' + 1 = p;
+    infinitely often p = 4;
+  }
+}""", "<test>").contracts[0].to_spec()
+    game = build_game(spec)
+    ar = Arena(game)
+    assert ar.k * 4 <= game.n_states
+    _check_arena(game, 1)
