@@ -163,3 +163,49 @@ def test_enumeration_yields_distinct_allocations_in_objective_order() -> None:
     assert len({a.key() for a in allocs}) == 5
     costs = [float(a.algorithm_cost or 0) for a in allocs]
     assert costs == sorted(costs)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_fast_schedule_agrees_with_make_allocation(seed: int) -> None:
+    from mcsynth.flow.allocate_smt import _Schedule
+    rng = random.Random(300 + seed)
+    p = _random_problem(rng, rng.randint(1, 3), rng.randint(2, 5))
+    sched = _Schedule(p)
+    for _ in range(40):
+        perm = list(p.tasks)
+        rng.shuffle(perm)
+        owners = [rng.choice(p.robots) for _ in perm]
+        robots = {r: tuple(t for t, o in zip(perm, owners) if o == r) for r in p.robots}
+        try:
+            a = make_allocation(p, robots, "x")
+            want = (a.makespan, a.cost) if a.meets_deadlines else None
+        except AllocationError:
+            want = None
+        assert sched.evaluate(robots) == want
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_relaxed_makespan_bound_never_cuts_a_real_schedule(seed: int) -> None:
+    from mcsynth.flow.allocate_smt import makespan_feasible_relaxed
+    rng = random.Random(400 + seed)
+    p0 = _random_problem(rng, rng.randint(1, 3), rng.randint(2, 4))
+    p = AllocationProblem(p0.robots, p0.tasks, p0.travel, p0.before, p0.chains, handover=1)
+    _, _, best = _brute_force(p)
+    # the relaxation admits every real schedule, and whatever it refutes is really infeasible
+    for limit in range(best, best + 3):
+        assert makespan_feasible_relaxed(p, limit) is True
+    assert makespan_feasible_relaxed(p, 0) is False     # every leg takes a step
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_local_search_never_worse_than_algorithm1_and_meets_deadlines(seed: int) -> None:
+    from mcsynth.flow.allocate_smt import local_search
+    rng = random.Random(500 + seed)
+    p = _random_problem(rng, 3, 6)
+    greedy = greedy_allocate(p)
+    robots, v = local_search(p, greedy.robots, restarts=5)
+    if greedy.meets_deadlines:
+        assert robots is not None and v is not None and v[0] <= greedy.makespan
+    if robots is not None:
+        a = make_allocation(p, robots, "ls")
+        assert a.meets_deadlines and (a.makespan, a.cost) == v
