@@ -13,6 +13,10 @@ segment reductions (``logical_or.reduceat`` over each move's answers, then
 ``logical_and.reduceat`` over each state's moves).  A state without env
 moves is winning for the system (the environment cannot keep its safety
 assumption); an env move without answers is a dead end the system loses.
+The operators run on a compressed arena (:class:`Arena`: states with equal
+env-move sets share one core), and with gr1c's default init semantics the
+game is first solved without the outputs only system clauses read
+(:mod:`mcsynth.engines.reduce`, a cone-of-influence reduction).
 ``Z`` is updated as ``Z & Y_j`` after each goal, as omega does, so it
 decreases monotonically and each state leaves ``Z`` at exactly one
 *removal event* (outer iteration, goal) -- the environment's counterstrategy

@@ -228,20 +228,30 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
                 False, init_nodes.shape[0])
     if (c0 < 0).any():
         return None
+    node_src: list[np.ndarray] = []          # reduced node of each lifted node
+    node_c: list[np.ndarray] = []            # dropped-values combo of each lifted node
+    count = [0]
+    space = m.n_nodes * nc
+    dense = np.full(space, -1, dtype=np.int64) if space <= (1 << 26) else None
     ids: dict[int, int] = {}
-    node_src: list[int] = []          # reduced node of each lifted node
-    node_c: list[int] = []            # dropped-values combo of each lifted node
 
     def intern(keys: np.ndarray) -> np.ndarray:
         uniq, inv = np.unique(keys, return_inverse=True)
-        got = np.empty(uniq.shape[0], dtype=np.int64)
-        for i, key in enumerate(uniq.tolist()):
-            g = ids.get(key)
-            if g is None:
-                g = ids[key] = len(node_src)
-                node_src.append(key // nc)
-                node_c.append(key % nc)
-            got[i] = g
+        if dense is not None:
+            got = dense[uniq]
+            new = got < 0
+        else:
+            got = np.array([ids.get(k, -1) for k in uniq.tolist()], dtype=np.int64)
+            new = got < 0
+        fresh = uniq[new]
+        got[new] = np.arange(count[0], count[0] + fresh.shape[0], dtype=np.int64)
+        if dense is not None:
+            dense[fresh] = got[new]
+        else:
+            ids.update(zip(fresh.tolist(), got[new].tolist()))
+        count[0] += fresh.shape[0]
+        node_src.append(fresh // nc)
+        node_c.append(fresh % nc)
         return got[inv.reshape(-1)]
 
     initial = intern(init_nodes * nc + c0)
@@ -250,10 +260,14 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     succ_parts: list[np.ndarray] = []
     deg_parts: list[np.ndarray] = []
     done = 0
-    while done < len(node_src):
-        hi = len(node_src)
-        src = np.asarray(node_src[done:hi], dtype=np.int64)
-        cc = np.asarray(node_c[done:hi], dtype=np.int64)
+    while done < count[0]:
+        hi = count[0]
+        src_all = np.concatenate(node_src)
+        c_all = np.concatenate(node_c)
+        node_src[:] = [src_all]
+        node_c[:] = [c_all]
+        src = src_all[done:hi]
+        cc = c_all[done:hi]
         deg = ptr[src + 1] - ptr[src]
         e = np.repeat(ptr[src], deg) + (np.arange(int(deg.sum()), dtype=np.int64)
                                         - np.repeat(np.cumsum(deg) - deg, deg))
@@ -269,8 +283,8 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
             succ_parts.append(intern(rows_next * nc + c1))
         deg_parts.append(deg)
         done = hi
-    src_all = np.asarray(node_src, dtype=np.int64)
-    c_all = np.asarray(node_c, dtype=np.int64)
+    src_all = np.concatenate(node_src)
+    c_all = np.concatenate(node_c)
     n = src_all.shape[0]
     new_state = np.empty((n, len(full_vars)), dtype=np.int64)
     for j, v in enumerate(full_vars):
