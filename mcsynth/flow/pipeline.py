@@ -29,6 +29,7 @@ The result (:class:`FlowResult`) is written by :mod:`mcsynth.flow.report`.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
@@ -363,7 +364,6 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
     their stats and notes for the report.
     """
     from mcsynth.robots.contracts import shared_robot_contract, shared_robot_name
-    from mcsynth.strategy.verify import verify
 
     names = scenario.robot_names
     bound = _steps_bound(scenario, options)
@@ -386,6 +386,7 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
     out: dict[str, Mealy] = {}
     stats: dict[str, dict[str, Any]] = {}
     notes: list[str] = []
+    made: list[tuple[str, Mealy, float]] = []
     for r in names:
         clock.left()
         t1 = time.perf_counter()
@@ -393,17 +394,52 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
         m = instantiate(tmpl, suffix, f"_{r}", position=rob.initial,
                         targets=scenario.allowed_targets(r))
         m = replace(m, meta=dict(m.meta, shared_from=contract.name, contract=robot_cs[r].name))
-        t2 = time.perf_counter()
-        chk = verify(m, robot_cs[r].to_spec())
-        t3 = time.perf_counter()
-        if not chk.ok:
-            notes.append(f"the shared machine fails {robot_cs[r].name} ({chk.kind}: {chk.message}); "
+        made.append((r, m, time.perf_counter() - t1))
+    checks = _verify_each([(m, robot_cs[r].to_spec()) for r, m, _ in made], options, clock)
+    for (r, m, tinst), (ok, kind, message, tver) in zip(made, checks):
+        if not ok:
+            notes.append(f"the shared machine fails {robot_cs[r].name} ({kind}: {message}); "
                          f"{r} was synthesized on its own")
             continue
         out[r] = m
         stats[r] = dict(base, strategy_states=m.n_nodes, strategy_transitions=m.n_transitions,
-                        instantiate_seconds=t2 - t1, verify_seconds=t3 - t2, verified=True)
+                        instantiate_seconds=tinst, verify_seconds=tver, verified=True)
     return out, stats, notes
+
+
+# transitions of all robot machines from which their verification runs on a process pool
+PARALLEL_VERIFY = 4_000_000
+
+# (passed, failure kind, message, seconds) of one verification
+_Check = tuple[bool, "str | None", str, float]
+
+
+def _verify_job(job: tuple[Mealy, Any]) -> _Check:
+    from mcsynth.strategy.verify import verify
+
+    t0 = time.perf_counter()
+    res = verify(*job)
+    return res.ok, res.kind, res.message, time.perf_counter() - t0
+
+
+def _verify_each(jobs: list[tuple[Mealy, Any]], options: FlowOptions, clock: _Clock
+                 ) -> list[_Check]:
+    """Model-check every (machine, spec), in robot order.
+
+    The checks are independent: with ``--executor local``, two cores or
+    more and machines of at least ``PARALLEL_VERIFY`` transitions in all
+    they run on a process pool; below that the pool's start-up and the
+    pickling of machines and specs cost more than they save (measured: 5
+    robust 25-cell robots, 1.1 M transitions, 0.5 s more CPU on a pool).
+    """
+    from mcsynth.parallel import map_chunks
+
+    spec = parse_executor(options.executor, options.workers)
+    cores = spec.workers or os.cpu_count() or 1
+    work = sum(m.n_transitions for m, _ in jobs)
+    if spec.kind != "local" or cores < 2 or len(jobs) < 2 or work < PARALLEL_VERIFY:
+        spec = parse_executor("inprocess")
+    return map_chunks(_verify_job, jobs, spec, timeout=clock.left())
 
 
 def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
