@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 from pathlib import Path
+from typing import Literal
 
 from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
 from mcsynth.logic.ast import Const, Formula, Name, Op
@@ -19,7 +20,7 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.printer import format_contract, format_module
 from mcsynth.logic.spec import Assertion, Clause, Contract, Module
-from mcsynth.logic.typecheck import RawClause, build_contract
+from mcsynth.logic.typecheck import Kind, RawClause, build_contract
 from mcsynth.robots import load_scenario
 from mcsynth.robots.contracts import environment_contract, system_contract
 
@@ -40,7 +41,8 @@ def _contracts() -> tuple[Contract, Contract]:
     x, b = Name("x"), Name("b")
     a1 = Op("&", (Op("=", (x, Const(1))), b))           # shared: '&' inside '|', '&', '!'
     inc = Op("=", (Name("x", True), Op("+", (x, Const(1)))))   # gr1c expands this atom
-    raw = [("guarantee", "init", a1),
+    raw: list[tuple[Literal["assume", "guarantee"], Kind, Formula]] = [
+           ("guarantee", "init", a1),
            ("assume", "safety", Op("|", (a1, Op("!", (b,))))),
            ("guarantee", "safety", Op("->", (Op("&", (a1, b)), inc))),
            ("guarantee", "safety", Op("|", (Op("!", (a1,)), inc))),
