@@ -47,6 +47,8 @@ __all__ = [
 Method = Literal["auto", "explicit", "bmc", "both"]
 # the explicit checker enumerates all valuations of the cone up to this many
 EXPLICIT_LIMIT = 2048
+# how far the SAT BMC unrolls the surviving case of a large formula
+DEEP_BOUND = 128
 
 
 def clause_formula(kind: str, clause: Clause) -> Formula:
@@ -166,7 +168,8 @@ def decide(f: Formula, variables: Sequence[Variable], *, method: Method = "auto"
     counterexample) and the explicit search decides; beyond, a proof by
     :func:`~mcsynth.checking.lemmas.refute`, else a lasso of at most 8
     states by BMC, else ``unknown``.  ``both`` runs the explicit search and
-    the BMC and raises if they disagree (a bug).
+    the BMC and raises if they disagree (a bug).  A surviving case is also
+    unrolled further, up to ``DEEP_BOUND`` states (bounded counters).
     """
     if method == "explicit":
         return find_lasso(f, variables, max_states=EXPLICIT_LIMIT, timeout=timeout)
@@ -199,8 +202,16 @@ def decide(f: Formula, variables: Sequence[Variable], *, method: Method = "auto"
         found = find_lasso_bmc(f, variables, timeout=timeout, max_bound=min(8, max_bound))
         if found.status == "sat":
             return found
+        if case is not None and max_bound > 8:
+            # the case is a conjunction of atoms, cheap to unroll far: a
+            # saturating counter (a mission timer) needs a prefix as long as its range
+            found = find_lasso_bmc(case, variables, timeout=timeout,
+                                   max_bound=min(DEEP_BOUND, max_bound), start=16)
+            if found.status == "sat":
+                return found
+        deep = min(DEEP_BOUND, max_bound) if case is not None else min(8, max_bound)
         return SearchResult("unknown", reason=f"{n:.3g} states: no proof by local lemmas and "
-                            f"no lasso of at most {min(8, max_bound)} states",
+                            f"no lasso of at most {deep} states",
                             stats={"states": n})
     if method == "both":
         ex = find_lasso(f, variables, max_states=EXPLICIT_LIMIT, timeout=timeout)

@@ -301,15 +301,17 @@ def test_every_contract_round_trips_through_the_printer_and_the_exports() -> Non
 
 def test_system_file_states_the_papers_relations() -> None:
     mod = system_module(DEMO)
+    files = contract_files(DEMO)
     text = format_module(mod)
     back = parse_text(text, "system.mcs")
     assert back.names == ("C_S", "C_R_r1", "C_R_r2", "C_E", "C_M")
     lines = [ln for ln in text.splitlines() if ln.startswith("check ")]
-    assert "check C_S <= C_R_r1;" in lines and "check C_S <= C_R_r2;" in lines
-    assert "check C_R_r1 || C_R_r2 || C_E || C_M <= C_S;" in lines
+    assert "check consistent C_R_r1;" in lines and "check consistent C_R_r2;" in lines
+    assert "check compatible C_R_r1 || C_R_r2 || C_E || C_M;" in lines
     assert "check consistent C_E;" in lines
+    # the paper's relations stay in the file as comments (robots/system.py, issue 4)
+    assert "# check C_R_r1 || C_R_r2 || C_E || C_M <= C_S;" in files["system.mcs"]
     assert len(back.checks) == len(lines)
-    files = contract_files(DEMO)
     assert {"C_S.mcs", "C_S.spc", "C_R_r1.structuredslugs", "C_M.spc", "system.mcs"} <= set(files)
 
 

@@ -26,6 +26,7 @@ when that exceeds ``max_bound`` and no lasso was found the answer is
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import time
 from typing import Any, Sequence
@@ -39,7 +40,8 @@ from mcsynth.logic.ast import Const, Formula, Name, Op, names, neg
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 
-__all__ = ["find_lasso_bmc", "is_valid_bmc", "completeness_bound", "Encoder"]
+__all__ = ["find_lasso_bmc", "is_valid_bmc", "completeness_bound", "Encoder", "Pool", "pool",
+           "reset_pools"]
 
 _TABLE_LIMIT = 1 << 20
 
@@ -56,8 +58,10 @@ def completeness_bound(atoms: Sequence[Atom], cvars: Sequence[Variable]) -> int:
 class _Enc:
     """CNF of a k-state lasso (or, with ``lasso=False``, of k + 1 unconstrained states)."""
 
-    def __init__(self, cvars: Sequence[Variable], k: int, lasso: bool = True) -> None:
+    def __init__(self, cvars: Sequence[Variable], k: int, lasso: bool = True,
+                 one_hot: bool = True) -> None:
         self.k = k
+        self.one_hot = one_hot
         self.vars = list(cvars)
         self.vmap = {v.name: v for v in cvars}
         self.clauses: list[list[int]] = []
@@ -68,7 +72,8 @@ class _Enc:
             rows = []
             for _t in range(k + 1):
                 lits = [self.fresh() for _ in range(v.domain.size)]
-                self.exactly_one(lits)
+                if one_hot:
+                    self.exactly_one(lits)
                 rows.append(lits)
             self.val[v.name] = rows
         self.true = self.fresh()
@@ -259,12 +264,13 @@ class _Enc:
         lits = [self.bexpr(a, atom_lits) for a in e.args]
         return self.and_(lits) if isinstance(e, BAnd) else self.or_(lits)
 
-    def decode(self, model: list[int]) -> tuple[list[dict[str, int]], int]:
+    def decode(self, model: list[int], only: Sequence[Variable] | None = None
+               ) -> tuple[list[dict[str, int]], int]:
         pos = {lit for lit in model if lit > 0}
         states = []
         for t in range(self.k):
             s = {}
-            for v in self.vars:
+            for v in (self.vars if only is None else only):
                 idx = [i for i, lit in enumerate(self.val[v.name][t]) if lit in pos]
                 s[v.name] = idx[0] + v.domain.lo
             states.append(s)
@@ -274,6 +280,139 @@ class _Enc:
 
 Encoder = _Enc
 
+
+class _LazyEnc(_Enc):
+    """An :class:`_Enc` whose variables are added on first use (see :class:`Pool`)."""
+
+    def __init__(self, k: int, lasso: bool = True) -> None:
+        super().__init__((), k, lasso)
+
+    def ensure(self, v: Variable) -> bool:
+        """Add ``v`` (one-hot rows, loop copies); False if its name has another domain."""
+        old = self.vmap.get(v.name)
+        if old is not None:
+            return old.domain == v.domain
+        self.vars.append(v)
+        self.vmap[v.name] = v
+        rows = []
+        for _t in range(self.k + 1):
+            lits = [self.fresh() for _ in range(v.domain.size)]
+            self.exactly_one(lits)
+            rows.append(lits)
+        self.val[v.name] = rows
+        for j, sel in enumerate(self.loop):
+            for a, b in zip(rows[j], rows[self.k]):
+                self.clauses.append([-sel, -a, b])
+        return True
+
+
+class Pool:
+    """One incremental SAT instance for every query of one shape (a bound ``k``).
+
+    The obligations of a system file ask about the same clauses again and
+    again (C_S's assumptions occur in every relation with C_S), so the CNF of
+    each atom at each position is built once per process and the solver keeps
+    what it learned.  Each query adds its Boolean structure under a fresh
+    activation literal and solves under that assumption; afterwards the
+    literal is fixed false, which satisfies the query's root clause for good.
+    Everything else in the instance is definitional (one-hot values, loop
+    copies, Tseitin definitions of atoms), hence satisfiable together with
+    any later query: sharing it changes no answer.
+    """
+
+    MAX_VARS = 4_000_000
+
+    def __init__(self, k: int, lasso: bool) -> None:
+        from pysat.solvers import Solver
+        self.enc = _LazyEnc(k, lasso)
+        self.solver = Solver(name="minisat22")
+        self.atoms: dict[int, tuple[Atom, int]] = {}
+        self.bodies: dict[int, tuple[Formula, int]] = {}
+        self.selectors: dict[tuple[int, bool], tuple[Formula, int]] = {}
+
+    def admit(self, cvars: Sequence[Variable]) -> bool:
+        return all(self.enc.ensure(v) for v in cvars)
+
+    def flush(self) -> None:
+        if self.enc.clauses:
+            self.solver.append_formula(self.enc.clauses)
+            self.enc.clauses = []
+
+    def atom(self, a: Atom) -> int:
+        hit = self.atoms.get(id(a))
+        if hit is not None and hit[0] is a:
+            return hit[1]
+        lit = self.enc.atom(a)
+        self.atoms[id(a)] = (a, lit)
+        return lit
+
+    def body(self, f: Formula) -> int:
+        """The literal of a propositional body at position 0 (the lemmas' one step)."""
+        hit = self.bodies.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        lit = self.enc.inst(f, 0)
+        self.bodies[id(f)] = (f, lit)
+        return lit
+
+    def selector(self, f: Formula, positive: bool) -> int:
+        """A literal that, assumed, asserts the body ``f`` (or its negation)."""
+        hit = self.selectors.get((id(f), positive))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        lit = self.body(f)
+        sel = self.enc.fresh()
+        self.enc.clauses.append([-sel, lit if positive else -lit])
+        self.selectors[(id(f), positive)] = (f, sel)
+        return sel
+
+    def solve(self, assumptions: list[int]) -> bool:
+        self.flush()
+        return bool(self.solver.solve(assumptions=assumptions))
+
+    def query(self, e: BExpr, atoms: Sequence[Atom]) -> list[int] | None:
+        """A model of ``e`` over ``atoms`` (already admitted), or None."""
+        lits = [self.atom(a) for a in atoms]
+        root = self.enc.bexpr(e, lits)
+        act = self.enc.fresh()
+        self.enc.clauses.append([-act, root])
+        try:
+            if self.solve([act]):
+                return list(self.solver.get_model() or [])
+            return None
+        finally:
+            self.enc.clauses.append([-act])
+
+    def close(self) -> None:
+        self.solver.delete()
+
+
+_POOLS: dict[tuple[int, bool], Pool] = {}
+
+
+def pool(k: int, lasso: bool, cvars: Sequence[Variable]) -> Pool:
+    """The shared :class:`Pool` of bound ``k`` holding ``cvars`` (a fresh one if it cannot)."""
+    p = _POOLS.get((k, lasso))
+    if p is not None and (p.enc.top > Pool.MAX_VARS or not p.admit(cvars)):
+        p.close()
+        p = None
+    if p is None:
+        p = Pool(k, lasso)
+        p.admit(cvars)
+        _POOLS[(k, lasso)] = p
+    return p
+
+
+def reset_pools() -> None:
+    """Drop the shared SAT instances (memory, or a fresh start in tests)."""
+    for p in _POOLS.values():
+        p.close()
+    _POOLS.clear()
+
+
+# the solvers are C objects: free them before the interpreter tears pysat down
+atexit.register(reset_pools)
+
 # CNF templates of propositional bodies, by (formula identity, domains read):
 # slots (None, "true", an aux number, or (name, primed, value index)), clauses
 # over slot numbers, the output slot, and the number of aux variables
@@ -282,7 +421,9 @@ _TEMPLATES: dict[tuple[int, tuple[Any, ...]], tuple[Formula, _Template]] = {}
 
 
 def _template(f: Formula, read_vars: list[Variable]) -> _Template:
-    enc = _Enc(read_vars, 1, lasso=False)
+    # the value literals become slots mapped to the instance's own (already
+    # one-hot constrained) literals, so the template needs no constraint on them
+    enc = _Enc(read_vars, 1, lasso=False, one_hot=False)
     n0 = len(enc.clauses)
     top0 = enc.top
     out = enc.prop(f, 0)
@@ -318,30 +459,26 @@ def _schedule(bound: int) -> list[int]:
 
 
 def find_lasso_bmc(f: Formula, variables: Sequence[Variable], *, max_bound: int = 96,
-                   timeout: float | None = None) -> SearchResult:
+                   timeout: float | None = None, start: int = 2) -> SearchResult:
     """Search a lasso satisfying ``f`` by SAT (see module docstring)."""
-    from pysat.solvers import Solver
-
     t0 = time.monotonic()
     e, atoms = normalize(f)
     cvars = cone_variables(atoms, variables)
     complete = completeness_bound(atoms, cvars)
     bound = min(complete, max_bound)
-    for k in _schedule(bound):
+    for k in [k for k in _schedule(bound) if k >= min(start, bound)]:
         if timeout is not None and time.monotonic() - t0 > timeout:
             raise TimeoutExpired(f"bmc: no answer within {timeout:g} s")
-        enc = _Enc(cvars, k)
-        lits = [enc.atom(a) for a in atoms]
-        enc.clauses.append([enc.bexpr(e, lits)])
-        with Solver(name="minisat22", bootstrap_with=enc.clauses) as s:
-            if s.solve():
-                states, loop = enc.decode(s.get_model() or [])
-                trace = tuple(
-                    {v.name: v.domain.decode(st.get(v.name, v.domain.lo)) for v in variables}
-                    for st in states)
-                return SearchResult("sat", Lasso(trace, loop),
-                                    stats={"bound": k, "completeness_bound": complete,
-                                           "seconds": time.monotonic() - t0})
+        p = pool(k, True, cvars)
+        model = p.query(e, atoms)
+        if model is not None:
+            states, loop = p.enc.decode(model, cvars)
+            trace = tuple(
+                {v.name: v.domain.decode(st.get(v.name, v.domain.lo)) for v in variables}
+                for st in states)
+            return SearchResult("sat", Lasso(trace, loop),
+                                stats={"bound": k, "completeness_bound": complete,
+                                       "seconds": time.monotonic() - t0})
     stats: dict[str, Any] = {"bound": bound, "completeness_bound": complete,
                              "seconds": time.monotonic() - t0}
     if bound < complete:

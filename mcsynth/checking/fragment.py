@@ -465,16 +465,20 @@ def atom_truth(atoms: Sequence[Atom], variables: Sequence[Variable], codes: np.n
     if k == 0 or not 0 <= loop < k:
         raise ValueError("a lasso needs at least one state and a loop start inside it")
     vmap = {v.name: v for v in variables}
-    vkey = _VKEYS.setdefault(tuple((v.name, v.domain) for v in variables), len(_VKEYS))
     nxt = np.concatenate([np.arange(1, k), [loop]])
     cur_a = {v.name: codes[:, i] for i, v in enumerate(variables)}
     step_a = dict(cur_a)
     step_a.update({key(v.name, True): codes[nxt, i] for i, v in enumerate(variables)})
     out: list[bool] = []
     for a in atoms:
+        # keyed by the declarations the atom reads, not by the whole variable
+        # list: obligations over different contract unions share the evaluator
+        read = _names_of(a.body)
+        vkey = _VKEYS.setdefault(tuple(sorted((nm, vmap[nm].domain) for nm in read)),
+                                 len(_VKEYS))
         hit = _COMPILED.get((id(a), vkey))
         if hit is None or hit[0] is not a:
-            hit = (a, compile_formula(a.body, vmap))
+            hit = (a, compile_formula(a.body, {nm: vmap[nm] for nm in read}))
             if len(_COMPILED) > 100000:
                 _COMPILED.clear()
             _COMPILED[(id(a), vkey)] = hit

@@ -32,7 +32,7 @@ from __future__ import annotations
 import time
 from typing import Sequence
 
-from mcsynth.checking.bmc import Encoder
+from mcsynth.checking.bmc import Pool, pool
 from mcsynth.checking.fragment import Atom, always, normalize, recur
 from mcsynth.checking.lasso import SearchResult, atom_cases, cone_variables
 from mcsynth.logic.ast import Formula, conj, neg
@@ -55,8 +55,6 @@ def case_formula(atoms: Sequence[Atom], case: dict[int, bool]) -> Formula:
 def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
            timeout: float | None = None) -> SearchResult:
     """``unsat`` if the lemmas refute every case of ``f``, else ``unknown``."""
-    from pysat.solvers import Solver
-
     t0 = time.monotonic()
     e, atoms = normalize(f)
     cases = atom_cases(e, len(atoms))
@@ -65,12 +63,9 @@ def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
         return SearchResult("unsat", reason="the Boolean skeleton is unsatisfiable",
                             stats={"cases": 0})
     cvars = cone_variables(atoms, variables)
-    enc = Encoder(cvars, 1, lasso=False)
-    lits: dict[int, int] = {}
-    # one assumption literal per (atom, polarity): cores then name atoms, even
-    # when two atoms share a body (``init p`` and ``GF p``)
-    selectors: dict[tuple[int, bool], int] = {}
-    solver = Solver(name="minisat22")
+    # one step of unconstrained states, shared by every refutation of the run:
+    # the lemmas only ever assume atom bodies (see bmc.Pool)
+    p = pool(1, False, cvars)
     done = 0
     try:
         case: dict[int, bool] | None = first
@@ -79,12 +74,7 @@ def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
             if done > max_cases or (timeout is not None and time.monotonic() - t0 > timeout):
                 return SearchResult("unknown", reason=f"{done - 1} cases refuted, budget spent",
                                     stats={"cases": done - 1})
-            for i in case:
-                if i not in lits:
-                    lits[i] = enc.inst(atoms[i].body, 0)
-            solver.append_formula(enc.clauses)
-            enc.clauses = []
-            core = _lemma_core(solver, atoms, case, lits, selectors, enc)
+            core = _lemma_core(p, atoms, case)
             if core is None:
                 cases.close()
                 return SearchResult("unknown", reason="a case survives the local lemmas",
@@ -95,37 +85,33 @@ def refute(f: Formula, variables: Sequence[Variable], *, max_cases: int = 5000,
         return SearchResult("unsat", reason="every case refuted by local lemmas",
                             stats={"cases": done, "seconds": time.monotonic() - t0})
     finally:
-        solver.delete()
         cases.close()
 
 
-def _lemma_core(solver: object, atoms: Sequence[object], case: dict[int, bool],
-                lits: dict[int, int], selectors: dict[tuple[int, bool], int],
-                enc: Encoder) -> dict[int, bool] | None:
-    s = solver
-    kinds = {i: atoms[i].kind for i in case}  # type: ignore[attr-defined]
+def _lemma_core(p: Pool, atoms: Sequence[Atom], case: dict[int, bool]
+                ) -> dict[int, bool] | None:
+    kinds = {i: atoms[i].kind for i in case}
     safe_pos = [i for i, v in case.items() if kinds[i] == "always" and v]
     safe_neg = [i for i, v in case.items() if kinds[i] == "always" and not v]
     inits = [i for i in case if kinds[i] == "init"]
     rec_pos = [i for i, v in case.items() if kinds[i] == "recur" and v]
     rec_neg = [i for i, v in case.items() if kinds[i] == "recur" and not v]
-    # literal -> atom, to read cores back
-    back: dict[int, int] = {}
+    # literal -> atoms of this case, to read cores back (two atoms may share a
+    # body: ``init p`` and ``GF p``)
+    back: dict[int, list[int]] = {}
 
     def lit(i: int, positive: bool) -> int:
-        sel = selectors.get((i, positive))
-        if sel is None:
-            sel = enc.fresh()
-            selectors[(i, positive)] = sel
-            s.add_clause([-sel, lits[i] if positive else -lits[i]])  # type: ignore[attr-defined]
-        back[sel] = i
+        sel = p.selector(atoms[i].body, positive)
+        back.setdefault(sel, [])
+        if i not in back[sel]:
+            back[sel].append(i)
         return sel
 
     def attempt(assume: list[int]) -> dict[int, bool] | None:
-        if s.solve(assumptions=assume):  # type: ignore[attr-defined]
+        if p.solve(assume):
             return None
-        core = s.get_core() or assume  # type: ignore[attr-defined]
-        return {back[x]: case[back[x]] for x in core if x in back}
+        core = p.solver.get_core() or assume
+        return {j: case[j] for x in core for j in back.get(x, ())}
 
     base = [lit(i, True) for i in safe_pos]
     tries = [base + [lit(i, case[i]) for i in inits]]

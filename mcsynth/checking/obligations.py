@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
 
+from mcsynth.checking.consistency import Collapse, decide_consistency
 from mcsynth.checking.fragment import holds_many, holds_on_lasso, normalize
 from mcsynth.checking.lasso import Lasso, SearchResult
 from mcsynth.contracts import (
@@ -468,31 +469,46 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
                          contract=p.name, side="guarantee" if verdict == "FAILS" else None)]
     c = _named(expr, module, "consistent")
     title = f"consistent {c.name}: A -> G is realizable"
-    res = _synth(c.to_spec(), opts)
+    spec = c.to_spec()
+    dec = decide_consistency(spec, engine=opts.engine, budget=opts.timeout)
+    res = dec.result
     status = res.status.value
     ev = {"engine": res.engine, **{k: v for k, v in res.stats.items()
                                    if isinstance(v, (int, float, str, bool))}}
+    if dec.reduced is not None:
+        ev["reduced"] = ", ".join(f"{n}: {spec.var(n).domain.size} -> {len(v)} values"
+                                  for n, v in dec.reduced.values.items())
+    if len(dec.tried) > 1:
+        ev["tried"] = "; ".join(dec.tried)
+    original = _original_clauses(spec, dec.reduced)
     if status == "realizable":
         return [_verdict("consistent", "consistent", title, "OK", decl.loc, evidence=ev)]
     if status == "unknown":
         return [_verdict("consistent", "consistent", title, "UNKNOWN", decl.loc,
                          res.reason or "the engine gave no answer", evidence=ev)]
-    core = tuple(res.core or ())
+    core = tuple(original.get(id(cl), cl) for cl in (res.core or ()))
     first = core[0] if core else None
     kind: FailKind | None = None
     if first is not None:
-        for sec, cl in c.to_spec().all_clauses():
+        for sec, cl in spec.all_clauses():
             if cl == first and cl.loc == first.loc:
                 kind = _KIND[sec.split("_")[1]]
                 break
     msg = "unrealizable: the environment can defeat every strategy"
+    if res.reason:
+        msg += f" ({res.engine}: {res.reason})"
     if core:
         msg += "; unrealizable core: " + "; ".join(
             f"{format_formula(cl.formula)} ({cl.describe()})" for cl in core)
     extra: dict[str, Any] = {}
     if res.counterstrategy is not None:
         ev["counterstrategy"] = type(res.counterstrategy).__name__
-        play = _play(res.counterstrategy, c)
+        play = _play(res.counterstrategy, c,
+                     dec.reduced.spec if dec.reduced is not None else None)
+        if play is not None and dec.reduced is not None:
+            play = replace(play, trace=_expand(play.trace, spec, dec.reduced),
+                           clause=original.get(id(play.clause), play.clause)
+                           if play.clause is not None else None)
         if play is not None:
             # the environment's winning play against a system that answers legally
             extra = {"trace": play.trace, "loop": play.loop,
@@ -512,16 +528,46 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
                      **extra)]
 
 
-def _play(cs: Any, c: Contract) -> Any:
-    """Replay an engine's counterstrategy against the first legal system answer."""
+def _play(cs: Any, c: Contract, game: Any = None) -> Any:
+    """Replay an engine's counterstrategy (of ``game``, default C's spec) against
+    the first legal system answer."""
     try:
         from mcsynth.strategy.counter import CounterStrategy, replay
     except ImportError:  # pragma: no cover - the counterstrategy module ships with mcsynth
         return None
     if not isinstance(cs, CounterStrategy):
         return None
-    play = replay(cs, c.to_spec(), max_steps=1000)
+    play = replay(cs, game if game is not None else c.to_spec(), max_steps=1000)
     return play if play.kind != "max_steps" else None
+
+
+def _original_clauses(spec: Any, red: Collapse | None) -> dict[int, Clause]:
+    """Clause of the reduced game (by id) -> the clause of ``spec`` it was rewritten from."""
+    if red is None:
+        return {}
+    out: dict[int, Clause] = {}
+    for (_, mine), (_, theirs) in zip(red.spec.all_clauses(), spec.all_clauses()):
+        out[id(mine)] = theirs
+    return out
+
+
+def _expand(trace: Sequence[dict[str, Value]], spec: Any, red: Collapse
+            ) -> tuple[dict[str, Value], ...]:
+    """A play of the quotient game as values of the original variables.
+
+    A merged code stands for every value no clause names; any of them is
+    an equally good witness (the games are bisimilar), so the first is shown.
+    """
+    back: dict[str, list[Value]] = {}
+    for name, vals in red.values.items():
+        d = spec.var(name).domain
+        named = {x for x in vals if x is not None}
+        # the merged code exists only when some value is unnamed
+        spare: Value = next((d.decode(c) for c in d.codes() if d.decode(c) not in named),
+                            d.decode(d.lo))
+        back[name] = [spare if x is None else x for x in vals]
+    return tuple({k: (back[k][int(v)] if k in back else v) for k, v in st.items()}
+                 for st in trace)
 
 
 def _check_well_separated(decl: CheckDecl, module: Module, opts: Options) -> list[Obligation]:

@@ -1,29 +1,68 @@
-"""The system file of a scenario: its contracts and the relations the paper claims.
+"""The system file of a scenario: its contracts and the relations that hold between them.
 
-Spellini et al. (CODES+ISSS 2019), section 4: C_R, C_E and C_M are
-obtained by decomposing C_S; C_R is an abstraction of C_S (``C_S <= C_R``,
-"A_S subset A_R" read as sets of assumption clauses), so are C_E and C_M,
-and "an implementation of the composition of the multiple instances of
-C_R, C_E and C_M must implement the initial contract C_S".  Each claim
-becomes a ``check`` statement of the native language, next to the
-consistency (realizability) of every part, so ``mcsynth check system.mcs``
-decides them.  The verdicts are the checker's.  What to expect (checked
-on a one-robot corridor with ``mcsynth check``): every part is consistent
-and compatible; the refinements, read on trace sets, fail, and their
-counterexamples say why -- C_R's free-movement assumptions leave
-``free_p`` and the other robots unconstrained, so A_R is not inside A_S,
-and the parts' assumptions are each other's guarantees (C_R assumes the
-targets C_M assigns, C_M that the robot waits at its target, C_E that the
-robot starts with ``stay``), so no part's environment obligation holds
-without the part itself.  That circularity is why the paper validates the
-composition by simulating it (step 7) instead of proving it.
+Spellini et al. (CODES+ISSS 2019), section 4, decompose the holistic
+contract C_S into a robot contract C_R per robot, an environment contract
+C_E and a mission contract C_M, and claim C_S <= C_R "with A_S subset A_R"
+(likewise for C_E and C_M) and that the composition of the parts
+implements C_S.  Read as trace sets with the algebra of ``DESIGN.md``
+(refinement C <= C' is A ⊇ A' and G ⊆ G'; OCRA's obligations for a
+decomposition), those claims do not hold for the contracts the paper (and
+:mod:`mcsynth.robots.contracts`) writes, and ``mcsynth check`` proves it
+with counterexamples:
+
+* **Direction.**  C <= C' asks the refining contract to accept *more*
+  environments; "A_S subset A_R" is the opposite inclusion.  Neither
+  direction holds anyway: A_R constrains robot r alone (``A_R => A_S``
+  fails on the other robots, ``free_p`` and the sensors of a cell occupied
+  by another robot), ``target_r`` is an input of C_R but an output of C_S,
+  and a plain C_R assumes its sensors show the static map while C_S's show
+  the other robots too (the reason plain robots fail validation on the
+  crowded Table 1 rows).
+* **Circularity.**  The parts assume each other's guarantees: C_R the
+  targets C_M assigns, C_M that a robot waits at its target (C_R's
+  ``stay`` and C_E's movement), C_E that the robots start with ``stay``
+  (C_R's guarantee).  On trace sets ``A_i -> G_i`` is met by any run that
+  breaks A_i, so OCRA's "correct environment" of each part only follows
+  from the part itself, and "correct implementation" fails on a run where
+  the parts break each other's assumptions.  That is why the paper
+  validates the composition by simulating it (step 7).
+
+So the system file states, as ordinary ``check`` lines that pass
+(:func:`system_checks`), what does hold and what the flow relies on:
+
+1. ``compatible`` and ``consistent`` of every robot contract: step 2
+   synthesizes a verified machine from each C_R, which exists iff C_R is
+   consistent (realizable) -- and a C_R with unsatisfiable assumptions
+   would be consistent vacuously;
+2. ``compatible`` and ``consistent`` of C_E: step 3's world model is
+   generated from C_E, which must be realizable;
+3. ``compatible`` of C_M and of C_S: the mission's and the whole system's
+   assumptions are satisfiable (not vacuous);
+4. ``compatible`` and ``consistent`` of the composition ``C_R_1 || ... ||
+   C_E || C_M`` (Benveniste et al. 2018, section 5): the parts can be
+   composed -- the composite contract has an environment and an
+   implementation -- which is what step 4 relies on when it composes the
+   machines into one simulator.
+
+Left out, and why (the file says it in comments): the consistency of C_S
+(the holistic game is the paper's baseline, Table 1, which the
+decomposition exists to avoid: ``mcsynth synth C_S.mcs`` decides it) and of
+C_M (the flow never synthesizes C_M: step 6's allocation refines it, and
+with a deadline C_M is unrealizable, since its assumptions only promise
+that robots reach their targets eventually).  The paper's relations are
+kept, by :func:`paper_relations`, as commented ``check`` lines with their
+expected verdict FAILS and the reason; the tests check that they do fail
+for these reasons, and ``mcsynth check`` on a copy with the comments
+removed shows the counterexamples.
 
 :func:`contract_files` returns every file of ``mcsynth scenario
-contracts`` as ``{file name: text}``; writing them is the caller's job.
+contracts`` as ``{file name: text}`` (:func:`system_text` is the system
+file with its header); writing them is the caller's job.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Mapping
 
 from mcsynth.logic.printer import format_contract, format_module
@@ -31,7 +70,8 @@ from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, Co
 from mcsynth.robots.contracts import TravelTimes, all_contracts, contract_name
 from mcsynth.robots.scenario import Scenario
 
-__all__ = ["system_checks", "system_module", "contract_files", "EXPORT_FORMATS"]
+__all__ = ["system_checks", "system_module", "system_text", "paper_relations", "PaperRelation",
+           "contract_files", "EXPORT_FORMATS"]
 
 #: export formats of :func:`contract_files`: name -> file extension
 EXPORT_FORMATS = {"gr1c": ".spc", "slugs": ".structuredslugs"}
@@ -41,15 +81,18 @@ def _ref(name: str) -> ContractRef:
     return ContractRef(name)
 
 
-def system_checks(scenario: Scenario, names: Mapping[str, Contract] | None = None,
-                  *, robust: bool = False) -> tuple[CheckDecl, ...]:
-    """The checks of the system file, in the order the paper makes its claims.
+@dataclass(frozen=True)
+class PaperRelation:
+    """A relation the paper claims, the verdict ``mcsynth check`` gives it, and why."""
 
-    With ``names`` (the contracts of the module) only the robot contracts it
-    holds are referred to; otherwise ``robust`` adds the robust robots.
-    """
+    check: CheckDecl
+    expected: str
+    reason: str
+
+
+def _parts(scenario: Scenario, names: Mapping[str, Contract] | None, robust: bool
+           ) -> tuple[list[str], list[str]]:
     s = scenario
-    cs, ce, cm = contract_name("S"), contract_name("E"), contract_name("M")
     robots = [contract_name("R", r) for r in s.robot_names]
     robust_robots = [contract_name("Rrobust", r) for r in s.robot_names]
     if names is not None:
@@ -58,20 +101,71 @@ def system_checks(scenario: Scenario, names: Mapping[str, Contract] | None = Non
         robust_robots = [n for n in robust_robots if n in names]
     elif not robust:
         robust_robots = []
+    return robots, robust_robots
+
+
+def _composition(group: list[str]) -> ContractOp:
+    parts: list[ContractExpr] = [_ref(n) for n in group + [contract_name("E"),
+                                                           contract_name("M")]]
+    return ContractOp("||", tuple(parts))
+
+
+def system_checks(scenario: Scenario, names: Mapping[str, Contract] | None = None,
+                  *, robust: bool = False) -> tuple[CheckDecl, ...]:
+    """The checks of the system file: the relations that hold (module docstring, 1-4).
+
+    With ``names`` (the contracts of the module) only the robot contracts it
+    holds are referred to; otherwise ``robust`` adds the robust robots.
+    """
+    cs, ce, cm = contract_name("S"), contract_name("E"), contract_name("M")
+    robots, robust_robots = _parts(scenario, names, robust)
     checks: list[CheckDecl] = []
-    # each part must be consistent: a GR(1) contract is consistent iff realizable
-    for n in robots + robust_robots + [ce, cm, cs]:
-        checks.append(CheckDecl("consistent", (_ref(n),)))
+    for n in robots + robust_robots + [ce]:
         checks.append(CheckDecl("compatible", (_ref(n),)))
-    # 4.2: C_S <= C_R for every robot; 4.3 and 4.4: C_E and C_M abstract C_S
-    for n in robots + robust_robots + [ce, cm]:
-        checks.append(CheckDecl("refines", (_ref(cs), _ref(n))))
-    # 4: the composition of the parts implements C_S
-    groups = [g for g in (robots, robust_robots) if g]
-    for group in groups:
-        parts: list[ContractExpr] = [_ref(n) for n in group + [ce, cm]]
-        checks.append(CheckDecl("refines", (ContractOp("||", tuple(parts)), _ref(cs))))
+        checks.append(CheckDecl("consistent", (_ref(n),)))
+    for n in (cm, cs):
+        checks.append(CheckDecl("compatible", (_ref(n),)))
+    for group in (robots, robust_robots):
+        if group:
+            comp = _composition(group)
+            checks.append(CheckDecl("compatible", (comp,)))
+            checks.append(CheckDecl("consistent", (comp,)))
     return tuple(checks)
+
+
+_WHY_ROBOT = ("A_R constrains robot {r} alone, so it does not imply A_S (the other robots, "
+              "free_p, sensors towards occupied cells); target is an input of C_R and an "
+              "output of C_S")
+_WHY_PART = {
+    "E": ("A_E only fixes the robots' first commands, while A_S also constrains the positions, "
+          "occupancy and sensors, which C_E outputs: A_E does not imply A_S"),
+    "M": ("A_M says nothing about occupancy and sensors, which A_S constrains: A_M does not "
+          "imply A_S"),
+}
+_WHY_COMPOSITION = ("the parts assume each other's guarantees (C_R the targets of C_M, C_M "
+                    "that robots wait at their targets, C_E that robots start with stay): on "
+                    "trace sets a run that breaks a part's assumptions frees it from its "
+                    "guarantees, so no part's environment follows from C_S and the others")
+
+
+def paper_relations(scenario: Scenario, names: Mapping[str, Contract] | None = None,
+                    *, robust: bool = False) -> tuple[PaperRelation, ...]:
+    """The relations of the paper's section 4, each expected to FAIL (module docstring)."""
+    cs, ce, cm = contract_name("S"), contract_name("E"), contract_name("M")
+    robots, robust_robots = _parts(scenario, names, robust)
+    out: list[PaperRelation] = []
+    for n in robots + robust_robots:
+        r = n.split("_", 2)[-1]
+        out.append(PaperRelation(CheckDecl("refines", (_ref(cs), _ref(n))), "FAILS",
+                                 _WHY_ROBOT.format(r=r)))
+    for kind, n in (("E", ce), ("M", cm)):
+        out.append(PaperRelation(CheckDecl("refines", (_ref(cs), _ref(n))), "FAILS",
+                                 _WHY_PART[kind]))
+    for group in (robots, robust_robots):
+        if group:
+            out.append(PaperRelation(CheckDecl("refines", (_composition(group), _ref(cs))),
+                                     "FAILS", _WHY_COMPOSITION))
+    return tuple(out)
 
 
 def system_module(scenario: Scenario, contracts: Mapping[str, Contract] | None = None, *,
@@ -90,6 +184,43 @@ def _header(scenario: Scenario, what: str) -> str:
             f"# {g.rows}x{g.cols} grid ({g.ncells} cells, {len(g.obstacles)} obstacles), "
             f"{len(scenario.robots)} robots, {len(scenario.targets)} targets; generated by "
             f"mcsynth (Spellini et al. 2019, section 4)\n")
+
+
+_SYSTEM_NOTE = """\
+#
+# The checks at the end are the relations that hold and that the flow relies
+# on; each is expected OK:
+#   compatible/consistent C_R_*   each robot's machine (step 2) exists
+#   compatible/consistent C_E     the world model (step 3) exists
+#   compatible C_M, C_S           the mission and system assumptions are satisfiable
+#   compatible/consistent of the composition of the parts (step 4 composes them)
+# Not checked: consistent C_S (the holistic game, Table 1's baseline; run
+# `mcsynth synth C_S.mcs`) and consistent C_M (the flow never synthesizes C_M,
+# the allocation refines it; with a deadline it is unrealizable because its
+# assumptions only say that robots reach their targets eventually).
+#
+# The paper's relations (section 4: C_S <= C_R "with A_S subset A_R", C_S <= C_E,
+# C_S <= C_M, the composition implements C_S) do not hold on trace sets, where
+# refinement is A ⊇ A' and G ⊆ G': they are listed after the checks as comments,
+# each with its expected verdict (FAILS) and the reason; remove the leading "# "
+# to see mcsynth check's counterexamples.  This is why the paper, and mcsynth's
+# flow (step 7), validate the composition by simulating it.
+"""
+
+
+def system_text(scenario: Scenario, contracts: Mapping[str, Contract] | None = None, *,
+                robust: bool = False, travel_times: TravelTimes | None = None) -> str:
+    """The system file: header, contracts, :func:`system_checks`, the paper's relations."""
+    cons = dict(contracts) if contracts is not None else all_contracts(
+        scenario, robust=robust, travel_times=travel_times)
+    mod = system_module(scenario, cons, robust=robust)
+    rel = paper_relations(scenario, cons, robust=robust)
+    tail = ["", "# the paper's relations (section 4), expected FAILS (see the header):"]
+    for p in rel:
+        tail.append(f"# expected {p.expected}: {p.reason}")
+        tail.append("# " + format_module(Module((), (p.check,))).strip())
+    return (_header(scenario, "system file (contracts and relations)") + _SYSTEM_NOTE
+            + format_module(mod) + "\n".join(tail) + "\n")
 
 
 def contract_files(scenario: Scenario, *, robust: bool = False,
@@ -111,13 +242,5 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
         files[f"{name}.mcs"] = _header(scenario, f"contract {name}") + format_contract(c)
         for f in formats:
             files[f"{name}{EXPORT_FORMATS[f]}"] = writers[f](c)
-    mod = system_module(scenario, cons, robust=robust)
-    files["system.mcs"] = (_header(scenario, "system file (contracts and relations)")
-                           + "# the relations of section 4: each part consistent, C_S <= each\n"
-                           + "# part, and the parts composed refine C_S.  Expected: the parts are\n"
-                           + "# consistent; the refinements fail on trace sets (free movement\n"
-                           + "# leaves the other robots unconstrained; the parts assume each\n"
-                           + "# other), which is why the composition is validated by\n"
-                           + "# simulation (paper, step 7)\n"
-                           + format_module(mod))
+    files["system.mcs"] = system_text(scenario, cons, robust=robust)
     return files
