@@ -52,6 +52,7 @@ import z3
 from mcsynth.errors import TimeoutExpired
 from mcsynth.flow.allocate import (
     START, Allocation, AllocationError, AllocationProblem, greedy_allocate, make_allocation)
+from mcsynth.logic.printer import gc_paused
 
 __all__ = ["DeadlineConflict", "SmtOutcome", "smt_allocate", "enumerate_allocations",
            "Z3_MAX_ARCS", "LOCAL_RESTARTS", "local_search", "makespan_feasible_relaxed"]
@@ -626,6 +627,13 @@ def smt_allocate(problem: AllocationProblem, *, objective: Objective = "makespan
     descent step of Z3 may take before the best allocation so far is
     returned (``optimal`` False); None: up to ``timeout``.
     """
+    del bound   # subsumed: the incumbent is at least as good as Algorithm 1's allocation
+    with gc_paused():   # the local search allocates many small dicts beside the flow's heap
+        return _smt_allocate(problem, objective, timeout, exclude, patience)
+
+
+def _smt_allocate(problem: AllocationProblem, objective: Objective, timeout: float | None,
+                  exclude: tuple[Allocation, ...], patience: float | None) -> SmtOutcome:
     t0 = time.monotonic()
     deadline = None if timeout is None else t0 + timeout
     banned = [_key(a.robots) for a in exclude]
@@ -665,7 +673,6 @@ def smt_allocate(problem: AllocationProblem, *, objective: Objective = "makespan
         return SmtOutcome(None, _conflict(problem, deadline))
     alloc = make_allocation(problem, robots, f"smt-{objective}",
                             algorithm_cost=float(value), optimal=optimal)
-    del bound   # subsumed: the incumbent is at least as good as Algorithm 1's allocation
     return SmtOutcome(alloc)
 
 

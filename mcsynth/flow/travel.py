@@ -30,6 +30,7 @@ import numpy as np
 
 from mcsynth.flow.allocate import START, AllocationProblem
 from mcsynth.flow.simulate import RobotPort, World
+from mcsynth.logic.printer import gc_paused
 
 __all__ = ["Leg", "TravelTable", "robot_legs", "travel_times", "allocation_problem"]
 
@@ -167,6 +168,13 @@ def travel_times(ports: Mapping[str, RobotPort], world: World, starts: Mapping[s
                  pairs: Sequence[tuple[str, str]] | None = None,
                  horizon: int | None = None) -> TravelTable:
     """All legs of every robot (``pairs``: task pairs to measure; default every ordered pair)."""
+    with gc_paused():   # thousands of legs while the flow's contracts fill the heap
+        return _travel_times(ports, world, starts, tasks, task_cells, pairs, horizon)
+
+
+def _travel_times(ports: Mapping[str, RobotPort], world: World, starts: Mapping[str, Sequence[int]],
+                  tasks: Sequence[str], task_cells: Sequence[int],
+                  pairs: Sequence[tuple[str, str]] | None, horizon: int | None) -> TravelTable:
     ix = {t: i for i, t in enumerate(tasks)}
     if pairs is None:
         pairs = [(a, b) for a in tasks for b in tasks if a != b]

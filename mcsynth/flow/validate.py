@@ -52,7 +52,7 @@ from mcsynth.errors import TimeoutExpired
 from mcsynth.parallel import ExecutorSpec, chunk_ranges, map_chunks
 from mcsynth.flow.simulate import DIRS, BatchResult, ComposedSystem, Status, Trace, run_batch, run_trace
 from mcsynth.logic.evaluate import compile_formula
-from mcsynth.logic.printer import format_formula
+from mcsynth.logic.printer import format_formula, gc_paused
 from mcsynth.logic.spec import Clause, Contract
 
 __all__ = ["Blame", "Failure", "Validation", "admissible_initial_conditions", "count_initial_conditions",
@@ -343,6 +343,16 @@ def validate(system: ComposedSystem, initial: Sequence[Sequence[int]], *, horizo
     would cost more than it saves).  ``progress(done, total)`` counts
     initial conditions, ``chunk_progress(done, total)`` chunks.
     """
+    with gc_paused():   # the explanation builds many small objects beside the flow's heap
+        return _validate(system, initial, horizon, robots, contracts, planned, progress, timeout,
+                         executor, chunk_size, chunk_progress)
+
+
+def _validate(system: ComposedSystem, initial: Sequence[Sequence[int]], horizon: int,
+              robots: Sequence[str], contracts: Mapping[str, Contract] | None,
+              planned: Mapping[str, int] | None, progress: Callable[[int, int], None] | None,
+              timeout: float | None, executor: ExecutorSpec | None, chunk_size: int,
+              chunk_progress: Callable[[int, int], None] | None) -> Validation:
     t0 = time.perf_counter()
     deadline = None if timeout is None else time.monotonic() + timeout
     spec = executor or ExecutorSpec("inprocess")
