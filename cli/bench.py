@@ -125,6 +125,9 @@ def bench() -> None:
 @click.option("--no-plots", is_flag=True)
 @click.option("--executor", default="local", show_default=True,
               help="where the flow validates: local, inprocess, dask or dask://HOST:PORT")
+@click.option("--all-holistic", is_flag=True,
+              help="run every row holistically, also those at least as large as a row the "
+                   "engine did not solve")
 @click.option("--no-ros", is_flag=True,
               help="Table 3 from the flow's simulation only, no ROS missions")
 @click.option("--ros-timeout", type=_SECONDS, default=120.0, show_default=True,
@@ -132,14 +135,14 @@ def bench() -> None:
 @click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
 @click.option("--quiet", "-q", is_flag=True)
 def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: int,
-              no_plots: bool, executor: str, no_ros: bool, ros_timeout: float, as_json: bool,
-              quiet: bool) -> None:
+              no_plots: bool, executor: str, all_holistic: bool, no_ros: bool,
+              ros_timeout: float, as_json: bool, quiet: bool) -> None:
     """The paper's Tables 1-3: holistic C_S against the decomposed flow; ROS missions."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
     opts = PaperOptions(rows=_rows(rows), engines=_engines(engines),
                         holistic_timeout=timeout, out=_out_dir(out), seed=seed,
                         plots=not no_plots, executor=executor, ros=not no_ros,
-                        ros_timeout=ros_timeout)
+                        ros_timeout=ros_timeout, skip_covered=not all_holistic)
     with _Bar("paper", quiet or as_json) as update:
         res = bench_paper(opts, progress=update)
     if as_json:

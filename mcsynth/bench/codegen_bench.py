@@ -12,8 +12,9 @@
   recorded message), steps (cells moved, summed over the robots; the
   rounds of the lock-step system beside them) and ROS messages -- the
   columns of Table 3 of Spellini et al. (CODES+ISSS 2019) -- next to the
-  paper's own message count model (5 per step + 2 per target).  :func:`ros_mission` is also what ``mcsynth bench paper`` uses
-  for its Table 3; one workspace serves a whole series of scenarios
+  paper's own message count model (5 per step + 2 per target).
+  :func:`ros_mission` is also what ``mcsynth bench paper`` uses for its
+  Table 3; one workspace serves a whole series of scenarios
   (:func:`sync_tree` rewrites only the files whose text changed, so make
   recompiles only what depends on them).
 

@@ -115,6 +115,9 @@ class PaperOptions:
     ros_timeout: float = 120.0
     # robust robot contracts where the plain ones fail validation (Table 1 shows both)
     robust_fallback: bool = True
+    # holistic: skip a row at least as large (cells, robots, targets) as one the engine
+    # did not solve within the time-out -- one time-out per engine instead of ten
+    skip_covered: bool = True
 
 
 def _holistic(path: str, engine: str) -> dict[str, Any]:
@@ -306,6 +309,11 @@ def _fmt_status(d: dict[str, Any], key: str) -> Any:
     return d.get(key)
 
 
+def _covers(a: tuple[int, int, int], b: tuple[int, int, int]) -> bool:
+    """Row ``a`` is at least as large as row ``b`` in cells, robots and targets."""
+    return all(x >= y for x, y in zip(a, b))
+
+
 def _ros_note(opts: PaperOptions) -> str | None:
     """Why Table 3 runs no ROS mission, or None when it does."""
     from mcsynth.codegen.rosrun import ros_available
@@ -340,6 +348,7 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
     warm_up(opts.engines)
     rows: list[dict[str, Any]] = []
     rows3: list[dict[str, Any]] = []
+    unsolved: dict[str, list[tuple[int, int, int]]] = {e: [] for e in opts.engines}
     n = len(opts.rows)
     # one catkin workspace for every row: later builds are incremental
     with tempfile.TemporaryDirectory(prefix="mcsynth-table3-") as tmp:
@@ -363,9 +372,15 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
             paper = PAPER_TABLE1[row]
             entry.update({"paper_hol_total": paper[2], "paper_dec_total": paper[6]})
             for eng in opts.engines:
+                block = next((b for b in unsolved[eng] if _covers(row, b)), None)
+                if block is not None and opts.skip_covered:
+                    entry[f"hol_{eng}_status"] = f"not run (≥ {block[0]}/{block[1]}/{block[2]})"
+                    continue
                 if progress:
                     progress(i, n, f"{label} {eng}")
                 hol = holistic_row(row, eng, opts.holistic_timeout, opts.scenarios)
+                if hol.get("status") not in ("realizable", "unrealizable"):
+                    unsolved[eng].append(row)
                 entry[f"hol_{eng}_synthesis"] = _fmt_status(hol, "synthesis")
                 entry[f"hol_{eng}_total"] = _fmt_status(hol, "total")
                 entry[f"hol_{eng}_states"] = _fmt_status(hol, "strategy_states")
@@ -377,6 +392,11 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
             if progress:
                 progress(i, n, f"{label} ROS")
             rows3.append(ros_row(row, result, ws, timeout=opts.ros_timeout))
+            # what is measured so far, should the run be stopped before its end
+            if i + 1 < n:
+                note = f"{i + 1} of {n} rows"
+                _write_tables(rows, opts, info, partial=note)
+                _write_table3(rows3, info, ros_note, opts.out, partial=note)
     if progress:
         progress(n, n, "done")
     _write_tables(rows, opts, info)
@@ -386,12 +406,17 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
     return {"rows": rows, "table3": rows3, "info": info, "ros": ros_note or "ran"}
 
 
-def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict[str, Any]) -> None:
+def _partial(note: str | None) -> str:
+    return (f"**Partial: {note} so far; the run is still going or was stopped.**\n\n"
+            if note else "")
+
+
+def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict[str, Any],
+                  partial: str | None = None) -> None:
     out = opts.out
     cols1: list[tuple[str, str]] = [("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets")]
     for eng in opts.engines:
-        cols1 += [(f"hol_{eng}_synthesis", f"holistic {eng} synthesis (s)"),
-                  (f"hol_{eng}_total", f"holistic {eng} total (s)"),
+        cols1 += [(f"hol_{eng}_total", f"holistic {eng} (s)"),
                   (f"hol_{eng}_status", f"holistic {eng} verdict")]
     cols1 += [("paper_hol_total", "paper holistic total (s)"),
               ("dec_synthesis", "decomposed synthesis (s)"), ("dec_codegen", "code generation (s)"),
@@ -399,16 +424,22 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
               ("paper_dec_total", "paper decomposed total (s)"),
               ("speedup_vs_paper", "paper / ours"), ("dec_verdict", "validation"),
               ("rob_total", "robust C_R: total (s)"), ("rob_verdict", "robust C_R: validation")]
-    text = ("# Table 1: holistic against decomposed synthesis\n\n" + provenance_header(info) +
+    text = ("# Table 1: holistic against decomposed synthesis\n\n" + _partial(partial)
+            + provenance_header(info) +
             f"\nHolistic runs: one process each, time-out {opts.holistic_timeout:.0f} s "
-            "(the paper's was 6 h, shown as inf). An unrealizable holistic C_S and a "
-            "decomposed validation that fails are the same answer reached two ways: the "
-            "mission cannot be guaranteed on that map. Where the paper's (plain) robot "
-            "contracts fail validation, the last two columns give the flow with the robust "
-            "ones (`flow --robust`), which Table 3 then runs. Written by `mcsynth bench "
+            "(the paper's was 6 h, shown as inf)"
+            + ("; a row at least as large in blocks, robots and targets as one an engine did "
+               "not solve is not run (`not run (≥ row)`)" if opts.skip_covered else "")
+            + ". Holistic time: C_S generation plus synthesis of a strategy. An unrealizable "
+            "holistic C_S and a failing validation with the paper's (plain) robot contracts "
+            "are the same answer reached two ways: with the robots C_S asks for, the mission "
+            "cannot be guaranteed on that map. Where the plain contracts fail, the last two "
+            "columns give the flow with the robust ones (`flow --robust`: robots that wait "
+            "instead of assuming a free way), which Table 3 then runs. Written by `mcsynth bench "
             "paper`.\n\n" + markdown_table(rows, cols1))
     write_atomic(out / "table1.md", text)
-    write_csv(out / "table1.csv", rows, [k for k, _ in cols1])
+    write_csv(out / "table1.csv", rows, [k for k, _ in cols1]
+              + [f"hol_{eng}_synthesis" for eng in opts.engines])
     rows2 = []
     for r in rows:
         key = (r["cells"], r["robots"], r["targets"])
@@ -421,7 +452,8 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
     cols2 += [("paper_hol_states", "paper holistic states"), ("dec_states", "decomposed states"),
               ("paper_dec_states", "paper decomposed states"),
               ("rob_states", "decomposed states (robust C_R)")]
-    text2 = ("# Table 2: strategy sizes, holistic against decomposed\n\n" + provenance_header(info) +
+    text2 = ("# Table 2: strategy sizes, holistic against decomposed\n\n" + _partial(partial)
+             + provenance_header(info) +
              "\nStates of the minimized Mealy machines (decomposed: one per robot).\n\n" +
              markdown_table(rows2, cols2))
     write_atomic(out / "table2.md", text2)
@@ -429,7 +461,7 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
 
 
 def _write_table3(rows3: Sequence[dict[str, Any]], info: dict[str, Any], ros_note: str | None,
-                  out: Path | None = None) -> None:
+                  out: Path | None = None, partial: str | None = None) -> None:
     """``table3.md`` / ``table3.csv``: missions of the generated ROS code."""
     out = out or Path("results")
     ran = [r for r in rows3 if r.get("status") == "completed"]
@@ -441,7 +473,8 @@ def _write_table3(rows3: Sequence[dict[str, Any]], info: dict[str, Any], ros_not
                "for all rows, so later builds are incremental), then `system.launch` under "
                "a real roscore, recorded with rosbag. "
                f"{len(ran)} of {len(rows3)} missions completed.")
-    text = ("# Table 3: the generated ROS code on a real ROS master\n\n" + provenance_header(info)
+    text = ("# Table 3: the generated ROS code on a real ROS master\n\n" + _partial(partial)
+            + provenance_header(info)
             + "\n" + how + "\n\n"
             "*steps*: cells moved, summed over the robots (the paper's steps: its message "
             "count, 5 per step + 2 per target, does not grow with the robot count); "
@@ -473,6 +506,8 @@ def _status(v: Any, status: Any) -> str:
 
 def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> None:
     from mcsynth.bench.harness import draw_series, figure, save_png
+
+    from matplotlib.ticker import MaxNLocator
 
     plt = figure()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -524,6 +559,7 @@ def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> Non
     ax.axhline(opts.holistic_timeout, color="grey", linewidth=0.6, linestyle=":")
     ax.set_yscale("log")
     ax.set_xlabel("robots")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("seconds (log)")
     ax.set_title("against robot count (slowest row; \u25b3 time-out)")
     ax.legend(fontsize=7)

@@ -4,8 +4,8 @@ The paper's Table 1 stops at 25 cells, 5 robots and 15 targets, and its
 holistic column times out (6 h) from 16 cells and 3 robots on (Spellini et
 al., CODES+ISSS 2019, section 7).  This sweep grows the instance along
 ladders -- grid size (one robot, two targets, 2x2 up to 20x20), robot count
-(on 3x3, 10x10 and 20x20 grids, up to 10 robots and 30 targets) and target
-count (on 3x3 and 10x10) -- and, for each engine (explicit, sat, smt, bdd),
+(on 3x3, 10x10 and 20x20 grids, up to 10 robots and 30 targets: three targets
+per robot on the large grids) and target count (on 3x3) -- and, for each engine (explicit, sat, smt, bdd),
 synthesizes the holistic system contract C_S of every instance in its own
 process with a time-out, until the engine fails: an instance at least as
 large in every dimension (cells, robots, targets) as one the engine did not
@@ -102,7 +102,6 @@ LADDER: tuple[Instance, ...] = (
     + _ladder("targets 3x3", [(3, 3, 1, t) for t in (1, 2, 3, 4, 6)])
     + _ladder("robots 10x10", [(10, 10, r, 3 * r) for r in (1, 2, 4, 6, 8, 10)])
     + _ladder("robots 20x20", [(20, 20, r, 3 * r) for r in (1, 2, 5, 10)])
-    + _ladder("targets 10x10", [(10, 10, 10, t) for t in (10, 20, 30)])
 )
 
 # what `mcsynth bench smoke` (and the tests) run: seconds, not minutes
@@ -235,7 +234,8 @@ def COLUMNS(engines: Sequence[str]) -> list[tuple[str, str]]:
     for e in engines:
         cols += [(f"{e}_s", f"holistic {e} (s)"), (f"{e}_verdict", f"{e} verdict"),
                  (f"{e}_states", f"{e} strategy states")]
-    cols += [("agree", "engines agree"), ("dec_s", "decomposed (s)"), ("dec_verdict", "decomposed verdict"),
+    cols += [("agree", "engines agree"), ("dec_s", "decomposed (s)"),
+             ("dec_verdict", "decomposed verdict"),
              ("dec_contracts", "robot contracts"), ("dec_states", "largest robot strategy")]
     return cols
 
@@ -320,12 +320,13 @@ def bench_scaling(opts: ScalingOptions,
                 row["dec_states"] = dec.get("states")
             done[inst.name] = dict(row)
             rows.append(row)
+            # what is measured so far, should the sweep be stopped before its end
+            _write(rows, _largest(rows, opts), opts, info, _disagreements(rows),
+                   partial=f"{i + 1} of {n} instances")
     if progress:
         progress(n, n, "done")
     largest = _largest(rows, opts)
-    # rungs shared by two ladders appear twice in ``rows``: name each disagreement once
-    disagreements = list(dict.fromkeys(
-        f"{r['instance']}: {r['agree'][len('DISAGREE: '):]}" for r in rows if r.get("agree")))
+    disagreements = _disagreements(rows)
     _write(rows, largest, opts, info, disagreements)
     if opts.plots:
         _plot_grid(rows, opts, opts.out / "scaling_grid.png")
@@ -341,6 +342,12 @@ def _warm_up_flow() -> None:
     run_flow(parse_scenario('map = """\nA 1\n"""\n[robots]\nr1 = "A"\n[targets]\n'
                             'T1 = "1"\n', default_name="warm_up"),
              FlowOptions(executor="inprocess"))
+
+
+def _disagreements(rows: Sequence[dict[str, Any]]) -> list[str]:
+    # rungs shared by two ladders appear twice in ``rows``: name each disagreement once
+    return list(dict.fromkeys(
+        f"{r['instance']}: {r['agree'][len('DISAGREE: '):]}" for r in rows if r.get("agree")))
 
 
 def _largest(rows: Sequence[dict[str, Any]], opts: ScalingOptions) -> dict[str, dict[str, str]]:
@@ -364,7 +371,8 @@ def _largest(rows: Sequence[dict[str, Any]], opts: ScalingOptions) -> dict[str, 
 
 
 def _write(rows: Sequence[dict[str, Any]], largest: dict[str, dict[str, str]],
-           opts: ScalingOptions, info: dict[str, Any], disagreements: Sequence[str]) -> None:
+           opts: ScalingOptions, info: dict[str, Any], disagreements: Sequence[str],
+           partial: str | None = None) -> None:
     cols = COLUMNS(opts.engines)
     families = list(dict.fromkeys(r["family"] for r in rows))
     summary = []
@@ -380,6 +388,8 @@ def _write(rows: Sequence[dict[str, Any]], largest: dict[str, dict[str, str]],
     scols = [("family", "ladder")] + [(e, f"largest holistic ({e})") for e in opts.engines] + [
         ("dec", "largest decomposed")]
     text = ("# Scaling beyond the paper: the largest instance each engine solves\n\n"
+            + (f"**Partial: {partial} so far; the sweep is still running or was stopped.**"
+               "\n\n" if partial else "")
             + provenance_header(info)
             + f"\nHolistic C_S synthesis, one process per run, time-out {opts.timeout:.0f} s "
             f"(memory cap {opts.memory_gib} GiB); the decomposed flow (robust robot contracts "
@@ -436,6 +446,8 @@ def _plot_grid(rows: Sequence[dict[str, Any]], opts: ScalingOptions, path: Path)
 
 
 def _plot_robots(rows: Sequence[dict[str, Any]], opts: ScalingOptions, path: Path) -> None:
+    from matplotlib.ticker import MaxNLocator
+
     plt = figure()
     fams = [f for f in dict.fromkeys(r["family"] for r in rows) if f.startswith("robots")]
     fig, axes = plt.subplots(1, max(len(fams), 1), figsize=(4.2 * max(len(fams), 1), 4.2),
@@ -446,6 +458,7 @@ def _plot_robots(rows: Sequence[dict[str, Any]], opts: ScalingOptions, path: Pat
         ax.axhline(opts.timeout, color="grey", linewidth=0.6, linestyle=":")
         ax.set_yscale("log")
         ax.set_xlabel("robots")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel("seconds (log)")
         grid = fam.split()[-1]
         tg = sorted({r["targets"] for r in sub})
