@@ -181,6 +181,54 @@ def _rows_key(cols: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return first.astype(np.int64), inv.reshape(-1).astype(np.int64)
 
 
+class _StepTable:
+    """The dropped outputs' next values, per transition context, filled on demand.
+
+    A transition's *context* is what the dropped clauses read of it: the kept
+    variables they read unprimed (at the source) and primed (at the target).
+    ``lookup(e, c)`` gives, for transitions ``e`` taken with current dropped
+    combo ``c``, the first next combo satisfying the dropped clauses (-1 if
+    none); each (context, combo) pair is evaluated once, for all next combos
+    at a time, and only when the forward search meets it.
+    """
+
+    def __init__(self, holds: Callable[[dict[str, Any], int], np.ndarray], state: np.ndarray,
+                 cols: dict[str, int], ptr: np.ndarray, to: np.ndarray, sup_cur: list[str],
+                 sup_next: list[str], combos: np.ndarray, dnames: list[str]) -> None:
+        self.holds, self.combos, self.dnames = holds, combos, dnames
+        self.nc = nc = combos.shape[0]
+        n = ptr.shape[0] - 1
+        src_e = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr))
+        keycols = ([state[src_e, cols[nm]] for nm in sup_cur]
+                   + [state[to, cols[nm]] for nm in sup_next])
+        if keycols and to.size:
+            rep, self.ctx = _rows_key(keycols)
+        else:
+            rep, self.ctx = np.zeros(1, dtype=np.int64), np.zeros(to.shape[0], dtype=np.int64)
+        self.cur = {nm: state[src_e[rep], cols[nm]] for nm in sup_cur} if to.size else {}
+        self.nxt = {nm: state[to[rep], cols[nm]] for nm in sup_next} if to.size else {}
+        self.table = np.full(rep.shape[0] * nc, -2, dtype=np.int64)
+
+    def lookup(self, e: np.ndarray, c: np.ndarray) -> np.ndarray:
+        nc = self.nc
+        key = self.ctx[e] * nc + c
+        miss = np.unique(key[self.table[key] == -2])
+        for lo in range(0, miss.shape[0], max(1, (1 << 20) // nc)):
+            blk = miss[lo:lo + max(1, (1 << 20) // nc)]
+            cx, cc = blk // nc, blk % nc
+            a: dict[str, Any] = {}
+            for nm, col in self.cur.items():
+                a[nm] = np.repeat(col[cx], nc)
+            for nm, col in self.nxt.items():
+                a[nm + "'"] = np.repeat(col[cx], nc)
+            for k, nm in enumerate(self.dnames):
+                a[nm] = np.repeat(self.combos[cc, k], nc)
+                a[nm + "'"] = np.tile(self.combos[:, k], blk.shape[0])
+            ok = self.holds(a, blk.shape[0] * nc).reshape(blk.shape[0], nc)
+            self.table[blk] = _first_choice(ok)
+        return self.table[key]
+
+
 def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     orig = red.original
     vmap = {v.name: v for v in orig.variables}
@@ -228,6 +276,9 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
                 False, init_nodes.shape[0])
     if (c0 < 0).any():
         return None
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
+    to = np.asarray(m.trans_to, dtype=np.int64)
+    steps = _StepTable(step_ok, state, cols, ptr, to, sup_cur, sup_next, combos, dnames)
     node_src: list[np.ndarray] = []          # reduced node of each lifted node
     node_c: list[np.ndarray] = []            # dropped-values combo of each lifted node
     count = [0]
@@ -255,8 +306,6 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
         return got[inv.reshape(-1)]
 
     initial = intern(init_nodes * nc + c0)
-    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
-    to = np.asarray(m.trans_to, dtype=np.int64)
     succ_parts: list[np.ndarray] = []
     deg_parts: list[np.ndarray] = []
     done = 0
@@ -271,13 +320,10 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
         deg = ptr[src + 1] - ptr[src]
         e = np.repeat(ptr[src], deg) + (np.arange(int(deg.sum()), dtype=np.int64)
                                         - np.repeat(np.cumsum(deg) - deg, deg))
-        rows_cur = np.repeat(src, deg)
         c_cur = np.repeat(cc, deg)
         rows_next = to[e]
         if rows_next.size:
-            c1 = choose(step_ok, {nm: state[rows_cur, cols[nm]] for nm in sup_cur},
-                        {nm: state[rows_next, cols[nm]] for nm in sup_next}, c_cur,
-                        True, rows_next.shape[0])
+            c1 = steps.lookup(e, c_cur)
             if (c1 < 0).any():
                 return None
             succ_parts.append(intern(rows_next * nc + c1))
