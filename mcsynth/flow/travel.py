@@ -55,6 +55,10 @@ class TravelTable:
 
     def travel(self) -> dict[str, dict[tuple[str, str], int]]:
         """Robot -> (src, dst) -> steps, the worst case over admissible initial cells."""
+        with gc_paused():
+            return self._travel()
+
+    def _travel(self) -> dict[str, dict[tuple[str, str], int]]:
         out: dict[str, dict[tuple[str, str], int]] = {}
         unreachable: set[tuple[str, str, str]] = set()
         for g in self.legs:
@@ -70,7 +74,9 @@ class TravelTable:
 
     def triples(self) -> list[tuple[str, int, int, int]]:
         """(robot, I, D, T) for every completed leg."""
-        return [(g.robot, g.src_cell, g.dst_cell, g.steps) for g in self.legs if g.steps is not None]
+        with gc_paused():   # thousands of tuples beside the flow's contracts
+            return [(g.robot, g.src_cell, g.dst_cell, g.steps) for g in self.legs
+                    if g.steps is not None]
 
     def to_json(self) -> list[dict[str, Any]]:
         return [{"robot": g.robot, "from": "start" if g.src == START else g.src,
@@ -198,6 +204,13 @@ def allocation_problem(robots: Sequence[str], tasks: Sequence[str], table: Trave
                        before: Sequence[tuple[str, str]], chains: Sequence[Sequence[str]],
                        deadlines: Mapping[str, int], handover: int = 1) -> AllocationProblem:
     """C_M with its travel-time assumptions filled in, as an allocation problem."""
+    with gc_paused():
+        return _allocation_problem(robots, tasks, table, before, chains, deadlines, handover)
+
+
+def _allocation_problem(robots: Sequence[str], tasks: Sequence[str], table: TravelTable,
+                        before: Sequence[tuple[str, str]], chains: Sequence[Sequence[str]],
+                        deadlines: Mapping[str, int], handover: int) -> AllocationProblem:
     chain_pairs = tuple((a, b) for ch in chains for a, b in zip(ch, ch[1:]))
     order = tuple(p for p in dict.fromkeys((a, b) for a, b in before) if p not in chain_pairs)
     # the task list: a linear extension of the order, otherwise as written
