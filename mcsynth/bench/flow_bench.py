@@ -32,6 +32,14 @@ _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIOS = _ROOT / "encodings" / "scenarios"
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished children (pool workers)."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "greedy",
                timeout: float | None = None, shared: bool = True,
                design: bool = True) -> dict[str, Any]:
@@ -41,8 +49,9 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
     strategies, tables, report) into a temporary folder and, when the flow
     validates, the ROS packages generated (``codegen``), as ``mcsynth flow
     -o DIR`` does.  ``total_s`` is the wall time of all of it, ``cpu_s`` the
-    process CPU time (steadier on a shared machine), ``synth_cpu_s`` the CPU
-    time of the contracts and synthesis steps alone.
+    CPU time of this process and of the worker processes it waited for
+    (steadier on a shared machine), ``synth_cpu_s`` that of the contracts
+    and synthesis steps alone.
     """
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.flow.report import generate_ros, write_design
@@ -54,9 +63,9 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
     def progress(step: str, done: int, total: int | None) -> None:
         # the CPU clock when the composition starts: steps 1-3 are behind (3 takes ~ms)
         if step == "compose" and "compose" not in cpu:
-            cpu["compose"] = time.process_time()
+            cpu["compose"] = _cpu()
 
-    c0, t0 = time.process_time(), time.perf_counter()
+    c0, t0 = _cpu(), time.perf_counter()
     r = run_flow(s, FlowOptions(robust=robust, allocator=allocator, timeout=timeout,  # type: ignore[arg-type]
                                 max_allocations=1, shared=shared), progress=progress)
     if design:
@@ -75,8 +84,8 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
         if r.validation and r.validation.failure else "",
         "initial_conditions": r.validation.initial_conditions if r.validation else 0,
         "total_s": round(total, 4),
-        "cpu_s": round(time.process_time() - c0, 4),
-        "synth_cpu_s": round(cpu.get("compose", time.process_time()) - c0, 4),
+        "cpu_s": round(_cpu() - c0, 4),
+        "synth_cpu_s": round(cpu.get("compose", _cpu()) - c0, 4),
         "own_s": round(sum(r.seconds.get(k, 0.0) for k in
                            ("environment", "compose", "travel", "allocate", "validate")), 4),
         "strategy_states": max((int(x.get("strategy_states", 0)) for x in r.synthesis.values()),
