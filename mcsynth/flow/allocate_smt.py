@@ -262,8 +262,14 @@ def local_search(problem: AllocationProblem, start: Mapping[str, Sequence[str]],
             home, home_v = cur, cur_v
 
     descend({r: tuple(start.get(r, ())) for r in problem.robots})
+    stale, last = 0, best_v
     for _ in range(restarts):
         if home is None or (deadline is not None and time.monotonic() > deadline):
+            break
+        # a third of the kicks in a row without a better allocation: the search has settled
+        stale = 0 if best_v != last else stale + 1
+        last = best_v
+        if stale > max(3, restarts // 3):
             break
         cur = home
         for _k in range(rng.randint(2, 4)):
@@ -510,6 +516,23 @@ class _Model:
         return z3.Not(z3.And(*used)) if used else z3.BoolVal(True)
 
 
+_last_model: list[tuple[AllocationProblem, _Model]] = []
+
+
+def _model_of(problem: AllocationProblem) -> _Model:
+    """The Z3 model of ``problem``, kept for the next call on the same problem object.
+
+    The flow asks for the next allocation of one problem after each failed
+    validation; building the model (z3py, one expression at a time) costs
+    more than the descent steps that follow.
+    """
+    if _last_model and _last_model[0][0] is problem:
+        return _last_model[0][1]
+    m = _Model(problem)
+    _last_model[:] = [(problem, m)]
+    return m
+
+
 def _remaining(deadline: float | None) -> int:
     if deadline is None:
         return 0
@@ -617,7 +640,7 @@ def _conflict(problem: AllocationProblem, deadline: float | None) -> DeadlineCon
 def smt_allocate(problem: AllocationProblem, *, objective: Objective = "makespan",
                  timeout: float | None = None,
                  exclude: tuple[Allocation, ...] = (), bound: int | None = None,
-                 patience: float | None = 2.0) -> SmtOutcome:
+                 patience: float | None = 1.5) -> SmtOutcome:
     """The optimal allocation (or the best within ``timeout``), or why none meets the deadlines.
 
     ``exclude``: allocations (task sequences) that must not be returned
@@ -662,7 +685,7 @@ def _smt_allocate(problem: AllocationProblem, objective: Objective, timeout: flo
         # nothing beats the incumbent even without the order: optimal, no Z3 needed
         return SmtOutcome(make_allocation(problem, incumbent[0], f"smt-{objective}",
                                           algorithm_cost=float(incumbent[1]), optimal=True))
-    model = _Model(problem)
+    model = _model_of(problem)
     blocks = [model.blocking(dict(a.robots)) for a in exclude]
     robots, value, optimal, _res = _descend(model, objective, blocks, deadline, incumbent,
                                             patience)
