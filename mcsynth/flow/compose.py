@@ -10,7 +10,10 @@ A ``_<robot>`` suffix on a name is accepted.  Any other input must have a
 one-value domain (it is held constant).
 
 The world is the grid of C_E (:func:`world_of`); the schedule comes from an
-allocation (:func:`schedule_of`).
+allocation (:func:`schedule_of`).  The robots' priority in the world model
+(within a step, a cell claimed by the command of a robot listed earlier
+reads occupied: :mod:`mcsynth.flow.simulate`) is their order in the
+scenario, as in C_E and the ROS environment node.
 """
 
 from __future__ import annotations
