@@ -132,17 +132,20 @@ def bench() -> None:
               help="Table 3 from the flow's simulation only, no ROS missions")
 @click.option("--ros-timeout", type=_SECONDS, default=120.0, show_default=True,
               help="seconds per ROS mission (roslaunch)")
+@click.option("--no-turtlebot", is_flag=True,
+              help="Table 3 without the Turtlebot3 deployment (lock-step missions only)")
 @click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
 @click.option("--quiet", "-q", is_flag=True)
 def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: int,
               no_plots: bool, executor: str, all_holistic: bool, no_ros: bool,
-              ros_timeout: float, as_json: bool, quiet: bool) -> None:
+              ros_timeout: float, no_turtlebot: bool, as_json: bool, quiet: bool) -> None:
     """The paper's Tables 1-3: holistic C_S against the decomposed flow; ROS missions."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
     opts = PaperOptions(rows=_rows(rows), engines=_engines(engines),
                         holistic_timeout=timeout, out=_out_dir(out), seed=seed,
                         plots=not no_plots, executor=executor, ros=not no_ros,
-                        ros_timeout=ros_timeout, skip_covered=not all_holistic)
+                        ros_timeout=ros_timeout, skip_covered=not all_holistic,
+                        turtlebot=not no_turtlebot)
     with _Bar("paper", quiet or as_json) as update:
         res = bench_paper(opts, progress=update)
     if as_json:

@@ -141,3 +141,18 @@ def test_table3_row_runs_on_a_real_roscore(tmp_path: Path) -> None:
     k = int(row["rounds"])
     assert int(row["messages"]) == 2 * (k + 1) + 2 * 1 * k
     assert float(row["build_s"]) > 0 and float(row["launch_s"]) > 0
+    # the Turtlebot3 deployment drove the same cells: at least the straight-line time of
+    # its moves at the Burger's top speed (0.5 m cells, 0.22 m/s)
+    assert "incomplete" not in row["status"]
+    assert float(row["tb_driving_s"]) >= int(row["steps"]) * 0.5 / 0.22 * 0.99
+
+
+def test_driving_seconds_counts_the_busiest_robot_per_round() -> None:
+    from mcsynth.bench.codegen_bench import driving_seconds
+    data = {"/environment/state": [{"t": 0.0}, {"t": 1.0}, {"t": 2.0}],
+            "/r01/odom": [{"t": 0.1, "v": 0.2, "w": 0}, {"t": 0.2, "v": 0, "w": 1.0},
+                          {"t": 0.3, "v": 0, "w": 0}],          # at rest: not driving
+            "/r02/odom": [{"t": 0.3, "v": 0.1, "w": 0}, {"t": 1.5, "v": 0.1, "w": 0}]}
+    # round 0: robot 1 two ticks, robot 2 one; round 1: robot 2 one tick
+    assert driving_seconds(data, 2, 0.05) == pytest.approx(3 * 0.05)
+    assert driving_seconds({}, 2, 0.05) != driving_seconds({}, 2, 0.05)   # NaN: no rounds

@@ -24,18 +24,22 @@ results go to ``codegen_bench.csv`` and ``codegen_bench.md`` (atomically).
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+
 from mcsynth.codegen.design import RosDesign
 from mcsynth.errors import McsynthError
 
 __all__ = ["DEFAULT_CASES", "COLUMNS", "RosMission", "bench_case", "run_all", "sync_tree",
-           "ros_mission", "markdown"]
+           "ros_mission", "driving_seconds", "markdown"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIOS = _ROOT / "encodings" / "scenarios"
@@ -107,6 +111,10 @@ class RosMission:
     count); ``rounds``: rounds of the lock-step system until the mission was complete;
     ``messages``: every recorded message; ``mission_s``: first to last recorded
     message; ``launch_s``: wall time of ``roslaunch`` (node start-up included).
+    With the Turtlebot3 deployment (``turtlebot=True``): ``tb_launch_s`` its
+    launch wall time, ``tb_driving_s`` the simulated driving time
+    (:func:`driving_seconds`), ``tb_completed`` whether it completed the same
+    mission along the same cells; NaN / None without it.
     """
 
     build_s: float
@@ -118,21 +126,62 @@ class RosMission:
     completed: bool
     deviations: int
     positions: tuple[tuple[int, ...], ...]
+    tb_launch_s: float = math.nan
+    tb_driving_s: float = math.nan
+    tb_completed: bool | None = None
+
+
+def driving_seconds(data: dict[str, list[dict[str, Any]]], n_robots: int, dt: float) -> float:
+    """Simulated driving time of a recorded Turtlebot3 run: per round, the busiest robot.
+
+    ``unicycle_sim`` publishes odometry on every tick (``dt`` simulated
+    seconds) while its robot moves, so a robot's moving odometry messages
+    between two world states count its ticks in that round; the robots
+    drive at the same time, so a round lasts as long as its busiest robot.
+    Counting ticks, not wall time, keeps the figure independent of how
+    loaded the machine was.
+    """
+    starts = np.sort(np.asarray([m["t"] for m in data.get("/environment/state", [])]))
+    if starts.size == 0:
+        return math.nan
+    ticks = np.zeros((n_robots, starts.size), dtype=np.int64)
+    for i in range(n_robots):
+        odom = data.get(f"/r{i + 1:02d}/odom", [])
+        t = np.asarray([m["t"] for m in odom if m.get("v", 0) != 0 or m.get("w", 0) != 0])
+        if t.size:
+            k = np.searchsorted(starts, t, side="right") - 1
+            k = k[k >= 0]
+            ticks[i] = np.bincount(k, minlength=starts.size)[:starts.size]
+    return float(ticks.max(axis=0).sum() * dt)
+
+
+def _launch_dt(files: dict[str, str]) -> float:
+    """The simulator's ``dt`` parameter, as the generated Turtlebot3 launch file sets it."""
+    for name, text in files.items():
+        if name.endswith("turtlebot.launch"):
+            m = re.search(r'<param name="dt" value="([0-9.eE+-]+)"', text)
+            if m:
+                return float(m.group(1))
+    return math.nan
 
 
 def ros_mission(design: RosDesign, ws: Path, *, language: str = "cpp",
-                timeout: float = 120.0, build_timeout: float = 600.0) -> RosMission:
+                timeout: float = 120.0, build_timeout: float = 600.0,
+                turtlebot: bool = False) -> RosMission:
     """Generate ``design``'s packages into ``ws/src``, build them, run ``system.launch``.
 
     ``ws`` may hold the workspace of an earlier design: only the changed
     files are rewritten (:func:`sync_tree`), and ``catkin_make`` rebuilds
-    incrementally.  Needs ROS 1 (:func:`mcsynth.codegen.rosrun.ros_available`).
+    incrementally.  With ``turtlebot`` the Turtlebot3 deployment is built
+    too and ``turtlebot.launch`` (unicycle simulator) runs after the
+    lock-step mission.  Needs ROS 1
+    (:func:`mcsynth.codegen.rosrun.ros_available`).
     """
     from mcsynth.codegen.ros import generate_files, topics
     from mcsynth.codegen.rosrun import (RosMaster, analyse_bag, build_workspace, read_bag,
                                         run_launch, tmp_home)
 
-    files = generate_files(design, language=language)  # type: ignore[arg-type]
+    files = generate_files(design, language=language, turtlebot=turtlebot)  # type: ignore[arg-type]
     ws.mkdir(parents=True, exist_ok=True)
     sync_tree(files, ws / "src")
     build_s = build_workspace(ws, ws / "build.log", timeout=build_timeout)
@@ -143,12 +192,24 @@ def ros_mission(design: RosDesign, ws: Path, *, language: str = "cpp",
         data = read_bag(lr.bag, master.env)
     run = analyse_bag(design, data)
     stamps = [m["t"] for msgs in data.values() for m in msgs]
-    return RosMission(build_s=build_s, launch_s=lr.wall_s,
-                      mission_s=(max(stamps) - min(stamps)) if stamps else float("nan"),
-                      rounds=run.final_round, moves=sum(run.steps),
-                      messages=sum(run.messages.values()), completed=run.done,
-                      deviations=run.deviations,
-                      positions=tuple(tuple(p) for p in run.positions))
+    out = RosMission(build_s=build_s, launch_s=lr.wall_s,
+                     mission_s=(max(stamps) - min(stamps)) if stamps else math.nan,
+                     rounds=run.final_round, moves=sum(run.steps),
+                     messages=sum(run.messages.values()), completed=run.done,
+                     deviations=run.deviations,
+                     positions=tuple(tuple(p) for p in run.positions))
+    if not turtlebot:
+        return out
+    home = tmp_home()
+    with RosMaster(home) as master:
+        tb = run_launch(master, ws, "turtlebot.launch", home / "tb.bag",
+                        topics(design, turtlebot=True), timeout=timeout)
+        tdata = read_bag(tb.bag, master.env)
+    trun = analyse_bag(design, tdata)
+    return RosMission(**{**out.__dict__, "tb_launch_s": tb.wall_s,
+                         "tb_driving_s": driving_seconds(tdata, len(design.robots),
+                                                         _launch_dt(files)),
+                         "tb_completed": trun.done and trun.positions == run.positions})
 
 
 def bench_case(path: str | Path, *, robust: bool = False, repeats: int = 5,

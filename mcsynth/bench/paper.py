@@ -113,6 +113,8 @@ class PaperOptions:
     # Table 3: run each validated design on a real roscore (when ROS 1 is installed)
     ros: bool = True
     ros_timeout: float = 120.0
+    # Table 3 also deploys on simulated Turtlebot3s (driving time beside the paper's Gazebo)
+    turtlebot: bool = True
     # robust robot contracts where the plain ones fail validation (Table 1 shows both)
     robust_fallback: bool = True
     # holistic: skip a row at least as large (cells, robots, targets) as one the engine
@@ -252,7 +254,9 @@ TABLE3_COLUMNS: tuple[tuple[str, str], ...] = (
     ("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets"),
     ("contracts", "robot contracts"), ("steps", "steps"), ("rounds", "rounds"),
     ("messages", "ROS messages"), ("model_messages", "paper's model (5/step + 2/target)"),
-    ("mission_s", "mission (s)"), ("launch_s", "roslaunch wall (s)"), ("build_s", "build (s)"),
+    ("mission_s", "mission (s)"), ("launch_s", "roslaunch wall (s)"),
+    ("tb_driving_s", "Turtlebot3 driving, simulated (s)"), ("tb_launch_s", "Turtlebot3 wall (s)"),
+    ("build_s", "build (s)"),
     ("sim_steps", "simulator steps"), ("agrees", "ROS = simulator"),
     ("paper_steps", "paper steps"), ("paper_messages", "paper messages"),
     ("paper_time", "paper Gazebo time (s)"), ("status", "status"),
@@ -260,7 +264,7 @@ TABLE3_COLUMNS: tuple[tuple[str, str], ...] = (
 
 
 def ros_row(row: tuple[int, int, int], result: "FlowResult", ws: Path | None, *,
-            timeout: float = 120.0) -> dict[str, Any]:
+            timeout: float = 120.0, turtlebot: bool = True) -> dict[str, Any]:
     """Table 3 for one row: the validated ``result`` simulated, and run on ROS into ``ws``.
 
     ``ws`` None: no ROS run (the simulated steps only).  A failed build or
@@ -289,7 +293,7 @@ def ros_row(row: tuple[int, int, int], result: "FlowResult", ws: Path | None, *,
         return out
     from mcsynth.bench.codegen_bench import ros_mission
     try:
-        m = ros_mission(design, ws, timeout=timeout)
+        m = ros_mission(design, ws, timeout=timeout, turtlebot=turtlebot)
     except (RuntimeError, OSError, McsynthError) as e:
         out["status"] = "ROS run failed: " + (str(e).splitlines() or ["?"])[0][:80]
         return out
@@ -298,6 +302,10 @@ def ros_row(row: tuple[int, int, int], result: "FlowResult", ws: Path | None, *,
                mission_s=m.mission_s, launch_s=m.launch_s, build_s=m.build_s,
                agrees="yes" if [list(x) for x in m.positions] == cells else "NO",
                status="completed" if m.completed else "mission incomplete")
+    if turtlebot:
+        out.update(tb_driving_s=m.tb_driving_s, tb_launch_s=m.tb_launch_s)
+        if not m.tb_completed:
+            out["status"] += "; Turtlebot3 run incomplete or off the lock-step cells"
     return out
 
 
@@ -391,16 +399,18 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
             rows.append(entry)
             if progress:
                 progress(i, n, f"{label} ROS")
-            rows3.append(ros_row(row, result, ws, timeout=opts.ros_timeout))
+            rows3.append(ros_row(row, result, ws, timeout=opts.ros_timeout,
+                                 turtlebot=opts.turtlebot))
             # what is measured so far, should the run be stopped before its end
             if i + 1 < n:
                 note = f"{i + 1} of {n} rows"
                 _write_tables(rows, opts, info, partial=note)
-                _write_table3(rows3, info, ros_note, opts.out, partial=note)
+                _write_table3(rows3, info, ros_note, opts.out, partial=note,
+                              turtlebot=opts.turtlebot)
     if progress:
         progress(n, n, "done")
     _write_tables(rows, opts, info)
-    _write_table3(rows3, info, ros_note, opts.out)
+    _write_table3(rows3, info, ros_note, opts.out, turtlebot=opts.turtlebot)
     if opts.plots:
         _plot(rows, opts, opts.out / "table1.png")
     return {"rows": rows, "table3": rows3, "info": info, "ros": ros_note or "ran"}
@@ -461,7 +471,8 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
 
 
 def _write_table3(rows3: Sequence[dict[str, Any]], info: dict[str, Any], ros_note: str | None,
-                  out: Path | None = None, partial: str | None = None) -> None:
+                  out: Path | None = None, partial: str | None = None,
+                  turtlebot: bool = False) -> None:
     """``table3.md`` / ``table3.csv``: missions of the generated ROS code."""
     out = out or Path("results")
     ran = [r for r in rows3 if r.get("status") == "completed"]
@@ -483,8 +494,15 @@ def _write_table3(rows3: Sequence[dict[str, Any]], info: dict[str, Any], ros_not
             "answer, per robot its inputs and outputs), beside the paper's own model applied "
             "to our steps; *mission*: first to last recorded message; *roslaunch wall*: the "
             "whole launch, node start-up included. The paper's time is Gazebo's simulated "
-            "driving; ours is a lock-step system without motion, so its mission time is "
-            "message latency only and the two are not comparable. *robot contracts*: "
+            "mission; the lock-step system has no motion, so its mission time is message "
+            "latency only. "
+            + ("*Turtlebot3 driving*: the same packages deployed with `turtlebot.launch` "
+               "(Turtlebot3 Burger limits 0.22 m/s and 2.84 rad/s, 0.5 m cells, our unicycle "
+               "simulator in place of Gazebo, which Debian does not package): simulated "
+               "seconds of driving, per round the busiest robot, counted from odometry "
+               "ticks; that is the figure to set beside the paper's time. "
+               if turtlebot else "")
+            + "*robot contracts*: "
             "plain where the paper's contracts validate, robust otherwise (Table 1). "
             "*ROS = simulator*: the recorded positions equal the flow's simulation of the "
             "same initial condition, round for round. Our maps and allocations are ours "

@@ -254,7 +254,7 @@ def _verdict(d: dict[str, Any]) -> str:
         return "time-out"
     if st == "skipped":
         return f"not run (≥ {d['after']})"
-    return "error: " + str(d.get("error", ""))[:50]
+    return "error: " + str(d.get("error", ""))[:70]
 
 
 def bench_scaling(opts: ScalingOptions,
@@ -299,6 +299,7 @@ def bench_scaling(opts: ScalingOptions,
                 row[f"{eng}_s"] = hol.get("total") if hol["run"] == "ok" else None
                 row[f"{eng}_verdict"] = _verdict(hol)
                 row[f"{eng}_states"] = hol.get("strategy_states")
+                row[f"{eng}_error"] = hol.get("error", "")
             answers = {e: row[f"{e}_verdict"] for e in opts.engines
                        if row[f"{e}_verdict"] in ("realizable", "unrealizable")}
             row["agree"] = ("DISAGREE: " + ", ".join(f"{e} {v}" for e, v in answers.items())
@@ -411,7 +412,8 @@ def _write(rows: Sequence[dict[str, Any]], largest: dict[str, dict[str, str]],
     write_atomic(opts.out / "scaling.md", text)
     write_csv(opts.out / "scaling.csv", rows,
               [k for k, _ in cols] + ["width", "height", "robots", "targets"]
-              + [f"{e}_run" for e in opts.engines] + ["dec_run"])
+              + [f"{e}_run" for e in opts.engines] + ["dec_run"]
+              + [f"{e}_error" for e in opts.engines])
 
 
 _STYLES = {"explicit": "s--", "sat": "D--", "smt": "P--", "bdd": "X--"}
