@@ -583,6 +583,11 @@ def _synthesize_reduced(spec: GR1Spec, *, init: InitSemantics, strategy: bool,
     red = reduce_spec(spec)
     if red is None:
         return None
+    # realizability only: the lift is the witness, nobody reads the machine,
+    # so it is neither minimized nor verified (as on the full game, where
+    # no machine is built at all)
+    minimize = minimize and strategy
+    verify = verify and strategy
     res = synthesize(red.spec, init=init, strategy=True, counterstrategy=False,
                      minimize=minimize, timeout=timeout, progress=progress, limits=limits,
                      verify=False, core=False, reduce=False)
@@ -669,7 +674,7 @@ def solve_game(spec: GR1Spec, game: Game, *, engine: str, init: InitSemantics,
     mealy = None
     if strategy:
         try:
-            mealy = extract_strategy(game, sol, chk.starts, deadline=deadline)
+            mealy = extract_strategy(game, sol, chk.starts, deadline=deadline, shrink=minimize)
         except TimeoutExpired as e:
             return Result(Status.UNKNOWN, engine, reason=e.message,
                           stats=dict(stats, seconds=time.perf_counter() - t0))
