@@ -223,19 +223,26 @@ def save_png(fig: Any, path: Path, dpi: int = 110) -> None:
 
 
 def draw_series(ax: Any, label: str, xs: Sequence[float], values: Sequence[Any],
-                statuses: Sequence[str], timeout: float | None, style: str) -> None:
-    """One line of a log-scale time plot: solved runs joined, time-outs marked.
+                statuses: Sequence[str], timeout: float | None, style: str) -> bool:
+    """One line of a log-scale time plot: solved runs joined, time-outs and errors marked.
 
-    ``values`` are seconds; ``statuses`` say "ok" for a measured value and
-    "timeout" for a run stopped at ``timeout`` -- drawn as a hollow marker
-    on the time-out line, the same colour, so a reader sees where a method
-    stopped.  Other statuses (errors, not run) are left out.
+    ``values`` are seconds; ``statuses`` say "ok" for a measured value,
+    "timeout" for a run stopped at ``timeout`` -- a hollow triangle on the
+    time-out line, in the line's colour, so a reader sees where a method
+    stopped -- and "error" for a run that gave up (a cross on that line).
+    Other statuses (not run) are left out, and so is a series with nothing
+    to show.  Returns whether anything was drawn.
     """
     ok = [(x, float(v)) for x, v, s in zip(xs, values, statuses)
           if s == "ok" and isinstance(v, (int, float)) and v == v and v > 0]
+    marks = {kind: [x for x, s in zip(xs, statuses) if s == kind] for kind in ("timeout", "error")}
+    if not ok and (timeout is None or not any(marks.values())):
+        return False
     line = ax.plot([x for x, _ in ok], [v for _, v in ok], style, label=label)[0]
     if timeout is not None:
-        tx = [x for x, s in zip(xs, statuses) if s == "timeout"]
-        if tx:
-            ax.plot(tx, [timeout] * len(tx), linestyle="none", marker="^", markersize=8,
-                    markerfacecolor="none", color=line.get_color())
+        for kind, marker in (("timeout", "^"), ("error", "x")):
+            if marks[kind]:
+                ax.plot(marks[kind], [timeout] * len(marks[kind]), linestyle="none",
+                        marker=marker, markersize=8, markerfacecolor="none",
+                        color=line.get_color())
+    return True

@@ -5,12 +5,14 @@ holistic column times out (6 h) from 16 cells and 3 robots on (Spellini et
 al., CODES+ISSS 2019, section 7).  This sweep grows the instance along
 ladders -- grid size (one robot, two targets, 2x2 up to 20x20), robot count
 (on 3x3, 10x10 and 20x20 grids, up to 10 robots and 30 targets: three targets
-per robot on the large grids) and target count (on 3x3) -- and, for each engine (explicit, sat, smt, bdd),
-synthesizes the holistic system contract C_S of every instance in its own
-process with a time-out, until the engine fails: an instance at least as
-large in every dimension (cells, robots, targets) as one the engine did not
-solve is not tried ("not run"), so each ladder stops at the engine's first
-failure and the sweep costs at most one time-out per ladder and engine.  The
+per robot on the large grids) and target count (on 3x3) -- and, for each
+engine (explicit, sat, smt, bdd), synthesizes the holistic system contract
+C_S of every instance in its own process with a time-out, until the engine
+fails: an instance at least as large in every dimension (cells, robots,
+targets) as one the engine did not solve is not tried ("not run"), so each
+ladder stops at the engine's first failure and the sweep costs at most one
+time-out per ladder and engine.  Definite answers of two engines that differ
+are flagged (the CLI exits 3).  The
 result: the largest instance of each ladder each engine solves within the
 time-out.  The decomposed flow (:mod:`mcsynth.flow.pipeline`; the robust
 robot contracts where the plain ones fail validation, as Table 3 does) runs
@@ -292,7 +294,8 @@ def bench_scaling(opts: ScalingOptions,
                 else:
                     if progress:
                         progress(i, n, f"{inst.label} {eng}")
-                    hol = holistic_run(path, eng, opts.timeout, opts.memory_gib)
+                    hol = _best_of(lambda: holistic_run(path, eng, opts.timeout,
+                                                        opts.memory_gib))
                     if not _solved(hol):
                         failed[eng].append(inst)
                 row[f"{eng}_run"] = hol["run"]
@@ -311,7 +314,8 @@ def bench_scaling(opts: ScalingOptions,
                 else:
                     if progress:
                         progress(i, n, f"{inst.label} flow")
-                    dec = decomposed_run(path, opts.flow_timeout, opts.memory_gib)
+                    dec = _best_of(lambda: decomposed_run(path, opts.flow_timeout,
+                                                          opts.memory_gib))
                     if dec["run"] != "ok":
                         failed["decomposed"].append(inst)
                 row["dec_run"] = dec["run"]
@@ -343,6 +347,23 @@ def _warm_up_flow() -> None:
     run_flow(parse_scenario('map = """\nA 1\n"""\n[robots]\nr1 = "A"\n[targets]\n'
                             'T1 = "1"\n', default_name="warm_up"),
              FlowOptions(executor="inprocess"))
+
+
+# runs shorter than this are repeated (best of SHORT_REPEATS): on a shared machine a
+# second of someone else's work would otherwise be most of the figure
+SHORT_RUN_S = 2.0
+SHORT_REPEATS = 3
+
+
+def _best_of(run: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    best = run()
+    for _ in range(SHORT_REPEATS - 1):
+        if best.get("run") != "ok" or not best.get("total", SHORT_RUN_S) < SHORT_RUN_S:
+            break
+        again = run()
+        if again.get("run") == "ok" and again["total"] < best["total"]:
+            best = again
+    return best
 
 
 def _disagreements(rows: Sequence[dict[str, Any]]) -> list[str]:
@@ -395,9 +416,10 @@ def _write(rows: Sequence[dict[str, Any]], largest: dict[str, dict[str, str]],
             + f"\nHolistic C_S synthesis, one process per run, time-out {opts.timeout:.0f} s "
             f"(memory cap {opts.memory_gib} GiB); the decomposed flow (robust robot contracts "
             f"where the plain ones fail validation) with a time-out of {opts.flow_timeout:.0f} s "
-            "per run. Each ladder grows the instance until the method fails: an instance at "
-            "least as large in cells, robots and targets as one a method did not solve "
-            "(time-out, error) is not run (`not run (≥ X)`). Instances are generated from "
+            f"per run; runs under {SHORT_RUN_S:.0f} s are the best of {SHORT_REPEATS}. Each "
+            "ladder grows the instance until the method fails: an instance at least as large "
+            "in cells, robots and targets as one a method did not solve (time-out, error) "
+            "is not run (`not run (≥ X)`). Instances are generated from "
             f"their dimensions and the seed (`encodings/scenarios/scaling/` holds seed 0); "
             "grid/robots/targets is width x height / robots / targets. Written by `mcsynth "
             "bench scaling`.\n\n## Largest instance solved within the time-out\n\n"
@@ -419,29 +441,47 @@ def _write(rows: Sequence[dict[str, Any]], largest: dict[str, dict[str, str]],
 _STYLES = {"explicit": "s--", "sat": "D--", "smt": "P--", "bdd": "X--"}
 
 
-def _series(ax: Any, rows: Sequence[dict[str, Any]], x_key: str, opts: ScalingOptions,
-            suffix: str = "", dec_style: str = "o-") -> None:
+def _status(run: Any) -> str:
+    return "ok" if run == "ok" else "timeout" if run == "timeout" else \
+        "error" if run == "error" else "other"
+
+
+def _series(ax: Any, rows: Sequence[dict[str, Any]], x_key: str, opts: ScalingOptions) -> bool:
+    """Holistic lines per engine and the decomposed line; whether any holistic one was drawn."""
     xs = [r[x_key] for r in rows]
+    drawn = False
     for eng in opts.engines:
-        draw_series(ax, f"holistic {eng}{suffix}", xs, [r.get(f"{eng}_s") for r in rows],
-                    [r.get(f"{eng}_run", "") for r in rows], opts.timeout,
-                    _STYLES.get(eng, "s--"))
+        drawn |= draw_series(ax, f"holistic {eng}", xs, [r.get(f"{eng}_s") for r in rows],
+                             [_status(r.get(f"{eng}_run")) for r in rows], opts.timeout,
+                             _STYLES.get(eng, "s--"))
     if opts.decomposed:
-        draw_series(ax, f"decomposed{suffix}", xs, [r.get("dec_s") for r in rows],
-                    [r.get("dec_run", "") for r in rows], opts.flow_timeout, dec_style)
+        draw_series(ax, "decomposed", xs, [r.get("dec_s") for r in rows],
+                    [_status(r.get("dec_run")) for r in rows], opts.flow_timeout, "o-")
+    return drawn
+
+
+def _time_out_lines(ax: Any, opts: ScalingOptions, holistic: bool) -> None:
+    if holistic:
+        ax.axhline(opts.timeout, color="grey", linewidth=0.7, linestyle=":",
+                   label=f"holistic time-out ({opts.timeout:.0f} s)")
+    if opts.decomposed:
+        ax.axhline(opts.flow_timeout, color="grey", linewidth=0.7, linestyle="-.",
+                   label=f"flow time-out ({opts.flow_timeout:.0f} s)")
+
+
+_MARKS = "\u25b3 time-out, \u2715 error"
 
 
 def _plot_grid(rows: Sequence[dict[str, Any]], opts: ScalingOptions, path: Path) -> None:
     plt = figure()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
     sub = [r for r in rows if r["family"] == "grid"] or list(rows)
-    _series(ax, sub, "cells", opts)
-    ax.axhline(opts.timeout, color="grey", linewidth=0.6, linestyle=":")
+    _time_out_lines(ax, opts, _series(ax, sub, "cells", opts))
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("grid cells (log; one robot, two targets)")
     ax.set_ylabel("seconds (log)")
-    ax.set_title("time against grid size (\u25b3: time-out)")
+    ax.set_title(f"time against grid size ({_MARKS})")
     ax.legend(fontsize=7)
     fig.tight_layout()
     save_png(fig, path)
@@ -452,21 +492,24 @@ def _plot_robots(rows: Sequence[dict[str, Any]], opts: ScalingOptions, path: Pat
 
     plt = figure()
     fams = [f for f in dict.fromkeys(r["family"] for r in rows) if f.startswith("robots")]
-    fig, axes = plt.subplots(1, max(len(fams), 1), figsize=(4.2 * max(len(fams), 1), 4.2),
+    fig, axes = plt.subplots(1, max(len(fams), 1), figsize=(4.4 * max(len(fams), 1), 4.4),
                              squeeze=False)
     for ax, fam in zip(axes[0], fams):
         sub = [r for r in rows if r["family"] == fam]
-        _series(ax, sub, "robots", opts)
-        ax.axhline(opts.timeout, color="grey", linewidth=0.6, linestyle=":")
+        holistic = _series(ax, sub, "robots", opts)
+        _time_out_lines(ax, opts, holistic)
+        if not holistic:
+            ax.text(0.5, 0.97, "holistic: not run (larger than an\ninstance no engine solved)",
+                    transform=ax.transAxes, ha="center", va="top", fontsize=7)
         ax.set_yscale("log")
         ax.set_xlabel("robots")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel("seconds (log)")
         grid = fam.split()[-1]
         tg = sorted({r["targets"] for r in sub})
-        ax.set_title(f"{grid}: targets {tg[0]}..{tg[-1]}" if len(tg) > 1 else f"{grid}, "
-                     f"{tg[0]} targets", fontsize=9)
-        ax.legend(fontsize=6)
-    fig.suptitle("time against robot count (\u25b3: time-out)", fontsize=10)
+        ax.set_title(f"{grid}, {tg[0]}..{tg[-1]} targets" if len(tg) > 1 else
+                     f"{grid}, {tg[0]} targets", fontsize=9)
+        ax.legend(fontsize=6, loc="lower right")
+    fig.suptitle(f"time against robot count ({_MARKS})", fontsize=10)
     fig.tight_layout()
     save_png(fig, path)
