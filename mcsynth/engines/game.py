@@ -41,6 +41,25 @@ enumerates the initial states (binding unprimed variables against the init
 sections).  A batch whose join would exceed ``GameLimits.max_rows`` rows is
 split; a single state that would is reported as too large for explicit
 enumeration.
+
+The join plan is a greedy one, as in the join ordering of relational query
+optimizers (Selinger et al., SIGMOD 1979): it binds first the variable
+with the smallest expected fan-out (a table or a Boolean definition
+``k <-> f`` fixes it), and postpones a variable some clause still waiting
+for others defines.  Implications with conjunctive consequents are split
+(``g -> a & b`` into ``g -> a``, ``g -> b``) so each part becomes a small
+table.  When several complete tables constrain the new variable, their
+allowed-value bitmasks are intersected per row, so the rows grow only by
+the values all of them allow; a Boolean variable defined by ``k <-> f`` is
+computed from ``f`` instead of enumerated.  Three-valued partial checks
+that have pruned nothing over many rows are retired (they only ever drop
+rows early; every clause is checked in full once bound).
+
+State codes are ``x * ysize + y`` while that fits in 63 bits.  Holistic
+specs with one-hot cell and sensor encodings exceed it (3 robots on 16
+cells: 2^40 input times 2^25 output valuations) although few input
+valuations are reachable; their states are coded ``xid * ysize + y`` with
+``xid`` the discovery index of the input valuation (``Game.xtable``).
 """
 
 from __future__ import annotations
@@ -106,6 +125,23 @@ def split_conjuncts(f: Formula) -> list[Formula]:
     return [f]
 
 
+def _join_conjuncts(f: Formula) -> list[Formula]:
+    """Conjuncts for a join: also ``g -> (a & b)`` as ``(g -> a) & (g -> b)``.
+
+    Each part reads fewer variables (``pos' = 5 -> (sl' <-> free_4') & ...`` becomes
+    one small table per sensor), so a join binds and checks them one at a time.
+    """
+    out: list[Formula] = []
+    for c in split_conjuncts(f):
+        if isinstance(c, Op) and c.op == "->":
+            parts = split_conjuncts(c.args[1])
+            if len(parts) > 1:
+                out.extend(p for b in parts for p in _join_conjuncts(Op("->", (c.args[0], b))))
+                continue
+        out.append(c)
+    return out
+
+
 def _support(f: Formula) -> tuple[str, ...]:
     """The sorted keys (``x`` / ``x'``) that ``f`` reads."""
     out: set[str] = set()
@@ -152,6 +188,8 @@ class _Group:
         for i in range(len(keys) - 2, -1, -1):
             self.strides[i] = self.strides[i + 1] * self.size[i + 1]
         self._index: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._masks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._sel: dict[str, float] = {}
 
     # -- tabulation
     def _grid(self, keys: Sequence[str], domains: Mapping[str, tuple[int, int]]
@@ -259,6 +297,25 @@ class _Group:
             out &= _truth(fn(cols), n)
         return out
 
+    def mask_for(self, var: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bitmask over the other keys' flat index: bit ``j`` allows ``var = lo + j``.
+
+        Returns ``(masks, other_strides, other_lo)``; for domains of at most 63 values.
+        """
+        hit = self._masks.get(var)
+        if hit is not None:
+            return hit
+        assert self.table is not None
+        pos = self.keys.index(var)
+        shape = [int(s) for s in self.size]
+        t = np.moveaxis(self.table.reshape(shape), pos, -1).reshape(-1, shape[pos])
+        weights = np.left_shift(np.int64(1), np.arange(shape[pos], dtype=np.int64))
+        masks = (t.astype(np.int64) * weights).sum(axis=1).astype(np.int64)
+        _, _, ostr, olo = self.index_for(var)
+        got = (masks, ostr, olo)
+        self._masks[var] = got
+        return got
+
     def index_for(self, var: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """CSR over the other keys' flat index: the values of ``var`` the table allows.
 
@@ -288,9 +345,14 @@ class _Group:
         return hit
 
     def selectivity(self, var: str) -> float:
+        """Average number of values of ``var`` the table allows per context of the others."""
         assert self.table is not None
-        pos = self.keys.index(var)
-        return float(self.table.sum()) / max(self.cells // int(self.size[pos]), 1)
+        hit = self._sel.get(var)
+        if hit is None:
+            pos = self.keys.index(var)
+            hit = float(self.table.sum()) / max(self.cells // int(self.size[pos]), 1)
+            self._sel[var] = hit
+        return hit
 
 
 _GRIDS: dict[tuple[tuple[str, tuple[int, int]], ...], dict[str, np.ndarray]] = {}
@@ -601,6 +663,10 @@ def _walk_names(f: Formula) -> Iterable[Name]:
             stack.extend(g.args)
 
 
+# a partial check that kept every one of this many rows is not run again
+_IDLE_ROWS = 1 << 20
+
+
 class JoinTooLarge(Exception):
     """A join step would exceed :attr:`GameLimits.max_rows` rows."""
 
@@ -618,8 +684,11 @@ class _Step:
     full_fns: list[Fast]
     full_keys: set[str]
     part_points: list["_Points"]
-    part_fns: list[tuple[Eval3, frozenset[str]]]
+    part_fns: list[tuple[Eval3, frozenset[str], frozenset[str]]]  # (fn, its keys, keys it reads)
     part_keys: set[str]
+    cands: list["_Group"] = field(default_factory=list)   # every complete table (index too)
+    define: Fast | None = None      # a Boolean key given as ``k <-> f(bound keys)``: computed
+    define_keys: frozenset[str] = frozenset()
 
 
 class Join:
@@ -638,7 +707,7 @@ class Join:
         self.domains = domains
         by_keys: dict[tuple[str, ...], tuple[list[Formula], list[Clause]]] = {}
         for c in clauses:
-            for f in split_conjuncts(c.formula):
+            for f in _join_conjuncts(c.formula):
                 ks = _support(f)
                 stray = set(ks) - self.fixed - set(self.bind)
                 if stray:
@@ -652,6 +721,8 @@ class Join:
         self.max_rows = limits.max_rows
         self._pt_cache: dict[int, tuple[Formula, Any]] = {}
         self._memo: dict[Formula, Fast] = {}
+        self._tried: dict[int, int] = {}     # rows a partial check saw without pruning
+        self._idle: set[int] = set()         # partial checks retired by _note_partial
         groups = [_Group(ks, fs, cs, domains, vmap, limits.table_cells)
                   for ks, (fs, cs) in by_keys.items()]
         self.groups = _merge_subsets(groups)
@@ -673,13 +744,34 @@ class Join:
         self.pre = [g for g in self.groups if not set(g.keys) - bound]
         plan: list[_Step] = []
         todo = list(self.bind)
+        partial: dict[tuple[int, frozenset[str]], Eval3] = {}
+        projected: dict[tuple[int, frozenset[str]], _Points] = {}
         while todo:
             missing = {id(g): set(g.keys) - bound for g in pending}
 
-            def score(v: str) -> tuple[int, int, int]:
-                done = sum(1 for g in pending if missing[id(g)] == {v})
-                touch = sum(1 for g in pending if v in missing[id(g)])
-                return (-done, -touch, self.domains[v][1])
+            def score(v: str) -> tuple[int, float, int, int, int]:
+                # smallest expected fan-out first (a variable some complete table or
+                # definition fixes costs no rows), then the most clauses completed;
+                # a variable defined by a clause still waiting for others is bound
+                # after them, when the definition computes it
+                size = self.domains[v][1]
+                fan = float(size)
+                done = touch = 0
+                defined_later = False
+                for g in pending:
+                    miss = missing[id(g)]
+                    if v in miss:
+                        touch += 1
+                        is_def = any(_definition(f, v) is not None for f in g.formulas)
+                        if len(miss) == 1:
+                            done += 1
+                            if g.table is not None:
+                                fan = min(fan, g.selectivity(v))
+                            elif is_def:
+                                fan = 1.0
+                        elif is_def:
+                            defined_later = True
+                return (int(defined_later and fan >= size), fan, -done, -touch, size)
             v = min(todo, key=score)
             todo.remove(v)
             bound.add(v)
@@ -692,10 +784,27 @@ class Join:
             full_pts: dict[tuple[tuple[str, ...], bool], list[np.ndarray]] = {}
             full_fns: list[Fast] = []
             full_keys: set[str] = set()
+            define: Fast | None = None
+            define_keys: frozenset[str] = frozenset()
+            defining: Formula | None = None
+            if index is None and self.domains[v] == (0, 2) and self.vmap[v.rstrip("'")].domain.is_bool:
+                # ``done' <-> done | reached'``: evaluate the right side instead of
+                # doubling the rows and filtering half of them away
+                for g in rest:
+                    for f in g.formulas:
+                        rhs = _definition(f, v)
+                        if rhs is not None:
+                            define = fast_compile(rhs, self.vmap, self.domains, self._memo)
+                            define_keys, defining = frozenset(_support(rhs)), f
+                            break
+                    if define is not None:
+                        break
             for g in rest:
                 if g.table is None:
                     full_keys |= set(g.keys)
                     for f in g.formulas:
+                        if f is defining:
+                            continue
                         pt = self._point_of(f)
                         if pt is None:
                             full_fns.append(fast_compile(f, self.vmap, self.domains, self._memo))
@@ -711,21 +820,50 @@ class Join:
                     points.append(_Points(ks, np.concatenate(arrs), self.domains, False))
             open_groups = [g for g in pending if set(g.keys) & bound]
             p_pts: list[_Points] = []
-            p_fns: list[tuple[Eval3, frozenset[str]]] = []
+            p_fns: list[tuple[Eval3, frozenset[str], frozenset[str]]] = []
             p_keys: set[str] = set()
             for g in open_groups:
-                p_keys |= set(g.keys) & bound
+                seen = frozenset(set(g.keys) & bound)
+                p_keys |= seen
                 for f in g.formulas:
                     pt = self._point_of(f)
+                    # a clause's partial evaluator depends only on which of its keys are
+                    # bound: steps binding other keys reuse it (hundreds of clauses wait
+                    # through dozens of steps in holistic specs)
+                    ck = (id(f), seen)
                     if pt is None:
-                        p_fns.append((compile3(f, bound, self.vmap, self.domains, self._memo),
-                                      frozenset(g.keys)))
+                        if any(_definition(f, k) is not None for k in set(g.keys) - bound):
+                            # ``k <-> g`` with ``k`` unbound holds for one value of ``k``
+                            # whatever the rest: a partial check can never prune it
+                            continue
+                        p3 = partial.get(ck)
+                        if p3 is None:
+                            p3 = partial[ck] = compile3(f, bound, self.vmap, self.domains,
+                                                        self._memo)
+                        p_fns.append((p3, frozenset(g.keys), seen))
                     elif pt[2]:
-                        full_p = _Points(pt[0], pt[1], self.domains, True)
-                        p_pts.append(full_p.project(bound, pt[1], self.domains))
+                        pp = projected.get(ck)
+                        if pp is None:
+                            full_p = _Points(pt[0], pt[1], self.domains, True)
+                            pp = projected[ck] = full_p.project(bound, pt[1], self.domains)
+                        p_pts.append(pp)
             plan.append(_Step(v, index, full_tab, points, full_fns, full_keys,
-                              p_pts, p_fns, p_keys))
+                              p_pts, p_fns, p_keys, tables, define, define_keys))
         return plan
+
+    def _note_partial(self, p3: Eval3, rows: int, hold: np.ndarray) -> None:
+        """Retire a partial check that has pruned nothing over many rows.
+
+        Partial checks only drop rows early; every clause is checked in full
+        once its variables are bound, so skipping one never changes the
+        result, only how many rows the later steps carry.
+        """
+        seen = self._tried.get(id(p3), 0) + rows
+        if not hold.all():
+            seen = -(1 << 62)   # it prunes: keep it for good
+        self._tried[id(p3)] = seen
+        if seen >= _IDLE_ROWS:
+            self._idle.add(id(p3))
 
     def _point_of(self, f: Formula) -> tuple[tuple[str, ...], np.ndarray, bool] | None:
         hit = self._pt_cache.get(id(f))
@@ -750,20 +888,35 @@ class Join:
         mat = np.zeros((src.shape[0], len(self.order)), dtype=self.dtype)
         done: set[str] = set()
 
+        # int64 columns of the current rows, shared by the checks of one step
+        wide: dict[str, np.ndarray] = {}
+
         def view(keys: Iterable[str]) -> dict[str, np.ndarray]:
             out: dict[str, np.ndarray] = {}
             for k in keys:
                 if k not in out:
-                    out[k] = (mat[:, col_of[k]].astype(np.int64) if k in done
-                              else cols[k][src])
+                    col = wide.get(k)
+                    if col is None:
+                        col = wide[k] = (mat[:, col_of[k]].astype(np.int64) if k in done
+                                         else cols[k][src])
+                    out[k] = col
             return out
 
+        narrow: dict[str, np.ndarray] = {}
+
         def raw(keys: Iterable[str]) -> dict[str, np.ndarray]:
-            # narrow columns, for table lookups only (formulas get int64 from view)
+            # narrow columns, for table lookups only (formulas get int64 from view);
+            # a source column is gathered once per step however many tables read it
             out: dict[str, np.ndarray] = {}
             for k in keys:
                 if k not in out:
-                    out[k] = mat[:, col_of[k]] if k in done else cols[k][src]
+                    if k in done:
+                        out[k] = mat[:, col_of[k]]
+                    else:
+                        col = narrow.get(k)
+                        if col is None:
+                            col = narrow[k] = cols[k][src]
+                        out[k] = col
             return out
 
         grown = 1.0
@@ -772,25 +925,67 @@ class Join:
             v, index = st.var, st.index
             lo, size = self.domains[v]
             r = src.shape[0]
-            if index is not None:
-                ptr, vals, ostr, olo = index.index_for(v)
-                okeys = [k for k in index.keys if k != v]
-                cur = raw(okeys)
-                kidx = np.zeros(r, dtype=np.int32)
-                for i, k in enumerate(okeys):
-                    part = cur[k].astype(np.int32)
-                    part -= np.int32(olo[i])
-                    part *= np.int32(ostr[i])
-                    kidx += part
-                start = ptr[kidx]
-                counts = ptr[kidx + 1] - start
-                total = int(counts.sum())
+            wide.clear()
+            narrow.clear()
+            filters = st.tables
+            if index is not None and size <= 63 and len(st.cands) > 1:
+                # every complete table at once: AND their allowed-value bitmasks per
+                # row, so rows grow only by the values all of them allow
+                allowed = np.full(r, (1 << size) - 1, dtype=np.int64)
+                for cand in st.cands:
+                    masks, ostr, olo = cand.mask_for(v)
+                    okeys = [k for k in cand.keys if k != v]
+                    cur = raw(okeys)
+                    kidx = np.zeros(r, dtype=np.int32)
+                    for i, k in enumerate(okeys):
+                        part = cur[k].astype(np.int32)
+                        part -= np.int32(olo[i])
+                        part *= np.int32(ostr[i])
+                        kidx += part
+                    allowed &= masks[kidx]
+                bits = np.empty((r, size), dtype=bool)
+                for j in range(size):
+                    bits[:, j] = (allowed >> j) & 1
+                rep, jj = np.nonzero(bits)
+                total = int(rep.shape[0])
+                if total > self.max_rows:
+                    raise JoinTooLarge(total)
+                newv = jj.astype(np.int64) + lo
+                filters = []
+            elif index is not None:
+                # the table with the fewest candidates on these very rows is the
+                # index (a table's average fan-out over all its contexts misleads
+                # when the rows sit in a few of them); the others filter
+                best: tuple[int, _Group, np.ndarray, np.ndarray, np.ndarray] | None = None
+                for cand in st.cands if len(st.cands) > 1 else [index]:
+                    ptr, vals, ostr, olo = cand.index_for(v)
+                    okeys = [k for k in cand.keys if k != v]
+                    cur = raw(okeys)
+                    kidx = np.zeros(r, dtype=np.int32)
+                    for i, k in enumerate(okeys):
+                        part = cur[k].astype(np.int32)
+                        part -= np.int32(olo[i])
+                        part *= np.int32(ostr[i])
+                        kidx += part
+                    start = ptr[kidx]
+                    counts = ptr[kidx + 1] - start
+                    tot = int(counts.sum())
+                    if best is None or tot < best[0]:
+                        best = (tot, cand, start, counts, vals)
+                assert best is not None
+                total, chosen, start, counts, vals = best
+                if chosen is not index:
+                    filters = [g for g in st.cands if g is not chosen]
                 if total > self.max_rows:
                     raise JoinTooLarge(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), counts)
                 first = np.cumsum(counts) - counts
                 offs = np.arange(total, dtype=np.int64) - np.repeat(first, counts)
                 newv = vals[np.repeat(start, counts) + offs]
+            elif st.define is not None:
+                total = r
+                rep = np.arange(r, dtype=np.int64)
+                newv = _truth(st.define(view(st.define_keys), {}), r).astype(np.int64)
             else:
                 total = r * size
                 if total > self.max_rows:
@@ -802,11 +997,13 @@ class Join:
                 mat = mat[rep]
             mat[:, col_of[v]] = newv
             done.add(v)
+            wide.clear()
+            narrow.clear()
             grown *= total / max(r, 1)
             keep = np.ones(total, dtype=bool)
-            if st.tables:
-                cur = raw(k for g in st.tables for k in g.keys)
-                for g in st.tables:
+            if filters:
+                cur = raw(k for g in filters for k in g.keys)
+                for g in filters:
                     keep &= g.holds(cur, total)
             if st.full_fns or st.full_points:
                 cur = view(st.full_keys)
@@ -818,17 +1015,20 @@ class Join:
             # point lists prune partial rows cheaply; three-valued checks cost more,
             # so they run once the rows have multiplied
             if st.part_points:
-                cur = view(st.part_keys)
+                cur = view(k for pt in st.part_points for k in pt.keys)
                 for pt in st.part_points:
                     keep &= pt.holds(cur, total)
             since.add(v)
             if grown > 4.0 and st.part_fns:
                 # only clauses reading a key bound since the last check can have changed
-                todo = [p3 for p3, ks in st.part_fns if ks & since]
+                todo = [(p3, rd) for p3, ks, rd in st.part_fns
+                        if ks & since and id(p3) not in self._idle]
                 if todo:
-                    cur = view(st.part_keys)
-                    for p3 in todo:
-                        keep &= _truth(p3(cur)[0], total)
+                    cur = view(k for _, rd in todo for k in rd)
+                    for p3, _ in todo:
+                        hold = _truth(p3(cur)[0], total)
+                        keep &= hold
+                        self._note_partial(p3, total, hold)
                 grown = 1.0
                 since = set()
             if not keep.all():
@@ -839,13 +1039,25 @@ class Join:
         return src, bound
 
 
+def _definition(f: Formula, k: str) -> Formula | None:
+    """``g`` when ``f`` is ``k <-> g`` (either side) and ``g`` does not read ``k``."""
+    if not (isinstance(f, Op) and f.op == "<->" and len(f.args) == 2):
+        return None
+    for a, b in (f.args, f.args[::-1]):
+        if isinstance(a, Name) and key(a.name, a.primed) == k and k not in _support(b):
+            return b
+    return None
+
+
 def _merge_subsets(groups: list[_Group]) -> list[_Group]:
     """Fold a tabulated group into a tabulated group over a superset of its keys."""
     groups = sorted(groups, key=lambda g: -len(g.keys))
     out: list[_Group] = []
     for g in groups:
         host = None
-        if g.table is not None:
+        # a one-variable table (``init pos = 0``) stays on its own: as a join index it
+        # binds that variable first, folded into a wider table it would wait for the rest
+        if g.table is not None and len(g.keys) > 1:
             for h in out:
                 if h.table is not None and set(g.keys) <= set(h.keys) and g.keys != h.keys:
                     host = h
@@ -862,6 +1074,8 @@ def _merge_subsets(groups: list[_Group]) -> list[_Group]:
         host.clauses = host.clauses + g.clauses
         host._fns = None
         host._index.clear()
+        host._masks.clear()
+        host._sel.clear()
     return out
 
 
@@ -880,6 +1094,9 @@ class Game:
     roots: np.ndarray       # ids of the states satisfying env_init & sys_init
     env_init_x: np.ndarray  # sorted x codes of the input projection of env_init
     stats: dict[str, Any] = field(default_factory=dict)
+    # x codes by x id when state codes are ``xid * ysize + ycode`` (the full
+    # ``xcode * ysize + ycode`` would overflow int64); None: codes are direct
+    xtable: np.ndarray | None = None
 
     @property
     def n_states(self) -> int:
@@ -907,7 +1124,13 @@ class Game:
 
     def decode(self, ids: np.ndarray, primed: bool = False) -> dict[str, np.ndarray]:
         """Columns of encoded values (``x`` or ``x'`` keys) of the states ``ids``."""
-        return decode_codes(self.variables, self.codes[ids], primed)
+        if self.xtable is None:
+            return decode_codes(self.variables, self.codes[ids], primed)
+        codes = self.codes[ids]
+        ysize = self.ysize
+        out = decode_codes(self.inputs, self.xtable[codes // ysize], primed)
+        out.update(decode_codes(self.outputs, codes % ysize, primed))
+        return out
 
     def state_matrix(self, ids: np.ndarray) -> np.ndarray:
         cols = self.decode(ids)
@@ -935,7 +1158,9 @@ class Game:
         return np.repeat(np.arange(self.n_moves, dtype=np.int64), np.diff(self.ans_ptr))
 
     def root_x(self) -> np.ndarray:
-        return self.codes[self.roots] // self.ysize
+        """The x codes (input valuations) of the initial states."""
+        xs = self.codes[self.roots] // self.ysize
+        return xs if self.xtable is None else self.xtable[xs]
 
 
 def _space(vs: Sequence[Variable]) -> int:
@@ -1014,6 +1239,54 @@ class _IdMap:
         return uid[inv], uniq[new]
 
 
+# state codes above this would risk int64 overflow in ``x * ysize + y`` arithmetic
+_CODE_LIMIT = 1 << 62
+
+
+class _StateCodec:
+    """State codes ``x * ysize + y``, with x replaced by a dense x id when that overflows.
+
+    Holistic specs carry wide input encodings (one-hot ``free_i`` cells,
+    four sensors per robot): 3 robots on 16 cells give 2^40 input values and
+    2^25 output values, a product beyond int64, although only a few thousand
+    input valuations are ever reachable.  Numbering the input valuations in
+    discovery order keeps every state code exact.
+    """
+
+    def __init__(self, xsize: int, ysize: int) -> None:
+        if xsize >= _CODE_LIMIT or ysize >= _CODE_LIMIT:
+            raise McsynthError(
+                f"the explicit engine encodes inputs and outputs in 64 bits; this spec has "
+                f"{xsize} input and {ysize} output valuations (try --engine bdd)")
+        self.ysize = ysize
+        self.mapped = xsize * ysize >= _CODE_LIMIT
+        self.xmap = _IdMap(xsize, 0) if self.mapped else None
+        self.xt = np.zeros(0, dtype=np.int64)   # x codes by x id
+
+    def encode(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if self.xmap is None:
+            return np.asarray(x * self.ysize + y, dtype=np.int64)
+        xid, new = self.xmap.lookup_or_add(np.asarray(x, dtype=np.int64))
+        if new.size:
+            self.xt = np.concatenate([self.xt, new])
+        if self.xmap.n * self.ysize >= _CODE_LIMIT:
+            raise McsynthError(
+                f"the explicit engine reached {self.xmap.n} input valuations of "
+                f"{self.ysize} output valuations each: too many for 64-bit state codes")
+        return xid * self.ysize + y
+
+    def xtable(self) -> np.ndarray | None:
+        return None if self.xmap is None else self.xt
+
+    def decode(self, variables: Sequence[Variable], ninputs: int,
+               codes: np.ndarray) -> dict[str, np.ndarray]:
+        if self.xmap is None:
+            return decode_codes(variables, codes)
+        out = decode_codes(variables[:ninputs], self.xt[codes // self.ysize])
+        out.update(decode_codes(variables[ninputs:], codes % self.ysize))
+        return out
+
+
 def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None = None,
                progress: Progress | None = None, limits: GameLimits | None = None,
                deadline: float | None = None) -> Game:
@@ -1063,7 +1336,14 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         init_clauses = ()
     root_join = Join(init_clauses, (), cur, domains, vmap, limits)
     _, rcols = root_join.run({}, 1)
-    root_codes = encode_cols(variables, rcols) if rcols else np.zeros(0, dtype=np.int64)
+    codec = _StateCodec(xsize, ysize)
+    if rcols:
+        nroot = len(rcols[cur[0]])
+        root_codes = codec.encode(
+            encode_cols(inputs, rcols) if inputs else np.zeros(nroot, dtype=np.int64),
+            encode_cols(outputs, rcols) if outputs else np.zeros(nroot, dtype=np.int64))
+    else:
+        root_codes = np.zeros(0, dtype=np.int64)
     # the input projection of env_init (outputs it reads are bound too, then dropped)
     in_names = [v.name for v in inputs]
     env_keys = sorted({k for c in spec.env_init for k in _support(c.formula)} - set(in_names))
@@ -1074,10 +1354,10 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     else:
         env_x = np.zeros(1 if esrc.shape[0] else 0, dtype=np.int64)
 
-    idmap = _IdMap(space, limits.dense_codes)
+    idmap = _IdMap(space, 0 if codec.mapped else limits.dense_codes)
     # a small state space is enumerated whole, in a few large batches, then cut down
     # to its reachable part: cheaper than many tiny BFS layers
-    full = space <= limits.full_space
+    full = not codec.mapped and space <= limits.full_space
     if full:
         idmap.lookup_or_add(np.arange(space, dtype=np.int64))
     root_ids, root_new = idmap.lookup_or_add(root_codes)
@@ -1101,7 +1381,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         avg = answers_so_far / done if done else 8.0
         b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
         ids = np.arange(done, done + b, dtype=np.int64)
-        cols = decode_codes(variables, all_codes[ids])
+        cols = codec.decode(variables, len(inputs), all_codes[ids])
         try:
             msrc, mcols = env_join.run(cols, b)
             mx = encode_cols(inputs, mcols, primed=True) if inputs else np.zeros(
@@ -1122,7 +1402,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         nans = np.bincount(asrc, minlength=msrc.shape[0])
         ay = encode_cols(outputs, acols, primed=True) if outputs else np.zeros(asrc.shape[0],
                                                                                dtype=np.int64)
-        succ = mx[asrc] * ysize + ay
+        succ = codec.encode(mx[asrc], ay)
         succ_ids, new_codes = idmap.lookup_or_add(succ)
         if new_codes.size:
             codes_parts.append(new_codes)
@@ -1152,15 +1432,17 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         n = int(all_codes.shape[0])
         m = int(mv_x.shape[0])
     t1 = time.perf_counter()
-    stats = {
+    stats: dict[str, Any] = {
         "states": n, "env_moves": int(m), "edges": int(ans_to.shape[0]),
         "construction_seconds": t1 - t0,
         "construction_states_per_second": n / max(t1 - t0, 1e-9),
         "initial_states": int(roots.shape[0]),
         "dense_index": idmap.dense,
     }
+    if codec.xmap is not None:
+        stats["input_valuations"] = codec.xmap.n
     return Game(spec, inputs, outputs, all_codes[:n], mv_ptr, mv_x, ans_ptr, ans_to,
-                roots, env_x, stats)
+                roots, env_x, stats, codec.xtable())
 
 
 def expand(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -25,8 +25,15 @@ of the solver that produced the machine:
    (guards ``x = c & y = d`` are matched by a sorted join), so a family of
    thousands of motion clauses costs about one clause per state; unguarded
    clauses over primed inputs alone (``s' <-> f(pos')``) prune a group's
-   valuations once for every state.  Only when a node has fewer distinct
-   successors than allowed moves are the moves enumerated, to name one;
+   valuations once for every state.  A group whose grid times its distinct
+   contexts is too large (the one-hot ``free_i`` cells and sensors of a
+   holistic multi-robot spec tie 2^32 input valuations to a few positions)
+   is enumerated instead by the clause join of game construction
+   (:class:`mcsynth.engines.game.Join`, binding one variable at a time and
+   dropping partial rows as soon as a clause fails), which costs about the
+   number of admissible moves; it shares no code with the solver's
+   fixpoint.  Only when a node has fewer distinct successors than allowed
+   moves are the moves enumerated, to name one;
 3. *liveness* -- no reachable fair cycle violates the GR(1) implication: for
    each system goal ``J_j``, the graph restricted to nodes outside ``J_j`` has
    no non-trivial strongly connected component that meets every env justice

@@ -1,0 +1,229 @@
+"""The clause join of game construction and verify: exact models, wide encodings.
+
+The join (``mcsynth.engines.game.Join``) must return exactly the assignments a
+brute-force enumeration finds, whatever shortcuts its plan takes (bitmask
+intersection of tables, Boolean definitions computed instead of enumerated,
+split implications, retired partial checks).  Games whose ``x * ysize + y``
+codes overflow int64 are numbered by input id instead, and verify enumerates
+wide input groups through the join; both are checked here end to end.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+import pytest
+
+from mcsynth.engines.game import GameLimits, Join, build_game
+from mcsynth.logic.domains import Variable
+from mcsynth.logic.evaluate import compile_formula, key
+from mcsynth.logic.parser import parse_text
+from mcsynth.logic.spec import Clause, GR1Spec
+from mcsynth.strategy.mealy import Mealy
+from mcsynth.strategy.verify import _Join, replay, verify
+
+
+def _spec(text: str) -> GR1Spec:
+    return parse_text(text).contracts[0].to_spec()
+
+
+def _domains(spec: GR1Spec) -> dict[str, tuple[int, int]]:
+    out: dict[str, tuple[int, int]] = {}
+    for v in spec.variables:
+        out[v.name] = out[key(v.name, True)] = (v.domain.lo, v.domain.size)
+    return out
+
+
+def _brute(clauses: tuple[Clause, ...], vmap: dict[str, Variable], fixed: dict[str, int],
+           bind: list[str]) -> set[tuple[int, ...]]:
+    doms = [vmap[k.rstrip("'")].domain for k in bind]
+    out = set()
+    for vals in itertools.product(*(list(d.codes()) for d in doms)):
+        a: dict[str, Any] = dict(fixed)
+        a.update(zip(bind, vals))
+        if all(bool(compile_formula(c.formula, vmap)(a)) for c in clauses):
+            out.add(tuple(int(x) for x in vals))
+    return out
+
+
+# a robot on a 3-cell line with one-hot occupancy and a sensor, a done flag and
+# a target: definitions, implications with conjunctive consequents, unary init
+LINE = """
+contract Line {
+  input pos : 0..2;
+  input h0, h1, h2 : bool;
+  input near : bool;
+  output cmd : {stay, left, right};
+  output tgt : 0..2;
+  output done : bool;
+  assume {
+    init pos = 0;
+    always cmd = stay -> pos' = pos;
+    always cmd = left -> pos' = (if pos = 0 then 0 else pos - 1);
+    always cmd = right -> pos' = (if pos = 2 then 2 else pos + 1);
+    always h0' <-> pos' = 0;
+    always h1' <-> pos' = 1;
+    always h2' <-> pos' = 2;
+    always pos' = 1 -> (near' <-> h1') && !near';
+    always pos' != 1 -> (near' <-> h0' || h2');
+  }
+  guarantee {
+    init done = false && tgt = 2;
+    always done' <-> done || pos' = tgt';
+    always tgt != pos -> tgt' = tgt;
+    always tgt' != 1;
+    always cmd' = left -> pos' != 0;
+    infinitely often done;
+  }
+}
+"""
+
+
+def _line_text() -> str:
+    # the parser may not know ``if then else``: spell the moves out
+    out = []
+    for line in LINE.splitlines():
+        if "if pos" in line:
+            continue
+        out.append(line)
+    text = "\n".join(out)
+    moves = "".join(
+        f"    always pos = {p} && cmd = {c} -> pos' = {q};\n"
+        for p in range(3) for c, q in (("left", max(p - 1, 0)), ("right", min(p + 1, 2))))
+    return text.replace("  }\n  guarantee", moves + "  }\n  guarantee", 1)
+
+
+@pytest.mark.parametrize("section", ["env", "sys", "init"])
+def test_join_models_equal_brute_force(section: str) -> None:
+    spec = _spec(_line_text())
+    vmap = {v.name: v for v in spec.variables}
+    doms = _domains(spec)
+    cur = [v.name for v in spec.variables]
+    xp = [key(v.name, True) for v in spec.inputs]
+    yp = [key(v.name, True) for v in spec.outputs]
+    if section == "env":
+        clauses, fixed_keys, bind = spec.env_safety, cur, xp
+    elif section == "sys":
+        clauses, fixed_keys, bind = spec.sys_safety, cur + xp, yp
+    else:
+        clauses, fixed_keys, bind = tuple(spec.env_init) + tuple(spec.sys_init), [], cur
+    join = Join(clauses, fixed_keys, bind, doms, vmap, GameLimits())
+    rng = np.random.default_rng(3)
+    rows = 40 if fixed_keys else 1
+    ctx = {k: rng.integers(doms[k][0], doms[k][0] + doms[k][1], rows) for k in fixed_keys}
+    # run twice: the second run may skip partial checks the first found idle
+    for _ in range(2):
+        src, bound = join.run(ctx, rows)
+        for r in range(rows):
+            got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
+            want = _brute(clauses, vmap, {k: int(v[r]) for k, v in ctx.items()}, bind)
+            assert got == want, (section, r)
+
+
+def test_line_synthesizes_and_verifies() -> None:
+    from mcsynth.engines.explicit import synthesize
+    spec = _spec(_line_text())
+    res = synthesize(spec)
+    assert res.realizable and res.strategy is not None
+    assert verify(res.strategy, spec).ok
+
+
+# 40 input bits that always agree and 26 output bits that copy them: 2^66 joint
+# valuations, beyond int64 state codes, but only two reachable input valuations
+WIDE_IN, WIDE_OUT = 40, 26
+
+
+def _wide_text() -> str:
+    ins = ", ".join(f"b{i}" for i in range(WIDE_IN))
+    outs = ", ".join(f"y{i}" for i in range(WIDE_OUT))
+    env = "".join(f"    init b{i} <-> b0;\n    always b{i}' <-> b0';\n"
+                  for i in range(1, WIDE_IN))
+    sys_ = "".join(f"    init y{i} <-> b0;\n    always y{i}' <-> b0';\n" for i in range(WIDE_OUT))
+    return (f"contract Wide {{\n  input {ins} : bool;\n  output {outs} : bool;\n"
+            f"  assume {{\n{env}    infinitely often b0;\n  }}\n"
+            f"  guarantee {{\n{sys_}    infinitely often y0;\n  }}\n}}\n")
+
+
+def test_game_codes_do_not_overflow_on_wide_encodings() -> None:
+    spec = _spec(_wide_text())
+    game = build_game(spec)
+    assert game.xtable is not None
+    assert game.stats["input_valuations"] == 2
+    # b0 free initially and at every step: the two uniform valuations, each copied
+    assert game.n_states == 2
+    cols = game.decode(np.arange(game.n_states))
+    for i in range(game.n_states):
+        bits = {int(cols[f"b{j}"][i]) for j in range(WIDE_IN)}
+        outs = {int(cols[f"y{j}"][i]) for j in range(WIDE_OUT)}
+        assert len(bits) == 1 and outs == bits
+    assert sorted(game.root_x().tolist()) == [0, (1 << WIDE_IN) - 1]
+
+
+def test_wide_spec_synthesizes_and_verifies() -> None:
+    from mcsynth.engines.explicit import synthesize
+    spec = _spec(_wide_text())
+    res = synthesize(spec)
+    assert res.realizable and res.strategy is not None
+    assert verify(res.strategy, spec).ok
+
+
+# a one-hot occupancy encoding of 16 cells: the input group (pos', h0'..h15')
+# has 2^20 valuations, times 16 positions: verify must join, not grid, it
+HOT = 16
+
+
+def _hot_text() -> str:
+    ins = ", ".join(f"h{i}" for i in range(HOT))
+    hot = "".join(f"    always h{i}' <-> pos' = {i};\n    init h{i} <-> pos = {i};\n"
+                  for i in range(HOT))
+    return (f"contract Hot {{\n  input pos : 0..{HOT - 1};\n  input {ins} : bool;\n"
+            f"  output at3 : bool;\n"
+            f"  assume {{\n    init pos = 0;\n{hot}"
+            f"    always pos' = pos || pos' = pos + 1 || pos' = 0;\n"
+            f"  }}\n  guarantee {{\n    init !at3;\n    always at3' <-> h3';\n  }}\n}}\n")
+
+
+def test_verify_joins_wide_input_groups_like_the_dense_grid() -> None:
+    spec = _spec(_hot_text())
+    vmap = {v.name: v for v in spec.variables}
+    rng = np.random.default_rng(5)
+    ctx = {"pos": rng.integers(0, HOT, 50)}
+    ctx.update({f"h{i}": (ctx["pos"] == i).astype(np.int64) for i in range(HOT)})
+    ctx["at3"] = rng.integers(0, 2, 50)
+    free = [(key(v.name, True), v) for v in spec.inputs]
+    sparse = _Join(spec.env_safety, vmap, free, ctx, 50, dense_cells=0.0)
+    assert all(g.vals is not None for g in sparse.groups if g.free)
+    counts = sparse.counts()
+    # pos' in {pos, pos + 1, 0} (pos + 1 only below 16); h' follows pos'
+    want = np.where(ctx["pos"] == 0, 2, np.where(ctx["pos"] == HOT - 1, 2, 3))
+    assert counts.tolist() == want.tolist()
+    for row in range(5):
+        for model in sparse.models(row):
+            p = model[0]
+            assert list(model[1:]) == [int(i == p) for i in range(HOT)]
+
+
+def test_verify_on_wide_inputs_accepts_the_synthesized_and_rejects_a_broken_one() -> None:
+    from mcsynth.engines.explicit import synthesize
+    spec = _spec(_hot_text())
+    res = synthesize(spec, minimize=False)
+    assert res.realizable and res.strategy is not None
+    m = res.strategy
+    good = verify(m, spec)
+    assert good.ok and good.stats["env_moves"] > 0
+    # drop one transition of a node with several: an allowed move goes unanswered
+    counts = np.diff(m.trans_ptr)
+    node = int(np.nonzero(counts > 1)[0][0])
+    keep = np.ones(m.n_transitions, dtype=bool)
+    keep[int(m.trans_ptr[node])] = False
+    ptr = np.zeros_like(m.trans_ptr)
+    np.cumsum(np.bincount(np.repeat(np.arange(m.n_nodes), counts)[keep],
+                          minlength=m.n_nodes), out=ptr[1:])
+    bad = Mealy(m.inputs, m.outputs, m.state, m.mode, m.initial, ptr, m.trans_to[keep])
+    r = verify(bad, spec)
+    if r.ok:
+        pytest.skip("the dropped transition was unreachable")
+    assert r.kind == "deadlock"
+    assert replay(spec, r, bad) is None
