@@ -522,33 +522,42 @@ def _status(v: Any, status: Any) -> str:
     return "ok" if isinstance(v, (int, float)) and v == v and v != math.inf else "other"
 
 
-def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> None:
-    from mcsynth.bench.harness import draw_series, figure, save_png
+def _to_valid(r: dict[str, Any]) -> float:
+    """Seconds of the flow until a validated design: plain, plus robust where plain failed."""
+    return _num(r["dec_total"]) + (_num(r["rob_total"]) if "rob_total" in r else 0.0)
 
+
+def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> None:
     from matplotlib.ticker import MaxNLocator
 
+    from mcsynth.bench.harness import draw_series, figure, save_png
+
     plt = figure()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.6))
     labels = [f"{r['cells']}/{r['robots']}/{r['targets']}" for r in rows]
     xs = list(range(len(rows)))
+    ok = ["ok"] * len(rows)
     ax = axes[0]
-    draw_series(ax, "mcsynth decomposed", xs, [r["dec_total"] for r in rows],
-                ["ok"] * len(rows), None, "o-")
-    for eng in opts.engines:
-        draw_series(ax, f"mcsynth holistic ({eng}; \u25b3 time-out)", xs,
+    draw_series(ax, "mcsynth decomposed (plain C_R)", xs, [r["dec_total"] for r in rows], ok,
+                None, "o-")
+    if any("rob_total" in r for r in rows):
+        draw_series(ax, "mcsynth decomposed until validated (robust C_R where plain fail)", xs,
+                    [_to_valid(r) for r in rows], ok, None, "o:")
+    for eng, style in zip(opts.engines, ("s--", "D--", "P--", "X--", "s-.")):
+        draw_series(ax, f"mcsynth holistic ({eng})", xs,
                     [r.get(f"hol_{eng}_total") for r in rows],
                     [_status(r.get(f"hol_{eng}_total"), r.get(f"hol_{eng}_status")) for r in rows],
-                    opts.holistic_timeout, "s--")
-    draw_series(ax, "paper decomposed", xs, [r["paper_dec_total"] for r in rows],
-                ["ok"] * len(rows), None, "^:")
-    draw_series(ax, "paper holistic (6 h time-outs left out)", xs,
+                    opts.holistic_timeout, style)
+    draw_series(ax, "paper decomposed", xs, [r["paper_dec_total"] for r in rows], ok, None, "^:")
+    draw_series(ax, "paper holistic (its 6 h time-outs left out)", xs,
                 [r["paper_hol_total"] for r in rows],
                 [_status(r["paper_hol_total"], None) for r in rows], None, "v:")
+    ax.axhline(opts.holistic_timeout, color="grey", linewidth=0.6, linestyle=":")
     ax.set_yscale("log")
     ax.set_xticks(xs, labels, rotation=60, fontsize=7)
     ax.set_ylabel("seconds (log)")
-    ax.set_title("time per row (blocks/robots/targets)")
-    ax.legend(fontsize=7)
+    ax.set_title("time per row (blocks/robots/targets; \u25b3 holistic time-out)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
     # against robot count: per grid size the slowest row of each robot count
     ax = axes[1]
     for cells, style in ((16, "o-"), (25, "s-")):
@@ -556,8 +565,9 @@ def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> Non
         ks = sorted({r["robots"] for r in sub})
         if not ks:
             continue
-        dec = [max(_num(r["dec_total"]) for r in sub if r["robots"] == k) for k in ks]
-        draw_series(ax, f"decomposed, {cells} blocks", ks, dec, ["ok"] * len(ks), None, style)
+        dec = [max(_to_valid(r) for r in sub if r["robots"] == k) for k in ks]
+        draw_series(ax, f"decomposed until validated, {cells} blocks", ks, dec,
+                    ["ok"] * len(ks), None, style)
         for eng in opts.engines:
             vals, sts = [], []
             for k in ks:
@@ -566,8 +576,9 @@ def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> Non
                 if "timeout" in st:
                     vals.append(opts.holistic_timeout)
                     sts.append("timeout")
-                elif all(x == "ok" for x in st):
-                    vals.append(max(_num(r.get(f"hol_{eng}_total")) for r in rk))
+                elif "ok" in st:   # the slowest row that ran
+                    vals.append(max(_num(r.get(f"hol_{eng}_total")) for r, x in zip(rk, st)
+                                    if x == "ok"))
                     sts.append("ok")
                 else:
                     vals.append(float("nan"))
@@ -579,7 +590,7 @@ def _plot(rows: Sequence[dict[str, Any]], opts: PaperOptions, path: Path) -> Non
     ax.set_xlabel("robots")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("seconds (log)")
-    ax.set_title("against robot count (slowest row; \u25b3 time-out)")
-    ax.legend(fontsize=7)
+    ax.set_title("against robot count (slowest row; \u25b3 holistic time-out)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     fig.tight_layout()
     save_png(fig, path)
