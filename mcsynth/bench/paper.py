@@ -404,12 +404,12 @@ def bench_paper(opts: PaperOptions, progress: Callable[[int, int, str], None] | 
             # what is measured so far, should the run be stopped before its end
             if i + 1 < n:
                 note = f"{i + 1} of {n} rows"
-                _write_tables(rows, opts, info, partial=note)
+                _write_tables(rows, opts, info, partial=note, rows3=rows3)
                 _write_table3(rows3, info, ros_note, opts.out, partial=note,
                               turtlebot=opts.turtlebot)
     if progress:
         progress(n, n, "done")
-    _write_tables(rows, opts, info)
+    _write_tables(rows, opts, info, rows3=rows3)
     _write_table3(rows3, info, ros_note, opts.out, turtlebot=opts.turtlebot)
     if opts.plots:
         _plot(rows, opts, opts.out / "table1.png")
@@ -422,7 +422,8 @@ def _partial(note: str | None) -> str:
 
 
 def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict[str, Any],
-                  partial: str | None = None) -> None:
+                  partial: str | None = None,
+                  rows3: Sequence[dict[str, Any]] = ()) -> None:
     out = opts.out
     cols1: list[tuple[str, str]] = [("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets")]
     for eng in opts.engines:
@@ -451,20 +452,30 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
     write_csv(out / "table1.csv", rows, [k for k, _ in cols1]
               + [f"hol_{eng}_synthesis" for eng in opts.engines])
     rows2 = []
+    msgs = {(t["cells"], t["robots"], t["targets"]): t.get("messages") for t in rows3}
     for r in rows:
         key = (r["cells"], r["robots"], r["targets"])
         p = PAPER_TABLE2.get(key)
         rows2.append({**r, "paper_hol_states": p[0] if p else None,
                       "paper_dec_states": p[1] if p else None,
+                      "paper_hol_msgs": p[2] if p else None,
+                      "paper_dec_msgs": p[3] if p else None,
+                      "dec_msgs": msgs.get(key),
                       **{f"hol_{e}_states": r.get(f"hol_{e}_states") for e in opts.engines}})
     cols2: list[tuple[str, str]] = [("cells", "Blocks"), ("robots", "Robots"), ("targets", "Targets")]
     cols2 += [(f"hol_{e}_states", f"holistic states ({e})") for e in opts.engines]
     cols2 += [("paper_hol_states", "paper holistic states"), ("dec_states", "decomposed states"),
               ("paper_dec_states", "paper decomposed states"),
-              ("rob_states", "decomposed states (robust C_R)")]
+              ("rob_states", "decomposed states (robust C_R)"),
+              ("dec_msgs", "ROS messages (decomposed, Table 3)"),
+              ("paper_hol_msgs", "paper ROS messages holistic"),
+              ("paper_dec_msgs", "paper ROS messages decomposed")]
     text2 = ("# Table 2: strategy sizes, holistic against decomposed\n\n" + _partial(partial)
              + provenance_header(info) +
-             "\nStates of the minimized Mealy machines (decomposed: one per robot).\n\n" +
+             "\nStates of the minimized Mealy machines (decomposed: one per robot); the "
+             "holistic machine is one for the whole system, so no ROS messages of ours stand "
+             "beside the paper's holistic count. Our message counts are those of Table 3's "
+             "missions (empty where none ran).\n\n" +
              markdown_table(rows2, cols2))
     write_atomic(out / "table2.md", text2)
     write_csv(out / "table2.csv", rows2, [k for k, _ in cols2])
