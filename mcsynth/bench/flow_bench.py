@@ -222,7 +222,14 @@ def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[d
 
 
 def _markdown(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = ["# mcsynth flow benchmarks (issue 6)", "",
+             "`flow` rows are the whole `mcsynth flow` (steps 1-7, then `write` of the design "
+             "directory and `codegen` of the ROS packages when it validates); `*_s` columns are "
+             "wall seconds per step, `cpu_s` the CPU seconds of the run (with its worker "
+             "processes), `synth_cpu_s` those of contracts and synthesis.  `shared`: one robot "
+             "synthesis for all robots.  Measured on "
+             f"{os.cpu_count()} cores, load average {load:.1f} at the end.", "",
              "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for row in rows:
         lines.append("| " + " | ".join(str(row.get(k, "")) for k in keys) + " |")
