@@ -120,9 +120,11 @@ class Arena:
     robot's sensors, which the environment picks afresh every step) makes
     many states differ in nothing but that input; the robust robot
     contract's arena shrinks 16-fold in moves and edges.  Cores are found by
-    a 128-bit set hash of the move lists (random weights per answer state,
-    then per move), checked against the states' edge counts; the state-level
-    results are identical to the uncompressed operators'.
+    a 64-bit set hash of the move lists (random weights per answer state,
+    then mixed per move) and the move counts, checked against the states'
+    edge counts; where fewer than half the edges would go, the game's own
+    arrays are used.  The state-level results are identical to the
+    uncompressed operators'.
 
     The full-game views (``move_any``, ``move_all``, ``move_has``, ...) stay
     for the counterstrategy, which picks concrete env moves.
@@ -143,31 +145,28 @@ class Arena:
     # -- compression into cores
     def _compress(self, na: np.ndarray, nm: np.ndarray) -> None:
         g = self.game
-        n = self.n
+        n, m = self.n, self.m
         rng = np.random.default_rng(0x6D63)
-        keys = []
-        for _ in range(2):
-            w = rng.integers(1, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
-            hm = _set_hash(w[g.ans_to], self.move_starts, self.move_has, self.m, 0x51ED)
-            keys.append(_set_hash(_mix(hm), self.state_starts, self.state_has, n, 0))
-        edges = np.zeros(n, dtype=np.int64)
-        if self.m:
-            per_move_edges = na
-            cs = np.concatenate(([0], np.cumsum(per_move_edges)))
-            edges = cs[g.mv_ptr[1:]] - cs[g.mv_ptr[:-1]]
-        order = np.lexsort((keys[1], keys[0], nm))
-        ks0, ks1, knm = keys[0][order], keys[1][order], nm[order]
+        w = rng.integers(1, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
+        hm = _set_hash(w[g.ans_to], self.move_starts, self.move_has, m, 0x51ED)
+        key = _set_hash(_mix(hm), self.state_starts, self.state_has, n, 0)
+        cs = np.zeros(m + 1, dtype=np.int64)
+        np.cumsum(na, out=cs[1:])
+        edges = cs[g.mv_ptr[1:]] - cs[g.mv_ptr[:-1]]          # per state
+        order = np.lexsort((key, nm))
+        ks, knm = key[order], nm[order]
         brk = np.ones(n, dtype=bool)
         if n > 1:
-            brk[1:] = (ks0[1:] != ks0[:-1]) | (ks1[1:] != ks1[:-1]) | (knm[1:] != knm[:-1])
-        core_sorted = np.cumsum(brk) - 1
+            brk[1:] = (ks[1:] != ks[:-1]) | (knm[1:] != knm[:-1])
         core_of = np.empty(n, dtype=np.int64)
-        core_of[order] = core_sorted
+        core_of[order] = np.cumsum(brk) - 1
         rep = order[brk]
-        if not np.array_equal(edges, edges[rep][core_of]):
-            # a hash collision (never seen; cheap to guard): no compression
-            core_of = np.arange(n, dtype=np.int64)
-            rep = core_of.copy()
+        # compress only where it pays: fewer than half the edges left, and
+        # no sign of a hash collision (states of a core with unequal edges)
+        if (int(edges[rep].sum()) * 2 > int(g.ans_to.shape[0])
+                or not np.array_equal(edges, edges[rep][core_of])):
+            self._identity(na, nm)
+            return
         k = rep.shape[0]
         self.k = k
         self.core_of = core_of
@@ -181,21 +180,40 @@ class Arena:
         self.cmv_core = np.repeat(np.arange(k, dtype=np.int64), cnm)
         self.cmv_ptr = np.zeros(k + 1, dtype=np.int64)
         np.cumsum(cnm, out=self.cmv_ptr[1:])
-        cna = na[self.cmv]
-        self.cna = cna
-        self.ce_to = g.ans_to[expand(g.ans_ptr[self.cmv], cna)]
+        self.cna = na[self.cmv]
+        self.ce_to = g.ans_to[expand(g.ans_ptr[self.cmv], self.cna)]
         self.ce_ptr = np.zeros(self.cmv.shape[0] + 1, dtype=np.int64)
-        np.cumsum(cna, out=self.ce_ptr[1:])
-        self.cmove_has = cna > 0
+        np.cumsum(self.cna, out=self.ce_ptr[1:])
+        self._finish()
+
+    def _identity(self, na: np.ndarray, nm: np.ndarray) -> None:
+        """Every state its own core: the game's own arrays, no copies."""
+        g = self.game
+        self.k = self.n
+        self.core_of = np.arange(self.n, dtype=np.int64)
+        self.cstate_ptr = np.arange(self.n + 1, dtype=np.int64)
+        self.cstate_idx = self.core_of
+        self.cnm = nm
+        self.cmv = np.arange(self.m, dtype=np.int64)
+        self.cmv_core = g.move_src()
+        self.cmv_ptr = np.asarray(g.mv_ptr, dtype=np.int64)
+        self.cna = na
+        self.ce_to = g.ans_to
+        self.ce_ptr = np.asarray(g.ans_ptr, dtype=np.int64)
+        self._finish()
+
+    def _finish(self) -> None:
+        self.cmove_has = self.cna > 0
         self.cmove_starts = self.ce_ptr[:-1][self.cmove_has]
-        self.core_has = cnm > 0
+        self.core_has = self.cnm > 0
         self.core_starts = self.cmv_ptr[:-1][self.core_has]
-        ce_move = np.repeat(np.arange(self.cmv.shape[0], dtype=np.int64), cna)
-        by_to = np.argsort(self.ce_to, kind="stable")
-        self.rev_move = ce_move[by_to]
-        self.rev_ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.ce_to, minlength=n), out=self.rev_ptr[1:])
-        self.stats = {"arena_cores": int(k), "arena_edges": int(self.ce_to.shape[0])}
+        ce_move = np.repeat(np.arange(self.cmv.shape[0], dtype=np.int64), self.cna)
+        # any order within one target's bucket will do: no stable sort
+        tgt = self.ce_to.astype(np.int32) if self.n < (1 << 31) else self.ce_to
+        self.rev_move = ce_move[np.argsort(tgt)]
+        self.rev_ptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.ce_to, minlength=self.n), out=self.rev_ptr[1:])
+        self.stats = {"arena_cores": int(self.k), "arena_edges": int(self.ce_to.shape[0])}
 
     @staticmethod
     def _dedupe(a: np.ndarray, scratch: np.ndarray) -> np.ndarray:
