@@ -511,7 +511,9 @@ def _write_table3(rows3: Sequence[dict[str, Any]], info: dict[str, Any], ros_not
                "(Turtlebot3 Burger limits 0.22 m/s and 2.84 rad/s, 0.5 m cells, our unicycle "
                "simulator in place of Gazebo, which Debian does not package): simulated "
                "seconds of driving, per round the busiest robot, counted from odometry "
-               "ticks; that is the figure to set beside the paper's time. "
+               "ticks; that is the figure to set beside the paper's time. It varies from run "
+               "to run by tens of percent: the adapters steer on wall-clock time, so on a "
+               "loaded machine they correct more. "
                if turtlebot else "")
             + "*robot contracts*: "
             "plain where the paper's contracts validate, robust otherwise (Table 1). "
