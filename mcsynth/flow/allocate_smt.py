@@ -664,19 +664,21 @@ def _smt_allocate(problem: AllocationProblem, objective: Objective, timeout: flo
     # the heuristic phase gets a slice of the budget
     ls_end = t0 + (1.0 if timeout is None else min(1.0, 0.3 * timeout))
     pick = 0 if objective == "makespan" else 1
+    n_arcs = sum(1 for r in problem.robots for (u, v) in problem.travel.get(r, {})
+                 if u != v and v in problem.tasks)
     # the neighbours of the allocations already tried first (one descent each), then
     # Algorithm 1's allocation with restarts for the rest of the slice
     starts = [(a.robots, 0) for a in exclude] + [(greedy.robots, LOCAL_RESTARTS)]
     best: Robots | None = None
     best_v: tuple[int, int] | None = None
     for start, restarts in starts:
+        if restarts and best is not None and n_arcs > Z3_MAX_ARCS:
+            break   # a large instance: the tried allocations' best neighbour is the answer
         cand, v = local_search(problem, start, objective=objective, exclude=banned,
                                deadline=ls_end, restarts=restarts)
         if v is not None and (best_v is None or (v[pick], v) < (best_v[pick], best_v)):
             best, best_v = cand, v
     incumbent = (best, best_v[pick]) if best is not None and best_v is not None else None
-    n_arcs = sum(1 for r in problem.robots for (u, v) in problem.travel.get(r, {})
-                 if u != v and v in problem.tasks)
     if incumbent is not None and n_arcs > Z3_MAX_ARCS:
         return SmtOutcome(make_allocation(problem, incumbent[0], f"smt-{objective}",
                                           algorithm_cost=float(incumbent[1]), optimal=False))
