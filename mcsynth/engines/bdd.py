@@ -23,6 +23,7 @@ This engine is kept for comparison with the explicit default.
 
 from __future__ import annotations
 
+import importlib
 import time
 from typing import Any, Sequence
 
@@ -97,7 +98,10 @@ class SymbolicGame:
 
     def __init__(self, spec: GR1Spec, backend: str | None = None) -> None:
         self.spec = spec
-        self.bdd = bdd_backend(backend)()
+        cls = bdd_backend(backend)
+        self.bdd = cls()
+        self._mod = importlib.import_module(cls.__module__)
+        self._rho: Any = None
         self.inputs = spec.inputs
         self.outputs = spec.outputs
         self.vmap = {v.name: v for v in spec.variables}
@@ -147,14 +151,31 @@ class SymbolicGame:
         self.to_next = {n: n + "'" for n in self.x + self.y}
         self.to_cur = {n + "'": n for n in self.x + self.y}
 
-    def reachable(self, start: Any, deadline: Deadline) -> Any:
-        """States reachable from ``start`` by env-move-then-sys-answer steps (forward image)."""
+    def and_exists(self, u: Any, v: Any, qvars: Sequence[str]) -> Any:
+        """``exists qvars. u & v`` -- CUDD's relational product, which quantifies
+        while it conjoins and never builds ``u & v`` whole."""
+        if not qvars:
+            return u & v
+        fn = getattr(self._mod, "and_exists", None)
+        if fn is not None:
+            return fn(u, v, set(qvars))
+        return self.bdd.exist(list(qvars), u & v)
+
+    def reachable(self, start: Any, deadline: Deadline, budget: float | None = None) -> Any:
+        """States reachable from ``start`` by env-move-then-sys-answer steps (forward image).
+
+        ``None`` when ``budget`` seconds (if given) run out first.
+        """
         qvars = self.x + self.y
+        t0 = time.perf_counter()
+        if self._rho is None:
+            self._rho = self.rho_e & self.rho_s
         reach = frontier = start
         while frontier != self.bdd.false:
             deadline.check()
-            step = self.rho_e & self.rho_s & frontier
-            post = self.unprime(self.bdd.exist(qvars, step) if qvars else step)
+            if budget is not None and time.perf_counter() - t0 > budget:
+                return None
+            post = self.unprime(self.and_exists(self._rho, frontier, qvars))
             frontier = post & ~reach
             reach = reach | frontier
         return reach
@@ -171,10 +192,8 @@ class SymbolicGame:
 
     def cpre(self, z: Any) -> Any:
         """States from which, for every env move, some sys answer lands in ``z``."""
-        sys_ok = self.bdd.exist(self.yp, self.rho_s & self.prime(z)) if self.yp else \
-            self.rho_s & self.prime(z)
-        bad_env = self.rho_e & ~sys_ok
-        stuck = self.bdd.exist(self.xp, bad_env) if self.xp else bad_env
+        sys_ok = self.and_exists(self.rho_s, self.prime(z), self.yp)
+        stuck = self.and_exists(self.rho_e, ~sys_ok, self.xp)
         return self.dom & ~stuck
 
     # -- concrete states <-> bits
@@ -358,13 +377,19 @@ def _least_answer(g: SymbolicGame, choice: Any, limit: int = 256) -> tuple[int, 
     return min(g.decode(g.outputs, m, True) for m in g.bdd.pick_iter(choice, care_vars=g.yp))
 
 
+# construction + fixpoint seconds under which the reachable states are counted by default
+_COUNT_BELOW = 0.5
+
+
 class BddEngine:
     """Symbolic GR(1) synthesis with ``dd`` (see module docstring)."""
 
     name = "bdd"
 
-    def __init__(self, backend: str | None = None) -> None:
+    def __init__(self, backend: str | None = None, count_states: bool | None = None) -> None:
         self.backend = backend
+        # the reachable-state count is a statistic: None counts it for small specs only
+        self.count_states = count_states
 
     def synthesize(self, spec: GR1Spec, *,
                    init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
@@ -382,7 +407,9 @@ class BddEngine:
                     progress: Progress | None) -> Result:
         t0 = deadline.start
         g = SymbolicGame(spec, self.backend)
+        t1 = time.perf_counter()
         z, ys, xs = solve_gr1(g, deadline, progress)
+        t2 = time.perf_counter()
         ok, starts, why = _initial_states(g, z, init)
         if ok and not starts:
             why = "vacuous: there is no initial state, so every strategy satisfies the spec"
@@ -390,21 +417,32 @@ class BddEngine:
             "backend": type(g.bdd).__module__,
             "bdd_nodes": len(g.bdd),
             "winning_states": g.count(z),
+            "construction_seconds": t1 - t0,
+            "fixpoint_seconds": t2 - t1,
         }
         roots = g.env_init & g.sys_init
         if init is InitSemantics.ONE_SIDE_INIT:
             roots = g.sys_init if spec.sys_init else g.env_init & g.dom
         # the states explicit enumeration would visit, for comparison of sizes
-        stats["states"] = g.count(g.reachable(roots, deadline))
+        # (a statistic only: the forward images of a holistic spec can cost far more
+        # than its fixpoint, so they get a budget of their own and are dropped past it)
+        count = self.count_states if self.count_states is not None else t2 - t0 < _COUNT_BELOW
+        reach = g.reachable(roots, deadline, budget=max(1.0, 2.0 * (t2 - t0))) if count else None
+        if reach is not None:
+            stats["states"] = g.count(reach)
         if not ok:
             stats["seconds"] = time.perf_counter() - t0
             return Result(Status.UNREALIZABLE, self.name, stats=stats, reason=why)
         mealy = None
         if strategy:
             from mcsynth.strategy.minimize import minimize
+            t3 = time.perf_counter()
             raw = extract(g, z, ys, xs, starts, deadline)
+            t4 = time.perf_counter()
+            stats["extraction_seconds"] = t4 - t3
             stats["strategy_states_before"] = raw.n_nodes
             mealy = verified_for_init(minimize(raw), spec, init, self.name)
+            stats["verify_seconds"] = time.perf_counter() - t4
             stats["strategy_states"] = mealy.n_nodes
         stats["seconds"] = time.perf_counter() - t0
         if why:
