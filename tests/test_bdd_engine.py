@@ -58,8 +58,8 @@ def test_reachable_budget_and_state_count() -> None:
     assert reach is not None and g.count(reach) >= g.count(roots) > 0
     # a budget already spent gives up before the first image
     assert g.reachable(roots, Deadline(None, "test"), budget=-1.0) is None
-    counted = BddEngine(count_states=True).synthesize(spec)
-    skipped = BddEngine(count_states=False).synthesize(spec)
+    counted = BddEngine(count_states=True, reduce=False).synthesize(spec)
+    skipped = BddEngine(count_states=False, reduce=False).synthesize(spec)
     assert counted.realizable and skipped.realizable
     assert counted.stats["states"] == g.count(reach)
     assert "states" not in skipped.stats
@@ -68,3 +68,19 @@ def test_reachable_budget_and_state_count() -> None:
         for k in ("construction_seconds", "fixpoint_seconds", "extraction_seconds",
                   "verify_seconds"):
             assert res.stats[k] >= 0.0
+
+
+def test_reduction_drops_the_unread_counter_and_lifts_a_verified_strategy() -> None:
+    from mcsynth.engines.bdd import BddEngine
+    spec = _spec()
+    full = BddEngine(reduce=False).synthesize(spec)
+    red = BddEngine(reduce=True).synthesize(spec)
+    assert full.realizable and red.realizable
+    # ``cnt`` is read by no assumption and no goal: solved without, re-added after
+    assert red.stats["reduced_outputs"] == ["cnt"]
+    assert red.stats["winning_states"] < full.stats["winning_states"]
+    assert red.strategy is not None
+    assert [v.name for v in red.strategy.variables] == [v.name for v in spec.variables]
+    assert verify(red.strategy, spec).ok
+    # realizability alone still lifts and checks the strategy before answering
+    assert BddEngine(reduce=True).synthesize(spec, strategy=False).realizable

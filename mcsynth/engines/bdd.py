@@ -386,8 +386,11 @@ class BddEngine:
 
     name = "bdd"
 
-    def __init__(self, backend: str | None = None, count_states: bool | None = None) -> None:
+    def __init__(self, backend: str | None = None, count_states: bool | None = None,
+                 reduce: bool = True) -> None:
         self.backend = backend
+        # solve without the outputs nobody reads (mcsynth.engines.reduce), then lift
+        self.reduce = reduce
         # the reachable-state count is a statistic: None counts it for small specs only
         self.count_states = count_states
 
@@ -405,6 +408,25 @@ class BddEngine:
 
     def _synthesize(self, spec: GR1Spec, init: InitSemantics, strategy: bool, deadline: Deadline,
                     progress: Progress | None) -> Result:
+        if self.reduce and init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
+            from mcsynth.engines.reduce import reduce_spec
+            red = reduce_spec(spec)
+            if red is not None:
+                got = self._solve(red.spec, spec, init, strategy, deadline, progress, red)
+                if got is not None:
+                    return got
+        got = self._solve(spec, spec, init, strategy, deadline, progress, None)
+        assert got is not None
+        return got
+
+    def _solve(self, spec: GR1Spec, original: GR1Spec, init: InitSemantics, strategy: bool,
+               deadline: Deadline, progress: Progress | None, red: Any) -> Result | None:
+        """Solve ``spec``; with ``red`` (a :class:`~mcsynth.engines.reduce.Reduction` of
+        ``original``) lift the strategy back, or return None when it does not lift.
+
+        The reduced spec only drops guarantees, so its UNREALIZABLE is final; a
+        lifted strategy is verified against ``original``, never trusted.
+        """
         t0 = deadline.start
         g = SymbolicGame(spec, self.backend)
         t1 = time.perf_counter()
@@ -434,20 +456,27 @@ class BddEngine:
             stats["seconds"] = time.perf_counter() - t0
             return Result(Status.UNREALIZABLE, self.name, stats=stats, reason=why)
         mealy = None
-        if strategy:
+        # a reduced spec's REALIZABLE holds only once its strategy lifts and verifies
+        if strategy or red is not None:
             from mcsynth.strategy.minimize import minimize
             t3 = time.perf_counter()
             raw = extract(g, z, ys, xs, starts, deadline)
+            if red is not None:
+                raw = red.lift(raw)
+                if raw is None:
+                    return None
+                stats["reduced_outputs"] = list(red.names)
             t4 = time.perf_counter()
             stats["extraction_seconds"] = t4 - t3
             stats["strategy_states_before"] = raw.n_nodes
-            mealy = verified_for_init(minimize(raw), spec, init, self.name)
+            mealy = verified_for_init(minimize(raw), original, init, self.name)
             stats["verify_seconds"] = time.perf_counter() - t4
             stats["strategy_states"] = mealy.n_nodes
         stats["seconds"] = time.perf_counter() - t0
         if why:
             stats["vacuous"] = True
-        return Result(Status.REALIZABLE, self.name, strategy=mealy, stats=stats, reason=why)
+        return Result(Status.REALIZABLE, self.name, strategy=mealy if strategy else None,
+                      stats=stats, reason=why)
 
 
 ENGINE = BddEngine()
