@@ -106,26 +106,21 @@ def test_template_name_avoids_a_robot_called_rshared() -> None:
                      for x in set(s.robots[0].initial) | set(s.robots[1].initial)}
 
 
-def test_verification_on_a_process_pool_gives_the_same_answers(monkeypatch: pytest.MonkeyPatch
+def test_a_robot_whose_instance_fails_is_synthesized_on_its_own(monkeypatch: pytest.MonkeyPatch
                                                                 ) -> None:
+    # fault injection: r1's instance loses a target, so its own C_R must refuse it
     from mcsynth.flow import pipeline
 
+    real = pipeline.instantiate
+
+    def cut(template, old, new, *, position, targets):  # type: ignore[no-untyped-def]
+        return real(template, old, new, position=position,
+                    targets=targets[1:] if new == "_r1" else targets)
+
+    monkeypatch.setattr(pipeline, "instantiate", cut)
     s = load_scenario(SCEN / "flow_two_rooms.toml")
-    contracts = {r: robot_contract(s, r) for r in s.robot_names}
-    res = get_engine("explicit").synthesize(shared_robot_contract(s).to_spec())
-    assert res.strategy is not None
-    old = f"_{shared_robot_name(s)}"
-    jobs = [(instantiate(res.strategy, old, f"_{r}", position=s.robot(r).initial,
-                         targets=s.allowed_targets(r)), contracts[r].to_spec())
-            for r in s.robot_names]
-    # a wrong instance must fail wherever it runs: r1's start cells under r2's names
-    r1, r2 = s.robot_names
-    wrong = instantiate(res.strategy, old, f"_{r2}", position=s.robot(r1).initial,
-                        targets=s.allowed_targets(r1))
-    jobs.append((wrong, contracts[r2].to_spec()))
-    clock = pipeline._Clock(None)
-    serial = pipeline._verify_each(jobs, FlowOptions(executor="inprocess"), clock)
-    monkeypatch.setattr(pipeline, "PARALLEL_VERIFY", 0)
-    pooled = pipeline._verify_each(jobs, FlowOptions(executor="local", workers=2), clock)
-    assert [c[:3] for c in serial] == [c[:3] for c in pooled]
-    assert [c[0] for c in serial] == [True, True, False]
+    r = run_flow(s, FlowOptions(shared=True))
+    assert not r.synthesis["r1"].get("shared") and r.synthesis["r2"].get("shared")
+    assert any("fails C_R_r1" in n for n in r.notes)
+    assert r.verdict == "validated"
+    assert verify(r.machines["r1"], r.contracts["C_R_r1"].to_spec()).ok

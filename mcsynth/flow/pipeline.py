@@ -36,7 +36,6 @@ The result (:class:`FlowResult`) is written by :mod:`mcsynth.flow.report`.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
@@ -56,8 +55,7 @@ from mcsynth.parallel import open_executor, parse_executor
 from mcsynth.robots.scenario import Scenario
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["FlowOptions", "FlowResult", "run_flow", "STEPS", "FlowProgress", "instantiate",
-           "PARALLEL_VERIFY"]
+__all__ = ["FlowOptions", "FlowResult", "run_flow", "STEPS", "FlowProgress", "instantiate"]
 
 STEPS = ("contracts", "synthesis", "environment", "compose", "travel", "allocate", "validate")
 
@@ -403,7 +401,7 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
                         targets=scenario.allowed_targets(r))
         m = replace(m, meta=dict(m.meta, shared_from=contract.name, contract=robot_cs[r].name))
         made.append((r, m, time.perf_counter() - t1))
-    checks = _verify_each([(m, robot_cs[r].to_spec()) for r, m, _ in made], options, clock)
+    checks = _verify_each([(m, robot_cs[r].to_spec()) for r, m, _ in made], clock)
     for (r, m, tinst), (ok, kind, message, tver) in zip(made, checks):
         if not ok:
             notes.append(f"the shared machine fails {robot_cs[r].name} ({kind}: {message}); "
@@ -415,39 +413,27 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
     return out, stats, notes
 
 
-# transitions of all robot machines from which their verification runs on a process pool
-PARALLEL_VERIFY = 4_000_000
-
 # (passed, failure kind, message, seconds) of one verification
 _Check = tuple[bool, "str | None", str, float]
 
 
-def _verify_job(job: tuple[Mealy, Any]) -> _Check:
+def _verify_each(jobs: list[tuple[Mealy, Any]], clock: _Clock) -> list[_Check]:
+    """Model-check every (machine, spec), in robot order, in this process.
+
+    Not on a process pool: on the 20x20 scenario (ten 87k-node machines)
+    the forked workers spent about twice the CPU time of the same checks
+    here (copy-on-write of the parent's heap), and on 25 cells the pool's
+    start-up and pickling cost more than the checks.
+    """
     from mcsynth.strategy.verify import verify
 
-    t0 = time.perf_counter()
-    res = verify(*job)
-    return res.ok, res.kind, res.message, time.perf_counter() - t0
-
-
-def _verify_each(jobs: list[tuple[Mealy, Any]], options: FlowOptions, clock: _Clock
-                 ) -> list[_Check]:
-    """Model-check every (machine, spec), in robot order.
-
-    The checks are independent: with ``--executor local``, two cores or
-    more and machines of at least ``PARALLEL_VERIFY`` transitions in all
-    they run on a process pool; below that the pool's start-up and the
-    pickling of machines and specs cost more than they save (measured: 5
-    robust 25-cell robots, 1.1 M transitions, 0.5 s more CPU on a pool).
-    """
-    from mcsynth.parallel import map_chunks
-
-    spec = parse_executor(options.executor, options.workers)
-    cores = spec.workers or os.cpu_count() or 1
-    work = sum(m.n_transitions for m, _ in jobs)
-    if spec.kind != "local" or cores < 2 or len(jobs) < 2 or work < PARALLEL_VERIFY:
-        spec = parse_executor("inprocess")
-    return map_chunks(_verify_job, jobs, spec, timeout=clock.left())
+    out: list[_Check] = []
+    for m, spec in jobs:
+        clock.left()
+        t0 = time.perf_counter()
+        res = verify(m, spec)
+        out.append((res.ok, res.kind, res.message, time.perf_counter() - t0))
+    return out
 
 
 def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
