@@ -23,6 +23,8 @@ import re
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+
 from mcsynth import __version__
 from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.domains import BOOL, Domain, Variable
@@ -83,12 +85,39 @@ def mealy_to_json(m: Mealy, extra: str = "") -> dict[str, Any]:
 
 
 def dumps_strategy(m: Mealy, extra: str = "") -> str:
-    """JSON text of ``m`` (gr1c layout); one node per line keeps diffs readable."""
-    obj = mealy_to_json(m, extra)
-    nodes = obj.pop("nodes")
+    """JSON text of ``m`` (gr1c layout); one node per line keeps diffs readable.
+
+    The node lines are formatted straight from the arrays (the text
+    ``json.dumps`` gives each node's object), not through one dict per
+    node: strategies of robots on large maps have 10^5-10^6 nodes.
+    """
+    obj = mealy_to_json(_header_only(m), extra)
+    obj.pop("nodes")
     head = json.dumps(obj, indent=1)[:-2]
-    body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in nodes.items())
-    return head + ',\n "nodes": {\n' + body + "\n }\n}\n"
+    n = m.n_nodes
+    states = np.asarray(m.state, dtype=np.int64).tolist()
+    modes = np.asarray(m.mode, dtype=np.int64).tolist()
+    rgrad = (np.asarray(m.rgrad, dtype=np.int64).tolist() if m.rgrad is not None
+             else [-1] * n)
+    initial = np.zeros(n, dtype=bool)
+    initial[np.asarray(m.initial, dtype=np.int64)] = True
+    flags = ["true" if f else "false" for f in initial.tolist()]
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64).tolist()
+    to = list(map(str, np.asarray(m.trans_to, dtype=np.int64).tolist()))
+    lines = [
+        f'  "{i}": {{"state": [{", ".join(map(str, states[i]))}], "mode": {modes[i]}, '
+        f'"rgrad": {rgrad[i]}, "initial": {flags[i]}, '
+        f'"trans": [{", ".join(to[ptr[i]:ptr[i + 1]])}]}}'
+        for i in range(n)]
+    return head + ',\n "nodes": {\n' + ",\n".join(lines) + "\n }\n}\n"
+
+
+def _header_only(m: Mealy) -> Mealy:
+    """``m`` without nodes: what :func:`mealy_to_json` needs for the header."""
+    k = m.state.shape[1] if m.state.ndim == 2 else len(m.variables)
+    return Mealy(m.inputs, m.outputs, np.zeros((0, k), dtype=np.int64),
+                 np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                 np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64), None, m.meta)
 
 
 def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
