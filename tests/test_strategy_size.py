@@ -233,16 +233,21 @@ def test_minimize_is_exact_on_a_duplicated_machine() -> None:
 
 
 def test_variants_only_for_small_machines(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Past VARIANT_NODES only the greedy machine is built (extraction stays linear)."""
+    """Past VARIANT_NODES one more greedy pass at most (LARGE_WORK), chosen by node count."""
     from mcsynth.strategy import extract
     spec = _corpus_spec("examples_gridworld_env_bool")
     game, sol, chk = _solved(spec)
     assert len(candidate_strategies(game, sol, chk.starts)) == 4
     monkeypatch.setattr(extract, "VARIANT_NODES", 10)
+    two = candidate_strategies(game, sol, chk.starts)
+    assert len(two) == 2
+    for m in two:
+        assert verify(m, spec, INIT).ok
+    assert extract_strategy(game, sol, chk.starts).n_nodes == min(m.n_nodes for m in two)
+    monkeypatch.setattr(extract, "LARGE_WORK", 0)
     only = candidate_strategies(game, sol, chk.starts)
     assert len(only) == 1
     assert extract_strategy(game, sol, chk.starts).n_nodes == only[0].n_nodes
-    assert verify(minimize(only[0]), spec, INIT).ok
 
 
 def test_behaviour_check_sees_a_changed_output() -> None:

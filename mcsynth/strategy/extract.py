@@ -30,8 +30,12 @@ the machine small (peers' strategies are known to be bloated), and
    only shrink, so the rounds stop; nodes few moves can use starve out.
 
 :func:`extract_strategy` returns the candidate that is smallest after
-:mod:`mcsynth.strategy.minimize` (the extra candidates only for machines of
-at most :data:`VARIANT_NODES` nodes, where they cost milliseconds).
+:mod:`mcsynth.strategy.minimize`, with its nodes of equal valuation merged
+where liveness allows (:func:`mcsynth.strategy.minimize.merge_equal_labels`).
+Candidates 2 and 3 only run for machines of at most :data:`VARIANT_NODES`
+nodes, where they cost milliseconds; a larger machine gets one more greedy
+pass (popular, preferring a rank drop to a known node) if its nodes have at
+most :data:`LARGE_WORK` answers, and the fewer nodes win.
 
 Kept apart from the engine so extraction heuristics can change without
 touching the fixpoint; every machine it returns is verified by the caller.
@@ -53,7 +57,7 @@ if TYPE_CHECKING:
     from mcsynth.engines.explicit import Solution
 
 __all__ = ["extract_strategy", "candidate_strategies", "advance_mode", "VARIANT_NODES",
-           "MERGE_CHECKS"]
+           "LARGE_WORK", "MERGE_CHECKS"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
 
@@ -61,6 +65,10 @@ _INF = np.int32(np.iinfo(np.int32).max)
 # greedy machine has at most this many nodes: there they cost a few ms, and
 # larger machines are not worth several times the extraction time
 VARIANT_NODES = 2048
+# past VARIANT_NODES, one more greedy pass runs when the first machine's
+# nodes have at most this many answers in all (jit_2trolls: 1.3 M, about
+# 0.2 s a pass; gen_lift8: 23 M)
+LARGE_WORK = 1 << 21
 # liveness checks spent merging nodes of equal valuation (about 2 ms each)
 MERGE_CHECKS = 128
 # (mode, state) key spaces up to this size use dense id maps
@@ -118,6 +126,7 @@ class _Answers:
     erow: np.ndarray    # (e,) move of each answer (index into the batch's moves)
     t: np.ndarray       # (e,) successor state
     ok: np.ndarray      # (e,) the answer is allowed (module docstring)
+    drop: np.ndarray    # (e,) allowed by a goal here or a lower rank (not by staying)
     r_t: np.ndarray     # (e,) rank of the successor in the node's mode
     key: np.ndarray     # (e,) node key ``mode * n + state`` of the successor
 
@@ -147,13 +156,14 @@ def _answers(game: Game, rk: _Ranks, keys: np.ndarray) -> _Answers:
     r_here = rk.rank[here]
     r_t = rk.rank[base + t]
     ok = rk.goal[here] | (r_t < r_here)
+    drop = ok & sol.z[t]
     st = np.repeat(rk.stay_ok[keys], node_ac)
     if st.any():
         w = np.flatnonzero(st & ~ok & (r_t == r_here))
         xi = ((base[w] // n) * rk.a + rk.inner[here[w]]) * n + t[w]
         ok[w] = sol.xr.reshape(-1)[xi] <= r_here[w]
     ok &= sol.z[t]
-    return _Answers(mc, erow, t, ok, r_t, advance_mode(sol, base // n, t) * n + t)
+    return _Answers(mc, erow, t, ok, drop, r_t, advance_mode(sol, base // n, t) * n + t)
 
 
 @dataclass(frozen=True)
@@ -175,7 +185,8 @@ def _first_per_group(group: np.ndarray, order: np.ndarray) -> np.ndarray:
 
 
 def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | None, *,
-            popular: bool = False, batch: int = 1 << 18) -> _Machine:
+            popular: bool = False, drop_first: bool = False,
+            batch: int = 1 << 18) -> _Machine:
     """Breadth-first extraction preferring answers whose node exists (module docstring, 1, 2).
 
     Nodes of one batch do not see each other's new nodes; with ``popular``
@@ -240,7 +251,10 @@ def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | Non
             inv = unique_inverse(cand)[1]
             vote = np.where(ans.ok, 1.0 / np.maximum(deg[erow], 1.0), 0.0)
             cols.append(-np.bincount(inv, weights=vote)[inv])
-        cols += [fresh, ~ans.ok, erow]
+        cols.append(fresh)
+        if drop_first:
+            cols.append(~ans.drop)
+        cols += [~ans.ok, erow]
         rows = _first_per_group(erow, np.lexsort(tuple(cols)))
         if rows.shape[0] != moves or not ans.ok[rows].all():
             raise McsynthError("internal error: the explicit strategy has no answer for an "
@@ -355,10 +369,20 @@ def _candidates(game: Game, rk: _Ranks, starts: np.ndarray, deadline: float | No
                              starts) * rk.n + starts
     first = _greedy(game, rk, init_keys, deadline)
     macs = [first]
-    if variants and 0 < first.keys.shape[0] <= VARIANT_NODES:
+    if not variants or first.keys.shape[0] == 0:
+        return macs
+    if first.keys.shape[0] <= VARIANT_NODES:
         second = _greedy(game, rk, init_keys, deadline, popular=True)
         macs += [second, _shrink(game, rk, init_keys, deadline, first.keys),
                  _shrink(game, rk, init_keys, deadline, second.keys)]
+        return macs
+    # a large machine: one more greedy pass when its work (the answers of
+    # every node) stays moderate; preferring a rank drop to a known node
+    # pays off on large games with moving obstacles (jit_2trolls)
+    ss = first.keys % rk.n
+    work = int((game.ans_ptr[game.mv_ptr[ss + 1]] - game.ans_ptr[game.mv_ptr[ss]]).sum())
+    if work <= LARGE_WORK:
+        macs.append(_greedy(game, rk, init_keys, deadline, popular=True, drop_first=True))
     return macs
 
 
@@ -379,6 +403,10 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     macs = _candidates(game, rk, starts, deadline, shrink)
     if len(macs) == 1:
         return _to_mealy(game, rk, macs[0])
+    if macs[0].keys.shape[0] > VARIANT_NODES:
+        # large machines are compared as extracted (minimizing each costs more
+        # than it tells)
+        return _to_mealy(game, rk, min(macs, key=lambda mac: mac.keys.shape[0]))
     small = [quotient(_to_mealy(game, rk, mac)) for mac in macs]
     sizes = [q.n_nodes for q, _ in small]
     at = sizes.index(min(sizes))
