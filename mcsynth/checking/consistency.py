@@ -8,28 +8,31 @@ robot, and their joint moves are too many to enumerate (``JoinTooLarge``).
 :func:`decide_consistency` answers such contracts in two ways, in order,
 sharing one time budget:
 
-1. **An exactly equivalent smaller game** (:func:`collapse_values`).  A
+1. **An exactly equivalent smaller game** (:func:`reduce_game`).  Outputs
+   that only their own definitions mention are dropped
+   (:func:`drop_free_outputs`; the robots' sensors in C_E).  Then
+   indistinguishable values are merged (:func:`collapse_values`): a
    variable every clause reads only through ``v = c`` / ``v != c`` with
-   constants ``c`` from a set M (and never in arithmetic, in an order
-   comparison or against another variable) cannot tell apart the values
-   outside M.  Those values are merged into one, and the variable gets the
-   domain ``0..|M|`` (``|M|`` standing for "any other value").  Every
-   state of the original game maps to one of the quotient with the same
-   clause truth values, and the map is onto and respects moves: the two
-   games are bisimilar, so one is realizable iff the other is (the quotient
-   of a game by an equivalence that respects its transition relation and
-   winning condition; Henzinger, Majumdar and Raskin, *A classification of
+   constants ``c`` from a set M (never in arithmetic, an order comparison
+   or against another variable) cannot tell the values outside M apart;
+   they become one value, and the variable gets the domain ``0..|M|``.
+   Every state maps to one of the quotient with the same clause truth
+   values, and the map is onto and respects moves: the games are
+   bisimilar, so one is realizable iff the other is (quotients of games by
+   bisimulation; Henzinger, Majumdar and Raskin, *A classification of
    symbolic transition systems*, ACM TOCL 2005).  The mission contract
    compares positions only with target and start cells, so a 25-cell
    position becomes a handful of values.
-2. **A portfolio of engines**: the explicit engine when the (reduced) game
-   is small enough to enumerate, then the BDD engine (symbolic fixpoint,
-   ``dd``) with what is left of the budget.
+2. **A portfolio of engines**: the explicit engine when the reduced game
+   is small enough to enumerate -- counted without the Boolean variables
+   that are functions of the current state (:func:`substitute_definitions`;
+   the occupancy bits), which enumeration gets for free -- then the BDD
+   engine (symbolic fixpoint, ``dd``) with what is left of the budget.
 
 The answer is UNKNOWN only when every engine ran out of budget or gave up;
-its reason names what each tried.  The verdict is the engine's, on the
-original spec when no reduction applied; a counterstrategy of the reduced
-game is reported as such (its values are codes of the quotient).
+its reason names what each tried.  The verdict is the engine's on the
+reduced game; a counterstrategy of a game that only merged values is
+replayed and mapped back to the original values.
 """
 
 from __future__ import annotations
@@ -39,17 +42,19 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from mcsynth.errors import McsynthError, TimeoutExpired
-from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
+from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op, names, prime
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.spec import Clause, GR1Spec
 
-__all__ = ["Collapse", "collapse_values", "decide_consistency", "ConsistencyResult",
+__all__ = ["Collapse", "collapse_values", "drop_free_outputs", "substitute_definitions",
+           "Reduction", "reduce_game", "effective_size", "decide_consistency", "ConsistencyResult",
            "DEFAULT_BUDGET", "EXPLICIT_JOINT_LIMIT"]
 
 #: seconds ``check consistent`` spends on one contract when no --timeout is given
 DEFAULT_BUDGET = 60.0
-#: joint valuations (inputs x outputs of the reduced spec) above which the
-#: explicit engine is not tried: its game join would not fit in memory
+#: joint valuations (inputs x outputs of the reduced spec, defined variables
+#: not counted) above which the explicit engine is not tried: its game join
+#: would not fit in memory
 EXPLICIT_JOINT_LIMIT = 1 << 24
 
 _SECTIONS = ("env_init", "sys_init", "env_safety", "sys_safety", "env_justice", "sys_justice")
@@ -158,13 +163,242 @@ def collapse_values(spec: GR1Spec) -> Collapse | None:
     return Collapse(reduced, plan, {v.name: v.domain.size for v in spec.variables})
 
 
+# ---------------------------------------------------------------------------
+# outputs nobody reads, and variables that are functions of the others
+
+
+def _conjuncts(f: Formula) -> list[Formula]:
+    return list(f.args) if isinstance(f, Op) and f.op == "&" else [f]
+
+
+def _definition(lit: Formula, drop: set[str]) -> tuple[str, bool, Formula | None] | None:
+    """``y``, ``!y`` or ``y <-> e`` (``e`` not reading ``y``): (y, primed, e or None)."""
+    if isinstance(lit, Name) and lit.name in drop:
+        return lit.name, lit.primed, None
+    if isinstance(lit, Op) and lit.op == "!" and isinstance(lit.args[0], Name) \
+            and lit.args[0].name in drop:
+        return lit.args[0].name, lit.args[0].primed, None
+    if isinstance(lit, Op) and lit.op == "<->":
+        for a, b in (lit.args, lit.args[::-1]):
+            if isinstance(a, Name) and a.name in drop and a.name not in _support(b):
+                return a.name, a.primed, b
+    return None
+
+
+def _support(f: Formula) -> set[str]:
+    return {n for n, _ in names(f)}
+
+
+def _selectors(cond: Formula) -> dict[tuple[str, bool], object]:
+    """``v = c`` conjuncts of a condition, by (name, primed)."""
+    out: dict[tuple[str, bool], object] = {}
+    for c in _conjuncts(cond):
+        if isinstance(c, Op) and c.op == "=" and isinstance(c.args[0], Name) \
+                and isinstance(c.args[1], Const):
+            out[(c.args[0].name, c.args[0].primed)] = c.args[1].value
+    return out
+
+
+def _exclusive(a: Formula, b: Formula) -> bool:
+    """Syntactically disjoint conditions: ``v = c`` and ``v = d`` with c != d."""
+    sa, sb = _selectors(a), _selectors(b)
+    return any(k in sb and sb[k] != v for k, v in sa.items())
+
+
+def drop_free_outputs(spec: GR1Spec) -> tuple[GR1Spec, tuple[str, ...]]:
+    """Drop outputs the system can always set to satisfy the only clauses that mention them.
+
+    A Boolean output ``y`` qualifies when no environment clause and no system
+    goal reads it, and every system clause mentioning it is ``cond -> body``
+    (or ``body``) with ``cond`` free of such outputs and ``body`` a
+    conjunction whose conjuncts naming them are definitions ``y``, ``!y`` or
+    ``y <-> e`` of one output each, of the value being chosen (``y`` in an
+    init clause, ``y'`` in a safety clause); two clauses defining the same
+    output at the same step must have syntactically exclusive conditions
+    (``v = c`` against ``v = d``).  Then, whatever the other variables do,
+    some value of the dropped outputs meets those clauses, so the game
+    without them and their clauses has the same winner -- the
+    cone-of-influence argument of model checking (Clarke, Grumberg and
+    Peled, *Model Checking*, section 13) with the system's choice made
+    explicit.  (The sensors of C_E are such outputs.)
+    """
+    env_read: set[str] = set()
+    for sec in ("env_init", "env_safety", "env_justice", "sys_justice"):
+        for c in spec.section(sec):  # type: ignore[arg-type]
+            env_read |= _support(c.formula)
+    cand = {v.name for v in spec.outputs if v.domain.is_bool and v.name not in env_read}
+    while cand:
+        defs: dict[tuple[str, str], list[Formula]] = {}
+        bad: set[str] = set()
+        for sec, want_primed in (("sys_init", False), ("sys_safety", True)):
+            for c in spec.section(sec):  # type: ignore[arg-type]
+                f = c.formula
+                if not (_support(f) & cand):
+                    continue
+                cond, body = (f.args[0], f.args[1]) if isinstance(f, Op) and f.op == "->" \
+                    else (Const(True), f)
+                if _support(cond) & cand:
+                    bad |= _support(f) & cand
+                    continue
+                for lit in _conjuncts(body):
+                    if not (_support(lit) & cand):
+                        continue
+                    d = _definition(lit, cand)
+                    if d is None or d[1] != want_primed:
+                        bad |= _support(lit) & cand
+                        continue
+                    # what a definition reads is observed: it cannot go
+                    if d[2] is not None:
+                        bad |= _support(d[2]) & cand
+                    defs.setdefault((sec, d[0]), []).append(cond)
+        for (_sec, y), conds in defs.items():
+            if any(not _exclusive(conds[i], conds[j])
+                   for i in range(len(conds)) for j in range(i + 1, len(conds))):
+                bad.add(y)
+        if not bad:
+            break
+        cand -= bad
+    if not cand:
+        return spec, ()
+    keep = {sec: tuple(c for c in spec.section(sec)  # type: ignore[arg-type]
+                       if not (_support(c.formula) & cand)) for sec in _SECTIONS}
+    variables = tuple(v for v in spec.variables if v.name not in cand)
+    return GR1Spec(variables, name=spec.name, **keep), tuple(  # type: ignore[arg-type]
+        v.name for v in spec.variables if v.name in cand)
+
+
+def substitute_definitions(spec: GR1Spec) -> tuple[GR1Spec, tuple[str, ...]]:
+    """Replace Boolean variables that are functions of the current state by their definition.
+
+    ``y`` qualifies when its owner's init section has ``y <-> e`` and its
+    safety section ``y' <-> e'`` (the same ``e``, primed), ``e`` reading
+    neither ``y`` nor a primed name nor (for an input) an output.  Every
+    move that keeps the owner's safety sets ``y = e``, so on every play that
+    matters ``y`` is ``e``: substituting it everywhere and dropping the two
+    clauses leaves a game with the same winner (the occupancy bits
+    ``free_p`` of C_E and C_S are such variables).
+    """
+    owner = {v.name: v.owner for v in spec.variables}
+    sub: dict[tuple[str, bool], Formula] = {}
+    defining: dict[str, tuple[int, int]] = {}
+    for who in ("env", "sys"):
+        inits: dict[str, tuple[Formula, int]] = {}
+        for c in spec.section(f"{who}_init"):  # type: ignore[arg-type]
+            f = c.formula
+            if isinstance(f, Op) and f.op == "<->" and isinstance(f.args[0], Name) \
+                    and not f.args[0].primed and owner.get(f.args[0].name) == who \
+                    and spec.var(f.args[0].name).domain.is_bool:
+                inits.setdefault(f.args[0].name, (f.args[1], id(c)))
+        for c in spec.section(f"{who}_safety"):  # type: ignore[arg-type]
+            f = c.formula
+            if not (isinstance(f, Op) and f.op == "<->" and isinstance(f.args[0], Name)
+                    and f.args[0].primed and f.args[0].name in inits):
+                continue
+            y = f.args[0].name
+            e, cid = inits[y]
+            if (y, False) in sub or any(pr for _, pr in names(e)):
+                continue
+            try:
+                if prime(e) != f.args[1]:
+                    continue
+            except ValueError:
+                continue
+            if who == "env" and any(owner.get(n) != "env" for n in _support(e)):
+                continue
+            sub[(y, False)] = e
+            sub[(y, True)] = f.args[1]
+            defining[y] = (cid, id(c))
+    # a definition may not read another substituted name (no chains, no cycles)
+    defined = {n for n, _ in sub}
+    for n in list(defined):
+        if _support(sub[(n, False)]) & defined:
+            del sub[(n, False)], sub[(n, True)]
+    defined = {n for n, _ in sub}
+    if not defined:
+        return spec, ()
+    drop_clauses = {i for n in defined for i in defining[n]}
+    memo: dict[int, tuple[Formula, Formula]] = {}
+
+    def rw(f: Formula) -> Formula:
+        if isinstance(f, Name):
+            return sub.get((f.name, f.primed), f)
+        if not isinstance(f, Op):
+            return f
+        hit = memo.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        args = tuple(rw(a) for a in f.args)
+        out = f if all(a is b for a, b in zip(args, f.args)) else Op(f.op, args, f.loc)
+        memo[id(f)] = (f, out)
+        return out
+
+    keep = {sec: tuple(Clause(rw(c.formula), c.loc, c.name)
+                       for c in spec.section(sec)  # type: ignore[arg-type]
+                       if id(c) not in drop_clauses)
+            for sec in _SECTIONS}
+    variables = tuple(v for v in spec.variables if v.name not in defined)
+    return GR1Spec(variables, name=spec.name, **keep), tuple(  # type: ignore[arg-type]
+        v.name for v in spec.variables if v.name in defined)
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """The game actually solved: ``spec`` after the three exact reductions."""
+
+    spec: GR1Spec
+    dropped: tuple[str, ...] = ()
+    substituted: tuple[str, ...] = ()
+    collapse: Collapse | None = None
+
+    @property
+    def only_collapsed(self) -> bool:
+        """Same variables as the original (a play of ``spec`` maps back value by value)."""
+        return not self.dropped and not self.substituted
+
+    def describe(self, original: GR1Spec) -> str:
+        parts = []
+        if self.dropped:
+            parts.append(f"{len(self.dropped)} free outputs dropped ({', '.join(self.dropped[:4])}"
+                         + (", ..." if len(self.dropped) > 4 else "") + ")")
+        if self.substituted:
+            parts.append(f"{len(self.substituted)} defined variables substituted "
+                         f"({', '.join(self.substituted[:4])}"
+                         + (", ..." if len(self.substituted) > 4 else "") + ")")
+        if self.collapse is not None:
+            parts.append("values merged: " + ", ".join(
+                f"{n} {original.var(n).domain.size} -> {len(v)}"
+                for n, v in self.collapse.values.items()))
+        return "; ".join(parts) + f"; {_joint(original):.3g} -> {_joint(self.spec):.3g} " \
+            "joint valuations"
+
+
+def reduce_game(spec: GR1Spec) -> Reduction | None:
+    """:func:`drop_free_outputs`, then :func:`collapse_values`.
+
+    Defined variables stay: the explicit engine enumerates a function of
+    the state at no cost, while inlining its definition into every clause
+    that reads it makes each clause slower to evaluate (C_E: 1 s with the
+    occupancy bits, 50 s with them substituted).
+    """
+    s1, dropped = drop_free_outputs(spec)
+    col = collapse_values(s1)
+    if not dropped and col is None:
+        return None
+    return Reduction(col.spec if col is not None else s1, dropped, (), col)
+
+
+def effective_size(spec: GR1Spec) -> int:
+    """Joint valuations of ``spec`` without its defined variables (what enumeration costs)."""
+    return _joint(substitute_definitions(spec)[0])
+
+
 @dataclass(frozen=True)
 class ConsistencyResult:
     """The engines' answer: an engine :class:`~mcsynth.engines.base.Result` and what was tried."""
 
     result: Any
     tried: tuple[str, ...]
-    reduced: Collapse | None = None
+    reduced: Reduction | None = None
     seconds: float = 0.0
 
 
@@ -175,11 +409,20 @@ def _joint(spec: GR1Spec) -> int:
     return n
 
 
-def _run(engine_name: str, spec: GR1Spec, timeout: float | None) -> Any:
+def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
+         own_cone: bool = False) -> Any:
     from mcsynth.engines import get_engine
     from mcsynth.engines.base import Result, Status
     engine = get_engine(engine_name)
     try:
+        if own_cone and engine_name == "explicit":
+            # the free outputs are gone already; the engine's own cone of
+            # influence would drop the remaining unread outputs with the
+            # clauses that constrain them and rebuild them by a forward search
+            # over the strategy, which is the slow part for C_E (60 s against
+            # 0.06 s for the 9-cell C_E solved as it is)
+            from mcsynth.engines.explicit import synthesize
+            return synthesize(spec, strategy=False, timeout=timeout, reduce=False)
         return engine.synthesize(spec, strategy=False, timeout=timeout)
     except TimeoutExpired as e:
         return Result(Status.UNKNOWN, engine.name, reason=e.message)
@@ -202,14 +445,14 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
     from mcsynth.engines.base import Result, Status
     t0 = time.monotonic()
     total = DEFAULT_BUDGET if budget is None else budget
-    red = collapse_values(spec)
+    red = reduce_game(spec)
     game = red.spec if red is not None else spec
     have = available_engines()
     if engine is not None:
         order = [engine]
     else:
         order = [e for e in ("explicit", "bdd") if e in have]
-        if "explicit" in order and _joint(game) > EXPLICIT_JOINT_LIMIT:
+        if "explicit" in order and effective_size(game) > EXPLICIT_JOINT_LIMIT:
             order.remove("explicit")
         if not order:
             order = list(have[:1])
@@ -221,7 +464,7 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
             break
         if progress is not None:
             progress(name)
-        res = _run(name, game, left)
+        res = _run(name, game, left, own_cone=red is not None and bool(red.dropped))
         why = f": {res.reason}" if res.reason else ""
         tried.append(f"{name}{' on the reduced game' if red is not None else ''}"
                      f" -> {res.status.value}{why}")
@@ -232,7 +475,7 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
                      reason=f"no engine could start within {total:g} s")
     elif res.status == Status.UNKNOWN:
         skipped = [e for e in ("explicit",) if e in have and e not in order]
-        note = (f" (explicit not tried: {_joint(game):.3g} joint valuations)"
+        note = (f" (explicit not tried: {effective_size(game):.3g} joint valuations)"
                 if skipped else "")
         res = Result(Status.UNKNOWN, res.engine,
                      reason=f"no verdict within the budget of {total:g} s: "

@@ -36,7 +36,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
 
-from mcsynth.checking.consistency import Collapse, decide_consistency
+from mcsynth.checking.consistency import Collapse, Reduction, decide_consistency
 from mcsynth.checking.fragment import holds_many, holds_on_lasso, normalize
 from mcsynth.checking.lasso import Lasso, SearchResult
 from mcsynth.contracts import (
@@ -476,8 +476,7 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
     ev = {"engine": res.engine, **{k: v for k, v in res.stats.items()
                                    if isinstance(v, (int, float, str, bool))}}
     if dec.reduced is not None:
-        ev["reduced"] = ", ".join(f"{n}: {spec.var(n).domain.size} -> {len(v)} values"
-                                  for n, v in dec.reduced.values.items())
+        ev["reduced"] = dec.reduced.describe(spec)
     if len(dec.tried) > 1:
         ev["tried"] = "; ".join(dec.tried)
     original = _original_clauses(spec, dec.reduced)
@@ -486,7 +485,7 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
     if status == "unknown":
         return [_verdict("consistent", "consistent", title, "UNKNOWN", decl.loc,
                          res.reason or "the engine gave no answer", evidence=ev)]
-    core = tuple(original.get(id(cl), cl) for cl in (res.core or ()))
+    core = tuple(original.get(_clause_key(cl), cl) for cl in (res.core or ()))
     first = core[0] if core else None
     kind: FailKind | None = None
     if first is not None:
@@ -503,11 +502,13 @@ def _check_consistent(decl: CheckDecl, module: Module, pr: _Prover, opts: Option
     extra: dict[str, Any] = {}
     if res.counterstrategy is not None:
         ev["counterstrategy"] = type(res.counterstrategy).__name__
-        play = _play(res.counterstrategy, c,
-                     dec.reduced.spec if dec.reduced is not None else None)
-        if play is not None and dec.reduced is not None:
-            play = replace(play, trace=_expand(play.trace, spec, dec.reduced),
-                           clause=original.get(id(play.clause), play.clause)
+        red = dec.reduced
+        # a play of a game with fewer variables does not map back to C's
+        play = None if red is not None and not red.only_collapsed else \
+            _play(res.counterstrategy, c, red.spec if red is not None else None)
+        if play is not None and red is not None and red.collapse is not None:
+            play = replace(play, trace=_expand(play.trace, spec, red.collapse),
+                           clause=original.get(_clause_key(play.clause), play.clause)
                            if play.clause is not None else None)
         if play is not None:
             # the environment's winning play against a system that answers legally
@@ -541,14 +542,15 @@ def _play(cs: Any, c: Contract, game: Any = None) -> Any:
     return play if play.kind != "max_steps" else None
 
 
-def _original_clauses(spec: Any, red: Collapse | None) -> dict[int, Clause]:
-    """Clause of the reduced game (by id) -> the clause of ``spec`` it was rewritten from."""
+def _clause_key(c: Clause) -> tuple[str | None, str]:
+    return c.name, str(c.loc)
+
+
+def _original_clauses(spec: Any, red: Reduction | None) -> dict[tuple[str | None, str], Clause]:
+    """Clauses of ``spec`` by label and location, which the reductions keep."""
     if red is None:
         return {}
-    out: dict[int, Clause] = {}
-    for (_, mine), (_, theirs) in zip(red.spec.all_clauses(), spec.all_clauses()):
-        out[id(mine)] = theirs
-    return out
+    return {_clause_key(cl): cl for _, cl in spec.all_clauses()}
 
 
 def _expand(trace: Sequence[dict[str, Value]], spec: Any, red: Collapse
