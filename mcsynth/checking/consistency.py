@@ -423,6 +423,8 @@ def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
             # 0.06 s for the 9-cell C_E solved as it is)
             from mcsynth.engines.explicit import synthesize
             return synthesize(spec, strategy=False, timeout=timeout, reduce=False)
+        if engine_name == "bdd" and timeout is not None:
+            return _bounded(engine_name, spec, timeout)
         return engine.synthesize(spec, strategy=False, timeout=timeout)
     except TimeoutExpired as e:
         return Result(Status.UNKNOWN, engine.name, reason=e.message)
@@ -431,6 +433,48 @@ def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
     except Exception as e:  # noqa: BLE001 - an engine's limit must not hide the others
         return Result(Status.UNKNOWN, engine.name,
                       reason=f"{engine.name} gave up: {type(e).__name__}: {e}")
+
+
+def _child(engine_name: str, spec: GR1Spec, timeout: float, conn: Any) -> None:
+    from mcsynth.engines import get_engine
+    try:
+        r = get_engine(engine_name).synthesize(spec, strategy=False, timeout=timeout)
+        conn.send((r.status.value, r.reason,
+                   {k: v for k, v in r.stats.items() if isinstance(v, (int, float, str, bool))}))
+    except Exception as e:  # noqa: BLE001 - reported to the parent as the engine's failure
+        conn.send(("unknown", f"{engine_name} gave up: {type(e).__name__}: {e}", {}))
+    finally:
+        conn.close()
+
+
+def _bounded(engine_name: str, spec: GR1Spec, timeout: float) -> Any:
+    """The engine's verdict in a forked process that is stopped when ``timeout`` is spent.
+
+    The BDD engine checks its deadline between fixpoint iterations only;
+    building the transition relation of a large contract (C_E of five
+    robots) can take far longer than any budget, so the budget is enforced
+    from outside.  Only the verdict comes back (bdd gives no counterstrategy).
+    """
+    import multiprocessing as mp
+    from mcsynth.engines.base import Result, Status
+    ctx = mp.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(engine_name, spec, timeout, send), daemon=True)
+    proc.start()
+    send.close()
+    try:
+        if recv.poll(timeout + 1.0):
+            status, reason, stats = recv.recv()
+            return Result(Status(status), engine_name, reason=reason, stats=stats)
+        return Result(Status.UNKNOWN, engine_name,
+                      reason=f"{engine_name} did not finish within {timeout:.3g} s")
+    except EOFError:
+        return Result(Status.UNKNOWN, engine_name, reason=f"{engine_name} died")
+    finally:
+        if proc.is_alive():
+            proc.kill()
+        proc.join(5)
+        recv.close()
 
 
 def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
