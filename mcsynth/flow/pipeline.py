@@ -421,9 +421,9 @@ def _verify_each(jobs: list[tuple[Mealy, Any]], clock: _Clock) -> list[_Check]:
     """Model-check every (machine, spec), in robot order, in this process.
 
     Not on a process pool: on the 20x20 scenario (ten 87k-node machines)
-    the forked workers spent about twice the CPU time of the same checks
-    here (copy-on-write of the parent's heap), and on 25 cells the pool's
-    start-up and pickling cost more than the checks.
+    the synthesis step took 212 CPU seconds with two forked workers against
+    180 here, with no wall-time gain on the shared 2-core machine, and on
+    25 cells the pool's start-up and pickling cost more than the checks.
     """
     from mcsynth.strategy.verify import verify
 
