@@ -125,6 +125,10 @@ def split_conjuncts(f: Formula) -> list[Formula]:
     return [f]
 
 
+# implications reading more variables than this are split over their consequent
+_SPLIT_KEYS = 6
+
+
 def _join_conjuncts(f: Formula) -> list[Formula]:
     """Conjuncts for a join: also ``g -> (a & b)`` as ``(g -> a) & (g -> b)``.
 
@@ -133,7 +137,9 @@ def _join_conjuncts(f: Formula) -> list[Formula]:
     """
     out: list[Formula] = []
     for c in split_conjuncts(f):
-        if isinstance(c, Op) and c.op == "->":
+        # a clause over few variables is one small table already: splitting it
+        # would only add tables to build and check
+        if isinstance(c, Op) and c.op == "->" and len(_support(c)) > _SPLIT_KEYS:
             parts = split_conjuncts(c.args[1])
             if len(parts) > 1:
                 out.extend(p for b in parts for p in _join_conjuncts(Op("->", (c.args[0], b))))
@@ -749,9 +755,9 @@ class Join:
         while todo:
             missing = {id(g): set(g.keys) - bound for g in pending}
 
-            def score(v: str) -> tuple[int, float, int, int, int]:
-                # smallest expected fan-out first (a variable some complete table or
-                # definition fixes costs no rows), then the most clauses completed;
+            def score(v: str) -> tuple[int, int, int, int, int]:
+                # variables some complete table or definition fixes first (they cost
+                # no rows), then the most clauses completed;
                 # a variable defined by a clause still waiting for others is bound
                 # after them, when the definition computes it
                 size = self.domains[v][1]
@@ -771,7 +777,10 @@ class Join:
                                 fan = 1.0
                         elif is_def:
                             defined_later = True
-                return (int(defined_later and fan >= size), fan, -done, -touch, size)
+                # a table's mean fan-out is a poor estimate (a few unconstrained
+                # contexts dominate it), so only "fixed" versus "not" is trusted
+                return (int(defined_later and fan >= size), int(fan > 1.0 + 1e-9),
+                        -done, -touch, size)
             v = min(todo, key=score)
             todo.remove(v)
             bound.add(v)
