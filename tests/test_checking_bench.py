@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from conftest import ENCODINGS
 from mcsynth.bench.check_bench import time_checks
 
@@ -19,3 +21,16 @@ def test_consistency_can_be_left_out() -> None:
     rows, _ = time_checks(ENCODINGS / "systems" / "pipeline.mcs", consistency=False)
     assert rows and all(r.kind != "consistent" for r in rows)
     assert all(v == "OK" for r in rows for _, v in r.verdicts)
+
+
+def test_bench_files_hold_the_papers_obligations_and_the_generated_checks(tmp_path: Path) -> None:
+    from mcsynth.bench.check_bench import bench_files, measure
+    files = bench_files(ENCODINGS / "scenarios" / "table1_9_2_2.toml", tmp_path)
+    paper = measure(files["paper"], "checks")
+    # 5 compatibilities, C_S <= each of 4 parts (2 halves), the composition (impl + 4 parts)
+    assert paper["obligations"] == 5 + 4 * 2 + 5
+    assert paper["verdicts"] == {"OK": 5, "FAILS": 13}
+    system = measure(files["system"], "checks")
+    assert set(system["verdicts"]) == {"OK"}
+    cons = measure(files["system"], "consistency", budget=120)
+    assert [r["verdict"] for r in cons["rows"]] == ["OK"] * 3
