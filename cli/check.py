@@ -6,6 +6,9 @@ its title), then, for each failure, the explanation of
 the failing clause with file:line, its kind and the side and sub-contract
 to blame.  ``--json`` prints the same as one JSON document.  A file without
 checks has the consistency (realizability) of each contract checked.
+Consistency is decided on an exactly equivalent smaller game by the
+explicit engine and then the BDD engine within a budget
+(:mod:`mcsynth.checking.consistency`); UNKNOWN means the budget ran out.
 
 Exit codes (DESIGN.md): 0 every obligation OK, 3 some FAILS, 4 none fails
 but some UNKNOWN, 1 bad input.
@@ -33,7 +36,8 @@ __all__ = ["COMMANDS", "check"]
 @click.option("--method", type=click.Choice(["auto", "explicit", "bmc", "both"]), default="auto",
               show_default=True, help="Model checker for the trace-set questions.")
 @click.option("--timeout", type=click.FloatRange(min=0), default=None,
-              help="Seconds per query.")
+              help="Seconds per query; for consistency, the budget of each contract "
+                   "(default 60 s, shared by the engines tried).")
 def check(file: str, as_json: bool, engine: str | None, method: str,
           timeout: float | None) -> None:
     """Check the contracts and relations declared in FILE (a native .mcs system file)."""

@@ -22,6 +22,13 @@ valuations of the cone, ``S`` safety and ``R`` recurrence atoms: a witness
 needs at most ``S + 1`` simple paths before the loop and ``R + 1`` in it);
 when that exceeds ``max_bound`` and no lasso was found the answer is
 ``unknown``.
+
+Queries share one incremental SAT instance per bound (:class:`Pool`): the
+obligations of a system file ask about the same clauses over and over, so
+each atom is encoded once per process and the solver keeps what it learned;
+a query is its Boolean structure under an activation literal (the
+assumption-based incremental scheme of Eén and Sörensson, *Temporal
+induction by incremental SAT solving*, BMC 2003).
 """
 
 from __future__ import annotations
