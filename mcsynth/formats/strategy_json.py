@@ -251,8 +251,19 @@ def _from_json(obj: Any, filename: str, variables: Sequence[Variable] | None) ->
     if not isinstance(nodes, dict):
         raise _err(filename, '"nodes" must be an object from node id to node')
     ids = list(nodes)
-    index = {nid: i for i, nid in enumerate(ids)}
     allvars = inputs + outputs
+    meta: dict[str, Any] = {"node_ids": ids}
+    if isinstance(ext.get("meta"), dict):
+        meta.update(ext["meta"])
+    for k in ("gr1c", "date", "extra"):
+        if k in obj:
+            meta[k] = obj[k]
+    fast = _fast_nodes(ids, nodes, allvars, shift)
+    if fast is not None:
+        state_a, mode_a, init_a, ptr_a, to_a, rg_a = fast
+        return Mealy(tuple(inputs), tuple(outputs), state_a, mode_a, init_a, ptr_a, to_a,
+                     rg_a, meta)
+    index = {nid: i for i, nid in enumerate(ids)}
     states: list[list[int]] = []
     modes: list[int] = []
     initial: list[int] = []
@@ -303,11 +314,54 @@ def _from_json(obj: Any, filename: str, variables: Sequence[Variable] | None) ->
                 raise _err(filename, f"{where}: transition to unknown node {json.dumps(t)}")
             out.append(index[key])
         succ.append(out)
-    meta: dict[str, Any] = {"node_ids": ids}
-    if isinstance(ext.get("meta"), dict):
-        meta.update(ext["meta"])
-    for k in ("gr1c", "date", "extra"):
-        if k in obj:
-            meta[k] = obj[k]
     return Mealy.from_lists(tuple(inputs), tuple(outputs), states, modes, initial, succ,
                             rgrad, meta)
+
+
+def _fast_nodes(ids: list[str], nodes: dict[str, Any], allvars: Sequence[Variable],
+                shift: Sequence[int]) -> tuple[np.ndarray, ...] | None:
+    """The node arrays of a well-formed file in one vectorized pass, or None.
+
+    None sends the caller to the node-by-node reader, which names the node
+    and field at fault; a file that passes here would pass there too.
+    """
+    vals = list(nodes.values())
+    n, k = len(vals), len(allvars)
+    if not all(type(v) is dict and "state" in v and "trans" in v for v in vals):
+        return None
+    try:
+        state = np.array([v["state"] for v in vals], dtype=object)
+    except ValueError:
+        return None
+    if state.shape != (n, k) or not all(type(x) is int or type(x) is bool
+                                        for x in state.ravel().tolist()):
+        return None
+    codes = state.astype(np.int64) + np.asarray(shift, dtype=np.int64)
+    lo = np.array([v.domain.lo for v in allvars], dtype=np.int64)
+    hi = np.array([v.domain.hi for v in allvars], dtype=np.int64)
+    if n and ((codes < lo) | (codes > hi)).any():
+        return None
+    modes = [v.get("mode", 0) for v in vals]
+    rgrad = [v.get("rgrad", -1) for v in vals]
+    init = [v.get("initial", False) for v in vals]
+    trans = [v["trans"] for v in vals]
+    if not (all(type(x) is int for x in modes) and all(type(x) is int for x in rgrad)
+            and all(type(x) is bool for x in init) and all(type(t) is list for t in trans)):
+        return None
+    deg = np.fromiter((len(t) for t in trans), dtype=np.int64, count=n)
+    flat = [x for t in trans for x in t]
+    if ids == [str(i) for i in range(n)] and all(type(x) is int for x in flat):
+        to = np.asarray(flat, dtype=np.int64)
+        if to.size and (to.min() < 0 or to.max() >= n):
+            return None
+    else:
+        index = {nid: i for i, nid in enumerate(ids)}
+        got = [index.get(str(x), -1) for x in flat]
+        to = np.asarray(got, dtype=np.int64)
+        if to.size and to.min() < 0:
+            return None
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(deg, out=ptr[1:])
+    return (codes.reshape(n, k), np.asarray(modes, dtype=np.int64),
+            np.flatnonzero(np.asarray(init, dtype=bool)).astype(np.int64), ptr, to,
+            np.asarray(rgrad, dtype=np.int64))
