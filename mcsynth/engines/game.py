@@ -357,6 +357,14 @@ class _Group:
         if hit is None:
             pos = self.keys.index(var)
             hit = float(self.table.sum()) / max(self.cells // int(self.size[pos]), 1)
+            # a table that fixes ``var`` in most contexts (a move table with a few
+            # unconstrained ones) fixes it: the mean would be dominated by the few
+            shape = [int(x) for x in self.size]
+            per = np.moveaxis(self.table.reshape(shape), pos, -1).reshape(
+                -1, shape[pos]).sum(axis=1)
+            live = per[per > 0]
+            if live.size and float(np.median(live)) <= 1.0:
+                hit = min(hit, 1.0)
             self._sel[var] = hit
         return hit
 
@@ -755,9 +763,9 @@ class Join:
         while todo:
             missing = {id(g): set(g.keys) - bound for g in pending}
 
-            def score(v: str) -> tuple[int, int, int, int, int]:
-                # variables some complete table or definition fixes first (they cost
-                # no rows), then the most clauses completed;
+            def score(v: str) -> tuple[int, float, int, int, int]:
+                # smallest expected fan-out first (a variable some complete table or
+                # definition fixes costs no rows), then the most clauses completed;
                 # a variable defined by a clause still waiting for others is bound
                 # after them, when the definition computes it
                 size = self.domains[v][1]
@@ -777,10 +785,7 @@ class Join:
                                 fan = 1.0
                         elif is_def:
                             defined_later = True
-                # a table's mean fan-out is a poor estimate (a few unconstrained
-                # contexts dominate it), so only "fixed" versus "not" is trusted
-                return (int(defined_later and fan >= size), int(fan > 1.0 + 1e-9),
-                        -done, -touch, size)
+                return (int(defined_later and fan >= size), fan, -done, -touch, size)
             v = min(todo, key=score)
             todo.remove(v)
             bound.add(v)
