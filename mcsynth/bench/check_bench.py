@@ -47,7 +47,7 @@ from typing import Any, Sequence
 from mcsynth.checking.obligations import Options, check_decl
 from mcsynth.logic.spec import Module
 
-__all__ = ["CheckTiming", "time_checks", "paper_system", "bench_files", "measure", "run_all",
+__all__ = ["CheckTiming", "time_checks", "paper_system", "bench_files", "measure", "run_all", "write_tables",
            "main", "DEFAULT_SCENARIOS"]
 
 
@@ -183,12 +183,40 @@ def _verdicts(v: dict[str, int]) -> str:
     return " ".join(f"{k}={v[k]}" for k in sorted(v))
 
 
+def _summary(r: dict[str, Any]) -> str:
+    what = {"paper": "the paper's relations and the parts' compatibility",
+            "system": "the generated system file (without consistency)"}[r["file"]]
+    base = (f", baseline {r['base_checks_cpu_s']} s ({r['base_verdicts']}), speedup "
+            f"{r['speedup']}x" if "speedup" in r else "")
+    return (f"- **{r['scenario']}**, {what}: {r['obligations']} obligations "
+            f"({r['verdicts']}) in {r['checks_cpu_s']} CPU s{base}; parsing "
+            f"{r['parse_cpu_s']} s.")
+
+
+def write_tables(rows: Sequence[dict[str, Any]], out_dir: str | Path, label: str | None) -> None:
+    """``check_bench.csv`` and ``check_bench.md`` of :func:`run_all`'s rows."""
+    from mcsynth.bench.harness import machine_info, provenance_header, write_atomic, write_csv
+    d = Path(out_dir)
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    write_csv(d / "check_bench.csv", rows, keys)
+    lines = ["# mcsynth check benchmark (issue 4)", "",
+             provenance_header(machine_info(_ROOT)), ""]
+    if label:
+        lines += [f"Baseline: {label}; CPU seconds, medians of alternating fresh-process "
+                  "runs on the same file; `speedup` = baseline / this.", ""]
+    lines += [_summary(r) for r in rows if r.get("file") in ("paper", "system")]
+    lines += ["", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
+    write_atomic(d / "check_bench.md", "\n".join(lines) + "\n")
+
+
 def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
             reps: int = 3, baseline: str | Path | None = None,
             baseline_label: str | None = None, budget: float = 60.0,
             consistency: bool = True) -> list[dict[str, Any]]:
     """Every scenario: the ``paper`` and ``system`` files, ours against ``baseline``."""
-    from mcsynth.bench.harness import machine_info, provenance_header, write_atomic, write_csv
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="mcsynth-check-bench-") as tmp:
         for name in scenarios:
@@ -223,20 +251,7 @@ def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEF
                                  "engine": r["engine"], "checks_cpu_s": round(r["seconds"], 3),
                                  "budget_s": budget})
     if out_dir is not None:
-        d = Path(out_dir)
-        keys: list[str] = []
-        for row in rows:
-            keys += [k for k in row if k not in keys]
-        write_csv(d / "check_bench.csv", rows, keys)
-        label = baseline_label or (str(baseline) if baseline else None)
-        lines = ["# mcsynth check benchmark (issue 4)", "",
-                 provenance_header(machine_info(_ROOT)), ""]
-        if label:
-            lines += [f"Baseline: {label}; CPU seconds, medians of alternating fresh-process "
-                      "runs on the same file; `speedup` = baseline / this.", ""]
-        lines += ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-        lines += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
-        write_atomic(d / "check_bench.md", "\n".join(lines) + "\n")
+        write_tables(rows, out_dir, baseline_label or (str(baseline) if baseline else None))
     return rows
 
 
