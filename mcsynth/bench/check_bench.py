@@ -20,6 +20,8 @@ measures, per scenario, in fresh processes:
 * ``consistency``: each ``check consistent`` of the generated file, with
   its verdict and engine (synthesis, timed apart; not run on the baseline,
   whose explicit engine gives up on C_E and C_M after tens of seconds).
+  Its ``wall_s`` is the number to read: the bdd engine runs in a forked
+  process whose CPU time ``checks_cpu_s`` does not include.
 
 The machine is shared and loaded, so absolute seconds drift: times are CPU
 seconds of the measuring process, and with ``--baseline DIR`` (an older
@@ -127,12 +129,13 @@ for d in m.checks:
         continue
     if want == "consistency" and d.args[0].__class__.__name__ != "ContractRef":
         continue
-    t = time.process_time()
+    t, w = time.process_time(), time.perf_counter()
     obs = check_decl(d, m, Options(timeout=float(sys.argv[3])))
     dt = time.process_time() - t
     total += dt
     verdicts += [o.verdict for o in obs]
     rows.append({"what": getattr(d.args[0], "name", "?"), "seconds": dt,
+                 "wall": time.perf_counter() - w,
                  "verdict": " ".join(o.verdict for o in obs),
                  "engine": str(obs[0].evidence.get("engine", "")) if obs else ""})
 sys.stdout.write(json.dumps({"parse_s": parse_s, "checks_s": total, "rows": rows,
@@ -249,7 +252,7 @@ def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEF
                     rows.append({"scenario": path.stem, "file": "consistency",
                                  "check": f"consistent {r['what']}", "verdicts": r["verdict"],
                                  "engine": r["engine"], "checks_cpu_s": round(r["seconds"], 3),
-                                 "budget_s": budget})
+                                 "wall_s": round(r.get("wall", 0.0), 3), "budget_s": budget})
     if out_dir is not None:
         write_tables(rows, out_dir, baseline_label or (str(baseline) if baseline else None))
     return rows
