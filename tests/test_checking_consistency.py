@@ -129,4 +129,4 @@ def test_unrealizable_after_merging_values_replays_in_original_values() -> None:
     (ob,) = check_decl(CheckDecl("consistent", (ContractRef("Unreal"),)), mod)
     assert ob.verdict == "FAILS"
     # the counterstrategy's play is shown over the declared values of x
-    assert ob.trace and all(0 <= st["x"] <= 7 for st in ob.trace)
+    assert ob.trace and all(st["x"] in range(8) for st in ob.trace)
