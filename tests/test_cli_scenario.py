@@ -61,7 +61,11 @@ def test_contracts_writes_every_file(tmp_path: Path) -> None:
         assert [v.domain for v in sl.variables] == [v.domain for v in expected[n].variables]
     system = parse_file(out / "system.mcs")
     assert set(system.names) == set(names)
-    assert any(c.kind == "refines" for c in system.checks)
+    # the relations that hold are checked; the paper's refinements are kept as
+    # documented comments (mcsynth/robots/system.py says why they fail)
+    assert {c.kind for c in system.checks} >= {"compatible", "consistent"}
+    assert not any(c.kind == "refines" for c in system.checks)
+    assert "# check C_S <= C_E;" in (out / "system.mcs").read_text(encoding="utf-8")
 
 
 def test_contracts_native_only(tmp_path: Path) -> None:

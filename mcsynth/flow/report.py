@@ -239,7 +239,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     from mcsynth.formats.dot import mealy_to_dot
     from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.strategy_json import dumps_strategy
-    from mcsynth.logic.printer import format_contract, format_module
+    from mcsynth.logic.printer import format_contract
 
     t0 = time.perf_counter()
     d = Path(out_dir)
@@ -263,12 +263,8 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
             put(f"contracts/{name}.spc", write_gr1c(c))
         except (ValueError, KeyError) as e:  # a construct gr1c cannot express
             put(f"contracts/{name}.spc", f"# not expressible in gr1c: {e}\n")
-    try:
-        from mcsynth.robots.system import system_module
-        mod = system_module(s, result.contracts, robust=result.options.robust)
-        put("contracts/system.mcs", format_module(mod))
-    except ImportError:
-        pass
+    from mcsynth.robots.system import system_text
+    put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
     for r, m in result.machines.items():
         put(f"strategies/{r}.json", dumps_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
         put(f"strategies/{r}.dot", mealy_to_dot(m, name=r, max_nodes=2000))
