@@ -438,7 +438,8 @@ def _write(rows: Sequence[dict[str, Any]], largest: dict[str, dict[str, str]],
               + [f"{e}_error" for e in opts.engines])
 
 
-_STYLES = {"explicit": "s--", "sat": "D--", "smt": "P--", "bdd": "X--"}
+# one colour per method in every panel (matplotlib's default cycle, C0..C4)
+_STYLES = {"explicit": "C0s--", "sat": "C1D--", "smt": "C2P--", "bdd": "C3X--"}
 
 
 def _status(run: Any) -> str:
@@ -456,7 +457,7 @@ def _series(ax: Any, rows: Sequence[dict[str, Any]], x_key: str, opts: ScalingOp
                              _STYLES.get(eng, "s--"))
     if opts.decomposed:
         draw_series(ax, "decomposed", xs, [r.get("dec_s") for r in rows],
-                    [_status(r.get("dec_run")) for r in rows], opts.flow_timeout, "o-")
+                    [_status(r.get("dec_run")) for r in rows], opts.flow_timeout, "C4o-")
     return drawn
 
 
