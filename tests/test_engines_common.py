@@ -368,3 +368,14 @@ def test_bdd_pure_python_backend_agrees(path: Path) -> None:
         res = BddEngine(backend="autoref").synthesize(spec)
         assert res.status is want and res.stats["backend"] == "dd.autoref"
         _check(res, spec, InitSemantics.ALL_ENV_EXIST_SYS_INIT)
+
+
+@pytest.mark.parametrize("engine", ["sat", "smt"])
+def test_solver_engines_refuse_state_codes_beyond_64_bits(engine: str) -> None:
+    # 64 Boolean inputs: a state code x * ysize + y would wrap in int64 and the
+    # initial-state check would read garbage (it once gave a wrong verdict)
+    wide = tuple(Variable(f"b{i}", Domain.boolean(), "env") for i in range(64))
+    spec = build_contract("Wide", wide + (Variable("y", Domain.boolean(), "sys"),), [
+        RawClause("guarantee", "justice", Name("y"))]).to_spec()
+    with pytest.raises(McsynthError, match="64 bits"):
+        get_engine(engine).synthesize(spec)
