@@ -250,8 +250,13 @@ def design_from_scenario(scenario: Any, machines: Mapping[str, Mealy],
     return design
 
 
-def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = None) -> RosDesign:
-    """Read a design directory written by ``mcsynth flow`` (see the module docstring)."""
+def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = None,
+                machines: Mapping[str, Mealy] | None = None) -> RosDesign:
+    """Read a design directory written by ``mcsynth flow`` (see the module docstring).
+
+    ``machines`` are the robots' strategies when the caller holds them
+    already (the flow, which has just written them): they are not read back.
+    """
     d = Path(design_dir)
     scen_path = d / "scenario.toml"
     if not scen_path.is_file():
@@ -276,10 +281,13 @@ def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = N
     if not isinstance(robots, dict) or not all(
             isinstance(v, list) and all(isinstance(t, str) for t in v) for v in robots.values()):
         raise McsynthError(f"{alloc_path}: expected {{\"robots\": {{robot: [target, ...]}}}}")
-    machines = {}
+    got: dict[str, Mealy] = {}
     for r in scen.robots:
+        if machines is not None and r.name in machines:
+            got[r.name] = machines[r.name]
+            continue
         path = d / "strategies" / f"{r.name}.json"
         if not path.is_file():
             raise McsynthError(f"{path}: missing strategy for robot {r.name!r}")
-        machines[r.name] = read_strategy(path)
-    return design_from_scenario(scen, machines, robots, initial=initial)
+        got[r.name] = read_strategy(path)
+    return design_from_scenario(scen, got, robots, initial=initial)

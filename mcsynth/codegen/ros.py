@@ -38,7 +38,7 @@ import shutil
 import tempfile
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Mapping
 
 from mcsynth.codegen.design import RosDesign, load_design
 from mcsynth.codegen.mealy_cpp import emit_strategy_cpp, strategy_function
@@ -46,6 +46,7 @@ from mcsynth.codegen.mealy_py import emit_strategy_py
 from mcsynth.codegen.names import c_string, comment_text, xml_text
 from mcsynth.codegen.table import MealyTable, build_table
 from mcsynth.errors import McsynthError
+from mcsynth.strategy.mealy import Mealy
 
 __all__ = [
     "MSGS_PKG", "CONTROL_PKG", "Language", "generate", "generate_files", "write_tree",
@@ -530,9 +531,15 @@ def write_tree(files: dict[str, str], out_dir: str | Path) -> list[Path]:
 
 
 def generate(design_dir: str | Path, out_dir: str | Path | None = None, *,
-             language: Language = "cpp", turtlebot: bool = False) -> dict[str, str]:
-    """Generate the packages for a design directory; write them under ``out_dir`` if given."""
-    files = generate_files(load_design(design_dir), language=language, turtlebot=turtlebot)
+             language: Language = "cpp", turtlebot: bool = False,
+             machines: Mapping[str, Mealy] | None = None) -> dict[str, str]:
+    """Generate the packages for a design directory; write them under ``out_dir`` if given.
+
+    ``machines``: the robots' strategies, when the caller holds them (see
+    :func:`mcsynth.codegen.design.load_design`).
+    """
+    files = generate_files(load_design(design_dir, machines=machines), language=language,
+                           turtlebot=turtlebot)
     if out_dir is not None:
         write_tree(files, out_dir)
     return files

@@ -25,12 +25,13 @@ import os
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from mcsynth.flow.pipeline import STEPS, FlowResult
 from mcsynth.flow.simulate import Trace
 from mcsynth.flow.validate import trace_rows
 from mcsynth.logic.spec import Clause
+from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
            "clause_location", "generate_ros", "write_summary"]
@@ -312,8 +313,13 @@ def write_summary(result: FlowResult, out_dir: str | Path, files: Sequence[str],
     return data
 
 
-def generate_ros(design_dir: str | Path) -> dict[str, Any]:
-    """Step 8: ROS packages under ``DIR/ros/src`` via :mod:`mcsynth.codegen.ros`, when present."""
+def generate_ros(design_dir: str | Path,
+                 machines: Mapping[str, Mealy] | None = None) -> dict[str, Any]:
+    """Step 8: ROS packages under ``DIR/ros/src`` via :mod:`mcsynth.codegen.ros`, when present.
+
+    ``machines``: the flow's strategies, so the generator need not read back
+    the JSON files :func:`write_design` has just written from them.
+    """
     import importlib
     t0 = time.perf_counter()
     try:
@@ -323,7 +329,7 @@ def generate_ros(design_dir: str | Path) -> dict[str, Any]:
     from mcsynth.errors import McsynthError
     d = Path(design_dir)
     try:
-        files = ros.generate(d, d / "ros" / "src")
+        files = ros.generate(d, d / "ros" / "src", machines=machines)
     except (McsynthError, TypeError, ValueError, KeyError, AttributeError) as e:
         # the generator is another component: report its failure, keep the design
         return {"status": "failed", "reason": str(e), "seconds": time.perf_counter() - t0}
