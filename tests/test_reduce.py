@@ -46,7 +46,7 @@ def _with_counter(draw: Any) -> GR1Spec:
         raws += [RawClause(side, kind, c.formula) for c in clauses]
     raws.append(RawClause("guarantee", "init", Op("=", (cnt, Const(0)))))
     # counting: cnt' is cnt + 1 (saturating) when a random condition holds, else 0
-    cond: Formula = draw(_formulas(base.variables, True))
+    cond: Formula = draw(_formulas(base.variables, False))
     step = Op("=", (cnt1, Op("+", (cnt, Const(1)))))
     raws.append(RawClause("guarantee", "safety", Op("->", (
         Op("&", (cond, Op("<", (cnt, Const(2))))), step))))
@@ -105,7 +105,8 @@ contract Walk {
 
 
 def test_lifting_fails_then_the_full_game_decides() -> None:
-    # `c` is read only by guarantees, but those forbid y forever: the reduced
+    # `c` is read only by guarantees, but those forbid y from the second step
+    # on: the reduced
     # game (GF y) is realizable, its strategy cannot be lifted, and the full
     # game is unrealizable.
     spec = _spec("""
@@ -116,7 +117,7 @@ contract Trap {
   guarantee {
     init c;
     always c';
-    always c' -> !y';
+    always c' -> !y;
     infinitely often y;
   }
 }""")
@@ -141,3 +142,21 @@ contract Seen {
 }""")
     assert unobserved_outputs(spec) == ()
     assert reduce_spec(spec) is None
+
+
+def test_outputs_tied_to_kept_next_values_are_not_dropped() -> None:
+    # one-hot positions: `a` is read by no goal, but its clause ties it to the
+    # next value of `b`, so it is the system's state and stays in the game
+    spec = _spec("""
+contract OneHot {
+  output a : bool;
+  output b : bool;
+  guarantee {
+    init a && !b;
+    always a -> a' || b';
+    infinitely often b;
+  }
+}""")
+    assert unobserved_outputs(spec) == ("a",)
+    assert reduce_spec(spec) is None
+    assert synthesize(spec).status is Status.REALIZABLE

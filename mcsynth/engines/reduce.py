@@ -16,6 +16,9 @@ direction that is always sound for games:
   that mentions one.  Dropping guarantees can only help the system, and the
   environment's constraints do not change, so an unrealizable reduced spec
   means an unrealizable original.
+* A clause that could restrict a kept variable's next value (a kept primed
+  name outside an implication's premise) means the dropped outputs are
+  state, not bookkeeping: then nothing is dropped.
 * A realizable reduced spec gives a strategy over the other variables;
   :meth:`Reduction.lift` re-adds the dropped outputs by a forward search
   over the machine: at each transition it picks, among the values of the
@@ -107,11 +110,24 @@ def reduce_spec(spec: GR1Spec) -> Reduction | None:
         return None
     keep_init, gone_init = _split(spec.sys_init, drop)
     keep_safe, gone_safe = _split(spec.sys_safety, drop)
+    if any(_constrains_kept_next(c.formula, drop) for c in gone_safe):
+        # a dropped clause ties the dropped outputs to the next values of kept
+        # variables (one-hot positions: the "outputs" are the system's state):
+        # the lift would fail and the reduced solve be wasted
+        return None
     reduced = GR1Spec(
         tuple(v for v in spec.variables if v.name not in drop),
         spec.env_init, keep_init, spec.env_safety, keep_safe,
         spec.env_justice, spec.sys_justice, name=spec.name)
     return Reduction(spec, reduced, dropped, gone_init, gone_safe)
+
+
+def _constrains_kept_next(f: Formula, drop: set[str]) -> bool:
+    """Can ``f`` restrict the next value of a kept variable?  Syntactically: a
+    kept primed name outside the premise of an implication (a premise only
+    selects when the clause applies)."""
+    body = f.args[1] if isinstance(f, Op) and f.op == "->" else f
+    return any(p and n not in drop for n, p in names(body))
 
 
 def _split(clauses: Sequence[Clause], drop: set[str]) -> tuple[tuple[Clause, ...],
