@@ -101,12 +101,13 @@ def _mix(h: np.ndarray) -> np.ndarray:
     return h ^ (h >> np.uint64(29))
 
 
-def _set_hash(values: np.ndarray, starts: np.ndarray, has: np.ndarray, n: int,
-              empty: int) -> np.ndarray:
-    """Per segment (``starts`` of the nonempty ones), the wrapping sum of ``values``."""
-    out = np.full(n, np.uint64(empty), dtype=np.uint64)
+def _segments(op: np.ufunc, values: np.ndarray, starts: np.ndarray, has: np.ndarray,
+              empty: Any) -> np.ndarray:
+    """``op`` reduced over each segment of ``values``; ``has`` marks the nonempty
+    segments, ``starts`` their first indices, and empty segments get ``empty``."""
+    out = np.full(has.shape[0], empty, dtype=values.dtype)
     if starts.size:
-        out[has] = np.add.reduceat(values, starts)
+        out[has] = op.reduceat(values, starts)
     return out
 
 
@@ -148,8 +149,9 @@ class Arena:
         n, m = self.n, self.m
         rng = np.random.default_rng(0x6D63)
         w = rng.integers(1, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
-        hm = _set_hash(w[g.ans_to], self.move_starts, self.move_has, m, 0x51ED)
-        key = _set_hash(_mix(hm), self.state_starts, self.state_has, n, 0)
+        # set hashes: wrapping sums of random weights, per move then per state
+        hm = _segments(np.add, w[g.ans_to], self.move_starts, self.move_has, np.uint64(0x51ED))
+        key = _segments(np.add, _mix(hm), self.state_starts, self.state_has, np.uint64(0))
         cs = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(na, out=cs[1:])
         edges = cs[g.mv_ptr[1:]] - cs[g.mv_ptr[:-1]]          # per state
@@ -295,37 +297,23 @@ class Arena:
 
     def move_any(self, z: np.ndarray) -> np.ndarray:
         """Per env move: some answer lies in ``z``."""
-        out = np.zeros(self.m, dtype=bool)
-        if self.move_starts.size:
-            out[self.move_has] = np.logical_or.reduceat(z[self.ans_to], self.move_starts)
-        return out
+        return _segments(np.logical_or, z[self.ans_to], self.move_starts, self.move_has, False)
 
     def move_all(self, z: np.ndarray) -> np.ndarray:
         """Per env move: every answer lies in ``z`` (true for a system dead end)."""
-        out = np.ones(self.m, dtype=bool)
-        if self.move_starts.size:
-            out[self.move_has] = np.logical_and.reduceat(z[self.ans_to], self.move_starts)
-        return out
+        return _segments(np.logical_and, z[self.ans_to], self.move_starts, self.move_has, True)
 
     def cpre(self, z: np.ndarray) -> np.ndarray:
         """``forall x' exists y'``: the system can force the next state into ``z``."""
-        anym = np.zeros(self.cmv.shape[0], dtype=bool)
-        if self.cmove_starts.size:
-            anym[self.cmove_has] = np.logical_or.reduceat(z[self.ce_to], self.cmove_starts)
-        out = np.ones(self.k, dtype=bool)
-        if self.core_starts.size:
-            out[self.core_has] = np.logical_and.reduceat(anym, self.core_starts)
-        return out[self.core_of]
+        anym = _segments(np.logical_or, z[self.ce_to], self.cmove_starts, self.cmove_has, False)
+        return _segments(np.logical_and, anym, self.core_starts, self.core_has,
+                         True)[self.core_of]
 
     def epre(self, z: np.ndarray) -> np.ndarray:
         """``exists x' forall y'``: the environment can force the next state into ``z``."""
-        allm = np.ones(self.cmv.shape[0], dtype=bool)
-        if self.cmove_starts.size:
-            allm[self.cmove_has] = np.logical_and.reduceat(z[self.ce_to], self.cmove_starts)
-        out = np.zeros(self.k, dtype=bool)
-        if self.core_starts.size:
-            out[self.core_has] = np.logical_or.reduceat(allm, self.core_starts)
-        return out[self.core_of]
+        allm = _segments(np.logical_and, z[self.ce_to], self.cmove_starts, self.cmove_has, True)
+        return _segments(np.logical_or, allm, self.core_starts, self.core_has,
+                         False)[self.core_of]
 
 
 @dataclass
