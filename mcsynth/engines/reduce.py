@@ -41,7 +41,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from mcsynth.engines.game import split_conjuncts
+from mcsynth.engines.game import expand, split_conjuncts
 from mcsynth.logic.ast import TEMPORAL_OPS, Formula, Op, conj, names, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula
@@ -245,6 +245,23 @@ class _StepTable:
         return self.table[key]
 
 
+def _init_choice(holds: Callable[[dict[str, Any], int], np.ndarray],
+                 kept: dict[str, np.ndarray], combos: np.ndarray, dnames: list[str],
+                 n: int) -> np.ndarray:
+    """Per initial node (its kept values ``kept``), the first dropped combo the
+    dropped init clauses allow, -1 if none; evaluated once per distinct row."""
+    nc = combos.shape[0]
+    if kept:
+        rep, inv = _rows_key(list(kept.values()))
+    else:
+        rep, inv = np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    a: dict[str, Any] = {nm: np.repeat(col[rep], nc) for nm, col in kept.items()}
+    for k, nm in enumerate(dnames):
+        a[nm] = np.tile(combos[:, k], rep.shape[0])
+    ok = holds(a, rep.shape[0] * nc).reshape(rep.shape[0], nc)
+    return _first_choice(ok)[inv]
+
+
 def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     orig = red.original
     vmap = {v.name: v for v in orig.variables}
@@ -264,32 +281,9 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     sup_next = sorted({n for c in red.safety_clauses for n, p in names(c.formula) if p}
                       & set(cols))
 
-    def choose(holds: Callable[[dict[str, Any], int], np.ndarray], cur: dict[str, np.ndarray],
-               nxt: dict[str, np.ndarray], c_cur: np.ndarray | None, primed: bool,
-               n: int) -> np.ndarray:
-        keycols = list(cur.values()) + list(nxt.values())
-        if c_cur is not None:
-            keycols.append(c_cur)
-        if keycols:
-            rep, inv = _rows_key(keycols)
-        else:
-            rep, inv = np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        u = rep.shape[0]
-        a: dict[str, Any] = {}
-        for name, col in cur.items():
-            a[name] = np.repeat(col[rep], nc)
-        for name, col in nxt.items():
-            a[name + "'" if primed else name] = np.repeat(col[rep], nc)
-        for k, name in enumerate(dnames):
-            a[name + "'" if primed else name] = np.tile(combos[:, k], u)
-            if c_cur is not None:
-                a[name] = np.repeat(combos[c_cur[rep], k], nc)
-        ok = holds(a, u * nc).reshape(u, nc)
-        return _first_choice(ok)[inv]
-
     init_nodes = np.asarray(m.initial, dtype=np.int64)
-    c0 = choose(init_ok, {}, {nm: state[init_nodes, cols[nm]] for nm in sup_init}, None,
-                False, init_nodes.shape[0])
+    c0 = _init_choice(init_ok, {nm: state[init_nodes, cols[nm]] for nm in sup_init}, combos,
+                      dnames, init_nodes.shape[0])
     if (c0 < 0).any():
         return None
     ptr = np.asarray(m.trans_ptr, dtype=np.int64)
@@ -334,8 +328,7 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
         src = src_all[done:hi]
         cc = c_all[done:hi]
         deg = ptr[src + 1] - ptr[src]
-        e = np.repeat(ptr[src], deg) + (np.arange(int(deg.sum()), dtype=np.int64)
-                                        - np.repeat(np.cumsum(deg) - deg, deg))
+        e = expand(ptr[src], deg)
         c_cur = np.repeat(cc, deg)
         rows_next = to[e]
         if rows_next.size:
