@@ -55,6 +55,23 @@ def _jsonable(x: Any) -> Any:
         return str(x)
 
 
+def _header(m: Mealy, extra: str) -> dict[str, Any]:
+    """Every top-level key of the gr1c automaton object but ``nodes``."""
+    out: dict[str, Any] = {
+        "version": 1,
+        "gr1c": f"mcsynth {__version__}",
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "extra": extra,
+        "ENV": [{v.name: _domain_json(v.domain)} for v in m.inputs],
+        "SYS": [{v.name: _domain_json(v.domain)} for v in m.outputs],
+    }
+    enums = {v.name: list(v.domain.values) for v in m.variables if v.domain.is_enum}
+    meta = _jsonable(m.meta) if m.meta else {}
+    if enums or meta:
+        out["mcsynth"] = {"enums": enums, "meta": meta}
+    return out
+
+
 def mealy_to_json(m: Mealy, extra: str = "") -> dict[str, Any]:
     """The gr1c automaton object of ``m`` (node ids are the node indices)."""
     initial = set(int(i) for i in m.initial)
@@ -68,19 +85,11 @@ def mealy_to_json(m: Mealy, extra: str = "") -> dict[str, Any]:
             "initial": i in initial,
             "trans": [int(j) for j in m.successors(i)],
         }
-    out: dict[str, Any] = {
-        "version": 1,
-        "gr1c": f"mcsynth {__version__}",
-        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
-        "extra": extra,
-        "ENV": [{v.name: _domain_json(v.domain)} for v in m.inputs],
-        "SYS": [{v.name: _domain_json(v.domain)} for v in m.outputs],
-        "nodes": nodes,
-    }
-    enums = {v.name: list(v.domain.values) for v in m.variables if v.domain.is_enum}
-    meta = _jsonable(m.meta) if m.meta else {}
-    if enums or meta:
-        out["mcsynth"] = {"enums": enums, "meta": meta}
+    out = _header(m, extra)
+    mc = out.pop("mcsynth", None)
+    out["nodes"] = nodes
+    if mc is not None:
+        out["mcsynth"] = mc
     return out
 
 
@@ -91,9 +100,7 @@ def dumps_strategy(m: Mealy, extra: str = "") -> str:
     ``json.dumps`` gives each node's object), not through one dict per
     node: strategies of robots on large maps have 10^5-10^6 nodes.
     """
-    obj = mealy_to_json(_header_only(m), extra)
-    obj.pop("nodes")
-    head = json.dumps(obj, indent=1)[:-2]
+    head = json.dumps(_header(m, extra), indent=1)[:-2]
     n = m.n_nodes
     states = np.asarray(m.state, dtype=np.int64).tolist()
     modes = np.asarray(m.mode, dtype=np.int64).tolist()
@@ -110,14 +117,6 @@ def dumps_strategy(m: Mealy, extra: str = "") -> str:
         f'"trans": [{", ".join(to[ptr[i]:ptr[i + 1]])}]}}'
         for i in range(n)]
     return head + ',\n "nodes": {\n' + ",\n".join(lines) + "\n }\n}\n"
-
-
-def _header_only(m: Mealy) -> Mealy:
-    """``m`` without nodes: what :func:`mealy_to_json` needs for the header."""
-    k = m.state.shape[1] if m.state.ndim == 2 else len(m.variables)
-    return Mealy(m.inputs, m.outputs, np.zeros((0, k), dtype=np.int64),
-                 np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
-                 np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64), None, m.meta)
 
 
 def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
