@@ -705,6 +705,19 @@ class _Step:
     define_keys: frozenset[str] = frozenset()
 
 
+def _context_index(cur: Mapping[str, np.ndarray], okeys: Sequence[str], olo: Any,
+                   ostr: Any, r: int) -> np.ndarray:
+    """Row offsets into a table over ``okeys``: mixed radix of the codes in ``cur``
+    (lowest code ``olo``, stride ``ostr`` per key), in int32 like the tables."""
+    kidx = np.zeros(r, dtype=np.int32)
+    for i, k in enumerate(okeys):
+        part = cur[k].astype(np.int32)
+        part -= np.int32(olo[i])
+        part *= np.int32(ostr[i])
+        kidx += part
+    return kidx
+
+
 class Join:
     """Enumerate the assignments of some variables that satisfy a set of clauses.
 
@@ -950,12 +963,7 @@ class Join:
                     masks, ostr, olo = cand.mask_for(v)
                     okeys = [k for k in cand.keys if k != v]
                     cur = raw(okeys)
-                    kidx = np.zeros(r, dtype=np.int32)
-                    for i, k in enumerate(okeys):
-                        part = cur[k].astype(np.int32)
-                        part -= np.int32(olo[i])
-                        part *= np.int32(ostr[i])
-                        kidx += part
+                    kidx = _context_index(cur, okeys, olo, ostr, r)
                     allowed &= masks[kidx]
                 bits = np.empty((r, size), dtype=bool)
                 for j in range(size):
@@ -975,12 +983,7 @@ class Join:
                     ptr, vals, ostr, olo = cand.index_for(v)
                     okeys = [k for k in cand.keys if k != v]
                     cur = raw(okeys)
-                    kidx = np.zeros(r, dtype=np.int32)
-                    for i, k in enumerate(okeys):
-                        part = cur[k].astype(np.int32)
-                        part -= np.int32(olo[i])
-                        part *= np.int32(ostr[i])
-                        kidx += part
+                    kidx = _context_index(cur, okeys, olo, ostr, r)
                     start = ptr[kidx]
                     counts = ptr[kidx + 1] - start
                     tot = int(counts.sum())

@@ -44,7 +44,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -531,6 +531,14 @@ def _cs_clause(contracts: Mapping[str, Contract], words: Sequence[str]) -> tuple
     return best, format_formula(best.formula)
 
 
+def _named(clauses: Iterable[Clause], name: str) -> tuple[Clause | None, str]:
+    """The clause labelled ``name`` among ``clauses`` and its text, or (None, "")."""
+    for cl in clauses:
+        if cl.name == name:
+            return cl, format_formula(cl.formula)
+    return None, ""
+
+
 def _occupant(system: ComposedSystem, tr: Trace, cell: int, step: int, but: int) -> tuple[int, str]:
     """Why ``cell`` read occupied for robot ``but`` at ``step``: (robot, "there" | "entering").
 
@@ -598,12 +606,8 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                     break
         if culprit >= 0:
             name, cr = _robot_contract(contracts, robots[culprit])
-            bc, btext = None, ""
-            if cr is not None:
-                for cl in cr.guarantees.safety:
-                    if cl.name == f"obey_{cdir}_{robots[culprit]}":
-                        bc, btext = cl, format_formula(cl.formula)
-                        break
+            bc, btext = _named(cr.guarantees.safety if cr is not None else (),
+                               f"obey_{cdir}_{robots[culprit]}")
             src = int(tr.cells[s - 1, culprit])
             blame = Blame(name, "guarantee",
                           f"robot {robots[culprit]} commanded {cdir} at step {s - 1} from cell {src} "
@@ -613,12 +617,8 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                           f"the sensors, had to refuse {robots[a]}'s move", bc, btext)
             return Failure("collision", s, initial, msg, clause, text, blame, tr)
         name, cr = _robot_contract(contracts, robots[a])
-        bc, btext = None, ""
-        if cr is not None:
-            for cl in cr.assumptions.safety:
-                if cl.name == f"move_{robots[a]}_{stay}_{cmd}":
-                    bc, btext = cl, format_formula(cl.formula)
-                    break
+        bc, btext = _named(cr.assumptions.safety if cr is not None else (),
+                           f"move_{robots[a]}_{stay}_{cmd}")
         blame = Blame(name, "assumption",
                       f"robot {robots[a]}'s C_R assumed that command {cmd} at step {s - 1} takes it "
                       f"from cell {stay} to cell {cell}, but {robots[b]} entered cell {cell} at the "
