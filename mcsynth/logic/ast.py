@@ -131,42 +131,34 @@ TRUE = Const(True)
 FALSE = Const(False)
 
 
-def conj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
-    """Conjunction of ``parts`` (``TRUE`` when empty), flattening nested ``&``."""
+def _assoc(op: str, unit: Const, parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+    """``op`` over ``parts``, flattening nested ``op`` and dropping ``unit``."""
     flat: list[Formula] = []
     for p in parts:
-        # only a Const can equal TRUE; `!=` on an Op would take two
+        # only a Const can equal the unit; `!=` on an Op would take two
         # reflected __eq__ calls to find that out
         if isinstance(p, Op):
-            if p.op == "&":
+            if p.op == op:
                 flat.extend(p.args)
             else:
                 flat.append(p)
-        elif not isinstance(p, Const) or p != TRUE:
+        elif not isinstance(p, Const) or p != unit:
             flat.append(p)
     if not flat:
-        return TRUE
+        return unit
     if len(flat) == 1:
         return flat[0]
-    return Op("&", tuple(flat))
+    return Op(op, tuple(flat))
+
+
+def conj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+    """Conjunction of ``parts`` (``TRUE`` when empty), flattening nested ``&``."""
+    return _assoc("&", TRUE, parts)
 
 
 def disj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
     """Disjunction of ``parts`` (``FALSE`` when empty), flattening nested ``|``."""
-    flat: list[Formula] = []
-    for p in parts:
-        if isinstance(p, Op):
-            if p.op == "|":
-                flat.extend(p.args)
-            else:
-                flat.append(p)
-        elif not isinstance(p, Const) or p != FALSE:
-            flat.append(p)
-    if not flat:
-        return FALSE
-    if len(flat) == 1:
-        return flat[0]
-    return Op("|", tuple(flat))
+    return _assoc("|", FALSE, parts)
 
 
 def neg(f: Formula) -> Formula:
