@@ -798,7 +798,7 @@ class Join:
                                 fan = 1.0
                         elif is_def:
                             defined_later = True
-                return (int(defined_later and fan >= size), fan, -done, -touch, size)
+                return (int(defined_later and fan > 1.0), fan, -done, -touch, size)
             v = min(todo, key=score)
             todo.remove(v)
             bound.add(v)
