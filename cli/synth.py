@@ -131,7 +131,9 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
         st = r.stats
         if r.status is Status.REALIZABLE:
             extra = f" ({r.reason})" if r.reason else ""
-            click.echo(f"realizable{extra}: {st.get('states', '?')} states, strategy "
+            # the one-player lasso search visits no states of the game: no count to show
+            visited = f"{st['states']} states, " if "states" in st else ""
+            click.echo(f"realizable{extra}: {visited}strategy "
                        f"{st.get('strategy_states', '?')} nodes, "
                        f"{float(st.get('seconds', 0.0)):.3f} s")
             if output:

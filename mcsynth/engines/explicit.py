@@ -16,7 +16,10 @@ assumption); an env move without answers is a dead end the system loses.
 The operators run on a compressed arena (:class:`Arena`: states with equal
 env-move sets share one core), and with gr1c's default init semantics the
 game is first solved without the outputs only system clauses read
-(:mod:`mcsynth.engines.reduce`, a cone-of-influence reduction).
+(:mod:`mcsynth.engines.reduce`, a cone-of-influence reduction).  Before
+any of this, a large game whose environment has one move per state (the
+holistic C_S) is tried as a one-player lasso search on a SAT solver
+(:mod:`mcsynth.engines.oneplayer`); its machine is verified like any other.
 ``Z`` is updated as ``Z & Y_j`` after each goal, as omega does, so it
 decreases monotonically and each state leaves ``Z`` at exactly one
 *removal event* (outer iteration, goal) -- the environment's counterstrategy
@@ -539,11 +542,15 @@ def _verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics, game: Game,
     return {"verify_seconds": time.perf_counter() - t0, "verified": True}
 
 
+# seconds the one-player lasso search may take when synthesis has no timeout
+ONE_PLAYER_BUDGET = 120.0
+
+
 def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
                strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
                timeout: float | None = None, progress: Progress | None = None,
                limits: GameLimits | None = None, verify: bool = True,
-               core: bool = False, reduce: bool = True) -> Result:
+               core: bool = False, reduce: bool = True, one_player: bool = True) -> Result:
     """Decide realizability of ``spec`` explicitly; optionally a verified Mealy machine.
 
     Unrealizable: ``Result.counterstrategy`` (unless ``counterstrategy`` is
@@ -551,8 +558,21 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
     :func:`mcsynth.explain.core.unrealizable_core` (one synthesis per clause).
     With ``reduce`` (gr1c's default init semantics only) the game is first
     solved without the outputs nobody reads (:mod:`mcsynth.engines.reduce`).
+    With ``one_player`` a large game whose environment has one move per
+    state is first tried as a lasso search (:mod:`mcsynth.engines.oneplayer`),
+    given half the timeout (or :data:`ONE_PLAYER_BUDGET` seconds without one).
     """
     t0 = time.perf_counter()
+    if one_player:
+        from mcsynth.engines.oneplayer import synthesize_one_player, worth_trying
+        if worth_trying(spec, init):
+            budget = ONE_PLAYER_BUDGET if timeout is None else timeout / 2
+            got = synthesize_one_player(spec, timeout=budget, progress=progress)
+            if got is not None:
+                got.stats["seconds"] = time.perf_counter() - t0
+                if not strategy:
+                    got.strategy = None
+                return got
     if reduce and init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
         got = _synthesize_reduced(spec, init=init, strategy=strategy,
                                   counterstrategy=counterstrategy, minimize=minimize,
@@ -596,7 +616,7 @@ def _synthesize_reduced(spec: GR1Spec, *, init: InitSemantics, strategy: bool,
     verify = verify and strategy
     res = synthesize(red.spec, init=init, strategy=True, counterstrategy=False,
                      minimize=minimize, timeout=timeout, progress=progress, limits=limits,
-                     verify=False, core=False, reduce=False)
+                     verify=False, core=False, reduce=False, one_player=False)
     if res.status is Status.UNKNOWN:
         return res
     stats = dict(res.stats, reduced_outputs=list(red.names))
