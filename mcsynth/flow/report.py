@@ -189,50 +189,22 @@ def _clip(text: str, n: int = 600) -> str:
     return text if len(text) <= n else text[:n] + " ..."
 
 
-def paths_png(result: FlowResult, trace: Trace | None, dpi: int = 100) -> bytes:
-    """The map with each robot's path in ``trace`` (a failing run's last cell marked)."""
-    import io
+def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
+    """The map with each robot's path in ``trace`` (a failing run's last cell marked).
 
-    from matplotlib.patches import Circle
-
-    from mcsynth.robots.render import ROBOT_COLORS, grid_figure
+    Drawn by :func:`mcsynth.robots.render.paths_png` (numpy, no matplotlib).
+    """
+    from mcsynth.robots.render import paths_png as draw
 
     s = result.scenario
-    g = s.grid
-    fig, ax, fs = grid_figure(g, dpi=dpi, pad=(0.5, 0.4), faint=True)
-    for t in s.targets:
-        row, col = g.coords(t.cell)
-        ax.plot(col + 0.5, row + 0.5, marker="*", markersize=fs * 2.0, color="#f5b800",
-                markeredgecolor="#8a6500", zorder=2)
-        ax.text(col + 0.5, row + 0.92, t.name, fontsize=fs * 0.7, ha="center", va="bottom")
-    colors = ROBOT_COLORS
-    if trace is not None:
-        R = trace.cells.shape[1]
-        for r in range(R):
-            color = colors[r % len(colors)]
-            pts = [g.coords(int(c)) for c in trace.cells[:, r]]
-            off = (r - (R - 1) / 2) * min(0.08, 0.3 / max(R, 1))
-            xs = [p[1] + 0.5 + off for p in pts]
-            ys = [p[0] + 0.5 + off for p in pts]
-            ax.plot(xs, ys, "-", color=color, linewidth=2.0, alpha=0.8, zorder=3)
-            ax.add_patch(Circle((xs[0], ys[0]), 0.22, facecolor=color, edgecolor="black",
-                                linewidth=0.6, zorder=4))
-            ax.text(xs[0], ys[0], s.robot_names[r], fontsize=fs * 0.7, ha="center", va="center",
-                    color="white", zorder=5)
-            ax.plot(xs[-1], ys[-1], marker="s", markersize=fs * 0.9, color=color, zorder=4)
-        v = result.validation
-        if v is not None and v.failure is not None:
-            f = v.failure
-            rr = max(f.trace.robot, 0)
-            row, col = g.coords(int(trace.cells[-1, rr]))
-            ax.plot(col + 0.5, row + 0.5, marker="x", markersize=fs * 2.5, color="red",
-                    markeredgewidth=3, zorder=6)
-            ax.set_title(f"{s.name}: {f.kind} at step {f.step}", fontsize=fs)
-        else:
-            ax.set_title(f"{s.name}: validated (one run shown)", fontsize=fs)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    return buf.getvalue()
+    if trace is None:
+        return draw(s, None, s.name)
+    v = result.validation
+    if v is not None and v.failure is not None:
+        f = v.failure
+        return draw(s, trace.cells, f"{s.name}: {f.kind} at step {f.step}",
+                    failed_robot=max(f.trace.robot, 0))
+    return draw(s, trace.cells, f"{s.name}: validated (one run shown)")
 
 
 def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) -> list[str]:

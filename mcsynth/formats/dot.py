@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from mcsynth.strategy.mealy import Mealy
 
 from mcsynth.formats._common import atomic_write
@@ -29,32 +31,45 @@ def _show(x: bool | int | str) -> str:
 
 
 def mealy_to_dot(m: Mealy, name: str = "strategy", max_nodes: int | None = None) -> str:
-    """DOT text for ``m``; ``max_nodes`` truncates huge machines (noted in the graph)."""
+    """DOT text for ``m``; ``max_nodes`` truncates huge machines (noted in the graph).
+
+    Each variable's ``name=value`` text is made once per value and picked
+    by the state column, and the edge lines come from the CSR arrays, so
+    no Python code runs per variable of every node or per successor query.
+    """
     n = m.n_nodes if max_nodes is None else min(m.n_nodes, max_nodes)
-    initial = set(int(i) for i in m.initial)
+    initial = sorted(set(int(i) for i in m.initial))
     k = len(m.inputs)
     lines = [f'digraph "{_esc(name)}" {{',
              "  rankdir=LR;",
              '  node [shape=box, style=rounded, fontname="monospace", fontsize=10];']
     if initial:
         lines.append('  __start [shape=point, label=""];')
+    state = np.asarray(m.state[:n], dtype=np.int64)
+    cols: list[list[str]] = []
+    for j, v in enumerate(m.variables):
+        words = [_esc(f"{v.name}={_show(v.domain.decode(c))}") for c in v.domain.codes()]
+        cols.append([words[c - v.domain.lo] for c in state[:, j].tolist()])
+    ins = [" ".join(r) for r in zip(*cols[:k])] if k else [""] * n
+    outs = [" ".join(r) for r in zip(*cols[k:])] if len(cols) > k else [""] * n
+    modes = np.asarray(m.mode[:n], dtype=np.int64).tolist()
+    first = set(initial)
     for i in range(n):
-        vals = m.valuation(i)
-        ins = [f"{v.name}={_show(vals[v.name])}" for v in m.inputs]
-        outs = [f"{v.name}={_show(vals[v.name])}" for v in m.outputs]
-        label = f"{i}  (mode {int(m.mode[i])})"
-        if ins:
-            label += "\\n" + _esc(" ".join(ins))
-        if outs:
-            label += "\\n" + ("/ " if k else "") + _esc(" ".join(outs))
-        extra = ", peripheries=2" if i in initial else ""
+        label = f"{i}  (mode {modes[i]})"
+        if k:
+            label += "\\n" + ins[i]
+        if len(cols) > k:
+            label += "\\n" + ("/ " if k else "") + outs[i]
+        extra = ", peripheries=2" if i in first else ""
         lines.append(f'  n{i} [label="{label}"{extra}];')
-    for i in sorted(x for x in initial if x < n):
-        lines.append(f"  __start -> n{i};")
-    for i in range(n):
-        for j in m.successors(i):
-            if int(j) < n:
-                lines.append(f"  n{i} -> n{int(j)};")
+    for i in initial:
+        if i < n:
+            lines.append(f"  __start -> n{i};")
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
+    to = np.asarray(m.trans_to[:int(ptr[n])], dtype=np.int64)
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr[:n + 1]))
+    keep = to < n
+    lines.extend(f"  n{a} -> n{b};" for a, b in zip(src[keep].tolist(), to[keep].tolist()))
     if n < m.n_nodes:
         lines.append(f'  __more [shape=plaintext, label="... {m.n_nodes - n} more nodes"];')
     lines.append("}")

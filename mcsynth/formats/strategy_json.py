@@ -33,7 +33,7 @@ from mcsynth.strategy.mealy import Mealy
 from mcsynth.formats._common import atomic_write
 
 __all__ = ["mealy_to_json", "dumps_strategy", "loads_strategy", "read_strategy",
-           "write_strategy"]
+           "write_strategy", "joined_slices"]
 
 
 def _domain_json(d: Domain) -> Any:
@@ -98,25 +98,74 @@ def dumps_strategy(m: Mealy, extra: str = "") -> str:
 
     The node lines are formatted straight from the arrays (the text
     ``json.dumps`` gives each node's object), not through one dict per
-    node: strategies of robots on large maps have 10^5-10^6 nodes.
+    node: strategies of robots on large maps have 10^5-10^6 nodes.  Every
+    number list is one slice of a single ``str(list)`` of the whole array
+    (:func:`joined_slices`), so no Python loop runs per number.
     """
     head = json.dumps(_header(m, extra), indent=1)[:-2]
     n = m.n_nodes
-    states = np.asarray(m.state, dtype=np.int64).tolist()
+    state = np.asarray(m.state, dtype=np.int64)
+    width = state.shape[1] if state.ndim == 2 else 0
+    states = joined_slices(state.reshape(-1), np.arange(n + 1, dtype=np.int64) * width)
     modes = np.asarray(m.mode, dtype=np.int64).tolist()
     rgrad = (np.asarray(m.rgrad, dtype=np.int64).tolist() if m.rgrad is not None
              else [-1] * n)
     initial = np.zeros(n, dtype=bool)
     initial[np.asarray(m.initial, dtype=np.int64)] = True
     flags = ["true" if f else "false" for f in initial.tolist()]
-    ptr = np.asarray(m.trans_ptr, dtype=np.int64).tolist()
-    to = list(map(str, np.asarray(m.trans_to, dtype=np.int64).tolist()))
+    trans = joined_slices(np.asarray(m.trans_to, dtype=np.int64),
+                          np.asarray(m.trans_ptr, dtype=np.int64))
     lines = [
-        f'  "{i}": {{"state": [{", ".join(map(str, states[i]))}], "mode": {modes[i]}, '
-        f'"rgrad": {rgrad[i]}, "initial": {flags[i]}, '
-        f'"trans": [{", ".join(to[ptr[i]:ptr[i + 1]])}]}}'
-        for i in range(n)]
+        f'  "{i}": {{"state": [{st}], "mode": {md}, "rgrad": {rg}, "initial": {fl}, '
+        f'"trans": [{tr}]}}'
+        for i, st, md, rg, fl, tr in zip(range(n), states, modes, rgrad, flags, trans)]
     return head + ',\n "nodes": {\n' + ",\n".join(lines) + "\n }\n}\n"
+
+
+def _digits(values: np.ndarray) -> np.ndarray:
+    """Characters of ``str(x)`` for each int64 ``x`` (sign included)."""
+    a = np.abs(values)
+    out = np.ones(values.shape[0], dtype=np.int64) + (values < 0)
+    bound = 10
+    top = int(a.max(initial=0))
+    while bound <= top:
+        out += a >= bound
+        bound *= 10
+    return out
+
+
+def joined_slices(values: np.ndarray, ptr: np.ndarray) -> list[str]:
+    """``", ".join(map(str, values[ptr[i]:ptr[i + 1]]))`` for every ``i``, quickly.
+
+    The whole array is printed once, by numpy: each number right-aligned in
+    a row of a byte matrix (its digits, then ``", "``), the padding dropped
+    by one boolean mask, so the text is the rows read in order.  Every
+    number's offset in it follows from the digit counts, and each segment
+    is one slice of that text.
+    """
+    if values.shape[0] == 0:
+        return [""] * max(ptr.shape[0] - 1, 0)
+    v = np.asarray(values, dtype=np.int64)
+    nd = _digits(v)
+    width = int(nd.max()) + 2
+    rows = np.empty((v.shape[0], width), dtype=np.uint8)
+    rows[:, -2] = ord(",")
+    rows[:, -1] = ord(" ")
+    q = np.abs(v)
+    if width - 2 <= 9:
+        q = q.astype(np.uint32)            # 32-bit division is the cheaper one
+    for p in range(width - 2):
+        rows[:, width - 3 - p] = ord("0") + q % 10
+        q //= 10
+    neg = np.nonzero(v < 0)[0]
+    rows[neg, width - 2 - nd[neg]] = ord("-")
+    keep = np.arange(width)[None, :] >= (width - 2 - nd)[:, None]
+    text = rows[keep].tobytes().decode("ascii")
+    start = np.zeros(v.shape[0] + 1, dtype=np.int64)
+    np.cumsum(nd + 2, out=start[1:])
+    lo = start[ptr[:-1]]
+    hi = np.maximum(start[ptr[1:]] - 2, lo)   # an empty segment: ""
+    return [text[a:b] for a, b in zip(lo.tolist(), hi.tolist())]
 
 
 def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:

@@ -60,7 +60,7 @@ from mcsynth.engines.game import GameLimits, Join, JoinTooLarge
 from mcsynth.errors import McsynthError
 from mcsynth.graphs import edge_index, scc_labels
 from mcsynth.logic.ast import Const, Formula, Name, Op, conj
-from mcsynth.logic.domains import Variable
+from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
@@ -111,8 +111,8 @@ class VerifyResult:
 # evaluation helpers
 
 
-def _vars_by_name(spec: GR1Spec) -> dict[str, Variable]:
-    return {v.name: v for v in spec.variables}
+def _vars_by_name(spec: GR1Spec) -> "_VarMap":
+    return _VarMap({v.name: v for v in spec.variables})
 
 
 def _truth(fn: Callable[[Mapping[str, Any]], Any], a: Mapping[str, Any], n: int) -> np.ndarray:
@@ -124,7 +124,7 @@ def _truth(fn: Callable[[Mapping[str, Any]], Any], a: Mapping[str, Any], n: int)
 
 def _clause_masks(clauses: Sequence[Clause], vmap: dict[str, Variable],
                   a: Mapping[str, Any], n: int) -> list[np.ndarray]:
-    return [_truth(compile_formula(c.formula, vmap), a, n) for c in clauses]
+    return [_truth(_compile(c.formula, vmap), a, n) for c in clauses]
 
 
 def _all(masks: list[np.ndarray], n: int) -> np.ndarray:
@@ -137,10 +137,195 @@ def _all(masks: list[np.ndarray], n: int) -> np.ndarray:
 def _state_assignment(variables: Sequence[Variable], state: np.ndarray,
                       rows: np.ndarray | None = None,
                       primed: bool = False) -> dict[str, np.ndarray]:
-    cols = state if rows is None else state[rows]
-    return {key(v.name, primed): cols[:, i] for i, v in enumerate(variables)}
+    # one contiguous array per column: numpy passes over strided columns are slower
+    if rows is None:
+        return {key(v.name, primed): np.ascontiguousarray(state[:, i])
+                for i, v in enumerate(variables)}
+    return {key(v.name, primed): state[rows, i] for i, v in enumerate(variables)}
 
 
+class _Columns(dict[str, np.ndarray]):
+    """An assignment whose columns are gathered on first use.
+
+    ``source[k] = (column, rows)``: ``a[k]`` is ``column[rows]``.  Edge
+    assignments have two keys per variable and most clauses read a few, so
+    only the columns some clause reads are ever gathered.
+    """
+
+    def __init__(self, source: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        super().__init__()
+        self.source = source
+
+    def __missing__(self, k: str) -> np.ndarray:
+        col, rows = self.source[k]
+        out = col[rows]
+        self[k] = out
+        return out
+
+
+class _Overlay(dict[str, Any]):
+    """``base`` with a few more keys (the tabulated sub-formulas' values)."""
+
+    def __init__(self, base: Mapping[str, Any]) -> None:
+        super().__init__()
+        self.base = base
+
+    def __missing__(self, k: str) -> Any:
+        return self.base[k]
+
+
+# ---------------------------------------------------------------------------
+# compiled formulas, with small sub-formulas tabulated
+#
+# Generated specs are full of disjunctions such as ``pos = 0 & tgt = 0 | pos
+# = 1 & tgt = 1 | ...`` (dozens of comparisons over two variables).  A
+# Boolean sub-formula whose variables have few joint values is evaluated
+# once on all of them (its truth table) and then looked up by one
+# mixed-radix code per row: two multiply-adds and a gather instead of one
+# numpy pass per comparison.  The table is computed by the same
+# :func:`compile_formula`, so the values are the same.
+
+# joint values of a tabulated sub-formula
+_TABLE_LIMIT = 4096
+_BOOL_OPS = frozenset({"&", "|", "!", "->", "<->", "^", "=", "!=", "<", "<=", ">", ">="})
+_CONNECTIVES = frozenset({"&", "|", "!", "->", "<->", "^"})
+# codes kept per verify call, and the smallest arrays worth keeping one for
+_CODE_CACHE = 16
+_CODE_CACHE_ROWS = 4096
+
+_Fn = Callable[[Mapping[str, Any]], Any]
+
+
+class _VarMap(dict[str, Variable]):
+    """The spec's variables by name, with a cache of compiled formulas.
+
+    One lives for one :func:`verify` call; the cache keeps each formula it
+    compiled alive, so its ``id`` cannot be reused while the entry exists.
+    """
+
+    def __init__(self, items: Mapping[str, Variable]) -> None:
+        super().__init__(items)
+        self.compiled: dict[int, tuple[Formula, _Fn]] = {}
+        # codes of the last few (keys, arrays): many clauses read the same
+        # pair of variables on the same rows; the arrays are held, so their
+        # ids stay theirs while the entry lives
+        self.codes: dict[tuple[Any, ...], tuple[list[Any], Any]] = {}
+
+    def code(self, a: Mapping[str, Any], ks: tuple[str, ...], los: tuple[int, ...],
+             strides: tuple[int, ...]) -> Any:
+        cols = [a[k] for k in ks]
+        if not all(isinstance(c, np.ndarray) and c.size >= _CODE_CACHE_ROWS for c in cols):
+            return _code(a, ks, los, strides)
+        tag = (strides, los) + tuple(id(c) for c in cols)
+        hit = self.codes.get(tag)
+        if hit is not None and all(x is y for x, y in zip(hit[0], cols)):
+            return hit[1]
+        out = _code(a, ks, los, strides)
+        if len(self.codes) >= _CODE_CACHE:
+            del self.codes[next(iter(self.codes))]
+        self.codes[tag] = (cols, out)
+        return out
+
+    def fn(self, f: Formula) -> _Fn:
+        hit = self.compiled.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        out = _tabulated(f, self)
+        self.compiled[id(f)] = (f, out)
+        return out
+
+
+def _size(f: Formula) -> int:
+    return 1 + sum(_size(x) for x in f.args) if isinstance(f, Op) else 1
+
+
+def _compile(f: Formula, vmap: Mapping[str, Variable]) -> _Fn:
+    """``compile_formula``, through the cache of ``vmap`` when it has one."""
+    return vmap.fn(f) if isinstance(vmap, _VarMap) else compile_formula(f, vmap)
+
+
+def _tabulated(f: Formula, vmap: "_VarMap | Mapping[str, Variable]") -> _Fn:
+    """An evaluator of ``f`` whose small Boolean sub-formulas are table look-ups."""
+    tables: list[_Table] = []
+    extra: dict[str, Variable] = {}
+    info: dict[int, tuple[frozenset[str], int]] = {}
+
+    def domain_of(k: str) -> Any:
+        v = vmap.get(k[:-1] if k.endswith("'") else k)
+        return None if v is None else v.domain
+
+    def measure(g: Formula) -> tuple[frozenset[str], int]:
+        # keys read and node count of every sub-formula, bottom-up, once
+        got = info.get(id(g))
+        if got is None:
+            if isinstance(g, Op):
+                parts = [measure(x) for x in g.args]
+                got = (frozenset().union(*(p[0] for p in parts)), 1 + sum(p[1] for p in parts))
+            elif isinstance(g, Name):
+                got = (frozenset((key(g.name, g.primed),)), 1)
+            else:
+                got = (frozenset(), 1)
+            info[id(g)] = got
+        return got
+
+    def rewrite(g: Formula) -> Formula:
+        if not isinstance(g, Op) or g.op not in _BOOL_OPS:
+            return g
+        reads, size = measure(g)
+        ks = sorted(reads)
+        doms = [domain_of(k) for k in ks]
+        if ks and all(d is not None for d in doms):
+            grid = int(np.prod([d.size for d in doms], dtype=np.float64))
+            # worth it when the table is small and the formula costs more
+            # numpy passes than the code (two per variable) and the gather
+            if grid <= _TABLE_LIMIT and size > 2 * len(ks) + 2:
+                mesh = np.indices([d.size for d in doms]).reshape(len(ks), -1)
+                cells = {k: mesh[j] + d.lo for j, (k, d) in enumerate(zip(ks, doms))}
+                table = _truth(compile_formula(g, vmap), cells, grid)
+                name = f"\0tab{len(tables)}"
+                strides = tuple(int(np.prod([d.size for d in doms[j + 1:]], dtype=np.int64))
+                                for j in range(len(ks)))
+                tables.append((name, tuple(ks), tuple(d.lo for d in doms), strides, table))
+                extra[name] = Variable(name, BOOL, "env")
+                return Name(name)
+        if g.op in _CONNECTIVES:
+            args = tuple(rewrite(x) for x in g.args)
+            if any(x is not y for x, y in zip(args, g.args)):
+                return Op(g.op, args)
+        return g
+
+    f2 = rewrite(f)
+    if not tables:
+        return compile_formula(f, vmap)
+    codes = vmap.code if isinstance(vmap, _VarMap) else _code
+    if isinstance(f2, Name) and len(tables) == 1:
+        _, ks, los, strides, table = tables[0]
+        return lambda a: table[codes(a, ks, los, strides)]
+    vm = dict(vmap)
+    vm.update(extra)
+    inner = compile_formula(f2, vm)
+
+    def run(a: Mapping[str, Any]) -> Any:
+        b = _Overlay(a)
+        for name, ks, los, strides, table in tables:
+            b[name] = table[codes(a, ks, los, strides)]
+        return inner(b)
+    return run
+
+
+# (synthetic name, keys, their domains' lows, mixed-radix strides, truth table)
+_Table = tuple[str, tuple[str, ...], tuple[int, ...], tuple[int, ...], np.ndarray]
+
+
+def _code(a: Mapping[str, Any], ks: tuple[str, ...], los: tuple[int, ...],
+          strides: tuple[int, ...]) -> Any:
+    """The mixed-radix code of the values of ``ks`` in ``a`` (an index into a table)."""
+    code: Any = None
+    for k, lo, st in zip(ks, los, strides):
+        x = a[k]
+        part = (x - lo) * st if st != 1 else (x - lo if lo else x)
+        code = part if code is None else code + part
+    return code
 
 
 # ---------------------------------------------------------------------------
@@ -252,7 +437,7 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
         if p.eqs is not None:
             by_keys.setdefault(tuple(k for k, _ in p.eqs), []).append(i)
         elif p.guard is not None:
-            out[i] = np.nonzero(_truth(compile_formula(p.guard, vmap), ctx, n))[0]
+            out[i] = np.nonzero(_truth(_compile(p.guard, vmap), ctx, n))[0]
     for ks, idx in by_keys.items():
         # one mixed-radix code per row and per guard, then a sorted join
         code = np.zeros(n, dtype=np.int64)
@@ -262,13 +447,25 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
             dom = vmap[k.rstrip("'")].domain
             code = code * dom.size + (np.asarray(ctx[k], dtype=np.int64) - dom.lo)
             want = want * dom.size + (consts[:, j] - dom.lo)
-        order = np.argsort(code)
-        sc = code[order]
-        lo = np.searchsorted(sc, want, side="left")
-        hi = np.searchsorted(sc, want, side="right")
+        space = int(np.prod([vmap[k.rstrip("'")].domain.size for k in ks], dtype=np.float64))
+        if space <= _RADIX_CODES:
+            # small codes: a stable radix sort and the start of each code by counting
+            order = np.argsort(code.astype(np.uint16), kind="stable")
+            ends = np.cumsum(np.bincount(code, minlength=space))
+            hi = ends[want]
+            lo = hi - (ends[want] - np.concatenate(([0], ends[:-1]))[want])
+        else:
+            order = np.argsort(code)
+            sc = code[order]
+            lo = np.searchsorted(sc, want, side="left")
+            hi = np.searchsorted(sc, want, side="right")
         for i, a, b in zip(idx, lo.tolist(), hi.tolist()):
             out[i] = order[a:b]
     return out
+
+
+# guard codes below this are sorted by a 16-bit radix sort
+_RADIX_CODES = 1 << 16
 
 
 def _distinct_contexts(ks: Sequence[str], vmap: Mapping[str, Variable],
@@ -296,14 +493,87 @@ def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
     """Rows of the full assignment ``a`` satisfying every clause (guard-aware)."""
     pieces = _pieces(clauses, vmap, lambda k: True)
     out = np.ones(n, dtype=bool)
+    pieces = _equality_families(pieces, vmap, a, n, out)
     for p, rows in zip(pieces, _guard_rows(pieces, vmap, a, n)):
-        fn = compile_formula(p.body, vmap)
+        fn = _compile(p.body, vmap)
         if rows is None:
             out &= _truth(fn, a, n)
         elif rows.size:
             sub = {k: a[k][rows] for k in p.reads}
             out[rows] &= _truth(fn, sub, rows.shape[0])
     return out
+
+
+# joint guard values of one family looked up in a table
+_FAMILY_TABLE = 1 << 20
+
+
+def _equality_families(pieces: list[_Piece], vmap: Mapping[str, Variable],
+                       a: Mapping[str, np.ndarray], n: int, out: np.ndarray) -> list[_Piece]:
+    """Apply the families ``x = c & y = d -> z = e`` to ``out``; return the other pieces.
+
+    A family is the pieces whose guard and body are both conjunctions of
+    ``variable = constant`` over the same guard keys and the same body
+    keys (a motion relation written one clause per cell and command).  Per
+    row, the guard's code picks the body code its pieces demand (a table
+    over the guard's values), and one comparison checks all of them: the
+    same truth values as evaluating each piece on its rows.
+    """
+    Family = list[tuple[_Piece, tuple[int, ...], tuple[int, ...]]]
+    fams: dict[tuple[tuple[str, ...], tuple[str, ...]], Family] = {}
+    rest: list[_Piece] = []
+    for p in pieces:
+        beqs = _equalities(p.body, vmap) if p.eqs is not None else None
+        if p.eqs is None or not beqs:
+            rest.append(p)
+            continue
+        gk = tuple(k for k, _ in p.eqs)
+        bk = tuple(k for k, _ in beqs)
+        fams.setdefault((gk, bk), []).append((p, tuple(c for _, c in p.eqs),
+                                              tuple(c for _, c in beqs)))
+    for (gk, bk), members in fams.items():
+        gdoms = [vmap[k.rstrip("'")].domain for k in gk]
+        bdoms = [vmap[k.rstrip("'")].domain for k in bk]
+        space = float(np.prod([d.size for d in gdoms], dtype=np.float64))
+        bspace = float(np.prod([d.size for d in bdoms], dtype=np.float64))
+        if len(members) < 2 or space > _FAMILY_TABLE or bspace >= 2.0 ** 62:
+            rest.extend(p for p, _, _ in members)
+            continue
+        gconst = np.asarray([g for _, g, _ in members], dtype=np.int64)
+        bconst = np.asarray([b for _, _, b in members], dtype=np.int64)
+        gw = _radix(gconst, gdoms)
+        bw = _radix(bconst, bdoms)
+        # -1: no piece guards this value; -2: two pieces demand different bodies
+        need = np.full(int(space), -1, dtype=np.int64)
+        order = np.lexsort((bw, gw))
+        gs, bs = gw[order], bw[order]
+        need[gs] = bs
+        clash = np.zeros(int(space), dtype=bool)
+        same = gs[1:] == gs[:-1]
+        clash[gs[1:][same & (bs[1:] != bs[:-1])]] = True
+        need[clash] = -2
+        gcode = _rows_code(a, gk, gdoms, vmap)
+        bcode = _rows_code(a, bk, bdoms, vmap)
+        req = need[gcode]
+        out &= (req == -1) | (bcode == req)
+    return rest
+
+
+def _radix(consts: np.ndarray, doms: Sequence[Any]) -> np.ndarray:
+    code = np.zeros(consts.shape[0], dtype=np.int64)
+    for j, d in enumerate(doms):
+        code = code * d.size + (consts[:, j] - d.lo)
+    return code
+
+
+def _rows_code(a: Mapping[str, np.ndarray], ks: Sequence[str], doms: Sequence[Any],
+               vmap: Mapping[str, Variable]) -> np.ndarray:
+    """Each row's mixed-radix code of the values of ``ks`` (through ``vmap``'s cache)."""
+    los = tuple(d.lo for d in doms)
+    strides = tuple(int(np.prod([d.size for d in doms[j + 1:]], dtype=np.int64))
+                    for j in range(len(doms)))
+    codes = vmap.code if isinstance(vmap, _VarMap) else _code
+    return np.asarray(codes(a, tuple(ks), los, strides), dtype=np.int64)
 
 
 # ---------------------------------------------------------------------------
@@ -420,7 +690,7 @@ class _Join:
         keep = np.ones(g, dtype=bool)
         for p in pieces:
             if p.guard is None and all(k in cells for k in p.reads):
-                keep &= _truth(compile_formula(p.body, vmap), cells, g)
+                keep &= _truth(_compile(p.body, vmap), cells, g)
             else:
                 rest.append(p)
         if not keep.all():
@@ -433,7 +703,7 @@ class _Join:
         for p, sel in zip(pieces, _guard_rows(pieces, vmap, ctx, u)):
             if sel is not None and not sel.size:
                 continue
-            fn = compile_formula(p.body, vmap)
+            fn = _compile(p.body, vmap)
             own = [k for k in p.reads if k not in cells]
             if not own:
                 # the body reads free variables only: one row serves every context
@@ -642,6 +912,7 @@ class _Verifier:
         self.to = np.asarray(mealy.trans_to, dtype=np.int64)
         self.src = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.ptr))
         self.state = np.asarray(mealy.state, dtype=np.int64)
+        self.cols = [np.ascontiguousarray(self.state[:, i]) for i in range(self.state.shape[1])]
         self.stats: dict[str, Any] = {"nodes": self.n, "transitions": int(self.to.shape[0])}
 
     # -- results
@@ -718,8 +989,7 @@ class _Verifier:
             return bad
         spec = self.spec
         m_edges = self.to.shape[0]
-        a = _state_assignment(self.variables, self.state, self.src)
-        a.update(_state_assignment(self.variables, self.state, self.to, primed=True))
+        a = self._edges(self.src, self.to)
         env_edge = _conj_mask(spec.env_safety, self.vmap, a, m_edges)
         dist, parent = _bfs(self.ptr, self.to, env_edge, starts)
         reach = dist >= 0
@@ -731,10 +1001,10 @@ class _Verifier:
         # shortest trace, and a BFS path to it crosses only shallower, hence
         # safe, transitions (the first clause's shallowest one need not)
         eids = np.nonzero(live_edge)[0]
-        sub = {k: v[eids] for k, v in a.items()}
+        sub = a if eids.shape[0] == m_edges else self._edges(self.src[eids], self.to[eids])
         best: tuple[int, int, Clause] | None = None
         for c in spec.sys_safety:
-            viol = ~_truth(compile_formula(c.formula, self.vmap), sub, eids.shape[0])
+            viol = ~_truth(_compile(c.formula, self.vmap), sub, eids.shape[0])
             if viol.any():
                 cand = eids[viol]
                 e = int(cand[np.argmin(dist[self.src[cand]])])
@@ -752,6 +1022,14 @@ class _Verifier:
         if r is not None:
             return r
         return self._check_liveness(reach, live_edge, parent)
+
+    def _edges(self, src: np.ndarray, dst: np.ndarray) -> _Columns:
+        """The assignment of the edges ``src -> dst`` (current and next values)."""
+        source: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for i, v in enumerate(self.variables):
+            source[key(v.name)] = (self.cols[i], src)
+            source[key(v.name, True)] = (self.cols[i], dst)
+        return _Columns(source)
 
     def _input_index(self, nodes: np.ndarray) -> np.ndarray:
         idx = np.zeros(nodes.shape[0], dtype=np.int64)
@@ -778,13 +1056,18 @@ class _Verifier:
         src, dst = self.src[eids], self.to[eids]
         width = float(np.prod([v.domain.size for v in m.inputs], dtype=np.float64))
         if width * max(self.n, 1) < 2.0 ** 62:
-            pair = src * int(width) + self._input_index(dst)
+            pair = src * int(width) + self._input_index(np.arange(self.n))[dst]
         else:  # pragma: no cover - astronomically many inputs
             rows = np.concatenate([src[:, None], self.state[dst, :self.k]], axis=1)
             pair = np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
-        # one sort by (node, input, target): a repeated transition u -> v is
-        # harmless, a second target for the same (node, input) is not
-        order = np.lexsort((dst, pair))
+        # edges grouped by (node, input): a repeated transition u -> v is
+        # harmless, a second target for the same (node, input) is not.  Within
+        # a group any two different targets differ somewhere side by side, so
+        # the targets need no order; CSR edges usually come sorted already.
+        if pair.shape[0] > 1 and bool((pair[1:] < pair[:-1]).any()):
+            order = np.argsort(pair, kind="stable")
+        else:
+            order = np.arange(pair.shape[0])
         ps, ds = pair[order], dst[order]
         new_pair = np.ones(ps.shape[0], dtype=bool)
         new_pair[1:] = ps[1:] != ps[:-1]
