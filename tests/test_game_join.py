@@ -227,3 +227,103 @@ def test_verify_on_wide_inputs_accepts_the_synthesized_and_rejects_a_broken_one(
         pytest.skip("the dropped transition was unreachable")
     assert r.kind == "deadlock"
     assert replay(spec, r, bad) is None
+
+
+# a one-hot robot on a 5-cell line (the gr1c gridworld encoding): one Boolean per
+# cell, an ``exactly one of`` point list over the next cells, moves as implications,
+# a pinned flag, and a second point list over the pinned flag and three more bits
+ONEHOT_CELLS = 5
+# tables of at most 8 cells: both point lists (32 and 16 cells) stay clauses, as
+# the 42-cell lists of gr1c's gridworlds do under the default limits
+SMALL_TABLES = GameLimits(table_cells=8)
+
+
+def _onehot_text() -> str:
+    n = ONEHOT_CELLS
+    cells = [f"c{i}" for i in range(n)]
+
+    def exactly_one(names: list[str]) -> str:
+        return " || ".join("(" + " && ".join((p if p == q else "!" + p) + "'" for p in names)
+                           + ")" for q in names)
+    moves = "".join(
+        f"    always c{i} -> " + " || ".join(f"c{j}'" for j in (i - 1, i, i + 1)
+                                           if 0 <= j < n) + ";\n" for i in range(n))
+    return f"""
+contract Hot {{
+  input  wall : bool;
+  output {", ".join(cells)} : bool;
+  output z, d0, d1, d2 : bool;
+  assume {{ init !wall; }}
+  guarantee {{
+    init c0 && !c1 && !c2 && !c3 && !c4 && !z && d0 && !d1 && !d2;
+{moves}    always {exactly_one(cells)};
+    always !z';
+    always {exactly_one(["z", "d0", "d1", "d2"])};
+    always wall' -> !c{n - 1}';
+    always d0 -> d1';
+    infinitely often c{n - 1} || wall;
+  }}
+}}
+"""
+
+
+@pytest.mark.parametrize("section", ["sys", "init"])
+def test_join_binds_point_lists_and_pinned_keys_at_once(section: str) -> None:
+    spec = _spec(_onehot_text())
+    vmap = {v.name: v for v in spec.variables}
+    doms = _domains(spec)
+    cur = [v.name for v in spec.variables]
+    if section == "sys":
+        clauses = spec.sys_safety
+        fixed_keys = cur + [key(v.name, True) for v in spec.inputs]
+        bind = [key(v.name, True) for v in spec.outputs]
+    else:
+        clauses, fixed_keys, bind = tuple(spec.env_init) + tuple(spec.sys_init), [], cur
+    join = Join(clauses, fixed_keys, bind, doms, vmap, SMALL_TABLES)
+    # the plan takes the multi-key steps this test is about
+    assert any(len(st.vars) > 1 for st in join.order)
+    if section == "sys":
+        assert any(st.pts is not None and st.pts_keys for st in join.order)
+    rng = np.random.default_rng(5)
+    rows = 60 if fixed_keys else 1
+    ctx = {k: rng.integers(doms[k][0], doms[k][0] + doms[k][1], rows) for k in fixed_keys}
+    src, bound = join.run(ctx, rows)
+    for r in range(rows):
+        got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
+        want = _brute(clauses, vmap, {k: int(v[r]) for k, v in ctx.items()}, bind)
+        assert got == want, (section, r)
+
+
+def test_onehot_game_matches_the_integer_encoding() -> None:
+    """The one-hot line and the same line with an integer position have the same
+    reachable game up to the encoding: as many states, moves and answers."""
+    from mcsynth.engines.explicit import synthesize
+    hot = _spec(_onehot_text())
+    n = ONEHOT_CELLS
+    moves = "".join(f"    always pos = {i} -> " + " || ".join(
+        f"pos' = {j}" for j in (i - 1, i, i + 1) if 0 <= j < n) + ";\n" for i in range(n))
+    num = _spec(f"""
+contract Num {{
+  input  wall : bool;
+  output pos : 0..{n - 1};
+  output z, d0, d1, d2 : bool;
+  assume {{ init !wall; }}
+  guarantee {{
+    init pos = 0 && !z && d0 && !d1 && !d2;
+{moves}    always !z';
+    always d0' || d1' || d2';
+    always !(d0' && d1') && !(d0' && d2') && !(d1' && d2');
+    always wall' -> pos' != {n - 1};
+    always d0 -> d1';
+    infinitely often pos = {n - 1} || wall;
+  }}
+}}
+""")
+    g2 = build_game(num)
+    for limits in (GameLimits(), SMALL_TABLES):
+        g1 = build_game(hot, limits=limits)
+        assert (g1.n_states, g1.n_moves, g1.n_edges) == (g2.n_states, g2.n_moves, g2.n_edges)
+    r1, r2 = synthesize(hot), synthesize(num)
+    assert r1.status == r2.status
+    if r1.strategy is not None:
+        assert verify(r1.strategy, hot).ok

@@ -9,6 +9,12 @@ of mcsynth's engines.  Peers:
   formulas are printed in omega's TLA+ syntax by :func:`to_omega`;
 * ``gr1py`` (enumerative, pure Python; Livingston), fed gr1c ``.spc`` text.
 
+Times are taken inside the peer's process by its script in
+``peer_scripts/`` (spec file read to verdict, after imports and a warm-up
+on a tiny spec), so interpreter start-up and import time -- about a
+quarter of a second for omega -- are not charged to the peer; the peers
+run with a fixed ``PYTHONHASHSEED`` so that their results repeat.
+
 A verdict that disagrees with mcsynth's is reported by the caller as a
 failure of the run.
 """
@@ -30,7 +36,7 @@ from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.spec import Clause, GR1Spec
 
-__all__ = ["PEERS", "PeerResult", "peer_python", "run_peer", "to_omega"]
+__all__ = ["PEERS", "PEER_HASH_SEED", "PeerResult", "peer_python", "run_peer", "to_omega"]
 
 PEERS: dict[str, list[str]] = {
     "omega": ["omega==0.4.0", "dd>=0.6"],
@@ -49,6 +55,7 @@ class PeerResult:
     seconds: float
     detail: str = ""
     strategy_states: int | None = None
+    parse_seconds: float | None = None   # the part of ``seconds`` the peer spent parsing text
 
 
 def _cache_dir() -> Path:
@@ -155,14 +162,25 @@ def to_omega(spec: GR1Spec) -> dict[str, Any]:
     }
 
 
+# a fixed hash seed: omega iterates over sets of variable names while it builds its
+# BDDs, so the variable order -- and with it the strategy it enumerates -- would
+# otherwise change from run to run
+PEER_HASH_SEED = "0"
+
+
 def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0,
              strategy: bool = False) -> PeerResult:
     """Run ``peer`` on ``spec`` in its own process; never raises for the peer's failures.
 
-    With ``strategy`` (omega only) the peer also enumerates its strategy and
-    ``PeerResult.strategy_states`` holds its number of states.
+    ``PeerResult.seconds`` is the time the peer's script measures in its own
+    process: from reading the spec file to the verdict, after its imports
+    and a warm-up run on a tiny spec (see ``peer_scripts/``); the wall time
+    of the whole process is in ``detail``.  With ``strategy`` (omega only)
+    the peer also enumerates its strategy and ``PeerResult.strategy_states``
+    holds its number of states.
     """
     py = peer_python(peer)
+    env = dict(os.environ, PYTHONHASHSEED=PEER_HASH_SEED)
     with tempfile.TemporaryDirectory(prefix=f"mcsynth-{peer}-") as tmp:
         if peer == "omega":
             path = Path(tmp) / "game.json"
@@ -174,26 +192,23 @@ def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0,
             from mcsynth.formats.gr1c import write_gr1c
             path = Path(tmp) / "spec.spc"
             path.write_text(write_gr1c(spec), encoding="utf-8")
-            cmd = [str(py.parent / "gr1py"), "-r", str(path)]
+            cmd = [str(py), str(_SCRIPTS / "gr1py_run.py"), str(path)]
         t0 = time.perf_counter()
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
         except subprocess.TimeoutExpired:
             return PeerResult(peer, "timeout", time.perf_counter() - t0)
-        dt = time.perf_counter() - t0
+        wall = time.perf_counter() - t0
     if proc.returncode != 0:
-        return PeerResult(peer, "error", dt, (proc.stderr or proc.stdout).strip()[-400:])
+        return PeerResult(peer, "error", wall, (proc.stderr or proc.stdout).strip()[-400:])
     out = proc.stdout.strip()
-    if peer == "omega":
-        try:
-            data = json.loads(out.splitlines()[-1])
-        except (ValueError, IndexError):
-            return PeerResult(peer, "error", dt, out[-400:])
-        verdict = "realizable" if data["realizable"] else "unrealizable"
-        return PeerResult(peer, verdict, dt, f"solve {data['solve_seconds']:.3f}s",
-                          data.get("strategy_states"))
-    if "Not realizable" in out:
-        return PeerResult(peer, "unrealizable", dt)
-    if "Realizable" in out:
-        return PeerResult(peer, "realizable", dt)
-    return PeerResult(peer, "error", dt, out[-400:])
+    try:
+        data = json.loads(out.splitlines()[-1])
+    except (ValueError, IndexError):
+        return PeerResult(peer, "error", wall, out[-400:])
+    verdict = "realizable" if data["realizable"] else "unrealizable"
+    detail = f"process {wall:.3f}s"
+    if "solve_seconds" in data:
+        detail += f", fixpoint {data['solve_seconds']:.3f}s"
+    return PeerResult(peer, verdict, float(data["seconds"]), detail, data.get("strategy_states"),
+                      data.get("parse_seconds"))

@@ -25,7 +25,7 @@ from mcsynth.bench.harness import (
 )
 from mcsynth.logic.spec import GR1Spec
 
-__all__ = ["BenchSpec", "families", "bench_engines", "EnginesOptions"]
+__all__ = ["BenchSpec", "families", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis"]
 
 _ROOT = Path(__file__).resolve().parents[2]
 _CORPUS = _ROOT.parent / "shared" / "corpus"
@@ -77,18 +77,71 @@ def families(corpus: Path = _CORPUS) -> list[BenchSpec]:
     return out
 
 
-def _ours(loader: str, engine: str) -> dict[str, Any]:
+# a tiny spec the measuring process solves once before the timed run, so that lazy
+# imports and one-time set-up (parser tables) are not charged to the first spec --
+# the peers' scripts warm up the same way
+_WARM_SPEC = """
+contract Warm {
+  input  a : bool;
+  input  n : 0..3;
+  output b : bool;
+  output m : 0..3;
+  assume { init !a && n = 0; infinitely often a; }
+  guarantee { init m = 0; always b' <-> a'; always m' = n'; infinitely often b; }
+}
+"""
+
+
+def spec_file(loader: str, folder: Path) -> Path:
+    """The spec file a loader names; generated specs are written to ``folder`` as ``.mcs``."""
+    kind, _, arg = loader.partition(":")
+    if kind == "file":
+        return Path(arg)
+    from mcsynth.formats.load import save_module
+    path = folder / "spec.mcs"
+    save_module(load_bench_spec(loader), path)
+    return path
+
+
+def timed_synthesis(path: Path, engine: str, warm: Path | None = None) -> dict[str, Any]:
+    """Parse ``path`` and decide realizability, timed in this process.
+
+    The span is the one the peers' scripts time: spec file read and parsed
+    to the verdict (``strategy=False``), after the imports and a warm-up run
+    on ``warm``, in CPU seconds of this process (``time.process_time``), so
+    that other load on a shared machine does not count.  ``parse_seconds``
+    is the reading part of it.
+    """
     from mcsynth.engines import get_engine
-    spec = load_bench_spec(loader)
-    t0 = time.perf_counter()
-    res = get_engine(engine).synthesize(spec, strategy=False)
-    return {"verdict": res.status.value, "seconds": time.perf_counter() - t0}
+    from mcsynth.formats.load import load_module
+    eng = get_engine(engine)
+    if warm is not None:
+        eng.synthesize(load_module(warm).contracts[0].to_spec(), strategy=False)
+    t0 = time.process_time()
+    spec = load_module(path).contracts[0].to_spec()
+    t1 = time.process_time()
+    res = eng.synthesize(spec, strategy=False)
+    t2 = time.process_time()
+    return {"verdict": res.status.value, "seconds": t2 - t0, "parse_seconds": t1 - t0}
+
+
+def _ours(loader: str, engine: str) -> dict[str, Any]:
+    import tempfile
+    from mcsynth.formats.load import format_of, save_module
+    from mcsynth.logic.parser import parse_text
+    with tempfile.TemporaryDirectory(prefix="mcsynth-bench-") as tmp:
+        path = spec_file(loader, Path(tmp))
+        # the warm-up spec in the timed spec's own format, so its reader is warm too
+        warm = Path(tmp) / ("warm" + path.suffix)
+        save_module(parse_text(_WARM_SPEC, "<warm>").contracts[0], warm, format_of(path))
+        return timed_synthesis(path, engine, warm)
 
 
 def _peer(loader: str, peer: str, timeout: float) -> dict[str, Any]:
     from mcsynth.bench.peers import run_peer
     r = run_peer(peer, load_bench_spec(loader), timeout=timeout)
-    return {"verdict": r.verdict, "seconds": r.seconds, "detail": r.detail}
+    return {"verdict": r.verdict, "seconds": r.seconds, "detail": r.detail,
+            "parse_seconds": r.parse_seconds}
 
 
 @dataclass(frozen=True)
@@ -98,6 +151,36 @@ class EnginesOptions:
     timeout: float = 120.0
     out: Path = Path("results")
     only: tuple[str, ...] = ()     # family names to keep (empty: all)
+    repeat: int = 3                # runs (each its own process) of a cell under 2 s; the least counts
+
+
+# a cell whose first run took longer than this is not repeated: its noise is small
+_REPEAT_BELOW = 2.0
+
+
+def _best(fn: Callable[..., Any], args: tuple[Any, ...], timeout: float, repeat: int
+          ) -> tuple[str, dict[str, Any] | None]:
+    """The fastest of up to ``repeat`` isolated runs: ``(status, value)``."""
+    best: dict[str, Any] | None = None
+    status = "error"
+    for i in range(max(repeat, 1)):
+        m = run_isolated(fn, *args, timeout=timeout)
+        if m.status != "ok":
+            return (m.status, None) if best is None else ("ok", best)
+        if m.value["verdict"] not in ("realizable", "unrealizable"):
+            return ("ok", m.value) if best is None else ("ok", best)
+        if best is None or m.value["seconds"] < best["seconds"]:
+            best = m.value
+        status = "ok"
+        if best["seconds"] > _REPEAT_BELOW:
+            break
+    return status, best
+
+
+def _ratio(num: Any, den: Any) -> float | None:
+    if isinstance(num, float) and isinstance(den, float) and den > 0:
+        return num / den
+    return None
 
 
 def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None] | None = None
@@ -112,29 +195,36 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
         row: dict[str, Any] = {"family": bs.family, "spec": bs.name}
         verdicts: dict[str, str] = {}
         for eng in opts.engines:
-            m = run_isolated(_ours, bs.loader, eng, timeout=opts.timeout)
-            if m.status == "ok":
-                row[f"{eng}_s"] = m.value["seconds"]
-                verdicts[eng] = m.value["verdict"]
+            st, val = _best(_ours, (bs.loader, eng), opts.timeout, opts.repeat)
+            if st == "ok" and val is not None:
+                row[f"{eng}_s"] = val["seconds"]
+                row[f"{eng}_synth_s"] = val["seconds"] - val["parse_seconds"]
+                verdicts[eng] = val["verdict"]
             else:
-                row[f"{eng}_s"] = m.status
+                row[f"{eng}_s"] = st
         for peer in opts.peers:
-            m = run_isolated(_peer, bs.loader, peer, opts.timeout, timeout=opts.timeout + 60)
-            if m.status == "ok" and m.value["verdict"] in ("realizable", "unrealizable"):
-                row[f"{peer}_s"] = m.value["seconds"]
-                verdicts[peer] = m.value["verdict"]
+            st, val = _best(_peer, (bs.loader, peer, opts.timeout), opts.timeout + 60,
+                            opts.repeat)
+            if st == "ok" and val is not None and val["verdict"] in ("realizable",
+                                                                     "unrealizable"):
+                row[f"{peer}_s"] = val["seconds"]
+                if val.get("parse_seconds") is not None:
+                    row[f"{peer}_synth_s"] = val["seconds"] - val["parse_seconds"]
+                verdicts[peer] = val["verdict"]
             else:
-                row[f"{peer}_s"] = m.value["verdict"] if m.status == "ok" else m.status
+                row[f"{peer}_s"] = val["verdict"] if st == "ok" and val is not None else st
         distinct = set(verdicts.values())
         row["verdict"] = "/".join(sorted(distinct)) or "–"
         if len(distinct) > 1:
             disagreements.append(f"{bs.family} {bs.name}: {verdicts}")
             row["verdict"] = "DISAGREE " + ", ".join(f"{k}={v}" for k, v in verdicts.items())
-        base = row.get("explicit_s")
         for peer in opts.peers:
-            p = row.get(f"{peer}_s")
-            if isinstance(base, float) and isinstance(p, float) and base > 0:
-                row[f"{peer}_ratio"] = p / base
+            r = _ratio(row.get(f"{peer}_s"), row.get("explicit_s"))
+            if r is not None:
+                row[f"{peer}_ratio"] = r
+            r = _ratio(row.get(f"{peer}_synth_s"), row.get("explicit_synth_s"))
+            if r is not None:
+                row[f"{peer}_synth_ratio"] = r
         rows.append(row)
     if progress:
         progress(len(specs), len(specs), "done")
@@ -143,16 +233,28 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
     cols += [(f"{e}_s", f"{e} (s)") for e in opts.engines]
     cols += [(f"{p}_s", f"{p} (s)") for p in opts.peers]
     cols += [(f"{p}_ratio", f"{p} / explicit") for p in opts.peers]
+    if "explicit" in opts.engines:
+        cols += [("explicit_synth_s", "explicit, no parse (s)")]
+        cols += [(f"{p}_synth_s", f"{p}, no parse (s)") for p in opts.peers if p == "omega"]
+        cols += [(f"{p}_synth_ratio", f"{p} / explicit, no parse") for p in opts.peers
+                 if p == "omega"]
     cols += [("verdict", "verdict")]
     loud = ("\n**VERDICTS DISAGREE** -- this run failed:\n\n" +
             "\n".join(f"- {d}" for d in disagreements) + "\n\n") if disagreements else ""
     text = ("# Engines against peers\n\n" + provenance_header(info) +
-            f"\nEach cell is one process with a {opts.timeout:.0f} s time-out; realizability only. "
-            "Peers run in their own virtual environments on the spec exported to their format "
-            "(omega: TLA+ through its Python API; gr1py: gr1c .spc). Ratios > 1: the peer is slower. "
-            "Written by `mcsynth bench engines`.\n" + loud + "\n" + markdown_table(rows, cols))
+            f"\nWhat is timed, on both sides alike: CPU seconds (`time.process_time`) inside "
+            f"the solving process, from reading the spec file to the realizability verdict "
+            f"-- parsing the file, building the game, solving it; no strategy is built. "
+            f"Interpreter start-up and imports are outside the span, and so is one warm-up "
+            f"run on a tiny spec before it (lazy imports, parser tables). mcsynth reads the "
+            f"spec file itself (gr1c `.spc` from the corpus; generated specs as `.mcs`); "
+            f"omega reads the same spec exported to TLA+ formulas (parsed by omega's own "
+            f"parser) and gr1py the gr1c `.spc` export. Each cell is its own process with a "
+            f"{opts.timeout:.0f} s time-out; a cell under {_REPEAT_BELOW:.0f} s is run "
+            f"{opts.repeat} times and the fastest counts. The `no parse` columns leave text "
+            f"parsing out on both sides: mcsynth's reader, and omega's TLA+ parser timed on "
+            f"its own on the same formulas. Ratios > 1: the peer is slower. "
+            f"Written by `mcsynth bench engines`.\n" + loud + "\n" + markdown_table(rows, cols))
     write_atomic(opts.out / "engines_vs_peers.md", text)
     write_csv(opts.out / "engines_vs_peers.csv", rows, [k for k, _ in cols])
     return {"rows": rows, "disagreements": disagreements, "info": info}
-
-

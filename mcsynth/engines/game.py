@@ -64,6 +64,7 @@ valuations are reachable; their states are coded ``xid * ysize + y`` with
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -148,8 +149,9 @@ def _join_conjuncts(f: Formula) -> list[Formula]:
     return out
 
 
+@functools.lru_cache(maxsize=1 << 16)
 def _support(f: Formula) -> tuple[str, ...]:
-    """The sorted keys (``x`` / ``x'``) that ``f`` reads."""
+    """The sorted keys (``x`` / ``x'``) that ``f`` reads (cached: the planner asks often)."""
     out: set[str] = set()
     stack = [f]
     while stack:
@@ -679,6 +681,11 @@ def _walk_names(f: Formula) -> Iterable[Name]:
 
 # a partial check that kept every one of this many rows is not run again
 _IDLE_ROWS = 1 << 20
+# three-valued checks wait until a step carries this many rows: on fewer, checking each
+# waiting clause costs more than carrying the rows to the step that completes it
+_PARTIAL_ROWS = 1 << 11
+# a point-list clause with more allowed points than this is not a join step of its own
+_POINT_STEP_MAX = 1 << 10
 
 
 class JoinTooLarge(Exception):
@@ -703,6 +710,18 @@ class _Step:
     cands: list["_Group"] = field(default_factory=list)   # every complete table (index too)
     define: Fast | None = None      # a Boolean key given as ``k <-> f(bound keys)``: computed
     define_keys: frozenset[str] = frozenset()
+    # a step binding ``(var, *more)`` at once from the rows of ``pts``: those whose
+    # code over the already bound ``pts_keys`` (sorted ``pts_codes``) is the row's
+    more: tuple[str, ...] = ()
+    pts: np.ndarray | None = None
+    pts_codes: np.ndarray | None = None
+    pts_keys: tuple[str, ...] = ()
+    pts_lo: np.ndarray | None = None
+    pts_str: np.ndarray | None = None
+
+    @property
+    def vars(self) -> tuple[str, ...]:
+        return (self.var,) + self.more
 
 
 def _context_index(cur: Mapping[str, np.ndarray], okeys: Sequence[str], olo: Any,
@@ -754,6 +773,7 @@ class Join:
                   for ks, (fs, cs) in by_keys.items()]
         self.groups = _merge_subsets(groups)
         self.order = self._plan()
+        self._col_of = {u: i for i, u in enumerate(u for st in self.order for u in st.vars)}
         # values are codes of the bound keys; int16 keeps the row matrix small
         big = max((max(abs(domains[k][0]), abs(domains[k][0] + domains[k][1]))
                    for k in self.bind), default=0)
@@ -762,9 +782,17 @@ class Join:
     def _plan(self) -> list["_Step"]:
         """Binding order: each step binds one key, expands by an index, filters by the rest.
 
+        Two kinds of step bind several keys at once, so that a join over wide
+        Boolean encodings takes a few steps instead of one per bit: keys a
+        one-variable table pins to a single value are bound together, with
+        no row growth; and the unbound keys of a clause listing its allowed
+        points (the ``exactly one of`` of a one-hot encoding) are bound from
+        the points that agree with each row's bound keys, when that fans out
+        less per key than the best single key would.
+
         Clauses still waiting for other keys are checked in three-valued
-        logic (or, for literal-DNF clauses, by a :class:`_DnfBank` over the
-        bound literals) when a step has multiplied the rows.
+        logic (or, for point lists, by the points projected onto the bound
+        keys) when a step has multiplied the rows.
         """
         bound = set(self.fixed)
         pending = [g for g in self.groups if set(g.keys) - bound]
@@ -773,48 +801,108 @@ class Join:
         todo = list(self.bind)
         partial: dict[tuple[int, frozenset[str]], Eval3] = {}
         projected: dict[tuple[int, frozenset[str]], _Points] = {}
-        while todo:
-            missing = {id(g): set(g.keys) - bound for g in pending}
+        # the scoring walks only the groups reading a key, and asks once per
+        # (group, key) whether a formula there defines it
+        touching: dict[str, list[_Group]] = {}
+        for g in pending:
+            for k in g.keys:
+                touching.setdefault(k, []).append(g)
+        defines: dict[tuple[int, str], bool] = {}
+        missing = {id(g): set(g.keys) - bound for g in pending}
+        alive = {id(g) for g in pending}
+        # keys a one-variable table pins, and clauses listing few allowed points
+        pinned: dict[str, tuple[int, int]] = {}
+        for g in pending:
+            if len(g.keys) == 1 and g.table is not None and int(g.table.sum()) == 1:
+                pinned[g.keys[0]] = (id(g), int(g.lo[0]) + int(np.flatnonzero(g.table)[0]))
+        listed: list[tuple[Formula, tuple[str, ...], np.ndarray]] = []
+        for g in pending:
+            if g.table is None and len(missing[id(g)]) >= 2:
+                for f in g.formulas:
+                    pt = self._point_of(f)
+                    if pt is not None and pt[2] and len(pt[0]) >= 2 and \
+                            pt[1].shape[0] <= _POINT_STEP_MAX:
+                        listed.append((f, pt[0], pt[1]))
 
-            def score(v: str) -> tuple[int, float, int, int, int]:
-                # smallest expected fan-out first (a variable some complete table or
-                # definition fixes costs no rows), then the most clauses completed;
-                # a variable defined by a clause still waiting for others is bound
-                # after them, when the definition computes it
-                size = self.domains[v][1]
-                fan = float(size)
-                done = touch = 0
-                defined_later = False
-                for g in pending:
-                    miss = missing[id(g)]
-                    if v in miss:
-                        touch += 1
-                        is_def = any(_definition(f, v) is not None for f in g.formulas)
-                        if len(miss) == 1:
-                            done += 1
-                            if g.table is not None:
-                                fan = min(fan, g.selectivity(v))
-                            elif is_def:
-                                fan = 1.0
-                        elif is_def:
-                            defined_later = True
-                return (int(defined_later and fan > 1.0), fan, -done, -touch, size)
-            v = min(todo, key=score)
-            todo.remove(v)
-            bound.add(v)
-            complete = [g for g in pending if missing[id(g)] <= {v}]
-            pending = [g for g in pending if not missing[id(g)] <= {v}]
+        def is_def(g: _Group, v: str) -> bool:
+            ck = (id(g), v)
+            hit = defines.get(ck)
+            if hit is None:
+                hit = defines[ck] = any(_definition(f, v) is not None for f in g.formulas)
+            return hit
+
+        def score(v: str) -> tuple[int, float, int, int, int]:
+            # smallest expected fan-out first (a variable some complete table or
+            # definition fixes costs no rows), then the most clauses completed;
+            # a variable defined by a clause still waiting for others is bound
+            # after them, when the definition computes it
+            size = self.domains[v][1]
+            fan = float(size)
+            done = touch = 0
+            defined_later = False
+            for g in touching.get(v, ()):
+                if id(g) not in alive:
+                    continue
+                miss = missing[id(g)]
+                touch += 1
+                d = is_def(g, v)
+                if len(miss) == 1:
+                    done += 1
+                    if g.table is not None:
+                        fan = min(fan, g.selectivity(v))
+                    elif d:
+                        fan = 1.0
+                elif d:
+                    defined_later = True
+            return (int(defined_later and fan > 1.0), fan, -done, -touch, size)
+
+        while todo:
+            consts = [u for u in todo if u in pinned]
+            pts_step: tuple[Formula, tuple[str, ...], np.ndarray, list[str]] | None = None
+            if consts:
+                step_vars = consts
+            else:
+                v = min(todo, key=score)
+                step_vars = [v]
+                best = score(v)[1]
+                for f, ks, pts in listed:
+                    new = [k for k in ks if k not in bound]
+                    if len(new) < 2:
+                        continue
+                    old = [i for i, k in enumerate(ks) if k in bound]
+                    groups = _Points(tuple(ks[i] for i in old), pts[:, old], self.domains,
+                                     True).codes.shape[0] if old else 1
+                    per_key = (pts.shape[0] / max(groups, 1)) ** (1.0 / len(new))
+                    if per_key < best:
+                        best, pts_step = per_key, (f, ks, pts, new)
+                if pts_step is not None:
+                    step_vars = pts_step[3]
+            newv = set(step_vars)
+            for u in step_vars:
+                todo.remove(u)
+                bound.add(u)
+                for g in touching.get(u, ()):
+                    missing[id(g)].discard(u)
+            complete = [g for g in pending if not missing[id(g)]]
+            pending = [g for g in pending if missing[id(g)]]
+            for g in complete:
+                alive.discard(id(g))
+            v = step_vars[0]
+            index: _Group | None = None
             tables = [g for g in complete if g.table is not None]
-            index = min(tables, key=lambda g: g.selectivity(v)) if tables else None
-            rest = [g for g in complete if g is not index]
+            if len(step_vars) == 1:
+                index = min(tables, key=lambda g: g.selectivity(v)) if tables else None
+            skip = {pinned[u][0] for u in consts} if consts else set()
+            rest = [g for g in complete if g is not index and id(g) not in skip]
             full_tab = [g for g in rest if g.table is not None]
             full_pts: dict[tuple[tuple[str, ...], bool], list[np.ndarray]] = {}
             full_fns: list[Fast] = []
             full_keys: set[str] = set()
             define: Fast | None = None
             define_keys: frozenset[str] = frozenset()
-            defining: Formula | None = None
-            if index is None and self.domains[v] == (0, 2) and self.vmap[v.rstrip("'")].domain.is_bool:
+            defining: Formula | None = pts_step[0] if pts_step is not None else None
+            if len(step_vars) == 1 and index is None and self.domains[v] == (0, 2) and \
+                    self.vmap[v.rstrip("'")].domain.is_bool:
                 # ``done' <-> done | reached'``: evaluate the right side instead of
                 # doubling the rows and filtering half of them away
                 for g in rest:
@@ -874,8 +962,30 @@ class Join:
                             full_p = _Points(pt[0], pt[1], self.domains, True)
                             pp = projected[ck] = full_p.project(bound, pt[1], self.domains)
                         p_pts.append(pp)
-            plan.append(_Step(v, index, full_tab, points, full_fns, full_keys,
-                              p_pts, p_fns, p_keys, tables, define, define_keys))
+            step = _Step(v, index, full_tab, points, full_fns, full_keys,
+                         p_pts, p_fns, p_keys, tables, define, define_keys)
+            if consts:
+                step.more = tuple(step_vars[1:])
+                step.pts = np.array([[pinned[u][1] for u in step_vars]], dtype=np.int64)
+            elif pts_step is not None:
+                _, ks, pts, new = pts_step
+                prev = [k for k in ks if k in bound and k not in newv]
+                step.more = tuple(new[1:])
+                cols = [ks.index(k) for k in new]
+                if prev:
+                    bp = _Points(tuple(prev), pts[:, [ks.index(k) for k in prev]], self.domains,
+                                 True)
+                    codes = bp._encode(pts[:, [ks.index(k) for k in prev]])
+                    order = np.argsort(codes, kind="stable")
+                    step.pts = pts[order][:, cols]
+                    step.pts_codes = codes[order]
+                    step.pts_keys = tuple(prev)
+                    step.pts_lo, step.pts_str = bp.lo, bp.strides
+                else:
+                    step.pts = pts[:, cols]
+            if step.pts is not None and step.pts_codes is None:
+                step.pts_codes = np.zeros(step.pts.shape[0], dtype=np.int64)
+            plan.append(step)
         return plan
 
     def _note_partial(self, p3: Eval3, rows: int, hold: np.ndarray) -> None:
@@ -911,8 +1021,8 @@ class Join:
         for g in self.pre:
             ok &= g.holds(cols, n)
         src = src[ok]
-        col_of = {st.var: i for i, st in enumerate(self.order)}
-        mat = np.zeros((src.shape[0], len(self.order)), dtype=self.dtype)
+        col_of = self._col_of
+        mat = np.zeros((src.shape[0], len(col_of)), dtype=self.dtype)
         done: set[str] = set()
 
         # int64 columns of the current rows, shared by the checks of one step
@@ -955,7 +1065,27 @@ class Join:
             wide.clear()
             narrow.clear()
             filters = st.tables
-            if index is not None and size <= 63 and len(st.cands) > 1:
+            many: np.ndarray | None = None
+            if st.pts is not None:
+                # several keys at once, from the listed points agreeing with each row
+                assert st.pts_codes is not None
+                if st.pts_keys:
+                    assert st.pts_lo is not None and st.pts_str is not None
+                    rc = np.zeros(r, dtype=np.int64)
+                    for i, (k, col) in enumerate(view(st.pts_keys).items()):
+                        rc += (col - st.pts_lo[i]) * st.pts_str[i]
+                    first_pt = np.searchsorted(st.pts_codes, rc, "left")
+                    counts = np.searchsorted(st.pts_codes, rc, "right") - first_pt
+                else:
+                    first_pt = np.zeros(r, dtype=np.int64)
+                    counts = np.full(r, st.pts.shape[0], dtype=np.int64)
+                total = int(counts.sum())
+                if total > self.max_rows:
+                    raise JoinTooLarge(total)
+                rep = np.repeat(np.arange(r, dtype=np.int64), counts)
+                many = st.pts[expand(first_pt, counts)]
+                newv = many[:, 0]
+            elif index is not None and size <= 63 and len(st.cands) > 1:
                 # every complete table at once: AND their allowed-value bitmasks per
                 # row, so rows grow only by the values all of them allow
                 allowed = np.full(r, (1 << size) - 1, dtype=np.int64)
@@ -1014,6 +1144,11 @@ class Join:
                 mat = mat[rep]
             mat[:, col_of[v]] = newv
             done.add(v)
+            if many is not None:
+                for j, u in enumerate(st.more, start=1):
+                    mat[:, col_of[u]] = many[:, j]
+                    done.add(u)
+                    since.add(u)
             wide.clear()
             narrow.clear()
             grown *= total / max(r, 1)
@@ -1030,13 +1165,13 @@ class Join:
                 for pt in st.full_points:
                     keep &= pt.holds(cur, total)
             # point lists prune partial rows cheaply; three-valued checks cost more,
-            # so they run once the rows have multiplied
+            # so they run once the rows have multiplied, and are many
             if st.part_points:
                 cur = view(k for pt in st.part_points for k in pt.keys)
                 for pt in st.part_points:
                     keep &= pt.holds(cur, total)
             since.add(v)
-            if grown > 4.0 and st.part_fns:
+            if grown > 4.0 and st.part_fns and total >= _PARTIAL_ROWS:
                 # only clauses reading a key bound since the last check can have changed
                 todo = [(p3, rd) for p3, ks, rd in st.part_fns
                         if ks & since and id(p3) not in self._idle]
@@ -1052,7 +1187,7 @@ class Join:
                 src = src[keep]
                 mat = mat[keep]
                 grown *= src.shape[0] / max(total, 1)
-        bound = {st.var: mat[:, i].astype(np.int64) for i, st in enumerate(self.order)}
+        bound = {u: mat[:, i].astype(np.int64) for u, i in col_of.items()}
         return src, bound
 
 
@@ -1206,22 +1341,42 @@ def decode_codes(variables: Sequence[Variable], codes: np.ndarray,
     return out
 
 
+# dense id tables up to this many codes are made at once; larger ones once this many
+# states (or codes to look up) are known
+_DENSE_SMALL = 1 << 20
+_DENSE_AFTER = 1 << 14
+
+
 class _IdMap:
     """State code -> id: a dense array for small spaces, a sorted index otherwise."""
 
     def __init__(self, space: int, dense_limit: int) -> None:
-        self.dense = space <= dense_limit
+        self.space = space
+        # a large dense table starts sorted: a game of a few hundred states spread
+        # over 2^25 codes would touch a fresh page per state; it turns dense once
+        # enough states are known for the table to pay
+        self.dense_later = _DENSE_SMALL < space <= dense_limit
+        self.dense = space <= min(dense_limit, _DENSE_SMALL)
         self.n = 0
+        self.skeys = np.zeros(0, dtype=np.int64)
+        self.svals = np.zeros(0, dtype=np.int64)
         if self.dense:
-            # id + 1, 0 = unseen: np.zeros maps lazily zeroed pages, so only the
-            # pages the reachable codes touch cost memory
-            self.ids = np.zeros(space, dtype=np.int64 if space >= 1 << 31 else np.int32)
-        else:
-            self.skeys = np.zeros(0, dtype=np.int64)
-            self.svals = np.zeros(0, dtype=np.int64)
+            self._make_dense()
+
+    def _make_dense(self) -> None:
+        # id + 1, 0 = unseen: np.zeros maps lazily zeroed pages, so only the
+        # pages the reachable codes touch cost memory
+        space = self.space
+        self.ids = np.zeros(space, dtype=np.int64 if space >= 1 << 31 else np.int32)
+        if self.skeys.size:
+            self.ids[self.skeys] = self.svals + 1
+        self.skeys = self.svals = np.zeros(0, dtype=np.int64)
+        self.dense = True
 
     def lookup_or_add(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ids of ``codes``; new codes get fresh ids.  Returns (ids, new_codes)."""
+        if not self.dense and self.dense_later and self.n + codes.shape[0] >= _DENSE_AFTER:
+            self._make_dense()
         if self.dense:
             ids = self.ids[codes].astype(np.int64) - 1
             newpos = np.flatnonzero(ids < 0)

@@ -1,0 +1,46 @@
+"""The engines-against-peers benchmark times the same span on our side as the peers' scripts.
+
+mcsynth's cell reads and parses the spec file and decides realizability
+(``timed_synthesis``); generated specs are written to a ``.mcs`` file first so
+that parsing is part of the span for them too.  The verdict must be the
+engine's own on the same spec, the parse time a part of the total.  The peers
+themselves need their virtual environments and are left to the benchmark.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mcsynth.bench.peers_bench import _ours, load_bench_spec, spec_file, timed_synthesis
+from mcsynth.engines.explicit import synthesize
+from mcsynth.formats.load import load_module
+from tests.conftest import CORPUS
+
+GRID = CORPUS / "gr1c" / "examples_gridworld_env.spc"
+
+
+def test_generated_spec_is_written_as_native_text_and_reads_back(tmp_path: Path) -> None:
+    path = spec_file("robot:3", tmp_path)
+    assert path.suffix == ".mcs" and path.parent == tmp_path
+    again = load_module(path).contracts[0].to_spec()
+    want = load_bench_spec("robot:3")
+    assert [(v.name, v.domain.size) for v in again.variables] == \
+        [(v.name, v.domain.size) for v in want.variables]
+    assert synthesize(again, strategy=False).status == synthesize(want, strategy=False).status
+
+
+def test_timed_span_includes_parsing_and_gives_the_engines_verdict(tmp_path: Path) -> None:
+    path = spec_file("robot:3", tmp_path)
+    got = timed_synthesis(path, "explicit", warm=None)
+    assert got["verdict"] == synthesize(load_bench_spec("robot:3"), strategy=False).status.value
+    assert 0.0 <= got["parse_seconds"] <= got["seconds"]
+
+
+@pytest.mark.skipif(not GRID.is_file(), reason="the peers' corpus is not beside the checkout")
+def test_corpus_cell_warms_up_in_the_files_format_and_agrees() -> None:
+    got = _ours(f"file:{GRID}", "explicit")
+    want = synthesize(load_module(GRID).contracts[0].to_spec(), strategy=False)
+    assert got["verdict"] == want.status.value
+    assert 0.0 <= got["parse_seconds"] <= got["seconds"]
