@@ -59,7 +59,8 @@ def _oracle_sensors(rows: list[str], cell: int) -> tuple[bool, ...]:
 def test_scenario_geometry_matches_map(path: Path) -> None:
     s = load_scenario(path)
     rows = _map_rows(path.read_text())
-    g = s.grid
+    # the map's geometry; one-way lanes on top of it are tested in test_lanes.py
+    g = Grid(s.grid.rows, s.grid.cols, s.grid.obstacles)
     assert (g.rows, g.cols, g.ncells) == (len(rows), len(rows[0]), len(rows) * len(rows[0]))
     flat = "".join(rows)
     assert g.obstacles == frozenset(i for i, ch in enumerate(flat) if ch == "#")

@@ -38,8 +38,9 @@ def world_of(grid: Grid) -> World:
     nbr = np.full((C, 4), -1, dtype=np.int64)
     for c in grid.free_cells:
         for d, name in enumerate(DIRS):
+            # is_open: a lane-closed direction is like a wall (mcsynth.robots.lanes)
             m = grid.neighbor(c, name)
-            if m is not None and grid.is_free(m):
+            if m is not None and grid.is_open(c, name):
                 nbr[c, d] = m
     rc = np.array([grid.coords(c) for c in range(C)], dtype=np.int64).reshape(C, 2)
     free = np.array([grid.is_free(c) for c in range(C)], dtype=bool)
@@ -86,7 +87,8 @@ def robot_port(name: str, m: Mealy, scenario: Scenario, tasks: Sequence[str],
                            f"(inputs: {', '.join(ins)})")
     sensors = tuple(_find(ins, f"sensor_{d}", name) for d in DIRS)
     tgt = _find(ins, "target", name)
-    used = {pos, tgt, *sensors}
+    make_way = _find(ins, "make_way", name)
+    used = {pos, tgt, make_way, *sensors}
     consts = []
     for i, v in enumerate(m.inputs):
         if i in used:
@@ -114,7 +116,7 @@ def robot_port(name: str, m: Mealy, scenario: Scenario, tasks: Sequence[str],
         hold = np.full(C, -1, dtype=np.int64)
     return RobotPort(name, table or MachineTable.from_mealy(m), pos,
                      (sensors[0], sensors[1], sensors[2], sensors[3]), tgt, tuple(consts),
-                     j, lo, cmd_dir, cell_value, goal_value, hold)
+                     j, lo, cmd_dir, cell_value, goal_value, hold, make_way_in=make_way)
 
 
 def schedule_of(scenario: Scenario, alloc: Mapping[str, Sequence[str]] | Allocation) -> Schedule:

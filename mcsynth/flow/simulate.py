@@ -193,6 +193,9 @@ class RobotPort:
     goal_value: np.ndarray
     hold_value: np.ndarray
     latch_target: bool = True
+    # the ``make_way`` input (lanes): the robot stands on its target and another robot
+    # stands on a cell whose lane leads into its cell; -1 when the machine has none
+    make_way_in: int = -1
     succ_same: np.ndarray = field(init=False)
     node_cell: np.ndarray = field(init=False)
     node_dir: np.ndarray = field(init=False)
@@ -219,8 +222,17 @@ class RobotPort:
         object.__setattr__(self, "node_dir", node_dir)
         object.__setattr__(self, "node_target", node_target)
 
+    @property
+    def width(self) -> int:
+        """Rows of ``succ_same`` per node: 16 sensor readings, times 2 with ``make_way`` (bit 4)."""
+        return 32 if self.make_way_in >= 0 else 16
+
+    def _in_bits(self) -> tuple[int, ...]:
+        """The input index read from each bit of a reading: four sensors, then ``make_way``."""
+        return self.sensor_in + ((self.make_way_in,) if self.make_way_in >= 0 else ())
+
     def prepare(self, world: World) -> None:
-        """Fill the dense fast table ``succ_same[node * 16 + sensor_bits]`` (once)."""
+        """Fill the dense fast table ``succ_same[node * width + reading]`` (once)."""
         if getattr(self, "_world", None) is world:
             return
         object.__setattr__(self, "_world", world)
@@ -236,23 +248,24 @@ class RobotPort:
         base += (self.cell_value[np.maximum(nxt, 0)] - st[:, pj]) * t.stride[pj]
         for j, c in self.const_in:
             base += (c - st[:, j]) * t.stride[j]
-        sens = np.zeros(16, dtype=np.int64)
-        bits = np.arange(16, dtype=np.int64)
-        for d, j in enumerate(self.sensor_in):
+        w = self.width
+        sens = np.zeros(w, dtype=np.int64)
+        bits = np.arange(w, dtype=np.int64)
+        for d, j in enumerate(self._in_bits()):
             if j >= 0:
                 base -= (st[:, j] - t.lo[j]) * t.stride[j]
                 sens += (((bits >> d) & 1) - t.lo[j]) * t.stride[j]
-        # ... plus each of the 16 sensor readings: no (node * 16, n_in) valuation matrix
+        # ... plus each of the w readings: no (node * w, n_in) valuation matrix
         codes = (base[:, None] + sens[None, :]).reshape(-1)
-        succ = t.lookup(np.repeat(np.arange(n, dtype=np.int64), 16), codes)
-        succ[np.repeat(nxt < 0, 16)] = -1
+        succ = t.lookup(np.repeat(np.arange(n, dtype=np.int64), w), codes)
+        succ[np.repeat(nxt < 0, w)] = -1
         object.__setattr__(self, "succ_same", succ)
 
     def codes(self, cells: np.ndarray, sbits: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Input codes for positions, sensor bits and target values (arrays of one shape)."""
         t = self.table
         code = (self.cell_value[cells] - t.lo[self.pos_in]) * t.stride[self.pos_in]
-        for d, j in enumerate(self.sensor_in):
+        for d, j in enumerate(self._in_bits()):
             if j >= 0:
                 code = code + (((sbits >> d) & 1) - t.lo[j]) * t.stride[j]
         if self.target_in >= 0:
@@ -338,6 +351,7 @@ class Trace:
     masks: np.ndarray         # (S,) reached-task bitmask
     reached: dict[int, int]   # task -> step
     loop_start: int = -1      # first step of the repeated segment (CYCLE)
+    make_way: np.ndarray | None = None  # (S, R) bool: the ``make_way`` input (lanes)
 
 
 def run_batch(system: ComposedSystem, init_cells: np.ndarray, *, horizon: int,
@@ -376,7 +390,7 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     world, ports, sched = system.world, system.robots, system.schedule
     B, R = cells0.shape
     C = world.n_cells
-    W = C + 1                      # slot C of every lane is a wall: always occupied
+    W = C + 2                      # slot C of every lane is a wall: always occupied; C + 1 empty
     nbrw = [np.where(world.nbr[:, d] >= 0, world.nbr[:, d], C).astype(np.int64) for d in range(4)]
     move = world.move.astype(np.int64)
     full = np.int64(sched.full_mask)
@@ -403,9 +417,13 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     small = R <= SMALL_FLEET
     static_bits = ((world.nbr >= 0).astype(np.int64) * (1 << np.arange(4))).sum(axis=1)
     adj = np.zeros(C * C, dtype=np.int64)
+    # into[d][c]: the cell whose move in direction d enters c (C + 1, an empty slot: none)
+    into = [np.full(C, C + 1, dtype=np.int64) for _ in range(4)]
     for d in range(4):
         src = np.nonzero(world.nbr[:, d] >= 0)[0]
         adj[src * C + world.nbr[src, d]] |= 1 << d
+        into[d][world.nbr[src, d]] = src
+    with_make_way = [p.make_way_in >= 0 for p in ports]
     deadlines = [(int(d), i) for i, d in enumerate(sched.deadline) if d < _NO_DEADLINE]
     latch = [p.latch_target for p in ports]
 
@@ -425,7 +443,8 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     foth = np.full(B, -1, dtype=np.int64)
     worst = out.worst_finish
     rec: dict[str, list[np.ndarray]] = {k: [] for k in (
-        "cells", "nodes", "sensors", "targets", "goals", "released", "commands", "masks")}
+        "cells", "nodes", "sensors", "targets", "goals", "released", "commands", "masks",
+        "make_way")}
     reached_at: dict[int, int] = {}
 
     def fail(sel: np.ndarray, code: Status, t: int, rob: np.ndarray | int, oth: np.ndarray | int) -> None:
@@ -519,26 +538,40 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             tv[r] = row
         return tv if keep is None else np.where(keep, tv_prev, tv)
 
-    def sensor_bits(r: int, dest: np.ndarray) -> np.ndarray:
+    def sensor_bits(r: int, dest: np.ndarray, tvr: np.ndarray) -> np.ndarray:
         """Robot r's sensors: no obstacle, no robot, no claim of a robot listed before r.
 
         ``dest[q]`` (q < r) is the cell robot q's command of this step takes
         it to (its own cell when it stays); the occupancy-grid path reads the
-        claims from bit 1 of ``occ`` instead.
+        claims from bit 1 of ``occ`` instead.  Bit 4 (machines with a
+        ``make_way`` input, lanes): r stands on its target ``tvr`` (a cell
+        number) and another robot on a cell whose lane leads into r's cell.
         """
         c = cells[r]
         if small:
             blocked = np.zeros(c.shape[0], dtype=np.int64)
             cc = c * C
+            beh = np.zeros(c.shape[0], dtype=np.int64)
             for q in range(R):
                 if q != r:
                     blocked |= adj[cc + cells[q]]
+                    if with_make_way[r]:
+                        beh |= adj[cells[q] * C + c]
                 if q < r:
                     blocked |= adj[cc + dest[q]]
-            return static_bits[c] & ~blocked
+            sb = static_bits[c] & ~blocked
+            if with_make_way[r]:
+                sb |= ((beh != 0) & (tvr == c)).astype(np.int64) << 4
+            return sb
         sb = (occ[base + nbrw[0][c]] == 0).astype(np.int64)
         for d in range(1, 4):
             sb |= (occ[base + nbrw[d][c]] == 0).astype(np.int64) << d
+        if with_make_way[r]:
+            # bit 0 of occ: a robot stands there (bit 1 is this step's claims)
+            beh = occ[base + into[0][c]] & 1
+            for d in range(1, 4):
+                beh |= occ[base + into[d][c]] & 1
+            sb |= ((beh != 0) & (tvr == c)).astype(np.int64) << 4
         return sb
 
     def claim(r: int, nn: np.ndarray, dest: np.ndarray) -> None:
@@ -562,7 +595,7 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     sbits = np.zeros((R, B), dtype=np.int64)
     dest = np.empty((R, B), dtype=np.int64)
     for r, p in enumerate(ports):
-        sbits[r] = sensor_bits(r, dest)
+        sbits[r] = sensor_bits(r, dest, tv[r])
         nodes[r] = p.table.initial(p.codes(cells[r], sbits[r], tv[r]))
         fail(nodes[r] < 0, Status.ASSUMPTION, 0, r, -1)
         claim(r, nodes[r], dest)
@@ -649,10 +682,10 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
         # 3. every robot, in priority order, reads its inputs and steps its machine
         dest = np.empty((R, B), dtype=np.int64)
         for r, p in enumerate(ports):
-            sb = sensor_bits(r, dest)
+            sb = sensor_bits(r, dest, ntv[r])
             cur = nodes[r]
             cur0 = np.maximum(cur, 0)
-            nn = p.succ_same[cur0 * 16 + sb]
+            nn = p.succ_same[cur0 * p.width + sb]
             changed = (ntv[r] != p.node_target[cur0]) | (cells[r] != move[old[r], p.node_dir[cur0]])
             if changed.any():
                 ch = np.nonzero(changed)[0]
@@ -685,7 +718,8 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     arr = {k: np.stack(v) for k, v in rec.items()}
     tr = Trace(Status(int(status[0])), int(fstep[0]), int(frob[0]), int(foth[0]),
                arr["cells"], arr["nodes"], arr["sensors"], arr["targets"], arr["goals"],
-               arr["released"], arr["commands"], arr["masks"], dict(reached_at))
+               arr["released"], arr["commands"], arr["masks"], dict(reached_at),
+               make_way=arr["make_way"] if any(with_make_way) else None)
     if tr.status is Status.CYCLE:
         tr.loop_start = _first_repeat(tr)
     return tr
@@ -708,6 +742,7 @@ def _record(rec: dict[str, list[np.ndarray]], cells: np.ndarray, nodes: np.ndarr
     rec["cells"].append(cells[:, 0].copy())
     rec["nodes"].append(nodes[:, 0].copy())
     rec["sensors"].append(np.stack([(sbits[:, 0] >> d) & 1 for d in range(4)], axis=1).astype(bool))
+    rec["make_way"].append(((sbits[:, 0] >> 4) & 1).astype(bool))
     rec["targets"].append(tv[:, 0].copy())
     rec["goals"].append(goal[:, 0].copy())
     rec["released"].append(rel[:, 0].copy())

@@ -159,7 +159,7 @@ def robot_legs(port: RobotPort, world: World, starts: Sequence[int], tasks: Sequ
         cur = nodes[idx]
         ntv = port.goal_value[goal[idx]]
         sb = static_bits[cells[idx]]
-        nn = port.succ_same[cur * 16 + sb]
+        nn = port.succ_same[cur * port.width + sb]
         ch = ntv != port.node_target[cur]
         if ch.any():
             k = np.nonzero(ch)[0]

@@ -463,6 +463,8 @@ def _assignments(system: ComposedSystem, tr: Trace, r: int) -> tuple[dict[str, n
             vals[v.name] = tr.sensors[:, r, port.sensor_in.index(j)].astype(np.int64)
         elif j == port.target_in:
             vals[v.name] = tr.targets[:, r].astype(np.int64)
+        elif j == port.make_way_in and tr.make_way is not None:
+            vals[v.name] = tr.make_way[:, r].astype(np.int64)
         else:
             vals[v.name] = np.full(S, v.domain.lo, dtype=np.int64)
     n_in = len(m.inputs)

@@ -83,6 +83,7 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract
 from mcsynth.logic.typecheck import Kind, RawClause, build_contract
 from mcsynth.robots.grid import COMMANDS, DIRECTIONS, Grid
+from mcsynth.robots.lanes import LaneGrid
 from mcsynth.robots.scenario import Scenario
 
 __all__ = [
@@ -155,6 +156,10 @@ def _bfs_rows(g: Grid, sources: Iterable[int]) -> np.ndarray:
     advance together, one array shift per direction and step.
     """
     src = np.asarray(list(sources), dtype=np.int64)
+    if isinstance(g, LaneGrid):
+        # one-way lanes: directed distances (the shifts below assume symmetric moves)
+        return np.stack([g.shortest_path_lengths(int(c)) for c in src]) if len(src) \
+            else np.zeros((0, g.ncells), dtype=np.int64)
     rows, cols = g.rows, g.cols
     free = np.ones(g.ncells, dtype=bool)
     free[list(g.obstacles)] = False
@@ -324,8 +329,13 @@ def _movement_clauses(b: _Builder, s: Scenario, r: str, side: str) -> None:
 
 
 def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int,
-                      allowed: tuple[int, ...] | None = None) -> None:
-    """The robot's part of C_S (4.1) that C_R keeps (4.2)."""
+                      allowed: tuple[int, ...] | None = None, *, yielding: bool = False) -> None:
+    """The robot's part of C_S (4.1) that C_R keeps (4.2).
+
+    With ``yielding`` (the lanes variant) a robot standing on its target
+    stays there only while ``make_way_r`` is false; when the scheduler asks it
+    to make way, it steps aside if a sensor shows a free cell.
+    """
     pos, tgt, cmd, steps = (var(x, r) for x in ("position", "target", "command", "steps"))
     allowed = s.allowed_targets(r) if allowed is None else allowed
     b.where = s.loc(f"robot:{r}")
@@ -334,8 +344,16 @@ def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int,
     for d in DIRECTIONS:
         b.guarantee("safety", _imp(_eq(cmd, d, True), _n(var(f"sensor_{d}", r), True)),
                     f"obey_{d}_{r}")
-    b.guarantee("safety", _imp(_same(pos, tgt, allowed, True), _eq(cmd, "stay", True)),
-                f"stay_at_target_{r}")
+    at = _same(pos, tgt, allowed, True)
+    if yielding:
+        mw = _n(var("make_way", r), True)
+        b.guarantee("safety", _imp(conj([at, neg(mw)]), _eq(cmd, "stay", True)),
+                    f"stay_at_target_{r}")
+        free = disj([_n(var(f"sensor_{d}", r), True) for d in DIRECTIONS])
+        b.guarantee("safety", _imp(conj([mw, free]), _ne(cmd, "stay", True)),
+                    f"give_way_{r}")
+    else:
+        b.guarantee("safety", _imp(at, _eq(cmd, "stay", True)), f"stay_at_target_{r}")
     if bound == 0:
         return  # the counter was dropped: a one-value output needs no clauses
     reached = _same(pos, tgt, allowed)
@@ -373,7 +391,8 @@ def _goal_label(s: Scenario, r: str, cell: int) -> str:
 @_gc_paused
 def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
                    per_target_goals: bool = False, steps_bound: int | None = None,
-                   any_cell: bool = False, name: str | None = None) -> Contract:
+                   any_cell: bool = False, yielding: bool | None = None,
+                   name: str | None = None) -> Contract:
     """C_R for ``robot`` (section 4.2), or its robust variant.
 
     Inputs: the four sensors, ``position``, ``target``; outputs ``command``
@@ -414,6 +433,10 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
         raise ValueError(f"steps_bound must be at least 0, got {bound}")
     b = _Builder()
     _declare_robot_inputs(b, s, r, with_target=True)
+    if yielding is None:
+        yielding = robust and isinstance(s.grid, LaneGrid)
+    if yielding:
+        b.add_var(var("make_way", r), BOOL, "env")
     b.add_var(var("command", r), COMMAND_DOMAIN, "sys")
     b.add_var(var("steps", r), Domain.int_range(0, bound), "sys")
     pos, tgt = var("position", r), var("target", r)
@@ -423,6 +446,12 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     _target_rules(b, s, r, "assume", allowed)
     _static_sensor_clauses(b, s, r, robust=robust, init_cells=init)
     _movement_clauses(b, s, r, "assume")
+    if yielding:
+        # the scheduler asks only a robot that stands on its target (C_M)
+        mw, at = _n(var("make_way", r)), _same(pos, tgt, allowed)
+        b.where = s.loc(f"robot:{r}")
+        b.assume("init", _imp(mw, at), f"init_make_way_{r}")
+        b.assume("safety", _imp(prime(mw), prime(at)), f"make_way_{r}")
     if robust:
         g = s.grid
         b.where = s.loc(f"robot:{r}")
@@ -430,7 +459,7 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
             blocked = [n for n in g.free_cells if not g.is_open(n, d)]
             b.assume("justice", disj([_n(var(f"sensor_{d}", r))] + [_eq(pos, n) for n in blocked]),
                      f"free_again_{d}_{r}")
-    _robot_guarantees(b, s, r, bound, allowed)
+    _robot_guarantees(b, s, r, bound, allowed, yielding=yielding)
     if per_target_goals:
         for t in allowed:
             label = _goal_label(s, r, t)
@@ -545,8 +574,42 @@ def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool,
                     free: Formula = _n(f"free_{m}", primed) if m is not None else TRUE
                     if claims and primed and m in around:
                         free = unclaimed(robots.index(r), m)
-                    parts.append(neg(sens) if m is None else _iff(sens, free))
+                    # a lane-closed direction reads blocked like a wall
+                    shut = m is None or (m in around and not g.is_open(n, d))
+                    parts.append(neg(sens) if shut else _iff(sens, free))
                 add(kind, _imp(_eq(pos, n, primed), conj(parts)), f"{tag}sensors_{r}_{n}")
+
+
+def _make_way_clauses(b: _Builder, s: Scenario) -> None:
+    """``make_way_r`` (lanes): r stands on its target and another robot waits behind it.
+
+    "Behind": on a cell whose lane leads into r's cell.  Initially and at
+    every step, from that step's positions and targets; the scheduler (C_M)
+    guarantees it, the robust C_R on a lanes map reads it and steps aside.
+    """
+    g = s.grid
+    names = s.robot_names
+    into: dict[int, list[int]] = {n: [] for n in g.free_cells}
+    for a in g.free_cells:
+        for d in DIRECTIONS:
+            m = g.move(a, d)
+            if m != a:
+                into[m].append(a)
+    for primed in (False, True):
+        kind: Kind = "safety" if primed else "init"
+        tag = "" if primed else "init_"
+        for r in names:
+            mw = _n(var("make_way", r), primed)
+            pos, tgt = var("position", r), var("target", r)
+            allowed = s.allowed_targets(r)
+            b.where = s.loc(f"robot:{r}")
+            b.guarantee(kind, _imp(mw, _same(pos, tgt, allowed, primed)), f"{tag}make_way_{r}")
+            for n in allowed:
+                b.where = s.loc(f"cell:{n}")
+                there = disj([_eq(var("position", q), a, primed)
+                              for q in names if q != r for a in into[n]])
+                b.guarantee(kind, _imp(conj([_eq(pos, n, primed), _eq(tgt, n, primed)]),
+                                       _iff(mw, there)), f"{tag}make_way_{r}_{n}")
 
 
 def _distinct_positions(b: _Builder, s: Scenario, side: str, kind: Kind) -> None:
@@ -668,9 +731,11 @@ def normalize_travel_times(scenario: Scenario,
     return out
 
 
-def _declare_mission_outputs(b: _Builder, s: Scenario) -> None:
+def _declare_mission_outputs(b: _Builder, s: Scenario, *, make_way: bool = False) -> None:
     for r in s.robot_names:
         b.add_var(var("target", r), Domain.int_range(0, s.grid.ncells - 1), "sys")
+        if make_way:
+            b.add_var(var("make_way", r), BOOL, "sys")
     for t in s.targets:
         b.add_var(f"done_{t.name}", BOOL, "sys")
     nrob = len(s.robots)
@@ -756,6 +821,9 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
     cells): a leg of that robot from I to D ends within T steps.
     Guarantees: targets change only when reached, the order, the chains,
     the deadlines, completion within ``max_steps`` and ``[]<>`` all done.
+    On a lanes map (:mod:`mcsynth.robots.lanes`) also the outputs
+    ``make_way_r``: the scheduler asks a robot resting on its target to step
+    aside when another robot waits behind it (:func:`_make_way_clauses`).
     """
     s = scenario
     g = s.grid
@@ -771,7 +839,8 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
         for r in s.robot_names:
             b.add_var(var("from", r), Domain.int_range(0, g.ncells - 1), "env")
             b.add_var(var("leg", r), Domain.int_range(0, lmax + 1), "env")
-    _declare_mission_outputs(b, s)
+    lanes = isinstance(g, LaneGrid)
+    _declare_mission_outputs(b, s, make_way=lanes)
     _initial_positions(b, s, "assume")
     if H:
         _timer_assumptions(b, s, H)
@@ -810,6 +879,8 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
                                           Op(">=", (_n(leg), Const(t - 1)))]),
                                     _eq(pos, d, True)), f"travel_{r}_{a}_{d}")
     _mission_guarantees(b, s, H)
+    if lanes:
+        _make_way_clauses(b, s)
     return b.build(name or contract_name("M"))
 
 

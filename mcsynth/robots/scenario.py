@@ -10,6 +10,8 @@ The file format (read with the standard library's ``tomllib``)::
     name = "demo"                 # optional; default: the file name
     description = "two robots"    # optional, free text
     max_steps = 40                # optional: the whole mission within 40 steps
+    traffic = "lanes"             # optional: one-way lanes (mcsynth.robots.lanes);
+                                  # default "free": every move between free cells
 
     # the grid, one text line per row, row-major cell numbers from 0
     # (cell = row * cols + col).  "." free, "#" obstacle, a letter or digit
@@ -55,12 +57,15 @@ import networkx as nx
 
 from mcsynth.errors import Loc, ScenarioError, read_source
 from mcsynth.robots.grid import UNREACHABLE, Grid
+from mcsynth.robots.lanes import orient
 
 __all__ = ["Robot", "Target", "Scenario", "load_scenario", "parse_scenario"]
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _MARKER = re.compile(r"[A-Za-z0-9]\Z")
-_TOP_KEYS = ("name", "description", "max_steps", "map", "robots", "targets", "mission")
+_TOP_KEYS = ("name", "description", "max_steps", "traffic", "map", "robots", "targets",
+             "mission")
+_TRAFFIC = ("free", "lanes")
 _MISSION_KEYS = ("order", "chains", "deadlines")
 
 
@@ -99,6 +104,8 @@ class Scenario:
     max_steps: int | None = None
     description: str = ""
     markers: tuple[tuple[str, int], ...] = ()
+    # "lanes": ``grid`` is a :class:`~mcsynth.robots.lanes.LaneGrid` (one-way lanes)
+    traffic: str = "free"
     path: str | None = field(default=None, compare=False)
     # where things are written in the file: "cell:5" (the map character),
     # "robot:r1", "target:T1", "max_steps", "chains"; generated clauses carry
@@ -312,6 +319,12 @@ class _Loader:
         if "map" not in data:
             raise self.err('a scenario needs a "map"', self.loc(1, 1))
         grid, markers = self.parse_map(data["map"])
+        traffic = data.get("traffic", "free")
+        if traffic not in _TRAFFIC:
+            raise self.err(f"traffic must be one of {', '.join(map(repr, _TRAFFIC))}, got "
+                           f"{traffic!r}", self.key_loc("traffic"))
+        if traffic == "lanes":
+            grid = orient(grid)
         self.grid = grid
         self.markers = markers
         robots = self.parse_robots(data.get("robots"))
@@ -347,7 +360,7 @@ class _Loader:
             locs["chains"] = self.key_loc("chains", "mission")
         return Scenario(
             name=name, grid=grid, robots=robots, targets=targets, order=order,
-            chains=chains, max_steps=max_steps, description=description,
+            chains=chains, max_steps=max_steps, description=description, traffic=traffic,
             markers=tuple(sorted(markers.items(), key=lambda kv: kv[1])),
             path=self.filename, locs=locs)
 
