@@ -38,13 +38,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Literal, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Literal, Sequence
 
 import numpy as np
 
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.flow.allocate import Allocation, AllocationProblem, greedy_allocate
-from mcsynth.flow.allocate_smt import DeadlineConflict, smt_allocate
 from mcsynth.flow.compose import robot_port, schedule_of, world_of
 from mcsynth.flow.simulate import ComposedSystem, MachineTable, RobotPort, World
 from mcsynth.flow.travel import TravelTable, allocation_problem, travel_times
@@ -54,6 +53,11 @@ from mcsynth.logic.spec import Contract
 from mcsynth.parallel import open_executor, parse_executor
 from mcsynth.robots.scenario import Scenario
 from mcsynth.strategy.mealy import Mealy
+
+if TYPE_CHECKING:
+    # Z3 is imported only when an SMT allocation is asked for (its import alone
+    # is a noticeable part of a small flow)
+    from mcsynth.flow.allocate_smt import DeadlineConflict
 
 __all__ = ["FlowOptions", "FlowResult", "run_flow", "STEPS", "FlowProgress", "instantiate"]
 
@@ -269,6 +273,7 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     if options.allocator == "greedy":
         first = greedy
     else:
+        from mcsynth.flow.allocate_smt import smt_allocate
         bound = greedy.makespan if options.objective == "makespan" else greedy.cost
         try:
             out = smt_allocate(problem, objective=options.objective,
@@ -323,6 +328,7 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
                                     "no other allocation can pass")
                 break
             t0 = time.perf_counter()
+            from mcsynth.flow.allocate_smt import smt_allocate
             try:
                 nxt = smt_allocate(problem, objective=options.objective,
                                    timeout=_budget(clock, options.smt_budget), exclude=tuple(tried))

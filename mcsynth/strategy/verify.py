@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Literal, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Literal, Mapping, Sequence
 
 import numpy as np
 
@@ -155,11 +155,37 @@ class _Columns(dict[str, np.ndarray]):
     def __init__(self, source: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
         super().__init__()
         self.source = source
+        self.codes: dict[tuple[Any, ...], np.ndarray] = {}
 
     def __missing__(self, k: str) -> np.ndarray:
         col, rows = self.source[k]
         out = col[rows]
         self[k] = out
+        return out
+
+    def code(self, ks: Sequence[str], los: Sequence[int], strides: Sequence[int]) -> np.ndarray:
+        """Each row's mixed-radix code of ``ks``, without gathering their columns.
+
+        The code is linear in the values, so the keys read through the same
+        rows (all current values, all next values) are combined per source
+        row first -- a few thousand nodes, not the edges -- and gathered once.
+        """
+        tag = (tuple(ks), tuple(los), tuple(strides))
+        hit = self.codes.get(tag)
+        if hit is not None:
+            return hit
+        parts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for k, lo, st in zip(ks, los, strides):
+            col, rows = self.source[k]
+            term = (col - lo) * st if st != 1 or lo else col
+            have = parts.get(id(rows))
+            parts[id(rows)] = (rows, term if have is None else have[1] + term)
+        out: np.ndarray | None = None
+        for rows, node_code in parts.values():
+            g = node_code[rows]
+            out = g if out is None else out + g
+        assert out is not None
+        self.codes[tag] = out
         return out
 
 
@@ -213,6 +239,8 @@ class _VarMap(dict[str, Variable]):
 
     def code(self, a: Mapping[str, Any], ks: tuple[str, ...], los: tuple[int, ...],
              strides: tuple[int, ...]) -> Any:
+        if isinstance(a, _Columns) and all(k in a.source for k in ks):
+            return a.code(ks, los, strides)
         cols = [a[k] for k in ks]
         if not all(isinstance(c, np.ndarray) and c.size >= _CODE_CACHE_ROWS for c in cols):
             return _code(a, ks, los, strides)
@@ -493,6 +521,7 @@ def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
     """Rows of the full assignment ``a`` satisfying every clause (guard-aware)."""
     pieces = _pieces(clauses, vmap, lambda k: True)
     out = np.ones(n, dtype=bool)
+    pieces = _table_buckets(pieces, vmap, a, n, out)
     pieces = _equality_families(pieces, vmap, a, n, out)
     for p, rows in zip(pieces, _guard_rows(pieces, vmap, a, n)):
         fn = _compile(p.body, vmap)
@@ -502,6 +531,76 @@ def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
             sub = {k: a[k][rows] for k in p.reads}
             out[rows] &= _truth(fn, sub, rows.shape[0])
     return out
+
+
+# joint values of one bucket of pieces tabulated together, and the rows each of
+# its table's cells must stand for to be worth it (0: always; tests force it)
+_BUCKET_LIMIT = 1 << 16
+_BUCKET_ROWS_PER_CELL = 4
+
+
+def _table_buckets(pieces: list[_Piece], vmap: Mapping[str, Variable],
+                   a: Mapping[str, np.ndarray], n: int, out: np.ndarray) -> list[_Piece]:
+    """Apply the pieces that read few joint values to ``out``; return the others.
+
+    Pieces are put in buckets whose variables have at most
+    :data:`_BUCKET_LIMIT` joint values (a piece joins the first bucket it
+    fits in).  Each bucket's conjunction is evaluated once on all of those
+    values (a truth table), and each row looks its value up by one
+    mixed-radix code: a family of a hundred motion clauses over (command,
+    position, next position) costs one look-up per edge.  Worth it only
+    when the rows outnumber the table.
+    """
+    if not pieces:
+        return pieces
+    sizes: dict[str, int] = {}
+
+    def dom(k: str) -> Any:
+        v = vmap.get(k[:-1] if k.endswith("'") else k)
+        return None if v is None else v.domain
+
+    def space(ks: Iterable[str]) -> float:
+        out = 1.0
+        for k in ks:
+            size = sizes.get(k)
+            if size is None:
+                d = dom(k)
+                size = sizes[k] = -1 if d is None else d.size
+            if size < 0:
+                return float("inf")
+            out *= size
+        return out
+
+    limit = float(_BUCKET_LIMIT) if not _BUCKET_ROWS_PER_CELL else \
+        min(float(_BUCKET_LIMIT), n / _BUCKET_ROWS_PER_CELL)
+    buckets: list[tuple[set[str], list[_Piece]]] = []
+    rest: list[_Piece] = []
+    for p in pieces:
+        ks = p.reads | p.guard_reads
+        if not ks or space(ks) > limit:
+            rest.append(p)
+            continue
+        for bks, members in buckets:
+            if ks <= bks or space(bks | ks) <= limit:
+                bks |= ks
+                members.append(p)
+                break
+        else:
+            buckets.append((set(ks), [p]))
+    for bks, members in buckets:
+        order = sorted(bks)
+        doms = [dom(k) for k in order]
+        grid = int(space(order))
+        mesh = np.indices([d.size for d in doms]).reshape(len(order), -1)
+        cells = {k: mesh[j] + d.lo for j, (k, d) in enumerate(zip(order, doms))}
+        ok = np.ones(grid, dtype=bool)
+        # on the table itself: the equality families at once, the rest one by one
+        # (compiled plainly: tabulating within a table gains nothing)
+        for p in _equality_families(members, vmap, cells, grid, ok):
+            f = p.body if p.guard is None else Op("->", (p.guard, p.body))
+            ok &= _truth(compile_formula(f, vmap), cells, grid)
+        out &= ok[_rows_code(a, order, doms, vmap)]
+    return rest
 
 
 # joint guard values of one family looked up in a table
@@ -1003,7 +1102,10 @@ class _Verifier:
         eids = np.nonzero(live_edge)[0]
         sub = a if eids.shape[0] == m_edges else self._edges(self.src[eids], self.to[eids])
         best: tuple[int, int, Clause] | None = None
-        for c in spec.sys_safety:
+        # every clause at once first (guard-aware, tabulated); clause by clause
+        # only when some transition breaks one, to find the shallowest
+        clean = bool(_conj_mask(spec.sys_safety, self.vmap, sub, eids.shape[0]).all())
+        for c in () if clean else spec.sys_safety:
             viol = ~_truth(_compile(c.formula, self.vmap), sub, eids.shape[0])
             if viol.any():
                 cand = eids[viol]
