@@ -5,7 +5,7 @@ GR(1) game of C.  The explicit engine enumerates the game; on the
 decomposed contracts of Spellini et al. (CODES+ISSS 2019, section 4) the
 environment and mission contracts C_E and C_M read the positions of every
 robot, and their joint moves are too many to enumerate (``JoinTooLarge``).
-:func:`decide_consistency` answers such contracts in two ways, in order,
+:func:`decide_consistency` answers such contracts in three ways, in order,
 sharing one time budget:
 
 1. **An exactly equivalent smaller game** (:func:`reduce_game`).  Outputs
@@ -23,13 +23,19 @@ sharing one time budget:
    symbolic transition systems*, ACM TOCL 2005).  The mission contract
    compares positions only with target and start cells, so a 25-cell
    position becomes a handful of values.
-2. **A portfolio of engines**: the explicit engine when the reduced game
+2. **A controlled invariant** when the guarantees have no justice part
+   (:mod:`mcsynth.checking.invariant`): SAT proves that the system can
+   always answer while keeping its next-state guarantees, one output at a
+   time.  Only a proof counts (REALIZABLE); without one the engines decide.
+   This is how C_E of five robots is decided (its game is too large for
+   either engine within the budget).
+3. **A portfolio of engines**: the explicit engine when the reduced game
    is small enough to enumerate -- counted without the Boolean variables
    that are functions of the current state (:func:`substitute_definitions`;
    the occupancy bits), which enumeration gets for free -- then the BDD
    engine (symbolic fixpoint, ``dd``) with what is left of the budget.
 
-The answer is UNKNOWN only when every engine ran out of budget or gave up;
+The answer is UNKNOWN only when every method ran out of budget or gave up;
 its reason names what each tried.  The verdict is the engine's on the
 reduced game; a counterstrategy of a game that only merged values is
 replayed and mapped back to the original values.
@@ -48,10 +54,12 @@ from mcsynth.logic.spec import Clause, GR1Spec
 
 __all__ = ["Collapse", "collapse_values", "drop_free_outputs", "substitute_definitions",
            "Reduction", "reduce_game", "effective_size", "decide_consistency", "ConsistencyResult",
-           "DEFAULT_BUDGET", "EXPLICIT_JOINT_LIMIT"]
+           "DEFAULT_BUDGET", "EXPLICIT_JOINT_LIMIT", "INVARIANT_SHARE"]
 
 #: seconds ``check consistent`` spends on one contract when no --timeout is given
 DEFAULT_BUDGET = 60.0
+#: share of the budget the controlled-invariant proof may use before the engines
+INVARIANT_SHARE = 0.25
 #: joint valuations (inputs x outputs of the reduced spec, defined variables
 #: not counted) above which the explicit engine is not tried: its game join
 #: would not fit in memory
@@ -477,6 +485,18 @@ def _bounded(engine_name: str, spec: GR1Spec, timeout: float) -> Any:
         recv.close()
 
 
+def _invariant(game: GR1Spec, budget: float) -> Any:
+    """A controlled-invariant proof of ``game`` (no system goals), or why there is none."""
+    from mcsynth.checking.invariant import prove_safety_realizable
+    try:
+        proof = prove_safety_realizable(game, timeout=budget * INVARIANT_SHARE)
+    except TimeoutExpired:
+        return "invariant -> unknown: out of its share of the budget"
+    if proof is None:
+        return "invariant -> unknown: no controlled invariant found"
+    return proof
+
+
 def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
                        budget: float | None = None,
                        progress: Callable[[str], None] | None = None) -> ConsistencyResult:
@@ -502,6 +522,16 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
             order = list(have[:1])
     tried: list[str] = []
     res: Any = None
+    if engine is None and not game.sys_justice:
+        proof = _invariant(game, total)
+        if isinstance(proof, str):
+            tried.append(proof)
+        else:
+            r = Result(Status.REALIZABLE, "invariant", reason=proof.describe(),
+                       stats={"queries": proof.queries, "seconds": round(proof.seconds, 3),
+                              **proof.stats})
+            return ConsistencyResult(r, ("invariant -> realizable",), red,
+                                     time.monotonic() - t0)
     for name in order:
         left = total - (time.monotonic() - t0)
         if left <= 0:
