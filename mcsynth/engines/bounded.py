@@ -139,6 +139,16 @@ class SatEncoder:
     def flag(self) -> Any:
         return self._new()
 
+    def fresh_block(self, n: int) -> int:
+        """The first of ``n`` new consecutive variables (for clauses built elsewhere)."""
+        base = self._top + 1
+        self._top += n
+        return base
+
+    def add_clauses(self, clauses: Sequence[list[int]]) -> None:
+        for c in clauses:
+            self._solver.add_clause(c)
+
     def fresh(self, vs: Sequence[Variable]) -> tuple[Terms, Any]:
         terms: Terms = {}
         oks = []
