@@ -719,9 +719,68 @@ class _Step:
     pts_lo: np.ndarray | None = None
     pts_str: np.ndarray | None = None
 
+    _fused: "_Fused | None" = None
+
     @property
     def vars(self) -> tuple[str, ...]:
         return (self.var,) + self.more
+
+    def fused(self) -> "_Fused | None":
+        """The filter tables as one :class:`_Fused` check (built on first use)."""
+        if self._fused is None and self.tables:
+            self._fused = _Fused(self.tables)
+        return self._fused
+
+
+# a fused table check gathers a rows x (tables x keys) matrix: beyond this many
+# cells the tables are checked one by one
+_FUSED_CELLS = 1 << 22
+
+
+class _Fused:
+    """Several complete tables checked at once.
+
+    A step that completes many small tables (the ``c_i -> c_j' | ...`` move
+    clauses of a one-hot grid, all complete after one point-list step) would
+    compute each table's flat index key by key, a few numpy calls per key.
+    Here the rows' codes form one matrix (a zero column pads tables with
+    fewer keys); one gather of its columns per (table, key) slot, a product
+    with the strides and a sum give every table's index at once, and one
+    gather on the concatenated tables every verdict.
+    """
+
+    def __init__(self, tables: Sequence[_Group]) -> None:
+        keys = sorted({k for g in tables for k in g.keys})
+        pos = {k: i for i, k in enumerate(keys)}
+        self.keys = keys
+        slots = max(max(len(g.keys) for g in tables), 1)
+        self.width = slots * len(tables)
+        self.cols = np.full((len(tables), slots), len(keys), dtype=np.int64)
+        self.strides = np.zeros((len(tables), slots), dtype=np.int64)
+        self.lo = np.zeros(len(keys), dtype=np.int64)
+        offsets = []
+        total = 0
+        for j, g in enumerate(tables):
+            assert g.table is not None
+            for i, k in enumerate(g.keys):
+                self.cols[j, i] = pos[k]
+                self.strides[j, i] = g.strides[i]
+                self.lo[pos[k]] = g.lo[i]
+            offsets.append(total)
+            total += g.cells
+        self.offsets = np.array(offsets, dtype=np.int64)
+        self.flat = np.concatenate([np.asarray(g.table, dtype=bool).reshape(-1) for g in tables])
+
+    def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+        m = np.zeros((n, len(self.keys) + 1), dtype=np.int64)
+        for i, k in enumerate(self.keys):
+            m[:, i] = cols[k]
+        m[:, :-1] -= self.lo
+        # slot by slot: a sum over a short last axis would be numpy's slow case
+        idx = np.broadcast_to(self.offsets, (n, self.offsets.shape[0])).copy()
+        for j in range(self.cols.shape[1]):
+            idx += m[:, self.cols[:, j]] * self.strides[:, j]
+        return np.asarray(self.flat[idx].all(axis=1))
 
 
 def _context_index(cur: Mapping[str, np.ndarray], okeys: Sequence[str], olo: Any,
@@ -1154,9 +1213,13 @@ class Join:
             grown *= total / max(r, 1)
             keep = np.ones(total, dtype=bool)
             if filters:
-                cur = raw(k for g in filters for k in g.keys)
-                for g in filters:
-                    keep &= g.holds(cur, total)
+                fused = st.fused() if filters is st.tables and len(filters) >= 3 else None
+                if fused is not None and total * fused.width <= _FUSED_CELLS:
+                    keep &= fused.holds(raw(fused.keys), total)
+                else:
+                    cur = raw(k for g in filters for k in g.keys)
+                    for g in filters:
+                        keep &= g.holds(cur, total)
             if st.full_fns or st.full_points:
                 cur = view(st.full_keys)
                 cache: dict[int, Any] = {}
