@@ -42,7 +42,8 @@ COMMANDS: tuple[str, ...] = ("stay", "up", "down", "left", "right")
 # (drow, dcol) of each canonical command
 DELTAS: tuple[tuple[int, int], ...] = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))
 SENSOR_INPUTS: tuple[str, ...] = ("sensor_up", "sensor_down", "sensor_left", "sensor_right")
-_KNOWN_INPUTS = SENSOR_INPUTS + ("position", "target")
+# make_way: robust robots on one-way lanes (mcsynth.robots.lanes) step aside when asked
+_KNOWN_INPUTS = SENSOR_INPUTS + ("position", "target", "make_way")
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,12 @@ class RobotDesign:
 
 @dataclass(frozen=True, eq=False)
 class RosDesign:
-    """The grid (row-major ``free`` flags), the tasks and the robots; see the module docstring."""
+    """The grid (row-major ``free`` flags), the tasks and the robots; see the module docstring.
+
+    ``closed`` holds the (cell, canonical command) moves that one-way lanes
+    forbid (:mod:`mcsynth.robots.lanes`): such a move is like a move into a
+    wall, and the sensor that way reads blocked.
+    """
 
     name: str
     width: int
@@ -82,6 +88,7 @@ class RosDesign:
     robots: tuple[RobotDesign, ...]
     tasks: tuple[Task, ...] = ()
     cell_size: float = 0.5
+    closed: frozenset[tuple[int, int]] = frozenset()
 
     @property
     def n_cells(self) -> int:
@@ -194,6 +201,8 @@ def cell_of(design: RosDesign, row: int, col: int) -> int:
 
 def step_cell(design: RosDesign, cell: int, command: int) -> int | None:
     """The cell reached from ``cell`` by canonical ``command`` (None if off-grid or blocked)."""
+    if (cell, command) in getattr(design, "closed", ()):  # test doubles carry only the grid
+        return None
     dr, dc = DELTAS[command]
     row, col = divmod(cell, design.width)
     row, col = row + dr, col + dc
@@ -243,9 +252,11 @@ def design_from_scenario(scenario: Any, machines: Mapping[str, Mealy],
             dom = m.inputs[fields.index("target")].domain
             hold = {c for c in hold if dom.lo <= c <= dom.hi}
         robots.append(RobotDesign(r.name, start, m, tuple(ix[t] for t in seq), frozenset(hold)))
+    # one-way lanes (a LaneGrid's closed (cell, direction) pairs), by canonical command
+    closed = frozenset((int(c), COMMANDS.index(d)) for c, d in getattr(grid, "closed", ()))
     design = RosDesign(str(scenario.name), int(grid.cols), int(grid.rows),
                        tuple(bool(grid.is_free(c)) for c in range(grid.ncells)),
-                       tuple(robots), tasks, cell_size)
+                       tuple(robots), tasks, cell_size, closed)
     design.validate()
     return design
 

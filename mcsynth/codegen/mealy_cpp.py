@@ -26,6 +26,7 @@ _FIELDS = {  # EnvOutput field -> its index in the Field enum of strategy.h
     "sensor_right": "kSensorRight",
     "position": "kPosition",
     "target": "kTarget",
+    "make_way": "kMakeWay",
 }
 
 

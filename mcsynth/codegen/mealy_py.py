@@ -18,7 +18,7 @@ from mcsynth.codegen.textfmt import hex_blob_lines
 __all__ = ["emit_strategy_py"]
 
 _FIELDS = frozenset(("sensor_up", "sensor_down", "sensor_left", "sensor_right",
-                     "position", "target"))
+                     "position", "target", "make_way"))
 
 
 def _typecode(values: np.ndarray) -> str:

@@ -124,6 +124,11 @@ def _scenario_h(design: RosDesign) -> str:
         f"constexpr int kMaxRounds = {max_rounds};\n",
         "// cells that are not obstacles\n",
         _c_array("bool", "kFree", ["true" if f else "false" for f in design.free], "kCells"),
+        "// kOpen[c * 5 + k]: command k (0 stay, 1 up, 2 down, 3 left, 4 right) may leave cell c\n"
+        "// (false: a one-way lane forbids it, the move is like a move into a wall)\n",
+        _c_array("bool", "kOpen", ["false" if (c, k) in design.closed else "true"
+                                   for c in range(design.n_cells) for k in range(5)],
+                 "kCells * 5"),
         _c_array("int", "kInitial", [r.initial for r in design.robots], "kRobots"),
         "// the tasks: cell, deadline (-1: none), predecessors kPred[kPredPtr[t]..kPredPtr[t+1])\n",
         _c_array("int", "kTaskCell", [t.cell for t in design.tasks], one(nt)),
@@ -179,6 +184,8 @@ bool sensor_left
 bool sensor_right
 int32 position      # the robot's cell (row-major from the top-left corner)
 int32 target        # the cell of the robot's current target
+bool make_way       # one-way lanes: the robot stands on its target and another robot
+                    # stands on a cell whose lane leads into the robot's cell
 """,
         f"{p}/msg/RobotOutput.msg": """# Robot controller -> environment, answering one EnvOutput (the paper's robot_output).
 uint32 round        # the round of the EnvOutput answered
@@ -323,7 +330,8 @@ def _mission_json(design: RosDesign, language: Language, turtlebot: bool) -> str
     data = {
         "scenario": design.name,
         "grid": {"width": design.width, "height": design.height, "cell_size": design.cell_size,
-                 "free": [bool(f) for f in design.free]},
+                 "free": [bool(f) for f in design.free],
+                 "closed": [list(m) for m in sorted(design.closed)]},
         "language": language,
         "turtlebot": turtlebot,
         "robots": [

@@ -358,8 +358,10 @@ def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int,
         return  # the counter was dropped: a one-value output needs no clauses
     reached = _same(pos, tgt, allowed)
     b.guarantee("safety", _imp(reached, _eq(steps, 0, True)), f"steps_reset_{r}")
+    # a robot making way moves off its target: the reset wins over the count
+    moving = conj([_ne(cmd, "stay"), neg(reached)]) if yielding else _ne(cmd, "stay")
     for k in range(bound + 1):
-        b.guarantee("safety", _imp(conj([_ne(cmd, "stay"), _eq(steps, k)]),
+        b.guarantee("safety", _imp(conj([moving, _eq(steps, k)]),
                                    _eq(steps, min(k + 1, bound), True)), f"steps_count_{r}_{k}")
         b.guarantee("safety", _imp(conj([_eq(cmd, "stay"), neg(reached), _eq(steps, k)]),
                                    _eq(steps, k, True)), f"steps_hold_{r}_{k}")

@@ -33,6 +33,7 @@ class Controller {
     fields[kSensorRight] = in->sensor_right ? 1 : 0;
     fields[kPosition] = in->position;
     fields[kTarget] = in->target;
+    fields[kMakeWay] = in->make_way ? 1 : 0;
     const std::int64_t key = strategy_.input_key(fields);
     const std::int64_t nxt = key < 0 ? -1 : strategy_.next(node_, static_cast<std::uint64_t>(key));
     if (nxt < 0) {

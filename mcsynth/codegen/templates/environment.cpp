@@ -7,7 +7,8 @@
 //   2. the mission node answers on /mission/state with every robot's target
 //      for round k (or that the mission is complete);
 //   3. robot by robot, in index order (the robots' priority), it publishes
-//      the robot's sensors, position and target on /rNN/environment/output
+//      the robot's sensors, position, target and make-way request on
+//      /rNN/environment/output
 //      and waits for its command on /rNN/robot/output before serving the
 //      next robot.  A neighbour cell reads free when it is on the grid, not
 //      an obstacle, not occupied by a robot and not claimed: entered by the
@@ -197,6 +198,18 @@ class Environment {
     return false;
   }
 
+  // Another robot stands on a cell whose lane leads into robot `i`'s cell (with make_way:
+  // robust robots on one-way lanes step aside from their target for it).
+  bool waited_on(int i) const {
+    for (int j = 0; j < scenario::kRobots; ++j) {
+      if (j == i) continue;
+      for (int c = 1; c < kCommandCount; ++c) {
+        if (neighbour(pos_[j], c) == pos_[i]) return true;
+      }
+    }
+    return false;
+  }
+
   void publish_state() {
     mcsynth_msgs::WorldState s;
     s.round = round_;
@@ -227,6 +240,7 @@ class Environment {
     out.sensor_right = right >= 0 && !occupied(right, i);
     out.position = pos_[i];
     out.target = target_[i];
+    out.make_way = target_[i] == pos_[i] && waited_on(i);
     pubs_[i].publish(out);
   }
 

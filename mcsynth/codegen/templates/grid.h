@@ -19,14 +19,16 @@ constexpr int kDeltaCol[kCommandCount] = {0, 0, 0, -1, 1};
 
 inline bool cell_valid(std::int64_t cell) { return cell >= 0 && cell < scenario::kCells; }
 
-// The neighbour of `cell` in direction `command`, -1 if off the grid or an obstacle.
+// The neighbour of `cell` in direction `command`, -1 if off the grid, an obstacle or
+// against a one-way lane.
 inline int neighbour(int cell, int command) {
   if (!cell_valid(cell) || command < 0 || command >= kCommandCount) return -1;
   const int row = cell / scenario::kWidth + kDeltaRow[command];
   const int col = cell % scenario::kWidth + kDeltaCol[command];
   if (row < 0 || row >= scenario::kHeight || col < 0 || col >= scenario::kWidth) return -1;
   const int n = row * scenario::kWidth + col;
-  return scenario::kFree[n] ? n : -1;
+  // a one-way lane that forbids the move is like a wall
+  return scenario::kFree[n] && scenario::kOpen[cell * kCommandCount + command] ? n : -1;
 }
 
 // The namespace of robot i (0-based): /r01, /r02, ... as in the paper.

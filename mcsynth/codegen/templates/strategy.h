@@ -19,7 +19,7 @@ enum Command : std::int32_t { kStay = 0, kUp = 1, kDown = 2, kLeft = 3, kRight =
 // The EnvOutput fields a strategy reads, in this order.
 enum Field : int {
   kSensorUp = 0, kSensorDown = 1, kSensorLeft = 2, kSensorRight = 3, kPosition = 4, kTarget = 5,
-  kFieldCount = 6
+  kMakeWay = 6, kFieldCount = 7
 };
 
 struct Strategy {
