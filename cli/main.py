@@ -115,8 +115,14 @@ def cli() -> None:
     """
 
 
-def _register() -> None:
-    for name in _COMMAND_MODULES:
+_loaded: set[str] = set()
+
+
+def _register(names: tuple[str, ...] = _COMMAND_MODULES) -> None:
+    for name in names:
+        if name in _loaded:
+            continue
+        _loaded.add(name)
         try:
             mod = importlib.import_module(f"mcsynth.cli.{name}")
         except ModuleNotFoundError as e:
@@ -127,7 +133,29 @@ def _register() -> None:
             cli.add_command(cmd)
 
 
-_register()
+class _Commands:
+    """Command modules imported on first use: ``mcsynth flow`` imports the flow's
+    module only (a command named like its module), not every other command's
+    dependencies; listing commands, or any other name, imports them all."""
+
+    @staticmethod
+    def get(ctx: click.Context, name: str) -> click.Command | None:
+        if name in _COMMAND_MODULES:
+            _register((name,))
+        cmd = click.Group.get_command(cli, ctx, name)
+        if cmd is None:
+            _register()
+            cmd = click.Group.get_command(cli, ctx, name)
+        return cmd
+
+    @staticmethod
+    def names(ctx: click.Context) -> list[str]:
+        _register()
+        return click.Group.list_commands(cli, ctx)
+
+
+cli.get_command = _Commands.get  # type: ignore[method-assign, assignment]
+cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 
 def main(argv: list[str] | None = None) -> None:

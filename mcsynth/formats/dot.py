@@ -16,6 +16,7 @@ import numpy as np
 from mcsynth.strategy.mealy import Mealy
 
 from mcsynth.formats._common import atomic_write
+from mcsynth.formats.strategy_json import format_rows
 
 __all__ = ["mealy_to_dot", "write_dot"]
 
@@ -69,11 +70,12 @@ def mealy_to_dot(m: Mealy, name: str = "strategy", max_nodes: int | None = None)
     to = np.asarray(m.trans_to[:int(ptr[n])], dtype=np.int64)
     src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr[:n + 1]))
     keep = to < n
-    lines.extend(f"  n{a} -> n{b};" for a, b in zip(src[keep].tolist(), to[keep].tolist()))
+    edges = format_rows(["  n", src[keep], " -> n", to[keep], ";\n"])
+    tail = []
     if n < m.n_nodes:
-        lines.append(f'  __more [shape=plaintext, label="... {m.n_nodes - n} more nodes"];')
-    lines.append("}")
-    return "\n".join(lines) + "\n"
+        tail.append(f'  __more [shape=plaintext, label="... {m.n_nodes - n} more nodes"];')
+    tail.append("}")
+    return "\n".join(lines) + "\n" + edges + "\n".join(tail) + "\n"
 
 
 def write_dot(m: Mealy, path: str | Path, name: str = "strategy") -> None:

@@ -33,7 +33,7 @@ from mcsynth.strategy.mealy import Mealy
 from mcsynth.formats._common import atomic_write
 
 __all__ = ["mealy_to_json", "dumps_strategy", "loads_strategy", "read_strategy",
-           "write_strategy", "joined_slices"]
+           "write_strategy", "joined_slices", "format_rows"]
 
 
 def _domain_json(d: Domain) -> Any:
@@ -134,6 +134,50 @@ def _digits(values: np.ndarray) -> np.ndarray:
     return out
 
 
+def _digit_matrix(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each int64 of ``v`` right-aligned in a row of ASCII bytes, and each one's length."""
+    nd = _digits(v)
+    width = int(nd.max(initial=1))
+    rows = np.empty((v.shape[0], width), dtype=np.uint8)
+    q = np.abs(v)
+    if width <= 9:
+        q = q.astype(np.uint32)            # 32-bit division is the cheaper one
+    for p in range(width):
+        rows[:, width - 1 - p] = ord("0") + q % 10
+        q //= 10
+    neg = np.nonzero(v < 0)[0]
+    rows[neg, width - nd[neg]] = ord("-")
+    return rows, nd
+
+
+def format_rows(parts: Sequence[str | np.ndarray]) -> str:
+    """One line per row: the literal ``str`` parts and the int columns' numbers, in order.
+
+    ``format_rows(["  n", src, " -> n", dst, ";\\n"])`` is
+    ``"".join(f"  n{a} -> n{b};\\n" for a, b in zip(src, dst))``, built by
+    numpy: every part is a block of columns of one byte matrix (numbers
+    right-aligned), and one mask drops the padding.
+    """
+    cols = [np.asarray(p, dtype=np.int64) for p in parts if not isinstance(p, str)]
+    n = cols[0].shape[0] if cols else 1
+    if n == 0:
+        return ""
+    blocks: list[np.ndarray] = []
+    keeps: list[np.ndarray] = []
+    for p in parts:
+        if isinstance(p, str):
+            lit = np.frombuffer(p.encode("ascii"), dtype=np.uint8)
+            blocks.append(np.broadcast_to(lit, (n, lit.shape[0])))
+            keeps.append(np.ones((n, lit.shape[0]), dtype=bool))
+        else:
+            m, nd = _digit_matrix(np.asarray(p, dtype=np.int64))
+            blocks.append(m)
+            keeps.append(np.arange(m.shape[1])[None, :] >= (m.shape[1] - nd)[:, None])
+    table = np.concatenate(blocks, axis=1)
+    keep = np.concatenate(keeps, axis=1)
+    return table[keep].tobytes().decode("ascii")
+
+
 def joined_slices(values: np.ndarray, ptr: np.ndarray) -> list[str]:
     """``", ".join(map(str, values[ptr[i]:ptr[i + 1]]))`` for every ``i``, quickly.
 
@@ -146,19 +190,12 @@ def joined_slices(values: np.ndarray, ptr: np.ndarray) -> list[str]:
     if values.shape[0] == 0:
         return [""] * max(ptr.shape[0] - 1, 0)
     v = np.asarray(values, dtype=np.int64)
-    nd = _digits(v)
-    width = int(nd.max()) + 2
+    digits, nd = _digit_matrix(v)
+    width = digits.shape[1] + 2
     rows = np.empty((v.shape[0], width), dtype=np.uint8)
+    rows[:, :-2] = digits
     rows[:, -2] = ord(",")
     rows[:, -1] = ord(" ")
-    q = np.abs(v)
-    if width - 2 <= 9:
-        q = q.astype(np.uint32)            # 32-bit division is the cheaper one
-    for p in range(width - 2):
-        rows[:, width - 3 - p] = ord("0") + q % 10
-        q //= 10
-    neg = np.nonzero(v < 0)[0]
-    rows[neg, width - 2 - nd[neg]] = ord("-")
     keep = np.arange(width)[None, :] >= (width - 2 - nd)[:, None]
     text = rows[keep].tobytes().decode("ascii")
     start = np.zeros(v.shape[0] + 1, dtype=np.int64)

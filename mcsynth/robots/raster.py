@@ -271,7 +271,12 @@ class Canvas:
     def rgb(self) -> np.ndarray:
         """The final (height, width, 3) uint8 image."""
         s = self.ss
-        img = self.hi.reshape(self.height, s, self.width, s, 3).mean(axis=(1, 3))
+        # the box filter as s*s strided adds (a mean over axes of a 5-D view is far slower)
+        img = np.zeros((self.height, self.width, 3), dtype=np.float32)
+        for i in range(s):
+            for j in range(s):
+                img += self.hi[i::s, j::s]
+        img *= 1.0 / (s * s)
         out = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
         for x, y, text, color, scale, ha, va in self._texts:
             self._blit(out, x, y, text, color, scale, ha, va)

@@ -200,7 +200,7 @@ class PathsLayout:
 
 
 def paths_png(s: Scenario, cells: np.ndarray | None, title: str = "",
-              failed_robot: int | None = None, ss: int = 3) -> bytes:
+              failed_robot: int | None = None, ss: int = 2) -> bytes:
     """The map with each robot's path: ``cells`` is (steps, robots), or None for the bare map.
 
     Obstacles dark, cells numbered (where the numbers fit), targets as

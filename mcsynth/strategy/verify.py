@@ -232,6 +232,7 @@ class _VarMap(dict[str, Variable]):
     def __init__(self, items: Mapping[str, Variable]) -> None:
         super().__init__(items)
         self.compiled: dict[int, tuple[Formula, _Fn]] = {}
+        self.by_value: dict[Formula, _Fn] = {}
         # codes of the last few (keys, arrays): many clauses read the same
         # pair of variables on the same rows; the arrays are held, so their
         # ids stay theirs while the entry lives
@@ -258,7 +259,11 @@ class _VarMap(dict[str, Variable]):
         hit = self.compiled.get(id(f))
         if hit is not None and hit[0] is f:
             return hit[1]
-        out = _tabulated(f, self)
+        # generated clauses repeat sub-formulas as distinct but equal objects
+        # (``!(at target)`` in every counter clause): equal formulas share one
+        out = self.by_value.get(f)
+        if out is None:
+            out = self.by_value[f] = _tabulated(f, self)
         self.compiled[id(f)] = (f, out)
         return out
 
@@ -376,6 +381,9 @@ class _Piece:
     body: Formula
     reads: frozenset[str]                          # assignment keys the body reads
     guard_reads: frozenset[str]                    # assignment keys the guard reads
+    # with ``eqs``: the guard's other conjuncts (None: ``eqs`` is the whole guard),
+    # evaluated only on the rows the equalities select
+    rest: Formula | None = None
 
 
 def _keys(f: Formula) -> set[str]:
@@ -452,7 +460,15 @@ def _pieces(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
         for guards, greads, body, reads in _split(c.formula, known):
             g = conj(guards) if guards else None
             eqs = _equalities(g, vmap) if g is not None else None
-            out.append(_Piece(g, eqs, body, reads, greads))
+            rest: Formula | None = None
+            if eqs is None and g is not None and isinstance(g, Op) and g.op == "&":
+                # ``x = c & y = d & <other>``: join on the equalities, then test the rest
+                eq_parts = [q for q in g.args if _equalities(q, vmap) is not None]
+                others = [q for q in g.args if _equalities(q, vmap) is None]
+                if eq_parts:
+                    eqs = _equalities(conj(eq_parts), vmap)
+                    rest = conj(others) if eqs is not None else None
+            out.append(_Piece(g, eqs, body, reads, greads, rest))
     return out
 
 
@@ -488,7 +504,12 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
             lo = np.searchsorted(sc, want, side="left")
             hi = np.searchsorted(sc, want, side="right")
         for i, a, b in zip(idx, lo.tolist(), hi.tolist()):
-            out[i] = order[a:b]
+            rows = order[a:b]
+            rest = pieces[i].rest
+            if rest is not None and rows.size:
+                sub = {k: np.asarray(ctx[k])[rows] for k in _keys(rest)}
+                rows = rows[_truth(_compile(rest, vmap), sub, rows.shape[0])]
+            out[i] = rows
     return out
 
 
@@ -622,7 +643,7 @@ def _equality_families(pieces: list[_Piece], vmap: Mapping[str, Variable],
     fams: dict[tuple[tuple[str, ...], tuple[str, ...]], Family] = {}
     rest: list[_Piece] = []
     for p in pieces:
-        beqs = _equalities(p.body, vmap) if p.eqs is not None else None
+        beqs = _equalities(p.body, vmap) if p.eqs is not None and p.rest is None else None
         if p.eqs is None or not beqs:
             rest.append(p)
             continue
