@@ -92,6 +92,12 @@ contract Warm {
 """
 
 
+_LAZY_IMPORTS = ("mcsynth.engines.explicit", "mcsynth.engines.oneplayer", "mcsynth.engines.bounded",
+                 "mcsynth.engines.reduce", "mcsynth.engines.sat", "mcsynth.engines.smt",
+                 "mcsynth.engines.bdd", "mcsynth.strategy.minimize", "mcsynth.strategy.verify",
+                 "mcsynth.strategy.counter", "pysat.solvers", "z3")
+
+
 def spec_file(loader: str, folder: Path) -> Path:
     """The spec file a loader names; generated specs are written to ``folder`` as ``.mcs``."""
     kind, _, arg = loader.partition(":")
@@ -112,8 +118,17 @@ def timed_synthesis(path: Path, engine: str, warm: Path | None = None) -> dict[s
     that other load on a shared machine does not count.  ``parse_seconds``
     is the reading part of it.
     """
+    import importlib
+
     from mcsynth.engines import get_engine
     from mcsynth.formats.load import load_module
+    # modules the engines import on first use (the lasso search's SAT solver, the
+    # strategy tools) are imports too, whatever path the warm-up spec takes
+    for mod in _LAZY_IMPORTS:
+        try:
+            importlib.import_module(mod)
+        except ImportError:
+            pass
     eng = get_engine(engine)
     if warm is not None:
         eng.synthesize(load_module(warm).contracts[0].to_spec(), strategy=False)

@@ -463,6 +463,19 @@ def compile3(f: Formula, bound: set[str], vmap: Mapping[str, Variable],
     return lambda a: (True, True)
 
 
+def _lazy3(f: Formula, bound: set[str], vmap: Mapping[str, Variable],
+           domains: Mapping[str, tuple[int, int]], memo: "dict[Formula, Fast]") -> Eval3:
+    """:func:`compile3` compiled on first use: most partial checks of a small join
+    never run (they wait for :data:`_PARTIAL_ROWS` rows)."""
+    box: list[Eval3] = []
+
+    def run(a: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
+        if not box:
+            box.append(compile3(f, bound, vmap, domains, memo))
+        return box[0](a)
+    return run
+
+
 def _literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int, bool] | None:
     """``(key, code, positive)`` when ``f`` is ``k = c``, ``k != c``, ``b`` or ``!b``."""
     neg = False
@@ -567,6 +580,15 @@ class _Points:
 def _points(f: Formula, vmap: Mapping[str, Variable], domains: Mapping[str, tuple[int, int]]
             ) -> tuple[tuple[str, ...], np.ndarray, bool] | None:
     """``(keys, points, allowed)`` when ``f`` is a point list (see :class:`_Points`)."""
+    if isinstance(f, Op) and f.op == "->":
+        # ``k = c & ... -> a & b | ...`` over a non-Boolean k: its ``k != c`` term
+        # lists no point, and a conjunction beside it rules out a forbidden point
+        guard = _pin(f.args[0], vmap)
+        rest = f.args[1]
+        if guard is not None and any(not vmap[k.rstrip("'")].domain.is_bool for k in guard) and \
+                any(isinstance(d, Op) and d.op == "&"
+                    for d in (rest.args if isinstance(rest, Op) and rest.op == "|" else (rest,))):
+            return None
     terms = _dnf(f, vmap)
     if not terms:
         return None
@@ -681,6 +703,7 @@ def _walk_names(f: Formula) -> Iterable[Name]:
 
 # a partial check that kept every one of this many rows is not run again
 _IDLE_ROWS = 1 << 20
+_SHIFTS = np.arange(63, dtype=np.int64)
 # three-valued checks wait until a step carries this many rows: on fewer, checking each
 # waiting clause costs more than carrying the rows to the step that completes it
 _PARTIAL_ROWS = 1 << 11
@@ -1012,8 +1035,8 @@ class Join:
                             continue
                         p3 = partial.get(ck)
                         if p3 is None:
-                            p3 = partial[ck] = compile3(f, bound, self.vmap, self.domains,
-                                                        self._memo)
+                            p3 = partial[ck] = _lazy3(f, set(seen), self.vmap, self.domains,
+                                                      self._memo)
                         p_fns.append((p3, frozenset(g.keys), seen))
                     elif pt[2]:
                         pp = projected.get(ck)
@@ -1154,9 +1177,13 @@ class Join:
                     cur = raw(okeys)
                     kidx = _context_index(cur, okeys, olo, ostr, r)
                     allowed &= masks[kidx]
-                bits = np.empty((r, size), dtype=bool)
-                for j in range(size):
-                    bits[:, j] = (allowed >> j) & 1
+                if r * size <= 1 << 22:
+                    bits = ((allowed[:, None] >> _SHIFTS[:size]) & 1).astype(bool)
+                else:
+                    # column by column: the one-shot shift would hold r x size int64s
+                    bits = np.empty((r, size), dtype=bool)
+                    for j in range(size):
+                        bits[:, j] = (allowed >> j) & 1
                 rep, jj = np.nonzero(bits)
                 total = int(rep.shape[0])
                 if total > self.max_rows:
