@@ -54,6 +54,17 @@ def _apply2(fn: Any, l: Evaluator, r: Evaluator) -> Evaluator:
     return lambda a: fn(l(a), r(a))
 
 
+def _name_and_constant(x: Formula, y: Formula, variables: Mapping[str, Variable],
+                       dom: Domain | None) -> tuple[str, Any, bool] | None:
+    """``(key, constant, name first)`` when one side is a variable and the other a
+    constant, the constant encoded exactly as :func:`_compile` would."""
+    if isinstance(x, Name) and isinstance(y, Const):
+        return key(x.name, x.primed), _compile(y, variables, dom)({}), True
+    if isinstance(y, Name) and isinstance(x, Const):
+        return key(y.name, y.primed), _compile(x, variables, dom)({}), False
+    return None
+
+
 def _enum_domain(f: Formula, variables: Mapping[str, Variable]) -> Domain | None:
     if isinstance(f, Name):
         v = variables.get(f.name)
@@ -81,15 +92,24 @@ def _compile(f: Formula, variables: Mapping[str, Variable],
     op = f.op
     if op in ("=", "!="):
         dom = _enum_domain(f.args[0], variables) or _enum_domain(f.args[1], variables)
+        cmp = np.equal if op == "=" else np.not_equal
+        leaf = _name_and_constant(f.args[0], f.args[1], variables, dom)
+        if leaf is not None:
+            # ``x = c``, the commonest node: one call instead of three
+            k, c, name_first = leaf
+            if name_first:
+                return lambda a: cmp(a[k], c)
+            return lambda a: cmp(c, a[k])
         l = _compile(f.args[0], variables, dom)
         r = _compile(f.args[1], variables, dom)
-        if op == "=":
-            return lambda a: np.equal(l(a), r(a))
-        return lambda a: np.not_equal(l(a), r(a))
+        return lambda a: cmp(l(a), r(a))
     if op == "ite":
         dom = enum_ctx or _enum_domain(f, variables)
         cond, then, other = (_compile(x, variables, dom) for x in f.args)
         return lambda a: np.where(cond(a), then(a), other(a))
+    if op == "!" and isinstance(f.args[0], Name):
+        k = key(f.args[0].name, f.args[0].primed)
+        return lambda a: np.logical_not(a[k])
     subs = [_compile(x, variables, enum_ctx) for x in f.args]
     if op == "!":
         (s,) = subs
