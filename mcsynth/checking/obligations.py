@@ -32,6 +32,7 @@ liveness), its side (assumption / guarantee) and the contract it belongs to.
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
@@ -637,6 +638,25 @@ def check_decl(decl: CheckDecl, module: Module, opts: Options = Options()) -> li
     """The obligations of one ``check`` statement."""
     pr = _Prover(opts)
     t0 = time.perf_counter()
+    # the trace-set questions allocate memo entries and formula nodes by the
+    # hundred thousand, all acyclic and mostly long-lived (process-wide
+    # memos): the collector's passes over them are a fifth of a system
+    # file's checking time and free nothing; synthesis keeps it running
+    collecting = gc.isenabled() and decl.kind not in ("consistent", "well_separated")
+    if collecting:
+        gc.disable()
+    try:
+        obs = _dispatch(decl, module, pr, opts)
+    finally:
+        if collecting:
+            gc.enable()
+    dt = time.perf_counter() - t0
+    return [replace(o, evidence={**o.evidence, "seconds": dt / max(len(obs), 1),
+                                 "queries": pr.queries}) for o in obs]
+
+
+def _dispatch(decl: CheckDecl, module: Module, pr: "_Prover", opts: Options
+              ) -> list[Obligation]:
     if decl.kind == "refines":
         obs = _check_refines(decl, module, pr)
     elif decl.kind == "compatible":
@@ -650,9 +670,7 @@ def check_decl(decl: CheckDecl, module: Module, opts: Options = Options()) -> li
     else:
         raise SpecError(f'unknown check "{decl.kind}"; the checks are: compatible, consistent, '
                         "well_separated, vacuity and <= (refinement)", decl.loc)
-    dt = time.perf_counter() - t0
-    return [replace(o, evidence={**o.evidence, "seconds": dt / max(len(obs), 1),
-                                 "queries": pr.queries}) for o in obs]
+    return obs
 
 
 def run_checks(module: Module, opts: Options = Options(),
