@@ -365,7 +365,9 @@ class _Group:
             per = np.moveaxis(self.table.reshape(shape), pos, -1).reshape(
                 -1, shape[pos]).sum(axis=1)
             live = per[per > 0]
-            if live.size and float(np.median(live)) <= 1.0:
+            # the median of these counts (integers >= 1) is at most 1 exactly when
+            # more than half of them are 1 (np.median costs more than the table)
+            if live.size and int(np.count_nonzero(live == 1)) >= live.size // 2 + 1:
                 hit = min(hit, 1.0)
             self._sel[var] = hit
         return hit
