@@ -352,11 +352,14 @@ def _synthesize(engine: Any, spec: Any, timeout: float | None, *, verify: bool) 
     Only the shared template is synthesized unchecked: every robot's
     instance of it is then model-checked against that robot's own contract,
     which is the check that matters (and is cheaper than the template's:
-    the instance is smaller).
+    the instance is smaller).  The template is not minimized either: on the
+    robot scenarios minimization merges under 1% of its nodes (25 cells, 5
+    robots: 15,452 -> 15,290) at two to three times the cost of the rest of
+    its synthesis, and the robots' machines are cut from it anyway.
     """
     if not verify and getattr(engine, "name", None) == "explicit":
         from mcsynth.engines import explicit
-        return explicit.synthesize(spec, timeout=timeout, verify=False,
+        return explicit.synthesize(spec, timeout=timeout, verify=False, minimize=False,
                                    limits=getattr(engine, "limits", None))
     return engine.synthesize(spec, timeout=timeout)
 

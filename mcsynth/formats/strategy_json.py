@@ -134,8 +134,30 @@ def _digits(values: np.ndarray) -> np.ndarray:
     return out
 
 
-def _digit_matrix(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each int64 of ``v`` right-aligned in a row of ASCII bytes, and each one's length."""
+# the digit rows of 0..N-1, kept for the next call: node ids repeat across a
+# strategy's transitions and across the strategies written together
+_SMALL: list[tuple[np.ndarray, np.ndarray]] = []
+
+
+def _small_digits(top: int) -> tuple[np.ndarray, np.ndarray]:
+    if not _SMALL or _SMALL[0][0].shape[0] <= top:
+        _SMALL[:] = [_digit_matrix(np.arange(max(top + 1, 1024), dtype=np.int64), table=False)]
+    return _SMALL[0]
+
+
+def _digit_matrix(v: np.ndarray, table: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Each int64 of ``v`` as a row of ASCII bytes, right-aligned, padded with NUL bytes.
+
+    Returns the rows and each number's length.  The text of the numbers is
+    the rows' bytes with the NULs dropped (``bytes.replace``, in C).
+    """
+    if table and v.shape[0] >= 4096:
+        lo, top = int(v.min()), int(v.max())
+        if lo >= 0 and top < v.shape[0]:
+            # many small non-negative numbers: gather the rows of a table of 0..top
+            rows, nd = _small_digits(top)
+            width = int(nd[:top + 1].max())
+            return rows[v, rows.shape[1] - width:], nd[v]
     nd = _digits(v)
     width = int(nd.max(initial=1))
     rows = np.empty((v.shape[0], width), dtype=np.uint8)
@@ -145,6 +167,7 @@ def _digit_matrix(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for p in range(width):
         rows[:, width - 1 - p] = ord("0") + q % 10
         q //= 10
+    rows[np.arange(width)[None, :] < (width - nd)[:, None]] = 0
     neg = np.nonzero(v < 0)[0]
     rows[neg, width - nd[neg]] = ord("-")
     return rows, nd
@@ -156,48 +179,35 @@ def format_rows(parts: Sequence[str | np.ndarray]) -> str:
     ``format_rows(["  n", src, " -> n", dst, ";\\n"])`` is
     ``"".join(f"  n{a} -> n{b};\\n" for a, b in zip(src, dst))``, built by
     numpy: every part is a block of columns of one byte matrix (numbers
-    right-aligned), and one mask drops the padding.
+    right-aligned, NUL-padded), read row by row with the NULs dropped.
     """
     cols = [np.asarray(p, dtype=np.int64) for p in parts if not isinstance(p, str)]
     n = cols[0].shape[0] if cols else 1
     if n == 0:
         return ""
     blocks: list[np.ndarray] = []
-    keeps: list[np.ndarray] = []
     for p in parts:
         if isinstance(p, str):
             lit = np.frombuffer(p.encode("ascii"), dtype=np.uint8)
             blocks.append(np.broadcast_to(lit, (n, lit.shape[0])))
-            keeps.append(np.ones((n, lit.shape[0]), dtype=bool))
         else:
-            m, nd = _digit_matrix(np.asarray(p, dtype=np.int64))
-            blocks.append(m)
-            keeps.append(np.arange(m.shape[1])[None, :] >= (m.shape[1] - nd)[:, None])
-    table = np.concatenate(blocks, axis=1)
-    keep = np.concatenate(keeps, axis=1)
-    return table[keep].tobytes().decode("ascii")
+            blocks.append(_digit_matrix(np.asarray(p, dtype=np.int64))[0])
+    return np.concatenate(blocks, axis=1).tobytes().replace(b"\0", b"").decode("ascii")
 
 
 def joined_slices(values: np.ndarray, ptr: np.ndarray) -> list[str]:
     """``", ".join(map(str, values[ptr[i]:ptr[i + 1]]))`` for every ``i``, quickly.
 
-    The whole array is printed once, by numpy: each number right-aligned in
-    a row of a byte matrix (its digits, then ``", "``), the padding dropped
-    by one boolean mask, so the text is the rows read in order.  Every
-    number's offset in it follows from the digit counts, and each segment
-    is one slice of that text.
+    The whole array is printed once, by numpy (:func:`format_rows`: each
+    number and its ``", "``); the digit counts give every number's offset
+    in that text, and each segment is one slice of it.
     """
     if values.shape[0] == 0:
         return [""] * max(ptr.shape[0] - 1, 0)
     v = np.asarray(values, dtype=np.int64)
     digits, nd = _digit_matrix(v)
-    width = digits.shape[1] + 2
-    rows = np.empty((v.shape[0], width), dtype=np.uint8)
-    rows[:, :-2] = digits
-    rows[:, -2] = ord(",")
-    rows[:, -1] = ord(" ")
-    keep = np.arange(width)[None, :] >= (width - 2 - nd)[:, None]
-    text = rows[keep].tobytes().decode("ascii")
+    sep = np.broadcast_to(np.frombuffer(b", ", dtype=np.uint8), (v.shape[0], 2))
+    text = np.concatenate([digits, sep], axis=1).tobytes().replace(b"\0", b"").decode("ascii")
     start = np.zeros(v.shape[0] + 1, dtype=np.int64)
     np.cumsum(nd + 2, out=start[1:])
     lo = start[ptr[:-1]]

@@ -163,6 +163,14 @@ class _Columns(dict[str, np.ndarray]):
         self[k] = out
         return out
 
+    def take(self, k: str, rows: np.ndarray) -> np.ndarray:
+        """``self[k][rows]``, without gathering the whole column when it is not there yet."""
+        got = dict.get(self, k)
+        if got is not None:
+            return got[rows]
+        col, src = self.source[k]
+        return col[src[rows]]
+
     def code(self, ks: Sequence[str], los: Sequence[int], strides: Sequence[int]) -> np.ndarray:
         """Each row's mixed-radix code of ``ks``, without gathering their columns.
 
@@ -484,13 +492,12 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
             out[i] = np.nonzero(_truth(_compile(p.guard, vmap), ctx, n))[0]
     for ks, idx in by_keys.items():
         # one mixed-radix code per row and per guard, then a sorted join
-        code = np.zeros(n, dtype=np.int64)
-        want = np.zeros(len(idx), dtype=np.int64)
         consts = np.asarray([[c for _, c in pieces[i].eqs or ()] for i in idx], dtype=np.int64)
-        for j, k in enumerate(ks):
-            dom = vmap[k.rstrip("'")].domain
-            code = code * dom.size + (np.asarray(ctx[k], dtype=np.int64) - dom.lo)
-            want = want * dom.size + (consts[:, j] - dom.lo)
+        gdoms = [vmap[k.rstrip("'")].domain for k in ks]
+        want = _radix(consts, gdoms)
+        code = _rows_code(ctx, ks, gdoms, vmap) if n else np.zeros(0, dtype=np.int64)
+        if code.shape != (n,):
+            code = np.broadcast_to(code, (n,))
         space = int(np.prod([vmap[k.rstrip("'")].domain.size for k in ks], dtype=np.float64))
         if space <= _RADIX_CODES:
             # small codes: a stable radix sort and the start of each code by counting
@@ -507,7 +514,7 @@ def _guard_rows(pieces: Sequence[_Piece], vmap: Mapping[str, Variable],
             rows = order[a:b]
             rest = pieces[i].rest
             if rest is not None and rows.size:
-                sub = {k: np.asarray(ctx[k])[rows] for k in _keys(rest)}
+                sub = {k: _take(ctx, k, rows) for k in _keys(rest)}
                 rows = rows[_truth(_compile(rest, vmap), sub, rows.shape[0])]
             out[i] = rows
     return out
@@ -549,9 +556,16 @@ def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
         if rows is None:
             out &= _truth(fn, a, n)
         elif rows.size:
-            sub = {k: a[k][rows] for k in p.reads}
+            sub = {k: _take(a, k, rows) for k in p.reads}
             out[rows] &= _truth(fn, sub, rows.shape[0])
     return out
+
+
+def _take(a: Mapping[str, Any], k: str, rows: np.ndarray) -> np.ndarray:
+    """``a[k][rows]``; a lazy edge assignment gathers just those rows."""
+    if isinstance(a, _Columns):
+        return a.take(k, rows)
+    return np.asarray(a[k])[rows]
 
 
 # joint values of one bucket of pieces tabulated together, and the rows each of
@@ -629,8 +643,14 @@ _FAMILY_TABLE = 1 << 20
 
 
 def _equality_families(pieces: list[_Piece], vmap: Mapping[str, Variable],
-                       a: Mapping[str, np.ndarray], n: int, out: np.ndarray) -> list[_Piece]:
+                       a: Mapping[str, np.ndarray], n: int, out: np.ndarray,
+                       body: Mapping[str, np.ndarray] | None = None) -> list[_Piece]:
     """Apply the families ``x = c & y = d -> z = e`` to ``out``; return the other pieces.
+
+    With ``body``, guards are read from ``a`` (``n`` rows) and bodies from
+    ``body`` (the valuations of a clause join's free variables), and ``out``
+    is the (rows, valuations) matrix; only families whose bodies read
+    ``body``'s keys alone are applied.
 
     A family is the pieces whose guard and body are both conjunctions of
     ``variable = constant`` over the same guard keys and the same body
@@ -649,6 +669,9 @@ def _equality_families(pieces: list[_Piece], vmap: Mapping[str, Variable],
             continue
         gk = tuple(k for k, _ in p.eqs)
         bk = tuple(k for k, _ in beqs)
+        if body is not None and not all(k in body for k in bk):
+            rest.append(p)
+            continue
         fams.setdefault((gk, bk), []).append((p, tuple(c for _, c in p.eqs),
                                               tuple(c for _, c in beqs)))
     for (gk, bk), members in fams.items():
@@ -673,9 +696,12 @@ def _equality_families(pieces: list[_Piece], vmap: Mapping[str, Variable],
         clash[gs[1:][same & (bs[1:] != bs[:-1])]] = True
         need[clash] = -2
         gcode = _rows_code(a, gk, gdoms, vmap)
-        bcode = _rows_code(a, bk, bdoms, vmap)
         req = need[gcode]
-        out &= (req == -1) | (bcode == req)
+        if body is None:
+            out &= (req == -1) | (_rows_code(a, bk, bdoms, vmap) == req)
+        else:
+            bcode = _rows_code(body, bk, bdoms, vmap)
+            out &= (req[:, None] == -1) | (bcode[None, :] == req[:, None])
     return rest
 
 
@@ -819,6 +845,9 @@ class _Join:
             cells = {k: v[keep] for k, v in cells.items()}
         pieces = rest
         ok = np.ones((u, g), dtype=bool)
+        if u:
+            # motion families ``pos = p & cmd = c -> pos' = q`` against every valuation at once
+            pieces = _equality_families(pieces, vmap, ctx, u, ok, body=cells)
         step = max(1, _BLOCK // max(g, 1))
         for p, sel in zip(pieces, _guard_rows(pieces, vmap, ctx, u)):
             if sel is not None and not sel.size:
