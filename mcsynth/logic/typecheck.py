@@ -322,6 +322,10 @@ class _FastChecker:
         if hit is not None:
             return hit[1], hit[2], hit[3]
         if f.op not in _PROP_OPS:
+            if f.op in CMP_OPS:
+                atom = self._atom(f)
+                if atom is not None:
+                    return atom
             return self._general(f)
         # the common case, Boolean connectives: no lists, no rebuilding; any
         # enum literal to resolve below sends the node to the general path
@@ -357,6 +361,44 @@ class _FastChecker:
             flags |= _TEMPORAL
         memo[id(f)] = (f, "bool", f, flags)
         return "bool", f, flags
+
+    def _atom(self, f: Op) -> _Summary | None:
+        """``x = 3`` or ``cmd = stay`` (a variable against a literal), or None.
+
+        These are most of the nodes of a generated contract; the general path
+        would build lists for them.  Anything unusual is left to it.
+        """
+        args = f.args
+        if len(args) != 2:
+            return None
+        a, b = args
+        if a.__class__ is not Name or b.__class__ not in (Const, Name):
+            return None
+        assert isinstance(a, Name)
+        info = self.info.get(a.name)
+        if info is None:
+            return None
+        t = info[0]
+        flags = info[2] if a.primed else info[1]
+        out: Formula = f
+        if b.__class__ is Const:
+            assert isinstance(b, Const)
+            val = b.value
+            if t != "int" or val.__class__ is not int:
+                return None
+            if f.op == "=" or f.op == "!=":
+                lo, hi = self.ranges[a.name]
+                if not lo <= val <= hi:
+                    return None
+        else:
+            assert isinstance(b, Name)
+            # an enum value, resolved to a literal
+            if not isinstance(t, Domain) or f.op not in ("=", "!=") or b.primed \
+                    or b.name in self.info or b.name not in t.values:
+                return None
+            out = Op(f.op, (a, Const(b.name, b.loc)), f.loc)
+        self.memo[id(f)] = (f, "bool", out, flags)
+        return "bool", out, flags
 
     def _general(self, f: Op) -> _Summary:
         op, args = f.op, f.args
