@@ -780,32 +780,37 @@ class _Fused:
         self.keys = keys
         slots = max(max(len(g.keys) for g in tables), 1)
         self.width = slots * len(tables)
+        total = sum(g.cells for g in tables)
+        # key-major layout (a key's codes are one contiguous row) in int32 while the
+        # concatenated tables allow it: half the memory traffic of int64
+        self.dtype = np.int32 if total < 1 << 31 else np.int64
         self.cols = np.full((len(tables), slots), len(keys), dtype=np.int64)
-        self.strides = np.zeros((len(tables), slots), dtype=np.int64)
-        self.lo = np.zeros(len(keys), dtype=np.int64)
+        strides = np.zeros((len(tables), slots), dtype=np.int64)
+        self.lo = np.zeros((len(keys), 1), dtype=self.dtype)
         offsets = []
         total = 0
         for j, g in enumerate(tables):
             assert g.table is not None
             for i, k in enumerate(g.keys):
                 self.cols[j, i] = pos[k]
-                self.strides[j, i] = g.strides[i]
-                self.lo[pos[k]] = g.lo[i]
+                strides[j, i] = g.strides[i]
+                self.lo[pos[k], 0] = g.lo[i]
             offsets.append(total)
             total += g.cells
-        self.offsets = np.array(offsets, dtype=np.int64)
+        self.strides = strides.astype(self.dtype)[:, :, None]
+        self.offsets = np.array(offsets, dtype=self.dtype)[:, None]
         self.flat = np.concatenate([np.asarray(g.table, dtype=bool).reshape(-1) for g in tables])
 
     def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
-        m = np.zeros((n, len(self.keys) + 1), dtype=np.int64)
+        m = np.zeros((len(self.keys) + 1, n), dtype=self.dtype)
         for i, k in enumerate(self.keys):
-            m[:, i] = cols[k]
-        m[:, :-1] -= self.lo
-        # slot by slot: a sum over a short last axis would be numpy's slow case
-        idx = np.broadcast_to(self.offsets, (n, self.offsets.shape[0])).copy()
+            m[i] = cols[k]
+        m[:-1] -= self.lo
+        # slot by slot (a table's j-th key): one gather of whole key rows each
+        idx = np.repeat(self.offsets, n, axis=1)
         for j in range(self.cols.shape[1]):
-            idx += m[:, self.cols[:, j]] * self.strides[:, j]
-        return np.asarray(self.flat[idx].all(axis=1))
+            idx += m[self.cols[:, j]] * self.strides[:, j]
+        return np.asarray(self.flat[idx].all(axis=0))
 
 
 def _context_index(cur: Mapping[str, np.ndarray], okeys: Sequence[str], olo: Any,
@@ -901,7 +906,7 @@ class Join:
                 pinned[g.keys[0]] = (id(g), int(g.lo[0]) + int(np.flatnonzero(g.table)[0]))
         listed: list[tuple[Formula, tuple[str, ...], np.ndarray]] = []
         for g in pending:
-            if g.table is None and len(missing[id(g)]) >= 2:
+            if len(missing[id(g)]) >= 2:
                 for f in g.formulas:
                     pt = self._point_of(f)
                     if pt is not None and pt[2] and len(pt[0]) >= 2 and \
