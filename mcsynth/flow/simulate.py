@@ -28,7 +28,12 @@ so that validation can simulate every admissible initial condition:
   infinitely often" could not absorb.  A robot that moves against its
   sensors into a cell another robot enters in the same step is still
   refused by C_E (the robot listed first gets the cell, the other stays)
-  and the run reports a collision;
+  and the run reports a collision.  On one-way lanes
+  (:mod:`mcsynth.robots.lanes`) the neighbour table already leaves out the
+  lane-closed directions, and a machine with a ``make_way`` input reads it
+  as bit 4 of its sensor reading: true iff the robot stands on its target
+  and another robot stands on a cell whose lane leads into its cell (the
+  scheduler's ``make_way_r`` of C_M, and the ROS environment node's);
 * the scheduler (:class:`Schedule`): each robot pursues the tasks of its
   allocated sequence in order; a task is *released* once every task
   ordered before it is reached; until then the robot holds (its target is

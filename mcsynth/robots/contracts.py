@@ -66,6 +66,22 @@ Choices the paper leaves open, and why:
   free cell (another robot is there), with a justice assumption per
   direction that a statically free neighbour is eventually reported free
   again; the robot then waits or detours instead of colliding.
+* **Robust C_R on one-way lanes** (a scenario with ``traffic = "lanes"``,
+  :mod:`mcsynth.robots.lanes`).  Robust robots that only wait deadlock when
+  they meet head-on or when one rests on another's path: each one's
+  free-again assumption is the other's to keep, and neither does.  On
+  lanes the map's moves are one-way (``is_open`` / ``move`` of the
+  :class:`~mcsynth.robots.lanes.LaneGrid`, so C_R, C_E, C_S and the
+  simulator read a lane-closed direction like a wall), which makes head-on
+  meetings impossible.  The robust C_R there also reads ``make_way_r``:
+  the scheduler (C_M, :func:`_make_way_clauses`) raises it when the robot
+  stands on its target and another robot stands on a cell whose lane leads
+  into it; the robot, which otherwise stays on its target, then moves to a
+  free neighbour if it has one (``give_way_r``).  So a robot that waits
+  for a release or is done never blocks a lane for good, and the
+  free-again assumption of the robot behind it is kept.  C_R assumes
+  ``make_way_r`` only on its target; the step counter, when kept, restarts
+  when the robot leaves its target that way.
 """
 
 from __future__ import annotations
