@@ -51,7 +51,8 @@ def scc_labels(n: int, src: np.ndarray, dst: np.ndarray, *, method: str = "auto"
         loaded = "scipy.sparse.csgraph" in sys.modules
         method = "scipy" if loaded or src.shape[0] > 4 * PYTHON_SCC_EDGES else "python"
     if method == "python":
-        keep, s, d = _trim(n, src, dst)
+        loop = src == dst                 # self-loops change no component
+        keep, s, d = _trim(n, src[~loop], dst[~loop]) if loop.any() else _trim(n, src, dst)
         if not auto or s.shape[0] <= PYTHON_SCC_EDGES:
             return _tarjan_labels(n, keep, s, d)
     elif method != "scipy":
@@ -67,7 +68,7 @@ def _trim(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndar
     """Nodes that may lie on a cycle (every in-/out-degree-0 node peeled, iterated) and their edges.
 
     A node with no incoming or no outgoing edge is its own component, and
-    so, once it is gone, may be its neighbour; a self-loop keeps its node.
+    so, once it is gone, may be its neighbour.
     """
     alive = np.ones(n, dtype=bool)
     s, d = src, dst

@@ -394,14 +394,29 @@ class _Piece:
     rest: Formula | None = None
 
 
-def _keys(f: Formula) -> set[str]:
+# keys read by a formula, remembered during one verify() call (its clauses are split
+# more than once); each entry holds its formula, so the id stays that formula's
+_KEYS_SEEN: dict[int, tuple[Formula, frozenset[str]]] = {}
+
+
+def _keys(f: Formula) -> frozenset[str]:
+    hit = _KEYS_SEEN.get(id(f))
+    if hit is not None and hit[0] is f:
+        return hit[1]
+    out = frozenset(_walk_keys(f))
+    if len(_KEYS_SEEN) < 1 << 16:
+        _KEYS_SEEN[id(f)] = (f, out)
+    return out
+
+
+def _walk_keys(f: Formula) -> set[str]:
     # plain recursion: thousands of small clauses make a generator walk the hot spot
     if isinstance(f, Name):
         return {key(f.name, f.primed)}
     if isinstance(f, Op):
         out: set[str] = set()
         for x in f.args:
-            out |= _keys(x)
+            out |= _walk_keys(x)
         return out
     return set()
 
@@ -1043,7 +1058,10 @@ def verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics = ALL_ENV_EXIST_SYS_
     move (the gr1c layout); with ``False`` every successor is checked.
     """
     _check_variables(mealy, spec)
-    return _Verifier(mealy, spec, init, deterministic).run()
+    try:
+        return _Verifier(mealy, spec, init, deterministic).run()
+    finally:
+        _KEYS_SEEN.clear()
 
 
 class _Verifier:
@@ -1205,7 +1223,10 @@ class _Verifier:
         join = _Join(spec.env_safety, self.vmap, free, ctx, rnodes.shape[0])
         allowed = join.counts()
         eids = np.nonzero(live_edge)[0]
-        src, dst = self.src[eids], self.to[eids]
+        if eids.shape[0] == self.to.shape[0]:
+            src, dst = self.src, self.to
+        else:
+            src, dst = self.src[eids], self.to[eids]
         width = float(np.prod([v.domain.size for v in m.inputs], dtype=np.float64))
         if width * max(self.n, 1) < 2.0 ** 62:
             pair = src * int(width) + self._input_index(np.arange(self.n))[dst]
@@ -1233,7 +1254,13 @@ class _Verifier:
             return self._fail("nondeterminism", None, _path_to(parent, u),
                               f"node {u} has several successors for the input {shown}",
                               extra=inp)
-        distinct = np.bincount(src[order[new_pair]], minlength=self.n)[rnodes]
+        # the sort keeps each node's edges together and in node order (the node is
+        # the key's high part), so a running count of new pairs gives each node's
+        distinct_run = np.zeros(ps.shape[0] + 1, dtype=np.int64)
+        np.cumsum(new_pair, out=distinct_run[1:])
+        bounds = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(src, minlength=self.n), out=bounds[1:])
+        distinct = (distinct_run[bounds[1:]] - distinct_run[bounds[:-1]])[rnodes]
         short = np.nonzero(distinct < allowed)[0]
         self.stats["env_moves"] = int(allowed.sum())
         if short.size == 0:
