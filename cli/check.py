@@ -6,9 +6,11 @@ its title), then, for each failure, the explanation of
 the failing clause with file:line, its kind and the side and sub-contract
 to blame.  ``--json`` prints the same as one JSON document.  A file without
 checks has the consistency (realizability) of each contract checked.
-Consistency is decided on an exactly equivalent smaller game by the
-explicit engine and then the BDD engine within a budget
-(:mod:`mcsynth.checking.consistency`); UNKNOWN means the budget ran out.
+Consistency is decided on an exactly equivalent smaller game: a contract
+without system goals first by a controlled-invariant proof (SAT,
+:mod:`mcsynth.checking.invariant`), then by the explicit engine and the BDD
+engine within a budget (:mod:`mcsynth.checking.consistency`); UNKNOWN means
+the budget ran out.
 
 Exit codes (DESIGN.md): 0 every obligation OK, 3 some FAILS, 4 none fails
 but some UNKNOWN, 1 bad input.

@@ -21,7 +21,12 @@ measures, per scenario, in fresh processes:
   its verdict and engine (synthesis, timed apart; not run on the baseline,
   whose explicit engine gives up on C_E and C_M after tens of seconds).
   Its ``wall_s`` is the number to read: the bdd engine runs in a forked
-  process whose CPU time ``checks_cpu_s`` does not include.
+  process whose CPU time ``checks_cpu_s`` does not include.  C_E (no
+  system goals) is decided by the controlled-invariant proof of
+  :mod:`mcsynth.checking.invariant` (engine ``invariant``).
+
+The number the issue asks about is ``total_cpu_s`` of the ``paper`` row of
+table1_25_5_15: parsing plus every obligation, in one fresh process.
 
 The machine is shared and loaded, so absolute seconds drift: times are CPU
 seconds of the measuring process, and with ``--baseline DIR`` (an older
@@ -189,14 +194,16 @@ def _verdicts(v: dict[str, int]) -> str:
 def _summary(r: dict[str, Any]) -> str:
     what = {"paper": "the paper's relations and the parts' compatibility",
             "system": "the generated system file (without consistency)"}[r["file"]]
-    base = (f", baseline {r['base_checks_cpu_s']} s ({r['base_verdicts']}), speedup "
+    base = (f"; baseline {r['base_checks_cpu_s']} s + parsing {r['base_parse_cpu_s']} s = "
+            f"{r['base_total_cpu_s']} s ({r['base_verdicts']}), speedup "
             f"{r['speedup']}x" if "speedup" in r else "")
     return (f"- **{r['scenario']}**, {what}: {r['obligations']} obligations "
-            f"({r['verdicts']}) in {r['checks_cpu_s']} CPU s{base}; parsing "
-            f"{r['parse_cpu_s']} s.")
+            f"({r['verdicts']}) in {r['checks_cpu_s']} CPU s + parsing {r['parse_cpu_s']} s "
+            f"= **{r['total_cpu_s']} s**{base}.")
 
 
-def write_tables(rows: Sequence[dict[str, Any]], out_dir: str | Path, label: str | None) -> None:
+def write_tables(rows: Sequence[dict[str, Any]], out_dir: str | Path, label: str | None,
+                 note: str | None = None) -> None:
     """``check_bench.csv`` and ``check_bench.md`` of :func:`run_all`'s rows."""
     from mcsynth.bench.harness import machine_info, provenance_header, write_atomic, write_csv
     d = Path(out_dir)
@@ -208,17 +215,20 @@ def write_tables(rows: Sequence[dict[str, Any]], out_dir: str | Path, label: str
              provenance_header(machine_info(_ROOT)), ""]
     if label:
         lines += [f"Baseline: {label}; CPU seconds, medians of alternating fresh-process "
-                  "runs on the same file; `speedup` = baseline / this.", ""]
+                  "runs on the same file; `speedup` = baseline total (parse + checks) / this "
+                  "total.", ""]
     lines += [_summary(r) for r in rows if r.get("file") in ("paper", "system")]
     lines += ["", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     lines += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
+    if note:
+        lines += ["", note.strip()]
     write_atomic(d / "check_bench.md", "\n".join(lines) + "\n")
 
 
 def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEFAULT_SCENARIOS,
             reps: int = 3, baseline: str | Path | None = None,
             baseline_label: str | None = None, budget: float = 60.0,
-            consistency: bool = True) -> list[dict[str, Any]]:
+            consistency: bool = True, note: str | None = None) -> list[dict[str, Any]]:
     """Every scenario: the ``paper`` and ``system`` files, ours against ``baseline``."""
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="mcsynth-check-bench-") as tmp:
@@ -236,15 +246,19 @@ def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEF
                     "scenario": path.stem, "file": kind, "obligations": ours[0]["obligations"],
                     "verdicts": _verdicts(ours[0]["verdicts"]), "reps": reps,
                     "checks_cpu_s": round(statistics.median(r["checks_s"] for r in ours), 3),
-                    "parse_cpu_s": round(statistics.median(r["parse_s"] for r in ours), 3)}
+                    "parse_cpu_s": round(statistics.median(r["parse_s"] for r in ours), 3),
+                    "total_cpu_s": round(statistics.median(r["checks_s"] + r["parse_s"]
+                                                           for r in ours), 3)}
                 if base:
                     row["base_verdicts"] = _verdicts(base[0]["verdicts"])
                     row["base_checks_cpu_s"] = round(
                         statistics.median(r["checks_s"] for r in base), 3)
                     row["base_parse_cpu_s"] = round(
                         statistics.median(r["parse_s"] for r in base), 3)
-                    row["speedup"] = round(row["base_checks_cpu_s"]
-                                           / max(row["checks_cpu_s"], 1e-9), 2)
+                    row["base_total_cpu_s"] = round(
+                        statistics.median(r["checks_s"] + r["parse_s"] for r in base), 3)
+                    row["speedup"] = round(row["base_total_cpu_s"]
+                                           / max(row["total_cpu_s"], 1e-9), 2)
                 rows.append(row)
             if consistency:
                 got = measure(files["system"], "consistency", budget=budget)
@@ -254,7 +268,8 @@ def run_all(out_dir: str | Path | None = None, *, scenarios: Sequence[str] = DEF
                                  "engine": r["engine"], "checks_cpu_s": round(r["seconds"], 3),
                                  "wall_s": round(r.get("wall", 0.0), 3), "budget_s": budget})
     if out_dir is not None:
-        write_tables(rows, out_dir, baseline_label or (str(baseline) if baseline else None))
+        write_tables(rows, out_dir, baseline_label or (str(baseline) if baseline else None),
+                     note)
     return rows
 
 
@@ -269,11 +284,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--budget", type=float, default=60.0,
                     help="seconds per consistency check (default 60)")
     ap.add_argument("--no-consistency", action="store_true")
+    ap.add_argument("--note", default=None,
+                    help="a paragraph (or @FILE) appended to check_bench.md")
     ap.add_argument("scenarios", nargs="*", default=list(DEFAULT_SCENARIOS))
     args = ap.parse_args(argv)
     run_all(args.output, scenarios=args.scenarios, reps=args.reps, baseline=args.baseline,
             baseline_label=args.label, budget=args.budget,
-            consistency=not args.no_consistency)
+            consistency=not args.no_consistency,
+            note=Path(args.note[1:]).read_text(encoding="utf-8") if args.note
+            and args.note.startswith("@") else args.note)
     return 0
 
 

@@ -528,8 +528,8 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
             tried.append(proof)
         else:
             r = Result(Status.REALIZABLE, "invariant", reason=proof.describe(),
-                       stats={"queries": proof.queries, "seconds": round(proof.seconds, 3),
-                              **proof.stats})
+                       stats={"sat_queries": proof.queries,
+                              "proof_seconds": round(proof.seconds, 3), **proof.stats})
             return ConsistencyResult(r, ("invariant -> realizable",), red,
                                      time.monotonic() - t0)
     for name in order:
