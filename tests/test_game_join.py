@@ -327,3 +327,36 @@ contract Num {{
     assert r1.status == r2.status
     if r1.strategy is not None:
         assert verify(r1.strategy, hot).ok
+
+
+# a key pinned by a one-variable table that other tables also constrain: the
+# pinned step must still check them (a step of its own, no index table)
+PINNED = """
+contract Pin {
+  input  a : bool;
+  output v : 0..2;
+  output w : 0..2;
+  assume { }
+  guarantee {
+    always a;
+    always v' = 0 && v' = (v + 1) % 3;
+    always w' != v;
+  }
+}
+"""
+
+
+def test_join_checks_every_table_on_a_pinned_key() -> None:
+    spec = _spec(PINNED)
+    vmap = {v.name: v for v in spec.variables}
+    doms = _domains(spec)
+    fixed_keys = [v.name for v in spec.variables] + [key(v.name, True) for v in spec.inputs]
+    bind = [key(v.name, True) for v in spec.outputs]
+    join = Join(spec.sys_safety, fixed_keys, bind, doms, vmap, GameLimits())
+    rows = [(a, ap, v, w) for a in (0, 1) for ap in (0, 1) for v in range(3) for w in range(3)]
+    ctx = {k: np.array([r[i] for r in rows]) for i, k in enumerate(["a", "a'", "v", "w"])}
+    src, bound = join.run(ctx, len(rows))
+    for r, vals in enumerate(rows):
+        got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
+        want = _brute(spec.sys_safety, vmap, dict(zip(["a", "a'", "v", "w"], vals)), bind)
+        assert got == want, vals

@@ -162,9 +162,9 @@ def to_omega(spec: GR1Spec) -> dict[str, Any]:
     }
 
 
-# a fixed hash seed: omega iterates over sets of variable names while it builds its
-# BDDs, so the variable order -- and with it the strategy it enumerates -- would
-# otherwise change from run to run
+# a fixed hash seed: omega's strategy enumeration walks Python sets of variable
+# names, so the order it visits and picks states in -- and with it the number of
+# states it enumerates -- may change with Python's string hashing from run to run
 PEER_HASH_SEED = "0"
 
 

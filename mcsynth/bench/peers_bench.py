@@ -259,16 +259,19 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
     text = ("# Engines against peers\n\n" + provenance_header(info) +
             f"\nWhat is timed, on both sides alike: CPU seconds (`time.process_time`) inside "
             f"the solving process, from reading the spec file to the realizability verdict "
-            f"-- parsing the file, building the game, solving it; no strategy is built. "
+            f"-- parsing the file, building the game, solving it; no strategy is asked for. "
             f"Interpreter start-up and imports are outside the span, and so is one warm-up "
             f"run on a tiny spec before it (lazy imports, parser tables). mcsynth reads the "
             f"spec file itself (gr1c `.spc` from the corpus; generated specs as `.mcs`); "
-            f"omega reads the same spec exported to TLA+ formulas (parsed by omega's own "
-            f"parser) and gr1py the gr1c `.spc` export. Each cell is its own process with a "
+            + ("omega reads the same spec exported to TLA+ formulas (parsed by omega's own "
+               "parser) in a JSON file. " if "omega" in opts.peers else "")
+            + ("gr1py reads the gr1c `.spc` export. " if "gr1py" in opts.peers else "")
+            + f"Each cell is its own process with a "
             f"{opts.timeout:.0f} s time-out; a cell under {_REPEAT_BELOW:.0f} s is run "
             f"{opts.repeat} times and the fastest counts. The `no parse` columns leave text "
-            f"parsing out on both sides: mcsynth's reader, and omega's TLA+ parser timed on "
-            f"its own on the same formulas. Ratios > 1: the peer is slower. "
+            f"parsing out on both sides: mcsynth's time without its reader (synthesis from "
+            f"the parsed spec), omega's without its TLA+ parser (timed on its own on the "
+            f"same formulas after the run, and subtracted). Ratios > 1: the peer is slower. "
             f"Written by `mcsynth bench engines`.\n" + loud + "\n" + markdown_table(rows, cols))
     write_atomic(opts.out / "engines_vs_peers.md", text)
     write_csv(opts.out / "engines_vs_peers.csv", rows, [k for k, _ in cols])

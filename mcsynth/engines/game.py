@@ -979,7 +979,8 @@ class Join:
             v = step_vars[0]
             index: _Group | None = None
             tables = [g for g in complete if g.table is not None]
-            if len(step_vars) == 1:
+            if not consts and pts_step is None:
+                # a step binding from its own points checks every complete table
                 index = min(tables, key=lambda g: g.selectivity(v)) if tables else None
             skip = {pinned[u][0] for u in consts} if consts else set()
             rest = [g for g in complete if g is not index and id(g) not in skip]
@@ -990,7 +991,8 @@ class Join:
             define: Fast | None = None
             define_keys: frozenset[str] = frozenset()
             defining: Formula | None = pts_step[0] if pts_step is not None else None
-            if len(step_vars) == 1 and index is None and self.domains[v] == (0, 2) and \
+            if not consts and pts_step is None and index is None and \
+                    self.domains[v] == (0, 2) and \
                     self.vmap[v.rstrip("'")].domain.is_bool:
                 # ``done' <-> done | reached'``: evaluate the right side instead of
                 # doubling the rows and filtering half of them away
