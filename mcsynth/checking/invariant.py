@@ -214,6 +214,8 @@ class _Sat:
                 self.env[key] = vb.term()
                 self.bits[key] = bits
         self.queries = 0
+        self._reads_memo: dict[int, tuple[Formula, set[str]]] = {}
+        self._sym_memo: dict[int, tuple[Formula, int]] = {}
 
     def new_var(self) -> int:
         self.top += 1
@@ -221,6 +223,63 @@ class _Sat:
 
     def lit(self, f: Formula, env: dict[str, Term] | None = None) -> int:
         return int(self.comp.formula(f, self.env if env is None else env))
+
+    def lit_fixed(self, f: Formula, fixed: dict[str, int], memo: dict[int, Any]) -> int:
+        """``lit(f)`` with the primed outputs in ``fixed`` set to codes.
+
+        The Boolean skeleton above the atoms that read a fixed name is
+        rebuilt; every subformula that reads none keeps the literal it has in
+        the symbolic encoding (``memo``, by node identity, holds it), so
+        expanding a block over its values re-encodes only the atoms it reads.
+        """
+        key = id(f)
+        hit = memo.get(key)
+        if hit is not None and hit[0] is f:
+            return int(hit[1])
+        if not (self._reads(f) & fixed.keys()):
+            sym = self._sym_memo.get(key)
+            if sym is None or sym[0] is not f:
+                sym = self._sym_memo[key] = (f, self.lit(f))
+            out = sym[1]
+        elif isinstance(f, Name):
+            out = self.alg.true if fixed[f.name + "'"] else self.alg.false
+        elif isinstance(f, Op) and f.op in ("=", "!=") and isinstance(f.args[0], Name) \
+                and isinstance(f.args[1], Const) and not isinstance(f.args[1].value, bool) \
+                and f.args[0].name + "'" in fixed and f.args[0].primed:
+            # the common atom y' = c: decided by the value itself
+            v = self.vmap[f.args[0].name]
+            same = v.domain.decode(fixed[f.args[0].name + "'"]) == f.args[1].value
+            out = self.alg.true if same == (f.op == "=") else self.alg.false
+        elif isinstance(f, Op) and f.op in ("!", "&", "|", "->", "<->", "^"):
+            args = [self.lit_fixed(a, fixed, memo) for a in f.args]
+            alg = self.alg
+            if f.op == "!":
+                out = -args[0]
+            elif f.op == "&":
+                out = alg.and_(args)
+            elif f.op == "|":
+                out = alg.or_(args)
+            elif f.op == "->":
+                out = alg.or_([-args[0], args[1]])
+            else:
+                out = alg.iff(args[0], args[1])
+                out = out if f.op == "<->" else -out
+        else:
+            env = dict(self.env)
+            for name, code in fixed.items():
+                env[name] = self.comp.const_term(self.vmap[name[:-1]], code)
+            out = self.lit(f, env)
+        memo[key] = (f, out)
+        return out
+
+    def _reads(self, f: Formula) -> set[str]:
+        """Primed names ``f`` reads, as env keys (``y'``); memoized by identity."""
+        hit = self._reads_memo.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]  # type: ignore[no-any-return]
+        out = {n + "'" for n, p in names(f) if p}
+        self._reads_memo[id(f)] = (f, out)
+        return out
 
     def holds(self, lit: int) -> None:
         self.solver.add_clause([lit])
@@ -396,10 +455,10 @@ def prove_safety_realizable(spec: GR1Spec, *, timeout: float | None = None
                 block = [s.vmap[y] for y in blocks[i - 1]]
                 options = []
                 for codes in itertools.product(*(list(y.domain.codes()) for y in block)):
-                    env = dict(s.env)
-                    for y, code in zip(block, codes):
-                        env[y.name + "'"] = s.comp.const_term(y, code)
-                    options.append(s.alg.and_([s.lit(c.formula, env) for c in group]))
+                    fixed = {y.name + "'": code for y, code in zip(block, codes)}
+                    memo: dict[int, Any] = {}
+                    options.append(s.alg.and_([s.lit_fixed(c.formula, fixed, memo)
+                                               for c in group]))
                 if s.sat([-o for o in options]):
                     return None
             # later outputs answer after this one has
