@@ -465,7 +465,8 @@ def prove_safety_realizable(spec: GR1Spec, *, timeout: float | None = None
             s.holds(here)
             sizes.append(len(group))
         narrowed = sum(len(b) < s.vmap[y].domain.size for y, b in box.items())
-        return InvariantProof(inv_clauses, tuple(y for b in blocks for y in b), s.queries, n_init, time.monotonic() - t0,
+        order = tuple(y for b in blocks for y in b)
+        return InvariantProof(inv_clauses, order, s.queries, n_init, time.monotonic() - t0,
                               {"clauses_per_step": max(sizes, default=0),
                                "outputs_narrowed": narrowed})
     finally:

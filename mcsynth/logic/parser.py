@@ -13,14 +13,14 @@ A generated 25-cell / 5-robot system file (0.6 MB) parses about three times
 faster than through the LALR tables; tests check that both paths build equal
 modules with equal locations and that errors are the LALR path's.
 
-The grammar (``grammar.lark``) is LALR(1); lark builds its tables.  The syntax tree is never materialized: an embedded
-transformer builds AST nodes during the reductions (lark's "tree-less"
-LALR mode).  By default those tables are driven by :class:`_FastLALR`, an
-integer-table loop fed by a one-regex lexer that makes the same context
-decision as lark's contextual lexer; lark's own driver and contextual lexer
-remain available (:class:`_LarkDriver`), are used if lark's internals ever
-change shape, and are checked against the fast path in the tests.  A
-10,000-clause file parses in about a third of a second.
+The grammar (``grammar.lark``) is LALR(1); lark builds its tables.  The
+syntax tree is never materialized: an embedded transformer builds AST nodes
+during the reductions (lark's "tree-less" LALR mode).  Those tables are
+driven by :class:`_FastLALR`, an integer-table loop fed by a one-regex
+lexer that makes the same context decision as lark's contextual lexer;
+lark's own driver and contextual lexer remain available
+(:class:`_LarkDriver`), are used if lark's internals ever change shape, and
+are checked against the table loop in the tests.
 
 Locations: every Name, Const and Op node, variable, clause, contract and
 check carries a :class:`Loc` with its source line; an operator node sits at
