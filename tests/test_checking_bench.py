@@ -34,3 +34,5 @@ def test_bench_files_hold_the_papers_obligations_and_the_generated_checks(tmp_pa
     assert set(system["verdicts"]) == {"OK"}
     cons = measure(files["system"], "consistency", budget=120)
     assert [r["verdict"] for r in cons["rows"]] == ["OK"] * 3
+    # the world contract has no system goals: a controlled invariant decides it
+    assert [r["engine"] for r in cons["rows"]] == ["explicit", "explicit", "invariant"]

@@ -119,3 +119,14 @@ def test_random_games_are_often_proved() -> None:
         proved += prove_safety_realizable(spec) is not None
         assert explicit_status(spec) is Status.REALIZABLE
     assert proved == 3
+
+
+def test_without_a_proof_the_engines_decide() -> None:
+    # two robots that must both take the one free cell: no invariant, explicit says no
+    spec = spec_of("contract W { input go : bool; output p, q : 0..2; guarantee { "
+                   "init p = 0 && q = 2; always go' -> p' = 1 && q' = 1; "
+                   "always !go' -> p' = p && q' = q; always !(p' = q'); } }")
+    assert prove_safety_realizable(spec) is None
+    dec = decide_consistency(spec, budget=30)
+    assert dec.result.status is Status.UNREALIZABLE
+    assert dec.tried[0].startswith("invariant -> unknown")
