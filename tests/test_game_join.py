@@ -15,14 +15,18 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
 
-from mcsynth.engines.game import GameLimits, Join, build_game
+from mcsynth.engines.game import GameLimits, Join, build_game, decode_codes
+from mcsynth.logic.ast import Const, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 from mcsynth.strategy.verify import _Join, replay, verify
+from hypothesis import strategies as st
+from test_engines_common import _OUT, _atoms, random_specs
 
 
 def _spec(text: str) -> GR1Spec:
@@ -360,3 +364,72 @@ def test_join_checks_every_table_on_a_pinned_key() -> None:
         got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
         want = _brute(spec.sys_safety, vmap, dict(zip(["a", "a'", "v", "w"], vals)), bind)
         assert got == want, vals
+
+
+def _names(f: Any) -> list[Any]:
+    from mcsynth.logic.ast import Name as _N, walk
+    return [g for g in walk(f) if isinstance(g, _N)]
+
+
+def _brute_game(spec: GR1Spec) -> dict[tuple[int, ...], dict[tuple[int, ...], set[tuple[int, ...]]]]:
+    """Every valuation's env moves and the system's answers to each, by enumeration."""
+    vmap = {v.name: v for v in spec.variables}
+    xs = list(itertools.product(*(list(v.domain.codes()) for v in spec.inputs)))
+    ys = list(itertools.product(*(list(v.domain.codes()) for v in spec.outputs)))
+    out: dict[tuple[int, ...], dict[tuple[int, ...], set[tuple[int, ...]]]] = {}
+    for x in xs:
+        for y in ys:
+            a: dict[str, Any] = dict(zip([v.name for v in spec.variables], x + y))
+            moves: dict[tuple[int, ...], set[tuple[int, ...]]] = {}
+            for xp in xs:
+                a.update(zip([key(v.name, True) for v in spec.inputs], xp))
+                if not all(bool(compile_formula(c.formula, vmap)(a)) for c in spec.env_safety):
+                    continue
+                moves[xp] = set()
+                for yp in ys:
+                    a.update(zip([key(v.name, True) for v in spec.outputs], yp))
+                    if all(bool(compile_formula(c.formula, vmap)(a)) for c in spec.sys_safety):
+                        moves[xp].add(yp)
+            out[x + y] = moves
+    return out
+
+
+def _game_dict(spec: GR1Spec, limits: GameLimits) -> dict[tuple[int, ...], dict[tuple[int, ...],
+                                                                             set[tuple[int, ...]]]]:
+    g = build_game(spec, init_roots="all", limits=limits)
+    sm = g.state_matrix(np.arange(g.n_states))
+    nin = len(spec.inputs)
+    out: dict[tuple[int, ...], dict[tuple[int, ...], set[tuple[int, ...]]]] = {}
+    for s in range(g.n_states):
+        moves: dict[tuple[int, ...], set[tuple[int, ...]]] = {}
+        for m in range(int(g.mv_ptr[s]), int(g.mv_ptr[s + 1])):
+            to = g.ans_to[int(g.ans_ptr[m]):int(g.ans_ptr[m + 1])]
+            answers = {tuple(int(c) for c in sm[t][nin:]) for t in to}
+            xcol = decode_codes(spec.inputs, g.mv_x[m:m + 1])
+            xp = tuple(int(xcol[v.name][0]) for v in spec.inputs)
+            moves[xp] = answers
+        out[tuple(int(c) for c in sm[s])] = moves
+    return out
+
+
+@settings(max_examples=60, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(spec=random_specs(), pin=st.integers(0, 2),
+       extra=st.lists(_atoms(_OUT, True), max_size=2))
+def test_game_equals_enumeration_on_random_specs(spec: GR1Spec, pin: int,
+                                                 extra: list[Any]) -> None:
+    """Every state's env moves and answers, whatever the join plan (default tables,
+    and tables of at most 2 cells, which turns most clauses into point lists and
+    formulas), are exactly what enumerating all valuations finds.  A conjunction
+    ``v' = pin & extra...`` is added: a key pinned by one conjunct and constrained
+    by others."""
+    names = {v.name for v in spec.outputs}
+    extra = [f for f in extra if {n.name for n in _names(f)} <= names]
+    if "v" in names:
+        extra.insert(0, Op("=", (Name("v", True), Const(pin))))
+    if extra:
+        from mcsynth.logic.ast import conj
+        spec = spec.with_sections(sys_safety=spec.sys_safety + (Clause(conj(extra)),))
+    want = _brute_game(spec)
+    for limits in (GameLimits(), GameLimits(table_cells=2)):
+        assert _game_dict(spec, limits) == want
