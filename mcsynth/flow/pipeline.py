@@ -503,10 +503,17 @@ def _reachable(ptr: np.ndarray, dst: np.ndarray, edge: np.ndarray, sources: np.n
         # the edge indices of every frontier node, concatenated
         idx = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
         nxt = dst[idx[edge[idx]]]
-        nxt = np.unique(nxt[~seen[nxt]])
+        nxt = nxt[~seen[nxt]]
         seen[nxt] = True
-        front = nxt
+        # the new level, without duplicates: a sort only for a small one
+        front = np.unique(nxt) if nxt.shape[0] * 8 <= n else np.nonzero(_mark(n, nxt))[0]
     return seen
+
+
+def _mark(n: int, nodes: np.ndarray) -> np.ndarray:
+    out = np.zeros(n, dtype=bool)
+    out[nodes] = True
+    return out
 
 
 def _renamed(v: Variable, old: str, new: str) -> Variable:

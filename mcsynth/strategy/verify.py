@@ -587,6 +587,8 @@ def _take(a: Mapping[str, Any], k: str, rows: np.ndarray) -> np.ndarray:
 # its table's cells must stand for to be worth it (0: always; tests force it)
 _BUCKET_LIMIT = 1 << 16
 _BUCKET_ROWS_PER_CELL = 4
+# two buckets are merged while their joint table stays this small
+_BUCKET_MERGE = 4096
 
 
 def _table_buckets(pieces: list[_Piece], vmap: Mapping[str, Variable],
@@ -594,8 +596,9 @@ def _table_buckets(pieces: list[_Piece], vmap: Mapping[str, Variable],
     """Apply the pieces that read few joint values to ``out``; return the others.
 
     Pieces are put in buckets whose variables have at most
-    :data:`_BUCKET_LIMIT` joint values (a piece joins the first bucket it
-    fits in).  Each bucket's conjunction is evaluated once on all of those
+    :data:`_BUCKET_LIMIT` joint values (a piece joins the first bucket that
+    reads its variables already, or whose table it leaves under
+    :data:`_BUCKET_MERGE` values).  Each bucket's conjunction is evaluated once on all of those
     values (a truth table), and each row looks its value up by one
     mixed-radix code: a family of a hundred motion clauses over (command,
     position, next position) costs one look-up per edge.  Worth it only
@@ -631,7 +634,8 @@ def _table_buckets(pieces: list[_Piece], vmap: Mapping[str, Variable],
             rest.append(p)
             continue
         for bks, members in buckets:
-            if ks <= bks or space(bks | ks) <= limit:
+            # merged tables grow as the product of their parts: merge small ones only
+            if ks <= bks or space(bks | ks) <= min(limit, _BUCKET_MERGE):
                 bks |= ks
                 members.append(p)
                 break
@@ -981,11 +985,15 @@ def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarr
             m = node_ok[tgt]
             tgt, own = tgt[m], own[m]
         new = dist[tgt] < 0
-        tgt, first = np.unique(tgt[new], return_index=True)
+        tgt, own = tgt[new], own[new]
+        # one parent per new node (any node of the previous level keeps paths
+        # shortest): scatter instead of a sort; the frontier comes out sorted
         d += 1
+        parent[tgt] = own
         dist[tgt] = d
-        parent[tgt] = own[new][first]
-        frontier = tgt
+        seen = np.zeros(n, dtype=bool)
+        seen[tgt] = True
+        frontier = np.nonzero(seen)[0] if tgt.shape[0] * 8 > n else np.unique(tgt)
     return dist, parent
 
 
