@@ -468,13 +468,13 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
     n = template.n_nodes
     ok = in_targets[template.state[:, it]]
     init = template.initial[ok[template.initial] & in_start[template.state[template.initial, ip]]]
-    ptr, dst = template.trans_ptr, template.trans_to
-    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr))
-    edge = ok[src] & ok[dst]
-    reach = _reachable(ptr, dst, edge, init, n)
+    ptr, dst = np.asarray(template.trans_ptr, dtype=np.int64), template.trans_to
+    # the search enters kept nodes only, so every node it reaches is kept and an
+    # edge is kept exactly when both of its ends are reached
+    reach = _reachable(ptr, dst, ok, init, n)
     inputs = tuple(_renamed(v, old, new) for v in template.inputs)
     outputs = tuple(_renamed(v, old, new) for v in template.outputs)
-    edge &= reach[src]
+    edge = np.repeat(reach, np.diff(ptr)) & reach[dst]
     if reach.all() and edge.all():
         # nothing to cut: the robot's machine shares the template's arrays
         return replace(template, inputs=inputs, outputs=outputs, initial=np.sort(init),
@@ -482,18 +482,21 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
     keep = np.nonzero(reach)[0]
     renum = np.full(n, -1, dtype=np.int64)
     renum[keep] = np.arange(keep.size, dtype=np.int64)
-    # CSR order is by source, and the kept sources keep their order: the edges stay sorted
+    # CSR order is by source, and the kept sources keep their order: the edges stay
+    # sorted, and each kept node's kept edges are counted by a running sum
     to = renum[dst[edge]]
-    ptr = np.zeros(keep.size + 1, dtype=np.int64)
-    np.cumsum(np.bincount(renum[src[edge]], minlength=keep.size), out=ptr[1:])
+    run = np.zeros(edge.shape[0] + 1, dtype=np.int64)
+    np.cumsum(edge, out=run[1:])
+    new_ptr = np.zeros(keep.size + 1, dtype=np.int64)
+    np.cumsum(run[ptr[keep + 1]] - run[ptr[keep]], out=new_ptr[1:])
     return Mealy(inputs, outputs, template.state[keep], template.mode[keep],
-                 np.sort(renum[init]), ptr, to,
+                 np.sort(renum[init]), new_ptr, to,
                  None if template.rgrad is None else template.rgrad[keep], dict(template.meta))
 
 
-def _reachable(ptr: np.ndarray, dst: np.ndarray, edge: np.ndarray, sources: np.ndarray,
+def _reachable(ptr: np.ndarray, dst: np.ndarray, node_ok: np.ndarray, sources: np.ndarray,
                n: int) -> np.ndarray:
-    """Nodes reachable from ``sources`` over the edges where ``edge`` holds (CSR, BFS by levels)."""
+    """Nodes reachable from ``sources`` through nodes where ``node_ok`` holds (CSR, BFS by levels)."""
     seen = np.zeros(n, dtype=bool)
     seen[sources] = True
     front = np.unique(sources)
@@ -502,8 +505,8 @@ def _reachable(ptr: np.ndarray, dst: np.ndarray, edge: np.ndarray, sources: np.n
         cnt = hi - lo
         # the edge indices of every frontier node, concatenated
         idx = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
-        nxt = dst[idx[edge[idx]]]
-        nxt = nxt[~seen[nxt]]
+        nxt = dst[idx]
+        nxt = nxt[node_ok[nxt] & ~seen[nxt]]
         seen[nxt] = True
         # the new level, without duplicates: a sort only for a small one
         front = np.unique(nxt) if nxt.shape[0] * 8 <= n else np.nonzero(_mark(n, nxt))[0]

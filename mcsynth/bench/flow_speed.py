@@ -1,0 +1,139 @@
+"""The speed of one ``mcsynth flow`` command, against a baseline checkout (issue 6).
+
+Issue 6 asks for the whole flow on Table 1's 25 cells / 5 robots / 15
+targets row in under a second (the paper: 1,664 s).  This benchmark runs the
+real command, ``python3 -m mcsynth flow SCENARIO -o DIR --robust -q --json``,
+as a user does, ``runs`` times, and records per run the flow's own seconds
+per step (``flow.json``), the command's CPU seconds (user + system of the
+child, from ``os.wait4``) and its wall time.  With ``baseline`` (the root of
+another checkout of mcsynth, e.g. ``git archive <commit> | tar -x -C DIR``)
+the baseline's command runs interleaved with this one, run for run, so both
+see the same load on a shared machine: compare the CPU columns, and the
+ratio of the medians, rather than one wall time.
+
+Run ``python3 -m mcsynth.bench.flow_speed [--baseline DIR] [--runs N] [-o results]``;
+the table goes to ``flow_speed.md`` (written atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+__all__ = ["run_once", "bench", "markdown", "main"]
+
+_ROOT = Path(__file__).resolve().parent.parent.parent
+SCENARIO = _ROOT / "encodings" / "scenarios" / "table1_25_5_15.toml"
+STEP_KEYS = ("contracts", "synthesis", "compose", "travel", "allocate", "validate", "write",
+             "codegen", "total")
+
+
+def run_once(root: Path, scenario: Path, robust: bool = True) -> dict[str, Any]:
+    """One ``mcsynth flow`` with the package under ``root``: steps, CPU and wall seconds."""
+    with tempfile.TemporaryDirectory(prefix="mcsynth-flow-speed-") as tmp:
+        env = dict(os.environ, PYTHONPATH=str(root))
+        cmd = [sys.executable, "-m", "mcsynth", "flow", str(scenario), "-o", tmp, "-q", "--json"]
+        if robust:
+            cmd.append("--robust")
+        c0, t0 = _children_cpu(), time.perf_counter()
+        proc = subprocess.run(cmd, cwd=root, env=env, capture_output=True)
+        wall = time.perf_counter() - t0
+        cpu = _children_cpu() - c0             # the child, reaped by run()
+        if proc.returncode not in (0, 3):
+            raise RuntimeError(f"mcsynth flow failed ({proc.returncode}): "
+                               f"{proc.stderr.decode(errors='replace').strip()[-300:]}")
+        data = json.loads(proc.stdout)
+    row: dict[str, Any] = {"verdict": data.get("verdict"), "cpu_s": round(cpu, 3),
+                           "wall_s": round(wall, 3)}
+    row.update({f"{k}_s": round(float(data["seconds"].get(k, 0.0)), 3) for k in STEP_KEYS})
+    return row
+
+
+def _children_cpu() -> float:
+    import resource
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def bench(runs: int = 5, baseline: Path | None = None, scenario: Path = SCENARIO,
+          robust: bool = True) -> list[dict[str, Any]]:
+    """``runs`` interleaved runs of this checkout (``after``) and of ``baseline`` (``before``)."""
+    rows: list[dict[str, Any]] = []
+    sides: list[tuple[str, Path]] = [("before", baseline)] if baseline else []
+    sides.append(("after", _ROOT))
+    for i in range(runs):
+        for label, root in sides:
+            row = run_once(root, scenario, robust)
+            load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+            rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2)})
+    return rows
+
+
+def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO) -> str:
+    keys = ["code", "run", "verdict", "total_s", "contracts_s", "synthesis_s", "compose_s",
+            "validate_s", "write_s", "codegen_s", "cpu_s", "wall_s", "load"]
+    lines = [f"# `mcsynth flow` speed on {scenario.stem} (issue 6)", "",
+             "Each run is the command `python3 -m mcsynth flow "
+             f"{scenario.relative_to(_ROOT) if scenario.is_relative_to(_ROOT) else scenario} "
+             "-o DIR --robust -q --json`.  `*_s` step columns are the flow's own wall seconds "
+             "(`flow.json`; `total_s` is their sum, the figure issue 6 bounds by 1 s), `cpu_s` "
+             "the command's CPU seconds (user + system, start-up and imports included), "
+             "`wall_s` its wall time, `load` the 1-minute load average after the run.  "
+             "`before`/`after` runs alternate, so both see the same load.", ""]
+    by: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by.setdefault(r["code"], []).append(r)
+    if by:
+        lines += ["| code | runs | median total_s | min total_s | median cpu_s | min cpu_s | "
+                  "median wall_s |", "|---|---|---|---|---|---|---|"]
+        for code, rs in by.items():
+            tot = [r["total_s"] for r in rs]
+            cpu = [r["cpu_s"] for r in rs]
+            wall = [r["wall_s"] for r in rs]
+            lines.append(f"| {code} | {len(rs)} | {statistics.median(tot):.3f} | {min(tot):.3f} | "
+                         f"{statistics.median(cpu):.3f} | {min(cpu):.3f} | "
+                         f"{statistics.median(wall):.3f} |")
+        if "before" in by and "after" in by:
+            b = statistics.median(r["total_s"] for r in by["before"])
+            a = statistics.median(r["total_s"] for r in by["after"])
+            bc = statistics.median(r["cpu_s"] for r in by["before"])
+            ac = statistics.median(r["cpu_s"] for r in by["after"])
+            lines += ["", f"after / before, medians: flow total {a / b:.2f}, command CPU "
+                      f"{ac / bc:.2f}."]
+        lines.append("")
+    lines += ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        lines.append("| " + " | ".join(str(r.get(k, "")) for k in keys) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python3 -m mcsynth.bench.flow_speed",
+                                 description=__doc__.split("\n\n")[0] if __doc__ else None)
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="root of another mcsynth checkout, run interleaved as 'before'")
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--scenario", type=Path, default=SCENARIO)
+    ap.add_argument("-o", "--out", type=Path, default=_ROOT / "results")
+    args = ap.parse_args(argv)
+    rows = bench(args.runs, args.baseline, args.scenario)
+    text = markdown(rows, args.scenario)
+    args.out.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".flow_speed.", suffix=".tmp", dir=args.out)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, args.out / "flow_speed.md")
+    sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
