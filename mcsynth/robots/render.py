@@ -239,9 +239,18 @@ def paths_png(s: Scenario, cells: np.ndarray | None, title: str = "",
     for t in s.targets:
         cx, cy = lay.center(t.cell)
         cv.star(cx, cy - 0.04 * c, 0.3 * c, star, star_edge, edge_width=max(1.0, c / 48))
-        if text_width(t.name) <= c - 2:
-            cv.text(cx, lay.oy + (g.coords(t.cell)[0] + 1) * c - 3, t.name, black,
-                    ha="center", va="bottom")
+        name = t.name
+        # a long name may spill into the neighbouring cells (past two cells it is
+        # cut); those of odd columns go above the star, so neighbours do not collide
+        while text_width(name) > 2 * c - 4 and len(name) > 2:
+            name = name[:-2] + "~"
+        w = text_width(name)
+        row, col = g.coords(t.cell)
+        lx = min(max(cx, lay.ox + 2 + w / 2), x1 - 2 - w / 2)
+        if w > c - 2 and col % 2 == 1:
+            cv.text(lx, lay.oy + row * c + 12, name, black, ha="center", va="top")
+        else:
+            cv.text(lx, lay.oy + (row + 1) * c - 3, name, black, ha="center", va="bottom")
     if cells is not None and cells.size:
         steps, R = cells.shape
         width = max(2.0, c / 22)
