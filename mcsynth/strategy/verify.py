@@ -562,8 +562,14 @@ def _distinct_contexts(ks: Sequence[str], vmap: Mapping[str, Variable],
 def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
                a: Mapping[str, np.ndarray], n: int) -> np.ndarray:
     """Rows of the full assignment ``a`` satisfying every clause (guard-aware)."""
-    pieces = _pieces(clauses, vmap, lambda k: True)
+    return _conj_pieces(_pieces(clauses, vmap, lambda k: True), vmap, a, n)
+
+
+def _conj_pieces(pieces: list[_Piece], vmap: Mapping[str, Variable],
+                 a: Mapping[str, np.ndarray], n: int) -> np.ndarray:
     out = np.ones(n, dtype=bool)
+    if isinstance(a, _Columns):
+        pieces = _one_sided(pieces, vmap, a, out)
     pieces = _table_buckets(pieces, vmap, a, n, out)
     pieces = _equality_families(pieces, vmap, a, n, out)
     for p, rows in zip(pieces, _guard_rows(pieces, vmap, a, n)):
@@ -574,6 +580,35 @@ def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
             sub = {k: _take(a, k, rows) for k in p.reads}
             out[rows] &= _truth(fn, sub, rows.shape[0])
     return out
+
+
+def _one_sided(pieces: list[_Piece], vmap: Mapping[str, Variable], a: "_Columns",
+               out: np.ndarray) -> list[_Piece]:
+    """Apply the pieces that read one end of the edges only; return the others.
+
+    A piece over next values alone (``s' <-> f(pos')``) or current values
+    alone holds on an edge exactly when it holds at that end's node: such
+    pieces are checked once per node (a few thousand rows, not one per edge)
+    and gathered to the edges once per end.
+    """
+    sides: dict[int, tuple[np.ndarray, list[_Piece]]] = {}
+    rest: list[_Piece] = []
+    for p in pieces:
+        ks = p.reads | p.guard_reads
+        ends = {id(a.source[k][1]) for k in ks if k in a.source}
+        if len(ends) != 1 or not all(k in a.source for k in ks):
+            rest.append(p)
+            continue
+        rows = a.source[next(iter(ks))][1]
+        sides.setdefault(id(rows), (rows, []))[1].append(p)
+    for rows, members in sides.values():
+        node: dict[str, np.ndarray] = {}
+        for p in members:
+            for k in p.reads | p.guard_reads:
+                node[k] = a.source[k][0]
+        size = next(iter(node.values())).shape[0]
+        out &= _conj_pieces(members, vmap, node, size)[rows]
+    return rest
 
 
 def _take(a: Mapping[str, Any], k: str, rows: np.ndarray) -> np.ndarray:
