@@ -130,3 +130,15 @@ def test_unrealizable_after_merging_values_replays_in_original_values() -> None:
     assert ob.verdict == "FAILS"
     # the counterstrategy's play is shown over the declared values of x
     assert ob.trace and all(st["x"] in range(8) for st in ob.trace)
+
+
+def test_the_holistic_contract_is_decided_by_the_one_player_search() -> None:
+    # C_S's environment has one move per state: a lasso per initial valuation, verified
+    s = load_scenario(ENCODINGS / "scenarios" / "table1_16_2_2.toml")
+    spec = all_contracts(s)["C_S"].to_spec()
+    got = decide_consistency(spec, budget=120)
+    assert got.result.status is Status.REALIZABLE
+    assert got.tried == ("one-player lasso search -> realizable",)
+    assert got.result.stats["verified"]
+    # the full game agrees
+    assert synthesize(spec, one_player=False, strategy=False).status is Status.REALIZABLE

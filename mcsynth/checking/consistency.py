@@ -29,7 +29,10 @@ sharing one time budget:
    time.  Only a proof counts (REALIZABLE); without one the engines decide.
    This is how C_E of five robots is decided (its game is too large for
    either engine within the budget).
-3. **A portfolio of engines**: the explicit engine when the reduced game
+3. **A one-player game** (:mod:`mcsynth.engines.oneplayer`): when the
+   environment has one move per state, as in the holistic C_S, a lasso per
+   initial valuation, found by SAT and verified, proves REALIZABLE.
+4. **A portfolio of engines**: the explicit engine when the reduced game
    is small enough to enumerate -- counted without the Boolean variables
    that are functions of the current state (:func:`substitute_definitions`;
    the occupancy bits), which enumeration gets for free -- then the BDD
@@ -497,6 +500,25 @@ def _invariant(game: GR1Spec, budget: float) -> Any:
     return proof
 
 
+def _one_player(spec: GR1Spec, budget: float) -> Any:
+    """A verified REALIZABLE when the environment has one move per state, else None.
+
+    The holistic C_S is such a game (:mod:`mcsynth.engines.oneplayer`): far
+    beyond enumeration (1.8e32 joint valuations on 25 cells and 5 robots),
+    decided by a lasso per initial valuation in seconds.  Tried on the
+    original spec, so the machine is verified against the contract itself;
+    given half the budget, since it never answers UNREALIZABLE.
+    """
+    from mcsynth.engines.base import InitSemantics
+    from mcsynth.engines.oneplayer import synthesize_one_player, worth_trying
+    if not worth_trying(spec, InitSemantics.ALL_ENV_EXIST_SYS_INIT):
+        return None
+    got = synthesize_one_player(spec, timeout=budget / 2)
+    if got is not None:
+        got.strategy = None     # consistency only; the machine was verified
+    return got
+
+
 def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
                        budget: float | None = None,
                        progress: Callable[[str], None] | None = None) -> ConsistencyResult:
@@ -531,6 +553,11 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
                        stats={"sat_queries": proof.queries,
                               "proof_seconds": round(proof.seconds, 3), **proof.stats})
             return ConsistencyResult(r, ("invariant -> realizable",), red,
+                                     time.monotonic() - t0)
+    if engine is None:
+        got = _one_player(spec, total)
+        if got is not None:
+            return ConsistencyResult(got, ("one-player lasso search -> realizable",), red,
                                      time.monotonic() - t0)
     for name in order:
         left = total - (time.monotonic() - t0)
