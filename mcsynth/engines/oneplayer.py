@@ -25,12 +25,18 @@ enumeration of ``|states| x |moves|`` by a handful of SAT calls over ``k``
 copies of the variables; Table 1's holistic 16/3/6, out of reach for the
 enumerated game, is one such call.
 
+States on a lasso are winning, so a later initial valuation first looks
+for a short path onto one (on 25 cells and 5 robots, 3 steps instead of a
+lasso of 12).
+
 The search proves nothing by itself.  Before it, a SAT query checks that
-env_safety is deterministic (two next input valuations from one state are
-impossible); after it, the lasso becomes a Mealy machine with one node per
-lasso state, which :func:`mcsynth.strategy.verify.verify` model-checks
-against the spec with every environment move it admits, independently of
-the solver.  A search that finds no lasso within its bound or budget
+the environment's first move is determined (asked of every state in the
+domains, it fails spuriously on C_S, which is nondeterministic where two
+robots share a cell); after it, the lassos become a Mealy machine with one
+node per state on them, which :func:`mcsynth.strategy.verify.verify`
+model-checks against the spec with every environment move it admits,
+independently of the solver -- a node where the environment has a choice
+fails there.  A search that finds no lasso within its bound or budget
 returns ``None`` and the caller solves the full game: the search never
 answers UNREALIZABLE.
 """
@@ -105,9 +111,6 @@ class _Copy:
                 self.links.extend(vb.vector.bits)
             oks.append(vb.domain_ok)
         self.domain_ok = alg.and_(oks)
-
-    def flat_bits(self) -> list[int]:
-        return [b for bits in self.bits.values() for b in bits]
 
 
 def _env(cur: _Copy, nxt: _Copy | None) -> dict[str, Any]:
