@@ -214,3 +214,21 @@ def test_large_10x10_flow_validates_every_initial_condition() -> None:
     assert res.validation.initial_conditions == res.expected_initial_conditions == 2 ** 10
     assert res.validation.counts == {"ok": 2 ** 10}
     assert all(res.synthesis[r]["verified"] is True for r in res.scenario.robot_names)
+
+
+def test_robust_robot_on_lanes_assumes_readings_below_the_lanes() -> None:
+    import itertools
+    s = load_scenario(LANES)
+    c = robot_contract(s, "r1", robust=True)
+    byname = {x.name: x for x in c.variables}
+    (clause,) = [cl for cl in c.assumptions.safety if cl.name == "sensors_r1"]
+    f = compile_formula(clause.formula, byname)
+    combos = np.array(list(itertools.product((0, 1), repeat=4)), dtype=np.int64)
+    for cell in s.grid.free_cells:
+        env = {"position_r1'": np.full(len(combos), cell, dtype=np.int64)}
+        for i, d in enumerate(DIRECTIONS):
+            env[f"sensor_{d}_r1'"] = combos[:, i]
+        ok = np.asarray(f(env), dtype=bool)
+        lane = s.grid.sensors(cell)
+        want = [all(x <= y for x, y in zip(v, lane)) for v in combos.tolist()]
+        assert ok.tolist() == want, cell

@@ -165,8 +165,10 @@ def test_walled_off_target_is_unrealizable_and_the_core_names_its_goal() -> None
 def _allowed_sensor_values(c: Contract, robot: str, cell: int) -> set[tuple[bool, ...]]:
     """Sensor valuations the robot contract's safety assumptions allow on entering ``cell``."""
     vars_ = {v.name: v for v in c.variables}
+    # per cell (plain C_R) or one clause listing the allowed points (robust C_R)
     clauses = [cl.formula for cl in c.assumptions.safety
-               if cl.name and cl.name.startswith(f"sensors_{robot}_")]
+               if cl.name and (cl.name.startswith(f"sensors_{robot}_")
+                               or cl.name == f"sensors_{robot}")]
     f = compile_formula(conj(clauses), vars_)
     combos = list(itertools.product((0, 1), repeat=4))
     arr = np.array(combos, dtype=np.int64)

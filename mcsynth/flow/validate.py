@@ -480,6 +480,16 @@ def _assignments(system: ComposedSystem, tr: Trace, r: int) -> tuple[dict[str, n
     return vals, S
 
 
+# a clause listing points (the robust C_R's sensors: one term per cell and reading) is
+# named, not printed in full, in an explanation
+_TEXT_MAX = 600
+
+
+def _clause_text(clause: Clause) -> str:
+    text = format_formula(clause.formula)
+    return text if len(text) <= _TEXT_MAX else text[:_TEXT_MAX] + " ..."
+
+
 def _first_violation(contract: Contract, clauses: Sequence[Clause], vals: Mapping[str, np.ndarray],
                      steps: Sequence[int], kind: str) -> tuple[Clause | None, int]:
     """The first clause false at one of ``steps`` (safety: transition step -> step + 1)."""
@@ -650,7 +660,7 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
             else:
                 clause, _ = _first_violation(cr, cr.assumptions.safety, vals, [s - 1], "safety")
             if clause is not None:
-                text = format_formula(clause.formula)
+                text = _clause_text(clause)
         blame = Blame(name, "assumption", detail, clause, text)
         kind = "deadlock"
         msg = (f"step {s}: robot {robots[r]} cannot move (deadlock): {detail}")
