@@ -34,7 +34,7 @@ from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
-           "clause_location", "generate_ros", "write_summary"]
+           "json_rows", "clause_location", "generate_ros", "write_summary"]
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -55,6 +55,18 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 def _write(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def json_rows(rows: Sequence[Any]) -> str:
+    """A JSON list with one element per line (like the CSV beside it).
+
+    Each element is printed by json's C encoder; ``indent`` would put every
+    key on its own line through the pure-Python one (on a 10x10 map with 10
+    robots: a megabyte and the slowest file of the design directory).
+    """
+    if not rows:
+        return "[]\n"
+    return "[\n " + ",\n ".join(json.dumps(r) for r in rows) + "\n]\n"
 
 
 def _json(path: Path, data: Any) -> None:
@@ -242,7 +254,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
         put(f"strategies/{r}.json", dumps_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
         put(f"strategies/{r}.dot", mealy_to_dot(m, name=r, max_nodes=2000))
     put("travel_times.csv", result.travel.to_csv())
-    put("travel_times.json", json.dumps(result.travel.to_json(), indent=1) + "\n")
+    put("travel_times.json", json_rows(result.travel.to_json()))
     alloc = result.allocation.to_json() if result.allocation else {
         "method": result.options.allocator, "robots": {}, "cost": None, "makespan": None}
     put("allocation.json", json.dumps(alloc, indent=1) + "\n")

@@ -193,6 +193,8 @@ class _Columns(dict[str, np.ndarray]):
             g = node_code[rows]
             out = g if out is None else out + g
         assert out is not None
+        if len(self.codes) >= _CODE_CACHE // 2:
+            del self.codes[next(iter(self.codes))]
         self.codes[tag] = out
         return out
 
