@@ -15,6 +15,7 @@ the checkout (when present).
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,10 +93,11 @@ contract Warm {
 """
 
 
+# what the explicit engine may import on first use; the other engines' solvers (z3,
+# CUDD) stay out, as they would in a user's process running the explicit engine
 _LAZY_IMPORTS = ("mcsynth.engines.explicit", "mcsynth.engines.oneplayer", "mcsynth.engines.bounded",
-                 "mcsynth.engines.reduce", "mcsynth.engines.sat", "mcsynth.engines.smt",
-                 "mcsynth.engines.bdd", "mcsynth.strategy.minimize", "mcsynth.strategy.verify",
-                 "mcsynth.strategy.counter", "pysat.solvers", "z3")
+                 "mcsynth.engines.reduce", "mcsynth.strategy.minimize", "mcsynth.strategy.verify",
+                 "mcsynth.strategy.counter", "pysat.solvers")
 
 
 def spec_file(loader: str, folder: Path) -> Path:
@@ -114,7 +116,8 @@ def timed_synthesis(path: Path, engine: str, warm: Path | None = None) -> dict[s
 
     The span is the one the peers' scripts time: spec file read and parsed
     to the verdict (``strategy=False``), after the imports and a warm-up run
-    on ``warm``, in CPU seconds of this process (``time.process_time``), so
+    on ``warm`` (whose objects are then frozen out of the garbage
+    collector's scans, :func:`gc.freeze`), in CPU seconds of this process (``time.process_time``), so
     that other load on a shared machine does not count.  ``parse_seconds``
     is the reading part of it.
     """
@@ -132,6 +135,10 @@ def timed_synthesis(path: Path, engine: str, warm: Path | None = None) -> dict[s
     eng = get_engine(engine)
     if warm is not None:
         eng.synthesize(load_module(warm).contracts[0].to_spec(), strategy=False)
+    # the objects the imports and the warm-up left are not the timed span's: frozen,
+    # the collector does not rescan them (the peers' scripts do the same)
+    gc.collect()
+    gc.freeze()
     t0 = time.process_time()
     spec = load_module(path).contracts[0].to_spec()
     t1 = time.process_time()
@@ -261,7 +268,9 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
             f"the solving process, from reading the spec file to the realizability verdict "
             f"-- parsing the file, building the game, solving it; no strategy is asked for. "
             f"Interpreter start-up and imports are outside the span, and so is one warm-up "
-            f"run on a tiny spec before it (lazy imports, parser tables). mcsynth reads the "
+            f"run on a tiny spec before it (lazy imports, parser tables); the objects these "
+            f"left are then frozen out of the garbage collector's scans (`gc.freeze`). "
+            f"mcsynth reads the "
             f"spec file itself (gr1c `.spc` from the corpus; generated specs as `.mcs`); "
             + ("omega reads the same spec exported to TLA+ formulas (parsed by omega's own "
                "parser) in a JSON file. " if "omega" in opts.peers else "")

@@ -14,12 +14,15 @@ the machine does not count): measured in this process, from reading the game fil
 to the realizability verdict -- omega's parsing of the TLA+ formulas, the
 BDDs it builds from them, and the fixpoint.  Interpreter start-up and
 imports are outside it, and so is one warm-up solve of a tiny game first
+(whose objects, with the imports', are then frozen out of the garbage
+collector's scans)
 (omega's parser builds its tables and CUDD its first manager then), as
 mcsynth's side of the benchmark warms up on a tiny spec of its own.
 ``parse_seconds`` is omega's parser alone on the same formulas, timed after
 the run, so that a comparison without text parsing can subtract it.
 """
 
+import gc
 import json
 import sys
 import time
@@ -83,6 +86,9 @@ def main() -> None:
     import omega.games.gr1  # noqa: F401
     import omega.symbolic.temporal  # noqa: F401
     _solve(_WARM)
+    # objects of the imports and the warm-up are frozen out of the collector's scans
+    gc.collect()
+    gc.freeze()
     t0 = time.process_time()
     with open(sys.argv[1], encoding="utf-8") as f:
         spec = json.load(f)
