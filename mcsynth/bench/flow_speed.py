@@ -77,7 +77,17 @@ def bench(runs: int = 5, baseline: Path | None = None, scenario: Path = SCENARIO
     return rows
 
 
-def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO) -> str:
+def _commit(root: Path) -> str:
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 else "unknown"
+
+
+def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
+             before: str | None = None) -> str:
     keys = ["code", "run", "verdict", "total_s", "contracts_s", "synthesis_s", "compose_s",
             "validate_s", "write_s", "codegen_s", "cpu_s", "wall_s", "load"]
     lines = [f"# `mcsynth flow` speed on {scenario.stem} (issue 6)", "",
@@ -87,7 +97,9 @@ def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO) -> str:
              "(`flow.json`; `total_s` is their sum, the figure issue 6 bounds by 1 s), `cpu_s` "
              "the command's CPU seconds (user + system, start-up and imports included), "
              "`wall_s` its wall time, `load` the 1-minute load average after the run.  "
-             "`before`/`after` runs alternate, so both see the same load.", ""]
+             "`before`/`after` runs alternate, so both see the same load.", "",
+             f"`after`: this checkout (commit {_commit(_ROOT)}); `before`: "
+             f"{before or 'no baseline'}; {os.cpu_count()} cores.", ""]
     by: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         by.setdefault(r["code"], []).append(r)
@@ -120,12 +132,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  description=__doc__.split("\n\n")[0] if __doc__ else None)
     ap.add_argument("--baseline", type=Path, default=None,
                     help="root of another mcsynth checkout, run interleaved as 'before'")
+    ap.add_argument("--baseline-name", default=None,
+                    help="what the baseline is, for the table (e.g. its commit)")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--scenario", type=Path, default=SCENARIO)
     ap.add_argument("-o", "--out", type=Path, default=_ROOT / "results")
     args = ap.parse_args(argv)
     rows = bench(args.runs, args.baseline, args.scenario)
-    text = markdown(rows, args.scenario)
+    before = None
+    if args.baseline is not None:
+        before = args.baseline_name or f"the checkout at {args.baseline} (commit " \
+            f"{_commit(args.baseline)})"
+    text = markdown(rows, args.scenario, before)
     args.out.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".flow_speed.", suffix=".tmp", dir=args.out)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
