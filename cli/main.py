@@ -160,6 +160,8 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
+    from mcsynth.heap import keep_freed_memory
+    keep_freed_memory()
     cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
 
 
