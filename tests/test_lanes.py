@@ -232,3 +232,16 @@ def test_robust_robot_on_lanes_assumes_readings_below_the_lanes() -> None:
         lane = s.grid.sensors(cell)
         want = [all(x <= y for x, y in zip(v, lane)) for v in combos.tolist()]
         assert ok.tolist() == want, cell
+
+
+def test_distances_to_a_cell_follow_the_lanes_backwards() -> None:
+    from mcsynth.robots.grid import Grid
+    from mcsynth.robots.lanes import orient
+    g = orient(Grid(4, 4, frozenset()))
+    for dest in range(g.ncells):
+        to = g.distances_to(dest)
+        for src in range(g.ncells):
+            assert to[src] == g.shortest_path_lengths(src)[dest]
+        path = g.shortest_path(0, dest)
+        assert path is not None and len(path) == to[0] + 1
+        assert all(b in g.neighbors(a) for a, b in zip(path, path[1:]))

@@ -37,7 +37,8 @@ def policy_mealy(grid: Grid, targets: Sequence[int], *, robust: bool, suffix: st
               Variable(f"target{sfx}", Domain.int_range(0, C - 1), "env"))
     outputs = (Variable(f"command{sfx}", Domain.enum(list(COMMANDS)), "sys"),)
     targets = list(dict.fromkeys(int(t) for t in targets))
-    dist = {t: grid.shortest_path_lengths(t) for t in targets}
+    # distances *to* each target: on one-way lanes they differ from those from it
+    dist = {t: grid.distances_to(t) for t in targets}
     states: list[list[int]] = []
     index: dict[tuple[int, ...], int] = {}
 

@@ -138,13 +138,35 @@ class Grid:
                     queue.append(m)
         return dist
 
+    def distances_to(self, dest: int) -> np.ndarray:
+        """BFS distances from every cell to ``dest`` (``UNREACHABLE`` = -1).
+
+        The same as :meth:`shortest_path_lengths` from ``dest`` where moves
+        are symmetric; on one-way lanes (:class:`~mcsynth.robots.lanes.LaneGrid`)
+        the search follows the moves backwards.
+        """
+        dist = np.full(self.ncells, UNREACHABLE, dtype=np.int64)
+        if not self.is_free(dest):
+            return dist
+        dist[dest] = 0
+        queue = deque([dest])
+        while queue:
+            c = queue.popleft()
+            for d in DIRECTIONS:
+                m = self.neighbor(c, d)
+                if m is not None and dist[m] == UNREACHABLE and self.is_free(m) \
+                        and c in self.neighbors(m):
+                    dist[m] = dist[c] + 1
+                    queue.append(m)
+        return dist
+
     def distance_matrix(self) -> np.ndarray:
         """All-pairs BFS distances, ``(ncells, ncells)``, -1 where unreachable."""
         return np.stack([self.shortest_path_lengths(s) for s in range(self.ncells)])
 
     def shortest_path(self, source: int, dest: int) -> tuple[int, ...] | None:
         """One shortest path ``source .. dest`` (cells, both ends included), or None."""
-        dist = self.shortest_path_lengths(dest)
+        dist = self.distances_to(dest)
         if dist[source] == UNREACHABLE:
             return None
         path = [source]
