@@ -67,7 +67,7 @@ __all__ = ["LassoSearch", "Templates", "env_deterministic", "synthesize_one_play
 BOUNDS = (2, 4, 8, 12, 16, 24, 32, 48, 64, 96, 128)
 
 # explicit enumeration is cheap below this many bits of state: the search is not tried
-_MIN_STATE_BITS = 24
+_MIN_STATE_BITS = 32
 
 # initial input valuations beyond this many are left to the full game
 _MAX_STARTS = 64
