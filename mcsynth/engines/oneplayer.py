@@ -187,28 +187,23 @@ def _two_moves(enc: SatEncoder, spec: GR1Spec, cur: dict[str, Any], guard: int) 
 
 
 def env_deterministic(spec: GR1Spec, enc: SatEncoder | None = None,
-                      state: Sequence[int] | None = None, initial: bool = False) -> bool:
+                      initial: bool = False) -> bool:
     """True iff env_safety allows at most one next input valuation.
 
     From every state of the domains (reachable or not, so a False may be
     spurious: C_S is nondeterministic in states where two robots share a
-    cell, which its guarantees never reach); from the concrete ``state``
-    (codes of every variable); or, with ``initial``, from every state that
-    env_init and sys_init admit.
+    cell, which its guarantees never reach), or, with ``initial``, from
+    every state that env_init and sys_init admit.
     """
     enc = SatEncoder(spec) if enc is None else enc
     guard = enc.begin()
-    if state is not None:
-        cur = enc.const(spec.variables, state)
-    else:
-        c = _Copy(enc, spec.variables)
-        cur = c.terms
-        parts = [c.domain_ok]
-        if initial:
-            parts.append(enc.formula(conj([k.formula for k in spec.env_init + spec.sys_init]),
-                                     c.terms))
-        enc.assert_under(guard, enc.and_(parts))
-    return not _two_moves(enc, spec, cur, guard)
+    c = _Copy(enc, spec.variables)
+    parts = [c.domain_ok]
+    if initial:
+        parts.append(enc.formula(conj([k.formula for k in spec.env_init + spec.sys_init]),
+                                 c.terms))
+    enc.assert_under(guard, enc.and_(parts))
+    return not _two_moves(enc, spec, c.terms, guard)
 
 
 @dataclass(frozen=True)
@@ -263,8 +258,6 @@ class LassoSearch:
         # per state: the truth of each justice formula there (built lazily)
         self._sys_at: list[list[int]] = []
         self._env_at: list[list[int]] = []
-        # per bound: its activation literal and loop selectors
-        self._loops: dict[int, tuple[int, list[int]]] = {}
 
     def _extend(self, k: int) -> None:
         enc = self.enc
@@ -291,9 +284,6 @@ class LassoSearch:
 
     def _loop(self, k: int) -> tuple[int, list[int]]:
         """The activation literal of "``s_k`` closes a GR(1)-winning loop", and its selectors."""
-        hit = self._loops.get(k)
-        if hit is not None:
-            return hit
         enc = self.enc
         self._extend(k)
         last = self.states[k]
@@ -313,7 +303,6 @@ class LassoSearch:
         env_missed = [enc.and_([-enc.and_([in_loop[t], goals[t][1][i]]) for t in range(k)])
                       for i in range(len(self.spec.env_justice))]
         enc.assert_clause(guard, [all_sys] + env_missed)
-        self._loops[k] = (guard, sel)
         return guard, sel
 
     def try_bound(self, k: int) -> Lasso | None:
