@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -123,20 +123,24 @@ class Grid:
             vals.append(m is not None and m not in self.obstacles and m not in occ)
         return (vals[0], vals[1], vals[2], vals[3])
 
-    def shortest_path_lengths(self, source: int) -> np.ndarray:
-        """BFS distances from ``source`` to every cell (``UNREACHABLE`` = -1)."""
+    def _bfs(self, start: int, step: Callable[[int], Iterable[int]]) -> np.ndarray:
+        """BFS distances from ``start`` over ``step`` (a cell's next cells), -1 if unreached."""
         dist = np.full(self.ncells, UNREACHABLE, dtype=np.int64)
-        if not self.is_free(source):
+        if not self.is_free(start):
             return dist
-        dist[source] = 0
-        queue = deque([source])
+        dist[start] = 0
+        queue = deque([start])
         while queue:
             c = queue.popleft()
-            for m in self.neighbors(c):
+            for m in step(c):
                 if dist[m] == UNREACHABLE:
                     dist[m] = dist[c] + 1
                     queue.append(m)
         return dist
+
+    def shortest_path_lengths(self, source: int) -> np.ndarray:
+        """BFS distances from ``source`` to every cell (``UNREACHABLE`` = -1)."""
+        return self._bfs(source, self.neighbors)
 
     def distances_to(self, dest: int) -> np.ndarray:
         """BFS distances from every cell to ``dest`` (``UNREACHABLE`` = -1).
@@ -145,20 +149,12 @@ class Grid:
         are symmetric; on one-way lanes (:class:`~mcsynth.robots.lanes.LaneGrid`)
         the search follows the moves backwards.
         """
-        dist = np.full(self.ncells, UNREACHABLE, dtype=np.int64)
-        if not self.is_free(dest):
-            return dist
-        dist[dest] = 0
-        queue = deque([dest])
-        while queue:
-            c = queue.popleft()
+        def back(c: int) -> Iterable[int]:
             for d in DIRECTIONS:
                 m = self.neighbor(c, d)
-                if m is not None and dist[m] == UNREACHABLE and self.is_free(m) \
-                        and c in self.neighbors(m):
-                    dist[m] = dist[c] + 1
-                    queue.append(m)
-        return dist
+                if m is not None and self.is_free(m) and c in self.neighbors(m):
+                    yield m
+        return self._bfs(dest, back)
 
     def distance_matrix(self) -> np.ndarray:
         """All-pairs BFS distances, ``(ncells, ncells)``, -1 where unreachable."""
