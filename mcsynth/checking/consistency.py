@@ -421,19 +421,21 @@ def _joint(spec: GR1Spec) -> int:
 
 
 def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
-         own_cone: bool = False) -> Any:
+         own_cone: bool = False, one_player: bool = True) -> Any:
+    """``one_player=False``: the explicit engine skips the lasso search (tried already)."""
     from mcsynth.engines import get_engine
     from mcsynth.engines.base import Result, Status
     engine = get_engine(engine_name)
     try:
-        if own_cone and engine_name == "explicit":
-            # the free outputs are gone already; the engine's own cone of
-            # influence would drop the remaining unread outputs with the
+        if engine_name == "explicit" and (own_cone or not one_player):
+            # with own_cone the free outputs are gone already; the engine's own
+            # cone of influence would drop the remaining unread outputs with the
             # clauses that constrain them and rebuild them by a forward search
             # over the strategy, which is the slow part for C_E (60 s against
             # 0.06 s for the 9-cell C_E solved as it is)
             from mcsynth.engines.explicit import synthesize
-            return synthesize(spec, strategy=False, timeout=timeout, reduce=False)
+            return synthesize(spec, strategy=False, timeout=timeout, reduce=not own_cone,
+                              one_player=one_player)
         if engine_name == "bdd" and timeout is not None:
             return _bounded(engine_name, spec, timeout)
         return engine.synthesize(spec, strategy=False, timeout=timeout)
@@ -565,7 +567,8 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
             break
         if progress is not None:
             progress(name)
-        res = _run(name, game, left, own_cone=red is not None and bool(red.dropped))
+        res = _run(name, game, left, own_cone=red is not None and bool(red.dropped),
+                   one_player=engine is not None)
         why = f": {res.reason}" if res.reason else ""
         tried.append(f"{name}{' on the reduced game' if red is not None else ''}"
                      f" -> {res.status.value}{why}")
