@@ -267,14 +267,18 @@ def brute(spec: GR1Spec, m: Mealy) -> bool:
     return True
 
 
-@settings(max_examples=200, deadline=None)
-@given(cases())
-def test_verify_agrees_with_brute_force(case: tuple[GR1Spec, Mealy]) -> None:
-    spec, m = case
+def agrees_with_brute(spec: GR1Spec, m: Mealy) -> None:
+    """verify's verdict is the definition's, and a counterexample it gives replays."""
     res = verify(m, spec)
     assert res.ok == brute(spec, m), res
     if not res.ok:
         assert replay(spec, res, m) is None, res
+
+
+@settings(max_examples=200, deadline=None)
+@given(cases())
+def test_verify_agrees_with_brute_force(case: tuple[GR1Spec, Mealy]) -> None:
+    agrees_with_brute(*case)
 
 
 # ---------------------------------------------------------------------------

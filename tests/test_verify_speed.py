@@ -26,7 +26,7 @@ from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 from mcsynth.strategy.verify import _pieces, replay, verify
-from test_verify import atoms_next, brute, formulas
+from test_verify import agrees_with_brute, atoms_next, formulas
 
 P = Variable("p", Domain.int_range(0, 3), "env")
 Q = Variable("q", BOOL, "env")
@@ -67,11 +67,7 @@ def guarded_cases(draw: Any) -> tuple[GR1Spec, Mealy]:
 @settings(max_examples=200, deadline=None)
 @given(guarded_cases())
 def test_guarded_families_agree_with_brute_force(case: tuple[GR1Spec, Mealy]) -> None:
-    spec, m = case
-    res = verify(m, spec)
-    assert res.ok == brute(spec, m), res
-    if not res.ok:
-        assert replay(spec, res, m) is None, res
+    agrees_with_brute(*case)
 
 
 @settings(max_examples=200, deadline=None)

@@ -23,7 +23,7 @@ from mcsynth.strategy.mealy import Mealy
 from mcsynth.strategy.verify import replay, verify
 from mcsynth.logic.ast import Const, Name, Op, eq
 from mcsynth.logic.domains import BOOL, Domain, Variable
-from test_verify import brute, cases, formulas
+from test_verify import agrees_with_brute, cases, formulas
 from test_verify_speed import guarded_cases
 
 P = Variable("p", Domain.int_range(1, 4), "env")
@@ -56,22 +56,14 @@ def mode(request: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cases())
 def test_verdicts_agree_with_brute_force(mode: str, case: Any) -> None:
-    spec, m = case
-    r = verify(m, spec)
-    assert r.ok == brute(spec, m), r
-    if not r.ok:
-        assert replay(spec, r, m) is None, r
+    agrees_with_brute(*case)
 
 
 @settings(max_examples=80, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(guarded_cases())
 def test_guarded_families_agree_with_brute_force(mode: str, case: Any) -> None:
-    spec, m = case
-    r = verify(m, spec)
-    assert r.ok == brute(spec, m), r
-    if not r.ok:
-        assert replay(spec, r, m) is None, r
+    agrees_with_brute(*case)
 
 
 @settings(max_examples=200, deadline=None)
