@@ -99,6 +99,23 @@ def _line_text() -> str:
     return text.replace("  }\n  guarantee", moves + "  }\n  guarantee", 1)
 
 
+def _assert_join_is_brute(join: Join, clauses: tuple[Clause, ...], vmap: dict[str, Variable],
+                          doms: dict[str, tuple[int, int]], fixed_keys: list[str],
+                          bind: list[str], *, rows: int, seed: int, runs: int = 1,
+                          what: str = "") -> None:
+    """On random contexts (one row if nothing is fixed), ``join`` yields exactly the
+    models enumeration finds, context by context, in each of ``runs`` runs."""
+    rng = np.random.default_rng(seed)
+    rows = rows if fixed_keys else 1
+    ctx = {k: rng.integers(doms[k][0], doms[k][0] + doms[k][1], rows) for k in fixed_keys}
+    for _ in range(runs):
+        src, bound = join.run(ctx, rows)
+        for r in range(rows):
+            got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
+            want = _brute(clauses, vmap, {k: int(v[r]) for k, v in ctx.items()}, bind)
+            assert got == want, (what, r)
+
+
 @pytest.mark.parametrize("section", ["env", "sys", "init"])
 def test_join_models_equal_brute_force(section: str) -> None:
     spec = _spec(_line_text())
@@ -114,16 +131,9 @@ def test_join_models_equal_brute_force(section: str) -> None:
     else:
         clauses, fixed_keys, bind = tuple(spec.env_init) + tuple(spec.sys_init), [], cur
     join = Join(clauses, fixed_keys, bind, doms, vmap, GameLimits())
-    rng = np.random.default_rng(3)
-    rows = 40 if fixed_keys else 1
-    ctx = {k: rng.integers(doms[k][0], doms[k][0] + doms[k][1], rows) for k in fixed_keys}
     # run twice: the second run may skip partial checks the first found idle
-    for _ in range(2):
-        src, bound = join.run(ctx, rows)
-        for r in range(rows):
-            got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
-            want = _brute(clauses, vmap, {k: int(v[r]) for k, v in ctx.items()}, bind)
-            assert got == want, (section, r)
+    _assert_join_is_brute(join, clauses, vmap, doms, fixed_keys, bind, rows=40, seed=3,
+                          runs=2, what=section)
 
 
 def test_line_synthesizes_and_verifies() -> None:
@@ -288,14 +298,8 @@ def test_join_binds_point_lists_and_pinned_keys_at_once(section: str) -> None:
     assert any(len(st.vars) > 1 for st in join.order)
     if section == "sys":
         assert any(st.pts is not None and st.pts_keys for st in join.order)
-    rng = np.random.default_rng(5)
-    rows = 60 if fixed_keys else 1
-    ctx = {k: rng.integers(doms[k][0], doms[k][0] + doms[k][1], rows) for k in fixed_keys}
-    src, bound = join.run(ctx, rows)
-    for r in range(rows):
-        got = {tuple(int(bound[k][i]) for k in bind) for i in np.nonzero(src == r)[0]}
-        want = _brute(clauses, vmap, {k: int(v[r]) for k, v in ctx.items()}, bind)
-        assert got == want, (section, r)
+    _assert_join_is_brute(join, clauses, vmap, doms, fixed_keys, bind, rows=60, seed=5,
+                          what=section)
 
 
 def test_onehot_game_matches_the_integer_encoding() -> None:
