@@ -1,5 +1,6 @@
 """The compressed arena of the explicit engine: its predecessor operators and attractors
-equal the same operators computed directly on the uncompressed game graph."""
+equal the same operators computed directly on the uncompressed game graph, in both of
+its modes (incremental, and layer-synchronous for small arenas)."""
 
 from __future__ import annotations
 
@@ -34,7 +35,15 @@ def _epre(succ: list[list[list[int]]], z: np.ndarray) -> np.ndarray:
 
 
 def _check_arena(game: Game, seed: int) -> None:
+    for dense in (False, True):
+        _check_mode(game, seed, dense)
+
+
+def _check_mode(game: Game, seed: int, dense: bool) -> None:
     ar = Arena(game)
+    ar.dense = dense
+    other = Arena(game)
+    other.dense = not dense
     succ = _succ(game)
     rng = np.random.default_rng(seed)
     n = game.n_states
@@ -53,6 +62,8 @@ def _check_arena(game: Game, seed: int) -> None:
         got, layer = ar.attractor(z)
         assert np.array_equal(got, y)
         assert ((layer == 0) == (z | np.array([not m for m in succ], dtype=bool))).all()
+        # the round each state joins is its distance in either mode
+        assert np.array_equal(layer, other.attractor(z)[1])
         # nu X. z | (!je & cpre(X)), by plain iteration from the top
         x = np.ones(n, dtype=bool)
         while True:

@@ -93,6 +93,10 @@ __all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_st
 
 _INF = np.int32(np.iinfo(np.int32).max)
 
+# arenas with at most this many (compressed) edges run the fixpoints' inner
+# loops layer-synchronously (see Arena._attractor_dense)
+DENSE_EDGES = 8192
+
 
 _MIX = np.uint64(0x9E3779B97F4A7C15)
 
@@ -219,6 +223,7 @@ class Arena:
         self.rev_ptr = np.zeros(self.n + 1, dtype=np.int64)
         np.cumsum(np.bincount(self.ce_to, minlength=self.n), out=self.rev_ptr[1:])
         self.stats = {"arena_cores": int(self.k), "arena_edges": int(self.ce_to.shape[0])}
+        self.dense = self.ce_to.shape[0] <= DENSE_EDGES
 
     @staticmethod
     def _dedupe(a: np.ndarray, scratch: np.ndarray) -> np.ndarray:
@@ -251,8 +256,11 @@ class Arena:
         Incremental, in time linear in the (compressed) edges: a move turns
         good when one answer joins, a core when all its moves are good, and
         then every state of the core joins.  States without env moves join
-        in round 0, as ``cpre`` of the empty set.
+        in round 0, as ``cpre`` of the empty set.  A small arena
+        (:data:`DENSE_EDGES`) iterates ``cpre`` over whole arrays instead.
         """
+        if self.dense:
+            return self._attractor_dense(target)
         iny = target | ~self.state_has
         layer = np.full(self.n, _INF, dtype=np.int32)
         layer[iny] = 0
@@ -279,7 +287,10 @@ class Arena:
 
     def stay_or_reach(self, start: np.ndarray, je: np.ndarray) -> np.ndarray:
         """``nu X. start | (!je & cpre(X))``, as the complement of the environment's
-        attractor ``mu W. !start & (je | epre(W))`` (linear in the compressed edges)."""
+        attractor ``mu W. !start & (je | epre(W))`` (linear in the compressed edges;
+        a small arena iterates ``epre`` over whole arrays instead)."""
+        if self.dense:
+            return self._stay_or_reach_dense(start, je)
         cnt = self.cna.copy()               # answers of each move not yet in W
         forcing = np.zeros(self.k, dtype=bool)
         forcing[self.cmv_core[cnt == 0]] = True
@@ -297,6 +308,36 @@ class Arena:
             inw[new] = True
             frontier = new
         return ~inw
+
+    # -- the same fixpoints, layer-synchronous, for small arenas
+    #
+    # Each round of the incremental versions above costs some twenty numpy
+    # calls on arrays of a few elements, whatever the arena's size; on a
+    # game of a few hundred states, one round of cpre/epre over the whole
+    # arena (five calls) is cheaper, although it looks at every edge each
+    # round: the corpus grid worlds solve about twice as fast.
+
+    def _attractor_dense(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        iny = target | ~self.state_has
+        layer = np.full(self.n, _INF, dtype=np.int32)
+        layer[iny] = 0
+        r = 0
+        while True:
+            new = self.cpre(iny) & ~iny
+            if not new.any():
+                return iny, layer
+            r += 1
+            layer[new] = r
+            iny |= new
+
+    def _stay_or_reach_dense(self, start: np.ndarray, je: np.ndarray) -> np.ndarray:
+        out = ~start
+        inw = out & je
+        while True:
+            new = out & (je | self.epre(inw))
+            if np.array_equal(new, inw):
+                return ~inw
+            inw = new
 
     def move_any(self, z: np.ndarray) -> np.ndarray:
         """Per env move: some answer lies in ``z``."""
