@@ -224,6 +224,10 @@ class Arena:
         np.cumsum(np.bincount(self.ce_to, minlength=self.n), out=self.rev_ptr[1:])
         self.stats = {"arena_cores": int(self.k), "arena_edges": int(self.ce_to.shape[0])}
         self.dense = self.ce_to.shape[0] <= DENSE_EDGES
+        self._plain_moves = bool(self.cmove_has.all()) and self.cmove_starts.size > 0
+        self._plain_cores = bool(self.core_has.all()) and self.core_starts.size > 0
+        self._own_cores = self.k == self.n and bool(
+            np.array_equal(self.core_of, np.arange(self.n, dtype=self.core_of.dtype)))
 
     @staticmethod
     def _dedupe(a: np.ndarray, scratch: np.ndarray) -> np.ndarray:
@@ -349,15 +353,27 @@ class Arena:
 
     def cpre(self, z: np.ndarray) -> np.ndarray:
         """``forall x' exists y'``: the system can force the next state into ``z``."""
-        anym = _segments(np.logical_or, z[self.ce_to], self.cmove_starts, self.cmove_has, False)
-        return _segments(np.logical_and, anym, self.core_starts, self.core_has,
-                         True)[self.core_of]
+        return self._pre(z, np.logical_or, np.logical_and, False, True)
 
     def epre(self, z: np.ndarray) -> np.ndarray:
         """``exists x' forall y'``: the environment can force the next state into ``z``."""
-        allm = _segments(np.logical_and, z[self.ce_to], self.cmove_starts, self.cmove_has, True)
-        return _segments(np.logical_or, allm, self.core_starts, self.core_has,
-                         False)[self.core_of]
+        return self._pre(z, np.logical_and, np.logical_or, True, False)
+
+    def _pre(self, z: np.ndarray, over_answers: np.ufunc, over_moves: np.ufunc,
+             no_answer: bool, no_move: bool) -> np.ndarray:
+        # the fixpoints call this hundreds of times on small games: where no
+        # segment is empty and every state is its own core, skip the masks
+        vals = z[self.ce_to]
+        if self._plain_moves:
+            per_move = over_answers.reduceat(vals, self.cmove_starts)
+        else:
+            per_move = _segments(over_answers, vals, self.cmove_starts, self.cmove_has,
+                                 no_answer)
+        if self._plain_cores:
+            per_core = over_moves.reduceat(per_move, self.core_starts)
+        else:
+            per_core = _segments(over_moves, per_move, self.core_starts, self.core_has, no_move)
+        return per_core if self._own_cores else per_core[self.core_of]
 
 
 @dataclass
