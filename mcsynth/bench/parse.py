@@ -1,19 +1,37 @@
-"""Parser benchmark: time :func:`mcsynth.logic.parser.parse_text` on a generated spec.
+"""Parser benchmarks.
 
-The generated contract has ``n`` Boolean inputs ``x_i`` and outputs ``y_j``
-and ``n_clauses`` guarantees ``always x_i -> y_j'`` (plus one init and one
-justice clause), the shape issue 2 asks to read "well under a second" for
-10,000 clauses.  Parsing includes type checking and GR(1) classification.
+:func:`bench_parse` times :func:`mcsynth.logic.parser.parse_text` on a
+generated spec.  The generated contract has ``n`` Boolean inputs ``x_i`` and
+outputs ``y_j`` and ``n_clauses`` guarantees ``always x_i -> y_j'`` (plus one
+init and one justice clause), the shape issue 2 asks to read "well under a
+second" for 10,000 clauses.  Parsing includes type checking and GR(1)
+classification.
+
+:func:`bench_gr1c` times the gr1c reader (issue 9 counts it in every
+peer comparison) against its careful path alone, which is the reader as it
+was before the fast path, on the corpus's grid worlds: both read the file
+and build the spec, best of N CPU times in this process, the two
+interleaved and each run after a collection (the state
+:func:`mcsynth.bench.peers_bench.timed_synthesis` times from).
+``python3 -m mcsynth.bench.parse [FILES]`` prints the table.
 """
 
 from __future__ import annotations
 
+import argparse
+import gc
+import glob
 import time
-from typing import Any
+from pathlib import Path
+from typing import Any, Callable, Sequence
 
 from mcsynth.logic.parser import parse_text
 
-__all__ = ["generate_spec", "bench_parse"]
+__all__ = ["generate_spec", "bench_parse", "bench_gr1c", "GRIDWORLDS"]
+
+#: the grid-world family of ``mcsynth bench engines`` (the corpus beside the checkout)
+GRIDWORLDS = str(Path(__file__).resolve().parents[2].parent / "shared" / "corpus" / "gr1c"
+                 / "*gridworld*.spc")
 
 
 def generate_spec(n_clauses: int, n_vars: int = 100) -> str:
@@ -67,3 +85,69 @@ def bench_parse(n_clauses: int = 10_000, repeat: int = 3) -> dict[str, Any]:
         "first_seconds": times[0],
         "clauses_per_second": parsed / best if best > 0 else float("inf"),
     }
+
+
+def _best_cpu(fns: Sequence[Callable[[], object]], repeat: int) -> list[float]:
+    """Best CPU seconds of each of ``fns``, run in turn ``repeat`` times, each after a collection."""
+    best = [float("inf")] * len(fns)
+    for _ in range(max(1, repeat)):
+        for i, fn in enumerate(fns):
+            gc.collect()
+            c0 = time.process_time()
+            got = fn()
+            best[i] = min(best[i], time.process_time() - c0)
+            del got
+    return best
+
+
+def bench_gr1c(paths: Sequence[str | Path] | None = None, repeat: int = 15) -> list[dict[str, Any]]:
+    """Per gr1c file: ``{"file", "careful_ms", "fast_ms", "speedup", "fast_path"}``.
+
+    ``fast_ms`` is :func:`mcsynth.formats.load.load_module` (what the bench
+    times), ``careful_ms`` the careful reader alone (with the collector on,
+    as it ran); ``fast_path`` says whether the fast reader took the file
+    (a file it declines is read twice).  Files that do not parse are skipped.
+    """
+    from mcsynth.errors import SpecError, read_source
+    from mcsynth.formats import gr1c
+    from mcsynth.formats.load import load_module
+
+    files = [Path(p) for p in paths] if paths else [
+        Path(p) for p in sorted(glob.glob(GRIDWORLDS))]
+    out: list[dict[str, Any]] = []
+    for p in files:
+        text = read_source(p, "gr1c file")
+        try:
+            load_module(p)
+        except SpecError:
+            continue
+        try:
+            gr1c._fast_parse(text, str(p))
+            took = True
+        except gr1c._Decline:
+            took = False
+        careful, fast = _best_cpu(
+            (lambda: gr1c._Parser(read_source(p, "gr1c file"), str(p)).parse()
+             .contracts[0].to_spec(),
+             lambda: load_module(p).contracts[0].to_spec()), repeat)
+        out.append({"file": p.name, "careful_ms": careful * 1e3, "fast_ms": fast * 1e3,
+                    "speedup": careful / fast if fast > 0 else float("inf"),
+                    "fast_path": took})
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="gr1c reader: fast path against the careful one")
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("files", nargs="*", help="gr1c files (default: the corpus grid worlds)")
+    args = ap.parse_args(argv)
+    rows = bench_gr1c(args.files or None, args.repeat)
+    lines = ["| spec | careful ms | fast ms | speedup |", "|---|---:|---:|---:|"]
+    lines += [f"| {r['file']} | {r['careful_ms']:.2f} | {r['fast_ms']:.2f} | "
+              f"{r['speedup']:.1f}x{'' if r['fast_path'] else ' (declined)'} |" for r in rows]
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

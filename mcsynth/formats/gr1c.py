@@ -37,6 +37,8 @@ printer does (:mod:`mcsynth.logic.printer`).
 from __future__ import annotations
 
 import re
+from bisect import bisect_right
+from itertools import accumulate
 from pathlib import Path
 from typing import Callable
 
@@ -361,8 +363,279 @@ def _cmp(op: str, a: int, b: int) -> bool:
 
 
 def parse_gr1c(text: str, filename: str = "<string>") -> Module:
-    """Parse gr1c ``.spc`` text (see module docstring)."""
-    return _Parser(text, filename).parse()
+    """Parse gr1c ``.spc`` text (see module docstring).
+
+    The fast path (:func:`_fast_parse`) reads text that parses; at its first
+    doubt the careful :class:`_Parser` reads the text again and reports the
+    error.  Neither makes reference cycles, so the collector is paused.
+    """
+    with gc_paused():
+        try:
+            return _fast_parse(text, filename)
+        except _Decline:
+            pass
+        except Exception:  # pragma: no cover - a fast-path bug: the careful path decides
+            pass
+        return _Parser(text, filename).parse()
+
+
+# ---------------------------------------------------------------- fast reader
+#
+# The careful reader above pays, per token, a NamedTuple, a Loc dataclass and
+# several TokenStream calls, then rebuilds every node in _decode.  The fast
+# reader scans the whole text with one regex (findall, in C), keeps parallel
+# lists of token texts and offsets, makes a Loc only where a node or clause
+# keeps one (line by bisection in a line-start table), and decodes
+# ``VAR op NUMBER`` atoms as it builds them.  It accepts only what _Parser
+# accepts, builds the same nodes with the same locations (tests compare both
+# paths node by node), and raises _Decline at anything else: an unknown
+# character, a syntax error, a name used before its declaration, a malformed
+# pragma, deep nesting (the careful reader's recursion limit stays its own),
+# or any error of build_contract.
+
+
+class _Decline(Exception):
+    """The fast reader is not sure: the careful reader decides."""
+
+
+# one token and the blanks after it; sections are told apart from names after
+# the scan (a name glued to ":"), since ":" occurs nowhere else in valid text
+_FAST_TOKEN = re.compile(
+    r"(?:[a-zA-Z][a-zA-Z0-9_.]*:?|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]"
+    r"|[0-9]+)[ \t\r\n]*")
+_BLANKS = " \t\r\n"
+_COMMENT = re.compile(r"#[^\n]*")
+_SECTION_SET = frozenset(s + ":" for s in _SECTIONS)
+_LETTERS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ")
+_DIGITS = frozenset("0123456789")
+_END = "\x00"          # past the last token (no token is this text)
+# nesting of "(" and "!" beyond which the careful reader decides (its recursion)
+_MAX_NEST = 60
+_NEW = object.__new__
+
+
+def _blank(m: "re.Match[str]") -> str:
+    return " " * len(m.group())
+
+
+def _fast_parse(text: str, filename: str) -> Module:
+    """:class:`Module` of ``text`` exactly as :class:`_Parser` builds it, or :class:`_Decline`."""
+    lines = text.split("\n")
+    starts = list(accumulate([len(ln) + 1 for ln in lines[:-1]], initial=0))
+    prag = Pragmas()
+    scan = text
+    if "#" in text:
+        for m in _COMMENT.finditer(text):
+            try:
+                parse_pragma(m.group(), prag, Loc(filename, 1, 1, None))
+            except SpecError:
+                raise _Decline from None
+        # a comment becomes blanks of its length: offsets stay those of `text`
+        scan = _COMMENT.sub(_blank, text)
+    lead = len(scan) - len(scan.lstrip(_BLANKS))
+    pieces = _FAST_TOKEN.findall(scan, lead)
+    # findall skips what no pattern matches: then the lengths do not add up
+    if lead + sum(map(len, pieces)) != len(scan):
+        raise _Decline
+    T = list(map(str.rstrip, pieces))
+    S = list(accumulate(map(len, pieces), initial=lead))
+    T += (_END,) * 5
+
+    def loc(k: int) -> Loc:
+        off = S[k]
+        ln = bisect_right(starts, off)
+        lc = _NEW(Loc)
+        d = lc.__dict__
+        d["file"] = filename
+        d["line"] = ln
+        d["col"] = off - starts[ln - 1] + 1
+        d["source_line"] = lines[ln - 1]
+        return lc
+
+    by_name: dict[str, Variable] = {}
+    ints: dict[str, tuple[int, int]] = {}    # int variables: lo, hi - lo
+
+    def atom(k: int, primed: bool, c: int) -> Formula:
+        # T[k] is a variable name, T[c] a comparison, T[c + 1] a number
+        nm = T[k]
+        num = T[c + 1]
+        if num[0] not in _DIGITS:
+            raise _Decline
+        v = by_name.get(nm)
+        if v is None:
+            raise _Decline
+        name = Name(nm, primed, loc(k))
+        op = T[c]
+        val = int(num)
+        got = ints.get(nm)
+        if got is not None and (val <= got[1] or (op != "=" and op != "!=")):
+            return Op(op, (name, Const(val + got[0], loc(c + 1))), loc(c))
+        return _decode(Op(op, (name, Const(val, loc(c + 1))), loc(c)), by_name)
+
+    def unary(p: int, depth: int) -> tuple[Formula, int]:
+        t = T[p]
+        if t == "!":
+            if depth > _MAX_NEST:
+                raise _Decline
+            arg, q = unary(p + 1, depth + 1)
+            return Op("!", (arg,), loc(p)), q
+        if t == "(":
+            if depth > _MAX_NEST:
+                raise _Decline
+            f, _, q = formula(p + 1, None, depth + 1)
+            if T[q] != ")":
+                raise _Decline
+            return f, q + 1
+        if t[0] not in _LETTERS or t[-1] == ":":
+            raise _Decline
+        if t == "True" or t == "False":
+            return Const(t == "True", loc(p)), p + 1
+        q = p + 1
+        primed = T[q] == "'"
+        if primed:
+            q += 1
+        if T[q] in CMP_OPS:
+            return atom(p, primed, q), q + 2
+        if t not in by_name:
+            raise _Decline
+        return Name(t, primed, loc(p)), q
+
+    def chain(p: int, stop: str | None, depth: int) -> tuple[Formula, list[Formula] | None, int]:
+        first, p = unary(p, depth)
+        t = T[p]
+        if t != "&" and t != "|":
+            return first, [first], p
+        args = [first]
+        op = ""
+        at = -1
+        changed = False
+        while True:
+            if t == "&":
+                if stop is not None and (T[p + 1] == stop or T[p + 1] == "<>"):
+                    break
+            elif t != "|":
+                break
+            rhs, q = unary(p + 1, depth)
+            if t == op:
+                args.append(rhs)
+            else:
+                if op:
+                    args = [Op(op, tuple(args), loc(at))]
+                    changed = True
+                args.append(rhs)
+                op, at = t, p
+            p = q
+            t = T[p]
+        if not op:
+            return first, [first], p
+        cur = Op(op, tuple(args), loc(at))
+        return cur, (args if op == "&" and not changed else None), p
+
+    def formula(p: int, stop: str | None,
+                depth: int) -> tuple[Formula, list[Formula] | None, int]:
+        left, parts, p = chain(p, stop, depth)
+        while T[p] == "->":
+            right, _, q = chain(p + 1, stop, depth)
+            left, parts = Op("->", (left, right), loc(p)), None
+            p = q
+        while T[p] == "<->":
+            right, _, q = chain(p + 1, stop, depth)
+            while T[q] == "->":
+                r2, _, q2 = chain(q + 1, stop, depth)
+                right = Op("->", (right, r2), loc(q))
+                q = q2
+            left, parts = Op("<->", (left, right), loc(p)), None
+            p = q
+        return left, parts, p
+
+    variables: list[Variable] = []
+    raw: list[RawClause] = []
+    seen_init: set[str] = set()
+    p = 0
+    while True:
+        t = T[p]
+        if t == _END:
+            break
+        if t not in _SECTION_SET or (S[p] and text[S[p] - 1] != "\n"):
+            raise _Decline
+        sec = t[:-1]
+        side = "assume" if sec[0] == "E" else "guarantee"
+        p += 1
+        if sec == "ENV" or sec == "SYS":
+            owner = "env" if sec == "ENV" else "sys"
+            while T[p] != ";":
+                nm = T[p]
+                if nm[0] not in _LETTERS or nm[-1] == ":" or nm in by_name:
+                    raise _Decline
+                k = p
+                p += 1
+                dom: Domain = BOOL
+                ranged = T[p] == "["
+                if ranged:
+                    lo_t, comma, hi_t, close = T[p + 1:p + 5]
+                    if (comma != "," or close != "]" or lo_t[0] not in _DIGITS
+                            or hi_t[0] not in _DIGITS or int(lo_t) != 0):
+                        raise _Decline
+                    hi = int(hi_t)
+                    dom = Domain.int_range(0, hi)
+                    p += 5
+                want = prag.domain_for(nm)
+                if want is not None:
+                    if not ranged or want.size != dom.size:
+                        raise _Decline
+                    dom = want
+                v = Variable(nm, dom, owner, loc(k))  # type: ignore[arg-type]
+                variables.append(v)
+                by_name[nm] = v
+                if dom.is_int:
+                    ints[nm] = (dom.lo, dom.hi - dom.lo)
+            p += 1
+            continue
+        wrapper = ""
+        kind = "init"
+        if sec.endswith("INIT"):
+            if sec in seen_init:
+                raise _Decline
+            seen_init.add(sec)
+        elif sec.endswith("TRANS"):
+            wrapper, kind = "[]", "safety"
+        else:
+            wrapper, kind = "[]<>", "justice"
+        if T[p] == ";":
+            p += 1
+            continue
+        if not wrapper:
+            start = p
+            f, parts, p = formula(p, None, 0)
+            if T[p] != ";":
+                raise _Decline
+            p += 1
+            for part in (parts if parts is not None else [f]):
+                raw.append(RawClause(side, "init", part,  # type: ignore[arg-type]
+                                     part.loc or loc(start)))
+            continue
+        while True:
+            if T[p] != wrapper:
+                raise _Decline
+            start = p + 1
+            f, _, p = formula(start, wrapper, 0)
+            raw.append(RawClause(side, kind, f, loc(start)))  # type: ignore[arg-type]
+            if T[p] == "&" and T[p + 1] == wrapper:
+                p += 1
+                continue
+            if T[p] != ";":
+                raise _Decline
+            p += 1
+            break
+    if not variables:
+        raise _Decline
+    first = Loc(filename, 1, 1, (text.splitlines() or [""])[0])
+    name = prag.contract or _contract_name(filename)
+    try:
+        contract = build_contract(name, variables, raw, first)
+    except SpecError:
+        raise _Decline from None
+    return Module((contract,), (), filename)
 
 
 # ---------------------------------------------------------------- writer
