@@ -63,10 +63,14 @@ def _temporal(f: Formula) -> bool:
 
 def unobserved_outputs(spec: GR1Spec) -> tuple[str, ...]:
     """System variables read only by system init and safety clauses (see module docstring)."""
+    outputs = {v.name for v in spec.outputs}
     observed: set[str] = set()
-    for sec in ("env_init", "env_safety", "env_justice", "sys_justice"):
+    # goals first: they usually name every output, and then nothing else is walked
+    for sec in ("sys_justice", "env_justice", "env_init", "env_safety"):
         for c in spec.section(sec):  # type: ignore[arg-type]
             observed |= _support(c.formula)
+            if outputs <= observed:
+                return ()
     for sec in ("sys_init", "sys_safety"):
         for c in spec.section(sec):  # type: ignore[arg-type]
             if _temporal(c.formula):
