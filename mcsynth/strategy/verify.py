@@ -39,7 +39,10 @@ of the solver that produced the machine:
    no non-trivial strongly connected component that meets every env justice
    (the emptiness check of a generalized Büchi automaton by SCC
    decomposition, as in Emerson--Lei 1987 and the fair-cycle detection of
-   Clarke, Grumberg and Peled, *Model Checking*, ch. 6).
+   Clarke, Grumberg and Peled, *Model Checking*, ch. 6).  When the
+   machine's reach annotation (``rgrad``) never rises along those edges --
+   checked, not trusted -- every cycle keeps one rank, and the components
+   are computed over the rank-keeping edges alone (:func:`_cycle_edges`).
 
 A failure comes with a counterexample: a finite trace (safety, deadlock,
 init) or a lasso whose suffix from ``loop`` repeats forever (liveness).
@@ -1034,6 +1037,28 @@ def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarr
     return dist, parent
 
 
+def _cycle_edges(src: np.ndarray, dst: np.ndarray, rank: np.ndarray | None,
+                 n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The edges among ``src -> dst`` that may lie on a cycle, by a node labelling ``rank``.
+
+    When no edge raises ``rank`` (checked here: the labelling is only a
+    hint, e.g. the reach annotation a synthesizer left in the machine), the
+    label is constant around every cycle, so every edge of a cycle joins two
+    nodes of equal label: the strongly connected components of those edges
+    alone are the components of the whole graph.  The extracted GR(1)
+    strategies never let the rank rise while a goal is pursued (Bloem et
+    al. 2012, Sec. 5), and about half of their edges lower it.  Otherwise
+    (no hint, or a rise somewhere) all edges are returned.
+    """
+    if rank is None or rank.shape != (n,) or not src.shape[0]:
+        return src, dst
+    rs, rt = rank[src], rank[dst]
+    if bool((rt > rs).any()):
+        return src, dst
+    same = rt == rs
+    return src[same], dst[same]
+
+
 def _path_to(parent: np.ndarray, node: int) -> list[int]:
     out = [node]
     while parent[out[-1]] != out[-1]:
@@ -1337,7 +1362,8 @@ class _Verifier:
             inside = reach & ~goal
             e_ok = live_edge & inside[self.src] & inside[self.to]
             s, t = self.src[e_ok], self.to[e_ok]
-            labels = scc_labels(self.n, s, t)
+            cs, ct = _cycle_edges(s, t, self.m.rgrad, self.n)
+            labels = scc_labels(self.n, cs, ct)
             ncomp = int(labels.max()) + 1 if self.n else 0
             size = np.bincount(labels[inside], minlength=ncomp)
             nontrivial = size > 1
