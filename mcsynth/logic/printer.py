@@ -22,7 +22,7 @@ import gc
 import math
 import weakref
 from contextlib import contextmanager
-from functools import lru_cache, partial
+from functools import partial
 from typing import Any, Iterator
 
 from mcsynth.logic.ast import Const, Formula, Name, Op
@@ -145,15 +145,20 @@ def _decl(v: Variable, width: int) -> str:
     return f"  {kw} {v.name.ljust(width)} : {format_domain(v.domain)};"
 
 
-@lru_cache(maxsize=1)
-def _reserved() -> frozenset[str]:
-    from mcsynth.logic.parser import RESERVED  # late: the parser imports lark
-    return frozenset(RESERVED)
+# the words of the language that cannot be a label: :data:`mcsynth.logic.parser.RESERVED`,
+# spelled out here because importing the parser imports lark, which costs more
+# than printing a robot design (a test keeps the two equal)
+_RESERVED = frozenset({
+    "contract", "input", "output", "bool", "boolean", "assume", "guarantee",
+    "init", "always", "infinitely", "often", "check", "consistent", "compatible",
+    "well_separated", "vacuity", "if", "then", "else", "next", "X", "U", "R",
+    "true", "false", "TRUE", "FALSE", "True", "False",
+})
 
 
 def _label(c: Clause) -> str:
     name = c.name
-    if name and name.isidentifier() and name.isascii() and name not in _reserved():
+    if name and name.isidentifier() and name.isascii() and name not in _RESERVED:
         return f"{name}: "
     return ""
 
