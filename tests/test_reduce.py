@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mcsynth.engines.base import InitSemantics, Status
@@ -160,3 +160,30 @@ contract OneHot {
     assert unobserved_outputs(spec) == ("a",)
     assert reduce_spec(spec) is None
     assert synthesize(spec).status is Status.REALIZABLE
+
+
+@settings(max_examples=30, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(spec=_with_counter())
+def test_lift_table_filled_at_once_or_on_demand_gives_one_machine(spec: GR1Spec) -> None:
+    # small step tables are filled whole before the search, large ones as the search
+    # meets their contexts; both must pick the same values
+    from mcsynth.engines import reduce as reduce_mod
+    red = reduce_spec(spec)
+    assume(red is not None)
+    assert red is not None
+    res = synthesize(red.spec, reduce=False, minimize=False, verify=False,
+                     counterstrategy=False)
+    if res.strategy is None:
+        return
+    eager = red.lift(res.strategy)
+    saved = reduce_mod._EAGER_ROWS
+    reduce_mod._EAGER_ROWS = 0
+    try:
+        lazy = red.lift(res.strategy)
+    finally:
+        reduce_mod._EAGER_ROWS = saved
+    assert (eager is None) == (lazy is None)
+    if eager is not None and lazy is not None:
+        assert (eager.state == lazy.state).all() and (eager.trans_to == lazy.trans_to).all()
+        assert (eager.trans_ptr == lazy.trans_ptr).all() and (eager.initial == lazy.initial).all()

@@ -51,6 +51,7 @@ from mcsynth.strategy.mealy import Mealy
 __all__ = ["Reduction", "reduce_spec", "unobserved_outputs"]
 
 _MAX_COMBOS = 1 << 16          # joint values of the dropped outputs we enumerate per step
+_EAGER_ROWS = 1 << 16          # a lift table of at most this many rows is filled at once
 
 
 def _support(f: Formula) -> set[str]:
@@ -228,11 +229,20 @@ class _StepTable:
         self.cur = {nm: state[src_e[rep], cols[nm]] for nm in sup_cur} if to.size else {}
         self.nxt = {nm: state[to[rep], cols[nm]] for nm in sup_next} if to.size else {}
         self.table = np.full(rep.shape[0] * nc, -2, dtype=np.int64)
+        if to.size and self.table.shape[0] * nc <= _EAGER_ROWS:
+            # small enough to fill at once: one evaluation instead of one per search layer
+            self._fill(np.arange(self.table.shape[0], dtype=np.int64))
 
     def lookup(self, e: np.ndarray, c: np.ndarray) -> np.ndarray:
+        key = self.ctx[e] * self.nc + c
+        miss = key[self.table[key] == -2]
+        if miss.size:
+            self._fill(np.unique(miss))
+        return self.table[key]
+
+    def _fill(self, miss: np.ndarray) -> None:
+        """Table entries of the (context, combo) keys ``miss``, in blocks of 2^20 rows."""
         nc = self.nc
-        key = self.ctx[e] * nc + c
-        miss = np.unique(key[self.table[key] == -2])
         for lo in range(0, miss.shape[0], max(1, (1 << 20) // nc)):
             blk = miss[lo:lo + max(1, (1 << 20) // nc)]
             cx, cc = blk // nc, blk % nc
@@ -246,7 +256,6 @@ class _StepTable:
                 a[nm + "'"] = np.tile(self.combos[:, k], blk.shape[0])
             ok = self.holds(a, blk.shape[0] * nc).reshape(blk.shape[0], nc)
             self.table[blk] = _first_choice(ok)
-        return self.table[key]
 
 
 def _init_choice(holds: Callable[[dict[str, Any], int], np.ndarray],
