@@ -217,6 +217,7 @@ class Arena:
         self.core_has = self.cnm > 0
         self.core_starts = self.cmv_ptr[:-1][self.core_has]
         ce_move = np.repeat(np.arange(self.cmv.shape[0], dtype=np.int64), self.cna)
+        self.ce_move = ce_move                  # the compressed move of each edge
         # any order within one target's bucket will do: no stable sort
         tgt = self.ce_to.astype(np.int32) if self.n < (1 << 31) else self.ce_to
         self.rev_move = ce_move[np.argsort(tgt)]
@@ -299,19 +300,31 @@ class Arena:
         forcing = np.zeros(self.k, dtype=bool)
         forcing[self.cmv_core[cnt == 0]] = True
         inw = ~start & (je | forcing[self.core_of])
-        frontier = np.flatnonzero(inw)
         s_k = np.empty(self.k, dtype=np.int64)
-        while frontier.size:
-            u = self._in_moves(frontier)
+        # A layer is passed on as a mask while it is large (the first one is
+        # often half the arena): selecting the edges into it by one pass over
+        # all edges beats gathering its reverse edges index by index.
+        layer: np.ndarray | None = inw           # the last layer as a mask, or None
+        frontier = np.zeros(0, dtype=np.int64)   # ... as indices
+        while True:
+            if layer is not None:
+                u = self.ce_move[layer[self.ce_to]]
+            else:
+                u = self._in_moves(frontier)
             self._decrement(cnt, u)
             c = self.cmv_core[u[cnt[u] == 0]]
             c = self._dedupe(c[~forcing[c]], s_k)
             forcing[c] = True
             st = self._states_of(c)
             new = st[~inw[st] & ~start[st]]
+            if not new.size:
+                return ~inw
             inw[new] = True
-            frontier = new
-        return ~inw
+            if new.size * 8 > self.n:
+                layer = np.zeros(self.n, dtype=bool)
+                layer[new] = True
+            else:
+                layer, frontier = None, new
 
     # -- the same fixpoints, layer-synchronous, for small arenas
     #
