@@ -429,20 +429,18 @@ _Check = tuple[bool, "str | None", str, float]
 def _verify_each(jobs: list[tuple[Mealy, Any]], clock: _Clock) -> list[_Check]:
     """Model-check every (machine, spec), in robot order, in this process.
 
-    Not on a process pool: on the 20x20 scenario (ten 87k-node machines)
-    the synthesis step took 212 CPU seconds with two forked workers against
-    180 here, with no wall-time gain on the shared 2-core machine, and on
-    25 cells the pool's start-up and pickling cost more than the checks.
+    One :func:`~mcsynth.strategy.verify.verify_all` call: each machine is
+    checked against its own spec, and the robots' specs, which differ in
+    little but their variables' names, are split and compiled once.  Not
+    on a process pool: on the 20x20 scenario (ten 87k-node machines) the
+    synthesis step took 212 CPU seconds with two forked workers against 180
+    here, with no wall-time gain on the shared 2-core machine, and on 25
+    cells the pool's start-up and pickling cost more than the checks.
     """
-    from mcsynth.strategy.verify import verify
+    from mcsynth.strategy.verify import verify_all
 
-    out: list[_Check] = []
-    for m, spec in jobs:
-        clock.left()
-        t0 = time.perf_counter()
-        res = verify(m, spec)
-        out.append((res.ok, res.kind, res.message, time.perf_counter() - t0))
-    return out
+    return [(res.ok, res.kind, res.message, float(res.stats.get("seconds", 0.0)))
+            for res in verify_all(jobs, before=clock.left)]
 
 
 def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],

@@ -53,6 +53,7 @@ and callers can confirm that it really shows what it claims.
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator, Literal, Mapping, Sequence
 
@@ -68,7 +69,7 @@ from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["verify", "VerifyResult", "FailureKind", "Value", "replay", "ALL_ENV_EXIST_SYS_INIT"]
+__all__ = ["verify", "verify_all", "VerifyResult", "FailureKind", "Value", "replay", "ALL_ENV_EXIST_SYS_INIT"]
 
 ALL_ENV_EXIST_SYS_INIT = InitSemantics.ALL_ENV_EXIST_SYS_INIT
 
@@ -250,6 +251,12 @@ class _VarMap(dict[str, Variable]):
         # pair of variables on the same rows; the arrays are held, so their
         # ids stay theirs while the entry lives
         self.codes: dict[tuple[Any, ...], tuple[list[Any], Any]] = {}
+        # the pieces of a clause formula by (its id, what is known), and bucket
+        # tables by their pieces' ids: reused when one _VarMap serves several
+        # checks of specs whose clauses are the same objects (verify_all)
+        self.pieces: dict[tuple[int, Any], tuple[Formula, list[_Piece]]] = {}
+        self.tables: dict[tuple[Any, ...], tuple[list[_Piece], np.ndarray]] = {}
+        self.joins: dict[tuple[Any, ...], tuple[list[_Piece], Join]] = {}
 
     def code(self, a: Mapping[str, Any], ks: tuple[str, ...], los: tuple[int, ...],
              strides: tuple[int, ...]) -> Any:
@@ -482,7 +489,22 @@ def _split(f: Formula, known: Callable[[str], bool]) -> list[_Split]:
 
 
 def _pieces(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
-            known: Callable[[str], bool]) -> list[_Piece]:
+            known: Callable[[str], bool], sig: Any = None) -> list[_Piece]:
+    """The pieces of ``clauses``; ``sig`` names ``known`` for ``vmap``'s cache (None: no cache)."""
+    if sig is None or not isinstance(vmap, _VarMap):
+        return _clause_pieces(clauses, vmap, known)
+    out: list[_Piece] = []
+    cache = vmap.pieces
+    for c in clauses:
+        hit = cache.get((id(c.formula), sig))
+        if hit is None or hit[0] is not c.formula:
+            hit = cache[(id(c.formula), sig)] = (c.formula, _clause_pieces((c,), vmap, known))
+        out += hit[1]
+    return out
+
+
+def _clause_pieces(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
+                   known: Callable[[str], bool]) -> list[_Piece]:
     out = []
     for c in clauses:
         for guards, greads, body, reads in _split(c.formula, known):
@@ -567,7 +589,7 @@ def _distinct_contexts(ks: Sequence[str], vmap: Mapping[str, Variable],
 def _conj_mask(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
                a: Mapping[str, np.ndarray], n: int) -> np.ndarray:
     """Rows of the full assignment ``a`` satisfying every clause (guard-aware)."""
-    return _conj_pieces(_pieces(clauses, vmap, lambda k: True), vmap, a, n)
+    return _conj_pieces(_pieces(clauses, vmap, lambda k: True, "all"), vmap, a, n)
 
 
 def _conj_pieces(pieces: list[_Piece], vmap: Mapping[str, Variable],
@@ -684,17 +706,30 @@ def _table_buckets(pieces: list[_Piece], vmap: Mapping[str, Variable],
     for bks, members in buckets:
         order = sorted(bks)
         doms = [dom(k) for k in order]
-        grid = int(space(order))
-        mesh = np.indices([d.size for d in doms]).reshape(len(order), -1)
-        cells = {k: mesh[j] + d.lo for j, (k, d) in enumerate(zip(order, doms))}
-        ok = np.ones(grid, dtype=bool)
-        # on the table itself: the equality families at once, the rest one by one
-        # (compiled plainly: tabulating within a table gains nothing)
-        for p in _equality_families(members, vmap, cells, grid, ok):
-            f = p.body if p.guard is None else Op("->", (p.guard, p.body))
-            ok &= _truth(compile_formula(f, vmap), cells, grid)
+        tag = (tuple(order),) + tuple(id(p) for p in members)
+        hit = vmap.tables.get(tag) if isinstance(vmap, _VarMap) else None
+        if hit is not None and all(x is y for x, y in zip(hit[0], members)):
+            ok = hit[1]
+        else:
+            ok = _bucket_table(members, vmap, order, doms, int(space(order)))
+            if isinstance(vmap, _VarMap):
+                vmap.tables[tag] = (members, ok)
         out &= ok[_rows_code(a, order, doms, vmap)]
     return rest
+
+
+def _bucket_table(members: list[_Piece], vmap: Mapping[str, Variable], order: list[str],
+                  doms: list[Any], grid: int) -> np.ndarray:
+    """The conjunction of ``members`` at every joint value of ``order`` (mixed-radix order)."""
+    mesh = np.indices([d.size for d in doms]).reshape(len(order), -1)
+    cells = {k: mesh[j] + d.lo for j, (k, d) in enumerate(zip(order, doms))}
+    ok = np.ones(grid, dtype=bool)
+    # on the table itself: the equality families at once, the rest one by one
+    # (compiled plainly: tabulating within a table gains nothing)
+    for p in _equality_families(members, vmap, cells, grid, ok):
+        f = p.body if p.guard is None else Op("->", (p.guard, p.body))
+        ok &= _truth(compile_formula(f, vmap), cells, grid)
+    return ok
 
 
 # joint guard values of one family looked up in a table
@@ -837,7 +872,7 @@ class _Join:
             return i
 
         # pieces, not whole clauses, are grouped: a guard reads no free variable
-        pieces = _pieces(clauses, vmap, lambda k: k not in fidx)
+        pieces = _pieces(clauses, vmap, lambda k: k not in fidx, ("free", frozenset(fidx)))
         reads: list[tuple[list[int], list[str]]] = []
         for p in pieces:
             ks = p.reads | p.guard_reads
@@ -883,25 +918,34 @@ class _Join:
                sizes: list[int], ctx: Mapping[str, np.ndarray], rows: np.ndarray,
                u: int) -> _Group:
         g = int(np.prod(sizes, dtype=np.int64)) if sizes else 1
-        grid = np.zeros((g, len(members)), dtype=np.int64)
-        if members:
-            mesh = np.indices(sizes).reshape(len(members), -1).T
-            for j, i in enumerate(members):
-                grid[:, j] = mesh[:, j] + self.free[i][1].domain.lo
-        cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
+        los = [self.free[i][1].domain.lo for i in members]
         # unguarded pieces over free variables alone (``s' <-> f(pos')``) rule
-        # valuations out for every context: drop them from the grid first
+        # valuations out for every context: drop them from the grid first.  Each
+        # is evaluated on one axis per variable it reads (numpy broadcasting: a
+        # clause over position and target costs their joint values, not the
+        # whole grid's), and only the valuations they keep are ever listed
+        axes = {self.free[i][0]: (np.arange(sizes[j], dtype=np.int64) + los[j]).reshape(
+            [sizes[j] if t == j else 1 for t in range(len(members))])
+            for j, i in enumerate(members)}
         rest: list[_Piece] = []
-        keep = np.ones(g, dtype=bool)
+        keep_nd = np.ones(sizes, dtype=bool)
         for p in pieces:
-            if p.guard is None and all(k in cells for k in p.reads):
-                keep &= _truth(_compile(p.body, vmap), cells, g)
+            if members and p.guard is None and all(k in axes for k in p.reads):
+                keep_nd &= np.asarray(_compile(p.body, vmap)({k: axes[k] for k in p.reads}),
+                                      dtype=bool)
             else:
                 rest.append(p)
-        if not keep.all():
-            grid = grid[keep]
+        keep = keep_nd.reshape(-1)
+        grid = np.zeros((g, len(members)), dtype=np.int64)
+        if members and keep.all():
+            mesh = np.indices(sizes).reshape(len(members), -1).T
+            for j in range(len(members)):
+                grid[:, j] = mesh[:, j] + los[j]
+        elif members:
+            kept = np.unravel_index(np.nonzero(keep)[0], sizes)
+            grid = np.stack([c + lo for c, lo in zip(kept, los)], axis=1).astype(np.int64)
             g = grid.shape[0]
-            cells = {k: v[keep] for k, v in cells.items()}
+        cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
         pieces = rest
         ok = np.ones((u, g), dtype=bool)
         if u:
@@ -944,9 +988,18 @@ class _Join:
         for k in list(ctx_keys) + bind:
             d = vmap[k.rstrip("'")].domain
             domains[k] = (d.lo, d.size)
-        clauses = [Clause(p.body if p.guard is None else Op("->", (p.guard, p.body)))
-                   for p in pieces]
-        join = Join(clauses, ctx_keys, bind, domains, vmap, GameLimits(max_rows=_JOIN_ROWS))
+        # a join over the same pieces (another job of verify_all) is planned once:
+        # its state between runs only tunes which partial checks it tries
+        tag = (tuple(ctx_keys), tuple(bind)) + tuple(id(p) for p in pieces)
+        hit = vmap.joins.get(tag) if isinstance(vmap, _VarMap) else None
+        if hit is not None and all(x is y for x, y in zip(hit[0], pieces)):
+            join = hit[1]
+        else:
+            clauses = [Clause(p.body if p.guard is None else Op("->", (p.guard, p.body)))
+                       for p in pieces]
+            join = Join(clauses, ctx_keys, bind, domains, vmap, GameLimits(max_rows=_JOIN_ROWS))
+            if isinstance(vmap, _VarMap):
+                vmap.joins[tag] = (list(pieces), join)
         counts: list[np.ndarray] = []
         parts: list[np.ndarray] = []
         lo, chunk = 0, u
@@ -1134,14 +1187,103 @@ def verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics = ALL_ENV_EXIST_SYS_
         _KEYS_SEEN.clear()
 
 
+def verify_all(jobs: Sequence[tuple[Mealy, GR1Spec]],
+               init: InitSemantics = ALL_ENV_EXIST_SYS_INIT, *,
+               deterministic: bool = True,
+               before: Callable[[], object] | None = None) -> list[VerifyResult]:
+    """``[verify(m, spec) for m, spec in jobs]``, sharing the work on the specs.
+
+    The robots of a flow have specs of one shape: the same variables up to
+    their names (same domains and owners, in order) and mostly the same
+    clauses up to those names.  Each spec is renamed to the first one's
+    variable names, its formulas hash-consed into one table (equal
+    sub-formulas of different jobs become one object), and all checks share
+    one :class:`_VarMap`: a clause that two jobs have is split, compiled and
+    tabulated once, and so is a bucket of such clauses.  Each machine is
+    still checked on its own, against its own spec.  A job that fails is
+    checked again by :func:`verify`, so its counterexample and clause are
+    in its own names.  Specs of other shapes are checked one by one.
+
+    ``before`` is called before each job (e.g. to raise on a timeout); each
+    result's ``stats["seconds"]`` is the time its job took.
+    """
+    jobs = list(jobs)
+    for m, spec in jobs:
+        _check_variables(m, spec)
+    if len(jobs) < 2:
+        return [_timed(lambda: verify(m, spec, init, deterministic=deterministic), before)
+                for m, spec in jobs]
+    m0, s0 = jobs[0]
+    shape = [(v.domain, v.owner) for v in s0.variables]
+    names = {v.name: v for v in s0.variables}
+    interned: dict[Formula, Formula] = {}
+    vmap = _VarMap(names)
+    out: list[VerifyResult] = []
+
+    def one(m: Mealy, spec: GR1Spec) -> VerifyResult:
+        if [(v.domain, v.owner) for v in spec.variables] != shape:
+            return verify(m, spec, init, deterministic=deterministic)
+        canon = _interned_spec(spec, s0.variables, interned)
+        cm = Mealy(m0.inputs, m0.outputs, m.state, m.mode, m.initial, m.trans_ptr,
+                   m.trans_to, m.rgrad, m.meta)
+        res = _Verifier(cm, canon, init, deterministic, vmap).run()
+        return res if res.ok else verify(m, spec, init, deterministic=deterministic)
+
+    try:
+        for m, spec in jobs:
+            out.append(_timed(lambda: one(m, spec), before))
+    finally:
+        _KEYS_SEEN.clear()
+    return out
+
+
+def _timed(run: Callable[[], VerifyResult], before: Callable[[], object] | None) -> VerifyResult:
+    if before is not None:
+        before()
+    t0 = time.perf_counter()
+    res = run()
+    res.stats["seconds"] = time.perf_counter() - t0
+    return res
+
+
+def _interned_spec(spec: GR1Spec, variables: Sequence[Variable],
+                   table: dict[Formula, Formula]) -> GR1Spec:
+    """``spec`` over ``variables`` (renamed by position), every node taken from ``table``.
+
+    Hash-consing bottom-up: a node's arguments are table entries already,
+    so looking the node up compares them by identity, not by walking them.
+    """
+    names = {v.name: w.name for v, w in zip(spec.variables, variables)}
+    memo: dict[int, Formula] = {}
+
+    def canon(f: Formula) -> Formula:
+        got = memo.get(id(f))
+        if got is None:
+            if isinstance(f, Op):
+                g: Formula = Op(f.op, tuple(canon(a) for a in f.args))
+            elif isinstance(f, Name):
+                g = Name(names.get(f.name, f.name), f.primed)
+            else:
+                g = f
+            got = memo[id(f)] = table.setdefault(g, g)
+        return got
+
+    def sec(cs: tuple[Clause, ...]) -> tuple[Clause, ...]:
+        return tuple(Clause(canon(c.formula), c.loc, c.name) for c in cs)
+
+    return GR1Spec(tuple(variables), sec(spec.env_init), sec(spec.sys_init),
+                   sec(spec.env_safety), sec(spec.sys_safety), sec(spec.env_justice),
+                   sec(spec.sys_justice), spec.name)
+
+
 class _Verifier:
     def __init__(self, mealy: Mealy, spec: GR1Spec, init: InitSemantics,
-                 deterministic: bool) -> None:
+                 deterministic: bool, vmap: "_VarMap | None" = None) -> None:
         self.m = mealy
         self.spec = spec
         self.init = init
         self.deterministic = deterministic
-        self.vmap = _vars_by_name(spec)
+        self.vmap = _vars_by_name(spec) if vmap is None else vmap
         self.variables = mealy.variables
         self.k = len(mealy.inputs)
         self.n = mealy.n_nodes
