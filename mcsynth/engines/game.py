@@ -36,7 +36,13 @@ disjunctions of one-hot encodings, or ``!(x = 1 & y' = 2 & ...)``
 exclusions) are checked by binary search on encoded tuples, allowed-point
 lists already on partial rows (projected onto the bound variables); other
 clauses still waiting for variables prune partial rows by Kleene
-three-valued evaluation once a step has multiplied the rows.  The same join
+three-valued evaluation once a step has multiplied the rows.  Disjunctions
+of literals over keys too wide to tabulate (the ``target = t & pos != t ->
+target' = t`` families of a 400-cell robot) are checked as families: the
+clauses of one shape sorted by the code of an anchor literal, so a row meets
+only the clauses of its own anchor value; a family whose clauses each end in
+``v' = c`` fixes ``v'`` on the rows where the rest of a clause fails, and
+only the other rows expand.  The same join
 enumerates the initial states (binding unprimed variables against the init
 sections).  A batch whose join would exceed ``GameLimits.max_rows`` rows is
 split; a single state that would is reported as too large for explicit
@@ -637,6 +643,144 @@ def _points(f: Formula, vmap: Mapping[str, Variable], domains: Mapping[str, tupl
     return tuple(keys), np.array(rows, dtype=np.int64), True
 
 
+def _lit_clause(f: Formula, vmap: Mapping[str, Variable],
+                domains: Mapping[str, tuple[int, int]]
+                ) -> tuple[tuple[tuple[str, bool], ...], tuple[int, ...]] | None:
+    """``f`` as a disjunction of literals, each ``(key, is_eq)`` with its code.
+
+    A literal is false exactly when ``key == code`` (``is_eq``: ``k != c``,
+    ``b``, ``!b``) or exactly when ``key != code`` (``k = c`` over a
+    non-Boolean key).  Literals that always hold make the clause trivially
+    true (None is returned: it is left to the general evaluator, which is
+    exact), literals that never hold are dropped.  None also when ``f`` is
+    no such disjunction or has no ``is_eq`` literal to index it by.
+    """
+    terms = _dnf(f, vmap)
+    if not terms or any(len(t) != 1 for t in terms):
+        return None
+    lits: list[tuple[str, bool, int]] = []
+    for ((k, c, pos),) in terms:
+        lo, size = domains[k]
+        if vmap[k.rstrip("'")].domain.is_bool:
+            if c not in (0, 1):
+                return None
+            lits.append((k, True, c if not pos else 1 - c))
+        elif not pos:
+            if not lo <= c < lo + size:
+                return None
+            lits.append((k, True, c))
+        elif lo <= c < lo + size:
+            lits.append((k, False, c))
+    if not lits or not any(eq for _, eq, _ in lits):
+        return None
+    lits.sort()
+    return tuple((k, eq) for k, eq, _ in lits), tuple(c for _, _, c in lits)
+
+
+class _Lits:
+    """Clauses that are disjunctions of literals with one shape, checked all at once.
+
+    Families such as the 50 ``target = t & pos != t -> target' = t`` of a
+    400-cell robot read three 400-valued keys: too many cells for a truth
+    table, and evaluated one by one they cost a dozen array passes each on
+    every row of the join.  A clause is violated only where its literals are
+    all false, in particular where its anchor key (a ``k != c`` literal)
+    equals the clause's code; the clauses are sorted by that code, so each
+    row meets only the clauses of its own anchor value, and their other
+    literals are compared with per-clause codes gathered for those rows:
+    a few array passes for the whole family (the indexed nested-loop join
+    of relational engines, with the clause list as the inner relation).
+    """
+
+    def __init__(self, shape: tuple[tuple[str, bool], ...], codes: np.ndarray,
+                 domains: Mapping[str, tuple[int, int]]) -> None:
+        self.keys = tuple(k for k, _ in shape)
+        self.eq = tuple(e for _, e in shape)
+        best: tuple[int, int, int] | None = None
+        for j, (k, e) in enumerate(shape):
+            if e:
+                lo, size = domains[k]
+                per = int(np.bincount(codes[:, j] - lo, minlength=size).max())
+                cand = (per, -size, j)
+                if best is None or cand < best:
+                    best = cand
+        assert best is not None
+        self.per, _, self.anchor = best
+        j = self.anchor
+        self.lo, size = domains[self.keys[j]]
+        order = np.argsort(codes[:, j], kind="stable")
+        self.codes = codes[order]
+        counts = np.bincount(self.codes[:, j] - self.lo, minlength=size)
+        self.ptr = np.zeros(size + 1, dtype=np.int64)
+        np.cumsum(counts, out=self.ptr[1:])
+        # one clause per anchor value at most: a direct lookup, no row expansion
+        self.lut = np.where(counts > 0, self.ptr[:-1], -1) if self.per <= 1 else None
+        self.others = [(k, e, np.ascontiguousarray(self.codes[:, i]))
+                       for i, (k, e) in enumerate(shape) if i != j]
+
+    def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+        a = cols[self.keys[self.anchor]] - self.lo
+        if self.lut is not None:
+            cid = self.lut[a]
+            rows = np.flatnonzero(cid >= 0)
+            cl = cid[rows]
+        else:
+            start = self.ptr[a]
+            cnt = self.ptr[a + 1] - start
+            rows = np.repeat(np.arange(n, dtype=np.int64), cnt)
+            cl = expand(start, cnt)
+        out = np.ones(n, dtype=bool)
+        if rows.size == 0:
+            return out
+        viol: np.ndarray | None = None
+        for k, e, c in self.others:
+            col = cols[k][rows]
+            false = (col == c[cl]) if e else (col != c[cl])
+            viol = false if viol is None else viol & false
+        out[rows if viol is None else rows[viol]] = False
+        return out
+
+    def forces(self, var: str) -> bool:
+        """Whether every clause reads ``var`` once, as ``var = c``: a clause whose
+        other literals all fail on a row then fixes ``var`` there."""
+        return self.keys.count(var) == 1 and not self.eq[self.keys.index(var)]
+
+    def forced(self, cols: Mapping[str, np.ndarray], n: int, var: str
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows, values)``: each row must give ``var`` each value listed for it."""
+        a = cols[self.keys[self.anchor]] - self.lo
+        if self.lut is not None:
+            cid = self.lut[a]
+            rows = np.flatnonzero(cid >= 0)
+            cl = cid[rows]
+        else:
+            start = self.ptr[a]
+            cnt = self.ptr[a + 1] - start
+            rows = np.repeat(np.arange(n, dtype=np.int64), cnt)
+            cl = expand(start, cnt)
+        fire: np.ndarray | None = None
+        target = np.zeros(0, dtype=np.int64)
+        for k, e, c in self.others:
+            if k == var:
+                target = c
+                continue
+            col = cols[k][rows]
+            false = (col == c[cl]) if e else (col != c[cl])
+            fire = false if fire is None else fire & false
+        if fire is not None:
+            rows, cl = rows[fire], cl[fire]
+        return rows, target[cl]
+
+
+def _lit_families(found: Sequence[tuple[tuple[tuple[str, bool], ...], tuple[int, ...]]],
+                  domains: Mapping[str, tuple[int, int]]) -> list[_Lits]:
+    by_shape: dict[tuple[tuple[str, bool], ...], list[tuple[int, ...]]] = {}
+    for shape, codes in found:
+        by_shape.setdefault(shape, []).append(codes)
+    return [_Lits(shape, np.array(rows, dtype=np.int64).reshape(len(rows), len(shape)), domains)
+            for shape, rows in by_shape.items()]
+
+
 Fast = Callable[[Mapping[str, np.ndarray], dict[int, Any]], Any]
 
 
@@ -711,6 +855,9 @@ _SHIFTS = np.arange(63, dtype=np.int64)
 _PARTIAL_ROWS = 1 << 11
 # a point-list clause with more allowed points than this is not a join step of its own
 _POINT_STEP_MAX = 1 << 10
+# untabulated disjunctions of literals are checked (and fix keys) as :class:`_Lits`
+# families; False evaluates each clause on its own (tests compare the two)
+LIT_FAMILIES = True
 
 
 class JoinTooLarge(Exception):
@@ -743,6 +890,10 @@ class _Step:
     pts_keys: tuple[str, ...] = ()
     pts_lo: np.ndarray | None = None
     pts_str: np.ndarray | None = None
+
+    full_lits: list["_Lits"] = field(default_factory=list)
+    # families among full_lits that fix ``var`` on the rows where they fire
+    force: list["_Lits"] = field(default_factory=list)
 
     _fused: "_Fused | None" = None
 
@@ -1005,6 +1156,7 @@ class Join:
                             break
                     if define is not None:
                         break
+            found_lits: list[tuple[tuple[tuple[str, bool], ...], tuple[int, ...]]] = []
             for g in rest:
                 if g.table is None:
                     full_keys |= set(g.keys)
@@ -1012,7 +1164,11 @@ class Join:
                         if f is defining:
                             continue
                         pt = self._point_of(f)
-                        if pt is None:
+                        lc = _lit_clause(f, self.vmap, self.domains) \
+                            if pt is None and LIT_FAMILIES else None
+                        if lc is not None:
+                            found_lits.append(lc)
+                        elif pt is None:
                             full_fns.append(fast_compile(f, self.vmap, self.domains, self._memo))
                         elif pt[2]:
                             full_pts.setdefault((pt[0], True), []).append(pt[1])
@@ -1055,6 +1211,9 @@ class Join:
                         p_pts.append(pp)
             step = _Step(v, index, full_tab, points, full_fns, full_keys,
                          p_pts, p_fns, p_keys, tables, define, define_keys)
+            step.full_lits = _lit_families(found_lits, self.domains)
+            if not consts and pts_step is None and define is None:
+                step.force = [fam for fam in step.full_lits if fam.forces(v)]
             if consts:
                 step.more = tuple(step_vars[1:])
                 step.pts = np.array([[pinned[u][1] for u in step_vars]], dtype=np.int64)
@@ -1078,6 +1237,30 @@ class Join:
                 step.pts_codes = np.zeros(step.pts.shape[0], dtype=np.int64)
             plan.append(step)
         return plan
+
+    @staticmethod
+    def _forced(st: "_Step", view: Callable[[Iterable[str]], dict[str, np.ndarray]], r: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(skip, rows, values)``: the rows where ``st.force`` fixes ``st.var``
+        (``skip``, also those it gives two values, which have none), and the
+        rows given one value with that value."""
+        v = st.var
+        cur = view(k for fam in st.force for k in fam.keys if k != v)
+        parts = [fam.forced(cur, r, v) for fam in st.force]
+        if len(parts) == 1 and st.force[0].lut is not None:
+            rows, vals = parts[0]   # one clause per row at most: nothing to reconcile
+            skip = np.zeros(r, dtype=bool)
+            skip[rows] = True
+            return skip, rows, vals
+        rows = np.concatenate([p[0] for p in parts])
+        vals = np.concatenate([p[1] for p in parts])
+        low = np.full(r, np.iinfo(np.int64).max, dtype=np.int64)
+        high = np.full(r, np.iinfo(np.int64).min, dtype=np.int64)
+        np.minimum.at(low, rows, vals)
+        np.maximum.at(high, rows, vals)
+        skip = low <= high
+        one = np.flatnonzero(skip & (low == high))
+        return skip, one, low[one]
 
     def _note_partial(self, p3: Eval3, rows: int, hold: np.ndarray) -> None:
         """Retire a partial check that has pruned nothing over many rows.
@@ -1157,6 +1340,12 @@ class Join:
             narrow.clear()
             filters = st.tables
             many: np.ndarray | None = None
+            # rows where a clause family fixes ``v`` get that one value, the others
+            # expand as usual (``skip``: fixed or contradictory rows)
+            skip: np.ndarray | None = None
+            fixed_rows = fixed_vals = np.zeros(0, dtype=np.int64)
+            if st.force:
+                skip, fixed_rows, fixed_vals = self._forced(st, view, r)
             if st.pts is not None:
                 # several keys at once, from the listed points agreeing with each row
                 assert st.pts_codes is not None
@@ -1186,6 +1375,8 @@ class Join:
                     cur = raw(okeys)
                     kidx = _context_index(cur, okeys, olo, ostr, r)
                     allowed &= masks[kidx]
+                if skip is not None:
+                    allowed[skip] = 0
                 if r * size <= 1 << 22:
                     bits = ((allowed[:, None] >> _SHIFTS[:size]) & 1).astype(bool)
                 else:
@@ -1211,6 +1402,8 @@ class Join:
                     kidx = _context_index(cur, okeys, olo, ostr, r)
                     start = ptr[kidx]
                     counts = ptr[kidx + 1] - start
+                    if skip is not None:
+                        counts[skip] = 0
                     tot = int(counts.sum())
                     if best is None or tot < best[0]:
                         best = (tot, cand, start, counts, vals)
@@ -1228,12 +1421,37 @@ class Join:
                 total = r
                 rep = np.arange(r, dtype=np.int64)
                 newv = _truth(st.define(view(st.define_keys), {}), r).astype(np.int64)
+            elif skip is not None:
+                counts = np.where(skip, 0, size)
+                total = int(counts.sum())
+                if total > self.max_rows:
+                    raise JoinTooLarge(total)
+                rep = np.repeat(np.arange(r, dtype=np.int64), counts)
+                newv = expand(np.full(r, lo, dtype=np.int64), counts)
             else:
                 total = r * size
                 if total > self.max_rows:
                     raise JoinTooLarge(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), size)
                 newv = np.tile(np.arange(lo, lo + size, dtype=np.int64), r)
+            if fixed_rows.size:
+                # the fixed rows skipped the index: the tables it guaranteed check them
+                # here, then they join the expanded rows in source order
+                extra = [g for g in st.cands if not any(g is h for h in filters)]
+                if extra:
+                    cur = dict(raw(k for g in extra for k in g.keys if k != v))
+                    cur = {k: a[fixed_rows] for k, a in cur.items()}
+                    cur[v] = fixed_vals
+                    ok = np.ones(fixed_rows.shape[0], dtype=bool)
+                    for g in extra:
+                        ok &= g.holds(cur, fixed_rows.shape[0])
+                    fixed_rows, fixed_vals = fixed_rows[ok], fixed_vals[ok]
+                order = np.argsort(np.concatenate([rep, fixed_rows]), kind="stable")
+                rep = np.concatenate([rep, fixed_rows])[order]
+                newv = np.concatenate([newv, fixed_vals])[order]
+                total = int(rep.shape[0])
+                if total > self.max_rows:
+                    raise JoinTooLarge(total)
             if total != r or not np.array_equal(rep, np.arange(r)):
                 src = src[rep]
                 mat = mat[rep]
@@ -1256,13 +1474,15 @@ class Join:
                     cur = raw(k for g in filters for k in g.keys)
                     for g in filters:
                         keep &= g.holds(cur, total)
-            if st.full_fns or st.full_points:
+            if st.full_fns or st.full_points or st.full_lits:
                 cur = view(st.full_keys)
                 cache: dict[int, Any] = {}
                 for fn in st.full_fns:
                     keep &= _truth(fn(cur, cache), total)
                 for pt in st.full_points:
                     keep &= pt.holds(cur, total)
+                for fam in st.full_lits:
+                    keep &= fam.holds(cur, total)
             # point lists prune partial rows cheaply; three-valued checks cost more,
             # so they run once the rows have multiplied, and are many
             if st.part_points:
