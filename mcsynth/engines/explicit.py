@@ -299,30 +299,47 @@ class Arena:
         cnt = self.cna.copy()               # answers of each move not yet in W
         forcing = np.zeros(self.k, dtype=bool)
         forcing[self.cmv_core[cnt == 0]] = True
-        inw = ~start & (je | forcing[self.core_of])
+        out = ~start
+        inw = out & (je | forcing[self.core_of])
         s_k = np.empty(self.k, dtype=np.int64)
-        # A layer is passed on as a mask while it is large (the first one is
-        # often half the arena): selecting the edges into it by one pass over
-        # all edges beats gathering its reverse edges index by index.
+        m = cnt.shape[0]
+        # A large layer (the first, often half the arena, or any over 1/8 of
+        # the states) is handled as masks over all edges, moves and states:
+        # a few passes over whole arrays beat gathering its reverse edges
+        # state by state and deduplicating cores (take of flatnonzero, since a
+        # boolean index with half the mask set is some 4x slower).
         layer: np.ndarray | None = inw           # the last layer as a mask, or None
         frontier = np.zeros(0, dtype=np.int64)   # ... as indices
         while True:
             if layer is not None:
-                u = self.ce_move[layer[self.ce_to]]
+                hit = np.bincount(self.ce_move.take(np.flatnonzero(layer[self.ce_to])),
+                                  minlength=m)
+                cnt -= hit
+                cores = np.zeros(self.k, dtype=bool)
+                cores[self.cmv_core.take(np.flatnonzero((cnt == 0) & (hit > 0)))] = True
+                cores &= ~forcing
+                forcing |= cores
+                new_mask = cores[self.core_of]
+                new_mask &= ~inw
+                new_mask &= out
+                new = np.flatnonzero(new_mask)
             else:
                 u = self._in_moves(frontier)
-            self._decrement(cnt, u)
-            c = self.cmv_core[u[cnt[u] == 0]]
-            c = self._dedupe(c[~forcing[c]], s_k)
-            forcing[c] = True
-            st = self._states_of(c)
-            new = st[~inw[st] & ~start[st]]
+                self._decrement(cnt, u)
+                c = self.cmv_core[u[cnt[u] == 0]]
+                c = self._dedupe(c[~forcing[c]], s_k)
+                forcing[c] = True
+                st = self._states_of(c)
+                new = st[~inw[st] & out[st]]
+                new_mask = None
             if not new.size:
                 return ~inw
             inw[new] = True
             if new.size * 8 > self.n:
-                layer = np.zeros(self.n, dtype=bool)
-                layer[new] = True
+                if new_mask is None:
+                    new_mask = np.zeros(self.n, dtype=bool)
+                    new_mask[new] = True
+                layer = new_mask
             else:
                 layer, frontier = None, new
 
