@@ -225,6 +225,10 @@ class Arena:
         np.cumsum(np.bincount(self.ce_to, minlength=self.n), out=self.rev_ptr[1:])
         self.stats = {"arena_cores": int(self.k), "arena_edges": int(self.ce_to.shape[0])}
         self.dense = self.ce_to.shape[0] <= DENSE_EDGES
+        # cores with an env move the system cannot answer, and their states
+        self._dead_core = np.zeros(self.k, dtype=bool)
+        self._dead_core[self.cmv_core[self.cna == 0]] = True
+        self._dead_state = self._dead_core[self.core_of]
         self._plain_moves = bool(self.cmove_has.all()) and self.cmove_starts.size > 0
         self._plain_cores = bool(self.core_has.all()) and self.core_starts.size > 0
         self._own_cores = self.k == self.n and bool(
@@ -297,10 +301,9 @@ class Arena:
         if self.dense:
             return self._stay_or_reach_dense(start, je)
         cnt = self.cna.copy()               # answers of each move not yet in W
-        forcing = np.zeros(self.k, dtype=bool)
-        forcing[self.cmv_core[cnt == 0]] = True
+        forcing = self._dead_core.copy()
         out = ~start
-        inw = out & (je | forcing[self.core_of])
+        inw = out & (je | self._dead_state)
         s_k = np.empty(self.k, dtype=np.int64)
         m = cnt.shape[0]
         # A large layer (the first, often half the arena, or any over 1/8 of
