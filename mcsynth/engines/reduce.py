@@ -42,7 +42,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from mcsynth.engines.game import expand, split_conjuncts
-from mcsynth.logic.ast import TEMPORAL_OPS, Formula, Op, conj, names, walk
+from mcsynth.logic.ast import TEMPORAL_OPS, Formula, Name, Op, conj, names, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -51,31 +51,61 @@ from mcsynth.strategy.mealy import Mealy
 __all__ = ["Reduction", "reduce_spec", "unobserved_outputs"]
 
 _MAX_COMBOS = 1 << 16          # joint values of the dropped outputs we enumerate per step
-_EAGER_ROWS = 1 << 16          # a lift table of at most this many rows is filled at once
+_EAGER_ROWS = 1 << 18          # a lift table of at most this many rows is filled at once
 
 
-def _support(f: Formula) -> set[str]:
-    return {n for n, _ in names(f)}
+class _Reads:
+    """What each formula reads (``(name, primed)`` pairs, variable names) and whether
+    it has a temporal operator, found in one walk per formula however often asked.
+
+    Formulas are keyed by identity and kept alive with the memo, so no id is
+    reused while it lives (one reduction: the spec's clauses and their parts).
+    """
+
+    def __init__(self) -> None:
+        self._memo: dict[int, tuple[Formula, frozenset[tuple[str, bool]], frozenset[str],
+                                    bool]] = {}
+
+    def _scan(self, f: Formula) -> tuple[Formula, frozenset[tuple[str, bool]],
+                                         frozenset[str], bool]:
+        hit = self._memo.get(id(f))
+        if hit is None:
+            pairs: set[tuple[str, bool]] = set()
+            temporal = False
+            for n in walk(f):
+                if isinstance(n, Name):
+                    pairs.add((n.name, n.primed))
+                elif isinstance(n, Op) and n.op in TEMPORAL_OPS:
+                    temporal = True
+            hit = self._memo[id(f)] = (f, frozenset(pairs), frozenset(n for n, _ in pairs),
+                                       temporal)
+        return hit
+
+    def pairs(self, f: Formula) -> frozenset[tuple[str, bool]]:
+        return self._scan(f)[1]
+
+    def support(self, f: Formula) -> frozenset[str]:
+        return self._scan(f)[2]
+
+    def temporal(self, f: Formula) -> bool:
+        return self._scan(f)[3]
 
 
-def _temporal(f: Formula) -> bool:
-    return any(isinstance(n, Op) and n.op in TEMPORAL_OPS for n in walk(f))
-
-
-def unobserved_outputs(spec: GR1Spec) -> tuple[str, ...]:
+def unobserved_outputs(spec: GR1Spec, reads: _Reads | None = None) -> tuple[str, ...]:
     """System variables read only by system init and safety clauses (see module docstring)."""
+    reads = reads or _Reads()
     outputs = {v.name for v in spec.outputs}
     observed: set[str] = set()
     # goals first: they usually name every output, and then nothing else is walked
     for sec in ("sys_justice", "env_justice", "env_init", "env_safety"):
         for c in spec.section(sec):  # type: ignore[arg-type]
-            observed |= _support(c.formula)
+            observed |= reads.support(c.formula)
             if outputs <= observed:
                 return ()
     for sec in ("sys_init", "sys_safety"):
         for c in spec.section(sec):  # type: ignore[arg-type]
-            if _temporal(c.formula):
-                observed |= _support(c.formula)
+            if reads.temporal(c.formula):
+                observed |= reads.support(c.formula)
     return tuple(v.name for v in spec.outputs if v.name not in observed)
 
 
@@ -88,6 +118,8 @@ class Reduction:
     dropped: tuple[Variable, ...]          # in the original's variable order
     init_clauses: tuple[Clause, ...]       # dropped sys_init clauses
     safety_clauses: tuple[Clause, ...]     # dropped sys_safety clauses
+    init_reads: frozenset[str] = frozenset()                   # variables the first read
+    safety_reads: frozenset[tuple[str, bool]] = frozenset()    # (name, primed) the second read
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -104,7 +136,8 @@ class Reduction:
 
 def reduce_spec(spec: GR1Spec) -> Reduction | None:
     """The cone-of-influence reduction of ``spec``, or None when nothing can be dropped."""
-    drop = set(unobserved_outputs(spec))
+    reads = _Reads()
+    drop = set(unobserved_outputs(spec, reads))
     if not drop or len(drop) == len(spec.variables):
         return None             # nothing to drop, or nothing left to play on
     dropped = tuple(v for v in spec.variables if v.name in drop)
@@ -113,8 +146,8 @@ def reduce_spec(spec: GR1Spec) -> Reduction | None:
         combos *= v.domain.size
     if combos > _MAX_COMBOS:
         return None
-    keep_init, gone_init = _split(spec.sys_init, drop)
-    keep_safe, gone_safe = _split(spec.sys_safety, drop)
+    keep_init, gone_init, init_parts = _split(spec.sys_init, drop, reads)
+    keep_safe, gone_safe, safe_parts = _split(spec.sys_safety, drop, reads)
     if any(_constrains_kept_next(c.formula, drop) for c in gone_safe):
         # a dropped clause ties the dropped outputs to the next values of kept
         # variables (one-hot positions: the "outputs" are the system's state):
@@ -124,7 +157,9 @@ def reduce_spec(spec: GR1Spec) -> Reduction | None:
         tuple(v for v in spec.variables if v.name not in drop),
         spec.env_init, keep_init, spec.env_safety, keep_safe,
         spec.env_justice, spec.sys_justice, name=spec.name)
-    return Reduction(spec, reduced, dropped, gone_init, gone_safe)
+    init_reads = frozenset().union(*(reads.support(f) for f in init_parts))
+    safety_reads = frozenset().union(*(reads.pairs(f) for f in safe_parts))
+    return Reduction(spec, reduced, dropped, gone_init, gone_safe, init_reads, safety_reads)
 
 
 def _constrains_kept_next(f: Formula, drop: set[str]) -> bool:
@@ -135,23 +170,26 @@ def _constrains_kept_next(f: Formula, drop: set[str]) -> bool:
     return any(p and n not in drop for n, p in names(body))
 
 
-def _split(clauses: Sequence[Clause], drop: set[str]) -> tuple[tuple[Clause, ...],
-                                                                tuple[Clause, ...]]:
-    """(kept, dropped) clauses; a clause's top-level conjuncts are split first, so
-    ``init pos = 0 && steps = 0`` keeps ``pos = 0`` in the reduced spec."""
+def _split(clauses: Sequence[Clause], drop: set[str], reads: _Reads
+           ) -> tuple[tuple[Clause, ...], tuple[Clause, ...], list[Formula]]:
+    """(kept, dropped) clauses, and the conjuncts the dropped ones are made of; a
+    clause's top-level conjuncts are split first, so ``init pos = 0 && steps = 0``
+    keeps ``pos = 0`` in the reduced spec."""
     keep: list[Clause] = []
     gone: list[Clause] = []
+    gone_parts: list[Formula] = []
     for c in clauses:
-        if not (_support(c.formula) & drop):
+        if not (reads.support(c.formula) & drop):
             keep.append(c)
             continue
         parts = split_conjuncts(c.formula)
-        mine = [f for f in parts if _support(f) & drop]
-        rest = [f for f in parts if not (_support(f) & drop)]
+        mine = [f for f in parts if reads.support(f) & drop]
+        rest = [f for f in parts if not (reads.support(f) & drop)]
         if rest:
             keep.append(Clause(conj(rest), c.loc, c.name))
         gone.append(Clause(conj(mine), c.loc, c.name))
-    return tuple(keep), tuple(gone)
+        gone_parts += mine
+    return tuple(keep), tuple(gone), gone_parts
 
 
 def _combos(vs: Sequence[Variable]) -> np.ndarray:
@@ -288,11 +326,9 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     state = np.asarray(m.state, dtype=np.int64)
     # the dropped clauses read few of the kept variables: evaluate them once
     # per distinct context (support values, dropped values), not per transition
-    sup_init = sorted({n for c in red.init_clauses for n in _support(c.formula)} & set(cols))
-    sup_cur = sorted({n for c in red.safety_clauses for n, p in names(c.formula) if not p}
-                     & set(cols))
-    sup_next = sorted({n for c in red.safety_clauses for n, p in names(c.formula) if p}
-                      & set(cols))
+    sup_init = sorted(red.init_reads & set(cols))
+    sup_cur = sorted({n for n, p in red.safety_reads if not p} & set(cols))
+    sup_next = sorted({n for n, p in red.safety_reads if p} & set(cols))
 
     init_nodes = np.asarray(m.initial, dtype=np.int64)
     c0 = _init_choice(init_ok, {nm: state[init_nodes, cols[nm]] for nm in sup_init}, combos,
