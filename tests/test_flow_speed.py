@@ -2,10 +2,17 @@
 
 * the printer's own list of reserved words is the parser's (the printer no
   longer imports the parser, and with it lark);
+* the ROS table's sort of transitions by (node, input key) keeps the first
+  of equal pairs, as the general lexicographic sort does, whether the rows
+  come sorted already or not;
 """
 
 from __future__ import annotations
 
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from mcsynth.codegen.table import _dedupe_sorted
 from mcsynth.logic import printer
 from mcsynth.logic.parser import RESERVED, parse_text
 from mcsynth.logic.ast import Name, Op
@@ -28,3 +35,33 @@ def test_a_reserved_label_is_left_out_and_the_text_parses_back() -> None:
         assert f"{w}: " not in text
     back = parse_text(text).contracts[0]
     assert [cl.formula for cl in back.assumptions.safety] == [cl.formula for cl in clauses[:-1]]
+
+
+def _dedupe_reference(node: np.ndarray, key: np.ndarray, target: np.ndarray) -> tuple[
+        list[int], list[int], list[int], int]:
+    order = np.lexsort((key, node))
+    seen: set[tuple[int, int]] = set()
+    out: tuple[list[int], list[int], list[int]] = ([], [], [])
+    for i in order.tolist():
+        k = (int(node[i]), int(key[i]))
+        if k in seen:
+            continue
+        seen.add(k)
+        out[0].append(k[0])
+        out[1].append(k[1])
+        out[2].append(int(target[i]))
+    return out[0], out[1], out[2], int(node.size) - len(out[0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 6), st.integers(0, 9), st.integers(0, 50)), max_size=40),
+       st.booleans())
+def test_table_dedupe_keeps_the_first_of_equal_pairs(rows: list[tuple[int, int, int]],
+                                                     presort: bool) -> None:
+    if presort:
+        rows = sorted(rows, key=lambda r: (r[0], r[1]))
+    node = np.asarray([r[0] for r in rows], dtype=np.int64)
+    key = np.asarray([r[1] for r in rows], dtype=np.int64)
+    tgt = np.asarray([r[2] for r in rows], dtype=np.int64)
+    n, k, t, dropped = _dedupe_sorted(node, key, tgt, 10)
+    assert (n.tolist(), k.tolist(), t.tolist(), dropped) == _dedupe_reference(node, key, tgt)

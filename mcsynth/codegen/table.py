@@ -78,9 +78,18 @@ def _dedupe_sorted(node_of_row: np.ndarray, key: np.ndarray, target: np.ndarray,
                    n_keys: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Sort rows by (node, key); keep the first of equal (node, key) pairs."""
     if n_keys and int(node_of_row.max(initial=0)) < (1 << 62) // max(n_keys, 1):
-        order = np.argsort(node_of_row * n_keys + key, kind="stable")   # one int64 sort
-    else:
-        order = np.lexsort((key, node_of_row))
+        # one int64 code per row: one stable sort, one comparison per neighbour pair,
+        # and each column gathered once, by the rows kept
+        comb = node_of_row * n_keys + key
+        if comb.size < 2 or bool((comb[1:] > comb[:-1]).all()):
+            return node_of_row, key, target, 0          # sorted and distinct already
+        order = np.argsort(comb, kind="stable")
+        cs = comb[order]
+        keep = np.ones(cs.size, dtype=bool)
+        keep[1:] = cs[1:] != cs[:-1]
+        idx = order[keep]
+        return node_of_row[idx], key[idx], target[idx], int(cs.size - idx.size)
+    order = np.lexsort((key, node_of_row))
     node_s, key_s, tgt_s = node_of_row[order], key[order], target[order]
     if node_s.size:
         keep = np.ones(node_s.size, dtype=bool)
