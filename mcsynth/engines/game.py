@@ -83,7 +83,8 @@ from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 
-__all__ = ["Game", "build_game", "split_conjuncts", "Join", "JoinTooLarge", "GameLimits",
+__all__ = ["Game", "build_game", "split_conjuncts", "Join", "shared_join", "JoinTooLarge",
+           "GameLimits",
            "compile3", "expand", "encode_cols", "decode_codes", "unique", "unique_inverse"]
 
 Progress = Callable[[int, "int | None", str], None]
@@ -909,8 +910,10 @@ class _Step:
 
 
 # a fused table check gathers a rows x (tables x keys) matrix: beyond this many
-# cells the tables are checked one by one
+# cells the tables are checked one by one; up to this many rows the indices are
+# computed by matrix products (a handful of numpy calls whatever the key count)
 _FUSED_CELLS = 1 << 22
+_FUSED_SMALL = 1 << 12
 
 
 class _Fused:
@@ -951,6 +954,30 @@ class _Fused:
         self.strides = strides.astype(self.dtype)[:, :, None]
         self.offsets = np.array(offsets, dtype=self.dtype)[:, None]
         self.flat = np.concatenate([np.asarray(g.table, dtype=bool).reshape(-1) for g in tables])
+        self.tables = list(tables)
+        self._weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def weights(self, col_of: Mapping[str, int], src_of: Mapping[str, int]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(wb, ws, off)``: every table's flat index of a row is ``bound @ wb +
+        source @ ws + off``, ``bound`` the join's row matrix, ``source`` the source
+        columns ``src_of`` stacks; the codes' lowest values are folded into ``off``."""
+        if self._weights is None:
+            wb = np.zeros((len(col_of), len(self.tables)), dtype=np.int64)
+            ws = np.zeros((len(src_of), len(self.tables)), dtype=np.int64)
+            off = np.zeros(len(self.tables), dtype=np.int64)
+            total = 0
+            for t, g in enumerate(self.tables):
+                off[t] = total
+                for i, k in enumerate(g.keys):
+                    w, row = (wb, col_of[k]) if k in col_of else (ws, src_of[k])
+                    w[row, t] += g.strides[i]
+                    off[t] -= g.strides[i] * g.lo[i]
+                total += g.cells
+            # float products: BLAS-fast, and exact, table indices being below 2^31
+            self._weights = (wb.astype(np.float64), ws.astype(np.float64),
+                             off[None, :].astype(np.float64))
+        return self._weights
 
     def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
         m = np.zeros((len(self.keys) + 1, n), dtype=self.dtype)
@@ -1014,6 +1041,9 @@ class Join:
         self.groups = _merge_subsets(groups)
         self.order = self._plan()
         self._col_of = {u: i for i, u in enumerate(u for st in self.order for u in st.vars)}
+        self._src_keys = sorted({k for st in self.order for g in st.tables for k in g.keys
+                                 if k not in self._col_of})
+        self._src_of = {k: i for i, k in enumerate(self._src_keys)}
         # values are codes of the bound keys; int16 keeps the row matrix small
         big = max((max(abs(domains[k][0]), abs(domains[k][0] + domains[k][1]))
                    for k in self.bind), default=0)
@@ -1284,7 +1314,17 @@ class Join:
 
     def run(self, cols: Mapping[str, np.ndarray], n: int
             ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Rows ``(src, assignment)``: ``src`` indexes the ``n`` source rows of ``cols``.
+        """Rows ``(src, assignment)``: ``src`` indexes the ``n`` source rows of ``cols``."""
+        src, mat = self.run_matrix(cols, n)
+        return src, {u: mat[:, i].astype(np.int64) for u, i in self._col_of.items()}
+
+    def columns(self, keys: Sequence[str]) -> list[int]:
+        """The columns of :meth:`run_matrix`'s matrix that hold ``keys``."""
+        return [self._col_of[k] for k in keys]
+
+    def run_matrix(self, cols: Mapping[str, np.ndarray], n: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`run` with the bound values as one matrix (see :meth:`columns`).
 
         The bound values live in one matrix (a column per step, the
         narrowest integer type that holds the domains), so that expanding
@@ -1332,6 +1372,7 @@ class Join:
 
         grown = 1.0
         since: set[str] = set()
+        source: np.ndarray | None = None    # the source columns tables read, stacked
         for st in self.order:
             v, index = st.var, st.index
             lo, size = self.domains[v]
@@ -1468,7 +1509,18 @@ class Join:
             keep = np.ones(total, dtype=bool)
             if filters:
                 fused = st.fused() if filters is st.tables and len(filters) >= 3 else None
-                if fused is not None and total * fused.width <= _FUSED_CELLS:
+                if fused is not None and total <= _FUSED_SMALL:
+                    # few rows: two small matrix products give every table's index
+                    if source is None:
+                        source = np.empty((n, len(self._src_keys)), dtype=np.float64)
+                        for i, k in enumerate(self._src_keys):
+                            source[:, i] = cols[k]
+                    wb, ws, off = fused.weights(col_of, self._src_of)
+                    idx = mat.astype(np.float64) @ wb
+                    idx += source[src] @ ws
+                    idx += off
+                    keep &= fused.flat[idx.astype(np.intp)].all(axis=1)
+                elif fused is not None and total * fused.width <= _FUSED_CELLS:
                     keep &= fused.holds(raw(fused.keys), total)
                 else:
                     cur = raw(k for g in filters for k in g.keys)
@@ -1506,8 +1558,37 @@ class Join:
                 src = src[keep]
                 mat = mat[keep]
                 grown *= src.shape[0] / max(total, 1)
-        bound = {u: mat[:, i].astype(np.int64) for u, i in col_of.items()}
-        return src, bound
+        return src, mat
+
+
+# joins of small specs are kept for reuse, keyed by what defines them: the plan
+# and tables cost more than the runs there (a gridworld game has a few dozen
+# states), and synthesis builds the same sections again (reduced and full games,
+# unrealizable cores, portfolios)
+_SHARED: "dict[tuple[Any, ...], Join]" = {}
+_SHARED_MAX = 64
+_SHARED_CELLS = 1 << 16
+
+
+def shared_join(clauses: Sequence[Clause], fixed: Iterable[str], bind: Sequence[str],
+                variables: Sequence[Variable], limits: GameLimits) -> Join:
+    """The :class:`Join` of ``clauses`` over the domains of ``variables``, reused
+    when an equal one was built before (only joins with small tables are kept)."""
+    fixed = tuple(sorted(fixed))
+    ck = (tuple(clauses), fixed, tuple(bind), tuple(variables), limits)
+    hit = _SHARED.pop(ck, None)
+    if hit is None:
+        vmap = {v.name: v for v in variables}
+        domains: dict[str, tuple[int, int]] = {}
+        for v in variables:
+            domains[v.name] = domains[key(v.name, True)] = (v.domain.lo, v.domain.size)
+        hit = Join(clauses, fixed, bind, domains, vmap, limits)
+        if sum(g.cells for g in hit.groups if g.table is not None) > _SHARED_CELLS:
+            return hit
+        while len(_SHARED) >= _SHARED_MAX:
+            del _SHARED[next(iter(_SHARED))]
+    _SHARED[ck] = hit   # most recently used last
+    return hit
 
 
 def _definition(f: Formula, k: str) -> Formula | None:
@@ -1660,6 +1741,30 @@ def decode_codes(variables: Sequence[Variable], codes: np.ndarray,
     return out
 
 
+class _Radix:
+    """Mixed-radix codes of a variable list, encoded and decoded for all at once.
+
+    Rows of a ``(variables, n)`` matrix, not one dict entry per variable: a
+    gridworld with 42 Boolean cells would otherwise spend a few numpy calls
+    per variable per BFS layer on arrays of a few dozen states.
+    """
+
+    def __init__(self, variables: Sequence[Variable]) -> None:
+        self.lo = np.array([v.domain.lo for v in variables], dtype=np.int64)[:, None]
+        size = np.array([v.domain.size for v in variables], dtype=np.int64)
+        w = np.ones(len(variables), dtype=np.int64)
+        for i in range(len(variables) - 2, -1, -1):
+            w[i] = w[i + 1] * size[i + 1]
+        self.size = size[:, None]
+        self.w = w[:, None]
+
+    def decode(self, codes: np.ndarray) -> np.ndarray:
+        return np.asarray(codes // self.w % self.size + self.lo)
+
+    def encode(self, rows: np.ndarray) -> np.ndarray:
+        return np.asarray(((rows - self.lo) * self.w).sum(axis=0), dtype=np.int64)
+
+
 # dense id tables up to this many codes are made at once; larger ones once this many
 # states (or codes to look up) are known
 _DENSE_SMALL = 1 << 20
@@ -1769,6 +1874,14 @@ class _StateCodec:
     def xtable(self) -> np.ndarray | None:
         return None if self.xmap is None else self.xt
 
+    def decode_rows(self, xr: _Radix, yr: _Radix, vr: _Radix, codes: np.ndarray
+                    ) -> np.ndarray:
+        """The ``(variables, n)`` value matrix of state codes (inputs first)."""
+        if self.xmap is None:
+            return vr.decode(codes)
+        return np.concatenate([xr.decode(self.xt[codes // self.ysize]),
+                               yr.decode(codes % self.ysize)])
+
     def decode(self, variables: Sequence[Variable], ninputs: int,
                codes: np.ndarray) -> dict[str, np.ndarray]:
         if self.xmap is None:
@@ -1813,8 +1926,10 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     xsize, ysize = _space(inputs), _space(outputs)
     space = xsize * ysize
 
-    env_join = Join(spec.env_safety, cur, xp, domains, vmap, limits)
-    sys_join = Join(spec.sys_safety, cur + xp, yp, domains, vmap, limits)
+    env_join = shared_join(spec.env_safety, cur, xp, variables, limits)
+    sys_join = shared_join(spec.sys_safety, cur + xp, yp, variables, limits)
+    env_xcols, sys_ycols = env_join.columns(xp), sys_join.columns(yp)
+    xr, yr, vr = _Radix(inputs), _Radix(outputs), _Radix(variables)
 
     # initial states
     if init_roots == "both":
@@ -1825,7 +1940,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         init_clauses = tuple(spec.sys_init)
     else:
         init_clauses = ()
-    root_join = Join(init_clauses, (), cur, domains, vmap, limits)
+    root_join = shared_join(init_clauses, (), cur, variables, limits)
     _, rcols = root_join.run({}, 1)
     codec = _StateCodec(xsize, ysize)
     if rcols:
@@ -1838,7 +1953,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     # the input projection of env_init (outputs it reads are bound too, then dropped)
     in_names = [v.name for v in inputs]
     env_keys = sorted({k for c in spec.env_init for k in _support(c.formula)} - set(in_names))
-    ex_join = Join(spec.env_init, (), in_names + env_keys, domains, vmap, limits)
+    ex_join = shared_join(spec.env_init, (), in_names + env_keys, variables, limits)
     esrc, ecols = ex_join.run({}, 1)
     if inputs:
         env_x = unique(encode_cols(inputs, ecols))
@@ -1871,15 +1986,15 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         # pick a batch whose answer table should stay near ``batch_rows``
         avg = answers_so_far / done if done else 8.0
         b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
-        ids = np.arange(done, done + b, dtype=np.int64)
-        cols = codec.decode(variables, len(inputs), all_codes[ids])
+        vals = codec.decode_rows(xr, yr, vr, all_codes[done:done + b])
+        cols = dict(zip(cur, vals))
         try:
-            msrc, mcols = env_join.run(cols, b)
-            mx = encode_cols(inputs, mcols, primed=True) if inputs else np.zeros(
-                msrc.shape[0], dtype=np.int64)
-            mfix = {k: a[msrc] for k, a in cols.items()}
-            mfix.update(mcols)
-            asrc, acols = sys_join.run(mfix, msrc.shape[0])
+            msrc, emat = env_join.run_matrix(cols, b)
+            xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
+            mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
+            mfix = dict(zip(cur, vals[:, msrc]))
+            mfix.update(zip(xp, xrows))
+            asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
         except JoinTooLarge as e:
             if b == 1:
                 raise McsynthError(
@@ -1891,8 +2006,8 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         # moves: (state, x') rows; sorted by state since the join preserves source order
         nmv = np.bincount(msrc, minlength=b)
         nans = np.bincount(asrc, minlength=msrc.shape[0])
-        ay = encode_cols(outputs, acols, primed=True) if outputs else np.zeros(asrc.shape[0],
-                                                                               dtype=np.int64)
+        ay = yr.encode(smat[:, sys_ycols].T) if outputs else np.zeros(asrc.shape[0],
+                                                                      dtype=np.int64)
         succ = codec.encode(mx[asrc], ay)
         succ_ids, new_codes = idmap.lookup_or_add(succ)
         if new_codes.size:
