@@ -212,16 +212,18 @@ def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tup
 @click.option("--family", "families", multiple=True,
               help="only these families (robot C_R, holistic C_S, arbiter, lift, gridworld)")
 @click.option("--timeout", type=_SECONDS, default=120.0, show_default=True)
+@click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+              help="runs of a cell under 2 s, each its own process; the fastest counts")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results"), show_default=True)
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--quiet", "-q", is_flag=True)
-def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: float, out: Path,
-                as_json: bool, quiet: bool) -> None:
+def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: float,
+                repeat: int, out: Path, as_json: bool, quiet: bool) -> None:
     """Our engines against omega and gr1py on the same specs; exit 3 if verdicts disagree."""
     from mcsynth.bench.peers_bench import EnginesOptions, bench_engines
     opts = EnginesOptions(engines=_engines(engines), peers=_peers(peers), timeout=timeout,
-                          out=_out_dir(out), only=families)
+                          out=_out_dir(out), only=families, repeat=repeat)
     with _Bar("engines", quiet or as_json) as update:
         res = bench_engines(opts, progress=update)
     if as_json:

@@ -184,6 +184,7 @@ CASES: list[tuple[str, int, bool, list[str]]] = [
     ("bench paper --rows 9_2_2 --engines bogus -o {w}/b1", 2, False, ["b1"]),
     ("bench paper --rows 9_2_2 --timeout 0 -o {w}/b2", 2, False, ["b2"]),
     ("bench engines --peers bogus -o {w}/b3", 2, False, ["b3"]),
+    ("bench engines --repeat 0 -o {w}/b4", 2, False, ["b4"]),
     ("bench smoke -o /proc/mcsynth_qa", 1, False, []),
     # usage
     ("no-such-command", 2, False, []),
