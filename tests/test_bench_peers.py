@@ -44,3 +44,20 @@ def test_corpus_cell_warms_up_in_the_files_format_and_agrees() -> None:
     want = synthesize(load_module(GRID).contracts[0].to_spec(), strategy=False)
     assert got["verdict"] == want.status.value
     assert 0.0 <= got["parse_seconds"] <= got["seconds"]
+
+
+def test_family_summary_over_the_specs_both_decided() -> None:
+    from mcsynth.bench.peers_bench import family_summary
+    rows = [
+        {"family": "grid", "spec": "a", "explicit_s": 1.0, "omega_s": 2.0,
+         "explicit_synth_s": 0.5, "omega_synth_s": 1.5},
+        {"family": "grid", "spec": "b", "explicit_s": 0.5, "omega_s": 4.0},
+        {"family": "grid", "spec": "c", "explicit_s": "timeout", "omega_s": 3.0},
+        {"family": "lift", "spec": "d", "explicit_s": 2.0, "omega_s": "timeout"},
+    ]
+    (grid,) = family_summary(rows, "omega")        # lift: nothing both decided
+    assert (grid["family"], grid["specs"], grid["of"]) == ("grid", 2, 3)
+    assert grid["min"] == 2.0
+    assert abs(grid["geomean"] - 4.0) < 1e-12      # sqrt(2 * 8)
+    assert abs(grid["total"] - 6.0 / 1.5) < 1e-12
+    assert grid["min_synth"] == 3.0 and abs(grid["geomean_synth"] - 3.0) < 1e-12

@@ -16,6 +16,7 @@ the checkout (when present).
 from __future__ import annotations
 
 import gc
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +27,8 @@ from mcsynth.bench.harness import (
 )
 from mcsynth.logic.spec import GR1Spec
 
-__all__ = ["BenchSpec", "families", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis"]
+__all__ = ["BenchSpec", "families", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis",
+           "family_summary"]
 
 _ROOT = Path(__file__).resolve().parents[2]
 _CORPUS = _ROOT.parent / "shared" / "corpus"
@@ -205,6 +207,37 @@ def _ratio(num: Any, den: Any) -> float | None:
     return None
 
 
+def family_summary(rows: Sequence[dict[str, Any]], peer: str, engine: str = "explicit"
+                   ) -> list[dict[str, Any]]:
+    """Per family, ``peer``'s time over ``engine``'s on the specs both decided.
+
+    ``min`` is the smallest ratio of the family, ``geomean`` the geometric mean
+    of its ratios and ``total`` the ratio of the summed times (dominated by
+    the family's largest specs); the ``no parse`` ratios where both sides
+    report them.  A family where ``engine`` or ``peer`` decided nothing is
+    left out.
+    """
+    out: list[dict[str, Any]] = []
+    for fam in dict.fromkeys(r["family"] for r in rows):
+        both = [r for r in rows if r["family"] == fam
+                and _ratio(r.get(f"{peer}_s"), r.get(f"{engine}_s")) is not None]
+        if not both:
+            continue
+        ratios = [r[f"{peer}_s"] / r[f"{engine}_s"] for r in both]
+        row: dict[str, Any] = {
+            "family": fam, "specs": len(both),
+            "of": sum(1 for r in rows if r["family"] == fam),
+            "min": min(ratios), "geomean": math.exp(sum(map(math.log, ratios)) / len(ratios)),
+            "total": sum(r[f"{peer}_s"] for r in both) / sum(r[f"{engine}_s"] for r in both)}
+        np_ratios = [x for x in (_ratio(r.get(f"{peer}_synth_s"), r.get(f"{engine}_synth_s"))
+                                 for r in both) if x is not None]
+        if np_ratios:
+            row["min_synth"] = min(np_ratios)
+            row["geomean_synth"] = math.exp(sum(map(math.log, np_ratios)) / len(np_ratios))
+        out.append(row)
+    return out
+
+
 def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None] | None = None
                   ) -> dict[str, Any]:
     opts.out.mkdir(parents=True, exist_ok=True)
@@ -261,6 +294,18 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
         cols += [(f"{p}_synth_ratio", f"{p} / explicit, no parse") for p in opts.peers
                  if p == "omega"]
     cols += [("verdict", "verdict")]
+    summary = ""
+    for peer in opts.peers:
+        fam_rows = family_summary(rows, peer) if "explicit" in opts.engines else []
+        if fam_rows:
+            summary += (f"\n## {peer} / explicit per family\n\nOver the specs both decided "
+                        f"(`specs` of `of`): the smallest ratio, the geometric mean of the "
+                        f"ratios, and the ratio of the summed times; then the first two "
+                        f"without parsing.\n\n" + markdown_table(fam_rows, [
+                            ("family", "family"), ("specs", "specs"), ("of", "of"),
+                            ("min", "min"), ("geomean", "geomean"), ("total", "total"),
+                            ("min_synth", "min, no parse"),
+                            ("geomean_synth", "geomean, no parse")]))
     loud = ("\n**VERDICTS DISAGREE** -- this run failed:\n\n" +
             "\n".join(f"- {d}" for d in disagreements) + "\n\n") if disagreements else ""
     text = ("# Engines against peers\n\n" + provenance_header(info) +
@@ -281,7 +326,9 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
             f"parsing out on both sides: mcsynth's time without its reader (synthesis from "
             f"the parsed spec), omega's without its TLA+ parser (timed on its own on the "
             f"same formulas after the run, and subtracted). Ratios > 1: the peer is slower. "
-            f"Written by `mcsynth bench engines`.\n" + loud + "\n" + markdown_table(rows, cols))
+            f"Written by `mcsynth bench engines`.\n" + loud + "\n" + markdown_table(rows, cols)
+            + summary)
     write_atomic(opts.out / "engines_vs_peers.md", text)
     write_csv(opts.out / "engines_vs_peers.csv", rows, [k for k, _ in cols])
-    return {"rows": rows, "disagreements": disagreements, "info": info}
+    return {"rows": rows, "disagreements": disagreements, "info": info,
+            "families": {p: family_summary(rows, p) for p in opts.peers}}
