@@ -392,17 +392,23 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
 # character, a syntax error, a name used before its declaration, a malformed
 # pragma, deep nesting (the careful reader's recursion limit stays its own),
 # or any error of build_contract.
+#
+# Literals written without blanks -- ``x'``, ``!x'``, ``(!x')`` -- are single
+# scan items ("words"): grid worlds are mostly such literals, and a word's
+# parts sit at known offsets inside it, so their Locs are the same.
 
 
 class _Decline(Exception):
     """The fast reader is not sure: the careful reader decides."""
 
 
-# one token and the blanks after it; sections are told apart from names after
-# the scan (a name glued to ":"), since ":" occurs nowhere else in valid text
-_FAST_TOKEN = re.compile(
-    r"(?:[a-zA-Z][a-zA-Z0-9_.]*:?|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]"
-    r"|[0-9]+)[ \t\r\n]*")
+_IDENT = r"[a-zA-Z][a-zA-Z0-9_.]*+"
+# one scan item and the blanks after it.  A name may have its prime glued, or a
+# colon (a section header, told apart after the scan: ":" occurs nowhere else in
+# valid text); "!"s and a pair of parentheses may be glued around a literal.
+_FAST_TOKEN = re.compile(       # possessive: nothing here needs backtracking
+    rf"(?:{_IDENT}[':]?|!++{_IDENT}'?|\(!*+{_IDENT}'?\)"
+    r"|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]|[0-9]++)[ \t\r\n]*+")
 _BLANKS = " \t\r\n"
 _COMMENT = re.compile(r"#[^\n]*")
 _SECTION_SET = frozenset(s + ":" for s in _SECTIONS)
@@ -412,6 +418,7 @@ _END = "\x00"          # past the last token (no token is this text)
 # nesting of "(" and "!" beyond which the careful reader decides (its recursion)
 _MAX_NEST = 60
 _NEW = object.__new__
+_UNDECLARED = (0, -1)
 
 
 def _blank(m: "re.Match[str]") -> str:
@@ -435,14 +442,13 @@ def _fast_parse(text: str, filename: str) -> Module:
     lead = len(scan) - len(scan.lstrip(_BLANKS))
     pieces = _FAST_TOKEN.findall(scan, lead)
     # findall skips what no pattern matches: then the lengths do not add up
-    if lead + sum(map(len, pieces)) != len(scan):
+    S = list(accumulate(map(len, pieces), initial=lead))
+    if S[-1] != len(scan):
         raise _Decline
     T = list(map(str.rstrip, pieces))
-    S = list(accumulate(map(len, pieces), initial=lead))
     T += (_END,) * 5
 
-    def loc(k: int) -> Loc:
-        off = S[k]
+    def loc(off: int) -> Loc:
         ln = bisect_right(starts, off)
         lc = _NEW(Loc)
         d = lc.__dict__
@@ -453,100 +459,147 @@ def _fast_parse(text: str, filename: str) -> Module:
         return lc
 
     by_name: dict[str, Variable] = {}
-    ints: dict[str, tuple[int, int]] = {}    # int variables: lo, hi - lo
-
-    def atom(k: int, primed: bool, c: int) -> Formula:
-        # T[k] is a variable name, T[c] a comparison, T[c + 1] a number
-        nm = T[k]
-        num = T[c + 1]
-        if num[0] not in _DIGITS:
-            raise _Decline
-        v = by_name.get(nm)
-        if v is None:
-            raise _Decline
-        name = Name(nm, primed, loc(k))
-        op = T[c]
-        val = int(num)
-        got = ints.get(nm)
-        if got is not None and (val <= got[1] or (op != "=" and op != "!=")):
-            return Op(op, (name, Const(val + got[0], loc(c + 1))), loc(c))
-        return _decode(Op(op, (name, Const(val, loc(c + 1))), loc(c)), by_name)
+    # every declared variable: (lo, hi - lo) for an integer, None otherwise
+    ints: dict[str, tuple[int, int] | None] = {}
 
     def unary(p: int, depth: int) -> tuple[Formula, int]:
+        # "!" items first (a loop, not a call each), then a literal or a parenthesis
+        bang = p
+        while T[p] == "!":
+            p += 1
+        if p != bang:
+            depth += p - bang
+            if depth > _MAX_NEST:
+                raise _Decline
         t = T[p]
-        if t == "!":
-            if depth > _MAX_NEST:
-                raise _Decline
-            arg, q = unary(p + 1, depth + 1)
-            return Op("!", (arg,), loc(p)), q
-        if t == "(":
-            if depth > _MAX_NEST:
-                raise _Decline
-            f, _, q = formula(p + 1, None, depth + 1)
-            if T[q] != ")":
-                raise _Decline
-            return f, q + 1
-        if t[0] not in _LETTERS or t[-1] == ":":
-            raise _Decline
-        if t == "True" or t == "False":
-            return Const(t == "True", loc(p)), p + 1
         q = p + 1
-        primed = T[q] == "'"
-        if primed:
+        f: Formula
+        c = t[0]
+        if c == "(" and len(t) == 1:
+            if depth >= _MAX_NEST:
+                raise _Decline
+            # a lone operand in parentheses is common: no formula() call for it
+            f, q = unary(q, depth + 1)
+            if T[q] != ")":
+                f, _, q = formula(q, None, depth + 1, f)
+                if T[q] != ")":
+                    raise _Decline
             q += 1
-        if T[q] in CMP_OPS:
-            return atom(p, primed, q), q + 2
-        if t not in by_name:
-            raise _Decline
-        return Name(t, primed, loc(p)), q
-
-    def chain(p: int, stop: str | None, depth: int) -> tuple[Formula, list[Formula] | None, int]:
-        first, p = unary(p, depth)
-        t = T[p]
-        if t != "&" and t != "|":
-            return first, [first], p
-        args = [first]
-        op = ""
-        at = -1
-        changed = False
-        while True:
-            if t == "&":
-                if stop is not None and (T[p + 1] == stop or T[p + 1] == "<>"):
-                    break
-            elif t != "|":
-                break
-            rhs, q = unary(p + 1, depth)
-            if t == op:
-                args.append(rhs)
+        else:
+            # a word: "!"s, a name, perhaps its prime, perhaps all in parentheses
+            off = S[p]
+            closed = c == "("
+            if closed:
+                w = t[1:-1]
+                off += 1
             else:
-                if op:
-                    args = [Op(op, tuple(args), loc(at))]
-                    changed = True
-                args.append(rhs)
-                op, at = t, p
-            p = q
-            t = T[p]
-        if not op:
-            return first, [first], p
-        cur = Op(op, tuple(args), loc(at))
-        return cur, (args if op == "&" and not changed else None), p
+                w = t
+            nb = 0
+            if w[0] == "!":
+                nb = len(w)
+                w = w.lstrip("!")
+                nb -= len(w)
+                depth += nb
+                if not w or w[0] not in _LETTERS or depth > _MAX_NEST:
+                    raise _Decline           # "!=" where a formula should start
+            elif w[0] not in _LETTERS:
+                raise _Decline
+            last = w[-1]
+            glued = last == "'"
+            if glued:
+                w = w[:-1]
+            elif last == ":":
+                raise _Decline
+            if w == "True" or w == "False":
+                if glued:
+                    raise _Decline
+                f = Const(w == "True", loc(off + nb))
+            else:
+                primed = glued
+                if not glued and not closed and T[q] == "'":
+                    primed = True
+                    q += 1
+                got = ints.get(w, _UNDECLARED)
+                if got is _UNDECLARED:
+                    raise _Decline
+                op = T[q]
+                if closed or op not in CMP_OPS:
+                    f = Name(w, primed, loc(off + nb))
+                else:
+                    # VAR op NUMBER, read in the variable's true domain
+                    num = T[q + 1]
+                    if num[0] not in _DIGITS:
+                        raise _Decline
+                    name = Name(w, primed, loc(off + nb))
+                    val = int(num)
+                    if got is not None and (val <= got[1] or (op != "=" and op != "!=")):
+                        f = Op(op, (name, Const(val + got[0], loc(S[q + 1]))), loc(S[q]))
+                    else:
+                        f = _decode(Op(op, (name, Const(val, loc(S[q + 1]))), loc(S[q])),
+                                    by_name)
+                    q += 2
+            while nb:
+                nb -= 1
+                f = Op("!", (f,), loc(off + nb))
+        while p != bang:
+            p -= 1
+            f = Op("!", (f,), loc(S[p]))
+        return f, q
 
-    def formula(p: int, stop: str | None,
-                depth: int) -> tuple[Formula, list[Formula] | None, int]:
-        left, parts, p = chain(p, stop, depth)
-        while T[p] == "->":
-            right, _, q = chain(p + 1, stop, depth)
-            left, parts = Op("->", (left, right), loc(p)), None
-            p = q
-        while T[p] == "<->":
-            right, _, q = chain(p + 1, stop, depth)
-            while T[q] == "->":
-                r2, _, q2 = chain(q + 1, stop, depth)
-                right = Op("->", (right, r2), loc(q))
-                q = q2
-            left, parts = Op("<->", (left, right), loc(p)), None
-            p = q
-        return left, parts, p
+    def formula(p: int, stop: str | None, depth: int, first: Formula | None = None
+                ) -> tuple[Formula, list[Formula] | None, int]:
+        # the three binary levels in one loop: each pass reads an "&"/"|" chain,
+        # then closes a pending "->" (tighter) and "<->"; all associate left.
+        # `first`, if given, is the first operand, already read up to T[p]
+        imp: Formula | None = None
+        iff: Formula | None = None
+        imp_at = iff_at = 0
+        while True:
+            if first is None:
+                cur, p = unary(p, depth)
+            else:
+                cur, first = first, None
+            parts: list[Formula] | None = [cur]
+            t = T[p]
+            if t == "&" or t == "|":
+                args = [cur]
+                op = ""
+                at = -1
+                changed = False
+                while True:
+                    if t == "&":
+                        if stop is not None and (T[p + 1] == stop or T[p + 1] == "<>"):
+                            break
+                    elif t != "|":
+                        break
+                    k = p
+                    rhs, p = unary(p + 1, depth)
+                    if t == op:
+                        args.append(rhs)
+                    else:
+                        if op:
+                            args = [Op(op, tuple(args), loc(S[at]))]
+                            changed = True
+                        args.append(rhs)
+                        op, at = t, k
+                    t = T[p]
+                if op:
+                    cur = Op(op, tuple(args), loc(S[at]))
+                    parts = args if op == "&" and not changed else None
+            if imp is not None:
+                cur, parts = Op("->", (imp, cur), loc(S[imp_at])), None
+            if t == "->":
+                imp, imp_at = cur, p
+                p += 1
+                continue
+            imp = None
+            if iff is not None:
+                cur, parts = Op("<->", (iff, cur), loc(S[iff_at])), None
+            if t == "<->":
+                iff, iff_at = cur, p
+                p += 1
+                continue
+            return cur, parts, p
 
     variables: list[Variable] = []
     raw: list[RawClause] = []
@@ -565,7 +618,7 @@ def _fast_parse(text: str, filename: str) -> Module:
             owner = "env" if sec == "ENV" else "sys"
             while T[p] != ";":
                 nm = T[p]
-                if nm[0] not in _LETTERS or nm[-1] == ":" or nm in by_name:
+                if nm[0] not in _LETTERS or nm[-1] in "':" or nm in by_name:
                     raise _Decline
                 k = p
                 p += 1
@@ -584,11 +637,10 @@ def _fast_parse(text: str, filename: str) -> Module:
                     if not ranged or want.size != dom.size:
                         raise _Decline
                     dom = want
-                v = Variable(nm, dom, owner, loc(k))  # type: ignore[arg-type]
+                v = Variable(nm, dom, owner, loc(S[k]))  # type: ignore[arg-type]
                 variables.append(v)
                 by_name[nm] = v
-                if dom.is_int:
-                    ints[nm] = (dom.lo, dom.hi - dom.lo)
+                ints[nm] = (dom.lo, dom.hi - dom.lo) if dom.is_int else None
             p += 1
             continue
         wrapper = ""
@@ -612,14 +664,14 @@ def _fast_parse(text: str, filename: str) -> Module:
             p += 1
             for part in (parts if parts is not None else [f]):
                 raw.append(RawClause(side, "init", part,  # type: ignore[arg-type]
-                                     part.loc or loc(start)))
+                                     part.loc or loc(S[start])))
             continue
         while True:
             if T[p] != wrapper:
                 raise _Decline
             start = p + 1
             f, _, p = formula(start, wrapper, 0)
-            raw.append(RawClause(side, kind, f, loc(start)))  # type: ignore[arg-type]
+            raw.append(RawClause(side, kind, f, loc(S[start])))  # type: ignore[arg-type]
             if T[p] == "&" and T[p + 1] == wrapper:
                 p += 1
                 continue
