@@ -5,11 +5,17 @@
 * the ROS table's sort of transitions by (node, input key) keeps the first
   of equal pairs, as the general lexicographic sort does, whether the rows
   come sorted already or not;
+* run_flow moves the contracts out of the cyclic collector's sight while it
+  runs (gc.freeze) and restores the collector when it returns, also when it
+  fails, and leaves a caller's own freeze alone.
 """
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from mcsynth.codegen.table import _dedupe_sorted
@@ -65,3 +71,48 @@ def test_table_dedupe_keeps_the_first_of_equal_pairs(rows: list[tuple[int, int, 
     tgt = np.asarray([r[2] for r in rows], dtype=np.int64)
     n, k, t, dropped = _dedupe_sorted(node, key, tgt, 10)
     assert (n.tolist(), k.tolist(), t.tolist(), dropped) == _dedupe_reference(node, key, tgt)
+
+
+def _small_flow() -> tuple[object, object]:
+    from conftest import ENCODINGS
+    from mcsynth.flow.pipeline import FlowOptions
+    from mcsynth.robots.scenario import load_scenario
+    return load_scenario(ENCODINGS / "scenarios" / "table1_9_2_2.toml"), FlowOptions()
+
+
+def test_run_flow_restores_the_collector() -> None:
+    from mcsynth.flow import pipeline
+    scen, opts = _small_flow()
+    seen: list[int] = []
+    real = pipeline._shared
+
+    def spy(*args: object, **kw: object) -> object:
+        seen.append(gc.get_freeze_count())      # the contracts are frozen by now
+        return real(*args, **kw)                # type: ignore[arg-type]
+
+    assert gc.get_freeze_count() == 0
+    pipeline._shared = spy                      # type: ignore[assignment]
+    try:
+        res = pipeline.run_flow(scen, opts)     # type: ignore[arg-type]
+    finally:
+        pipeline._shared = real                 # type: ignore[assignment]
+    assert res.verdict == "validated"
+    assert seen and seen[0] > 0
+    assert gc.get_freeze_count() == 0
+
+
+def test_run_flow_unfreezes_on_errors_and_keeps_a_callers_freeze() -> None:
+    from mcsynth.errors import TimeoutExpired
+    from mcsynth.flow import pipeline
+    scen, opts = _small_flow()
+    with pytest.raises(TimeoutExpired):
+        pipeline.run_flow(scen, pipeline.FlowOptions(timeout=1e-9))   # type: ignore[arg-type]
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        held = gc.get_freeze_count()
+        pipeline.run_flow(scen, opts)           # type: ignore[arg-type]
+        # still frozen, and nothing more (frozen objects may have been freed meanwhile)
+        assert 0 < gc.get_freeze_count() <= held
+    finally:
+        gc.unfreeze()

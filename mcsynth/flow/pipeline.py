@@ -36,6 +36,7 @@ The result (:class:`FlowResult`) is written by :mod:`mcsynth.flow.report`.
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Callable, Literal, Sequence
@@ -159,7 +160,25 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
 
     ``machines``: robot machines to use instead of synthesizing them (step 2
     is then skipped; e.g. :mod:`mcsynth.flow.reference` machines).
+
+    The contracts are ~10^5-10^6 formula nodes that live as long as the
+    flow and hold no reference cycles: once they are built they are moved
+    out of the cyclic garbage collector's sight (``gc.freeze``), so the
+    collections the later steps trigger do not rescan them each time (on
+    the 20x20 scenario those rescans were about 40% of the flow's CPU); the
+    freeze is undone when the flow returns, also on errors.  A caller who
+    froze objects itself keeps its freeze and gets no other.
     """
+    frozen_before = gc.get_freeze_count()
+    try:
+        return _run_flow(scenario, options, progress, machines, freeze=frozen_before == 0)
+    finally:
+        if frozen_before == 0 and gc.get_freeze_count():
+            gc.unfreeze()
+
+
+def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress | None,
+              machines: dict[str, Mealy] | None, *, freeze: bool) -> FlowResult:
     from mcsynth.engines import get_engine
     from mcsynth.robots.contracts import (
         environment_contract, mission_contract, robot_contract, system_contract)
@@ -187,6 +206,8 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
         c = environment_contract(scenario)
         contracts[c.name] = c
     note("contracts", 1, 1)
+    if freeze:
+        gc.freeze()         # see run_flow
     timed("contracts", t0)
 
     # 2. synthesis of every C_R

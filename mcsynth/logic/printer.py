@@ -90,12 +90,14 @@ class _Printer:
         level = _LEVEL.get(op)
         if level is None:
             raise ValueError(f"cannot print operator {op!r}")
-        fmt = self.fmt
+        # an argument printed already is looked up here, without a call (most are:
+        # generated clauses share their atoms and per-cell pieces)
+        memo, fmt = self.memo, self.fmt
         if op == "ite":
             tc, ta, tb = (fmt(x)[0] for x in args)
             return f"if {tc} then {ta} else {tb}", _ITE
         if level in (_UNARY, _NEG):
-            text, lv = fmt(args[0])
+            text, lv = memo.get(id(args[0])) or fmt(args[0])
             # `!x = 1` means !(x = 1) but reads like (!x) = 1: spell it out
             if (lv < level + (1 if level == _NEG else 0) or (level == _UNARY and lv == _CMP)
                     or (level == _NEG and isinstance(args[0], Const))):
@@ -109,12 +111,12 @@ class _Printer:
         if op in _NARY:
             parts = []
             for a in args:
-                part, lv = fmt(a)
+                part, lv = memo.get(id(a)) or fmt(a)
                 parts.append(part if lv > level else f"({part})")
             return f" {sym} ".join(parts), level
         left, right = args
-        lt, ll = fmt(left)
-        rt, rl = fmt(right)
+        lt, ll = memo.get(id(left)) or fmt(left)
+        rt, rl = memo.get(id(right)) or fmt(right)
         if level == _CMP:
             need_l, need_r = level + 1, level + 1
         elif op in _RIGHT_ASSOC:
@@ -210,6 +212,8 @@ def format_contract(c: Contract) -> str:
     with gc_paused():
         lines += _block("assume", c.assumptions, p)
         lines += _block("guarantee", c.guarantees, p)
+        # the nodes' texts go before the collector resumes: it would scan every one
+        p.memo.clear()
     lines.append("}")
     text = "\n".join(lines) + "\n"
     key = id(c)
