@@ -196,18 +196,22 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     note("contracts", 0, 1)
     contracts: dict[str, Contract] = {}
     robot_cs: dict[str, Contract] = {}
+    # see run_flow: what exists now and each contract once it is built
+    hide = gc.freeze if freeze else (lambda: None)
+    hide()
     if options.contracts:
         c = system_contract(scenario)
         contracts[c.name] = c
+        hide()
         for r in names:
             c = robot_contract(scenario, r, robust=options.robust,
                                steps_bound=_steps_bound(scenario, options))
             contracts[c.name] = robot_cs[r] = c
+            hide()
         c = environment_contract(scenario)
         contracts[c.name] = c
+        hide()
     note("contracts", 1, 1)
-    if freeze:
-        gc.freeze()         # see run_flow
     timed("contracts", t0)
 
     # 2. synthesis of every C_R
@@ -219,7 +223,7 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     notes: list[str] = []
     if given is None and options.shared and options.contracts and len(names) > 1:
         note("synthesis", 0, len(names))
-        shared, synth, notes = _shared(scenario, engine, options, clock, robot_cs)
+        shared, synth, notes = _shared(scenario, engine, options, clock, robot_cs, hide)
     machines = {}
     for i, r in enumerate(names):
         if r in shared:
@@ -277,6 +281,7 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     t0 = time.perf_counter()
     if options.contracts:
         contracts["C_M"] = mission_contract(scenario, triples)
+        hide()
     timed("contracts", t0)
 
     result = FlowResult(scenario, options, contracts, machines, synth, table, problem, None, None,
@@ -386,7 +391,7 @@ def _synthesize(engine: Any, spec: Any, timeout: float | None, *, verify: bool) 
 
 
 def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock,
-            robot_cs: dict[str, Contract]
+            robot_cs: dict[str, Contract], hide: Callable[[], None] = lambda: None
             ) -> tuple[dict[str, Mealy], dict[str, dict[str, Any]], list[str]]:
     """One synthesis for every robot: the machines and stats of the robots it serves.
 
@@ -404,6 +409,7 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
     names = scenario.robot_names
     bound = _steps_bound(scenario, options)
     contract = shared_robot_contract(scenario, robust=options.robust, steps_bound=bound)
+    hide()                  # the template's contract lives as long as the flow (run_flow)
     t0 = time.perf_counter()
     res = _synthesize(engine, contract.to_spec(), clock.left(), verify=False)
     tsyn = time.perf_counter() - t0
