@@ -1,11 +1,16 @@
 """Fast paths of game construction give the game the general path and enumeration give.
 
-Untabulated disjunctions of literals (``t = i & p != j -> t' = k`` families over
-keys too wide for a truth table) are checked as one :class:`_Lits` family and
-fix the key of their consequent on the rows where they fire.  Here random
-families are joined against brute-force enumeration, whole games against
-enumeration and against the clause-by-clause path (``LIT_FAMILIES = False``),
-and the strategies synthesized on them are verified.
+* untabulated disjunctions of literals (``t = i & p != j -> t' = k`` families
+  over keys too wide for a truth table) are checked as one :class:`_Lits`
+  family and fix the key of their consequent on the rows where they fire;
+* joins of small specs are shared between builds (:func:`shared_join`);
+* a join reading few source valuations answers from a table of all of them;
+* fused table checks on few rows compute their indices by matrix products.
+
+Random families are joined against brute-force enumeration; whole games (random
+specs, the gr1c gridworlds, a shared-robot contract) are compared with the
+game every fast path switched off gives (that path is held to enumeration by
+tests/test_game_join.py), and the strategies synthesized on them are verified.
 """
 
 from __future__ import annotations
@@ -18,40 +23,45 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import mcsynth.engines.game as game_mod
-from mcsynth.engines.game import GameLimits, Join, build_game
+from mcsynth.engines.game import GameLimits, Join, build_game, shared_join
 from mcsynth.logic.evaluate import key
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import GR1Spec
 from mcsynth.strategy.verify import verify
 from mcsynth.logic.evaluate import compile_formula
+from test_engines_common import random_specs
 from test_game_join import _brute_game, _domains, _game_dict
+from conftest import CORPUS
 
 # tables of at most 2 cells: every family below stays a clause list; of at most
 # 12: small tables index a key that a family over more keys also fixes
 NO_TABLES = GameLimits(table_cells=2)
 SOME_TABLES = GameLimits(table_cells=12)
 
-# inputs p, t, b and outputs q, c, with their domains as written in the spec
-_VARS: dict[str, tuple[str, int, str]] = {
-    "p": ("0..3", 4, "input"), "t": ("0..3", 4, "input"), "b": ("bool", 2, "input"),
-    "q": ("0..2", 3, "output"), "c": ("bool", 2, "output"),
+# inputs p, t, b and outputs q, c: (declared domain, lowest value, size, direction);
+# t does not start at 0, so codes offset by the lowest value are exercised
+_VARS: dict[str, tuple[str, int, int, str]] = {
+    "p": ("0..3", 0, 4, "input"), "t": ("2..5", 2, 4, "input"),
+    "b": ("bool", 0, 2, "input"), "q": ("0..2", 0, 3, "output"),
+    "c": ("bool", 0, 2, "output"),
 }
 
 
 @st.composite
 def _literal(draw: Any, names: list[str]) -> str:
     name = draw(st.sampled_from(names))
-    base, size = _VARS[name.rstrip("'")][:2]
+    base, lo, size = _VARS[name.rstrip("'")][:3]
     if base == "bool":
         return name if draw(st.booleans()) else "!" + name
-    return f"{name} {draw(st.sampled_from(['=', '!=']))} {draw(st.integers(0, size - 1))}"
+    value = draw(st.integers(lo, lo + size - 1))
+    return f"{name} {draw(st.sampled_from(['=', '!=']))} {value}"
 
 
 @st.composite
 def _family(draw: Any, cur: list[str], nxt: list[str]) -> list[str]:
     """Clauses ``guard -> k' = c`` and plain disjunctions sharing their shape."""
     target = draw(st.sampled_from(nxt))
-    base, size = _VARS[target.rstrip("'")][:2]
+    base, lo, size = _VARS[target.rstrip("'")][:3]
     guard_keys = draw(st.lists(st.sampled_from(cur + nxt), min_size=1, max_size=3))
     out = []
     for _ in range(draw(st.integers(1, 6))):
@@ -61,7 +71,7 @@ def _family(draw: Any, cur: list[str], nxt: list[str]) -> list[str]:
         if base == "bool":
             rhs = target if draw(st.booleans()) else "!" + target
         else:
-            rhs = f"{target} = {draw(st.integers(0, size - 1))}"
+            rhs = f"{target} = {draw(st.integers(lo, lo + size - 1))}"
         if draw(st.booleans()):
             out.append(" && ".join(lits) + " -> " + rhs)
         else:
@@ -70,7 +80,7 @@ def _family(draw: Any, cur: list[str], nxt: list[str]) -> list[str]:
 
 
 def _text(env: list[str], sys_: list[str]) -> str:
-    decl = "".join(f"  {d} {n} : {b};\n" for n, (b, _, d) in _VARS.items())
+    decl = "".join(f"  {d} {n} : {b};\n" for n, (b, _, _, d) in _VARS.items())
     body = "".join(f"    always {c};\n" for c in env)
     gbody = "".join(f"    always {c};\n" for c in sys_)
     return (f"contract Fam {{\n{decl}  assume {{\n{body}    infinitely often p = 0;\n  }}\n"
@@ -80,8 +90,8 @@ def _text(env: list[str], sys_: list[str]) -> str:
 @st.composite
 def _specs(draw: Any) -> GR1Spec:
     cur = list(_VARS)
-    xp = [k + "'" for k, v in _VARS.items() if v[2] == "input"]
-    yp = [k + "'" for k, v in _VARS.items() if v[2] == "output"]
+    xp = [k + "'" for k, v in _VARS.items() if v[3] == "input"]
+    yp = [k + "'" for k, v in _VARS.items() if v[3] == "output"]
     env = [c for _ in range(draw(st.integers(1, 2))) for c in draw(_family(cur, xp))]
     sys_ = [c for _ in range(draw(st.integers(0, 2))) for c in draw(_family(cur + xp, yp))]
     return parse_text(_text(env, sys_)).contracts[0].to_spec()
@@ -114,13 +124,28 @@ def _assert_join_is_enumeration(join: Join, clauses: Any, spec: GR1Spec, fixed: 
 
 
 class _general_path:
-    """Join plans made inside the block evaluate each clause on its own."""
+    """Joins made inside the block evaluate each clause on its own; with ``every``
+    they are also neither shared nor answered from context tables, and fused
+    table checks gather key by key."""
+
+    def __init__(self, every: bool = False) -> None:
+        self.every = every
+        self.saved: dict[str, Any] = {}
 
     def __enter__(self) -> None:
+        names = ["LIT_FAMILIES"] + (["_CTX_SPACE", "_FUSED_SMALL", "_SHARED_CELLS"]
+                                    if self.every else [])
+        self.saved = {k: getattr(game_mod, k) for k in names}
         game_mod.LIT_FAMILIES = False
+        if self.every:
+            game_mod._CTX_SPACE = game_mod._FUSED_SMALL = 0
+            game_mod._SHARED_CELLS = -1
+        game_mod._SHARED.clear()
 
     def __exit__(self, *exc: Any) -> None:
-        game_mod.LIT_FAMILIES = True
+        for k, v in self.saved.items():
+            setattr(game_mod, k, v)
+        game_mod._SHARED.clear()
 
 
 def _joins(spec: GR1Spec, limits: GameLimits) -> Iterator[tuple[Join, Any, list[str], list[str]]]:
@@ -138,11 +163,20 @@ _SETTINGS = settings(max_examples=60, deadline=None, database=None,
 
 
 @_SETTINGS
-@given(spec=_specs(), seed=st.integers(0, 1 << 16))
-def test_literal_families_join_like_enumeration(spec: GR1Spec, seed: int) -> None:
-    for limits in (GameLimits(), NO_TABLES, SOME_TABLES):
-        for join, clauses, fixed, bind in _joins(spec, limits):
-            _assert_join_is_enumeration(join, clauses, spec, fixed, bind, rows=40, seed=seed)
+@given(spec=_specs(), seed=st.integers(0, 1 << 16), tabled=st.booleans())
+def test_literal_families_join_like_enumeration(spec: GR1Spec, seed: int,
+                                                tabled: bool) -> None:
+    """Also with and without the context table (10 rows: the second run builds it)."""
+    saved = game_mod._CTX_SPACE
+    game_mod._CTX_SPACE = saved if tabled else 0
+    try:
+        for limits in (GameLimits(), NO_TABLES, SOME_TABLES):
+            for join, clauses, fixed, bind in _joins(spec, limits):
+                _assert_join_is_enumeration(join, clauses, spec, fixed, bind, rows=10,
+                                            seed=seed)
+                assert (join._ctx is not None) == (tabled and join._ctx_space > 0)
+    finally:
+        game_mod._CTX_SPACE = saved
 
 
 def _edges(g: Any) -> np.ndarray:
@@ -170,9 +204,9 @@ def test_literal_families_give_the_game_of_the_general_path(spec: GR1Spec) -> No
 
 
 def test_a_literal_family_gives_the_enumerated_game() -> None:
-    env = ["t = 1 && p != 1 -> t' = 1", "t = 2 && p != 2 -> t' = 2", "t = 0 -> t' != 0",
-           "b' || p' = 3 || t' = 2", "p = 1 && b -> p' = 2", "p = 2 && !b -> p' = 0"]
-    sys_ = ["q = 0 && c -> q' = 1", "p' = 3 && !c' -> q' = 2", "t' = 1 || c'"]
+    env = ["t = 3 && p != 1 -> t' = 3", "t = 4 && p != 2 -> t' = 4", "t = 2 -> t' != 2",
+           "b' || p' = 3 || t' = 4", "p = 1 && b -> p' = 2", "p = 2 && !b -> p' = 0"]
+    sys_ = ["q = 0 && c -> q' = 1", "p' = 3 && !c' -> q' = 2", "t' = 3 || c'"]
     spec = parse_text(_text(env, sys_)).contracts[0].to_spec()
     join = next(_joins(spec, NO_TABLES))[0]
     assert any(st.force for st in join.order)
@@ -254,3 +288,80 @@ def test_strategies_on_literal_families_verify(spec: GR1Spec) -> None:
     assert res.status is ref.status
     if res.strategy is not None:
         assert verify(res.strategy, spec).ok
+
+
+def _same_game(spec: GR1Spec, limits: GameLimits, roots: str = "both") -> None:
+    with _general_path(every=True):
+        want = build_game(spec, init_roots=roots, limits=limits)
+    for _ in range(2):   # the second build reuses the shared joins and their tables
+        got = build_game(spec, init_roots=roots, limits=limits)
+        assert np.array_equal(_edges(got), _edges(want))
+        assert np.array_equal(np.sort(got.codes[got.roots]), np.sort(want.codes[want.roots]))
+        assert np.array_equal(got.env_init_x, want.env_init_x)
+
+
+@_SETTINGS
+@given(spec=random_specs(), roots=st.sampled_from(["both", "all"]))
+def test_random_games_equal_the_general_path(spec: GR1Spec, roots: str) -> None:
+    for limits in (GameLimits(), NO_TABLES):
+        _same_game(spec, limits, roots)
+
+
+GRIDWORLDS = sorted(p for p in (CORPUS / "gr1c").glob("*gridworld*.spc") if "dreach" not in p.name)
+
+
+@pytest.mark.parametrize("path", GRIDWORLDS, ids=[p.stem for p in GRIDWORLDS])
+def test_gridworld_games_equal_the_general_path_and_strategies_verify(path: Any) -> None:
+    from mcsynth.engines.explicit import synthesize
+    from mcsynth.formats.load import load_module
+    spec = load_module(path).contracts[0].to_spec()
+    _same_game(spec, GameLimits())
+    with _general_path(every=True):
+        ref = synthesize(spec, strategy=False)
+    res = synthesize(spec)
+    assert res.status is ref.status
+    if res.strategy is not None:
+        assert verify(res.strategy, spec).ok
+
+
+def test_shared_joins_are_told_apart_by_domains_and_limits() -> None:
+    """The same clause text over other domains or limits is another join."""
+    def spec(hi: int) -> GR1Spec:
+        return parse_text(f"""
+contract D {{
+  input x : 0..{hi};
+  output y : 0..{hi};
+  assume {{ init x = 0; always x' != x; }}
+  guarantee {{ init y = 0; always y' != x'; always y = 1 -> y' != 0; }}
+}}""").contracts[0].to_spec()
+    small, big = spec(2), spec(3)
+    for s in (small, big, small):
+        for limits in (GameLimits(), NO_TABLES):
+            assert _game_dict(s, limits) == _brute_game(s)
+    a = shared_join(small.sys_safety, ["x", "y", "x'"], ["y'"], small.variables, GameLimits())
+    b = shared_join(small.sys_safety, ["x", "y", "x'"], ["y'"], small.variables, GameLimits())
+    c = shared_join(big.sys_safety, ["x", "y", "x'"], ["y'"], big.variables, GameLimits())
+    d = shared_join(small.sys_safety, ["x", "y", "x'"], ["y'"], small.variables, NO_TABLES)
+    assert a is b and c is not a and d is not a
+
+
+def test_shared_robot_target_family_on_a_10x10_scenario() -> None:
+    """The robust shared-robot contract of a 10x10 scenario with tables capped below
+    its keep-target group: the family fixes target', the game is unchanged."""
+    from mcsynth.engines.reduce import reduce_spec
+    from mcsynth.flow.pipeline import FlowOptions, _steps_bound
+    from mcsynth.robots.contracts import shared_robot_contract
+    from mcsynth.robots.scenario import load_scenario
+    from conftest import ROOT
+    sc = load_scenario(ROOT / "encodings/scenarios/large_10x10_10_30.toml")
+    opts = FlowOptions(robust=True)
+    spec = shared_robot_contract(sc, robust=True, steps_bound=_steps_bound(sc, opts)).to_spec()
+    red = reduce_spec(spec)
+    assert red is not None
+    limits = GameLimits(table_cells=1 << 16)
+    join = next(_joins(red.spec, limits))[0]
+    assert any(st.force for st in join.order)
+    with _general_path(every=True):
+        want = build_game(red.spec, limits=limits)
+    got = build_game(red.spec, limits=limits)
+    assert np.array_equal(_edges(got), _edges(want))

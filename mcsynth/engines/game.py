@@ -856,6 +856,10 @@ _SHIFTS = np.arange(63, dtype=np.int64)
 _PARTIAL_ROWS = 1 << 11
 # a point-list clause with more allowed points than this is not a join step of its own
 _POINT_STEP_MAX = 1 << 10
+# a join reading at most this many source valuations answers from a table of all
+# of them (at most _CTX_ROWS rows)
+_CTX_SPACE = 1 << 11
+_CTX_ROWS = 1 << 16
 # untabulated disjunctions of literals are checked (and fix keys) as :class:`_Lits`
 # families; False evaluates each clause on its own (tests compare the two)
 LIT_FAMILIES = True
@@ -995,12 +999,23 @@ def _context_index(cur: Mapping[str, np.ndarray], okeys: Sequence[str], olo: Any
                    ostr: Any, r: int) -> np.ndarray:
     """Row offsets into a table over ``okeys``: mixed radix of the codes in ``cur``
     (lowest code ``olo``, stride ``ostr`` per key), in int32 like the tables."""
-    kidx = np.zeros(r, dtype=np.int32)
+    if not okeys:
+        return np.zeros(r, dtype=np.int32)
+    # the lowest codes fold into one constant: two array passes per key
+    base = 0
+    kidx: np.ndarray | None = None
     for i, k in enumerate(okeys):
+        base -= int(olo[i]) * int(ostr[i])
         part = cur[k].astype(np.int32)
-        part -= np.int32(olo[i])
-        part *= np.int32(ostr[i])
-        kidx += part
+        if int(ostr[i]) != 1:
+            part *= np.int32(ostr[i])
+        if kidx is None:
+            kidx = part
+        else:
+            kidx += part
+    assert kidx is not None
+    if base:
+        kidx += np.int32(base)
     return kidx
 
 
@@ -1048,6 +1063,14 @@ class Join:
         big = max((max(abs(domains[k][0]), abs(domains[k][0] + domains[k][1]))
                    for k in self.bind), default=0)
         self.dtype = np.int16 if big < 1 << 15 else np.int32 if big < 1 << 31 else np.int64
+        # the fixed keys the clauses read: the rows of a source row depend on these only
+        self._ctx_keys = sorted({k for g in self.groups for k in g.keys if k in self.fixed})
+        ctx_space = 1
+        for k in self._ctx_keys:
+            ctx_space *= domains[k][1]
+        self._ctx_space = ctx_space if ctx_space <= _CTX_SPACE else 0
+        self._ctx: tuple[np.ndarray, np.ndarray] | None = None
+        self._ctx_calls = 0
 
     def _plan(self) -> list["_Step"]:
         """Binding order: each step binds one key, expands by an index, filters by the rest.
@@ -1326,15 +1349,70 @@ class Join:
                    ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`run` with the bound values as one matrix (see :meth:`columns`).
 
+        A join whose clauses read few source valuations (at most
+        :data:`_CTX_SPACE`) is run once on all of them, from its second use
+        on, and then answers by lookup: a BFS over a small game otherwise
+        runs every join step once per layer on a handful of rows.
+        """
+        if self._ctx_space:
+            if self._ctx is None:
+                self._ctx_calls += 1
+                if self._ctx_calls >= 2 or n * 8 >= self._ctx_space:
+                    self._ctx = self._contexts()
+                    if self._ctx is None:
+                        self._ctx_space = 0
+            if self._ctx is not None:
+                return self._lookup(cols, n, *self._ctx)
+        return self._run(cols, n)
+
+    def _contexts(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(ptr, rows)``: the join's rows for every valuation of the keys it reads
+        (mixed radix order, CSR), or None when they would be too many."""
+        keys = self._ctx_keys
+        sizes = [self.domains[k][1] for k in keys]
+        cols: dict[str, np.ndarray] = {}
+        if keys:
+            grid = np.indices(sizes, dtype=np.int64).reshape(len(keys), -1)
+            cols = {k: grid[i] + self.domains[k][0] for i, k in enumerate(keys)}
+        try:
+            src, mat = self._run(cols, self._ctx_space)
+        except JoinTooLarge:
+            return None
+        if src.shape[0] > _CTX_ROWS:
+            return None
+        ptr = np.zeros(self._ctx_space + 1, dtype=np.int64)
+        np.cumsum(np.bincount(src, minlength=self._ctx_space), out=ptr[1:])
+        return ptr, mat
+
+    def _lookup(self, cols: Mapping[str, np.ndarray], n: int, ptr: np.ndarray,
+                rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        code = np.zeros(n, dtype=np.int64)
+        for k in self._ctx_keys:
+            lo, size = self.domains[k]
+            code *= size
+            code += cols[k]
+            if lo:
+                code -= lo
+        start = ptr[code]
+        counts = ptr[code + 1] - start
+        total = int(counts.sum())
+        if total > self.max_rows:
+            raise JoinTooLarge(total)
+        return np.repeat(np.arange(n, dtype=np.int64), counts), rows[expand(start, counts)]
+
+    def _run(self, cols: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The join proper: bind the keys step by step on the ``n`` source rows.
+
         The bound values live in one matrix (a column per step, the
         narrowest integer type that holds the domains), so that expanding
         or filtering the rows is a single gather however many keys are bound.
         """
         src = np.arange(n, dtype=np.int64)
-        ok = np.ones(n, dtype=bool)
-        for g in self.pre:
-            ok &= g.holds(cols, n)
-        src = src[ok]
+        if self.pre:
+            ok = np.ones(n, dtype=bool)
+            for g in self.pre:
+                ok &= g.holds(cols, n)
+            src = src[ok]
         col_of = self._col_of
         mat = np.zeros((src.shape[0], len(col_of)), dtype=self.dtype)
         done: set[str] = set()
@@ -1474,7 +1552,8 @@ class Join:
                 if total > self.max_rows:
                     raise JoinTooLarge(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), size)
-                newv = np.tile(np.arange(lo, lo + size, dtype=np.int64), r)
+                newv = np.broadcast_to(np.arange(lo, lo + size, dtype=np.int64),
+                                       (r, size)).reshape(-1)
             if fixed_rows.size:
                 # the fixed rows skipped the index: the tables it guaranteed check them
                 # here, then they join the expanded rows in source order
