@@ -7,7 +7,8 @@
   come sorted already or not;
 * run_flow moves the contracts out of the cyclic collector's sight while it
   runs (gc.freeze) and restores the collector when it returns, also when it
-  fails, and leaves a caller's own freeze alone.
+  fails, and leaves a caller's own freeze alone;
+* the benchmark's CPU step clock runs the same command and tabulates it apart.
 """
 
 from __future__ import annotations
@@ -116,3 +117,22 @@ def test_run_flow_unfreezes_on_errors_and_keeps_a_callers_freeze() -> None:
         assert 0 < gc.get_freeze_count() <= held
     finally:
         gc.unfreeze()
+
+
+def test_bench_cpu_step_clock_runs_the_command_and_is_tabulated_apart() -> None:
+    from pathlib import Path
+
+    from conftest import ENCODINGS
+    from mcsynth.bench import flow_speed
+    root = Path(flow_speed.__file__).resolve().parent.parent.parent
+    scen = Path(ENCODINGS) / "scenarios" / "table1_9_2_2.toml"
+    row = flow_speed.run_once(root, scen, robust=False, cpu_steps=True)
+    assert row["clock"] == "cpu" and row["verdict"] == "validated"
+    # CPU seconds of the steps fit in the command's CPU seconds
+    assert 0 < row["total_s"] <= row["cpu_s"] + 0.01
+    rows = [{"code": "after", "run": 1, **row},
+            {"code": "after", "run": 1, **dict(row, clock="wall", total_s=9.0)}]
+    text = flow_speed.markdown(rows, scen)
+    assert "### The same runs on the CPU step clock" in text
+    assert "| after | 1 | 9.000 |" in text and f"| after | 1 | {row['total_s']:.3f} |" in text
+    assert "Median seconds per step:" in text

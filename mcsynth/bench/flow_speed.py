@@ -9,10 +9,15 @@ child, from ``os.wait4``) and its wall time.  With ``baseline`` (the root of
 another checkout of mcsynth, e.g. ``git archive <commit> | tar -x -C DIR``)
 the baseline's command runs interleaved with this one, run for run, so both
 see the same load on a shared machine: compare the CPU columns, and the
-ratio of the medians, rather than one wall time.
+ratio of the medians, rather than one wall time.  With ``cpu_steps`` each
+run is repeated with the flow's step clock reading CPU time instead of wall
+time (``time.perf_counter`` replaced by ``time.process_time`` in the child
+before mcsynth starts; nothing else changes), which keeps the per-step
+figures meaningful when other work shares the cores.
 
-Run ``python3 -m mcsynth.bench.flow_speed [--baseline DIR] [--runs N] [-o results]``;
-the table goes to ``flow_speed.md`` (written atomically).
+Run ``python3 -m mcsynth.bench.flow_speed [--baseline DIR] [--runs N] [--cpu-steps]
+[--scenario TOML] [--append] [-o results]``; the tables go to ``flow_speed.md``
+(written atomically; ``--append`` adds this scenario's section to the file).
 """
 
 from __future__ import annotations
@@ -28,19 +33,24 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["run_once", "bench", "markdown", "main"]
+__all__ = ["run_once", "bench", "markdown", "main", "CPU_CLOCK"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIO = _ROOT / "encodings" / "scenarios" / "table1_25_5_15.toml"
 STEP_KEYS = ("contracts", "synthesis", "compose", "travel", "allocate", "validate", "write",
              "codegen", "total")
+# ``python3 -m mcsynth`` with the flow's step clock on CPU time (see the module docstring)
+CPU_CLOCK = ("import runpy, time; time.perf_counter = time.process_time; "
+             "runpy.run_module('mcsynth', run_name='__main__', alter_sys=True)")
 
 
-def run_once(root: Path, scenario: Path, robust: bool = True) -> dict[str, Any]:
+def run_once(root: Path, scenario: Path, robust: bool = True,
+             cpu_steps: bool = False) -> dict[str, Any]:
     """One ``mcsynth flow`` with the package under ``root``: steps, CPU and wall seconds."""
     with tempfile.TemporaryDirectory(prefix="mcsynth-flow-speed-") as tmp:
         env = dict(os.environ, PYTHONPATH=str(root))
-        cmd = [sys.executable, "-m", "mcsynth", "flow", str(scenario), "-o", tmp, "-q", "--json"]
+        cmd = [sys.executable] + (["-c", CPU_CLOCK] if cpu_steps else ["-m", "mcsynth"]) + [
+            "flow", str(scenario), "-o", tmp, "-q", "--json"]
         if robust:
             cmd.append("--robust")
         c0, t0 = _children_cpu(), time.perf_counter()
@@ -51,8 +61,8 @@ def run_once(root: Path, scenario: Path, robust: bool = True) -> dict[str, Any]:
             raise RuntimeError(f"mcsynth flow failed ({proc.returncode}): "
                                f"{proc.stderr.decode(errors='replace').strip()[-300:]}")
         data = json.loads(proc.stdout)
-    row: dict[str, Any] = {"verdict": data.get("verdict"), "cpu_s": round(cpu, 3),
-                           "wall_s": round(wall, 3)}
+    row: dict[str, Any] = {"verdict": data.get("verdict"), "clock": "cpu" if cpu_steps else "wall",
+                           "cpu_s": round(cpu, 3), "wall_s": round(wall, 3)}
     row.update({f"{k}_s": round(float(data["seconds"].get(k, 0.0)), 3) for k in STEP_KEYS})
     return row
 
@@ -64,16 +74,20 @@ def _children_cpu() -> float:
 
 
 def bench(runs: int = 5, baseline: Path | None = None, scenario: Path = SCENARIO,
-          robust: bool = True) -> list[dict[str, Any]]:
-    """``runs`` interleaved runs of this checkout (``after``) and of ``baseline`` (``before``)."""
+          robust: bool = True, cpu_steps: bool = False) -> list[dict[str, Any]]:
+    """``runs`` interleaved runs of this checkout (``after``) and of ``baseline`` (``before``).
+
+    With ``cpu_steps`` every run is followed by one on the CPU step clock.
+    """
     rows: list[dict[str, Any]] = []
     sides: list[tuple[str, Path]] = [("before", baseline)] if baseline else []
     sides.append(("after", _ROOT))
     for i in range(runs):
         for label, root in sides:
-            row = run_once(root, scenario, robust)
-            load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-            rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2)})
+            for cpu in (False, True) if cpu_steps else (False,):
+                row = run_once(root, scenario, robust, cpu_steps=cpu)
+                load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+                rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2)})
     return rows
 
 
@@ -86,10 +100,44 @@ def _commit(root: Path) -> str:
     return out.stdout.strip() if out.returncode == 0 else "unknown"
 
 
+def _summary(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Medians and minima per code, and the after / before ratio of the medians."""
+    by: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by.setdefault(r["code"], []).append(r)
+    if not by:
+        return []
+    lines = ["| code | runs | median total_s | min total_s | median cpu_s | min cpu_s | "
+             "median wall_s |", "|---|---|---|---|---|---|---|"]
+    for code, rs in by.items():
+        tot = [r["total_s"] for r in rs]
+        cpu = [r["cpu_s"] for r in rs]
+        wall = [r["wall_s"] for r in rs]
+        lines.append(f"| {code} | {len(rs)} | {statistics.median(tot):.3f} | {min(tot):.3f} | "
+                     f"{statistics.median(cpu):.3f} | {min(cpu):.3f} | "
+                     f"{statistics.median(wall):.3f} |")
+    if "before" in by and "after" in by:
+        b = statistics.median(r["total_s"] for r in by["before"])
+        a = statistics.median(r["total_s"] for r in by["after"])
+        bc = statistics.median(r["cpu_s"] for r in by["before"])
+        ac = statistics.median(r["cpu_s"] for r in by["after"])
+        lines += ["", f"after / before, medians: flow total {a / b:.2f}, command CPU "
+                  f"{ac / bc:.2f}."]
+    steps = [k for k in STEP_KEYS if k != "total"]
+    lines += ["", "Median seconds per step:", "",
+              "| code | " + " | ".join(steps) + " | total |", "|---|" + "---|" * (len(steps) + 1)]
+    for code, rs in by.items():
+        lines.append(f"| {code} | " + " | ".join(
+            f"{statistics.median(float(r.get(f'{k}_s', 0.0)) for r in rs):.3f}"
+            for k in steps + ["total"]) + " |")
+    lines.append("")
+    return lines
+
+
 def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
              before: str | None = None) -> str:
-    keys = ["code", "run", "verdict", "total_s", "contracts_s", "synthesis_s", "compose_s",
-            "validate_s", "write_s", "codegen_s", "cpu_s", "wall_s", "load"]
+    keys = ["code", "clock", "run", "verdict", "total_s", "contracts_s", "synthesis_s",
+            "compose_s", "validate_s", "write_s", "codegen_s", "cpu_s", "wall_s", "load"]
     lines = [f"# `mcsynth flow` speed on {scenario.stem} (issue 6)", "",
              "Each run is the command `python3 -m mcsynth flow "
              f"{scenario.relative_to(_ROOT) if scenario.is_relative_to(_ROOT) else scenario} "
@@ -100,27 +148,14 @@ def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
              "`before`/`after` runs alternate, so both see the same load.", "",
              f"`after`: this checkout (commit {_commit(_ROOT)}); `before`: "
              f"{before or 'no baseline'}; {os.cpu_count()} cores.", ""]
-    by: dict[str, list[dict[str, Any]]] = {}
-    for r in rows:
-        by.setdefault(r["code"], []).append(r)
-    if by:
-        lines += ["| code | runs | median total_s | min total_s | median cpu_s | min cpu_s | "
-                  "median wall_s |", "|---|---|---|---|---|---|---|"]
-        for code, rs in by.items():
-            tot = [r["total_s"] for r in rs]
-            cpu = [r["cpu_s"] for r in rs]
-            wall = [r["wall_s"] for r in rs]
-            lines.append(f"| {code} | {len(rs)} | {statistics.median(tot):.3f} | {min(tot):.3f} | "
-                         f"{statistics.median(cpu):.3f} | {min(cpu):.3f} | "
-                         f"{statistics.median(wall):.3f} |")
-        if "before" in by and "after" in by:
-            b = statistics.median(r["total_s"] for r in by["before"])
-            a = statistics.median(r["total_s"] for r in by["after"])
-            bc = statistics.median(r["cpu_s"] for r in by["before"])
-            ac = statistics.median(r["cpu_s"] for r in by["after"])
-            lines += ["", f"after / before, medians: flow total {a / b:.2f}, command CPU "
-                      f"{ac / bc:.2f}."]
-        lines.append("")
+    wall = [r for r in rows if r.get("clock", "wall") == "wall"]
+    cpu = [r for r in rows if r.get("clock") == "cpu"]
+    lines += _summary(wall)
+    if cpu:
+        lines += ["### The same runs on the CPU step clock", "",
+                  "Each run again with the flow's step seconds measured in CPU time "
+                  "(`clock` = cpu below): what the steps cost, whatever else shares the cores.",
+                  ""] + _summary(cpu)
     lines += ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for r in rows:
         lines.append("| " + " | ".join(str(r.get(k, "")) for k in keys) + " |")
@@ -136,15 +171,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="what the baseline is, for the table (e.g. its commit)")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--scenario", type=Path, default=SCENARIO)
+    ap.add_argument("--cpu-steps", action="store_true",
+                    help="repeat every run with the flow's step clock on CPU time")
+    ap.add_argument("--append", action="store_true",
+                    help="add this scenario's section to flow_speed.md instead of replacing it")
     ap.add_argument("-o", "--out", type=Path, default=_ROOT / "results")
     args = ap.parse_args(argv)
-    rows = bench(args.runs, args.baseline, args.scenario)
+    rows = bench(args.runs, args.baseline, args.scenario, cpu_steps=args.cpu_steps)
     before = None
     if args.baseline is not None:
         before = args.baseline_name or f"the checkout at {args.baseline} (commit " \
             f"{_commit(args.baseline)})"
     text = markdown(rows, args.scenario, before)
     args.out.mkdir(parents=True, exist_ok=True)
+    old = args.out / "flow_speed.md"
+    if args.append and old.exists():
+        text = old.read_text(encoding="utf-8").rstrip("\n") + "\n\n" + text.replace("# ", "## ", 1)
     fd, tmp = tempfile.mkstemp(prefix=".flow_speed.", suffix=".tmp", dir=args.out)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(text)
