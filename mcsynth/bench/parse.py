@@ -100,6 +100,22 @@ def _best_cpu(fns: Sequence[Callable[[], object]], repeat: int) -> list[float]:
     return best
 
 
+def _load(p: Path) -> object:
+    from mcsynth.formats.load import load_module
+    return load_module(p).contracts[0].to_spec()
+
+
+def _careful_load(p: Path) -> object:
+    """:func:`_load` with the reader as it was: the careful path alone, collector on."""
+    from mcsynth.formats import gr1c
+    fast = gr1c.parse_gr1c
+    gr1c.parse_gr1c = lambda text, filename="<string>": gr1c._Parser(text, filename).parse()
+    try:
+        return _load(p)
+    finally:
+        gr1c.parse_gr1c = fast
+
+
 def bench_gr1c(paths: Sequence[str | Path] | None = None, repeat: int = 15) -> list[dict[str, Any]]:
     """Per gr1c file: ``{"file", "careful_ms", "fast_ms", "speedup", "fast_path"}``.
 
@@ -126,10 +142,7 @@ def bench_gr1c(paths: Sequence[str | Path] | None = None, repeat: int = 15) -> l
             took = True
         except gr1c._Decline:
             took = False
-        careful, fast = _best_cpu(
-            (lambda: gr1c._Parser(read_source(p, "gr1c file"), str(p)).parse()
-             .contracts[0].to_spec(),
-             lambda: load_module(p).contracts[0].to_spec()), repeat)
+        careful, fast = _best_cpu((lambda: _careful_load(p), lambda: _load(p)), repeat)
         out.append({"file": p.name, "careful_ms": careful * 1e3, "fast_ms": fast * 1e3,
                     "speedup": careful / fast if fast > 0 else float("inf"),
                     "fast_path": took})

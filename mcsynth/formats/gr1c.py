@@ -695,98 +695,128 @@ def _fast_parse(text: str, filename: str) -> Module:
 _FLIP = {"=": "=", "!=": "!=", "<": ">", "<=": ">=", ">": "<", ">=": "<="}
 
 
-def _atomic(f: Formula) -> bool:
-    return isinstance(f, (Const, Name)) or (isinstance(f, Op) and (f.op in CMP_OPS or f.op == "!"))
-
-
 class _Writer:
     """Formula text, each shared node once.
 
-    The text of an operator node is kept by node identity (generated
-    contracts share atoms and per-cell pieces among many clauses); a
-    formula made here (the expansion of an atom gr1c has no syntax for) is
-    kept alive with the writer, so no ``id`` is reused while it runs.
+    The text of a node is kept by node identity (generated contracts share
+    atoms and per-cell pieces among many clauses), the bare text and the
+    parenthesized one apart; a formula made here (the expansion of an atom
+    gr1c has no syntax for) is kept alive with the writer, so no ``id`` is
+    reused while it runs.  ``emit`` and ``sub`` are closures over local
+    tables: they run once per node of every clause.
     """
 
     def __init__(self, variables: tuple[Variable, ...]) -> None:
         self.vars = {v.name: v for v in variables}
-        self.memo: dict[int, str] = {}
         self.made: list[Formula] = []
+        self.emit, self.sub = self._emitters()
 
-    def emit(self, f: Formula) -> str:
-        if isinstance(f, Name):
-            return f.name + ("'" if f.primed else "")
-        if isinstance(f, Const):
-            if isinstance(f.value, bool):
-                return "True" if f.value else "False"
-            raise SpecError(f"cannot write the value {f.value!r} as a gr1c formula", f.loc)
-        got = self.memo.get(id(f))
-        if got is None:
-            got = self.memo[id(f)] = self._op(f)
-        return got
+    def _emitters(self) -> tuple[Callable[[Formula], str], Callable[[Formula], str]]:
+        vars_ = self.vars
+        made = self.made
+        memo: dict[int, str] = {}       # id -> text
+        smemo: dict[int, str] = {}      # id -> text as an operand (binary operators in parentheses)
+        bare = memo.get
+        operand = smemo.get
+        # per variable: how a comparison with a constant is written
+        kinds = {v.name: ("b" if v.domain.is_bool else "e" if v.domain.is_enum else "i",
+                          v.domain.lo, {x: i for i, x in enumerate(v.domain.values)}
+                          if v.domain.is_enum else None, v.domain)
+                 for v in vars_.values()}
+        cmp_ops = CMP_OPS
+        flip = _FLIP
 
-    def _op(self, f: Op) -> str:
-        op = f.op
-        if op == "!":
-            a = f.args[0]
-            inner = self.emit(a)
-            return "!" + (inner if isinstance(a, (Const, Name)) else f"({inner})")
-        if op in ("&", "|"):
-            return f" {op} ".join(self.sub(a) for a in f.args)
-        if op in ("->", "<->"):
-            return f"{self.sub(f.args[0])} {op} {self.sub(f.args[1])}"
-        if op == "^":
-            return f"!({self.sub(f.args[0])} <-> {self.sub(f.args[1])})"
-        if op == "ite":
-            cs, ts, es = (self.sub(x) for x in f.args)
-            return f"({cs} -> {ts}) & (!{cs} -> {es})"
-        if op in CMP_OPS:
-            direct = self.comparison(f)
-            if direct is not None:
-                return direct
-            expanded = expand_atom(f, self.vars, 'gr1c', f.loc)
-            self.made.append(expanded)
-            return f"({self.emit(expanded)})"
-        raise SpecError(f'gr1c has no operator "{op}" in a clause body', f.loc)
-
-    def sub(self, f: Formula) -> str:
-        if isinstance(f, Op) and f.op not in CMP_OPS and f.op != "!":
-            key = ~id(f)            # the parenthesized text, beside the bare one
-            got = self.memo.get(key)
-            if got is None:
-                got = self.memo[key] = f"({self.emit(f)})"
+        # emit and sub run on a miss (callers try the tables first), one call
+        # per node: the operator cases are inline, the loops are plain loops
+        def emit(f: Formula) -> str:
+            cls = f.__class__
+            if cls is Name:
+                got = f.name + "'" if f.primed else f.name  # type: ignore[union-attr]
+            elif cls is Op:
+                op = f.op  # type: ignore[union-attr]
+                args = f.args  # type: ignore[union-attr]
+                if op == "&" or op == "|":
+                    parts = []
+                    for a in args:
+                        t = operand(id(a))
+                        parts.append(t if t is not None else sub(a))
+                    got = (" " + op + " ").join(parts)
+                elif op == "!":
+                    a = args[0]
+                    inner = bare(id(a)) or emit(a)
+                    got = "!" + (inner if a.__class__ is not Op else "(" + inner + ")")
+                elif op in cmp_ops:
+                    direct = comparison(f)  # type: ignore[arg-type]
+                    if direct is None:
+                        expanded = expand_atom(f, vars_, 'gr1c', f.loc)
+                        made.append(expanded)
+                        direct = "(" + (bare(id(expanded)) or emit(expanded)) + ")"
+                    got = direct
+                elif op == "->" or op == "<->":
+                    x, y = args
+                    got = ((operand(id(x)) or sub(x)) + " " + op + " "
+                           + (operand(id(y)) or sub(y)))
+                elif op == "^":
+                    x, y = args
+                    got = ("!(" + (operand(id(x)) or sub(x)) + " <-> "
+                           + (operand(id(y)) or sub(y)) + ")")
+                elif op == "ite":
+                    cs, ts, es = (operand(id(x)) or sub(x) for x in args)
+                    got = f"({cs} -> {ts}) & (!{cs} -> {es})"
+                else:
+                    raise SpecError(f'gr1c has no operator "{op}" in a clause body', f.loc)
+            else:
+                value = f.value  # type: ignore[union-attr]
+                if not isinstance(value, bool):
+                    raise SpecError(f"cannot write the value {value!r} as a gr1c formula",
+                                    f.loc)
+                got = "True" if value else "False"
+            memo[id(f)] = got
             return got
-        return self.emit(f)
 
-    def comparison(self, f: Op) -> str | None:
-        a, b = f.args
-        op = f.op
-        if isinstance(a, Const) and isinstance(b, Name):
-            a, b, op = b, a, _FLIP[op]
-        if not (isinstance(a, Name) and isinstance(b, Const)):
-            return None
-        v = self.vars.get(a.name)
-        if v is None:
-            return None
-        d = v.domain
-        lhs = a.name + ("'" if a.primed else "")
-        val = b.value
-        if d.is_bool:
-            if isinstance(val, bool) and op in ("=", "!="):
-                pos = (val if op == "=" else not val)
-                return lhs if pos else f"!{lhs}"
-            return None
-        if d.is_enum:
-            if isinstance(val, str) and op in ("=", "!="):
-                return f"{lhs} {op} {d.values.index(val)}"
-            return None
-        if isinstance(val, bool) or not isinstance(val, int):
-            return None
-        k = val - d.lo
-        if k < 0:
-            # below every encoded value: the comparison is constant
-            return "True" if op in ("!=", ">", ">=") else "False"
-        return f"{lhs} {op} {k}"
+        def sub(f: Formula) -> str:
+            got = bare(id(f)) or emit(f)
+            op = f.op if f.__class__ is Op else "!"  # type: ignore[union-attr]
+            if op != "!" and op not in cmp_ops:
+                got = "(" + got + ")"
+            smemo[id(f)] = got
+            return got
+
+        def comparison(f: Op) -> str | None:
+            a, b = f.args
+            op = f.op
+            if a.__class__ is Const and b.__class__ is Name:
+                a, b, op = b, a, flip[op]
+            if a.__class__ is not Name or b.__class__ is not Const:
+                return None
+            assert isinstance(a, Name) and isinstance(b, Const)
+            info = kinds.get(a.name)
+            if info is None:
+                return None
+            kind, lo, index, dom = info
+            lhs = a.name + "'" if a.primed else a.name
+            val = b.value
+            if kind == "b":
+                if isinstance(val, bool) and (op == "=" or op == "!="):
+                    return lhs if val == (op == "=") else "!" + lhs
+                return None
+            if kind == "e":
+                if isinstance(val, str) and (op == "=" or op == "!="):
+                    assert index is not None
+                    k = index.get(val)
+                    if k is None:
+                        k = dom.values.index(val)    # the error it always gave
+                    return f"{lhs} {op} {k}"
+                return None
+            if isinstance(val, bool) or not isinstance(val, int):
+                return None
+            k = val - lo
+            if k < 0:
+                # below every encoded value: the comparison is constant
+                return "True" if op in ("!=", ">", ">=") else "False"
+            return f"{lhs} {op} {k}"
+
+        return (lambda f: bare(id(f)) or emit(f)), (lambda f: operand(id(f)) or sub(f))
 
 
 def write_gr1c(spec: Contract | GR1Spec) -> str:
@@ -829,8 +859,9 @@ def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
                      "(ALL_ENV_EXIST_SYS_INIT) takes SYSINIT over SYS variables only, so gr1c may "
                      "refuse this file or need another -n mode")
     for prefix, a in (("ENV", c.assumptions), ("SYS", c.guarantees)):
-        init = [w.sub(cl.formula) if _needs_group(cl.formula) else w.emit(cl.formula)
-                for cl in a.init]
+        # sub parenthesizes exactly the non-atomic formulas: a top-level
+        # conjunction stays one clause only when parenthesized
+        init = [w.sub(cl.formula) for cl in a.init]
         lines.append(f"{prefix}INIT: " + "\n  & ".join(init) + ";")
         trans = [f"[]({w.emit(cl.formula)})" for cl in a.safety]
         lines.append(f"{prefix}TRANS: " + "\n  & ".join(trans) + ";")
@@ -838,9 +869,4 @@ def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
         lines.append(f"{prefix}GOAL: " + "\n  & ".join(goals) + ";")
         lines.append("")
     return "\n".join(lines)
-
-
-def _needs_group(f: Formula) -> bool:
-    # a top-level conjunction stays one clause only when parenthesized
-    return not _atomic(f)
 
