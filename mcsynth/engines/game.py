@@ -1071,6 +1071,7 @@ class Join:
         self._ctx_space = ctx_space if ctx_space <= _CTX_SPACE else 0
         self._ctx: tuple[np.ndarray, np.ndarray] | None = None
         self._ctx_calls = 0
+        self._ctx_rows = [0, 0]     # source rows and result rows seen so far
 
     def _plan(self) -> list["_Step"]:
         """Binding order: each step binds one key, expands by an index, filters by the rest.
@@ -1357,12 +1358,19 @@ class Join:
         if self._ctx_space:
             if self._ctx is None:
                 self._ctx_calls += 1
-                if self._ctx_calls >= 2 or n * 8 >= self._ctx_space:
+                seen, rows = self._ctx_rows
+                # the table is expected to hold space x (rows per source seen so far)
+                if (self._ctx_calls >= 2 or n * 8 >= self._ctx_space) and \
+                        self._ctx_space * rows <= _CTX_ROWS * max(seen, 1):
                     self._ctx = self._contexts()
                     if self._ctx is None:
                         self._ctx_space = 0
             if self._ctx is not None:
                 return self._lookup(cols, n, *self._ctx)
+            src, mat = self._run(cols, n)
+            self._ctx_rows[0] += n
+            self._ctx_rows[1] += int(src.shape[0])
+            return src, mat
         return self._run(cols, n)
 
     def _contexts(self) -> tuple[np.ndarray, np.ndarray] | None:
