@@ -267,3 +267,15 @@ def test_random_specs_read_the_same_on_both_paths(text: str) -> None:
 @given(broken())
 def test_random_broken_text_fails_the_same_on_both_paths(text: str) -> None:
     assert_same(text)
+
+
+def test_bench_gr1c_times_both_paths_on_a_file(tmp_path: Path) -> None:
+    from mcsynth.bench.parse import bench_gr1c
+    p = tmp_path / "door.spc"
+    p.write_text("ENV: a;\nSYS: b [0,3];\nSYSINIT: b = 0;\nSYSTRANS: [](a -> b' != 3);\n"
+                 "SYSGOAL: []<>(b = 2);\n")
+    bad = tmp_path / "bad.spc"
+    bad.write_text("SYS: b;\nSYSTRANS: [](b -> );\n")
+    rows = bench_gr1c([p, bad], repeat=1)
+    assert [r["file"] for r in rows] == ["door.spc"]    # a file that does not parse is skipped
+    assert rows[0]["fast_path"] and rows[0]["careful_ms"] > 0 and rows[0]["fast_ms"] > 0
