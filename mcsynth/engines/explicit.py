@@ -28,9 +28,9 @@ sys_justice is one goal ``true``; empty env_justice one assumption ``true``.
 
 Strategy (JCSS 2012, Sec. 5): memory is the goal ``j`` pursued (gr1c's
 ``mode``); a Mealy node is ``(mode, state)``.  For the last outer iteration
-the engine keeps, per goal ``j`` and assumption ``i``, the first ``r`` with
-``s`` in ``X_j^{r,i}`` (``Y_j^{r+1}`` is the union over ``i``), as int32
-arrays.  At a node in mode ``j`` whose state is not a ``j``-goal, each env
+the engine keeps, per goal ``j`` and assumption ``i``, a rank ``r`` of each
+``s`` in the ``X_j^i`` of the ``mu Y`` (in the order states joined it, see
+:func:`_y_fixpoint`), as int32 arrays.  At a node in mode ``j`` whose state is not a ``j``-goal, each env
 move is answered by a successor of lower rank if there is one, else one
 that stays in ``X_j^{r,i}`` for the least ``i`` the state belongs to (so
 ``i`` never increases while the rank stays, and a run stuck at one rank
@@ -428,6 +428,64 @@ def _justice(game: Game, clauses: tuple[Clause, ...]) -> np.ndarray:
     return np.stack([game.mask(c.formula) for c in clauses])
 
 
+class _Growing:
+    """``mu V. T | cpre(V)`` for a target ``T`` that only grows, kept between calls.
+
+    The incremental attractor of :meth:`Arena.attractor` (layer-synchronous on
+    a dense arena), whose counters survive from one target to the next, so
+    that a whole sequence of growing targets costs one pass over the edges.
+    ``rank`` numbers the rounds in which states joined, counted across calls
+    (states without env moves join in the first); ``next`` is the next free
+    rank, which :func:`_y_fixpoint` also hands out.
+    """
+
+    def __init__(self, ar: Arena) -> None:
+        self.ar = ar
+        self.iny = np.zeros(ar.n, dtype=bool)
+        self.rank = np.full(ar.n, _INF, dtype=np.int32)
+        self.next = 0
+        self._first = True
+        if not ar.dense:
+            self._remaining = ar.cnm.copy()          # moves of each core not yet good
+            self._good = np.zeros(ar.cmv.shape[0], dtype=bool)
+            self._s_m = np.empty(ar.cmv.shape[0], dtype=np.int64)
+            self._s_k = np.empty(ar.k, dtype=np.int64)
+
+    def _join(self, idx: np.ndarray) -> None:
+        self.iny[idx] = True
+        self.rank[idx] = self.next
+        self.next += 1
+
+    def grow(self, target: np.ndarray) -> None:
+        ar = self.ar
+        add = target & ~self.iny
+        if self._first:
+            add |= ~ar.state_has
+            self._first = False
+        frontier = np.flatnonzero(add)
+        if not frontier.size:
+            return
+        self._join(frontier)
+        if ar.dense:
+            while True:
+                new = np.flatnonzero(ar.cpre(self.iny) & ~self.iny)
+                if not new.size:
+                    return
+                self._join(new)
+        good, remaining = self._good, self._remaining
+        while frontier.size:
+            mv = ar._in_moves(frontier)
+            mv = ar._dedupe(mv[~good[mv]], self._s_m)
+            good[mv] = True
+            c = ar.cmv_core[mv]
+            ar._decrement(remaining, c)
+            done = ar._dedupe(c[remaining[c] == 0], self._s_k)
+            st = ar._states_of(done)
+            frontier = st[~self.iny[st]]
+            if frontier.size:
+                self._join(frontier)
+
+
 def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray,
                 xr_j: np.ndarray | None, deadline: float | None, count: list[int]) -> np.ndarray:
     """``mu Y. \\/_i nu X. start_goal | cpre(Y) | (!Je_i & cpre(X))``; fills ``xr_j[i]``.
@@ -436,6 +494,26 @@ def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray
     and ``mu Y`` is the system's attractor of ``start_goal``, computed in
     one incremental pass; otherwise each ``nu X`` is the complement of an
     environment attractor (:meth:`Arena.stay_or_reach`).
+
+    Each round starts the ``nu X`` from ``S = Attr(start_goal | Y)``, the
+    system's attractor, instead of ``start_goal | cpre(Y)``: a round then
+    gains everything the system can force without waiting, and the number
+    of rounds is the number of waits a play may need (on the corpus grid
+    worlds 88 attractor computations become 12), not the length of the
+    longest path.  The least fixpoint is the same: the attractor of a set
+    inside it stays inside it (the fixpoint contains its own ``cpre``), and
+    ``nu X. L | (!Je_i & cpre(X))`` lies inside ``L``, the fixpoint, since
+    that ``X`` is a post-fixpoint of ``L``'s own ``nu X``.  The attractor
+    is grown, not recomputed (:class:`_Growing`).
+
+    Ranks (``xr_j[i, s]``, the least over ``i`` is the strategy's): a state
+    the attractor adds gets the attractor round it joined in, for every
+    ``i``; a state only some ``X_i`` adds gets, for those ``i``, one rank per
+    round above the round's attractor ranks.  From a state of attractor rank
+    every env move has an answer of lower rank; from the others, which lie
+    outside ``Je_i``, every move has one in ``X_i``: of lower rank, or of the
+    same rank and ``xr_j[i] <=`` it -- what :mod:`mcsynth.strategy.extract`
+    asks of ranks.
     """
     n = z.shape[0]
     a = je.shape[0]
@@ -449,24 +527,26 @@ def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray
             xr_j[0] = layer
         return y
     y = np.zeros(n, dtype=bool)
-    r = 0
+    att = _Growing(ar)
     while True:
         if deadline is not None and time.perf_counter() > deadline:
             raise TimeoutExpired("the GR(1) fixpoint did not finish within the timeout")
-        start = start_goal | ar.cpre(y)
+        att.grow(start_goal | y)
         count[0] += 1
-        y_new = np.zeros(n, dtype=bool)
+        s = att.iny.copy()
+        stay = att.next          # the rank of this round's waiting states
+        att.next += 1
+        y_new = s.copy()
         for i in range(a):
             if trivial[i]:
-                x = start
+                x = s
             else:
-                x = ar.stay_or_reach(start, je[i])
+                x = ar.stay_or_reach(s, je[i])
                 count[0] += 1
             if xr_j is not None:
-                fresh = x & (xr_j[i] == _INF)
-                xr_j[i][fresh] = r
+                fresh = np.flatnonzero(x & (xr_j[i] == _INF))
+                xr_j[i][fresh] = np.where(s[fresh], att.rank[fresh], stay)
             y_new |= x
-        r += 1
         if np.array_equal(y_new, y):
             return y
         y = y_new
