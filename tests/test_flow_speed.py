@@ -91,7 +91,7 @@ def test_run_flow_restores_the_collector() -> None:
         seen.append(gc.get_freeze_count())      # the contracts are frozen by now
         return real(*args, **kw)                # type: ignore[arg-type]
 
-    assert gc.get_freeze_count() == 0
+    gc.unfreeze()           # from a collector nothing froze (another test may have)
     pipeline._shared = spy                      # type: ignore[assignment]
     try:
         res = pipeline.run_flow(scen, opts)     # type: ignore[arg-type]
@@ -106,6 +106,7 @@ def test_run_flow_unfreezes_on_errors_and_keeps_a_callers_freeze() -> None:
     from mcsynth.errors import TimeoutExpired
     from mcsynth.flow import pipeline
     scen, opts = _small_flow()
+    gc.unfreeze()
     with pytest.raises(TimeoutExpired):
         pipeline.run_flow(scen, pipeline.FlowOptions(timeout=1e-9))   # type: ignore[arg-type]
     assert gc.get_freeze_count() == 0

@@ -1226,8 +1226,13 @@ def verify_all(jobs: Sequence[tuple[Mealy, GR1Spec]],
         canon = _interned_spec(spec, s0.variables, interned)
         cm = Mealy(m0.inputs, m0.outputs, m.state, m.mode, m.initial, m.trans_ptr,
                    m.trans_to, m.rgrad, m.meta)
-        res = _Verifier(cm, canon, init, deterministic, vmap).run()
-        return res if res.ok else verify(m, spec, init, deterministic=deterministic)
+        try:
+            res = _Verifier(cm, canon, init, deterministic, vmap).run()
+        except McsynthError:
+            # e.g. a join another job tuned carries too many rows: the general path decides
+            res = None
+        return res if res is not None and res.ok else verify(m, spec, init,
+                                                             deterministic=deterministic)
 
     try:
         for m, spec in jobs:
