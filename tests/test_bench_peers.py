@@ -61,3 +61,21 @@ def test_family_summary_over_the_specs_both_decided() -> None:
     assert abs(grid["geomean"] - 4.0) < 1e-12      # sqrt(2 * 8)
     assert abs(grid["total"] - 6.0 / 1.5) < 1e-12
     assert grid["min_synth"] == 3.0 and abs(grid["geomean_synth"] - 3.0) < 1e-12
+
+
+def test_the_timed_span_imports_nothing(tmp_path: Path) -> None:
+    # in a fresh interpreter, as in the benchmark: a module imported on first use
+    # inside the span (numpy's masked arrays, on the reduce lift's first np.unique)
+    # would be timed as synthesis
+    import json
+    import subprocess
+    import sys
+    code = ("import json, sys; from mcsynth.bench.peers_bench import _ours; "
+            "print(json.dumps(_ours(sys.argv[1], 'explicit')))")
+    for loader in ("robot:3", f"file:{GRID}"):
+        if loader.startswith("file:") and not GRID.is_file():
+            continue
+        out = subprocess.run([sys.executable, "-c", code, loader], capture_output=True,
+                             text=True, check=True, timeout=120)
+        got = json.loads(out.stdout.strip().splitlines()[-1])
+        assert got["imported"] == [], (loader, got["imported"])

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import gc
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,7 +100,10 @@ contract Warm {
 # CUDD) stay out, as they would in a user's process running the explicit engine
 _LAZY_IMPORTS = ("mcsynth.engines.explicit", "mcsynth.engines.oneplayer", "mcsynth.engines.bounded",
                  "mcsynth.engines.reduce", "mcsynth.strategy.minimize", "mcsynth.strategy.verify",
-                 "mcsynth.strategy.counter", "pysat.solvers")
+                 "mcsynth.strategy.counter", "pysat.solvers",
+                 # numpy imports its masked arrays (~20 ms) on the first np.unique with
+                 # an inverse, which the reduce lift asks for
+                 "numpy.ma")
 
 
 def spec_file(loader: str, folder: Path) -> Path:
@@ -141,12 +145,16 @@ def timed_synthesis(path: Path, engine: str, warm: Path | None = None) -> dict[s
     # the collector does not rescan them (the peers' scripts do the same)
     gc.collect()
     gc.freeze()
+    before = set(sys.modules)
     t0 = time.process_time()
     spec = load_module(path).contracts[0].to_spec()
     t1 = time.process_time()
     res = eng.synthesize(spec, strategy=False)
     t2 = time.process_time()
-    return {"verdict": res.status.value, "seconds": t2 - t0, "parse_seconds": t1 - t0}
+    # an import inside the span would be timed as work (see _LAZY_IMPORTS)
+    imported = sorted(set(sys.modules) - before)
+    return {"verdict": res.status.value, "seconds": t2 - t0, "parse_seconds": t1 - t0,
+            "imported": imported}
 
 
 def _ours(loader: str, engine: str) -> dict[str, Any]:
