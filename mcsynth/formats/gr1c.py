@@ -426,6 +426,7 @@ _END = "\x00"          # past the last token (no token is this text)
 # nesting of "(" and "!" beyond which the careful reader decides (its recursion)
 _MAX_NEST = 60
 _NEW = object.__new__
+_LOC_HAS_DICT = hasattr(_NEW(Loc), "__dict__")
 _UNDECLARED = (0, -1)
 
 
@@ -457,6 +458,8 @@ def _fast_parse(text: str, filename: str) -> Module:
     T += (_END,) * 5
 
     def loc(off: int) -> Loc:
+        # the frozen dataclass's fields filled directly: its generated __init__
+        # (one object.__setattr__ per field) would be a fifth of the parse
         ln = bisect_right(starts, off)
         lc = _NEW(Loc)
         d = lc.__dict__
@@ -465,6 +468,11 @@ def _fast_parse(text: str, filename: str) -> Module:
         d["col"] = off - starts[ln - 1] + 1
         d["source_line"] = lines[ln - 1]
         return lc
+
+    if not _LOC_HAS_DICT:  # pragma: no cover - if Loc ever gets slots
+        def loc(off: int) -> Loc:
+            ln = bisect_right(starts, off)
+            return Loc(filename, ln, off - starts[ln - 1] + 1, lines[ln - 1])
 
     by_name: dict[str, Variable] = {}
     # every declared variable: (lo, hi - lo) for an integer, None otherwise
