@@ -135,7 +135,7 @@ def _summary(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
-             before: str | None = None) -> str:
+             before: str | None = None, after: str | None = None) -> str:
     keys = ["code", "clock", "run", "verdict", "total_s", "contracts_s", "synthesis_s",
             "compose_s", "validate_s", "write_s", "codegen_s", "cpu_s", "wall_s", "load"]
     lines = [f"# `mcsynth flow` speed on {scenario.stem} (issue 6)", "",
@@ -146,7 +146,7 @@ def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
              "the command's CPU seconds (user + system, start-up and imports included), "
              "`wall_s` its wall time, `load` the 1-minute load average after the run.  "
              "`before`/`after` runs alternate, so both see the same load.", "",
-             f"`after`: this checkout (commit {_commit(_ROOT)}); `before`: "
+             f"`after`: {after or f'this checkout (commit {_commit(_ROOT)})'}; `before`: "
              f"{before or 'no baseline'}; {os.cpu_count()} cores.", ""]
     wall = [r for r in rows if r.get("clock", "wall") == "wall"]
     cpu = [r for r in rows if r.get("clock") == "cpu"]
@@ -169,6 +169,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="root of another mcsynth checkout, run interleaved as 'before'")
     ap.add_argument("--baseline-name", default=None,
                     help="what the baseline is, for the table (e.g. its commit)")
+    ap.add_argument("--after-name", default=None,
+                    help="what this checkout is, for the table (default: its commit)")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--scenario", type=Path, default=SCENARIO)
     ap.add_argument("--cpu-steps", action="store_true",
@@ -182,7 +184,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.baseline is not None:
         before = args.baseline_name or f"the checkout at {args.baseline} (commit " \
             f"{_commit(args.baseline)})"
-    text = markdown(rows, args.scenario, before)
+    text = markdown(rows, args.scenario, before, args.after_name)
     args.out.mkdir(parents=True, exist_ok=True)
     old = args.out / "flow_speed.md"
     if args.append and old.exists():
