@@ -365,3 +365,23 @@ def test_shared_robot_target_family_on_a_10x10_scenario() -> None:
         want = build_game(red.spec, limits=limits)
     got = build_game(red.spec, limits=limits)
     assert np.array_equal(_edges(got), _edges(want))
+
+
+@pytest.mark.parametrize("n", [7, 20000])
+def test_radix_matrices_code_like_the_column_encoder(n: int) -> None:
+    """The BFS's radix matrices (one vectorized pass on few cells, Horner's rule
+    row by row on many) give the codes and values of encode_cols/decode_codes."""
+    from mcsynth.engines.game import _Radix, decode_codes, encode_cols
+    from mcsynth.logic.domains import Domain, Variable
+    vs = [Variable("a", Domain.int_range(-3, 4), "sys"), Variable("b", Domain.boolean(), "sys"),
+          Variable("c", Domain.enum(("u", "v", "w")), "sys"),
+          Variable("d", Domain.int_range(10, 16), "sys")]
+    rng = np.random.default_rng(n)
+    cols = {v.name: rng.integers(v.domain.lo, v.domain.hi + 1, n) for v in vs}
+    rows = np.stack([cols[v.name] for v in vs])
+    radix = _Radix(vs)
+    codes = encode_cols(vs, cols)
+    assert np.array_equal(radix.encode(rows), codes)
+    assert np.array_equal(radix.encode(rows.astype(np.int16)), codes)
+    back = decode_codes(vs, codes)
+    assert np.array_equal(radix.decode(codes), np.stack([back[v.name] for v in vs]))

@@ -1828,6 +1828,10 @@ def decode_codes(variables: Sequence[Variable], codes: np.ndarray,
     return out
 
 
+# radix matrices up to this many cells are encoded in one vectorized pass
+_RADIX_CELLS = 1 << 15
+
+
 class _Radix:
     """Mixed-radix codes of a variable list, encoded and decoded for all at once.
 
@@ -1849,7 +1853,16 @@ class _Radix:
         return np.asarray(codes // self.w % self.size + self.lo)
 
     def encode(self, rows: np.ndarray) -> np.ndarray:
-        return np.asarray(((rows - self.lo) * self.w).sum(axis=0), dtype=np.int64)
+        if rows.size <= _RADIX_CELLS:
+            return np.asarray(((rows - self.lo) * self.w).sum(axis=0), dtype=np.int64)
+        # many rows: Horner's rule row by row, without (variables, n) temporaries
+        code = np.zeros(rows.shape[1], dtype=np.int64)
+        for i in range(rows.shape[0]):
+            if i:
+                code *= self.size[i, 0]
+            code += rows[i]
+        code -= int((self.lo[:, 0] * self.w[:, 0]).sum())
+        return code
 
 
 # dense id tables up to this many codes are made at once; larger ones once this many
@@ -2079,7 +2092,8 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
             msrc, emat = env_join.run_matrix(cols, b)
             xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
             mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
-            mfix = dict(zip(cur, vals[:, msrc]))
+            # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
+            mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
             mfix.update(zip(xp, xrows))
             asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
         except JoinTooLarge as e:
