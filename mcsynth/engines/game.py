@@ -61,6 +61,13 @@ computed from ``f`` instead of enumerated.  Three-valued partial checks
 that have pruned nothing over many rows are retired (they only ever drop
 rows early; every clause is checked in full once bound).
 
+Small games are dominated by fixed costs, not by rows: a join over small
+tables is kept between builds (:func:`shared_join`, keyed by its clauses,
+variables and limits); a join whose clauses read at most ``2^11`` source
+valuations is run once on all of them and then answers by lookup, as a
+materialized view would; a BFS layer decodes and encodes its states as one
+``(variables, n)`` radix matrix rather than a few numpy calls per variable.
+
 State codes are ``x * ysize + y`` while that fits in 63 bits.  Holistic
 specs with one-hot cell and sensor encodings exceed it (3 robots on 16
 cells: 2^40 input times 2^25 output valuations) although few input
