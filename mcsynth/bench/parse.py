@@ -88,7 +88,8 @@ def bench_parse(n_clauses: int = 10_000, repeat: int = 3) -> dict[str, Any]:
 
 
 def _best_cpu(fns: Sequence[Callable[[], object]], repeat: int) -> list[float]:
-    """Best CPU seconds of each of ``fns``, run in turn ``repeat`` times, each after a collection."""
+    """Best CPU seconds of each of ``fns``, run in turn ``repeat`` times, each after a
+    collection."""
     best = [float("inf")] * len(fns)
     for _ in range(max(1, repeat)):
         for i, fn in enumerate(fns):
