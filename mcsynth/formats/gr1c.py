@@ -697,7 +697,8 @@ def _fast_parse(text: str, filename: str) -> Module:
             break
     if not variables:
         raise _Decline
-    first = Loc(filename, 1, 1, (text.splitlines() or [""])[0])
+    # the careful reader's first line is text.splitlines()[0], a prefix of lines[0]
+    first = Loc(filename, 1, 1, (lines[0].splitlines() or [""])[0])
     name = prag.contract or _contract_name(filename)
     try:
         contract = build_contract(name, variables, raw, first)
