@@ -41,7 +41,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from mcsynth.engines.game import expand, split_conjuncts
+from mcsynth.engines.game import expand, split_conjuncts, unique
 from mcsynth.logic.ast import TEMPORAL_OPS, Formula, Name, Op, conj, names, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula
@@ -275,7 +275,7 @@ class _StepTable:
         key = self.ctx[e] * self.nc + c
         miss = key[self.table[key] == -2]
         if miss.size:
-            self._fill(np.unique(miss))
+            self._fill(unique(miss))
         return self.table[key]
 
     def _fill(self, miss: np.ndarray) -> None:
@@ -402,5 +402,5 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     new_to = np.concatenate(succ_parts) if succ_parts else np.zeros(0, dtype=np.int64)
     rg = None if m.rgrad is None else np.asarray(m.rgrad, dtype=np.int64)[src_all]
     return Mealy(orig.inputs, orig.outputs, new_state,
-                 np.asarray(m.mode, dtype=np.int64)[src_all], np.unique(initial),
+                 np.asarray(m.mode, dtype=np.int64)[src_all], unique(initial),
                  new_ptr, new_to, rg, dict(m.meta, reduced=list(dnames)))
