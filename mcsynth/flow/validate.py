@@ -406,9 +406,10 @@ def _validate(system: ComposedSystem, initial: Sequence[Sequence[int]], horizon:
 
 def _counts(res: BatchResult) -> dict[str, int]:
     out: dict[str, int] = {}
-    for s in np.unique(res.status):
+    # (with counts: a plain np.unique would make numpy import its masked arrays)
+    for s, n in zip(*np.unique(res.status, return_counts=True)):
         st = Status(int(s))
-        out[KIND.get(st, st.name.lower())] = int((res.status == s).sum())
+        out[KIND.get(st, st.name.lower())] = int(n)
     return out
 
 
