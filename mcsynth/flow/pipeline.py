@@ -522,9 +522,12 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
 def _reachable(ptr: np.ndarray, dst: np.ndarray, node_ok: np.ndarray, sources: np.ndarray,
                n: int) -> np.ndarray:
     """Nodes reachable from ``sources`` through nodes where ``node_ok`` holds (CSR, BFS by levels)."""
+    # game's unique: a plain np.unique makes numpy import its masked arrays (~20 ms);
+    # imported here, as the synthesis that runs before this imports it anyway
+    from mcsynth.engines.game import unique
     seen = np.zeros(n, dtype=bool)
     seen[sources] = True
-    front = np.unique(sources)
+    front = unique(sources)
     while front.size:
         lo, hi = ptr[front], ptr[front + 1]
         cnt = hi - lo
@@ -534,7 +537,7 @@ def _reachable(ptr: np.ndarray, dst: np.ndarray, node_ok: np.ndarray, sources: n
         nxt = nxt[node_ok[nxt] & ~seen[nxt]]
         seen[nxt] = True
         # the new level, without duplicates: a sort only for a small one
-        front = np.unique(nxt) if nxt.shape[0] * 8 <= n else np.nonzero(_mark(n, nxt))[0]
+        front = unique(nxt) if nxt.shape[0] * 8 <= n else np.nonzero(_mark(n, nxt))[0]
     return seen
 
 

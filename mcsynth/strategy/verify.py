@@ -60,7 +60,7 @@ from typing import Any, Callable, Iterable, Iterator, Literal, Mapping, Sequence
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.game import GameLimits, Join, JoinTooLarge
+from mcsynth.engines.game import GameLimits, Join, JoinTooLarge, unique
 from mcsynth.errors import McsynthError
 from mcsynth.graphs import edge_index, scc_labels
 from mcsynth.logic.ast import Const, Formula, Name, Op, conj
@@ -1064,7 +1064,7 @@ def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarr
     n = ptr.shape[0] - 1
     dist = np.full(n, -1, dtype=np.int64)
     parent = np.full(n, -1, dtype=np.int64)
-    frontier = np.unique(np.asarray(sources, dtype=np.int64))
+    frontier = unique(np.asarray(sources, dtype=np.int64))
     if node_ok is not None:
         frontier = frontier[node_ok[frontier]]
     dist[frontier] = 0
@@ -1086,7 +1086,7 @@ def _bfs(ptr: np.ndarray, to: np.ndarray, edge_ok: np.ndarray, sources: np.ndarr
         dist[tgt] = d
         seen = np.zeros(n, dtype=bool)
         seen[tgt] = True
-        frontier = np.nonzero(seen)[0] if tgt.shape[0] * 8 > n else np.unique(tgt)
+        frontier = np.nonzero(seen)[0] if tgt.shape[0] * 8 > n else unique(tgt)
     return dist, parent
 
 
@@ -1144,7 +1144,7 @@ def _distinct_rows(variables: Sequence[Variable], rows: np.ndarray) -> int:
     code = np.zeros(rows.shape[0], dtype=np.int64)
     for j, v in enumerate(variables):
         code = code * v.domain.size + (rows[:, j] - v.domain.lo)
-    return int(np.unique(code).shape[0])
+    return int(unique(code).shape[0])
 
 
 def _decode(variables: Sequence[Variable], codes: Sequence[int] | np.ndarray) -> dict[str, Value]:
@@ -1314,7 +1314,7 @@ class _Verifier:
     # -- 1. initial nodes
     def _check_init(self) -> tuple[VerifyResult | None, np.ndarray]:
         spec, m = self.spec, self.m
-        initial = np.unique(np.asarray(m.initial, dtype=np.int64))
+        initial = unique(np.asarray(m.initial, dtype=np.int64))
         a = _state_assignment(self.variables, self.state, initial)
         ni = initial.shape[0]
         env_ok = _all(_clause_masks(spec.env_init, self.vmap, a, ni), ni)
