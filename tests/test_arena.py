@@ -99,3 +99,11 @@ contract Sense {
     ar = Arena(game)
     assert ar.k * 4 <= game.n_states
     _check_arena(game, 1)
+
+
+@settings(max_examples=60, deadline=None, database=None)
+@given(a=st.lists(st.integers(-5, 5), max_size=12), b=st.lists(st.integers(-5, 5), max_size=12))
+def test_member_is_isin(a: list[int], b: list[int]) -> None:
+    from mcsynth.engines.explicit import _member
+    x, y = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64)
+    assert np.array_equal(_member(x, y), np.isin(x, y))

@@ -8,7 +8,9 @@
 * run_flow moves the contracts out of the cyclic collector's sight while it
   runs (gc.freeze) and restores the collector when it returns, also when it
   fails, and leaves a caller's own freeze alone;
-* the benchmark's CPU step clock runs the same command and tabulates it apart.
+* the benchmark's CPU step clock runs the same command and tabulates it apart;
+* a robust flow imports neither lark nor numpy's masked arrays (a plain
+  np.unique loads those, ~20 ms, the first time).
 """
 
 from __future__ import annotations
@@ -137,3 +139,19 @@ def test_bench_cpu_step_clock_runs_the_command_and_is_tabulated_apart() -> None:
     assert "### The same runs on the CPU step clock" in text
     assert "| after | 1 | 9.000 |" in text and f"| after | 1 | {row['total_s']:.3f} |" in text
     assert "Median seconds per step:" in text
+
+
+def test_robust_flow_imports_no_masked_arrays_nor_lark(tmp_path: "Path") -> None:
+    import subprocess
+    import sys
+    from tests.conftest import ENCODINGS
+    code = ("import sys; from mcsynth.robots.scenario import load_scenario; "
+            "from mcsynth.flow.pipeline import FlowOptions, run_flow; "
+            "r = run_flow(load_scenario(sys.argv[1]), FlowOptions(robust=True)); "
+            "print(r.verdict.value if hasattr(r.verdict, 'value') else r.verdict); "
+            "print(' '.join(m for m in ('numpy.ma', 'lark') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code,
+                          str(ENCODINGS / "scenarios" / "paper_fig2.toml")],
+                         capture_output=True, text=True, timeout=300, check=True)
+    verdict, _, loaded = out.stdout.partition("\n")
+    assert verdict == "validated" and loaded.strip() == "", out.stdout

@@ -634,6 +634,16 @@ def _rank_of(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return sol.xr[mode, :, ids].min(axis=1).astype(np.int64)
 
 
+def _member(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether each element of ``a`` occurs in ``b``, by a sorted search (np.isin sorts
+    with a plain np.unique, which makes numpy import its masked arrays, ~20 ms)."""
+    s = np.sort(np.asarray(b).reshape(-1))
+    if not s.size:
+        return np.zeros(np.shape(a), dtype=bool)
+    i = np.minimum(np.searchsorted(s, a), s.shape[0] - 1)
+    return s[i] == a
+
+
 def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
     """Realizability of the initial condition under ``init`` (see module docstring)."""
     spec = game.spec
@@ -648,10 +658,10 @@ def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
         rx = game.root_x()
         win = roots[z[roots]]
         wx = rx[z[roots]]
-        covered = np.isin(ex, wx)
+        covered = _member(ex, wx)
         if not covered.all():
             bx = int(ex[~covered][0])
-            has = np.isin(ex[~covered][:1], rx)
+            has = _member(ex[~covered][:1], rx)
             why = ("for some initial input valuation no output valuation satisfies sys_init"
                    if not has[0] else
                    "for some initial input valuation every initial output valuation is losing")
