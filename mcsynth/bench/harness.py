@@ -82,15 +82,19 @@ def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...],
 
 
 def run_isolated(fn: Callable[..., Any], *args: Any, timeout: float,
-                 memory_gib: float | None = None) -> Measured:
+                 memory_gib: float | None = None, fresh: bool = False) -> Measured:
     """Run ``fn(*args)`` in a fresh process, killed after ``timeout`` seconds.
 
     ``fn`` and its result must be picklable.  The time is measured inside
     the child (process start-up excluded).  ``memory_gib`` caps the child's
     address space, so an instance too large for memory ends as an error
-    (``MemoryError``) instead of pushing the machine into swap.
+    (``MemoryError``) instead of pushing the machine into swap.  The child
+    is forked, unless ``fresh`` asks for a new interpreter: a forked child
+    shares the parent's heap copy-on-write, and its first writes to those
+    pages (every reference count it touches) are page faults counted as its
+    CPU time -- a few milliseconds, which matter when a cell takes a few.
     """
-    ctx: Any = mp.get_context("fork" if hasattr(os, "fork") else "spawn")
+    ctx: Any = mp.get_context("fork" if hasattr(os, "fork") and not fresh else "spawn")
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(child, fn, args, memory_gib), daemon=True)
     t0 = time.perf_counter()

@@ -196,7 +196,8 @@ def _best(fn: Callable[..., Any], args: tuple[Any, ...], timeout: float, repeat:
     best: dict[str, Any] | None = None
     status = "error"
     for i in range(max(repeat, 1)):
-        m = run_isolated(fn, *args, timeout=timeout)
+        # a new interpreter per cell, as each peer gets (see run_isolated)
+        m = run_isolated(fn, *args, timeout=timeout, fresh=True)
         if m.status != "ok":
             return (m.status, None) if best is None else ("ok", best)
         if m.value["verdict"] not in ("realizable", "unrealizable"):
@@ -328,7 +329,8 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
             + ("omega reads the same spec exported to TLA+ formulas (parsed by omega's own "
                "parser) in a JSON file. " if "omega" in opts.peers else "")
             + ("gr1py reads the gr1c `.spc` export. " if "gr1py" in opts.peers else "")
-            + f"Each cell is its own process with a "
+            + f"Each cell is its own new interpreter (mcsynth's too: not a fork of the "
+            f"benchmark's process, whose heap a fork shares copy-on-write) with a "
             f"{opts.timeout:.0f} s time-out; a cell under {_REPEAT_BELOW:.0f} s is run "
             f"{opts.repeat} times and the fastest counts. The `no parse` columns leave text "
             f"parsing out on both sides: mcsynth's time without its reader (synthesis from "
