@@ -726,7 +726,8 @@ class _Lits:
         self.others = [(k, e, np.ascontiguousarray(self.codes[:, i]))
                        for i, (k, e) in enumerate(shape) if i != j]
 
-    def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+    def _fired(self, cols: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows, clauses)``: each row with each clause whose anchor literal it fails."""
         a = cols[self.keys[self.anchor]] - self.lo
         if self.lut is not None:
             cid = self.lut[a]
@@ -737,6 +738,10 @@ class _Lits:
             cnt = self.ptr[a + 1] - start
             rows = np.repeat(np.arange(n, dtype=np.int64), cnt)
             cl = expand(start, cnt)
+        return rows, cl
+
+    def holds(self, cols: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+        rows, cl = self._fired(cols, n)
         out = np.ones(n, dtype=bool)
         if rows.size == 0:
             return out
@@ -756,16 +761,7 @@ class _Lits:
     def forced(self, cols: Mapping[str, np.ndarray], n: int, var: str
                ) -> tuple[np.ndarray, np.ndarray]:
         """``(rows, values)``: each row must give ``var`` each value listed for it."""
-        a = cols[self.keys[self.anchor]] - self.lo
-        if self.lut is not None:
-            cid = self.lut[a]
-            rows = np.flatnonzero(cid >= 0)
-            cl = cid[rows]
-        else:
-            start = self.ptr[a]
-            cnt = self.ptr[a + 1] - start
-            rows = np.repeat(np.arange(n, dtype=np.int64), cnt)
-            cl = expand(start, cnt)
+        rows, cl = self._fired(cols, n)
         fire: np.ndarray | None = None
         target = np.zeros(0, dtype=np.int64)
         for k, e, c in self.others:
