@@ -23,19 +23,10 @@ from conftest import CORPUS, ENCODINGS
 from mcsynth.errors import Loc, SpecError
 from mcsynth.formats import gr1c
 from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
-from mcsynth.logic.ast import Formula, Op
+from mcsynth.logic.ast import walk
 from mcsynth.logic.spec import Module
 
 GR1C_FILES = sorted((CORPUS / "gr1c").glob("*.spc"))
-
-
-def _nodes(f: Formula) -> Iterator[Formula]:
-    stack = [f]
-    while stack:
-        n = stack.pop()
-        yield n
-        if isinstance(n, Op):
-            stack.extend(reversed(n.args))
 
 
 def _loc(loc: Loc | None) -> tuple[Any, ...] | None:
@@ -54,7 +45,7 @@ def signature(m: Module) -> list[tuple[Any, ...]]:
                 for cl in sec:
                     out.append(("clause", cl.formula, cl.name, _loc(cl.loc)))
                     out += [(type(n).__name__, getattr(n, "op", None), _loc(n.loc))
-                            for n in _nodes(cl.formula)]
+                            for n in walk(cl.formula)]
     return out
 
 
