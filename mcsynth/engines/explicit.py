@@ -94,7 +94,7 @@ __all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_st
 _INF = np.int32(np.iinfo(np.int32).max)
 
 # arenas with at most this many (compressed) edges run the fixpoints' inner
-# loops layer-synchronously (see Arena._attractor_dense)
+# loops layer-synchronously (see Arena._stay_or_reach_dense)
 DENSE_EDGES = 8192
 
 
@@ -267,32 +267,12 @@ class Arena:
         then every state of the core joins.  States without env moves join
         in round 0, as ``cpre`` of the empty set.  A small arena
         (:data:`DENSE_EDGES`) iterates ``cpre`` over whole arrays instead.
+        One call of :class:`_Growing`, which keeps the counters for targets
+        that grow.
         """
-        if self.dense:
-            return self._attractor_dense(target)
-        iny = target | ~self.state_has
-        layer = np.full(self.n, _INF, dtype=np.int32)
-        layer[iny] = 0
-        remaining = self.cnm.copy()
-        good = np.zeros(self.cmv.shape[0], dtype=bool)
-        frontier = np.flatnonzero(iny)
-        s_m = np.empty(self.cmv.shape[0], dtype=np.int64)
-        s_k = np.empty(self.k, dtype=np.int64)
-        r = 0
-        while frontier.size:
-            r += 1
-            mv = self._in_moves(frontier)
-            mv = self._dedupe(mv[~good[mv]], s_m)
-            good[mv] = True
-            c = self.cmv_core[mv]
-            self._decrement(remaining, c)
-            done = self._dedupe(c[remaining[c] == 0], s_k)
-            st = self._states_of(done)
-            new = st[~iny[st]]
-            iny[new] = True
-            layer[new] = r
-            frontier = new
-        return iny, layer
+        grown = _Growing(self)
+        grown.grow(target)
+        return grown.iny, grown.rank
 
     def stay_or_reach(self, start: np.ndarray, je: np.ndarray) -> np.ndarray:
         """``nu X. start | (!je & cpre(X))``, as the complement of the environment's
@@ -346,26 +326,14 @@ class Arena:
             else:
                 layer, frontier = None, new
 
-    # -- the same fixpoints, layer-synchronous, for small arenas
+    # -- the environment attractor, layer-synchronous, for small arenas (the
+    # system's attractor has the same two modes, in _Growing)
     #
-    # Each round of the incremental versions above costs some twenty numpy
+    # Each round of the incremental version above costs some twenty numpy
     # calls on arrays of a few elements, whatever the arena's size; on a
     # game of a few hundred states, one round of cpre/epre over the whole
     # arena (five calls) is cheaper, although it looks at every edge each
     # round: the corpus grid worlds solve about twice as fast.
-
-    def _attractor_dense(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        iny = target | ~self.state_has
-        layer = np.full(self.n, _INF, dtype=np.int32)
-        layer[iny] = 0
-        r = 0
-        while True:
-            new = self.cpre(iny) & ~iny
-            if not new.any():
-                return iny, layer
-            r += 1
-            layer[new] = r
-            iny |= new
 
     def _stay_or_reach_dense(self, start: np.ndarray, je: np.ndarray) -> np.ndarray:
         out = ~start
@@ -431,8 +399,8 @@ def _justice(game: Game, clauses: tuple[Clause, ...]) -> np.ndarray:
 class _Growing:
     """``mu V. T | cpre(V)`` for a target ``T`` that only grows, kept between calls.
 
-    The incremental attractor of :meth:`Arena.attractor` (layer-synchronous on
-    a dense arena), whose counters survive from one target to the next, so
+    The incremental attractor (layer-synchronous on a dense arena) behind
+    :meth:`Arena.attractor`, whose counters survive from one target to the next, so
     that a whole sequence of growing targets costs one pass over the edges.
     ``rank`` numbers the rounds in which states joined, counted across calls
     (states without env moves join in the first); ``next`` is the next free
