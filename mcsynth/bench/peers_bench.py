@@ -101,8 +101,8 @@ contract Warm {
 _LAZY_IMPORTS = ("mcsynth.engines.explicit", "mcsynth.engines.oneplayer", "mcsynth.engines.bounded",
                  "mcsynth.engines.reduce", "mcsynth.strategy.minimize", "mcsynth.strategy.verify",
                  "mcsynth.strategy.counter", "pysat.solvers",
-                 # numpy imports its masked arrays (~20 ms) on the first np.unique with
-                 # an inverse, which the reduce lift asks for
+                 # numpy imports its masked arrays (~20 ms) on the first plain np.unique
+                 # or np.isin; the flow's path avoids both, other paths may not
                  "numpy.ma")
 
 
