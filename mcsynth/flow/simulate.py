@@ -113,8 +113,11 @@ class MachineTable:
         node_code = ((m.state[:, :k] - lo) * stride).sum(axis=1).astype(np.int64)
         src = np.repeat(np.arange(m.n_nodes, dtype=np.int64), np.diff(m.trans_ptr))
         keys = src * n_codes + node_code[m.trans_to]
-        order = np.argsort(keys, kind="stable")
-        keys, vals = keys[order], m.trans_to[order].astype(np.int64)
+        if keys.shape[0] > 1 and bool((keys[1:] < keys[:-1]).any()):
+            order = np.argsort(keys, kind="stable")
+            keys, vals = keys[order], m.trans_to[order].astype(np.int64)
+        else:   # already in input order (mealy.by_input)
+            vals = np.asarray(m.trans_to, dtype=np.int64)
         # a nondeterministic strategy: keep the first listed successor
         keep = np.ones(keys.shape[0], dtype=bool)
         keep[1:] = keys[1:] != keys[:-1]

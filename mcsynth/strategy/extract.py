@@ -51,7 +51,7 @@ import numpy as np
 
 from mcsynth.engines.game import Game, expand, unique, unique_inverse
 from mcsynth.errors import McsynthError, TimeoutExpired
-from mcsynth.strategy.mealy import Mealy
+from mcsynth.strategy.mealy import Mealy, by_input
 
 if TYPE_CHECKING:
     from mcsynth.engines.explicit import Solution
@@ -346,9 +346,11 @@ def _to_mealy(game: Game, rk: _Ranks, mac: _Machine) -> Mealy:
         (0, len(game.variables)), dtype=np.int64)
     rg = rk.rank[mac.keys] if total else np.zeros(0, dtype=np.int64)
     rg = np.where(rg >= int(_INF), -1, rg)
-    return Mealy(game.inputs, game.outputs, state, modes.astype(np.int64),
-                 mac.initial.astype(np.int64), mac.ptr, mac.to, rg.astype(np.int64),
-                 {"engine": "explicit"})
+    # transitions in input order (mealy.by_input): sorted here, on the machine as
+    # extracted, rather than by every consumer of its lifted or per-robot copies
+    return by_input(Mealy(game.inputs, game.outputs, state, modes.astype(np.int64),
+                          mac.initial.astype(np.int64), mac.ptr, mac.to, rg.astype(np.int64),
+                          {"engine": "explicit"}))
 
 
 def candidate_strategies(game: Game, sol: Solution, starts: np.ndarray, *,

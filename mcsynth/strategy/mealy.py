@@ -10,6 +10,12 @@ A deterministic strategy has at most one successor per input valuation.
 
 Transitions are stored as CSR arrays (``trans_ptr``, ``trans_to``): the
 successors of node ``i`` are ``trans_to[trans_ptr[i]:trans_ptr[i+1]]``.
+Their order within a node carries no meaning, but :func:`by_input` puts
+them in increasing input code (:func:`input_codes`), the order the model
+checker, the simulator's lookup table and code generation group them in:
+each of those checks whether the order holds (one pass) and sorts only
+when it does not, so a machine sorted once, where it is small, is not
+sorted again by every consumer of each robot's copy.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import numpy as np
 
 from mcsynth.logic.domains import Variable
 
-__all__ = ["Mealy"]
+__all__ = ["Mealy", "input_codes", "transition_keys", "by_input"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,3 +105,48 @@ class Mealy:
             None if rgrad is None else np.asarray(rgrad, dtype=np.int64),
             dict(meta or {}),
         )
+
+
+def input_codes(m: Mealy) -> np.ndarray | None:
+    """Each node's mixed-radix code of its input part (first input most significant).
+
+    None when ``n_nodes`` times the number of input valuations does not fit
+    in 62 bits, so that :func:`transition_keys` cannot overflow.
+    """
+    width = 1
+    for v in m.inputs:
+        width *= v.domain.size
+    if width * max(m.n_nodes, 1) >= 1 << 62:
+        return None
+    code = np.zeros(m.n_nodes, dtype=np.int64)
+    for i, v in enumerate(m.inputs):
+        code = code * v.domain.size + (m.state[:, i] - v.domain.lo)
+    return code
+
+
+def transition_keys(m: Mealy, codes: np.ndarray) -> np.ndarray:
+    """``source * valuations + input code of the target`` for every transition, in CSR order."""
+    width = 1
+    for v in m.inputs:
+        width *= v.domain.size
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
+    src = np.repeat(np.arange(m.n_nodes, dtype=np.int64), np.diff(ptr))
+    return src * width + codes[np.asarray(m.trans_to, dtype=np.int64)]
+
+
+def by_input(m: Mealy) -> Mealy:
+    """``m`` with each node's transitions in increasing input code (stable; same machine).
+
+    Returned unchanged when already so ordered or when the codes would not
+    fit in 64 bits.
+    """
+    codes = input_codes(m)
+    if codes is None or m.n_transitions < 2:
+        return m
+    keys = transition_keys(m, codes)
+    if not bool((keys[1:] < keys[:-1]).any()):
+        return m
+    # the source is the key's high part: the sort never moves an edge to another node
+    order = np.argsort(keys, kind="stable")
+    return Mealy(m.inputs, m.outputs, m.state, m.mode, m.initial, m.trans_ptr,
+                 np.asarray(m.trans_to, dtype=np.int64)[order], m.rgrad, m.meta)

@@ -257,6 +257,7 @@ class _VarMap(dict[str, Variable]):
         self.pieces: dict[tuple[int, Any], tuple[Formula, list[_Piece]]] = {}
         self.tables: dict[tuple[Any, ...], tuple[list[_Piece], np.ndarray]] = {}
         self.joins: dict[tuple[Any, ...], tuple[list[_Piece], Join]] = {}
+        self.grids: dict[tuple[Any, ...], tuple[list[_Piece], np.ndarray]] = {}
 
     def code(self, a: Mapping[str, Any], ks: tuple[str, ...], los: tuple[int, ...],
              strides: tuple[int, ...]) -> Any:
@@ -928,23 +929,35 @@ class _Join:
             [sizes[j] if t == j else 1 for t in range(len(members))])
             for j, i in enumerate(members)}
         rest: list[_Piece] = []
-        keep_nd = np.ones(sizes, dtype=bool)
+        alone: list[_Piece] = []
         for p in pieces:
             if members and p.guard is None and all(k in axes for k in p.reads):
-                keep_nd &= np.asarray(_compile(p.body, vmap)({k: axes[k] for k in p.reads}),
-                                      dtype=bool)
+                alone.append(p)
             else:
                 rest.append(p)
-        keep = keep_nd.reshape(-1)
-        grid = np.zeros((g, len(members)), dtype=np.int64)
-        if members and keep.all():
-            mesh = np.indices(sizes).reshape(len(members), -1).T
-            for j in range(len(members)):
-                grid[:, j] = mesh[:, j] + los[j]
-        elif members:
-            kept = np.unravel_index(np.nonzero(keep)[0], sizes)
-            grid = np.stack([c + lo for c, lo in zip(kept, los)], axis=1).astype(np.int64)
-            g = grid.shape[0]
+        # the grid depends on the free variables and those pieces only: another job
+        # of verify_all with the same (interned) pieces reuses it
+        tag = tuple(self.free[i][0] for i in members) + tuple(sizes) + tuple(id(p) for p in alone)
+        hit = vmap.grids.get(tag) if isinstance(vmap, _VarMap) else None
+        if hit is not None and all(x is y for x, y in zip(hit[0], alone)):
+            grid = hit[1]
+        else:
+            keep_nd = np.ones(sizes, dtype=bool)
+            for p in alone:
+                keep_nd &= np.asarray(_compile(p.body, vmap)({k: axes[k] for k in p.reads}),
+                                      dtype=bool)
+            keep = keep_nd.reshape(-1)
+            grid = np.zeros((g, len(members)), dtype=np.int64)
+            if members and keep.all():
+                mesh = np.indices(sizes).reshape(len(members), -1).T
+                for j in range(len(members)):
+                    grid[:, j] = mesh[:, j] + los[j]
+            elif members:
+                kept = np.unravel_index(np.nonzero(keep)[0], sizes)
+                grid = np.stack([c + lo for c, lo in zip(kept, los)], axis=1).astype(np.int64)
+            if isinstance(vmap, _VarMap):
+                vmap.grids[tag] = (alone, grid)
+        g = grid.shape[0]
         cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
         pieces = rest
         ok = np.ones((u, g), dtype=bool)
@@ -1454,17 +1467,20 @@ class _Verifier:
         # harmless, a second target for the same (node, input) is not.  Within
         # a group any two different targets differ somewhere side by side, so
         # the targets need no order; CSR edges usually come sorted already.
+        # (the explicit engine's machines come sorted: mealy.by_input)
+        order: np.ndarray | None = None
         if pair.shape[0] > 1 and bool((pair[1:] < pair[:-1]).any()):
             order = np.argsort(pair, kind="stable")
+            ps, ds = pair[order], dst[order]
         else:
-            order = np.arange(pair.shape[0])
-        ps, ds = pair[order], dst[order]
+            ps, ds = pair, dst
         new_pair = np.ones(ps.shape[0], dtype=bool)
         new_pair[1:] = ps[1:] != ps[:-1]
         other = ~new_pair
         other[1:] &= ds[1:] != ds[:-1]
         if self.deterministic and other.any():
-            e = int(eids[order[int(np.argmax(other))]])
+            at = int(np.argmax(other))
+            e = int(eids[at if order is None else order[at]])
             u = int(self.src[e])
             inp = _decode(m.inputs, self.state[self.to[e], :self.k])
             shown = ", ".join(f"{k}={v}" for k, v in inp.items())
