@@ -16,6 +16,7 @@ import pytest
 from mcsynth.engines import explicit
 from mcsynth.flow.simulate import MachineTable
 from mcsynth.formats.load import load_module
+from mcsynth.logic.spec import GR1Spec
 from mcsynth.strategy.mealy import Mealy, by_input, input_codes, transition_keys
 from mcsynth.strategy.verify import verify
 
@@ -25,7 +26,7 @@ SPECS = ["examples_gridworld_env.spc", "examples_patching_dgridworld_2x10.spc",
          "tests_specs_patching_gridworld_2x20_1obs.spc", "examples_jit_1troll.spc"]
 
 
-def _machine(name: str) -> tuple[Mealy, object]:
+def _machine(name: str) -> tuple[Mealy, GR1Spec]:
     spec = load_module(CORPUS / "gr1c" / name).contracts[0].to_spec()
     res = explicit.synthesize(spec)
     assert res.realizable and res.strategy is not None
