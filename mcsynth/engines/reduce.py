@@ -346,19 +346,25 @@ def _lift(red: Reduction, m: Mealy) -> Mealy | None:
     ids: dict[int, int] = {}
 
     def intern(keys: np.ndarray) -> np.ndarray:
-        uniq, inv = np.unique(keys, return_inverse=True)
         if dense is not None:
-            got = dense[uniq]
-            new = got < 0
-        else:
-            got = np.array([ids.get(k, -1) for k in uniq.tolist()], dtype=np.int64)
-            new = got < 0
+            # only the keys not seen yet are sorted (most successors are known nodes);
+            # new ids go to them in key order, as a sort of all the keys would give
+            got = dense[keys]
+            miss = got < 0
+            fresh = unique(keys[miss]) if miss.any() else keys[:0]
+            node_src.append(fresh // nc)
+            node_c.append(fresh % nc)
+            if fresh.size:
+                dense[fresh] = np.arange(count[0], count[0] + fresh.shape[0], dtype=np.int64)
+                count[0] += fresh.shape[0]
+                got = dense[keys]
+            return got
+        uniq, inv = np.unique(keys, return_inverse=True)
+        got = np.array([ids.get(k, -1) for k in uniq.tolist()], dtype=np.int64)
+        new = got < 0
         fresh = uniq[new]
         got[new] = np.arange(count[0], count[0] + fresh.shape[0], dtype=np.int64)
-        if dense is not None:
-            dense[fresh] = got[new]
-        else:
-            ids.update(zip(fresh.tolist(), got[new].tolist()))
+        ids.update(zip(fresh.tolist(), got[new].tolist()))
         count[0] += fresh.shape[0]
         node_src.append(fresh // nc)
         node_c.append(fresh % nc)
