@@ -54,7 +54,7 @@ from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.printer import gc_paused
-from mcsynth.logic.spec import Contract, GR1Spec, Module
+from mcsynth.logic.spec import Assertion, Clause, Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
 
 from mcsynth.formats._common import (
@@ -394,20 +394,32 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
 # ---------------------------------------------------------------- fast reader
 #
 # The careful reader above pays, per token, a NamedTuple, a Loc dataclass and
-# several TokenStream calls, then rebuilds every node in _decode.  The fast
-# reader scans the whole text with one regex (findall, in C), keeps parallel
-# lists of token texts and offsets, makes a Loc only where a node or clause
-# keeps one (line by bisection in a line-start table), and decodes
-# ``VAR op NUMBER`` atoms as it builds them.  It accepts only what _Parser
-# accepts, builds the same nodes with the same locations (tests compare both
-# paths node by node), and raises _Decline at anything else: an unknown
-# character, a syntax error, a name used before its declaration, a malformed
-# pragma, deep nesting (the careful reader's recursion limit stays its own),
-# or any error of build_contract.
+# several TokenStream calls, then rebuilds every node in _decode, and
+# build_contract checks every node again.  The fast reader scans the whole
+# text with one regex (findall, in C), keeps parallel lists of token texts
+# and offsets, makes a Loc only where a node or clause keeps one (line by
+# bisection in a line-start table), and decodes ``VAR op NUMBER`` atoms as it
+# builds them.  It accepts only what _Parser accepts, builds the same nodes
+# with the same locations (tests compare both paths node by node), and raises
+# _Decline at anything else: an unknown character, a syntax error, a name
+# used before its declaration, a malformed pragma, deep nesting (the careful
+# reader's recursion limit stays its own), or anything build_contract would
+# reject or rewrite.
 #
-# Literals written without blanks -- ``x'``, ``!x'``, ``(!x')`` -- are single
-# scan items ("words"): grid worlds are mostly such literals, and a word's
-# parts sit at known offsets inside it, so their Locs are the same.
+# Literals and atoms written as one piece -- ``x'``, ``!x'``, ``(!x')``,
+# ``Y_c' = 3``, ``(X_0_r = 0)`` -- are single scan items ("words"): grid
+# worlds are mostly such words, and a word's parts sit at fixed offsets
+# inside it.  A word is classified once per distinct text (a grid world has a
+# few hundred distinct words among thousands), so building its nodes is a
+# dict lookup and the constructors.
+#
+# Type checking is done as the nodes are built, so build_contract is not
+# called: every formula this reader builds is Boolean when its bare names are
+# Boolean variables (an integer or enum name alone declines), atoms compare
+# a declared variable with a number decoded into its domain, and operators
+# are Boolean; what is left of build_contract's checks are the GR(1) rules
+# on primes and outputs, kept as bit flags per clause (see _check_env_side
+# and classify in mcsynth.logic.typecheck, which the careful path runs).
 
 
 class _Decline(Exception):
@@ -415,23 +427,38 @@ class _Decline(Exception):
 
 
 _IDENT = r"[a-zA-Z][a-zA-Z0-9_.]*+"
+_BL = r"[ \t\r\n]*+"
+# VAR op NUMBER with "!"s glued before it ("<" that starts "<>" is no comparison)
+_ATOM_RE = rf"!*+{_IDENT}'?{_BL}(?:<=|>=|!=|=|<(?!>)|>){_BL}[0-9]++"
 # one scan item and the blanks after it.  A name may have its prime glued, or a
 # colon (a section header, told apart after the scan: ":" occurs nowhere else in
-# valid text); "!"s and a pair of parentheses may be glued around a literal.
-_FAST_TOKEN = re.compile(       # possessive: nothing here needs backtracking
-    rf"(?:{_IDENT}[':]?|!++{_IDENT}'?|\(!*+{_IDENT}'?\)"
+# valid text); "!"s and a pair of parentheses may be glued around a literal or
+# an atom.
+_FAST_TOKEN = re.compile(       # possessive: no item needs backtracking into
+    rf"(?:{_ATOM_RE}|\({_BL}{_ATOM_RE}{_BL}\)|{_IDENT}[':]?|!++{_IDENT}'?|\(!*+{_IDENT}'?\)"
     r"|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]|[0-9]++)[ \t\r\n]*+")
+# the parts of a word: "(" and blanks, "!"s, name, prime, blanks, op, blanks,
+# number, blanks and ")"
+_WORD = re.compile(rf"(\({_BL})?(!*)({_IDENT})(')?(?:({_BL})(<=|>=|!=|=|<|>)({_BL})([0-9]+))?"
+                   rf"({_BL}\))?\Z")
+_NAME_RE = re.compile(r"[a-zA-Z][a-zA-Z0-9_.]*\Z")
 _BLANKS = " \t\r\n"
 _COMMENT = re.compile(r"#[^\n]*")
 _SECTION_SET = frozenset(s + ":" for s in _SECTIONS)
-_LETTERS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ")
 _DIGITS = frozenset("0123456789")
 _END = "\x00"          # past the last token (no token is this text)
 # nesting of "(" and "!" beyond which the careful reader decides (its recursion)
 _MAX_NEST = 60
 _NEW = object.__new__
 _LOC_HAS_DICT = hasattr(_NEW(Loc), "__dict__")
-_UNDECLARED = (0, -1)
+# what a word is (the first field of its classification)
+_LIT, _ATOM, _DECODE, _CONST, _SPACED, _PAREN, _BANG = range(7)
+# what a clause mentions, as in typecheck's fast checker: a primed name, an
+# output, a primed output
+_PRIMED, _SYS, _PRIMED_SYS = 1, 2, 4
+# per section kind, what it may not mention: (guarantee, assumption)
+_FORBIDDEN = {"init": (_PRIMED, _PRIMED | _SYS), "safety": (0, _PRIMED_SYS),
+              "justice": (_PRIMED, _PRIMED)}
 
 
 def _blank(m: "re.Match[str]") -> str:
@@ -445,11 +472,12 @@ def _fast_parse(text: str, filename: str) -> Module:
     prag = Pragmas()
     scan = text
     if "#" in text:
-        for m in _COMMENT.finditer(text):
-            try:
-                parse_pragma(m.group(), prag, Loc(filename, 1, 1, None))
-            except SpecError:
-                raise _Decline from None
+        if "#@" in text:
+            for m in _COMMENT.finditer(text):
+                try:
+                    parse_pragma(m.group(), prag, Loc(filename, 1, 1, None))
+                except SpecError:
+                    raise _Decline from None
         # a comment becomes blanks of its length: offsets stay those of `text`
         scan = _COMMENT.sub(_blank, text)
     lead = len(scan) - len(scan.lstrip(_BLANKS))
@@ -479,23 +507,95 @@ def _fast_parse(text: str, filename: str) -> Module:
             return Loc(filename, ln, off - starts[ln - 1] + 1, lines[ln - 1])
 
     by_name: dict[str, Variable] = {}
-    # every declared variable: (lo, hi - lo) for an integer, None otherwise
-    ints: dict[str, tuple[int, int] | None] = {}
+    # every declared variable: "b" (Boolean), "i" (integer) or "e" (enum)
+    kinds: dict[str, str] = {}
+    # every integer variable: (lo, hi - lo)
+    ints: dict[str, tuple[int, int]] = {}
+    sys_names: set[str] = set()
+    # word text -> its classification (see classify)
+    words: dict[str, tuple] = {"(": (_PAREN,), "!": (_BANG,)}  # type: ignore[type-arg]
+    word = words.get
+    # the _PRIMED / _SYS / _PRIMED_SYS flags of the clause being read
+    seen = 0
+
+    def flags(w: str, primed: bool) -> int:
+        if w in sys_names:
+            return _PRIMED | _SYS | _PRIMED_SYS if primed else _SYS
+        return _PRIMED if primed else 0
+
+    def classify(t: str) -> tuple:  # type: ignore[type-arg]
+        # a word, once per distinct text; names must be declared by now (a
+        # declaration after a use declines), and stay declared
+        m = _WORD.match(t)
+        if m is None:
+            raise _Decline
+        opn, bangs, w, prime, b1, op, b2, num, close = m.groups()
+        if (opn is None) != (close is None):
+            raise _Decline
+        d_bang = len(opn) if opn else 0
+        nb = len(bangs)
+        d_name = d_bang + nb
+        primed = prime is not None
+        info: tuple  # type: ignore[type-arg]
+        if w == "True" or w == "False":
+            if primed or op is not None:
+                raise _Decline
+            info = (_CONST, nb, d_bang, w == "True", d_name)
+        else:
+            kind = kinds.get(w)
+            if kind is None:
+                raise _Decline
+            if op is None:
+                if opn is None and not primed:
+                    # a prime or a comparison may follow after blanks
+                    info = (_SPACED if kind != "b" else _LIT, nb, d_bang, w, False, d_name,
+                            flags(w, False), True)
+                elif kind != "b":
+                    raise _Decline          # an integer or enum is not a formula
+                else:
+                    info = (_LIT, nb, d_bang, w, primed, d_name, flags(w, primed), False)
+            else:
+                d_op = d_name + len(w) + primed + len(b1)
+                d_num = d_op + len(op) + len(b2)
+                k = int(num)
+                got = ints.get(w)
+                if got is not None and (k <= got[1] or (op != "=" and op != "!=")):
+                    info = (_ATOM, nb, d_bang, w, primed, d_name, flags(w, primed), op, d_op,
+                            k + got[0], d_num)
+                else:
+                    info = (_DECODE, nb, d_bang, w, primed, d_name, flags(w, primed), op, d_op,
+                            k, d_num)
+        words[t] = info
+        return info
+
+    def atom(name: Name, op: str, k: int, num_at: int, op_at: int) -> Formula:
+        # VAR op NUMBER, read in the variable's true domain
+        got = ints.get(name.name)
+        if got is not None and (k <= got[1] or (op != "=" and op != "!=")):
+            return Op(op, (name, Const(k + got[0], loc(num_at))), loc(op_at))
+        return _decode(Op(op, (name, Const(k, loc(num_at))), loc(op_at)), by_name)
 
     def unary(p: int, depth: int) -> tuple[Formula, int]:
-        # "!" items first (a loop, not a call each), then a literal or a parenthesis
-        bang = p
-        while T[p] == "!":
-            p += 1
-        if p != bang:
-            depth += p - bang
-            if depth > _MAX_NEST:
-                raise _Decline
+        nonlocal seen
         t = T[p]
+        info = word(t) or classify(t)
+        k = info[0]
         q = p + 1
         f: Formula
-        c = t[0]
-        if c == "(" and len(t) == 1:
+        if k == _LIT:
+            if info[7]:
+                nt = T[q]
+                if nt == "'" or nt in CMP_OPS:
+                    return spaced(p, depth)
+            off = S[p]
+            f = Name(info[3], info[4], loc(off + info[5]))
+            seen |= info[6]
+        elif k == _ATOM:
+            off = S[p]
+            f = Op(info[7], (Name(info[3], info[4], loc(off + info[5])),
+                             Const(info[9], loc(off + info[10]))), loc(off + info[8]))
+            seen |= info[6]
+        elif k == _PAREN:
             if depth >= _MAX_NEST:
                 raise _Decline
             # a lone operand in parentheses is common: no formula() call for it
@@ -504,66 +604,62 @@ def _fast_parse(text: str, filename: str) -> Module:
                 f, _, q = formula(q, None, depth + 1, f)
                 if T[q] != ")":
                     raise _Decline
-            q += 1
-        else:
-            # a word: "!"s, a name, perhaps its prime, perhaps all in parentheses
+            return f, q + 1
+        elif k == _BANG:
+            if depth >= _MAX_NEST:
+                raise _Decline
+            f, q = unary(q, depth + 1)
+            return Op("!", (f,), loc(S[p])), q
+        elif k == _DECODE:
             off = S[p]
-            closed = c == "("
-            if closed:
-                w = t[1:-1]
-                off += 1
-            else:
-                w = t
-            nb = 0
-            if w[0] == "!":
-                nb = len(w)
-                w = w.lstrip("!")
-                nb -= len(w)
-                depth += nb
-                if not w or w[0] not in _LETTERS or depth > _MAX_NEST:
-                    raise _Decline           # "!=" where a formula should start
-            elif w[0] not in _LETTERS:
+            f = atom(Name(info[3], info[4], loc(off + info[5])), info[7], info[9],
+                     off + info[10], off + info[8])
+            if f.__class__ is not Const:
+                seen |= info[6]
+        elif k == _CONST:
+            f = Const(info[3], loc(S[p] + info[4]))
+        else:
+            return spaced(p, depth)
+        nb = info[1]
+        if nb:
+            if depth + nb > _MAX_NEST:
                 raise _Decline
-            last = w[-1]
-            glued = last == "'"
-            if glued:
-                w = w[:-1]
-            elif last == ":":
-                raise _Decline
-            if w == "True" or w == "False":
-                if glued:
-                    raise _Decline
-                f = Const(w == "True", loc(off + nb))
-            else:
-                primed = glued
-                if not glued and not closed and T[q] == "'":
-                    primed = True
-                    q += 1
-                got = ints.get(w, _UNDECLARED)
-                if got is _UNDECLARED:
-                    raise _Decline
-                op = T[q]
-                if closed or op not in CMP_OPS:
-                    f = Name(w, primed, loc(off + nb))
-                else:
-                    # VAR op NUMBER, read in the variable's true domain
-                    num = T[q + 1]
-                    if num[0] not in _DIGITS:
-                        raise _Decline
-                    name = Name(w, primed, loc(off + nb))
-                    val = int(num)
-                    if got is not None and (val <= got[1] or (op != "=" and op != "!=")):
-                        f = Op(op, (name, Const(val + got[0], loc(S[q + 1]))), loc(S[q]))
-                    else:
-                        f = _decode(Op(op, (name, Const(val, loc(S[q + 1]))), loc(S[q])),
-                                    by_name)
-                    q += 2
+            at = S[p] + info[2] + nb
             while nb:
                 nb -= 1
-                f = Op("!", (f,), loc(off + nb))
-        while p != bang:
-            p -= 1
-            f = Op("!", (f,), loc(S[p]))
+                at -= 1
+                f = Op("!", (f,), loc(at))
+        return f, q
+
+    def spaced(p: int, depth: int) -> tuple[Formula, int]:
+        # a name word followed by a prime or a comparison after blanks
+        nonlocal seen
+        info = words[T[p]]
+        _, nb, d_bang, w, _, d_name = info[:6]
+        q = p + 1
+        primed = T[q] == "'"
+        if primed:
+            q += 1
+        f: Formula = Name(w, primed, loc(S[p] + d_name))
+        op = T[q]
+        if op in CMP_OPS:
+            num = T[q + 1]
+            if num[0] not in _DIGITS:
+                raise _Decline
+            f = atom(f, op, int(num), S[q + 1], S[q])
+            q += 2
+        elif kinds[w] != "b":
+            raise _Decline
+        if f.__class__ is not Const:
+            seen |= flags(w, primed)
+        if nb:
+            if depth + nb > _MAX_NEST:
+                raise _Decline
+            at = S[p] + d_bang + nb
+            while nb:
+                nb -= 1
+                at -= 1
+                f = Op("!", (f,), loc(at))
         return f, q
 
     def formula(p: int, stop: str | None, depth: int, first: Formula | None = None
@@ -622,7 +718,8 @@ def _fast_parse(text: str, filename: str) -> Module:
             return cur, parts, p
 
     variables: list[Variable] = []
-    raw: list[RawClause] = []
+    sections: dict[tuple[str, str], list[Clause]] = {
+        (s, k): [] for s in ("assume", "guarantee") for k in ("init", "safety", "justice")}
     seen_init: set[str] = set()
     p = 0
     while True:
@@ -638,7 +735,7 @@ def _fast_parse(text: str, filename: str) -> Module:
             owner = "env" if sec == "ENV" else "sys"
             while T[p] != ";":
                 nm = T[p]
-                if nm[0] not in _LETTERS or nm[-1] in "':" or nm in by_name:
+                if nm in by_name or not _NAME_RE.match(nm):
                     raise _Decline
                 k = p
                 p += 1
@@ -660,7 +757,11 @@ def _fast_parse(text: str, filename: str) -> Module:
                 v = Variable(nm, dom, owner, loc(S[k]))  # type: ignore[arg-type]
                 variables.append(v)
                 by_name[nm] = v
-                ints[nm] = (dom.lo, dom.hi - dom.lo) if dom.is_int else None
+                kinds[nm] = "b" if dom.is_bool else "i" if dom.is_int else "e"
+                if dom.is_int:
+                    ints[nm] = (dom.lo, dom.hi - dom.lo)
+                if owner == "sys":
+                    sys_names.add(nm)
             p += 1
             continue
         wrapper = ""
@@ -673,25 +774,30 @@ def _fast_parse(text: str, filename: str) -> Module:
             wrapper, kind = "[]", "safety"
         else:
             wrapper, kind = "[]<>", "justice"
+        forbidden = _FORBIDDEN[kind][side == "assume"]
+        out = sections[(side, kind)]
         if T[p] == ";":
             p += 1
             continue
         if not wrapper:
             start = p
+            seen = 0
             f, parts, p = formula(p, None, 0)
-            if T[p] != ";":
+            if T[p] != ";" or seen & forbidden:
                 raise _Decline
             p += 1
             for part in (parts if parts is not None else [f]):
-                raw.append(RawClause(side, "init", part,  # type: ignore[arg-type]
-                                     part.loc or loc(S[start])))
+                out.append(Clause(part, part.loc or loc(S[start])))
             continue
         while True:
             if T[p] != wrapper:
                 raise _Decline
             start = p + 1
+            seen = 0
             f, _, p = formula(start, wrapper, 0)
-            raw.append(RawClause(side, kind, f, loc(S[start])))  # type: ignore[arg-type]
+            if seen & forbidden:
+                raise _Decline
+            out.append(Clause(f, loc(S[start])))
             if T[p] == "&" and T[p + 1] == wrapper:
                 p += 1
                 continue
@@ -701,13 +807,21 @@ def _fast_parse(text: str, filename: str) -> Module:
             break
     if not variables:
         raise _Decline
+    for v in variables:
+        # build_contract's check_names: an enum value may not be a variable's name
+        if v.domain.is_enum and any(x in by_name for x in v.domain.values):
+            raise _Decline
     # the careful reader's first line is text.splitlines()[0], a prefix of lines[0]
     first = Loc(filename, 1, 1, (lines[0].splitlines() or [""])[0])
     name = prag.contract or _contract_name(filename)
-    try:
-        contract = build_contract(name, variables, raw, first)
-    except SpecError:
-        raise _Decline from None
+
+    def assertion(side: str) -> Assertion:
+        return Assertion(tuple(sections[(side, "init")]), tuple(sections[(side, "safety")]),
+                         tuple(sections[(side, "justice")]))
+
+    contract = Contract(name, tuple(v for v in variables if v.owner == "env"),
+                        tuple(v for v in variables if v.owner == "sys"),
+                        assertion("assume"), assertion("guarantee"), first)
     return Module((contract,), (), filename)
 
 
