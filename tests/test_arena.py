@@ -40,9 +40,11 @@ def _check_arena(game: Game, seed: int) -> None:
 
 
 def _check_mode(game: Game, seed: int, dense: bool) -> None:
-    ar = Arena(game)
+    # compressed whatever its size (small arenas are not, by default), against
+    # the uncompressed arena in the other mode
+    ar = Arena(game, compress_above=0)
     ar.dense = dense
-    other = Arena(game)
+    other = Arena(game, compress_above=game.ans_to.shape[0])
     other.dense = not dense
     succ = _succ(game)
     rng = np.random.default_rng(seed)
@@ -96,8 +98,10 @@ contract Sense {
   }
 }""", "<test>").contracts[0].to_spec()
     game = build_game(spec)
-    ar = Arena(game)
+    ar = Arena(game, compress_above=0)
     assert ar.k * 4 <= game.n_states
+    # by default an arena this small is left uncompressed
+    assert Arena(game).k == game.n_states
     _check_arena(game, 1)
 
 

@@ -96,6 +96,8 @@ _INF = np.int32(np.iinfo(np.int32).max)
 # arenas with at most this many (compressed) edges run the fixpoints' inner
 # loops layer-synchronously (see Arena._stay_or_reach_dense)
 DENSE_EDGES = 8192
+# arenas of at most this many edges are not compressed into cores (Arena)
+COMPRESS_EDGES = 4096
 
 
 _MIX = np.uint64(0x9E3779B97F4A7C15)
@@ -130,16 +132,18 @@ class Arena:
     contract's arena shrinks 16-fold in moves and edges.  Cores are found by
     a 64-bit set hash of the move lists (random weights per answer state,
     then mixed per move) and the move counts, checked against the states'
-    edge counts; where fewer than half the edges would go, the game's own
-    arrays are used.  The state-level results are identical to the
+    edge counts; where fewer than half the edges would go, or the game has
+    at most :data:`COMPRESS_EDGES` edges, the game's own arrays are used.  The state-level results are identical to the
     uncompressed operators'.
 
     The full-game views (``move_any``, ``move_all``, ``move_has``, ...) stay
     for the counterstrategy, which picks concrete env moves.
     """
 
-    def __init__(self, game: Game) -> None:
+    def __init__(self, game: Game, *, compress_above: int | None = None) -> None:
+        """``compress_above``: the fewest edges compressed (default :data:`COMPRESS_EDGES`)."""
         self.game = game
+        self._compress_above = COMPRESS_EDGES if compress_above is None else compress_above
         self.n, self.m = game.n_states, game.n_moves
         self.ans_to = game.ans_to
         na = np.diff(game.ans_ptr)
@@ -154,6 +158,10 @@ class Arena:
     def _compress(self, na: np.ndarray, nm: np.ndarray) -> None:
         g = self.game
         n, m = self.n, self.m
+        if g.ans_to.shape[0] <= self._compress_above:
+            # hashing and sorting the cores costs more than it could save
+            self._identity(na, nm)
+            return
         rng = np.random.default_rng(0x6D63)
         w = rng.integers(1, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
         # set hashes: wrapping sums of random weights, per move then per state
