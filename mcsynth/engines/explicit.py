@@ -84,6 +84,7 @@ from mcsynth.engines.reduce import reduce_spec
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
 from mcsynth.logic.ast import Name as NameNode
+from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.extract import advance_mode, extract_strategy
 from mcsynth.strategy.mealy import Mealy
@@ -399,9 +400,19 @@ class Solution:
 
 
 def _justice(game: Game, clauses: tuple[Clause, ...]) -> np.ndarray:
+    n = game.n_states
     if not clauses:
-        return np.ones((1, game.n_states), dtype=bool)
-    return np.stack([game.mask(c.formula) for c in clauses])
+        return np.ones((1, n), dtype=bool)
+    if n > 1 << 20 or len(clauses) == 1:
+        return np.stack([game.mask(c.formula) for c in clauses])
+    # the states decoded once for every goal, not once per goal (Game.mask)
+    vmap = {v.name: v for v in game.variables}
+    vals = game.decode(np.arange(n, dtype=np.int64))
+    out = np.empty((len(clauses), n), dtype=bool)
+    for i, c in enumerate(clauses):
+        out[i] = np.broadcast_to(np.asarray(compile_formula(c.formula, vmap)(vals), dtype=bool),
+                                 (n,))
+    return out
 
 
 class _Growing:
