@@ -223,7 +223,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     """Write the design directory (see module docstring); returns the files written."""
     from mcsynth.formats.dot import mealy_to_dot
     from mcsynth.formats.gr1c import write_gr1c
-    from mcsynth.formats.strategy_json import dumps_strategy
+    from mcsynth.formats.strategy_json import encode_strategy
     from mcsynth.logic.printer import format_contract
 
     t0 = time.perf_counter()
@@ -251,7 +251,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     from mcsynth.robots.system import system_text
     put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
     for r, m in result.machines.items():
-        put(f"strategies/{r}.json", dumps_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
+        put(f"strategies/{r}.json", encode_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
         put(f"strategies/{r}.dot", mealy_to_dot(m, name=r, max_nodes=2000))
     put("travel_times.csv", result.travel.to_csv())
     put("travel_times.json", json_rows(result.travel.to_json()))

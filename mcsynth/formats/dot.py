@@ -16,7 +16,7 @@ import numpy as np
 from mcsynth.strategy.mealy import Mealy
 
 from mcsynth.formats._common import atomic_write
-from mcsynth.formats.strategy_json import format_rows
+from mcsynth.formats.strategy_json import Part, format_rows, word_table
 
 __all__ = ["mealy_to_dot", "write_dot"]
 
@@ -35,8 +35,9 @@ def mealy_to_dot(m: Mealy, name: str = "strategy", max_nodes: int | None = None)
     """DOT text for ``m``; ``max_nodes`` truncates huge machines (noted in the graph).
 
     Each variable's ``name=value`` text is made once per value and picked
-    by the state column, and the edge lines come from the CSR arrays, so
-    no Python code runs per variable of every node or per successor query.
+    by the state column, and the node and edge lines are rows of byte
+    matrices (:func:`~mcsynth.formats.strategy_json.format_rows`), so no
+    Python code runs per node, per variable of a node or per successor.
     """
     n = m.n_nodes if max_nodes is None else min(m.n_nodes, max_nodes)
     initial = sorted(set(int(i) for i in m.initial))
@@ -46,36 +47,33 @@ def mealy_to_dot(m: Mealy, name: str = "strategy", max_nodes: int | None = None)
              '  node [shape=box, style=rounded, fontname="monospace", fontsize=10];']
     if initial:
         lines.append('  __start [shape=point, label=""];')
-    state = np.asarray(m.state[:n], dtype=np.int64)
-    cols: list[list[str]] = []
+    state = np.asarray(m.state[:n], dtype=np.int64).reshape(n, len(m.variables))
+    ids = np.arange(n, dtype=np.int64)
+    parts: list[Part] = ["  n", ids, ' [label="', ids, "  (mode ",
+                         np.asarray(m.mode[:n], dtype=np.int64), ")"]
     for j, v in enumerate(m.variables):
+        if j == 0 or j == k:
+            parts.append("\\n" + ("/ " if j == k and k else ""))
+        else:
+            parts.append(" ")
         words = [_esc(f"{v.name}={_show(v.domain.decode(c))}") for c in v.domain.codes()]
-        cols.append([words[c - v.domain.lo] for c in state[:, j].tolist()])
-    ins = [" ".join(r) for r in zip(*cols[:k])] if k else [""] * n
-    outs = [" ".join(r) for r in zip(*cols[k:])] if len(cols) > k else [""] * n
-    modes = np.asarray(m.mode[:n], dtype=np.int64).tolist()
-    first = set(initial)
-    for i in range(n):
-        label = f"{i}  (mode {modes[i]})"
-        if k:
-            label += "\\n" + ins[i]
-        if len(cols) > k:
-            label += "\\n" + ("/ " if k else "") + outs[i]
-        extra = ", peripheries=2" if i in first else ""
-        lines.append(f'  n{i} [label="{label}"{extra}];')
-    for i in initial:
-        if i < n:
-            lines.append(f"  __start -> n{i};")
+        parts.append((word_table(words), state[:, j] - v.domain.lo))
+    first = np.zeros(n, dtype=np.intp)
+    init = np.asarray([i for i in initial if i < n], dtype=np.intp)
+    first[init] = 1
+    parts += ['"', (word_table(["", ", peripheries=2"]), first), "];\n"]
+    nodes = format_rows(parts) if n else ""
+    starts = "".join(f"  __start -> n{i};\n" for i in initial if i < n)
     ptr = np.asarray(m.trans_ptr, dtype=np.int64)
     to = np.asarray(m.trans_to[:int(ptr[n])], dtype=np.int64)
-    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr[:n + 1]))
+    src = np.repeat(ids, np.diff(ptr[:n + 1]))
     keep = to < n
     edges = format_rows(["  n", src[keep], " -> n", to[keep], ";\n"])
     tail = []
     if n < m.n_nodes:
         tail.append(f'  __more [shape=plaintext, label="... {m.n_nodes - n} more nodes"];')
     tail.append("}")
-    return "\n".join(lines) + "\n" + edges + "\n".join(tail) + "\n"
+    return "\n".join(lines) + "\n" + nodes + starts + edges + "\n".join(tail) + "\n"
 
 
 def write_dot(m: Mealy, path: str | Path, name: str = "strategy") -> None:

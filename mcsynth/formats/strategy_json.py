@@ -21,7 +21,7 @@ import datetime as _dt
 import json
 import re
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Sequence, Union
 
 import numpy as np
 
@@ -32,8 +32,8 @@ from mcsynth.strategy.mealy import Mealy
 
 from mcsynth.formats._common import atomic_write
 
-__all__ = ["mealy_to_json", "dumps_strategy", "loads_strategy", "read_strategy",
-           "write_strategy", "joined_slices", "format_rows"]
+__all__ = ["mealy_to_json", "dumps_strategy", "encode_strategy", "loads_strategy", "read_strategy",
+           "write_strategy", "joined_slices", "format_rows", "word_table"]
 
 
 def _domain_json(d: Domain) -> Any:
@@ -96,30 +96,124 @@ def mealy_to_json(m: Mealy, extra: str = "") -> dict[str, Any]:
 def dumps_strategy(m: Mealy, extra: str = "") -> str:
     """JSON text of ``m`` (gr1c layout); one node per line keeps diffs readable.
 
-    The node lines are formatted straight from the arrays (the text
-    ``json.dumps`` gives each node's object), not through one dict per
-    node: strategies of robots on large maps have 10^5-10^6 nodes.  Every
-    number list is one slice of a single ``str(list)`` of the whole array
-    (:func:`joined_slices`), so no Python loop runs per number.
+    Each node line is the text ``json.dumps`` gives the node's object; see
+    :func:`encode_strategy` for how the lines are made.
     """
-    head = json.dumps(_header(m, extra), indent=1)[:-2]
+    return encode_strategy(m, extra).decode("ascii")
+
+
+# 8 (or 16) bytes a cell: numpy moves such items as machine words, odd sizes byte by byte
+_CELL = 8
+
+
+def encode_strategy(m: Mealy, extra: str = "") -> bytes:
+    """The bytes of :func:`dumps_strategy` (ASCII: JSON escapes the rest), for a file.
+
+    The lines are not made one by one (robots on large maps have 10^5-10^6
+    nodes and 10^6-10^7 transitions): the file is laid out as one array of
+    fixed-width cells of NUL-padded text.  The header comes first, then per
+    node one *head* of ``k`` cells (the line up to ``"trans": [``, after
+    the ``]},\\n`` that closes the previous line) and one cell per
+    successor (its number right-aligned, then ``, ``, which the node's last
+    successor lacks), then the closing text.  The heads are one byte matrix
+    filled column by column, the successor cells are rows of a table of
+    ``0..n-1`` gathered by the transition targets, and a boolean mask puts
+    both in their places.  ``bytes.translate`` deletes every NUL in one pass
+    (``replace`` would go NUL by NUL).
+    """
+    head = (json.dumps(_header(m, extra), indent=1)[:-2] + ',\n "nodes": {\n').encode("ascii")
     n = m.n_nodes
-    state = np.asarray(m.state, dtype=np.int64)
-    width = state.shape[1] if state.ndim == 2 else 0
-    states = joined_slices(state.reshape(-1), np.arange(n + 1, dtype=np.int64) * width)
-    modes = np.asarray(m.mode, dtype=np.int64).tolist()
-    rgrad = (np.asarray(m.rgrad, dtype=np.int64).tolist() if m.rgrad is not None
-             else [-1] * n)
-    initial = np.zeros(n, dtype=bool)
-    initial[np.asarray(m.initial, dtype=np.int64)] = True
-    flags = ["true" if f else "false" for f in initial.tolist()]
-    trans = joined_slices(np.asarray(m.trans_to, dtype=np.int64),
-                          np.asarray(m.trans_ptr, dtype=np.int64))
-    lines = [
-        f'  "{i}": {{"state": [{st}], "mode": {md}, "rgrad": {rg}, "initial": {fl}, '
-        f'"trans": [{tr}]}}'
-        for i, st, md, rg, fl, tr in zip(range(n), states, modes, rgrad, flags, trans)]
-    return head + ',\n "nodes": {\n' + ",\n".join(lines) + "\n }\n}\n"
+    if n == 0:
+        return head + b"\n }\n}\n"
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64)
+    to = np.asarray(m.trans_to, dtype=np.int64)
+    cells, cw = _successor_cells(to, n, ptr)
+    unit = np.dtype((np.void, cw))
+    heads = _heads(m, cw)
+    k = heads.shape[1] // cw
+    pre = _text_cells(head, cw)
+    post = _text_cells(b"]}\n }\n}\n", cw)
+    # cell order: the header, node i's k head cells and then its successors, the end
+    lens = np.empty(2 * n, dtype=np.int64)
+    lens[0::2] = k
+    lens[1::2] = np.diff(ptr)
+    is_head = np.repeat(np.tile(np.array([True, False]), n), lens)
+    out = np.empty(pre.shape[0] + is_head.shape[0] + post.shape[0], dtype=unit)
+    body = out[pre.shape[0]:out.shape[0] - post.shape[0]]
+    out[:pre.shape[0]] = pre.view(unit).reshape(-1)
+    out[out.shape[0] - post.shape[0]:] = post.view(unit).reshape(-1)
+    body[is_head] = heads.view(unit).reshape(-1)
+    body[~is_head] = cells
+    return out.tobytes().translate(None, b"\0")
+
+
+def _text_cells(text: bytes, cw: int) -> np.ndarray:
+    """``text`` as rows of ``cw`` bytes (the last one NUL-padded)."""
+    rows = np.zeros((-(-len(text) // cw), cw), dtype=np.uint8)
+    rows.reshape(-1)[:len(text)] = np.frombuffer(text, dtype=np.uint8)
+    return rows
+
+
+def _successor_cells(to: np.ndarray, n: int, ptr: np.ndarray) -> tuple[np.ndarray, int]:
+    """One cell per transition (``"  12, "``-like, NUL-padded; bare after a node's last)."""
+    if to.size == 0:
+        return np.zeros(0, dtype=np.dtype((np.void, _CELL))), _CELL
+    lo, top = int(to.min()), int(to.max())
+    gather = lo >= 0 and top < max(n, to.size)
+    if gather:
+        # node ids: rows of the digit table of 0..top, gathered by the targets below
+        rows, nd = _small_digits(top)
+        digits = rows[:top + 1, rows.shape[1] - int(nd[top]):]
+    else:
+        digits = _digit_matrix(to)[0]
+    cw = -(-(digits.shape[1] + 2) // _CELL) * _CELL
+    table = np.zeros((digits.shape[0], cw), dtype=np.uint8)
+    table[:, cw - 2 - digits.shape[1]:cw - 2] = digits
+    table[:, cw - 2] = ord(",")
+    table[:, cw - 1] = ord(" ")
+    unit = np.dtype((np.void, cw))
+    cells = table.view(unit).reshape(-1)
+    if gather:
+        cells = cells[to]
+    last = ptr[1:][ptr[1:] > ptr[:-1]] - 1
+    ends = table[to[last]] if gather else table[last]
+    ends[:, cw - 2:] = 0
+    cells[last] = ends.view(unit).reshape(-1)
+    return cells, cw
+
+
+def _heads(m: Mealy, cw: int) -> np.ndarray:
+    """Each node's line up to ``"trans": [`` (after ``]},\\n``, but on the first),
+    NUL-padded to a multiple of ``cw`` bytes."""
+    n, k = m.n_nodes, len(m.variables)
+    state = np.asarray(m.state, dtype=np.int64).reshape(n, k)
+    rgrad = (np.asarray(m.rgrad, dtype=np.int64) if m.rgrad is not None
+             else np.full(n, -1, dtype=np.int64))
+    flag = np.zeros(n, dtype=np.intp)
+    flag[np.asarray(m.initial, dtype=np.int64)] = 1
+    # the state values, each followed by ", " (not the last): every column as wide as
+    # the widest, since a NUL more or less is deleted anyway
+    sd = _digit_matrix(state.reshape(-1))[0] if k else np.zeros((0, 0), dtype=np.uint8)
+    sw = sd.shape[1] + 2
+    values = np.zeros((n, k, sw), dtype=np.uint8)
+    values[:, :, :-2] = sd.reshape(n, k, sw - 2)
+    values[:, :, -2:] = np.frombuffer(b", ", dtype=np.uint8)
+    parts: list[bytes | np.ndarray] = [
+        b']},\n  "', _digit_matrix(np.arange(n, dtype=np.int64))[0], b'": {"state": [',
+        values.reshape(n, k * sw)[:, :max(k * sw - 2, 0)], b'], "mode": ',
+        _digit_matrix(np.asarray(m.mode, dtype=np.int64))[0], b', "rgrad": ',
+        _digit_matrix(rgrad)[0], b', "initial": ',
+        np.frombuffer(b"false\0true", dtype=np.uint8).reshape(2, 5)[flag], b', "trans": [']
+    blocks: list[np.ndarray] = [np.frombuffer(p, dtype=np.uint8)[None, :]
+                                if isinstance(p, bytes) else p for p in parts]
+    width = sum(b.shape[1] for b in blocks)
+    out = np.zeros((n, -(-width // cw) * cw), dtype=np.uint8)
+    col = 0
+    for b in blocks:
+        out[:, col:col + b.shape[1]] = b
+        col += b.shape[1]
+    out[0, :4] = 0                         # the first line closes no line before it
+    return out
 
 
 def _digits(values: np.ndarray) -> np.ndarray:
@@ -157,7 +251,9 @@ def _digit_matrix(v: np.ndarray, table: bool = True) -> tuple[np.ndarray, np.nda
             # many small non-negative numbers: gather the rows of a table of 0..top
             rows, nd = _small_digits(top)
             width = int(nd[:top + 1].max())
-            return rows[v, rows.shape[1] - width:], nd[v]
+            # np.take of whole rows of a contiguous table: 10x a fancy index with a slice
+            sub = np.ascontiguousarray(rows[:top + 1, rows.shape[1] - width:])
+            return np.take(sub, v, axis=0), np.take(nd, v)
     nd = _digits(v)
     width = int(nd.max(initial=1))
     rows = np.empty((v.shape[0], width), dtype=np.uint8)
@@ -173,26 +269,48 @@ def _digit_matrix(v: np.ndarray, table: bool = True) -> tuple[np.ndarray, np.nda
     return rows, nd
 
 
-def format_rows(parts: Sequence[str | np.ndarray]) -> str:
-    """One line per row: the literal ``str`` parts and the int columns' numbers, in order.
+Part = Union[str, np.ndarray, tuple[np.ndarray, np.ndarray]]
+
+
+def word_table(words: Sequence[str]) -> np.ndarray:
+    """The UTF-8 bytes of ``words`` as the NUL-padded rows of one matrix (for :func:`format_rows`)."""
+    data = [w.encode("utf-8") for w in words]
+    table = np.zeros((len(data), max((len(d) for d in data), default=0)), dtype=np.uint8)
+    for i, d in enumerate(data):
+        table[i, :len(d)] = np.frombuffer(d, dtype=np.uint8)
+    return table
+
+
+def format_rows(parts: Sequence[Part]) -> str:
+    """One line per row: the literal ``str`` parts, the int columns' numbers and words, in order.
 
     ``format_rows(["  n", src, " -> n", dst, ";\\n"])`` is
     ``"".join(f"  n{a} -> n{b};\\n" for a, b in zip(src, dst))``, built by
     numpy: every part is a block of columns of one byte matrix (numbers
-    right-aligned, NUL-padded), read row by row with the NULs dropped.
+    right-aligned, NUL-padded), read row by row with the NULs dropped.  A
+    part ``(table, codes)`` puts row ``codes[i]`` of a :func:`word_table`
+    in row ``i``.  No part may hold a NUL character.
     """
-    cols = [np.asarray(p, dtype=np.int64) for p in parts if not isinstance(p, str)]
-    n = cols[0].shape[0] if cols else 1
+    n = 1
+    for p in parts:
+        if isinstance(p, tuple):
+            n = p[1].shape[0]
+            break
+        if not isinstance(p, str):
+            n = np.asarray(p).shape[0]
+            break
     if n == 0:
         return ""
     blocks: list[np.ndarray] = []
     for p in parts:
         if isinstance(p, str):
-            lit = np.frombuffer(p.encode("ascii"), dtype=np.uint8)
+            lit = np.frombuffer(p.encode("utf-8"), dtype=np.uint8)
             blocks.append(np.broadcast_to(lit, (n, lit.shape[0])))
+        elif isinstance(p, tuple):
+            blocks.append(np.take(p[0], np.asarray(p[1], dtype=np.intp), axis=0))
         else:
             blocks.append(_digit_matrix(np.asarray(p, dtype=np.int64))[0])
-    return np.concatenate(blocks, axis=1).tobytes().replace(b"\0", b"").decode("ascii")
+    return np.concatenate(blocks, axis=1).tobytes().translate(None, b"\0").decode("utf-8")
 
 
 def joined_slices(values: np.ndarray, ptr: np.ndarray) -> list[str]:
@@ -207,7 +325,7 @@ def joined_slices(values: np.ndarray, ptr: np.ndarray) -> list[str]:
     v = np.asarray(values, dtype=np.int64)
     digits, nd = _digit_matrix(v)
     sep = np.broadcast_to(np.frombuffer(b", ", dtype=np.uint8), (v.shape[0], 2))
-    text = np.concatenate([digits, sep], axis=1).tobytes().replace(b"\0", b"").decode("ascii")
+    text = np.concatenate([digits, sep], axis=1).tobytes().translate(None, b"\0").decode("ascii")
     start = np.zeros(v.shape[0] + 1, dtype=np.int64)
     np.cumsum(nd + 2, out=start[1:])
     lo = start[ptr[:-1]]

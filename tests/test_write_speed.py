@@ -1,0 +1,132 @@
+"""The fast writers of the design directory give the text of their plain definitions.
+
+The strategy JSON (:func:`encode_strategy`, cells laid out in numpy) must be
+the text ``json.dumps`` gives each node object, one node a line; the DOT
+text (rows of byte matrices) must be that of a per-node f-string; both are
+checked on random machines: nodes without successors, negative and enum
+values, no rgrad, no variables, node counts across the digit table's
+threshold and several digit widths.  The JSON also reads back to the same
+machine.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mcsynth.formats.dot import _esc, _show, mealy_to_dot
+from mcsynth.formats.strategy_json import (
+    _header, dumps_strategy, encode_strategy, format_rows, loads_strategy, word_table,
+)
+from mcsynth.logic.domains import BOOL, Domain, Variable
+from mcsynth.strategy.mealy import Mealy
+
+_DOMAINS = [BOOL, Domain.int_range(0, 3), Domain.int_range(-12, 130), Domain.int_range(5, 5),
+            Domain.enum(["stay", "up", "down"]), Domain.int_range(0, 24)]
+
+
+def _machine(seed: int, n: int, n_in: int, n_out: int, max_deg: int, rgrad: bool) -> Mealy:
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(_DOMAINS), size=n_in + n_out)
+    ins = tuple(Variable(f"i{j}", _DOMAINS[d], "env") for j, d in enumerate(pick[:n_in]))
+    outs = tuple(Variable(f"o{j}", _DOMAINS[d], "sys") for j, d in enumerate(pick[n_in:]))
+    cols = [rng.integers(v.domain.lo, v.domain.hi + 1, size=n) for v in ins + outs]
+    state = np.stack(cols, axis=1) if cols else np.zeros((n, 0), dtype=np.int64)
+    deg = rng.integers(0, max_deg + 1, size=n)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(deg, out=ptr[1:])
+    to = rng.integers(0, max(n, 1), size=int(ptr[-1]))
+    initial = np.unique(rng.integers(0, max(n, 1), size=min(n, 5))) if n else np.zeros(0)
+    rg = rng.integers(-1, 3 * n + 2, size=n) if rgrad else None
+    return Mealy(ins, outs, state.astype(np.int64), rng.integers(0, 12, size=n).astype(np.int64),
+                 initial.astype(np.int64), ptr, to.astype(np.int64),
+                 None if rg is None else rg.astype(np.int64), {"engine": "test", "k": [1, 2]})
+
+
+def _reference_json(m: Mealy, extra: str) -> str:
+    head = json.dumps(_header(m, extra), indent=1)[:-2]
+    initial = set(m.initial.tolist())
+    lines = []
+    for i in range(m.n_nodes):
+        node = {"state": m.state[i].tolist(), "mode": int(m.mode[i]),
+                "rgrad": int(m.rgrad[i]) if m.rgrad is not None else -1,
+                "initial": i in initial, "trans": m.successors(i).tolist()}
+        lines.append(f'  "{i}": ' + json.dumps(node))
+    return head + ',\n "nodes": {\n' + ",\n".join(lines) + "\n }\n}\n"
+
+
+def _reference_dot(m: Mealy, name: str, max_nodes: int | None) -> str:
+    n = m.n_nodes if max_nodes is None else min(m.n_nodes, max_nodes)
+    initial = sorted(set(m.initial.tolist()))
+    k = len(m.inputs)
+    out = [f'digraph "{_esc(name)}" {{', "  rankdir=LR;",
+           '  node [shape=box, style=rounded, fontname="monospace", fontsize=10];']
+    if initial:
+        out.append('  __start [shape=point, label=""];')
+    for i in range(n):
+        words = [_esc(f"{v.name}={_show(v.domain.decode(int(c)))}")
+                 for v, c in zip(m.variables, m.state[i])]
+        label = f"{i}  (mode {int(m.mode[i])})"
+        if k:
+            label += "\\n" + " ".join(words[:k])
+        if len(words) > k:
+            label += "\\n" + ("/ " if k else "") + " ".join(words[k:])
+        out.append(f'  n{i} [label="{label}"' + (", peripheries=2" if i in initial else "") + "];")
+    out += [f"  __start -> n{i};" for i in initial if i < n]
+    out += [f"  n{i} -> n{j};" for i in range(n) for j in m.successors(i).tolist() if j < n]
+    if n < m.n_nodes:
+        out.append(f'  __more [shape=plaintext, label="... {m.n_nodes - n} more nodes"];')
+    out.append("}")
+    return "\n".join(out) + "\n"
+
+
+_CASES = st.tuples(st.integers(0, 2**31), st.sampled_from([0, 1, 2, 9, 37, 130]),
+                   st.integers(0, 3), st.integers(0, 3), st.sampled_from([0, 1, 4, 12]),
+                   st.booleans())
+
+
+@settings(max_examples=60, deadline=None)
+@given(_CASES)
+def test_strategy_json_is_json_dumps_of_each_node(case: tuple[int, int, int, int, int, bool]) -> None:
+    m = _machine(*case)
+    text = dumps_strategy(m, extra="robot \u00e9 \"r1\"")
+    assert text == _reference_json(m, "robot \u00e9 \"r1\"")
+    assert encode_strategy(m, "x") == _reference_json(m, "x").encode("utf-8")
+    back = loads_strategy(text, "t.json", m.variables)
+    for f in ("state", "mode", "initial", "trans_ptr", "trans_to"):
+        assert np.array_equal(getattr(back, f), getattr(m, f)), f
+
+
+@pytest.mark.parametrize("n,max_deg", [(4095, 3), (4096, 3), (5000, 40), (12000, 1), (1000, 0)])
+def test_strategy_json_large_machines(n: int, max_deg: int) -> None:
+    # past 4095 numbers the digits come from a table of 0..n-1; node ids of 1-5 digits
+    m = _machine(n, n, 2, 2, max_deg, rgrad=n % 2 == 0)
+    assert encode_strategy(m, "big") == _reference_json(m, "big").encode("ascii")
+
+
+@settings(max_examples=60, deadline=None)
+@given(_CASES, st.sampled_from([None, 0, 1, 5, 2000]))
+def test_dot_is_the_per_node_text(case: tuple[int, int, int, int, int, bool],
+                                  max_nodes: int | None) -> None:
+    m = _machine(*case)
+    assert mealy_to_dot(m, 'r"1', max_nodes) == _reference_dot(m, 'r"1', max_nodes)
+
+
+def test_dot_large_machine_truncated() -> None:
+    m = _machine(3, 6000, 3, 2, 6, True)
+    assert mealy_to_dot(m, "big", 2000) == _reference_dot(m, "big", 2000)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(st.integers(-10**12, 10**12), st.integers(0, 3)), min_size=0,
+                max_size=60))
+def test_format_rows_with_words(rows: list[tuple[int, int]]) -> None:
+    words = ["", "a=true", "\u00fcber", "x\\\"y"]
+    nums = np.asarray([r[0] for r in rows], dtype=np.int64)
+    codes = np.asarray([r[1] for r in rows], dtype=np.int64)
+    got = format_rows(["<", nums, " ", (word_table(words), codes), ">\n"])
+    assert got == "".join(f"<{a} {words[c]}>\n" for a, c in rows)
