@@ -512,9 +512,10 @@ def _one_player(spec: GR1Spec, budget: float) -> Any:
     given half the budget, since it never answers UNREALIZABLE.
     """
     from mcsynth.engines.base import InitSemantics
-    from mcsynth.engines.oneplayer import synthesize_one_player, worth_trying
+    from mcsynth.engines.oneplayer_gate import worth_trying
     if not worth_trying(spec, InitSemantics.ALL_ENV_EXIST_SYS_INIT):
         return None
+    from mcsynth.engines.oneplayer import synthesize_one_player
     got = synthesize_one_player(spec, timeout=budget / 2)
     if got is not None:
         got.strategy = None     # consistency only; the machine was verified

@@ -164,8 +164,8 @@ def bv_width(lo: int, hi: int) -> int:
 
 
 def bits_needed(d: Domain) -> int:
-    """Bits for ``value - lo`` (a one-value domain needs none)."""
-    return max(d.size - 1, 0).bit_length()
+    """Bits for ``value - lo`` (a one-value domain needs none): :attr:`Domain.bits`."""
+    return d.bits
 
 
 def value_conditions(alg: BoolAlg[T], d: Domain, bits: Sequence[T]) -> IntTerm:

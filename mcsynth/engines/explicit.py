@@ -111,6 +111,19 @@ def _mix(h: np.ndarray) -> np.ndarray:
     return h ^ (h >> np.uint64(29))
 
 
+def _weights(n: int) -> np.ndarray:
+    """``n`` pseudo-random 64-bit weights, the same on every call: splitmix64 of ``0..n-1``.
+
+    (Vigna's SplitMix64 finalizer; numpy.random would do, but importing it costs
+    more than a small solve.)
+    """
+    with np.errstate(over="ignore"):
+        z = (np.arange(1, n + 1, dtype=np.uint64) + np.uint64(0x6D63)) * _MIX
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
+
+
 def _segments(op: np.ufunc, values: np.ndarray, starts: np.ndarray, has: np.ndarray,
               empty: Any) -> np.ndarray:
     """``op`` reduced over each segment of ``values``; ``has`` marks the nonempty
@@ -163,8 +176,7 @@ class Arena:
             # hashing and sorting the cores costs more than it could save
             self._identity(na, nm)
             return
-        rng = np.random.default_rng(0x6D63)
-        w = rng.integers(1, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
+        w = _weights(n)
         # set hashes: wrapping sums of random weights, per move then per state
         hm = _segments(np.add, w[g.ans_to], self.move_starts, self.move_has, np.uint64(0x51ED))
         key = _segments(np.add, _mix(hm), self.state_starts, self.state_has, np.uint64(0))
@@ -731,8 +743,9 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
     """
     t0 = time.perf_counter()
     if one_player:
-        from mcsynth.engines.oneplayer import synthesize_one_player, worth_trying
+        from mcsynth.engines.oneplayer_gate import worth_trying
         if worth_trying(spec, init):
+            from mcsynth.engines.oneplayer import synthesize_one_player
             budget = ONE_PLAYER_BUDGET if timeout is None else timeout / 2
             got = synthesize_one_player(spec, timeout=budget, progress=progress)
             if got is not None:

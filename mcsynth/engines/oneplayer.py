@@ -52,6 +52,7 @@ import numpy as np
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bitblast import CnfAlg, Compiler, bits_needed, make_var_bits
 from mcsynth.engines.bounded import SatEncoder, all_models
+from mcsynth.engines.oneplayer_gate import worth_trying
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import Formula, conj
@@ -66,27 +67,9 @@ __all__ = ["LassoSearch", "Templates", "env_deterministic", "synthesize_one_play
 # bounds tried in turn: geometric growth, since a lasso of <= k states is one of exactly k
 BOUNDS = (2, 4, 8, 12, 16, 24, 32, 48, 64, 96, 128)
 
-# explicit enumeration is cheap below this many bits of state: the search is not tried
-_MIN_STATE_BITS = 32
 
 # initial input valuations beyond this many are left to the full game
 _MAX_STARTS = 64
-
-
-def _state_bits(spec: GR1Spec) -> int:
-    return sum(bits_needed(v.domain) for v in spec.variables)
-
-
-def worth_trying(spec: GR1Spec, init: InitSemantics) -> bool:
-    """Whether the one-player search may pay off: gr1c's default semantics, a big state.
-
-    Cheap and syntactic: deterministic environments are recognised only by
-    the SAT query of :func:`env_deterministic`, which costs a bit-blast of
-    env_safety, so small games (whose enumeration takes milliseconds) skip
-    the question altogether.
-    """
-    return (init is InitSemantics.ALL_ENV_EXIST_SYS_INIT and bool(spec.inputs)
-            and _state_bits(spec) >= _MIN_STATE_BITS)
 
 
 class _Copy:

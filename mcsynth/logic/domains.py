@@ -50,6 +50,11 @@ class Domain:
         return self.hi - self.lo + 1
 
     @property
+    def bits(self) -> int:
+        """Bits of a binary code for ``value - lo`` (a one-value domain needs none)."""
+        return max(self.size - 1, 0).bit_length()
+
+    @property
     def is_bool(self) -> bool:
         return self.kind == "bool"
 

@@ -400,7 +400,6 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
     its size before), otherwise it is returned unminimized.  The caller
     minimizes and verifies it.
     """
-    from mcsynth.strategy.minimize import merge_equal_labels, quotient
     rk = _ranks(game, sol)
     macs = _candidates(game, rk, starts, deadline, shrink)
     if len(macs) == 1:
@@ -409,6 +408,7 @@ def extract_strategy(game: Game, sol: Solution, starts: np.ndarray, *,
         # large machines are compared as extracted (minimizing each costs more
         # than it tells)
         return _to_mealy(game, rk, min(macs, key=lambda mac: mac.keys.shape[0]))
+    from mcsynth.strategy.minimize import merge_equal_labels, quotient
     small = [quotient(_to_mealy(game, rk, mac)) for mac in macs]
     sizes = [q.n_nodes for q, _ in small]
     at = sizes.index(min(sizes))
