@@ -10,7 +10,9 @@
   fails, and leaves a caller's own freeze alone;
 * the benchmark's CPU step clock runs the same command and tabulates it apart;
 * a robust flow imports neither lark nor numpy's masked arrays (a plain
-  np.unique loads those, ~20 ms, the first time).
+  np.unique loads those, ~20 ms, the first time), nor numpy.random, nor the
+  SAT encoder of the one-player search it does not try (tens of ms to
+  compile in a fresh process).
 """
 
 from __future__ import annotations
@@ -142,6 +144,8 @@ def test_bench_cpu_step_clock_runs_the_command_and_is_tabulated_apart() -> None:
 
 
 def test_robust_flow_imports_no_masked_arrays_nor_lark(tmp_path: "Path") -> None:
+    unwanted = ("numpy.ma", "lark", "numpy.random", "mcsynth.engines.bounded",
+                "mcsynth.engines.oneplayer", "pysat")
     import subprocess
     import sys
     from tests.conftest import ENCODINGS
@@ -149,9 +153,9 @@ def test_robust_flow_imports_no_masked_arrays_nor_lark(tmp_path: "Path") -> None
             "from mcsynth.flow.pipeline import FlowOptions, run_flow; "
             "r = run_flow(load_scenario(sys.argv[1]), FlowOptions(robust=True)); "
             "print(r.verdict.value if hasattr(r.verdict, 'value') else r.verdict); "
-            "print(' '.join(m for m in ('numpy.ma', 'lark') if m in sys.modules))")
+            "print(' '.join(m for m in sys.argv[2:] if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code,
-                          str(ENCODINGS / "scenarios" / "paper_fig2.toml")],
+                          str(ENCODINGS / "scenarios" / "paper_fig2.toml"), *unwanted],
                          capture_output=True, text=True, timeout=300, check=True)
     verdict, _, loaded = out.stdout.partition("\n")
     assert verdict == "validated" and loaded.strip() == "", out.stdout
