@@ -428,19 +428,23 @@ class _Decline(Exception):
 
 _IDENT = r"[a-zA-Z][a-zA-Z0-9_.]*+"
 _BL = r"[ \t\r\n]*+"
-# VAR op NUMBER with "!"s glued before it ("<" that starts "<>" is no comparison)
-_ATOM_RE = rf"!*+{_IDENT}'?{_BL}(?:<=|>=|!=|=|<(?!>)|>){_BL}[0-9]++"
-# one scan item and the blanks after it.  A name may have its prime glued, or a
-# colon (a section header, told apart after the scan: ":" occurs nowhere else in
-# valid text); "!"s and a pair of parentheses may be glued around a literal or
-# an atom.
+_CMP = r"(?:<=|>=|!=|=|<(?!>)|>)"
+# a word: "!"s and a name, its prime glued, perhaps a comparison with a number
+# ("<" that starts "<>" is no comparison), perhaps all in parentheses; or a
+# name and a colon (a section header, told apart after the scan: ":" occurs
+# nowhere else in valid text)
+_WORD_RE = (rf"(?:!*+{_IDENT}(?::|'?(?:{_BL}{_CMP}{_BL}[0-9]++)?)"
+            rf"|\({_BL}!*+{_IDENT}'?(?:{_BL}{_CMP}{_BL}[0-9]++)?{_BL}\))")
+# one scan item and the blanks after it: a word, with the "&" or "|" before it
+# if there is one (half the items of a grid world are such operators), or
+# another token
 _FAST_TOKEN = re.compile(       # possessive: no item needs backtracking into
-    rf"(?:{_ATOM_RE}|\({_BL}{_ATOM_RE}{_BL}\)|{_IDENT}[':]?|!++{_IDENT}'?|\(!*+{_IDENT}'?\)"
+    rf"(?:(?:[&|]{_BL})?{_WORD_RE}"
     r"|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]|[0-9]++)[ \t\r\n]*+")
-# the parts of a word: "(" and blanks, "!"s, name, prime, blanks, op, blanks,
-# number, blanks and ")"
-_WORD = re.compile(rf"(\({_BL})?(!*)({_IDENT})(')?(?:({_BL})(<=|>=|!=|=|<|>)({_BL})([0-9]+))?"
-                   rf"({_BL}\))?\Z")
+# the parts of a word: operator and blanks, "(" and blanks, "!"s, name, prime,
+# blanks, comparison, blanks, number, blanks and ")"
+_WORD = re.compile(rf"([&|]{_BL})?(\({_BL})?(!*)({_IDENT})(')?"
+                   rf"(?:({_BL})(<=|>=|!=|=|<|>)({_BL})([0-9]+))?({_BL}\))?\Z")
 _NAME_RE = re.compile(r"[a-zA-Z][a-zA-Z0-9_.]*\Z")
 _BLANKS = " \t\r\n"
 _COMMENT = re.compile(r"#[^\n]*")
@@ -515,6 +519,9 @@ def _fast_parse(text: str, filename: str) -> Module:
     # word text -> its classification (see classify)
     words: dict[str, tuple] = {"(": (_PAREN,), "!": (_BANG,)}  # type: ignore[type-arg]
     word = words.get
+    # the same for the items "& word" and "| word" (offsets from the operator)
+    gwords: dict[str, tuple] = {}  # type: ignore[type-arg]
+    gword = gwords.get
     # the _PRIMED / _SYS / _PRIMED_SYS flags of the clause being read
     seen = 0
 
@@ -523,16 +530,17 @@ def _fast_parse(text: str, filename: str) -> Module:
             return _PRIMED | _SYS | _PRIMED_SYS if primed else _SYS
         return _PRIMED if primed else 0
 
-    def classify(t: str) -> tuple:  # type: ignore[type-arg]
+    def classify(t: str, glued: bool) -> tuple:  # type: ignore[type-arg]
         # a word, once per distinct text; names must be declared by now (a
-        # declaration after a use declines), and stay declared
+        # declaration after a use declines), and stay declared.  `glued`: the
+        # word follows its "&" or "|" in one item (the chain reads those)
         m = _WORD.match(t)
         if m is None:
             raise _Decline
-        opn, bangs, w, prime, b1, op, b2, num, close = m.groups()
-        if (opn is None) != (close is None):
+        lead, opn, bangs, w, prime, b1, op, b2, num, close = m.groups()
+        if (lead is not None) != glued or (opn is None) != (close is None):
             raise _Decline
-        d_bang = len(opn) if opn else 0
+        d_bang = (len(lead) if lead else 0) + (len(opn) if opn else 0)
         nb = len(bangs)
         d_name = d_bang + nb
         primed = prime is not None
@@ -559,13 +567,18 @@ def _fast_parse(text: str, filename: str) -> Module:
                 d_num = d_op + len(op) + len(b2)
                 k = int(num)
                 got = ints.get(w)
-                if got is not None and (k <= got[1] or (op != "=" and op != "!=")):
-                    info = (_ATOM, nb, d_bang, w, primed, d_name, flags(w, primed), op, d_op,
-                            k + got[0], d_num)
+                fast = got is not None and (k <= got[1] or (op != "=" and op != "!="))
+                if fast and "\n" not in t[d_bang:]:
+                    # the number in the variable's true domain; offsets from the
+                    # first "!" or the name, as unary reads them
+                    info = (_ATOM, nb, d_bang, w, primed, d_name, flags(w, primed), op,
+                            d_op - d_bang, k + got[0], d_num - d_bang)  # type: ignore[index]
                 else:
+                    # decoded as it is built; an atom over several lines, too
+                    # (its Locs need a line lookup each)
                     info = (_DECODE, nb, d_bang, w, primed, d_name, flags(w, primed), op, d_op,
                             k, d_num)
-        words[t] = info
+        (gwords if glued else words)[t] = info
         return info
 
     def atom(name: Name, op: str, k: int, num_at: int, op_at: int) -> Formula:
@@ -575,27 +588,88 @@ def _fast_parse(text: str, filename: str) -> Module:
             return Op(op, (name, Const(k + got[0], loc(num_at))), loc(op_at))
         return _decode(Op(op, (name, Const(k, loc(num_at))), loc(op_at)), by_name)
 
-    def unary(p: int, depth: int) -> tuple[Formula, int]:
+    # Nodes and Locs of words are built here without their constructors (the
+    # instance dict written directly, as the constructors in logic.ast do;
+    # a test checks that the dicts are the constructors'): a word is a few
+    # nodes and the calls were a fifth of the reading
+    def unary(p: int, depth: int, info: tuple | None = None  # type: ignore[type-arg]
+              ) -> tuple[Formula, int]:
         nonlocal seen
-        t = T[p]
-        info = word(t) or classify(t)
+        if info is None:
+            t = T[p]
+            info = word(t) or classify(t, False)
         k = info[0]
         q = p + 1
         f: Formula
-        if k == _LIT:
-            if info[7]:
+        if k == _LIT or k == _ATOM:
+            if info[7] is True:
                 nt = T[q]
                 if nt == "'" or nt in CMP_OPS:
-                    return spaced(p, depth)
-            off = S[p]
-            f = Name(info[3], info[4], loc(off + info[5]))
+                    return spaced(p, depth, info)
+            # one line lookup for the word's Locs: from its first "!" (or its
+            # name) on, the word has no line break
+            off = S[p] + info[2]
+            ln = bisect_right(starts, off)
+            col = off - starts[ln - 1] + 1
+            src = lines[ln - 1]
+            nb = info[1]
+            lc = _NEW(Loc)
+            d = lc.__dict__
+            d["file"] = filename
+            d["line"] = ln
+            d["col"] = col + nb
+            d["source_line"] = src
+            f = _NEW(Name)
+            d = f.__dict__
+            d["name"] = info[3]
+            d["primed"] = info[4]
+            d["loc"] = lc
+            if k == _ATOM:
+                lc = _NEW(Loc)
+                d = lc.__dict__
+                d["file"] = filename
+                d["line"] = ln
+                d["col"] = col + info[10]
+                d["source_line"] = src
+                c = _NEW(Const)
+                d = c.__dict__
+                d["value"] = v = info[9]
+                d["loc"] = lc
+                d["_key"] = ("int", v)
+                lc = _NEW(Loc)
+                d = lc.__dict__
+                d["file"] = filename
+                d["line"] = ln
+                d["col"] = col + info[8]
+                d["source_line"] = src
+                g = _NEW(Op)
+                d = g.__dict__
+                d["op"] = info[7]
+                d["args"] = (f, c)
+                d["loc"] = lc
+                f = g
             seen |= info[6]
-        elif k == _ATOM:
-            off = S[p]
-            f = Op(info[7], (Name(info[3], info[4], loc(off + info[5])),
-                             Const(info[9], loc(off + info[10]))), loc(off + info[8]))
-            seen |= info[6]
-        elif k == _PAREN:
+            if nb:
+                if depth + nb > _MAX_NEST:
+                    raise _Decline
+                col += nb
+                while nb:
+                    nb -= 1
+                    col -= 1
+                    lc = _NEW(Loc)
+                    d = lc.__dict__
+                    d["file"] = filename
+                    d["line"] = ln
+                    d["col"] = col
+                    d["source_line"] = src
+                    g = _NEW(Op)
+                    d = g.__dict__
+                    d["op"] = "!"
+                    d["args"] = (f,)
+                    d["loc"] = lc
+                    f = g
+            return f, q
+        if k == _PAREN:
             if depth >= _MAX_NEST:
                 raise _Decline
             # a lone operand in parentheses is common: no formula() call for it
@@ -605,12 +679,12 @@ def _fast_parse(text: str, filename: str) -> Module:
                 if T[q] != ")":
                     raise _Decline
             return f, q + 1
-        elif k == _BANG:
+        if k == _BANG:
             if depth >= _MAX_NEST:
                 raise _Decline
             f, q = unary(q, depth + 1)
             return Op("!", (f,), loc(S[p])), q
-        elif k == _DECODE:
+        if k == _DECODE:
             off = S[p]
             f = atom(Name(info[3], info[4], loc(off + info[5])), info[7], info[9],
                      off + info[10], off + info[8])
@@ -619,7 +693,7 @@ def _fast_parse(text: str, filename: str) -> Module:
         elif k == _CONST:
             f = Const(info[3], loc(S[p] + info[4]))
         else:
-            return spaced(p, depth)
+            return spaced(p, depth, info)
         nb = info[1]
         if nb:
             if depth + nb > _MAX_NEST:
@@ -631,22 +705,22 @@ def _fast_parse(text: str, filename: str) -> Module:
                 f = Op("!", (f,), loc(at))
         return f, q
 
-    def spaced(p: int, depth: int) -> tuple[Formula, int]:
+    def spaced(p: int, depth: int, info: tuple) -> tuple[Formula, int]:  # type: ignore[type-arg]
         # a name word followed by a prime or a comparison after blanks
         nonlocal seen
-        info = words[T[p]]
         _, nb, d_bang, w, _, d_name = info[:6]
         q = p + 1
         primed = T[q] == "'"
         if primed:
             q += 1
-        f: Formula = Name(w, primed, loc(S[p] + d_name))
+        name = Name(w, primed, loc(S[p] + d_name))
+        f: Formula = name
         op = T[q]
         if op in CMP_OPS:
             num = T[q + 1]
             if num[0] not in _DIGITS:
                 raise _Decline
-            f = atom(f, op, int(num), S[q + 1], S[q])
+            f = atom(name, op, int(num), S[q + 1], S[q])
             q += 2
         elif kinds[w] != "b":
             raise _Decline
@@ -677,28 +751,34 @@ def _fast_parse(text: str, filename: str) -> Module:
                 cur, first = first, None
             parts: list[Formula] | None = [cur]
             t = T[p]
-            if t == "&" or t == "|":
+            c = t[0]
+            if c == "&" or c == "|":
                 args = [cur]
                 op = ""
                 at = -1
                 changed = False
                 while True:
-                    if t == "&":
-                        if stop is not None and (T[p + 1] == stop or T[p + 1] == "<>"):
-                            break
-                    elif t != "|":
-                        break
                     k = p
-                    rhs, p = unary(p + 1, depth)
-                    if t == op:
+                    if len(t) == 1:
+                        if c == "&" and stop is not None and (T[p + 1] == stop
+                                                              or T[p + 1] == "<>"):
+                            break
+                        rhs, p = unary(p + 1, depth)
+                    else:
+                        # the operator and its operand's word are one item
+                        rhs, p = unary(p, depth, gword(t) or classify(t, True))
+                    if c == op:
                         args.append(rhs)
                     else:
                         if op:
                             args = [Op(op, tuple(args), loc(S[at]))]
                             changed = True
                         args.append(rhs)
-                        op, at = t, k
+                        op, at = c, k
                     t = T[p]
+                    c = t[0]
+                    if c != "&" and c != "|":
+                        break
                 if op:
                     cur = Op(op, tuple(args), loc(S[at]))
                     parts = args if op == "&" and not changed else None
