@@ -184,6 +184,41 @@ def _first_per_group(group: np.ndarray, order: np.ndarray) -> np.ndarray:
     return order[np.flatnonzero(np.r_[True, g[1:] != g[:-1]])]
 
 
+def _best_per_move(erow: np.ndarray, cols: list[np.ndarray]) -> np.ndarray:
+    """For each run of equal ``erow`` (sorted), its first row least in ``cols`` (last key first).
+
+    ``_first_per_group(erow, np.lexsort(cols + [erow]))``; when the keys are
+    non-negative integers whose widths add up to at most 62 bits they are
+    packed into one code and each run's least is found by a segmented
+    minimum instead of a sort.
+    """
+    widths: list[int] = []
+    for c in cols:
+        if c.dtype == bool:
+            widths.append(1)
+        elif c.dtype.kind in "iu" and c.size and int(c.min()) >= 0:
+            widths.append(int(c.max()).bit_length())
+        elif c.dtype.kind in "iu" and not c.size:
+            widths.append(0)
+        else:
+            widths = []
+            break
+    if not widths or sum(widths) > 62 or erow.size == 0 or bool((erow[1:] < erow[:-1]).any()):
+        return _first_per_group(erow, np.lexsort(tuple(cols) + (erow,)))
+    code = np.zeros(erow.shape[0], dtype=np.int64)
+    shift = 0
+    for c, w in zip(cols, widths):
+        if w:
+            code |= c.astype(np.int64) << shift
+        shift += w
+    starts = np.flatnonzero(np.r_[True, erow[1:] != erow[:-1]])
+    least = np.minimum.reduceat(code, starts)
+    seg = np.cumsum(np.r_[False, erow[1:] != erow[:-1]])
+    hit = np.flatnonzero(code == least[seg])
+    # the first least row of each run (hits come in row order)
+    return hit[np.r_[True, seg[hit][1:] != seg[hit][:-1]]]
+
+
 def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | None, *,
             popular: bool = False, drop_first: bool = False,
             batch: int = 1 << 18) -> _Machine:
@@ -254,8 +289,8 @@ def _greedy(game: Game, rk: _Ranks, init_keys: np.ndarray, deadline: float | Non
         cols.append(fresh)
         if drop_first:
             cols.append(~ans.drop)
-        cols += [~ans.ok, erow]
-        rows = _first_per_group(erow, np.lexsort(tuple(cols)))
+        cols.append(~ans.ok)
+        rows = _best_per_move(erow, cols)
         if rows.shape[0] != moves or not ans.ok[rows].all():
             raise McsynthError("internal error: the explicit strategy has no answer for an "
                                "environment move from a winning state")
