@@ -22,7 +22,7 @@ def test_packed_choice_is_the_lexicographic_one(seed: int, moves: int, rows: int
     erow = np.sort(rng.integers(0, moves, size=rows))
     if unsorted:
         rng.shuffle(erow)
-    cols = [rng.integers(0, 1 << min(wide, 62), size=rows, dtype=np.int64) if wide < 63
+    cols: list[np.ndarray] = [rng.integers(0, 1 << min(wide, 62), size=rows, dtype=np.int64) if wide < 63
             else rng.integers(0, 50, size=rows),
             rng.integers(0, 4, size=rows), rng.random(rows) < 0.5, rng.random(rows) < 0.3]
     if floats:          # a key that cannot be packed: the sort decides
