@@ -62,6 +62,16 @@ def test_every_instance_implements_its_own_robot_contract(scenario: str, robust:
                     seen[j] = True
                     stack.append(int(j))
         assert seen.all()
+        # and it is the template's induced subgraph on those nodes: each kept
+        # node keeps exactly its transitions to kept nodes, in the template's order
+        kept = {(tuple(tmpl.state[i].tolist()), int(tmpl.mode[i])): i
+                for i in range(tmpl.n_nodes)}
+        assert len(kept) == tmpl.n_nodes       # a node is known by its valuation and mode
+        back = [kept[(tuple(m.state[i].tolist()), int(m.mode[i]))] for i in range(m.n_nodes)]
+        where = {t: i for i, t in enumerate(back)}
+        for i, t in enumerate(back):
+            want = [where[j] for j in tmpl.successors(t).tolist() if j in where]
+            assert m.successors(i).tolist() == want
 
 
 def test_an_instance_missing_a_target_fails_verification() -> None:

@@ -507,13 +507,14 @@ def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
     keep = np.nonzero(reach)[0]
     renum = np.full(n, -1, dtype=np.int64)
     renum[keep] = np.arange(keep.size, dtype=np.int64)
-    # CSR order is by source, and the kept sources keep their order: the edges stay
-    # sorted, and each kept node's kept edges are counted by a running sum
-    to = renum[dst[edge]]
-    run = np.zeros(edge.shape[0] + 1, dtype=np.int64)
-    np.cumsum(edge, out=run[1:])
-    new_ptr = np.zeros(keep.size + 1, dtype=np.int64)
-    np.cumsum(run[ptr[keep + 1]] - run[ptr[keep]], out=new_ptr[1:])
+    # CSR order is by source, and the kept sources keep their order: the kept edges
+    # stay sorted, and as only kept nodes have kept edges, the kept edges before a
+    # kept node's first edge are exactly those of the kept nodes before it
+    eids = np.flatnonzero(edge)
+    to = renum[dst[eids]]
+    new_ptr = np.empty(keep.size + 1, dtype=np.int64)
+    new_ptr[:-1] = np.searchsorted(eids, ptr[keep])
+    new_ptr[-1] = eids.shape[0]
     return Mealy(inputs, outputs, template.state[keep], template.mode[keep],
                  np.sort(renum[init]), new_ptr, to,
                  None if template.rgrad is None else template.rgrad[keep], dict(template.meta))
