@@ -30,8 +30,7 @@ direction that is always sound for games:
 Whatever comes out is a machine over the original variables, which the
 caller model-checks against the *original* spec; the reduction is never
 trusted.  Variables whose dropped clauses mention other dropped variables
-are handled together (connected groups); an unobserved output kept in a
-clause with a temporal operator beyond one prime is left alone.
+are handled together (connected groups).
 """
 
 from __future__ import annotations
@@ -42,7 +41,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from mcsynth.engines.game import expand, split_conjuncts, unique
-from mcsynth.logic.ast import TEMPORAL_OPS, Formula, Name, Op, conj, names, walk
+from mcsynth.logic.ast import Formula, Name, Op, conj, names, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -55,30 +54,21 @@ _EAGER_ROWS = 1 << 18          # a lift table of at most this many rows is fille
 
 
 class _Reads:
-    """What each formula reads (``(name, primed)`` pairs, variable names) and whether
-    it has a temporal operator, found in one walk per formula however often asked.
+    """What each formula reads (``(name, primed)`` pairs, variable names), found in
+    one walk per formula however often asked.
 
     Formulas are keyed by identity and kept alive with the memo, so no id is
     reused while it lives (one reduction: the spec's clauses and their parts).
     """
 
     def __init__(self) -> None:
-        self._memo: dict[int, tuple[Formula, frozenset[tuple[str, bool]], frozenset[str],
-                                    bool]] = {}
+        self._memo: dict[int, tuple[Formula, frozenset[tuple[str, bool]], frozenset[str]]] = {}
 
-    def _scan(self, f: Formula) -> tuple[Formula, frozenset[tuple[str, bool]],
-                                         frozenset[str], bool]:
+    def _scan(self, f: Formula) -> tuple[Formula, frozenset[tuple[str, bool]], frozenset[str]]:
         hit = self._memo.get(id(f))
         if hit is None:
-            pairs: set[tuple[str, bool]] = set()
-            temporal = False
-            for n in walk(f):
-                if isinstance(n, Name):
-                    pairs.add((n.name, n.primed))
-                elif isinstance(n, Op) and n.op in TEMPORAL_OPS:
-                    temporal = True
-            hit = self._memo[id(f)] = (f, frozenset(pairs), frozenset(n for n, _ in pairs),
-                                       temporal)
+            pairs = frozenset((n.name, n.primed) for n in walk(f) if isinstance(n, Name))
+            hit = self._memo[id(f)] = (f, pairs, frozenset(n for n, _ in pairs))
         return hit
 
     def pairs(self, f: Formula) -> frozenset[tuple[str, bool]]:
@@ -86,9 +76,6 @@ class _Reads:
 
     def support(self, f: Formula) -> frozenset[str]:
         return self._scan(f)[2]
-
-    def temporal(self, f: Formula) -> bool:
-        return self._scan(f)[3]
 
 
 def unobserved_outputs(spec: GR1Spec, reads: _Reads | None = None) -> tuple[str, ...]:
@@ -102,10 +89,7 @@ def unobserved_outputs(spec: GR1Spec, reads: _Reads | None = None) -> tuple[str,
             observed |= reads.support(c.formula)
             if outputs <= observed:
                 return ()
-    for sec in ("sys_init", "sys_safety"):
-        for c in spec.section(sec):  # type: ignore[arg-type]
-            if reads.temporal(c.formula):
-                observed |= reads.support(c.formula)
+    # system init and safety clauses are propositional (Clause): they never observe
     return tuple(v.name for v in spec.outputs if v.name not in observed)
 
 
