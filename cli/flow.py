@@ -139,7 +139,7 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         if timeout is not None and time.monotonic() - t0 > timeout:
             click.echo("mcsynth: timeout before ROS code generation", err=True)
             raise click.exceptions.Exit(EXIT_UNKNOWN)
-        extra["ros"] = generate_ros(out_dir, result.machines)
+        extra["ros"] = generate_ros(out_dir, result.machines, result)
         if "seconds" in extra["ros"]:
             result.seconds["codegen"] = float(extra["ros"]["seconds"])
     data = write_summary(result, out_dir, files, extra=extra)

@@ -16,6 +16,7 @@ import numpy as np
 from mcsynth.codegen.names import c_identifier, comment_text
 from mcsynth.codegen.table import MealyTable, uint_bits
 from mcsynth.codegen.textfmt import hex_initializer
+from mcsynth.formats.strategy_json import format_rows
 
 __all__ = ["emit_strategy_cpp", "strategy_function"]
 
@@ -36,10 +37,12 @@ def strategy_function(ident: str) -> str:
 
 def _array(ctype: str, name: str, values: np.ndarray) -> str:
     # a C++ array cannot be empty; the length is kept separately
-    vals = values.tolist() if values.size else [0]
+    vals = values if values.size else np.zeros(1, dtype=np.int64)
+    # the numbers joined by "," (numpy's digits: one str() per number costs ~0.1 s a 10^6)
+    body = format_rows([np.asarray(vals, dtype=np.int64).reshape(-1), ","])[:-1]
     # short lines keep the file usable in editors and diffs
-    text = "\n".join(_wrap(",".join(map(str, vals))))
-    return f"const {ctype} {name}[{len(vals)}] = {{\n{text}}};\n"
+    text = "\n".join(_wrap(body))
+    return f"const {ctype} {name}[{vals.size}] = {{\n{text}}};\n"
 
 
 def _wrap(body: str, width: int = 100) -> list[str]:

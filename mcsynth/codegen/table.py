@@ -56,6 +56,23 @@ class MealyTable:
             n *= hi - lo + 1
         return n
 
+    def same_content(self, other: "MealyTable") -> bool:
+        """The tables hold the same machine (what :meth:`digest` compares, without the bytes)."""
+        if self is other:
+            return True
+        if self.inputs != other.inputs or self.n_nodes != other.n_nodes:
+            return False
+        empty = np.zeros(0, dtype=np.int64)
+        for a, b in ((self.node_key, other.node_key), (self.ptr, other.ptr),
+                     (self.succ_key, other.succ_key), (self.succ_node, other.succ_node),
+                     (self.init_key, other.init_key), (self.init_node, other.init_node),
+                     (self.command, other.command),
+                     (self.steps if self.steps is not None else empty,
+                      other.steps if other.steps is not None else empty)):
+            if a.shape != b.shape or not np.array_equal(a, b):
+                return False
+        return True
+
     def digest(self) -> bytes:
         """Bytes identifying the table's content (robots with equal strategies share code)."""
         parts = [repr(self.inputs).encode()]

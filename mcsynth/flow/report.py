@@ -220,11 +220,18 @@ def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
 
 
 def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) -> list[str]:
-    """Write the design directory (see module docstring); returns the files written."""
+    """Write the design directory (see module docstring); returns the files written.
+
+    ``result.seconds["write"]`` times the writing; the writers' modules are
+    imported before its clock starts (without bytecode caches, an import is
+    a compile of the module).
+    """
     from mcsynth.formats.dot import mealy_to_dot
     from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.strategy_json import encode_strategy
     from mcsynth.logic.printer import format_contract
+    from mcsynth.robots import render  # noqa: F401  (paths_png's drawing, imported here too)
+    from mcsynth.robots.system import system_text
 
     t0 = time.perf_counter()
     d = Path(out_dir)
@@ -248,7 +255,6 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
             put(f"contracts/{name}.spc", write_gr1c(c))
         except (ValueError, KeyError) as e:  # a construct gr1c cannot express
             put(f"contracts/{name}.spc", f"# not expressible in gr1c: {e}\n")
-    from mcsynth.robots.system import system_text
     put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
     for r, m in result.machines.items():
         put(f"strategies/{r}.json", encode_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
@@ -297,23 +303,33 @@ def write_summary(result: FlowResult, out_dir: str | Path, files: Sequence[str],
     return data
 
 
-def generate_ros(design_dir: str | Path,
-                 machines: Mapping[str, Mealy] | None = None) -> dict[str, Any]:
+def generate_ros(design_dir: str | Path, machines: Mapping[str, Mealy] | None = None,
+                 result: FlowResult | None = None) -> dict[str, Any]:
     """Step 8: ROS packages under ``DIR/ros/src`` via :mod:`mcsynth.codegen.ros`, when present.
 
     ``machines``: the flow's strategies, so the generator need not read back
-    the JSON files :func:`write_design` has just written from them.
+    the JSON files :func:`write_design` has just written from them;
+    ``result``: the flow's result, whose scenario and allocation then need
+    not be read back from ``scenario.toml`` and ``allocation.json`` either.
+    The generator's modules are imported before the step's clock starts, as
+    :func:`write_design` imports its writers.
     """
     import importlib
-    t0 = time.perf_counter()
     try:
         ros = importlib.import_module("mcsynth.codegen.ros")
     except ImportError as e:
         return {"status": "skipped", "reason": f"no ROS code generator in this build ({e})"}
+    from mcsynth.codegen.design import design_from_scenario
     from mcsynth.errors import McsynthError
+    t0 = time.perf_counter()
     d = Path(design_dir)
     try:
-        files = ros.generate(d, d / "ros" / "src", machines=machines)
+        design = None
+        if result is not None and result.allocation is not None:
+            design = design_from_scenario(
+                result.scenario, machines or result.machines,
+                {r: list(q) for r, q in result.allocation.robots.items()})
+        files = ros.generate(d, d / "ros" / "src", machines=machines, design=design)
     except (McsynthError, TypeError, ValueError, KeyError, AttributeError) as e:
         # the generator is another component: report its failure, keep the design
         return {"status": "failed", "reason": str(e), "seconds": time.perf_counter() - t0}

@@ -1,0 +1,108 @@
+"""The shortcuts of ROS code generation give the files of the plain path.
+
+* robots share a strategy file exactly when their tables are equal
+  (:meth:`MealyTable.same_content`, which replaced a dictionary of byte
+  digests, agrees with the digests);
+* the decimal arrays of the C++ tables are ``",".join(map(str, values))``
+  wrapped at commas;
+* the flow's ``generate_ros`` with the flow's result (scenario and
+  allocation from memory) writes the same tree as reading the design
+  directory back, and the C++ tables in it parse back to the machines'
+  tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mcsynth.codegen.mealy_cpp import _array, _wrap
+from mcsynth.codegen.ros import generate_files
+from mcsynth.codegen.table import build_table
+from mcsynth.strategy.mealy import Mealy
+from ros_helpers import greedy_design
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "encodings" / "scenarios" / "paper_fig2.toml"
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.integers(-10**15, 10**15), max_size=300), st.sampled_from([
+    "std::uint8_t", "std::int32_t"]))
+def test_decimal_arrays_are_joined_and_wrapped(values: list[int], ctype: str) -> None:
+    vals = values or [0]
+    want = f"const {ctype} k[{len(vals)}] = {{\n" + "\n".join(_wrap(",".join(map(str, vals)))) + "};\n"
+    assert _array(ctype, "k", np.asarray(values, dtype=np.int64)) == want
+
+
+def _variant(m: Mealy, seed: int) -> Mealy:
+    """``m`` with one transition's target or one node's command changed (seed picks which)."""
+    rng = np.random.default_rng(seed)
+    if seed % 2 and m.n_transitions:
+        to = m.trans_to.copy()
+        j = int(rng.integers(0, to.size))
+        to[j] = (to[j] + 1) % m.n_nodes
+        return dataclasses.replace(m, trans_to=to)
+    state = m.state.copy()
+    i = int(rng.integers(0, m.n_nodes))
+    c = len(m.inputs)
+    dom = m.outputs[0].domain
+    state[i, c] = dom.lo + (state[i, c] - dom.lo + 1) % dom.size
+    return dataclasses.replace(m, state=state)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tables_are_shared_exactly_when_equal(seed: int) -> None:
+    d = greedy_design()
+    base = d.robots[0].strategy
+    other = _variant(base, seed)
+    robots = (dataclasses.replace(d.robots[0], strategy=base),
+              dataclasses.replace(d.robots[1], strategy=other))
+    t0, t1 = build_table(base), build_table(other)
+    equal = t0.digest() == t1.digest()
+    assert t0.same_content(t1) == equal and t0.same_content(build_table(base))
+    files = generate_files(dataclasses.replace(d, robots=robots))
+    strategies = [f for f in files if f.startswith("mcsynth_control/src/strategies/")]
+    assert len(strategies) == (1 if equal else 2)
+
+
+def _hex_table(cpp: str, name: str) -> np.ndarray:
+    body = re.search(name + r"\[\d+\] = \{\n(.*?)\};", cpp, re.S)
+    assert body is not None, name
+    return np.array([int(x, 16) for x in body.group(1).replace("\n", "").split(",") if x],
+                    dtype=np.int64)
+
+
+@pytest.mark.skipif(not PAPER.is_file(), reason="paper_fig2 scenario not in this checkout")
+def test_flow_codegen_from_memory_is_codegen_from_the_directory(tmp_path: Path) -> None:
+    from mcsynth.flow.pipeline import FlowOptions, run_flow
+    from mcsynth.flow.report import generate_ros, write_design
+    from mcsynth.robots.scenario import load_scenario
+
+    result = run_flow(load_scenario(PAPER), FlowOptions())
+    assert result.verdict == "validated"
+    trees = []
+    for name, arg in (("disk", None), ("memory", result)):
+        d = tmp_path / name
+        write_design(result, d, PAPER.read_text())
+        got = generate_ros(d, result.machines, arg)
+        assert got["status"] == "generated", got
+        root = d / "ros" / "src"
+        trees.append({str(p.relative_to(root)): p.read_bytes()
+                      for p in sorted(root.rglob("*")) if p.is_file()})
+    assert trees[0] == trees[1]
+    tree = trees[1]
+    cpp = [tree[f].decode() for f in sorted(tree) if f.startswith("mcsynth_control/src/strategies/")]
+    for r, m in result.machines.items():
+        t = build_table(m, r)
+        # each robot's machine is one of the strategy files, table for table
+        assert any(np.array_equal(_hex_table(c, "kNext"), t.succ_node)
+                   and np.array_equal(_hex_table(c, "kPtr"), t.ptr)
+                   and np.array_equal(_hex_table(c, "kNodeKey"), t.node_key)
+                   and np.array_equal(_hex_table(c, "kInitNode"), t.init_node) for c in cpp), r
