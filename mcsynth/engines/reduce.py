@@ -130,13 +130,17 @@ def reduce_spec(spec: GR1Spec) -> Reduction | None:
         combos *= v.domain.size
     if combos > _MAX_COMBOS:
         return None
-    keep_init, gone_init, init_parts = _split(spec.sys_init, drop, reads)
-    keep_safe, gone_safe, safe_parts = _split(spec.sys_safety, drop, reads)
-    if any(_constrains_kept_next(c.formula, drop) for c in gone_safe):
-        # a dropped clause ties the dropped outputs to the next values of kept
-        # variables (one-hot positions: the "outputs" are the system's state):
-        # the lift would fail and the reduced solve be wasted
+    # a dropped clause that ties the dropped outputs to the next values of kept
+    # variables (one-hot positions: the "outputs" are the system's state) means
+    # the lift would fail and the reduced solve be wasted: given up at the first
+    split = _split(spec.sys_safety, drop, reads,
+                   bail=lambda c: _constrains_kept_next(c.formula, drop))
+    if split is None:
         return None
+    keep_safe, gone_safe, safe_parts = split
+    got = _split(spec.sys_init, drop, reads)
+    assert got is not None          # no bail: always split
+    keep_init, gone_init, init_parts = got
     reduced = GR1Spec(
         tuple(v for v in spec.variables if v.name not in drop),
         spec.env_init, keep_init, spec.env_safety, keep_safe,
@@ -154,11 +158,13 @@ def _constrains_kept_next(f: Formula, drop: set[str]) -> bool:
     return any(p and n not in drop for n, p in names(body))
 
 
-def _split(clauses: Sequence[Clause], drop: set[str], reads: _Reads
-           ) -> tuple[tuple[Clause, ...], tuple[Clause, ...], list[Formula]]:
+def _split(clauses: Sequence[Clause], drop: set[str], reads: _Reads,
+           bail: Callable[[Clause], bool] | None = None
+           ) -> tuple[tuple[Clause, ...], tuple[Clause, ...], list[Formula]] | None:
     """(kept, dropped) clauses, and the conjuncts the dropped ones are made of; a
     clause's top-level conjuncts are split first, so ``init pos = 0 && steps = 0``
-    keeps ``pos = 0`` in the reduced spec."""
+    keeps ``pos = 0`` in the reduced spec.  None as soon as ``bail`` holds of a
+    dropped clause."""
     keep: list[Clause] = []
     gone: list[Clause] = []
     gone_parts: list[Formula] = []
@@ -169,9 +175,12 @@ def _split(clauses: Sequence[Clause], drop: set[str], reads: _Reads
         parts = split_conjuncts(c.formula)
         mine = [f for f in parts if reads.support(f) & drop]
         rest = [f for f in parts if not (reads.support(f) & drop)]
+        g = Clause(conj(mine), c.loc, c.name)
+        if bail is not None and bail(g):
+            return None
         if rest:
             keep.append(Clause(conj(rest), c.loc, c.name))
-        gone.append(Clause(conj(mine), c.loc, c.name))
+        gone.append(g)
         gone_parts += mine
     return tuple(keep), tuple(gone), gone_parts
 
