@@ -30,3 +30,20 @@ def test_markdown_gives_medians_and_the_ratio() -> None:
     assert "| after | 3 | 2.000 | 1.000 | 4.000 | 2.000 | 2.000 |" in text
     assert "flow total 0.40, command CPU 0.40" in text
     assert "commit x" in text
+
+
+def test_bytecode_cache_is_filled_and_read(tmp_path: Path) -> None:
+    # with a cache directory the command writes bytecode there even where the
+    # environment forbids it, and a second run reads it (no new files)
+    root = Path(flow_speed.__file__).resolve().parent.parent.parent
+    scen = Path(ENCODINGS) / "scenarios" / "table1_9_2_2.toml"
+    cache = tmp_path / "pyc"
+    flow_speed.run_once(root, scen, robust=False, pycache=cache)
+    written = sorted(p.relative_to(cache) for p in cache.rglob("*.pyc"))
+    assert any(p.name.startswith("explicit.") for p in written)
+    assert any(p.name.startswith("pipeline.") for p in written)
+    row = flow_speed.run_once(root, scen, robust=False, pycache=cache)
+    assert row["verdict"] in ("validated", "fails")
+    assert sorted(p.relative_to(cache) for p in cache.rglob("*.pyc")) == written
+    text = flow_speed.markdown([dict(row, code="after", run=1)], scen, bytecode=True)
+    assert "warm bytecode cache" in text

@@ -15,8 +15,17 @@ time (``time.perf_counter`` replaced by ``time.process_time`` in the child
 before mcsynth starts; nothing else changes), which keeps the per-step
 figures meaningful when other work shares the cores.
 
+Python normally caches the bytecode of the modules it imports (pip compiles
+an installed package's at install time); a machine that sets
+``PYTHONDONTWRITEBYTECODE`` makes every command compile every module it
+imports, inside the flow's steps for the modules imported there.  With
+``bytecode`` each side gets its own cache directory (``PYTHONPYCACHEPREFIX``,
+the variable unset), filled by one untimed run first, as on an installed
+package; without it the runs see the environment as it is.  The tables say
+which.
+
 Run ``python3 -m mcsynth.bench.flow_speed [--baseline DIR] [--runs N] [--cpu-steps]
-[--scenario TOML] [--append] [-o results]``; the tables go to ``flow_speed.md``
+[--bytecode] [--scenario TOML] [--append] [-o results]``; the tables go to ``flow_speed.md``
 (written atomically; ``--append`` adds this scenario's section to the file).
 """
 
@@ -45,10 +54,16 @@ CPU_CLOCK = ("import runpy, time; time.perf_counter = time.process_time; "
 
 
 def run_once(root: Path, scenario: Path, robust: bool = True,
-             cpu_steps: bool = False) -> dict[str, Any]:
-    """One ``mcsynth flow`` with the package under ``root``: steps, CPU and wall seconds."""
+             cpu_steps: bool = False, pycache: Path | None = None) -> dict[str, Any]:
+    """One ``mcsynth flow`` with the package under ``root``: steps, CPU and wall seconds.
+
+    ``pycache``: the bytecode cache directory to read and fill (module docstring).
+    """
     with tempfile.TemporaryDirectory(prefix="mcsynth-flow-speed-") as tmp:
         env = dict(os.environ, PYTHONPATH=str(root))
+        if pycache is not None:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            env["PYTHONPYCACHEPREFIX"] = str(pycache)
         cmd = [sys.executable] + (["-c", CPU_CLOCK] if cpu_steps else ["-m", "mcsynth"]) + [
             "flow", str(scenario), "-o", tmp, "-q", "--json"]
         if robust:
@@ -74,20 +89,30 @@ def _children_cpu() -> float:
 
 
 def bench(runs: int = 5, baseline: Path | None = None, scenario: Path = SCENARIO,
-          robust: bool = True, cpu_steps: bool = False) -> list[dict[str, Any]]:
+          robust: bool = True, cpu_steps: bool = False,
+          bytecode: bool = False) -> list[dict[str, Any]]:
     """``runs`` interleaved runs of this checkout (``after``) and of ``baseline`` (``before``).
 
-    With ``cpu_steps`` every run is followed by one on the CPU step clock.
+    With ``cpu_steps`` every run is followed by one on the CPU step clock;
+    with ``bytecode`` each side reads its own bytecode cache, filled by one
+    untimed run (module docstring).
     """
     rows: list[dict[str, Any]] = []
     sides: list[tuple[str, Path]] = [("before", baseline)] if baseline else []
     sides.append(("after", _ROOT))
-    for i in range(runs):
-        for label, root in sides:
-            for cpu in (False, True) if cpu_steps else (False,):
-                row = run_once(root, scenario, robust, cpu_steps=cpu)
-                load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-                rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2)})
+    with tempfile.TemporaryDirectory(prefix="mcsynth-flow-speed-pyc-") as pyc:
+        caches: dict[str, Path | None] = {label: None for label, _ in sides}
+        if bytecode:
+            for label, root in sides:
+                caches[label] = Path(pyc) / label
+                run_once(root, scenario, robust, pycache=caches[label])
+        for i in range(runs):
+            for label, root in sides:
+                for cpu in (False, True) if cpu_steps else (False,):
+                    row = run_once(root, scenario, robust, cpu_steps=cpu, pycache=caches[label])
+                    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+                    rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2),
+                                 "bytecode": "cached" if bytecode else "env"})
     return rows
 
 
@@ -135,7 +160,8 @@ def _summary(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
-             before: str | None = None, after: str | None = None) -> str:
+             before: str | None = None, after: str | None = None,
+             bytecode: bool = False) -> str:
     keys = ["code", "clock", "run", "verdict", "total_s", "contracts_s", "synthesis_s",
             "compose_s", "validate_s", "write_s", "codegen_s", "cpu_s", "wall_s", "load"]
     lines = [f"# `mcsynth flow` speed on {scenario.stem} (issue 6)", "",
@@ -147,7 +173,12 @@ def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
              "`wall_s` its wall time, `load` the 1-minute load average after the run.  "
              "`before`/`after` runs alternate, so both see the same load.", "",
              f"`after`: {after or f'this checkout (commit {_commit(_ROOT)})'}; `before`: "
-             f"{before or 'no baseline'}; {os.cpu_count()} cores.", ""]
+             f"{before or 'no baseline'}; {os.cpu_count()} cores.", "",
+             ("Bytecode: each side reads its own warm bytecode cache, as an installed "
+              "package does (`--bytecode`)." if bytecode else
+              "Bytecode: as the environment has it (PYTHONDONTWRITEBYTECODE="
+              f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '')!r}; with it set, every run "
+              "compiles the modules it imports, in the step that imports them)."), ""]
     wall = [r for r in rows if r.get("clock", "wall") == "wall"]
     cpu = [r for r in rows if r.get("clock") == "cpu"]
     lines += _summary(wall)
@@ -175,16 +206,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--scenario", type=Path, default=SCENARIO)
     ap.add_argument("--cpu-steps", action="store_true",
                     help="repeat every run with the flow's step clock on CPU time")
+    ap.add_argument("--bytecode", action="store_true",
+                    help="give each side a warm bytecode cache, as an installed package has")
     ap.add_argument("--append", action="store_true",
                     help="add this scenario's section to flow_speed.md instead of replacing it")
     ap.add_argument("-o", "--out", type=Path, default=_ROOT / "results")
     args = ap.parse_args(argv)
-    rows = bench(args.runs, args.baseline, args.scenario, cpu_steps=args.cpu_steps)
+    rows = bench(args.runs, args.baseline, args.scenario, cpu_steps=args.cpu_steps,
+                 bytecode=args.bytecode)
     before = None
     if args.baseline is not None:
         before = args.baseline_name or f"the checkout at {args.baseline} (commit " \
             f"{_commit(args.baseline)})"
-    text = markdown(rows, args.scenario, before, args.after_name)
+    text = markdown(rows, args.scenario, before, args.after_name, bytecode=args.bytecode)
     args.out.mkdir(parents=True, exist_ok=True)
     old = args.out / "flow_speed.md"
     if args.append and old.exists():
