@@ -125,20 +125,20 @@ def _assert_join_is_enumeration(join: Join, clauses: Any, spec: GR1Spec, fixed: 
 
 class _general_path:
     """Joins made inside the block evaluate each clause on its own; with ``every``
-    they are also neither shared nor answered from context tables, and fused
-    table checks gather key by key."""
+    they are also neither shared nor answered from context tables nor dense
+    section tables, and fused table checks gather key by key."""
 
     def __init__(self, every: bool = False) -> None:
         self.every = every
         self.saved: dict[str, Any] = {}
 
     def __enter__(self) -> None:
-        names = ["LIT_FAMILIES"] + (["_CTX_SPACE", "_FUSED_SMALL", "_SHARED_CELLS"]
-                                    if self.every else [])
+        names = ["LIT_FAMILIES"] + (["_CTX_SPACE", "_FUSED_SMALL", "_SHARED_CELLS",
+                                     "DENSE_CELLS"] if self.every else [])
         self.saved = {k: getattr(game_mod, k) for k in names}
         game_mod.LIT_FAMILIES = False
         if self.every:
-            game_mod._CTX_SPACE = game_mod._FUSED_SMALL = 0
+            game_mod._CTX_SPACE = game_mod._FUSED_SMALL = game_mod.DENSE_CELLS = 0
             game_mod._SHARED_CELLS = -1
         game_mod._SHARED.clear()
 

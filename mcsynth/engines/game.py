@@ -68,6 +68,18 @@ valuations is run once on all of them and then answers by lookup, as a
 materialized view would; a BFS layer decodes and encodes its states as one
 ``(variables, n)`` radix matrix rather than a few numpy calls per variable.
 
+A safety section whose keys span a small grid (at most :data:`DENSE_CELLS`
+cells over the source keys it reads and all keys it binds: the integer-coded
+grid worlds) is not planned at all: it is evaluated whole by broadcasting
+(:mod:`mcsynth.engines.dense`) and answered from that table; when both
+sections are, a BFS batch takes its moves and answers from state codes
+through the two tables, a handful of gathers per layer.
+
+The game does not depend on which of these paths ran, nor on how the BFS
+cut its layers into batches: a state's moves are kept in ascending ``x'``
+code and a move's answers in ascending ``y'`` code, the roots in ascending
+``(x, y)`` code, and ids go to states in order of first discovery.
+
 State codes are ``x * ysize + y`` while that fits in 63 bits.  Holistic
 specs with one-hot cell and sensor encodings exceed it (3 robots on 16
 cells: 2^40 input times 2^25 output valuations) although few input
@@ -84,6 +96,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from mcsynth.engines.dense import TooLarge, dense_table
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Variable
@@ -868,6 +881,26 @@ _CTX_ROWS = 1 << 16
 LIT_FAMILIES = True
 
 
+def _csr_lookup(ctx_keys: Sequence[str], domains: Mapping[str, tuple[int, int]], max_rows: int,
+                cols: Mapping[str, np.ndarray], n: int, ptr: np.ndarray, rows: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """A join's rows from its table of all contexts: ``ptr`` is CSR over the mixed-radix
+    code of the ``ctx_keys`` values, ``rows`` the bound values."""
+    code = np.zeros(n, dtype=np.int64)
+    for k in ctx_keys:
+        lo, size = domains[k]
+        code *= size
+        code += cols[k]
+        if lo:
+            code -= lo
+    start = ptr[code]
+    counts = ptr[code + 1] - start
+    total = int(counts.sum())
+    if total > max_rows:
+        raise JoinTooLarge(total)
+    return np.repeat(np.arange(n, dtype=np.int64), counts), rows[expand(start, counts)]
+
+
 class JoinTooLarge(Exception):
     """A join step would exceed :attr:`GameLimits.max_rows` rows."""
 
@@ -1397,19 +1430,7 @@ class Join:
 
     def _lookup(self, cols: Mapping[str, np.ndarray], n: int, ptr: np.ndarray,
                 rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        code = np.zeros(n, dtype=np.int64)
-        for k in self._ctx_keys:
-            lo, size = self.domains[k]
-            code *= size
-            code += cols[k]
-            if lo:
-                code -= lo
-        start = ptr[code]
-        counts = ptr[code + 1] - start
-        total = int(counts.sum())
-        if total > self.max_rows:
-            raise JoinTooLarge(total)
-        return np.repeat(np.arange(n, dtype=np.int64), counts), rows[expand(start, counts)]
+        return _csr_lookup(self._ctx_keys, self.domains, self.max_rows, cols, n, ptr, rows)
 
     def _run(self, cols: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
         """The join proper: bind the keys step by step on the ``n`` source rows.
@@ -1651,30 +1672,198 @@ class Join:
         return src, mat
 
 
+class _DenseJoin:
+    """A join answered from the dense table of its clauses (:mod:`mcsynth.engines.dense`).
+
+    The rows of a source row are the nonzeros of its context's table row, in
+    ascending mixed-radix code of the bound keys: the order build_game puts
+    every join's rows in.
+    """
+
+    def __init__(self, ctx: Sequence[str], table: np.ndarray, bind: Sequence[str],
+                 domains: Mapping[str, tuple[int, int]], limits: GameLimits) -> None:
+        self._ctx_keys = list(ctx)
+        self.domains = domains
+        self.max_rows = limits.max_rows
+        self._col_of = {u: i for i, u in enumerate(bind)}
+        bsize = 1
+        for k in bind:
+            bsize *= domains[k][1]
+        cells = table.shape[0]
+        ci, bc = np.nonzero(table.reshape(cells // bsize, bsize))
+        self.ptr = np.zeros(cells // bsize + 1, dtype=np.int64)
+        np.cumsum(np.bincount(ci, minlength=cells // bsize), out=self.ptr[1:])
+        self.codes = bc.astype(np.int64)     # mixed-radix code of the bound keys
+        # the codes again, a row per context padded with -1: a batch's rows are one
+        # gather and one mask, no CSR expansion
+        counts = np.diff(self.ptr)
+        width = int(counts.max()) if counts.size else 0
+        self.padded = np.full((counts.shape[0], width), -1, dtype=np.int64)
+        self.padded[ci, np.arange(bc.shape[0], dtype=np.int64) - self.ptr[ci]] = self.codes
+        self.counts = counts
+        rows = np.empty((bc.shape[0], len(bind)), dtype=np.int64)
+        rest = self.codes.copy()
+        for i in range(len(bind) - 1, -1, -1):
+            lo, size = domains[bind[i]]
+            rows[:, i] = rest % size + lo
+            rest //= size
+        self.rows = rows
+
+    def columns(self, keys: Sequence[str]) -> list[int]:
+        return [self._col_of[k] for k in keys]
+
+    def run(self, cols: Mapping[str, np.ndarray], n: int
+            ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        src, mat = self.run_matrix(cols, n)
+        return src, {u: mat[:, i] for u, i in self._col_of.items()}
+
+    def run_matrix(self, cols: Mapping[str, np.ndarray], n: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        return _csr_lookup(self._ctx_keys, self.domains, self.max_rows, cols, n, self.ptr,
+                           self.rows)
+
+
+class _DenseMoves:
+    """A batch's env moves and system answers straight from state codes, when both
+    safety sections are :class:`_DenseJoin` tables (direct codes ``x * ysize + y``).
+
+    The context code of a table row is a sum over its keys of (digit of the key in
+    the state or x' code) x (its stride in the table): the part read from the state
+    and the part read from ``x'`` are looked up in arrays over all state codes (or
+    computed digit by digit, for large spaces) and all x' codes.
+    """
+
+    def __init__(self, env: _DenseJoin, sys: _DenseJoin, inputs: Sequence[Variable],
+                 outputs: Sequence[Variable], domains: Mapping[str, tuple[int, int]]) -> None:
+        variables = list(inputs) + list(outputs)
+        place: dict[str, tuple[int, int]] = {}     # key -> (weight, size) in its code
+        w = 1
+        for v in reversed(variables):
+            place[v.name] = (w, v.domain.size)
+            w *= v.domain.size
+        space = w
+        w = 1
+        for v in reversed(inputs):
+            place[key(v.name, True)] = (w, v.domain.size)
+            w *= v.domain.size
+        xsize = w
+
+        def terms(ctx: Sequence[str], keep: Callable[[str], bool]
+                  ) -> list[tuple[int, int, int, int]]:
+            out = []
+            stride = 1
+            for k in reversed(ctx):
+                if keep(k):
+                    out.append((place[k][0], place[k][1], stride, domains[k][0]))
+                stride *= domains[k][1]
+            return out
+
+        self.eterms = terms(env._ctx_keys, lambda k: True)
+        self.sterms = terms(sys._ctx_keys, lambda k: not k.endswith("'"))
+        self.sx = self._digits(np.arange(xsize, dtype=np.int64),
+                               terms(sys._ctx_keys, lambda k: k.endswith("'")))
+        self.eall: np.ndarray | None = None
+        self.sall: np.ndarray | None = None
+        if space <= _DENSE_SPACE:
+            allc = np.arange(space, dtype=np.int64)
+            self.eall = self._digits(allc, self.eterms)
+            self.sall = self._digits(allc, self.sterms)
+        self.env, self.sys = env, sys
+        self.ysize = space // xsize
+
+    @staticmethod
+    def _digits(codes: np.ndarray, terms: Sequence[tuple[int, int, int, int]]) -> np.ndarray:
+        out = np.zeros(codes.shape[0], dtype=np.int64)
+        for w, size, stride, _ in terms:
+            d = codes // w if w != 1 else codes
+            if stride != 1:
+                out += d % size * stride
+            else:
+                out += d % size
+        return out
+
+    @staticmethod
+    def _rows(join: _DenseJoin, ctx: np.ndarray, max_rows: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows per context, their codes)`` for the contexts ``ctx``."""
+        counts = join.counts[ctx]
+        if ctx.shape[0] * join.padded.shape[1] <= max_rows:
+            rows = join.padded[ctx]
+            return counts, rows[rows >= 0]
+        total = int(counts.sum())
+        if total > max_rows:
+            raise JoinTooLarge(total)
+        return counts, join.codes[expand(join.ptr[ctx], counts)]
+
+    def batch(self, codes: np.ndarray, max_rows: int
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(moves per state, x' codes, answers per move, successor codes)``."""
+        ec = self.eall[codes] if self.eall is not None else self._digits(codes, self.eterms)
+        nmv, mx = self._rows(self.env, ec, max_rows)
+        sc = self.sall[codes] if self.sall is not None else self._digits(codes, self.sterms)
+        sc = sc.repeat(nmv)
+        sc += self.sx[mx]
+        nans, ay = self._rows(self.sys, sc, max_rows)
+        succ = (mx * self.ysize).repeat(nans)
+        succ += ay
+        return nmv, mx, nans, succ
+
+
+# state spaces up to this size have their tables' context codes precomputed
+_DENSE_SPACE = 1 << 16
+# sections whose table over the keys they read (and all bound keys) has at most
+# this many cells are joined by :class:`_DenseJoin` (also bounded by
+# ``GameLimits.table_cells``); 0: never (tests compare the two paths)
+DENSE_CELLS = 1 << 16
+# numpy arrays have at most 64 axes; broadcast evaluation gives each key one
+_DENSE_KEYS = 48
+
+
+def _dense_join(clauses: Sequence[Clause], fixed: Sequence[str], bind: Sequence[str],
+                domains: Mapping[str, tuple[int, int]], vmap: Mapping[str, Variable],
+                limits: GameLimits) -> "_DenseJoin | None":
+    limit = min(DENSE_CELLS, limits.table_cells)
+    bsize = 1
+    for k in bind:
+        bsize *= domains[k][1]
+    if bsize > limit or len(fixed) + len(bind) > _DENSE_KEYS:
+        return None
+    formulas = [f for c in clauses for f in split_conjuncts(c.formula)]
+    try:
+        ctx, table = dense_table(formulas, fixed, bind, domains, vmap, limit)
+    except TooLarge:
+        return None
+    return _DenseJoin(ctx, table, bind, domains, limits)
+
+
 # joins of small specs are kept for reuse, keyed by what defines them: the plan
 # and tables cost more than the runs there (a gridworld game has a few dozen
 # states), and synthesis builds the same sections again (reduced and full games,
 # unrealizable cores, portfolios)
-_SHARED: "dict[tuple[Any, ...], Join]" = {}
+_SHARED: "dict[tuple[Any, ...], Join | _DenseJoin]" = {}
 _SHARED_MAX = 64
 _SHARED_CELLS = 1 << 16
 
 
 def shared_join(clauses: Sequence[Clause], fixed: Iterable[str], bind: Sequence[str],
-                variables: Sequence[Variable], limits: GameLimits) -> Join:
+                variables: Sequence[Variable], limits: GameLimits) -> "Join | _DenseJoin":
     """The :class:`Join` of ``clauses`` over the domains of ``variables``, reused
     when an equal one was built before (only joins with small tables are kept)."""
     fixed = tuple(sorted(fixed))
-    ck = (tuple(clauses), fixed, tuple(bind), tuple(variables), limits)
+    ck = (tuple(clauses), fixed, tuple(bind), tuple(variables), limits, DENSE_CELLS)
     hit = _SHARED.pop(ck, None)
     if hit is None:
         vmap = {v.name: v for v in variables}
         domains: dict[str, tuple[int, int]] = {}
         for v in variables:
             domains[v.name] = domains[key(v.name, True)] = (v.domain.lo, v.domain.size)
-        hit = Join(clauses, fixed, bind, domains, vmap, limits)
-        if sum(g.cells for g in hit.groups if g.table is not None) > _SHARED_CELLS:
-            return hit
+        dense = _dense_join(clauses, fixed, bind, domains, vmap, limits)
+        if dense is not None:
+            hit = dense
+        else:
+            hit = Join(clauses, fixed, bind, domains, vmap, limits)
+            if sum(g.cells for g in hit.groups if g.table is not None) > _SHARED_CELLS:
+                return hit
         while len(_SHARED) >= _SHARED_MAX:
             del _SHARED[next(iter(_SHARED))]
     _SHARED[ck] = hit   # most recently used last
@@ -1905,22 +2094,29 @@ class _IdMap:
         if not self.dense and self.dense_later and self.n + codes.shape[0] >= _DENSE_AFTER:
             self._make_dense()
         if self.dense:
-            ids = self.ids[codes].astype(np.int64) - 1
-            newpos = np.flatnonzero(ids < 0)
+            table = self.ids
+            raw = table[codes]
+            newpos = (raw == 0).nonzero()[0]
             if newpos.size == 0:
+                ids = raw.astype(np.int64)
+                ids -= 1
                 return ids, codes[:0]
             nc = codes[newpos]
-            # deduplicate the new codes through the table itself (no sort): every
-            # occurrence writes its position, exactly one per code reads it back
-            mark = np.arange(1, nc.shape[0] + 1, dtype=np.int64)
-            self.ids[nc] = -mark
-            uniq = nc[-self.ids[nc].astype(np.int64) == mark]
+            # deduplicate the new codes through the table itself (no sort): each code
+            # keeps the least (negative) mark of its occurrences, its first one reads
+            # it back; ids go to new codes in order of first occurrence, so the ids
+            # do not depend on how the BFS cuts its layers into batches
+            mark = np.arange(-nc.shape[0], 0, dtype=table.dtype)
+            np.minimum.at(table, nc, mark)
+            uniq = nc[table[nc] == mark]
             k = uniq.shape[0]
-            self.ids[uniq] = np.arange(self.n + 1, self.n + k + 1, dtype=np.int64)
+            table[uniq] = np.arange(self.n + 1, self.n + k + 1, dtype=table.dtype)
             self.n += k
-            ids[newpos] = self.ids[nc].astype(np.int64) - 1
+            raw[newpos] = table[nc]
+            ids = raw.astype(np.int64)
+            ids -= 1
             return ids, uniq
-        uniq, inv, _ = unique_inverse(codes)
+        uniq, inv, first = unique_inverse(codes)
         pos = np.searchsorted(self.skeys, uniq)
         pos_c = np.minimum(pos, max(self.skeys.shape[0] - 1, 0))
         found = (self.skeys.shape[0] > 0) & (self.skeys[pos_c] == uniq) if self.skeys.size else \
@@ -1928,14 +2124,18 @@ class _IdMap:
         uid = np.where(found, self.svals[pos_c] if self.skeys.size else 0, -1).astype(np.int64)
         new = ~found
         k = int(new.sum())
-        if k:
-            uid[new] = np.arange(self.n, self.n + k, dtype=np.int64)
-            self.n += k
-            allk = np.concatenate([self.skeys, uniq[new]])
-            allv = np.concatenate([self.svals, uid[new]])
-            order = np.argsort(allk, kind="stable")
-            self.skeys, self.svals = allk[order], allv[order]
-        return uid[inv], uniq[new]
+        if k == 0:
+            return uid[inv], uniq[:0]
+        # ids in order of first occurrence, as in the dense table
+        fresh = np.flatnonzero(new)
+        fresh = fresh[np.argsort(first[fresh], kind="stable")]
+        uid[fresh] = np.arange(self.n, self.n + k, dtype=np.int64)
+        self.n += k
+        allk = np.concatenate([self.skeys, uniq[new]])
+        allv = np.concatenate([self.svals, uid[new]])
+        order = np.argsort(allk, kind="stable")
+        self.skeys, self.svals = allk[order], allv[order]
+        return uid[inv], uniq[fresh]
 
 
 # state codes above this would risk int64 overflow in ``x * ysize + y`` arithmetic
@@ -1994,6 +2194,15 @@ class _StateCodec:
         return out
 
 
+def _canonical(major: np.ndarray, minor: np.ndarray) -> np.ndarray | None:
+    """The order sorting distinct ``(major, minor)`` pairs, ``major`` sorted already;
+    None when they are sorted."""
+    if major.shape[0] < 2 or not bool(np.any((major[1:] == major[:-1])
+                                              & (minor[1:] < minor[:-1]))):
+        return None
+    return np.lexsort((minor, major))
+
+
 def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None = None,
                progress: Progress | None = None, limits: GameLimits | None = None,
                deadline: float | None = None) -> Game:
@@ -2048,9 +2257,14 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     codec = _StateCodec(xsize, ysize)
     if rcols:
         nroot = len(rcols[cur[0]])
-        root_codes = codec.encode(
-            encode_cols(inputs, rcols) if inputs else np.zeros(nroot, dtype=np.int64),
-            encode_cols(outputs, rcols) if outputs else np.zeros(nroot, dtype=np.int64))
+        rx = encode_cols(inputs, rcols) if inputs else np.zeros(nroot, dtype=np.int64)
+        ry = encode_cols(outputs, rcols) if outputs else np.zeros(nroot, dtype=np.int64)
+        # roots in ascending (x, y) code, whatever order the join found them in
+        if nroot > 1 and bool(np.any((rx[1:] < rx[:-1])
+                                     | ((rx[1:] == rx[:-1]) & (ry[1:] < ry[:-1])))):
+            order = np.lexsort((ry, rx))
+            rx, ry = rx[order], ry[order]
+        root_codes = codec.encode(rx, ry)
     else:
         root_codes = np.zeros(0, dtype=np.int64)
     # the input projection of env_init (outputs it reads are bound too, then dropped)
@@ -2081,6 +2295,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     all_codes = codes_parts[0]
     answers_so_far = 0
     cap = float(limits.batch_rows)
+    dense = _DenseMoves(env_join, sys_join, inputs, outputs, domains) \
+        if isinstance(env_join, _DenseJoin) and isinstance(sys_join, _DenseJoin) and \
+        not codec.mapped and not full else None
     while done < idmap.n:
         check()
         if all_codes.shape[0] < idmap.n:
@@ -2089,12 +2306,40 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         # pick a batch whose answer table should stay near ``batch_rows``
         avg = answers_so_far / done if done else 8.0
         b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
+        if dense is not None:
+            try:
+                nmv, mx, nans, succ = dense.batch(all_codes[done:done + b], limits.max_rows)
+            except JoinTooLarge as e:
+                if b == 1:
+                    raise McsynthError(
+                        f"the explicit engine would need {e.rows} intermediate rows for the "
+                        f"moves of one state: the spec is too large for explicit "
+                        f"enumeration (try --engine bdd)") from None
+                cap = max(1.0, (b // 2) * max(avg, 1.0))
+                continue
+            succ_ids, new_codes = idmap.lookup_or_add(succ)
+            if new_codes.size:
+                codes_parts.append(new_codes)
+            mv_counts.append(nmv)
+            mv_x_parts.append(mx)
+            ans_counts.append(nans)
+            ans_parts.append(succ_ids)
+            answers_so_far += int(succ_ids.shape[0])
+            done += b
+            if progress is not None:
+                progress(done, idmap.n, "game states")
+            continue
         vals = codec.decode_rows(xr, yr, vr, all_codes[done:done + b])
         cols = dict(zip(cur, vals))
         try:
             msrc, emat = env_join.run_matrix(cols, b)
             xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
             mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
+            # a state's moves in ascending x' code: the game does not depend on the
+            # order a join plan binds the keys in (nor on which join ran)
+            perm = _canonical(msrc, mx)
+            if perm is not None:
+                msrc, mx, xrows = msrc[perm], mx[perm], xrows[:, perm]
             # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
             mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
             mfix.update(zip(xp, xrows))
@@ -2112,6 +2357,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         nans = np.bincount(asrc, minlength=msrc.shape[0])
         ay = yr.encode(smat[:, sys_ycols].T) if outputs else np.zeros(asrc.shape[0],
                                                                       dtype=np.int64)
+        perm = _canonical(asrc, ay)
+        if perm is not None:
+            asrc, ay = asrc[perm], ay[perm]
         succ = codec.encode(mx[asrc], ay)
         succ_ids, new_codes = idmap.lookup_or_add(succ)
         if new_codes.size:
