@@ -106,3 +106,22 @@ def test_flow_codegen_from_memory_is_codegen_from_the_directory(tmp_path: Path) 
                    and np.array_equal(_hex_table(c, "kPtr"), t.ptr)
                    and np.array_equal(_hex_table(c, "kNodeKey"), t.node_key)
                    and np.array_equal(_hex_table(c, "kInitNode"), t.init_node) for c in cpp), r
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.sampled_from([8, 16, 32, 64]), st.integers(0, 40), st.sampled_from([1, 5, 12]),
+       st.integers(0, 2**31))
+def test_hex_initializer_is_the_plain_format(bits: int, n: int, per_line: int, seed: int) -> None:
+    from mcsynth.codegen.textfmt import hex_initializer
+
+    rng = np.random.default_rng(seed)
+    top = (1 << bits) - 1 if bits < 64 else (1 << 63) - 1
+    vals = rng.integers(0, top, size=n, dtype=np.int64, endpoint=True)
+    if n:
+        vals[0] = top
+    cells = [f"0x{int(x):0{bits // 4}x}," for x in vals]
+    want = "".join("".join(cells[i:i + per_line]) + "\n" for i in range(0, n, per_line)) or "0\n"
+    assert hex_initializer(vals, bits, per_line) == want
+    if n:
+        with pytest.raises(ValueError):
+            hex_initializer(-vals - 1, bits, per_line)

@@ -3,9 +3,11 @@
 A strategy of the paper's 25-cell scenarios has ~200,000 transitions per
 robot; formatting that many numbers one ``str()`` at a time costs seconds.
 These formatters build the text with numpy byte arithmetic instead
-(``tobytes().hex()`` and array reshapes): a C/C++ initializer list of
-fixed-width hexadecimal literals, or a hexadecimal blob in Python string
-literals for ``bytes.fromhex``.  Both take unsigned values only.
+(``tobytes().hex()`` and array reshapes; 8- and 16-bit literals are rows
+of a table of every value, gathered as machine words): a C/C++
+initializer list of fixed-width hexadecimal literals, or a hexadecimal
+blob in Python string literals for ``bytes.fromhex``.  Both take
+unsigned values only.
 """
 
 from __future__ import annotations
@@ -42,11 +44,51 @@ def _hex_digits(values: np.ndarray, bits: int, order: str) -> np.ndarray:
     return np.frombuffer(raw.hex().encode("ascii"), dtype=np.uint8)
 
 
+# row v: the cell text "0x..," of the 8- or 16-bit value v, NUL-padded to 8 bytes
+_CELLS: dict[int, np.ndarray] = {}
+
+
+def _cell_table(bits: int) -> np.ndarray:
+    got = _CELLS.get(bits)
+    if got is None:
+        v = np.arange(1 << bits, dtype=np.int64)
+        rows = np.zeros((v.size, 8), dtype=np.uint8)
+        rows[:, 0], rows[:, 1] = ord("0"), ord("x")
+        hexdig = np.frombuffer(b"0123456789abcdef", dtype=np.uint8)
+        width = bits // 4
+        for p in range(width):
+            rows[:, 2 + p] = hexdig[(v >> (4 * (width - 1 - p))) & 15]
+        rows[:, 2 + width] = ord(",")
+        got = _CELLS[bits] = rows.view(np.uint64).reshape(-1)
+    return got
+
+
 def hex_initializer(values: np.ndarray, bits: int, per_line: int = 12) -> str:
-    """``0x00ab,0x0c01,...`` lines (each value ``bits`` wide), for a C++ array initializer."""
+    """``0x00ab,0x0c01,...`` lines (each value ``bits`` wide), for a C++ array initializer.
+
+    8- and 16-bit values (node ids, keys) take their cells from a table of
+    every value (one word gather); wider ones are spelled from their bytes.
+    """
     width = bits // 4
     if values.size == 0:
         return "0\n"
+    if bits <= 16:
+        v = np.asarray(values).reshape(-1)
+        if int(v.min()) < 0:
+            raise ValueError("hex tables hold unsigned values only")
+        if int(v.max()) < 1 << bits:
+            raw = _cell_table(bits)[v.astype(np.intp, copy=False)].view(np.uint8).reshape(-1, 8)
+            w, n = width + 3, v.shape[0]
+            full = n // per_line
+            # the lines: per_line cells (the first w bytes of each row) and a newline
+            lines = np.empty((full, per_line * w + 1), dtype=np.uint8)
+            lines[:, :-1].reshape(full, per_line, w)[:] = \
+                raw[:full * per_line, :w].reshape(full, per_line, w)
+            lines[:, -1] = _NL
+            text = lines.tobytes()
+            if full * per_line < n:
+                text += raw[full * per_line:, :w].tobytes() + b"\n"
+            return text.decode("ascii")
     digits = _hex_digits(values, bits, ">").reshape(-1, width)
     cells = np.empty((digits.shape[0], width + 3), dtype=np.uint8)
     cells[:, 0] = ord("0")
