@@ -47,3 +47,24 @@ def test_bytecode_cache_is_filled_and_read(tmp_path: Path) -> None:
     assert sorted(p.relative_to(cache) for p in cache.rglob("*.pyc")) == written
     text = flow_speed.markdown([dict(row, code="after", run=1)], scen, bytecode=True)
     assert "warm bytecode cache" in text
+
+
+def test_each_side_runs_its_own_cli(tmp_path: Path) -> None:
+    # an editable install maps mcsynth.cli to the installed checkout's cli/ whatever
+    # PYTHONPATH says; the launcher must take the package and cli/ of the root given
+    import os
+    import shutil
+    import subprocess
+    import sys
+    src = Path(flow_speed.__file__).resolve().parent.parent.parent
+    root = tmp_path / "root"
+    for d in ("mcsynth", "cli"):
+        shutil.copytree(src / d, root / d, ignore=shutil.ignore_patterns("__pycache__"))
+    probe = flow_speed.WALL_CLOCK.replace(
+        "runpy.run_module('mcsynth', run_name='__main__', alter_sys=True)",
+        "import mcsynth.cli.flow; print(sys.modules['mcsynth'].__file__); "
+        "print(mcsynth.cli.flow.__file__)")
+    out = subprocess.run([sys.executable, "-c", probe, str(root)], capture_output=True, cwd=root,
+                         text=True, env=dict(os.environ, PYTHONPATH=str(root)), check=True)
+    pkg, cli = out.stdout.split()
+    assert Path(pkg).is_relative_to(root) and Path(cli).is_relative_to(root), out.stdout

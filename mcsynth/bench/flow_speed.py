@@ -3,7 +3,8 @@
 Issue 6 asks for the whole flow on Table 1's 25 cells / 5 robots / 15
 targets row in under a second (the paper: 1,664 s).  This benchmark runs the
 real command, ``python3 -m mcsynth flow SCENARIO -o DIR --robust -q --json``,
-as a user does, ``runs`` times, and records per run the flow's own seconds
+as a user does (with the checkout's own ``mcsynth`` and ``cli/`` on the
+path, see ``_LAUNCH``), ``runs`` times, and records per run the flow's own seconds
 per step (``flow.json``), the command's CPU seconds (user + system of the
 child, from ``os.wait4``) and its wall time.  With ``baseline`` (the root of
 another checkout of mcsynth, e.g. ``git archive <commit> | tar -x -C DIR``)
@@ -42,15 +43,24 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["run_once", "bench", "markdown", "main", "CPU_CLOCK"]
+__all__ = ["run_once", "bench", "markdown", "main", "CPU_CLOCK", "WALL_CLOCK"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIO = _ROOT / "encodings" / "scenarios" / "table1_25_5_15.toml"
 STEP_KEYS = ("contracts", "synthesis", "compose", "travel", "allocate", "validate", "write",
              "codegen", "total")
-# ``python3 -m mcsynth`` with the flow's step clock on CPU time (see the module docstring)
-CPU_CLOCK = ("import runpy, time; time.perf_counter = time.process_time; "
-             "runpy.run_module('mcsynth', run_name='__main__', alter_sys=True)")
+# ``python3 -m mcsynth`` with the package under sys.argv[1] -- its ``cli/`` directory
+# too, which is ``mcsynth.cli``: an editable install maps that name to the
+# installed checkout's ``cli/`` whatever PYTHONPATH says -- and, after ``cpu``
+# is substituted, the flow's step clock on CPU time (see the module docstring)
+_LAUNCH = ("import importlib.util, runpy, sys, time; root = sys.argv.pop(1); {cpu}"
+           "spec = importlib.util.spec_from_file_location('mcsynth.cli', root + '/cli/__init__.py', "
+           "submodule_search_locations=[root + '/cli']); "
+           "mod = importlib.util.module_from_spec(spec); sys.modules['mcsynth.cli'] = mod; "
+           "import mcsynth; mcsynth.cli = mod; spec.loader.exec_module(mod); "
+           "runpy.run_module('mcsynth', run_name='__main__', alter_sys=True)")
+CPU_CLOCK = _LAUNCH.format(cpu="time.perf_counter = time.process_time; ")
+WALL_CLOCK = _LAUNCH.format(cpu="")
 
 
 def run_once(root: Path, scenario: Path, robust: bool = True,
@@ -64,8 +74,8 @@ def run_once(root: Path, scenario: Path, robust: bool = True,
         if pycache is not None:
             env.pop("PYTHONDONTWRITEBYTECODE", None)
             env["PYTHONPYCACHEPREFIX"] = str(pycache)
-        cmd = [sys.executable] + (["-c", CPU_CLOCK] if cpu_steps else ["-m", "mcsynth"]) + [
-            "flow", str(scenario), "-o", tmp, "-q", "--json"]
+        cmd = [sys.executable, "-c", CPU_CLOCK if cpu_steps else WALL_CLOCK, str(root),
+               "flow", str(scenario), "-o", tmp, "-q", "--json"]
         if robust:
             cmd.append("--robust")
         c0, t0 = _children_cpu(), time.perf_counter()
