@@ -48,6 +48,35 @@ _RIGHT_ASSOC = {"->", "U", "R"}
 _NARY = {"&", "|"}
 
 
+# per operator: (kind, level, text before/between operands, operand levels that need no
+# parentheses); kind 0 n-ary (& |), 1 binary, 2 prefix (! X [] <> neg), 3 if-then-else
+_NARY_OP, _BINARY_OP, _PREFIX_OP, _ITE_OP = range(4)
+
+
+def _spec(op: str, level: int) -> tuple[int, int, str, int, int]:
+    sym = _SYMBOL.get(op, op)
+    if op in _NARY:
+        return _NARY_OP, level, f" {sym} ", level + 1, 0
+    if op == "ite":
+        return _ITE_OP, level, "", 0, 0
+    if level in (_UNARY, _NEG):
+        # -(1) stays the operator applied to 1: the text -1 is the literal
+        return _PREFIX_OP, level, "X " if op == "X" else "-" if op == "neg" else sym, \
+            level + (1 if level == _NEG else 0), 0
+    if level == _CMP:
+        need_l, need_r = level + 1, level + 1
+    elif op in _RIGHT_ASSOC:
+        need_l, need_r = level + 1, level
+    else:
+        need_l, need_r = level, level + 1
+    if op in ("U", "R"):
+        need_l = _UNARY  # the left operand of U/R is a unary formula
+    return _BINARY_OP, level, f" {sym} ", need_l, need_r
+
+
+_SPEC = {op: _spec(op, level) for op, level in _LEVEL.items()}
+
+
 def _leaf(f: Formula) -> tuple[str, int]:
     if isinstance(f, Name):
         return (f.name + "'" if f.primed else f.name), _ATOM
@@ -70,7 +99,9 @@ class _Printer:
     the text of a node is kept by node identity for as long as
     the printer lives (one contract); the nodes stay alive meanwhile, so an
     ``id`` is never reused.  The text of a node is a pure function of the
-    node, so the output is that of formatting every occurrence anew.
+    node, so the output is that of formatting every occurrence anew.  Each
+    operator's layout comes from one table (:data:`_SPEC`), so a node costs
+    one lookup there and one per operand in the memo.
     """
 
     __slots__ = ("memo",)
@@ -80,56 +111,49 @@ class _Printer:
 
     def fmt(self, f: Formula) -> tuple[str, int]:
         """Text of ``f`` and its binding level."""
-        got = self.memo.get(id(f))
-        if got is None:
-            got = self.memo[id(f)] = self._op(f) if isinstance(f, Op) else _leaf(f)
-        return got
-
-    def _op(self, f: Op) -> tuple[str, int]:
-        op, args = f.op, f.args
-        level = _LEVEL.get(op)
-        if level is None:
-            raise ValueError(f"cannot print operator {op!r}")
-        # an argument printed already is looked up here, without a call (most are:
+        memo = self.memo
+        got = memo.get(id(f))
+        if got is not None:
+            return got
+        if type(f) is not Op:
+            got = memo[id(f)] = _leaf(f)
+            return got
+        assert isinstance(f, Op)
+        spec = _SPEC.get(f.op)
+        if spec is None:
+            raise ValueError(f"cannot print operator {f.op!r}")
+        kind, level, sym, need_l, need_r = spec
+        # an operand printed already is looked up here, without a call (most are:
         # generated clauses share their atoms and per-cell pieces)
-        memo, fmt = self.memo, self.fmt
-        if op == "ite":
-            tc, ta, tb = (fmt(x)[0] for x in args)
-            return f"if {tc} then {ta} else {tb}", _ITE
-        if level in (_UNARY, _NEG):
-            text, lv = memo.get(id(args[0])) or fmt(args[0])
-            # `!x = 1` means !(x = 1) but reads like (!x) = 1: spell it out
-            if (lv < level + (1 if level == _NEG else 0) or (level == _UNARY and lv == _CMP)
-                    or (level == _NEG and isinstance(args[0], Const))):
-                # -(1) stays the operator applied to 1: the text -1 is the literal
-                text = f"({text})"
-            if op == "X":
-                return f"X {text}", level
-            sym = "-" if op == "neg" else _SYMBOL.get(op, op)
-            return sym + text, level
-        sym = _SYMBOL.get(op, op)
-        if op in _NARY:
+        fmt, args = self.fmt, f.args
+        if kind == _NARY_OP:
             parts = []
             for a in args:
-                part, lv = memo.get(id(a)) or fmt(a)
-                parts.append(part if lv > level else f"({part})")
-            return f" {sym} ".join(parts), level
-        left, right = args
-        lt, ll = memo.get(id(left)) or fmt(left)
-        rt, rl = memo.get(id(right)) or fmt(right)
-        if level == _CMP:
-            need_l, need_r = level + 1, level + 1
-        elif op in _RIGHT_ASSOC:
-            need_l, need_r = level + 1, level
+                text, lv = memo.get(id(a)) or fmt(a)
+                parts.append(text if lv >= need_l else "(" + text + ")")
+            got = (sym.join(parts), level)
+        elif kind == _BINARY_OP:
+            left, right = args
+            lt, ll = memo.get(id(left)) or fmt(left)
+            rt, rl = memo.get(id(right)) or fmt(right)
+            if ll < need_l:
+                lt = "(" + lt + ")"
+            if rl < need_r:
+                rt = "(" + rt + ")"
+            got = (lt + sym + rt, level)
+        elif kind == _PREFIX_OP:
+            a = args[0]
+            text, lv = memo.get(id(a)) or fmt(a)
+            # `!x = 1` means !(x = 1) but reads like (!x) = 1: spell it out
+            if (lv < need_l or (level == _UNARY and lv == _CMP)
+                    or (level == _NEG and isinstance(a, Const))):
+                text = "(" + text + ")"
+            got = (sym + text, level)
         else:
-            need_l, need_r = level, level + 1
-        if op in ("U", "R"):
-            need_l = _UNARY  # the left operand of U/R is a unary formula
-        if ll < need_l:
-            lt = f"({lt})"
-        if rl < need_r:
-            rt = f"({rt})"
-        return f"{lt} {sym} {rt}", level
+            tc, ta, tb = (fmt(x)[0] for x in args)
+            got = (f"if {tc} then {ta} else {tb}", level)
+        memo[id(f)] = got
+        return got
 
 
 def format_formula(f: Formula) -> str:
