@@ -195,13 +195,18 @@ def _combos(vs: Sequence[Variable]) -> np.ndarray:
 
 
 def _conj(clauses: Sequence[Clause], vmap: dict[str, Variable]
-          ) -> Callable[[dict[str, Any], int], np.ndarray]:
+          ) -> Callable[[dict[str, Any], "int | tuple[int, ...]"], np.ndarray]:
+    """The conjunction of ``clauses`` as ``holds(assignment, shape)``.
+
+    The assignment's arrays may have any shapes that broadcast to ``shape``
+    (numpy broadcasting, as :func:`compile_formula` evaluates elementwise).
+    """
     fns = [compile_formula(c.formula, vmap) for c in clauses]
 
-    def holds(a: dict[str, Any], n: int) -> np.ndarray:
-        out = np.ones(n, dtype=bool)
+    def holds(a: dict[str, Any], shape: int | tuple[int, ...]) -> np.ndarray:
+        out = np.ones(shape, dtype=bool)
         for fn in fns:
-            out &= np.broadcast_to(np.asarray(fn(a), dtype=bool), (n,))
+            out &= np.broadcast_to(np.asarray(fn(a), dtype=bool), out.shape)
         return out
     return holds
 
@@ -244,7 +249,7 @@ class _StepTable:
     at a time, and only when the forward search meets it.
     """
 
-    def __init__(self, holds: Callable[[dict[str, Any], int], np.ndarray], state: np.ndarray,
+    def __init__(self, holds: Callable[[dict[str, Any], Any], np.ndarray], state: np.ndarray,
                  cols: dict[str, int], ptr: np.ndarray, to: np.ndarray, sup_cur: list[str],
                  sup_next: list[str], combos: np.ndarray, dnames: list[str]) -> None:
         self.holds, self.combos, self.dnames = holds, combos, dnames
@@ -277,19 +282,21 @@ class _StepTable:
         for lo in range(0, miss.shape[0], max(1, (1 << 20) // nc)):
             blk = miss[lo:lo + max(1, (1 << 20) // nc)]
             cx, cc = blk // nc, blk % nc
+            # rows are (context, current combo), columns the next combos: what a
+            # clause reads of the context alone is computed once per row, not per cell
             a: dict[str, Any] = {}
             for nm, col in self.cur.items():
-                a[nm] = np.repeat(col[cx], nc)
+                a[nm] = col[cx][:, None]
             for nm, col in self.nxt.items():
-                a[nm + "'"] = np.repeat(col[cx], nc)
+                a[nm + "'"] = col[cx][:, None]
             for k, nm in enumerate(self.dnames):
-                a[nm] = np.repeat(self.combos[cc, k], nc)
-                a[nm + "'"] = np.tile(self.combos[:, k], blk.shape[0])
-            ok = self.holds(a, blk.shape[0] * nc).reshape(blk.shape[0], nc)
+                a[nm] = self.combos[cc, k][:, None]
+                a[nm + "'"] = self.combos[:, k][None, :]
+            ok = self.holds(a, (blk.shape[0], nc))
             self.table[blk] = _first_choice(ok)
 
 
-def _init_choice(holds: Callable[[dict[str, Any], int], np.ndarray],
+def _init_choice(holds: Callable[[dict[str, Any], Any], np.ndarray],
                  kept: dict[str, np.ndarray], combos: np.ndarray, dnames: list[str],
                  n: int) -> np.ndarray:
     """Per initial node (its kept values ``kept``), the first dropped combo the
