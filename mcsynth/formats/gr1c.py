@@ -441,10 +441,10 @@ _WORD_RE = (rf"(?:!*+{_IDENT}(?::|'?(?:{_BL}{_CMP}{_BL}[0-9]++)?)"
 _FAST_TOKEN = re.compile(       # possessive: no item needs backtracking into
     rf"(?:(?:[&|]{_BL})?{_WORD_RE}"
     r"|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]|[0-9]++)[ \t\r\n]*+")
-# the parts of a word: operator and blanks, "(" and blanks, "!"s, name, prime,
-# blanks, comparison, blanks, number, blanks and ")"
-_WORD = re.compile(rf"([&|]{_BL})?(\({_BL})?(!*)({_IDENT})(')?"
-                   rf"(?:({_BL})(<=|>=|!=|=|<|>)({_BL})([0-9]+))?({_BL}\))?\Z")
+# the parts of a word: "(" and blanks, "!"s, name, prime, blanks, comparison,
+# blanks, number, blanks and ")"
+_WORD = re.compile(rf"(\({_BL})?(!*)({_IDENT})(')?(?:({_BL})(<=|>=|!=|=|<|>)({_BL})([0-9]+))?"
+                   rf"({_BL}\))?\Z")
 _NAME_RE = re.compile(r"[a-zA-Z][a-zA-Z0-9_.]*\Z")
 _BLANKS = " \t\r\n"
 _COMMENT = re.compile(r"#[^\n]*")
@@ -454,9 +454,8 @@ _END = "\x00"          # past the last token (no token is this text)
 # nesting of "(" and "!" beyond which the careful reader decides (its recursion)
 _MAX_NEST = 60
 _NEW = object.__new__
-_LOC_HAS_DICT = hasattr(_NEW(Loc), "__dict__")
 # what a word is (the first field of its classification)
-_LIT, _ATOM, _DECODE, _CONST, _SPACED, _PAREN, _BANG = range(7)
+_LIT, _ATOM, _OPEN, _DECODE, _CONST, _SPACED, _PAREN, _BANG = range(8)
 # what a clause mentions, as in typecheck's fast checker: a primed name, an
 # output, a primed output
 _PRIMED, _SYS, _PRIMED_SYS = 1, 2, 4
@@ -505,283 +504,288 @@ def _fast_parse(text: str, filename: str) -> Module:
         d["source_line"] = lines[ln - 1]
         return lc
 
-    if not _LOC_HAS_DICT:  # pragma: no cover - if Loc ever gets slots
-        def loc(off: int) -> Loc:
-            ln = bisect_right(starts, off)
-            return Loc(filename, ln, off - starts[ln - 1] + 1, lines[ln - 1])
-
     by_name: dict[str, Variable] = {}
-    # every declared variable: "b" (Boolean), "i" (integer) or "e" (enum)
-    kinds: dict[str, str] = {}
-    # every integer variable: (lo, hi - lo)
-    ints: dict[str, tuple[int, int]] = {}
-    sys_names: set[str] = set()
+    # every declared variable: (kind "b"/"i"/"e", (lo, hi - lo) for an
+    # integer or None, its flags unprimed, its flags primed)
+    vinfo: dict[str, tuple[str, tuple[int, int] | None, int, int]] = {}
     # word text -> its classification (see classify)
     words: dict[str, tuple] = {"(": (_PAREN,), "!": (_BANG,)}  # type: ignore[type-arg]
     word = words.get
-    # the same for the items "& word" and "| word" (offsets from the operator)
+    # the same for the items "& word" and "| word"
     gwords: dict[str, tuple] = {}  # type: ignore[type-arg]
     gword = gwords.get
     # the _PRIMED / _SYS / _PRIMED_SYS flags of the clause being read
     seen = 0
 
-    def flags(w: str, primed: bool) -> int:
-        if w in sys_names:
-            return _PRIMED | _SYS | _PRIMED_SYS if primed else _SYS
-        return _PRIMED if primed else 0
-
-    def classify(t: str, glued: bool) -> tuple:  # type: ignore[type-arg]
+    def classify(t: str) -> tuple:  # type: ignore[type-arg]
         # a word, once per distinct text; names must be declared by now (a
-        # declaration after a use declines), and stay declared.  `glued`: the
-        # word follows its "&" or "|" in one item (the chain reads those)
+        # declaration after a use declines), and stay declared.  Offsets are
+        # from the word's first "!" (or its name), which is at d_bang
         m = _WORD.match(t)
         if m is None:
             raise _Decline
-        lead, opn, bangs, w, prime, b1, op, b2, num, close = m.groups()
-        if (lead is not None) != glued or (opn is None) != (close is None):
+        opn, bangs, w, prime, b1, op, b2, num, close = m.groups()
+        if (opn is None) != (close is None):
             raise _Decline
-        d_bang = (len(lead) if lead else 0) + (len(opn) if opn else 0)
+        d_bang = len(opn) if opn else 0
         nb = len(bangs)
-        d_name = d_bang + nb
         primed = prime is not None
         info: tuple  # type: ignore[type-arg]
         if w == "True" or w == "False":
             if primed or op is not None:
                 raise _Decline
-            info = (_CONST, nb, d_bang, w == "True", d_name)
+            info = (_CONST, nb, d_bang, w == "True")
         else:
-            kind = kinds.get(w)
-            if kind is None:
+            v = vinfo.get(w)
+            if v is None:
                 raise _Decline
+            kind, got, bits, pbits = v
             if op is None:
                 if opn is None and not primed:
                     # a prime or a comparison may follow after blanks
-                    info = (_SPACED if kind != "b" else _LIT, nb, d_bang, w, False, d_name,
-                            flags(w, False), True)
+                    info = (_OPEN if kind == "b" else _SPACED, nb, d_bang, w, False, bits)
                 elif kind != "b":
                     raise _Decline          # an integer or enum is not a formula
                 else:
-                    info = (_LIT, nb, d_bang, w, primed, d_name, flags(w, primed), False)
+                    info = (_LIT, nb, d_bang, w, primed, pbits if primed else bits)
             else:
-                d_op = d_name + len(w) + primed + len(b1)
-                d_num = d_op + len(op) + len(b2)
+                r_op = nb + len(w) + primed + len(b1)
+                r_num = r_op + len(op) + len(b2)
                 k = int(num)
-                got = ints.get(w)
-                fast = got is not None and (k <= got[1] or (op != "=" and op != "!="))
-                if fast and "\n" not in t[d_bang:]:
-                    # the number in the variable's true domain; offsets from the
-                    # first "!" or the name, as unary reads them
-                    info = (_ATOM, nb, d_bang, w, primed, d_name, flags(w, primed), op,
-                            d_op - d_bang, k + got[0], d_num - d_bang)  # type: ignore[index]
+                if (got is not None and (k <= got[1] or (op != "=" and op != "!="))
+                        and "\n" not in t[d_bang:]):
+                    # the number in the variable's true domain
+                    info = (_ATOM, nb, d_bang, w, primed, pbits if primed else bits, op, r_op,
+                            k + got[0], r_num)
                 else:
                     # decoded as it is built; an atom over several lines, too
                     # (its Locs need a line lookup each)
-                    info = (_DECODE, nb, d_bang, w, primed, d_name, flags(w, primed), op, d_op,
-                            k, d_num)
-        (gwords if glued else words)[t] = info
+                    info = (_DECODE, nb, d_bang, w, primed, pbits if primed else bits, op,
+                            r_op, k, r_num)
+        words[t] = info
+        return info
+
+    def glued(t: str) -> tuple:  # type: ignore[type-arg]
+        # "& word" or "| word": the word's classification, moved by the operator
+        rest = t[1:].lstrip(_BLANKS)
+        info = word(rest) or classify(rest)
+        if info[0] == _PAREN or info[0] == _BANG:     # pragma: no cover - never a word
+            raise _Decline
+        info = (info[0], info[1], info[2] + len(t) - len(rest)) + info[3:]
+        gwords[t] = info
         return info
 
     def atom(name: Name, op: str, k: int, num_at: int, op_at: int) -> Formula:
         # VAR op NUMBER, read in the variable's true domain
-        got = ints.get(name.name)
+        got = vinfo[name.name][1]
         if got is not None and (k <= got[1] or (op != "=" and op != "!=")):
             return Op(op, (name, Const(k + got[0], loc(num_at))), loc(op_at))
         return _decode(Op(op, (name, Const(k, loc(num_at))), loc(op_at)), by_name)
 
-    # Nodes and Locs of words are built here without their constructors (the
-    # instance dict written directly, as the constructors in logic.ast do;
-    # a test checks that the dicts are the constructors'): a word is a few
-    # nodes and the calls were a fifth of the reading
+    def bangs(f: Formula, nb: int, at: int, depth: int) -> Formula:
+        # the "!"s glued before a word, at offsets at .. at + nb - 1
+        if depth + nb > _MAX_NEST:
+            raise _Decline
+        while nb:
+            nb -= 1
+            f = Op("!", (f,), loc(at + nb))
+        return f
+
     def unary(p: int, depth: int, info: tuple | None = None  # type: ignore[type-arg]
               ) -> tuple[Formula, int]:
+        # an operand that formula() does not build itself
         nonlocal seen
         if info is None:
             t = T[p]
-            info = word(t) or classify(t, False)
+            info = word(t) or classify(t)
         k = info[0]
         q = p + 1
         f: Formula
-        if k == _LIT or k == _ATOM:
-            if info[7] is True:
-                nt = T[q]
-                if nt == "'" or nt in CMP_OPS:
-                    return spaced(p, depth, info)
-            # one line lookup for the word's Locs: from its first "!" (or its
-            # name) on, the word has no line break
-            off = S[p] + info[2]
-            ln = bisect_right(starts, off)
-            col = off - starts[ln - 1] + 1
-            src = lines[ln - 1]
-            nb = info[1]
-            lc = _NEW(Loc)
-            d = lc.__dict__
-            d["file"] = filename
-            d["line"] = ln
-            d["col"] = col + nb
-            d["source_line"] = src
-            f = _NEW(Name)
-            d = f.__dict__
-            d["name"] = info[3]
-            d["primed"] = info[4]
-            d["loc"] = lc
-            if k == _ATOM:
-                lc = _NEW(Loc)
-                d = lc.__dict__
-                d["file"] = filename
-                d["line"] = ln
-                d["col"] = col + info[10]
-                d["source_line"] = src
-                c = _NEW(Const)
-                d = c.__dict__
-                d["value"] = v = info[9]
-                d["loc"] = lc
-                d["_key"] = ("int", v)
-                lc = _NEW(Loc)
-                d = lc.__dict__
-                d["file"] = filename
-                d["line"] = ln
-                d["col"] = col + info[8]
-                d["source_line"] = src
-                g = _NEW(Op)
-                d = g.__dict__
-                d["op"] = info[7]
-                d["args"] = (f, c)
-                d["loc"] = lc
-                f = g
-            seen |= info[6]
-            if nb:
-                if depth + nb > _MAX_NEST:
-                    raise _Decline
-                col += nb
-                while nb:
-                    nb -= 1
-                    col -= 1
-                    lc = _NEW(Loc)
-                    d = lc.__dict__
-                    d["file"] = filename
-                    d["line"] = ln
-                    d["col"] = col
-                    d["source_line"] = src
-                    g = _NEW(Op)
-                    d = g.__dict__
-                    d["op"] = "!"
-                    d["args"] = (f,)
-                    d["loc"] = lc
-                    f = g
-            return f, q
         if k == _PAREN:
             if depth >= _MAX_NEST:
                 raise _Decline
-            # a lone operand in parentheses is common: no formula() call for it
-            f, q = unary(q, depth + 1)
+            f, _, q = formula(q, None, depth + 1)
             if T[q] != ")":
-                f, _, q = formula(q, None, depth + 1, f)
-                if T[q] != ")":
-                    raise _Decline
+                raise _Decline
             return f, q + 1
         if k == _BANG:
             if depth >= _MAX_NEST:
                 raise _Decline
             f, q = unary(q, depth + 1)
             return Op("!", (f,), loc(S[p])), q
-        if k == _DECODE:
-            off = S[p]
-            f = atom(Name(info[3], info[4], loc(off + info[5])), info[7], info[9],
-                     off + info[10], off + info[8])
-            if f.__class__ is not Const:
-                seen |= info[6]
-        elif k == _CONST:
-            f = Const(info[3], loc(S[p] + info[4]))
-        else:
-            return spaced(p, depth, info)
+        if k == _OPEN or k == _SPACED:
+            nt = T[q]
+            if k == _SPACED or nt == "'" or nt in CMP_OPS:
+                return spaced(p, depth, info)
+        off = S[p] + info[2]
         nb = info[1]
+        if k == _CONST:
+            f = Const(info[3], loc(off + nb))
+        else:
+            f = Name(info[3], info[4], loc(off + nb))
+            if k == _ATOM:
+                f = Op(info[6], (f, Const(info[8], loc(off + info[9]))), loc(off + info[7]))
+            elif k == _DECODE:
+                f = atom(f, info[6], info[8], off + info[9], off + info[7])
+            if f.__class__ is not Const:
+                seen |= info[5]
         if nb:
-            if depth + nb > _MAX_NEST:
-                raise _Decline
-            at = S[p] + info[2] + nb
-            while nb:
-                nb -= 1
-                at -= 1
-                f = Op("!", (f,), loc(at))
+            f = bangs(f, nb, off, depth)
         return f, q
 
     def spaced(p: int, depth: int, info: tuple) -> tuple[Formula, int]:  # type: ignore[type-arg]
         # a name word followed by a prime or a comparison after blanks
         nonlocal seen
-        _, nb, d_bang, w, _, d_name = info[:6]
+        nb = info[1]
+        off = S[p] + info[2]
+        w = info[3]
         q = p + 1
         primed = T[q] == "'"
         if primed:
             q += 1
-        name = Name(w, primed, loc(S[p] + d_name))
+        name = Name(w, primed, loc(off + nb))
         f: Formula = name
         op = T[q]
+        v = vinfo[w]
         if op in CMP_OPS:
             num = T[q + 1]
             if num[0] not in _DIGITS:
                 raise _Decline
             f = atom(name, op, int(num), S[q + 1], S[q])
             q += 2
-        elif kinds[w] != "b":
+        elif v[0] != "b":
             raise _Decline
         if f.__class__ is not Const:
-            seen |= flags(w, primed)
+            seen |= v[3] if primed else v[2]
         if nb:
-            if depth + nb > _MAX_NEST:
-                raise _Decline
-            at = S[p] + d_bang + nb
-            while nb:
-                nb -= 1
-                at -= 1
-                f = Op("!", (f,), loc(at))
+            f = bangs(f, nb, off, depth)
         return f, q
 
-    def formula(p: int, stop: str | None, depth: int, first: Formula | None = None
+    # formula() builds the words of its "&"/"|" chains itself, their nodes and
+    # Locs without the constructors (the instance dicts written directly, as
+    # the constructors in logic.ast do; a test checks the dicts are the
+    # constructors'): a word is a few nodes, and the calls were a fifth of
+    # the reading.  One line lookup serves all Locs of a word.
+    def formula(p: int, stop: str | None, depth: int
                 ) -> tuple[Formula, list[Formula] | None, int]:
         # the three binary levels in one loop: each pass reads an "&"/"|" chain,
-        # then closes a pending "->" (tighter) and "<->"; all associate left.
-        # `first`, if given, is the first operand, already read up to T[p]
+        # then closes a pending "->" (tighter) and "<->"; all associate left
+        nonlocal seen
         imp: Formula | None = None
         iff: Formula | None = None
         imp_at = iff_at = 0
         while True:
-            if first is None:
-                cur, p = unary(p, depth)
-            else:
-                cur, first = first, None
-            parts: list[Formula] | None = [cur]
-            t = T[p]
-            c = t[0]
-            if c == "&" or c == "|":
-                args = [cur]
-                op = ""
-                at = -1
-                changed = False
-                while True:
-                    k = p
-                    if len(t) == 1:
-                        if c == "&" and stop is not None and (T[p + 1] == stop
-                                                              or T[p + 1] == "<>"):
-                            break
-                        rhs, p = unary(p + 1, depth)
-                    else:
-                        # the operator and its operand's word are one item
-                        rhs, p = unary(p, depth, gword(t) or classify(t, True))
-                    if c == op:
-                        args.append(rhs)
-                    else:
-                        if op:
-                            args = [Op(op, tuple(args), loc(S[at]))]
-                            changed = True
-                        args.append(rhs)
-                        op, at = c, k
+            args: list[Formula] = []
+            op = ""             # the chain's operator so far, and where it is
+            at = -1
+            c = ""              # the operator before the next operand, and where
+            c_at = -1
+            changed = False
+            info = None
+            while True:
+                if info is None:
                     t = T[p]
-                    c = t[0]
-                    if c != "&" and c != "|":
+                    info = word(t) or classify(t)
+                k = info[0]
+                if k == _OPEN:
+                    nt = T[p + 1]
+                    if nt != "'" and nt not in CMP_OPS:
+                        k = _LIT
+                f: Formula
+                if k == _LIT or k == _ATOM:
+                    # from its first "!" (or its name) on, the word has no line break
+                    off = S[p] + info[2]
+                    ln = bisect_right(starts, off)
+                    col = off - starts[ln - 1] + 1
+                    src = lines[ln - 1]
+                    nb = info[1]
+                    lc = _NEW(Loc)
+                    d = lc.__dict__
+                    d["file"] = filename
+                    d["line"] = ln
+                    d["col"] = col + nb
+                    d["source_line"] = src
+                    f = _NEW(Name)
+                    d = f.__dict__
+                    d["name"] = info[3]
+                    d["primed"] = info[4]
+                    d["loc"] = lc
+                    if k == _ATOM:
+                        lc = _NEW(Loc)
+                        d = lc.__dict__
+                        d["file"] = filename
+                        d["line"] = ln
+                        d["col"] = col + info[9]
+                        d["source_line"] = src
+                        num = _NEW(Const)
+                        d = num.__dict__
+                        d["value"] = val = info[8]
+                        d["loc"] = lc
+                        d["_key"] = ("int", val)
+                        lc = _NEW(Loc)
+                        d = lc.__dict__
+                        d["file"] = filename
+                        d["line"] = ln
+                        d["col"] = col + info[7]
+                        d["source_line"] = src
+                        g = _NEW(Op)
+                        d = g.__dict__
+                        d["op"] = info[6]
+                        d["args"] = (f, num)
+                        d["loc"] = lc
+                        f = g
+                    seen |= info[5]
+                    if nb:
+                        if depth + nb > _MAX_NEST:
+                            raise _Decline
+                        col += nb
+                        while nb:
+                            nb -= 1
+                            col -= 1
+                            lc = _NEW(Loc)
+                            d = lc.__dict__
+                            d["file"] = filename
+                            d["line"] = ln
+                            d["col"] = col
+                            d["source_line"] = src
+                            g = _NEW(Op)
+                            d = g.__dict__
+                            d["op"] = "!"
+                            d["args"] = (f,)
+                            d["loc"] = lc
+                            f = g
+                    p += 1
+                else:
+                    f, p = unary(p, depth, info)
+                if c == op:         # the first operand, or the chain's operator again
+                    args.append(f)
+                else:
+                    if op:
+                        args = [Op(op, tuple(args), loc(S[at]))]
+                        changed = True
+                    args.append(f)
+                    op, at = c, c_at
+                t = T[p]
+                c = t[0]
+                if c != "&" and c != "|":
+                    break
+                c_at = p
+                if len(t) == 1:
+                    if c == "&" and stop is not None and (T[p + 1] == stop or T[p + 1] == "<>"):
                         break
-                if op:
-                    cur = Op(op, tuple(args), loc(S[at]))
-                    parts = args if op == "&" and not changed else None
+                    p += 1
+                    info = None
+                else:
+                    # the operator and the next operand's word are one item
+                    info = gword(t) or glued(t)
+            cur: Formula
+            parts: list[Formula] | None
+            if op:
+                cur = Op(op, tuple(args), loc(S[at]))
+                parts = args if op == "&" and not changed else None
+            else:
+                cur = args[0]
+                parts = args
             if imp is not None:
                 cur, parts = Op("->", (imp, cur), loc(S[imp_at])), None
             if t == "->":
@@ -837,11 +841,10 @@ def _fast_parse(text: str, filename: str) -> Module:
                 v = Variable(nm, dom, owner, loc(S[k]))  # type: ignore[arg-type]
                 variables.append(v)
                 by_name[nm] = v
-                kinds[nm] = "b" if dom.is_bool else "i" if dom.is_int else "e"
-                if dom.is_int:
-                    ints[nm] = (dom.lo, dom.hi - dom.lo)
-                if owner == "sys":
-                    sys_names.add(nm)
+                sys_ = owner == "sys"
+                vinfo[nm] = ("b" if dom.is_bool else "i" if dom.is_int else "e",
+                             (dom.lo, dom.hi - dom.lo) if dom.is_int else None,
+                             _SYS if sys_ else 0, _PRIMED | _SYS | _PRIMED_SYS if sys_ else _PRIMED)
             p += 1
             continue
         wrapper = ""
