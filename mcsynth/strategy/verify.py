@@ -257,7 +257,7 @@ class _VarMap(dict[str, Variable]):
         self.pieces: dict[tuple[int, Any], tuple[Formula, list[_Piece]]] = {}
         self.tables: dict[tuple[Any, ...], tuple[list[_Piece], np.ndarray]] = {}
         self.joins: dict[tuple[Any, ...], tuple[list[_Piece], Join]] = {}
-        self.grids: dict[tuple[Any, ...], tuple[list[_Piece], np.ndarray]] = {}
+        self.grids: dict[tuple[Any, ...], tuple[_Piece, np.ndarray]] = {}
 
     def code(self, a: Mapping[str, Any], ks: tuple[str, ...], los: tuple[int, ...],
              strides: tuple[int, ...]) -> Any:
@@ -935,28 +935,29 @@ class _Join:
                 alone.append(p)
             else:
                 rest.append(p)
-        # the grid depends on the free variables and those pieces only: another job
-        # of verify_all with the same (interned) pieces reuses it
-        tag = tuple(self.free[i][0] for i in members) + tuple(sizes) + tuple(id(p) for p in alone)
-        hit = vmap.grids.get(tag) if isinstance(vmap, _VarMap) else None
-        if hit is not None and all(x is y for x, y in zip(hit[0], alone)):
-            grid = hit[1]
-        else:
-            keep_nd = np.ones(sizes, dtype=bool)
-            for p in alone:
-                keep_nd &= np.asarray(_compile(p.body, vmap)({k: axes[k] for k in p.reads}),
-                                      dtype=bool)
-            keep = keep_nd.reshape(-1)
-            grid = np.zeros((g, len(members)), dtype=np.int64)
-            if members and keep.all():
-                mesh = np.indices(sizes).reshape(len(members), -1).T
-                for j in range(len(members)):
-                    grid[:, j] = mesh[:, j] + los[j]
-            elif members:
-                kept = np.unravel_index(np.nonzero(keep)[0], sizes)
-                grid = np.stack([c + lo for c, lo in zip(kept, los)], axis=1).astype(np.int64)
-            if isinstance(vmap, _VarMap):
-                vmap.grids[tag] = (alone, grid)
+        # each piece's values on the axes depend on the free variables and the piece
+        # only: another job of verify_all with the same (interned) piece reuses them
+        axes_tag = tuple(self.free[i][0] for i in members) + tuple(sizes)
+        keep_nd = np.ones(sizes, dtype=bool)
+        for p in alone:
+            hit = vmap.grids.get((id(p),) + axes_tag) if isinstance(vmap, _VarMap) else None
+            if hit is not None and hit[0] is p:
+                val = hit[1]
+            else:
+                val = np.asarray(_compile(p.body, vmap)({k: axes[k] for k in p.reads}),
+                                 dtype=bool)
+                if isinstance(vmap, _VarMap):
+                    vmap.grids[(id(p),) + axes_tag] = (p, val)
+            keep_nd &= val
+        keep = keep_nd.reshape(-1)
+        grid = np.zeros((g, len(members)), dtype=np.int64)
+        if members and keep.all():
+            mesh = np.indices(sizes).reshape(len(members), -1).T
+            for j in range(len(members)):
+                grid[:, j] = mesh[:, j] + los[j]
+        elif members:
+            kept = np.unravel_index(np.nonzero(keep)[0], sizes)
+            grid = np.stack([c + lo for c, lo in zip(kept, los)], axis=1).astype(np.int64)
         g = grid.shape[0]
         cells = {self.free[i][0]: grid[:, j] for j, i in enumerate(members)}
         pieces = rest
