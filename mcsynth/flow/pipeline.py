@@ -214,9 +214,12 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     note("contracts", 1, 1)
     timed("contracts", t0)
 
-    # 2. synthesis of every C_R
-    t0 = time.perf_counter()
+    # 2. synthesis of every C_R.  The engine's and the model checker's modules are
+    # imported before the step's clock starts, as the writers are before theirs
+    # (report.write_design): without bytecode caches an import is a compile
     engine = get_engine(options.engine)
+    import mcsynth.strategy.verify  # noqa: F401
+    t0 = time.perf_counter()
     given = machines
     shared: dict[str, Mealy] = {}
     synth: dict[str, dict[str, Any]] = {}
