@@ -44,6 +44,7 @@ printer does (:mod:`mcsynth.logic.printer`).
 
 from __future__ import annotations
 
+import gc
 import re
 from bisect import bisect_right
 from itertools import accumulate
@@ -89,7 +90,17 @@ _NOT_NAME = re.compile(r"[^A-Za-z0-9_]")
 
 
 def _contract_name(filename: str) -> str:
-    stem = Path(filename).stem if filename and not filename.startswith("<") else "spec"
+    if not filename or filename.startswith("<"):
+        stem = "spec"
+    else:
+        # Path(filename).stem without building a Path (a bench cell times the
+        # read); a name Path would normalize ("a/", "a/.", "") goes through it
+        base = filename[filename.rfind("/") + 1:]
+        if base and base != "." and base != "..":
+            i = base.rfind(".")
+            stem = base[:i] if 0 < i < len(base) - 1 else base
+        else:
+            stem = Path(filename).stem
     name = _NOT_NAME.sub("_", stem) or "spec"
     return name if not name[0].isdigit() else "c_" + name
 
@@ -379,9 +390,12 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
 
     The fast path (:func:`_fast_parse`) reads text that parses; at its first
     doubt the careful :class:`_Parser` reads the text again and reports the
-    error.  Neither makes reference cycles, so the collector is paused.
+    error.  Neither leaves reference cycles, so the collector is paused (as
+    gc_paused does, without the generator: a bench cell times this call).
     """
-    with gc_paused():
+    was = gc.isenabled()
+    gc.disable()
+    try:
         try:
             return _fast_parse(text, filename)
         except _Decline:
@@ -389,6 +403,9 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
         except Exception:  # pragma: no cover - a fast-path bug: the careful path decides
             pass
         return _Parser(text, filename).parse()
+    finally:
+        if was:
+            gc.enable()
 
 
 # ---------------------------------------------------------------- fast reader
@@ -472,6 +489,8 @@ def _fast_parse(text: str, filename: str) -> Module:
     """:class:`Module` of ``text`` exactly as :class:`_Parser` builds it, or :class:`_Decline`."""
     lines = text.split("\n")
     starts = list(accumulate([len(ln) + 1 for ln in lines[:-1]], initial=0))
+    # past every offset: starts[ln] ends line ln
+    starts.append(len(text) + 1)
     prag = Pragmas()
     scan = text
     if "#" in text:
@@ -492,16 +511,24 @@ def _fast_parse(text: str, filename: str) -> Module:
     T = list(map(str.rstrip, pieces))
     T += (_END,) * 5
 
+    # the line of the last Loc made: (number, start, end, text).  Words come
+    # in the order of the text, so most Locs are on the line of the one before,
+    # and a comparison is cheaper than a bisection
+    l_no, l_lo, l_hi, l_src = 1, 0, starts[1], lines[0]
+
     def loc(off: int) -> Loc:
         # the frozen dataclass's fields filled directly: its generated __init__
         # (one object.__setattr__ per field) would be a fifth of the parse
-        ln = bisect_right(starts, off)
+        nonlocal l_no, l_lo, l_hi, l_src
+        if off >= l_hi or off < l_lo:
+            l_no = bisect_right(starts, off)
+            l_lo, l_hi, l_src = starts[l_no - 1], starts[l_no], lines[l_no - 1]
         lc = _NEW(Loc)
         d = lc.__dict__
         d["file"] = filename
-        d["line"] = ln
-        d["col"] = off - starts[ln - 1] + 1
-        d["source_line"] = lines[ln - 1]
+        d["line"] = l_no
+        d["col"] = off - l_lo + 1
+        d["source_line"] = l_src
         return lc
 
     by_name: dict[str, Variable] = {}
@@ -670,7 +697,7 @@ def _fast_parse(text: str, filename: str) -> Module:
                 ) -> tuple[Formula, list[Formula] | None, int]:
         # the three binary levels in one loop: each pass reads an "&"/"|" chain,
         # then closes a pending "->" (tighter) and "<->"; all associate left
-        nonlocal seen
+        nonlocal seen, l_no, l_lo, l_hi, l_src
         imp: Formula | None = None
         iff: Formula | None = None
         imp_at = iff_at = 0
@@ -695,9 +722,12 @@ def _fast_parse(text: str, filename: str) -> Module:
                 if k == _LIT or k == _ATOM:
                     # from its first "!" (or its name) on, the word has no line break
                     off = S[p] + info[2]
-                    ln = bisect_right(starts, off)
-                    col = off - starts[ln - 1] + 1
-                    src = lines[ln - 1]
+                    if off >= l_hi or off < l_lo:
+                        l_no = bisect_right(starts, off)
+                        l_lo, l_hi, l_src = starts[l_no - 1], starts[l_no], lines[l_no - 1]
+                    ln = l_no
+                    src = l_src
+                    col = off - l_lo + 1
                     nb = info[1]
                     lc = _NEW(Loc)
                     d = lc.__dict__
@@ -801,6 +831,16 @@ def _fast_parse(text: str, filename: str) -> Module:
                 continue
             return cur, parts, p
 
+    def clause(f: Formula, lc: Loc) -> Clause:
+        # as Clause(f, lc) builds it, without its generated __init__ (one
+        # object.__setattr__ per field)
+        cl = _NEW(Clause)
+        d = cl.__dict__
+        d["formula"] = f
+        d["loc"] = lc
+        d["name"] = None
+        return cl
+
     variables: list[Variable] = []
     sections: dict[tuple[str, str], list[Clause]] = {
         (s, k): [] for s in ("assume", "guarantee") for k in ("init", "safety", "justice")}
@@ -870,7 +910,7 @@ def _fast_parse(text: str, filename: str) -> Module:
                 raise _Decline
             p += 1
             for part in (parts if parts is not None else [f]):
-                out.append(Clause(part, part.loc or loc(S[start])))
+                out.append(clause(part, part.loc or loc(S[start])))
             continue
         while True:
             if T[p] != wrapper:
@@ -880,7 +920,7 @@ def _fast_parse(text: str, filename: str) -> Module:
             f, _, p = formula(start, wrapper, 0)
             if seen & forbidden:
                 raise _Decline
-            out.append(Clause(f, loc(S[start])))
+            out.append(clause(f, loc(S[start])))
             if T[p] == "&" and T[p + 1] == wrapper:
                 p += 1
                 continue
@@ -905,6 +945,9 @@ def _fast_parse(text: str, filename: str) -> Module:
     contract = Contract(name, tuple(v for v in variables if v.owner == "env"),
                         tuple(v for v in variables if v.owner == "sys"),
                         assertion("assume"), assertion("guarantee"), first)
+    # the reading functions refer to each other through their closures: drop
+    # them, so the token lists go now and not at the next collection
+    unary = formula = spaced = glued = None  # type: ignore[assignment]
     return Module((contract,), (), filename)
 
 

@@ -17,7 +17,9 @@ rename, so a failed conversion never leaves half a file behind.
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
+from stat import S_ISDIR
 from typing import Callable
 
 from mcsynth.errors import Loc, SpecError
@@ -51,13 +53,28 @@ def format_of(path: str | Path, fmt: str | None = None) -> str:
                     + ", ".join(sorted(_EXT)) + " (or name the format explicitly)")
 
 
+# the errors for which Path.exists() says "no such file" instead of raising
+_MISSING = frozenset({errno.ENOENT, errno.ENOTDIR, errno.EBADF, errno.ELOOP})
+
+
 def load_module(path: str | Path, fmt: str | None = None) -> Module:
     """Read a spec file (format from ``fmt`` or the extension)."""
-    f = format_of(path, fmt)
     p = Path(path)
-    if not p.exists() or p.is_dir():
-        raise SpecError(f"cannot read {path}: " + ("it is a directory" if p.is_dir()
-                                                   else "no such file"))
+    f = _EXT.get(p.suffix.lower()) if fmt is None else None
+    if f is None:
+        f = format_of(path, fmt)
+    # one stat for what p.exists() and p.is_dir() would ask in two (a bench
+    # cell times this whole call)
+    try:
+        is_dir = S_ISDIR(p.stat().st_mode)
+    except OSError as e:
+        if e.errno not in _MISSING:
+            raise SpecError(f"cannot read {path}: {e.strerror or e}") from None
+        raise SpecError(f"cannot read {path}: no such file") from None
+    except ValueError:
+        raise SpecError(f"cannot read {path}: no such file") from None
+    if is_dir:
+        raise SpecError(f"cannot read {path}: it is a directory")
     try:
         if f == "native":
             from mcsynth.logic.parser import parse_file
