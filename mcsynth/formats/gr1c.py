@@ -456,7 +456,7 @@ _WORD_RE = (rf"(?:!*+{_IDENT}(?::|'?(?:{_BL}{_CMP}{_BL}[0-9]++)?)"
 # if there is one (half the items of a grid world are such operators), or
 # another token
 _FAST_TOKEN = re.compile(       # possessive: no item needs backtracking into
-    rf"(?:(?:[&|]{_BL})?{_WORD_RE}"
+    rf"(?:[&|]{_BL}{_WORD_RE}|{_WORD_RE}"   # not "(?:[&|]...)?": sre's optional group is slower
     r"|[()&|';,=]|\[\]<>|\[\]|<->|->|<>|<=|>=|!=|[!<>\[\]]|[0-9]++)[ \t\r\n]*+")
 # the parts of a word: "(" and blanks, "!"s, name, prime, blanks, comparison,
 # blanks, number, blanks and ")"
