@@ -142,8 +142,11 @@ def build_table(m: Mealy, robot: str = "?") -> MealyTable:
     to = np.asarray(m.trans_to, dtype=np.int64)
     src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr_in))
     src_s, key_s, to_s, dropped = _dedupe_sorted(src, node_key[to], to, stride)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(src_s, minlength=n), out=ptr[1:])
+    if dropped == 0:
+        ptr = ptr_in.copy()     # every transition kept: the node boundaries stay
+    else:
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(src_s, minlength=n), out=ptr[1:])
 
     init = np.asarray(m.initial, dtype=np.int64)
     _, ikey, inode, idrop = _dedupe_sorted(np.zeros(init.size, dtype=np.int64),

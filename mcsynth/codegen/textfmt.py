@@ -85,10 +85,11 @@ def hex_initializer(values: np.ndarray, bits: int, per_line: int = 12) -> str:
             lines[:, :-1].reshape(full, per_line, w)[:] = \
                 raw[:full * per_line, :w].reshape(full, per_line, w)
             lines[:, -1] = _NL
-            text = lines.tobytes()
+            # decoded straight from the array's buffer (tobytes would copy it first)
+            text = str(memoryview(lines.reshape(-1)), "ascii")
             if full * per_line < n:
-                text += raw[full * per_line:, :w].tobytes() + b"\n"
-            return text.decode("ascii")
+                text += raw[full * per_line:, :w].tobytes().decode("ascii") + "\n"
+            return text
     digits = _hex_digits(values, bits, ">").reshape(-1, width)
     cells = np.empty((digits.shape[0], width + 3), dtype=np.uint8)
     cells[:, 0] = ord("0")

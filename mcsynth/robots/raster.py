@@ -277,7 +277,9 @@ class Canvas:
             for j in range(s):
                 img += self.hi[i::s, j::s]
         img *= 1.0 / (s * s)
-        out = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+        img *= 255.0
+        np.rint(img, out=img)
+        out = np.clip(img, 0, 255, out=img).astype(np.uint8)
         for x, y, text, color, scale, ha, va in self._texts:
             self._blit(out, x, y, text, color, scale, ha, va)
         return out
