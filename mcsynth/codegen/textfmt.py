@@ -86,7 +86,7 @@ def hex_initializer(values: np.ndarray, bits: int, per_line: int = 12) -> str:
                 raw[:full * per_line, :w].reshape(full, per_line, w)
             lines[:, -1] = _NL
             # decoded straight from the array's buffer (tobytes would copy it first)
-            text = str(memoryview(lines.reshape(-1)), "ascii")
+            text = str(lines.data, "ascii")
             if full * per_line < n:
                 text += raw[full * per_line:, :w].tobytes().decode("ascii") + "\n"
             return text
