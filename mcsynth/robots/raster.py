@@ -207,14 +207,15 @@ class Canvas:
         py = np.asarray([p[1] for p in pts], dtype=np.float32)
         bx = self._box(float(px.min()), float(py.min()), float(px.max()), float(py.max()))
         xs, ys = self._grid(bx)
-        inside = np.zeros((ys.shape[0], xs.shape[1]), dtype=bool)
-        for i in range(len(pts)):
-            xa, ya, xb, yb = px[i - 1], py[i - 1], px[i], py[i]
-            if ya == yb:
-                continue
-            crosses = (ys > min(ya, yb)) & (ys <= max(ya, yb))
-            xcut = xa + (ys - ya) * (xb - xa) / (yb - ya)
-            inside ^= crosses & (xs < xcut)
+        # every edge (xa, ya) -> (xb, yb) at once, as the first axis; horizontal ones cross
+        # no scanline and are dropped
+        xa, ya, xb, yb = np.roll(px, 1), np.roll(py, 1), px, py
+        keep = ya != yb
+        xa, ya, xb, yb = (a[keep][:, None, None] for a in (xa, ya, xb, yb))
+        crosses = (ys > np.minimum(ya, yb)) & (ys <= np.maximum(ya, yb))
+        xcut = xa + (ys - ya) * (xb - xa) / (yb - ya)
+        inside = np.logical_xor.reduce(crosses & (xs < xcut), axis=0) if keep.any() else \
+            np.zeros((ys.shape[0], xs.shape[1]), dtype=bool)
         self._paint(bx, inside, color)
 
     def star(self, cx: float, cy: float, r: float, color: Color, edge: Color,
