@@ -987,60 +987,99 @@ class _Writer:
         cmp_ops = CMP_OPS
         flip = _FLIP
 
-        # emit and sub run on a miss (callers try the tables first), one call
-        # per node: the operator cases are inline, the loops are plain loops
-        def emit(f: Formula) -> str:
+        # an atom's text by its value as well: generated contracts repeat an
+        # atom (robot r at cell k) in distinct nodes, which the identity
+        # tables do not share; the value's type keeps True apart from 1
+        atoms: dict[tuple[str, bool, str, object, type], str] = {}
+        atom_text = atoms.get
+
+        def compare(f: Op) -> str:
+            a, b = f.args
+            key = None
+            if a.__class__ is Name and b.__class__ is Const:
+                v = b.value  # type: ignore[union-attr]
+                key = (a.name, a.primed, f.op, v, v.__class__)  # type: ignore[union-attr]
+                got = atom_text(key)
+                if got is not None:
+                    return got
+            direct = comparison(f)
+            if direct is None:
+                expanded = expand_atom(f, vars_, 'gr1c', f.loc)
+                made.append(expanded)
+                i = id(expanded)
+                direct = "(" + (bare(i) or emit(expanded, i)) + ")"
+            if key is not None:
+                atoms[key] = direct
+            return direct
+
+        # emit and sub run on a miss (callers try the tables first, and pass
+        # the id they looked up: id() is an audited builtin), one call per
+        # node: the operator cases are inline, the loops are plain loops; sub
+        # writes atoms, names and negated names itself (most operands)
+        def emit(f: Formula, k: int) -> str:
             cls = f.__class__
-            if cls is Name:
-                got = f.name + "'" if f.primed else f.name  # type: ignore[union-attr]
-            elif cls is Op:
+            if cls is Op:
                 op = f.op  # type: ignore[union-attr]
                 args = f.args  # type: ignore[union-attr]
                 if op == "&" or op == "|":
                     parts = []
                     for a in args:
-                        t = operand(id(a))
-                        parts.append(t if t is not None else sub(a))
+                        i = id(a)
+                        t = operand(i)
+                        parts.append(t if t is not None else sub(a, i))
                     got = (" " + op + " ").join(parts)
-                elif op == "!":
-                    a = args[0]
-                    inner = bare(id(a)) or emit(a)
-                    got = "!" + (inner if a.__class__ is not Op else "(" + inner + ")")
                 elif op in cmp_ops:
-                    direct = comparison(f)  # type: ignore[arg-type]
-                    if direct is None:
-                        expanded = expand_atom(f, vars_, 'gr1c', f.loc)
-                        made.append(expanded)
-                        direct = "(" + (bare(id(expanded)) or emit(expanded)) + ")"
-                    got = direct
+                    got = compare(f)  # type: ignore[arg-type]
                 elif op == "->" or op == "<->":
                     x, y = args
-                    got = ((operand(id(x)) or sub(x)) + " " + op + " "
-                           + (operand(id(y)) or sub(y)))
+                    i = id(x)
+                    tx = operand(i) or sub(x, i)
+                    i = id(y)
+                    got = tx + " " + op + " " + (operand(i) or sub(y, i))
+                elif op == "!":
+                    a = args[0]
+                    i = id(a)
+                    inner = bare(i) or emit(a, i)
+                    got = "!" + (inner if a.__class__ is not Op else "(" + inner + ")")
                 elif op == "^":
                     x, y = args
-                    got = ("!(" + (operand(id(x)) or sub(x)) + " <-> "
-                           + (operand(id(y)) or sub(y)) + ")")
+                    got = ("!(" + (operand(id(x)) or sub(x, id(x))) + " <-> "
+                           + (operand(id(y)) or sub(y, id(y))) + ")")
                 elif op == "ite":
-                    cs, ts, es = (operand(id(x)) or sub(x) for x in args)
+                    cs, ts, es = (operand(id(x)) or sub(x, id(x)) for x in args)
                     got = f"({cs} -> {ts}) & (!{cs} -> {es})"
                 else:
                     raise SpecError(f'gr1c has no operator "{op}" in a clause body', f.loc)
+            elif cls is Name:
+                got = f.name + "'" if f.primed else f.name  # type: ignore[union-attr]
             else:
                 value = f.value  # type: ignore[union-attr]
                 if not isinstance(value, bool):
                     raise SpecError(f"cannot write the value {value!r} as a gr1c formula",
                                     f.loc)
                 got = "True" if value else "False"
-            memo[id(f)] = got
+            memo[k] = got
             return got
 
-        def sub(f: Formula) -> str:
-            got = bare(id(f)) or emit(f)
-            op = f.op if f.__class__ is Op else "!"  # type: ignore[union-attr]
-            if op != "!" and op not in cmp_ops:
-                got = "(" + got + ")"
-            smemo[id(f)] = got
+        def sub(f: Formula, k: int) -> str:
+            cls = f.__class__
+            if cls is Op:
+                op = f.op  # type: ignore[union-attr]
+                if op in cmp_ops:
+                    got = bare(k) or compare(f)  # type: ignore[arg-type]
+                elif op == "!":
+                    a = f.args[0]  # type: ignore[union-attr]
+                    if a.__class__ is Name:
+                        got = "!" + a.name + "'" if a.primed else "!" + a.name  # type: ignore[union-attr]
+                    else:
+                        got = bare(k) or emit(f, k)
+                else:
+                    got = "(" + (bare(k) or emit(f, k)) + ")"
+            elif cls is Name:
+                got = f.name + "'" if f.primed else f.name  # type: ignore[union-attr]
+            else:
+                got = bare(k) or emit(f, k)
+            smemo[k] = got
             return got
 
         def comparison(f: Op) -> str | None:
@@ -1077,7 +1116,15 @@ class _Writer:
                 return "True" if op in ("!=", ">", ">=") else "False"
             return f"{lhs} {op} {k}"
 
-        return (lambda f: bare(id(f)) or emit(f)), (lambda f: operand(id(f)) or sub(f))
+        def emit_one(f: Formula) -> str:
+            i = id(f)
+            return bare(i) or emit(f, i)
+
+        def sub_one(f: Formula) -> str:
+            i = id(f)
+            return operand(i) or sub(f, i)
+
+        return emit_one, sub_one
 
 
 def write_gr1c(spec: Contract | GR1Spec) -> str:
