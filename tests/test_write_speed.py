@@ -13,6 +13,7 @@ at once, are the edge-by-edge even-odd fill.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,3 +162,22 @@ def test_polygon_fill_is_the_edge_by_edge_even_odd_rule(corners: list[tuple[int,
     cv = Canvas(48, 36, ss=ss)
     cv.polygon(pts, (0.0, 0.0, 0.0))
     assert np.array_equal(cv.hi, _polygon_mask_by_edges(Canvas(48, 36, ss=ss), pts))
+
+
+def test_design_writer_thread_writes_in_order_and_reports_errors(tmp_path: Path) -> None:
+    from mcsynth.flow.report import _Writer
+
+    w = _Writer()
+    for i in range(20):
+        w.put(tmp_path / "d" / f"f{i % 3}.txt", f"version {i}\n".encode())
+    w.close()
+    # the last write of each file wins, as with writes in the caller's thread
+    assert [(tmp_path / "d" / f"f{k}.txt").read_text() for k in range(3)] == \
+        ["version 18\n", "version 19\n", "version 17\n"]
+    (tmp_path / "file").write_text("x")
+    w = _Writer()
+    w.put(tmp_path / "file" / "below.txt", b"y")      # a file cannot hold a file
+    w.put(tmp_path / "after.txt", b"z")
+    with pytest.raises(OSError):
+        w.close()
+    assert not (tmp_path / "after.txt").exists()       # nothing is written after an error

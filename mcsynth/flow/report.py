@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import tempfile
+import threading
 import time
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from mcsynth.flow.pipeline import STEPS, FlowResult
 from mcsynth.flow.simulate import Trace
@@ -51,6 +53,40 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         except OSError:
             pass
         raise
+
+
+class _Writer:
+    """Writes files in a thread while the caller makes the next ones.
+
+    The design directory is ~25 MB on a 25-cell map with 5 robots; copying
+    it into the page cache (and, when a previous run's files are replaced,
+    freeing theirs) is kernel time that runs without the GIL, so it can go
+    on beside the formatting.  :meth:`close` waits for the last file and
+    raises the first error a write met.
+    """
+
+    def __init__(self) -> None:
+        self.todo: "queue.SimpleQueue[tuple[Path, bytes] | None]" = queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="mcsynth-writer", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while (item := self.todo.get()) is not None:
+            if self.error is None:
+                try:
+                    atomic_write_bytes(*item)
+                except BaseException as e:  # re-raised by close, in the caller's thread
+                    self.error = e
+
+    def put(self, path: Path, data: bytes) -> None:
+        self.todo.put((path, data))
+
+    def close(self) -> None:
+        self.todo.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
 
 
 def _write(path: Path, text: str) -> None:
@@ -237,11 +273,36 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     files: list[str] = []
+    writer = _Writer()
 
     def put(rel: str, text: str | bytes) -> None:
-        p = d / rel
-        atomic_write_bytes(p, text if isinstance(text, bytes) else text.encode("utf-8"))
+        writer.put(d / rel, text if isinstance(text, bytes) else text.encode("utf-8"))
         files.append(rel)
+
+    try:
+        cs_where = _write_files(result, scenario_text, put)
+    except BaseException:
+        try:
+            writer.close()
+        except BaseException:   # the error that stopped the writing comes first
+            pass
+        raise
+    writer.close()
+    result.seconds["write"] = time.perf_counter() - t0
+    files.append("flow.json")
+    write_summary(result, d, files, cs_where)
+    return files
+
+
+def _write_files(result: FlowResult, scenario_text: str,
+                 put: Callable[[str, str | bytes], None]) -> str | None:
+    """Every file of the design directory but ``flow.json``; returns where C_S's violated
+    clause is (``file:line:col``), if validation failed on one."""
+    from mcsynth.formats.dot import mealy_to_dot
+    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.strategy_json import encode_strategy
+    from mcsynth.logic.printer import format_contract
+    from mcsynth.robots.system import system_text
 
     s = result.scenario
     put("scenario.toml", scenario_text)
@@ -287,10 +348,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     if v is not None:
         trace = v.failure.trace if v.failure is not None else v.example
     put("paths.png", paths_png(result, trace))
-    result.seconds["write"] = time.perf_counter() - t0
-    files.append("flow.json")
-    write_summary(result, d, files, cs_where)
-    return files
+    return cs_where
 
 
 def write_summary(result: FlowResult, out_dir: str | Path, files: Sequence[str],
