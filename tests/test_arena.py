@@ -111,3 +111,31 @@ def test_member_is_isin(a: list[int], b: list[int]) -> None:
     from mcsynth.engines.explicit import _member
     x, y = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64)
     assert np.array_equal(_member(x, y), np.isin(x, y))
+
+
+def _grow_sequence(game: Game, seed: int, lists: bool, dense: bool) -> list[np.ndarray]:
+    from mcsynth.engines.explicit import _Growing
+    ar = Arena(game, compress_above=0 if seed % 2 else game.ans_to.shape[0])
+    ar.dense = dense
+    grown = _Growing(ar, lists=lists)
+    rng = np.random.default_rng(seed)
+    target = np.zeros(game.n_states, dtype=bool)
+    out = []
+    for _ in range(4):
+        target |= rng.random(game.n_states) < 0.2
+        grown.grow(target)
+        out.append(grown.rank.copy())
+    return out
+
+
+@settings(max_examples=40, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(spec=random_specs(), seed=st.integers(0, 2**31))
+def test_growing_attractor_on_lists_has_the_numpy_rounds(spec, seed) -> None:  # type: ignore[no-untyped-def]
+    # the same states join in the same rounds, across a sequence of growing
+    # targets, whether grown on Python lists or with numpy in either mode
+    game = build_game(spec)
+    want = _grow_sequence(game, seed, lists=False, dense=False)
+    for lists, dense in ((False, True), (True, False), (True, True)):
+        got = _grow_sequence(game, seed, lists=lists, dense=dense)
+        assert all(np.array_equal(a, b) for a, b in zip(got, want))

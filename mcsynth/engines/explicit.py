@@ -97,6 +97,8 @@ _INF = np.int32(np.iinfo(np.int32).max)
 # arenas with at most this many (compressed) edges run the fixpoints' inner
 # loops layer-synchronously (see Arena._stay_or_reach_dense)
 DENSE_EDGES = 8192
+# ... and arenas of at most this many edges grow the system's attractor on Python lists
+LIST_EDGES = 512
 # arenas of at most this many edges are not compressed into cores (Arena)
 COMPRESS_EDGES = 4096
 
@@ -438,13 +440,27 @@ class _Growing:
     rank, which :func:`_y_fixpoint` also hands out.
     """
 
-    def __init__(self, ar: Arena) -> None:
+    def __init__(self, ar: Arena, *, lists: bool | None = None) -> None:
+        """``lists``: grow with Python lists (default: on arenas of at most
+        :data:`LIST_EDGES` edges), else with numpy as the arena's mode says."""
         self.ar = ar
         self.iny = np.zeros(ar.n, dtype=bool)
         self.rank = np.full(ar.n, _INF, dtype=np.int32)
         self.next = 0
         self._first = True
-        if not ar.dense:
+        self._lists = ar.ce_to.shape[0] <= LIST_EDGES if lists is None else lists
+        if self._lists:
+            # the incremental attractor on Python lists: on a few dozen edges a
+            # numpy call costs more than the Python work it would replace
+            self._l_rev_ptr = ar.rev_ptr.tolist()
+            self._l_rev_move = ar.rev_move.tolist()
+            self._l_core = ar.cmv_core.tolist()
+            self._l_remaining = ar.cnm.tolist()
+            self._l_good = [False] * ar.cmv.shape[0]
+            self._l_cptr = ar.cstate_ptr.tolist()
+            self._l_cidx = ar.cstate_idx.tolist()
+            self._l_in = [False] * ar.n
+        elif not ar.dense:
             self._remaining = ar.cnm.copy()          # moves of each core not yet good
             self._good = np.zeros(ar.cmv.shape[0], dtype=bool)
             self._s_m = np.empty(ar.cmv.shape[0], dtype=np.int64)
@@ -465,6 +481,9 @@ class _Growing:
         if not frontier.size:
             return
         self._join(frontier)
+        if self._lists:
+            self._grow_lists(frontier.tolist())
+            return
         if ar.dense:
             while True:
                 new = np.flatnonzero(ar.cpre(self.iny) & ~self.iny)
@@ -483,6 +502,32 @@ class _Growing:
             frontier = st[~self.iny[st]]
             if frontier.size:
                 self._join(frontier)
+
+    def _grow_lists(self, frontier: list[int]) -> None:
+        """:meth:`grow` after its first round, on lists (the same rounds as with numpy)."""
+        rev_ptr, rev_move, core = self._l_rev_ptr, self._l_rev_move, self._l_core
+        remaining, good, cptr, cidx, iny = (self._l_remaining, self._l_good, self._l_cptr,
+                                            self._l_cidx, self._l_in)
+        for s in frontier:
+            iny[s] = True
+        while frontier:
+            nxt: list[int] = []
+            for s in frontier:
+                for e in range(rev_ptr[s], rev_ptr[s + 1]):
+                    mv = rev_move[e]
+                    if good[mv]:
+                        continue
+                    good[mv] = True
+                    c = core[mv]
+                    remaining[c] -= 1
+                    if remaining[c] == 0:
+                        for t in cidx[cptr[c]:cptr[c + 1]]:
+                            if not iny[t]:
+                                iny[t] = True
+                                nxt.append(t)
+            if nxt:
+                self._join(np.asarray(nxt, dtype=np.int64))
+            frontier = nxt
 
 
 def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray,
