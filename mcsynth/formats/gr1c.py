@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Callable
 
 from mcsynth.errors import Loc, SpecError, read_source
-from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op, walk
+from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.printer import gc_paused
 from mcsynth.logic.spec import Assertion, Clause, Contract, GR1Spec, Module
@@ -1139,6 +1139,22 @@ def write_gr1c(spec: Contract | GR1Spec) -> str:
         return _write(c, variables)
 
 
+def _mentions(clauses: tuple[Clause, ...], names: set[str]) -> bool:
+    """Whether a formula of ``clauses`` has a name in ``names`` (each shared node once)."""
+    seen: set[int] = set()
+    stack: list[Formula] = [cl.formula for cl in clauses]
+    while stack:
+        f = stack.pop()
+        cls = f.__class__
+        if cls is Op:
+            if id(f) not in seen:
+                seen.add(id(f))
+                stack.extend(f.args)  # type: ignore[union-attr]
+        elif cls is Name and f.name in names:  # type: ignore[union-attr]
+            return True
+    return False
+
+
 def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
     w = _Writer(variables)
     offset: Callable[[Variable], bool] = lambda v: v.domain.lo != 0
@@ -1159,9 +1175,7 @@ def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
             lines.append(f"# {sec} encoding: {note}")
         lines.append(f"{sec}: " + " ".join(decl(v) for v in vs) + ";")
     lines.append("")
-    inputs = {v.name for v in c.inputs}
-    if any(n.name in inputs for cl in c.guarantees.init for n in walk(cl.formula)
-           if isinstance(n, Name)):
+    if _mentions(c.guarantees.init, {v.name for v in c.inputs}):
         # gr1c checks this itself; say why its verdict may differ from mcsynth's
         lines.append("# note: SYSINIT reads ENV variables; gr1c's default initial-state semantics "
                      "(ALL_ENV_EXIST_SYS_INIT) takes SYSINIT over SYS variables only, so gr1c may "
