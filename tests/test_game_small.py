@@ -1,9 +1,11 @@
-"""The dense path of game construction gives the game of the join planner.
+"""The small-table paths of game construction give the game of the join planner.
 
 Safety sections whose keys span a small grid are evaluated whole
 (:mod:`mcsynth.engines.dense`) and answered from that table
 (``game._DenseJoin``); when both are, a BFS batch takes its moves and answers
-straight from state codes (``game._DenseMoves``).  The game must be the one
+straight from state codes (``game._DenseMoves``).  One-hot encodings list
+their next valuations (``exactly one`` clauses): their relations are tabulated
+over the listed valuations (``game._ListedMoves``).  The game must be the one
 the join planner builds, array for array (states and their ids, CSR arrays,
 roots, the input projection of env_init): on the gr1c grid worlds, on random
 specs over int, enum and Boolean domains, and on edge cases.  The join path
@@ -36,19 +38,21 @@ GRIDWORLDS = sorted(p for p in glob.glob(str(CORPUS / "gr1c" / "*gridworld*.spc"
 
 
 class _path:
-    """Inside the block every game is built by the dense path (``True``) or by the
-    join planner (``False``), with no join shared from before."""
+    """Inside the block every game is built with the small-table paths (``True``),
+    only with tables over listed valuations (``"listed"``) or by the join planner
+    alone (``False``), with no join shared from before."""
 
-    def __init__(self, dense: bool) -> None:
-        self.dense = dense
-        self.saved = game_mod.DENSE_CELLS
+    def __init__(self, small: bool | str) -> None:
+        self.small = small
+        self.saved = game_mod.DENSE_CELLS, game_mod.LISTED_CELLS
 
     def __enter__(self) -> None:
-        game_mod.DENSE_CELLS = self.saved if self.dense else 0
+        game_mod.DENSE_CELLS = self.saved[0] if self.small is True else 0
+        game_mod.LISTED_CELLS = self.saved[1] if self.small else 0
         game_mod._SHARED.clear()
 
     def __exit__(self, *exc: Any) -> None:
-        game_mod.DENSE_CELLS = self.saved
+        game_mod.DENSE_CELLS, game_mod.LISTED_CELLS = self.saved
         game_mod._SHARED.clear()
 
 
@@ -97,10 +101,14 @@ def test_gridworlds_dense_path_gives_the_join_game(path: str) -> None:
     g, ref, used = _both(spec)
     assert_same_game(g, ref)
     _canonical(g)
-    small = all(not v.domain.is_bool for v in spec.variables)
     # the integer-coded grid worlds tabulate both safety sections and the inits;
-    # the one-hot ones at least their (empty or few-input) env section
-    assert used >= (3 if small else 1)
+    # the one-hot ones list their next cells (and their env section is dense)
+    ints = all(not v.domain.is_bool for v in spec.variables)
+    assert g.stats["tables"] == ("dense" if ints else "listed")
+    assert ref.stats["tables"] == "join"
+    assert used >= (3 if ints else 1)
+    with _path("listed"):
+        assert_same_game(build_game(spec), ref)
 
 
 def test_a_dropped_clause_is_caught() -> None:
@@ -243,6 +251,75 @@ def test_dead_ends_are_recorded() -> None:
     p = g.decode(np.arange(g.n_states))["p"]
     assert np.all((moves == 0) == (p == 3))
     assert np.any(answers == 0)     # every move to q' = 4 does not exist
+
+
+# ---------------------------------------------------------------------------
+# one-hot specs: a Boolean per cell, ``exactly one`` cell each step
+
+def _one_hot(cells: list[str], omit: set[str]) -> str:
+    """``exactly one of`` the primed cells, leaving the ``omit`` ones out of every
+    term (grid worlds leave obstacles out and forbid them by a clause of their own)."""
+    keep = [c for c in cells if c not in omit]
+    return " || ".join("(" + " && ".join((f"{c}'" if c == d else f"!{c}'") for c in keep) + ")"
+                       for d in keep)
+
+
+@st.composite
+def one_hot_specs(draw: Any) -> str:
+    ncell = draw(st.integers(2, 6))
+    cells = [f"c{i}" for i in range(ncell)]
+    nenv = draw(st.sampled_from([0, 2, 3]))
+    envs = [f"d{i}" for i in range(nenv)]
+    lines = [f"  input {d} : bool;" for d in envs] + [f"  output {c} : bool;" for c in cells]
+    extra = draw(st.booleans())
+    if extra:
+        lines.append("  output m : 0..2;")
+    omit = set(draw(st.lists(st.sampled_from(cells[1:]), max_size=1)))
+    guarantee = []
+    if draw(st.booleans()):     # the whole initial valuation, or just its cell
+        guarantee.append("init " + " && ".join(["c0"] + [f"!{c}" for c in cells[1:]]))
+    else:
+        guarantee.append(f"init {draw(st.sampled_from(cells))}")
+    guarantee.append(_one_hot(cells, omit))
+    guarantee += [f"!{c}'" for c in omit]
+    for c in cells:
+        if draw(st.integers(0, 3)):
+            nxt = draw(st.lists(st.sampled_from(cells), min_size=1, max_size=3, unique=True))
+            guarantee.append(f"{c} -> (" + " || ".join(f"{n}'" for n in nxt) + ")")
+    for d in envs:
+        if draw(st.booleans()):
+            guarantee.append(f"!({draw(st.sampled_from(cells))}' && {d}')")
+    if extra:
+        guarantee.append(f"c0' -> m' = {draw(st.integers(0, 2))}")
+    assume = []
+    if envs:
+        assume.append(f"init {envs[0]} && " + " && ".join(f"!{d}" for d in envs[1:]))
+        assume.append(_one_hot(envs, set()))
+        for d in envs:
+            if draw(st.booleans()):
+                nxt = draw(st.lists(st.sampled_from(envs), min_size=1, max_size=2, unique=True))
+                assume.append(f"{d} -> (" + " || ".join(f"{n}'" for n in nxt) + ")")
+    body = lambda kind, cl: "\n    ".join(  # noqa: E731
+        (c if c.startswith("init ") else f"always {c}") + ";" for c in cl)
+    return ("contract OneHot {\n" + "\n".join(lines) + "\n  assume {\n    " + body("a", assume)
+            + "\n  }\n  guarantee {\n    " + body("g", guarantee) + "\n  }\n}\n")
+
+
+@_SETTINGS
+@given(text=one_hot_specs(), roots=st.sampled_from(["both", "env", "sys"]))
+def test_one_hot_specs_listed_path_gives_the_join_game(text: str, roots: str) -> None:
+    spec = parse_text(text).contracts[0].to_spec()
+    with _path("listed"):
+        g = build_game(spec, init_roots=roots)
+    with _path(True):
+        g2 = build_game(spec, init_roots=roots)
+    with _path(False):
+        ref = build_game(spec, init_roots=roots)
+    assert ref.stats["tables"] == "join"
+    assert g.stats["tables"] == "listed"
+    assert_same_game(g, ref)
+    assert_same_game(g2, ref)
+    _canonical(g)
 
 
 # ---------------------------------------------------------------------------

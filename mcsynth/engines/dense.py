@@ -28,7 +28,8 @@ from mcsynth.logic.ast import Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula
 
-__all__ = ["dense_table", "grid_cells", "TooLarge"]
+__all__ = ["dense_table", "listed_table", "listed_points", "unit_values", "grid_cells",
+           "TooLarge"]
 
 
 def grid_cells(keys: Sequence[str], domains: Mapping[str, tuple[int, int]]) -> int:
@@ -45,32 +46,38 @@ class TooLarge(Exception):
 
 
 class _Broadcast:
-    """Evaluates formulas on one axis per key, sharing equal sub-formulas.
+    """Evaluates formulas on a grid with one axis per group of keys.
 
-    Records the keys the formulas read (:attr:`read`), so that a table over
-    only those can be cut out of the grid afterwards.
+    An axis lists values of its keys (a row per value): every key its own axis
+    over its whole domain (:func:`dense_table`), or several keys sharing an
+    axis of listed valuations (:func:`listed_table`).  Shares equal leaves
+    (``k = c``, Boolean ``k``) and records the keys the formulas read
+    (:attr:`read`).
     """
 
-    def __init__(self, keys: Sequence[str], domains: Mapping[str, tuple[int, int]],
+    def __init__(self, axes: Sequence[tuple[Sequence[str], np.ndarray]],
                  vmap: Mapping[str, Variable], limit: int) -> None:
         self.vmap = vmap
-        self.keys = tuple(keys)
         self.limit = limit
-        n = len(self.keys)
-        self.env: dict[str, np.ndarray] = {}
-        for i, k in enumerate(self.keys):
-            lo, size = domains[k]
-            shape = [1] * n
-            shape[i] = size
-            self.env[k] = np.arange(lo, lo + size, dtype=np.int64).reshape(shape)
+        self.ndim = len(axes)
+        self.where: dict[str, tuple[int, np.ndarray]] = {}
+        for i, (keys, vals) in enumerate(axes):
+            for j, k in enumerate(keys):
+                self.where[k] = (i, vals[:, j])
+        self.env: dict[str, np.ndarray] = {}     # columns made on first use
         self.memo: dict[Any, Any] = {}
         self.read: set[str] = set()
 
     def _col(self, k: str) -> np.ndarray:
         col = self.env.get(k)
         if col is None:
-            raise TooLarge(k)
-        self.read.add(k)
+            hit = self.where.get(k)
+            if hit is None:
+                raise TooLarge(k)
+            shape = [1] * self.ndim
+            shape[hit[0]] = hit[1].shape[0]
+            col = self.env[k] = hit[1].reshape(shape)
+            self.read.add(k)
         return col
 
     def _general(self, f: Formula) -> Any:
@@ -134,6 +141,24 @@ class _Broadcast:
         return self._general(f)
 
 
+def _conjunction(ev: _Broadcast, formulas: Sequence[Formula]
+                 ) -> tuple[bool, list[np.ndarray]]:
+    """``(satisfiable, parts)``: the formulas AND-ed, those of one shape together."""
+    acc: dict[tuple[int, ...], np.ndarray] = {}
+    for f in formulas:
+        r = np.asarray(ev.value(f), dtype=bool)
+        if r.ndim == 0:
+            if not bool(r):
+                return False, []
+            continue
+        hit = acc.get(r.shape)
+        if hit is None:
+            acc[r.shape] = r.copy()   # r may be shared (memo): never AND into it
+        else:
+            np.logical_and(hit, r, out=hit)
+    return True, list(acc.values())
+
+
 def dense_table(formulas: Sequence[Formula], fixed: Sequence[str], bind: Sequence[str],
                 domains: Mapping[str, tuple[int, int]], vmap: Mapping[str, Variable],
                 limit: int) -> tuple[tuple[str, ...], np.ndarray]:
@@ -146,30 +171,167 @@ def dense_table(formulas: Sequence[Formula], fixed: Sequence[str], bind: Sequenc
     exceed ``limit`` cells, or a formula reads a key of neither list.
     """
     keys = list(fixed) + list(bind)
-    ev = _Broadcast(keys, domains, vmap, limit)
-    # clauses reading the same keys are AND-ed at their own (small) shape first
-    acc: dict[tuple[int, ...], np.ndarray] = {}
-    false = False
-    for f in formulas:
-        r = np.asarray(ev.value(f), dtype=bool)
-        if r.ndim == 0:
-            false = false or not bool(r)
-            continue
-        hit = acc.get(r.shape)
-        if hit is None:
-            acc[r.shape] = r.copy()   # r may be shared (memo): never AND into it
-        else:
-            np.logical_and(hit, r, out=hit)
+    axes = []
+    for k in keys:
+        lo, size = domains[k]
+        axes.append(([k], np.arange(lo, lo + size, dtype=np.int64)[:, None]))
+    ev = _Broadcast(axes, vmap, limit)
+    ok, parts = _conjunction(ev, formulas)
     ctx = tuple(k for k in fixed if k in ev.read)
     kept = [i for i, k in enumerate(keys) if k in ev.read or i >= len(fixed)]
     shape = tuple(domains[keys[i]][1] for i in kept)
     cells = 1
-    for s in shape:
-        cells *= s
+    for n in shape:
+        cells *= n
     if cells > limit:
         raise TooLarge(cells)
-    table = np.full(shape, not false, dtype=bool)
-    if not false:
-        for part in acc.values():
-            np.logical_and(table, part.reshape([part.shape[i] for i in kept]), out=table)
+    table = np.full(shape, ok, dtype=bool)
+    for part in parts:
+        np.logical_and(table, part.reshape([part.shape[i] for i in kept]), out=table)
     return ctx, table.reshape(-1)
+
+
+def listed_table(formulas: Sequence[Formula], axes: Sequence[tuple[Sequence[str], np.ndarray]],
+                 vmap: Mapping[str, Variable], limit: int) -> np.ndarray:
+    """The conjunction of ``formulas`` on every combination of one listed valuation
+    per axis (``(keys, values)`` with a row of values per valuation), flattened
+    with the first axis most significant.
+
+    Raises :class:`TooLarge` as :func:`dense_table` does.
+    """
+    shape = tuple(int(vals.shape[0]) for _, vals in axes)
+    cells = 1
+    for n in shape:
+        cells *= n
+    if cells > limit:
+        raise TooLarge(cells)
+    ev = _Broadcast(axes, vmap, limit)
+    ok, parts = _conjunction(ev, formulas)
+    table = np.full(shape, ok, dtype=bool)
+    for part in parts:
+        np.logical_and(table, part, out=table)
+    return table.reshape(-1)
+
+
+def _flat(f: Formula, op: str) -> list[Formula]:
+    if isinstance(f, Op) and f.op == op:
+        out: list[Formula] = []
+        for a in f.args:
+            out.extend(_flat(a, op))
+        return out
+    return [f]
+
+
+def _literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int] | None:
+    """``(key, code)`` when ``f`` is ``b``, ``!b`` or ``k = c``: the one value it allows."""
+    val = 1
+    if isinstance(f, Op) and f.op == "!":
+        val, f = 0, f.args[0]
+    if isinstance(f, Name):
+        v = vmap.get(f.name)
+        if v is None or not v.domain.is_bool:
+            return None
+        return (f.name + "'" if f.primed else f.name), val
+    if val and isinstance(f, Op) and f.op == "=" and len(f.args) == 2:
+        a, b = f.args
+        if isinstance(a, Const):
+            a, b = b, a
+        if not (isinstance(a, Name) and isinstance(b, Const)) or a.name not in vmap:
+            return None
+        dom = vmap[a.name].domain
+        c = b.value
+        if isinstance(c, str):
+            if not dom.is_enum or c not in dom.values:
+                return None
+            val = dom.values.index(c)
+        elif dom.is_enum:
+            return None
+        else:
+            val = int(c)
+        return (a.name + "'" if a.primed else a.name), val
+    return None
+
+
+def unit_values(formulas: Sequence[Formula], vmap: Mapping[str, Variable]) -> dict[str, int]:
+    """``{key: code}`` for the formulas that are a single literal (``!Y_0_1'``: an
+    obstacle cell of a one-hot grid); a key given two values is left out."""
+    out: dict[str, int] = {}
+    clash: set[str] = set()
+    for f in formulas:
+        lit = _literal(f, vmap)
+        if lit is not None:
+            if out.setdefault(lit[0], lit[1]) != lit[1]:
+                clash.add(lit[0])
+    for k in clash:
+        del out[k]
+    return out
+
+
+def listed_points(f: Formula | None, keys: Sequence[str],
+                  domains: Mapping[str, tuple[int, int]], vmap: Mapping[str, Variable],
+                  units: Mapping[str, int], cap: int) -> np.ndarray | None:
+    """The valuations of ``keys`` (sorted mixed-radix codes, first key most
+    significant) a section with the clause ``f`` and the single-literal clauses
+    ``units`` (:func:`unit_values`) can allow, when ``f`` lists them: a
+    disjunction of conjunctions of literals (``b``, ``!b``, ``k = c``) over
+    ``keys``; a key a term leaves out takes its unit value, keys no term
+    mentions take theirs or range over their domain.  ``f`` None: every
+    valuation the units allow.  None when ``f`` is no such list or there would
+    be more than ``cap`` valuations.
+
+    The ``exactly one of`` clauses of one-hot encodings are such lists (grid
+    worlds leave obstacle cells out of them and forbid those by units); every
+    valuation that satisfies the section is among the listed ones, so a
+    relation restricted to them is the whole relation.
+    """
+    place: dict[str, tuple[int, int, int]] = {}   # key -> (weight, lo, size)
+    w = 1
+    for k in reversed(keys):
+        lo, size = domains[k]
+        place[k] = (w, lo, size)
+        w *= size
+    terms: list[dict[str, int]] = []
+    mentioned: set[str] = set()
+    for term in (_flat(f, "|") if f is not None else []):
+        got: dict[str, int] = {}
+        clash = False
+        for lit in _flat(term, "&"):
+            hit = _literal(lit, vmap)
+            if hit is None or hit[0] not in place:
+                return None
+            k, val = hit
+            lo, size = place[k][1], place[k][2]
+            if not lo <= val < lo + size or got.setdefault(k, val) != val:
+                clash = True    # the term never holds
+        mentioned.update(got)
+        if not clash:
+            terms.append(got)
+    if f is None:
+        terms = [{}]
+    base: list[int] = []
+    for got in terms:
+        code = 0
+        for k in mentioned:
+            fill = got.get(k, units.get(k))
+            if fill is None:
+                return None     # the term leaves k free: no short list
+            code += (fill - place[k][1]) * place[k][0]
+        base.append(code)
+    free_offsets = np.zeros(1, dtype=np.int64)
+    for k in keys:
+        if k in mentioned:
+            continue
+        wk, lo, size = place[k]
+        if k in units:
+            if not lo <= units[k] < lo + size:
+                return np.zeros(0, dtype=np.int64)
+            free_offsets = free_offsets + (units[k] - lo) * wk
+        else:
+            if free_offsets.shape[0] * size * max(len(base), 1) > cap:
+                return None
+            free_offsets = (free_offsets[:, None]
+                            + np.arange(size, dtype=np.int64)[None, :] * wk).reshape(-1)
+    if len(base) * free_offsets.shape[0] > cap:
+        return None
+    codes = np.array(base, dtype=np.int64)[:, None] + free_offsets[None, :]
+    return np.unique(codes.reshape(-1))

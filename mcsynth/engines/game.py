@@ -73,7 +73,12 @@ cells over the source keys it reads and all keys it binds: the integer-coded
 grid worlds) is not planned at all: it is evaluated whole by broadcasting
 (:mod:`mcsynth.engines.dense`) and answered from that table; when both
 sections are, a BFS batch takes its moves and answers from state codes
-through the two tables, a handful of gathers per layer.
+through the two tables, a handful of gathers per layer.  One-hot encodings
+(a Boolean per grid cell) have too many valuations for that, but their
+``exactly one of`` clauses list the few next valuations allowed: every state
+but the roots is a listed ``x'`` with a listed ``y'``, and the relations are
+tabulated over those lists instead (:class:`_ListedMoves`), the roots over
+the valuations the init sections list.
 
 The game does not depend on which of these paths ran, nor on how the BFS
 cut its layers into batches: a state's moves are kept in ascending ``x'``
@@ -96,7 +101,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from mcsynth.engines.dense import TooLarge, dense_table
+from mcsynth.engines.dense import (TooLarge, dense_table, listed_points, listed_table,
+                                   unit_values)
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Variable
@@ -1672,6 +1678,33 @@ class Join:
         return src, mat
 
 
+class _Rows:
+    """The true cells of each row of a 2-D table: CSR (``ptr``, column ``codes``),
+    and padded with -1 to the longest row, so that the rows of a batch of row
+    indices are one gather and one mask, no CSR expansion."""
+
+    def __init__(self, table: np.ndarray) -> None:
+        ri, ci = np.nonzero(table)
+        self.codes = ci.astype(np.int64)
+        self.counts = np.count_nonzero(table, axis=1).astype(np.int64)
+        self.ptr = np.zeros(table.shape[0] + 1, dtype=np.int64)
+        np.cumsum(self.counts, out=self.ptr[1:])
+        width = int(self.counts.max()) if self.counts.size else 0
+        self.padded = np.full((table.shape[0], width), -1, dtype=np.int64)
+        self.padded[ri, np.arange(ri.shape[0], dtype=np.int64) - self.ptr[ri]] = self.codes
+
+    def rows(self, idx: np.ndarray, max_rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(cells per row, their column codes)`` for the rows ``idx``."""
+        counts = self.counts[idx]
+        if idx.shape[0] * self.padded.shape[1] <= max_rows:
+            got = self.padded[idx]
+            return counts, got[got >= 0]
+        total = int(counts.sum())
+        if total > max_rows:
+            raise JoinTooLarge(total)
+        return counts, self.codes[expand(self.ptr[idx], counts)]
+
+
 class _DenseJoin:
     """A join answered from the dense table of its clauses (:mod:`mcsynth.engines.dense`).
 
@@ -1689,18 +1722,9 @@ class _DenseJoin:
         bsize = 1
         for k in bind:
             bsize *= domains[k][1]
-        cells = table.shape[0]
-        ci, bc = np.nonzero(table.reshape(cells // bsize, bsize))
-        self.ptr = np.zeros(cells // bsize + 1, dtype=np.int64)
-        np.cumsum(np.bincount(ci, minlength=cells // bsize), out=self.ptr[1:])
-        self.codes = bc.astype(np.int64)     # mixed-radix code of the bound keys
-        # the codes again, a row per context padded with -1: a batch's rows are one
-        # gather and one mask, no CSR expansion
-        counts = np.diff(self.ptr)
-        width = int(counts.max()) if counts.size else 0
-        self.padded = np.full((counts.shape[0], width), -1, dtype=np.int64)
-        self.padded[ci, np.arange(bc.shape[0], dtype=np.int64) - self.ptr[ci]] = self.codes
-        self.counts = counts
+        self.lists = _Rows(table.reshape(-1, bsize))
+        self.ptr, self.codes = self.lists.ptr, self.lists.codes
+        bc = self.codes
         rows = np.empty((bc.shape[0], len(bind)), dtype=np.int64)
         rest = self.codes.copy()
         for i in range(len(bind) - 1, -1, -1):
@@ -1782,31 +1806,147 @@ class _DenseMoves:
                 out += d % size
         return out
 
-    @staticmethod
-    def _rows(join: _DenseJoin, ctx: np.ndarray, max_rows: int
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """``(rows per context, their codes)`` for the contexts ``ctx``."""
-        counts = join.counts[ctx]
-        if ctx.shape[0] * join.padded.shape[1] <= max_rows:
-            rows = join.padded[ctx]
-            return counts, rows[rows >= 0]
-        total = int(counts.sum())
-        if total > max_rows:
-            raise JoinTooLarge(total)
-        return counts, join.codes[expand(join.ptr[ctx], counts)]
-
     def batch(self, codes: np.ndarray, max_rows: int
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(moves per state, x' codes, answers per move, successor codes)``."""
         ec = self.eall[codes] if self.eall is not None else self._digits(codes, self.eterms)
-        nmv, mx = self._rows(self.env, ec, max_rows)
+        nmv, mx = self.env.lists.rows(ec, max_rows)
         sc = self.sall[codes] if self.sall is not None else self._digits(codes, self.sterms)
         sc = sc.repeat(nmv)
         sc += self.sx[mx]
-        nans, ay = self._rows(self.sys, sc, max_rows)
+        nans, ay = self.sys.lists.rows(sc, max_rows)
         succ = (mx * self.ysize).repeat(nans)
         succ += ay
         return nmv, mx, nans, succ
+
+
+def _decode_matrix(codes: np.ndarray, keys: Sequence[str],
+                   domains: Mapping[str, tuple[int, int]]) -> np.ndarray:
+    """``(n, len(keys))`` values of mixed-radix codes (first key most significant)."""
+    out = np.empty((codes.shape[0], len(keys)), dtype=np.int64)
+    rest = codes.copy()
+    for i in range(len(keys) - 1, -1, -1):
+        lo, size = domains[keys[i]]
+        out[:, i] = rest % size + lo
+        rest //= size
+    return out
+
+
+def _candidates(clauses: Sequence[Clause], keys: Sequence[str],
+                domains: Mapping[str, tuple[int, int]], vmap: Mapping[str, Variable],
+                limit: int) -> tuple[np.ndarray, Formula | None] | None:
+    """``(codes, clause formula)``: the valuations of ``keys`` that the shortest
+    list some clause gives allows (:func:`mcsynth.engines.dense.listed_points`),
+    or else those the single-literal clauses allow (formula None); None when
+    they would be more than ``limit``."""
+    best: tuple[np.ndarray, Formula | None] | None = None
+    formulas = [f for c in clauses for f in split_conjuncts(c.formula)]
+    units = unit_values(formulas, vmap)
+    for f in formulas:
+        if isinstance(f, Op) and f.op not in ("|", "&"):
+            continue    # (a one-literal list is a unit)
+        pts = listed_points(f, keys, domains, vmap, units, limit)
+        if pts is not None and (best is None or pts.shape[0] < best[0].shape[0]):
+            best = (pts, f)
+    if best is None:
+        pts = listed_points(None, keys, domains, vmap, units, limit)
+        if pts is not None:
+            best = (pts, None)
+    return best
+
+
+class _ListedMoves:
+    """A batch's moves and answers from relation tables over listed valuations.
+
+    One-hot encodings (a Boolean per grid cell, ``exactly one of`` them each
+    step) have far too many valuations for :class:`_DenseJoin`, but their
+    safety sections list the few next valuations allowed (the ``exactly one``
+    clause is a point list over all of ``x'``, or of ``y'``), so every state
+    but the roots is one of those ``x'`` times one of those ``y'``.  The env
+    relation is then tabulated over (state, listed ``x'``) and the system's over
+    (state, listed ``x'``, listed ``y'``), by broadcast evaluation, and the
+    BFS gathers rows of those tables as :class:`_DenseMoves` does.
+    """
+
+    def __init__(self, states: np.ndarray, cx: np.ndarray, cy: np.ndarray,
+                 env: np.ndarray, sys: np.ndarray, ysize: int) -> None:
+        self.states, self.cx, self.cy, self.ysize = states, cx, cy, ysize
+        self.env = _Rows(env.reshape(states.shape[0], cx.shape[0]))
+        self.sys = _Rows(sys.reshape(states.shape[0] * cx.shape[0], cy.shape[0]))
+
+    def batch(self, codes: np.ndarray, max_rows: int
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        si = np.searchsorted(self.states, codes)
+        nmv, xi = self.env.rows(si, max_rows)
+        mx = self.cx[xi]
+        sc = (si * self.cx.shape[0]).repeat(nmv)
+        sc += xi
+        nans, yi = self.sys.rows(sc, max_rows)
+        succ = (mx * self.ysize).repeat(nans)
+        succ += self.cy[yi]
+        return nmv, mx, nans, succ
+
+
+def _listed_roots(init: Sequence[Clause], inputs: Sequence[Variable],
+                  outputs: Sequence[Variable], domains: Mapping[str, tuple[int, int]],
+                  vmap: Mapping[str, Variable], limit: int
+                  ) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(x codes, y codes)`` of the initial states, ascending, from a table over the
+    listed (or all) valuations of the inputs and of the outputs; None when some
+    side has neither few valuations nor a clause listing them."""
+    axes: list[tuple[Sequence[str], np.ndarray]] = []
+    used: list[Formula] = []
+    codes: list[np.ndarray] = []
+    for side in (inputs, outputs):
+        keys = [v.name for v in side]
+        got = _candidates(init, keys, domains, vmap, limit)
+        if got is None:
+            return None
+        codes.append(got[0])
+        axes.append((keys, _decode_matrix(got[0], keys, domains)))
+        if got[1] is not None:
+            used.append(got[1])
+    formulas = [f for c in init for f in split_conjuncts(c.formula)
+                if not any(f is u for u in used)]
+    try:
+        table = listed_table(formulas, axes, vmap, limit)
+    except TooLarge:
+        return None
+    xi, yi = np.divmod(np.flatnonzero(table), codes[1].shape[0])
+    return codes[0][xi], codes[1][yi]
+
+
+def _listed_moves(spec: GR1Spec, roots: np.ndarray, domains: Mapping[str, tuple[int, int]],
+                  vmap: Mapping[str, Variable], limit: int) -> _ListedMoves | None:
+    """The :class:`_ListedMoves` of ``spec`` from the root codes ``roots``, or None
+    when its tables would exceed ``limit`` cells."""
+    inputs, outputs = spec.inputs, spec.outputs
+    cur = [v.name for v in spec.variables]
+    xp = [key(v.name, True) for v in inputs]
+    yp = [key(v.name, True) for v in outputs]
+    gx = _candidates(spec.env_safety, xp, domains, vmap, limit)
+    gy = _candidates(spec.sys_safety, yp, domains, vmap, limit) if gx is not None else None
+    if gx is None or gy is None:
+        return None
+    cx, cy = gx[0], gy[0]
+    # every state is a root or a listed x' with a listed y'
+    if (cx.shape[0] * cy.shape[0] + roots.shape[0]) * cx.shape[0] * cy.shape[0] > limit:
+        return None
+    ysize = _space(outputs)
+    states = unique(np.concatenate([roots, (cx[:, None] * ysize + cy[None, :]).reshape(-1)]))
+    if states.shape[0] * cx.shape[0] * cy.shape[0] > limit:
+        return None
+    sv = _decode_matrix(states, cur, domains)
+    xv = _decode_matrix(cx, xp, domains)
+    yv = _decode_matrix(cy, yp, domains)
+    try:
+        env = listed_table([f for c in spec.env_safety for f in split_conjuncts(c.formula)
+                            if f is not gx[1]], [(cur, sv), (xp, xv)], vmap, limit)
+        sys = listed_table([f for c in spec.sys_safety for f in split_conjuncts(c.formula)
+                            if f is not gy[1]], [(cur, sv), (xp, xv), (yp, yv)], vmap, limit)
+    except TooLarge:
+        return None
+    return _ListedMoves(states, cx, cy, env, sys, ysize)
 
 
 # state spaces up to this size have their tables' context codes precomputed
@@ -1815,6 +1955,8 @@ _DENSE_SPACE = 1 << 16
 # this many cells are joined by :class:`_DenseJoin` (also bounded by
 # ``GameLimits.table_cells``); 0: never (tests compare the two paths)
 DENSE_CELLS = 1 << 16
+# tables over listed valuations (:class:`_ListedMoves`) up to this many cells; 0: never
+LISTED_CELLS = 1 << 16
 # numpy arrays have at most 64 axes; broadcast evaluation gives each key one
 _DENSE_KEYS = 48
 
@@ -2238,10 +2380,11 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     xsize, ysize = _space(inputs), _space(outputs)
     space = xsize * ysize
 
-    env_join = shared_join(spec.env_safety, cur, xp, variables, limits)
-    sys_join = shared_join(spec.sys_safety, cur + xp, yp, variables, limits)
-    env_xcols, sys_ycols = env_join.columns(xp), sys_join.columns(yp)
     xr, yr, vr = _Radix(inputs), _Radix(outputs), _Radix(variables)
+    codec = _StateCodec(xsize, ysize)
+    full = not codec.mapped and space <= limits.full_space
+    small = min(DENSE_CELLS, limits.table_cells)
+    few = min(LISTED_CELLS, limits.table_cells)
 
     # initial states
     if init_roots == "both":
@@ -2252,10 +2395,14 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         init_clauses = tuple(spec.sys_init)
     else:
         init_clauses = ()
-    root_join = shared_join(init_clauses, (), cur, variables, limits)
-    _, rcols = root_join.run({}, 1)
-    codec = _StateCodec(xsize, ysize)
-    if rcols:
+    listed_roots = _listed_roots(init_clauses, inputs, outputs, domains, vmap, few) \
+        if few and not codec.mapped else None
+    if listed_roots is not None:
+        rx, ry = listed_roots
+        root_codes = codec.encode(rx, ry)
+    else:
+        root_join = shared_join(init_clauses, (), cur, variables, limits)
+        _, rcols = root_join.run({}, 1)
         nroot = len(rcols[cur[0]])
         rx = encode_cols(inputs, rcols) if inputs else np.zeros(nroot, dtype=np.int64)
         ry = encode_cols(outputs, rcols) if outputs else np.zeros(nroot, dtype=np.int64)
@@ -2265,8 +2412,22 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
             order = np.lexsort((ry, rx))
             rx, ry = rx[order], ry[order]
         root_codes = codec.encode(rx, ry)
-    else:
-        root_codes = np.zeros(0, dtype=np.int64)
+
+    # the safety sections: dense tables (small domains), tables over listed
+    # valuations (one-hot encodings), or planned joins
+    env_join = shared_join(spec.env_safety, cur, xp, variables, limits)
+    sys_join: Join | _DenseJoin | None = None
+    moves: _DenseMoves | _ListedMoves | None = None
+    if isinstance(env_join, _DenseJoin) and ysize <= small:
+        sys_join = shared_join(spec.sys_safety, cur + xp, yp, variables, limits)
+        if isinstance(sys_join, _DenseJoin) and not codec.mapped and not full:
+            moves = _DenseMoves(env_join, sys_join, inputs, outputs, domains)
+    elif few and not codec.mapped and not full:
+        moves = _listed_moves(spec, root_codes, domains, vmap, few)
+    if moves is None and sys_join is None:
+        sys_join = shared_join(spec.sys_safety, cur + xp, yp, variables, limits)
+    env_xcols = env_join.columns(xp)
+    sys_ycols = sys_join.columns(yp) if sys_join is not None else []
     # the input projection of env_init (outputs it reads are bound too, then dropped)
     in_names = [v.name for v in inputs]
     env_keys = sorted({k for c in spec.env_init for k in _support(c.formula)} - set(in_names))
@@ -2280,7 +2441,6 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     idmap = _IdMap(space, 0 if codec.mapped else limits.dense_codes)
     # a small state space is enumerated whole, in a few large batches, then cut down
     # to its reachable part: cheaper than many tiny BFS layers
-    full = not codec.mapped and space <= limits.full_space
     if full:
         idmap.lookup_or_add(np.arange(space, dtype=np.int64))
     root_ids, root_new = idmap.lookup_or_add(root_codes)
@@ -2295,9 +2455,6 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     all_codes = codes_parts[0]
     answers_so_far = 0
     cap = float(limits.batch_rows)
-    dense = _DenseMoves(env_join, sys_join, inputs, outputs, domains) \
-        if isinstance(env_join, _DenseJoin) and isinstance(sys_join, _DenseJoin) and \
-        not codec.mapped and not full else None
     while done < idmap.n:
         check()
         if all_codes.shape[0] < idmap.n:
@@ -2306,9 +2463,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         # pick a batch whose answer table should stay near ``batch_rows``
         avg = answers_so_far / done if done else 8.0
         b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
-        if dense is not None:
+        if moves is not None:
             try:
-                nmv, mx, nans, succ = dense.batch(all_codes[done:done + b], limits.max_rows)
+                nmv, mx, nans, succ = moves.batch(all_codes[done:done + b], limits.max_rows)
             except JoinTooLarge as e:
                 if b == 1:
                     raise McsynthError(
@@ -2343,6 +2500,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
             # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
             mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
             mfix.update(zip(xp, xrows))
+            assert sys_join is not None
             asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
         except JoinTooLarge as e:
             if b == 1:
@@ -2396,6 +2554,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         "construction_states_per_second": n / max(t1 - t0, 1e-9),
         "initial_states": int(roots.shape[0]),
         "dense_index": idmap.dense,
+        # how the moves were found: dense tables, listed valuations, or joins
+        "tables": "dense" if isinstance(moves, _DenseMoves) else
+                  "listed" if moves is not None else "join",
     }
     if codec.xmap is not None:
         stats["input_valuations"] = codec.xmap.n
