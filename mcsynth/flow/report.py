@@ -39,7 +39,7 @@ __all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomi
            "json_rows", "clause_location", "generate_ros", "write_summary"]
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write_bytes(path: Path, data: bytes | bytearray) -> None:
     """Write through a temp file in the same folder and a rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -66,7 +66,7 @@ class _Writer:
     """
 
     def __init__(self) -> None:
-        self.todo: "queue.SimpleQueue[tuple[Path, bytes] | None]" = queue.SimpleQueue()
+        self.todo: "queue.SimpleQueue[tuple[Path, bytes | bytearray] | None]" = queue.SimpleQueue()
         self.error: BaseException | None = None
         self.thread = threading.Thread(target=self._run, name="mcsynth-writer", daemon=True)
         self.thread.start()
@@ -79,7 +79,7 @@ class _Writer:
                 except BaseException as e:  # re-raised by close, in the caller's thread
                     self.error = e
 
-    def put(self, path: Path, data: bytes) -> None:
+    def put(self, path: Path, data: bytes | bytearray) -> None:
         self.todo.put((path, data))
 
     def close(self) -> None:
@@ -275,8 +275,8 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     files: list[str] = []
     writer = _Writer()
 
-    def put(rel: str, text: str | bytes) -> None:
-        writer.put(d / rel, text if isinstance(text, bytes) else text.encode("utf-8"))
+    def put(rel: str, text: str | bytes | bytearray) -> None:
+        writer.put(d / rel, text.encode("utf-8") if isinstance(text, str) else text)
         files.append(rel)
 
     try:
@@ -295,7 +295,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
 
 
 def _write_files(result: FlowResult, scenario_text: str,
-                 put: Callable[[str, str | bytes], None]) -> str | None:
+                 put: Callable[[str, str | bytes | bytearray], None]) -> str | None:
     """Every file of the design directory but ``flow.json``; returns where C_S's violated
     clause is (``file:line:col``), if validation failed on one."""
     from mcsynth.formats.dot import mealy_to_dot

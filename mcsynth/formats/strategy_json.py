@@ -106,7 +106,7 @@ def dumps_strategy(m: Mealy, extra: str = "") -> str:
 _CELL = 8
 
 
-def encode_strategy(m: Mealy, extra: str = "") -> bytes:
+def encode_strategy(m: Mealy, extra: str = "") -> bytes | bytearray:
     """The bytes of :func:`dumps_strategy` (ASCII: JSON escapes the rest), for a file.
 
     The lines are not made one by one (robots on large maps have 10^5-10^6
@@ -119,7 +119,8 @@ def encode_strategy(m: Mealy, extra: str = "") -> bytes:
     filled column by column, the successor cells are rows of a table of
     ``0..n-1`` gathered by the transition targets, and a boolean mask puts
     both in their places.  ``bytes.translate`` deletes every NUL in one pass
-    (``replace`` would go NUL by NUL).
+    (``replace`` would go NUL by NUL); the cells live in a bytearray, which
+    translates in place of a copy to bytes (the result is a bytearray then).
     """
     head = (json.dumps(_header(m, extra), indent=1)[:-2] + ',\n "nodes": {\n').encode("ascii")
     n = m.n_nodes
@@ -138,13 +139,15 @@ def encode_strategy(m: Mealy, extra: str = "") -> bytes:
     lens[0::2] = k
     lens[1::2] = np.diff(ptr)
     is_head = np.repeat(np.tile(np.array([True, False]), n), lens)
-    out = np.empty(pre.shape[0] + is_head.shape[0] + post.shape[0], dtype=unit)
+    buf = bytearray((pre.shape[0] + is_head.shape[0] + post.shape[0]) * cw)
+    out = np.frombuffer(buf, dtype=unit)
     body = out[pre.shape[0]:out.shape[0] - post.shape[0]]
     out[:pre.shape[0]] = pre.view(unit).reshape(-1)
     out[out.shape[0] - post.shape[0]:] = post.view(unit).reshape(-1)
     body[is_head] = heads.view(unit).reshape(-1)
     body[~is_head] = cells
-    return out.tobytes().translate(None, b"\0")
+    del out, body          # the buffer may not be resized while numpy views it
+    return buf.translate(None, b"\0")
 
 
 def _text_cells(text: bytes, cw: int) -> np.ndarray:
