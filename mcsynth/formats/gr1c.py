@@ -31,15 +31,16 @@ Writing is exact where gr1c can say it.  What it cannot is recorded in
 
 Reading has two paths over one grammar, in the manner of the native parser
 (:mod:`mcsynth.logic.parser`): a fast reader (one regex scan of the whole
-text, parallel token lists, a recursive descent that builds and decodes the
-nodes directly) takes text that parses, and declines at its first doubt to
-the careful reader (:class:`_Parser`), which reports every error; so errors
-and their carets are the careful reader's by construction, and tests check
-that both paths build equal modules with equal locations.
+text, parallel token lists, a recursive descent that builds, decodes and
+type-checks the nodes directly) takes text that parses and that
+``build_contract`` would accept unchanged, and declines at its first doubt
+to the careful reader (:class:`_Parser`), which reports every error; so
+errors and their carets are the careful reader's by construction, and tests
+check that both paths build equal modules with equal locations.
 
-The writer formats a node shared by many clauses once (by identity) and
-pauses the garbage collector while it builds the text, as the native
-printer does (:mod:`mcsynth.logic.printer`).
+The writer formats a node shared by many clauses once (by identity; an atom
+also by value) and pauses the garbage collector while it builds the text, as
+the native printer does (:mod:`mcsynth.logic.printer`).
 """
 
 from __future__ import annotations
