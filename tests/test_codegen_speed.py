@@ -125,3 +125,27 @@ def test_hex_initializer_is_the_plain_format(bits: int, n: int, per_line: int, s
     if n:
         with pytest.raises(ValueError):
             hex_initializer(-vals - 1, bits, per_line)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_table_of_a_shuffled_machine_is_the_table_of_the_sorted_one(seed: int) -> None:
+    """Successors in any order (and duplicated keys) give the sorted, deduplicated table."""
+    from mcsynth.strategy.mealy import by_input
+
+    m = greedy_design().robots[0].strategy
+    rng = np.random.default_rng(seed)
+    to = m.trans_to.copy()
+    for i in range(m.n_nodes):        # shuffle each node's successors
+        a, b = int(m.trans_ptr[i]), int(m.trans_ptr[i + 1])
+        to[a:b] = rng.permutation(to[a:b])
+    shuffled = dataclasses.replace(m, trans_to=to)
+    t_sorted, t_shuffled = build_table(by_input(shuffled)), build_table(shuffled)
+    assert t_sorted.same_content(t_shuffled) and t_sorted.dropped == t_shuffled.dropped == 0
+    # a repeated successor (same key twice) is dropped either way
+    ptr = m.trans_ptr.copy()
+    i = int(np.argmax(np.diff(ptr) > 0))
+    to2 = np.insert(m.trans_to, int(ptr[i]), m.trans_to[int(ptr[i])])
+    ptr[i + 1:] += 1
+    dup = dataclasses.replace(m, trans_ptr=ptr, trans_to=to2)
+    t_dup = build_table(dup)
+    assert t_dup.dropped == 1 and t_dup.same_content(build_table(m))

@@ -117,6 +117,17 @@ def _dedupe_sorted(node_of_row: np.ndarray, key: np.ndarray, target: np.ndarray,
     return node_s[keep], key_s[keep], tgt_s[keep], dropped
 
 
+def _sorted_in_segments(keys: np.ndarray, ptr: np.ndarray) -> bool:
+    """Whether ``keys`` increase strictly within every segment ``ptr[i]:ptr[i+1]``."""
+    if keys.size < 2:
+        return True
+    step = keys[1:] > keys[:-1]
+    # a pair that straddles a segment boundary may go either way
+    bounds = ptr[1:-1]
+    step[bounds[(bounds > 0) & (bounds < keys.size)] - 1] = True
+    return bool(step.all())
+
+
 def build_table(m: Mealy, robot: str = "?") -> MealyTable:
     """The compact table of ``m`` (see the module docstring)."""
     k = len(m.inputs)
@@ -140,13 +151,20 @@ def build_table(m: Mealy, robot: str = "?") -> MealyTable:
 
     ptr_in = np.asarray(m.trans_ptr, dtype=np.int64)
     to = np.asarray(m.trans_to, dtype=np.int64)
-    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr_in))
-    src_s, key_s, to_s, dropped = _dedupe_sorted(src, node_key[to], to, stride)
-    if dropped == 0:
-        ptr = ptr_in.copy()     # every transition kept: the node boundaries stay
+    keys = node_key[to]
+    if _sorted_in_segments(keys, ptr_in):
+        # machines come with each node's successors in input order (mealy.by_input): the
+        # table is the machine's own arrays
+        key_s, to_s, dropped = keys, to, 0
+        ptr = ptr_in.copy()
     else:
-        ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(src_s, minlength=n), out=ptr[1:])
+        src = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr_in))
+        src_s, key_s, to_s, dropped = _dedupe_sorted(src, keys, to, stride)
+        if dropped == 0:
+            ptr = ptr_in.copy()     # every transition kept: the node boundaries stay
+        else:
+            ptr = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(src_s, minlength=n), out=ptr[1:])
 
     init = np.asarray(m.initial, dtype=np.int64)
     _, ikey, inode, idrop = _dedupe_sorted(np.zeros(init.size, dtype=np.int64),
