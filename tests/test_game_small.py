@@ -77,10 +77,21 @@ def assert_same_game(a: Game, b: Game) -> None:
 
 
 def _both(spec: GR1Spec, **kw: Any) -> tuple[Game, Game, int]:
-    """(dense path game, join path game, sections the dense path tabulated)."""
+    """(small-table game, join path game, sections the dense path tabulated).
+
+    The small-table game is built twice, searched at once from all candidate
+    states (when they are few) and layer by layer: the two must agree."""
     with _path(True):
         g = build_game(spec, **kw)
         used = _dense_sections()
+    saved = game_mod._SMALL_EDGES
+    game_mod._SMALL_EDGES = 0
+    try:
+        with _path(True):
+            layered = build_game(spec, **kw)
+    finally:
+        game_mod._SMALL_EDGES = saved
+    assert_same_game(g, layered)
     with _path(False):
         ref = build_game(spec, **kw)
         assert _dense_sections() == 0
@@ -311,10 +322,7 @@ def test_one_hot_specs_listed_path_gives_the_join_game(text: str, roots: str) ->
     spec = parse_text(text).contracts[0].to_spec()
     with _path("listed"):
         g = build_game(spec, init_roots=roots)
-    with _path(True):
-        g2 = build_game(spec, init_roots=roots)
-    with _path(False):
-        ref = build_game(spec, init_roots=roots)
+    g2, ref, _ = _both(spec, init_roots=roots)
     assert ref.stats["tables"] == "join"
     assert g.stats["tables"] == "listed"
     assert_same_game(g, ref)

@@ -1686,7 +1686,7 @@ class _Rows:
     def __init__(self, table: np.ndarray) -> None:
         ri, ci = np.nonzero(table)
         self.codes = ci.astype(np.int64)
-        self.counts = np.count_nonzero(table, axis=1).astype(np.int64)
+        self.counts = np.add.reduce(table, axis=1, dtype=np.int64)
         self.ptr = np.zeros(table.shape[0] + 1, dtype=np.int64)
         np.cumsum(self.counts, out=self.ptr[1:])
         width = int(self.counts.max()) if self.counts.size else 0
@@ -1724,14 +1724,16 @@ class _DenseJoin:
             bsize *= domains[k][1]
         self.lists = _Rows(table.reshape(-1, bsize))
         self.ptr, self.codes = self.lists.ptr, self.lists.codes
-        bc = self.codes
-        rows = np.empty((bc.shape[0], len(bind)), dtype=np.int64)
-        rest = self.codes.copy()
-        for i in range(len(bind) - 1, -1, -1):
-            lo, size = domains[bind[i]]
-            rows[:, i] = rest % size + lo
-            rest //= size
-        self.rows = rows
+        self._bind = list(bind)
+        self._rows: np.ndarray | None = None
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The bound values of each row (for :meth:`run_matrix`; :class:`_DenseMoves`
+        reads the codes only)."""
+        if self._rows is None:
+            self._rows = _decode_matrix(self.codes, self._bind, self.domains)
+        return self._rows
 
     def columns(self, keys: Sequence[str]) -> list[int]:
         return [self._col_of[k] for k in keys]
@@ -1949,6 +1951,69 @@ def _listed_moves(spec: GR1Spec, roots: np.ndarray, domains: Mapping[str, tuple[
     return _ListedMoves(states, cx, cy, env, sys, ysize)
 
 
+def _small_bfs(moves: "_DenseMoves | _ListedMoves", space: int, roots: np.ndarray,
+               max_rows: int) -> tuple[np.ndarray, ...] | None:
+    """The BFS of a game with few candidate states, from every candidate's moves at
+    once: ``(codes, moves per state, x' codes, answers per move, answer ids, root
+    ids)``, the arrays the batched BFS of :func:`build_game` gives; None when the
+    candidates (all states, or the listed ones) have more than :data:`_SMALL_EDGES`
+    answers between them.
+
+    One batch of all candidates replaces a dozen BFS layers of a dozen numpy
+    calls each; the discovery order is then a plain queue over the successor
+    lists (ids by first discovery, successors in the batch's canonical order).
+    """
+    if isinstance(moves, _ListedMoves):
+        cands = moves.states
+    elif space <= _SMALL_SPACE:
+        cands = np.arange(space, dtype=np.int64)
+    else:
+        return None
+    if cands.shape[0] > _SMALL_EDGES:
+        return None
+    try:
+        nmv, mx, nans, succ = moves.batch(cands, max_rows)
+    except JoinTooLarge:
+        return None
+    if succ.shape[0] > _SMALL_EDGES:
+        return None
+    listed = isinstance(moves, _ListedMoves)
+    sidx = np.searchsorted(cands, succ) if listed else succ
+    ridx = np.searchsorted(cands, roots) if listed else roots
+    mstart = np.zeros(cands.shape[0] + 1, dtype=np.int64)
+    np.cumsum(nmv, out=mstart[1:])
+    astart = np.zeros(mx.shape[0] + 1, dtype=np.int64)
+    np.cumsum(nans, out=astart[1:])
+    sp = astart[mstart].tolist()
+    si = sidx.tolist()
+    seen = [-1] * cands.shape[0]
+    order: list[int] = []
+    for r in ridx.tolist():
+        if seen[r] < 0:
+            seen[r] = len(order)
+            order.append(r)
+    i = 0
+    while i < len(order):
+        c = order[i]
+        i += 1
+        for t in si[sp[c]:sp[c + 1]]:
+            if seen[t] < 0:
+                seen[t] = len(order)
+                order.append(t)
+    at = np.array(order, dtype=np.int64)
+    ids = np.array(seen, dtype=np.int64)
+    mc = nmv[at]
+    mv = expand(mstart[at], mc)
+    ac = nans[mv]
+    edges = expand(astart[mv], ac)
+    return cands[at], mc, mx[mv], ac, ids[sidx[edges]], unique(ids[ridx])
+
+
+# a game whose candidate states have at most this many answers between them (and
+# at most this many states, or a dense space of at most _SMALL_SPACE) is searched
+# by :func:`_small_bfs`
+_SMALL_EDGES = 1 << 12
+_SMALL_SPACE = 1 << 10
 # state spaces up to this size have their tables' context codes precomputed
 _DENSE_SPACE = 1 << 16
 # sections whose table over the keys they read (and all bound keys) has at most
@@ -2438,42 +2503,101 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     else:
         env_x = np.zeros(1 if esrc.shape[0] else 0, dtype=np.int64)
 
-    idmap = _IdMap(space, 0 if codec.mapped else limits.dense_codes)
-    # a small state space is enumerated whole, in a few large batches, then cut down
-    # to its reachable part: cheaper than many tiny BFS layers
-    if full:
-        idmap.lookup_or_add(np.arange(space, dtype=np.int64))
-    root_ids, root_new = idmap.lookup_or_add(root_codes)
-    # codes in id order: ids are handed out in the order lookup_or_add returns them
-    codes_parts: list[np.ndarray] = [np.arange(space, dtype=np.int64) if full else root_new]
-    roots = unique(root_ids)
-    mv_counts: list[np.ndarray] = []
-    mv_x_parts: list[np.ndarray] = []
-    ans_counts: list[np.ndarray] = []
-    ans_parts: list[np.ndarray] = []
-    done = 0
-    all_codes = codes_parts[0]
-    answers_so_far = 0
-    cap = float(limits.batch_rows)
-    while done < idmap.n:
-        check()
-        if all_codes.shape[0] < idmap.n:
-            all_codes = np.concatenate(codes_parts)
-            codes_parts = [all_codes]
-        # pick a batch whose answer table should stay near ``batch_rows``
-        avg = answers_so_far / done if done else 8.0
-        b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
-        if moves is not None:
+    check()
+    searched = _small_bfs(moves, space, root_codes, limits.max_rows) \
+        if moves is not None and not full else None
+    codes_parts: list[np.ndarray]
+    mv_counts: list[np.ndarray]
+    mv_x_parts: list[np.ndarray]
+    ans_counts: list[np.ndarray]
+    ans_parts: list[np.ndarray]
+    all_codes: np.ndarray
+    roots: np.ndarray
+    if searched is not None:
+        all_codes, mv_c, mx_all, ans_c, ans_all, roots = searched
+        codes_parts, mv_counts, mv_x_parts = [all_codes], [mv_c], [mx_all]
+        ans_counts, ans_parts = [ans_c], [ans_all]
+        n = int(all_codes.shape[0])
+        dense_index = True
+    else:
+        idmap = _IdMap(space, 0 if codec.mapped else limits.dense_codes)
+        # a small state space is enumerated whole, in a few large batches, then cut down
+        # to its reachable part: cheaper than many tiny BFS layers
+        if full:
+            idmap.lookup_or_add(np.arange(space, dtype=np.int64))
+        root_ids, root_new = idmap.lookup_or_add(root_codes)
+        # codes in id order: ids are handed out in the order lookup_or_add returns them
+        codes_parts = [np.arange(space, dtype=np.int64) if full else root_new]
+        roots = unique(root_ids)
+        mv_counts, mv_x_parts, ans_counts, ans_parts = [], [], [], []
+        done = 0
+        all_codes = codes_parts[0]
+        answers_so_far = 0
+        cap = float(limits.batch_rows)
+        while done < idmap.n:
+            check()
+            if all_codes.shape[0] < idmap.n:
+                all_codes = np.concatenate(codes_parts)
+                codes_parts = [all_codes]
+            # pick a batch whose answer table should stay near ``batch_rows``
+            avg = answers_so_far / done if done else 8.0
+            b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
+            if moves is not None:
+                try:
+                    nmv, mx, nans, succ = moves.batch(all_codes[done:done + b], limits.max_rows)
+                except JoinTooLarge as e:
+                    if b == 1:
+                        raise McsynthError(
+                            f"the explicit engine would need {e.rows} intermediate rows for the "
+                            f"moves of one state: the spec is too large for explicit "
+                            f"enumeration (try --engine bdd)") from None
+                    cap = max(1.0, (b // 2) * max(avg, 1.0))
+                    continue
+                succ_ids, new_codes = idmap.lookup_or_add(succ)
+                if new_codes.size:
+                    codes_parts.append(new_codes)
+                mv_counts.append(nmv)
+                mv_x_parts.append(mx)
+                ans_counts.append(nans)
+                ans_parts.append(succ_ids)
+                answers_so_far += int(succ_ids.shape[0])
+                done += b
+                if progress is not None:
+                    progress(done, idmap.n, "game states")
+                continue
+            vals = codec.decode_rows(xr, yr, vr, all_codes[done:done + b])
+            cols = dict(zip(cur, vals))
             try:
-                nmv, mx, nans, succ = moves.batch(all_codes[done:done + b], limits.max_rows)
+                msrc, emat = env_join.run_matrix(cols, b)
+                xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
+                mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
+                # a state's moves in ascending x' code: the game does not depend on the
+                # order a join plan binds the keys in (nor on which join ran)
+                perm = _canonical(msrc, mx)
+                if perm is not None:
+                    msrc, mx, xrows = msrc[perm], mx[perm], xrows[:, perm]
+                # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
+                mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
+                mfix.update(zip(xp, xrows))
+                assert sys_join is not None
+                asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
             except JoinTooLarge as e:
                 if b == 1:
                     raise McsynthError(
-                        f"the explicit engine would need {e.rows} intermediate rows for the "
-                        f"moves of one state: the spec is too large for explicit "
-                        f"enumeration (try --engine bdd)") from None
+                        f"the explicit engine would need {e.rows} intermediate rows for the moves "
+                        f"of one state: the spec is too large for explicit enumeration "
+                        f"(try --engine bdd)") from None
                 cap = max(1.0, (b // 2) * max(avg, 1.0))
                 continue
+            # moves: (state, x') rows; sorted by state since the join preserves source order
+            nmv = np.bincount(msrc, minlength=b)
+            nans = np.bincount(asrc, minlength=msrc.shape[0])
+            ay = yr.encode(smat[:, sys_ycols].T) if outputs else np.zeros(asrc.shape[0],
+                                                                          dtype=np.int64)
+            perm = _canonical(asrc, ay)
+            if perm is not None:
+                asrc, ay = asrc[perm], ay[perm]
+            succ = codec.encode(mx[asrc], ay)
             succ_ids, new_codes = idmap.lookup_or_add(succ)
             if new_codes.size:
                 codes_parts.append(new_codes)
@@ -2485,53 +2609,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
             done += b
             if progress is not None:
                 progress(done, idmap.n, "game states")
-            continue
-        vals = codec.decode_rows(xr, yr, vr, all_codes[done:done + b])
-        cols = dict(zip(cur, vals))
-        try:
-            msrc, emat = env_join.run_matrix(cols, b)
-            xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
-            mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
-            # a state's moves in ascending x' code: the game does not depend on the
-            # order a join plan binds the keys in (nor on which join ran)
-            perm = _canonical(msrc, mx)
-            if perm is not None:
-                msrc, mx, xrows = msrc[perm], mx[perm], xrows[:, perm]
-            # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
-            mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
-            mfix.update(zip(xp, xrows))
-            assert sys_join is not None
-            asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
-        except JoinTooLarge as e:
-            if b == 1:
-                raise McsynthError(
-                    f"the explicit engine would need {e.rows} intermediate rows for the moves "
-                    f"of one state: the spec is too large for explicit enumeration "
-                    f"(try --engine bdd)") from None
-            cap = max(1.0, (b // 2) * max(avg, 1.0))
-            continue
-        # moves: (state, x') rows; sorted by state since the join preserves source order
-        nmv = np.bincount(msrc, minlength=b)
-        nans = np.bincount(asrc, minlength=msrc.shape[0])
-        ay = yr.encode(smat[:, sys_ycols].T) if outputs else np.zeros(asrc.shape[0],
-                                                                      dtype=np.int64)
-        perm = _canonical(asrc, ay)
-        if perm is not None:
-            asrc, ay = asrc[perm], ay[perm]
-        succ = codec.encode(mx[asrc], ay)
-        succ_ids, new_codes = idmap.lookup_or_add(succ)
-        if new_codes.size:
-            codes_parts.append(new_codes)
-        mv_counts.append(nmv)
-        mv_x_parts.append(mx)
-        ans_counts.append(nans)
-        ans_parts.append(succ_ids)
-        answers_so_far += int(succ_ids.shape[0])
-        done += b
-        if progress is not None:
-            progress(done, idmap.n, "game states")
+        n = idmap.n
+        dense_index = idmap.dense
     all_codes = np.concatenate(codes_parts) if len(codes_parts) > 1 else all_codes
-    n = idmap.n
     mv_ptr = np.zeros(n + 1, dtype=np.int64)
     if mv_counts:
         np.cumsum(np.concatenate(mv_counts), out=mv_ptr[1:])
@@ -2553,7 +2633,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         "construction_seconds": t1 - t0,
         "construction_states_per_second": n / max(t1 - t0, 1e-9),
         "initial_states": int(roots.shape[0]),
-        "dense_index": idmap.dense,
+        "dense_index": dense_index,
         # how the moves were found: dense tables, listed valuations, or joins
         "tables": "dense" if isinstance(moves, _DenseMoves) else
                   "listed" if moves is not None else "join",
