@@ -1028,7 +1028,7 @@ class _Writer:
                         i = id(a)
                         t = operand(i)
                         parts.append(t if t is not None else sub(a, i))
-                    got = (" " + op + " ").join(parts)
+                    got = (" & " if op == "&" else " | ").join(parts)
                 elif op in cmp_ops:
                     got = compare(f)  # type: ignore[arg-type]
                 elif op == "->" or op == "<->":
@@ -1036,16 +1036,17 @@ class _Writer:
                     i = id(x)
                     tx = operand(i) or sub(x, i)
                     i = id(y)
-                    got = tx + " " + op + " " + (operand(i) or sub(y, i))
+                    # one f-string: one new string, not one per "+"
+                    got = f"{tx} {op} {operand(i) or sub(y, i)}"
                 elif op == "!":
                     a = args[0]
                     i = id(a)
                     inner = bare(i) or emit(a, i)
-                    got = "!" + (inner if a.__class__ is not Op else "(" + inner + ")")
+                    got = "!" + inner if a.__class__ is not Op else f"!({inner})"
                 elif op == "^":
                     x, y = args
-                    got = ("!(" + (operand(id(x)) or sub(x, id(x))) + " <-> "
-                           + (operand(id(y)) or sub(y, id(y))) + ")")
+                    tx = operand(id(x)) or sub(x, id(x))
+                    got = f"!({tx} <-> {operand(id(y)) or sub(y, id(y))})"
                 elif op == "ite":
                     cs, ts, es = (operand(id(x)) or sub(x, id(x)) for x in args)
                     got = f"({cs} -> {ts}) & (!{cs} -> {es})"
@@ -1071,11 +1072,12 @@ class _Writer:
                 elif op == "!":
                     a = f.args[0]  # type: ignore[union-attr]
                     if a.__class__ is Name:
-                        got = "!" + a.name + "'" if a.primed else "!" + a.name  # type: ignore[union-attr]
+                        n = a.name  # type: ignore[union-attr]
+                        got = f"!{n}'" if a.primed else "!" + n  # type: ignore[union-attr]
                     else:
                         got = bare(k) or emit(f, k)
                 else:
-                    got = "(" + (bare(k) or emit(f, k)) + ")"
+                    got = f"({bare(k) or emit(f, k)})"
             elif cls is Name:
                 got = f.name + "'" if f.primed else f.name  # type: ignore[union-attr]
             else:
