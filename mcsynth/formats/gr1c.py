@@ -1034,10 +1034,15 @@ class _Writer:
                 elif op == "->" or op == "<->":
                     x, y = args
                     i = id(x)
-                    tx = operand(i) or sub(x, i)
+                    tx = operand(i)
+                    if tx is None:
+                        tx = side(x, i)
                     i = id(y)
+                    ty = operand(i)
+                    if ty is None:
+                        ty = side(y, i)
                     # one f-string: one new string, not one per "+"
-                    got = f"{tx} {op} {operand(i) or sub(y, i)}"
+                    got = f"{tx} {op} {ty}"
                 elif op == "!":
                     a = args[0]
                     i = id(a)
@@ -1062,6 +1067,19 @@ class _Writer:
                 got = "True" if value else "False"
             memo[k] = got
             return got
+
+        def side(f: Formula, k: int) -> str:
+            # a side of "->" or "<->": usually a chain, written here without sub
+            # and emit (nor their tables: such a chain is rarely shared)
+            op = f.op if f.__class__ is Op else ""  # type: ignore[union-attr]
+            if op != "&" and op != "|":
+                return sub(f, k)
+            parts = []
+            for a in f.args:  # type: ignore[union-attr]
+                i = id(a)
+                t = operand(i)
+                parts.append(t if t is not None else sub(a, i))
+            return f"({(' & ' if op == '&' else ' | ').join(parts)})"
 
         def sub(f: Formula, k: int) -> str:
             cls = f.__class__
