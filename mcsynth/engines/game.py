@@ -1684,9 +1684,12 @@ class _Rows:
     indices are one gather and one mask, no CSR expansion."""
 
     def __init__(self, table: np.ndarray) -> None:
-        ri, ci = np.nonzero(table)
-        self.codes = ci.astype(np.int64)
-        self.counts = np.add.reduce(table, axis=1, dtype=np.int64)
+        # 1-D nonzero and a division: the 2-D np.nonzero costs several times more
+        width = table.shape[1]
+        flat = table.reshape(-1).nonzero()[0]
+        ri = flat // width if width > 1 else flat
+        self.codes = flat - ri * width
+        self.counts = np.bincount(ri, minlength=table.shape[0])
         self.ptr = np.zeros(table.shape[0] + 1, dtype=np.int64)
         np.cumsum(self.counts, out=self.ptr[1:])
         width = int(self.counts.max()) if self.counts.size else 0
