@@ -139,6 +139,26 @@ def test_a_dropped_clause_is_caught() -> None:
         assert_same_game(g, ref)
 
 
+def test_a_dropped_clause_of_a_listed_table_is_caught() -> None:
+    """Likewise for the tables over listed valuations (a one-hot grid world)."""
+    spec = load_module(Path(GRIDWORLDS[4])).contracts[0].to_spec()   # 2x10, one-hot
+    real = game_mod.listed_table
+
+    def lossy(formulas: Any, *args: Any) -> Any:
+        return real(formulas[1:], *args)
+    game_mod.listed_table = lossy    # type: ignore[assignment]
+    try:
+        with _path(True):
+            g = build_game(spec)
+    finally:
+        game_mod.listed_table = real
+    with _path(False):
+        ref = build_game(spec)
+    assert g.stats["tables"] == "listed"
+    with pytest.raises(AssertionError):
+        assert_same_game(g, ref)
+
+
 # ---------------------------------------------------------------------------
 # random specs: int ranges not starting at 0, an enum, Booleans
 

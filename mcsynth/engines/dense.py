@@ -10,8 +10,14 @@ table.  The result is the relation itself, as a database would
 materialize a small view (cf. the join planner in
 :mod:`mcsynth.engines.game`, which this replaces for such sections).
 
-Sub-formulas that recur across clauses (``Y_r' = 0``, ``Y_r' = 0 & Y_c' = 3``,
-in every move clause of a grid world) are evaluated once per table.
+One-hot encodings (a Boolean per grid cell) have too many valuations for
+that, but their ``exactly one of`` clauses list the few valuations a step
+may take (:func:`listed_points`); :func:`listed_table` evaluates a section on
+one axis per group of keys, each listing valuations of its group (the
+states, the listed ``x'``, the listed ``y'``).
+
+Leaves that recur across clauses (``Y_r' = 0`` in every move clause of a
+grid world) are evaluated once per table.
 Nodes other than the Boolean connectives and ``variable = constant``
 comparisons are evaluated by :func:`mcsynth.logic.evaluate.compile_formula`
 on the same broadcast arrays, so the semantics are exactly those of the
@@ -28,16 +34,7 @@ from mcsynth.logic.ast import Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula
 
-__all__ = ["dense_table", "listed_table", "listed_points", "unit_values", "grid_cells",
-           "TooLarge"]
-
-
-def grid_cells(keys: Sequence[str], domains: Mapping[str, tuple[int, int]]) -> int:
-    """The number of cells of the grid over ``keys``."""
-    cells = 1
-    for k in keys:
-        cells *= domains[k][1]
-    return cells
+__all__ = ["dense_table", "listed_table", "listed_points", "unit_values", "TooLarge"]
 
 
 class TooLarge(Exception):
@@ -88,7 +85,7 @@ class _Broadcast:
 
     def value(self, f: Formula) -> Any:
         """The truth (or integer value) of ``f`` over the grid, broadcastable to it."""
-        if isinstance(f, Op):
+        if type(f) is Op or isinstance(f, Op):
             op, args = f.op, f.args
             out: Any
             if op == "&" or op == "|":
@@ -120,8 +117,14 @@ class _Broadcast:
 
     def _compare(self, f: Op) -> Any:
         a, b = f.args
-        if isinstance(b, Name) and isinstance(a, Const):
+        if type(b) is Name and type(a) is Const:
             a, b = b, a
+        if type(a) is Name and type(b) is Const:
+            # a leaf seen before: one lookup by its raw text
+            raw = (a.name, a.primed, b.value, f.op)
+            hit = self.memo.get(raw)
+            if hit is not None:
+                return hit
         if isinstance(a, Name) and isinstance(b, Const) and a.name in self.vmap:
             dom = self.vmap[a.name].domain
             c = b.value
@@ -137,6 +140,7 @@ class _Broadcast:
                 if hit is None:
                     col = self._col(k)
                     hit = self.memo[ck] = col == code if f.op == "=" else col != code
+                self.memo[(a.name, a.primed, b.value, f.op)] = hit
                 return hit
         return self._general(f)
 
