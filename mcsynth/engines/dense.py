@@ -337,5 +337,8 @@ def listed_points(f: Formula | None, keys: Sequence[str],
                             + np.arange(size, dtype=np.int64)[None, :] * wk).reshape(-1)
     if len(base) * free_offsets.shape[0] > cap:
         return None
-    codes = np.array(base, dtype=np.int64)[:, None] + free_offsets[None, :]
-    return np.unique(codes.reshape(-1))
+    codes = np.sort((np.array(base, dtype=np.int64)[:, None]
+                     + free_offsets[None, :]).reshape(-1))
+    # sorted and deduplicated by hand: np.unique would import numpy.ma (a cost a
+    # fresh process pays once, and the flow keeps out)
+    return codes[np.r_[True, codes[1:] != codes[:-1]]] if codes.size > 1 else codes
