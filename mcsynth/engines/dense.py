@@ -64,6 +64,11 @@ class _Broadcast:
         self.env: dict[str, np.ndarray] = {}     # columns made on first use
         self.memo: dict[Any, Any] = {}
         self.read: set[str] = set()
+        # keys whose axis the final table keeps only if read, and the cells it has
+        # so far: a table growing past the limit is given up at the first key that
+        # takes it there, before any array over it is made
+        self.grow: Mapping[str, int] = {}
+        self.cells = 0
 
     def _col(self, k: str) -> np.ndarray:
         col = self.env.get(k)
@@ -73,6 +78,10 @@ class _Broadcast:
                 raise TooLarge(k)
             shape = [1] * self.ndim
             shape[hit[0]] = hit[1].shape[0]
+            if k in self.grow:
+                self.cells *= self.grow[k]
+                if self.cells > self.limit:
+                    raise TooLarge(k)
             col = self.env[k] = hit[1].reshape(shape)
             self.read.add(k)
         return col
@@ -180,6 +189,10 @@ def dense_table(formulas: Sequence[Formula], fixed: Sequence[str], bind: Sequenc
         lo, size = domains[k]
         axes.append(([k], np.arange(lo, lo + size, dtype=np.int64)[:, None]))
     ev = _Broadcast(axes, vmap, limit)
+    ev.grow = {k: domains[k][1] for k in fixed}
+    ev.cells = 1
+    for k in bind:
+        ev.cells *= domains[k][1]
     ok, parts = _conjunction(ev, formulas)
     ctx = tuple(k for k in fixed if k in ev.read)
     kept = [i for i, k in enumerate(keys) if k in ev.read or i >= len(fixed)]

@@ -2405,10 +2405,20 @@ class _StateCodec:
 
 
 def _canonical(major: np.ndarray, minor: np.ndarray) -> np.ndarray | None:
-    """The order sorting distinct ``(major, minor)`` pairs, ``major`` sorted already;
+    """The order sorting distinct ``(major, minor)`` pairs of non-negative codes;
     None when they are sorted."""
-    if major.shape[0] < 2 or not bool(np.any((major[1:] == major[:-1])
-                                              & (minor[1:] < minor[:-1]))):
+    if major.shape[0] < 2:
+        return None
+    span = int(minor.max()) + 1
+    if int(major.max()) < (1 << 62) // span:
+        # one int64 key: np.lexsort costs 20x a stable argsort of it on 2M rows
+        k = major * span
+        k += minor
+        if not bool((k[1:] < k[:-1]).any()):
+            return None
+        return np.argsort(k, kind="stable")
+    if not bool(np.any((major[1:] < major[:-1])
+                       | ((major[1:] == major[:-1]) & (minor[1:] < minor[:-1])))):
         return None
     return np.lexsort((minor, major))
 
@@ -2475,9 +2485,8 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         rx = encode_cols(inputs, rcols) if inputs else np.zeros(nroot, dtype=np.int64)
         ry = encode_cols(outputs, rcols) if outputs else np.zeros(nroot, dtype=np.int64)
         # roots in ascending (x, y) code, whatever order the join found them in
-        if nroot > 1 and bool(np.any((rx[1:] < rx[:-1])
-                                     | ((rx[1:] == rx[:-1]) & (ry[1:] < ry[:-1])))):
-            order = np.lexsort((ry, rx))
+        order = _canonical(rx, ry)
+        if order is not None:
             rx, ry = rx[order], ry[order]
         root_codes = codec.encode(rx, ry)
 
