@@ -2458,7 +2458,6 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     xsize, ysize = _space(inputs), _space(outputs)
     space = xsize * ysize
 
-    xr, yr, vr = _Radix(inputs), _Radix(outputs), _Radix(variables)
     codec = _StateCodec(xsize, ysize)
     full = not codec.mapped and space <= limits.full_space
     small = min(DENSE_CELLS, limits.table_cells)
@@ -2532,6 +2531,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         n = int(all_codes.shape[0])
         dense_index = True
     else:
+        xr, yr, vr = _Radix(inputs), _Radix(outputs), _Radix(variables)
         idmap = _IdMap(space, 0 if codec.mapped else limits.dense_codes)
         # a small state space is enumerated whole, in a few large batches, then cut down
         # to its reachable part: cheaper than many tiny BFS layers
