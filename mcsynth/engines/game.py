@@ -2546,61 +2546,25 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         all_codes = codes_parts[0]
         answers_so_far = 0
         cap = float(limits.batch_rows)
-        while done < idmap.n:
-            check()
-            if all_codes.shape[0] < idmap.n:
-                all_codes = np.concatenate(codes_parts)
-                codes_parts = [all_codes]
-            # pick a batch whose answer table should stay near ``batch_rows``
-            avg = answers_so_far / done if done else 8.0
-            b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
-            if moves is not None:
-                try:
-                    nmv, mx, nans, succ = moves.batch(all_codes[done:done + b], limits.max_rows)
-                except JoinTooLarge as e:
-                    if b == 1:
-                        raise McsynthError(
-                            f"the explicit engine would need {e.rows} intermediate rows for the "
-                            f"moves of one state: the spec is too large for explicit "
-                            f"enumeration (try --engine bdd)") from None
-                    cap = max(1.0, (b // 2) * max(avg, 1.0))
-                    continue
-                succ_ids, new_codes = idmap.lookup_or_add(succ)
-                if new_codes.size:
-                    codes_parts.append(new_codes)
-                mv_counts.append(nmv)
-                mv_x_parts.append(mx)
-                ans_counts.append(nans)
-                ans_parts.append(succ_ids)
-                answers_so_far += int(succ_ids.shape[0])
-                done += b
-                if progress is not None:
-                    progress(done, idmap.n, "game states")
-                continue
-            vals = codec.decode_rows(xr, yr, vr, all_codes[done:done + b])
+
+        def join_batch(codes: np.ndarray, b: int
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+            """One batch's moves and answers by the clause joins (raises JoinTooLarge)."""
+            vals = codec.decode_rows(xr, yr, vr, codes)
             cols = dict(zip(cur, vals))
-            try:
-                msrc, emat = env_join.run_matrix(cols, b)
-                xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
-                mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
-                # a state's moves in ascending x' code: the game does not depend on the
-                # order a join plan binds the keys in (nor on which join ran)
-                perm = _canonical(msrc, mx)
-                if perm is not None:
-                    msrc, mx, xrows = msrc[perm], mx[perm], xrows[:, perm]
-                # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
-                mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
-                mfix.update(zip(xp, xrows))
-                assert sys_join is not None
-                asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
-            except JoinTooLarge as e:
-                if b == 1:
-                    raise McsynthError(
-                        f"the explicit engine would need {e.rows} intermediate rows for the moves "
-                        f"of one state: the spec is too large for explicit enumeration "
-                        f"(try --engine bdd)") from None
-                cap = max(1.0, (b // 2) * max(avg, 1.0))
-                continue
+            msrc, emat = env_join.run_matrix(cols, b)
+            xrows = np.ascontiguousarray(emat[:, env_xcols].T, dtype=np.int64)
+            mx = xr.encode(xrows) if inputs else np.zeros(msrc.shape[0], dtype=np.int64)
+            # a state's moves in ascending x' code: the game does not depend on the
+            # order a join plan binds the keys in (nor on which join ran)
+            perm = _canonical(msrc, mx)
+            if perm is not None:
+                msrc, mx, xrows = msrc[perm], mx[perm], xrows[:, perm]
+            # take, not vals[:, msrc]: that result is Fortran-ordered, its rows strided
+            mfix = dict(zip(cur, np.take(vals, msrc, axis=1)))
+            mfix.update(zip(xp, xrows))
+            assert sys_join is not None
+            asrc, smat = sys_join.run_matrix(mfix, msrc.shape[0])
             # moves: (state, x') rows; sorted by state since the join preserves source order
             nmv = np.bincount(msrc, minlength=b)
             nans = np.bincount(asrc, minlength=msrc.shape[0])
@@ -2609,7 +2573,10 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
             perm = _canonical(asrc, ay)
             if perm is not None:
                 asrc, ay = asrc[perm], ay[perm]
-            succ = codec.encode(mx[asrc], ay)
+            return nmv, mx, nans, codec.encode(mx[asrc], ay)
+
+        def record(nmv: np.ndarray, mx: np.ndarray, nans: np.ndarray, succ: np.ndarray) -> int:
+            """Keep one batch's moves and answers (successor codes); its answer count."""
             succ_ids, new_codes = idmap.lookup_or_add(succ)
             if new_codes.size:
                 codes_parts.append(new_codes)
@@ -2617,7 +2584,30 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
             mv_x_parts.append(mx)
             ans_counts.append(nans)
             ans_parts.append(succ_ids)
-            answers_so_far += int(succ_ids.shape[0])
+            return int(succ_ids.shape[0])
+
+        while done < idmap.n:
+            check()
+            if all_codes.shape[0] < idmap.n:
+                all_codes = np.concatenate(codes_parts)
+                codes_parts = [all_codes]
+            # pick a batch whose answer table should stay near ``batch_rows``
+            avg = answers_so_far / done if done else 8.0
+            b = int(max(1, min(idmap.n - done, cap / max(avg, 1.0))))
+            try:
+                if moves is not None:
+                    nmv, mx, nans, succ = moves.batch(all_codes[done:done + b], limits.max_rows)
+                else:
+                    nmv, mx, nans, succ = join_batch(all_codes[done:done + b], b)
+            except JoinTooLarge as e:
+                if b == 1:
+                    raise McsynthError(
+                        f"the explicit engine would need {e.rows} intermediate rows for the moves "
+                        f"of one state: the spec is too large for explicit enumeration "
+                        f"(try --engine bdd)") from None
+                cap = max(1.0, (b // 2) * max(avg, 1.0))
+                continue
+            answers_so_far += record(nmv, mx, nans, succ)
             done += b
             if progress is not None:
                 progress(done, idmap.n, "game states")
