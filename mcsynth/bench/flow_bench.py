@@ -47,8 +47,8 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
 
     With ``design`` the design directory is written (``write``: contracts,
     strategies, tables, report) into a temporary folder and, when the flow
-    validates, the ROS packages generated (``codegen``), as ``mcsynth flow
-    -o DIR`` does.  ``total_s`` is the wall time of all of it, ``cpu_s`` the
+    validates, the ROS packages generated (``codegen``, from the flow's
+    result, not read back from the files), as ``mcsynth flow -o DIR`` does.  ``total_s`` is the wall time of all of it, ``cpu_s`` the
     CPU time of this process and of the worker processes it waited for
     (steadier on a shared machine), ``synth_cpu_s`` that of the contracts
     and synthesis steps alone.
@@ -72,7 +72,8 @@ def bench_flow(path: str | Path, *, robust: bool = False, allocator: str = "gree
         with tempfile.TemporaryDirectory(prefix="mcsynth-flow-bench-") as tmp:
             write_design(r, tmp, Path(path).read_text(encoding="utf-8"))
             if r.verdict == "validated":
-                ros = generate_ros(tmp)
+                # from the flow's own result and machines, as the command does
+                ros = generate_ros(tmp, r.machines, r)
                 if "seconds" in ros:
                     r.seconds["codegen"] = float(ros["seconds"])
     total = time.perf_counter() - t0
