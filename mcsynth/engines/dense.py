@@ -32,9 +32,9 @@ import numpy as np
 
 from mcsynth.logic.ast import Const, Formula, Name, Op, walk
 from mcsynth.logic.domains import Variable
-from mcsynth.logic.evaluate import compile_formula
+from mcsynth.logic.evaluate import compile_formula, key
 
-__all__ = ["dense_table", "listed_table", "listed_points", "unit_values", "TooLarge"]
+__all__ = ["dense_table", "listed_table", "listed_points", "unit_values", "literal", "TooLarge"]
 
 
 class TooLarge(Exception):
@@ -239,34 +239,45 @@ def _flat(f: Formula, op: str) -> list[Formula]:
     return [f]
 
 
-def _literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int] | None:
-    """``(key, code)`` when ``f`` is ``b``, ``!b`` or ``k = c``: the one value it allows."""
-    val = 1
-    if isinstance(f, Op) and f.op == "!":
-        val, f = 0, f.args[0]
+def literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int, bool] | None:
+    """``(key, code, positive)`` when ``f`` is ``k = c``, ``k != c``, ``b`` or ``!b``."""
+    neg = False
+    while isinstance(f, Op) and f.op == "!":
+        neg, f = not neg, f.args[0]
     if isinstance(f, Name):
         v = vmap.get(f.name)
-        if v is None or not v.domain.is_bool:
-            return None
-        return (f.name + "'" if f.primed else f.name), val
-    if val and isinstance(f, Op) and f.op == "=" and len(f.args) == 2:
+        if v is not None and v.domain.is_bool:
+            return key(f.name, f.primed), 1, not neg
+        return None
+    if isinstance(f, Op) and f.op in ("=", "!=") and len(f.args) == 2:
         a, b = f.args
-        if isinstance(a, Const):
+        if isinstance(b, Name) and isinstance(a, Const):
             a, b = b, a
-        if not (isinstance(a, Name) and isinstance(b, Const)) or a.name not in vmap:
-            return None
-        dom = vmap[a.name].domain
-        c = b.value
-        if isinstance(c, str):
-            if not dom.is_enum or c not in dom.values:
-                return None
-            val = dom.values.index(c)
-        elif dom.is_enum:
-            return None
-        else:
-            val = int(c)
-        return (a.name + "'" if a.primed else a.name), val
+        if isinstance(a, Name) and isinstance(b, Const) and a.name in vmap:
+            dom = vmap[a.name].domain
+            val = b.value
+            if isinstance(val, str):
+                if not dom.is_enum or val not in dom.values:
+                    return None
+                code = dom.values.index(val)
+            else:
+                code = int(val)
+            pos = (f.op == "=") != neg
+            return key(a.name, a.primed), code, pos
     return None
+
+
+def _allowed(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int] | None:
+    """``(key, code)`` when ``f`` allows exactly one value of one key (``b``, ``!b``, ``k = c``)."""
+    lit = literal(f, vmap)
+    if lit is None:
+        return None
+    k, code, positive = lit
+    if positive:
+        return k, code
+    # a negated literal leaves one value only for a Boolean
+    v = vmap.get(k[:-1] if k.endswith("'") else k)
+    return (k, 1 - code) if v is not None and v.domain.is_bool else None
 
 
 def unit_values(formulas: Sequence[Formula], vmap: Mapping[str, Variable]) -> dict[str, int]:
@@ -275,7 +286,7 @@ def unit_values(formulas: Sequence[Formula], vmap: Mapping[str, Variable]) -> di
     out: dict[str, int] = {}
     clash: set[str] = set()
     for f in formulas:
-        lit = _literal(f, vmap)
+        lit = _allowed(f, vmap)
         if lit is not None:
             if out.setdefault(lit[0], lit[1]) != lit[1]:
                 clash.add(lit[0])
@@ -313,7 +324,7 @@ def listed_points(f: Formula | None, keys: Sequence[str],
         got: dict[str, int] = {}
         clash = False
         for lit in _flat(term, "&"):
-            hit = _literal(lit, vmap)
+            hit = _allowed(lit, vmap)
             if hit is None or hit[0] not in place:
                 return None
             k, val = hit

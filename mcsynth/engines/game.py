@@ -101,10 +101,10 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from mcsynth.engines.dense import (TooLarge, dense_table, listed_points, listed_table,
+from mcsynth.engines.dense import (TooLarge, dense_table, listed_points, listed_table, literal,
                                    unit_values)
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
-from mcsynth.logic.ast import Const, Formula, Name, Op
+from mcsynth.logic.ast import Formula, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -416,7 +416,7 @@ def _pin(f: Formula | None, vmap: Mapping[str, Variable]) -> dict[str, int] | No
     parts = list(f.args) if isinstance(f, Op) and f.op == "&" else [f]
     out: dict[str, int] = {}
     for p in parts:
-        lit = _literal(p, vmap)
+        lit = literal(p, vmap)
         if lit is None:
             return None
         k, c, pos = lit
@@ -511,38 +511,10 @@ def _lazy3(f: Formula, bound: set[str], vmap: Mapping[str, Variable],
     return run
 
 
-def _literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int, bool] | None:
-    """``(key, code, positive)`` when ``f`` is ``k = c``, ``k != c``, ``b`` or ``!b``."""
-    neg = False
-    while isinstance(f, Op) and f.op == "!":
-        neg, f = not neg, f.args[0]
-    if isinstance(f, Name):
-        v = vmap.get(f.name)
-        if v is not None and v.domain.is_bool:
-            return key(f.name, f.primed), 1, not neg
-        return None
-    if isinstance(f, Op) and f.op in ("=", "!=") and len(f.args) == 2:
-        a, b = f.args
-        if isinstance(b, Name) and isinstance(a, Const):
-            a, b = b, a
-        if isinstance(a, Name) and isinstance(b, Const) and a.name in vmap:
-            dom = vmap[a.name].domain
-            val = b.value
-            if isinstance(val, str):
-                if not dom.is_enum or val not in dom.values:
-                    return None
-                code = dom.values.index(val)
-            else:
-                code = int(val)
-            pos = (f.op == "=") != neg
-            return key(a.name, a.primed), code, pos
-    return None
-
-
 def _dnf(f: Formula, vmap: Mapping[str, Variable]) -> list[list[tuple[str, int, bool]]] | None:
     """``f`` as a disjunction of conjunctions of literals, if it syntactically is one."""
     if isinstance(f, Op) and f.op == "!" and isinstance(f.args[0], Op) and f.args[0].op == "&":
-        lits = [_literal(Op("!", (a,)), vmap) for a in f.args[0].args]
+        lits = [literal(Op("!", (a,)), vmap) for a in f.args[0].args]
         return None if any(x is None for x in lits) else [[x] for x in lits if x is not None]
     if isinstance(f, Op) and f.op == "->":
         return _dnf(Op("|", (Op("!", (f.args[0],)), f.args[1])), vmap)
@@ -563,7 +535,7 @@ def _dnf(f: Formula, vmap: Mapping[str, Variable]) -> list[list[tuple[str, int, 
             terms.extend(sub)
             continue
         parts = list(d.args) if isinstance(d, Op) and d.op == "&" else [d]
-        lits = [_literal(x, vmap) for x in parts]
+        lits = [literal(x, vmap) for x in parts]
         if any(x is None for x in lits):
             return None
         terms.append([x for x in lits if x is not None])
