@@ -60,7 +60,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from mcsynth.errors import TimeoutExpired
-from mcsynth.strategy.mealy import Mealy
+from mcsynth.strategy.mealy import Mealy, transition_keys
 
 __all__ = [
     "DIRS", "Status", "MachineTable", "World", "RobotPort", "Schedule", "ComposedSystem",
@@ -111,8 +111,7 @@ class MachineTable:
             stride[i] = stride[i + 1] * radix[i + 1]
         n_codes = int(np.prod(radix)) if k else 1
         node_code = ((m.state[:, :k] - lo) * stride).sum(axis=1).astype(np.int64)
-        src = np.repeat(np.arange(m.n_nodes, dtype=np.int64), np.diff(m.trans_ptr))
-        keys = src * n_codes + node_code[m.trans_to]
+        keys = transition_keys(m, node_code)
         if keys.shape[0] > 1 and bool((keys[1:] < keys[:-1]).any()):
             order = np.argsort(keys, kind="stable")
             keys, vals = keys[order], m.trans_to[order].astype(np.int64)
