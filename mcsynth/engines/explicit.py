@@ -417,7 +417,7 @@ def _justice(game: Game, clauses: tuple[Clause, ...]) -> np.ndarray:
     n = game.n_states
     if not clauses:
         return np.ones((1, n), dtype=bool)
-    if n > 1 << 20 or len(clauses) == 1:
+    if n > 1 << 20:
         return np.stack([game.mask(c.formula) for c in clauses])
     # the states decoded once for every goal, not once per goal (Game.mask)
     vmap = {v.name: v for v in game.variables}
