@@ -67,7 +67,7 @@ from mcsynth.logic.ast import Const, Formula, Name, Op, conj
 from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
-from mcsynth.strategy.mealy import Mealy
+from mcsynth.strategy.mealy import Mealy, input_codes
 
 __all__ = ["verify", "verify_all", "VerifyResult", "FailureKind", "Value", "replay", "ALL_ENV_EXIST_SYS_INIT"]
 
@@ -1432,12 +1432,6 @@ class _Verifier:
             source[key(v.name, True)] = (self.cols[i], dst)
         return _Columns(source)
 
-    def _input_index(self, nodes: np.ndarray) -> np.ndarray:
-        idx = np.zeros(nodes.shape[0], dtype=np.int64)
-        for i, v in enumerate(self.m.inputs):
-            idx = idx * v.domain.size + (self.state[nodes, i] - v.domain.lo)
-        return idx
-
     def _check_moves(self, reach: np.ndarray, live_edge: np.ndarray, dist: np.ndarray,
                      parent: np.ndarray) -> VerifyResult | None:
         spec, m = self.spec, self.m
@@ -1458,9 +1452,10 @@ class _Verifier:
             src, dst = self.src, self.to
         else:
             src, dst = self.src[eids], self.to[eids]
-        width = float(np.prod([v.domain.size for v in m.inputs], dtype=np.float64))
-        if width * max(self.n, 1) < 2.0 ** 62:
-            pair = src * int(width) + self._input_index(np.arange(self.n))[dst]
+        codes = input_codes(m)      # None past 62 bits of (node, input) pairs
+        if codes is not None:
+            width = int(np.prod([v.domain.size for v in m.inputs], dtype=np.int64))
+            pair = src * width + codes[dst]
         else:  # pragma: no cover - astronomically many inputs
             rows = np.concatenate([src[:, None], self.state[dst, :self.k]], axis=1)
             pair = np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
