@@ -121,8 +121,7 @@ def bench(runs: int = 5, baseline: Path | None = None, scenario: Path = SCENARIO
                 for cpu in (False, True) if cpu_steps else (False,):
                     row = run_once(root, scenario, robust, cpu_steps=cpu, pycache=caches[label])
                     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-                    rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2),
-                                 "bytecode": "cached" if bytecode else "env"})
+                    rows.append({"code": label, "run": i + 1, **row, "load": round(load, 2)})
     return rows
 
 
