@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from mcsynth.codegen.mealy_cpp import _array, _wrap
 from mcsynth.codegen.ros import generate_files
-from mcsynth.codegen.table import build_table
+from mcsynth.codegen.table import MealyTable, build_table
 from mcsynth.strategy.mealy import Mealy
 from ros_helpers import greedy_design
 
@@ -57,6 +57,16 @@ def _variant(m: Mealy, seed: int) -> Mealy:
     return dataclasses.replace(m, state=state)
 
 
+def _digest(t: MealyTable) -> bytes:
+    """The tables' content as bytes: the plain definition same_content must agree with."""
+    parts = [repr(t.inputs).encode()]
+    for a in (t.node_key, t.ptr, t.succ_key, t.succ_node, t.init_key, t.init_node, t.command,
+              t.steps if t.steps is not None else np.zeros(0)):
+        parts.append(np.ascontiguousarray(a, dtype=np.int64).tobytes())
+        parts.append(b"|")
+    return b"".join(parts)
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_tables_are_shared_exactly_when_equal(seed: int) -> None:
     d = greedy_design()
@@ -65,7 +75,7 @@ def test_tables_are_shared_exactly_when_equal(seed: int) -> None:
     robots = (dataclasses.replace(d.robots[0], strategy=base),
               dataclasses.replace(d.robots[1], strategy=other))
     t0, t1 = build_table(base), build_table(other)
-    equal = t0.digest() == t1.digest()
+    equal = _digest(t0) == _digest(t1)
     assert t0.same_content(t1) == equal and t0.same_content(build_table(base))
     files = generate_files(dataclasses.replace(d, robots=robots))
     strategies = [f for f in files if f.startswith("mcsynth_control/src/strategies/")]

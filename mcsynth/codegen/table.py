@@ -57,7 +57,7 @@ class MealyTable:
         return n
 
     def same_content(self, other: "MealyTable") -> bool:
-        """The tables hold the same machine (what :meth:`digest` compares, without the bytes)."""
+        """The tables hold the same machine: the same inputs and arrays, value for value."""
         if self is other:
             return True
         if self.inputs != other.inputs or self.n_nodes != other.n_nodes:
@@ -69,18 +69,9 @@ class MealyTable:
                      (self.command, other.command),
                      (self.steps if self.steps is not None else empty,
                       other.steps if other.steps is not None else empty)):
-            if a.shape != b.shape or not np.array_equal(a, b):
+            if not np.array_equal(a, b):
                 return False
         return True
-
-    def digest(self) -> bytes:
-        """Bytes identifying the table's content (robots with equal strategies share code)."""
-        parts = [repr(self.inputs).encode()]
-        for a in (self.node_key, self.ptr, self.succ_key, self.succ_node, self.init_key, self.init_node,
-                  self.command, self.steps if self.steps is not None else np.zeros(0)):
-            parts.append(np.ascontiguousarray(a, dtype=np.int64).tobytes())
-            parts.append(b"|")
-        return b"".join(parts)
 
 
 def uint_bits(max_value: int) -> int:
