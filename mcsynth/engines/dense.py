@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from mcsynth.logic.ast import Const, Formula, Name, Op, walk
+from mcsynth.logic.ast import Const, Formula, Name, Op, operands, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 
@@ -230,15 +230,6 @@ def listed_table(formulas: Sequence[Formula], axes: Sequence[tuple[Sequence[str]
     return table.reshape(-1)
 
 
-def _flat(f: Formula, op: str) -> list[Formula]:
-    if isinstance(f, Op) and f.op == op:
-        out: list[Formula] = []
-        for a in f.args:
-            out.extend(_flat(a, op))
-        return out
-    return [f]
-
-
 def literal(f: Formula, vmap: Mapping[str, Variable]) -> tuple[str, int, bool] | None:
     """``(key, code, positive)`` when ``f`` is ``k = c``, ``k != c``, ``b`` or ``!b``."""
     neg = False
@@ -320,10 +311,10 @@ def listed_points(f: Formula | None, keys: Sequence[str],
         w *= size
     terms: list[dict[str, int]] = []
     mentioned: set[str] = set()
-    for term in (_flat(f, "|") if f is not None else []):
+    for term in (operands(f, "|") if f is not None else []):
         got: dict[str, int] = {}
         clash = False
-        for lit in _flat(term, "&"):
+        for lit in operands(term, "&"):
             hit = _allowed(lit, vmap)
             if hit is None or hit[0] not in place:
                 return None

@@ -104,7 +104,7 @@ import numpy as np
 from mcsynth.engines.dense import (TooLarge, dense_table, listed_points, listed_table, literal,
                                    unit_values)
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
-from mcsynth.logic.ast import Formula, Name, Op
+from mcsynth.logic.ast import Formula, Name, Op, operands
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -151,12 +151,7 @@ def unique_inverse(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def split_conjuncts(f: Formula) -> list[Formula]:
     """The top-level conjuncts of ``f`` (nested ``&`` flattened)."""
-    if isinstance(f, Op) and f.op == "&":
-        out: list[Formula] = []
-        for a in f.args:
-            out.extend(split_conjuncts(a))
-        return out
-    return [f]
+    return operands(f, "&")
 
 
 # implications reading more variables than this are split over their consequent

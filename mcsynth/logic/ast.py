@@ -31,7 +31,7 @@ __all__ = [
     "Const", "Name", "Op", "Formula", "TRUE", "FALSE",
     "BOOL_OPS", "CMP_OPS", "ARITH_OPS", "TEMPORAL_OPS",
     "conj", "disj", "neg", "implies", "iff", "eq", "prime",
-    "names", "has_temporal", "max_next_depth", "walk", "substitute",
+    "names", "has_temporal", "max_next_depth", "walk", "substitute", "operands",
 ]
 
 BOOL_OPS = frozenset({"!", "&", "|", "->", "<->", "^", "ite"})
@@ -159,6 +159,16 @@ def conj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
 def disj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
     """Disjunction of ``parts`` (``FALSE`` when empty), flattening nested ``|``."""
     return _assoc("|", FALSE, parts)
+
+
+def operands(f: Formula, op: str) -> list[Formula]:
+    """The operands of ``f`` read as a chain of ``op`` (nested ``op`` flattened; ``[f]`` else)."""
+    if isinstance(f, Op) and f.op == op:
+        out: list[Formula] = []
+        for a in f.args:
+            out.extend(operands(a, op))
+        return out
+    return [f]
 
 
 def neg(f: Formula) -> Formula:
