@@ -31,13 +31,26 @@ PY=python3
 if [ -x /usr/bin/python3 ] && /usr/bin/python3 -c 'import ensurepip' >/dev/null 2>&1; then
   PY=/usr/bin/python3
 fi
-VENV=${MCSYNTH_VENV:-$PWD/.venv}
+VENV=${MCSYNTH_VENV:-$PWD/.venv-tests}
 if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv --system-site-packages "$VENV"
 fi
-PIP="$VENV/bin/python -m pip --disable-pip-version-check -q"
-$PIP install --upgrade pip 2>&1 | grep -v "is ignored: it is neither" || true
-$PIP install -e '.[test]' 2>&1 | grep -v "is ignored: it is neither" || true
+# Every version pip installs is pinned (tests/constraints.txt); the package is
+# built with the pinned setuptools, not whatever an isolated build would fetch.
+CONSTRAINTS=$PWD/tests/constraints.txt
+pip_install() {
+  local log
+  log=$(mktemp)
+  if ! "$VENV/bin/python" -m pip --disable-pip-version-check -q install -c "$CONSTRAINTS" "$@" >"$log" 2>&1; then
+    grep -v "is ignored: it is neither" "$log" >&2 || true
+    rm -f "$log"
+    echo "tests/run.sh: pip install $* failed" >&2
+    exit 1
+  fi
+  rm -f "$log"
+}
+pip_install --upgrade pip setuptools wheel
+pip_install --no-build-isolation -e '.[test]'
 "$VENV/bin/python" -c 'import mcsynth.cli.main, z3, pysat, lark, dd'  # the install worked
 
 export PATH="$VENV/bin:$PATH"

@@ -23,7 +23,7 @@ their formulas are the same.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterator, Union
+from typing import Iterator, Sequence, Union
 
 from mcsynth.errors import Loc
 
@@ -131,7 +131,7 @@ TRUE = Const(True)
 FALSE = Const(False)
 
 
-def _assoc(op: str, unit: Const, parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+def _assoc(op: str, unit: Const, parts: "Sequence[Formula]") -> Formula:
     """``op`` over ``parts``, flattening nested ``op`` and dropping ``unit``."""
     flat: list[Formula] = []
     for p in parts:
@@ -151,12 +151,12 @@ def _assoc(op: str, unit: Const, parts: "list[Formula] | tuple[Formula, ...]") -
     return Op(op, tuple(flat))
 
 
-def conj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+def conj(parts: "Sequence[Formula]") -> Formula:
     """Conjunction of ``parts`` (``TRUE`` when empty), flattening nested ``&``."""
     return _assoc("&", TRUE, parts)
 
 
-def disj(parts: "list[Formula] | tuple[Formula, ...]") -> Formula:
+def disj(parts: "Sequence[Formula]") -> Formula:
     """Disjunction of ``parts`` (``FALSE`` when empty), flattening nested ``|``."""
     return _assoc("|", FALSE, parts)
 
