@@ -122,6 +122,13 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
                        executor=executor, workers=workers, engine=engine, timeout=timeout,
                        max_allocations=max_allocations,
                        smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]
+    from mcsynth.atomic import FolderWrite
+    from mcsynth.flow.report import DESIGN_ENTRIES
+
+    # DIR is locked for the whole run and written into a temp sibling that replaces it at
+    # the end; the context's close (any exit, a signal's too) removes that temp folder
+    folder = click.get_current_context().with_resource(
+        FolderWrite(out_dir, owns=DESIGN_ENTRIES.__contains__))
     t0 = time.monotonic()
     try:
         # bars only for a person at a terminal: never mixed into --json or a log
@@ -133,16 +140,23 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
             click.echo(json.dumps({"scenario": scen.name, "verdict": "unknown",
                                    "reason": e.one_line()}, indent=1))
         raise click.exceptions.Exit(EXIT_UNKNOWN)
-    files = write_design(result, out_dir, text)
+    tmp = folder.begin()
+    files = write_design(result, tmp, text, flow_json=False)
     extra: dict[str, Any] = {}
+    late = False
     if result.verdict == "validated" and not no_ros:
         if timeout is not None and time.monotonic() - t0 > timeout:
-            click.echo("mcsynth: timeout before ROS code generation", err=True)
-            raise click.exceptions.Exit(EXIT_UNKNOWN)
-        extra["ros"] = generate_ros(out_dir, result.machines, result)
+            late = True
+            extra["ros"] = {"status": "skipped", "reason": "timeout"}
+        else:
+            extra["ros"] = generate_ros(tmp, result.machines, result)
         if "seconds" in extra["ros"]:
             result.seconds["codegen"] = float(extra["ros"]["seconds"])
-    data = write_summary(result, out_dir, files, extra=extra)
+    data = write_summary(result, tmp, files, files.cs_where, extra=extra)  # the last file
+    folder.commit()
+    if late:
+        click.echo("mcsynth: timeout before ROS code generation", err=True)
+        raise click.exceptions.Exit(EXIT_UNKNOWN)
     if as_json:
         click.echo(json.dumps(data, indent=1))
     else:

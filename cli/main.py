@@ -45,9 +45,14 @@ class _Group(click.Group):
             ctx.exit(EXIT_ERROR)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
-        except KeyboardInterrupt:
-            click.echo("mcsynth: interrupted", err=True)
-            ctx.exit(130)
+        except KeyboardInterrupt as e:
+            # SIGINT or SIGTERM (cli/signals.py): the writers' finally blocks have run
+            from mcsynth.atomic import remove_temps
+            from mcsynth.cli.signals import exit_code, message
+            remove_temps()
+            signum = getattr(e, "signum", 2)
+            click.echo(message(signum), err=True)
+            ctx.exit(exit_code(signum))
         except BrokenPipeError:
             # the reader went away (`mcsynth ... | head`): stop quietly, as cat does
             _silence_stdout()
@@ -160,7 +165,9 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
+    from mcsynth.cli.signals import install
     from mcsynth.heap import keep_freed_memory
+    install()
     keep_freed_memory()
     cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
 

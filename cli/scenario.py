@@ -6,8 +6,10 @@ terminal (``--png OUT.png`` also as a picture, ``--json`` as data).
 of Spellini et al. 2019) in the native language (``C_S.mcs``,
 ``C_R_<robot>.mcs``, ``C_E.mcs``, ``C_M.mcs``), the system file
 ``system.mcs`` with the relations to check, and for every contract its gr1c
-(``.spc``) and slugs (``.structuredslugs``) export.  Every file is written
-to a temp file and renamed.  Bad scenarios exit 1 with ``file:line:col``
+(``.spc``) and slugs (``.structuredslugs``) export.  DIR is written whole
+(:class:`mcsynth.atomic.FolderWrite`): into a temp sibling renamed over it,
+or, when DIR holds other files too, entry by entry with the stale contract
+files of an earlier run removed.  Bad scenarios exit 1 with ``file:line:col``
 pointing into the map (see :mod:`mcsynth.cli.main`).
 """
 
@@ -19,11 +21,12 @@ from typing import Any
 
 import click
 
+from mcsynth.atomic import FolderWrite, write_text
 from mcsynth.errors import Loc, McsynthError, read_source
 from mcsynth.formats._common import atomic_write
 from mcsynth.robots.render import render_png, render_text, scenario_data
 from mcsynth.robots.scenario import load_scenario
-from mcsynth.robots.system import contract_files
+from mcsynth.robots.system import EXPORT_FORMATS, contract_files
 
 __all__ = ["COMMANDS", "scenario"]
 
@@ -84,6 +87,12 @@ def show(file: str, png: str | None, as_json: bool, numbers: bool) -> None:
             click.echo(f"wrote {png}")
 
 
+def _contract_file(name: str) -> bool:
+    """A file name ``scenario contracts`` writes (for some scenario and options)."""
+    return name == "system.mcs" or (
+        name.startswith("C_") and name.endswith((".mcs", *EXPORT_FORMATS.values())))
+
+
 @scenario.command("contracts")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
@@ -114,12 +123,12 @@ def contracts(file: str, outdir: str, robust: bool, travel: str | None,
     except ValueError as e:
         raise McsynthError(str(e)) from None
     out = Path(outdir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise McsynthError(f"cannot create directory {outdir}: {e.strerror or e}") from None
-    for name, text in files.items():
-        atomic_write(out / name, text)
+    # DIR whole: built in a temp sibling; stale contract files of an earlier run go, other files stay
+    with FolderWrite(out, owns=lambda e: e in files or _contract_file(e), foreign="keep") as fw:
+        tmp = fw.begin()
+        for name, text in files.items():
+            write_text(tmp / name, text, parents=False)
+        fw.commit()
     if as_json:
         click.echo(json.dumps({"scenario": s.name, "directory": str(out),
                                "files": sorted(files)}, indent=2))

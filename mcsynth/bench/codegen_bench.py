@@ -25,7 +25,6 @@ results go to ``codegen_bench.csv`` and ``codegen_bench.md`` (atomically).
 from __future__ import annotations
 
 import math
-import os
 import re
 import tempfile
 import time
@@ -35,6 +34,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from mcsynth.atomic import write_text
 from mcsynth.codegen.design import RosDesign
 from mcsynth.errors import McsynthError
 
@@ -88,10 +88,7 @@ def sync_tree(files: dict[str, str], src: Path) -> int:
                 continue
         except (OSError, UnicodeDecodeError):
             pass
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        tmp = dst.with_name(f".{dst.name}.tmp{os.getpid()}")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, dst)
+        write_text(dst, text)
         written += 1
     if src.is_dir():
         for p in sorted(src.rglob("*"), reverse=True):

@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from mcsynth.atomic import write_text
+
 __all__ = ["bench_flow", "bench_composition", "bench_validation", "rooms_scenario", "run_all"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
@@ -190,11 +192,7 @@ def bench_validation(rooms: int = 4, size: int = 5, repeat: int = 3,
 
 
 def _atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_text(path, text)
 
 
 def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[dict[str, Any]]:

@@ -43,6 +43,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from mcsynth.atomic import write_text
+
 __all__ = ["run_once", "bench", "markdown", "main", "CPU_CLOCK", "WALL_CLOCK"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
@@ -232,10 +234,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     old = args.out / "flow_speed.md"
     if args.append and old.exists():
         text = old.read_text(encoding="utf-8").rstrip("\n") + "\n\n" + text.replace("# ", "## ", 1)
-    fd, tmp = tempfile.mkstemp(prefix=".flow_speed.", suffix=".tmp", dir=args.out)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, args.out / "flow_speed.md")
+    write_text(args.out / "flow_speed.md", text)
     sys.stdout.write(text)
     return 0
 

@@ -25,6 +25,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+from mcsynth.atomic import write_bytes
+
 __all__ = ["Measured", "run_isolated", "machine_info", "write_atomic", "write_csv",
            "markdown_table", "provenance_header", "figure", "save_png", "draw_series"]
 
@@ -174,14 +176,8 @@ def provenance_header(info: Mapping[str, Any]) -> str:
 
 
 def write_atomic(path: Path, text: str | bytes) -> None:
-    """Write ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    if isinstance(text, bytes):
-        tmp.write_bytes(text)
-    else:
-        tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    """Write ``path`` through a temporary file and a rename (:mod:`mcsynth.atomic`)."""
+    write_bytes(path, text if isinstance(text, bytes) else text.encode("utf-8"))
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:

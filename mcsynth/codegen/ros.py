@@ -33,9 +33,6 @@ literals or sanitized comments (:mod:`.names`).
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from importlib import resources
 from pathlib import Path
 from typing import Literal, Mapping
@@ -505,39 +502,30 @@ def generate_files(design: RosDesign, *, language: Language = "cpp",
 def write_tree(files: dict[str, str], out_dir: str | Path) -> list[Path]:
     """Write ``files`` under ``out_dir``, replacing each top-level entry atomically.
 
-    Everything is first written into a temporary directory inside
-    ``out_dir``; then each top-level package directory (or file) is swapped
-    in with ``os.replace``, so a reader never sees a half-written package
-    and other entries of ``out_dir`` (other packages) are left alone.
+    Everything is first written into a temp sibling of ``out_dir`` under its
+    lock (:class:`mcsynth.atomic.FolderWrite`); then each top-level package
+    directory (or file) is swapped in, so a reader never sees a half-written
+    package and other entries of ``out_dir`` (other packages) are left
+    alone.  An error or a signal leaves ``out_dir`` as it was.
     """
+    from mcsynth.atomic import FolderWrite
+
     out = Path(out_dir)
     for rel in files:
         p = Path(rel)
         if p.is_absolute() or ".." in p.parts or not p.parts:
             raise McsynthError(f"refusing to write {rel!r} outside {out}")
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".mcsynth-", dir=out))
-    try:
+    tops = sorted({Path(rel).parts[0] for rel in files})
+    with FolderWrite(out, owns=set(tops).__contains__, foreign="keep") as fw:
+        tmp = fw.begin()
         for rel, text in files.items():
             dst = tmp / rel
             dst.parent.mkdir(parents=True, exist_ok=True)
             # 0644 throughout: rospy scripts run through the relays catkin_install_python
             # makes; an executable copy in src/ would give roslaunch two candidates
             dst.write_text(text, encoding="utf-8")
-        written = []
-        for top in sorted({Path(rel).parts[0] for rel in files}):
-            src, dst = tmp / top, out / top
-            if dst.is_dir() and not dst.is_symlink():
-                old = Path(tempfile.mkdtemp(prefix=".mcsynth-old-", dir=out))
-                os.replace(dst, old / top)
-                os.replace(src, dst)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(src, dst)
-            written.append(dst)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        fw.commit()
+    return [out / top for top in tops]
 
 
 def generate(design_dir: str | Path, out_dir: str | Path | None = None, *,

@@ -1,7 +1,10 @@
 """The design directory written by ``mcsynth flow``: contracts, strategies, tables, reports.
 
-Layout (every file written atomically: a temp file in the same folder,
-then a rename)::
+``mcsynth flow`` writes the folder whole: into a temp sibling
+``.DIR.tmp-XXXX`` that is renamed over ``DIR`` at the end, under the lock
+``.DIR.lock`` (:class:`mcsynth.atomic.FolderWrite`), so ``DIR`` is the
+previous design or the new one and never a mix; ``flow.json`` is its last
+file.  Layout::
 
     DIR/scenario.toml              copy of the input
     DIR/contracts/C_*.mcs          each contract in the native language
@@ -13,6 +16,7 @@ then a rename)::
     DIR/allocation.json            {"method", "robots", "cost", "makespan", ...}
     DIR/validation.md / .json      verdict, counts, the failing run and its blame
     DIR/paths.png                  the map with each robot's path
+    DIR/ros/src/                   the ROS packages (step 8), when validated
     DIR/flow.json                  summary: verdict, allocation, seconds per step
 
 :func:`summary` is the data of ``flow.json`` (and of ``mcsynth flow --json``).
@@ -21,38 +25,32 @@ then a rename)::
 from __future__ import annotations
 
 import json
-import os
 import queue
-import tempfile
 import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from mcsynth.atomic import write_bytes
 from mcsynth.flow.pipeline import STEPS, FlowResult
 from mcsynth.flow.simulate import Trace
 from mcsynth.flow.validate import trace_rows
 from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
+__all__ = ["write_design", "DesignFiles", "DESIGN_ENTRIES", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
            "json_rows", "clause_location", "generate_ros", "write_summary"]
 
 
 def atomic_write_bytes(path: Path, data: bytes | bytearray) -> None:
-    """Write through a temp file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    """Write through a temp file in the same folder and a rename (:func:`mcsynth.atomic.write_bytes`)."""
+    write_bytes(path, data)
+
+
+# the top-level entries of a design folder (a folder holding others is not replaced)
+DESIGN_ENTRIES = frozenset({
+    "scenario.toml", "contracts", "strategies", "travel_times.csv", "travel_times.json",
+    "allocation.json", "validation.md", "validation.json", "paths.png", "flow.json", "ros"})
 
 
 class _Writer:
@@ -62,18 +60,21 @@ class _Writer:
     it into the page cache (and, when a previous run's files are replaced,
     freeing theirs) is kernel time that runs without the GIL, so it can go
     on beside the formatting.  :meth:`close` waits for the last file and
-    raises the first error a write met.
+    raises the first error a write met; :meth:`abort` (an error or a signal
+    in the caller) drops the files not yet written and waits for the one
+    being written, so that nothing writes into the folder afterwards.
     """
 
     def __init__(self) -> None:
         self.todo: "queue.SimpleQueue[tuple[Path, bytes | bytearray] | None]" = queue.SimpleQueue()
         self.error: BaseException | None = None
+        self.stopped = False
         self.thread = threading.Thread(target=self._run, name="mcsynth-writer", daemon=True)
         self.thread.start()
 
     def _run(self) -> None:
         while (item := self.todo.get()) is not None:
-            if self.error is None:
+            if self.error is None and not self.stopped:
                 try:
                     atomic_write_bytes(*item)
                 except BaseException as e:  # re-raised by close, in the caller's thread
@@ -87,6 +88,11 @@ class _Writer:
         self.thread.join()
         if self.error is not None:
             raise self.error
+
+    def abort(self) -> None:
+        self.stopped = True
+        self.todo.put(None)
+        self.thread.join()
 
 
 def _write(path: Path, text: str) -> None:
@@ -255,9 +261,21 @@ def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
     return draw(s, trace.cells, f"{s.name}: validated (one run shown)")
 
 
-def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) -> list[str]:
+class DesignFiles(list[str]):
+    """The files :func:`write_design` wrote, and where C_S's violated clause is
+    (``file:line:col``, or None), which ``flow.json`` reports."""
+
+    cs_where: str | None = None
+
+
+def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str, *,
+                 flow_json: bool = True) -> DesignFiles:
     """Write the design directory (see module docstring); returns the files written.
 
+    ``out_dir`` is written in place: ``mcsynth flow`` passes the temp folder
+    of a :class:`mcsynth.atomic.FolderWrite`, which becomes the design
+    folder whole.  ``flow_json=False`` leaves ``flow.json`` (listed in the
+    returned files) to the caller's :func:`write_summary`, the last file.
     ``result.seconds["write"]`` times the writing; the writers' modules are
     imported before its clock starts (without bytecode caches, an import is
     a compile of the module).
@@ -272,7 +290,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     t0 = time.perf_counter()
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
-    files: list[str] = []
+    files = DesignFiles()
     writer = _Writer()
 
     def put(rel: str, text: str | bytes | bytearray) -> None:
@@ -281,16 +299,15 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
 
     try:
         cs_where = _write_files(result, scenario_text, put)
+        writer.close()
     except BaseException:
-        try:
-            writer.close()
-        except BaseException:   # the error that stopped the writing comes first
-            pass
+        writer.abort()   # the error (or signal) that stopped the writing comes first
         raise
-    writer.close()
     result.seconds["write"] = time.perf_counter() - t0
     files.append("flow.json")
-    write_summary(result, d, files, cs_where)
+    files.cs_where = cs_where
+    if flow_json:
+        write_summary(result, d, files, cs_where)
     return files
 
 

@@ -15,15 +15,14 @@
 from __future__ import annotations
 
 import functools
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, NamedTuple, Sequence
 
 import numpy as np
 
+from mcsynth.atomic import write_bytes
 from mcsynth.errors import Loc, SpecError
 from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, disj, walk
 from mcsynth.logic.domains import Domain, Variable
@@ -289,41 +288,17 @@ def _show(f: Formula) -> str:
 
 # ---------------------------------------------------------------- files
 
-def _new_file_mode(p: Path) -> int:
-    """The mode a plain ``open(p, "w")`` would give (mkstemp's is 0600)."""
-    try:
-        return p.stat().st_mode & 0o7777
-    except OSError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
-
-
 def atomic_write(path: str | Path, text: str | bytes) -> None:
-    """Write ``text`` to ``path`` through a temp file in the same folder and a rename.
+    """Write ``text`` to ``path`` through a temp file in the same folder and a rename
+    (:func:`mcsynth.atomic.write_bytes`: a new file follows the umask).
 
     A failure is a :class:`SpecError` naming ``path`` (never the temp file),
     and leaves neither the temp file nor a partial ``path`` behind.
     """
     p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise SpecError(f"cannot write {path}: it is a directory")
-    data = text.encode("utf-8") if isinstance(text, str) else text
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+        write_bytes(p, text.encode("utf-8") if isinstance(text, str) else text, parents=False)
     except OSError as e:
         raise SpecError(f"cannot write {path}: {e.strerror or e}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, _new_file_mode(p))
-        os.replace(tmp, p)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise SpecError(f"cannot write {path}: {e.strerror or e}") from None
-        raise
