@@ -46,13 +46,7 @@ class _Group(click.Group):
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
         except KeyboardInterrupt as e:
-            # SIGINT or SIGTERM (cli/signals.py): the writers' finally blocks have run
-            from mcsynth.atomic import remove_temps
-            from mcsynth.cli.signals import exit_code, message
-            remove_temps()
-            signum = getattr(e, "signum", 2)
-            click.echo(message(signum), err=True)
-            ctx.exit(exit_code(signum))
+            ctx.exit(_interrupted(e))
         except BrokenPipeError:
             # the reader went away (`mcsynth ... | head`): stop quietly, as cat does
             _silence_stdout()
@@ -75,6 +69,17 @@ class _Group(click.Group):
             click.echo(f"mcsynth: internal error: {type(e).__name__}: {e}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    """SIGINT or SIGTERM (cli/signals.py), the writers' ``finally`` blocks run: remove
+    what temp files are left, say so in one line; returns the exit code."""
+    from mcsynth.atomic import remove_temps
+    from mcsynth.cli.signals import exit_code, message
+    remove_temps()
+    signum = getattr(e, "signum", 2)
+    click.echo(message(signum), err=True)
+    return exit_code(signum)
 
 
 def _os_message(e: OSError) -> str:
@@ -166,10 +171,13 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
     from mcsynth.cli.signals import install
-    from mcsynth.heap import keep_freed_memory
     install()
-    keep_freed_memory()
-    cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+    try:
+        from mcsynth.heap import keep_freed_memory
+        keep_freed_memory()
+        cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+    except KeyboardInterrupt as e:  # a signal before or after the command's own handling
+        sys.exit(_interrupted(e))
 
 
 if __name__ == "__main__":  # pragma: no cover
