@@ -75,8 +75,10 @@ def _interrupted(e: KeyboardInterrupt) -> int:
     """SIGINT or SIGTERM (cli/signals.py), the writers' ``finally`` blocks run: remove
     what temp files are left, say so in one line; returns the exit code."""
     from mcsynth.atomic import remove_temps
-    from mcsynth.cli.signals import exit_code, message
+    from mcsynth.cli.signals import Interrupted, exit_code, ignore, message
     remove_temps()
+    if isinstance(e, Interrupted):
+        ignore()
     signum = getattr(e, "signum", 2)
     click.echo(message(signum), err=True)
     return exit_code(signum)
@@ -170,7 +172,7 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
-    from mcsynth.cli.signals import install
+    from mcsynth.cli.signals import ignore, install
     install()
     try:
         from mcsynth.heap import keep_freed_memory
@@ -178,6 +180,8 @@ def main(argv: list[str] | None = None) -> None:
         cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
     except KeyboardInterrupt as e:  # a signal before or after the command's own handling
         sys.exit(_interrupted(e))
+    finally:
+        ignore()  # the command is over: a signal now would only change its exit code
 
 
 if __name__ == "__main__":  # pragma: no cover

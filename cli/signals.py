@@ -1,12 +1,12 @@
-"""SIGINT and SIGTERM for the ``mcsynth`` command: stop, remove temp files, exit 128 + signal.
+"""SIGINT, SIGTERM, SIGHUP for the ``mcsynth`` command: stop, remove temp files, exit 128 + signal.
 
 The first signal raises :class:`Interrupted` (a ``KeyboardInterrupt``) in
 the main thread, outside the library's critical sections
 (:func:`mcsynth.atomic.when_safe`), so that every ``finally`` runs: a temp
 folder of :class:`mcsynth.atomic.FolderWrite` or a temp file of
 :func:`mcsynth.atomic.write_bytes` is removed, the previous output stays.
-:mod:`mcsynth.cli.main` prints one line and exits 130 (SIGINT) or 143
-(SIGTERM).  A second signal, while that clean-up runs, removes the tracked
+:mod:`mcsynth.cli.main` prints one line and exits 130 (SIGINT), 143
+(SIGTERM) or 129 (SIGHUP: the terminal went away).  A second signal, while that clean-up runs, removes the tracked
 temp paths at once and exits.  A forked child (a worker of the validation
 pool) gets the default action: it ends as the signal says.
 """
@@ -19,9 +19,9 @@ from types import FrameType
 
 from mcsynth import atomic
 
-__all__ = ["Interrupted", "install", "exit_code", "message"]
+__all__ = ["Interrupted", "install", "ignore", "exit_code", "message"]
 
-_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -36,11 +36,12 @@ _state: dict[str, int] = {}
 
 
 def install() -> None:
-    """Handle SIGINT and SIGTERM in this process (see the module docstring)."""
+    """Handle SIGINT, SIGTERM and SIGHUP in this process (see the module docstring)."""
     _state["pid"] = os.getpid()
     _state.pop("first", None)
     for s in _SIGNALS:
-        signal.signal(s, _handler)
+        if signal.getsignal(s) is not signal.SIG_IGN:  # nohup, `cmd &` in a script: keep ignoring
+            signal.signal(s, _handler)
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
@@ -62,6 +63,13 @@ def _hard_exit(signum: int) -> None:
     atomic.remove_temps()
     os.write(2, (message(signum) + "\n").encode())
     os._exit(exit_code(signum))
+
+
+def ignore() -> None:
+    """Ignore further signals: the clean-up is done, the process is exiting (a signal
+    during the interpreter's shutdown would otherwise end it with the default action)."""
+    for s in _SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
 
 
 def exit_code(signum: int = signal.SIGINT) -> int:

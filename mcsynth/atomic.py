@@ -248,6 +248,7 @@ class FolderLock:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self.fd = fd
+        _track(self.path)  # a hard exit removes it too (the kernel frees the lock itself)
         return self
 
     def release(self) -> None:
@@ -257,6 +258,7 @@ class FolderLock:
             os.unlink(self.path)
         except OSError:
             pass
+        _untrack(self.path)
         os.close(self.fd)
         self.fd = None
 

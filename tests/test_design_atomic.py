@@ -142,6 +142,39 @@ def test_flow_interrupted_leaves_the_old_design_or_the_new(tmp_path: Path) -> No
     assert stopped >= 3, "the signals came too late to test anything"
 
 
+def test_a_killed_flow_is_cleaned_up_by_the_next(tmp_path: Path) -> None:
+    # SIGKILL runs no handler: the temp folder and the lock file stay, the old design too;
+    # the next writer of d removes them (it holds the lock, so no one else is writing)
+    assert _run(["flow", str(OLD), "-o", "d", "--robust", "-q"], tmp_path).returncode == 0
+    old = _tree(tmp_path / "d")
+    p = _spawn(["flow", str(NEW), "-o", "d", "--robust", "-q"], tmp_path)
+    _wait_until(p, lambda: any(e.startswith(".d.tmp-") for e in os.listdir(tmp_path)), 120)
+    time.sleep(0.05)
+    p.kill()
+    p.communicate(timeout=60)
+    assert _tree(tmp_path / "d") == old
+    left = sorted(e for e in os.listdir(tmp_path) if e != "d")
+    assert left and all(e.startswith((".d.tmp-", ".d.lock")) for e in left), left
+    assert _run(["flow", str(NEW), "-o", "d", "--robust", "-q"], tmp_path).returncode == 0
+    assert sorted(os.listdir(tmp_path)) == ["d"]
+    assert _tree(tmp_path / "d")["scenario.toml"] == NEW.read_bytes()
+
+
+def test_a_design_moved_away_by_a_killed_swap_is_put_back(tmp_path: Path) -> None:
+    # a kill between the swap's two renames leaves no d, the old design as .d.old-*
+    # and the new one as .d.tmp-*: the next writer puts the old one back first
+    assert _run(["flow", str(OLD), "-o", "d", "--robust", "-q"], tmp_path).returncode == 0
+    old = _tree(tmp_path / "d")
+    os.rename(tmp_path / "d", tmp_path / ".d.old-x1")
+    (tmp_path / ".d.tmp-x2").mkdir()
+    (tmp_path / ".d.tmp-x2" / "flow.json").write_text("{}")
+    # a run that stops at once (time-out) still takes the lock first, and recovers
+    r = _run(["flow", str(NEW), "-o", "d", "-q", "--timeout", "0.001"], tmp_path)
+    assert r.returncode == 4, r.stderr
+    assert _tree(tmp_path / "d") == old
+    assert sorted(os.listdir(tmp_path)) == ["d"]
+
+
 def test_second_flow_leaves_no_stale_file(tmp_path: Path) -> None:
     # a validated --robust run (ros/, C_Rrobust_*) and then a failing run of another scenario
     fails = SCEN / "flow_corridor_swap.toml"
@@ -216,8 +249,8 @@ def _signal_writer(tmp_path: Path, args: list[str], whole: Callable[[], None]) -
     """Signal ``mcsynth ARGS`` at several moments after its handlers exist: each run
     leaves no temp file, and ``whole`` (its outputs absent, old or new, never partial)."""
     stopped = 0
-    for sig, delay in [(signal.SIGTERM, 0.0), (signal.SIGINT, 0.0), (signal.SIGTERM, 0.1),
-                       (signal.SIGINT, 0.3), (signal.SIGTERM, 0.6)]:
+    for sig, delay in [(signal.SIGTERM, 0.0), (signal.SIGINT, 0.0), (signal.SIGHUP, 0.05),
+                       (signal.SIGTERM, 0.1), (signal.SIGINT, 0.3), (signal.SIGTERM, 0.6)]:
         p = _spawn(args, tmp_path)
         # (the handlers exist after ~0.3 s on a loaded machine; the old code has none and
         # is signalled at 1.5 s, still running)
