@@ -297,8 +297,11 @@ class FolderWrite:
     whole (``whole`` below), so no stale file survives.  Otherwise
     ``foreign`` decides: ``"refuse"`` raises a :class:`McsynthError` at
     ``__enter__``, before any work; ``"keep"`` replaces the entries this run
-    writes one by one, removes the owned ones it does not write, and leaves
-    the others alone (a catkin workspace's ``src`` holding other packages).
+    writes one by one (each with a rename, all in one critical section),
+    removes the owned ones it does not write, and leaves the others alone (a
+    catkin workspace's ``src`` holding other packages).  ``"keep"`` also
+    goes entry by entry when ``target`` holds the current folder, which a
+    whole swap would move away.
 
     ``whole`` commit, for an existing ``target``:
 
@@ -420,11 +423,12 @@ class FolderWrite:
     def _commit_entries(self, src: Path, entries: list[str]) -> None:
         t = self.target
         new = sorted(os.listdir(src))
-        for e in entries:
-            if self.owns(e) and e not in new:
-                _remove(t / e)
-        for e in new:
-            _replace(src / e, t / e, away=src)
+        with critical():  # a signal acts before the first entry or after the last
+            for e in entries:
+                if self.owns(e) and e not in new:
+                    _remove(t / e)
+            for e in new:
+                _replace(src / e, t / e, away=src)
         shutil.rmtree(src, ignore_errors=True)
 
 

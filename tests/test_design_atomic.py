@@ -291,3 +291,25 @@ def test_scenario_contracts_interrupted_leaves_old_or_new(tmp_path: Path) -> Non
         assert got == old or got == new, "a mix of the two scenarios' contracts"
         assert sorted(os.listdir(tmp_path)) == ["c"]
     _signal_writer(tmp_path, ["scenario", "contracts", str(NEW), "-o", "c", "--robust"], whole)
+
+
+def test_codegen_interrupted_leaves_the_old_packages_or_the_new(tmp_path: Path) -> None:
+    assert _run(["flow", str(NEW), "-o", "d", "--robust", "-q", "--no-ros"], tmp_path).returncode == 0
+    their = tmp_path / "ws" / "src" / "their_pkg" / "package.xml"
+    their.parent.mkdir(parents=True)
+    their.write_text("<package/>")
+    for lang, out in [("cpp", "ref/src"), ("python", "ws/src")]:
+        assert _run(["codegen", "ros", "d", "-o", out, "--lang", lang], tmp_path).returncode == 0
+    pkgs = ("mcsynth_control", "mcsynth_msgs")
+    src = tmp_path / "ws" / "src"
+    old = {k: _tree(src / k) for k in pkgs}
+    new = {k: _tree(tmp_path / "ref" / "src" / k) for k in pkgs}
+    shutil.rmtree(tmp_path / "ref")
+    assert old != new
+
+    def whole() -> None:
+        got = {k: _tree(src / k) for k in pkgs}
+        assert got in (old, new), "a mix of the two generations"
+        assert their.read_text() == "<package/>"
+        assert sorted(os.listdir(tmp_path)) == ["d", "ws"]
+    _signal_writer(tmp_path, ["codegen", "ros", "d", "-o", "ws/src", "--lang", "cpp"], whole)
