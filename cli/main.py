@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import sys
 from typing import Any
 
@@ -93,6 +94,8 @@ def _os_message(e: OSError) -> str:
     base = os.path.basename(str(name))
     if base.startswith(".") and base.endswith(".tmp"):
         name = os.path.join(os.path.dirname(str(name)), base[1:].rsplit(".", 2)[0])
+    # a file inside the temp folder of a design (mcsynth.atomic.FolderWrite): name the design's
+    name = re.sub(r"(^|/)\.([^/]+)\.tmp-[A-Za-z0-9_]+(?=/|$)", r"\1\2", str(name))
     return f"cannot access {name}: {reason}"
 
 
