@@ -213,8 +213,9 @@ def test_concurrent_flows_one_stops_clearly(tmp_path: Path) -> None:
     want = set(_tree(tmp_path / "ref"))
     args = ["flow", str(NEW), "-o", "d", "--robust", "-q"]
     first = _spawn(args, tmp_path)
-    # the lock is taken before the flow's first step; the old code takes none (then: 1 s)
-    _wait_until(first, lambda: (tmp_path / ".d.lock").exists(), 1.0)
+    # the lock is taken before the flow's first step; the old code takes none (it then
+    # ends first, and the test fails)
+    _wait_until(first, lambda: (tmp_path / ".d.lock").exists(), 60)
     assert first.poll() is None, "the first flow ended too early to test the lock"
     second = _run(args, tmp_path)
     _, err1 = first.communicate(timeout=300)
@@ -252,9 +253,9 @@ def _signal_writer(tmp_path: Path, args: list[str], whole: Callable[[], None]) -
     for sig, delay in [(signal.SIGTERM, 0.0), (signal.SIGINT, 0.0), (signal.SIGHUP, 0.05),
                        (signal.SIGTERM, 0.1), (signal.SIGINT, 0.3), (signal.SIGTERM, 0.6)]:
         p = _spawn(args, tmp_path)
-        # (the handlers exist after ~0.3 s on a loaded machine; the old code has none and
-        # is signalled at 1.5 s, still running)
-        _wait_until(p, lambda: _catches_sigterm(p.pid), 1.5)
+        # (the handlers exist after ~0.3 s on a loaded machine; the old code has none:
+        # signalled at 3 s, it is killed or has finished, and the test fails either way)
+        _wait_until(p, lambda: _catches_sigterm(p.pid), 3.0)
         time.sleep(delay)
         p.send_signal(sig)
         _, err = p.communicate(timeout=120)
