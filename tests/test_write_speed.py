@@ -13,6 +13,7 @@ at once, are the edge-by-edge even-odd fill.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,16 @@ def _machine(seed: int, n: int, n_in: int, n_out: int, max_deg: int, rgrad: bool
     return Mealy(ins, outs, state.astype(np.int64), rng.integers(0, 12, size=n).astype(np.int64),
                  initial.astype(np.int64), ptr, to.astype(np.int64),
                  None if rg is None else rg.astype(np.int64), {"engine": "test", "k": [1, 2]})
+
+
+_DATE = re.compile(rb'"date": "[^"]*"')
+
+
+def _undated(text: str | bytes | bytearray) -> bytes:
+    """``text`` with its ``date`` field blanked: the writer and the reference
+    each read the clock, and under load they may straddle a second."""
+    raw = text.encode("utf-8") if isinstance(text, str) else bytes(text)
+    return _DATE.sub(b'"date": ""', raw, count=1)
 
 
 def _reference_json(m: Mealy, extra: str) -> str:
@@ -97,8 +108,8 @@ _CASES = st.tuples(st.integers(0, 2**31), st.sampled_from([0, 1, 2, 9, 37, 130])
 def test_strategy_json_is_json_dumps_of_each_node(case: tuple[int, int, int, int, int, bool]) -> None:
     m = _machine(*case)
     text = dumps_strategy(m, extra="robot \u00e9 \"r1\"")
-    assert text == _reference_json(m, "robot \u00e9 \"r1\"")
-    assert encode_strategy(m, "x") == _reference_json(m, "x").encode("utf-8")
+    assert _undated(text) == _undated(_reference_json(m, "robot \u00e9 \"r1\""))
+    assert _undated(encode_strategy(m, "x")) == _undated(_reference_json(m, "x"))
     back = loads_strategy(text, "t.json", m.variables)
     for f in ("state", "mode", "initial", "trans_ptr", "trans_to"):
         assert np.array_equal(getattr(back, f), getattr(m, f)), f
@@ -108,7 +119,7 @@ def test_strategy_json_is_json_dumps_of_each_node(case: tuple[int, int, int, int
 def test_strategy_json_large_machines(n: int, max_deg: int) -> None:
     # past 4095 numbers the digits come from a table of 0..n-1; node ids of 1-5 digits
     m = _machine(n, n, 2, 2, max_deg, rgrad=n % 2 == 0)
-    assert encode_strategy(m, "big") == _reference_json(m, "big").encode("ascii")
+    assert _undated(encode_strategy(m, "big")) == _undated(_reference_json(m, "big"))
 
 
 @settings(max_examples=60, deadline=None)
