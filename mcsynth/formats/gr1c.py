@@ -269,23 +269,29 @@ class _Parser:
 
     def _chain(self, stops: tuple[str, ...]) -> tuple[Formula, list[Formula] | None]:
         ts = self.ts
-        cur = self._unary()
-        parts: list[Formula] | None = [cur]
+        first = self._unary()
+        parts: list[Formula] | None = [first]
+        # the operands of the run of one operator being read, built into one
+        # n-ary node when the operator changes or the chain ends (extending a
+        # tuple per operand would make an n-term chain cost n^2)
+        args: list[Formula] = [first]
         cur_op: str | None = None
+        loc = None
         while ts.at("&", "|"):
             if ts.at("&") and ts.peek(1).text in stops + (("<>",) if stops else ()):
                 break
             t = ts.take()
             rhs = self._unary()
-            if t.text == cur_op and isinstance(cur, Op):
-                cur = Op(cur.op, cur.args + (rhs,), cur.loc)
-            else:
-                cur = Op(t.text, (cur, rhs), t.loc)
-            cur_op = t.text
+            if t.text != cur_op:
+                if cur_op is not None:
+                    args = [Op(cur_op, tuple(args), loc)]
+                cur_op, loc = t.text, t.loc
+            args.append(rhs)
             if t.text == "&" and parts is not None:
                 parts.append(rhs)
             else:
                 parts = None
+        cur = first if cur_op is None else Op(cur_op, tuple(args), loc)
         return cur, parts
 
     def _unary(self) -> Formula:

@@ -164,16 +164,20 @@ class _Infix:
     def _binary(self, sub: Callable[[], Formula], ops: tuple[str, ...], name: str,
                 chain: bool) -> Formula:
         left = sub()
-        cur: str | None = None
+        if not chain:
+            while self.ts.at(*ops):
+                t = self.ts.take()
+                left = Op(name, (left, sub()), t.loc)
+            return left
+        # one n-ary node, its operands collected first (a tuple grown per
+        # operand would make an n-term chain cost n^2)
+        args = [left]
+        loc = None
         while self.ts.at(*ops):
             t = self.ts.take()
-            right = sub()
-            if chain and cur is not None and isinstance(left, Op):
-                left = Op(name, left.args + (right,), left.loc)
-            else:
-                left = Op(name, (left, right), t.loc)
-            cur = name
-        return left
+            loc = loc or t.loc
+            args.append(sub())
+        return left if loc is None else Op(name, tuple(args), loc)
 
     def iff(self) -> Formula:
         return self._binary(self.imp, _IFF, "<->", False)

@@ -92,6 +92,12 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         self.starts: dict[int, tuple[tuple[int, int], Any]] = {}
         # operator nodes built since the last clause: a bound on its depth
         self.ops = 0
+        # n-ary ``&``/``|`` (and contract ``||``/``&&``) chains still growing:
+        # id -> (node, its operands so far).  Copying the operand tuple at every
+        # ``&&`` of a left-recursive chain would make an n-term chain cost n^2;
+        # the list grows instead, and :meth:`_fin` writes it into the node when
+        # a callback takes the node as an operand (before anyone can hash it)
+        self.pending: dict[int, tuple[Any, list[Any]]] = {}
 
     # ------------------------------------------------------------ helpers
     def loc(self, tok: Token) -> Loc:
@@ -116,6 +122,19 @@ class _Builder(Transformer):  # type: ignore[type-arg]
                 node = node.args[0]
             else:
                 return best
+
+    def _fin(self, f: Any) -> Any:
+        """``f`` with its operand list written in, if it is a growing chain."""
+        got = self.pending.pop(id(f), None)
+        if got is not None:
+            object.__setattr__(f, "args", tuple(got[1]))
+        return f
+
+    def finish(self, value: Any) -> Any:
+        """The parse result, its last chain (a lone formula) written in."""
+        value = self._fin(value)
+        self.pending.clear()
+        return value
 
     # ------------------------------------------------------------ atoms
     def name(self, ch: list[Any]) -> Name:
@@ -146,6 +165,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     def paren(self, ch: list[Any]) -> Formula:
         lpar, f = ch
+        f = self._fin(f)
         self.parens[id(f)] = f
         self._note_start(f, lpar)
         return f
@@ -158,6 +178,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     def next_call(self, ch: list[Any]) -> Formula:
         kw, _lpar, f = ch
+        f = self._fin(f)
         try:
             g = prime(f)
         except ValueError as e:
@@ -173,16 +194,17 @@ class _Builder(Transformer):  # type: ignore[type-arg]
     def neg(self, ch: list[Any]) -> Op:
         self.ops += 1
         tok, f = ch
-        return Op("neg", (f,), self.loc(tok))
+        return Op("neg", (self._fin(f),), self.loc(tok))
 
     def unop(self, ch: list[Any]) -> Op:
         self.ops += 1
         tok, f = ch
-        return Op(_UNARY[tok.type], (f,), self.loc(tok))
+        return Op(_UNARY[tok.type], (self._fin(f),), self.loc(tok))
 
     def binop(self, ch: list[Any]) -> Op:
         self.ops += 1
         a, tok, b = ch
+        a, b = self._fin(a), self._fin(b)
         t = tok.type
         if t == "CMP":
             op = "=" if tok.value == "==" else tok.value
@@ -195,15 +217,22 @@ class _Builder(Transformer):  # type: ignore[type-arg]
     def nop(self, ch: list[Any]) -> Op:
         self.ops += 1
         a, tok, b = ch
+        b = self._fin(b)
         op = "&" if tok.type == "AND" else "|"
         if isinstance(a, Op) and a.op == op and id(a) not in self.parens:
-            return Op(op, a.args + (b,), a.loc)
-        return Op(op, (a, b), self.loc(tok))
+            # a is this chain's node so far, taken by nothing else (LALR reduces
+            # each node once): it grows in place, see ``pending``
+            got = self.pending.get(id(a))
+            if got is None:
+                got = self.pending[id(a)] = (a, list(a.args))
+            got[1].append(b)
+            return a
+        return Op(op, (self._fin(a), b), self.loc(tok))
 
     def ite(self, ch: list[Any]) -> Op:
         self.ops += 1
         kw, c, _then, a, _else, b = ch
-        return Op("ite", (c, a, b), self.loc(kw))
+        return Op("ite", (self._fin(c), self._fin(a), self._fin(b)), self.loc(kw))
 
     # ------------------------------------------------------------ clauses
     def kind(self, ch: list[Any]) -> tuple[Kind, Token]:
@@ -213,6 +242,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     def _clause(self, label: Token | None, kind: tuple[Kind, Token] | None,
                 f: Formula) -> tuple[Kind, Formula, Loc, Token | None]:
+        f = self._fin(f)
         if label is not None:
             self._not_reserved(label, "a clause label")
             where = self.loc(label)
@@ -314,7 +344,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         return ContractRef(str(ch[0]), self.loc(ch[0]))
 
     def cparen(self, ch: list[Any]) -> ContractExpr:
-        e = ch[1]
+        e = self._fin(ch[1])
         self.parens[id(e)] = e
         return e  # type: ignore[no-any-return]
 
@@ -324,12 +354,18 @@ class _Builder(Transformer):  # type: ignore[type-arg]
             raise SpecError(f'"{tok}" is not a contract operator; use || (composition), '
                             "&& (conjunction) or / (quotient)", self.loc(tok))
         op = "||" if tok.type == "OR" else "&&" if tok.type == "AND" else "/"
+        b = self._fin(b)
         if op != "/" and isinstance(a, ContractOp) and a.op == op and id(a) not in self.parens:
-            return ContractOp(op, a.args + (b,), a.loc)  # type: ignore[arg-type]
-        return ContractOp(op, (a, b), self.loc(tok))  # type: ignore[arg-type]
+            got = self.pending.get(id(a))
+            if got is None:
+                got = self.pending[id(a)] = (a, list(a.args))
+            got[1].append(b)
+            return a
+        return ContractOp(op, (self._fin(a), b), self.loc(tok))  # type: ignore[arg-type]
 
     def check_rel(self, ch: list[Any]) -> CheckDecl:
         kw, a, rel, b = ch
+        a, b = self._fin(a), self._fin(b)
         if rel != "<=":
             raise SpecError(f'unknown relation "{rel}" between contracts; '
                             'use "<=" (refinement)', self.loc(rel))
@@ -341,6 +377,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     def check_kind_decl(self, ch: list[Any]) -> CheckDecl:
         kw, kind, e = ch
+        e = self._fin(e)
         self.parens.clear()
         return CheckDecl(str(kind), (e,), self.loc(kw))
 
@@ -1030,7 +1067,7 @@ def _run(parser: Any, text: str, filename: str, start: str) -> tuple[Any, list[s
     with _LOCK:
         _BUILDER.reset(filename, lines)
         try:
-            return parser.parse(text, start), lines
+            return _BUILDER.finish(parser.parse(text, start)), lines
         except UnexpectedInput as e:
             raise _syntax_error(e, text, filename, lines, start) from None
         except RecursionError:
