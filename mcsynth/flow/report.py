@@ -34,6 +34,7 @@ from mcsynth.flow.simulate import Trace
 from mcsynth.flow.validate import trace_rows
 from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
+from mcsynth.text import comment_line, markdown_text
 
 __all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
            "json_rows", "clause_location", "generate_ros", "write_summary"]
@@ -168,7 +169,7 @@ def _sensor_cell(row: dict[str, Any]) -> str:
 def validation_markdown(result: FlowResult, cs_where: str | None = None, max_rows: int = 80) -> str:
     s = result.scenario
     v = result.validation
-    lines = [f"# Validation of {s.name}", ""]
+    lines = [f"# Validation of {markdown_text(s.name)}", ""]
     lines.append(f"**Verdict: {result.verdict}**")
     lines.append("")
     if result.conflict is not None:
@@ -315,7 +316,7 @@ def _write_files(result: FlowResult, scenario_text: str,
         try:
             put(f"contracts/{name}.spc", write_gr1c(c))
         except (ValueError, KeyError) as e:  # a construct gr1c cannot express
-            put(f"contracts/{name}.spc", f"# not expressible in gr1c: {e}\n")
+            put(f"contracts/{name}.spc", f"# not expressible in gr1c: {comment_line(str(e))}\n")
     put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
     for r, m in result.machines.items():
         put(f"strategies/{r}.json", encode_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))

@@ -28,6 +28,7 @@ from mcsynth.errors import Loc, SpecError
 from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, disj, walk
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.evaluate import compile_formula, key
+from mcsynth.text import IDENT_RE, one_line
 
 __all__ = [
     "Token", "tokenize", "TokenStream", "Pragmas", "parse_pragma", "pragma_lines",
@@ -168,10 +169,18 @@ def pragma_lines(contract_name: str | None, variables: Sequence[Variable],
                  needs_offset: Callable[[Variable], bool]) -> list[str]:
     """The pragma comments that let mcsynth read back what the peer format loses."""
     out = []
+    # a pragma is read back as words: a name that is not one would be syntax
     if contract_name:
+        if not IDENT_RE.match(contract_name):
+            raise SpecError(f"contract name {one_line(repr(contract_name), 80)} is not an "
+                            "identifier (letters, digits, _)", None)
         out.append(f"#@mcsynth contract {contract_name}")
     for v in variables:
         if v.domain.is_enum:
+            for val in v.domain.values:
+                if not IDENT_RE.match(val):
+                    raise SpecError(f"enum value {one_line(repr(val), 80)} of {v.name} is not "
+                                    "an identifier (letters, digits, _)", v.loc)
             out.append(f"#@mcsynth var {v.name} enum {' '.join(v.domain.values)}")
         elif v.domain.is_int and needs_offset(v):
             out.append(f"#@mcsynth var {v.name} int {v.domain.lo} {v.domain.hi}")

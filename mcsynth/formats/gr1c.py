@@ -58,6 +58,7 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.printer import gc_paused
 from mcsynth.logic.spec import Assertion, Clause, Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
+from mcsynth.text import comment_line
 
 from mcsynth.formats._common import (
     Pragmas, Token, TokenStream, expand_atom, parse_pragma, pragma_lines, tokenize, value_set,
@@ -1185,7 +1186,7 @@ def _mentions(clauses: tuple[Clause, ...], names: set[str]) -> bool:
 def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
     w = _Writer(variables)
     offset: Callable[[Variable], bool] = lambda v: v.domain.lo != 0
-    lines = [f"# gr1c specification written by mcsynth from contract {c.name}"]
+    lines = [f"# gr1c specification written by mcsynth from contract {comment_line(c.name)}"]
     lines += pragma_lines(c.name, variables, offset)
 
     def decl(v: Variable) -> str:

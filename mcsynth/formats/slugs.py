@@ -44,6 +44,7 @@ from mcsynth.logic.ast import (
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
+from mcsynth.text import comment_line
 
 from mcsynth.formats._common import (
     Pragmas, Token, TokenStream, expand_atom, parse_pragma, pragma_lines, tokenize, value_set,
@@ -613,7 +614,7 @@ def write_structuredslugs(spec: Contract | GR1Spec) -> str:
                                                      "next"):
             raise SpecError(f'variable "{v.name}" is not a valid slugs name', v.loc)
     w = _SlugsWriter(variables)
-    lines = [f"# structured slugs specification written by mcsynth from contract {c.name}"]
+    lines = [f"# structured slugs specification written by mcsynth from contract {comment_line(c.name)}"]
     lines += pragma_lines(c.name, variables, lambda v: v.domain.lo < 0)
 
     def decl(v: Variable) -> str:
@@ -748,7 +749,7 @@ def write_slugsin(spec: Contract | GR1Spec) -> str:
         if not _NAME_OK.match(v.name):
             raise SpecError(f'variable "{v.name}" is not a valid slugs name', v.loc)
     b = _Blaster(variables)
-    lines = [f"# slugsin specification written by mcsynth from contract {c.name}"]
+    lines = [f"# slugsin specification written by mcsynth from contract {comment_line(c.name)}"]
     for v in variables:
         if v.domain.is_enum:
             lines.append(f"# {v.name}: " + ", ".join(

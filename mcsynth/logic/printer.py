@@ -27,6 +27,7 @@ from typing import Any, Iterator
 
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Domain, Variable
+from mcsynth.text import check_identifier
 from mcsynth.logic.spec import (
     SECTIONS, Assertion, CheckDecl, Clause, Contract, ContractExpr, ContractRef, GR1Spec, Module,
 )
@@ -167,6 +168,11 @@ def format_domain(d: Domain) -> str:
 
 
 def _decl(v: Variable, width: int) -> str:
+    # names are written bare: one that is not an identifier would be syntax
+    check_identifier(v.name, "variable")
+    if v.domain.kind == "enum":
+        for val in v.domain.values:
+            check_identifier(val, f"enum value of {v.name}")
     kw = "input " if v.owner == "env" else "output"
     return f"  {kw} {v.name.ljust(width)} : {format_domain(v.domain)};"
 
@@ -230,7 +236,7 @@ def format_contract(c: Contract) -> str:
         return got[1]
     width = max((len(v.name) for v in c.variables), default=0)
     p = _Printer()
-    lines = [f"contract {c.name} {{"]
+    lines = [f"contract {check_identifier(c.name, 'contract name')} {{"]
     lines += [_decl(v, width) for v in c.inputs]
     lines += [_decl(v, width) for v in c.outputs]
     with gc_paused():
@@ -258,7 +264,7 @@ def _forget(key: int, ref: "weakref.ref[Contract]") -> None:
 
 def _cexpr(e: ContractExpr) -> tuple[str, int]:
     if isinstance(e, ContractRef):
-        return e.name, 4
+        return check_identifier(e.name, "contract name"), 4
     level = {"||": 1, "&&": 2, "/": 3}[e.op]
     parts = []
     for i, a in enumerate(e.args):

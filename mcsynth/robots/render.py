@@ -21,6 +21,7 @@ from mcsynth.robots.contracts import horizon
 from mcsynth.robots.grid import Grid
 from mcsynth.robots.raster import Canvas, hex_color, text_width
 from mcsynth.robots.scenario import Scenario
+from mcsynth.text import one_line
 
 __all__ = ["render_text", "render_png", "scenario_data", "grid_figure", "ROBOT_COLORS",
            "paths_png", "PathsLayout"]
@@ -55,10 +56,11 @@ def render_text(s: Scenario, *, numbers: bool = False) -> str:
         else:
             cells.append(str(c) if numbers else ".")
     width = max(len(x) for x in cells)
-    lines = [f"{s.name}: {g.rows}x{g.cols} grid, {g.ncells} cells "
+    # free text reaches a terminal: control characters (escape sequences) as escapes
+    lines = [f"{one_line(s.name)}: {g.rows}x{g.cols} grid, {g.ncells} cells "
              f"({len(g.free_cells)} free), {len(s.robots)} robots, {len(s.targets)} targets"]
     if s.description:
-        lines.append(s.description)
+        lines.extend(one_line(ln, None) for ln in s.description.split("\n"))
     border = "+" + "-" * ((width + 1) * g.cols + 1) + "+"
     lines.append(border)
     for row in range(g.rows):

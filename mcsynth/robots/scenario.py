@@ -43,6 +43,19 @@ Errors are :class:`~mcsynth.errors.ScenarioError` with ``file:line:col``;
 for anything about a cell (a robot or target on an obstacle, an
 unreachable target, a ragged row) the location is the cell's character in
 the map text of the TOML file, so the caret points at it.
+
+Names are data, never syntax.  ``name`` is one line of at most
+:data:`MAX_TEXT` (200) characters (no control characters; default: the file
+name), ``description`` free text of at most :data:`MAX_DESCRIPTION` (10,000).
+Robot and target names are identifiers (letters, digits, ``_``, not
+starting with a digit) of at most :data:`MAX_IDENT` (64) characters, because
+they become parts of file names (``C_R_<robot>.mcs``,
+``strategies/<robot>.json``), variables (``position_<robot>``,
+``done_<target>``) and generated C++/Python identifiers.  Two robots, or
+two targets, whose names are equal ignoring case and underscores
+(``robot_1`` and ``robot1``, ``T_1`` and ``T__1``, ``R1`` and ``r1``) are
+refused: the code generator's identifiers merge and strip underscores,
+and case-insensitive file systems merge ``C_R_R1.mcs`` and ``C_R_r1.mcs``.
 '''
 
 from __future__ import annotations
@@ -58,8 +71,27 @@ import networkx as nx
 from mcsynth.errors import Loc, ScenarioError, read_source
 from mcsynth.robots.grid import UNREACHABLE, Grid
 from mcsynth.robots.lanes import orient
+from mcsynth.text import CONTROL_RE, one_line
 
-__all__ = ["Robot", "Target", "Scenario", "load_scenario", "parse_scenario"]
+__all__ = ["Robot", "Target", "Scenario", "load_scenario", "parse_scenario", "MAX_IDENT",
+           "MAX_TEXT", "MAX_DESCRIPTION", "name_key"]
+
+#: longest robot or target name (a path component is at most 255 bytes)
+MAX_IDENT = 64
+#: longest scenario name
+MAX_TEXT = 200
+#: longest scenario description
+MAX_DESCRIPTION = 10_000
+
+
+def name_key(name: str) -> str:
+    """What is left of a robot or target name after every sanitizer: no case, no ``_``.
+
+    Two names with one key would be merged by some output (codegen's
+    identifiers, a case-insensitive file system), so a scenario may not
+    have both.
+    """
+    return name.replace("_", "").lower()
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _MARKER = re.compile(r"[A-Za-z0-9]\Z")
@@ -225,6 +257,8 @@ class _Loader:
         self.default_name = default_name
         self.cell_loc: dict[int, Loc] = {}
         self.map_loc: Loc | None = None
+        # "robot"/"target" -> name_key -> the first name with that key
+        self.name_keys: dict[str, dict[str, str]] = {}
 
     # -- locations -------------------------------------------------------
     def loc(self, line: int, col: int) -> Loc:
@@ -305,12 +339,21 @@ class _Loader:
             if k not in _TOP_KEYS:
                 raise self.err(f'unknown key "{k}", the keys of a scenario are: '
                                f'{", ".join(_TOP_KEYS)}', self.key_loc(k))
-        name = data.get("name", self.default_name)
+        name = data.get("name", one_line(self.default_name, MAX_TEXT))
         if not isinstance(name, str) or not name:
             raise self.err("name must be a non-empty string", self.key_loc("name"))
+        if CONTROL_RE.search(name):
+            raise self.err(f'name must be one line of text without control characters, got '
+                           f'"{one_line(name, 60)}"', self.key_loc("name"))
+        if len(name) > MAX_TEXT:
+            raise self.err(f"name is {len(name)} characters long, at most {MAX_TEXT}",
+                           self.key_loc("name"))
         description = data.get("description", "")
         if not isinstance(description, str):
             raise self.err("description must be a string", self.key_loc("description"))
+        if len(description) > MAX_DESCRIPTION:
+            raise self.err(f"description is {len(description)} characters long, at most "
+                           f"{MAX_DESCRIPTION}", self.key_loc("description"))
         max_steps = data.get("max_steps")
         if max_steps is not None and (not isinstance(max_steps, int) or isinstance(max_steps, bool)
                                       or max_steps < 1):
@@ -468,6 +511,23 @@ class _Loader:
             return ref
         raise self.err(f"{what}: expected a map marker or a cell number, got {ref!r}", loc)
 
+    # names ---------------------------------------------------------------
+    def check_name(self, name: str, what: str, loc: Loc) -> None:
+        """A robot or target name: an identifier, not too long, not too like another."""
+        if not _IDENT.match(name):
+            raise self.err(f'{what} name "{one_line(name, 60)}" is not an identifier '
+                           f"(letters, digits, _)", loc)
+        if len(name) > MAX_IDENT:
+            raise self.err(f'{what} name "{name[:20]}..." is {len(name)} characters long, '
+                           f"at most {MAX_IDENT}", loc)
+        seen = self.name_keys.setdefault(what, {})
+        other = seen.get(name_key(name))
+        if other is not None:
+            raise self.err(f'{what} names "{other}" and "{name}" differ only in case or '
+                           f"underscores, which generated code and file names do not keep "
+                           f"apart; rename one", loc)
+        seen[name_key(name)] = name
+
     # robots --------------------------------------------------------------
     def parse_robots(self, value: Any) -> tuple[Robot, ...]:
         self.used_markers: set[str] = set()
@@ -477,9 +537,7 @@ class _Loader:
         robots = []
         for name, spec in value.items():
             kloc = self.key_loc(name, "robots")
-            if not _IDENT.match(name):
-                raise self.err(f'robot name "{name}" is not an identifier (letters, digits, _)',
-                               kloc)
+            self.check_name(name, "robot", kloc)
             if isinstance(spec, dict):
                 extra = set(spec) - {"start"}
                 if extra:
@@ -522,9 +580,7 @@ class _Loader:
         by_cell: dict[int, str] = {}
         for name, spec in value.items():
             kloc = self.key_loc(name, "targets")
-            if not _IDENT.match(name):
-                raise self.err(f'target name "{name}" is not an identifier (letters, digits, _)',
-                               kloc)
+            self.check_name(name, "target", kloc)
             deadline = None
             if isinstance(spec, dict):
                 extra = set(spec) - {"at", "after", "deadline"}
