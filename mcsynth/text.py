@@ -60,7 +60,7 @@ def comment_line(text: str, limit: int = 200) -> str:
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
 
 
-def markdown_text(text: str, limit: int = 200) -> str:
+def markdown_text(text: str, limit: int | None = 200) -> str:
     """``text`` as literal inline Markdown: one line, syntax backslash-escaped, no HTML.
 
     ``<`` and ``&`` become entities (no raw HTML, no entity tricks), every

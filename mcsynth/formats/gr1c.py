@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Callable
 
 from mcsynth.errors import Loc, SpecError, read_source
-from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
+from mcsynth.logic.ast import CMP_OPS, MAX_DEPTH, Const, Formula, Name, Op, nesting_depth
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.printer import gc_paused
 from mcsynth.logic.spec import Assertion, Clause, Contract, GR1Spec, Module
@@ -349,6 +349,12 @@ class _Parser:
                 dom = want
             variables.append(Variable(tok.text, dom, owner, tok.loc))  # type: ignore[arg-type]
         by_name = {v.name: v for v in variables}
+        for _side, _kind, f, loc in raw:
+            # the loops above nest "->" chains without recursion; what follows recurses
+            d = nesting_depth(f)
+            if d > MAX_DEPTH:
+                raise SpecError(f"formula nested too deeply ({d} levels; at most {MAX_DEPTH})",
+                                loc)
         clauses = [RawClause(side, kind, _decode(f, by_name), loc)  # type: ignore[arg-type]
                    for side, kind, f, loc in raw]
         name = self.prag.contract or _contract_name(self.filename)
@@ -410,7 +416,11 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
             pass
         except Exception:  # pragma: no cover - a fast-path bug: the careful path decides
             pass
-        return _Parser(text, filename).parse()
+        try:
+            return _Parser(text, filename).parse()
+        except RecursionError:
+            raise SpecError(f"formula nested too deeply (at most {MAX_DEPTH} levels)",
+                            Loc(filename, 1, 1, text[:text.find("\n")])) from None
     finally:
         if was:
             gc.enable()
@@ -826,6 +836,12 @@ def _fast_parse(text: str, filename: str) -> Module:
                 parts = args
             if imp is not None:
                 cur, parts = Op("->", (imp, cur), loc(S[imp_at])), None
+            if t == "->" or t == "<->":
+                # each pass nests the left side one level deeper: a long
+                # chain goes to the careful reader, which reports the depth
+                depth += 1
+                if depth > _MAX_NEST:
+                    raise _Decline
             if t == "->":
                 imp, imp_at = cur, p
                 p += 1

@@ -39,7 +39,7 @@ from typing import Callable
 
 from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import (
-    CMP_OPS, TRUE, Const, Formula, Name, Op, conj, disj, prime, walk,
+    CMP_OPS, MAX_DEPTH, TRUE, Const, Formula, Name, Op, conj, disj, nesting_depth, prime, walk,
 )
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract, GR1Spec, Module
@@ -433,7 +433,16 @@ def _build(secs: dict[str, list[tuple[str, Loc]]], variables: list[Variable],
         side = "assume" if sec.startswith("ENV") else "guarantee"
         kind = kinds[sec.split("_", 1)[1]]
         for i, (text, loc) in enumerate(secs[sec]):
-            f = _decode(parse_line(text, loc), vars_, prag)
+            try:
+                f = parse_line(text, loc)
+            except RecursionError:
+                raise SpecError(f"formula nested too deeply (at most {MAX_DEPTH} levels)",
+                                loc) from None
+            d = nesting_depth(f)
+            if d > MAX_DEPTH:
+                raise SpecError(f"formula nested too deeply ({d} levels; at most {MAX_DEPTH})",
+                                loc)
+            f = _decode(f, vars_, prag)
             if kind == "justice":
                 f, aux = _live(f, side, len(extra_vars), vars_, loc)
                 if aux is not None:

@@ -32,6 +32,7 @@ __all__ = [
     "BOOL_OPS", "CMP_OPS", "ARITH_OPS", "TEMPORAL_OPS",
     "conj", "disj", "neg", "implies", "iff", "eq", "prime",
     "names", "has_temporal", "max_next_depth", "walk", "substitute", "operands",
+    "nesting_depth", "MAX_DEPTH",
 ]
 
 BOOL_OPS = frozenset({"!", "&", "|", "->", "<->", "^", "ite"})
@@ -210,6 +211,25 @@ def names(f: Formula) -> set[tuple[str, bool]]:
 
 def has_temporal(f: Formula) -> bool:
     return any(isinstance(n, Op) and n.op in TEMPORAL_OPS for n in walk(f))
+
+
+#: deepest formula a reader accepts (``formula nested too deeply`` beyond): the
+#: recursive passes downstream (type checking, evaluation, printing) need a few
+#: Python frames per level
+MAX_DEPTH = 250
+
+
+def nesting_depth(f: Formula) -> int:
+    """Nesting depth of ``f`` (an atom: 1), without recursion (the input may be adversarial)."""
+    best = 0
+    stack: list[tuple[Formula, int]] = [(f, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > best:
+            best = d
+        if isinstance(node, Op):
+            stack.extend((a, d + 1) for a in node.args)
+    return best
 
 
 def max_next_depth(f: Formula) -> int:

@@ -48,7 +48,7 @@ from lark.parsers.lalr_analysis import Shift
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from mcsynth.errors import Loc, SpecError, read_source
-from mcsynth.logic.ast import Const, Formula, Name, Op, prime
+from mcsynth.logic.ast import MAX_DEPTH, Const, Formula, Name, Op, nesting_depth, prime
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, ContractRef, Module
 from mcsynth.logic.typecheck import Kind, RawClause, build_contract
@@ -66,9 +66,6 @@ RESERVED = frozenset({
 #: kinds of ``check KIND C;`` statements (besides ``check A <= B;``)
 CHECK_KINDS = ("consistent", "compatible", "well_separated", "vacuity")
 
-#: deepest formula accepted; the recursive passes downstream (type checking,
-#: evaluation, printing) need a few Python frames per level
-MAX_DEPTH = 250
 
 _UNARY = {"NOT": "!", "NEXT_X": "X", "ALWAYS_OP": "G", "EVENTUALLY": "F"}
 _BINARY = {"IFF": "<->", "IMPLIES": "->", "XOR": "^", "UNTIL": "U", "RELEASE": "R",
@@ -385,17 +382,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         return ch
 
 
-def _depth(f: Formula) -> int:
-    """Nesting depth of ``f``, without recursion (the input may be adversarial)."""
-    best = 0
-    stack: list[tuple[Formula, int]] = [(f, 1)]
-    while stack:
-        node, d = stack.pop()
-        if d > best:
-            best = d
-        if isinstance(node, Op):
-            stack.extend((a, d + 1) for a in node.args)
-    return best
+_depth = nesting_depth
 
 
 class _DriverState:
