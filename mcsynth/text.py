@@ -17,7 +17,7 @@ from __future__ import annotations
 import re
 
 __all__ = ["CONTROL_RE", "one_line", "comment_line", "markdown_text", "IDENT_RE",
-           "check_identifier"]
+           "check_identifier", "file_slug"]
 
 #: an identifier of every text format mcsynth writes (.mcs, gr1c, slugs)
 IDENT_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -83,3 +83,13 @@ def check_identifier(name: object, what: str) -> str:
         raise ValueError(f"{what} {one_line(repr(name), 80)} is not an identifier "
                          "(letters, digits, _, not starting with a digit)")
     return name
+
+
+def file_slug(text: str, limit: int = 100) -> str:
+    """``text`` as one safe path component: ``[A-Za-z0-9._-]`` only, no leading dot.
+
+    For file names made from free text (a scenario's name): no ``/`` or
+    ``..`` can leave the folder, and the result fits any file system.
+    """
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "_", text).lstrip(".")[:limit]
+    return slug or "unnamed"

@@ -39,7 +39,7 @@ from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import ContractOp, Module
 from mcsynth.robots.scenario import MAX_IDENT, parse_scenario
 from mcsynth.robots.system import contract_files
-from mcsynth.text import markdown_text, one_line
+from mcsynth.text import file_slug, markdown_text, one_line
 
 ROW_TOML = '''
 name = "row"
@@ -403,3 +403,20 @@ def test_show_of_a_deep_chain_is_one_clear_error(tmp_path: Path) -> None:
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert re.match(r".*deep\.mcs:3:\d+: formula nested too deeply \(50000 levels; at most 250\)",
                     r.stderr.splitlines()[0])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(max_size=300))
+def test_file_slug_is_one_safe_path_component(text: str) -> None:
+    slug = file_slug(text)
+    assert re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}", slug)
+
+
+def test_bench_files_stay_in_their_folder_whatever_the_name(tmp_path: Path) -> None:
+    from mcsynth.bench.check_bench import bench_files
+    f = tmp_path / "evil.toml"
+    f.write_text(ROW_TOML.replace('name = "row"', 'name = "../../escaped ☃"'))
+    out = tmp_path / "a" / "b"
+    files = bench_files(f, out)
+    assert all(p.parent == out and p.exists() for p in files.values())
+    assert sorted(p.name for p in tmp_path.rglob("*.mcs")) == sorted(p.name for p in files.values())

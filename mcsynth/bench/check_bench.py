@@ -163,7 +163,9 @@ def bench_files(scenario: str | Path, out_dir: str | Path) -> dict[str, Path]:
     compat = tuple(CheckDecl("compatible", (ContractRef(n),)) for n in cons)
     paper = Module(tuple(cons.values()),
                    compat + tuple(r.check for r in paper_relations(s, cons)))
-    files = {"paper": d / f"{s.name}_paper.mcs", "system": d / f"{s.name}_system.mcs"}
+    from mcsynth.text import file_slug
+    stem = file_slug(s.name)   # the name is free text: never a path
+    files = {"paper": d / f"{stem}_paper.mcs", "system": d / f"{stem}_system.mcs"}
     files["paper"].write_text(format_module(paper))
     files["system"].write_text(system_text(s, cons))
     return files
