@@ -138,6 +138,16 @@ def test_a_toml_name_with_a_newline_is_refused(tmp_path: Path) -> None:
     assert not (tmp_path / "out").exists()
 
 
+def test_a_file_name_with_a_newline_makes_a_one_line_default_name(tmp_path: Path) -> None:
+    from mcsynth.robots.scenario import load_scenario
+    f = tmp_path / "evil\ncontract Pwn { }.toml"
+    f.write_text(ROW_TOML.replace('name = "row"\n', ""))
+    s = load_scenario(f)
+    assert s.name == "evil\\ncontract Pwn { }"
+    files = contract_files(s)
+    assert "Pwn" not in {c.name for c in parse_text(files["system.mcs"]).contracts}
+
+
 # ------------------------------------------------------------------ the loader's limits
 
 def test_a_5000_character_robot_name_is_refused_before_any_file(tmp_path: Path) -> None:
