@@ -53,11 +53,12 @@ from pathlib import Path
 from typing import Callable
 
 from mcsynth.errors import Loc, SpecError, read_source
-from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
+from mcsynth.logic.ast import CMP_OPS, MAX_DEPTH, Const, Formula, Name, Op, nesting_depth
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.printer import gc_paused
 from mcsynth.logic.spec import Assertion, Clause, Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
+from mcsynth.text import comment_line
 
 from mcsynth.formats._common import (
     Pragmas, Token, TokenStream, expand_atom, parse_pragma, pragma_lines, tokenize, value_set,
@@ -269,23 +270,29 @@ class _Parser:
 
     def _chain(self, stops: tuple[str, ...]) -> tuple[Formula, list[Formula] | None]:
         ts = self.ts
-        cur = self._unary()
-        parts: list[Formula] | None = [cur]
+        first = self._unary()
+        parts: list[Formula] | None = [first]
+        # the operands of the run of one operator being read, built into one
+        # n-ary node when the operator changes or the chain ends (extending a
+        # tuple per operand would make an n-term chain cost n^2)
+        args: list[Formula] = [first]
         cur_op: str | None = None
+        loc = None
         while ts.at("&", "|"):
             if ts.at("&") and ts.peek(1).text in stops + (("<>",) if stops else ()):
                 break
             t = ts.take()
             rhs = self._unary()
-            if t.text == cur_op and isinstance(cur, Op):
-                cur = Op(cur.op, cur.args + (rhs,), cur.loc)
-            else:
-                cur = Op(t.text, (cur, rhs), t.loc)
-            cur_op = t.text
+            if t.text != cur_op:
+                if cur_op is not None:
+                    args = [Op(cur_op, tuple(args), loc)]
+                cur_op, loc = t.text, t.loc
+            args.append(rhs)
             if t.text == "&" and parts is not None:
                 parts.append(rhs)
             else:
                 parts = None
+        cur = first if cur_op is None else Op(cur_op, tuple(args), loc)
         return cur, parts
 
     def _unary(self) -> Formula:
@@ -342,6 +349,12 @@ class _Parser:
                 dom = want
             variables.append(Variable(tok.text, dom, owner, tok.loc))  # type: ignore[arg-type]
         by_name = {v.name: v for v in variables}
+        for _side, _kind, f, loc in raw:
+            # the loops above nest "->" chains without recursion; what follows recurses
+            d = nesting_depth(f)
+            if d > MAX_DEPTH:
+                raise SpecError(f"formula nested too deeply ({d} levels; at most {MAX_DEPTH})",
+                                loc)
         clauses = [RawClause(side, kind, _decode(f, by_name), loc)  # type: ignore[arg-type]
                    for side, kind, f, loc in raw]
         name = self.prag.contract or _contract_name(self.filename)
@@ -403,7 +416,11 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
             pass
         except Exception:  # pragma: no cover - a fast-path bug: the careful path decides
             pass
-        return _Parser(text, filename).parse()
+        try:
+            return _Parser(text, filename).parse()
+        except RecursionError:
+            raise SpecError(f"formula nested too deeply (at most {MAX_DEPTH} levels)",
+                            Loc(filename, 1, 1, text[:text.find("\n")])) from None
     finally:
         if was:
             gc.enable()
@@ -819,6 +836,12 @@ def _fast_parse(text: str, filename: str) -> Module:
                 parts = args
             if imp is not None:
                 cur, parts = Op("->", (imp, cur), loc(S[imp_at])), None
+            if t == "->" or t == "<->":
+                # each pass nests the left side one level deeper: a long
+                # chain goes to the careful reader, which reports the depth
+                depth += 1
+                if depth > _MAX_NEST:
+                    raise _Decline
             if t == "->":
                 imp, imp_at = cur, p
                 p += 1
@@ -1179,7 +1202,7 @@ def _mentions(clauses: tuple[Clause, ...], names: set[str]) -> bool:
 def _write(c: Contract, variables: tuple[Variable, ...]) -> str:
     w = _Writer(variables)
     offset: Callable[[Variable], bool] = lambda v: v.domain.lo != 0
-    lines = [f"# gr1c specification written by mcsynth from contract {c.name}"]
+    lines = [f"# gr1c specification written by mcsynth from contract {comment_line(c.name)}"]
     lines += pragma_lines(c.name, variables, offset)
 
     def decl(v: Variable) -> str:
