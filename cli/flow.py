@@ -78,8 +78,12 @@ def _rate_column() -> Any:
               show_default=True, help="Algorithm 1 of the paper, or the exact Z3 allocation")
 @click.option("--objective", type=click.Choice(["makespan", "cost"]), default="makespan",
               show_default=True, help="what the Z3 allocation minimizes")
-@click.option("--robust", is_flag=True,
-              help="robust robot contracts: sensors also see other robots, the robots wait or detour")
+@click.option("--paper", is_flag=True,
+              help="the paper's robot contracts (sensors show the static map only; robots "
+                   "assume nobody is in their way) instead of the robust ones, which are the "
+                   "default: sensors also see other robots, the robots wait or detour")
+@click.option("--robust", is_flag=True, hidden=True,
+              help="the robust robot contracts (the default; kept for old command lines)")
 @click.option("--engine", default="explicit", show_default=True, help="synthesis engine")
 @click.option("--max-allocations", type=click.IntRange(1, 1000), default=5, show_default=True,
               help="allocations to validate before giving up")
@@ -99,7 +103,7 @@ def _rate_column() -> Any:
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
-         objective: str, robust: bool, engine: str, max_allocations: int, smt_budget: float,
+         objective: str, paper: bool, robust: bool, engine: str, max_allocations: int, smt_budget: float,
          shared: bool, steps: str, executor: str, workers: int | None, no_ros: bool,
          quiet: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
@@ -117,8 +121,10 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         parse_executor(executor, workers)
     except McsynthError as e:
         raise click.BadParameter(str(e), param_hint="--executor") from None
+    if paper and robust:
+        raise click.UsageError("--paper and --robust exclude each other")
     scen = load_scenario(scenario)
-    opts = FlowOptions(allocator=allocator, objective=objective, robust=robust,  # type: ignore[arg-type]
+    opts = FlowOptions(allocator=allocator, objective=objective, robust=not paper,  # type: ignore[arg-type]
                        executor=executor, workers=workers, engine=engine, timeout=timeout,
                        max_allocations=max_allocations,
                        smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]

@@ -28,8 +28,9 @@ def test_flow_on_the_paper_example_writes_every_file(tmp_path: Path) -> None:
             "contracts/C_S.mcs", "contracts/C_S.spc", "contracts/C_E.mcs", "contracts/C_M.mcs",
             "contracts/system.mcs"]
     for r in s.robot_names:
-        want += [f"strategies/{r}.json", f"strategies/{r}.dot", f"contracts/C_R_{r}.mcs",
-                 f"contracts/C_R_{r}.spc"]
+        # the robust robot contracts are the default
+        want += [f"strategies/{r}.json", f"strategies/{r}.dot", f"contracts/C_Rrobust_{r}.mcs",
+                 f"contracts/C_Rrobust_{r}.spc"]
     for f in want:
         assert (out / f).is_file() and (out / f).stat().st_size > 0, f
     assert (out / "scenario.toml").read_text() == (SCEN / "paper_fig2.toml").read_text()
@@ -57,7 +58,7 @@ def test_flow_exit_codes(tmp_path: Path) -> None:
     assert bad.exit_code == 3, bad.output
     report = json.loads((tmp_path / "c" / "validation.json").read_text())
     assert report["failure"]["kind"] == "deadlock"
-    assert report["failure"]["blame"]["contract"].startswith("C_R_")
+    assert report["failure"]["blame"]["contract"].startswith("C_Rrobust_")   # the default contracts
     assert report["failure"]["violated_where"].startswith("contracts/C_S.mcs:")
     broken = tmp_path / "broken.toml"
     broken.write_text('map = """\nA # .\n"""\n[robots]\nr1 = "A"\n[targets]\nt = 1\n')

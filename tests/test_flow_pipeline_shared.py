@@ -90,8 +90,8 @@ def test_an_instance_missing_a_target_fails_verification() -> None:
 
 def test_shared_and_per_robot_synthesis_agree() -> None:
     s = load_scenario(SCEN / "flow_two_rooms.toml")
-    a = run_flow(s, FlowOptions(shared=True))
-    b = run_flow(s, FlowOptions(shared=False))
+    a = run_flow(s, FlowOptions(robust=False, shared=True))
+    b = run_flow(s, FlowOptions(robust=False, shared=False))
     assert all(a.synthesis[r].get("shared") == "C_R_rshared" for r in s.robot_names)
     assert not any(b.synthesis[r].get("shared") for r in s.robot_names)
     assert a.verdict == b.verdict == "validated"
@@ -129,7 +129,7 @@ def test_a_robot_whose_instance_fails_is_synthesized_on_its_own(monkeypatch: pyt
 
     monkeypatch.setattr(pipeline, "instantiate", cut)
     s = load_scenario(SCEN / "flow_two_rooms.toml")
-    r = run_flow(s, FlowOptions(shared=True))
+    r = run_flow(s, FlowOptions(robust=False, shared=True))
     assert not r.synthesis["r1"].get("shared") and r.synthesis["r2"].get("shared")
     assert any("fails C_R_r1" in n for n in r.notes)
     assert r.verdict == "validated"

@@ -60,7 +60,7 @@ def test_passing_scenario_covers_every_initial_condition(two_rooms: FlowResult) 
 
 @pytest.fixture(scope="module")
 def corridor_plain() -> FlowResult:
-    return run_flow(load_scenario(SCEN / "flow_corridor_swap.toml"), FlowOptions(max_allocations=3))
+    return run_flow(load_scenario(SCEN / "flow_corridor_swap.toml"), FlowOptions(robust=False, max_allocations=3))
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,7 @@ def test_unmeetable_deadline(tmp_path: Path) -> None:
     assert smt.verdict == "infeasible" and smt.conflict is not None
     assert smt.conflict.core == ("deadline far",)
     (task, dl, earliest), = smt.conflict.earliest
-    assert (task, dl) == ("far", 3) and earliest > 6
+    assert (task, dl) == ("far", 3) and earliest == 6   # the shortest path, exactly
     greedy = run_flow(s)
     assert greedy.verdict == "fails"
     assert greedy.validation is not None and greedy.validation.failure is not None
@@ -171,7 +171,7 @@ def crossing(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_robust_robots_crossing_one_cell_wait_for_the_claim_instead_of_colliding(
         crossing: Path) -> None:
-    # r1 goes 1 -> 4 -> 7, r2 goes 3 -> 4 -> 5: both command into cell 4 at step 1.  When
+    # r1 goes 1 -> 4 -> 7, r2 goes 3 -> 4 -> 5: both command into cell 4 at step 0.  When
     # every robot read only occupancy, both entered it and collided; now r1 (listed first)
     # claims it, r2 reads it occupied, waits, and crosses behind r1.
     r = run_flow(load_scenario(crossing), FlowOptions(robust=True, max_allocations=1))
@@ -181,23 +181,24 @@ def test_robust_robots_crossing_one_cell_wait_for_the_claim_instead_of_colliding
     assert v is not None and v.counts == {"ok": 1} and v.example is not None
     tr = v.example
     cells = tr.cells.tolist()
-    assert cells[2] == [4, 3]               # r1 in the crossing, r2 held back
-    assert not tr.sensors[1, 1, 3]          # r2's right sensor at step 1: claimed by r1
+    assert cells[1] == [4, 3]               # r1 in the crossing, r2 held back
+    assert not tr.sensors[0, 1, 3]          # r2's right sensor at step 0: claimed by r1
     assert cells[-1] == [7, 5]
     assert all(len(set(c)) == 2 for c in cells)
 
 
 def test_a_claimed_cell_breaks_the_plain_robot_contract_and_the_blame_names_the_claim(
         crossing: Path) -> None:
-    r = run_flow(load_scenario(crossing), FlowOptions(max_allocations=1))
+    r = run_flow(load_scenario(crossing), FlowOptions(robust=False, max_allocations=1))
     v = r.validation
     assert v is not None and v.failure is not None
     f = v.failure
-    assert f.kind == "deadlock" and f.step == 1
+    assert f.kind == "deadlock" and f.step == 0
     # the plain C_R assumes the sensors show the static map only: a claim breaks it
     assert f.blame.contract == "C_R_r2" and f.blame.side == "assumption"
-    assert f.blame.clause is not None and f.blame.clause.name == "sensors_r2_3"
-    assert f.blame.clause in r.contracts["C_R_r2"].assumptions.safety
+    # at step 0: the initial sensor assumption
+    assert f.blame.clause is not None and f.blame.clause.name == "sensors_init_r2_3"
+    assert f.blame.clause in r.contracts["C_R_r2"].assumptions.init
     assert "r1 was entering it" in f.blame.message
 
 
@@ -225,7 +226,7 @@ def test_a_robot_moving_against_its_sensor_collides_and_breaks_its_own_guarantee
 
 def test_one_shared_machine_serves_every_robot() -> None:
     s = load_scenario(SCEN / "flow_two_rooms.toml")
-    r = run_flow(s, FlowOptions(shared=True))
+    r = run_flow(s, FlowOptions(robust=False, shared=True))
     assert r.verdict == "validated"
     assert all(r.synthesis[x].get("shared") for x in s.robot_names)
     m1, m2 = (r.machines[x] for x in s.robot_names)

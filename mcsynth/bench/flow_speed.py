@@ -2,7 +2,8 @@
 
 Issue 6 asks for the whole flow on Table 1's 25 cells / 5 robots / 15
 targets row in under a second (the paper: 1,664 s).  This benchmark runs the
-real command, ``python3 -m mcsynth flow SCENARIO -o DIR --robust -q --json``,
+real command, ``python3 -m mcsynth flow SCENARIO -o DIR -q --json --robust`` (the robust
+contracts, the default; the flag keeps an older baseline on them),
 as a user does (with the checkout's own ``mcsynth`` and ``cli/`` on the
 path, see ``_LAUNCH``), ``runs`` times, and records per run the flow's own seconds
 per step (``flow.json``), the command's CPU seconds (user + system of the
@@ -76,8 +77,8 @@ def run_once(root: Path, scenario: Path, robust: bool = True,
             env["PYTHONPYCACHEPREFIX"] = str(pycache)
         cmd = [sys.executable, "-c", CPU_CLOCK if cpu_steps else WALL_CLOCK, str(root),
                "flow", str(scenario), "-o", tmp, "-q", "--json"]
-        if robust:
-            cmd.append("--robust")
+        # the robust contracts are the default; ``--robust`` says so also to an older baseline
+        cmd.append("--robust" if robust else "--paper")
         c0, t0 = _children_cpu(), time.perf_counter()
         proc = subprocess.run(cmd, cwd=root, env=env, capture_output=True)
         wall = time.perf_counter() - t0
@@ -176,7 +177,7 @@ def markdown(rows: Sequence[dict[str, Any]], scenario: Path = SCENARIO,
     lines = [f"# `mcsynth flow` speed on {scenario.stem} (issue 6)", "",
              "Each run is the command `python3 -m mcsynth flow "
              f"{scenario.relative_to(_ROOT) if scenario.is_relative_to(_ROOT) else scenario} "
-             "-o DIR --robust -q --json`.  `*_s` step columns are the flow's own wall seconds "
+             "-o DIR -q --json --robust` (the default contracts).  `*_s` step columns are the flow's own wall seconds "
              "(`flow.json`; `total_s` is their sum, the figure issue 6 bounds by 1 s), `cpu_s` "
              "the command's CPU seconds (user + system, start-up and imports included), "
              "`wall_s` its wall time, `load` the 1-minute load average after the run.  "

@@ -377,11 +377,20 @@ def _robot_guarantees(b: _Builder, s: Scenario, r: str, bound: int,
     pos, tgt, cmd, steps = (var(x, r) for x in ("position", "target", "command", "steps"))
     allowed = s.allowed_targets(r) if allowed is None else allowed
     b.where = s.loc(f"robot:{r}")
-    b.guarantee("init", _eq(cmd, "stay"), f"init_command_{r}")
     b.guarantee("init", _eq(steps, 0), f"init_steps_{r}")
+    # the first command is free (the paper's is ``stay``, which made every first leg
+    # one step longer than its path): it obeys the sensors and stays on a target
     for d in DIRECTIONS:
+        b.guarantee("init", _imp(_eq(cmd, d), _n(var(f"sensor_{d}", r))),
+                    f"init_obey_{d}_{r}")
         b.guarantee("safety", _imp(_eq(cmd, d, True), _n(var(f"sensor_{d}", r), True)),
                     f"obey_{d}_{r}")
+    if yielding:
+        b.guarantee("init", _imp(conj([_same(pos, tgt, allowed), neg(_n(var("make_way", r)))]),
+                                 _eq(cmd, "stay")), f"init_stay_at_target_{r}")
+    else:
+        b.guarantee("init", _imp(_same(pos, tgt, allowed), _eq(cmd, "stay")),
+                    f"init_stay_at_target_{r}")
     at = _same(pos, tgt, allowed, True)
     if yielding:
         mw = _n(var("make_way", r), True)
@@ -699,9 +708,6 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
             b.add_var(var(f"sensor_{d}", r), BOOL, "sys")
         b.add_var(var("position", r), Domain.int_range(0, g.ncells - 1), "sys")
     _declare_free(b, s, "sys")
-    for r in s.robot_names:
-        b.where = s.loc(f"robot:{r}")
-        b.assume("init", _eq(var("command", r), "stay"), f"init_command_{r}")
     _initial_positions(b, s, "guarantee")
     _distinct_positions(b, s, "guarantee", "init")
     _occupancy_clauses(b, s, "guarantee", initial=True, claims=True)
