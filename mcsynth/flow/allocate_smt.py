@@ -627,7 +627,7 @@ def _conflict(problem: AllocationProblem, deadline: float | None) -> DeadlineCon
     parts = []
     for t, d, e in earliest:
         if e > d:
-            parts.append(f"task {t} cannot be reached before step {e}, its deadline is {d}")
+            parts.append(f"task {t} is reached at step {e} at the earliest, after its deadline {d}")
     if not parts:
         dl = [n.split(" ", 1)[1] for n in core if n.startswith("deadline ")]
         parts.append("the deadlines of " + ", ".join(dl) + " cannot all be met by one allocation"

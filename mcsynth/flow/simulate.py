@@ -39,7 +39,10 @@ so that validation can simulate every admissible initial condition:
   ordered before it is reached; until then the robot holds (its target is
   its own cell) when its machine's target domain allows it.  A new target
   is handed over the step after the previous one was reached (C_R assumes
-  the target changes only once reached).
+  the target changes only once reached).  The machines answer at step 0
+  already, so a robot at distance d from its first target, with nothing in
+  the way, stands on it at step d; a leg after a hand-over starts one step
+  after the previous target was reached.
 
 A run stops when every task is reached (success) or at the first failure:
 collision, a robot input outside its machine's transitions (the robot's

@@ -36,6 +36,14 @@ Choices the paper leaves open, and why:
 * **At the target the robot stays** (``position_r = target_r -> command_r =
   stay``, written on the next state): the paper's guarantee, stated as an
   invariant so that no step is lost when a new target arrives.
+* **The first command is free.**  The paper's initial guarantee
+  ``command_r = stay`` cost every robot a step at the start: a robot at
+  distance d from its first target reached it at step d + 1.  Here the
+  initial command only obeys the initial sensors and is ``stay`` on the
+  target, so a robot at distance d with nothing in the way reaches its
+  target at step d, and C_E no longer assumes an initial ``stay``.  (A
+  new target still costs the step the robot stands on the old one: the
+  target changes the step after it is reached.)
 * **steps_r** counts moves (a command other than ``stay`` moves the robot,
   since it only commands towards free cells) and restarts at 0 the step
   after a target is reached, so at arrival it is the leg's travel time.  It
@@ -449,8 +457,8 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     cells, the sensors show the static map (robust: a sensor may also show
     another robot, and a statically free neighbour is infinitely often
     shown free), the position follows the command, the target changes only
-    when reached.  Guarantees: initial ``stay`` and ``steps = 0``, commands
-    only towards free cells, ``stay`` at the target, the ``steps`` counter,
+    when reached.  Guarantees: ``steps = 0`` initially, commands (the first
+    one too) only towards free cells, ``stay`` at the target, the ``steps`` counter,
     and the goal ``[]<> position = target`` -- one goal (``reach_target``)
     or, with ``per_target_goals``, one per cell the robot may be sent to
     (``reach_<target>``: ``[]<>(target != t | position = t)``), which lets an
@@ -692,8 +700,7 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
     """C_E (section 4.3): the world computes positions, occupancy and sensors.
 
     Inputs: every robot's ``command``; outputs: every ``position``, the
-    sensors and ``free_p``.  It assumes the robots start with ``stay`` and
-    guarantees the start cells, the occupancy grid, the sensors, the
+    sensors and ``free_p``.  It guarantees the start cells, the occupancy grid, the sensors, the
     movement (a move into a cell that is occupied, or claimed in the same
     step by a robot listed earlier, is refused: the robot stays) and that
     no two robots ever share a cell.

@@ -31,7 +31,9 @@ The file format (read with the standard library's ``tomllib``)::
 
     [targets]
     pick = "1"                              # a marker or a cell number
-    drop = { at = "2", deadline = 25 }      # reached within 25 steps
+    drop = { at = "2", deadline = 25 }      # reached within 25 steps (at step 25
+                                            # at the latest: a robot d cells away
+                                            # reaches its target at step d)
     last = { at = "3", after = ["drop"] }   # only after "drop" was reached
 
     [mission]                     # optional
