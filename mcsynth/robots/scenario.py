@@ -52,6 +52,7 @@ from __future__ import annotations
 import re
 import tomllib
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -166,9 +167,15 @@ class Scenario:
         return None
 
     def allowed_targets(self, robot: str) -> tuple[int, ...]:
-        """Cells the mission may send ``robot`` to: every target and its start cells (parking)."""
-        cells = list(self.target_cells) + list(self.robot(robot).initial)
-        return tuple(sorted(set(cells)))
+        """Cells the mission may send ``robot`` to: its start cells (parking) and every
+        target, except those that it cannot reach from one of its start cells and
+        another robot can (so on a connected map: every target)."""
+        r = self.robot(robot)
+        mine = _reach(self.grid, r.initial)
+        others = [_reach(self.grid, q.initial) for q in self.robots if q.name != robot]
+        cells = [t.cell for t in self.targets
+                 if t.cell in mine or not any(t.cell in o for o in others)]
+        return tuple(sorted(set(cells + list(r.initial))))
 
     def steps_bound(self) -> int:
         """The saturation bound of the robots' ``steps`` counters.
@@ -344,7 +351,7 @@ class _Loader:
         self.check_acyclic(order, chains)
         self.check_starts(robots)
         if self.strict:
-            self.check_reachable(robots, targets)
+            self.check_reachable(robots, targets, chains)
         if max_steps is not None:
             for t in targets:
                 if t.deadline is not None and t.deadline > max_steps:
@@ -679,16 +686,38 @@ class _Loader:
                 f"{list(r.initial)} are all taken by {', '.join(others)}",
                 self.key_loc(r.name, "robots"))
 
-    def check_reachable(self, robots: tuple[Robot, ...], targets: tuple[Target, ...]) -> None:
+    def check_reachable(self, robots: tuple[Robot, ...], targets: tuple[Target, ...],
+                        chains: tuple[tuple[str, ...], ...] = ()) -> None:
+        """Every target can be done by some robot: one that reaches it from each of its
+        start cells (a same-robot chain: one robot that reaches every member)."""
         g = self.grid
-        for r in robots:
-            for s in r.initial:
-                d = g.shortest_path_lengths(s)
-                for t in targets:
-                    if d[t.cell] == UNREACHABLE:
-                        raise self.err(
-                            f"target {t.name} (cell {t.cell}) cannot be reached from cell {s}, "
-                            f"where robot {r.name} may start", self.at(t.cell))
+        reach = {r.name: _reach(g, r.initial) for r in robots}
+        cell = {t.name: t.cell for t in targets}
+        groups = [tuple(ch) for ch in chains]
+        chained = {x for ch in chains for x in ch}
+        groups += [(t.name,) for t in targets if t.name not in chained]
+        for grp in groups:
+            if any(all(cell[x] in reach[r.name] for x in grp) for r in robots):
+                continue
+            bad = next((x for x in grp if not any(cell[x] in reach[r.name] for r in robots)),
+                       grp[-1])
+            if len(grp) == 1 or bad != grp[-1] or not any(cell[bad] in reach[r.name]
+                                                            for r in robots):
+                raise self.err(f"target {bad} (cell {cell[bad]}) cannot be reached by any robot "
+                               f"from all of its start cells", self.at(cell[bad]))
+            raise self.err(f"no robot can reach every target of the chain {' -> '.join(grp)} "
+                           f"from all of its start cells", self.at(cell[bad]))
+
+
+@lru_cache(maxsize=1024)
+def _reach(g: Grid, starts: tuple[int, ...]) -> frozenset[int]:
+    """Cells reachable from every one of ``starts`` (cached: contracts ask per clause)."""
+    out: set[int] | None = None
+    for s in starts:
+        d = g.shortest_path_lengths(s)
+        here = {c for c in range(g.ncells) if d[c] != UNREACHABLE}
+        out = here if out is None else out & here
+    return frozenset(out or ())
 
 
 def _toml_error_position(msg: str) -> tuple[int, int]:
