@@ -157,15 +157,26 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
                    + (f" ({v.initial_conditions} initial conditions simulated, {v.executor}, "
                       f"{v.chunks} chunk{'s' if v.chunks != 1 else ''}, {v.rate:,.0f}/s)"
                       if v else ""))
+        if len(result.tried) > 1 or (result.tried and not result.tried[-1][1].passed):
+            # every allocation tried, and why each failed (Algorithm 1 failed, Z3's passed ...)
+            click.echo(f"  allocations tried: {len(result.tried)}")
+            for i, (al, val) in enumerate(result.tried, 1):
+                desc = "; ".join(f"{r}: {', '.join(q) or '-'}" for r, q in al.robots.items())
+                why = "passes" if val.passed else (
+                    f"{val.failure.kind}: {val.failure.message}" if val.failure else "fails")
+                click.echo(f"    {i}. {al.method} ({desc}): {why}")
         if result.allocation is not None:
+            click.echo(f"  allocation ({result.allocation.method}):")
             for r, seq in result.allocation.robots.items():
-                click.echo(f"  {r}: {', '.join(seq) or '-'}")
+                click.echo(f"    {r}: {', '.join(seq) or '-'}")
         if v is not None and v.failure is not None:
             click.echo(f"  {v.failure.kind}: {v.failure.message}")
             click.echo(f"  blame: {v.failure.blame.contract} ({v.failure.blame.side}): "
                        f"{v.failure.blame.message}")
         if result.conflict is not None:
             click.echo(f"  {result.conflict.message}")
+        for n in result.notes:
+            click.echo(f"  note: {n}")
         secs = ", ".join(f"{k} {s:.3f}s" for k, s in data["seconds"].items())
         click.echo(f"  {secs}")
         click.echo(f"  design written to {out_dir}/")

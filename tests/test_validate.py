@@ -74,7 +74,7 @@ def _neighbours_in_row(tr_cells: np.ndarray) -> bool:
     return abs(a - b) == 1
 
 
-def test_corridor_swap_fails_with_a_deadlock_blamed_on_the_robot_contract(
+def test_corridor_swap_breaks_the_paper_robot_contract_and_blames_the_robot_on_its_way(
         corridor_plain: FlowResult) -> None:
     r = corridor_plain
     assert r.verdict == "fails"
@@ -82,11 +82,16 @@ def test_corridor_swap_fails_with_a_deadlock_blamed_on_the_robot_contract(
     v = r.validation
     assert v is not None and v.failure is not None
     f = v.failure
-    assert f.kind == "deadlock"
-    # the robots stop when they meet: each C_R assumed the cell ahead free
+    # not a deadlock: the paper's C_R assumes nobody in the way, and the robots meet
+    assert f.kind == "assumption"
     assert _neighbours_in_row(f.trace.cells[f.step])
-    stuck = r.scenario.robot_names[f.trace.robot]
+    stuck = f.blame.robot
+    assert stuck is not None
+    i = r.scenario.robot_names.index(stuck)
     other = [n for n in r.scenario.robot_names if n != stuck][0]
+    # the robot that cannot progress, the cell it wants (the other's), the step
+    assert f.blame.other == other and f.blame.step == f.step
+    assert f.blame.cell == int(f.trace.cells[f.step][1 - i])
     assert f.blame.contract == f"C_R_{stuck}" and f.blame.side == "assumption"
     assert f.blame.clause is not None and f.blame.clause.name is not None
     assert f.blame.clause.name.startswith(f"sensors_{stuck}_")
@@ -193,7 +198,7 @@ def test_a_claimed_cell_breaks_the_plain_robot_contract_and_the_blame_names_the_
     v = r.validation
     assert v is not None and v.failure is not None
     f = v.failure
-    assert f.kind == "deadlock" and f.step == 0
+    assert f.kind == "assumption" and f.step == 0
     # the plain C_R assumes the sensors show the static map only: a claim breaks it
     assert f.blame.contract == "C_R_r2" and f.blame.side == "assumption"
     # at step 0: the initial sensor assumption

@@ -44,7 +44,7 @@ allocation after blocking the ones already seen (the flow's retry loop).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterator, Literal, Mapping, Sequence
 
 import z3
@@ -76,6 +76,8 @@ class DeadlineConflict:
     core: tuple[str, ...]
     earliest: tuple[tuple[str, int, int], ...]   # (task, deadline, earliest possible finish)
     message: str
+    # task -> the robot of an allocation that reaches it earliest (without its deadline)
+    who: Mapping[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -612,6 +614,7 @@ def _conflict(problem: AllocationProblem, deadline: float | None) -> DeadlineCon
     core = tuple(sorted(str(c) for c in s.unsat_core()))
     relaxed = _Model(problem, deadlines=False)
     earliest = []
+    who: dict[str, str] = {}
     for name in core:
         if not name.startswith("deadline "):
             continue
@@ -623,18 +626,24 @@ def _conflict(problem: AllocationProblem, deadline: float | None) -> DeadlineCon
         opt.add(*relaxed.hard, *relaxed.named.values())
         opt.minimize(relaxed.fin[t])
         if opt.check() == z3.sat:
-            earliest.append((t, int(problem.deadlines[t]), opt.model().eval(relaxed.fin[t]).as_long()))
+            om = opt.model()
+            earliest.append((t, int(problem.deadlines[t]), om.eval(relaxed.fin[t]).as_long()))
+            by = [r for r, q in relaxed.decode(om).items() if t in q]
+            if by:
+                who[t] = by[0]
     parts = []
     for t, d, e in earliest:
         if e > d:
-            parts.append(f"task {t} is reached at step {e} at the earliest, after its deadline {d}")
+            parts.append(f"task {t} is reached at step {e} at the earliest"
+                         + (f" (by robot {who[t]})" if t in who else "")
+                         + f", after its deadline {d}")
     if not parts:
         dl = [n.split(" ", 1)[1] for n in core if n.startswith("deadline ")]
         parts.append("the deadlines of " + ", ".join(dl) + " cannot all be met by one allocation"
                      if len(dl) > 1 else f"the deadline of {', '.join(dl)} cannot be met")
     others = [n for n in core if not n.startswith("deadline ")]
     why = "; ".join(parts) + (f" (given {', '.join(others)})" if others else "")
-    return DeadlineConflict(core, tuple(earliest), f"no allocation meets the deadlines: {why}")
+    return DeadlineConflict(core, tuple(earliest), f"no allocation meets the deadlines: {why}", who)
 
 
 def smt_allocate(problem: AllocationProblem, *, objective: Objective = "makespan",

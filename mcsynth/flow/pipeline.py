@@ -351,13 +351,19 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
             if val.passed or result.allocation is None:
                 # report the passing allocation, else the first one tried
                 result.allocation, result.validation = alloc, val
-            if val.passed or len(tried) >= options.max_allocations:
+            if val.passed:
+                break
+            if len(tried) >= options.max_allocations:
+                result.notes.append(f"stopped after {len(tried)} allocation"
+                                    f"{'s' if len(tried) > 1 else ''} (max_allocations); "
+                                    "others were not tried")
                 break
             f = val.failure
-            if f is not None and f.step == 0 and f.kind != "deadline":
-                # broken before any target was pursued: no allocation can change that
-                result.notes.append(f"the composition fails at step 0 ({f.kind}: {f.message}); "
-                                    "no other allocation can pass")
+            if f is not None and f.step == 0 and _start_cells_break(f):
+                # robots next to each other at the start: the paper's C_R assumption breaks
+                # before any command, whatever the allocation
+                result.notes.append(f"the composition fails at step 0, before any robot moved "
+                                    f"({f.kind}: {f.message}); no allocation can change that")
                 break
             t0 = time.perf_counter()
             from mcsynth.flow.allocate_smt import smt_allocate
@@ -371,11 +377,46 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
                 break
             timed("allocate", t0)
             if nxt.allocation is None:
-                result.notes.append("no further allocation exists" if nxt.exhausted else
-                                    (nxt.conflict.message if nxt.conflict else "no further allocation"))
+                result.notes.append(_none_left(problem, options, clock, tuple(tried), nxt))
             alloc = nxt.allocation
     result.seconds = clock.seconds
     return result
+
+
+def _start_cells_break(f: Any) -> bool:
+    """The failure is a sensor assumption broken at step 0 by a robot standing next to the
+    blamed one (not entering: that would depend on the commands, hence the allocation)."""
+    return (f.kind == "assumption" and f.blame.clause is not None
+            and (f.blame.clause.name or "").startswith("sensors_init_")
+            and f.blame.other is not None and f"{f.blame.other} was there" in f.blame.message)
+
+
+def _none_left(problem: AllocationProblem, options: FlowOptions, clock: "_Clock",
+               tried: tuple[Allocation, ...], out: Any) -> str:
+    """Why the Z3 search found no further allocation, said only as far as it was searched."""
+    from mcsynth.flow.allocate_smt import smt_allocate
+    if not out.exhausted:
+        return out.conflict.message if out.conflict else "no further allocation was found"
+    if not problem.deadlines:
+        return "no further allocation exists (Z3 searched them all)"
+    try:
+        free = smt_allocate(replace(problem, deadlines={}), objective=options.objective,
+                            timeout=_budget(clock, options.smt_budget), exclude=tried)
+    except TimeoutExpired:
+        clock.left()
+        return ("no further allocation meets the deadlines (Z3 searched them all); whether "
+                "others exist was not decided in time")
+    if free.allocation is None:
+        return "no further allocation exists (Z3 searched them all)"
+    a = free.allocation
+    late = ", ".join(f"{t} at step {a.finish[t]} (deadline {problem.deadlines[t]})"
+                     for t in problem.tasks if t in problem.deadlines
+                     and a.finish[t] > problem.deadlines[t])
+    if not late:
+        return "no further allocation meets the deadlines in Z3's model (Z3 searched them all)"
+    return (f"every further allocation misses a deadline (Z3 searched them all); the best, "
+            + "; ".join(f"{r}: {', '.join(q) or '-'}" for r, q in a.robots.items())
+            + f", reaches {late}")
 
 
 def _synthesize(engine: Any, spec: Any, timeout: float | None, *, verify: bool) -> Any:

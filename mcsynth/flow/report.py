@@ -135,7 +135,10 @@ def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None 
         "targets": list(s.target_names),
         "robust": result.options.robust,
         "engine": result.options.engine,
-        "allocator": result.options.allocator,
+        # the allocator of the allocation reported (Z3's after Algorithm 1's failed), and the
+        # one asked for
+        "allocator": result.allocation.method if result.allocation else result.options.allocator,
+        "allocator_asked": result.options.allocator,
         "allocation": result.allocation.to_json() if result.allocation else None,
         "initial_conditions_validated": v.initial_conditions if v else 0,
         "initial_conditions_expected": result.expected_initial_conditions,
@@ -143,7 +146,10 @@ def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None 
         "validation_counts": dict(v.counts) if v else {},
         "allocations_tried": [{"robots": {r: list(q) for r, q in a.robots.items()},
                                "method": a.method, "makespan": a.makespan, "passed": val.passed,
-                               "counts": dict(val.counts)} for a, val in result.tried],
+                               "counts": dict(val.counts),
+                               "failure": val.failure.kind if val.failure else None,
+                               "why": val.failure.message if val.failure else None}
+                              for a, val in result.tried],
         "seconds": seconds,
         "synthesis": result.synthesis,
         "files": list(files),
@@ -193,11 +199,13 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
                          f"{a.finish.get(t, '-')} | {dl if dl is not None else '-'} |")
         lines.append("")
     if len(result.tried) > 1 or (result.tried and not result.tried[-1][1].passed):
-        lines += ["## Allocations tried", "", "| # | method | allocation | verdict |", "|---|---|---|---|"]
+        lines += ["## Allocations tried", "", "| # | method | allocation | verdict | why |",
+                  "|---|---|---|---|---|"]
         for i, (al, val) in enumerate(result.tried, 1):
             desc = "; ".join(f"{r}: {', '.join(q) or '-'}" for r, q in al.robots.items())
             verdict = "passes" if val.passed else (val.failure.kind if val.failure else "fails")
-            lines.append(f"| {i} | {al.method} | {desc} | {verdict} |")
+            why = val.failure.message.replace("|", "\\|") if val.failure else ""
+            lines.append(f"| {i} | {al.method} | {desc} | {verdict} | {why} |")
         lines.append("")
         if not any(val.passed for _, val in result.tried):
             lines += [f"None of the {len(result.tried)} allocations tried passes.", ""]
@@ -250,8 +258,11 @@ def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
     v = result.validation
     if v is not None and v.failure is not None:
         f = v.failure
+        # the red mark goes on the robot that could not make progress (the blame's)
+        names = list(s.robot_names)
+        blamed = names.index(f.blame.robot) if f.blame.robot in names else max(f.trace.robot, 0)
         return draw(s, trace.cells, f"{s.name}: {f.kind} at step {f.step}",
-                    failed_robot=max(f.trace.robot, 0))
+                    failed_robot=blamed)
     return draw(s, trace.cells, f"{s.name}: validated (one run shown)")
 
 
@@ -340,8 +351,9 @@ def _write_files(result: FlowResult, scenario_text: str,
                                    "earliest": [list(e) for e in result.conflict.earliest],
                                    "message": result.conflict.message}
     vj["allocations_tried"] = [{"robots": {r: list(q) for r, q in a.robots.items()},
-                                "passed": val.passed,
-                                "failure": val.failure.kind if val.failure else None}
+                                "method": a.method, "passed": val.passed,
+                                "failure": val.failure.kind if val.failure else None,
+                                "why": val.failure.message if val.failure else None}
                                for a, val in result.tried]
     put("validation.json", json.dumps(vj, indent=1) + "\n")
     trace = None

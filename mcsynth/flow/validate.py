@@ -43,13 +43,14 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from mcsynth.errors import TimeoutExpired
 from mcsynth.parallel import ExecutorSpec, chunk_ranges, map_chunks
+from mcsynth.flow.progress import on_way, progressing, waits, wanted_move
 from mcsynth.flow.simulate import DIRS, BatchResult, ComposedSystem, Status, Trace, run_batch, run_trace
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.printer import format_formula, gc_paused
@@ -78,11 +79,18 @@ class Blame:
     message: str
     clause: Clause | None = None
     clause_text: str = ""
+    # who could not make progress, the cell it wanted (or the task's cell), the robot in
+    # the way and the step; None where the failure has none
+    robot: str | None = None
+    cell: int | None = None
+    other: str | None = None
+    step: int | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {"contract": self.contract, "side": self.side, "message": self.message,
                 "clause": self.clause_text or None,
-                "where": self.clause.describe() if self.clause is not None else None}
+                "where": self.clause.describe() if self.clause is not None else None,
+                "robot": self.robot, "cell": self.cell, "other": self.other, "step": self.step}
 
 
 @dataclass(frozen=True)
@@ -627,7 +635,8 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                           f"although its {cdir} sensor read occupied (cell {cell} held or claimed by "
                           f"a robot listed before it); its machine broke its C_R guarantee of moving "
                           f"only into cells read free, so C_E, which resolves contention through "
-                          f"the sensors, had to refuse {robots[a]}'s move", bc, btext)
+                          f"the sensors, had to refuse {robots[a]}'s move", bc, btext,
+                          robots[culprit], cell, robots[b if culprit == a else a], s - 1)
             return Failure("collision", s, initial, msg, clause, text, blame, tr)
         name, cr = _robot_contract(contracts, robots[a])
         bc, btext = _named(cr.assumptions.safety if cr is not None else (),
@@ -637,37 +646,10 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                       f"from cell {stay} to cell {cell}, but {robots[b]} entered cell {cell} at the "
                       f"same step although both read it free at step {s - 1} (the world model broke "
                       f"C_E's sensor guarantee: a cell claimed by a robot listed earlier reads "
-                      f"occupied)", bc, btext)
+                      f"occupied)", bc, btext, robots[a], cell, robots[b], s - 1)
         return Failure("collision", s, initial, msg, clause, text, blame, tr)
     if st is Status.ASSUMPTION:
-        r = tr.robot
-        name, cr = _robot_contract(contracts, robots[r])
-        port = system.robots[r]
-        static = system.world.nbr[int(tr.cells[s, r])] >= 0
-        blocked = [k for k in range(4) if static[k] and not tr.sensors[s, r, k]]
-        if blocked:
-            k = blocked[0]
-            nb = int(system.world.nbr[int(tr.cells[s, r]), k])
-            detail = (f"robot {robots[r]}'s C_R assumed the cell {DIRS[k]} (cell {nb}) was free at "
-                      f"step {s}, but {who(nb, s, r)}")
-        else:
-            detail = (f"robot {robots[r]}'s machine has no move for its inputs at step {s} "
-                      f"(cell {int(tr.cells[s, r])}, target {int(tr.targets[s, r])})")
-        clause, text = None, ""
-        if cr is not None:
-            vals, _ = _assignments(system, tr, r)
-            if s == 0:
-                clause, _ = _first_violation(cr, cr.assumptions.init, vals, [0], "init")
-            else:
-                clause, _ = _first_violation(cr, cr.assumptions.safety, vals, [s - 1], "safety")
-            if clause is not None:
-                text = _clause_text(clause)
-        blame = Blame(name, "assumption", detail, clause, text)
-        kind = "deadlock"
-        msg = (f"step {s}: robot {robots[r]} cannot move (deadlock): {detail}")
-        v, vt = _goal_clause(contracts, robots[r], tr, tasks, system)
-        del port
-        return Failure(kind, s, initial, msg, v, vt, blame, tr)
+        return _explain_assumption(system, tr, initial, robots, contracts, who)
     if st is Status.CYCLE or st is Status.HORIZON:
         lo = tr.loop_start if tr.loop_start >= 0 else max(0, s - 1)
         seg = tr.cells[lo:s + 1]
@@ -691,15 +673,20 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         waiting = [r for r in range(len(robots)) if int(tr.goals[s, r]) >= 0 and not tr.released[s, r]]
         for r in waiting:
             parts.append(f"{robots[r]} waits for {tasks[int(tr.goals[s, r])]} to be released")
+        wants = {r: wanted_move(system, tr, r, s) for r in stuck}
+        # the robot blamed: one whose wanted cell another robot holds, else the first stuck
+        stuck.sort(key=lambda q: not (wants[q] is not None and wants[q].blocked_by >= 0))  # type: ignore[union-attr]
         if stuck:
             r = stuck[0]
+            w = wants[r]
             name, cr = _robot_contract(contracts, robots[r])
             jc = None
             c = int(tr.cells[s, r])
             if cr is not None and cr.assumptions.justice:
                 jc = cr.assumptions.justice[0]
-                dirs = [DIRS[k] for k in range(4)
-                        if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]]
+                dirs = ([DIRS[w.direction]] if w is not None else []) + [
+                    DIRS[k] for k in range(4)
+                    if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]]
                 for cand in cr.assumptions.justice:
                     if dirs and cand.name and f"_{dirs[0]}_" in cand.name:
                         jc = cand
@@ -708,38 +695,34 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                              if system.world.nbr[c, k] >= 0 and not tr.sensors[s, r, k]
                              for q in [_occupant(system, tr, int(system.world.nbr[c, k]), s, r)[0]]
                              if q >= 0})
+            if w is not None and w.blocked_by >= 0:
+                others = [w.blocked_by]
+            task = tasks[int(tr.goals[s, r])]
+            wanted = (f"wants cell {w.cell} ({DIRS[w.direction]}) on its way to {task}"
+                      if w is not None else f"cannot get closer to {task}")
+            in_way = " and ".join(robots[q] for q in others) or "the blocking robot"
             if jc is not None:
-                blame = Blame(name, "assumption",
-                              f"robot {robots[r]}'s C_R assumed a blocked neighbour cell is "
-                              f"eventually free, but "
-                              + (" and ".join(robots[q] for q in others) or "the blocking robot")
-                              + f" stayed there from step {lo} on", jc, format_formula(jc.formula))
+                msg_b = (f"robot {robots[r]} at cell {c} {wanted} from step {lo} on, but {in_way} "
+                         f"stayed there: its C_R assumed a blocked neighbour cell is eventually "
+                         f"free")
+                blame = Blame(name, "assumption", msg_b, jc, format_formula(jc.formula),
+                              robots[r], w.cell if w is not None else None,
+                              robots[others[0]] if others else None, lo)
             else:
                 blame = Blame(name, "assumption",
-                              f"robot {robots[r]}'s C_R assumed no other robot in its way, but "
-                              + (" and ".join(robots[q] for q in others) or "another robot")
-                              + f" blocked it from step {lo} on")
-        msg = (f"{kind}: the global state of step {s} repeats that of step {lo}"
-               if st is Status.CYCLE else f"{kind}: the mission is not complete after {s} steps")
+                              f"robot {robots[r]} at cell {c} {wanted} from step {lo} on; its C_R "
+                              f"assumed no other robot in its way, but {in_way} blocked it",
+                              None, "", robots[r], w.cell if w is not None else None,
+                              robots[others[0]] if others else None, lo)
+        msg = (f"the global state of step {s} repeats that of step {lo}"
+               if st is Status.CYCLE else f"the mission is not complete after {s} steps")
         if parts:
             msg += "; " + "; ".join(parts)
         r0 = stuck[0] if stuck else 0
         v, vt = _goal_clause(contracts, robots[r0], tr, tasks, system)
         return Failure(kind, s, initial, msg, v, vt, blame, tr)
     if st is Status.DEADLINE:
-        t = tr.other
-        tn = tasks[t] if 0 <= t < len(tasks) else "?"
-        dl = int(system.schedule.deadline[t]) if 0 <= t < len(tasks) else -1
-        when = tr.reached.get(t)
-        msg = (f"task {tn} reached at step {when}, after its deadline {dl}" if when is not None
-               else f"task {tn} not reached by its deadline {dl}")
-        plan = planned.get(tn)
-        blame = Blame("C_M", "assumption",
-                      f"C_M assumed, from the (I, D, T) travel times, that {tn} is reached at step "
-                      f"{plan}" + (f" (deadline {dl})" if plan is not None else "")
-                      + "; in the composition the robots were delayed (waiting for cells or releases)")
-        v, vt = _labelled(contracts, [f"deadline_{tn}", "mission_in_time"])
-        return Failure("deadline", s, initial, msg, v, vt, blame, tr)
+        return _explain_deadline(system, tr, initial, robots, contracts, planned)
     if st is Status.ORDER:
         r, t = tr.robot, tr.other
         msg = (f"step {s}: robot {robots[r]} is on {tasks[t]} before the tasks ordered before it "
@@ -756,6 +739,161 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
         return Failure("obstacle", s, initial, msg, None, "", blame, tr)
     return Failure(KIND.get(st, "unknown"), s, initial, f"run ended with {st.name}", None, "",
                    Blame("?", "assumption", ""), tr)
+
+
+def _explain_deadline(system: ComposedSystem, tr: Trace, initial: tuple[int, ...],
+                      robots: Sequence[str], contracts: Mapping[str, Contract],
+                      planned: Mapping[str, int]) -> Failure:
+    """A task reached after its deadline: when, by whom, and why later than planned.
+
+    A task still unreached when its deadline passed is followed on (the same
+    run without deadlines) to name the step it is reached at.  The blame
+    says which of three things happened: the allocation itself planned the
+    task after its deadline (Algorithm 1 does not look at deadlines), the
+    robot had to wait (for a cell another robot held, or for a release),
+    or it took longer than C_M's travel times without waiting.
+    """
+    s = tr.fail_step
+    tasks = system.schedule.tasks
+    t = tr.other
+    tn = tasks[t] if 0 <= t < len(tasks) else "?"
+    dl = int(system.schedule.deadline[t]) if 0 <= t < len(tasks) else -1
+    when = tr.reached.get(t)
+    full = tr
+    if when is None and 0 <= t < len(tasks):
+        free = replace(system.schedule, deadline=np.full_like(system.schedule.deadline,
+                                                              np.iinfo(np.int64).max // 4))
+        full = run_trace(ComposedSystem(system.world, system.robots, free), list(initial),
+                         horizon=4 * (s + system.world.n_cells) + 16)
+        when = full.reached.get(t)
+    seq = system.schedule.seq
+    r = next((q for q in range(seq.shape[0]) if t in set(int(x) for x in seq[q])), -1)
+    cell = int(system.schedule.task_cell[t]) if 0 <= t < len(tasks) else None
+    at = f"step {when}" if when is not None else "no step (never)"
+    msg = f"task {tn} is reached at {at}, after its deadline {dl}"
+    if r >= 0:
+        msg += f" (robot {robots[r]}, cell {cell})"
+    plan = planned.get(tn)
+    upto = when if when is not None else full.cells.shape[0] - 1
+    held = waits(system, full, r, upto) if r >= 0 else []
+    unreleased = [k for k in range(min(upto, full.cells.shape[0]))
+                  if r >= 0 and int(full.goals[k, r]) >= 0 and not full.released[k, r]]
+    other: str | None = None
+    side = "assumption"
+    if plan is not None and plan > dl:
+        side = "guarantee"
+        why = (f"the allocation itself plans {tn} for step {plan}, after its deadline {dl}: C_M's "
+               f"deadline guarantee is broken by the allocation (Algorithm 1 does not look at "
+               f"deadlines; the Z3 allocation, --allocator smt, does)")
+    elif held or unreleased:
+        by = sorted({q for _, q in held if q >= 0})
+        other = robots[by[0]] if by else None
+        parts = []
+        if held:
+            parts.append(f"robot {robots[r]} waited at step{'s' if len(held) > 1 else ''} "
+                         + ", ".join(str(k) for k, _ in held)
+                         + (f" for a cell held by {', '.join(robots[q] for q in by)}" if by else ""))
+        if unreleased:
+            parts.append(f"robot {robots[r]} waited {len(unreleased)} step"
+                         f"{'s' if len(unreleased) > 1 else ''} for its task to be released")
+        why = (f"C_M assumed, from the (I, D, T) travel times, that {tn} is reached at step "
+               f"{plan}; " + "; ".join(parts))
+    else:
+        why = (f"C_M assumed, from the (I, D, T) travel times, that {tn} is reached at step "
+               f"{plan}; robot {robots[r] if r >= 0 else '?'} never waited, it took longer "
+               f"than those travel times")
+    blame = Blame("C_M", side, why, None, "", robots[r] if r >= 0 else None, cell, other,
+                  when if when is not None else s)
+    v, vt = _labelled(contracts, [f"deadline_{tn}", "mission_in_time"])
+    return Failure("deadline", s, initial, msg, v, vt, blame, tr)
+
+
+_ROBUST_HINT = " (the robust robot contracts, the default without --paper, wait instead)"
+
+
+def _explain_assumption(system: ComposedSystem, tr: Trace, initial: tuple[int, ...],
+                        robots: Sequence[str], contracts: Mapping[str, Contract],
+                        who: Callable[[int, int, int], str]) -> Failure:
+    """A robot's machine met an input its C_R does not assume (it has no move for it).
+
+    With the paper's C_R that is a sensor reading a robot where the map is
+    free.  Every robot next to another breaks it at once, so the robot
+    blamed is the one that could not make progress: it pursues a released
+    task and the cell it wants next is the one read occupied; a parked or
+    idle robot is blamed only when no robot is on its way.
+    """
+    s = tr.fail_step
+    tasks = system.schedule.tasks
+    R = len(robots)
+    order = [tr.robot] + [q for q in range(R) if q != tr.robot]
+
+    def blocked(q: int) -> list[int]:
+        static = system.world.nbr[int(tr.cells[s, q])] >= 0
+        return [k for k in range(4) if static[k] and not tr.sensors[s, q, k]]
+
+    want = None
+    for q in order:
+        w = wanted_move(system, tr, q, s)
+        if w is not None and w.blocked_by >= 0 and not tr.sensors[s, q, w.direction]:
+            want = w
+            break
+    r = want.robot if want is not None else next((q for q in order if blocked(q)), tr.robot)
+    name, cr = _robot_contract(contracts, robots[r])
+    c = int(tr.cells[s, r])
+    clause, text = None, ""
+    if cr is not None:
+        vals, _ = _assignments(system, tr, r)
+        if s == 0:
+            clause, _ = _first_violation(cr, cr.assumptions.init, vals, [0], "init")
+        else:
+            clause, _ = _first_violation(cr, cr.assumptions.safety, vals, [s - 1], "safety")
+        if clause is not None:
+            text = _clause_text(clause)
+    other: str | None = None
+    if want is not None:
+        task = tasks[int(tr.goals[s, r])]
+        other = robots[want.blocked_by]
+        detail = (f"robot {robots[r]} at cell {c}, on its way to {task}, wants cell {want.cell} "
+                  f"({DIRS[want.direction]}) at step {s}, but {who(want.cell, s, r)}; its C_R "
+                  f"assumed that cell free (the paper's C_R: the sensors show the static map "
+                  f"only), so its machine has no move")
+        cell = want.cell
+        msg = f"step {s}: robot {robots[r]} cannot enter cell {want.cell}: {detail}"
+    else:
+        ks = blocked(r)
+        if ks:
+            k = ks[0]
+            cell = int(system.world.nbr[c, k])
+            q = _occupant(system, tr, cell, s, r)[0]
+            other = robots[q] if q >= 0 else None
+            doing = ("on its way" if progressing(system, tr, r, s) else "holding its cell")
+            detail = (f"robot {robots[r]} ({doing}) at cell {c} reads the cell {DIRS[k]} (cell "
+                      f"{cell}) occupied at step {s}: {who(cell, s, r)}; its C_R assumed that "
+                      f"cell free, so its machine has no move")
+            if q >= 0 and not progressing(system, tr, r, s) and progressing(system, tr, q, s) \
+                    and on_way(system, tr, q, s, c):
+                # an idle robot parked on the way of one that pursues a task: that one is
+                # the robot that cannot make progress, the parked one is in its way
+                task = tasks[int(tr.goals[s, q])]
+                detail = (f"robot {robots[q]}, on its way to {task}, must pass cell {c}, where "
+                          f"{robots[r]} is parked; at step {s} it {'enters' if _occupant(system, tr, cell, s, r)[1] == 'entering' else 'stands on'} "
+                          f"cell {cell}, next to {robots[r]}, whose C_R assumed that cell free "
+                          f"(the paper's C_R: the sensors show the static map only), so "
+                          f"{robots[r]}'s machine has no move")
+                blame = Blame(name, "assumption", detail, clause, text, robots[q], c, robots[r], s)
+                v, vt = _goal_clause(contracts, robots[q], tr, tasks, system)
+                msg = f"step {s}: robot {robots[q]} cannot pass parked robot {robots[r]}: {detail}"
+                return Failure("assumption", s, initial, msg + _ROBUST_HINT, v, vt, blame, tr)
+        else:
+            cell = c
+            detail = (f"robot {robots[r]}'s machine has no move for its inputs at step {s} "
+                      f"(cell {c}, target {int(tr.targets[s, r])})")
+        msg = f"step {s}: {detail}"
+    if clause is not None and clause.name and clause.name.startswith("sensors") and R > 1:
+        msg += _ROBUST_HINT
+    blame = Blame(name, "assumption", detail, clause, text, robots[r], cell, other, s)
+    v, vt = _goal_clause(contracts, robots[r], tr, tasks, system)
+    return Failure("assumption", s, initial, msg, v, vt, blame, tr)
 
 
 def _goal_clause(contracts: Mapping[str, Contract], robot: str, tr: Trace, tasks: Sequence[str],
