@@ -69,7 +69,10 @@ def test_the_papers_relations_fail_for_the_documented_reasons() -> None:
     parts = [c.name for c in mod.contracts if c.name != "C_S"]
     for rel in rels:
         obs = check_decl(rel.check, mod)
-        assert all(o.verdict == "FAILS" for o in obs), [(o.id, o.verdict) for o in obs]
+        # C_E assumes nothing (no initial stay): its environment obligation holds trivially
+        assert all(o.verdict == ("OK" if o.id == "env:C_E" else "FAILS") for o in obs), \
+            [(o.id, o.verdict) for o in obs]
+        obs = [o for o in obs if o.id != "env:C_E"]
         for o in obs:
             # every counterexample really violates what it claims to
             assert _replays(o), o.title
@@ -87,8 +90,10 @@ def test_the_papers_relations_fail_for_the_documented_reasons() -> None:
             assert (read - theirs) or (read & _outputs(mod, part)), (part, read)
         else:
             by_id = {o.id: o for o in obs}
-            assert set(by_id) == {"impl"} | {f"env:{p}" for p in parts}
+            assert set(by_id) == {"impl"} | {f"env:{p}" for p in parts if p != "C_E"}
             for p in parts:
+                if p == "C_E":
+                    continue
                 o = by_id[f"env:{p}"]
                 # circular: what p assumes is another part's output
                 read = {n for n, _ in names(o.clause.formula)}  # type: ignore[union-attr]

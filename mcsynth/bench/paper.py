@@ -445,8 +445,10 @@ def _write_tables(rows: Sequence[dict[str, Any]], opts: PaperOptions, info: dict
             "holistic C_S and a failing validation with the paper's (plain) robot contracts "
             "are the same answer reached two ways: with the robots C_S asks for, the mission "
             "cannot be guaranteed on that map. Where the plain contracts fail, the last two "
-            "columns give the flow with the robust ones (`flow --robust`: robots that wait "
-            "instead of assuming a free way), which Table 3 then runs. Written by `mcsynth bench "
+            "columns give the flow with the robust ones (robots that wait instead of "
+            "assuming a free way; the default of `mcsynth flow`, whose `--paper` runs the "
+            "plain ones), which Table 3 then runs. Both drop the paper's initial `stay` command, so a "
+            "robot d cells from its first target reaches it at step d. Written by `mcsynth bench "
             "paper`.\n\n" + markdown_table(rows, cols1))
     write_atomic(out / "table1.md", text)
     write_csv(out / "table1.csv", rows, [k for k, _ in cols1]

@@ -20,8 +20,9 @@ with counterexamples:
   crowded Table 1 rows).
 * **Circularity.**  The parts assume each other's guarantees: C_R the
   targets C_M assigns, C_M that a robot waits at its target (C_R's
-  ``stay`` and C_E's movement), C_E that the robots start with ``stay``
-  (C_R's guarantee).  On trace sets ``A_i -> G_i`` is met by any run that
+  ``stay`` and C_E's movement); C_E assumes nothing (the paper's C_E
+  assumed the robots start with ``stay``, a first command C_R no longer
+  guarantees, so that a first leg costs its path).  On trace sets ``A_i -> G_i`` is met by any run that
   breaks A_i, so OCRA's "correct environment" of each part only follows
   from the part itself, and "correct implementation" fails on a run where
   the parts break each other's assumptions.  That is why the paper
@@ -137,15 +138,15 @@ _WHY_ROBOT = ("A_R constrains robot {r} alone, so it does not imply A_S (the oth
               "free_p, sensors towards occupied cells); target is an input of C_R and an "
               "output of C_S")
 _WHY_PART = {
-    "E": ("A_E only fixes the robots' first commands, while A_S also constrains the positions, "
-          "occupancy and sensors, which C_E outputs: A_E does not imply A_S"),
+    "E": ("A_E is empty (C_E assumes nothing about the commands), while A_S constrains the "
+          "positions, occupancy and sensors, which C_E outputs: A_E does not imply A_S"),
     "M": ("A_M says nothing about occupancy and sensors, which A_S constrains: A_M does not "
           "imply A_S"),
 }
 _WHY_COMPOSITION = ("the parts assume each other's guarantees (C_R the targets of C_M, C_M "
-                    "that robots wait at their targets, C_E that robots start with stay): on "
-                    "trace sets a run that breaks a part's assumptions frees it from its "
-                    "guarantees, so no part's environment follows from C_S and the others")
+                    "that robots wait at their targets; C_E assumes nothing): on trace sets a "
+                    "run that breaks a part's assumptions frees it from its guarantees, so the "
+                    "environments of C_R and C_M do not follow from C_S and the others")
 
 
 def paper_relations(scenario: Scenario, names: Mapping[str, Contract] | None = None,
