@@ -126,7 +126,8 @@ def test_executors_and_chunkings_agree_with_one_batch(cluster: Any, text: str,
 @pytest.fixture(scope="module")
 def corridor_inprocess() -> FlowResult:
     return run_flow(load_scenario(SCEN / "flow_corridor_starts.toml"),
-                    FlowOptions(executor="inprocess", max_allocations=2, chunk_size=2))
+                    FlowOptions(robust=False, executor="inprocess", max_allocations=2,
+                                chunk_size=2))
 
 
 def test_synthesized_failing_flow_same_on_every_executor(cluster: Any,
@@ -135,14 +136,16 @@ def test_synthesized_failing_flow_same_on_every_executor(cluster: Any,
     assert base.verdict == "fails"
     assert base.validation is not None and base.validation.initial_conditions == 9
     assert base.validation.failure is not None
-    assert base.validation.failure.kind == "deadlock"
+    # the paper's robot contracts: the robots meet, a sensor assumption breaks
+    assert base.validation.failure.kind == "assumption"
     # the first failing initial condition and the shortest failing run differ (and sit in
     # different chunks of 2): both selections of the merge are exercised
     assert base.validation.first_failing_index == 0
     assert base.validation.first_failing != base.validation.failure.initial
     for ex in ("local", _dask(cluster)):
-        r = run_flow(base.scenario, FlowOptions(executor=str(ex), workers=2, max_allocations=2,
-                                                chunk_size=2), machines=base.machines)
+        r = run_flow(base.scenario, FlowOptions(robust=False, executor=str(ex), workers=2,
+                                                max_allocations=2, chunk_size=2),
+                     machines=base.machines)
         assert r.verdict == base.verdict
         assert [a.robots for a, _ in r.tried] == [a.robots for a, _ in base.tried]
         assert [_key(v) for _, v in r.tried] == [_key(v) for _, v in base.tried]
