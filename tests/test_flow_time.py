@@ -32,9 +32,9 @@ def _corridor(deadline: int):   # type: ignore[no-untyped-def]
 
 def test_a_deadline_equal_to_the_shortest_path_validates_with_both_allocators() -> None:
     s = _corridor(3)
-    for alloc in ("greedy", "smt"):
-        r = run_flow(s, FlowOptions(allocator=alloc))   # type: ignore[arg-type]
-        assert r.verdict == "validated", (alloc, r.validation)
+    for alloc, robust in (("greedy", True), ("smt", True), ("greedy", False), ("smt", False)):
+        r = run_flow(s, FlowOptions(allocator=alloc, robust=robust))   # type: ignore[arg-type]
+        assert r.verdict == "validated", (alloc, robust, r.validation)
         assert r.allocation is not None and r.allocation.finish == {"t": 3}
         assert r.travel.travel()["r1"][("@start", "t")] == 3
         assert r.validation is not None and r.validation.worst_finish == {"t": 3}
