@@ -172,3 +172,28 @@ def test_greedy_failing_and_smt_passing_is_visible_in_every_report(tmp_path: Pat
     vj = json.loads((out / "validation.json").read_text())
     assert [t["failure"] for t in vj["allocations_tried"]] == ["deadline", None]
     assert load_scenario(SCEN / "flow_greedy_late.toml").deadlines == {"below": 2}
+
+
+def test_robots_starting_side_by_side_break_the_paper_contract_before_any_allocation() -> None:
+    text = '''
+name = "adjacent"
+map = """
+A B . 1
+"""
+[robots]
+r1 = "A"
+r2 = "B"
+[targets]
+t = "1"
+'''
+    s = parse_scenario(text, "adjacent.toml")
+    paper = run_flow(s, FlowOptions(robust=False))
+    f = paper.validation.failure if paper.validation else None
+    assert f is not None and f.kind == "assumption" and f.step == 0
+    assert (f.blame.robot, f.blame.cell, f.blame.other, f.blame.step) == ("r1", 1, "r2", 0)
+    assert f.blame.clause is not None and f.blame.clause.name == "sensors_init_r1_0"
+    # the start cells alone break it: one allocation tried, and the note says why
+    assert len(paper.tried) == 1
+    assert any("robots start side by side" in n for n in paper.notes)
+    # the robust contracts (the default) accept a robot beside them
+    assert run_flow(s).verdict == "validated"

@@ -359,11 +359,12 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
                                     "others were not tried")
                 break
             f = val.failure
-            if f is not None and f.step == 0 and _start_cells_break(f):
+            if f is not None and f.step == 0 and _start_cells_break(f, system.world):
                 # robots next to each other at the start: the paper's C_R assumption breaks
                 # before any command, whatever the allocation
-                result.notes.append(f"the composition fails at step 0, before any robot moved "
-                                    f"({f.kind}: {f.message}); no allocation can change that")
+                result.notes.append("robots start side by side, which the paper's C_R (its "
+                                    "sensors show the static map only) does not allow: no "
+                                    "allocation can change that, so no other was tried")
                 break
             t0 = time.perf_counter()
             from mcsynth.flow.allocate_smt import smt_allocate
@@ -383,12 +384,15 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     return result
 
 
-def _start_cells_break(f: Any) -> bool:
-    """The failure is a sensor assumption broken at step 0 by a robot standing next to the
-    blamed one (not entering: that would depend on the commands, hence the allocation)."""
-    return (f.kind == "assumption" and f.blame.clause is not None
-            and (f.blame.clause.name or "").startswith("sensors_init_")
-            and f.blame.other is not None and f"{f.blame.other} was there" in f.blame.message)
+def _start_cells_break(f: Any, world: World) -> bool:
+    """The failure is an initial sensor assumption broken while two robots start side by
+    side: the paper's C_R then breaks before any command, whatever the allocation (a robot
+    *entering* a cell would depend on the commands, hence on the allocation)."""
+    if f.kind != "assumption" or f.blame.clause is None \
+            or not (f.blame.clause.name or "").startswith("sensors_init_"):
+        return False
+    cells = {int(c) for c in f.trace.cells[0]}
+    return any(int(m) in cells for c in cells for m in world.nbr[c] if m >= 0)
 
 
 def _none_left(problem: AllocationProblem, options: FlowOptions, clock: "_Clock",
