@@ -24,6 +24,17 @@ cell its sensor read occupied broke its own C_R guarantee (``obey_<dir>``),
 which is the only way two robots can still collide; C_M assumed the travel
 times of the (I, D, T) triples but the robots were delayed.
 
+Each failure is named for what it is (``Failure.kind``): ``assumption``
+(a robot's machine met an input its C_R does not assume: with the paper's
+C_R, a robot beside it), ``deadlock`` / ``livelock`` (a repeated global
+state), ``collision``, ``deadline`` (with the step the task is reached at,
+following the run on past the deadline when needed), ``order``,
+``obstacle``.  The blame names the robot that could not make progress (one
+on its way to a released task, never a parked robot merely in the way),
+the cell it wanted, the robot in that cell, the step and the clause
+(:class:`Blame`; :mod:`mcsynth.flow.progress` reads the wanted cells off
+the trace).
+
 Scale-out (issue 10): the admissible initial conditions are enumerated in
 a fixed order (the row-major product of each robot's sorted admissible
 cells, minus the combinations with two robots in one cell) and cut into
