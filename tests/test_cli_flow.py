@@ -68,3 +68,21 @@ def test_flow_exit_codes(tmp_path: Path) -> None:
     slow = runner.invoke(cli, ["flow", str(SCEN / "paper_fig2.toml"), "-o", str(tmp_path / "t"),
                                "-q", "--timeout", "0.001"])
     assert slow.exit_code == 4, slow.output
+
+
+def test_paper_selects_the_papers_robot_contracts_and_robust_is_the_default(tmp_path: Path) -> None:
+    scen = tmp_path / "line.toml"
+    scen.write_text('name = "line"\nmap = """\nA . . 1\n"""\n[robots]\nr1 = "A"\n'
+                    '[targets]\nt = { at = "1", deadline = 3 }\n')
+    runner = CliRunner()
+    seen = {}
+    for flags in ([], ["--robust"], ["--paper"]):
+        out = tmp_path / ("o" + "".join(flags))
+        res = runner.invoke(cli, ["flow", str(scen), "-o", str(out), "-q", "--no-ros", *flags])
+        assert res.exit_code == 0, res.output
+        data = json.loads((out / "flow.json").read_text())
+        seen[tuple(flags)] = (data["robust"], sorted(p.name for p in (out / "contracts").glob("C_R*.mcs")))
+    assert seen[()] == seen[("--robust",)] == (True, ["C_Rrobust_r1.mcs"])
+    assert seen[("--paper",)] == (False, ["C_R_r1.mcs"])
+    both = runner.invoke(cli, ["flow", str(scen), "-o", str(tmp_path / "x"), "--paper", "--robust"])
+    assert both.exit_code == 2 and "exclude each other" in both.output
