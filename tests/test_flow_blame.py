@@ -197,3 +197,17 @@ t = "1"
     assert any("robots start side by side" in n for n in paper.notes)
     # the robust contracts (the default) accept a robot beside them
     assert run_flow(s).verdict == "validated"
+
+
+def test_the_hand_over_step_is_not_a_wait() -> None:
+    from mcsynth.flow.progress import waits
+    r = run_flow(load_scenario(SCEN / "flow_greedy_late.toml"), FlowOptions(max_allocations=1))
+    a, v = r.tried[0]
+    assert v.failure is not None
+    tr = v.failure.trace
+    # r1 reaches "above" (cell 0) at step 1 and stands there one step: its new target
+    # (cell 16) arrives at step 2, as C_R's keep_target demands
+    assert tr.cells[:3, 0].tolist() == [8, 0, 0] and tr.targets[:3, 0].tolist() == [0, 0, 16]
+    assert waits(r.system(a), tr, 0, tr.cells.shape[0]) == []
+    # ... so the blame does not say it waited: Algorithm 1 planned the miss
+    assert v.failure.blame.side == "guarantee" and "waited" not in v.failure.blame.message

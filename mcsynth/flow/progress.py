@@ -96,10 +96,18 @@ def wanted_move(system: ComposedSystem, tr: Trace, r: int, s: int) -> Want | Non
 
 def waits(system: ComposedSystem, tr: Trace, r: int, upto: int) -> list[tuple[int, int]]:
     """Steps before ``upto`` at which robot ``r`` stood still although it pursued a released
-    task, with the robot in the cell it wanted (-1 if none), as ``(step, other)``."""
+    task, with the robot in the cell it wanted (-1 if none), as ``(step, other)``.
+
+    The hand-over step (the robot still holds the target it has just reached:
+    its new one arrives the step after) is not a wait.
+    """
     out = []
+    port = system.robots[r]
     for s in range(min(upto, tr.cells.shape[0] - 1)):
-        if progressing(system, tr, r, s) and int(tr.cells[s + 1, r]) == int(tr.cells[s, r]):
+        goal = int(system.schedule.task_cell[int(tr.goals[s, r])]) if tr.goals[s, r] >= 0 else -1
+        handed = goal >= 0 and int(tr.targets[s, r]) == int(port.goal_value[int(tr.goals[s, r])])
+        if progressing(system, tr, r, s) and handed \
+                and int(tr.cells[s + 1, r]) == int(tr.cells[s, r]):
             w = wanted_move(system, tr, r, s)
             out.append((s, w.blocked_by if w is not None else -1))
     return out
