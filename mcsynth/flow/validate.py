@@ -881,8 +881,9 @@ def _explain_assumption(system: ComposedSystem, tr: Trace, initial: tuple[int, .
             detail = (f"robot {robots[r]} ({doing}) at cell {c} reads the cell {DIRS[k]} (cell "
                       f"{cell}) occupied at step {s}: {who(cell, s, r)}; its C_R assumed that "
                       f"cell free, so its machine has no move")
-            if q >= 0 and not progressing(system, tr, r, s) and progressing(system, tr, q, s) \
-                    and on_way(system, tr, q, s, c):
+            sensed = clause is not None and (clause.name or "").startswith("sensors")
+            if sensed and q >= 0 and not progressing(system, tr, r, s) \
+                    and progressing(system, tr, q, s) and on_way(system, tr, q, s, c):
                 # an idle robot parked on the way of one that pursues a task: that one is
                 # the robot that cannot make progress, the parked one is in its way
                 task = tasks[int(tr.goals[s, q])]
@@ -899,6 +900,12 @@ def _explain_assumption(system: ComposedSystem, tr: Trace, initial: tuple[int, .
             cell = c
             detail = (f"robot {robots[r]}'s machine has no move for its inputs at step {s} "
                       f"(cell {c}, target {int(tr.targets[s, r])})")
+        if clause is not None and not (clause.name or "").startswith("sensors"):
+            # not a sensor reading: say which assumption the inputs break
+            cell, other = c, None
+            detail = (f"robot {robots[r]}'s inputs at step {s} (cell {c}, target "
+                      f"{int(tr.targets[s, r])}) break its C_R assumption "
+                      f"{clause.name or text}, so its machine has no move")
         msg = f"step {s}: {detail}"
     if clause is not None and clause.name and clause.name.startswith("sensors") and R > 1:
         msg += _ROBUST_HINT
