@@ -224,6 +224,11 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
                       "```", _clip(f.violated_text), "```", ""]
         b = f.blame
         lines += [f"Blame: **{b.contract}** ({b.side}): {b.message}", ""]
+        if b.robot is not None:
+            lines += [f"Blamed robot {b.robot}"
+                      + (f", cell {b.cell}" if b.cell is not None else "")
+                      + (f", in the way: {b.other}" if b.other is not None else "")
+                      + (f", step {b.step}" if b.step is not None else ""), ""]
         if b.clause is not None:
             lines += [f"Broken clause `{b.clause.name}`:", "", "```", _clip(b.clause_text), "```", ""]
         rows = trace_rows(f.trace, s.robot_names, s.target_names)
