@@ -67,6 +67,8 @@ def test_deadlock_names_the_robot_on_its_way_the_cell_the_parked_robot_and_the_c
     assert b.contract == "C_Rrobust_r1" and b.side == "assumption"
     assert b.clause is not None and b.clause.name == "free_again_right_r1"
     assert b.clause in r.contracts["C_Rrobust_r1"].assumptions.justice
+    # the final failure ends with the repair the flow would suggest
+    assert r.notes[-1].startswith("suggested repair: one-way lanes")
 
 
 def test_the_paper_contract_broken_by_a_parked_robot_blames_the_robot_that_must_pass() -> None:
@@ -114,6 +116,7 @@ def test_a_deadline_planned_too_late_is_a_deadline_miss_with_its_step() -> None:
     # Algorithm 1 itself planned east for step 2: the allocation broke C_M's guarantee
     assert b.contract == "C_M" and b.side == "guarantee"
     assert "plans east for step 2, after its deadline 1" in b.message
+    assert r.notes[-1].startswith("suggested repair: a later deadline")
     assert f.violated is not None and f.violated.name == "deadline_east"
 
 
@@ -195,6 +198,7 @@ t = "1"
     # the start cells alone break it: one allocation tried, and the note says why
     assert len(paper.tried) == 1
     assert any("robots start side by side" in n for n in paper.notes)
+    assert paper.notes[-1].startswith("suggested repair: the robust robot contracts")
     # the robust contracts (the default) accept a robot beside them
     assert run_flow(s).verdict == "validated"
 

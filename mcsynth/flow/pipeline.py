@@ -380,8 +380,29 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
             if nxt.allocation is None:
                 result.notes.append(_none_left(problem, options, clock, tuple(tried), nxt))
             alloc = nxt.allocation
+    if result.verdict == "fails" and result.validation is not None \
+            and result.validation.failure is not None:
+        result.notes.append(_suggest(scenario, options, result.validation.failure))
     result.seconds = clock.seconds
     return result
+
+
+def _suggest(scenario: Scenario, options: FlowOptions, f: Any) -> str:
+    """The repair the flow would try next for the final failure (it does not try it)."""
+    from mcsynth.robots.lanes import LaneGrid
+    if f.kind == "assumption" and not options.robust:
+        return ("suggested repair: the robust robot contracts (run without --paper): a robot "
+                "that reads another beside it waits instead of breaking its C_R")
+    if f.kind in ("deadlock", "livelock") and not isinstance(scenario.grid, LaneGrid):
+        return ("suggested repair: one-way lanes (traffic = \"lanes\" in the scenario): robots "
+                "cannot meet head-on, and a robot resting on its target makes way")
+    if f.kind == "deadline":
+        return (f"suggested repair: a later deadline, or more allocations "
+                f"(--max-allocations, now {options.max_allocations})")
+    if f.kind == "collision":
+        return (f"suggested repair: synthesize robot {f.blame.robot}'s machine again: it moved "
+                f"against its sensors, which its C_R forbids")
+    return "no repair to suggest"
 
 
 def _start_cells_break(f: Any, world: World) -> bool:
