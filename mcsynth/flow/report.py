@@ -37,6 +37,7 @@ from mcsynth.flow.simulate import Trace
 from mcsynth.flow.validate import trace_rows
 from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
+from mcsynth.text import comment_line, markdown_text
 
 __all__ = ["write_design", "DesignFiles", "DESIGN_ENTRIES", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
            "json_rows", "clause_location", "generate_ros", "write_summary"]
@@ -141,7 +142,10 @@ def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None 
         "targets": list(s.target_names),
         "robust": result.options.robust,
         "engine": result.options.engine,
-        "allocator": result.options.allocator,
+        # the allocator of the allocation reported (Z3's after Algorithm 1's failed), and the
+        # one asked for
+        "allocator": result.allocation.method if result.allocation else result.options.allocator,
+        "allocator_asked": result.options.allocator,
         "allocation": result.allocation.to_json() if result.allocation else None,
         "initial_conditions_validated": v.initial_conditions if v else 0,
         "initial_conditions_expected": result.expected_initial_conditions,
@@ -149,7 +153,10 @@ def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None 
         "validation_counts": dict(v.counts) if v else {},
         "allocations_tried": [{"robots": {r: list(q) for r, q in a.robots.items()},
                                "method": a.method, "makespan": a.makespan, "passed": val.passed,
-                               "counts": dict(val.counts)} for a, val in result.tried],
+                               "counts": dict(val.counts),
+                               "failure": val.failure.kind if val.failure else None,
+                               "why": val.failure.message if val.failure else None}
+                              for a, val in result.tried],
         "seconds": seconds,
         "synthesis": result.synthesis,
         "files": list(files),
@@ -174,7 +181,7 @@ def _sensor_cell(row: dict[str, Any]) -> str:
 def validation_markdown(result: FlowResult, cs_where: str | None = None, max_rows: int = 80) -> str:
     s = result.scenario
     v = result.validation
-    lines = [f"# Validation of {s.name}", ""]
+    lines = [f"# Validation of {markdown_text(s.name)}", ""]
     lines.append(f"**Verdict: {result.verdict}**")
     lines.append("")
     if result.conflict is not None:
@@ -199,11 +206,13 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
                          f"{a.finish.get(t, '-')} | {dl if dl is not None else '-'} |")
         lines.append("")
     if len(result.tried) > 1 or (result.tried and not result.tried[-1][1].passed):
-        lines += ["## Allocations tried", "", "| # | method | allocation | verdict |", "|---|---|---|---|"]
+        lines += ["## Allocations tried", "", "| # | method | allocation | verdict | why |",
+                  "|---|---|---|---|---|"]
         for i, (al, val) in enumerate(result.tried, 1):
             desc = "; ".join(f"{r}: {', '.join(q) or '-'}" for r, q in al.robots.items())
             verdict = "passes" if val.passed else (val.failure.kind if val.failure else "fails")
-            lines.append(f"| {i} | {al.method} | {desc} | {verdict} |")
+            why = val.failure.message.replace("|", "\\|") if val.failure else ""
+            lines.append(f"| {i} | {al.method} | {desc} | {verdict} | {why} |")
         lines.append("")
         if not any(val.passed for _, val in result.tried):
             lines += [f"None of the {len(result.tried)} allocations tried passes.", ""]
@@ -222,6 +231,11 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
                       "```", _clip(f.violated_text), "```", ""]
         b = f.blame
         lines += [f"Blame: **{b.contract}** ({b.side}): {b.message}", ""]
+        if b.robot is not None:
+            lines += [f"Blamed robot {b.robot}"
+                      + (f", cell {b.cell}" if b.cell is not None else "")
+                      + (f", in the way: {b.other}" if b.other is not None else "")
+                      + (f", step {b.step}" if b.step is not None else ""), ""]
         if b.clause is not None:
             lines += [f"Broken clause `{b.clause.name}`:", "", "```", _clip(b.clause_text), "```", ""]
         rows = trace_rows(f.trace, s.robot_names, s.target_names)
@@ -256,8 +270,11 @@ def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
     v = result.validation
     if v is not None and v.failure is not None:
         f = v.failure
+        # the red mark goes on the robot that could not make progress (the blame's)
+        names = list(s.robot_names)
+        blamed = names.index(f.blame.robot) if f.blame.robot in names else max(f.trace.robot, 0)
         return draw(s, trace.cells, f"{s.name}: {f.kind} at step {f.step}",
-                    failed_robot=max(f.trace.robot, 0))
+                    failed_robot=blamed)
     return draw(s, trace.cells, f"{s.name}: validated (one run shown)")
 
 
@@ -332,7 +349,7 @@ def _write_files(result: FlowResult, scenario_text: str,
         try:
             put(f"contracts/{name}.spc", write_gr1c(c))
         except (ValueError, KeyError) as e:  # a construct gr1c cannot express
-            put(f"contracts/{name}.spc", f"# not expressible in gr1c: {e}\n")
+            put(f"contracts/{name}.spc", f"# not expressible in gr1c: {comment_line(str(e))}\n")
     put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
     for r, m in result.machines.items():
         put(f"strategies/{r}.json", encode_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
@@ -357,8 +374,9 @@ def _write_files(result: FlowResult, scenario_text: str,
                                    "earliest": [list(e) for e in result.conflict.earliest],
                                    "message": result.conflict.message}
     vj["allocations_tried"] = [{"robots": {r: list(q) for r, q in a.robots.items()},
-                                "passed": val.passed,
-                                "failure": val.failure.kind if val.failure else None}
+                                "method": a.method, "passed": val.passed,
+                                "failure": val.failure.kind if val.failure else None,
+                                "why": val.failure.message if val.failure else None}
                                for a, val in result.tried]
     put("validation.json", json.dumps(vj, indent=1) + "\n")
     trace = None
