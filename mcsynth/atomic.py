@@ -356,8 +356,8 @@ class FolderWrite:
                 self.tmp = None
         finally:
             self.lock.release()
-        if isinstance(exc, OSError) and not isinstance(exc, BlockingIOError):
-            # name the folder the user gave, not the temp one the error met
+        if isinstance(exc, OSError) and exc.filename is not None and not self.committed:
+            # a file of the folder (not stdout): name the folder the user gave, not the temp one
             raise McsynthError(f"cannot write {self.label}: {exc.strerror or exc}") from None
 
     def _check(self) -> None:
