@@ -274,7 +274,9 @@ def test_flow_and_codegen_cli_with_a_hostile_toml_name(tmp_path: Path) -> None:
     assert "<b>" not in md[0] and "](javascript" not in md[0]
     for p in (design / "contracts").glob("*.mcs"):
         names = {c.name for c in parse_text(p.read_text(encoding="utf-8"), str(p)).contracts}
-        assert names <= {"C_S", "C_E", "C_M", "C_R_r1", "C_R_r2"}, p
+        # the robust contracts (the default) are named C_Rrobust_<robot>
+        assert names <= {"C_S", "C_E", "C_M", "C_R_r1", "C_R_r2", "C_Rrobust_r1",
+                         "C_Rrobust_r2"}, p
     for p in (design / "strategies").glob("*.json"):
         json.loads(p.read_text())
     ws = tmp_path / "ws" / "src"
