@@ -6,9 +6,11 @@ the main thread, outside the library's critical sections
 folder of :class:`mcsynth.atomic.FolderWrite` or a temp file of
 :func:`mcsynth.atomic.write_bytes` is removed, the previous output stays.
 :mod:`mcsynth.cli.main` prints one line and exits 130 (SIGINT), 143
-(SIGTERM) or 129 (SIGHUP: the terminal went away).  A second signal, while that clean-up runs, removes the tracked
-temp paths at once and exits.  A forked child (a worker of the validation
-pool) gets the default action: it ends as the signal says.
+(SIGTERM) or 129 (SIGHUP: the terminal went away).  A second signal, while
+that clean-up runs, removes the tracked temp paths (and the lock file) at
+once and exits.  A forked child (a worker of the validation pool) gets the
+default action: it ends as the signal says.  A signal that the parent
+process ignores (``nohup``) stays ignored.
 """
 
 from __future__ import annotations
