@@ -98,10 +98,13 @@ def _rate_column() -> Any:
               help="processes of the local pool or of the LocalCluster (default: the cores)")
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
+@click.option("--replay", "with_replay", is_flag=True,
+              help="also write DIR/replay.html: the validated run or the counterexample, "
+                   "step by step in a browser (as `mcsynth replay DIR`)")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
          objective: str, robust: bool, engine: str, max_allocations: int, smt_budget: float,
          shared: bool, steps: str, executor: str, workers: int | None, no_ros: bool,
-         quiet: bool) -> None:
+         quiet: bool, with_replay: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.flow.report import generate_ros, write_design, write_summary
@@ -134,6 +137,11 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
                                    "reason": e.one_line()}, indent=1))
         raise click.exceptions.Exit(EXIT_UNKNOWN)
     files = write_design(result, out_dir, text)
+    if with_replay and "trace.json" in files:
+        from mcsynth.flow.replay import read_replay_data, replay_html
+        from mcsynth.formats._common import atomic_write
+        atomic_write(str(out_dir / "replay.html"), replay_html(read_replay_data(out_dir)))
+        files.append("replay.html")
     extra: dict[str, Any] = {}
     if result.verdict == "validated" and not no_ros:
         if timeout is not None and time.monotonic() - t0 > timeout:

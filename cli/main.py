@@ -27,7 +27,7 @@ EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_NO, EXIT_UNKNOWN = 0, 1, 2, 3, 4
 
 # command modules, each exposing click commands in ``COMMANDS``
 _COMMAND_MODULES = (
-    "convert", "synth", "check", "scenario", "flow", "codegen", "bench",
+    "convert", "synth", "check", "scenario", "flow", "codegen", "bench", "replay",
 )
 
 

@@ -12,7 +12,8 @@ then a rename)::
     DIR/travel_times.csv / .json   the (I, D, T) triples of C_M
     DIR/allocation.json            {"method", "robots", "cost", "makespan", ...}
     DIR/validation.md / .json      verdict, counts, the failing run and its blame
-    DIR/paths.png                  the map with each robot's path
+    DIR/paths.png / .svg           the map with each robot's path
+    DIR/trace.json                 that run, step by step (``mcsynth replay DIR`` draws it)
     DIR/flow.json                  summary: verdict, allocation, seconds per step
 
 :func:`summary` is the data of ``flow.json`` (and of ``mcsynth flow --json``).
@@ -237,22 +238,21 @@ def _clip(text: str, n: int = 600) -> str:
     return text if len(text) <= n else text[:n] + " ..."
 
 
-def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
-    """The map with each robot's path in ``trace`` (a failing run's last cell marked).
-
-    Drawn by :func:`mcsynth.robots.render.paths_png` (numpy, no matplotlib).
-    """
-    from mcsynth.robots.render import paths_png as draw
+def paths_png(result: FlowResult, trace: Trace | None, svg: bool = False
+              ) -> tuple[bytes, bytes | None]:
+    """The map with each robot's path in ``trace`` (a failing run's blocked robot marked),
+    as PNG (and, with ``svg``, SVG) bytes, drawn by :func:`mcsynth.robots.draw.draw`."""
+    from mcsynth.robots.draw import draw
 
     s = result.scenario
     if trace is None:
-        return draw(s, None, s.name)
+        return draw(s, None, title=s.name, svg=svg)
     v = result.validation
     if v is not None and v.failure is not None:
         f = v.failure
-        return draw(s, trace.cells, f"{s.name}: {f.kind} at step {f.step}",
-                    failed_robot=max(f.trace.robot, 0))
-    return draw(s, trace.cells, f"{s.name}: validated (one run shown)")
+        return draw(s, trace.cells, title=f"{s.name}: {f.kind} at step {f.step}", trace=trace,
+                    svg=svg)
+    return draw(s, trace.cells, title=f"{s.name}: validated (one run shown)", trace=trace, svg=svg)
 
 
 def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) -> list[str]:
@@ -347,7 +347,14 @@ def _write_files(result: FlowResult, scenario_text: str,
     trace = None
     if v is not None:
         trace = v.failure.trace if v.failure is not None else v.example
-    put("paths.png", paths_png(result, trace))
+    png, svg = paths_png(result, trace, svg=True)
+    put("paths.png", png)
+    if svg is not None:
+        put("paths.svg", svg)
+    if trace is not None:
+        from mcsynth.flow.replay import replay_data
+        put("trace.json", json.dumps(replay_data(s, trace, v.failure if v is not None else None),
+                                     indent=1) + "\n")
     return cs_where
 
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from mcsynth.robots.contracts import horizon
 from mcsynth.robots.grid import Grid
+from mcsynth.robots.lanes import LaneGrid
 from mcsynth.robots.raster import Canvas, hex_color, text_width
 from mcsynth.robots.scenario import Scenario
 
@@ -37,6 +38,14 @@ def _cell_labels(s: Scenario) -> dict[int, list[str]]:
     return labels
 
 
+def _lane_mark(g: LaneGrid, c: int) -> str:
+    """A free cell of a lane grid: its open horizontal then vertical moves (``>v``, ``-^``)."""
+    def pick(a: str, b: str, one: str, other: str, both: str) -> str:
+        oa, ob = g.is_open(c, a), g.is_open(c, b)
+        return both if oa and ob else one if oa else other if ob else ""
+    return pick("right", "left", ">", "<", "-") + pick("down", "up", "v", "^", "|") or "."
+
+
 def render_text(s: Scenario, *, numbers: bool = False) -> str:
     """The map as a text grid, then a legend of robots, targets and the mission.
 
@@ -46,12 +55,15 @@ def render_text(s: Scenario, *, numbers: bool = False) -> str:
     """
     g = s.grid
     labels = _cell_labels(s)
+    lanes = isinstance(g, LaneGrid)
     cells: list[str] = []
     for c in range(g.ncells):
         if c in g.obstacles:
             cells.append("##")
         elif c in labels:
             cells.append("/".join(labels[c]))
+        elif lanes:
+            cells.append(_lane_mark(g, c) + (str(c) if numbers else ""))
         else:
             cells.append(str(c) if numbers else ".")
     width = max(len(x) for x in cells)
@@ -65,6 +77,8 @@ def render_text(s: Scenario, *, numbers: bool = False) -> str:
         chunk = cells[row * g.cols:(row + 1) * g.cols]
         lines.append("| " + " ".join(x.center(width) for x in chunk) + " |")
     lines.append(border)
+    if lanes:
+        lines.append("lanes: > < v ^ the one-way moves out of a cell, - | both ways")
     for r in s.robots:
         starts = ", ".join(str(c) for c in r.initial)
         kind = "starts at" if len(r.initial) == 1 else "starts at one of"
