@@ -149,7 +149,7 @@ def paper_cmd(rows: str | None, engines: str, timeout: float, out: Path, seed: i
     with _Bar("paper", quiet or as_json) as update:
         res = bench_paper(opts, progress=update)
     if as_json:
-        click.echo(json.dumps(res, default=str, indent=2))
+        click.echo(json.dumps(res, default=str, indent=1))
     else:
         click.echo(f"wrote {out / 'table1.md'}, {out / 'table2.md'} and {out / 'table3.md'}"
                    + ("" if res["ros"] == "ran" else f" ({res['ros']})"))
@@ -195,7 +195,7 @@ def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tup
     with _Bar("scaling", quiet or as_json) as update:
         res = bench_scaling(opts, progress=update)
     if as_json:
-        click.echo(json.dumps(res, default=str, indent=2))
+        click.echo(json.dumps(res, default=str, indent=1))
     else:
         click.echo(f"wrote {out / 'scaling.md'}")
         for eng, best in res["largest"].items():
@@ -227,7 +227,7 @@ def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: fl
     with _Bar("engines", quiet or as_json) as update:
         res = bench_engines(opts, progress=update)
     if as_json:
-        click.echo(json.dumps(res, default=str, indent=2))
+        click.echo(json.dumps(res, default=str, indent=1))
     else:
         click.echo(f"wrote {out / 'engines_vs_peers.md'}")
     if res["disagreements"]:
@@ -243,31 +243,47 @@ def parse_cmd(clauses: int, as_json: bool) -> None:
     """Parser throughput on a generated spec of N clauses."""
     from mcsynth.bench.parse import bench_parse
     res = bench_parse(clauses)
-    click.echo(json.dumps(res, default=str, indent=2) if as_json else
+    click.echo(json.dumps(res, default=str, indent=1) if as_json else
                "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
 @bench.command("smoke")
-@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results") / "smoke", show_default=True,
+              help="folder of the tables (a folder of its own: the full benchmarks' tables "
+                   "in results/ stay as they are)")
+@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True,
+              help="seconds per holistic synthesis and per flow")
 @click.option("--ros", is_flag=True, help="run Table 3's ROS missions too (slow: catkin builds)")
 @click.option("--seed", type=int, default=0, show_default=True)
-def smoke_cmd(out: Path, timeout: float, ros: bool, seed: int) -> None:
-    """The two smallest rows of Table 1 and a tiny scaling sweep, quickly (what the tests run)."""
+@click.option("--json", "as_json", is_flag=True, help="print the results as JSON (seconds)")
+def smoke_cmd(out: Path, timeout: float, ros: bool, seed: int, as_json: bool) -> None:
+    """The two smallest rows of Table 1 and a tiny scaling sweep, quickly (what the tests run).
+
+    Times are wall-clock seconds.
+    """
     from mcsynth.bench.paper import PaperOptions, bench_paper
     from mcsynth.bench.scaling import SMOKE_LADDER, ScalingOptions, bench_scaling
     res = bench_paper(PaperOptions(rows=((9, 2, 2), (16, 1, 2)), holistic_timeout=timeout,
                                    out=_out_dir(out), plots=True, ros=ros, seed=seed))
+    sc = bench_scaling(ScalingOptions(ladder=SMOKE_LADDER, engines=("explicit",),
+                                      timeout=timeout, flow_timeout=timeout, out=out, seed=seed))
+    if as_json:
+        click.echo(json.dumps({"out": str(out), "unit": "seconds", "table1": res["rows"],
+                               "table3": res["table3"], "scaling_largest": sc["largest"]},
+                              default=str, indent=1))
+        return
     for r in res["rows"]:
+        hol = r.get("hol_explicit_total")
+        hol_text = f"{hol:.3f} s" if isinstance(hol, (int, float)) else str(hol)
         click.echo(f"{r['cells']}/{r['robots']}/{r['targets']}: decomposed {r['dec_total']:.3f} s "
-                   f"({r['dec_verdict']}), holistic explicit: {r.get('hol_explicit_total')}")
+                   f"({r['dec_verdict']}), holistic explicit: {hol_text}")
     for r3 in res["table3"]:
         click.echo(f"table 3 {r3['cells']}/{r3['robots']}/{r3['targets']}: {r3.get('status')}, "
                    f"{r3.get('steps', r3.get('sim_steps'))} steps")
-    sc = bench_scaling(ScalingOptions(ladder=SMOKE_LADDER, engines=("explicit",),
-                                      timeout=timeout, flow_timeout=timeout, out=out, seed=seed))
     for eng, best in sc["largest"].items():
         click.echo(f"scaling: largest holistic instance ({eng}): {best or 'none'}")
+    click.echo(f"wrote {out}/")
 
 
 @bench.command("table")

@@ -23,6 +23,7 @@ import json
 
 import click
 
+from mcsynth.engines import ENGINE_MODULES
 from mcsynth.checking.obligations import Options, run_checks
 from mcsynth.explain.trace import explain, obligation_json
 from mcsynth.logic.parser import parse_file
@@ -33,7 +34,7 @@ __all__ = ["COMMANDS", "check"]
 @click.command("check")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print the obligations as JSON.")
-@click.option("--engine", default=None,
+@click.option("--engine", type=click.Choice(list(ENGINE_MODULES)), default=None,
               help="Synthesis engine for consistency and well-separation (default: explicit).")
 @click.option("--method", type=click.Choice(["auto", "explicit", "bmc", "both"]), default="auto",
               show_default=True, help="Model checker for the trace-set questions.")
@@ -55,7 +56,7 @@ def check(file: str, as_json: bool, engine: str | None, method: str,
             "file": file,
             "verdict": "FAILS" if code == 3 else "UNKNOWN" if code == 4 else "OK",
             "obligations": [obligation_json(o) for o in obs],
-        }, indent=2, default=str))
+        }, indent=1, default=str))
     else:
         width = max(len(o.verdict) for o in obs)
         for o in obs:

@@ -64,7 +64,7 @@ def ros(design_dir: Path, out_dir: Path, language: str, turtlebot: bool,
     launches = ["system.launch"] + (["turtlebot.launch"] if turtlebot else [])
     if as_json:
         click.echo(json.dumps({"files": len(files), "out": str(out_dir), "seconds": seconds,
-                               "robots": len(design.robots), "launch": launches}))
+                               "robots": len(design.robots), "launch": launches}, indent=1))
         return
     click.echo(f"wrote {len(files)} files for {len(design.robots)} robots into {out_dir} "
                f"({seconds:.3f} s)")

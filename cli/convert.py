@@ -89,7 +89,7 @@ def convert(infile: str, outfile: str, to: str | None, from_: str | None,
                else [pick_contract(module, contract).name])
     if as_json:
         click.echo(json.dumps({"input": infile, "input_format": src_fmt, "output": outfile,
-                               "output_format": fmt, "contracts": written}))
+                               "output_format": fmt, "contracts": written}, indent=1))
     else:
         click.echo(f"wrote {outfile} ({fmt}): " + ", ".join(written))
 
@@ -114,7 +114,7 @@ def _convert_strategy(infile: str, outfile: str, as_json: bool) -> None:
     fmt = ext[1:]
     if as_json:
         click.echo(json.dumps({"input": infile, "input_format": "strategy", "output": outfile,
-                               "output_format": fmt, "nodes": m.n_nodes}))
+                               "output_format": fmt, "nodes": m.n_nodes}, indent=1))
     else:
         click.echo(f"wrote {outfile} ({fmt}): strategy with {m.n_nodes} nodes")
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import click
 
+from mcsynth.engines import ENGINE_MODULES
 from mcsynth.errors import McsynthError, ScenarioError, TimeoutExpired
 
 __all__ = ["COMMANDS", "flow"]
@@ -80,7 +81,8 @@ def _rate_column() -> Any:
               show_default=True, help="what the Z3 allocation minimizes")
 @click.option("--robust", is_flag=True,
               help="robust robot contracts: sensors also see other robots, the robots wait or detour")
-@click.option("--engine", default="explicit", show_default=True, help="synthesis engine")
+@click.option("--engine", type=click.Choice(list(ENGINE_MODULES)), default="explicit",
+              show_default=True, help="synthesis engine")
 @click.option("--max-allocations", type=click.IntRange(1, 1000), default=5, show_default=True,
               help="allocations to validate before giving up")
 @click.option("--smt-budget", type=float, default=10.0, show_default=True,
@@ -107,7 +109,7 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
          quiet: bool, with_replay: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
-    from mcsynth.flow.report import generate_ros, write_design, write_summary
+    from mcsynth.flow.report import generate_ros, prepare_pictures, write_design, write_summary
     from mcsynth.robots.scenario import load_scenario
 
     try:
@@ -126,6 +128,7 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
                        max_allocations=max_allocations,
                        smt_budget=smt_budget, shared=shared, steps=steps)  # type: ignore[arg-type]
     t0 = time.monotonic()
+    prepare_pictures()      # paths.png's drawing process starts (and imports) meanwhile
     try:
         # bars only for a person at a terminal: never mixed into --json or a log
         with _Bars(not quiet and not as_json and sys.stderr.isatty()) as bars:

@@ -65,19 +65,23 @@ def scenario() -> None:
 @scenario.command("show")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--png", "png", type=click.Path(dir_okay=False), default=None,
-              help="Also draw the map into this PNG file.")
+              help="Also draw the map into this PNG file (and the same picture as SVG "
+                   "beside it: OUT.svg).")
 @click.option("--json", "as_json", is_flag=True, help="Print the scenario as JSON data.")
 @click.option("--numbers", is_flag=True, help="Show the cell numbers of free cells.")
 def show(file: str, png: str | None, as_json: bool, numbers: bool) -> None:
     """Draw the map of FILE with its robots and targets."""
     s = load_scenario(file)
     if png:
-        atomic_write(png, render_png(s))
+        picture, svg = render_png(s, svg=True)
+        atomic_write(png, picture)
+        if svg is not None:
+            atomic_write(str(Path(png).with_suffix(".svg")), svg)
     if as_json:
         data = scenario_data(s)
         if png:
             data["png"] = png
-        click.echo(json.dumps(data, indent=2))
+        click.echo(json.dumps(data, indent=1))
     else:
         click.echo(render_text(s, numbers=numbers), nl=False)
         if png:
@@ -122,7 +126,7 @@ def contracts(file: str, outdir: str, robust: bool, travel: str | None,
         atomic_write(out / name, text)
     if as_json:
         click.echo(json.dumps({"scenario": s.name, "directory": str(out),
-                               "files": sorted(files)}, indent=2))
+                               "files": sorted(files)}, indent=1))
     else:
         click.echo(f"wrote {len(files)} files to {out}: " + ", ".join(sorted(files)))
 

@@ -24,6 +24,7 @@ from typing import Any, Callable, Iterator
 
 import click
 
+from mcsynth.engines import ENGINE_MODULES
 from mcsynth.engines.base import InitSemantics, Result, Status
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.spec import GR1Spec
@@ -96,7 +97,8 @@ def _summary(r: Result) -> dict[str, Any]:
               help="write the strategy as gr1c JSON here")
 @click.option("--dot", "dot_path", type=click.Path(dir_okay=False), default=None,
               help="also write the strategy as Graphviz DOT")
-@click.option("--engine", default="explicit", show_default=True,
+@click.option("--engine", type=click.Choice(list(ENGINE_MODULES)), default="explicit",
+              show_default=True,
               help="synthesis engine (explicit, bdd, sat, smt)")
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True,
@@ -188,8 +190,10 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
 @click.option("--timeout", type=click.FloatRange(min=0), default=None,
               help="give up after S seconds (exit 4)")
 @click.option("--json", "as_json", is_flag=True)
+@click.option("--verbose", "-v", is_flag=True,
+              help="also explain the initial-state semantics (a paragraph, the same every run)")
 def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: float | None,
-                as_json: bool) -> None:
+                as_json: bool, verbose: bool) -> None:
     """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
     from mcsynth.explain.core import explain
     spec = load_spec(spec_path, contract)
@@ -199,7 +203,7 @@ def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: fl
         d = dict(ex.__dict__)
         click.echo(json.dumps(d, indent=1, default=str))
     else:
-        click.echo(ex.text())
+        click.echo(ex.text(verbose=verbose))
     sys.exit(EXIT_UNKNOWN if ex.realizable is None else EXIT_OK if ex.realizable else EXIT_NO)
 
 

@@ -111,8 +111,9 @@ def test_explain_realizable(door: Path) -> None:
 
 def test_unknown_engine_is_a_clean_error(door: Path) -> None:
     r = CliRunner().invoke(cli, ["synth", str(door), "--engine", "nosuch"])
-    assert r.exit_code == 1
-    assert "available engines are" in r.output
+    # a click.Choice: a usage error listing the engines (exit 2, as every other choice)
+    assert r.exit_code == 2
+    assert "'nosuch' is not one of" in r.output and "'explicit'" in r.output
     assert "Traceback" not in r.output
 
 

@@ -289,7 +289,12 @@ def test_clause_without_keyword_starts_at_its_first_token() -> None:
      'expected ";" after the clause'),
     ("contract A { output b : bool guarantee {} }", 1, 30, 'expected ";" after the declaration'),
     ("contract A { output b : bool; }\ncheck consistent A", 2, 19, 'expected ";" after the check'),
-    ("contract A { output b : bool; guarantee { init (b; }}", 1, 50, 'expected an operator or ")", found ";"'),
+    # an unclosed "(" is reported where it opens, naming where the clause ran on
+    ("contract A { output b : bool; guarantee { init (b; }}", 1, 48,
+     'this "(" is never closed: expected ")" before ";" at 1:50'),
+    # a ")" missing before another operand is not an unclosed parenthesis
+    ("contract A { output b : bool; guarantee { init (b b); }}", 1, 51,
+     'expected an operator or ")", found the name "b"'),
     ("contract A { output b : 0..; }", 1, 28, "expected a number"),
     ("contract A { output b : bool; } }", 1, 33, 'expected "contract", "check" or the end of the file, found "}"'),
     ("contract { }", 1, 10, "expected a name"),

@@ -355,7 +355,10 @@ def _check_decomposition(decl: CheckDecl, parent_expr: ContractExpr, parts_expr:
     parent = _part(parent_expr, module)
     parts = [_part(a, module) for a in parts_expr.args]
     vs = merge_variables(parent.variables, *(p.variables for p in parts))
-    rel = f"{parent.name} <= {' || '.join(p.name for p in parts)}"
+    composed = ' || '.join(p.name for p in parts)
+    # the label as the check is written (both orders state the same decomposition)
+    rel = (f"{composed} <= {parent.name}" if decl.args and decl.args[0] is parts_expr
+           else f"{parent.name} <= {composed}")
     out: list[Obligation] = []
 
     def broken(lasso: Lasso) -> tuple[str, ...]:

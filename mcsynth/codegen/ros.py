@@ -343,7 +343,7 @@ def _mission_json(design: RosDesign, language: Language, turtlebot: bool) -> str
                    "deadline": t.deadline} for t in design.tasks],
         "topics": topics(design, turtlebot),
     }
-    return json.dumps(data, indent=2, ensure_ascii=True) + "\n"
+    return json.dumps(data, indent=1, ensure_ascii=True) + "\n"
 
 
 def _readme(design: RosDesign, language: Language, turtlebot: bool) -> str:

@@ -103,7 +103,9 @@ class Explanation:
     table: str = ""
     stats: dict[str, Any] = field(default_factory=dict)
 
-    def text(self) -> str:
+    def text(self, verbose: bool = False) -> str:
+        """The report; the paragraph on what the initial-state semantics means only if ``verbose``
+        (it is the same on every run of one semantics)."""
         lines = []
         if self.realizable is None:
             lines.append(f"unknown: {self.reason}")
@@ -113,7 +115,10 @@ class Explanation:
                 lines.append(f"  {self.reason}")
         else:
             lines.append("unrealizable" + (f": {self.reason}" if self.reason else ""))
-        lines.append(f"initial states ({self.semantics}): {self.note}")
+        if verbose:
+            lines.append(f"initial states ({self.semantics}): {self.note}")
+        else:
+            lines.append(f"initial states: {self.semantics} (--verbose says what that means)")
         if self.core:
             lines.append("unrealizable core (a minimal set of guarantees that cannot all be met):")
             for c in self.core:

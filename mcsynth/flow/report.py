@@ -36,7 +36,8 @@ from mcsynth.flow.validate import trace_rows
 from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["write_design", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
+__all__ = ["write_design", "summary", "validation_markdown", "paths_png", "prepare_pictures",
+           "atomic_write_bytes",
            "json_rows", "clause_location", "generate_ros", "write_summary"]
 
 
@@ -238,21 +239,46 @@ def _clip(text: str, n: int = 600) -> str:
     return text if len(text) <= n else text[:n] + " ..."
 
 
-def paths_png(result: FlowResult, trace: Trace | None, svg: bool = False
-              ) -> tuple[bytes, bytes | None]:
+def _run_shown(result: FlowResult) -> Trace | None:
+    """The run the pictures and the replay show: the failing one, else the passing example."""
+    v = result.validation
+    if v is None:
+        return None
+    return v.failure.trace if v.failure is not None else v.example
+
+
+def paths_png(result: FlowResult, trace: Trace | None, svg: bool = False,
+              background: bool = False) -> Any:
     """The map with each robot's path in ``trace`` (a failing run's blocked robot marked),
-    as PNG (and, with ``svg``, SVG) bytes, drawn by :func:`mcsynth.robots.draw.draw`."""
-    from mcsynth.robots.draw import draw
+    drawn by :func:`mcsynth.robots.draw.draw`: (PNG, SVG or None) bytes, or with
+    ``background`` a :class:`~mcsynth.robots.draw.PictureJob` whose ``result()`` they are."""
+    from mcsynth.robots.draw import PictureJob, draw
 
     s = result.scenario
-    if trace is None:
-        return draw(s, None, title=s.name, svg=svg)
     v = result.validation
-    if v is not None and v.failure is not None:
-        f = v.failure
-        return draw(s, trace.cells, title=f"{s.name}: {f.kind} at step {f.step}", trace=trace,
-                    svg=svg)
-    return draw(s, trace.cells, title=f"{s.name}: validated (one run shown)", trace=trace, svg=svg)
+    title = s.name
+    if trace is not None:
+        title = (f"{s.name}: {v.failure.kind} at step {v.failure.step}"
+                 if v is not None and v.failure is not None
+                 else f"{s.name}: validated (one run shown)")
+    cells = trace.cells if trace is not None else None
+    if background:
+        global _PICTURES
+        job, _PICTURES = _PICTURES or PictureJob(), None
+        return job.submit(s, cells, title=title, trace=trace, svg=svg)
+    return draw(s, cells, title=title, trace=trace, svg=svg)
+
+
+_PICTURES: Any = None     # a PictureJob started ahead by prepare_pictures
+
+
+def prepare_pictures() -> None:
+    """Start the child that draws ``paths.png`` now (it imports matplotlib meanwhile);
+    the next :func:`write_design` uses it.  ``mcsynth flow`` calls this before the flow."""
+    global _PICTURES
+    from mcsynth.robots.draw import PictureJob
+    if _PICTURES is None:
+        _PICTURES = PictureJob()
 
 
 def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) -> list[str]:
@@ -305,6 +331,9 @@ def _write_files(result: FlowResult, scenario_text: str,
     from mcsynth.robots.system import system_text
 
     s = result.scenario
+    # the pictures (matplotlib) are drawn in a child process while the other files are written
+    trace = _run_shown(result)
+    pictures = paths_png(result, trace, svg=True, background=True)
     put("scenario.toml", scenario_text)
     cs_text = ""
     for name, c in result.contracts.items():
@@ -344,10 +373,7 @@ def _write_files(result: FlowResult, scenario_text: str,
                                 "failure": val.failure.kind if val.failure else None}
                                for a, val in result.tried]
     put("validation.json", json.dumps(vj, indent=1) + "\n")
-    trace = None
-    if v is not None:
-        trace = v.failure.trace if v.failure is not None else v.example
-    png, svg = paths_png(result, trace, svg=True)
+    png, svg = pictures.result()
     put("paths.png", png)
     if svg is not None:
         put("paths.svg", svg)

@@ -1335,6 +1335,25 @@ def _end_of_previous_token(lines: list[str], line: int, col: int) -> tuple[int, 
         seg = lines[ln - 1]
 
 
+_PAREN_SCAN = re.compile(r"#[^\n]*|//[^\n]*|[()]")
+
+
+def _unclosed_paren(text: str, end: int) -> int | None:
+    """Offset of the innermost "(" still open at offset ``end`` (comments skipped), or None."""
+    stack: list[int] = []
+    for m in _PAREN_SCAN.finditer(text, 0, end):
+        if m.group() == "(":
+            stack.append(m.start())
+        elif m.group() == ")" and stack:
+            stack.pop()
+    return stack[-1] if stack else None
+
+
+def _line_col(text: str, offset: int) -> tuple[int, int]:
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
 def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str],
                   start: str = "start") -> SpecError:
     def at(line: int, col: int) -> Loc:
@@ -1392,6 +1411,15 @@ def _syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str]
                     pos = prev
             return SpecError(msg, at(*pos))
         msg = f"expected {_describe_expected(expected, context)}, found {found}{hint}"
+        if "_RPAR" in expected and tok.type in ("_SEMI", "_RBRACE", "_LBRACE", "$END"):
+            # the clause ended inside parentheses: the cause is the "(" left open, not where
+            # the text ran on (often the next line)
+            end = tok.start_pos if tok.type != "$END" and tok.start_pos is not None else len(text)
+            opened = _unclosed_paren(text, end)
+            if opened is not None:
+                line, col = _line_col(text, opened)
+                return SpecError(f'this "(" is never closed: expected ")" before {found} at '
+                                 f"{pos[0]}:{pos[1]}", at(line, col))
         return SpecError(msg, at(*pos))
     if isinstance(e, UnexpectedEOF):
         pos = _end_of_previous_token(lines, len(lines), len(lines[-1]) + 1) or (1, 1)

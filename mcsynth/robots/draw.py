@@ -36,7 +36,7 @@ import numpy as np
 from mcsynth.robots.grid import DIRECTIONS, Grid
 from mcsynth.robots.scenario import Scenario
 
-__all__ = ["robot_style", "robot_color", "MARKERS", "FailureMark", "failure_marks", "draw",
+__all__ = ["robot_style", "robot_color", "MARKERS", "FailureMark", "failure_marks", "draw", "PictureJob",
            "lane_arrows", "MIN_CELL_PX", "MIN_LONG_PX"]
 
 MIN_CELL_PX = 22
@@ -234,7 +234,7 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
         when = reached.get(t.name)
         if when is not None:
             label += f" @{when[1]}"
-        ax.text(x, y + 0.48, label, fontsize=fs * 0.72, ha="center", va="bottom", zorder=8,
+        ax.text(x, y + 0.48, label, fontsize=max(7.5, fs * 0.72), ha="center", va="bottom", zorder=8,
                 color="black" if when is None else when[0], fontweight="bold",
                 bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="none", alpha=0.75))
     handles.append(Line2D([], [], marker="*", color="#f5b800", markeredgecolor="#8a6500",
@@ -276,9 +276,17 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
             ax.plot(x, y, marker=marker, markersize=ms, color=color if fixed else "white",
                     markeredgecolor=color if not fixed else "black",
                     markeredgewidth=0.8 if fixed else 1.6, zorder=7, linestyle="")
-            ax.text(x, y, rb.name, fontsize=fs * (0.62 if len(rb.name) > 2 else 0.75),
-                    ha="center", va="center", color="white" if fixed else color,
-                    fontweight="bold", zorder=8)
+            if cell_px >= 36:      # the name fits in the marker
+                ax.text(x, y, rb.name, fontsize=fs * (0.62 if len(rb.name) > 2 else 0.75),
+                        ha="center", va="center", color="white" if fixed else color,
+                        fontweight="bold", zorder=8)
+            else:                  # beside it, readable
+                right = x < g.cols - 2.5
+                ax.text(x + (0.6 if right else -0.6), y, rb.name, fontsize=8,
+                        ha="left" if right else "right", va="center", color=color,
+                        fontweight="bold", zorder=8,
+                        bbox=dict(boxstyle="round,pad=0.08", facecolor="white", edgecolor="none",
+                                  alpha=0.8))
         handles.append(Line2D([], [], marker=marker, color=color, markeredgecolor="black",
                               linestyle="-" if cells is not None else "", markersize=9,
                               label=rb.name + ("" if fixed else " (one of its start cells)")))
@@ -347,3 +355,93 @@ def _reached(s: Scenario, cells: np.ndarray | None, trace: Any) -> dict[str, tup
         who = [r for r in range(cells.shape[1]) if int(cells[step, r]) == cell]
         out[names[k]] = (robot_color(who[0]) if who else "black", step)
     return out
+
+
+class PictureJob:
+    """:func:`draw` in a child process, so the caller goes on working meanwhile.
+
+    matplotlib's import and the drawing cost about a second of CPU.  The
+    child starts at once and imports matplotlib (the flow starts it before
+    synthesis, :func:`mcsynth.flow.report.prepare_pictures`), then waits for
+    the arguments, pickled on its stdin (:meth:`submit`); it returns the PNG
+    and SVG bytes pickled on stdout (:meth:`result`).  If the child fails,
+    :meth:`result` draws in process.
+    """
+
+    def __init__(self) -> None:
+        import subprocess
+        import sys
+
+        self.args: tuple[Any, ...] | None = None
+        self.proc: subprocess.Popen[bytes] | None = None
+        try:
+            self.proc = subprocess.Popen([sys.executable, "-m", "mcsynth.robots.draw"],
+                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                         stderr=subprocess.DEVNULL)
+        except OSError:
+            self.proc = None
+
+    def submit(self, s: Scenario, cells: np.ndarray | None, *, title: str = "",
+               trace: Any = None, svg: bool = True) -> "PictureJob":
+        """Send the arguments of :func:`draw` to the child (once)."""
+        import pickle
+
+        self.args = (s, cells, title, trace, svg)
+        if self.proc is not None:
+            try:
+                assert self.proc.stdin is not None
+                self.proc.stdin.write(pickle.dumps(self.args, protocol=pickle.HIGHEST_PROTOCOL))
+                self.proc.stdin.close()
+            except (OSError, pickle.PicklingError):
+                self.close()
+        return self
+
+    def result(self) -> tuple[bytes, bytes | None]:
+        """The (PNG, SVG) bytes: the child's, or drawn here if the child failed."""
+        import pickle
+
+        assert self.args is not None, "submit() first"
+        if self.proc is not None:
+            assert self.proc.stdout is not None
+            out = self.proc.stdout.read()
+            self.proc.stdout.close()
+            ok = self.proc.wait() == 0
+            self.proc = None
+            if ok:
+                try:
+                    png, svg = pickle.loads(out)
+                    return png, svg
+                except (pickle.UnpicklingError, ValueError, EOFError):
+                    pass
+        s, cells, title, trace, svg = self.args
+        return draw(s, cells, title=title, trace=trace, svg=svg)
+
+    def close(self) -> None:
+        """Stop the child (a flow that ends without pictures)."""
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+            self.proc = None
+
+
+def _child() -> None:
+    """The child of :class:`PictureJob`: imports first, then pickled arguments in, pictures out."""
+    import pickle
+    import sys
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.figure  # noqa: F401  (imported while the parent still computes)
+    import matplotlib.lines  # noqa: F401
+    import matplotlib.patches  # noqa: F401
+
+    data = sys.stdin.buffer.read()
+    if not data:            # the parent went away without a picture to draw
+        return
+    s, cells, title, trace, svg = pickle.loads(data)
+    sys.stdout.buffer.write(pickle.dumps(draw(s, cells, title=title, trace=trace, svg=svg),
+                                         protocol=pickle.HIGHEST_PROTOCOL))
+
+
+if __name__ == "__main__":
+    _child()

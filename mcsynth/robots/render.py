@@ -23,7 +23,7 @@ from mcsynth.robots.lanes import LaneGrid
 from mcsynth.robots.raster import Canvas, hex_color, text_width
 from mcsynth.robots.scenario import Scenario
 
-__all__ = ["render_text", "render_png", "scenario_data", "grid_figure", "ROBOT_COLORS",
+__all__ = ["render_text", "render_png", "scenario_data", "ROBOT_COLORS",
            "paths_png", "PathsLayout"]
 
 
@@ -125,65 +125,11 @@ ROBOT_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
                 "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
 
 
-def grid_figure(g: Grid, *, dpi: int = 100, pad: tuple[float, float] = (0.0, 0.0),
-                faint: bool = False) -> tuple[Any, Any, float]:
-    """A matplotlib figure with the grid drawn: numbered cells, dark obstacles.
-
-    Returns the figure, its axes (row 0 at the top) and a font size fitted
-    to the grid.  ``pad`` adds inches of width and height (for a legend);
-    ``faint`` draws lighter lines and numbers, under paths drawn on top.
-    """
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
-
-    size = max(3.0, min(12.0, 0.6 * max(g.rows, g.cols)))
-    fig = Figure(figsize=(size * g.cols / max(g.rows, g.cols) + pad[0], size + pad[1]), dpi=dpi)
-    ax = fig.add_subplot(1, 1, 1)
-    ax.set_xlim(0, g.cols)
-    ax.set_ylim(g.rows, 0)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    fs = max(5.0, 11.0 - 0.25 * max(g.rows, g.cols))
-    edge, width, off, scale, ink = (("#bbbbbb", 0.5, (0.05, 0.07), 0.6, "#999999") if faint
-                                    else ("#999999", 0.6, (0.06, 0.08), 0.7, "#777777"))
-    for c in range(g.ncells):
-        row, col = g.coords(c)
-        obstacle = c in g.obstacles
-        ax.add_patch(Rectangle((col, row), 1, 1, facecolor="#444444" if obstacle else "white",
-                               edgecolor=edge, linewidth=width))
-        ax.text(col + off[0], row + off[1], str(c), fontsize=fs * scale, va="top", ha="left",
-                color="white" if obstacle else ink)
-    return fig, ax, fs
-
-
-def render_png(s: Scenario, *, dpi: int = 100) -> bytes:
-    """A PNG drawing of the map (cells numbered, obstacles dark, targets as stars)."""
-    from matplotlib.patches import Circle
-
-    g = s.grid
-    fig, ax, fs = grid_figure(g, dpi=dpi, pad=(2.5, 0.0))
-    colors = ROBOT_COLORS
-    for t in s.targets:
-        row, col = g.coords(t.cell)
-        ax.plot(col + 0.5, row + 0.45, marker="*", markersize=fs * 2.2, color="#f5b800",
-                markeredgecolor="#8a6500")
-        ax.text(col + 0.5, row + 0.88, t.name, fontsize=fs * 0.8, ha="center", va="bottom")
-    for i, r in enumerate(s.robots):
-        color = colors[i % len(colors)]
-        fixed = len(r.initial) == 1
-        for c in r.initial:
-            row, col = g.coords(c)
-            ax.add_patch(Circle((col + 0.5, row + 0.5), 0.3, facecolor=color,
-                                alpha=1.0 if fixed else 0.35, edgecolor="black", linewidth=0.6))
-            ax.text(col + 0.5, row + 0.5, r.name, fontsize=fs * 0.8, ha="center", va="center",
-                    color="white" if fixed else "black")
-    ax.set_title(f"{s.name}: {len(s.robots)} robots, {len(s.targets)} targets", fontsize=fs + 1)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    return buf.getvalue()
+def render_png(s: Scenario, *, svg: bool = False) -> tuple[bytes, bytes | None]:
+    """The map as PNG (and, with ``svg``, SVG) bytes: :func:`mcsynth.robots.draw.draw`
+    with the robots on their start cells."""
+    from mcsynth.robots.draw import draw
+    return draw(s, None, svg=svg)
 
 
 # ---------------------------------------------------------------------------
