@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from typing import Any
 
 import click
 
 from mcsynth.formats.load import (
-    FORMATS, READABLE, dumps_module, format_of, load_module, pick_contract, save_module,
+    FORMATS, READABLE, dumps_module, format_of, load_module, parse_module, pick_contract,
+    save_module,
 )
 from mcsynth.errors import Loc, SpecError
 from mcsynth.logic.spec import SECTIONS, Contract, Module
@@ -50,8 +52,17 @@ def describe(c: Contract) -> dict[str, Any]:
 
 
 def _load(path: str, fmt: str | None) -> Module:
-    """The module in ``path``; a file without a contract is an error, not an empty result."""
-    module = load_module(path, fmt)
+    """The module in ``path`` (``-``: standard input, native unless ``--from``); a file
+    without a contract is an error, not an empty result."""
+    if path == "-":
+        module = parse_module(sys.stdin.read(), fmt or "native", "<stdin>")
+    else:
+        try:
+            module = load_module(path, fmt)
+        except SpecError as e:
+            if e.message.startswith("cannot tell the format"):
+                raise SpecError(e.message + " (or name the format with --from)", e.loc) from None
+            raise
     if not module.contracts:
         raise SpecError("no contract in this file (a spec declares contract NAME { ... })",
                         Loc(path, 1, 1))
@@ -77,7 +88,7 @@ def convert(infile: str, outfile: str, to: str | None, from_: str | None,
         _convert_strategy(infile, outfile, as_json)
         return
     module = _load(infile, from_)
-    src_fmt = format_of(infile, from_)
+    src_fmt = format_of(infile, from_) if infile != "-" else from_ or "native"
     if outfile == "-":
         if to is None:
             raise click.UsageError("writing to standard output needs --to FORMAT")
@@ -120,18 +131,21 @@ def _convert_strategy(infile: str, outfile: str, as_json: bool) -> None:
 
 
 @click.command("show")
-@click.argument("file", metavar="FILE")
+@click.argument("file", metavar="FILE|-")
 @click.option("--from", "from_", type=click.Choice(READABLE), default=None,
               help="Input format (default: from the extension).")
 @click.option("--contract", default=None, help="Show only this contract.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def show(file: str, from_: str | None, contract: str | None, as_json: bool) -> None:
-    """Summarize a spec: variables, domain sizes, clause counts, state space."""
+    """Summarize a spec: variables, domain sizes, clause counts, state space.
+
+    FILE ``-`` reads the spec from standard input (native unless --from).
+    """
     module = _load(file, from_)
     contracts = [pick_contract(module, contract)] if contract else list(module.contracts)
     infos = [describe(c) for c in contracts]
     if as_json:
-        click.echo(json.dumps({"file": file, "format": format_of(file, from_),
+        click.echo(json.dumps({"file": file, "format": format_of(file, from_) if file != "-" else from_ or "native",
                                "contracts": infos, "checks": len(module.checks)}, indent=1))
         return
     for k, info in enumerate(infos):

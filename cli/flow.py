@@ -159,7 +159,8 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
     else:
         v = result.validation
         click.echo(f"{scen.name}: {result.verdict}"
-                   + (f" ({v.initial_conditions} initial conditions simulated, {v.executor}, "
+                   + (f" ({v.initial_conditions} initial condition"
+                      f"{'s' if v.initial_conditions != 1 else ''} simulated, {v.executor}, "
                       f"{v.chunks} chunk{'s' if v.chunks != 1 else ''}, {v.rate:,.0f}/s)"
                       if v else ""))
         if result.allocation is not None:

@@ -9,6 +9,7 @@ with the flow's simulation.
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -64,9 +65,14 @@ def _rows(path: Path) -> list[dict[str, str]]:
     return list(csv.DictReader(path.open()))
 
 
-def test_bench_smoke_writes_tables(tmp_path: Path) -> None:
-    r = CliRunner().invoke(cli, ["bench", "smoke", "-o", str(tmp_path), "--timeout", "5"])
+def test_bench_smoke_writes_tables(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # no -o: the tables go to results/smoke of the working directory; --json says the unit
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(cli, ["bench", "smoke", "--timeout", "5", "--json"])
     assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["unit"] == "seconds" and len(data["table1"]) == 2
+    tmp_path = tmp_path / "results" / "smoke"
     for name in ("table1.md", "table1.csv", "table2.md", "table2.csv", "table1.png",
                  "table3.md", "table3.csv", "scaling.md", "scaling.csv", "scaling_grid.png",
                  "scaling_robots.png"):

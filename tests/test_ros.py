@@ -84,6 +84,8 @@ def _run(ws: Path, design: RosDesign, launch: str, turtlebot: bool = False,
         data = read_bag(res.bag, master.env)
     run = analyse_bag(design, data)
     assert run.done, f"the mission did not complete:\n{res.log[-4000:]}"
+    # the normal end is a clean shutdown: exit 0 and no "REQUIRED process has died" banner
+    assert res.returncode == 0 and "REQUIRED process" not in res.log, res.log[-4000:]
     return run, data, res.wall_s
 
 

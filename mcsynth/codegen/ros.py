@@ -387,9 +387,11 @@ roslaunch {CONTROL_PKG} system.launch
 ```
 
 The run ends when the mission node reports on `/mission/state` that every
-target is reached: the environment node then exits, and since every node is
-`required`, the launch ends with it (as it does when any node fails, instead
-of leaving the lock step waiting). To record it: start `rosbag record` on the topics
+target is reached: the environment node then asks roslaunch to shut down
+(as a Ctrl-C would), so the launch ends cleanly with exit code 0.  Every
+node is `required`: when any node fails, the launch ends at once (with
+roslaunch's "REQUIRED process has died" banner) instead of leaving the lock
+step waiting. To record it: start `rosbag record` on the topics
 listed in `{CONTROL_PKG}/config/mission.json`, and launch with
 `extra_subscribers:=1` so that no node starts before the recorder listens.
 

@@ -28,7 +28,7 @@ from mcsynth.logic.spec import Contract, GR1Spec, Module
 from mcsynth.formats._common import atomic_write
 
 __all__ = ["FORMATS", "READABLE", "format_of", "load_module", "dumps_module", "save_module",
-           "pick_contract"]
+           "pick_contract", "parse_module", "readable_extensions"]
 
 FORMATS = ("native", "gr1c", "slugs", "slugsin", "spin")
 READABLE = ("native", "gr1c", "slugs", "slugsin")
@@ -50,7 +50,31 @@ def format_of(path: str | Path, fmt: str | None = None) -> str:
     if ext in _EXT:
         return _EXT[ext]
     raise SpecError(f'cannot tell the format of "{path}" from its extension; known extensions: '
-                    + ", ".join(sorted(_EXT)) + " (or name the format explicitly)")
+                    + ", ".join(sorted(_EXT)))
+
+
+def readable_extensions() -> list[str]:
+    """The extensions :func:`load_module` reads (``.ltl`` and ``.pml`` are written only)."""
+    return sorted(e for e, f in _EXT.items() if f in READABLE)
+
+
+def parse_module(text: str, fmt: str = "native", filename: str = "<stdin>") -> Module:
+    """Parse spec ``text`` in readable format ``fmt`` (``show -`` reads standard input)."""
+    f = format_of("", fmt)
+    if f == "native":
+        from mcsynth.logic.parser import parse_text
+        return parse_text(text, filename)
+    if f == "gr1c":
+        from mcsynth.formats.gr1c import parse_gr1c
+        return parse_gr1c(text, filename)
+    if f == "slugs":
+        from mcsynth.formats.slugs import parse_structuredslugs
+        return parse_structuredslugs(text, filename)
+    if f == "slugsin":
+        from mcsynth.formats.slugs import parse_slugsin
+        return parse_slugsin(text, filename)
+    raise SpecError(f"mcsynth writes {f} files but does not read them; it reads "
+                    + ", ".join(READABLE))
 
 
 # the errors for which Path.exists() says "no such file" instead of raising
@@ -61,6 +85,9 @@ def load_module(path: str | Path, fmt: str | None = None) -> Module:
     """Read a spec file (format from ``fmt`` or the extension)."""
     p = Path(path)
     f = _EXT.get(p.suffix.lower()) if fmt is None else None
+    if f is None and fmt is None:
+        raise SpecError(f'cannot tell the format of "{path}" from its extension; mcsynth reads '
+                        + ", ".join(readable_extensions()))
     if f is None:
         f = format_of(path, fmt)
     # one stat for what p.exists() and p.is_dir() would ask in two (a bench
@@ -90,7 +117,8 @@ def load_module(path: str | Path, fmt: str | None = None) -> Module:
             return read_slugsin(p)
     except OSError as e:
         raise SpecError(f"cannot read {path}: {e.strerror or e}") from None
-    raise SpecError(f"mcsynth writes {f} files but does not read them")
+    raise SpecError(f"mcsynth writes {f} files but does not read them; it reads "
+                    + ", ".join(readable_extensions()))
 
 
 def pick_contract(module: Module, name: str | None = None) -> Contract:

@@ -25,10 +25,16 @@
 // its sensors is still caught: like C_E, a move into a cell another robot
 // holds is refused (robots in index order) and reported as a collision;
 // two robots swapping cells and moves into walls are reported as well.
+#include <csignal>
 #include <cstdint>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <string>
 #include <vector>
+
+#include <sys/types.h>
+#include <unistd.h>
 
 #include <ros/callback_queue.h>
 #include <ros/ros.h>
@@ -262,6 +268,13 @@ class Environment {
 }  // namespace
 }  // namespace mcsynth_control
 
+// Is the parent process roslaunch (its command line names it)?
+static bool launched_by_roslaunch() {
+  std::ifstream in("/proc/" + std::to_string(::getppid()) + "/cmdline", std::ios::binary);
+  std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return cmdline.find("roslaunch") != std::string::npos;
+}
+
 int main(int argc, char** argv) {
   using mcsynth_control::Environment;
   ros::init(argc, argv, "environment");
@@ -286,6 +299,15 @@ int main(int argc, char** argv) {
   }
   // let the last messages reach their subscribers (and recorders) before the launch ends
   ros::WallDuration(0.3).sleep();
+  // Every node is `required`, so that a failing node ends the launch; this node's normal
+  // exit would end it too, but under roslaunch's red "REQUIRED process has died" banner.
+  // Started by roslaunch, ask it to shut down as after a Ctrl-C instead, and exit when it
+  // stops this node (a bounded wait, should it not).
+  if (launched_by_roslaunch()) {
+    ::kill(::getppid(), SIGINT);
+    ros::WallTime until = ros::WallTime::now() + ros::WallDuration(10.0);
+    while (ros::ok() && ros::WallTime::now() < until) ros::WallDuration(0.05).sleep();
+  }
   ros::shutdown();
   return 0;
 }
