@@ -6,8 +6,7 @@ text (rows of byte matrices) must be that of a per-node f-string; both are
 checked on random machines: nodes without successors, negative and enum
 values, no rgrad, no variables, node counts across the digit table's
 threshold and several digit widths.  The JSON also reads back to the same
-machine.  The map picture's polygons (target stars), filled with every edge
-at once, are the edge-by-edge even-odd fill.
+machine.
 """
 
 from __future__ import annotations
@@ -25,7 +24,6 @@ from mcsynth.formats.strategy_json import (
     _header, dumps_strategy, encode_strategy, format_rows, loads_strategy, word_table,
 )
 from mcsynth.logic.domains import BOOL, Domain, Variable
-from mcsynth.robots.raster import Canvas
 from mcsynth.strategy.mealy import Mealy
 
 _DOMAINS = [BOOL, Domain.int_range(0, 3), Domain.int_range(-12, 130), Domain.int_range(5, 5),
@@ -133,35 +131,6 @@ def test_format_rows_with_words(rows: list[tuple[int, int]]) -> None:
     codes = np.asarray([r[1] for r in rows], dtype=np.int64)
     got = format_rows(["<", nums, " ", (word_table(words), codes), ">\n"])
     assert got == "".join(f"<{a} {words[c]}>\n" for a, c in rows)
-
-
-def _polygon_mask_by_edges(cv: Canvas, pts: list[tuple[float, float]]) -> np.ndarray:
-    """The even-odd fill of ``pts``, one edge at a time (the plain definition)."""
-    px = np.asarray([p[0] for p in pts], dtype=np.float32)
-    py = np.asarray([p[1] for p in pts], dtype=np.float32)
-    bx = cv._box(float(px.min()), float(py.min()), float(px.max()), float(py.max()))
-    xs, ys = cv._grid(bx)
-    inside = np.zeros((ys.shape[0], xs.shape[1]), dtype=bool)
-    for i in range(len(pts)):
-        xa, ya, xb, yb = px[i - 1], py[i - 1], px[i], py[i]
-        if ya == yb:
-            continue
-        crosses = (ys > min(ya, yb)) & (ys <= max(ya, yb))
-        inside ^= crosses & (xs < xa + (ys - ya) * (xb - xa) / (yb - ya))
-    full = np.ones((cv.height * cv.ss, cv.width * cv.ss, 3), dtype=np.float32)
-    full[bx[1]:bx[3], bx[0]:bx[2]][inside] = 0.0
-    return full
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 80), st.integers(0, 60)), min_size=3, max_size=12),
-       st.sampled_from([1, 2, 3]))
-def test_polygon_fill_is_the_edge_by_edge_even_odd_rule(corners: list[tuple[int, int]],
-                                                        ss: int) -> None:
-    pts = [(x / 2.0 + 0.25, y / 2.0) for x, y in corners]   # shared and horizontal edges too
-    cv = Canvas(48, 36, ss=ss)
-    cv.polygon(pts, (0.0, 0.0, 0.0))
-    assert np.array_equal(cv.hi, _polygon_mask_by_edges(Canvas(48, 36, ss=ss), pts))
 
 
 def test_design_writer_thread_writes_in_order_and_reports_errors(tmp_path: Path) -> None:

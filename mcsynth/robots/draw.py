@@ -90,7 +90,7 @@ def failure_marks(g: Grid, trace: Any) -> list[FailureMark]:
     livelock found as a repeated state, every robot still heading for a
     target it has not reached; each one's obstacle is the first neighbour
     its sensors read occupied although the map has it open, and the robot
-    standing there.
+    standing there (or, failing one, entering it at that step).
     """
     from mcsynth.flow.simulate import Status
 
@@ -116,7 +116,10 @@ def failure_marks(g: Grid, trace: Any) -> list[FailureMark]:
             if nb is None or not g.is_free(nb) or bool(trace.sensors[s, r, k]):
                 continue
             bc = nb
+            # a robot in the cell, else one whose command of this step takes it there
             hit = [q for q in range(R) if q != r and int(trace.cells[s, q]) == nb]
+            hit += [q for q in range(R) if q != r and 0 <= int(trace.commands[s, q]) < 4
+                    and g.move(int(trace.cells[s, q]), DIRECTIONS[int(trace.commands[s, q])]) == nb]
             br = hit[0] if hit else -1
             break
         out.append(FailureMark(r, s, c, bc, br))
@@ -206,15 +209,15 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
                               markersize=10, label="one-way lane"))
     # the mission: order arrows, chains, deadlines
     tcell = {t.name: t.cell for t in s.targets}
-    for a, b in s.order:
-        (xa, ya), (xb, yb) = _xy(g, tcell[a]), _xy(g, tcell[b])
+    for first, then in s.order:
+        (xa, ya), (xb, yb) = _xy(g, tcell[first]), _xy(g, tcell[then])
         ax.annotate("", xy=(xb, yb), xytext=(xa, ya), zorder=3,
                     arrowprops=dict(arrowstyle="-|>", linestyle=(0, (3, 2)), color="#6b4f00",
                                     linewidth=1.0, shrinkA=fs * 0.9, shrinkB=fs * 0.9,
                                     connectionstyle="arc3,rad=0.2"))
     for ch in s.chains:
-        for a, b in zip(ch, ch[1:]):
-            (xa, ya), (xb, yb) = _xy(g, tcell[a]), _xy(g, tcell[b])
+        for first, then in zip(ch, ch[1:]):
+            (xa, ya), (xb, yb) = _xy(g, tcell[first]), _xy(g, tcell[then])
             ax.annotate("", xy=(xb, yb), xytext=(xa, ya), zorder=5.5,
                         arrowprops=dict(arrowstyle="-", color="#7b2cbf", linewidth=2.4, alpha=0.7,
                                         shrinkA=fs * 0.9, shrinkB=fs * 0.9,
@@ -234,7 +237,10 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
         when = reached.get(t.name)
         if when is not None:
             label += f" @{when[1]}"
-        ax.text(x, y + 0.48, label, fontsize=max(7.5, fs * 0.72), ha="center", va="bottom", zorder=8,
+        # names of odd columns above the star, so the names of neighbours do not collide
+        up = g.coords(t.cell)[1] % 2 == 1
+        ax.text(x, y + (-0.30 if up else 0.48), label, fontsize=max(7.5, fs * 0.72), ha="center",
+                va="bottom" if up else "bottom", zorder=8,
                 color="black" if when is None else when[0], fontweight="bold",
                 bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="none", alpha=0.75))
     handles.append(Line2D([], [], marker="*", color="#f5b800", markeredgecolor="#8a6500",

@@ -1,30 +1,24 @@
 """Drawings of a scenario: text for the terminal, PNG pictures, JSON data.
 
-The picture follows the paper's Fig. 2 (Spellini et al. 2019): the
-occupancy grid with its numbered cells, obstacles, robots at their start
-cells and targets as stars.  :func:`render_png` (``mcsynth scenario
-show``) draws it with matplotlib; :func:`paths_png` (the flow's
-``paths.png``: the map with each robot's path) draws the same map with the
-numpy rasterizer of :mod:`mcsynth.robots.raster`, so writing a design
-imports no plotting library.  All functions return values (``str``,
-``bytes``, ``dict``); the CLI prints or writes them.
+The text map shows obstacles, free cells (with their one-way lane moves
+when ``traffic = "lanes"``), robots at their start cells and targets; a
+legend lists the robots, the targets with their order, chains and
+deadlines, and the mission's bound.  :func:`render_png` (``mcsynth
+scenario show --png``) is the picture of :mod:`mcsynth.robots.draw`, which
+also draws the flow's ``paths.png``.  All functions return values
+(``str``, ``bytes``, ``dict``); the CLI prints or writes them.
 """
 
 from __future__ import annotations
 
-import io
 from typing import Any
-
-import numpy as np
 
 from mcsynth.robots.contracts import horizon
 from mcsynth.robots.grid import Grid
 from mcsynth.robots.lanes import LaneGrid
-from mcsynth.robots.raster import Canvas, hex_color, text_width
 from mcsynth.robots.scenario import Scenario
 
-__all__ = ["render_text", "render_png", "scenario_data", "ROBOT_COLORS",
-           "paths_png", "PathsLayout"]
+__all__ = ["render_text", "render_png", "scenario_data"]
 
 
 def _cell_labels(s: Scenario) -> dict[int, list[str]]:
@@ -38,7 +32,7 @@ def _cell_labels(s: Scenario) -> dict[int, list[str]]:
     return labels
 
 
-def _lane_mark(g: LaneGrid, c: int) -> str:
+def _lane_mark(g: Grid, c: int) -> str:
     """A free cell of a lane grid: its open horizontal then vertical moves (``>v``, ``-^``)."""
     def pick(a: str, b: str, one: str, other: str, both: str) -> str:
         oa, ob = g.is_open(c, a), g.is_open(c, b)
@@ -121,124 +115,8 @@ def scenario_data(s: Scenario) -> dict[str, Any]:
     }
 
 
-ROBOT_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
-                "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
-
-
 def render_png(s: Scenario, *, svg: bool = False) -> tuple[bytes, bytes | None]:
     """The map as PNG (and, with ``svg``, SVG) bytes: :func:`mcsynth.robots.draw.draw`
     with the robots on their start cells."""
     from mcsynth.robots.draw import draw
     return draw(s, None, svg=svg)
-
-
-# ---------------------------------------------------------------------------
-# the map with each robot's path, without matplotlib
-
-
-class PathsLayout:
-    """Where :func:`paths_png` puts things: cell size, map origin and picture size (pixels)."""
-
-    def __init__(self, g: Grid, title: bool = True) -> None:
-        self.cell = int(max(16, min(64, round(480 / max(g.rows, g.cols)))))
-        self.margin = 8
-        self.title_h = 18 if title else 0
-        self.ox, self.oy = self.margin, self.margin + self.title_h
-        self.width = g.cols * self.cell + 2 * self.margin
-        self.height = g.rows * self.cell + self.oy + self.margin
-        self.grid = g
-
-    def center(self, cell: int, offset: float = 0.0) -> tuple[float, float]:
-        """Pixel coordinates of the centre of ``cell`` (shifted by ``offset`` cells)."""
-        row, col = self.grid.coords(cell)
-        return (self.ox + (col + 0.5 + offset) * self.cell,
-                self.oy + (row + 0.5 + offset) * self.cell)
-
-    def path_offset(self, r: int, robots: int) -> float:
-        """Robot ``r``'s path is drawn this much (in cells) off the centres, so paths stay apart."""
-        return (r - (robots - 1) / 2) * min(0.08, 0.3 / max(robots, 1))
-
-
-def paths_png(s: Scenario, cells: np.ndarray | None, title: str = "",
-              failed_robot: int | None = None, ss: int = 2) -> bytes:
-    """The map with each robot's path: ``cells`` is (steps, robots), or None for the bare map.
-
-    Obstacles dark, cells numbered (where the numbers fit), targets as
-    stars with their names, each robot's path in its colour
-    (:data:`ROBOT_COLORS`) from a disc with its name at the start to a
-    square at the end; with ``failed_robot``, a red cross on that robot's
-    last cell.  ``ss`` is the supersampling of the shapes (anti-aliasing).
-    """
-    g = s.grid
-    lay = PathsLayout(g, title=bool(title))
-    c = lay.cell
-    cv = Canvas(lay.width, lay.height, ss=ss)
-    grey, edge = hex_color("#bbbbbb"), hex_color("#444444")
-    for o in g.obstacles:
-        row, col = g.coords(o)
-        cv.rect(lay.ox + col * c, lay.oy + row * c, lay.ox + (col + 1) * c, lay.oy + (row + 1) * c,
-                edge)
-    x1, y1 = lay.ox + g.cols * c, lay.oy + g.rows * c
-    for i in range(1, g.cols):
-        x = lay.ox + i * c
-        cv.rect(x - 0.5, lay.oy, x + 0.5, y1, grey)
-    for i in range(1, g.rows):
-        y = lay.oy + i * c
-        cv.rect(lay.ox, y - 0.5, x1, y + 0.5, grey)
-    black = (0.0, 0.0, 0.0)
-    for x0, y0, xe, ye in ((lay.ox - 1, lay.oy - 1, x1 + 1, lay.oy), (lay.ox - 1, y1, x1 + 1, y1 + 1),
-                           (lay.ox - 1, lay.oy, lay.ox, y1), (x1, lay.oy, x1 + 1, y1)):
-        cv.rect(x0, y0, xe, ye, black)
-    if text_width(str(g.ncells - 1)) <= c - 5:
-        ink, light = hex_color("#999999"), (1.0, 1.0, 1.0)
-        for cell in range(g.ncells):
-            row, col = g.coords(cell)
-            cv.text(lay.ox + col * c + 3, lay.oy + row * c + 3, str(cell),
-                    light if cell in g.obstacles else ink)
-    star, star_edge = hex_color("#f5b800"), hex_color("#8a6500")
-    for t in s.targets:
-        cx, cy = lay.center(t.cell)
-        cv.star(cx, cy - 0.04 * c, 0.3 * c, star, star_edge, edge_width=max(1.0, c / 48))
-        name = t.name
-        # a long name may spill into the neighbouring cells (past two cells it is
-        # cut); those of odd columns go above the star, so neighbours do not collide
-        while text_width(name) > 2 * c - 4 and len(name) > 2:
-            name = name[:-2] + "~"
-        w = text_width(name)
-        row, col = g.coords(t.cell)
-        lx = min(max(cx, lay.ox + 2 + w / 2), x1 - 2 - w / 2)
-        if w > c - 2 and col % 2 == 1:
-            cv.text(lx, lay.oy + row * c + 12, name, black, ha="center", va="top")
-        else:
-            cv.text(lx, lay.oy + (row + 1) * c - 3, name, black, ha="center", va="bottom")
-    if cells is not None and cells.size:
-        steps, R = cells.shape
-        width = max(2.0, c / 22)
-        for r in range(R):
-            color = hex_color(ROBOT_COLORS[r % len(ROBOT_COLORS)])
-            off = lay.path_offset(r, R)
-            pts = [lay.center(int(x), off) for x in cells[:, r]]
-            cv.polyline(pts, width, color, alpha=0.8)
-        for r in range(R):
-            color = hex_color(ROBOT_COLORS[r % len(ROBOT_COLORS)])
-            off = lay.path_offset(r, R)
-            ex, ey = lay.center(int(cells[-1, r]), off)
-            h = 0.08 * c
-            cv.rect(ex - h, ey - h, ex + h, ey + h, color)
-        for r in range(R):
-            color = hex_color(ROBOT_COLORS[r % len(ROBOT_COLORS)])
-            sx, sy = lay.center(int(cells[0, r]), lay.path_offset(r, R))
-            cv.disc(sx, sy, 0.22 * c, color, edge=black, edge_width=max(1.0, c / 64))
-            name = s.robot_names[r] if r < len(s.robot_names) else str(r)
-            if text_width(name) <= 0.44 * c:
-                cv.text(sx, sy, name, (1.0, 1.0, 1.0), ha="center", va="center")
-        if failed_robot is not None:
-            fx, fy = lay.center(int(cells[-1, max(failed_robot, 0)]))
-            cv.cross(fx, fy, 0.25 * c, max(3.0, c / 20), hex_color("#ff0000"))
-    if title:
-        scale = 2 if text_width(title, 2) <= lay.width - 2 * lay.margin else 1
-        if text_width(title, scale) > lay.width - 4:
-            title = title[:max(1, (lay.width - 4) // 6 - 1)] + "~"
-        cv.text(lay.width / 2, lay.margin + lay.title_h / 2 - 1, title, black, scale=scale,
-                ha="center", va="center")
-    return cv.png()
