@@ -133,7 +133,7 @@ D.targets.forEach(function(t){var p=xy(t.cell),s=C*0.36,pts=[];
  for(var i=0;i<10;i++){var a=Math.PI/5*i-Math.PI/2,rr=i%2?s*0.45:s;pts.push((p[0]+rr*Math.cos(a)).toFixed(1)+","+(p[1]+rr*Math.sin(a)).toFixed(1));}
  el("polygon",{points:pts.join(" "),fill:"#f5b800",stroke:"#8a6500","stroke-width":0.8,"data-target":t.name},gt);
  var lab=t.name+(t.deadline!==null?" \\u2264"+t.deadline:"");
- el("text",{x:p[0],y:p[1]+C*0.48,"font-size":fs*0.75,"text-anchor":"middle","font-weight":"bold"},gt,lab);});
+ el("text",{x:p[0],y:p[1]+((t.cell%D.cols)%2?-C*0.38:C*0.48),"font-size":fs*0.75,"text-anchor":"middle","font-weight":"bold"},gt,lab);});
 var gtr=el("g",{id:"trails"}),gm=el("g",{id:"marks"}),gr=el("g",{id:"robots"});
 var R=D.robots.length, rad=Math.max(4,C*0.3), trails=[], dots={};
 D.robots.forEach(function(rb){trails.push(el("polyline",{fill:"none",stroke:rb.color,"stroke-width":Math.max(1.5,C/18),"stroke-opacity":0.6,points:""},gtr));
@@ -163,7 +163,7 @@ function show(k){k=Math.max(0,Math.min(S-1,k|0));cur=k;slider.value=k;
    el("rect",{x:b[0]-C/2+2,y:b[1]-C/2+2,width:C-4,height:C-4,fill:"none",stroke:"#e00","stroke-width":3,"stroke-dasharray":"4 2","class":"in-the-way"},gm);}
   msg+=m.text+". ";});
  var stt=document.getElementById("status");
- if(D.failure&&k===D.fail_step){msg=D.failure.message+(D.failure.blame?" \\u2014 "+D.failure.blame:"");}
+ if(D.failure&&k===D.fail_step){msg=D.failure.message+(D.failure.blame&&D.failure.message.indexOf(D.failure.blame)<0?" \\u2014 blame: "+D.failure.blame:"");}
  stt.textContent=fail?(msg||"counterexample step"):(k===S-1&&!D.failure?"end of the validated run":"");
  stt.className=fail?"fail":"";
  var tb=document.querySelector("#state tbody");while(tb.firstChild)tb.removeChild(tb.firstChild);
