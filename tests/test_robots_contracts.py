@@ -348,8 +348,9 @@ def test_dropping_the_step_counter_keeps_shortest_paths() -> None:
         assert moves == g.shortest_path_lengths(a)[b] and steps == 0
 
 
+# the large maps' robot contracts take minutes each (the flow synthesizes them once, shared)
 SCENARIO_FILES = sorted(p for p in (ENCODINGS / "scenarios").glob("*.toml")
-                        if not p.stem.startswith("large_"))
+                        if not p.stem.startswith(("large_", "warehouse_")))
 
 
 @pytest.mark.parametrize("path", SCENARIO_FILES, ids=[p.stem for p in SCENARIO_FILES])
