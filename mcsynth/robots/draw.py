@@ -203,7 +203,7 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
             us.append(0.24 * dx)
             vs.append(0.24 * dy)
         ax.quiver(xs, ys, us, vs, angles="xy", scale_units="xy", scale=1, units="xy",
-                  color="#a0a0a0", width=0.025, headwidth=5, headlength=5, headaxislength=4.5,
+                  color="#8c8c8c", width=0.03, headwidth=5, headlength=5, headaxislength=4.5,
                   zorder=2)
         handles.append(Line2D([], [], color="#9a9a9a", marker=r"$\rightarrow$", linestyle="",
                               markersize=10, label="one-way lane"))
