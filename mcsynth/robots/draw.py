@@ -263,7 +263,8 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
                 d = (p1 - p0) * 0.3
                 ax.quiver(mid[:, 0] - d[:, 0] / 2, mid[:, 1] - d[:, 1] / 2, d[:, 0], d[:, 1],
                           angles="xy", scale_units="xy", scale=1, units="xy", color=color,
-                          zorder=6, width=0.02, headwidth=8, headlength=9, headaxislength=8)
+                          zorder=6, width=max(0.02, 1.2 / cell_px), headwidth=8, headlength=9,
+                          headaxislength=8)
             ax.plot(xy[-1, 0], xy[-1, 1], marker="o", markersize=fs * 0.7, color="white",
                     markeredgecolor=color, markeredgewidth=2.0, zorder=6)
         del S
@@ -303,8 +304,9 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
             x, y = _xy(g, m.cell)
             ax.plot(x, y, marker="o", markersize=ms * 1.7, markerfacecolor="none",
                     markeredgecolor="red", markeredgewidth=2.5, zorder=9, linestyle="")
-            ax.text(x, y - 0.55, f"blocked @{m.step}", color="red", fontsize=fs * 0.75,
-                    ha="center", va="bottom", fontweight="bold", zorder=10,
+            ax.text(x, y - 0.55, f"blocked @{m.step}", color="red", fontsize=max(8.0, fs * 0.75),
+                    ha="left" if x < 3 else "right" if x > g.cols - 3 else "center",
+                    va="bottom", fontweight="bold", zorder=10,
                     bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="red",
                               alpha=0.85))
             if m.blocker_cell >= 0:
