@@ -4,7 +4,8 @@ Spellini et al., "Compositional Design of Multi-Robot Systems Control
 Software on ROS" (CODES+ISSS 2019), sections 2.5 and 4.  Modules:
 ``grid`` (cell geometry), ``scenario`` (TOML loader), ``contracts``
 (contract generation), ``system`` (the system file of relations),
-``render`` (terminal and PNG drawings).
+``render`` (terminal drawing, JSON data), ``draw`` (the map pictures,
+PNG and SVG, with paths, lanes, mission annotations and failure marks).
 """
 
 from mcsynth.robots.contracts import (
