@@ -145,6 +145,9 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         from mcsynth.formats._common import atomic_write
         atomic_write(str(out_dir / "replay.html"), replay_html(read_replay_data(out_dir)))
         files.append("replay.html")
+    elif with_replay:
+        click.echo("mcsynth: no replay.html: validation did not run, there is no run to replay",
+                   err=True)
     extra: dict[str, Any] = {}
     if result.verdict == "validated" and not no_ros:
         if timeout is not None and time.monotonic() - t0 > timeout:

@@ -170,12 +170,16 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
     ax.set_aspect("equal")
     # a font size that fits the cell: labels of 3-4 characters in one cell
     fs = float(np.clip(cell_px * 0.30, 6.5, 14.0))
-    step_ticks = max(1, int(np.ceil(n / 16)))
-    ax.set_xticks(np.arange(0, g.cols, step_ticks) + 0.5, [str(c) for c in range(0, g.cols, step_ticks)],
-                  fontsize=7)
-    ax.set_yticks(np.arange(0, g.rows, step_ticks) + 0.5, [str(r) for r in range(0, g.rows, step_ticks)],
-                  fontsize=7)
-    ax.tick_params(length=0, pad=2)
+    if cell_px >= 40:       # the cells carry their numbers (below)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    else:                   # row and column numbers on the sides
+        step_ticks = max(1, int(np.ceil(n / 16)))
+        ax.set_xticks(np.arange(0, g.cols, step_ticks) + 0.5,
+                      [str(c) for c in range(0, g.cols, step_ticks)], fontsize=7)
+        ax.set_yticks(np.arange(0, g.rows, step_ticks) + 0.5,
+                      [str(r) for r in range(0, g.rows, step_ticks)], fontsize=7)
+        ax.tick_params(length=0, pad=2)
     occ = np.zeros((g.rows, g.cols))
     for o in g.obstacles:
         occ[g.coords(o)] = 1.0
