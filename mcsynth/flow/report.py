@@ -292,7 +292,8 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str) ->
     from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.strategy_json import encode_strategy
     from mcsynth.logic.printer import format_contract
-    from mcsynth.robots import render  # noqa: F401  (paths_png's drawing, imported here too)
+    from mcsynth.flow import replay  # noqa: F401  (trace.json)
+    from mcsynth.robots import draw  # noqa: F401  (paths.png: matplotlib is imported by its child)
     from mcsynth.robots.system import system_text
 
     t0 = time.perf_counter()
