@@ -133,7 +133,7 @@ CASES: list[tuple[str, int, bool, list[str]]] = [
     ("synth {w}/nofile.mcs -o {w}/s1.json", 1, False, ["s1.json"]),
     ("synth {w}/garbage.mcs -o {w}/s2.json --json", 1, True, ["s2.json"]),
     ("synth {w}/trunc.structuredslugs -o {w}/s3.json", 1, True, ["s3.json"]),
-    ("synth {w}/door.mcs --engine bogus -o {w}/s4.json", 1, False, ["s4.json"]),
+    ("synth {w}/door.mcs --engine bogus -o {w}/s4.json", 2, False, ["s4.json"]),  # a Choice
     ("synth {w}/door.mcs --init bogus", 2, False, []),
     ("synth {w}/door.mcs -o /proc/mcsynth_qa.json", 1, False, []),
     ("synth {w}/door.mcs --dot /proc/mcsynth_qa.dot", 1, False, []),
@@ -170,7 +170,7 @@ CASES: list[tuple[str, int, bool, list[str]]] = [
     ("flow {w}/nofile.toml -o {w}/f1 -q", 1, False, ["f1"]),
     ("flow {w}/cyclic.toml -o {w}/f2 -q", 1, True, ["f2"]),
     ("flow {w}/ok.toml -o {w}/f3 -q --allocator bogus", 2, False, ["f3"]),
-    ("flow {w}/ok.toml -o {w}/f4 -q --engine bogus", 1, False, ["f4"]),
+    ("flow {w}/ok.toml -o {w}/f4 -q --engine bogus", 2, False, ["f4"]),  # a Choice
     # codegen
     ("codegen ros {w}/sc_none -o {w}/ws1/src", 1, False, ["ws1"]),
     ("codegen ros {w}/design -o {w}/ws2/src --initial r9=0", 1, False, ["ws2"]),
