@@ -17,6 +17,7 @@ from typing import Any
 
 import click
 
+from mcsynth.engines import ENGINE_MODULES
 from mcsynth.errors import McsynthError, ScenarioError, TimeoutExpired
 
 __all__ = ["COMMANDS", "flow"]
@@ -84,7 +85,8 @@ def _rate_column() -> Any:
                    "default: sensors also see other robots, the robots wait or detour")
 @click.option("--robust", is_flag=True, hidden=True,
               help="the robust robot contracts (the default; kept for old command lines)")
-@click.option("--engine", default="explicit", show_default=True, help="synthesis engine")
+@click.option("--engine", type=click.Choice(list(ENGINE_MODULES)), default="explicit",
+              show_default=True, help="synthesis engine")
 @click.option("--max-allocations", type=click.IntRange(1, 1000), default=5, show_default=True,
               help="allocations to validate before giving up")
 @click.option("--smt-budget", type=float, default=10.0, show_default=True,
@@ -102,13 +104,16 @@ def _rate_column() -> Any:
               help="processes of the local pool or of the LocalCluster (default: the cores)")
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
+@click.option("--replay", "with_replay", is_flag=True,
+              help="also write DIR/replay.html: the validated run or the counterexample, "
+                   "step by step in a browser (as `mcsynth replay DIR`)")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
          objective: str, paper: bool, robust: bool, engine: str, max_allocations: int, smt_budget: float,
          shared: bool, steps: str, executor: str, workers: int | None, no_ros: bool,
-         quiet: bool) -> None:
+         quiet: bool, with_replay: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
-    from mcsynth.flow.report import generate_ros, write_design, write_summary
+    from mcsynth.flow.report import generate_ros, prepare_pictures, write_design, write_summary
     from mcsynth.robots.scenario import load_scenario
 
     try:
@@ -136,6 +141,7 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
     folder = click.get_current_context().with_resource(
         FolderWrite(out_dir, owns=DESIGN_ENTRIES.__contains__))
     t0 = time.monotonic()
+    prepare_pictures()      # paths.png's drawing process starts (and imports) meanwhile
     try:
         # bars only for a person at a terminal: never mixed into --json or a log
         with _Bars(not quiet and not as_json and sys.stderr.isatty()) as bars:
@@ -148,6 +154,14 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
         raise click.exceptions.Exit(EXIT_UNKNOWN)
     tmp = folder.begin()
     files = write_design(result, tmp, text, flow_json=False)
+    if with_replay and "trace.json" in files:
+        from mcsynth.atomic import write_text
+        from mcsynth.flow.replay import read_replay_data, replay_html
+        write_text(tmp / "replay.html", replay_html(read_replay_data(tmp)))
+        files.append("replay.html")
+    elif with_replay:
+        click.echo("mcsynth: no replay.html: validation did not run, there is no run to replay",
+                   err=True)
     extra: dict[str, Any] = {}
     late = False
     if result.verdict == "validated" and not no_ros:
@@ -168,7 +182,8 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
     else:
         v = result.validation
         click.echo(f"{scen.name}: {result.verdict}"
-                   + (f" ({v.initial_conditions} initial conditions simulated, {v.executor}, "
+                   + (f" ({v.initial_conditions} initial condition"
+                      f"{'s' if v.initial_conditions != 1 else ''} simulated, {v.executor}, "
                       f"{v.chunks} chunk{'s' if v.chunks != 1 else ''}, {v.rate:,.0f}/s)"
                       if v else ""))
         if len(result.tried) > 1 or (result.tried and not result.tried[-1][1].passed):

@@ -10,10 +10,14 @@ ROS_PKGS="build-essential cmake python3-venv python3-pip \
   libroscpp-dev ros-message-generation catkin \
   ros-std-msgs libstd-msgs-dev python3-std-msgs \
   ros-geometry-msgs libgeometry-msgs-dev python3-geometry-msgs \
-  ros-nav-msgs libnav-msgs-dev python3-nav-msgs"
+  ros-nav-msgs libnav-msgs-dev python3-nav-msgs \
+  spin chromium chromium-driver"
+# (spin re-verifies strategies; Chromium opens the replay page)
 
 need_apt=0
-command -v catkin_make >/dev/null 2>&1 || need_apt=1
+for tool in catkin_make spin chromium chromedriver; do
+  command -v "$tool" >/dev/null 2>&1 || need_apt=1
+done
 [ -x /usr/bin/python3 ] && /usr/bin/python3 -c 'import rospy, ensurepip' >/dev/null 2>&1 || need_apt=1
 if [ "$need_apt" = 1 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
@@ -22,7 +26,7 @@ if [ "$need_apt" = 1 ]; then
     # shellcheck disable=SC2086
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $ROS_PKGS >/dev/null
   else
-    echo "tests/run.sh: ROS 1 is missing and apt-get is not usable; ROS tests will be skipped" >&2
+    echo "tests/run.sh: ROS 1, SPIN or Chromium is missing and apt-get is not usable; their tests will be skipped" >&2
   fi
 fi
 

@@ -341,7 +341,7 @@ def _mission_json(design: RosDesign, language: Language, turtlebot: bool) -> str
                    "deadline": t.deadline} for t in design.tasks],
         "topics": topics(design, turtlebot),
     }
-    return json.dumps(data, indent=2, ensure_ascii=True) + "\n"
+    return json.dumps(data, indent=1, ensure_ascii=True) + "\n"
 
 
 def _readme(design: RosDesign, language: Language, turtlebot: bool) -> str:
@@ -385,9 +385,11 @@ roslaunch {CONTROL_PKG} system.launch
 ```
 
 The run ends when the mission node reports on `/mission/state` that every
-target is reached: the environment node then exits, and since every node is
-`required`, the launch ends with it (as it does when any node fails, instead
-of leaving the lock step waiting). To record it: start `rosbag record` on the topics
+target is reached: the environment node then asks roslaunch to shut down
+(as a Ctrl-C would), so the launch ends cleanly with exit code 0.  Every
+node is `required`: when any node fails, the launch ends at once (with
+roslaunch's "REQUIRED process has died" banner) instead of leaving the lock
+step waiting. To record it: start `rosbag record` on the topics
 listed in `{CONTROL_PKG}/config/mission.json`, and launch with
 `extra_subscribers:=1` so that no node starts before the recorder listens.
 

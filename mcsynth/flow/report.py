@@ -15,7 +15,9 @@ file.  Layout::
     DIR/travel_times.csv / .json   the (I, D, T) triples of C_M
     DIR/allocation.json            {"method", "robots", "cost", "makespan", ...}
     DIR/validation.md / .json      verdict, counts, the failing run and its blame
-    DIR/paths.png                  the map with each robot's path
+    DIR/paths.png / .svg           the map with each robot's path
+    DIR/trace.json                 that run, step by step (``mcsynth replay DIR`` draws it)
+    DIR/replay.html                with ``--replay``: that run in a browser
     DIR/ros/src/                   the ROS packages (step 8), when validated
     DIR/flow.json                  summary: verdict, allocation, seconds per step
 
@@ -39,7 +41,8 @@ from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
 from mcsynth.text import comment_line, markdown_text
 
-__all__ = ["write_design", "DesignFiles", "DESIGN_ENTRIES", "summary", "validation_markdown", "paths_png", "atomic_write_bytes",
+__all__ = ["write_design", "DesignFiles", "DESIGN_ENTRIES", "summary", "validation_markdown",
+           "paths_png", "prepare_pictures", "atomic_write_bytes",
            "json_rows", "clause_location", "generate_ros", "write_summary"]
 
 
@@ -51,7 +54,8 @@ def atomic_write_bytes(path: Path, data: bytes | bytearray) -> None:
 # the top-level entries of a design folder (a folder holding others is not replaced)
 DESIGN_ENTRIES = frozenset({
     "scenario.toml", "contracts", "strategies", "travel_times.csv", "travel_times.json",
-    "allocation.json", "validation.md", "validation.json", "paths.png", "flow.json", "ros"})
+    "allocation.json", "validation.md", "validation.json", "paths.png", "paths.svg",
+    "trace.json", "replay.html", "flow.json", "ros"})
 
 
 class _Writer:
@@ -257,25 +261,48 @@ def _clip(text: str, n: int = 600) -> str:
     return text if len(text) <= n else text[:n] + " ..."
 
 
-def paths_png(result: FlowResult, trace: Trace | None) -> bytes:
-    """The map with each robot's path in ``trace`` (a failing run's last cell marked).
+def _run_shown(result: FlowResult) -> Trace | None:
+    """The run the pictures and the replay show: the failing one, else the passing example."""
+    v = result.validation
+    if v is None:
+        return None
+    return v.failure.trace if v.failure is not None else v.example
 
-    Drawn by :func:`mcsynth.robots.render.paths_png` (numpy, no matplotlib).
-    """
-    from mcsynth.robots.render import paths_png as draw
+
+def paths_png(result: FlowResult, trace: Trace | None, svg: bool = False,
+              background: bool = False) -> Any:
+    """The map with each robot's path in ``trace`` (a failing run's blocked robot marked),
+    drawn by :func:`mcsynth.robots.draw.draw`: (PNG, SVG or None) bytes, or with
+    ``background`` a :class:`~mcsynth.robots.draw.PictureJob` whose ``result()`` they are."""
+    from mcsynth.robots.draw import PictureJob, blame_marks, draw
 
     s = result.scenario
-    if trace is None:
-        return draw(s, None, s.name)
     v = result.validation
-    if v is not None and v.failure is not None:
-        f = v.failure
-        # the red mark goes on the robot that could not make progress (the blame's)
-        names = list(s.robot_names)
-        blamed = names.index(f.blame.robot) if f.blame.robot in names else max(f.trace.robot, 0)
-        return draw(s, trace.cells, f"{s.name}: {f.kind} at step {f.step}",
-                    failed_robot=blamed)
-    return draw(s, trace.cells, f"{s.name}: validated (one run shown)")
+    title = s.name
+    if trace is not None:
+        title = (f"{s.name}: {v.failure.kind} at step {v.failure.step}"
+                 if v is not None and v.failure is not None
+                 else f"{s.name}: validated (one run shown)")
+    cells = trace.cells if trace is not None else None
+    # the red marks come from the validator's blame (the robot that could not progress)
+    marks = blame_marks(s, trace, v.failure if v is not None else None)
+    if background:
+        global _PICTURES
+        job, _PICTURES = _PICTURES or PictureJob(), None
+        return job.submit(s, cells, title=title, trace=trace, svg=svg, marks=marks)
+    return draw(s, cells, title=title, trace=trace, svg=svg, marks=marks)
+
+
+_PICTURES: Any = None     # a PictureJob started ahead by prepare_pictures
+
+
+def prepare_pictures() -> None:
+    """Start the child that draws ``paths.png`` now (it imports matplotlib meanwhile);
+    the next :func:`write_design` uses it.  ``mcsynth flow`` calls this before the flow."""
+    global _PICTURES
+    from mcsynth.robots.draw import PictureJob
+    if _PICTURES is None:
+        _PICTURES = PictureJob()
 
 
 class DesignFiles(list[str]):
@@ -301,7 +328,8 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str, *,
     from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.strategy_json import encode_strategy
     from mcsynth.logic.printer import format_contract
-    from mcsynth.robots import render  # noqa: F401  (paths_png's drawing, imported here too)
+    from mcsynth.flow import replay  # noqa: F401  (trace.json)
+    from mcsynth.robots import draw  # noqa: F401  (paths.png: matplotlib is imported by its child)
     from mcsynth.robots.system import system_text
 
     t0 = time.perf_counter()
@@ -339,6 +367,9 @@ def _write_files(result: FlowResult, scenario_text: str,
     from mcsynth.robots.system import system_text
 
     s = result.scenario
+    # the pictures (matplotlib) are drawn in a child process while the other files are written
+    trace = _run_shown(result)
+    pictures = paths_png(result, trace, svg=True, background=True)
     put("scenario.toml", scenario_text)
     cs_text = ""
     for name, c in result.contracts.items():
@@ -379,10 +410,14 @@ def _write_files(result: FlowResult, scenario_text: str,
                                 "why": val.failure.message if val.failure else None}
                                for a, val in result.tried]
     put("validation.json", json.dumps(vj, indent=1) + "\n")
-    trace = None
-    if v is not None:
-        trace = v.failure.trace if v.failure is not None else v.example
-    put("paths.png", paths_png(result, trace))
+    png, svg = pictures.result()
+    put("paths.png", png)
+    if svg is not None:
+        put("paths.svg", svg)
+    if trace is not None:
+        from mcsynth.flow.replay import replay_data
+        put("trace.json", json.dumps(replay_data(s, trace, v.failure if v is not None else None),
+                                     indent=1) + "\n")
     return cs_where
 
 
