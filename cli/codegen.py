@@ -3,13 +3,15 @@
 Reads a design directory written by ``mcsynth flow`` and writes the
 ``mcsynth_msgs`` and ``mcsynth_control`` packages (:mod:`mcsynth.codegen.ros`)
 into a catkin workspace's ``src`` directory.  Exit codes: 0 written, 1 bad
-input.
+input, 3 the design did not pass validation (refused unless ``--force``).
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import click
@@ -44,15 +46,34 @@ def _initial(values: tuple[str, ...]) -> dict[str, int]:
               help="add Turtlebot3 adapters, a unicycle simulator and turtlebot.launch")
 @click.option("--initial", multiple=True, metavar="ROBOT=CELL",
               help="start ROBOT in CELL (one of its admissible cells; default: the first)")
+@click.option("--force", is_flag=True,
+              help="generate even when the design did not pass validation (the README says so)")
 @click.option("--json", "as_json", is_flag=True, help="print a summary as JSON")
 def ros(design_dir: Path, out_dir: Path, language: str, turtlebot: bool,
-        initial: tuple[str, ...], as_json: bool) -> None:
-    """Write catkin packages for DESIGN_DIR (from `mcsynth flow`) into WS/src."""
-    from mcsynth.codegen.design import load_design
+        initial: tuple[str, ...], force: bool, as_json: bool) -> None:
+    """Write catkin packages for DESIGN_DIR (from `mcsynth flow`) into WS/src.
+
+    A design whose validation failed (flow.json's verdict is not "validated")
+    is refused with exit 3, and one without flow.json with exit 1, unless
+    --force; forced packages say in their README that they are not validated.
+    """
+    from mcsynth.codegen.design import design_verdict, load_design
     from mcsynth.codegen.ros import generate_files, write_tree
 
     t0 = time.perf_counter()
     design = load_design(design_dir, initial=_initial(initial))
+    verdict = design_verdict(design_dir)
+    if verdict != "validated":
+        why = (f"its verdict is {verdict!r}" if verdict is not None
+               else "it has no readable flow.json, so its validation is unknown")
+        if not force:
+            click.echo(f"mcsynth: {design_dir}: refusing to generate code for a design that did "
+                       f"not pass validation ({why}); --force generates it anyway", err=True)
+            sys.exit(3 if verdict is not None else 1)
+        click.echo(f"mcsynth: warning: {design_dir} did not pass validation ({why}); "
+                   "generating it as --force asks", err=True)
+        design = replace(design, unvalidated=f"verdict: {verdict}" if verdict is not None
+                         else "no flow.json: validation unknown")
     files = generate_files(design, language="python" if language == "python" else "cpp",
                            turtlebot=turtlebot)
     try:

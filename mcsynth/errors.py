@@ -7,15 +7,19 @@ caret, and exit code 1.  Anything else escaping the library is a bug.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 __all__ = ["Loc", "McsynthError", "SpecError", "ScenarioError", "TimeoutExpired",
-           "read_source", "decode_loc"]
+           "read_source", "decode_loc", "excerpt", "shorten"]
 
 
-# longest source line shown above a caret (longer ones are cut after the caret)
-_CARET_WIDTH = 160
+# longest excerpt of a source line shown above a caret: a longer line is cut to a
+# window around the caret, with "..." where text was left out, so an error on a
+# 2 MB one-line file is still a short message
+_CARET_WIDTH = 200
+_ELLIPSIS = "..."
 
 
 @dataclass(frozen=True, order=True)
@@ -42,9 +46,10 @@ class McsynthError(Exception):
 
     def one_line(self) -> str:
         """``file:line:col: message`` (or just the message without a location)."""
+        message = shorten(self.message)
         if self.loc is None:
-            return self.message
-        return f"{self.loc}: {self.message}"
+            return message
+        return f"{self.loc}: {message}"
 
     def caret(self) -> str | None:
         """The source line and a caret under the column, if known."""
@@ -63,13 +68,40 @@ class McsynthError(Exception):
         text = text.rstrip("\r\n").expandtabs(1)
         # a binary file's line must not send control sequences to the terminal
         text = "".join(ch if ch.isprintable() else "?" for ch in text)
-        if len(text) > _CARET_WIDTH:
-            text = text[:max(_CARET_WIDTH, loc.col + 20)]
-        pad = " " * max(loc.col - 1, 0)
-        return f"{text}\n{pad}^"
+        text, col = excerpt(text, loc.col)
+        return f"{text}\n{' ' * (col - 1)}^"
 
     def __str__(self) -> str:
         return self.one_line()
+
+
+def shorten(message: str, word: int = 120, total: int = 1000) -> str:
+    """``message`` with every run of more than ``word`` non-blank characters (a 2 MB
+    token quoted from the input) cut in its middle, and the whole cut after ``total``
+    characters; "..." marks each cut.  Short messages come back unchanged."""
+    if len(message) <= word:
+        return message
+    keep = word - len(_ELLIPSIS)
+    head, tail = keep * 3 // 4, keep - keep * 3 // 4
+
+    def cut(m: re.Match[str]) -> str:
+        w = m.group(0)
+        return w[:head] + _ELLIPSIS + w[len(w) - tail:]
+    out = re.sub(r"\S{%d,}" % (word + 1), cut, message)
+    return out if len(out) <= total else out[:total - len(_ELLIPSIS)] + _ELLIPSIS
+
+
+def excerpt(text: str, col: int, width: int = _CARET_WIDTH) -> tuple[str, int]:
+    """At most about ``width`` characters of ``text`` around column ``col`` (1-based),
+    and the caret's column in that excerpt; cut ends are marked with "..."."""
+    col = min(max(col, 1), len(text) + 1)
+    if len(text) <= width:
+        return text, col
+    start = max(0, min(col - 1 - width // 2, len(text) - width))
+    stop = start + width
+    head = _ELLIPSIS if start > 0 else ""
+    tail = _ELLIPSIS if stop < len(text) else ""
+    return head + text[start:stop] + tail, col - start + len(head)
 
 
 class SpecError(McsynthError):

@@ -33,7 +33,7 @@ from mcsynth.strategy.mealy import Mealy
 
 __all__ = [
     "COMMANDS", "DELTAS", "SENSOR_INPUTS", "Task", "RobotDesign", "RosDesign",
-    "load_design", "design_from_scenario", "command_codes", "command_index", "output_index",
+    "load_design", "design_verdict", "design_from_scenario", "command_codes", "command_index", "output_index",
     "input_fields", "cell_of", "step_cell",
 ]
 
@@ -89,6 +89,9 @@ class RosDesign:
     tasks: tuple[Task, ...] = ()
     cell_size: float = 0.5
     closed: frozenset[tuple[int, int]] = frozenset()
+    # why this design is generated although it did not pass validation (codegen --force),
+    # said in the generated README; None for a validated design
+    unvalidated: str | None = None
 
     @property
     def n_cells(self) -> int:
@@ -302,3 +305,16 @@ def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = N
             raise McsynthError(f"{path}: missing strategy for robot {r.name!r}")
         got[r.name] = read_strategy(path)
     return design_from_scenario(scen, got, robots, initial=initial)
+
+
+def design_verdict(design_dir: str | Path) -> str | None:
+    """The flow's verdict recorded in ``DIR/flow.json`` (``"validated"`` when the
+    composed system passed validation), or ``None`` when there is no readable
+    ``flow.json`` (an interrupted flow, or a folder not written by the flow)."""
+    path = Path(design_dir) / "flow.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    verdict = data.get("verdict") if isinstance(data, dict) else None
+    return verdict if isinstance(verdict, str) else None
