@@ -18,6 +18,8 @@ from typing import Any, Callable
 
 import click
 
+from mcsynth.cli.options import FloatRange, not_stdout
+
 __all__ = ["COMMANDS", "bench"]
 
 
@@ -67,7 +69,9 @@ def _rows(text: str | None) -> tuple[tuple[int, int, int], ...]:
 
 
 # a time budget: positive seconds
-_SECONDS = click.FloatRange(min=0, min_open=True)
+_SECONDS = FloatRange(min=0, min_open=True)
+# numpy's generators take non-negative seeds (SeedSequence)
+_SEED = click.IntRange(min=0, max=2**63 - 1)
 
 
 def _engines(text: str) -> tuple[str, ...]:
@@ -120,8 +124,9 @@ def bench() -> None:
 @click.option("--timeout", type=_SECONDS, default=600.0, show_default=True,
               help="seconds per holistic synthesis run")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=_SEED, default=0, show_default=True)
 @click.option("--no-plots", is_flag=True)
 @click.option("--executor", default="local", show_default=True,
               help="where the flow validates: local, inprocess, dask or dask://HOST:PORT")
@@ -178,8 +183,9 @@ def _ladder(families: tuple[str, ...]) -> Any:
               help='only these ladders (e.g. "grid", "robots 10x10"); repeatable')
 @click.option("--no-decomposed", is_flag=True, help="holistic runs only")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=_SEED, default=0, show_default=True,
               help="generates the instances (obstacles, starts, targets)")
 @click.option("--no-plots", is_flag=True)
 @click.option("--json", "as_json", is_flag=True)
@@ -215,6 +221,7 @@ def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tup
 @click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
               help="runs of a cell under 2 s, each its own process; the fastest counts")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--quiet", "-q", is_flag=True)
@@ -248,10 +255,11 @@ def parse_cmd(clauses: int, as_json: bool) -> None:
 
 
 @bench.command("smoke")
-@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"), required=True)
 @click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
 @click.option("--ros", is_flag=True, help="run Table 3's ROS missions too (slow: catkin builds)")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=_SEED, default=0, show_default=True)
 def smoke_cmd(out: Path, timeout: float, ros: bool, seed: int) -> None:
     """The two smallest rows of Table 1 and a tiny scaling sweep, quickly (what the tests run)."""
     from mcsynth.bench.paper import PaperOptions, bench_paper
@@ -274,6 +282,7 @@ def smoke_cmd(out: Path, timeout: float, ros: bool, seed: int) -> None:
 @click.option("--engines", default="explicit,sat,smt,bdd", show_default=True)
 @click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--quiet", "-q", is_flag=True)
 def table_cmd(engines: str, timeout: float, out: Path, quiet: bool) -> None:
@@ -288,6 +297,7 @@ def table_cmd(engines: str, timeout: float, out: Path, quiet: bool) -> None:
 
 @bench.command("flow")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--quick", is_flag=True, help="skip the 20x20 scenario")
 def flow_cmd(out: Path, quick: bool) -> None:
@@ -300,6 +310,7 @@ def flow_cmd(out: Path, quick: bool) -> None:
 
 @bench.command("codegen")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--ros", is_flag=True, help="also build and run the C++ workspace on ROS")
 @click.option("--repeats", type=click.IntRange(min=1), default=5, show_default=True)
@@ -316,6 +327,7 @@ def codegen_cmd(out: Path, ros: bool, repeats: int) -> None:
 
 @bench.command("dask")
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--quick", is_flag=True, help="3 rooms of 5 x 5 (13,824 initial conditions)")
 @click.option("--repeat", type=click.IntRange(min=1), default=2, show_default=True)
@@ -333,6 +345,7 @@ def dask_cmd(out: Path, quick: bool, repeat: int) -> None:
 @bench.command("strategies")
 @click.option("--timeout", type=_SECONDS, default=60.0, show_default=True)
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--quiet", "-q", is_flag=True)
 def strategies_cmd(timeout: float, out: Path, quiet: bool) -> None:

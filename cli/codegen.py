@@ -16,6 +16,7 @@ from pathlib import Path
 
 import click
 
+from mcsynth.cli.options import not_stdout
 from mcsynth.errors import McsynthError
 
 __all__ = ["COMMANDS", "codegen"]
@@ -39,6 +40,7 @@ def _initial(values: tuple[str, ...]) -> dict[str, int]:
 @codegen.command("ros")
 @click.argument("design_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder of packages"),
               required=True, help="the catkin workspace's src directory to write into")
 @click.option("--lang", "language", type=click.Choice(["cpp", "python"]), default="cpp",
               show_default=True, help="language of the robot controller nodes")

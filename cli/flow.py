@@ -17,6 +17,7 @@ from typing import Any
 
 import click
 
+from mcsynth.cli.options import FloatRange, not_stdout
 from mcsynth.errors import McsynthError, ScenarioError, TimeoutExpired
 
 __all__ = ["COMMANDS", "flow"]
@@ -70,6 +71,7 @@ def _rate_column() -> Any:
 @click.command("flow")
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a design folder"),
               required=True, help="design directory to write")
 @click.option("--json", "as_json", is_flag=True, help="print the summary (flow.json) on stdout")
 @click.option("--timeout", type=click.FloatRange(min=0), default=None,
@@ -83,7 +85,8 @@ def _rate_column() -> Any:
 @click.option("--engine", default="explicit", show_default=True, help="synthesis engine")
 @click.option("--max-allocations", type=click.IntRange(1, 1000), default=5, show_default=True,
               help="allocations to validate before giving up")
-@click.option("--smt-budget", type=float, default=10.0, show_default=True,
+@click.option("--smt-budget", type=FloatRange(min=0, min_open=True, max=1e6), default=10.0,
+              show_default=True,
               help="seconds per Z3 allocation (the best one found so far is used)")
 @click.option("--shared/--per-robot", default=True, show_default=True,
               help="one robot synthesis for all robots (a C_R over every start cell and target, "

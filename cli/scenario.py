@@ -19,6 +19,7 @@ from typing import Any
 
 import click
 
+from mcsynth.cli.options import not_stdout
 from mcsynth.errors import Loc, McsynthError, read_source
 from mcsynth.formats._common import atomic_write
 from mcsynth.robots.render import render_png, render_text, scenario_data
@@ -65,6 +66,7 @@ def scenario() -> None:
 @scenario.command("show")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--png", "png", type=click.Path(dir_okay=False), default=None,
+              callback=not_stdout("a PNG image"),
               help="Also draw the map into this PNG file.")
 @click.option("--json", "as_json", is_flag=True, help="Print the scenario as JSON data.")
 @click.option("--numbers", is_flag=True, help="Show the cell numbers of free cells.")
@@ -87,6 +89,7 @@ def show(file: str, png: str | None, as_json: bool, numbers: bool) -> None:
 @scenario.command("contracts")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              callback=not_stdout("a folder of contracts"),
               help="Directory for the contract files (created if missing).")
 @click.option("--robust", is_flag=True,
               help="Also write the robust robot contracts C_Rrobust_<robot>.")

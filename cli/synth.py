@@ -3,7 +3,7 @@
 * ``synth SPEC [-o OUT.json] [--dot OUT.dot] [--engine E] [--init SEM]
   [--contract NAME] [--timeout S] [--json]``: decide realizability; when
   realizable write the verified, minimized Mealy machine as gr1c JSON (and
-  DOT).  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
+  DOT); ``-`` writes either to standard output, and the summary to stderr.  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
   timeout.
 * ``verify SPEC STRATEGY.json``: model-check a strategy file against the
   spec (exit 0 holds, 3 fails, with the counterexample).
@@ -24,6 +24,7 @@ from typing import Any, Callable, Iterator
 
 import click
 
+from mcsynth.cli.options import STDOUT
 from mcsynth.engines.base import InitSemantics, Result, Status
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.spec import GR1Spec
@@ -93,9 +94,9 @@ def _summary(r: Result) -> dict[str, Any]:
 @click.command("synth")
 @click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="write the strategy as gr1c JSON here")
+              help="write the strategy as gr1c JSON here (- for standard output)")
 @click.option("--dot", "dot_path", type=click.Path(dir_okay=False), default=None,
-              help="also write the strategy as Graphviz DOT")
+              help="also write the strategy as Graphviz DOT (- for standard output)")
 @click.option("--engine", default="explicit", show_default=True,
               help="synthesis engine (explicit, bdd, sat, smt)")
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
@@ -109,6 +110,12 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
           contract: str | None, timeout: float | None, as_json: bool) -> None:
     """Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable / 4 timeout)."""
     from mcsynth.engines import get_engine
+    to_stdout = [o for o, v in (("-o", output), ("--dot", dot_path)) if v == STDOUT]
+    if len(to_stdout) > 1 or (to_stdout and as_json):
+        raise click.UsageError(f"only one of {', '.join(to_stdout + ['--json'] * as_json)} "
+                               "can write to standard output")
+    # with -o - (or --dot -) stdout carries the strategy alone, the summary goes to stderr
+    say_err = bool(to_stdout)
     spec = load_spec(spec_path, contract)
     eng = get_engine(engine)
     init = _init(init_sem)
@@ -119,10 +126,18 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
         except TimeoutExpired as e:
             r = Result(Status.UNKNOWN, engine, reason=e.message)
     if r.status is Status.REALIZABLE and r.strategy is not None:
-        if output:
+        if output == STDOUT:
+            from mcsynth.formats.strategy_json import encode_strategy
+            sys.stdout.flush()
+            sys.stdout.buffer.write(encode_strategy(r.strategy, extra=f"mcsynth {engine} {spec.name}"))
+            sys.stdout.buffer.flush()
+        elif output:
             from mcsynth.formats.strategy_json import write_strategy
             write_strategy(r.strategy, output, extra=f"mcsynth {engine} {spec.name}")
-        if dot_path:
+        if dot_path == STDOUT:
+            from mcsynth.formats.dot import mealy_to_dot
+            click.echo(mealy_to_dot(r.strategy, name=spec.name), nl=False)
+        elif dot_path:
             from mcsynth.formats.dot import write_dot
             write_dot(r.strategy, dot_path, name=spec.name)
     if as_json:
@@ -135,14 +150,14 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             visited = f"{st['states']} states, " if "states" in st else ""
             click.echo(f"realizable{extra}: {visited}strategy "
                        f"{st.get('strategy_states', '?')} nodes, "
-                       f"{float(st.get('seconds', 0.0)):.3f} s")
-            if output:
-                click.echo(f"wrote {output}")
+                       f"{float(st.get('seconds', 0.0)):.3f} s", err=say_err)
+            if output and output != STDOUT:
+                click.echo(f"wrote {output}", err=say_err)
         elif r.status is Status.UNREALIZABLE:
             click.echo(f"unrealizable: {r.reason or 'the system cannot win'} "
-                       f"(mcsynth explain {spec_path} shows why)")
+                       f"(mcsynth explain {spec_path} shows why)", err=say_err)
         else:
-            click.echo(f"unknown: {r.reason}")
+            click.echo(f"unknown: {r.reason}", err=say_err)
     sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
              EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
 
