@@ -3,7 +3,8 @@
 * ``synth SPEC [-o OUT.json] [--dot OUT.dot] [--engine E] [--init SEM]
   [--contract NAME] [--timeout S] [--json]``: decide realizability; when
   realizable write the verified, minimized Mealy machine as gr1c JSON (and
-  DOT); ``-`` writes either to standard output, and the summary to stderr.  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
+  DOT); ``-`` writes either to standard output, and the summary to
+  stderr.  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
   timeout.
 * ``verify SPEC STRATEGY.json``: model-check a strategy file against the
   spec (exit 0 holds, 3 fails, with the counterexample).
@@ -129,7 +130,8 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
         if output == STDOUT:
             from mcsynth.formats.strategy_json import encode_strategy
             sys.stdout.flush()
-            sys.stdout.buffer.write(encode_strategy(r.strategy, extra=f"mcsynth {engine} {spec.name}"))
+            text = encode_strategy(r.strategy, extra=f"mcsynth {engine} {spec.name}")
+            sys.stdout.buffer.write(text)
             sys.stdout.buffer.flush()
         elif output:
             from mcsynth.formats.strategy_json import write_strategy
