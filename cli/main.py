@@ -113,6 +113,27 @@ def cli() -> None:
     (synth), composed, allocated and validated (flow), and turned into ROS
     packages (codegen).
     """
+    _one_line_warnings()
+
+
+def _one_line_warnings() -> None:
+    """Print mcsynth's own warnings as ``mcsynth: warning: message`` on stderr (Python's
+    default shows the file, the line and the source of the ``warn`` call)."""
+    import warnings
+
+    from mcsynth.errors import McsynthWarning, shorten
+    shown = warnings.showwarning
+    if getattr(shown, "mcsynth", False):
+        return
+
+    def show(message: Any, category: type[Warning], filename: str, lineno: int,
+             file: Any = None, line: str | None = None) -> None:
+        if issubclass(category, McsynthWarning):
+            click.echo(f"mcsynth: warning: {shorten(' '.join(str(message).split()))}", err=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    show.mcsynth = True  # type: ignore[attr-defined]
+    warnings.showwarning = show
 
 
 _loaded: set[str] = set()

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 __all__ = ["Loc", "McsynthError", "SpecError", "ScenarioError", "TimeoutExpired",
-           "read_source", "decode_loc", "excerpt", "shorten"]
+           "read_source", "decode_loc", "excerpt", "shorten", "McsynthWarning"]
 
 
 # longest excerpt of a source line shown above a caret: a longer line is cut to a
@@ -102,6 +102,11 @@ def excerpt(text: str, col: int, width: int = _CARET_WIDTH) -> tuple[str, int]:
     head = _ELLIPSIS if start > 0 else ""
     tail = _ELLIPSIS if stop < len(text) else ""
     return head + text[start:stop] + tail, col - start + len(head)
+
+
+class McsynthWarning(UserWarning):
+    """A warning for mcsynth's users (issued with :func:`warnings.warn`): the CLI
+    prints it as one line, ``mcsynth: warning: message``."""
 
 
 class SpecError(McsynthError):
