@@ -19,7 +19,7 @@ from typing import Any
 import click
 
 from mcsynth import __version__
-from mcsynth.errors import McsynthError
+from mcsynth.errors import McsynthError, shorten
 
 __all__ = ["main", "cli", "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_NO", "EXIT_UNKNOWN"]
 
@@ -67,7 +67,7 @@ class _Group(click.Group):
             if os.environ.get("MCSYNTH_DEBUG"):
                 raise
             where = _origin(e)
-            click.echo(f"mcsynth: internal error: {type(e).__name__}: {e}{where} "
+            click.echo(f"mcsynth: internal error: {type(e).__name__}: {shorten(str(e))}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
 
@@ -121,7 +121,7 @@ def _one_line_warnings() -> None:
     default shows the file, the line and the source of the ``warn`` call)."""
     import warnings
 
-    from mcsynth.errors import McsynthWarning, shorten
+    from mcsynth.errors import McsynthWarning
     shown = warnings.showwarning
     if getattr(shown, "mcsynth", False):
         return
