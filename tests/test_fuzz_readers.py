@@ -2,7 +2,7 @@
 
 Real files (encodings/ and, when present, the peer corpus in /work/shared/corpus) are
 mutated -- characters inserted, deleted or replaced, lines duplicated or dropped, the
-text truncated, hostile tokens spliced in -- and read through the entry the CLI uses
+text truncated, hostile tokens spliced in, numbers made huge or odd -- and read through the entry the CLI uses
 for that kind of file: native ``.mcs`` (specs and system files), gr1c ``.spc``, slugs
 ``.structuredslugs`` and ``.slugsin`` (``load_module`` and each contract's GR(1) spec),
 gr1c strategy JSON (``read_strategy``, alone and against a spec's variables) and
@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import collections
 import os
+import re
 import signal
 import time
+import traceback
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -41,7 +43,13 @@ HOSTILE = ["\x00", "\ufeff", "\u202e", "\r", "\n\n\n", "\t", "'", '"', "\\", "{"
            "]", "(", ")", ";", ":", "=", ",", "..", "-", "--", "#", "//", "/*", "*/",
            "99999999999999999999999", "-9223372036854775809", "1e308", "NaN", "inf",
            "0x", "true", "null", "[[", "]]", "'''", '"""', "..0", "0..", "@", "\udcff",
-           "a" * 300, "(" * 200, ")" * 200, "!" * 200, "'" * 50, "é", "🤖"]
+           "a" * 300, "(" * 200, ")" * 200, "!" * 200, "'" * 50, "é", "🤖",
+           "(" * 3000, "[" * 3000, "{" * 3000, "!" * 3000, "! " * 3000, "| " * 3000]
+
+
+# what a number of the file becomes: too large for a machine word, negative, not an integer
+NUMBERS = ["99999999999999999999", "9223372036854775808", "-9223372036854775809", "-1", "0",
+           "1e400", "1.5", "NaN", "-0", "4294967296", "65536", "1" * 400]
 
 
 class Hang(Exception):
@@ -140,7 +148,7 @@ def mutated(draw: st.DrawFn, seeds: list[tuple[str, str]]) -> tuple[str, str]:
     for _ in range(draw(st.integers(1, 6))):
         n = len(text)
         kind = draw(st.sampled_from(["insert", "delete", "replace", "truncate", "hostile",
-                                     "dup_line", "drop_line", "swap"]))
+                                     "number", "number", "dup_line", "drop_line", "swap"]))
         at = draw(st.integers(0, n))
         if kind == "insert":
             text = text[:at] + draw(st.text(max_size=8)) + text[at:]
@@ -153,6 +161,11 @@ def mutated(draw: st.DrawFn, seeds: list[tuple[str, str]]) -> tuple[str, str]:
             text = text[:at]
         elif kind == "hostile":
             text = text[:at] + draw(st.sampled_from(HOSTILE)) + text[at:]
+        elif kind == "number":
+            runs = [m.span() for m in re.finditer(r"\d+", text)]
+            if runs:
+                a, b = runs[draw(st.integers(0, len(runs) - 1))]
+                text = text[:a] + draw(st.sampled_from(NUMBERS)) + text[b:]
         else:
             lines = text.split("\n")
             i = draw(st.integers(0, len(lines) - 1))
@@ -193,6 +206,29 @@ def read_one(reader: Callable[[Path], object], path: Path, text: str) -> str:
             COUNTS["slow"] += 1
 
 
+def _door_strategy() -> str:
+    return _strategy_seeds()[0][1]
+
+
+# inputs the fuzzing found crashing, fixed since: each must now be an McsynthError
+FOUND = [
+    ("strategy", lambda: re.sub(r'"state": \[\d+', '"state": [99999999999999999999',
+                                _door_strategy(), count=1)),
+    ("strategy", lambda: _door_strategy().replace('"mode": 0', '"mode": -99999999999999999999', 1)),
+    ("strategy", lambda: '{"version": 1, "nodes": ' + "[" * 100_000 + "]" * 100_000 + "}"),
+    ("slugs", lambda: "[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n" + "(" * 3000 + "b\n"),
+    ("slugsin", lambda: "[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n" + "| " * 3000 + "b\n"),
+    ("gr1c", lambda: "ENV: x;\nSYS: y;\nSYSTRANS: [](" + "!" * 3000 + "y');\n"),
+    ("scenario", lambda: 'name = "x"\nmap = ' + "[" * 5000 + "]" * 5000 + "\n"),
+]
+
+
+@pytest.mark.parametrize("kind, make", FOUND, ids=[k for k, _ in FOUND])
+def test_found_crashes_are_errors_now(kind: str, make: Callable[[], str], tmp_path: Path) -> None:
+    ext, reader, _ = READERS[kind]
+    assert read_one(reader, tmp_path / f"found{ext}", make()) == "error"
+
+
 @pytest.mark.parametrize("kind", list(READERS))
 def test_reader_fails_only_with_its_own_errors(kind: str, tmp_path: Path) -> None:
     ext, reader, seed_fn = READERS[kind]
@@ -213,7 +249,11 @@ def test_reader_fails_only_with_its_own_errors(kind: str, tmp_path: Path) -> Non
             got = read_one(reader, path, text)
         except Exception as e:     # not the project's own error: what the CLI calls internal
             COUNTS["crash"] += 1
-            msg = f"{kind} {name}: {type(e).__name__}: {str(e)[:200]}"
+            keep = tmp_path / f"crash-{len(found)}{ext}"
+            keep.write_bytes(path.read_bytes())
+            tb = traceback.extract_tb(e.__traceback__)[-1]
+            msg = (f"{kind} {name}: {type(e).__name__}: {str(e)[:200]} at "
+                   f"{Path(tb.filename).name}:{tb.lineno} (input kept in {keep})")
             CRASHES.append(msg)
             found.append(msg)
             return

@@ -403,7 +403,11 @@ def parse_gr1c(text: str, filename: str = "<string>") -> Module:
             pass
         except Exception:  # pragma: no cover - a fast-path bug: the careful path decides
             pass
-        return _Parser(text, filename).parse()
+        parser = _Parser(text, filename)
+        try:
+            return parser.parse()
+        except RecursionError:
+            raise SpecError("formula nested too deeply", parser.ts.peek().loc) from None
     finally:
         if was:
             gc.enable()

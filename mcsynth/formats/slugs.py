@@ -485,9 +485,12 @@ def parse_structuredslugs(text: str, filename: str = "<string>") -> Module:
     known = {v.name for v in variables}
 
     def line(text: str, loc: Loc) -> Formula:
-        if _is_prefix(text, bools):
-            return _Prefix(text, loc, {}, bools).parse()
-        return _Infix(text, loc, bools, known).parse()
+        try:
+            if _is_prefix(text, bools):
+                return _Prefix(text, loc, {}, bools).parse()
+            return _Infix(text, loc, bools, known).parse()
+        except RecursionError:
+            raise SpecError("formula nested too deeply", loc) from None
 
     return _build(secs, variables, line, filename, prag, _first(text, filename))
 
@@ -523,7 +526,10 @@ def parse_slugsin(text: str, filename: str = "<string>") -> Module:
     bools = {v.name for v in raw_vars}
 
     def line(text: str, loc: Loc) -> Formula:
-        return _Prefix(text, loc, rename, bools).parse()
+        try:
+            return _Prefix(text, loc, rename, bools).parse()
+        except RecursionError:
+            raise SpecError("formula nested too deeply", loc) from None
 
     return _build(secs, variables, line, filename, prag, _first(text, filename))
 

@@ -425,6 +425,9 @@ def loads_strategy(text: str, filename: str = "<string>",
         src = lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None
         raise SpecError(f"malformed strategy JSON: {e.msg}",
                         Loc(filename, e.lineno, e.colno, src)) from None
+    except RecursionError:
+        raise SpecError("malformed strategy JSON: arrays or objects nested too deeply",
+                        Loc(filename, 1, 1, text.split("\n", 1)[0])) from None
     try:
         return _from_json(obj, filename, variables)
     except SpecError as e:
@@ -474,7 +477,10 @@ def _from_json(obj: Any, filename: str, variables: Sequence[Variable] | None) ->
     for k in ("gr1c", "date", "extra"):
         if k in obj:
             meta[k] = obj[k]
-    fast = _fast_nodes(ids, nodes, allvars, shift)
+    try:
+        fast = _fast_nodes(ids, nodes, allvars, shift)
+    except OverflowError:
+        fast = None         # a number past 64 bits: the node-by-node reader names it
     if fast is not None:
         state_a, mode_a, init_a, ptr_a, to_a, rg_a = fast
         return Mealy(tuple(inputs), tuple(outputs), state_a, mode_a, init_a, ptr_a, to_a,
@@ -513,6 +519,8 @@ def _from_json(obj: Any, filename: str, variables: Sequence[Variable] | None) ->
         rg = node.get("rgrad", -1)
         if not isinstance(mode, int) or not isinstance(rg, int):
             raise _err(filename, f"{where}: mode and rgrad must be integers")
+        if not (-2**63 <= mode < 2**63 and -2**63 <= rg < 2**63):
+            raise _err(filename, f"{where}: mode and rgrad must fit in 64 bits")
         modes.append(mode)
         rgrad.append(rg)
         init = node.get("initial", False)

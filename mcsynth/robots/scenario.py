@@ -301,6 +301,9 @@ class _Loader:
             line, col = _toml_error_position(str(e))
             msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(e))
             raise self.err(f"invalid TOML: {msg}", self.loc(line, col)) from None
+        except RecursionError:
+            raise self.err("invalid TOML: arrays or tables nested too deeply",
+                           self.loc(1, 1)) from None
         for k in data:
             if k not in _TOP_KEYS:
                 raise self.err(f'unknown key "{k}", the keys of a scenario are: '
