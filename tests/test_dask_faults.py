@@ -86,11 +86,11 @@ def cluster_factory(tmp_path: Path) -> Iterator[Any]:
         c.close()
 
 
-def flow(out: Path, executor: str) -> subprocess.CompletedProcess[str]:
+def flow(out: Path, executor: str, *args: str, **env: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "mcsynth", "flow", str(SCENARIO), "-o", str(out),
-                           "-q", "--no-ros", "--max-allocations", "2", "--executor", executor],
-                          capture_output=True, text=True, timeout=400,
-                          env={**os.environ, "MCSYNTH_DEBUG": ""})
+                           "-q", "--no-ros", "--max-allocations", "2", "--executor", executor,
+                           *args], capture_output=True, text=True, timeout=400,
+                          env={**os.environ, "MCSYNTH_DEBUG": "", **env})
 
 
 def design(out: Path) -> dict[str, Any]:
@@ -133,6 +133,20 @@ def test_worker_killed_during_the_broadcast_gives_the_local_design(
     assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
     assert design(out) == local_design
     assert json.loads((out / "validation.json").read_text())["executor"].startswith("dask://")
+
+
+def test_worker_of_mcsynths_own_cluster_killed_during_the_broadcast(
+        tmp_path: Path, local_design: dict[str, Any]) -> None:
+    # --executor dask starts a LocalCluster; Dask's configuration (from the environment)
+    # gives its workers the same preload
+    marker = tmp_path / "killed"
+    out = tmp_path / "design"
+    r = flow(out, "dask", "--workers", "2", MCSYNTH_TEST_KILL_ON="gather",
+             MCSYNTH_TEST_KILL_MARKER=str(marker),
+             DASK_DISTRIBUTED__WORKER__PRELOAD=json.dumps([str(PRELOAD)]))
+    assert marker.exists(), "no worker was killed: the broadcast was not reached"
+    assert r.returncode == 3 and r.stderr == "", r.stderr
+    assert design(out) == local_design
 
 
 def test_every_worker_lost_falls_back_to_the_local_executor(
