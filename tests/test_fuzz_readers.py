@@ -2,16 +2,16 @@
 
 Real files (encodings/ and, when present, the peer corpus in /work/shared/corpus) are
 mutated -- characters inserted, deleted or replaced, lines duplicated or dropped, the
-text truncated, hostile tokens spliced in, numbers made huge or odd -- and read through the entry the CLI uses
-for that kind of file: native ``.mcs`` (specs and system files), gr1c ``.spc``, slugs
-``.structuredslugs`` and ``.slugsin`` (``load_module`` and each contract's GR(1) spec),
-gr1c strategy JSON (``read_strategy``, alone and against a spec's variables) and
-scenario TOML (``load_scenario``).  Every outcome must be a value or the project's own
-:class:`McsynthError`; any other exception is a crash (the CLI would print "internal
-error"), and an example taking over :data:`LIMIT` seconds is a hang.  (mcsynth reads
-no ``.edc`` file.)
+text truncated, hostile tokens spliced in, numbers made huge or odd -- and read through
+the entry the CLI uses for that kind of file: native ``.mcs`` (specs and system files),
+gr1c ``.spc``, slugs ``.structuredslugs`` and ``.slugsin`` (``load_module`` and each
+contract's GR(1) spec), gr1c strategy JSON (``read_strategy``, alone and against a
+spec's variables) and scenario TOML (``load_scenario``).  Every outcome must be a value
+or the project's own :class:`McsynthError`; any other exception is a crash (the CLI
+would print "internal error"), and an example taking over :data:`LIMIT` seconds is a
+hang.  (mcsynth reads no ``.edc`` file.)
 
-``MCSYNTH_FUZZ_EXAMPLES`` sets the examples per reader (default 120: about 30-60 s in
+``MCSYNTH_FUZZ_EXAMPLES`` sets the examples per reader (default 250: about 30-60 s in
 all); ``-s`` prints the counts.
 """
 
@@ -35,7 +35,7 @@ from mcsynth.errors import McsynthError
 ROOT = Path(__file__).resolve().parent.parent
 ENC = ROOT / "encodings"
 CORPUS = Path(os.environ.get("MCSYNTH_CORPUS", "/work/shared/corpus"))
-EXAMPLES = int(os.environ.get("MCSYNTH_FUZZ_EXAMPLES", "120"))
+EXAMPLES = int(os.environ.get("MCSYNTH_FUZZ_EXAMPLES", "250"))
 LIMIT = 2.0              # seconds an example may take
 MAX_SEED = 20_000        # bytes: larger seed files make slow examples, not new paths
 

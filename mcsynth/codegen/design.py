@@ -33,7 +33,8 @@ from mcsynth.strategy.mealy import Mealy
 
 __all__ = [
     "COMMANDS", "DELTAS", "SENSOR_INPUTS", "Task", "RobotDesign", "RosDesign",
-    "load_design", "design_verdict", "design_from_scenario", "command_codes", "command_index", "output_index",
+    "load_design", "design_verdict", "design_from_scenario", "command_codes", "command_index",
+    "output_index",
     "input_fields", "cell_of", "step_cell",
 ]
 
