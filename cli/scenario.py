@@ -52,7 +52,7 @@ def _travel_times(path: str) -> list[tuple[str, int, int, int]]:
                 continue  # an unreachable leg
             out.append((str(row["robot"]), int(row["from_cell"]), int(row["to_cell"]),
                         int(row["steps"])))
-        except (AttributeError, KeyError, TypeError, ValueError):
+        except (AttributeError, KeyError, TypeError, ValueError, OverflowError):
             raise McsynthError(f"{path}: leg {i + 1} needs robot, from_cell, to_cell and "
                                f"steps, got {row!r}") from None
     return out

@@ -6,7 +6,9 @@ text truncated, hostile tokens spliced in, numbers made huge or odd -- and read 
 the entry the CLI uses for that kind of file: native ``.mcs`` (specs and system files),
 gr1c ``.spc``, slugs ``.structuredslugs`` and ``.slugsin`` (``load_module`` and each
 contract's GR(1) spec), gr1c strategy JSON (``read_strategy``, alone and against a
-spec's variables) and scenario TOML (``load_scenario``).  Every outcome must be a value
+spec's variables), scenario TOML (``load_scenario``), a design's allocation.json
+(``load_design``, as ``codegen ros`` reads it) and travel-time JSON (``scenario
+contracts --travel-times``).  Every outcome must be a value
 or the project's own :class:`McsynthError`; any other exception is a crash (the CLI
 would print "internal error"), and an example taking over :data:`LIMIT` seconds is a
 hang.  (mcsynth reads no ``.edc`` file.)
@@ -116,6 +118,42 @@ def _system_seed() -> list[tuple[str, str]]:
     return [(k, v) for k, v in files.items() if k.endswith(".mcs")][:3]
 
 
+_DESIGN: list[Path] = []
+
+
+def _design() -> Path:
+    """A design folder that ``mcsynth flow`` wrote (made once, in a temp folder)."""
+    if not _DESIGN:
+        import tempfile
+
+        from click.testing import CliRunner
+
+        from mcsynth.cli.main import cli
+        d = Path(tempfile.mkdtemp(prefix="mcsynth-fuzz-")) / "design"
+        r = CliRunner().invoke(cli, ["flow", str(ENC / "scenarios" / "flow_two_rooms.toml"),
+                                     "-o", str(d), "-q", "--no-ros"])
+        assert r.exit_code == 0, r.output
+        _DESIGN.append(d)
+    return _DESIGN[0]
+
+
+def _design_seeds(name: str) -> Callable[[], list[tuple[str, str]]]:
+    return lambda: [(name, (_design() / name).read_text(encoding="utf-8"))]
+
+
+def _allocation_reader(path: Path) -> object:
+    """``codegen ros``'s reader of a design, with ``path`` as its allocation.json."""
+    from mcsynth.codegen.design import load_design
+    d = _design()
+    (d / "allocation.json").write_bytes(path.read_bytes())
+    return load_design(d)
+
+
+def _travel_reader(path: Path) -> object:
+    from mcsynth.cli.scenario import _travel_times
+    return _travel_times(str(path))
+
+
 READERS: dict[str, tuple[str, Callable[[Path], object], Callable[[], list[tuple[str, str]]]]] = {
     "native": (".mcs", _spec_reader, lambda: _seeds((ENC / "specs", "*.mcs"),
                                                      (ENC / "malformed", "*.mcs"))),
@@ -127,6 +165,8 @@ READERS: dict[str, tuple[str, Callable[[Path], object], Callable[[], list[tuple[
     "slugsin": (".slugsin", _spec_reader, lambda: _seeds((CORPUS / "slugs", "*.slugsin"))),
     "strategy": (".json", _strategy_reader, _strategy_seeds),
     "scenario": (".toml", _scenario_reader, lambda: _seeds((ENC / "scenarios", "*.toml"))),
+    "allocation": (".json", _allocation_reader, _design_seeds("allocation.json")),
+    "travel-times": (".json", _travel_reader, _design_seeds("travel_times.json")),
 }
 
 # outcome counts over the session, printed at the end (pytest -s)
@@ -220,6 +260,7 @@ FOUND = [
     ("slugsin", lambda: "[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n" + "| " * 3000 + "b\n"),
     ("gr1c", lambda: "ENV: x;\nSYS: y;\nSYSTRANS: [](" + "!" * 3000 + "y');\n"),
     ("scenario", lambda: 'name = "x"\nmap = ' + "[" * 5000 + "]" * 5000 + "\n"),
+    ("travel-times", lambda: '[{"robot": "r1", "from_cell": 0, "to_cell": 1, "steps": 1e400}]'),
 ]
 
 
