@@ -142,3 +142,23 @@ def test_codegen_refuses_a_design_without_flow_json(failed_design: Path, tmp_pat
 def test_codegen_help_names_the_exit_code() -> None:
     r = mcsynth("codegen", "ros", "--help", cwd=ROOT)
     assert "--force" in r.stdout and "exit 3" in r.stdout
+
+
+def test_excerpt_and_shorten_keep_short_text_and_the_caret() -> None:
+    from mcsynth.errors import Loc, SpecError, excerpt, shorten
+    assert excerpt("always x;", 8) == ("always x;", 8)
+    line = "a" * 1000 + "X" + "b" * 1000
+    text, col = excerpt(line, 1001)
+    assert text[col - 1] == "X" and text.startswith("...") and text.endswith("...")
+    assert len(text) == 206
+    text, col = excerpt(line, 1)                 # caret at the start: cut at the end only
+    assert col == 1 and not text.startswith("...") and text.endswith("...")
+    text, col = excerpt(line, 5000)              # a column past the end of the line
+    assert col == len(text) + 1 and text.startswith("...")
+    assert shorten("short message") == "short message"
+    long = shorten('undeclared variable "' + "q" * 10_000 + '"')
+    assert len(long) < 200 and "..." in long and long.startswith('undeclared variable "q')
+    assert len(shorten("x " * 5000)) == 1000
+    e = SpecError("bad", Loc("f.mcs", 1, 1501, "z" * 3000))
+    caret = e.caret()
+    assert caret is not None and all(len(x) <= 210 for x in caret.splitlines())
