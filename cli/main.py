@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import sys
 from typing import Any
 
@@ -45,9 +46,8 @@ class _Group(click.Group):
             ctx.exit(EXIT_ERROR)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
-        except KeyboardInterrupt:
-            click.echo("mcsynth: interrupted", err=True)
-            ctx.exit(130)
+        except KeyboardInterrupt as e:
+            ctx.exit(_interrupted(e))
         except BrokenPipeError:
             # the reader went away (`mcsynth ... | head`): stop quietly, as cat does
             _silence_stdout()
@@ -72,6 +72,19 @@ class _Group(click.Group):
             ctx.exit(EXIT_ERROR)
 
 
+def _interrupted(e: KeyboardInterrupt) -> int:
+    """SIGINT or SIGTERM (cli/signals.py), the writers' ``finally`` blocks run: remove
+    what temp files are left, say so in one line; returns the exit code."""
+    from mcsynth.atomic import remove_temps
+    from mcsynth.cli.signals import Interrupted, exit_code, ignore, message
+    remove_temps()
+    if isinstance(e, Interrupted):
+        ignore()
+    signum = getattr(e, "signum", 2)
+    click.echo(message(signum), err=True)
+    return exit_code(signum)
+
+
 def _os_message(e: OSError) -> str:
     """``path: reason`` without errno numbers or the names of temp files."""
     reason = e.strerror or str(e)
@@ -81,6 +94,8 @@ def _os_message(e: OSError) -> str:
     base = os.path.basename(str(name))
     if base.startswith(".") and base.endswith(".tmp"):
         name = os.path.join(os.path.dirname(str(name)), base[1:].rsplit(".", 2)[0])
+    # a file inside the temp folder of a design (mcsynth.atomic.FolderWrite): name the design's
+    name = re.sub(r"(^|/)\.([^/]+)\.tmp-[A-Za-z0-9_]+(?=/|$)", r"\1\2", str(name))
     return f"cannot access {name}: {reason}"
 
 
@@ -181,9 +196,16 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
-    from mcsynth.heap import keep_freed_memory
-    keep_freed_memory()
-    cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+    from mcsynth.cli.signals import ignore, install
+    install()
+    try:
+        from mcsynth.heap import keep_freed_memory
+        keep_freed_memory()
+        cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+    except KeyboardInterrupt as e:  # a signal before or after the command's own handling
+        sys.exit(_interrupted(e))
+    finally:
+        ignore()  # the command is over: a signal now would only change its exit code
 
 
 if __name__ == "__main__":  # pragma: no cover
