@@ -43,6 +43,9 @@ def _travel_times(path: str) -> list[tuple[str, int, int, int]]:
                            Loc(path, e.lineno, e.colno,
                                lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None)
                            ) from None
+    except RecursionError:
+        raise McsynthError("malformed travel-time JSON: nested too deeply",
+                           Loc(path, 1, 1, text.split("\n", 1)[0])) from None
     if isinstance(rows, dict):
         rows = rows.get("legs", rows.get("travel_times"))
     if not isinstance(rows, list):

@@ -261,6 +261,8 @@ FOUND = [
     ("gr1c", lambda: "ENV: x;\nSYS: y;\nSYSTRANS: [](" + "!" * 3000 + "y');\n"),
     ("scenario", lambda: 'name = "x"\nmap = ' + "[" * 5000 + "]" * 5000 + "\n"),
     ("travel-times", lambda: '[{"robot": "r1", "from_cell": 0, "to_cell": 1, "steps": 1e400}]'),
+    ("travel-times", lambda: "[" * 100_000 + "]" * 100_000),
+    ("allocation", lambda: '{"robots": ' + "[" * 100_000 + "]" * 100_000 + "}"),
 ]
 
 

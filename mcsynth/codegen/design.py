@@ -292,6 +292,9 @@ def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = N
                            Loc(str(alloc_path), e.lineno, e.colno,
                                lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None)
                            ) from None
+    except RecursionError:
+        raise McsynthError("malformed allocation JSON: nested too deeply",
+                           Loc(str(alloc_path), 1, 1, text.split("\n", 1)[0])) from None
     robots = alloc.get("robots") if isinstance(alloc, dict) else None
     if not isinstance(robots, dict) or not all(
             isinstance(v, list) and all(isinstance(t, str) for t in v) for v in robots.values()):
@@ -315,7 +318,7 @@ def design_verdict(design_dir: str | Path) -> str | None:
     path = Path(design_dir) / "flow.json"
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return None
     verdict = data.get("verdict") if isinstance(data, dict) else None
     return verdict if isinstance(verdict, str) else None
