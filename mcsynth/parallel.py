@@ -125,7 +125,7 @@ def map_chunks(fn: Callable[..., R], items: Sequence[Any], executor: ExecutorSpe
     ``dask``.  With ``shared`` the calls are ``fn(shared, x)`` and
     ``shared`` travels once per worker, not once per chunk: the pool's
     worker initializer for ``local``, ``client.scatter(broadcast=True)``
-    for ``dask``.  ``on_result(i, r)`` runs in the caller's process as
+    for ``dask`` (after a lost worker, a retry scatters it to one worker).  ``on_result(i, r)`` runs in the caller's process as
     chunk ``i``'s result arrives (in completion order).  Raises
     :class:`TimeoutExpired` when ``timeout`` seconds run out and
     :class:`ChunkFailed` when a chunk raises.
