@@ -20,7 +20,7 @@ from typing import Any
 import click
 
 from mcsynth import __version__
-from mcsynth.errors import McsynthError
+from mcsynth.errors import McsynthError, shorten
 
 __all__ = ["main", "cli", "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_NO", "EXIT_UNKNOWN"]
 
@@ -67,7 +67,7 @@ class _Group(click.Group):
             if os.environ.get("MCSYNTH_DEBUG"):
                 raise
             where = _origin(e)
-            click.echo(f"mcsynth: internal error: {type(e).__name__}: {e}{where} "
+            click.echo(f"mcsynth: internal error: {type(e).__name__}: {shorten(str(e))}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
 
@@ -128,6 +128,27 @@ def cli() -> None:
     (synth), composed, allocated and validated (flow), and turned into ROS
     packages (codegen).
     """
+    _one_line_warnings()
+
+
+def _one_line_warnings() -> None:
+    """Print mcsynth's own warnings as ``mcsynth: warning: message`` on stderr (Python's
+    default shows the file, the line and the source of the ``warn`` call)."""
+    import warnings
+
+    from mcsynth.errors import McsynthWarning
+    shown = warnings.showwarning
+    if getattr(shown, "mcsynth", False):
+        return
+
+    def show(message: Any, category: type[Warning], filename: str, lineno: int,
+             file: Any = None, line: str | None = None) -> None:
+        if issubclass(category, McsynthWarning):
+            click.echo(f"mcsynth: warning: {shorten(' '.join(str(message).split()))}", err=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    show.mcsynth = True  # type: ignore[attr-defined]
+    warnings.showwarning = show
 
 
 _loaded: set[str] = set()

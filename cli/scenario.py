@@ -22,6 +22,7 @@ from typing import Any
 import click
 
 from mcsynth.atomic import FolderWrite, write_text
+from mcsynth.cli.options import not_stdout
 from mcsynth.errors import Loc, McsynthError, read_source
 from mcsynth.formats._common import atomic_write
 from mcsynth.robots.render import render_png, render_text, scenario_data
@@ -42,6 +43,9 @@ def _travel_times(path: str) -> list[tuple[str, int, int, int]]:
                            Loc(path, e.lineno, e.colno,
                                lines[e.lineno - 1] if 0 < e.lineno <= len(lines) else None)
                            ) from None
+    except RecursionError:
+        raise McsynthError("malformed travel-time JSON: nested too deeply",
+                           Loc(path, 1, 1, text.split("\n", 1)[0])) from None
     if isinstance(rows, dict):
         rows = rows.get("legs", rows.get("travel_times"))
     if not isinstance(rows, list):
@@ -54,7 +58,7 @@ def _travel_times(path: str) -> list[tuple[str, int, int, int]]:
                 continue  # an unreachable leg
             out.append((str(row["robot"]), int(row["from_cell"]), int(row["to_cell"]),
                         int(row["steps"])))
-        except (AttributeError, KeyError, TypeError, ValueError):
+        except (AttributeError, KeyError, TypeError, ValueError, OverflowError):
             raise McsynthError(f"{path}: leg {i + 1} needs robot, from_cell, to_cell and "
                                f"steps, got {row!r}") from None
     return out
@@ -68,6 +72,7 @@ def scenario() -> None:
 @scenario.command("show")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--png", "png", type=click.Path(dir_okay=False), default=None,
+              callback=not_stdout("a PNG image"),
               help="Also draw the map into this PNG file (and the same picture as SVG "
                    "beside it: OUT.svg).")
 @click.option("--json", "as_json", is_flag=True, help="Print the scenario as JSON data.")
@@ -100,6 +105,7 @@ def _contract_file(name: str) -> bool:
 @scenario.command("contracts")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              callback=not_stdout("a folder of contracts"),
               help="Directory for the contract files (created if missing).")
 @click.option("--robust", is_flag=True,
               help="Also write the robust robot contracts C_Rrobust_<robot>.")
