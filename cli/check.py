@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import gc
 import json
+from dataclasses import replace
 
 import click
 
 from mcsynth.checking.obligations import Options, run_checks
 from mcsynth.explain.trace import explain, obligation_json
+from mcsynth.errors import SpecError
 from mcsynth.logic.parser import parse_file
+from mcsynth.logic.spec import CheckDecl, ContractRef, Module
 
 __all__ = ["COMMANDS", "check"]
 
@@ -42,8 +45,13 @@ __all__ = ["COMMANDS", "check"]
                    "(default 60 s, shared by the engines tried).")
 def check(file: str, as_json: bool, engine: str | None, method: str,
           timeout: float | None) -> None:
-    """Check the contracts and relations declared in FILE (a native .mcs system file)."""
-    module = parse_file(file)
+    """Check the contracts and relations declared in FILE (a native .mcs system file).
+
+    A spec in another readable format (a Spectra ``.spectra`` file, gr1c,
+    slugs) has the consistency, well-separation and vacuity of its contract
+    checked.
+    """
+    module = _load(file)
     # the parsed module lives to the end: keep the collector off its objects
     gc.freeze()
     obs = run_checks(module, Options(method=method, engine=engine,  # type: ignore[arg-type]
@@ -66,6 +74,21 @@ def check(file: str, as_json: bool, engine: str | None, method: str,
                 click.echo("")
                 click.echo(explain(o))
     click.get_current_context().exit(code)
+
+
+def _load(file: str) -> Module:
+    from mcsynth.formats.load import format_of, load_module
+    try:
+        fmt = format_of(file)
+    except SpecError:
+        fmt = "native"  # a system file of any name is native
+    if fmt != "native":
+        m = load_module(file)
+        checks = tuple(CheckDecl(kind, (ContractRef(c.name, c.loc),), c.loc)
+                       for c in m.contracts
+                       for kind in ("consistent", "well_separated", "vacuity"))
+        return replace(m, checks=checks)
+    return parse_file(file)
 
 
 COMMANDS = [check]

@@ -7,6 +7,7 @@ format         extensions                  read    write
 ``gr1c``       ``.spc``                    yes     yes
 ``slugs``      ``.structuredslugs``        yes     yes
 ``slugsin``    ``.slugsin``                yes     yes
+``spectra``    ``.spectra``                yes     no
 ``spin``       ``.ltl``, ``.pml``          no      yes
 =============  ==========================  ======  ======
 
@@ -30,11 +31,12 @@ from mcsynth.formats._common import atomic_write
 __all__ = ["FORMATS", "READABLE", "format_of", "load_module", "dumps_module", "save_module",
            "pick_contract"]
 
-FORMATS = ("native", "gr1c", "slugs", "slugsin", "spin")
-READABLE = ("native", "gr1c", "slugs", "slugsin")
+FORMATS = ("native", "gr1c", "slugs", "slugsin", "spin", "spectra")
+READABLE = ("native", "gr1c", "slugs", "slugsin", "spectra")
 _EXT = {
     ".mcs": "native", ".spc": "gr1c", ".structuredslugs": "slugs",
     ".structureslugs": "slugs", ".slugsin": "slugsin", ".ltl": "spin", ".pml": "spin",
+    ".spectra": "spectra",
 }
 _ALIASES = {"mcs": "native", "spc": "gr1c", "structuredslugs": "slugs", "ltl": "spin"}
 
@@ -88,6 +90,9 @@ def load_module(path: str | Path, fmt: str | None = None) -> Module:
         if f == "slugsin":
             from mcsynth.formats.slugs import read_slugsin
             return read_slugsin(p)
+        if f == "spectra":
+            from mcsynth.formats.spectra import read_spectra
+            return read_spectra(p)
     except OSError as e:
         raise SpecError(f"cannot read {path}: {e.strerror or e}") from None
     raise SpecError(f"mcsynth writes {f} files but does not read them")
@@ -114,6 +119,8 @@ def dumps_module(obj: Module | Contract | GR1Spec, fmt: str,
                  contract: str | None = None) -> str:
     """Text of ``obj`` in format ``fmt`` (peer formats take one contract)."""
     f = format_of("", fmt)
+    if f == "spectra":
+        raise SpecError("mcsynth reads spectra files but does not write them")
     if f == "native":
         from mcsynth.logic.printer import format_contract, format_module
         if isinstance(obj, Module):
