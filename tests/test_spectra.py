@@ -316,6 +316,16 @@ def test_convert_to_peer_formats_keeps_the_verdict(tmp_path: Path, ext: str) -> 
         is Status.REALIZABLE
 
 
+def test_corpus_spec_converts_to_native_and_reads_back(tmp_path: Path) -> None:
+    src = SPECTRA / "SYNTECH15__GyroLTL_390_GyroAspect.spectra"
+    if not src.is_file():
+        pytest.skip("the Spectra corpus is not beside this checkout")
+    out = tmp_path / "gyro.mcs"
+    r = CliRunner().invoke(cli, ["convert", str(src), str(out)])
+    assert r.exit_code == 0, r.output
+    assert load_module(out).contracts[0].to_spec() == load_module(src).contracts[0].to_spec()
+
+
 def test_check_runs_well_separation_and_vacuity(tmp_path: Path) -> None:
     src = tmp_path / "door.spectra"
     src.write_text(SMALL, encoding="utf-8")

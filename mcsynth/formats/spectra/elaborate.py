@@ -70,6 +70,7 @@ class _Elaborator:
         self.used: set[str] = set()
         self.counter = 0
         self.arrays: dict[str, tuple[tuple[int, ...], str]] = {}
+        self.labels: set[str] = set()
         self.has_dwyer = any(Path(p).name == "DwyerPatterns.spectra" for p, _ in d.imports)
 
     # names
@@ -146,6 +147,13 @@ class _Elaborator:
         return Name(v.name, False, loc)
 
     def add(self, side: str, kind: str, f: Formula, loc: Loc, label: str | None = None) -> None:
+        # a label names one clause: the clauses of one pattern or monitor get label, label_2...
+        if label is not None:
+            n, base = 1, label
+            while label in self.labels:
+                n += 1
+                label = f"{base}_{n}"
+            self.labels.add(label)
         self.clauses.append(RawClause(side, kind, f, loc, label))  # type: ignore[arg-type]
 
     # the whole file
