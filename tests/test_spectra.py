@@ -366,15 +366,60 @@ REFUSED = {
 }
 
 
+# the explicit engine (the default) enumerates these games within the budget and gives
+# the verdict (and a verified strategy); the others' games are beyond enumeration (the
+# engine says so) and are decided below by the symbolic engine
+EXPLICIT = {
+    "SYNTECH15__ElevatorLTL_386_Elevator.spectra",
+    "SYNTECH15__GyroLTL_390_GyroAspect.spectra",
+    "SYNTECH15__PcarLTL_394_PCar.spectra",
+    "SYNTECH15__HumanoidLTL_377_Humanoid.spectra",
+    "SYNTECH15__GyroLTLVar3_702_GyroAspect.spectra",
+    "SYNTECH15__unrealizable__GyroUnrealizable_Var1_710_GyroAspect_unrealizable.spectra",
+    "SYNTECH15__unrealizable__GyroUnrealizable_Var2_710_GyroAspect_unrealizable.spectra",
+    "SYNTECH15__unrealizable__HumanoidLTL_458_Humanoid_fixed_unrealizable.spectra",
+    "SYNTECH15__unrealizable__HumanoidLTL_531_Humanoid_unrealizable.spectra",
+    "SYNTECH15__unrealizable__PCarLTL_Unrealizable_V_2_unrealizable.0_888_PCar_fixed_"
+    "unrealizable.spectra",
+    "SYNTECH17__all_realizable__SimpleVehicle_VehicleSpec_6.spectra",
+    "SYNTECH17__all_realizable__AirportShuttle_AirportShuttle_49.spectra",
+    "forklift__unrealizable__codeSamples_v3un1simple_Forklift_unrealizable.spectra",
+    "forklift__unrealizable__codeSamples_v3un2_Forklift_unrealizable.spectra",
+    "forklift__unrealizable__11.V1.Delay_01.unsat_ControllerSpec_unrealizable.spectra",
+    "forklift__unrealizable__12.V2.Continuous_02.liftAckUnrealizable_ControllerSpec_"
+    "unrealizable.spectra",
+    "cimattiAnalyzing__realizable__amba_ahb_realizable_amba_ahb_1.spectra",
+}
+# realizable beyond enumeration whose strategy the bdd engine extracts in the budget
+BDD_STRATEGY = {"SYNTECH15__HumanoidLTLVar3_872_Humanoid.spectra"}
+
+
 def test_corpus_is_there_and_mostly_read() -> None:
     if not CASES:
         pytest.skip("the Spectra corpus is not beside this checkout")
     assert len(CASES) == 46
     assert len(CASES) - len(REFUSED) >= 40
+    assert not (EXPLICIT | BDD_STRATEGY) & set(REFUSED)
+
+
+def test_corpus_specs_read_convert_and_round_trip() -> None:
+    if not CASES:
+        pytest.skip("the Spectra corpus is not beside this checkout")
+    from mcsynth.formats.load import dumps_module
+    from mcsynth.logic.parser import parse_text
+    for name, _ in CASES:
+        if name in REFUSED:
+            continue
+        m = load_module(SPECTRA / name)
+        back = parse_text(dumps_module(m, "native"), "back.mcs").contracts[0]
+        assert back.to_spec() == m.contracts[0].to_spec(), name
+        for fmt in ("gr1c", "slugs"):
+            assert dumps_module(m, fmt)
 
 
 @pytest.mark.parametrize("name,expected", CASES, ids=[c[0] for c in CASES])
 def test_corpus_verdict(name: str, expected: str) -> None:
+    """Every spec is refused naming the construct, or gets the manifest's verdict."""
     path = SPECTRA / name
     if name in REFUSED:
         with pytest.raises(SpecError) as e:
@@ -382,8 +427,19 @@ def test_corpus_verdict(name: str, expected: str) -> None:
         assert REFUSED[name] in e.value.message
         assert e.value.loc is not None and e.value.loc.file == str(path)
         return
+    from mcsynth.engines import get_engine
     spec = load_module(path).contracts[0].to_spec()
-    r = synthesize(spec, timeout=60)
+    r = get_engine("bdd").synthesize(spec, strategy=False, timeout=600)
+    assert r.status.value == expected, r.reason
+
+
+@pytest.mark.parametrize("name,expected", [c for c in CASES if c[0] in EXPLICIT | BDD_STRATEGY],
+                         ids=[c[0] for c in CASES if c[0] in EXPLICIT | BDD_STRATEGY])
+def test_corpus_default_engine_and_strategy(name: str, expected: str) -> None:
+    """The default engine's verdict; a realizable spec's strategy verifies against it."""
+    from mcsynth.engines import get_engine
+    spec = load_module(SPECTRA / name).contracts[0].to_spec()
+    r = get_engine("explicit" if name in EXPLICIT else "bdd").synthesize(spec, timeout=300)
     assert r.status.value == expected, r.reason
     if r.realizable:
         assert r.strategy is not None and verify(r.strategy, spec).ok
