@@ -210,7 +210,7 @@ def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tup
 @click.option("--engines", default="explicit", show_default=True)
 @click.option("--peers", default="omega,gr1py", show_default=True)
 @click.option("--family", "families", multiple=True,
-              help="only these families (robot C_R, holistic C_S, arbiter, lift, gridworld)")
+              help="only these families (robot C_R, holistic C_S, arbiter, lift, gridworld, spectra)")
 @click.option("--timeout", type=_SECONDS, default=120.0, show_default=True)
 @click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
               help="runs of a cell under 2 s, each its own process; the fastest counts")

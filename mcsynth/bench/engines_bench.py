@@ -27,7 +27,7 @@ from typing import Any, Callable, Sequence
 
 from mcsynth.bench.peers_bench import BenchSpec
 
-__all__ = ["EngineRun", "default_specs", "spectra_specs", "load_spec", "LARGE_DOMAIN_SPEC", "measure", "engines_table", "write_engines_table",
+__all__ = ["EngineRun", "default_specs", "load_spec", "LARGE_DOMAIN_SPEC", "measure", "engines_table", "write_engines_table",
            "COLUMNS"]
 
 _ROOT = Path(__file__).resolve().parents[2]
@@ -70,26 +70,12 @@ def load_spec(loader: str) -> Any:
 EngineRun = BenchSpec
 
 
-def spectra_specs(corpus: Path = _ROOT.parent / "shared" / "corpus") -> list[EngineRun]:
-    """One row per Spectra corpus spec that mcsynth reads (refused ones have none)."""
-    from mcsynth.errors import McsynthError
-    from mcsynth.formats.spectra import read_spectra
-    out = []
-    for p in sorted((corpus / "spectra").glob("*.spectra")):
-        try:
-            read_spectra(p)
-        except McsynthError:
-            continue
-        out.append(EngineRun("spectra", p.stem, f"file:{p}"))
-    return out
-
-
 def default_specs(grid_sizes: Sequence[int] = (3, 5, 8), corpus: bool = True) -> list[EngineRun]:
     """Robot C_R by grid size, holistic C_S (smallest row), gr1c's families, our golden specs."""
     out = [EngineRun("robot C_R", f"grid {n}x{n}", f"robot:{n}") for n in grid_sizes]
     if corpus:
         from mcsynth.bench.peers_bench import families
-        out += [b for b in families() if b.family != "robot C_R"] + spectra_specs()
+        out += [b for b in families() if b.family != "robot C_R"]
     out.append(EngineRun("large domains", "counter 0..10^6", "inline:" + LARGE_DOMAIN_SPEC))
     for name, fam in (("arbiter2", "arbiter"), ("arbiter3", "arbiter"), ("lift3", "lift"),
                       ("gridworld_obstacle", "gridworld"),

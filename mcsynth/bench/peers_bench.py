@@ -28,7 +28,7 @@ from mcsynth.bench.harness import (
 )
 from mcsynth.logic.spec import GR1Spec
 
-__all__ = ["BenchSpec", "families", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis",
+__all__ = ["BenchSpec", "families", "spectra_specs", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis",
            "family_summary"]
 
 _ROOT = Path(__file__).resolve().parents[2]
@@ -78,6 +78,20 @@ def families(corpus: Path = _CORPUS) -> list[BenchSpec]:
                 out.append(BenchSpec(fam, p.stem, f"file:{p}"))
     for p in sorted((corpus / "slugs-generated").glob("moving_obstacle_16x16*.structuredslugs")):
         out.append(BenchSpec("moving obstacle", p.stem, f"file:{p}"))
+    return out + spectra_specs(corpus)
+
+
+def spectra_specs(corpus: Path = _CORPUS) -> list[BenchSpec]:
+    """One row per Spectra corpus spec that mcsynth reads (refused ones have none)."""
+    from mcsynth.errors import McsynthError
+    from mcsynth.formats.spectra import read_spectra
+    out = []
+    for p in sorted((corpus / "spectra").glob("*.spectra")):
+        try:
+            read_spectra(p)
+        except McsynthError:
+            continue
+        out.append(BenchSpec("spectra", p.stem, f"file:{p}"))
     return out
 
 
@@ -93,6 +107,13 @@ contract Warm {
   assume { init !a && n = 0; infinitely often a; }
   guarantee { init m = 0; always b' <-> a'; always m' = n'; infinitely often b; }
 }
+"""
+
+
+_WARM_SPECTRA = """module Warm
+env boolean a; env Int(0..3) n; sys boolean b; sys Int(0..3) m;
+asm ini !a & n = 0; asm GF a;
+gar ini m = 0; gar G next(b) <-> next(a); gar G next(m) = next(n); gar GF b;
 """
 
 
@@ -165,7 +186,10 @@ def _ours(loader: str, engine: str) -> dict[str, Any]:
         path = spec_file(loader, Path(tmp))
         # the warm-up spec in the timed spec's own format, so its reader is warm too
         warm = Path(tmp) / ("warm" + path.suffix)
-        save_module(parse_text(_WARM_SPEC, "<warm>").contracts[0], warm, format_of(path))
+        if format_of(path) == "spectra":  # read, not written, by mcsynth
+            warm.write_text(_WARM_SPECTRA, encoding="utf-8")
+        else:
+            save_module(parse_text(_WARM_SPEC, "<warm>").contracts[0], warm, format_of(path))
         return timed_synthesis(path, engine, warm)
 
 
