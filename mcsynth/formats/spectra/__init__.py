@@ -35,16 +35,29 @@ What is read, and how it becomes one :class:`~mcsynth.logic.spec.Contract`
 * ``import "…/DwyerPatterns.spectra"``: an imported file beside the spec is
   read for its patterns, predicates and types; when it is absent the
   library's response pattern ``pRespondsToS(p, s)`` (``G(p -> F s)``,
-  a two-state monitor with justice "nothing pending") is built in.
+  a two-state monitor with justice "nothing pending") is built in;
+* arrays (``sys boolean[N] a;``) become one variable per cell (``a_0`` ...),
+  indexed by constants only; ``forall``/``exists`` over a finite type are
+  expanded into the conjunction/disjunction of their instances; integer
+  constants fold (``N/2``, ``(N-1)`` in ranges, sizes and indices).
+
+``H`` is read with its meaning "at every step so far" (``a' <-> a & p'``);
+Spectra's translator writes ``a | p'`` for it, the same as ``O``, so a
+spec using ``H`` may get a different verdict from the Spectra tool.
 
 Refused with ``file:line:col`` and the construct named, because a wrong
-translation would be worse than none: arrays, quantifiers (``forall``,
-``exists``), counters, ``TRIGGERED``/``T``, regular expressions and
-triggers (``trig``, ``regexp``), ``weight``, existential guarantees
-(``GE``/``GEF``), parametrized constraints, ``.all``/``.any``-style
-aggregates, a pattern instance inside a larger formula, next under a past
-operator, and the future LTL operators ``F``/``U``/``X`` (not GR(1)).
+translation would be worse than none: counters, ``TRIGGERED``/``T``,
+regular expressions and triggers (``trig``, ``regexp``), ``weight``,
+existential guarantees (``GE``/``GEF``), parametrized constraints,
+``.all``/``.any``-style aggregates, ``mod``, division of variables, array
+defines and non-constant array indices, a pattern instance inside a larger
+formula, next under a past operator, the future LTL operators
+``F``/``U``/``X`` (not GR(1)), and Dwyer patterns other than
+``pRespondsToS`` when their library file is absent.  What the GR(1) checker
+refuses (an assumption on the next value of a system variable, ``<`` on
+enums) is reported by it at the clause.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
