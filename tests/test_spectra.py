@@ -326,6 +326,17 @@ def test_corpus_spec_converts_to_native_and_reads_back(tmp_path: Path) -> None:
     assert load_module(out).contracts[0].to_spec() == load_module(src).contracts[0].to_spec()
 
 
+def test_from_spectra_names_the_format_and_spectra_is_not_written(tmp_path: Path) -> None:
+    src = tmp_path / "door.txt"
+    src.write_text(SMALL, encoding="utf-8")
+    r = CliRunner().invoke(cli, ["show", str(src), "--from", "spectra"])
+    assert r.exit_code == 0 and "Door" in r.output, r.output
+    r = CliRunner().invoke(cli, ["convert", str(src), str(tmp_path / "x.spectra"),
+                                 "--from", "spectra"])
+    assert r.exit_code == 1 and "does not write" in r.output
+    assert not (tmp_path / "x.spectra").exists()
+
+
 def test_check_runs_well_separation_and_vacuity(tmp_path: Path) -> None:
     src = tmp_path / "door.spectra"
     src.write_text(SMALL, encoding="utf-8")

@@ -31,8 +31,9 @@ from mcsynth.formats._common import atomic_write
 __all__ = ["FORMATS", "READABLE", "format_of", "load_module", "dumps_module", "save_module",
            "pick_contract"]
 
-FORMATS = ("native", "gr1c", "slugs", "slugsin", "spin", "spectra")
+FORMATS = ("native", "gr1c", "slugs", "slugsin", "spin")  # written
 READABLE = ("native", "gr1c", "slugs", "slugsin", "spectra")
+_KNOWN = FORMATS + ("spectra",)
 _EXT = {
     ".mcs": "native", ".spc": "gr1c", ".structuredslugs": "slugs",
     ".structureslugs": "slugs", ".slugsin": "slugsin", ".ltl": "spin", ".pml": "spin",
@@ -45,8 +46,8 @@ def format_of(path: str | Path, fmt: str | None = None) -> str:
     """The format named by ``fmt`` or, failing that, by the extension of ``path``."""
     if fmt is not None:
         f = _ALIASES.get(fmt.lower(), fmt.lower())
-        if f not in FORMATS:
-            raise SpecError(f'unknown format "{fmt}"; the formats are {", ".join(FORMATS)}')
+        if f not in _KNOWN:
+            raise SpecError(f'unknown format "{fmt}"; the formats are {", ".join(_KNOWN)}')
         return f
     ext = Path(path).suffix.lower()
     if ext in _EXT:
