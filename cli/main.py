@@ -19,7 +19,8 @@ from typing import Any
 import click
 
 from mcsynth import __version__
-from mcsynth.errors import McsynthError
+from mcsynth.errors import McsynthError, TimeoutExpired
+from mcsynth.limits import LimitExceeded
 
 __all__ = ["main", "cli", "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_NO", "EXIT_UNKNOWN"]
 
@@ -37,6 +38,9 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
+        except (TimeoutExpired, LimitExceeded) as e:
+            # a limit, not bad input: one line, exit 4 (DESIGN.md)
+            _limit_exit(ctx, e.one_line())
         except McsynthError as e:
             click.echo(f"mcsynth: {e.one_line()}" if e.loc is None else e.one_line(), err=True)
             caret = e.caret()
@@ -59,8 +63,7 @@ class _Group(click.Group):
             click.echo("mcsynth: input nested too deeply", err=True)
             ctx.exit(EXIT_ERROR)
         except MemoryError:
-            click.echo("mcsynth: out of memory", err=True)
-            ctx.exit(EXIT_ERROR)
+            _limit_exit(ctx, "memory: out of memory")
         except Exception as e:
             # DESIGN.md: an internal error is still one line and exit 1, never a traceback;
             # MCSYNTH_DEBUG=1 shows the traceback to whoever fixes it
@@ -70,6 +73,13 @@ class _Group(click.Group):
             click.echo(f"mcsynth: internal error: {type(e).__name__}: {e}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
+
+
+def _limit_exit(ctx: click.Context, message: str) -> None:
+    from mcsynth.cli.supervise import reported
+    click.echo(message if message.startswith("mcsynth:") else f"mcsynth: {message}", err=True)
+    reported()
+    ctx.exit(EXIT_UNKNOWN)
 
 
 def _os_message(e: OSError) -> str:
@@ -129,7 +139,10 @@ def _register(names: tuple[str, ...] = _COMMAND_MODULES) -> None:
             if e.name == f"mcsynth.cli.{name}":
                 continue  # that command group is not part of this build
             raise
+        from mcsynth.cli.supervise import add_limits
         for cmd in getattr(mod, "COMMANDS", ()):
+            # bench's --timeout is per run, not a deadline for the whole command
+            add_limits(cmd, deadline=name != "bench")
             cli.add_command(cmd)
 
 
@@ -161,8 +174,9 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
     from mcsynth.heap import keep_freed_memory
+    from mcsynth.cli.supervise import supervise
     keep_freed_memory()
-    cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+    supervise(lambda: cli.main(args=argv, prog_name="mcsynth", standalone_mode=True))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -142,7 +142,9 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             click.echo(f"unrealizable: {r.reason or 'the system cannot win'} "
                        f"(mcsynth explain {spec_path} shows why)")
         else:
-            click.echo(f"unknown: {r.reason}")
+            from mcsynth.cli.supervise import reported
+            click.echo(f"unknown: {r.reason}", err=True)
+            reported()
     sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
              EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
 

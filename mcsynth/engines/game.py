@@ -103,6 +103,7 @@ import numpy as np
 
 from mcsynth.engines.dense import (TooLarge, dense_table, listed_points, listed_table, literal,
                                    unit_values)
+from mcsynth import limits as mcs_limits
 from mcsynth.errors import McsynthError, SpecError, TimeoutExpired
 from mcsynth.logic.ast import Formula, Name, Op, operands
 from mcsynth.logic.domains import Variable
@@ -869,8 +870,7 @@ def _csr_lookup(ctx_keys: Sequence[str], domains: Mapping[str, tuple[int, int]],
     start = ptr[code]
     counts = ptr[code + 1] - start
     total = int(counts.sum())
-    if total > max_rows:
-        raise JoinTooLarge(total)
+    _join_room(total, rows.shape[1] * rows.itemsize if rows.ndim > 1 else rows.itemsize, max_rows)
     return np.repeat(np.arange(n, dtype=np.int64), counts), rows[expand(start, counts)]
 
 
@@ -1405,6 +1405,9 @@ class Join:
                 rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _csr_lookup(self._ctx_keys, self.domains, self.max_rows, cols, n, ptr, rows)
 
+    def _room(self, total: int) -> None:
+        _join_room(total, len(self._col_of) * np.dtype(self.dtype).itemsize, self.max_rows)
+
     def _run(self, cols: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
         """The join proper: bind the keys step by step on the ``n`` source rows.
 
@@ -1484,8 +1487,7 @@ class Join:
                     first_pt = np.zeros(r, dtype=np.int64)
                     counts = np.full(r, st.pts.shape[0], dtype=np.int64)
                 total = int(counts.sum())
-                if total > self.max_rows:
-                    raise JoinTooLarge(total)
+                self._room(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), counts)
                 many = st.pts[expand(first_pt, counts)]
                 newv = many[:, 0]
@@ -1510,8 +1512,7 @@ class Join:
                         bits[:, j] = (allowed >> j) & 1
                 rep, jj = np.nonzero(bits)
                 total = int(rep.shape[0])
-                if total > self.max_rows:
-                    raise JoinTooLarge(total)
+                self._room(total)
                 newv = jj.astype(np.int64) + lo
                 filters = []
             elif index is not None:
@@ -1535,8 +1536,7 @@ class Join:
                 total, chosen, start, counts, vals = best
                 if chosen is not index:
                     filters = [g for g in st.cands if g is not chosen]
-                if total > self.max_rows:
-                    raise JoinTooLarge(total)
+                self._room(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), counts)
                 first = np.cumsum(counts) - counts
                 offs = np.arange(total, dtype=np.int64) - np.repeat(first, counts)
@@ -1548,14 +1548,12 @@ class Join:
             elif skip is not None:
                 counts = np.where(skip, 0, size)
                 total = int(counts.sum())
-                if total > self.max_rows:
-                    raise JoinTooLarge(total)
+                self._room(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), counts)
                 newv = expand(np.full(r, lo, dtype=np.int64), counts)
             else:
                 total = r * size
-                if total > self.max_rows:
-                    raise JoinTooLarge(total)
+                self._room(total)
                 rep = np.repeat(np.arange(r, dtype=np.int64), size)
                 newv = np.broadcast_to(np.arange(lo, lo + size, dtype=np.int64),
                                        (r, size)).reshape(-1)
@@ -1575,8 +1573,7 @@ class Join:
                 rep = np.concatenate([rep, fixed_rows])[order]
                 newv = np.concatenate([newv, fixed_vals])[order]
                 total = int(rep.shape[0])
-                if total > self.max_rows:
-                    raise JoinTooLarge(total)
+                self._room(total)
             if total != r or not np.array_equal(rep, np.arange(r)):
                 src = src[rep]
                 mat = mat[rep]
@@ -1645,6 +1642,21 @@ class Join:
         return src, mat
 
 
+def _join_room(total: int, width: int, max_rows: int) -> None:
+    """Refuse a join step of ``total`` rows of ``width`` columns before allocating it.
+
+    Past ``max_rows``, or beyond the memory budget (:func:`mcsynth.limits.fits`),
+    the caller splits its batch (:class:`JoinTooLarge`); the deadline is
+    checked here too, so a batch stops between its join steps.
+    """
+    # the row matrix (``width`` bytes a row), the int64 columns gathered from it
+    # and the repeat index: a step that would not fit in the memory budget splits
+    # its batch too, and ends the run when the batch is one state
+    if total > max_rows or not mcs_limits.fits(total * (width + 24)):
+        raise JoinTooLarge(total)
+    mcs_limits.check("game construction")
+
+
 class _Rows:
     """The true cells of each row of a 2-D table: CSR (``ptr``, column ``codes``),
     and padded with -1 to the longest row, so that the rows of a batch of row
@@ -1670,8 +1682,7 @@ class _Rows:
             got = self.padded[idx]
             return counts, got[got >= 0]
         total = int(counts.sum())
-        if total > max_rows:
-            raise JoinTooLarge(total)
+        _join_room(total, 8, max_rows)
         return counts, self.codes[expand(self.ptr[idx], counts)]
 
 
@@ -2409,6 +2420,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
     def check() -> None:
         if deadline is not None and time.perf_counter() > deadline:
             raise TimeoutExpired("game construction did not finish within the timeout")
+        mcs_limits.check("game construction")
 
     inputs, outputs = spec.inputs, spec.outputs
     variables = inputs + outputs
@@ -2568,7 +2580,7 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
                     nmv, mx, nans, succ = join_batch(all_codes[done:done + b], b)
             except JoinTooLarge as e:
                 if b == 1:
-                    raise McsynthError(
+                    raise mcs_limits.LimitExceeded(
                         f"the explicit engine would need {e.rows} intermediate rows for the moves "
                         f"of one state: the spec is too large for explicit enumeration "
                         f"(try --engine bdd)") from None

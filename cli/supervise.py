@@ -1,0 +1,300 @@
+"""``--timeout`` and ``--memory`` for every command, kept even by code that cannot poll.
+
+Two layers enforce the limits of :mod:`mcsynth.limits`:
+
+* **inside** the run, :func:`add_limits` gives each command ``--timeout``
+  and ``--memory`` and, around its body, sets the process limits and a
+  ``SIGALRM`` timer at the deadline: pure-Python loops stop there with
+  :class:`~mcsynth.errors.TimeoutExpired`, estimates checked by
+  :func:`mcsynth.limits.require` stop before allocating;
+* **outside** it, :func:`supervise` forks the command into a child and
+  watches it: the clock, and the resident memory of the child with all its
+  descendants (workers included).  Near the budget the child is told
+  (``SIGUSR2``, raised there as :class:`~mcsynth.limits.MemoryBudgetExceeded`);
+  past the budget, or past the deadline by a grace period, or when the
+  child does not stop within a grace period after being told, the tree is
+  killed and the command ends with one line on stderr and exit code 4.
+  A long call into C (a BDD operation, a solver, one numpy kernel) thus
+  costs at most the grace, and the kernel's OOM killer never gets a turn.
+
+Grace: the run stops within ``max(1.1 x limit, limit + 2 s)``; the hard
+stop comes ``max(1.5 s, 8 %)`` after the deadline.  The child tells the
+supervisor the limits it parsed, and that it has printed its own message,
+through a pipe.  Signals sent to the supervisor are passed on to the
+child, whose exit status becomes the command's.  ``MCSYNTH_NO_SUPERVISOR=1``
+runs the command in the process itself (as click's test runner does).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import select
+import signal
+import sys
+import time
+from typing import Any, Callable
+
+import click
+
+from mcsynth import limits
+from mcsynth.errors import McsynthError, TimeoutExpired
+
+__all__ = ["supervise", "add_limits", "reported", "SIZE"]
+
+#: fraction of the budget at which the child is asked to stop
+_SOFT = 0.85
+#: seconds the child has to stop after being told (memory)
+_MEM_GRACE = 1.5
+_POLL = 0.025
+
+# set by the supervisor in the child: where to tell it things, when the process started
+_pipe: int | None = None
+_start: float | None = None
+
+
+class _Size(click.ParamType):
+    name = "SIZE"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> int:
+        if isinstance(value, int):
+            return value
+        try:
+            return limits.parse_size(str(value))
+        except McsynthError as e:
+            self.fail(e.message, param, ctx)
+
+
+SIZE = _Size()
+
+
+def _hard_after(timeout: float) -> float:
+    return timeout + max(1.5, 0.08 * timeout)
+
+
+def _tell(msg: str) -> None:
+    if _pipe is not None:
+        try:
+            os.write(_pipe, msg.encode("ascii") + b"\n")
+        except OSError:
+            pass
+
+
+def reported() -> None:
+    """Tell the supervisor the child has printed its own last line (no second one needed)."""
+    _tell("R")
+
+
+# -- inside: options, limits and the alarm ------------------------------------------------
+
+def _on_alarm(signum: int, frame: Any) -> None:
+    raise TimeoutExpired(limits.timeout_message(limits.current().timeout))
+
+
+def _on_memory(signum: int, frame: Any) -> None:
+    budget = limits.current().memory or limits.default_budget()
+    raise limits.MemoryBudgetExceeded(
+        f"memory: the run reached {limits.format_size(limits.rss())} in this process, near "
+        f"the memory budget of {limits.format_size(budget)} (--memory sets it)")
+
+
+class _Installed:
+    """The limits and signal handlers of one command, undone when it returns."""
+
+    def __init__(self, timeout: float | None, memory: int | None) -> None:
+        start = _start if _start is not None else time.monotonic()
+        budget = memory if memory is not None else limits.default_budget()
+        self.prev = limits.current()
+        limits.set_limits(timeout, budget, start)
+        self.handlers: list[tuple[int, Any]] = []
+        self.timer = False
+        _tell(f"L {'-' if timeout is None else repr(timeout)} {budget}")
+        try:
+            self.handlers.append((signal.SIGUSR2, signal.signal(signal.SIGUSR2, _on_memory)))
+            if timeout is not None:
+                self.handlers.append((signal.SIGALRM, signal.signal(signal.SIGALRM, _on_alarm)))
+                signal.setitimer(signal.ITIMER_REAL, max(1e-3, start + timeout - time.monotonic()))
+                self.timer = True
+        except ValueError:      # not the main thread: the polling checks still hold
+            pass
+
+    def undo(self) -> None:
+        if self.timer:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        for sig, h in reversed(self.handlers):
+            signal.signal(sig, h)
+        limits._current = self.prev
+
+
+def add_limits(cmd: click.Command, deadline: bool = True) -> None:
+    """Give ``cmd`` (every command of a group) ``--timeout`` and ``--memory`` and obey them.
+
+    A command with its own ``--timeout`` keeps it (and its meaning for its
+    steps); it also becomes the deadline of the whole command unless
+    ``deadline`` is False (``bench``, whose timeout is per run).
+    """
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            add_limits(sub, deadline)
+        return
+    if getattr(cmd, "_mcsynth_limits", False) or cmd.callback is None:
+        return
+    names = {p.name for p in cmd.params}
+    own = "timeout" in names
+    if not own:
+        cmd.params.append(click.Option(["--timeout"], type=click.FloatRange(min=0, max=1e7),
+                                       default=None, help="give up after S seconds (exit 4)"))
+    if "memory" not in names:
+        cmd.params.append(click.Option(
+            ["--memory"], type=SIZE, default=None,
+            help="memory budget, e.g. 4G or 512M (default: half the physical memory); "
+                 "beyond it the run stops with exit 4"))
+    body: Callable[..., Any] = cmd.callback
+
+    @functools.wraps(body)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        memory = kwargs.pop("memory", None)
+        timeout = kwargs.get("timeout") if own else kwargs.pop("timeout", None)
+        inst = _Installed(timeout if deadline else None, memory)
+        try:
+            return body(*args, **kwargs)
+        finally:
+            inst.undo()
+
+    cmd.callback = run
+    cmd._mcsynth_limits = True  # type: ignore[attr-defined]
+
+
+# -- outside: the supervisor --------------------------------------------------------------
+
+def _enabled() -> bool:
+    return (sys.platform.startswith("linux") and hasattr(os, "fork")
+            and not os.environ.get("MCSYNTH_NO_SUPERVISOR"))
+
+
+def supervise(run: Callable[[], None]) -> None:
+    """Run ``run`` in a watched child process (see the module docstring); never returns."""
+    global _pipe, _start
+    if not _enabled():
+        run()
+        return
+    start = limits.process_start()
+    rfd, wfd = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        os.close(rfd)
+        _pipe, _start = wfd, start
+        # the supervisor's "near the budget" must not kill the child before a handler is set
+        signal.signal(signal.SIGUSR2, signal.SIG_IGN)
+        run()           # exits through SystemExit
+        return
+    os.close(wfd)
+    _watch(pid, rfd, start)
+
+
+def _forward(pid: int) -> Callable[[int, Any], None]:
+    def handler(signum: int, frame: Any) -> None:
+        if signum == signal.SIGINT:
+            try:        # Ctrl-C at a terminal reaches the child by itself
+                if os.isatty(0) and os.tcgetpgrp(0) == os.getpgrp():
+                    return
+            except OSError:
+                pass
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:
+            pass
+    return handler
+
+
+def _kill_tree(pid: int) -> None:
+    for p in [pid] + limits.descendants(pid):
+        try:
+            os.kill(p, signal.SIGSTOP)
+        except ProcessLookupError:
+            pass
+    for p in [pid] + limits.descendants(pid):
+        try:
+            os.kill(p, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def _exit_with(status: int) -> None:
+    if os.WIFSIGNALED(status):
+        sig = os.WTERMSIG(status)
+        signal.signal(sig, signal.SIG_DFL)
+        os.kill(os.getpid(), sig)
+    os._exit(os.waitstatus_to_exitcode(status) if os.WIFEXITED(status) else 1)
+
+
+def _watch(pid: int, rfd: int, start: float) -> None:
+    fwd = _forward(pid)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1):
+        signal.signal(sig, fwd)
+    timeout: float | None = None
+    budget = limits.default_budget()
+    told_at: float | None = None
+    said = False
+    buf = b""
+    open_pipe = True
+    peak = 0
+    while True:
+        try:
+            done, status = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            os._exit(1)
+        if done:
+            _exit_with(status)
+        if open_pipe:
+            try:
+                ready, _, _ = select.select([rfd], [], [], _POLL)
+            except InterruptedError:
+                ready = []
+            if ready:
+                chunk = os.read(rfd, 4096)
+                if not chunk:
+                    open_pipe = False
+                buf += chunk
+                *lines, buf = buf.split(b"\n")
+                for line in lines:
+                    parts = line.decode("ascii", "replace").split()
+                    if parts[:1] == ["L"] and len(parts) == 3:
+                        timeout = None if parts[1] == "-" else float(parts[1])
+                        budget = int(parts[2])
+                    elif parts[:1] == ["R"]:
+                        said = True
+        else:
+            time.sleep(_POLL)
+        now = time.monotonic()
+        used = limits.tree_rss(pid)
+        peak = max(peak, used)
+        why: str | None = None
+        if timeout is not None and now - start > _hard_after(timeout):
+            why = limits.timeout_message(timeout)
+        elif used >= budget:
+            why = (f"memory: the run reached {limits.format_size(used)}, the memory budget of "
+                   f"{limits.format_size(budget)} (--memory sets it)")
+        elif told_at is not None and now - told_at > _MEM_GRACE:
+            why = (f"memory: the run kept growing at {limits.format_size(used)}, near the memory "
+                   f"budget of {limits.format_size(budget)} (--memory sets it)")
+        elif told_at is None and used >= _SOFT * budget:
+            told_at = now
+            try:
+                os.kill(pid, signal.SIGUSR2)
+            except ProcessLookupError:
+                pass
+        if why is not None:
+            _kill_tree(pid)
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:
+                pass
+            if not said:
+                try:
+                    os.write(2, f"mcsynth: {why}\n".encode("utf-8", "replace"))
+                except OSError:
+                    pass
+            os._exit(4)
