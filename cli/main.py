@@ -76,9 +76,9 @@ class _Group(click.Group):
 
 
 def _limit_exit(ctx: click.Context, message: str) -> None:
-    from mcsynth.cli.supervise import reported
+    from mcsynth.cli.supervise import quit_now
     click.echo(message if message.startswith("mcsynth:") else f"mcsynth: {message}", err=True)
-    reported()
+    quit_now(EXIT_UNKNOWN)     # under the supervisor: no teardown of a heap built for nothing
     ctx.exit(EXIT_UNKNOWN)
 
 

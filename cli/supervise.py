@@ -28,6 +28,7 @@ runs the command in the process itself (as click's test runner does).
 from __future__ import annotations
 
 import functools
+import gc
 import os
 import select
 import signal
@@ -40,7 +41,7 @@ import click
 from mcsynth import limits
 from mcsynth.errors import McsynthError, TimeoutExpired
 
-__all__ = ["supervise", "add_limits", "reported", "SIZE"]
+__all__ = ["supervise", "add_limits", "reported", "quit_now", "SIZE"]
 
 #: fraction of the budget at which the child is asked to stop
 _SOFT = 0.85
@@ -85,13 +86,38 @@ def reported() -> None:
     _tell("R")
 
 
+def quit_now(code: int) -> None:
+    """In a supervised child, end at once with ``code`` (after flushing the output).
+
+    A run stopped by a limit has unwound (``finally`` blocks done); what is
+    left is freeing a heap that may have taken seconds to build, which the
+    deadline has no time for.  The supervisor stops any process the child
+    leaves behind.  Outside a supervised child (a library caller, click's
+    test runner) this does nothing.
+    """
+    if _pipe is None:
+        return
+    reported()
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 # -- inside: options, limits and the alarm ------------------------------------------------
 
 def _on_alarm(signum: int, frame: Any) -> None:
+    # the run ends: a full collection of the heap it built (the engines and the
+    # contract generator pause the collector, which resumes on the way out) would
+    # spend seconds past the deadline
+    gc.freeze()
     raise TimeoutExpired(limits.timeout_message(limits.current().timeout))
 
 
 def _on_memory(signum: int, frame: Any) -> None:
+    gc.freeze()
     budget = limits.current().memory or limits.default_budget()
     raise limits.MemoryBudgetExceeded(
         f"memory: the run reached {limits.format_size(limits.rss())} in this process, near "
@@ -158,6 +184,14 @@ def add_limits(cmd: click.Command, deadline: bool = True) -> None:
         inst = _Installed(timeout if deadline else None, memory)
         try:
             return body(*args, **kwargs)
+        except click.exceptions.Exit as e:
+            if e.exit_code == 4:        # a limit: the command has said why
+                quit_now(4)
+            raise
+        except SystemExit as e:
+            if e.code == 4:
+                quit_now(4)
+            raise
         finally:
             inst.undo()
 
@@ -191,7 +225,22 @@ def supervise(run: Callable[[], None]) -> None:
         run()           # exits through SystemExit
         return
     os.close(wfd)
+    _subreaper()
     _watch(pid, rfd, start)
+
+
+def _subreaper() -> None:
+    """Adopt the child's orphans (prctl PR_SET_CHILD_SUBREAPER), so they can be stopped too."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(36, 1, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
+def _orphans() -> list[int]:
+    return limits.descendants(os.getpid())
 
 
 def _forward(pid: int) -> Callable[[int, Any], None]:
@@ -247,6 +296,9 @@ def _watch(pid: int, rfd: int, start: float) -> None:
         except ChildProcessError:
             os._exit(1)
         if done:
+            if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 4:
+                for p in _orphans():     # workers of a run stopped by a limit
+                    _kill_tree(p)
             _exit_with(status)
         if open_pipe:
             try:
