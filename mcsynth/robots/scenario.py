@@ -66,6 +66,12 @@ _MARKER = re.compile(r"[A-Za-z0-9]\Z")
 _TOP_KEYS = ("name", "description", "max_steps", "traffic", "map", "robots", "targets",
              "mission")
 _TRAFFIC = ("free", "lanes")
+# sane bounds: beyond these the contracts, the game or the simulation cannot fit a
+# machine (steps x cells of the simulation, cells x robots of the contracts)
+MAX_STEPS = 100_000         # max_steps and every deadline
+MAX_CELLS = 10_000          # cells of the map (e.g. 100 x 100)
+MAX_ROBOTS = 100
+MAX_TARGETS = 1_000
 _MISSION_KEYS = ("order", "chains", "deadlines")
 
 
@@ -316,6 +322,9 @@ class _Loader:
                                       or max_steps < 1):
             raise self.err(f"max_steps must be a positive integer, got {max_steps!r}",
                            self.key_loc("max_steps"))
+        if max_steps is not None and max_steps > MAX_STEPS:
+            raise self.err(f"max_steps = {max_steps} is too large (at most {MAX_STEPS:,} steps)",
+                           self.key_loc("max_steps"))
         if "map" not in data:
             raise self.err('a scenario needs a "map"', self.loc(1, 1))
         grid, markers = self.parse_map(data["map"])
@@ -328,6 +337,9 @@ class _Loader:
         self.grid = grid
         self.markers = markers
         robots = self.parse_robots(data.get("robots"))
+        if len(robots) > MAX_ROBOTS:
+            raise self.err(f"{len(robots)} robots are too many (at most {MAX_ROBOTS})",
+                           self.key_loc("robots"))
         mission = data.get("mission", {})
         if not isinstance(mission, dict):
             raise self.err("[mission] must be a table", self.key_loc("mission"))
@@ -336,6 +348,9 @@ class _Loader:
                 raise self.err(f'unknown key "{k}" in [mission], the keys are: '
                                f'{", ".join(_MISSION_KEYS)}', self.key_loc(k, "mission"))
         targets, after = self.parse_targets(data.get("targets"), mission.get("deadlines", {}))
+        if len(targets) > MAX_TARGETS:
+            raise self.err(f"{len(targets)} targets are too many (at most {MAX_TARGETS})",
+                           self.key_loc("targets"))
         self.check_markers_used()
         order = self.parse_order(mission.get("order", []), after, {t.name for t in targets})
         chains = self.parse_chains(mission.get("chains", []), {t.name for t in targets})
@@ -423,6 +438,9 @@ class _Loader:
                     where = Loc(last.file, last.line, last.col + 1, last.source_line)
                 raise self.err(f"ragged map: row {i} has {len(r)} cells, row 1 has {width}", where)
         nrows = len(rows)
+        if nrows * width > MAX_CELLS:
+            raise self.err(f"the map has {nrows} x {width} = {nrows * width:,} cells, too many "
+                           f"(at most {MAX_CELLS:,})", mloc)
         obstacles: set[int] = set()
         markers: dict[str, int] = {}
         self.marker_loc: dict[str, Loc] = {}
@@ -553,6 +571,9 @@ class _Loader:
                                          or deadline < 1):
                 raise self.err(f"target {name}: a deadline is a positive number of steps, "
                                f"got {deadline!r}", kloc)
+            if deadline is not None and deadline > MAX_STEPS:
+                raise self.err(f"target {name}: the deadline {deadline} is too large (at most "
+                               f"{MAX_STEPS:,} steps)", kloc)
             rloc = self.value_loc(ref, "targets", name) if isinstance(ref, str) else kloc
             cell = self.resolve_cell(ref, f"target {name}", rloc)
             if cell in self.grid.obstacles:
