@@ -29,7 +29,10 @@ from typing import Any, Sequence
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bitblast import Compiler, Term, VarBits, bits_needed, make_var_bits
-from mcsynth.engines.support import Deadline, available_backends, verified_for_init
+from mcsynth import limits as mcs_limits
+from mcsynth.engines.support import (ENUMERATED_VALUES, Deadline, available_backends,
+                                     check_domains, verified_for_init)
+from mcsynth.limits import LimitExceeded
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -220,6 +223,22 @@ class SymbolicGame:
         return self.bdd.let(assignment, u) if assignment else u
 
 
+def _few_starts(g: SymbolicGame) -> None:
+    """Refuse a strategy with more initial input valuations than can be listed.
+
+    gr1c's semantics give the strategy one initial node per initial input
+    valuation; their number is counted on the BDD before any is listed.
+    """
+    n = int(g.bdd.count(g.env_init, nvars=len(g.x))) if g.x else 1
+    if n > ENUMERATED_VALUES:
+        widest = max(g.inputs, key=lambda v: v.domain.size)
+        raise LimitExceeded(
+            f"the strategy would need one initial node for each of {n:,} initial input "
+            f"valuations (input {widest.name} has {widest.domain.size:,} values), more than "
+            f"the {ENUMERATED_VALUES:,} a strategy can list; an env_init assumption that "
+            f"fixes the inputs avoids it")
+
+
 def solve_gr1(g: SymbolicGame, deadline: Deadline,
               progress: Progress | None = None
               ) -> tuple[Any, list[list[Any]], list[list[list[Any]]]]:
@@ -278,8 +297,11 @@ def _initial_states(g: SymbolicGame, z: Any, init: InitSemantics
         bad = g.env_init & ~good_x
         if bad != bdd.false:
             return False, [], "some initial input valuation has no winning initial output"
+        _few_starts(g)
         states = []
-        for m in bdd.pick_iter(g.env_init, care_vars=g.x):
+        for i, m in enumerate(bdd.pick_iter(g.env_init, care_vars=g.x)):
+            if not i & 1023:
+                mcs_limits.check("bdd synthesis: initial states")
             xs = g.decode(ins, m, False)
             choice = g.restrict(good, g.cube(ins, xs, False))
             pick = bdd.pick(choice, care_vars=g.y) if g.y else {}
@@ -399,6 +421,7 @@ class BddEngine:
                    strategy: bool = True, timeout: float | None = None,
                    progress: Progress | None = None) -> Result:
         t0 = time.perf_counter()
+        check_domains(spec, self.name)
         try:
             return self._synthesize(spec, init, strategy, Deadline(timeout, "bdd synthesis"),
                                     progress)

@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bounded import Codes, Encoder, Terms, all_models, make_encoder
-from mcsynth.engines.support import Deadline, verified_for_init
+from mcsynth.engines.support import Deadline, check_domains, verified_for_init
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import Name, Op, conj
 from mcsynth.logic.domains import Domain, Variable
@@ -252,6 +252,7 @@ def bounded_synthesis(spec: GR1Spec, max_states: int, *,
                       min_states: int = 1) -> Result:
     """The smallest verified machine with ``min_states..max_states`` nodes, else UNKNOWN."""
     t0 = time.perf_counter()
+    check_domains(spec, engine)
     deadline = Deadline(timeout, "bounded synthesis")
     try:
         for n in range(max(min_states, 1), max_states + 1):

@@ -787,6 +787,8 @@ def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXI
     given half the timeout (or :data:`ONE_PLAYER_BUDGET` seconds without one).
     """
     t0 = time.perf_counter()
+    from mcsynth.engines.support import check_domains
+    check_domains(spec, "explicit")
     if one_player:
         from mcsynth.engines.oneplayer_gate import worth_trying
         if worth_trying(spec, init):

@@ -21,7 +21,7 @@ from __future__ import annotations
 import time
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bounded import solve_bounded
-from mcsynth.engines.support import Deadline, require
+from mcsynth.engines.support import Deadline, check_domains, require
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.spec import GR1Spec
 
@@ -35,6 +35,7 @@ def synthesize_via_graph(spec: GR1Spec, engine: str, backend: str, *,
     from mcsynth.engines.explicit import init_roots, solve_game
     from mcsynth.engines.satsucc import build_game_sat
     t0 = time.perf_counter()
+    check_domains(spec, engine)
     deadline = Deadline(timeout, f"{engine} synthesis")
     try:
         game = build_game_sat(spec, init_roots=init_roots(spec, init), backend=backend,

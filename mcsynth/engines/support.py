@@ -14,6 +14,7 @@ import importlib
 import time
 from dataclasses import dataclass
 
+from mcsynth import limits
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj, eq
@@ -21,7 +22,7 @@ from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["Deadline", "available_backends", "require", "verified", "verified_for_init",
-           "state_formula", "BACKENDS"]
+           "state_formula", "check_domains", "BACKENDS", "ENUMERATED_VALUES"]
 
 # backend name -> module to import
 BACKENDS: dict[str, str] = {
@@ -69,9 +70,42 @@ class Deadline:
         return None if self.timeout is None else self.timeout - self.elapsed()
 
     def check(self) -> None:
+        """Past this budget or the process's deadline (:mod:`mcsynth.limits`): raise."""
         if self.timeout is not None and self.elapsed() > self.timeout:
             raise TimeoutExpired(f"{self.what} did not finish within the timeout of "
                                  f"{self.timeout:g} s")
+        limits.check(self.what)
+
+
+#: most values of one variable an enumerating engine (explicit, sat, smt) lists
+ENUMERATED_VALUES = 1 << 24
+
+_INT64 = (-(1 << 63), (1 << 63) - 1)
+
+
+def check_domains(spec: GR1Spec, engine: str) -> None:
+    """Refuse, naming the variable, a domain ``engine`` cannot take -- before any work.
+
+    Every engine stores a strategy's values in 64-bit integers, so bounds
+    outside them fit none; the enumerating engines (explicit, sat, smt)
+    list a variable's values, so one with more than
+    :data:`ENUMERATED_VALUES` of them belongs to the bdd engine, which
+    encodes values in bits.
+    """
+    for v in spec.variables:
+        d = v.domain
+        if d.is_bool or d.is_enum:
+            continue
+        if d.lo < _INT64[0] or d.hi > _INT64[1]:
+            raise McsynthError(
+                f"variable {v.name}: its range {d.lo}..{d.hi} does not fit in 64-bit integers, "
+                f"in which every engine stores a strategy's values; use bounds within "
+                f"{_INT64[0]}..{_INT64[1]}")
+        if engine != "bdd" and d.size > ENUMERATED_VALUES:
+            raise McsynthError(
+                f"variable {v.name} has {d.size:,} values, too many for the {engine} engine, "
+                f"which lists a variable's values (at most {ENUMERATED_VALUES:,}); the bdd "
+                f"engine encodes them in bits (--engine bdd)")
 
 
 def verified(mealy: Mealy, spec: GR1Spec, init: InitSemantics, engine: str) -> Mealy:
