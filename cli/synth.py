@@ -90,6 +90,16 @@ def _summary(r: Result) -> dict[str, Any]:
             "stats": {k: clean(v) for k, v in r.stats.items()}}
 
 
+def _unknown_exit(r: Result, as_json: bool) -> None:
+    """Report a run stopped by its deadline (JSON with ``--json``) and exit 4."""
+    from mcsynth.cli.supervise import reported
+    if as_json:
+        click.echo(json.dumps(_summary(r), indent=1))
+    click.echo(f"unknown: {r.reason}", err=True)
+    reported()
+    sys.exit(EXIT_UNKNOWN)
+
+
 @click.command("synth")
 @click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
@@ -109,7 +119,10 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
           contract: str | None, timeout: float | None, as_json: bool) -> None:
     """Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable / 4 timeout)."""
     from mcsynth.engines import get_engine
-    spec = load_spec(spec_path, contract)
+    try:
+        spec = load_spec(spec_path, contract)
+    except TimeoutExpired as e:     # the deadline came while reading the spec
+        _unknown_exit(Result(Status.UNKNOWN, engine, reason=e.message), as_json)
     eng = get_engine(engine)
     init = _init(init_sem)
     with _Bar(not as_json) as bar:
@@ -126,6 +139,8 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             from mcsynth.formats.dot import write_dot
             write_dot(r.strategy, dot_path, name=spec.name)
     if as_json:
+        if r.status is Status.UNKNOWN:
+            _unknown_exit(r, True)
         click.echo(json.dumps(_summary(r), indent=1))
     else:
         st = r.stats
@@ -142,9 +157,7 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             click.echo(f"unrealizable: {r.reason or 'the system cannot win'} "
                        f"(mcsynth explain {spec_path} shows why)")
         else:
-            from mcsynth.cli.supervise import reported
-            click.echo(f"unknown: {r.reason}", err=True)
-            reported()
+            _unknown_exit(r, False)
     sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
              EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
 
@@ -194,9 +207,12 @@ def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: fl
                 as_json: bool) -> None:
     """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
     from mcsynth.explain.core import explain
-    spec = load_spec(spec_path, contract)
-    with _Bar(not as_json) as bar:
-        ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+    try:
+        spec = load_spec(spec_path, contract)
+        with _Bar(not as_json) as bar:
+            ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+    except TimeoutExpired as e:
+        _unknown_exit(Result(Status.UNKNOWN, "explicit", reason=e.message), as_json)
     if as_json:
         d = dict(ex.__dict__)
         click.echo(json.dumps(d, indent=1, default=str))

@@ -179,7 +179,7 @@ def current() -> Limits:
 def timeout_message(timeout: float | None) -> str:
     """The one line a run stopped by its deadline ends with."""
     t = "" if timeout is None else f" of {timeout:g} s"
-    return f"timeout: no answer within the time limit{t}"
+    return f"timeout: the answer is unknown at the time limit{t}"
 
 
 def check(what: str | None = None) -> None:

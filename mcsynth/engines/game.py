@@ -874,11 +874,16 @@ def _csr_lookup(ctx_keys: Sequence[str], domains: Mapping[str, tuple[int, int]],
     return np.repeat(np.arange(n, dtype=np.int64), counts), rows[expand(start, counts)]
 
 
-class JoinTooLarge(Exception):
-    """A join step would exceed :attr:`GameLimits.max_rows` rows."""
+class JoinTooLarge(mcs_limits.LimitExceeded):
+    """A join step would exceed :attr:`GameLimits.max_rows` rows, or the memory budget.
+
+    Callers that can split their batch catch it; anywhere else it ends the
+    run as the limit it is (exit code 4), with a message that says so.
+    """
 
     def __init__(self, rows: int) -> None:
-        super().__init__(rows)
+        super().__init__(f"the explicit engine would need {rows:,} rows for one step of its "
+                         f"enumeration, beyond its row limit or the memory budget (--memory)")
         self.rows = rows
 
 
