@@ -123,9 +123,29 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
+def pss(pid: int) -> int:
+    """Proportional set size of ``pid`` (shared pages split among their users); RSS if unknown."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup", "rb") as f:
+            for line in f:
+                if line.startswith(b"Pss:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return rss(pid)
+
+
 def tree_rss(pid: int) -> int:
-    """Resident memory of ``pid`` and all its descendants, in bytes."""
-    return rss(pid) + sum(rss(c) for c in descendants(pid))
+    """Memory of ``pid`` and all its descendants, in bytes.
+
+    One process: its resident set (cheap to read).  Several: the sum of
+    their proportional set sizes, so that pages a forked worker still
+    shares with its parent count once, not once per process.
+    """
+    kids = descendants(pid)
+    if not kids:
+        return rss(pid)
+    return pss(pid) + sum(pss(c) for c in kids)
 
 
 def process_start() -> float:
