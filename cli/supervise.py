@@ -289,7 +289,8 @@ def _watch(pid: int, rfd: int, start: float) -> None:
     said = False
     buf = b""
     open_pipe = True
-    peak = 0
+    used = 0
+    next_look = 0.0
     while True:
         try:
             done, status = os.waitpid(pid, os.WNOHANG)
@@ -321,8 +322,11 @@ def _watch(pid: int, rfd: int, start: float) -> None:
         else:
             time.sleep(_POLL)
         now = time.monotonic()
-        used = limits.tree_rss(pid)
-        peak = max(peak, used)
+        if now >= next_look:
+            # memory far below the budget is looked at less often (reading a tree's
+            # proportional sizes walks its mappings)
+            used = limits.tree_rss(pid)
+            next_look = now + (_POLL if used > _SOFT / 2 * budget else 4 * _POLL)
         why: str | None = None
         if timeout is not None and now - start > _hard_after(timeout):
             why = limits.timeout_message(timeout)

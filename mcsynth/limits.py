@@ -224,10 +224,15 @@ def earlier(timeout: float | None) -> float | None:
     return left if timeout is None else min(timeout, left)
 
 
+#: allocations below this many bytes are not checked against the budget one by one
+#: (reading the resident size costs a system call; the supervisor watches the rest)
+SMALL = 16 << 20
+
+
 def fits(nbytes: int | float) -> bool:
     """Whether ``nbytes`` more fit in what is left of the memory budget (always without one)."""
     budget = _current.memory
-    return budget is None or nbytes <= 0 or rss() + nbytes <= budget
+    return budget is None or nbytes < SMALL or rss() + nbytes <= budget
 
 
 def require(nbytes: int | float, what: str) -> None:
@@ -242,7 +247,7 @@ def require(nbytes: int | float, what: str) -> None:
         if nbytes >= 1 << 62:
             raise MemoryBudgetExceeded(f"{what} would need {format_size(nbytes)} of memory")
         return
-    if nbytes <= 0:
+    if nbytes < SMALL:
         return
     used = rss()
     if used + nbytes > budget:
