@@ -37,6 +37,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Literal, Sequence
 
+from mcsynth import limits
 from mcsynth.checking.consistency import Collapse, Reduction, decide_consistency
 from mcsynth.checking.fragment import holds_many, holds_on_lasso, normalize
 from mcsynth.checking.lasso import Lasso, SearchResult
@@ -683,6 +684,7 @@ def run_checks(module: Module, opts: Options = Options(),
         raise McsynthError(f"{module.filename}: no contracts and no checks")
     out: list[Obligation] = []
     for i, d in enumerate(decls):
+        limits.check("check")
         if progress is not None:
             progress(i, len(decls), d.kind)
         out.extend(check_decl(d, module, opts))

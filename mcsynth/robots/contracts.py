@@ -94,6 +94,7 @@ from typing import Any, Callable, Iterable, Mapping, TypeVar, cast
 
 import numpy as np
 
+from mcsynth import limits
 from mcsynth.errors import Loc
 from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj, disj, neg, prime
 from mcsynth.logic.domains import BOOL, Domain, Variable
@@ -285,12 +286,17 @@ class _Builder:
     def assume(self, kind: Kind, f: Formula, label: str | None = None) -> None:
         if f != TRUE:
             self.clauses.append(RawClause("assume", kind, f, self.where, self._label(label)))
+            if not len(self.clauses) & 255:
+                limits.check("contract generation")
 
     def guarantee(self, kind: Kind, f: Formula, label: str | None = None) -> None:
         if f != TRUE:
             self.clauses.append(RawClause("guarantee", kind, f, self.where, self._label(label)))
+            if not len(self.clauses) & 255:
+                limits.check("contract generation")
 
     def build(self, name: str) -> Contract:
+        limits.check("contract generation")
         return build_contract(name, self.variables, self.clauses)
 
 

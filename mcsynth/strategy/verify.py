@@ -59,6 +59,7 @@ from typing import Any, Callable, Iterable, Iterator, Literal, Mapping, Sequence
 
 import numpy as np
 
+from mcsynth import limits
 from mcsynth.engines.base import InitSemantics
 from mcsynth.engines.game import GameLimits, Join, JoinTooLarge, unique
 from mcsynth.errors import McsynthError
@@ -1194,6 +1195,7 @@ def verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics = ALL_ENV_EXIST_SYS_
     ``deterministic`` demands at most one successor per allowed environment
     move (the gr1c layout); with ``False`` every successor is checked.
     """
+    limits.check("verification")
     _check_variables(mealy, spec)
     try:
         return _Verifier(mealy, spec, init, deterministic).run()
