@@ -90,10 +90,10 @@ def _summary(r: Result) -> dict[str, Any]:
             "stats": {k: clean(v) for k, v in r.stats.items()}}
 
 
-def _unknown_exit(r: Result, as_json: bool) -> None:
-    """Report a run stopped by its deadline (JSON with ``--json``) and exit 4."""
+def _unknown_exit(r: Result, as_json: bool, echo: bool = True) -> None:
+    """Report a run stopped by its deadline (JSON with ``--json``) on stderr; exit 4."""
     from mcsynth.cli.supervise import reported
-    if as_json:
+    if as_json and echo:
         click.echo(json.dumps(_summary(r), indent=1))
     click.echo(f"unknown: {r.reason}", err=True)
     reported()
@@ -218,7 +218,9 @@ def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: fl
         click.echo(json.dumps(d, indent=1, default=str))
     else:
         click.echo(ex.text())
-    sys.exit(EXIT_UNKNOWN if ex.realizable is None else EXIT_OK if ex.realizable else EXIT_NO)
+    if ex.realizable is None:
+        _unknown_exit(Result(Status.UNKNOWN, "explicit", reason=ex.reason), False, echo=False)
+    sys.exit(EXIT_OK if ex.realizable else EXIT_NO)
 
 
 def _commands() -> Iterator[click.Command]:

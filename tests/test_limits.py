@@ -91,14 +91,19 @@ def _stopped_by_memory(r: Run, budget: str, limit: float) -> None:
 
 # -- inputs --------------------------------------------------------------------------------
 
-def _wide_spec(path: Path, n: int = 30) -> Path:
-    """A gr1c spec with 2n boolean variables: a game of 2^60 states, a BDD that blows up."""
+def _wide_spec(path: Path, n: int = 30, env_init: bool = False) -> Path:
+    """A gr1c spec with 2n boolean variables: a game of 2^60 states, a BDD that blows up.
+
+    ``env_init`` fixes the initial inputs, so that the BDD engine's time goes
+    to its fixpoint (not to listing 2^n initial states).
+    """
+    init = " & ".join(f"!x{i}" for i in range(n)) if env_init else ""
     pairs = " | ".join(f"(x{i}' & y{i}')" for i in range(n))
     chain = " & ".join(f"(y{i}' <-> (x{(i * 7) % n}' | y{(i + 1) % n}))" for i in range(n))
     path.write_text(
         f"ENV: {' '.join(f'x{i}' for i in range(n))};\n"
         f"SYS: {' '.join(f'y{i}' for i in range(n))};\n"
-        "ENVINIT: ;\nENVTRANS: ;\nENVGOAL: []<>x0;\nSYSINIT: ;\n"
+        f"ENVINIT: {init};\nENVTRANS: ;\nENVGOAL: []<>x0;\nSYSINIT: ;\n"
         f"SYSTRANS: [](({pairs}) | ({chain}));\n"
         "SYSGOAL: []<>(y0 & y1) & []<>(y2 | !y3);\n")
     return path
@@ -142,8 +147,14 @@ def test_explicit_game_construction_stops_at_the_deadline(tmp_path: Path) -> Non
     assert not (tmp_path / "s.json").exists()
 
 
-def test_bdd_fixpoint_stops_at_the_deadline(tmp_path: Path) -> None:
+def test_explain_stops_at_the_deadline(tmp_path: Path) -> None:
     spec = _wide_spec(tmp_path / "wide.spc")
+    r = _run(["explain", str(spec), "--timeout", "3", "--memory", "1500M"], tmp_path)
+    _stopped_by_time(r, 3, "1500M")
+
+
+def test_bdd_fixpoint_stops_at_the_deadline(tmp_path: Path) -> None:
+    spec = _wide_spec(tmp_path / "wide.spc", 40, env_init=True)
     r = _run(["synth", "--engine", "bdd", str(spec), "--timeout", "3"], tmp_path)
     _stopped_by_time(r, 3, "4G")
 
