@@ -59,6 +59,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from mcsynth import limits
 from mcsynth.errors import TimeoutExpired
 from mcsynth.strategy.mealy import Mealy, transition_keys
 
@@ -423,6 +424,7 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
     # adjacency table (cache resident); many robots: an occupancy grid per lane
     small = R <= SMALL_FLEET
     static_bits = ((world.nbr >= 0).astype(np.int64) * (1 << np.arange(4))).sum(axis=1)
+    limits.require(C * C * 8 + B * (C + 2), "the simulation's cell tables")
     adj = np.zeros(C * C, dtype=np.int64)
     # into[d][c]: the cell whose move in direction d enters c (C + 1, an empty slot: none)
     into = [np.full(C, C + 1, dtype=np.int64) for _ in range(4)]
