@@ -38,8 +38,9 @@ __all__ = ["COMMANDS", "check"]
 @click.option("--method", type=click.Choice(["auto", "explicit", "bmc", "both"]), default="auto",
               show_default=True, help="Model checker for the trace-set questions.")
 @click.option("--timeout", type=click.FloatRange(min=0), default=None,
-              help="Seconds per query; for consistency, the budget of each contract "
-                   "(default 60 s, shared by the engines tried).")
+              help="Seconds for the whole command (exit 4 past them) and at most per "
+                   "query; for consistency, the budget of each contract (default 60 s, "
+                   "shared by the engines tried).")
 def check(file: str, as_json: bool, engine: str | None, method: str,
           timeout: float | None) -> None:
     """Check the contracts and relations declared in FILE (a native .mcs system file)."""
