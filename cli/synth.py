@@ -118,19 +118,17 @@ def _unknown_exit(r: Result, as_json: bool, echo: bool = True) -> None:
 def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str, init_sem: str,
           contract: str | None, timeout: float | None, as_json: bool) -> None:
     """Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable / 4 timeout)."""
-    from mcsynth.engines import get_engine
     try:
+        # the deadline may come while reading the spec or loading the engine, too
+        from mcsynth.engines import get_engine
         spec = load_spec(spec_path, contract)
-    except TimeoutExpired as e:     # the deadline came while reading the spec
-        _unknown_exit(Result(Status.UNKNOWN, engine, reason=e.message), as_json)
-    eng = get_engine(engine)
-    init = _init(init_sem)
-    with _Bar(not as_json) as bar:
-        try:
+        eng = get_engine(engine)
+        init = _init(init_sem)
+        with _Bar(not as_json) as bar:
             r = eng.synthesize(spec, init=init, strategy=True, timeout=timeout,
                                progress=bar.callback())
-        except TimeoutExpired as e:
-            r = Result(Status.UNKNOWN, engine, reason=e.message)
+    except TimeoutExpired as e:
+        _unknown_exit(Result(Status.UNKNOWN, engine, reason=e.message), as_json)
     if r.status is Status.REALIZABLE and r.strategy is not None:
         if output:
             from mcsynth.formats.strategy_json import write_strategy
@@ -206,8 +204,8 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
 def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: float | None,
                 as_json: bool) -> None:
     """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
-    from mcsynth.explain.core import explain
     try:
+        from mcsynth.explain.core import explain
         spec = load_spec(spec_path, contract)
         with _Bar(not as_json) as bar:
             ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
