@@ -307,3 +307,31 @@ def test_the_alarm_is_gone_after_an_in_process_command(tmp_path: Path) -> None:
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
     from mcsynth import limits
     assert limits.current().deadline is None
+
+
+@pytest.mark.parametrize("sig, codes", [(signal.SIGTERM, (-signal.SIGTERM, 143)),
+                                        (signal.SIGINT, (130,))])
+def test_signals_reach_the_run(tmp_path: Path, sig: int, codes: tuple[int, ...]) -> None:
+    # the watching process passes a signal on; its exit status is the run's
+    spec = _wide_spec(tmp_path / "wide.spc", 40, env_init=True)
+    p = subprocess.Popen([sys.executable, "-m", "mcsynth", "synth", "--engine", "bdd",
+                          str(spec), "--timeout", "60"], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    time.sleep(2.0)
+    from mcsynth.limits import descendants
+    kids = descendants(p.pid)
+    t0 = time.monotonic()
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode in codes, (p.returncode, err)
+    assert time.monotonic() - t0 < 5
+    assert "Traceback" not in err
+    time.sleep(0.2)
+    assert kids and not [k for k in kids if _alive(k)]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
+    except OSError:
+        return False
