@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import sys
 from typing import Any
 
@@ -49,9 +50,8 @@ class _Group(click.Group):
             ctx.exit(EXIT_ERROR)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
-        except KeyboardInterrupt:
-            click.echo("mcsynth: interrupted", err=True)
-            ctx.exit(130)
+        except KeyboardInterrupt as e:
+            ctx.exit(_interrupted(e))
         except BrokenPipeError:
             # the reader went away (`mcsynth ... | head`): stop quietly, as cat does
             _silence_stdout()
@@ -76,10 +76,25 @@ class _Group(click.Group):
 
 
 def _limit_exit(ctx: click.Context, message: str) -> None:
+    from mcsynth.atomic import remove_temps
     from mcsynth.cli.supervise import quit_now
     click.echo(message if message.startswith("mcsynth:") else f"mcsynth: {message}", err=True)
+    remove_temps()
     quit_now(EXIT_UNKNOWN)     # under the supervisor: no teardown of a heap built for nothing
     ctx.exit(EXIT_UNKNOWN)
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    """SIGINT or SIGTERM (cli/signals.py), the writers' ``finally`` blocks run: remove
+    what temp files are left, say so in one line; returns the exit code."""
+    from mcsynth.atomic import remove_temps
+    from mcsynth.cli.signals import Interrupted, exit_code, ignore, message
+    remove_temps()
+    if isinstance(e, Interrupted):
+        ignore()
+    signum = getattr(e, "signum", 2)
+    click.echo(message(signum), err=True)
+    return exit_code(signum)
 
 
 def _os_message(e: OSError) -> str:
@@ -91,6 +106,8 @@ def _os_message(e: OSError) -> str:
     base = os.path.basename(str(name))
     if base.startswith(".") and base.endswith(".tmp"):
         name = os.path.join(os.path.dirname(str(name)), base[1:].rsplit(".", 2)[0])
+    # a file inside the temp folder of a design (mcsynth.atomic.FolderWrite): name the design's
+    name = re.sub(r"(^|/)\.([^/]+)\.tmp-[A-Za-z0-9_]+(?=/|$)", r"\1\2", str(name))
     return f"cannot access {name}: {reason}"
 
 
@@ -142,7 +159,8 @@ def _register(names: tuple[str, ...] = _COMMAND_MODULES) -> None:
         from mcsynth.cli.supervise import add_limits
         for cmd in getattr(mod, "COMMANDS", ()):
             # bench's --timeout is per run, not a deadline for the whole command
-            add_limits(cmd, deadline=name != "bench")
+            # flow polls its deadline: it takes and repairs its design folder first
+            add_limits(cmd, deadline=name != "bench", alarm=name != "flow")
             cli.add_command(cmd)
 
 
@@ -173,10 +191,24 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
-    from mcsynth.heap import keep_freed_memory
     from mcsynth.cli.supervise import supervise
-    keep_freed_memory()
-    supervise(lambda: cli.main(args=argv, prog_name="mcsynth", standalone_mode=True))
+    supervise(lambda: _run(argv))
+
+
+def _run(argv: list[str] | None) -> None:
+    """The command itself (in the supervised child where there is one)."""
+    from mcsynth.cli.signals import ignore, install
+    from mcsynth.cli.supervise import handlers_ready
+    install()
+    handlers_ready()
+    try:
+        from mcsynth.heap import keep_freed_memory
+        keep_freed_memory()
+        cli.main(args=argv, prog_name="mcsynth", standalone_mode=True)
+    except KeyboardInterrupt as e:  # a signal before or after the command's own handling
+        sys.exit(_interrupted(e))
+    finally:
+        ignore()  # the command is over: a signal now would only change its exit code
 
 
 if __name__ == "__main__":  # pragma: no cover

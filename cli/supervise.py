@@ -38,7 +38,7 @@ from typing import Any, Callable
 
 import click
 
-from mcsynth import limits
+from mcsynth import atomic, limits
 from mcsynth.errors import McsynthError, TimeoutExpired
 
 __all__ = ["supervise", "add_limits", "reported", "quit_now", "SIZE"]
@@ -86,6 +86,17 @@ def reported() -> None:
     _tell("R")
 
 
+def _close_and_quit() -> None:
+    """Release what the command's context holds (a design folder's lock), then :func:`quit_now`."""
+    if _pipe is None:
+        return
+    ctx = click.get_current_context(silent=True)
+    if ctx is not None:
+        ctx.close()
+    atomic.remove_temps()
+    quit_now(4)
+
+
 def quit_now(code: int) -> None:
     """In a supervised child, end at once with ``code`` (after flushing the output).
 
@@ -113,31 +124,44 @@ def _on_alarm(signum: int, frame: Any) -> None:
     # contract generator pause the collector, which resumes on the way out) would
     # spend seconds past the deadline
     gc.freeze()
-    raise TimeoutExpired(limits.timeout_message(limits.current().timeout))
+
+    def stop() -> None:
+        raise TimeoutExpired(limits.timeout_message(limits.current().timeout))
+    atomic.when_safe(stop)      # not inside a rename of the writers
 
 
 def _on_memory(signum: int, frame: Any) -> None:
     gc.freeze()
     budget = limits.current().memory or limits.default_budget()
-    raise limits.MemoryBudgetExceeded(
-        f"memory: the run reached {limits.format_size(limits.rss())} in this process, near "
-        f"the memory budget of {limits.format_size(budget)} (--memory sets it)")
+    msg = (f"memory: the run reached {limits.format_size(limits.rss())} in this process, near "
+           f"the memory budget of {limits.format_size(budget)} (--memory sets it)")
+
+    def stop() -> None:
+        raise limits.MemoryBudgetExceeded(msg)
+    atomic.when_safe(stop)
 
 
 class _Installed:
-    """The limits and signal handlers of one command, undone when it returns."""
+    """The limits and signal handlers of one command, undone when it returns.
 
-    def __init__(self, timeout: float | None, memory: int | None) -> None:
+    Without ``alarm`` the deadline is only polled (:func:`mcsynth.limits.check`),
+    for a command that must get somewhere before it may stop (``flow`` takes
+    its design folder's lock and puts back what a killed run left first); the
+    supervisor's hard stop holds either way.
+    """
+
+    def __init__(self, timeout: float | None, memory: int | None, alarm: bool = True) -> None:
         start = _start if _start is not None else time.monotonic()
         budget = memory if memory is not None else limits.default_budget()
         self.prev = limits.current()
         limits.set_limits(timeout, budget, start)
         self.handlers: list[tuple[int, Any]] = []
         self.timer = False
+        limits.on_expire.append(gc.freeze)
         _tell(f"L {'-' if timeout is None else repr(timeout)} {budget}")
         try:
             self.handlers.append((signal.SIGUSR2, signal.signal(signal.SIGUSR2, _on_memory)))
-            if timeout is not None:
+            if timeout is not None and alarm:
                 self.handlers.append((signal.SIGALRM, signal.signal(signal.SIGALRM, _on_alarm)))
                 signal.setitimer(signal.ITIMER_REAL, max(1e-3, start + timeout - time.monotonic()))
                 self.timer = True
@@ -145,6 +169,8 @@ class _Installed:
             pass
 
     def undo(self) -> None:
+        if gc.freeze in limits.on_expire:
+            limits.on_expire.remove(gc.freeze)
         if self.timer:
             signal.setitimer(signal.ITIMER_REAL, 0)
         for sig, h in reversed(self.handlers):
@@ -152,16 +178,17 @@ class _Installed:
         limits._current = self.prev
 
 
-def add_limits(cmd: click.Command, deadline: bool = True) -> None:
+def add_limits(cmd: click.Command, deadline: bool = True, alarm: bool = True) -> None:
     """Give ``cmd`` (every command of a group) ``--timeout`` and ``--memory`` and obey them.
 
     A command with its own ``--timeout`` keeps it (and its meaning for its
     steps); it also becomes the deadline of the whole command unless
-    ``deadline`` is False (``bench``, whose timeout is per run).
+    ``deadline`` is False (``bench``, whose timeout is per run).  Without
+    ``alarm`` the deadline is polled only (see :class:`_Installed`).
     """
     if isinstance(cmd, click.Group):
         for sub in cmd.commands.values():
-            add_limits(sub, deadline)
+            add_limits(sub, deadline, alarm)
         return
     if getattr(cmd, "_mcsynth_limits", False) or cmd.callback is None:
         return
@@ -181,16 +208,16 @@ def add_limits(cmd: click.Command, deadline: bool = True) -> None:
     def run(*args: Any, **kwargs: Any) -> Any:
         memory = kwargs.pop("memory", None)
         timeout = kwargs.get("timeout") if own else kwargs.pop("timeout", None)
-        inst = _Installed(timeout if deadline else None, memory)
+        inst = _Installed(timeout if deadline else None, memory, alarm)
         try:
             return body(*args, **kwargs)
         except click.exceptions.Exit as e:
             if e.exit_code == 4:        # a limit: the command has said why
-                quit_now(4)
+                _close_and_quit()
             raise
         except SystemExit as e:
             if e.code == 4:
-                quit_now(4)
+                _close_and_quit()
             raise
         finally:
             inst.undo()
@@ -216,9 +243,12 @@ def supervise(run: Callable[[], None]) -> None:
     rfd, wfd = os.pipe()
     sys.stdout.flush()
     sys.stderr.flush()
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:
         os.close(rfd)
+        _die_with(parent)
+        limits._command_pid = parent
         _pipe, _start = wfd, start
         # the supervisor's "near the budget" must not kill the child before a handler is set
         signal.signal(signal.SIGUSR2, signal.SIG_IGN)
@@ -227,6 +257,22 @@ def supervise(run: Callable[[], None]) -> None:
     os.close(wfd)
     _subreaper()
     _watch(pid, rfd, start)
+
+
+def _die_with(parent: int) -> None:
+    """In the child: end with the supervisor (prctl PR_SET_PDEATHSIG), as if one process.
+
+    A SIGKILL of the supervisor, which cannot be passed on, then ends the
+    run too, as it would have ended an unsupervised command.
+    """
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:      # it died before the call took effect
+        os._exit(1)
 
 
 def _subreaper() -> None:
@@ -279,10 +325,23 @@ def _exit_with(status: int) -> None:
     os._exit(os.waitstatus_to_exitcode(status) if os.WIFEXITED(status) else 1)
 
 
+_FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1)
+
+
+def handlers_ready() -> None:
+    """Tell the supervisor the child handles signals now: from here on it passes them on.
+
+    Until then a signal ends the supervisor as it would have ended the
+    command (the default action), and the child with it.
+    """
+    _tell("H")
+
+
 def _watch(pid: int, rfd: int, start: float) -> None:
     fwd = _forward(pid)
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1):
-        signal.signal(sig, fwd)
+    # before the child's handlers exist, a signal ends the command as it did unsupervised
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
     timeout: float | None = None
     budget = limits.default_budget()
     told_at: float | None = None
@@ -319,6 +378,10 @@ def _watch(pid: int, rfd: int, start: float) -> None:
                         budget = int(parts[2])
                     elif parts[:1] == ["R"]:
                         said = True
+                    elif parts[:1] == ["H"]:
+                        for sig in _FORWARDED:
+                            if signal.getsignal(sig) is not signal.SIG_IGN:
+                                signal.signal(sig, fwd)
         else:
             time.sleep(_POLL)
         now = time.monotonic()

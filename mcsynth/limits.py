@@ -29,6 +29,7 @@ import os
 import re
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 from mcsynth.errors import McsynthError, TimeoutExpired
 
@@ -180,6 +181,13 @@ class Limits:
 
 
 _current = Limits()
+_command_pid: int | None = None
+
+
+def command_pid() -> int:
+    """The pid of the command as its user started it: the supervisor's in a supervised run."""
+    return _command_pid if _command_pid is not None and os.getppid() == _command_pid \
+        else os.getpid()
 
 
 def set_limits(timeout: float | None = None, memory: int | None = None,
@@ -202,10 +210,17 @@ def timeout_message(timeout: float | None) -> str:
     return f"timeout: the answer is unknown at the time limit{t}"
 
 
+#: called once before :func:`check` raises (the command line freezes the collector there:
+#: the run is ending, a full collection of its heap on the way out would cost seconds)
+on_expire: list[Callable[[], None]] = []
+
+
 def check(what: str | None = None) -> None:
     """Raise :class:`TimeoutExpired` if the deadline has passed (cheap: one clock read)."""
     d = _current.deadline
     if d is not None and time.monotonic() > d:
+        for f in on_expire:
+            f()
         msg = timeout_message(_current.timeout)
         raise TimeoutExpired(msg if what is None else f"{msg} ({what})")
 

@@ -39,11 +39,12 @@ from typing import Callable
 
 from mcsynth.errors import Loc, SpecError, read_source
 from mcsynth.logic.ast import (
-    CMP_OPS, TRUE, Const, Formula, Name, Op, conj, disj, prime, walk,
+    CMP_OPS, MAX_DEPTH, TRUE, Const, Formula, Name, Op, conj, disj, nesting_depth, prime, walk,
 )
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract, GR1Spec, Module
 from mcsynth.logic.typecheck import RawClause, build_contract
+from mcsynth.text import comment_line
 
 from mcsynth.formats._common import (
     Pragmas, Token, TokenStream, expand_atom, parse_pragma, pragma_lines, tokenize, value_set,
@@ -164,16 +165,20 @@ class _Infix:
     def _binary(self, sub: Callable[[], Formula], ops: tuple[str, ...], name: str,
                 chain: bool) -> Formula:
         left = sub()
-        cur: str | None = None
+        if not chain:
+            while self.ts.at(*ops):
+                t = self.ts.take()
+                left = Op(name, (left, sub()), t.loc)
+            return left
+        # one n-ary node, its operands collected first (a tuple grown per
+        # operand would make an n-term chain cost n^2)
+        args = [left]
+        loc = None
         while self.ts.at(*ops):
             t = self.ts.take()
-            right = sub()
-            if chain and cur is not None and isinstance(left, Op):
-                left = Op(name, left.args + (right,), left.loc)
-            else:
-                left = Op(name, (left, right), t.loc)
-            cur = name
-        return left
+            loc = loc or t.loc
+            args.append(sub())
+        return left if loc is None else Op(name, tuple(args), loc)
 
     def iff(self) -> Formula:
         return self._binary(self.imp, _IFF, "<->", False)
@@ -428,7 +433,16 @@ def _build(secs: dict[str, list[tuple[str, Loc]]], variables: list[Variable],
         side = "assume" if sec.startswith("ENV") else "guarantee"
         kind = kinds[sec.split("_", 1)[1]]
         for i, (text, loc) in enumerate(secs[sec]):
-            f = _decode(parse_line(text, loc), vars_, prag)
+            try:
+                f = parse_line(text, loc)
+            except RecursionError:
+                raise SpecError(f"formula nested too deeply (at most {MAX_DEPTH} levels)",
+                                loc) from None
+            d = nesting_depth(f)
+            if d > MAX_DEPTH:
+                raise SpecError(f"formula nested too deeply ({d} levels; at most {MAX_DEPTH})",
+                                loc)
+            f = _decode(f, vars_, prag)
             if kind == "justice":
                 f, aux = _live(f, side, len(extra_vars), vars_, loc)
                 if aux is not None:
@@ -609,7 +623,7 @@ def write_structuredslugs(spec: Contract | GR1Spec) -> str:
                                                      "next"):
             raise SpecError(f'variable "{v.name}" is not a valid slugs name', v.loc)
     w = _SlugsWriter(variables)
-    lines = [f"# structured slugs specification written by mcsynth from contract {c.name}"]
+    lines = [f"# structured slugs specification written by mcsynth from contract {comment_line(c.name)}"]
     lines += pragma_lines(c.name, variables, lambda v: v.domain.lo < 0)
 
     def decl(v: Variable) -> str:
@@ -744,7 +758,7 @@ def write_slugsin(spec: Contract | GR1Spec) -> str:
         if not _NAME_OK.match(v.name):
             raise SpecError(f'variable "{v.name}" is not a valid slugs name', v.loc)
     b = _Blaster(variables)
-    lines = [f"# slugsin specification written by mcsynth from contract {c.name}"]
+    lines = [f"# slugsin specification written by mcsynth from contract {comment_line(c.name)}"]
     for v in variables:
         if v.domain.is_enum:
             lines.append(f"# {v.name}: " + ", ".join(

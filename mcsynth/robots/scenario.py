@@ -31,7 +31,9 @@ The file format (read with the standard library's ``tomllib``)::
 
     [targets]
     pick = "1"                              # a marker or a cell number
-    drop = { at = "2", deadline = 25 }      # reached within 25 steps
+    drop = { at = "2", deadline = 25 }      # reached within 25 steps (at step 25
+                                            # at the latest: a robot d cells away
+                                            # reaches its target at step d)
     last = { at = "3", after = ["drop"] }   # only after "drop" was reached
 
     [mission]                     # optional
@@ -43,6 +45,19 @@ Errors are :class:`~mcsynth.errors.ScenarioError` with ``file:line:col``;
 for anything about a cell (a robot or target on an obstacle, an
 unreachable target, a ragged row) the location is the cell's character in
 the map text of the TOML file, so the caret points at it.
+
+Names are data, never syntax.  ``name`` is one line of at most
+:data:`MAX_TEXT` (200) characters (no control characters; default: the file
+name), ``description`` free text of at most :data:`MAX_DESCRIPTION` (10,000).
+Robot and target names are identifiers (letters, digits, ``_``, not
+starting with a digit) of at most :data:`MAX_IDENT` (64) characters, because
+they become parts of file names (``C_R_<robot>.mcs``,
+``strategies/<robot>.json``), variables (``position_<robot>``,
+``done_<target>``) and generated C++/Python identifiers.  Two robots, or
+two targets, whose names are equal ignoring case and underscores
+(``robot_1`` and ``robot1``, ``T_1`` and ``T__1``, ``R1`` and ``r1``) are
+refused: the code generator's identifiers merge and strip underscores,
+and case-insensitive file systems merge ``C_R_R1.mcs`` and ``C_R_r1.mcs``.
 '''
 
 from __future__ import annotations
@@ -50,6 +65,7 @@ from __future__ import annotations
 import re
 import tomllib
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -58,8 +74,27 @@ import networkx as nx
 from mcsynth.errors import Loc, ScenarioError, read_source
 from mcsynth.robots.grid import UNREACHABLE, Grid
 from mcsynth.robots.lanes import orient
+from mcsynth.text import CONTROL_RE, one_line
 
-__all__ = ["Robot", "Target", "Scenario", "load_scenario", "parse_scenario"]
+__all__ = ["Robot", "Target", "Scenario", "load_scenario", "parse_scenario", "MAX_IDENT",
+           "MAX_TEXT", "MAX_DESCRIPTION", "name_key"]
+
+#: longest robot or target name (a path component is at most 255 bytes)
+MAX_IDENT = 64
+#: longest scenario name
+MAX_TEXT = 200
+#: longest scenario description
+MAX_DESCRIPTION = 10_000
+
+
+def name_key(name: str) -> str:
+    """What is left of a robot or target name after every sanitizer: no case, no ``_``.
+
+    Two names with one key would be merged by some output (codegen's
+    identifiers, a case-insensitive file system), so a scenario may not
+    have both.
+    """
+    return name.replace("_", "").lower()
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _MARKER = re.compile(r"[A-Za-z0-9]\Z")
@@ -170,9 +205,15 @@ class Scenario:
         return None
 
     def allowed_targets(self, robot: str) -> tuple[int, ...]:
-        """Cells the mission may send ``robot`` to: every target and its start cells (parking)."""
-        cells = list(self.target_cells) + list(self.robot(robot).initial)
-        return tuple(sorted(set(cells)))
+        """Cells the mission may send ``robot`` to: its start cells (parking) and every
+        target, except those that it cannot reach from one of its start cells and
+        another robot can (so on a connected map: every target)."""
+        r = self.robot(robot)
+        mine = _reach(self.grid, r.initial)
+        others = [_reach(self.grid, q.initial) for q in self.robots if q.name != robot]
+        cells = [t.cell for t in self.targets
+                 if t.cell in mine or not any(t.cell in o for o in others)]
+        return tuple(sorted(set(cells + list(r.initial))))
 
     def steps_bound(self) -> int:
         """The saturation bound of the robots' ``steps`` counters.
@@ -231,6 +272,8 @@ class _Loader:
         self.default_name = default_name
         self.cell_loc: dict[int, Loc] = {}
         self.map_loc: Loc | None = None
+        # "robot"/"target" -> name_key -> the first name with that key
+        self.name_keys: dict[str, dict[str, str]] = {}
 
     # -- locations -------------------------------------------------------
     def loc(self, line: int, col: int) -> Loc:
@@ -311,12 +354,21 @@ class _Loader:
             if k not in _TOP_KEYS:
                 raise self.err(f'unknown key "{k}", the keys of a scenario are: '
                                f'{", ".join(_TOP_KEYS)}', self.key_loc(k))
-        name = data.get("name", self.default_name)
+        name = data.get("name", one_line(self.default_name, MAX_TEXT))
         if not isinstance(name, str) or not name:
             raise self.err("name must be a non-empty string", self.key_loc("name"))
+        if CONTROL_RE.search(name):
+            raise self.err(f'name must be one line of text without control characters, got '
+                           f'"{one_line(name, 60)}"', self.key_loc("name"))
+        if len(name) > MAX_TEXT:
+            raise self.err(f"name is {len(name)} characters long, at most {MAX_TEXT}",
+                           self.key_loc("name"))
         description = data.get("description", "")
         if not isinstance(description, str):
             raise self.err("description must be a string", self.key_loc("description"))
+        if len(description) > MAX_DESCRIPTION:
+            raise self.err(f"description is {len(description)} characters long, at most "
+                           f"{MAX_DESCRIPTION}", self.key_loc("description"))
         max_steps = data.get("max_steps")
         if max_steps is not None and (not isinstance(max_steps, int) or isinstance(max_steps, bool)
                                       or max_steps < 1):
@@ -357,7 +409,7 @@ class _Loader:
         self.check_acyclic(order, chains)
         self.check_starts(robots)
         if self.strict:
-            self.check_reachable(robots, targets)
+            self.check_reachable(robots, targets, chains)
         if max_steps is not None:
             for t in targets:
                 if t.deadline is not None and t.deadline > max_steps:
@@ -486,6 +538,23 @@ class _Loader:
             return ref
         raise self.err(f"{what}: expected a map marker or a cell number, got {ref!r}", loc)
 
+    # names ---------------------------------------------------------------
+    def check_name(self, name: str, what: str, loc: Loc) -> None:
+        """A robot or target name: an identifier, not too long, not too like another."""
+        if not _IDENT.match(name):
+            raise self.err(f'{what} name "{one_line(name, 60)}" is not an identifier '
+                           f"(letters, digits, _)", loc)
+        if len(name) > MAX_IDENT:
+            raise self.err(f'{what} name "{name[:20]}..." is {len(name)} characters long, '
+                           f"at most {MAX_IDENT}", loc)
+        seen = self.name_keys.setdefault(what, {})
+        other = seen.get(name_key(name))
+        if other is not None:
+            raise self.err(f'{what} names "{other}" and "{name}" differ only in case or '
+                           f"underscores, which generated code and file names do not keep "
+                           f"apart; rename one", loc)
+        seen[name_key(name)] = name
+
     # robots --------------------------------------------------------------
     def parse_robots(self, value: Any) -> tuple[Robot, ...]:
         self.used_markers: set[str] = set()
@@ -495,9 +564,7 @@ class _Loader:
         robots = []
         for name, spec in value.items():
             kloc = self.key_loc(name, "robots")
-            if not _IDENT.match(name):
-                raise self.err(f'robot name "{name}" is not an identifier (letters, digits, _)',
-                               kloc)
+            self.check_name(name, "robot", kloc)
             if isinstance(spec, dict):
                 extra = set(spec) - {"start"}
                 if extra:
@@ -540,9 +607,7 @@ class _Loader:
         by_cell: dict[int, str] = {}
         for name, spec in value.items():
             kloc = self.key_loc(name, "targets")
-            if not _IDENT.match(name):
-                raise self.err(f'target name "{name}" is not an identifier (letters, digits, _)',
-                               kloc)
+            self.check_name(name, "target", kloc)
             deadline = None
             if isinstance(spec, dict):
                 extra = set(spec) - {"at", "after", "deadline"}
@@ -698,16 +763,38 @@ class _Loader:
                 f"{list(r.initial)} are all taken by {', '.join(others)}",
                 self.key_loc(r.name, "robots"))
 
-    def check_reachable(self, robots: tuple[Robot, ...], targets: tuple[Target, ...]) -> None:
+    def check_reachable(self, robots: tuple[Robot, ...], targets: tuple[Target, ...],
+                        chains: tuple[tuple[str, ...], ...] = ()) -> None:
+        """Every target can be done by some robot: one that reaches it from each of its
+        start cells (a same-robot chain: one robot that reaches every member)."""
         g = self.grid
-        for r in robots:
-            for s in r.initial:
-                d = g.shortest_path_lengths(s)
-                for t in targets:
-                    if d[t.cell] == UNREACHABLE:
-                        raise self.err(
-                            f"target {t.name} (cell {t.cell}) cannot be reached from cell {s}, "
-                            f"where robot {r.name} may start", self.at(t.cell))
+        reach = {r.name: _reach(g, r.initial) for r in robots}
+        cell = {t.name: t.cell for t in targets}
+        groups = [tuple(ch) for ch in chains]
+        chained = {x for ch in chains for x in ch}
+        groups += [(t.name,) for t in targets if t.name not in chained]
+        for grp in groups:
+            if any(all(cell[x] in reach[r.name] for x in grp) for r in robots):
+                continue
+            bad = next((x for x in grp if not any(cell[x] in reach[r.name] for r in robots)),
+                       grp[-1])
+            if len(grp) == 1 or bad != grp[-1] or not any(cell[bad] in reach[r.name]
+                                                            for r in robots):
+                raise self.err(f"target {bad} (cell {cell[bad]}) cannot be reached by any robot "
+                               f"from all of its start cells", self.at(cell[bad]))
+            raise self.err(f"no robot can reach every target of the chain {' -> '.join(grp)} "
+                           f"from all of its start cells", self.at(cell[bad]))
+
+
+@lru_cache(maxsize=1024)
+def _reach(g: Grid, starts: tuple[int, ...]) -> frozenset[int]:
+    """Cells reachable from every one of ``starts`` (cached: contracts ask per clause)."""
+    out: set[int] | None = None
+    for s in starts:
+        d = g.shortest_path_lengths(s)
+        here = {c for c in range(g.ncells) if d[c] != UNREACHABLE}
+        out = here if out is None else out & here
+    return frozenset(out or ())
 
 
 def _toml_error_position(msg: str) -> tuple[int, int]:
