@@ -20,7 +20,8 @@ from typing import Any
 import click
 
 from mcsynth import __version__
-from mcsynth.errors import McsynthError, shorten
+from mcsynth.errors import McsynthError, TimeoutExpired, shorten
+from mcsynth.limits import LimitExceeded
 
 __all__ = ["main", "cli", "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_NO", "EXIT_UNKNOWN"]
 
@@ -38,6 +39,9 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
+        except (TimeoutExpired, LimitExceeded) as e:
+            # a limit, not bad input: one line, exit 4 (DESIGN.md)
+            _limit_exit(ctx, e.one_line())
         except McsynthError as e:
             click.echo(f"mcsynth: {e.one_line()}" if e.loc is None else e.one_line(), err=True)
             caret = e.caret()
@@ -59,8 +63,7 @@ class _Group(click.Group):
             click.echo("mcsynth: input nested too deeply", err=True)
             ctx.exit(EXIT_ERROR)
         except MemoryError:
-            click.echo("mcsynth: out of memory", err=True)
-            ctx.exit(EXIT_ERROR)
+            _limit_exit(ctx, "memory: out of memory")
         except Exception as e:
             # DESIGN.md: an internal error is still one line and exit 1, never a traceback;
             # MCSYNTH_DEBUG=1 shows the traceback to whoever fixes it
@@ -70,6 +73,15 @@ class _Group(click.Group):
             click.echo(f"mcsynth: internal error: {type(e).__name__}: {shorten(str(e))}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
+
+
+def _limit_exit(ctx: click.Context, message: str) -> None:
+    from mcsynth.atomic import remove_temps
+    from mcsynth.cli.supervise import quit_now
+    click.echo(message if message.startswith("mcsynth:") else f"mcsynth: {message}", err=True)
+    remove_temps()
+    quit_now(EXIT_UNKNOWN)     # under the supervisor: no teardown of a heap built for nothing
+    ctx.exit(EXIT_UNKNOWN)
 
 
 def _interrupted(e: KeyboardInterrupt) -> int:
@@ -165,7 +177,11 @@ def _register(names: tuple[str, ...] = _COMMAND_MODULES) -> None:
             if e.name == f"mcsynth.cli.{name}":
                 continue  # that command group is not part of this build
             raise
+        from mcsynth.cli.supervise import add_limits
         for cmd in getattr(mod, "COMMANDS", ()):
+            # bench's --timeout is per run, not a deadline for the whole command
+            # flow polls its deadline: it takes and repairs its design folder first
+            add_limits(cmd, deadline=name != "bench", alarm=name != "flow")
             cli.add_command(cmd)
 
 
@@ -196,8 +212,16 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI (console-script entry point)."""
+    from mcsynth.cli.supervise import supervise
+    supervise(lambda: _run(argv))
+
+
+def _run(argv: list[str] | None) -> None:
+    """The command itself (in the supervised child where there is one)."""
     from mcsynth.cli.signals import ignore, install
+    from mcsynth.cli.supervise import handlers_ready
     install()
+    handlers_ready()
     try:
         from mcsynth.heap import keep_freed_memory
         keep_freed_memory()

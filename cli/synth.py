@@ -93,6 +93,16 @@ def _summary(r: Result) -> dict[str, Any]:
             "stats": {k: clean(v) for k, v in r.stats.items()}}
 
 
+def _unknown_exit(r: Result, as_json: bool, echo: bool = True) -> None:
+    """Report a run stopped by its deadline (JSON with ``--json``) on stderr; exit 4."""
+    from mcsynth.cli.supervise import reported
+    if as_json and echo:
+        click.echo(json.dumps(_summary(r), indent=1))
+    click.echo(f"unknown: {r.reason}", err=True)
+    reported()
+    sys.exit(EXIT_UNKNOWN)
+
+
 @click.command("synth")
 @click.argument("spec_path", metavar="SPEC", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
@@ -119,15 +129,16 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
                                "can write to standard output")
     # with -o - (or --dot -) stdout carries the strategy alone, the summary goes to stderr
     say_err = bool(to_stdout)
-    spec = load_spec(spec_path, contract)
-    eng = get_engine(engine)
-    init = _init(init_sem)
-    with _Bar(not as_json) as bar:
-        try:
+    try:
+        # the deadline may come while reading the spec or loading the engine, too
+        spec = load_spec(spec_path, contract)
+        eng = get_engine(engine)
+        init = _init(init_sem)
+        with _Bar(not as_json) as bar:
             r = eng.synthesize(spec, init=init, strategy=True, timeout=timeout,
                                progress=bar.callback())
-        except TimeoutExpired as e:
-            r = Result(Status.UNKNOWN, engine, reason=e.message)
+    except TimeoutExpired as e:
+        _unknown_exit(Result(Status.UNKNOWN, engine, reason=e.message), as_json)
     if r.status is Status.REALIZABLE and r.strategy is not None:
         if output == STDOUT:
             from mcsynth.formats.strategy_json import encode_strategy
@@ -145,6 +156,8 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             from mcsynth.formats.dot import write_dot
             write_dot(r.strategy, dot_path, name=spec.name)
     if as_json:
+        if r.status is Status.UNKNOWN:
+            _unknown_exit(r, True)
         click.echo(json.dumps(_summary(r), indent=1))
     else:
         st = r.stats
@@ -161,7 +174,7 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             click.echo(f"unrealizable: {r.reason or 'the system cannot win'} "
                        f"(mcsynth explain {spec_path} shows why)", err=say_err)
         else:
-            click.echo(f"unknown: {r.reason}", err=say_err)
+            _unknown_exit(r, False)
     sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
              EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
 
@@ -212,16 +225,21 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
 def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: float | None,
                 as_json: bool, verbose: bool) -> None:
     """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
-    from mcsynth.explain.core import explain
-    spec = load_spec(spec_path, contract)
-    with _Bar(not as_json) as bar:
-        ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+    try:
+        from mcsynth.explain.core import explain
+        spec = load_spec(spec_path, contract)
+        with _Bar(not as_json) as bar:
+            ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+    except TimeoutExpired as e:
+        _unknown_exit(Result(Status.UNKNOWN, "explicit", reason=e.message), as_json)
     if as_json:
         d = dict(ex.__dict__)
         click.echo(json.dumps(d, indent=1, default=str))
     else:
         click.echo(ex.text(verbose=verbose))
-    sys.exit(EXIT_UNKNOWN if ex.realizable is None else EXIT_OK if ex.realizable else EXIT_NO)
+    if ex.realizable is None:
+        _unknown_exit(Result(Status.UNKNOWN, "explicit", reason=ex.reason), False, echo=False)
+    sys.exit(EXIT_OK if ex.realizable else EXIT_NO)
 
 
 def _commands() -> Iterator[click.Command]:

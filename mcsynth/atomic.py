@@ -246,7 +246,9 @@ class FolderLock:
                 break
             os.close(fd)  # removed by its releaser between our open and flock: take the new one
         os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
+        # the command's pid as its user sees it (a supervised run: the supervisor's)
+        from mcsynth.limits import command_pid
+        os.write(fd, f"{command_pid()}\n".encode())
         self.fd = fd
         _track(self.path)  # a hard exit removes it too (the kernel frees the lock itself)
         return self
