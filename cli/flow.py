@@ -96,12 +96,14 @@ def _rate_column() -> Any:
                    "inprocess, dask (a LocalCluster started and stopped here) or dask://HOST:PORT")
 @click.option("--workers", type=click.IntRange(1, 4096), default=None,
               help="processes of the local pool or of the LocalCluster (default: the cores)")
+@click.option("--certify", "certify_with", type=click.Choice(["spin"]), default=None,
+              help="re-check each robot machine against its C_R with SPIN (into validation.md)")
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
          objective: str, robust: bool, engine: str, max_allocations: int, smt_budget: float,
-         shared: bool, steps: str, executor: str, workers: int | None, no_ros: bool,
-         quiet: bool) -> None:
+         shared: bool, steps: str, executor: str, workers: int | None,
+         certify_with: str | None, no_ros: bool, quiet: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.flow.report import generate_ros, write_design, write_summary
@@ -133,6 +135,10 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
             click.echo(json.dumps({"scenario": scen.name, "verdict": "unknown",
                                    "reason": e.one_line()}, indent=1))
         raise click.exceptions.Exit(EXIT_UNKNOWN)
+    if certify_with is not None:
+        from mcsynth.flow.certify import certify
+        left = None if timeout is None else max(timeout - (time.monotonic() - t0), 0.01)
+        certify(result, certify_with, timeout=left)
     files = write_design(result, out_dir, text)
     extra: dict[str, Any] = {}
     if result.verdict == "validated" and not no_ros:
@@ -160,11 +166,16 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
                        f"{v.failure.blame.message}")
         if result.conflict is not None:
             click.echo(f"  {result.conflict.message}")
+        for r, c in result.certificates.items():
+            click.echo(f"  {c['checker']} on {r} ({c['contract']}): {c['status']}: {c['message']}")
         secs = ", ".join(f"{k} {s:.3f}s" for k, s in data["seconds"].items())
         click.echo(f"  {secs}")
         click.echo(f"  design written to {out_dir}/")
-    if result.verdict != "validated":
+    if result.verdict != "validated" or any(c["status"] == "fails"
+                                            for c in result.certificates.values()):
         raise click.exceptions.Exit(EXIT_NO)
+    if any(c["status"] == "unknown" for c in result.certificates.values()):
+        raise click.exceptions.Exit(EXIT_UNKNOWN)
 
 
 COMMANDS = [flow]

@@ -5,8 +5,10 @@
   realizable write the verified, minimized Mealy machine as gr1c JSON (and
   DOT).  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
   timeout.
-* ``verify SPEC STRATEGY.json``: model-check a strategy file against the
-  spec (exit 0 holds, 3 fails, with the counterexample).
+* ``verify SPEC STRATEGY.json [--with spin]``: model-check a strategy file
+  against the spec (exit 0 holds, 3 fails, with the counterexample); with
+  ``--with spin`` SPIN checks it too and its verdict is shown beside (exit 3
+  if either fails, 4 if SPIN does not finish).
 * ``explain SPEC``: the verdict, the initial-state semantics and its edge
   cases, and for an unrealizable spec the core (clauses with file:line) and
   the environment's counterstrategy played against the system.
@@ -153,10 +155,14 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True)
 @click.option("--contract", default=None)
+@click.option("--with", "with_tool", type=click.Choice(["spin"]), default=None,
+              help="also check with an outside model checker (SPIN: Promela model, pan -a)")
+@click.option("--timeout", type=click.FloatRange(min=0), default=600.0, show_default=True,
+              help="seconds for the outside checker (exit 4 when it runs out)")
 @click.option("--json", "as_json", is_flag=True)
 def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str | None,
-               as_json: bool) -> None:
-    """Model-check STRATEGY.json against SPEC (exit 0 holds / 3 fails)."""
+               with_tool: str | None, timeout: float, as_json: bool) -> None:
+    """Model-check STRATEGY.json against SPEC (exit 0 holds / 3 fails / 4 unknown)."""
     from mcsynth.formats.strategy_json import read_strategy
     from mcsynth.strategy.verify import verify
     spec = load_spec(spec_path, contract)
@@ -164,11 +170,17 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
         raise McsynthError(f"cannot read {strategy_path}: no such file")
     mealy = read_strategy(strategy_path, spec.variables)
     res = verify(mealy, spec, _init(init_sem))
+    spin = None
+    if with_tool == "spin":
+        from mcsynth.checking.spin import check_with_spin
+        spin = check_with_spin(mealy, spec, _init(init_sem), timeout=timeout)
     if as_json:
-        click.echo(json.dumps({"ok": res.ok, "kind": res.kind, "message": res.message,
-                               "clause": res.clause.describe() if res.clause else None,
-                               "trace": [dict(t) for t in res.trace], "loop": res.loop},
-                              indent=1, default=str))
+        data: dict[str, Any] = {"ok": res.ok, "kind": res.kind, "message": res.message,
+                                "clause": res.clause.describe() if res.clause else None,
+                                "trace": [dict(t) for t in res.trace], "loop": res.loop}
+        if spin is not None:
+            data["spin"] = spin.to_json()
+        click.echo(json.dumps(data, indent=1, default=str))
     elif res.ok:
         click.echo(f"holds: {mealy.n_nodes} nodes satisfy {spec.name}")
     else:
@@ -177,7 +189,12 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
             from mcsynth.strategy.counter import Play, play_table
             click.echo(play_table(Play("liveness" if res.loop is not None else "safety",
                                        tuple(res.trace), res.loop), spec.variables))
-    sys.exit(EXIT_OK if res.ok else EXIT_NO)
+    if spin is not None and not as_json:
+        secs = sum(spin.seconds.values())
+        click.echo(f"spin: {spin.status}: {spin.message}, {secs:.2f} s")
+    if not res.ok or (spin is not None and spin.status == "fails"):
+        sys.exit(EXIT_NO)
+    sys.exit(EXIT_UNKNOWN if spin is not None and spin.status == "unknown" else EXIT_OK)
 
 
 @click.command("explain")

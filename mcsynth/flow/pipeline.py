@@ -123,6 +123,8 @@ class FlowResult:
     ports: dict[str, RobotPort] = field(default_factory=dict)
     expected_initial_conditions: int = 0
     notes: list[str] = field(default_factory=list)
+    # outside checkers' verdicts on each robot machine (mcsynth.flow.certify)
+    certificates: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def verdict(self) -> Verdict:

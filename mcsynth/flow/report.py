@@ -203,6 +203,14 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
             lines += [f"None of the {len(result.tried)} allocations tried passes.", ""]
     for n in result.notes:
         lines += [f"Note: {n}", ""]
+    if result.certificates:
+        lines += ["## Certificates", "", "Each robot machine re-checked against its C_R by a model "
+                  "checker from outside mcsynth.", "",
+                  "| robot | contract | checker | verdict | states | seconds |", "|---|---|---|---|---|---|"]
+        for r, c in result.certificates.items():
+            lines.append(f"| {r} | {c['contract']} | {c['checker']} | {c['status']}: {c['message']} "
+                         f"| {c['states'] if c['states'] is not None else '-'} | {c['total_seconds']:.2f} |")
+        lines.append("")
     if v is not None and v.failure is not None:
         f = v.failure
         lines += ["## Counterexample (shortest failing run)", "",
@@ -343,6 +351,8 @@ def _write_files(result: FlowResult, scenario_text: str,
                                 "passed": val.passed,
                                 "failure": val.failure.kind if val.failure else None}
                                for a, val in result.tried]
+    if result.certificates:
+        vj["certificates"] = result.certificates
     put("validation.json", json.dumps(vj, indent=1) + "\n")
     trace = None
     if v is not None:

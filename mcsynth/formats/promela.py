@@ -17,8 +17,8 @@ the next inputs, then the machine answers seeing them.
   the ``abandon`` sink, where ``env_ok`` is false: the assumption fails and
   the run satisfies the implication.  This only prunes moves; ``env_ok`` is
   evaluated again, on the whole of env_safety, when the step is done.
-* **The machine's answer** is a table look-up on (node, inputs) in one
-  ``d_step``.  An allowed move without an answer sets ``stuck``: the run
+* **The machine's answer** is a table look-up on (node, inputs), one
+  ``d_step`` per transition.  An allowed move without an answer sets ``stuck``: the run
   stays in that state forever with ``sys_ok`` false, a violation unless the
   environment broke its own assumptions first (``env_round`` holds there,
   so env justice cannot excuse the system).
@@ -299,8 +299,9 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
     checks = _staged(spec.env_safety, [v.name for v in inputs],
                      lambda c: {n for n, p in names(c.formula) if p})
     out += choose(inputs, checks, w_step, "     ")
-    out.append("     d_step {")
-    out.append("       if")
+    # one transition per answer (a d_step guarded by the inputs); SPIN bounds a
+    # d_step's length, so the look-up is not one d_step
+    out.append("     if")
     ptr = np.asarray(mealy.trans_ptr)
     in_cols = list(range(k))
     out_cols = list(range(k, len(variables)))
@@ -314,16 +315,15 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
             if answers.setdefault(key, j) != j:
                 raise McsynthError(f"the Promela export needs a deterministic machine: node {u} "
                                    f"has two successors for one input")
-        out.append(f"       :: node == {u} ->")
-        out.append("          if")
+        out.append(f"     :: node == {u} ->")
+        out.append("        if")
         for j in answers.values():
-            out.append(f"          :: {match(j, in_cols)} -> {assign(j, out_cols)}")
-        out.append("          :: else -> stuck = 1")
-        out.append("          fi")
-    out.append("       :: else -> stuck = 1")
-    out.append("       fi;")
-    out.append(f"       {settle(2)}")
-    out.append("     }")
+            out.append(f"        :: d_step {{ {match(j, in_cols)} -> {assign(j, out_cols)} }}")
+        out.append("        :: else -> stuck = 1")
+        out.append("        fi")
+    out.append("     :: else -> stuck = 1")
+    out.append("     fi;")
+    out.append(f"     d_step {{ {settle(2)} }}")
     out.append("  od;")
     zero = "; ".join(f"{base[v.name]} = 0; p{base[v.name][1:]} = 0" for v in variables)
     out.append("abandon:")
