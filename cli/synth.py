@@ -34,7 +34,8 @@ __all__ = ["COMMANDS", "synth", "verify_cmd", "explain_cmd", "load_spec"]
 
 EXIT_OK, EXIT_NO, EXIT_UNKNOWN = 0, 3, 4
 
-_INIT_CHOICES = [s.value for s in InitSemantics]
+# GR1C_DEFAULT: gr1c's own default reading, as a spec transformation (mcsynth.engines.gr1c_init)
+_INIT_CHOICES = [s.value for s in InitSemantics] + ["GR1C_DEFAULT"]
 
 
 def load_spec(path: str, contract: str | None) -> GR1Spec:
@@ -45,7 +46,16 @@ def load_spec(path: str, contract: str | None) -> GR1Spec:
 
 
 def _init(value: str) -> InitSemantics:
-    return InitSemantics(value.upper())
+    v = value.upper()
+    return InitSemantics.ALL_ENV_EXIST_SYS_INIT if v == "GR1C_DEFAULT" else InitSemantics(v)
+
+
+def _semantics(spec: GR1Spec, value: str) -> tuple[GR1Spec, InitSemantics]:
+    """The spec and semantics to run for ``--init value`` (GR1C_DEFAULT rewrites env_init)."""
+    if value.upper() == "GR1C_DEFAULT":
+        from mcsynth.engines.gr1c_init import gr1c_default
+        spec = gr1c_default(spec)
+    return spec, _init(value)
 
 
 class _Bar:
@@ -113,7 +123,7 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
     from mcsynth.engines import get_engine
     spec = load_spec(spec_path, contract)
     eng = get_engine(engine)
-    init = _init(init_sem)
+    spec, init = _semantics(spec, init_sem)
     with _Bar(not as_json) as bar:
         try:
             r = eng.synthesize(spec, init=init, strategy=True, timeout=timeout,
@@ -169,11 +179,12 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
     if not Path(strategy_path).is_file():
         raise McsynthError(f"cannot read {strategy_path}: no such file")
     mealy = read_strategy(strategy_path, spec.variables)
-    res = verify(mealy, spec, _init(init_sem))
+    spec, init = _semantics(spec, init_sem)
+    res = verify(mealy, spec, init)
     spin = None
     if with_tool == "spin":
         from mcsynth.checking.spin import check_with_spin
-        spin = check_with_spin(mealy, spec, _init(init_sem), timeout=timeout)
+        spin = check_with_spin(mealy, spec, init, timeout=timeout)
     if as_json:
         data: dict[str, Any] = {"ok": res.ok, "kind": res.kind, "message": res.message,
                                 "clause": res.clause.describe() if res.clause else None,
@@ -209,9 +220,9 @@ def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: fl
                 as_json: bool) -> None:
     """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
     from mcsynth.explain.core import explain
-    spec = load_spec(spec_path, contract)
+    spec, init = _semantics(load_spec(spec_path, contract), init_sem)
     with _Bar(not as_json) as bar:
-        ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+        ex = explain(spec, init=init, timeout=timeout, progress=bar.callback())
     if as_json:
         d = dict(ex.__dict__)
         click.echo(json.dumps(d, indent=1, default=str))

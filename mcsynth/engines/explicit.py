@@ -52,12 +52,18 @@ mcsynth answers on the edge cases where peers differ:
   no initial node and ``Result.reason`` says so.  An unsatisfiable SYSINIT
   with a satisfiable ENVINIT is *unrealizable*: the environment starts
   anywhere in ENVINIT and the system has no initial output at all (the core
-  then consists of sys_init clauses).
+  then consists of sys_init clauses), as slugs and omega (``\\A \\E``) answer;
+  gr1c's default answers *realizable* there, since it only counts the inputs
+  that have a sys_init completion (``--init GR1C_DEFAULT``,
+  :mod:`mcsynth.engines.gr1c_init`).
 * ``ALL_INIT`` and ``ROBOTICS`` (slugs' robotics semantics: the world, not
   the robot, picks the start): every state of env_init & sys_init is in ``Z``.
-  Taken literally, as gr1c and slugs do: if env_init & sys_init is empty
-  there is no initial state and the spec is realizable *vacuously*; the
-  reason says so.
+  Taken literally, as slugs' ``--sysInitRoboticsSemantics`` does: if
+  env_init & sys_init is empty there is no initial state and the spec is
+  realizable *vacuously*; the reason says so.  gr1c's ``-n ALL_INIT``
+  differs: it answers *unrealizable* when env_init & sys_init is empty.
+  Each mode against each peer, with a spec per disagreement:
+  ``encodings/specs/semantics/README.md``.
 * ``ONE_SIDE_INIT`` (gr1c's definition): at most one of env_init / sys_init
   is nonempty (both nonempty is an error); a nonempty ENVINIT is quantified
   universally (every state satisfying it is initial), a nonempty SYSINIT

@@ -37,10 +37,12 @@ SEMANTICS_NOTE = {
     InitSemantics.ALL_ENV_EXIST_SYS_INIT:
         "for every input valuation of env_init some output valuation satisfying sys_init must "
         "be winning; an unsatisfiable env_init makes the spec vacuously realizable (no run "
-        "satisfies the assumptions), an unsatisfiable sys_init makes it unrealizable",
+        "satisfies the assumptions), an unsatisfiable sys_init makes it unrealizable (as slugs "
+        "and omega; gr1c's default answers realizable: --init GR1C_DEFAULT)",
     InitSemantics.ALL_INIT:
         "every state satisfying env_init & sys_init must be winning; if there is no such state "
-        "the spec is vacuously realizable (gr1c's reading)",
+        "the spec is vacuously realizable (slugs' robotics reading; gr1c -n ALL_INIT answers "
+        "unrealizable on an empty one)",
     InitSemantics.ROBOTICS:
         "the world picks the start: every state satisfying env_init & sys_init must be winning; "
         "if there is none the spec is vacuously realizable (slugs' reading)",
