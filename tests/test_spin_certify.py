@@ -115,23 +115,25 @@ def _dropped_initial(m: Mealy, spec: GR1Spec, init: InitSemantics) -> Mealy | No
 
 
 def _assert_both_ways(m: Mealy, spec: GR1Spec, init: InitSemantics = DEFAULT,
-                      breaks: tuple[str, ...] = ("output",)) -> None:
+                      breaks: tuple[str, ...] = ("output",), c_table: bool | None = None) -> None:
     assert verify(m, spec, init).ok
-    v = check_with_spin(m, spec, init, timeout=300)
+    v = check_with_spin(m, spec, init, timeout=300, c_table=c_table)
     assert v.status == "holds", v.message
     assert v.states and v.states > m.n_nodes   # SPIN explored the closed loop
     makers = {"output": _other_output, "edge": _dropped_edge, "initial": _dropped_initial}
     for what in breaks:
         bad = makers[what](m, spec, init)
         assert bad is not None, f"no broken variant ({what}) of {spec.name}"
-        vb = check_with_spin(bad, spec, init, timeout=300)
+        vb = check_with_spin(bad, spec, init, timeout=300, c_table=c_table)
         assert vb.status == "fails", (what, vb.message)
 
 
-@pytest.mark.parametrize("name", ["door", "lift3"])
-def test_spin_confirms_and_refuses_on_native_specs(name: str) -> None:
+@pytest.mark.parametrize("name,c_table", [("door", False), ("lift3", False), ("lift3", True)])
+def test_spin_confirms_and_refuses_on_native_specs(name: str, c_table: bool) -> None:
+    """Both ways of writing the machine's answers: Promela statements and C tables."""
     spec = _spec(ENCODINGS / "specs" / f"{name}.mcs")
-    _assert_both_ways(_machine(spec), spec, breaks=("output", "edge", "initial"))
+    _assert_both_ways(_machine(spec), spec, breaks=("output", "edge", "initial"), c_table=c_table)
+    assert ("c_decl" in write_promela(_machine(spec), spec, c_table=c_table)) == c_table
 
 
 def test_spin_confirms_every_small_native_spec() -> None:

@@ -109,17 +109,18 @@ def _run(cmd: list[str], cwd: Path, timeout: float | None, what: str) -> str:
 def check_with_spin(mealy: Mealy, spec: GR1Spec,
                     init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT, *,
                     timeout: float | None = 600.0, memory_mb: int = 1024,
-                    keep: str | Path | None = None) -> SpinVerdict:
+                    keep: str | Path | None = None, c_table: bool | None = None) -> SpinVerdict:
     """SPIN's verdict on ``mealy`` against ``spec`` (see module docstring).
 
     ``timeout`` bounds the whole tool chain (an expired one is *unknown*),
     ``memory_mb`` pan's memory; ``keep`` names a folder that receives the
-    model (``model.pml``) and pan's report (``pan.out``) for a reader.
+    model (``model.pml``) and pan's report (``pan.out``) for a reader;
+    ``c_table`` is passed to :func:`~mcsynth.formats.promela.write_promela`.
     """
     if not spin_available():
         raise McsynthError("spin and gcc must be on PATH to check with SPIN "
                            "(Debian: apt-get install spin gcc)")
-    text = write_promela(mealy, spec, init)
+    text = write_promela(mealy, spec, init, c_table=c_table)
     t_end = None if timeout is None else time.monotonic() + timeout
     secs: dict[str, float] = {}
 

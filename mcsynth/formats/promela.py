@@ -17,8 +17,11 @@ the next inputs, then the machine answers seeing them.
   the ``abandon`` sink, where ``env_ok`` is false: the assumption fails and
   the run satisfies the implication.  This only prunes moves; ``env_ok`` is
   evaluated again, on the whole of env_safety, when the step is done.
-* **The machine's answer** is a table look-up on (node, inputs), one
-  ``d_step`` per transition.  An allowed move without an answer sets ``stuck``: the run
+* **The machine's answer** is a table look-up on (node, inputs): one
+  ``d_step`` per transition on small machines, and past
+  :data:`C_TABLE_FROM` transitions one ``d_step`` whose ``c_code`` searches
+  C tables of the answers (``spin -a`` and gcc take time in the number of
+  Promela statements, nearly none in the size of a C array).  An allowed move without an answer sets ``stuck``: the run
   stays in that state forever with ``sys_ok`` false, a violation unless the
   environment broke its own assumptions first (``env_round`` holds there,
   so env justice cannot excuse the system).
@@ -66,6 +69,8 @@ from mcsynth.strategy.mealy import Mealy
 __all__ = ["write_promela", "PROPERTY"]
 
 PROPERTY = "gr1"
+# machines with more transitions than this get their answers as C tables
+C_TABLE_FROM = 600
 
 _CMP = {"=": "==", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">="}
 _ARITH = {"+": "+", "-": "-", "*": "*"}
@@ -153,9 +158,110 @@ def _staged(clauses: Sequence[Clause], order: Sequence[str],
     return out
 
 
+def _answers(mealy: Mealy) -> list[dict[tuple[int, ...], int]]:
+    """Each node's successor by the input part of the successor (deterministic machines only)."""
+    k = len(mealy.inputs)
+    ptr = np.asarray(mealy.trans_ptr)
+    out: list[dict[tuple[int, ...], int]] = []
+    for u in range(mealy.n_nodes):
+        answers: dict[tuple[int, ...], int] = {}
+        for j in (int(x) for x in mealy.trans_to[ptr[u]:ptr[u + 1]]):
+            key = tuple(int(x) for x in mealy.state[j, :k])
+            if answers.setdefault(key, j) != j:
+                raise McsynthError(f"the Promela export needs a deterministic machine: node {u} "
+                                   f"has two successors for one input")
+        out.append(answers)
+    return out
+
+
+def _promela_lookup(mealy: Mealy, answers: list[dict[tuple[int, ...], int]],
+                    match: Callable[[int, Sequence[int]], str],
+                    assign: Callable[[int, Sequence[int]], str], settle: str) -> list[str]:
+    """The look-up as Promela: one transition per answer (a d_step guarded by the inputs;
+    SPIN bounds a d_step's length, so the whole look-up is not one)."""
+    k = len(mealy.inputs)
+    in_cols = list(range(k))
+    out_cols = list(range(k, len(mealy.variables)))
+    out = ["     if"]
+    for u, ans in enumerate(answers):
+        if not ans:
+            continue
+        out.append(f"     :: node == {u} ->")
+        out.append("        if")
+        for j in ans.values():
+            out.append(f"        :: d_step {{ {match(j, in_cols)} -> {assign(j, out_cols)} }}")
+        out.append("        :: else -> stuck = 1")
+        out.append("        fi")
+    out.append("     :: else -> stuck = 1")
+    out.append("     fi;")
+    out.append(f"     d_step {{ {settle} }}")
+    return out
+
+
+def _c_array(name: str, values: Sequence[int]) -> str:
+    body = ", ".join(str(int(v)) for v in values) if len(values) else "0"
+    return f"static const int {name}[] = {{ {body} }};"
+
+
+def _c_lookup(mealy: Mealy, answers: list[dict[tuple[int, ...], int]], base: dict[str, str],
+              settle: str) -> tuple[list[str], list[str]]:
+    """The look-up as one d_step over C tables (``c_decl``, ``c_code``): per node, the
+    answers sorted by input code, found by binary search.  spin -a and the C compiler
+    take time in the number of Promela statements; the tables cost them nearly nothing."""
+    ins, outs = mealy.inputs, mealy.outputs
+    k = len(ins)
+    strides = [1] * k
+    for i in range(k - 2, -1, -1):
+        strides[i] = strides[i + 1] * ins[i + 1].domain.size
+    ptr: list[int] = [0]
+    keys: list[int] = []
+    tos: list[int] = []
+    vals: list[int] = []
+    for ans in answers:
+        rows = sorted((sum((c - v.domain.lo) * st for c, v, st in zip(key, ins, strides)), j)
+                      for key, j in ans.items())
+        for code, j in rows:
+            keys.append(code)
+            tos.append(j)
+            vals.extend(int(x) for x in mealy.state[j, k:])
+        ptr.append(len(keys))
+    code_expr = " + ".join(f"(now.{base[v.name]} - ({v.domain.lo})) * {st}"
+                           for v, st in zip(ins, strides)) or "0"
+    nout = len(outs)
+    sets = " ".join(f"now.{base[v.name]} = mc_out[mc_lo * {nout} + {i}];"
+                    for i, v in enumerate(outs))
+    return [
+        "     d_step {",
+        "       c_code { {",
+        f"         int mc_code = {code_expr};",
+        "         int mc_lo = mc_ptr[now.node], mc_hi = mc_ptr[now.node + 1], mc_end = mc_hi;",
+        "         while (mc_lo < mc_hi) { int mc_mid = (mc_lo + mc_hi) / 2;",
+        "           if (mc_key[mc_mid] < mc_code) mc_lo = mc_mid + 1; else mc_hi = mc_mid; }",
+        "         if (mc_lo < mc_end && mc_key[mc_lo] == mc_code) {",
+        f"           {sets} now.node = mc_to[mc_lo];",
+        "         } else { now.stuck = 1; }",
+        "       } };",
+        f"       {settle}",
+        "     }",
+    ], [
+        "c_decl {",
+        "  " + _c_array("mc_ptr", ptr),
+        "  " + _c_array("mc_key", keys),
+        "  " + _c_array("mc_to", tos),
+        "  " + _c_array("mc_out", vals),
+        "}",
+    ]
+
+
 def write_promela(mealy: Mealy, spec: GR1Spec,
-                  init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT) -> str:
-    """The Promela model and ``ltl`` property of ``mealy`` against ``spec`` (module docstring)."""
+                  init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+                  c_table: bool | None = None) -> str:
+    """The Promela model and ``ltl`` property of ``mealy`` against ``spec`` (module docstring).
+
+    ``c_table`` chooses how the machine's answers are written: Promela
+    statements (readable; False) or C tables behind ``c_code`` (True); by
+    default the tables past :data:`C_TABLE_FROM` transitions.
+    """
     variables = mealy.variables
     if [v.name for v in variables] != [v.name for v in spec.inputs + spec.outputs]:
         raise McsynthError("the strategy's variables are not the spec's inputs then outputs")
@@ -299,31 +405,17 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
     checks = _staged(spec.env_safety, [v.name for v in inputs],
                      lambda c: {n for n, p in names(c.formula) if p})
     out += choose(inputs, checks, w_step, "     ")
-    # one transition per answer (a d_step guarded by the inputs); SPIN bounds a
-    # d_step's length, so the look-up is not one d_step
-    out.append("     if")
-    ptr = np.asarray(mealy.trans_ptr)
-    in_cols = list(range(k))
-    out_cols = list(range(k, len(variables)))
-    for u in range(mealy.n_nodes):
-        succ = mealy.trans_to[ptr[u]:ptr[u + 1]]
-        if succ.size == 0:
-            continue
-        answers: dict[tuple[int, ...], int] = {}
-        for j in (int(x) for x in succ):
-            key = tuple(int(x) for x in mealy.state[j, :k])
-            if answers.setdefault(key, j) != j:
-                raise McsynthError(f"the Promela export needs a deterministic machine: node {u} "
-                                   f"has two successors for one input")
-        out.append(f"     :: node == {u} ->")
-        out.append("        if")
-        for j in answers.values():
-            out.append(f"        :: d_step {{ {match(j, in_cols)} -> {assign(j, out_cols)} }}")
-        out.append("        :: else -> stuck = 1")
-        out.append("        fi")
-    out.append("     :: else -> stuck = 1")
-    out.append("     fi;")
-    out.append(f"     d_step {{ {settle(2)} }}")
+    answers = _answers(mealy)
+    width = int(np.prod([v.domain.size for v in inputs], dtype=np.float64)) if inputs else 1
+    if c_table is None:
+        c_table = mealy.n_transitions > C_TABLE_FROM
+    if c_table and width < 1 << 30:
+        body, decl = _c_lookup(mealy, answers, base, settle(2))
+        out += body
+        at = out.index(f"active proctype {PROPERTY}_loop() {{")
+        out[at:at] = decl + [""]
+    else:
+        out += _promela_lookup(mealy, answers, match, assign, settle(2))
     out.append("  od;")
     zero = "; ".join(f"{base[v.name]} = 0; p{base[v.name][1:]} = 0" for v in variables)
     out.append("abandon:")
