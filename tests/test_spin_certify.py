@@ -128,7 +128,7 @@ def _assert_both_ways(m: Mealy, spec: GR1Spec, init: InitSemantics = DEFAULT,
         assert vb.status == "fails", (what, vb.message)
 
 
-@pytest.mark.parametrize("name,c_table", [("door", False), ("lift3", False), ("lift3", True)])
+@pytest.mark.parametrize("name,c_table", [("door", False), ("lift3", True), ("arbiter2", False)])
 def test_spin_confirms_and_refuses_on_native_specs(name: str, c_table: bool) -> None:
     """Both ways of writing the machine's answers: Promela statements and C tables."""
     spec = _spec(ENCODINGS / "specs" / f"{name}.mcs")

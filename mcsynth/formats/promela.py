@@ -70,7 +70,7 @@ __all__ = ["write_promela", "PROPERTY"]
 
 PROPERTY = "gr1"
 # machines with more transitions than this get their answers as C tables
-C_TABLE_FROM = 600
+C_TABLE_FROM = 200
 
 _CMP = {"=": "==", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">="}
 _ARITH = {"+": "+", "-": "-", "*": "*"}
@@ -366,13 +366,13 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
     out.append(f"active proctype {PROPERTY}_loop() {{")
     out.append("  if")
     for i in initial:
-        out.append(f"  :: d_step {{ {assign(i, range(len(variables)))}; {settle(1)} }}")
+        out.append(f"  :: d_step {{ {assign(i, range(len(variables)))} }}")
     one_side_sys = init is InitSemantics.ONE_SIDE_INIT and bool(spec.sys_init)
     if one_side_sys and spec.env_init:
         raise McsynthError("ONE_SIDE_INIT needs env_init or sys_init to be empty; both are given")
     if one_side_sys:
         if not initial:
-            out.append(f"  :: d_step {{ stuck = 1; {settle(1)} }}")
+            out.append("  :: stuck = 1")
     else:
         if init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
             scope, cover = list(inputs), list(spec.env_init)
@@ -393,8 +393,10 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
         out += choose(scope, _staged(cover, [v.name for v in scope],
                                      lambda c: {n for n, _ in names(c.formula)}), w_now, "     ")
         out.append(f"     if :: ({covered}) -> goto abandon "
-                   f":: else -> d_step {{ stuck = 1; {settle(1)} }} fi")
+                   f":: else -> stuck = 1 fi")
     out.append("  fi;")
+    # the first state is complete: its bits, once for every way of starting
+    out.append(f"  d_step {{ {settle(1)} }};")
 
     # -- the steps
     out.append("  do")
