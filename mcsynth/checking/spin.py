@@ -5,7 +5,7 @@ spec's GR(1) property as Promela (:func:`mcsynth.formats.promela.write_promela`)
 in a temporary folder, then runs the SPIN tool chain there::
 
     spin -a model.pml                      # the verifier's C source, pan.c
-    gcc -O1 -DNOREDUCE -DCOLLAPSE ... -o pan pan.c
+    gcc -O0 -DNOREDUCE -DCOLLAPSE ... -o pan pan.c [mc_tables.c]
     ./pan -a -m<depth> -w<hash bits>       # acceptance-cycle search
 
 and reads pan's report: ``errors: 0`` on a complete search is *holds*, any
@@ -29,7 +29,7 @@ from typing import Any, Literal
 
 from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import McsynthError
-from mcsynth.formats.promela import write_promela
+from mcsynth.formats.promela import MODEL, TABLES, promela_files
 from mcsynth.logic.spec import GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
@@ -114,13 +114,14 @@ def check_with_spin(mealy: Mealy, spec: GR1Spec,
 
     ``timeout`` bounds the whole tool chain (an expired one is *unknown*),
     ``memory_mb`` pan's memory; ``keep`` names a folder that receives the
-    model (``model.pml``) and pan's report (``pan.out``) for a reader;
+    model (``model.pml``, with ``mc_tables.c`` when the answers are C tables)
+    and pan's report (``pan.out``) for a reader;
     ``c_table`` is passed to :func:`~mcsynth.formats.promela.write_promela`.
     """
     if not spin_available():
         raise McsynthError("spin and gcc must be on PATH to check with SPIN "
                            "(Debian: apt-get install spin gcc)")
-    text = write_promela(mealy, spec, init, c_table=c_table)
+    files = promela_files(mealy, spec, init, c_table=c_table)
     t_end = None if timeout is None else time.monotonic() + timeout
     secs: dict[str, float] = {}
 
@@ -129,15 +130,16 @@ def check_with_spin(mealy: Mealy, spec: GR1Spec,
 
     with tempfile.TemporaryDirectory(prefix="mcsynth-spin-") as tmp:
         d = Path(tmp)
-        (d / "model.pml").write_text(text, encoding="utf-8")
+        for name, body in files.items():
+            (d / name).write_text(body, encoding="utf-8")
         try:
             t0 = time.perf_counter()
             version = _run(["spin", "-V"], d, left(), "spin -V").strip()
-            _run(["spin", "-a", "model.pml"], d, left(), "spin -a")
+            _run(["spin", "-a", MODEL], d, left(), "spin -a")
             t1 = time.perf_counter()
             secs["spin"] = t1 - t0
             _run(["gcc", "-O0", "-w", "-DNOREDUCE", "-DCOLLAPSE", f"-DMEMLIM={int(memory_mb)}",
-                  "-o", "pan", "pan.c"], d, left(), "gcc")
+                  "-o", "pan", "pan.c"] + ([TABLES] if TABLES in files else []), d, left(), "gcc")
             t2 = time.perf_counter()
             secs["gcc"] = t2 - t1
             report = _run(["./pan", "-a", f"-m{_DEPTH}", f"-w{_HASH_BITS}"], d, left(), "pan")
@@ -148,7 +150,7 @@ def check_with_spin(mealy: Mealy, spec: GR1Spec,
         if keep is not None:
             k = Path(keep)
             k.mkdir(parents=True, exist_ok=True)
-            for name, body in (("model.pml", text), ("pan.out", report)):
+            for name, body in list(files.items()) + [("pan.out", report)]:
                 tmp_file = k / f".{name}.tmp{os.getpid()}"
                 tmp_file.write_text(body, encoding="utf-8")
                 os.replace(tmp_file, k / name)

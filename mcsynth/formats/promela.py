@@ -66,9 +66,10 @@ from mcsynth.logic.evaluate import _enum_domain
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["write_promela", "PROPERTY"]
+__all__ = ["write_promela", "promela_files", "PROPERTY", "MODEL", "TABLES", "C_TABLE_FROM"]
 
 PROPERTY = "gr1"
+MODEL, TABLES = "model.pml", "mc_tables.c"
 # machines with more transitions than this get their answers as C tables
 C_TABLE_FROM = 200
 
@@ -199,12 +200,13 @@ def _promela_lookup(mealy: Mealy, answers: list[dict[tuple[int, ...], int]],
 
 
 def _c_array(name: str, values: Sequence[int]) -> str:
-    body = ", ".join(str(int(v)) for v in values) if len(values) else "0"
-    return f"static const int {name}[] = {{ {body} }};"
+    body = ",\n".join(", ".join(str(int(v)) for v in values[i:i + 16])
+                       for i in range(0, len(values), 16)) if len(values) else "0"
+    return f"const int {name}[] = {{\n{body}\n}};"
 
 
 def _c_lookup(mealy: Mealy, answers: list[dict[tuple[int, ...], int]], base: dict[str, str],
-              settle: str) -> tuple[list[str], list[str]]:
+              settle: str) -> tuple[list[str], list[str], str]:
     """The look-up as one d_step over C tables (``c_decl``, ``c_code``): per node, the
     answers sorted by input code, found by binary search.  spin -a and the C compiler
     take time in the number of Promela statements; the tables cost them nearly nothing."""
@@ -244,23 +246,31 @@ def _c_lookup(mealy: Mealy, answers: list[dict[tuple[int, ...], int]], base: dic
         f"       {settle}",
         "     }",
     ], [
-        "c_decl {",
-        "  " + _c_array("mc_ptr", ptr),
-        "  " + _c_array("mc_key", keys),
-        "  " + _c_array("mc_to", tos),
-        "  " + _c_array("mc_out", vals),
-        "}",
-    ]
+        f"/* the machine's answers are C tables in {TABLES}, compiled beside pan.c */",
+        "c_decl { extern const int mc_ptr[], mc_key[], mc_to[], mc_out[]; }",
+    ], "\n".join([f"/* answers of the machine of {PROPERTY}_loop, written by mcsynth: per node n,"
+                   " entries mc_ptr[n] .. mc_ptr[n+1]-1 by increasing input code */",
+                   _c_array("mc_ptr", ptr), _c_array("mc_key", keys), _c_array("mc_to", tos),
+                   _c_array("mc_out", vals)]) + "\n"
 
 
 def write_promela(mealy: Mealy, spec: GR1Spec,
                   init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
                   c_table: bool | None = None) -> str:
+    """The Promela model of :func:`promela_files` (with C tables it needs their file too)."""
+    return promela_files(mealy, spec, init, c_table)[MODEL]
+
+
+def promela_files(mealy: Mealy, spec: GR1Spec,
+                  init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
+                  c_table: bool | None = None) -> dict[str, str]:
     """The Promela model and ``ltl`` property of ``mealy`` against ``spec`` (module docstring).
 
-    ``c_table`` chooses how the machine's answers are written: Promela
-    statements (readable; False) or C tables behind ``c_code`` (True); by
-    default the tables past :data:`C_TABLE_FROM` transitions.
+    Returns ``{file name: text}``: :data:`MODEL`, and :data:`TABLES` when the
+    machine's answers are C tables (compile it with pan.c).  ``c_table``
+    chooses: Promela statements (readable; False) or C tables behind
+    ``c_code`` (True; SPIN bounds the text of a ``c_decl``, so they are a file
+    of their own); by default the tables past :data:`C_TABLE_FROM` transitions.
     """
     variables = mealy.variables
     if [v.name for v in variables] != [v.name for v in spec.inputs + spec.outputs]:
@@ -408,11 +418,13 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
                      lambda c: {n for n, p in names(c.formula) if p})
     out += choose(inputs, checks, w_step, "     ")
     answers = _answers(mealy)
+    files: dict[str, str] = {}
     width = int(np.prod([v.domain.size for v in inputs], dtype=np.float64)) if inputs else 1
     if c_table is None:
         c_table = mealy.n_transitions > C_TABLE_FROM
     if c_table and width < 1 << 30:
-        body, decl = _c_lookup(mealy, answers, base, settle(2))
+        body, decl, tables = _c_lookup(mealy, answers, base, settle(2))
+        files[TABLES] = tables
         out += body
         at = out.index(f"active proctype {PROPERTY}_loop() {{")
         out[at:at] = decl + [""]
@@ -428,7 +440,8 @@ def write_promela(mealy: Mealy, spec: GR1Spec,
     out.append("}")
     out.append("")
     out.append(f"ltl {PROPERTY} {{ ([] env_ok && []<> env_round) -> ([] sys_ok && []<> sys_round) }}")
-    return "\n".join(out) + "\n"
+    files[MODEL] = "\n".join(out) + "\n"
+    return files
 
 
 def _match_row(base: dict[str, str], scope: Sequence[Variable], row: tuple[int, ...]) -> str:
