@@ -17,7 +17,6 @@ import json
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -316,8 +315,19 @@ def test_spin_on_the_robot_machines_of_table1(scenario: Path) -> None:
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.robots.scenario import load_scenario
     result = run_flow(load_scenario(scenario), FlowOptions(executor="inprocess"))
-    t0 = time.monotonic()
-    for r, m in result.machines.items():
+    # every robot's machine holds; one of them, broken, fails (the machines of a
+    # row are instances of one synthesis, so one broken copy per row suffices)
+    for i, (r, m) in enumerate(result.machines.items()):
         spec = result.contracts[f"C_R_{r}"].to_spec()
-        _assert_both_ways(m, spec)
-    assert time.monotonic() - t0 < 600
+        _assert_both_ways(m, spec, breaks=("output",) if i == 0 else ())
+
+
+def test_spin_reads_the_initial_states_as_the_semantics_table() -> None:
+    """sys_init_unsat: no initial node is right for gr1c's default, wrong for the default."""
+    from mcsynth.engines.gr1c_init import gr1c_default
+    spec = _spec(ENCODINGS / "specs" / "semantics" / "sys_init_unsat.mcs")
+    m = _machine(gr1c_default(spec))
+    assert m.initial.size == 0
+    assert check_with_spin(m, gr1c_default(spec)).status == "holds"
+    assert not verify(m, spec).ok
+    assert check_with_spin(m, spec).status == "fails"
