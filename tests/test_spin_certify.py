@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -121,7 +122,13 @@ def _assert_both_ways(m: Mealy, spec: GR1Spec, init: InitSemantics = DEFAULT,
     assert v.states and v.states > m.n_nodes   # SPIN explored the closed loop
     makers = {"output": _other_output, "edge": _dropped_edge, "initial": _dropped_initial}
     for what in breaks:
-        bad = makers[what](m, spec, init)
+        if what == "any":
+            # the first kind of break that exists: a permissive spec (no guarantees)
+            # accepts every other output, never a missing answer
+            bad = next((b for b in (f(m, spec, init) for f in makers.values())
+                        if b is not None), None)
+        else:
+            bad = makers[what](m, spec, init)
         assert bad is not None, f"no broken variant ({what}) of {spec.name}"
         vb = check_with_spin(bad, spec, init, timeout=300, c_table=c_table)
         assert vb.status == "fails", (what, vb.message)
@@ -286,6 +293,11 @@ def test_flow_certify_spin_writes_the_verdicts_into_validation_md(tmp_path: Path
 # done-when: the corpus and the robot machines of every Table 1 row
 
 
+# confirmed (holds; its broken copy fails) but too long for every test run
+SPIN_LARGE = {"gen_arbiter7.spc": "3541 nodes, 42143 transitions: 13.6 million SPIN states, "
+                                  "185 s of pan (-O0, two shared cores)"}
+
+
 def _corpus_realizable() -> list[str]:
     from test_explicit_corpus import TOO_LARGE
     manifest = CORPUS / "gr1c" / "VERDICTS.tsv"
@@ -302,8 +314,10 @@ def test_spin_on_the_gr1c_corpus(name: str) -> None:
     path = CORPUS / "gr1c" / name
     if not path.is_file():
         pytest.skip("peer corpus not present")
+    if name in SPIN_LARGE and not os.environ.get("MCSYNTH_SPIN_ALL"):
+        pytest.skip(SPIN_LARGE[name] + "; set MCSYNTH_SPIN_ALL=1 to run it")
     spec = _spec(path)
-    _assert_both_ways(_machine(spec), spec)
+    _assert_both_ways(_machine(spec), spec, breaks=("any",))
 
 
 TABLE1 = sorted((ENCODINGS / "scenarios").glob("table1_*.toml"))

@@ -5,7 +5,7 @@ spec's GR(1) property as Promela (:func:`mcsynth.formats.promela.write_promela`)
 in a temporary folder, then runs the SPIN tool chain there::
 
     spin -a model.pml                      # the verifier's C source, pan.c
-    gcc -O0 -DNOREDUCE -DCOLLAPSE ... -o pan pan.c [mc_tables.c]
+    gcc -O0|-O2 -DNOREDUCE -DCOLLAPSE ... -o pan pan.c [mc_tables.c]
     ./pan -a -m<depth> -w<hash bits>       # acceptance-cycle search
 
 and reads pan's report: ``errors: 0`` on a complete search is *holds*, any
@@ -40,6 +40,9 @@ SpinStatus = Literal["holds", "fails", "unknown"]
 # pan's search depth bound and hash table (2^bits slots); the state stack grows on demand
 _DEPTH = 1_000_000
 _HASH_BITS = 22
+# nodes times input valuations past which pan is compiled optimized: -O2 costs
+# about 4 s more of gcc and halves the search (1e6 states: 9.9 -> 5.3 s)
+_OPTIMIZE_FROM = 200_000
 
 
 @dataclass(frozen=True)
@@ -122,6 +125,10 @@ def check_with_spin(mealy: Mealy, spec: GR1Spec,
         raise McsynthError("spin and gcc must be on PATH to check with SPIN "
                            "(Debian: apt-get install spin gcc)")
     files = promela_files(mealy, spec, init, c_table=c_table)
+    width = 1
+    for var in mealy.inputs:
+        width *= var.domain.size
+    opt = "-O2" if mealy.n_nodes * width > _OPTIMIZE_FROM else "-O0"
     t_end = None if timeout is None else time.monotonic() + timeout
     secs: dict[str, float] = {}
 
@@ -138,7 +145,7 @@ def check_with_spin(mealy: Mealy, spec: GR1Spec,
             _run(["spin", "-a", MODEL], d, left(), "spin -a")
             t1 = time.perf_counter()
             secs["spin"] = t1 - t0
-            _run(["gcc", "-O0", "-w", "-DNOREDUCE", "-DCOLLAPSE", f"-DMEMLIM={int(memory_mb)}",
+            _run(["gcc", opt, "-w", "-DNOREDUCE", "-DCOLLAPSE", f"-DMEMLIM={int(memory_mb)}",
                   "-o", "pan", "pan.c"] + ([TABLES] if TABLES in files else []), d, left(), "gcc")
             t2 = time.perf_counter()
             secs["gcc"] = t2 - t1
