@@ -322,8 +322,6 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
     je = justice(w_now, spec.env_justice)
     js = justice(w_now, spec.sys_justice)
 
-    m_env, m_sys = len(je), len(js)
-
     def rounds(live: list[str], counter: str, bit: str) -> list[str]:
         # GF e_0 & ... & GF e_(m-1) is GF of a bit set when a counter through
         # the e_i wraps around (the generalized Buchi condition with one set)
@@ -361,10 +359,9 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
                 lines.append(f"{pad}if :: {w.conj(checks[i])} -> skip :: else -> goto abandon fi;")
         return lines
 
-    def match(node: int, scope: Sequence[int]) -> str:
+    def match(node: int, cols: Sequence[int]) -> str:
         row = mealy.state[node]
-        return "(" + " && ".join(f"{base[variables[i].name]} == {int(row[i])}"
-                                 for i in scope) + ")" if scope else "1"
+        return _match_row(base, [variables[i] for i in cols], tuple(int(row[i]) for i in cols))
 
     def assign(node: int, cols: Sequence[int]) -> str:
         row = mealy.state[node]
