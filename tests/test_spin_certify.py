@@ -283,7 +283,7 @@ def test_flow_certify_spin_writes_the_verdicts_into_validation_md(tmp_path: Path
     assert r.returncode == 0, r.stderr
     md = (tmp_path / "d" / "validation.md").read_text(encoding="utf-8")
     assert "## Certificates" in md
-    rows = [ln for ln in md.splitlines() if "| C_R_" in ln]
+    rows = [ln for ln in md.splitlines() if "| C_R" in ln and "| spin |" in ln]
     assert len(rows) == 2 and all("| spin | holds: errors: 0" in ln for ln in rows)
     vj = json.loads((tmp_path / "d" / "validation.json").read_text(encoding="utf-8"))
     assert {c["status"] for c in vj["certificates"].values()} == {"holds"}
@@ -326,13 +326,14 @@ TABLE1 = sorted((ENCODINGS / "scenarios").glob("table1_*.toml"))
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", TABLE1, ids=[p.stem for p in TABLE1])
 def test_spin_on_the_robot_machines_of_table1(scenario: Path) -> None:
+    from mcsynth.flow.certify import robot_contract
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.robots.scenario import load_scenario
     result = run_flow(load_scenario(scenario), FlowOptions(executor="inprocess"))
     # every robot's machine holds; one of them, broken, fails (the machines of a
     # row are instances of one synthesis, so one broken copy per row suffices)
     for i, (r, m) in enumerate(result.machines.items()):
-        spec = result.contracts[f"C_R_{r}"].to_spec()
+        spec = robot_contract(result, r).to_spec()
         _assert_both_ways(m, spec, breaks=("output",) if i == 0 else ())
 
 

@@ -16,10 +16,21 @@ from typing import Any
 from mcsynth.checking.spin import check_with_spin
 from mcsynth.errors import McsynthError
 from mcsynth.flow.pipeline import FlowResult
+from mcsynth.logic.spec import Contract
 
-__all__ = ["certify", "CHECKERS"]
+__all__ = ["certify", "robot_contract", "CHECKERS"]
 
 CHECKERS = ("spin",)
+
+
+def robot_contract(result: FlowResult, robot: str) -> Contract:
+    """The C_R of ``robot`` in ``result``: ``C_R_<robot>``, or a variant's ``C_R<variant>_<robot>``
+    (the robust contracts are ``C_Rrobust_<robot>``)."""
+    found = [c for n, c in result.contracts.items()
+             if n.startswith("C_R") and "_" in n[3:] and n[3:].split("_", 1)[1] == robot]
+    if len(found) != 1:
+        raise McsynthError(f"no single robot contract C_R..._{robot} for robot {robot}")
+    return found[0]
 
 
 def certify(result: FlowResult, checker: str = "spin",
@@ -35,10 +46,8 @@ def certify(result: FlowResult, checker: str = "spin",
     t0 = time.perf_counter()
     out: dict[str, dict[str, Any]] = {}
     for r, m in result.machines.items():
-        name = f"C_R_{r}"
-        c = result.contracts.get(name)
-        if c is None:
-            raise McsynthError(f"no contract {name} for robot {r}")
+        c = robot_contract(result, r)
+        name = c.name
         v = check_with_spin(m, c.to_spec(), timeout=timeout)
         row = v.to_json()
         row.update(contract=name, checker=checker, total_seconds=sum(v.seconds.values()))
