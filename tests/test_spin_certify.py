@@ -321,15 +321,20 @@ def test_spin_on_the_gr1c_corpus(name: str) -> None:
 
 
 TABLE1 = sorted((ENCODINGS / "scenarios").glob("table1_*.toml"))
+# the paper's robot contracts on every row; the robust ones (the flow's default)
+# on the small rows only: on table1_25_5_15 they take SPIN 270 s, on 16_4_8 185 s
+ROWS = [(p, False) for p in TABLE1] + [(p, True) for p in TABLE1
+                                        if p.stem in ("table1_9_2_2", "table1_16_2_2")]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", TABLE1, ids=[p.stem for p in TABLE1])
-def test_spin_on_the_robot_machines_of_table1(scenario: Path) -> None:
+@pytest.mark.parametrize("scenario,robust", ROWS,
+                         ids=[p.stem + ("-robust" if r else "-paper") for p, r in ROWS])
+def test_spin_on_the_robot_machines_of_table1(scenario: Path, robust: bool) -> None:
     from mcsynth.flow.certify import robot_contract
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.robots.scenario import load_scenario
-    result = run_flow(load_scenario(scenario), FlowOptions(executor="inprocess"))
+    result = run_flow(load_scenario(scenario), FlowOptions(executor="inprocess", robust=robust))
     # every robot's machine holds; one of them, broken, fails (the machines of a
     # row are instances of one synthesis, so one broken copy per row suffices)
     for i, (r, m) in enumerate(result.machines.items()):
