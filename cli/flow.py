@@ -105,6 +105,8 @@ def _rate_column() -> Any:
                    "inprocess, dask (a LocalCluster started and stopped here) or dask://HOST:PORT")
 @click.option("--workers", type=click.IntRange(1, 4096), default=None,
               help="processes of the local pool or of the LocalCluster (default: the cores)")
+@click.option("--certify", "certify_with", type=click.Choice(["spin"]), default=None,
+              help="re-check each robot machine against its C_R with SPIN (into validation.md)")
 @click.option("--no-ros", is_flag=True, help="do not generate the ROS packages")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bars")
 @click.option("--replay", "with_replay", is_flag=True,
@@ -112,8 +114,8 @@ def _rate_column() -> Any:
                    "step by step in a browser (as `mcsynth replay DIR`)")
 def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, allocator: str,
          objective: str, paper: bool, robust: bool, engine: str, max_allocations: int, smt_budget: float,
-         shared: bool, steps: str, executor: str, workers: int | None, no_ros: bool,
-         quiet: bool, with_replay: bool) -> None:
+         shared: bool, steps: str, executor: str, workers: int | None,
+         certify_with: str | None, no_ros: bool, quiet: bool, with_replay: bool) -> None:
     """Synthesize, compose, allocate and validate SCENARIO; write the design to DIR."""
     from mcsynth.flow.pipeline import FlowOptions, run_flow
     from mcsynth.flow.report import generate_ros, prepare_pictures, write_design, write_summary
@@ -155,6 +157,10 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
             click.echo(json.dumps({"scenario": scen.name, "verdict": "unknown",
                                    "reason": e.one_line()}, indent=1))
         raise click.exceptions.Exit(EXIT_UNKNOWN)
+    if certify_with is not None:
+        from mcsynth.flow.certify import certify
+        left = None if timeout is None else max(timeout - (time.monotonic() - t0), 0.01)
+        certify(result, certify_with, timeout=left)
     tmp = folder.begin()
     files = write_design(result, tmp, text, flow_json=False)
     if with_replay and "trace.json" in files:
@@ -209,11 +215,16 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
             click.echo(f"  {result.conflict.message}")
         for n in result.notes:
             click.echo(f"  note: {n}")
+        for r, c in result.certificates.items():
+            click.echo(f"  {c['checker']} on {r} ({c['contract']}): {c['status']}: {c['message']}")
         secs = ", ".join(f"{k} {s:.3f}s" for k, s in data["seconds"].items())
         click.echo(f"  {secs}")
         click.echo(f"  design written to {out_dir}/")
-    if result.verdict != "validated":
+    if result.verdict != "validated" or any(c["status"] == "fails"
+                                            for c in result.certificates.values()):
         raise click.exceptions.Exit(EXIT_NO)
+    if any(c["status"] == "unknown" for c in result.certificates.values()):
+        raise click.exceptions.Exit(EXIT_UNKNOWN)
 
 
 COMMANDS = [flow]

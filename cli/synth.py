@@ -6,8 +6,10 @@
   DOT); ``-`` writes either to standard output, and the summary to
   stderr.  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
   timeout.
-* ``verify SPEC STRATEGY.json``: model-check a strategy file against the
-  spec (exit 0 holds, 3 fails, with the counterexample).
+* ``verify SPEC STRATEGY.json [--with spin]``: model-check a strategy file
+  against the spec (exit 0 holds, 3 fails, with the counterexample); with
+  ``--with spin`` SPIN checks it too and its verdict is shown beside (exit 3
+  if either fails, 4 if SPIN does not finish).
 * ``explain SPEC``: the verdict, the initial-state semantics and its edge
   cases, and for an unrealizable spec the core (clauses with file:line) and
   the environment's counterstrategy played against the system.
@@ -35,7 +37,8 @@ __all__ = ["COMMANDS", "synth", "verify_cmd", "explain_cmd", "load_spec"]
 
 EXIT_OK, EXIT_NO, EXIT_UNKNOWN = 0, 3, 4
 
-_INIT_CHOICES = [s.value for s in InitSemantics]
+# GR1C_DEFAULT: gr1c's own default reading, as a spec transformation (mcsynth.engines.gr1c_init)
+_INIT_CHOICES = [s.value for s in InitSemantics] + ["GR1C_DEFAULT"]
 
 
 def load_spec(path: str, contract: str | None) -> GR1Spec:
@@ -46,7 +49,16 @@ def load_spec(path: str, contract: str | None) -> GR1Spec:
 
 
 def _init(value: str) -> InitSemantics:
-    return InitSemantics(value.upper())
+    v = value.upper()
+    return InitSemantics.ALL_ENV_EXIST_SYS_INIT if v == "GR1C_DEFAULT" else InitSemantics(v)
+
+
+def _semantics(spec: GR1Spec, value: str) -> tuple[GR1Spec, InitSemantics]:
+    """The spec and semantics to run for ``--init value`` (GR1C_DEFAULT rewrites env_init)."""
+    if value.upper() == "GR1C_DEFAULT":
+        from mcsynth.engines.gr1c_init import gr1c_default
+        spec = gr1c_default(spec)
+    return spec, _init(value)
 
 
 class _Bar:
@@ -133,7 +145,7 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
         # the deadline may come while reading the spec or loading the engine, too
         spec = load_spec(spec_path, contract)
         eng = get_engine(engine)
-        init = _init(init_sem)
+        spec, init = _semantics(spec, init_sem)
         with _Bar(not as_json) as bar:
             r = eng.synthesize(spec, init=init, strategy=True, timeout=timeout,
                                progress=bar.callback())
@@ -185,22 +197,33 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True)
 @click.option("--contract", default=None)
+@click.option("--with", "with_tool", type=click.Choice(["spin"]), default=None,
+              help="also check with an outside model checker (SPIN: Promela model, pan -a)")
+@click.option("--timeout", type=click.FloatRange(min=0), default=600.0, show_default=True,
+              help="seconds for the outside checker (exit 4 when it runs out)")
 @click.option("--json", "as_json", is_flag=True)
 def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str | None,
-               as_json: bool) -> None:
-    """Model-check STRATEGY.json against SPEC (exit 0 holds / 3 fails)."""
+               with_tool: str | None, timeout: float, as_json: bool) -> None:
+    """Model-check STRATEGY.json against SPEC (exit 0 holds / 3 fails / 4 unknown)."""
     from mcsynth.formats.strategy_json import read_strategy
     from mcsynth.strategy.verify import verify
     spec = load_spec(spec_path, contract)
     if not Path(strategy_path).is_file():
         raise McsynthError(f"cannot read {strategy_path}: no such file")
     mealy = read_strategy(strategy_path, spec.variables)
-    res = verify(mealy, spec, _init(init_sem))
+    spec, init = _semantics(spec, init_sem)
+    res = verify(mealy, spec, init)
+    spin = None
+    if with_tool == "spin":
+        from mcsynth.checking.spin import check_with_spin
+        spin = check_with_spin(mealy, spec, init, timeout=timeout)
     if as_json:
-        click.echo(json.dumps({"ok": res.ok, "kind": res.kind, "message": res.message,
-                               "clause": res.clause.describe() if res.clause else None,
-                               "trace": [dict(t) for t in res.trace], "loop": res.loop},
-                              indent=1, default=str))
+        data: dict[str, Any] = {"ok": res.ok, "kind": res.kind, "message": res.message,
+                                "clause": res.clause.describe() if res.clause else None,
+                                "trace": [dict(t) for t in res.trace], "loop": res.loop}
+        if spin is not None:
+            data["spin"] = spin.to_json()
+        click.echo(json.dumps(data, indent=1, default=str))
     elif res.ok:
         click.echo(f"holds: {mealy.n_nodes} nodes satisfy {spec.name}")
     else:
@@ -209,7 +232,12 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
             from mcsynth.strategy.counter import Play, play_table
             click.echo(play_table(Play("liveness" if res.loop is not None else "safety",
                                        tuple(res.trace), res.loop), spec.variables))
-    sys.exit(EXIT_OK if res.ok else EXIT_NO)
+    if spin is not None and not as_json:
+        secs = sum(spin.seconds.values())
+        click.echo(f"spin: {spin.status}: {spin.message}, {secs:.2f} s")
+    if not res.ok or (spin is not None and spin.status == "fails"):
+        sys.exit(EXIT_NO)
+    sys.exit(EXIT_UNKNOWN if spin is not None and spin.status == "unknown" else EXIT_OK)
 
 
 @click.command("explain")
@@ -227,9 +255,9 @@ def explain_cmd(spec_path: str, init_sem: str, contract: str | None, timeout: fl
     """Why SPEC is (un)realizable: core clauses with file:line, a losing play."""
     try:
         from mcsynth.explain.core import explain
-        spec = load_spec(spec_path, contract)
+        spec, init = _semantics(load_spec(spec_path, contract), init_sem)
         with _Bar(not as_json) as bar:
-            ex = explain(spec, init=_init(init_sem), timeout=timeout, progress=bar.callback())
+            ex = explain(spec, init=init, timeout=timeout, progress=bar.callback())
     except TimeoutExpired as e:
         _unknown_exit(Result(Status.UNKNOWN, "explicit", reason=e.message), as_json)
     if as_json:

@@ -147,7 +147,7 @@ CASES: list[tuple[str, int, bool, list[str]]] = [
     # check
     ("check {w}/nofile.mcs", 1, False, []),
     ("check {w}/garbage.mcs --json", 1, True, []),
-    ("check {w}/ok.spc", 1, True, []),
+    ("check {w}/trunc.spc", 1, True, []),      # a gr1c file is checked as one contract
     ("check {w}/door.mcs --method bogus", 2, False, []),
     # scenario
     ("scenario show {w}/nofile.toml", 1, False, []),
@@ -204,6 +204,7 @@ def test_bad_input(work: Path, design: Path, line: str, code: int, positioned: b
 JSON_CASES: list[tuple[str, tuple[int, ...]]] = [
     ("show {w}/door.mcs --json", (0,)),
     ("show {w}/ok.spc --json", (0,)),
+    ("check {w}/ok.spc --json", (0,)),
     ("show {w}/ok.structuredslugs --json", (0,)),
     ("convert {w}/door.mcs {w}/j1.spc --json", (0,)),
     ("convert {w}/ok.spc {w}/j2.mcs --json", (0,)),

@@ -149,8 +149,8 @@ def test_explicit_game_construction_stops_at_the_deadline(tmp_path: Path) -> Non
 
 def test_explain_stops_at_the_deadline(tmp_path: Path) -> None:
     spec = _wide_spec(tmp_path / "wide.spc")
-    r = _run(["explain", str(spec), "--timeout", "3", "--memory", "1500M"], tmp_path)
-    _stopped_by_time(r, 3, "1500M")
+    r = _run(["explain", str(spec), "--timeout", "3", "--memory", "4G"], tmp_path)
+    _stopped_by_time(r, 3, "4G")
 
 
 def test_bdd_fixpoint_stops_at_the_deadline(tmp_path: Path) -> None:
