@@ -24,6 +24,8 @@ from dataclasses import replace
 
 import click
 
+from mcsynth.cli.options import FloatRange
+
 from mcsynth.engines import ENGINE_MODULES
 from mcsynth.checking.obligations import Options, run_checks
 from mcsynth.explain.trace import explain, obligation_json
@@ -41,7 +43,7 @@ __all__ = ["COMMANDS", "check"]
               help="Synthesis engine for consistency and well-separation (default: explicit).")
 @click.option("--method", type=click.Choice(["auto", "explicit", "bmc", "both"]), default="auto",
               show_default=True, help="Model checker for the trace-set questions.")
-@click.option("--timeout", type=click.FloatRange(min=0), default=None,
+@click.option("--timeout", type=FloatRange(min=0), default=None,
               help="Seconds for the whole command (exit 4 past them) and at most per "
                    "query; for consistency, the budget of each contract (default 60 s, "
                    "shared by the engines tried).")

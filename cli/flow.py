@@ -75,7 +75,7 @@ def _rate_column() -> Any:
               callback=not_stdout("a design folder"),
               required=True, help="design directory to write")
 @click.option("--json", "as_json", is_flag=True, help="print the summary (flow.json) on stdout")
-@click.option("--timeout", type=click.FloatRange(min=0), default=None,
+@click.option("--timeout", type=FloatRange(min=0), default=None,
               help="seconds for the whole flow")
 @click.option("--allocator", type=click.Choice(["greedy", "smt"]), default="greedy",
               show_default=True, help="Algorithm 1 of the paper, or the exact Z3 allocation")

@@ -38,6 +38,8 @@ from typing import Any, Callable
 
 import click
 
+from mcsynth.cli.options import FloatRange
+
 from mcsynth import atomic, limits
 from mcsynth.errors import McsynthError, TimeoutExpired
 
@@ -195,7 +197,7 @@ def add_limits(cmd: click.Command, deadline: bool = True, alarm: bool = True) ->
     names = {p.name for p in cmd.params}
     own = "timeout" in names
     if not own:
-        cmd.params.append(click.Option(["--timeout"], type=click.FloatRange(min=0, max=1e7),
+        cmd.params.append(click.Option(["--timeout"], type=FloatRange(min=0, max=1e7),
                                        default=None, help="give up after S seconds (exit 4)"))
     if "memory" not in names:
         cmd.params.append(click.Option(

@@ -27,7 +27,7 @@ from typing import Any, Callable, Iterator
 
 import click
 
-from mcsynth.cli.options import STDOUT
+from mcsynth.cli.options import STDOUT, FloatRange
 from mcsynth.engines import ENGINE_MODULES
 from mcsynth.engines.base import InitSemantics, Result, Status
 from mcsynth.errors import McsynthError, TimeoutExpired
@@ -128,7 +128,7 @@ def _unknown_exit(r: Result, as_json: bool, echo: bool = True) -> None:
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True,
               help="initial-state semantics")
 @click.option("--contract", default=None, help="contract to synthesize (files with several)")
-@click.option("--timeout", type=click.FloatRange(min=0), default=None,
+@click.option("--timeout", type=FloatRange(min=0), default=None,
               help="give up after S seconds (exit 4)")
 @click.option("--json", "as_json", is_flag=True, help="print the result as JSON")
 def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str, init_sem: str,
@@ -199,7 +199,7 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
 @click.option("--contract", default=None)
 @click.option("--with", "with_tool", type=click.Choice(["spin"]), default=None,
               help="also check with an outside model checker (SPIN: Promela model, pan -a)")
-@click.option("--timeout", type=click.FloatRange(min=0), default=600.0, show_default=True,
+@click.option("--timeout", type=FloatRange(min=0), default=600.0, show_default=True,
               help="seconds for the outside checker (exit 4 when it runs out)")
 @click.option("--json", "as_json", is_flag=True)
 def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str | None,
@@ -245,7 +245,7 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True)
 @click.option("--contract", default=None)
-@click.option("--timeout", type=click.FloatRange(min=0), default=None,
+@click.option("--timeout", type=FloatRange(min=0), default=None,
               help="give up after S seconds (exit 4)")
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--verbose", "-v", is_flag=True,
