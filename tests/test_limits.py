@@ -141,9 +141,11 @@ def system_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_explicit_game_construction_stops_at_the_deadline(tmp_path: Path) -> None:
     # one join step of this game runs for seconds: the deadline must hold inside a batch
     spec = _wide_spec(tmp_path / "wide.spc")
-    r = _run(["synth", str(spec), "--timeout", "3", "--memory", "1500M", "-o",
+    # (a budget the join's next step fits in: with less, on a fast machine, the size
+    # estimate stops the run before the deadline does)
+    r = _run(["synth", str(spec), "--timeout", "3", "--memory", "4G", "-o",
               str(tmp_path / "s.json")], tmp_path)
-    _stopped_by_time(r, 3, "1500M")
+    _stopped_by_time(r, 3, "4G")
     assert not (tmp_path / "s.json").exists()
 
 
