@@ -29,7 +29,9 @@ def test_bench_files_hold_the_papers_obligations_and_the_generated_checks(tmp_pa
     paper = measure(files["paper"], "checks")
     # 5 compatibilities, C_S <= each of 4 parts (2 halves), the composition (impl + 4 parts)
     assert paper["obligations"] == 5 + 4 * 2 + 5
-    assert paper["verdicts"] == {"OK": 5, "FAILS": 13}
+    # C_E assumes nothing (C_R's first command is free), so C_E's environment obligation
+    # holds: 6 OK, the other 12 fail as the paper's decomposition does
+    assert paper["verdicts"] == {"OK": 6, "FAILS": 12}
     system = measure(files["system"], "checks")
     assert set(system["verdicts"]) == {"OK"}
     cons = measure(files["system"], "consistency", budget=120)

@@ -58,7 +58,8 @@ def _run(args: list[str], tmp: Path, kill_after: float = 120.0) -> Run:
             time.sleep(0.02)
         wall = time.monotonic() - t0
         p.returncode = os.waitstatus_to_exitcode(status)
-    peak = max(peak, usage.ru_maxrss * 1024)
+    # (not the child's ru_maxrss: Linux counts in it the resident size the forked test
+    # process had before exec, a gigabyte late in a full test run)
     return Run(p.returncode, out.read_text(errors="replace"), err.read_text(errors="replace"),
                wall, peak)
 

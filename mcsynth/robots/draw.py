@@ -48,6 +48,12 @@ _GOLDEN = 0.618033988749895
 _LEVELS = ((0.85, 0.80), (0.55, 0.60), (0.95, 0.50))
 
 
+def _plain(text: str) -> str:
+    """``text`` as literal characters: matplotlib reads ``$...$`` as math (and fails on
+    unbalanced dollars), and names and titles are free text."""
+    return text.replace("$", r"\$")
+
+
 def robot_color(i: int) -> str:
     """Robot ``i``'s colour (hex): golden-ratio hue steps, three brightness levels."""
     h = (0.58 + i * _GOLDEN) % 1.0
@@ -273,7 +279,7 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
             label += f" @{when[1]}"
         # names of odd columns above the star, so the names of neighbours do not collide
         up = g.coords(t.cell)[1] % 2 == 1
-        ax.text(x, y + (-0.30 if up else 0.48), label, fontsize=max(7.5, fs * 0.72), ha="center",
+        ax.text(x, y + (-0.30 if up else 0.48), _plain(label), fontsize=max(7.5, fs * 0.72), ha="center",
                 va="bottom" if up else "bottom", zorder=8,
                 color="black" if when is None else when[0], fontweight="bold",
                 bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="none", alpha=0.75))
@@ -318,19 +324,19 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
                     markeredgecolor=color if not fixed else "black",
                     markeredgewidth=0.8 if fixed else 1.6, zorder=7, linestyle="")
             if cell_px >= 36:      # the name fits in the marker
-                ax.text(x, y, rb.name, fontsize=fs * (0.62 if len(rb.name) > 2 else 0.75),
+                ax.text(x, y, _plain(rb.name), fontsize=fs * (0.62 if len(rb.name) > 2 else 0.75),
                         ha="center", va="center", color="white" if fixed else color,
                         fontweight="bold", zorder=8)
             else:                  # beside it, readable
                 right = x < g.cols - 2.5
-                ax.text(x + (0.6 if right else -0.6), y, rb.name, fontsize=8,
+                ax.text(x + (0.6 if right else -0.6), y, _plain(rb.name), fontsize=8,
                         ha="left" if right else "right", va="center", color=color,
                         fontweight="bold", zorder=8,
                         bbox=dict(boxstyle="round,pad=0.08", facecolor="white", edgecolor="none",
                                   alpha=0.8))
         handles.append(Line2D([], [], marker=marker, color=color, markeredgecolor="black",
                               linestyle="-" if cells is not None else "", markersize=9,
-                              label=rb.name + ("" if fixed else " (one of its start cells)")))
+                              label=_plain(rb.name) + ("" if fixed else " (one of its start cells)")))
     # the failure
     if trace is not None:
         if marks is None:
@@ -360,11 +366,11 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
             lines = [m.describe(s.robot_names) for m in marks[:3]]
             title = "\n".join([title] + lines) if title else "\n".join(lines)
     head = title or f"{s.name}: {g.rows}x{g.cols}, {R} robots, {len(s.targets)} targets"
-    fig.text(0.4 / fw, 1 - 0.08 / fh, head, fontsize=11, va="top", ha="left")
+    fig.text(0.4 / fw, 1 - 0.08 / fh, _plain(head), fontsize=11, va="top", ha="left")
     legend_x = (0.4 + map_w + 0.2) / fw
     fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(legend_x, 1 - 0.3 / fh),
                ncol=ncol, fontsize=8.5, frameon=False, handlelength=1.6, borderaxespad=0,
-               title=_mission_note(s), title_fontsize=8.5, alignment="left")
+               title=_plain(_mission_note(s)), title_fontsize=8.5, alignment="left")
     png = io.BytesIO()
     fig.savefig(png, format="png", dpi=DPI)
     out_svg = None
