@@ -1,10 +1,12 @@
 """``mcsynth synth``, ``mcsynth verify`` and ``mcsynth explain``.
 
 * ``synth SPEC [-o OUT.json] [--dot OUT.dot] [--engine E] [--init SEM]
-  [--contract NAME] [--timeout S] [--json]``: decide realizability; when
-  realizable write the verified, minimized Mealy machine as gr1c JSON (and
-  DOT); ``-`` writes either to standard output, and the summary to
-  stderr.  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
+  [--contract NAME] [--timeout S] [--realizability] [--json]``: decide
+  realizability; when realizable write the verified, minimized Mealy
+  machine as gr1c JSON (and DOT); ``-`` writes either to standard output,
+  and the summary to stderr.  The default engine ``auto`` picks one from
+  the spec's size (or races two) and the report says which answered and
+  why; ``--realizability`` builds no strategy.  Exit 0 realizable, 3 unrealizable (run ``explain`` for why), 4
   timeout.
 * ``verify SPEC STRATEGY.json``: model-check a strategy file against the
   spec (exit 0 holds, 3 fails, with the counterexample).
@@ -89,8 +91,11 @@ def _summary(r: Result) -> dict[str, Any]:
             return float(v)
         except (TypeError, ValueError):
             return str(v)
-    return {"status": r.status.value, "engine": r.engine, "reason": r.reason,
-            "stats": {k: clean(v) for k, v in r.stats.items()}}
+    out = {"status": r.status.value, "engine": r.engine, "reason": r.reason,
+           "stats": {k: clean(v) for k, v in r.stats.items()}}
+    if "engine_choice" in r.stats:
+        out["engine_choice"] = str(r.stats["engine_choice"])
+    return out
 
 
 @click.command("synth")
@@ -99,24 +104,29 @@ def _summary(r: Result) -> dict[str, Any]:
               help="write the strategy as gr1c JSON here (- for standard output)")
 @click.option("--dot", "dot_path", type=click.Path(dir_okay=False), default=None,
               help="also write the strategy as Graphviz DOT (- for standard output)")
-@click.option("--engine", type=click.Choice(list(ENGINE_MODULES)), default="explicit",
+@click.option("--engine", type=click.Choice(list(ENGINE_MODULES)), default="auto",
               show_default=True,
-              help="synthesis engine (explicit, bdd, sat, smt)")
+              help="synthesis engine (auto: chosen from the spec's size, see mcsynth.engines.auto)")
 @click.option("--init", "init_sem", type=click.Choice(_INIT_CHOICES, case_sensitive=False),
               default=InitSemantics.ALL_ENV_EXIST_SYS_INIT.value, show_default=True,
               help="initial-state semantics")
 @click.option("--contract", default=None, help="contract to synthesize (files with several)")
 @click.option("--timeout", type=click.FloatRange(min=0), default=None,
               help="give up after S seconds (exit 4)")
+@click.option("--realizability", "-r", "realizability", is_flag=True,
+              help="decide realizability only: build no strategy (as gr1c -r)")
 @click.option("--json", "as_json", is_flag=True, help="print the result as JSON")
 def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str, init_sem: str,
-          contract: str | None, timeout: float | None, as_json: bool) -> None:
+          contract: str | None, timeout: float | None, realizability: bool,
+          as_json: bool) -> None:
     """Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable / 4 timeout)."""
     from mcsynth.engines import get_engine
     to_stdout = [o for o, v in (("-o", output), ("--dot", dot_path)) if v == STDOUT]
     if len(to_stdout) > 1 or (to_stdout and as_json):
         raise click.UsageError(f"only one of {', '.join(to_stdout + ['--json'] * as_json)} "
                                "can write to standard output")
+    if realizability and (output or dot_path):
+        raise click.UsageError("--realizability builds no strategy: it takes no -o or --dot")
     # with -o - (or --dot -) stdout carries the strategy alone, the summary goes to stderr
     say_err = bool(to_stdout)
     spec = load_spec(spec_path, contract)
@@ -124,10 +134,12 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
     init = _init(init_sem)
     with _Bar(not as_json) as bar:
         try:
-            r = eng.synthesize(spec, init=init, strategy=True, timeout=timeout,
+            r = eng.synthesize(spec, init=init, strategy=not realizability, timeout=timeout,
                                progress=bar.callback())
         except TimeoutExpired as e:
             r = Result(Status.UNKNOWN, engine, reason=e.message)
+    # the portfolio's choice, for the report (auto sets it; a forced engine has none)
+    chosen = r.stats.get("engine_choice")
     if r.status is Status.REALIZABLE and r.strategy is not None:
         if output == STDOUT:
             from mcsynth.formats.strategy_json import encode_strategy
@@ -152,8 +164,8 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
             extra = f" ({r.reason})" if r.reason else ""
             # the one-player lasso search visits no states of the game: no count to show
             visited = f"{st['states']} states, " if "states" in st else ""
-            click.echo(f"realizable{extra}: {visited}strategy "
-                       f"{st.get('strategy_states', '?')} nodes, "
+            built = "" if realizability else f"strategy {st.get('strategy_states', '?')} nodes, "
+            click.echo(f"realizable{extra}: {visited}{built}"
                        f"{float(st.get('seconds', 0.0)):.3f} s", err=say_err)
             if output and output != STDOUT:
                 click.echo(f"wrote {output}", err=say_err)
@@ -162,6 +174,8 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
                        f"(mcsynth explain {spec_path} shows why)", err=say_err)
         else:
             click.echo(f"unknown: {r.reason}", err=say_err)
+        if chosen:
+            click.echo(f"engine: {r.engine} ({chosen})", err=say_err)
     sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
              EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
 

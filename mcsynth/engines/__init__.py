@@ -4,8 +4,9 @@ Engines live in modules of this package (``explicit``, ``sat``, ``smt``,
 ``bdd``), each exposing an :class:`~mcsynth.engines.base.Engine` instance
 named ``ENGINE``.  They are imported lazily, by module name, so that a
 missing optional solver only matters when its engine is asked for.
-``explicit`` is the default and the reference the others are checked
-against.
+``explicit`` is the library's default and the reference the others are
+checked against; ``auto`` (the portfolio of :mod:`mcsynth.engines.auto`)
+is ``mcsynth synth``'s.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ ENGINE_MODULES: dict[str, str] = {
     "sat": "mcsynth.engines.sat",
     "smt": "mcsynth.engines.smt",
     "bdd": "mcsynth.engines.bdd",
+    "auto": "mcsynth.engines.auto",
 }
 
 

@@ -2211,12 +2211,18 @@ class _Radix:
 
     def __init__(self, variables: Sequence[Variable]) -> None:
         self.lo = np.array([v.domain.lo for v in variables], dtype=np.int64)[:, None]
-        size = np.array([v.domain.size for v in variables], dtype=np.int64)
-        w = np.ones(len(variables), dtype=np.int64)
-        for i in range(len(variables) - 2, -1, -1):
-            w[i] = w[i + 1] * size[i + 1]
-        self.size = size[:, None]
-        self.w = w[:, None]
+        sizes = [v.domain.size for v in variables]
+        # the weights in Python integers first: a product past int64 is refused, not wrapped
+        weights = [1] * len(sizes)
+        for i in range(len(sizes) - 2, -1, -1):
+            weights[i] = weights[i + 1] * sizes[i + 1]
+        if weights and weights[0] * sizes[0] >= _CODE_LIMIT:
+            raise McsynthError(
+                f"the explicit engine encodes states in 64 bits; these {len(sizes)} variables "
+                f"have 2^{(weights[0] * sizes[0]).bit_length() - 1} valuations or more "
+                f"(try --engine bdd or auto)")
+        self.size = np.array(sizes, dtype=np.int64)[:, None]
+        self.w = np.array(weights, dtype=np.int64)[:, None]
 
     def decode(self, codes: np.ndarray) -> np.ndarray:
         return np.asarray(codes // self.w % self.size + self.lo)
@@ -2498,7 +2504,9 @@ def build_game(spec: GR1Spec, *, init_roots: str = "both", timeout: float | None
         n = int(all_codes.shape[0])
         dense_index = True
     else:
-        xr, yr, vr = _Radix(inputs), _Radix(outputs), _Radix(variables)
+        xr, yr = _Radix(inputs), _Radix(outputs)
+        # whole-state codes only when they fit: mapped codes decode inputs and outputs apart
+        vr = xr if codec.mapped else _Radix(variables)
         idmap = _IdMap(space, 0 if codec.mapped else limits.dense_codes)
         # a small state space is enumerated whole, in a few large batches, then cut down
         # to its reachable part: cheaper than many tiny BFS layers
