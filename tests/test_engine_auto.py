@@ -58,15 +58,12 @@ contract Echo {
 MEDIUM_UNREAL = MEDIUM.replace("infinitely often y = 0;", "infinitely often y = 1;")
 
 # 2^64 input valuations: beyond the explicit engine's state codes
-HUGE = """\
-contract Wide {
-  input  a : 0..4294967295;
-  input  b : 0..4294967295;
-  output y : bool;
-  assume { infinitely often a = 0; }
-  guarantee { always a' = 0 -> y'; always b' = 7 && a' != 0 -> !y'; infinitely often y; }
-}
-"""
+HUGE = ("contract Wide {\n"
+        + "".join(f"  input  r{i} : bool;\n" for i in range(64))
+        + "  output y : bool;\n  assume { init "
+        # the initial inputs fixed: the bdd engine lists the initial input valuations
+        + " && ".join(f"!r{i}" for i in range(64)) + "; infinitely often r0; }\n"
+        + "  guarantee { always r0' -> y'; always r1' && !r0' -> !y'; infinitely often y; }\n}\n")
 
 
 def spec_of(text: str) -> GR1Spec:

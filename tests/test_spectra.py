@@ -377,9 +377,13 @@ REFUSED = {
 }
 
 
-# the explicit engine (the default) enumerates these games within the budget and gives
-# the verdict (and a verified strategy); the others' games are beyond enumeration (the
-# engine says so) and are decided below by the symbolic engine
+# whole-process seconds per spec allowed to the default engine (issue 22 asks 10 s; the
+# margin is for a machine busy with other work)
+CORPUS_BOUND = 60.0
+
+# the default engine (auto) builds a verified strategy for these within the budget: the
+# explicit engine enumerates their games, or the bdd engine extracts one (BDD_STRATEGY);
+# the others are decided (realizability) by the test above
 EXPLICIT = {
     "SYNTECH15__ElevatorLTL_386_Elevator.spectra",
     "SYNTECH15__GyroLTL_390_GyroAspect.spectra",
@@ -438,10 +442,19 @@ def test_corpus_verdict(name: str, expected: str) -> None:
         assert REFUSED[name] in e.value.message
         assert e.value.loc is not None and e.value.loc.file == str(path)
         return
-    from mcsynth.engines import get_engine
-    spec = load_module(path).contracts[0].to_spec()
-    r = get_engine("bdd").synthesize(spec, strategy=False, timeout=600)
-    assert r.status.value == expected, r.reason
+    # the default engine of ``mcsynth synth`` (auto), realizability only as ``gr1c -r``, as a
+    # whole process; issue 22 asks under 10 s per spec, the bound leaves room for a loaded machine
+    import json
+    import time
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "mcsynth", "synth", str(path), "-r", "--json"],
+                       capture_output=True, text=True, timeout=600)
+    wall = time.monotonic() - t0
+    assert r.returncode in (0, 3), r.stderr
+    got = json.loads(r.stdout)
+    assert got["status"] == expected, got["reason"]
+    assert got["engine"] in ("explicit", "bdd") and got["engine_choice"].startswith("auto:")
+    assert wall < CORPUS_BOUND, f"{wall:.1f} s"
 
 
 @pytest.mark.parametrize("name,expected", [c for c in CASES if c[0] in EXPLICIT | BDD_STRATEGY],
@@ -450,7 +463,7 @@ def test_corpus_default_engine_and_strategy(name: str, expected: str) -> None:
     """The default engine's verdict; a realizable spec's strategy verifies against it."""
     from mcsynth.engines import get_engine
     spec = load_module(SPECTRA / name).contracts[0].to_spec()
-    r = get_engine("explicit" if name in EXPLICIT else "bdd").synthesize(spec, timeout=300)
+    r = get_engine("auto").synthesize(spec, timeout=300)
     assert r.status.value == expected, r.reason
     if r.realizable:
         assert r.strategy is not None and verify(r.strategy, spec).ok

@@ -181,7 +181,8 @@ def race(spec: GR1Spec, engines: tuple[str, ...], *, init: InitSemantics, strate
                 break
             ready = multiprocessing.connection.wait(
                 list(procs), timeout=_POLL if left is None else min(_POLL, left))
-            for conn in ready:
+            for got_conn in ready:
+                conn: Any = got_conn
                 name, p = procs.pop(conn)
                 try:
                     kind, got = pickle.loads(conn.recv_bytes())
