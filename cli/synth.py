@@ -197,10 +197,10 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
         elif r.status is Status.UNREALIZABLE:
             click.echo(f"unrealizable: {r.reason or 'the system cannot win'} "
                        f"(mcsynth explain {spec_path} shows why)", err=say_err)
-        else:
+        if chosen:
+            click.echo(f"engine: {r.engine} ({chosen})", err=say_err or r.status is Status.UNKNOWN)
+        if r.status is Status.UNKNOWN:
             _unknown_exit(r, False)
-    # the portfolio's choice, for the report (auto sets it; a forced engine has none)
-    chosen = r.stats.get("engine_choice")
     sys.exit(EXIT_OK if r.status is Status.REALIZABLE else
              EXIT_NO if r.status is Status.UNREALIZABLE else EXIT_UNKNOWN)
 
