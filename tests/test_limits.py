@@ -144,7 +144,7 @@ def test_explicit_game_construction_stops_at_the_deadline(tmp_path: Path) -> Non
     spec = _wide_spec(tmp_path / "wide.spc")
     # (a budget the join's next step fits in: with less, on a fast machine, the size
     # estimate stops the run before the deadline does)
-    r = _run(["synth", str(spec), "--timeout", "3", "--memory", "4G", "-o",
+    r = _run(["synth", "--engine", "explicit", str(spec), "--timeout", "3", "--memory", "4G", "-o",
               str(tmp_path / "s.json")], tmp_path)
     _stopped_by_time(r, 3, "4G")
     assert not (tmp_path / "s.json").exists()
@@ -190,7 +190,7 @@ def test_show_takes_a_timeout(tmp_path: Path) -> None:
 
 def test_explicit_game_construction_stays_in_the_memory_budget(tmp_path: Path) -> None:
     spec = _wide_spec(tmp_path / "wide.spc")
-    r = _run(["synth", str(spec), "--memory", "400M"], tmp_path)
+    r = _run(["synth", "--engine", "explicit", str(spec), "--memory", "400M"], tmp_path)
     _stopped_by_memory(r, "400M", 60)
 
 
