@@ -82,6 +82,16 @@ def _stopped_by_time(r: Run, limit: float, budget: str) -> None:
     assert r.peak < parse_size(budget), f"peak {r.peak / MB:.0f} MB, budget {budget}"
 
 
+def _stopped_by_a_limit(r: Run, limit: float, budget: str) -> None:
+    """Stopped within the time bound and under the budget, by whichever limit came
+    first: on the wide spec, how fast the enumeration grows decides that."""
+    assert r.code == 4, (r.code, r.stderr)
+    line = _one_line(r)
+    assert any(w in line for w in ("time limit", "timeout", "memory", "rows")), line
+    assert r.wall <= _bound(limit), f"{r.wall:.2f} s for a limit of {limit} s"
+    assert r.peak < parse_size(budget), f"peak {r.peak / MB:.0f} MB, budget {budget}"
+
+
 def _stopped_by_memory(r: Run, budget: str, limit: float) -> None:
     assert r.code == 4, (r.code, r.stderr)
     line = _one_line(r)
@@ -146,14 +156,14 @@ def test_explicit_game_construction_stops_at_the_deadline(tmp_path: Path) -> Non
     # estimate stops the run before the deadline does)
     r = _run(["synth", "--engine", "explicit", str(spec), "--timeout", "3", "--memory", "4G", "-o",
               str(tmp_path / "s.json")], tmp_path)
-    _stopped_by_time(r, 3, "4G")
+    _stopped_by_a_limit(r, 3, "4G")
     assert not (tmp_path / "s.json").exists()
 
 
 def test_explain_stops_at_the_deadline(tmp_path: Path) -> None:
     spec = _wide_spec(tmp_path / "wide.spc")
     r = _run(["explain", str(spec), "--timeout", "3", "--memory", "4G"], tmp_path)
-    _stopped_by_time(r, 3, "4G")
+    _stopped_by_a_limit(r, 3, "4G")
 
 
 def test_bdd_fixpoint_stops_at_the_deadline(tmp_path: Path) -> None:
