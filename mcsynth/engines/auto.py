@@ -25,12 +25,12 @@ from __future__ import annotations
 import math
 import multiprocessing
 import multiprocessing.connection
-import os
 import pickle
 import time
 from dataclasses import dataclass
 from typing import Any
 
+from mcsynth import limits
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.errors import McsynthError
 from mcsynth.logic.spec import GR1Spec
@@ -106,16 +106,7 @@ def _memory_budget() -> int:
     (:mod:`mcsynth.limits`, ``--memory``; half the physical memory by default), so that
     the race drops its larger engine before the command's supervisor, which warns at
     85 % and stops the whole run at 100 %, has to act."""
-    from mcsynth import limits
     return int(0.8 * (limits.current().memory or limits.default_budget()))
-
-
-def _rss(pid: int) -> int:
-    try:
-        with open(f"/proc/{pid}/statm", "rb") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-    except (OSError, ValueError, IndexError):
-        return 0
 
 
 def _child(conn: Any, name: str, spec: GR1Spec, init: InitSemantics, strategy: bool,
@@ -191,7 +182,7 @@ def race(spec: GR1Spec, engines: tuple[str, ...], *, init: InitSemantics, strate
                 else:
                     notes.append(("error", f"{name}: {got}"))
             if memory is not None and winner is None and len(procs) > 1:
-                sizes = {conn: _rss(p.pid) for conn, (_, p) in procs.items() if p.pid}
+                sizes = {conn: limits.rss(p.pid) for conn, (_, p) in procs.items() if p.pid}
                 if sum(sizes.values()) > memory:
                     big = max(sizes, key=lambda c: sizes[c])
                     name, p = procs.pop(big)
