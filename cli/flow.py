@@ -146,7 +146,7 @@ def flow(scenario: Path, out_dir: Path, as_json: bool, timeout: float | None, al
     folder = click.get_current_context().with_resource(
         FolderWrite(out_dir, owns=DESIGN_ENTRIES.__contains__))
     t0 = time.monotonic()
-    prepare_pictures()      # paths.png's drawing process starts (and imports) meanwhile
+    prepare_pictures(scen)  # paths.png's drawing process starts (imports, warms up) meanwhile
     try:
         # bars only for a person at a terminal: never mixed into --json or a log
         with _Bars(not quiet and not as_json and sys.stderr.isatty()) as bars:

@@ -40,6 +40,7 @@ from mcsynth.flow.validate import trace_rows
 from mcsynth.logic.spec import Clause
 from mcsynth.strategy.mealy import Mealy
 from mcsynth.text import comment_line, markdown_text
+from mcsynth.robots.scenario import Scenario
 
 __all__ = ["write_design", "DesignFiles", "DESIGN_ENTRIES", "summary", "validation_markdown",
            "paths_png", "prepare_pictures", "atomic_write_bytes",
@@ -304,13 +305,14 @@ def paths_png(result: FlowResult, trace: Trace | None, svg: bool = False,
 _PICTURES: Any = None     # a PictureJob started ahead by prepare_pictures
 
 
-def prepare_pictures() -> None:
-    """Start the child that draws ``paths.png`` now (it imports matplotlib meanwhile);
-    the next :func:`write_design` uses it.  ``mcsynth flow`` calls this before the flow."""
+def prepare_pictures(scenario: Scenario | None = None) -> None:
+    """Start the child that draws ``paths.png`` now (it imports matplotlib and, given
+    ``scenario``, draws its map once to warm its caches meanwhile); the next
+    :func:`write_design` uses it.  ``mcsynth flow`` calls this before the flow."""
     global _PICTURES
     from mcsynth.robots.draw import PictureJob
     if _PICTURES is None:
-        _PICTURES = PictureJob()
+        _PICTURES = PictureJob(warm=scenario)
 
 
 class DesignFiles(list[str]):

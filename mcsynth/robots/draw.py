@@ -184,6 +184,7 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
     """
     import matplotlib
     matplotlib.use("Agg")
+    from matplotlib.collections import PolyCollection
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -216,11 +217,13 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
         ax.set_yticks(np.arange(0, g.rows, step_ticks) + 0.5,
                       [str(r) for r in range(0, g.rows, step_ticks)], fontsize=7)
         ax.tick_params(length=0, pad=2)
-    occ = np.zeros((g.rows, g.cols))
-    for o in g.obstacles:
-        occ[g.coords(o)] = 1.0
-    ax.imshow(occ, cmap="Greys", vmin=0, vmax=1.4, extent=(0, g.cols, g.rows, 0),
-              interpolation="nearest", zorder=0)
+    # obstacles as one collection of unit squares: vector in the SVG, and no image to
+    # resample and encode (an imshow of the map cost a third of the drawing)
+    squares = [[(c, r), (c + 1, r), (c + 1, r + 1), (c, r + 1)]
+               for r, c in (g.coords(o) for o in sorted(g.obstacles))]
+    if squares:
+        ax.add_collection(PolyCollection(squares, facecolors="#3a3a3a", edgecolors="none",
+                                         zorder=0))
     lw = 0.4 if n > 24 else 0.7
     ax.vlines(np.arange(1, g.cols), 0, g.rows, colors="#c8c8c8", linewidth=lw, zorder=1)
     ax.hlines(np.arange(1, g.rows), 0, g.cols, colors="#c8c8c8", linewidth=lw, zorder=1)
@@ -372,7 +375,7 @@ def draw(s: Scenario, cells: np.ndarray | None = None, *, title: str = "",
                ncol=ncol, fontsize=8.5, frameon=False, handlelength=1.6, borderaxespad=0,
                title=_plain(_mission_note(s)), title_fontsize=8.5, alignment="left")
     png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=DPI)
+    fig.savefig(png, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})
     out_svg = None
     if svg:
         buf = io.BytesIO()
@@ -415,9 +418,17 @@ class PictureJob:
     the arguments, pickled on its stdin (:meth:`submit`); it returns the PNG
     and SVG bytes pickled on stdout (:meth:`result`).  If the child fails,
     :meth:`result` draws in process.
+
+    With ``warm``, a scenario, the child first draws that map once and
+    throws the pictures away: the first drawing in a process costs about
+    half as much again as the next (font loading, glyph and path caches),
+    and the flow knows its map long before it knows the run to show, so
+    that cost is paid while the parent still synthesizes, not while it
+    waits for ``paths.png``.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, warm: Scenario | None = None) -> None:
+        import pickle
         import subprocess
         import sys
 
@@ -429,6 +440,13 @@ class PictureJob:
                                          stderr=subprocess.DEVNULL)
         except OSError:
             self.proc = None
+        if warm is not None and self.proc is not None and self.proc.stdin is not None:
+            try:
+                self.proc.stdin.write(pickle.dumps(("warm", warm),
+                                                   protocol=pickle.HIGHEST_PROTOCOL))
+                self.proc.stdin.flush()
+            except (OSError, pickle.PicklingError):
+                self.close()
 
     def submit(self, s: Scenario, cells: np.ndarray | None, *, title: str = "",
                trace: Any = None, svg: bool = True,
@@ -440,7 +458,8 @@ class PictureJob:
         if self.proc is not None:
             try:
                 assert self.proc.stdin is not None
-                self.proc.stdin.write(pickle.dumps(self.args, protocol=pickle.HIGHEST_PROTOCOL))
+                self.proc.stdin.write(pickle.dumps(("draw", self.args),
+                                                   protocol=pickle.HIGHEST_PROTOCOL))
                 self.proc.stdin.close()
             except (OSError, pickle.PicklingError):
                 self.close()
@@ -475,7 +494,11 @@ class PictureJob:
 
 
 def _child() -> None:
-    """The child of :class:`PictureJob`: imports first, then pickled arguments in, pictures out."""
+    """The child of :class:`PictureJob`: imports first, then pickled requests in, pictures out.
+
+    Requests are ``("warm", scenario)`` (draw the map, keep nothing) and
+    one ``("draw", arguments of draw)``, whose pictures go to stdout.
+    """
     import pickle
     import sys
 
@@ -485,13 +508,19 @@ def _child() -> None:
     import matplotlib.lines  # noqa: F401
     import matplotlib.patches  # noqa: F401
 
-    data = sys.stdin.buffer.read()
-    if not data:            # the parent went away without a picture to draw
+    while True:
+        try:
+            kind, data = pickle.load(sys.stdin.buffer)
+        except EOFError:        # the parent went away without a picture to draw
+            return
+        if kind == "warm":
+            draw(data, None, svg=True)
+            continue
+        s, cells, title, trace, svg, marks = data
+        sys.stdout.buffer.write(pickle.dumps(draw(s, cells, title=title, trace=trace, svg=svg,
+                                                  marks=marks),
+                                             protocol=pickle.HIGHEST_PROTOCOL))
         return
-    s, cells, title, trace, svg, marks = pickle.loads(data)
-    sys.stdout.buffer.write(pickle.dumps(draw(s, cells, title=title, trace=trace, svg=svg,
-                                              marks=marks),
-                                         protocol=pickle.HIGHEST_PROTOCOL))
 
 
 if __name__ == "__main__":
