@@ -12,22 +12,11 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from conftest import ENCODINGS
 from mcsynth.cli.main import cli
 
-DOOR = """\
-contract Door {
-  input  door : bool;
-  output pos  : 0..3;
-  assume { init !door; always door -> !door'; infinitely often !door; }
-  guarantee {
-    init pos = 0;
-    always door -> pos' = pos;
-    always pos' <= pos + 1 && pos' + 1 >= pos;
-    infinitely often pos = 3;
-    infinitely often pos = 0;
-  }
-}
-"""
+# a shuttle behind a door (realizable), shared with the engine tests
+DOOR = (ENCODINGS / "specs" / "door_shuttle.mcs").read_text(encoding="utf-8")
 
 BAD = """\
 contract Bad {

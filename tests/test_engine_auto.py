@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import CORPUS
+from conftest import CORPUS, ENCODINGS
 from mcsynth.engines import get_engine
 from mcsynth.engines.auto import CODE_BITS, EXPLICIT_BITS, choose, measure, race
 from mcsynth.engines.base import InitSemantics, Status
@@ -30,20 +30,8 @@ from mcsynth.strategy.verify import verify
 
 GR1C = CORPUS / "gr1c"
 
-SMALL = """\
-contract Door {
-  input  door : bool;
-  output pos  : 0..3;
-  assume { init !door; always door -> !door'; infinitely often !door; }
-  guarantee {
-    init pos = 0;
-    always door -> pos' = pos;
-    always pos' <= pos + 1 && pos' + 1 >= pos;
-    infinitely often pos = 3;
-    infinitely often pos = 0;
-  }
-}
-"""
+# a shuttle behind a door (realizable), shared with the engine tests
+SMALL = (ENCODINGS / "specs" / "door_shuttle.mcs").read_text(encoding="utf-8")
 
 # 300 x 300 valuations: over the explicit limit, small enough for both engines
 MEDIUM = """\

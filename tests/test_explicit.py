@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import ENCODINGS
 from mcsynth.bench.engine_bench import bench_engine, robot_spec
 from mcsynth.engines import available_engines, get_engine
 from mcsynth.engines.base import InitSemantics, Status
@@ -74,22 +75,8 @@ def test_golden_verdicts(path: Path) -> None:
 
 
 def _door() -> GR1Spec:
-    from mcsynth.logic.parser import parse_text
-    src = """
-contract Door {
-  input  door : bool;
-  output pos  : 0..3;
-  assume { init !door; always door -> !door'; infinitely often !door; }
-  guarantee {
-    init pos = 0;
-    always door -> pos' = pos;
-    always pos' <= pos + 1 && pos' + 1 >= pos;
-    infinitely often pos = 3;
-    infinitely often pos = 0;
-  }
-}
-"""
-    return parse_text(src, "door.mcs").contracts[0].to_spec()
+    from mcsynth.logic.parser import parse_file
+    return parse_file(ENCODINGS / "specs" / "door_shuttle.mcs").contracts[0].to_spec()
 
 
 @pytest.mark.parametrize("n", [2, 3, 5, 8])
