@@ -32,6 +32,32 @@ _COMMAND_MODULES = (
     "convert", "synth", "check", "scenario", "flow", "codegen", "bench", "replay",
 )
 
+# every command: its module and the first paragraph of its help, so that ``mcsynth --help``
+# lists the commands and ``mcsynth verify`` finds its module without importing the others
+# (tests/test_startup.py checks this table against the commands themselves)
+_SUMMARIES: dict[str, tuple[str, str]] = {
+    "bench": ("bench", "Benchmarks; results go to results/ (or -o DIR)."),
+    "check": ("check", "Check the contracts and relations declared in FILE (a native .mcs "
+                       "system file)."),
+    "codegen": ("codegen", "Generate code from a validated design."),
+    "convert": ("convert", "Convert a spec between native, gr1c, slugs, slugsin and SPIN "
+                           "formats."),
+    "explain": ("synth", "Why SPEC is (un)realizable: core clauses with file:line, a losing "
+                         "play."),
+    "flow": ("flow", "Synthesize, compose, allocate and validate SCENARIO; write the design "
+                     "to DIR."),
+    "replay": ("replay", "Write DIR/replay.html: watch the validated run or the counterexample "
+                         "step by step."),
+    "scenario": ("scenario", "Multi-robot scenarios (TOML): draw them, generate their "
+                             "contracts."),
+    "show": ("convert", "Summarize a spec: variables, domain sizes, clause counts, state "
+                        "space."),
+    "synth": ("synth", "Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable "
+                       "/ 4 timeout)."),
+    "verify": ("synth", "Model-check STRATEGY.json against SPEC (exit 0 holds / 3 fails / 4 "
+                        "unknown)."),
+}
+
 
 class _Group(click.Group):
     """A click group that turns library errors into one-line messages."""
@@ -73,6 +99,17 @@ class _Group(click.Group):
             click.echo(f"mcsynth: internal error: {type(e).__name__}: {shorten(str(e))}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
+
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list of ``--help`` from :data:`_SUMMARIES` (no command module imported),
+        laid out as click lays out its own."""
+        from gettext import gettext
+        from click.utils import make_default_short_help
+        limit = formatter.width - 6 - max(len(name) for name in _SUMMARIES)
+        with formatter.section(gettext("Commands")):
+            formatter.write_dl([(name, make_default_short_help(text, limit))
+                                for name, (_, text) in sorted(_SUMMARIES.items())])
 
 
 def _limit_exit(ctx: click.Context, message: str) -> None:
@@ -187,13 +224,14 @@ def _register(names: tuple[str, ...] = _COMMAND_MODULES) -> None:
 
 class _Commands:
     """Command modules imported on first use: ``mcsynth flow`` imports the flow's
-    module only (a command named like its module), not every other command's
-    dependencies; listing commands, or any other name, imports them all."""
+    module only (the module :data:`_SUMMARIES` names), not every other command's
+    dependencies; listing commands takes the names from that table; any other
+    name imports every module (for click's "did you mean")."""
 
     @staticmethod
     def get(ctx: click.Context, name: str) -> click.Command | None:
-        if name in _COMMAND_MODULES:
-            _register((name,))
+        if name in _SUMMARIES:
+            _register((_SUMMARIES[name][0],))
         cmd = click.Group.get_command(cli, ctx, name)
         if cmd is None:
             _register()
@@ -202,8 +240,7 @@ class _Commands:
 
     @staticmethod
     def names(ctx: click.Context) -> list[str]:
-        _register()
-        return click.Group.list_commands(cli, ctx)
+        return sorted(set(_SUMMARIES) | set(click.Group.list_commands(cli, ctx)))
 
 
 cli.get_command = _Commands.get  # type: ignore[method-assign, assignment]
@@ -211,9 +248,48 @@ cli.list_commands = _Commands.names  # type: ignore[method-assign, assignment]
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Run the CLI (console-script entry point)."""
+    """Run the CLI (console-script entry point); ends the process (:func:`_end`)."""
     from mcsynth.cli.supervise import supervise
-    supervise(lambda: _run(argv))
+    supervise(lambda: _end(_run, argv))
+
+
+def _end(run: Any, argv: list[str] | None) -> None:
+    """Run the command, then end the process at once with its exit status.
+
+    What the interpreter's own shutdown adds after the command is over --
+    freeing every module and the heap the run built, a quarter of a tiny
+    run's CPU with numpy loaded, seconds after a large one -- does nothing
+    a user sees: the exit handlers run (:mod:`atexit`: process pools, the
+    solvers' pools), the output is flushed, the process exits.  Where other
+    threads still run, the interpreter's shutdown, which waits for them,
+    ends the process as usual.
+    """
+    try:
+        run(argv)
+        code: Any = 0
+    except SystemExit as e:
+        code = e.code
+    import threading
+    if threading.active_count() > 1:
+        sys.exit(code)
+    import atexit
+    atexit._run_exitfuncs()
+    if code is None:
+        status = 0
+    elif isinstance(code, int):
+        status = code & 0xFF
+    else:       # sys.exit("message"), as the interpreter reports it
+        try:
+            print(code, file=sys.stderr)
+        except (OSError, ValueError):
+            pass
+        status = 1
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
 
 
 def _run(argv: list[str] | None) -> None:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import gc
+import math
 import os
 import select
 import signal
@@ -50,6 +51,11 @@ _SOFT = 0.85
 #: seconds the child has to stop after being told (memory)
 _MEM_GRACE = 1.5
 _POLL = 0.025
+#: bytes a second a run's memory is assumed to grow at most between two looks (faulting in
+#: fresh pages on both cores; the engines' estimates stop larger allocations before they start)
+_GROWTH = 8 << 30
+#: the longest sleep between two looks at the memory
+_LONGEST = 0.5
 
 # set by the supervisor in the child: where to tell it things, when the process started
 _pipe: int | None = None
@@ -339,6 +345,26 @@ def handlers_ready() -> None:
     _tell("H")
 
 
+def _look_after(used: int, budget: int) -> float:
+    """Seconds until the next look at the memory of a tree that holds ``used`` bytes.
+
+    Far below the budget the supervisor sleeps longer (every look walks the
+    tree in ``/proc``, and a look that wakes it steals a turn on the CPU from
+    the run): as long as growing at :data:`_GROWTH` bytes a second the run
+    could not reach the point where it is told (``_SOFT`` of the budget),
+    at most :data:`_LONGEST`; near the budget every ``_POLL``.
+    """
+    return min(_LONGEST, max(_POLL, (_SOFT * budget - used) / _GROWTH))
+
+
+def _pidfd(pid: int) -> int | None:
+    """A descriptor that turns readable when ``pid`` ends (Linux 5.3+); None elsewhere."""
+    try:
+        return os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        return None
+
+
 def _watch(pid: int, rfd: int, start: float) -> None:
     fwd = _forward(pid)
     # before the child's handlers exist, a signal ends the command as it did unsupervised
@@ -352,6 +378,8 @@ def _watch(pid: int, rfd: int, start: float) -> None:
     open_pipe = True
     used = 0
     next_look = 0.0
+    # the child's end wakes the wait at once (a pidfd turns readable), not at the next poll
+    exited = _pidfd(pid)
     while True:
         try:
             done, status = os.waitpid(pid, os.WNOHANG)
@@ -362,12 +390,19 @@ def _watch(pid: int, rfd: int, start: float) -> None:
                 for p in _orphans():     # workers of a run stopped by a limit
                     _kill_tree(p)
             _exit_with(status)
-        if open_pipe:
+        fds = ([rfd] if open_pipe else []) + ([exited] if exited is not None else [])
+        # sleep to the next look at the memory or the hard stop, whichever comes first; a
+        # message, the child's end or a signal wakes the wait before
+        wait = _POLL
+        if exited is not None:
+            hard = math.inf if timeout is None else start + _hard_after(timeout)
+            wait = max(0.0, min(next_look, hard) - time.monotonic())
+        if fds:
             try:
-                ready, _, _ = select.select([rfd], [], [], _POLL)
+                ready, _, _ = select.select(fds, [], [], wait)
             except InterruptedError:
                 ready = []
-            if ready:
+            if rfd in ready and open_pipe:
                 chunk = os.read(rfd, 4096)
                 if not chunk:
                     open_pipe = False
@@ -378,6 +413,7 @@ def _watch(pid: int, rfd: int, start: float) -> None:
                     if parts[:1] == ["L"] and len(parts) == 3:
                         timeout = None if parts[1] == "-" else float(parts[1])
                         budget = int(parts[2])
+                        next_look = 0.0     # a look at once against the new budget
                     elif parts[:1] == ["R"]:
                         said = True
                     elif parts[:1] == ["H"]:
@@ -385,13 +421,11 @@ def _watch(pid: int, rfd: int, start: float) -> None:
                             if signal.getsignal(sig) is not signal.SIG_IGN:
                                 signal.signal(sig, fwd)
         else:
-            time.sleep(_POLL)
+            time.sleep(wait)
         now = time.monotonic()
         if now >= next_look:
-            # memory far below the budget is looked at less often (reading a tree's
-            # proportional sizes walks its mappings)
             used = limits.tree_rss(pid)
-            next_look = now + (_POLL if used > _SOFT / 2 * budget else 4 * _POLL)
+            next_look = now + (_POLL if told_at is not None else _look_after(used, budget))
         why: str | None = None
         if timeout is not None and now - start > _hard_after(timeout):
             why = limits.timeout_message(timeout)

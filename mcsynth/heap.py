@@ -18,7 +18,6 @@ keeps its own allocator settings.  Elsewhere than glibc it does nothing.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import sys
 
 __all__ = ["keep_freed_memory"]
@@ -33,8 +32,9 @@ def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 4 <<
     if not sys.platform.startswith("linux"):
         return False
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
+        # the C library is loaded already: its symbols are the process's (find_library
+        # would start ldconfig, a process per command)
+        mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):
         return False
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]

@@ -30,9 +30,12 @@ machines, Pfleeger 1973).
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from mcsynth.engines.game import unique, unique_inverse
+from mcsynth.graphs import PYTHON_SCC_EDGES, scc_labels
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["minimize", "quotient", "equivalence_classes", "merge_equal_labels"]
@@ -133,22 +136,49 @@ def quotient(m: Mealy) -> tuple[Mealy, np.ndarray]:
 
 
 def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray) -> np.ndarray:
-    """Nodes reachable from ``roots`` over CSR edges ``ptr``/``to`` (one BFS, scipy)."""
+    """Nodes reachable from ``roots`` over CSR edges ``ptr``/``to`` (one search).
+
+    A small graph is searched in Python: importing ``scipy.sparse.csgraph``
+    costs more than the whole search there (see :mod:`mcsynth.graphs`); a
+    large one, or any once scipy is loaded, by scipy's breadth-first order.
+    """
+    r = unique(roots)
+    if not _use_scipy(to.shape[0]):
+        seen = [False] * n
+        nxt = to.tolist()
+        starts = ptr.tolist()
+        stack = r.tolist()
+        for v in stack:
+            seen[v] = True
+        while stack:
+            v = stack.pop()
+            for i in range(starts[v], starts[v + 1]):
+                w = nxt[i]
+                if not seen[w]:
+                    seen[w] = True
+                    stack.append(w)
+        return np.array(seen, dtype=bool)
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import breadth_first_order
     # a virtual root n with an edge to every root: one traversal for all of them
-    r = unique(roots)
     full_ptr = np.concatenate([ptr, [ptr[-1] + r.shape[0]]])
     mat = csr_matrix((np.ones(to.shape[0] + r.shape[0], dtype=np.int8),
                       np.concatenate([to, r]), full_ptr), shape=(n + 1, n + 1))
-    seen = np.zeros(n + 1, dtype=bool)
-    seen[breadth_first_order(mat, n, directed=True, return_predecessors=False)] = True
-    return seen[:n]
+    mask = np.zeros(n + 1, dtype=bool)
+    mask[breadth_first_order(mat, n, directed=True, return_predecessors=False)] = True
+    return mask[:n]
+
+
+def _use_scipy(edges: int) -> bool:
+    """Whether a graph search of ``edges`` edges goes to scipy (loaded already, or large)."""
+    return "scipy.sparse.csgraph" in sys.modules or edges > PYTHON_SCC_EDGES
 
 
 def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """:func:`mcsynth.graphs.scc_labels` for edges already sorted by source (CSR built
-    directly, without the sparse COO conversion that dominates on small graphs)."""
+    """:func:`mcsynth.graphs.scc_labels` for edges already sorted by source (for scipy,
+    CSR built directly, without the sparse COO conversion that dominates on small graphs)."""
+    if not _use_scipy(src.shape[0]):
+        return scc_labels(n, src, dst, method="python")
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
     ptr = np.zeros(n + 1, dtype=np.int64)
