@@ -105,11 +105,14 @@ class _Group(click.Group):
         """The command list of ``--help`` from :data:`_SUMMARIES` (no command module imported),
         laid out as click lays out its own."""
         from gettext import gettext
-        from click.utils import make_default_short_help
         limit = formatter.width - 6 - max(len(name) for name in _SUMMARIES)
         with formatter.section(gettext("Commands")):
-            formatter.write_dl([(name, make_default_short_help(text, limit))
-                                for name, (_, text) in sorted(_SUMMARIES.items())])
+            formatter.write_dl([(name, _short_help(name, limit)) for name in sorted(_SUMMARIES)])
+
+
+def _short_help(name: str, limit: int) -> str:
+    """The line ``--help`` shows for command ``name``, shortened by click as for the command."""
+    return click.Command(name, help=_SUMMARIES[name][1]).get_short_help_str(limit)
 
 
 def _limit_exit(ctx: click.Context, message: str) -> None:

@@ -35,7 +35,7 @@ import sys
 import numpy as np
 
 from mcsynth.engines.game import unique, unique_inverse
-from mcsynth.graphs import PYTHON_SCC_EDGES, scc_labels
+from mcsynth.graphs import scc_labels
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["minimize", "quotient", "equivalence_classes", "merge_equal_labels"]
@@ -135,15 +135,17 @@ def quotient(m: Mealy) -> tuple[Mealy, np.ndarray]:
                  initial, new_ptr, new_to, rg, dict(m.meta, nodes_before=n)), reps
 
 
-def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray) -> np.ndarray:
+def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray, *,
+           method: str = "auto") -> np.ndarray:
     """Nodes reachable from ``roots`` over CSR edges ``ptr``/``to`` (one search).
 
-    A small graph is searched in Python: importing ``scipy.sparse.csgraph``
-    costs more than the whole search there (see :mod:`mcsynth.graphs`); a
-    large one, or any once scipy is loaded, by scipy's breadth-first order.
+    ``auto``: small graphs are searched in Python (``python``), because
+    importing ``scipy.sparse.csgraph`` costs more than the whole search
+    there (see :mod:`mcsynth.graphs`); large ones by scipy's breadth-first
+    order (``scipy``), see :func:`_in_python`.
     """
     r = unique(roots)
-    if not _use_scipy(to.shape[0]):
+    if method == "python" or (method == "auto" and _in_python(to.shape[0])):
         seen = [False] * n
         nxt = to.tolist()
         starts = ptr.tolist()
@@ -169,15 +171,32 @@ def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray) -> np.nda
     return mask[:n]
 
 
-def _use_scipy(edges: int) -> bool:
-    """Whether a graph search of ``edges`` edges goes to scipy (loaded already, or large)."""
-    return "scipy.sparse.csgraph" in sys.modules or edges > PYTHON_SCC_EDGES
+#: edges the searches of this process may walk in Python in all, before scipy is imported
+#: (about a tenth of a second of Python, what that import costs; see :func:`_in_python`)
+PYTHON_EDGES = 50_000
+_python_edges = 0
 
 
-def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+def _in_python(edges: int) -> bool:
+    """Whether a search over ``edges`` edges runs in Python (and counts them) or in scipy.
+
+    Python while scipy is not loaded and the searches of this process have
+    walked at most :data:`PYTHON_EDGES` edges in all: a tiny strategy never
+    pays for the import, a large one, or a long run of merge checks, pays it
+    once (and at most about twice what the better choice would have cost).
+    """
+    global _python_edges
+    if "scipy.sparse.csgraph" in sys.modules or _python_edges + edges > PYTHON_EDGES:
+        return False
+    _python_edges += edges
+    return True
+
+
+def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray, *, method: str = "auto") -> np.ndarray:
     """:func:`mcsynth.graphs.scc_labels` for edges already sorted by source (for scipy,
-    CSR built directly, without the sparse COO conversion that dominates on small graphs)."""
-    if not _use_scipy(src.shape[0]):
+    CSR built directly, without the sparse COO conversion that dominates on small graphs);
+    ``method`` as for :func:`_reach`."""
+    if method == "python" or (method == "auto" and _in_python(src.shape[0])):
         return scc_labels(n, src, dst, method="python")
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
