@@ -101,6 +101,15 @@ class _Group(click.Group):
             ctx.exit(EXIT_ERROR)
 
 
+    def make_context(self, info_name: str | None, args: list[str],
+                     parent: click.Context | None = None, **extra: Any) -> click.Context:
+        """click's parsing of the arguments; a signal meanwhile ends the command as in
+        :meth:`invoke` (one line, 128 + signal), not with click's "Aborted!" and exit 1."""
+        try:
+            return super().make_context(info_name, args, parent, **extra)
+        except KeyboardInterrupt as e:
+            raise click.exceptions.Exit(_interrupted(e)) from None
+
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         """The command list of ``--help`` from :data:`_SUMMARIES` (no command module imported),
         laid out as click lays out its own."""
