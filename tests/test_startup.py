@@ -16,11 +16,15 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
 from conftest import CORPUS
+
+if TYPE_CHECKING:
+    from mcsynth.strategy.mealy import Mealy
 
 ROOT = Path(__file__).resolve().parent.parent
 ARBITER2_MCS = ROOT / "encodings" / "specs" / "arbiter2.mcs"
@@ -165,3 +169,35 @@ def test_the_supervisor_sleeps_long_only_far_below_the_budget() -> None:
     for used in range(0, budget, budget // 64):
         wait = sv._look_after(used, budget)
         assert used + wait * sv._GROWTH <= sv._SOFT * budget or wait == sv._POLL
+
+
+def _random_machine(rng: np.random.Generator, n: int) -> "Mealy":
+    from mcsynth.logic.domains import BOOL, Variable
+    from mcsynth.strategy.mealy import Mealy
+    ins = (Variable("a", BOOL, "env"), Variable("b", BOOL, "env"))
+    outs = (Variable("c", BOOL, "sys"),)
+    deg = rng.integers(0, 5, n)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(deg, out=ptr[1:])
+    return Mealy(ins, outs, rng.integers(0, 2, (n, 3)).astype(np.int64),
+                 np.zeros(n, dtype=np.int64), np.array([0], dtype=np.int64), ptr,
+                 rng.integers(0, n, int(ptr[-1])).astype(np.int64))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_minimize_refinement_in_python_agrees_with_numpy(seed: int) -> None:
+    """The list-based refinement that small machines get finds numpy's partition."""
+    from mcsynth.strategy.minimize import equivalence_classes
+    rng = np.random.default_rng(100 + seed)
+    m = _random_machine(rng, int(rng.integers(1, 80)))
+    py = equivalence_classes(m, method="python")
+    vec = equivalence_classes(m, method="numpy")
+    assert _same_partition(py, vec)
+    # and it is stable: a block's nodes carry one label and step to the same blocks
+    # (successors listed by their input valuation)
+    sig: dict[int, tuple[object, ...]] = {}
+    for v in range(m.n_nodes):
+        succ = sorted(m.trans_to[m.trans_ptr[v]:m.trans_ptr[v + 1]].tolist(),
+                      key=lambda w: tuple(m.state[w, :2].tolist()))
+        key = (tuple(m.state[v].tolist()), tuple(int(py[w]) for w in succ))
+        assert sig.setdefault(int(py[v]), key) == key

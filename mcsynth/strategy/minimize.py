@@ -60,11 +60,23 @@ def _renumber(rows: np.ndarray) -> np.ndarray:
     return key
 
 
-def equivalence_classes(m: Mealy) -> np.ndarray:
-    """Block id of every node in the coarsest stable partition (see module docstring)."""
+#: machines of at most this many edges are refined in Python: numpy's cost per call
+#: dominates on them (a tiny spec's extraction quotients several candidates)
+PYTHON_REFINE_EDGES = 512
+
+
+def equivalence_classes(m: Mealy, *, method: str = "auto") -> np.ndarray:
+    """Block id of every node in the coarsest stable partition (see module docstring).
+
+    ``method``: ``numpy`` (vectorized rounds), ``python`` (the same rounds
+    over lists) or ``auto`` (``python`` up to :data:`PYTHON_REFINE_EDGES`
+    edges).  Both give the same partition; the ids may differ.
+    """
     n = m.n_nodes
     if n == 0:
         return np.zeros(0, dtype=np.int64)
+    if method == "python" or (method == "auto" and m.n_transitions <= PYTHON_REFINE_EDGES):
+        return np.asarray(_classes_python(m), dtype=np.int64)
     k = len(m.inputs)
     ptr = np.asarray(m.trans_ptr, dtype=np.int64)
     to = np.asarray(m.trans_to, dtype=np.int64)
@@ -97,6 +109,30 @@ def equivalence_classes(m: Mealy) -> np.ndarray:
         if count == nblocks:
             return new
         block, nblocks = new, count
+
+
+def _classes_python(m: Mealy) -> list[int]:
+    """:func:`equivalence_classes` over Python lists: rounds of ``(block, successor
+    blocks ordered by the successor's input valuation)`` numbered until stable."""
+    n, k = m.n_nodes, len(m.inputs)
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64).tolist()
+    to = np.asarray(m.trans_to, dtype=np.int64).tolist()
+    rows = [tuple(r) for r in np.asarray(m.state, dtype=np.int64).tolist()]
+    succ = [sorted(to[ptr[v]:ptr[v + 1]], key=lambda w: rows[w][:k]) for v in range(n)]
+
+    def number(keys: list[tuple[int, ...]]) -> list[int]:
+        ids: dict[tuple[int, ...], int] = {}
+        return [ids.setdefault(key, len(ids)) for key in keys]
+
+    block = number(rows)
+    count = max(block) + 1
+    while count < n:
+        new = number([(block[v], *[block[w] for w in succ[v]]) for v in range(n)])
+        new_count = max(new) + 1
+        if new_count == count:
+            break
+        block, count = new, new_count
+    return block
 
 
 def minimize(m: Mealy) -> Mealy:
