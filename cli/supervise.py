@@ -16,6 +16,9 @@ Two layers enforce the limits of :mod:`mcsynth.limits`:
   killed and the command ends with one line on stderr and exit code 4.
   A long call into C (a BDD operation, a solver, one numpy kernel) thus
   costs at most the grace, and the kernel's OOM killer never gets a turn.
+  The supervisor sleeps between looks (every 25 ms near the budget, up to
+  0.5 s far below it) and wakes at once when the child ends, so that a
+  short command costs little more than the fork.
 
 Grace: the run stops within ``max(1.1 x limit, limit + 2 s)``; the hard
 stop comes ``max(1.5 s, 8 %)`` after the deadline.  The child tells the
