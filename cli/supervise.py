@@ -251,6 +251,7 @@ def supervise(run: Callable[[], None]) -> None:
         run()
         return
     start = limits.process_start()
+    import ctypes       # noqa: F401  (both processes call prctl: one import, before the fork)
     rfd, wfd = os.pipe()
     sys.stdout.flush()
     sys.stderr.flush()
