@@ -269,8 +269,8 @@ def _end(run: Any, argv: list[str] | None) -> None:
     """Run the command, then end the process at once with its exit status.
 
     What the interpreter's own shutdown adds after the command is over --
-    freeing every module and the heap the run built, a quarter of a tiny
-    run's CPU with numpy loaded, seconds after a large one -- does nothing
+    freeing every module and the heap the run built, some 40 ms of CPU with
+    numpy and click loaded, seconds after a large run -- does nothing
     a user sees: the exit handlers run (:mod:`atexit`: process pools, the
     solvers' pools), the output is flushed, the process exits.  Where other
     threads still run, the interpreter's shutdown, which waits for them,
