@@ -23,6 +23,7 @@ one.  The answer's ``stats`` say which engine answered and why
 from __future__ import annotations
 
 import math
+import pickle
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -109,8 +110,6 @@ def _memory_budget() -> int:
 def _child(conn: Any, name: str, spec: GR1Spec, init: InitSemantics, strategy: bool,
            timeout: float | None) -> None:
     """Run engine ``name`` and send ``("ok", Result)`` or ``("error", message)`` as pickle."""
-    import pickle
-
     from mcsynth.engines import get_engine
     try:
         r = get_engine(name).synthesize(spec, init=init, strategy=strategy, timeout=timeout)
@@ -146,7 +145,6 @@ def race(spec: GR1Spec, engines: tuple[str, ...], *, init: InitSemantics, strate
     # imported here: a spec that goes to one engine runs no race (start-up, issue 19)
     import multiprocessing
     import multiprocessing.connection
-    import pickle
     ctx = multiprocessing.get_context("fork")
     t0 = time.monotonic()
     deadline = None if timeout is None else t0 + timeout

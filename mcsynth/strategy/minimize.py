@@ -35,7 +35,6 @@ import sys
 import numpy as np
 
 from mcsynth.engines.game import unique, unique_inverse
-from mcsynth.graphs import scc_labels
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["minimize", "quotient", "equivalence_classes", "merge_equal_labels"]
@@ -233,6 +232,7 @@ def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray, *, method: str = "auto
     CSR built directly, without the sparse COO conversion that dominates on small graphs);
     ``method`` as for :func:`_reach`."""
     if method == "python" or (method == "auto" and _in_python(src.shape[0])):
+        from mcsynth.graphs import scc_labels
         return scc_labels(n, src, dst, method="python")
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
