@@ -15,7 +15,7 @@ import importlib
 import os
 import re
 import sys
-from typing import Any
+from typing import Any, Callable
 
 import click
 
@@ -99,7 +99,6 @@ class _Group(click.Group):
             click.echo(f"mcsynth: internal error: {type(e).__name__}: {shorten(str(e))}{where} "
                        "(MCSYNTH_DEBUG=1 shows the traceback)", err=True)
             ctx.exit(EXIT_ERROR)
-
 
     def make_context(self, info_name: str | None, args: list[str],
                      parent: click.Context | None = None, **extra: Any) -> click.Context:
@@ -265,7 +264,7 @@ def main(argv: list[str] | None = None) -> None:
     supervise(lambda: _end(_run, argv))
 
 
-def _end(run: Any, argv: list[str] | None) -> None:
+def _end(run: Callable[[list[str] | None], None], argv: list[str] | None) -> None:
     """Run the command, then end the process at once with its exit status.
 
     What the interpreter's own shutdown adds after the command is over --
