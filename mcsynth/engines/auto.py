@@ -23,8 +23,6 @@ one.  The answer's ``stats`` say which engine answered and why
 from __future__ import annotations
 
 import math
-import multiprocessing
-import multiprocessing.connection
 import pickle
 import time
 from dataclasses import dataclass
@@ -144,6 +142,9 @@ def race(spec: GR1Spec, engines: tuple[str, ...], *, init: InitSemantics, strate
     largest one is killed, the others go on).  Every process still running
     at the end is killed.
     """
+    # imported here: a spec that goes to one engine runs no race (start-up, issue 19)
+    import multiprocessing
+    import multiprocessing.connection
     ctx = multiprocessing.get_context("fork")
     t0 = time.monotonic()
     deadline = None if timeout is None else t0 + timeout
