@@ -76,7 +76,7 @@ _SEED = click.IntRange(min=0, max=2**63 - 1)
 
 def _engines(text: str) -> tuple[str, ...]:
     """Engine names of ``--engines``, checked before hours of benchmarking start."""
-    from mcsynth.engines import ENGINE_MODULES, available_engines
+    from mcsynth.synthesis.registry import ENGINE_MODULES, available_engines
     names = tuple(e.strip() for e in text.split(",") if e.strip())
     have = available_engines()
     for e in names:

@@ -26,7 +26,7 @@ import click
 
 from mcsynth.cli.options import FloatRange
 
-from mcsynth.engines import ENGINE_MODULES
+from mcsynth.synthesis.registry import ENGINE_MODULES
 from mcsynth.checking.obligations import Options, run_checks
 from mcsynth.explain.trace import explain, obligation_json
 from mcsynth.errors import SpecError

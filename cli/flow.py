@@ -18,7 +18,7 @@ from typing import Any
 import click
 
 from mcsynth.cli.options import FloatRange, not_stdout
-from mcsynth.engines import ENGINE_MODULES
+from mcsynth.synthesis.registry import ENGINE_MODULES
 from mcsynth.errors import McsynthError, ScenarioError, TimeoutExpired
 
 __all__ = ["COMMANDS", "flow"]

@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterator
 import click
 
 from mcsynth.cli.options import STDOUT, FloatRange
-from mcsynth.engines import ENGINE_MODULES
+from mcsynth.synthesis.registry import ENGINE_MODULES
 from mcsynth.engines.base import InitSemantics, Result, Status
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.spec import GR1Spec
@@ -142,7 +142,7 @@ def synth(spec_path: str, output: str | None, dot_path: str | None, engine: str,
           contract: str | None, timeout: float | None, realizability: bool,
           as_json: bool) -> None:
     """Synthesize a verified Mealy machine from SPEC (exit 0 / 3 unrealizable / 4 timeout)."""
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     to_stdout = [o for o, v in (("-o", output), ("--dot", dot_path)) if v == STDOUT]
     if len(to_stdout) > 1 or (to_stdout and as_json):
         raise click.UsageError(f"only one of {', '.join(to_stdout + ['--json'] * as_json)} "
@@ -243,7 +243,7 @@ def verify_cmd(spec_path: str, strategy_path: str, init_sem: str, contract: str 
     else:
         click.echo(f"fails ({res.kind}): {res.message}")
         if res.trace:
-            from mcsynth.strategy.counter import Play, play_table
+            from mcsynth.synthesis.counter import Play, play_table
             click.echo(play_table(Play("liveness" if res.loop is not None else "safety",
                                        tuple(res.trace), res.loop), spec.variables))
     if spin is not None and not as_json:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from mcsynth.bench.peers_bench import _ours, load_bench_spec, spec_file, timed_synthesis
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.formats.load import load_module
 from tests.conftest import CORPUS
 

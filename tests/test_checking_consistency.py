@@ -10,9 +10,9 @@ from mcsynth.checking.consistency import (
     effective_size, reduce_game, substitute_definitions,
 )
 from mcsynth.checking.obligations import check_decl
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.base import Status
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import CheckDecl, ContractRef, GR1Spec
 from mcsynth.robots.contracts import all_contracts

@@ -19,7 +19,7 @@ from conftest import ENCODINGS
 from mcsynth.checking.consistency import decide_consistency, reduce_game
 from mcsynth.checking.invariant import answer_order, prove_safety_realizable
 from mcsynth.engines.base import Status
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.printer import format_module
 from mcsynth.logic.spec import GR1Spec, Module

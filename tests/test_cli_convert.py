@@ -170,7 +170,7 @@ def test_failed_conversion_leaves_no_file(tmp_path: Path) -> None:
 
 
 def test_strategy_json_converts_to_dot(tmp_path: Path) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     from mcsynth.formats.gr1c import parse_gr1c
     from mcsynth.formats.strategy_json import write_strategy
     spec = parse_gr1c("ENV: x;\nSYS: y;\nSYSTRANS: [](y' <-> x');\n").contracts[0].to_spec()

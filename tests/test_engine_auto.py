@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from conftest import CORPUS
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.auto import CODE_BITS, EXPLICIT_BITS, choose, measure, race
 from mcsynth.engines.base import InitSemantics, Status
 from mcsynth.errors import McsynthError
@@ -92,7 +92,7 @@ def test_huge_domain_spec_picks_bdd() -> None:
     assert r.status is Status.REALIZABLE and r.engine == "bdd", r.reason
     assert r.stats["engine_choice"] == c.why
     # the explicit engine refuses it with a message, never an overflow warning
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.raises(McsynthError, match="64 bits"):

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.base import InitSemantics, Status
 from mcsynth.engines.bounded import check_bounded, solve_bounded
 from mcsynth.engines.bounded_synthesis import bounded_synthesis, machine_of_size
 from mcsynth.engines.game import build_game
-from mcsynth.engines.sat import SatEngine
+from mcsynth.synthesis.sat import SatEngine
 from mcsynth.engines.satsucc import build_game_sat
 from mcsynth.logic.ast import Const, Name, Op
 from mcsynth.logic.parser import parse_file
@@ -165,7 +165,7 @@ def test_bit_blasted_arithmetic_matches_the_evaluator() -> None:
     """Floor division, modulo, comparisons over bit-blasted integers, as the evaluator."""
     import itertools
 
-    from mcsynth.engines.bounded import SatEncoder
+    from mcsynth.engines.sat_encoder import SatEncoder
     from mcsynth.logic.domains import Domain, Variable
     from mcsynth.logic.evaluate import compile_formula
     x = Variable("x", Domain.int_range(-4, 4), "env")
@@ -203,7 +203,7 @@ def test_bit_vector_arithmetic_on_large_domains() -> None:
     import itertools
 
     from mcsynth.engines.bitblast import TABLE_LIMIT
-    from mcsynth.engines.bounded import SatEncoder
+    from mcsynth.engines.sat_encoder import SatEncoder
     from mcsynth.logic.domains import Domain, Variable
     from mcsynth.logic.evaluate import compile_formula
     x = Variable("x", Domain.int_range(-70, 60), "env")

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.base import InitSemantics, Status
 from mcsynth.errors import McsynthError
 from mcsynth.logic.ast import Const, Formula, Name, Op
@@ -204,11 +204,12 @@ def test_missing_bdd_backend_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -
 
 def test_missing_z3_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     import mcsynth.engines.smt as smt
+    from mcsynth.synthesis.smt import SmtEngine
     monkeypatch.setitem(sys.modules, "z3", None)
     monkeypatch.setattr(smt, "_z3", None)
     spec = build_contract("T", (_IN[0], _OUT[0]), []).to_spec()
     with pytest.raises(McsynthError, match='needs the backend "z3".*available backends are'):
-        smt.SmtEngine().synthesize(spec)
+        SmtEngine().synthesize(spec)
 
 
 # ---------------------------------------------------------------------------

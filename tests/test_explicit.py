@@ -18,16 +18,17 @@ import numpy as np
 import pytest
 
 from mcsynth.bench.engine_bench import bench_engine, robot_spec
-from mcsynth.engines import available_engines, get_engine
+from mcsynth.synthesis.registry import available_engines, get_engine
 from mcsynth.engines.base import InitSemantics, Status
-from mcsynth.engines.explicit import ENGINE, synthesize
+from mcsynth.synthesis.explicit import ENGINE, synthesize
 from mcsynth.engines.game import build_game
 from mcsynth.errors import McsynthError
-from mcsynth.explain.core import explain, unrealizable_core
+from mcsynth.explain.core import explain
+from mcsynth.synthesis.explicit import unrealizable_core
 from mcsynth.logic.ast import Name, Op
 from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.spec import Clause, GR1Spec
-from mcsynth.strategy.counter import replay
+from mcsynth.synthesis.counter import replay
 from mcsynth.strategy.mealy import Mealy
 from mcsynth.strategy.minimize import minimize
 from mcsynth.strategy.verify import verify

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from mcsynth.engines.base import Status
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.errors import McsynthError
 
 from tests.conftest import CORPUS

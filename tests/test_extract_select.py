@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from mcsynth.strategy.extract import _best_per_move, _first_per_group
+from mcsynth.synthesis.extract import _best_per_move, _first_per_group
 
 
 @settings(max_examples=300, deadline=None, database=None)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.flow.pipeline import FlowOptions, instantiate, run_flow
 from mcsynth.logic.printer import format_formula
 from mcsynth.robots import load_scenario

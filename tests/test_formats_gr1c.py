@@ -237,7 +237,7 @@ def test_mutated_text_gives_a_spec_or_a_located_error(edits: list[tuple[int, str
                                   "gen_lift5_unreal.spc", "tests_specs_trivial_un.spc",
                                   "examples_PitPnuSaa2006_liftcon3.spc"])
 def test_read_specs_get_the_gr1c_verdict(name: str) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     expected = dict(ROWS)[name]
     spec = read_gr1c(GR1C / name).contracts[0].to_spec()
     res = synthesize(spec, strategy=False, counterstrategy=False, timeout=60)

@@ -206,7 +206,7 @@ _VERDICT_FILES = [
 @pytest.mark.skipif(not ROWS, reason="peer corpus not present")
 @pytest.mark.parametrize("folder,name", _VERDICT_FILES)
 def test_read_specs_get_the_peer_verdict(folder: str, name: str) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     expected = {f: e for d, f, e in ROWS if d == folder}[name]
     spec = _read(CORPUS / folder / name).contracts[0].to_spec()
     res = synthesize(spec, strategy=False, counterstrategy=False, timeout=60)
@@ -220,7 +220,7 @@ def test_read_specs_get_the_peer_verdict(folder: str, name: str) -> None:
     "specification_debugging_examples_abstract_counterstrategy_example.structureslugs",
 ])
 def test_bit_blasted_export_keeps_the_verdict(name: str) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     expected = {f: e for d, f, e in ROWS if d == "slugs"}[name]
     c = read_structuredslugs(CORPUS / "slugs" / name).contracts[0]
     bits = parse_slugsin(write_slugsin(c), "b.slugsin").contracts[0]

@@ -47,7 +47,7 @@ def _door() -> GR1Spec:
 
 
 def _synth(spec: GR1Spec) -> Mealy:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     r = synthesize(spec)
     assert r.strategy is not None, r.reason
     return r.strategy

@@ -98,7 +98,7 @@ def _strategy_reader(path: Path) -> object:
 
 def _strategy_seeds() -> list[tuple[str, str]]:
     """Strategies of small specs, as ``synth -o`` writes them."""
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     from mcsynth.formats.load import load_module
     from mcsynth.formats.strategy_json import encode_strategy
     out = []

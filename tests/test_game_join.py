@@ -137,7 +137,7 @@ def test_join_models_equal_brute_force(section: str) -> None:
 
 
 def test_line_synthesizes_and_verifies() -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     spec = _spec(_line_text())
     res = synthesize(spec)
     assert res.realizable and res.strategy is not None
@@ -176,7 +176,7 @@ def test_game_codes_do_not_overflow_on_wide_encodings() -> None:
 
 
 def test_wide_spec_synthesizes_and_verifies() -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     spec = _spec(_wide_text())
     res = synthesize(spec)
     assert res.realizable and res.strategy is not None
@@ -220,7 +220,7 @@ def test_verify_joins_wide_input_groups_like_the_dense_grid() -> None:
 
 
 def test_verify_on_wide_inputs_accepts_the_synthesized_and_rejects_a_broken_one() -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     spec = _spec(_hot_text())
     res = synthesize(spec, minimize=False)
     assert res.realizable and res.strategy is not None
@@ -305,7 +305,7 @@ def test_join_binds_point_lists_and_pinned_keys_at_once(section: str) -> None:
 def test_onehot_game_matches_the_integer_encoding() -> None:
     """The one-hot line and the same line with an integer position have the same
     reachable game up to the encoding: as many states, moves and answers."""
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     hot = _spec(_onehot_text())
     n = ONEHOT_CELLS
     moves = "".join(f"    always pos = {i} -> " + " || ".join(

@@ -272,7 +272,7 @@ def test_target_family_fixes_the_target_and_keeps_the_game(limits: GameLimits) -
     assert (got.n_states, got.n_moves, got.n_edges) == (want.n_states, want.n_moves,
                                                          want.n_edges)
     assert np.array_equal(np.sort(got.codes), np.sort(want.codes))
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     res = synthesize(spec, minimize=False)
     assert res.realizable and res.strategy is not None
     assert verify(res.strategy, spec).ok
@@ -281,7 +281,7 @@ def test_target_family_fixes_the_target_and_keeps_the_game(limits: GameLimits) -
 @_SETTINGS
 @given(spec=_specs())
 def test_strategies_on_literal_families_verify(spec: GR1Spec) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     with _general_path():
         ref = synthesize(spec, strategy=False, limits=NO_TABLES)
     res = synthesize(spec, minimize=False, limits=NO_TABLES)
@@ -312,7 +312,7 @@ GRIDWORLDS = sorted(p for p in (CORPUS / "gr1c").glob("*gridworld*.spc") if "dre
 
 @pytest.mark.parametrize("path", GRIDWORLDS, ids=[p.stem for p in GRIDWORLDS])
 def test_gridworld_games_equal_the_general_path_and_strategies_verify(path: Any) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     from mcsynth.formats.load import load_module
     spec = load_module(path).contracts[0].to_spec()
     _same_game(spec, GameLimits())

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import mcsynth.flow.simulate as simulate
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.errors import ScenarioError
 from mcsynth.flow.compose import compose, world_of
 from mcsynth.flow.pipeline import FlowOptions, run_flow

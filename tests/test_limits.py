@@ -246,7 +246,7 @@ _WIDE = "contract Big {\n  input x : %s;\n  output y : %s;\n  guarantee {\n    a
 
 
 def _engines() -> list[str]:
-    from mcsynth.engines import available_engines
+    from mcsynth.synthesis.registry import available_engines
     return [e for e in ("explicit", "bdd", "sat", "smt") if e in available_engines()]
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcsynth.engines import explicit
+from mcsynth.synthesis import explicit
 from mcsynth.flow.simulate import MachineTable
 from mcsynth.formats.load import load_module
 from mcsynth.logic.spec import GR1Spec

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from mcsynth.engines.base import InitSemantics, Status
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.engines.oneplayer import env_deterministic, synthesize_one_player, worth_trying
 from mcsynth.formats.load import load_module, pick_contract
 from mcsynth.logic.parser import parse_text

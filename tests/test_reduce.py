@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mcsynth.engines.base import InitSemantics, Status
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.engines.reduce import reduce_spec, unobserved_outputs
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Domain, Variable

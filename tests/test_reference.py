@@ -21,12 +21,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mcsynth.engines.base import InitSemantics, Status
-from mcsynth.engines.explicit import synthesize
-from mcsynth.explain.core import unrealizable_core
+from mcsynth.synthesis.explicit import synthesize
+from mcsynth.synthesis.explicit import unrealizable_core
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.spec import Clause, GR1Spec
-from mcsynth.strategy.counter import replay
+from mcsynth.synthesis.counter import replay
 from mcsynth.strategy.verify import verify
 
 from tests.reference_solver import ev, holds, realizable

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.base import Status
-from mcsynth.explain.core import unrealizable_core
+from mcsynth.synthesis.explicit import unrealizable_core
 from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
 from mcsynth.formats.slugs import parse_structuredslugs, write_structuredslugs
 from mcsynth.logic.ast import conj

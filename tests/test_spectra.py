@@ -21,7 +21,7 @@ from click.testing import CliRunner
 from conftest import CORPUS
 from mcsynth.cli.main import cli
 from mcsynth.engines.base import Status
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.errors import SpecError
 from mcsynth.formats.load import load_module
 from mcsynth.formats.spectra import parse_spectra
@@ -461,7 +461,7 @@ def test_corpus_verdict(name: str, expected: str) -> None:
                          ids=[c[0] for c in CASES if c[0] in EXPLICIT | BDD_STRATEGY])
 def test_corpus_default_engine_and_strategy(name: str, expected: str) -> None:
     """The default engine's verdict; a realizable spec's strategy verifies against it."""
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     spec = load_module(SPECTRA / name).contracts[0].to_spec()
     r = get_engine("auto").synthesize(spec, timeout=300)
     assert r.status.value == expected, r.reason

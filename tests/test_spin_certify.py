@@ -26,7 +26,7 @@ import pytest
 from conftest import CORPUS, ENCODINGS
 from mcsynth.checking.spin import check_with_spin, parse_pan
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.formats.load import load_module, pick_contract
 from mcsynth.formats.promela import write_promela
 from mcsynth.logic.parser import parse_text

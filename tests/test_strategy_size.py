@@ -24,11 +24,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mcsynth.engines.base import InitSemantics, Status
-from mcsynth.engines.explicit import Arena, initial_check, init_roots, solve, synthesize
+from mcsynth.engines.explicit import Arena, initial_check, init_roots, solve
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.engines.game import Game, build_game
 from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.spec import GR1Spec
-from mcsynth.strategy.extract import candidate_strategies, extract_strategy
+from mcsynth.synthesis.extract import candidate_strategies, extract_strategy
 from mcsynth.strategy.mealy import Mealy
 from mcsynth.strategy.minimize import _fair_cycle_free, _reach, merge_equal_labels, minimize
 from mcsynth.strategy.verify import verify
@@ -234,7 +235,7 @@ def test_minimize_is_exact_on_a_duplicated_machine() -> None:
 
 def test_variants_only_for_small_machines(monkeypatch: pytest.MonkeyPatch) -> None:
     """Past VARIANT_NODES one more greedy pass at most (LARGE_WORK), chosen by node count."""
-    from mcsynth.strategy import extract
+    from mcsynth.synthesis import extract
     spec = _corpus_spec("examples_gridworld_env_bool")
     game, sol, chk = _solved(spec)
     assert len(candidate_strategies(game, sol, chk.starts)) == 4

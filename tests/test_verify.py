@@ -309,7 +309,7 @@ def _mutants(m: Mealy, rng: np.random.Generator, count: int) -> list[Mealy]:
 
 @pytest.mark.parametrize("path", _golden_specs(), ids=lambda p: p.stem)
 def test_synthesized_strategies_pass_and_mutants_are_judged_right(path: Any) -> None:
-    from mcsynth.engines import available_engines, get_engine
+    from mcsynth.synthesis.registry import available_engines, get_engine
     from mcsynth.logic.parser import parse_file
     if "explicit" not in available_engines():
         pytest.skip("explicit engine not built")

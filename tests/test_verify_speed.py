@@ -90,7 +90,7 @@ def test_pieces_preserve_the_clause(f: Formula, known_set: str) -> None:
 
 
 def test_robot_strategy_passes_and_broken_copies_fail() -> None:
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     spec = robot_spec(3)
     m = get_engine("explicit").synthesize(spec).strategy
     assert m is not None and verify(m, spec).ok

@@ -97,7 +97,7 @@ def bench_engine(sizes: Sequence[int] = (5, 10, 20), *, fixed_target: bool = Tru
     per target, as the flow uses it); otherwise every target is in one game.
     ``verify=False`` times the engine alone (``verify_seconds`` is then None).
     """
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     rows = []
     for n in sizes:
         spec = robot_spec(n, target=(n * n - 1) if fixed_target else None)

@@ -91,11 +91,11 @@ def measure(loader: str, engine: str, timeout: float, python_heap: bool = False
     """Synthesize (with a verified strategy) and measure; runs in the child process."""
     import importlib
 
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     # lazy imports (scipy via minimize, the solvers) are not part of the engine's time
-    for mod in ("mcsynth.engines.explicit", "mcsynth.engines.sat", "mcsynth.engines.smt",
+    for mod in ("mcsynth.synthesis.explicit", "mcsynth.synthesis.sat", "mcsynth.synthesis.smt",
                 "mcsynth.engines.bdd", "mcsynth.engines.satsucc", "mcsynth.strategy.minimize",
-                "mcsynth.strategy.verify", "mcsynth.strategy.counter", "z3", "pysat.solvers"):
+                "mcsynth.strategy.verify", "mcsynth.synthesis.counter", "z3", "pysat.solvers"):
         try:
             importlib.import_module(mod)
         except ImportError:

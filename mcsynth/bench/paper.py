@@ -124,7 +124,7 @@ class PaperOptions:
 
 def _holistic(path: str, engine: str) -> dict[str, Any]:
     """Synthesize C_S of the scenario at ``path`` (runs in a child process)."""
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     from mcsynth.robots.contracts import system_contract
     from mcsynth.robots.scenario import load_scenario
 
@@ -185,7 +185,7 @@ def warm_up(engines: Sequence[str]) -> None:
     the engines' lazily imported modules already loaded they time the
     synthesis, not a second of imports.
     """
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     from mcsynth.robots.contracts import system_contract
     from mcsynth.robots.scenario import parse_scenario
 

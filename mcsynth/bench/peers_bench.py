@@ -119,9 +119,9 @@ gar ini m = 0; gar G next(b) <-> next(a); gar G next(m) = next(n); gar GF b;
 
 # what the explicit engine may import on first use; the other engines' solvers (z3,
 # CUDD) stay out, as they would in a user's process running the explicit engine
-_LAZY_IMPORTS = ("mcsynth.engines.explicit", "mcsynth.engines.oneplayer", "mcsynth.engines.bounded",
+_LAZY_IMPORTS = ("mcsynth.synthesis.explicit", "mcsynth.engines.oneplayer", "mcsynth.engines.sat_encoder",
                  "mcsynth.engines.reduce", "mcsynth.strategy.minimize", "mcsynth.strategy.verify",
-                 "mcsynth.strategy.counter", "pysat.solvers",
+                 "mcsynth.synthesis.counter", "pysat.solvers",
                  # numpy imports its masked arrays (~20 ms) on the first plain np.unique
                  # or np.isin; the flow's path avoids both, other paths may not
                  "numpy.ma")
@@ -150,7 +150,7 @@ def timed_synthesis(path: Path, engine: str, warm: Path | None = None) -> dict[s
     """
     import importlib
 
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     from mcsynth.formats.load import load_module
     # modules the engines import on first use (the lasso search's SAT solver, the
     # strategy tools) are imports too, whatever path the warm-up spec takes

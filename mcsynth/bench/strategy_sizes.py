@@ -39,7 +39,7 @@ def corpus_specs(corpus: Path = _CORPUS) -> list[tuple[str, str]]:
 
 def _ours(loader: str, engine: str) -> int | None:
     from mcsynth.bench.peers_bench import load_bench_spec
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     res = get_engine(engine).synthesize(load_bench_spec(loader), strategy=True)
     return res.strategy.n_nodes if res.strategy is not None else None
 

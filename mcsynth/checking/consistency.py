@@ -423,7 +423,7 @@ def _joint(spec: GR1Spec) -> int:
 def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
          own_cone: bool = False, one_player: bool = True) -> Any:
     """``one_player=False``: the explicit engine skips the lasso search (tried already)."""
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     from mcsynth.engines.base import Result, Status
     engine = get_engine(engine_name)
     try:
@@ -433,7 +433,7 @@ def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
             # clauses that constrain them and rebuild them by a forward search
             # over the strategy, which is the slow part for C_E (60 s against
             # 0.06 s for the 9-cell C_E solved as it is)
-            from mcsynth.engines.explicit import synthesize
+            from mcsynth.synthesis.explicit import synthesize
             return synthesize(spec, strategy=False, timeout=timeout, reduce=not own_cone,
                               one_player=one_player)
         if engine_name == "bdd" and timeout is not None:
@@ -449,7 +449,7 @@ def _run(engine_name: str, spec: GR1Spec, timeout: float | None, *,
 
 
 def _child(engine_name: str, spec: GR1Spec, timeout: float, conn: Any) -> None:
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     try:
         r = get_engine(engine_name).synthesize(spec, strategy=False, timeout=timeout)
         conn.send((r.status.value, r.reason,
@@ -530,7 +530,7 @@ def decide_consistency(spec: GR1Spec, *, engine: str | None = None,
     ``engine``: use that engine alone (on the reduced game when there is
     one).  Otherwise explicit (when the game is small enough), then bdd.
     """
-    from mcsynth.engines import available_engines
+    from mcsynth.synthesis.registry import available_engines
     from mcsynth.engines.base import Result, Status
     t0 = time.monotonic()
     total = DEFAULT_BUDGET if budget is None else budget

@@ -6,7 +6,7 @@ A ``check`` statement of a native ``.mcs`` file becomes one or more
 * ``check compatible C`` -- some environment satisfies A: a lasso witness
   (on failure, a minimal set of contradictory assumptions);
 * ``check consistent C`` -- realizability of A -> G through the engine
-  registry (:func:`mcsynth.engines.get_engine`); on failure the engine's
+  registry (:func:`mcsynth.synthesis.registry.get_engine`); on failure the engine's
   counterstrategy and unrealizable core;
 * ``check C <= D`` -- refinement, as two obligations: D's assumptions imply
   C's (A_D => A_C) and, under them, C's guarantees imply D's
@@ -439,7 +439,7 @@ def _unsat_core(items: Sequence[_Item], variables: Sequence[Variable], pr: _Prov
 
 
 def _engine(opts: Options) -> Any:
-    from mcsynth.engines import available_engines, get_engine
+    from mcsynth.synthesis.registry import available_engines, get_engine
     name = opts.engine
     if name is None:
         have = available_engines()
@@ -538,7 +538,7 @@ def _play(cs: Any, c: Contract, game: Any = None) -> Any:
     """Replay an engine's counterstrategy (of ``game``, default C's spec) against
     the first legal system answer."""
     try:
-        from mcsynth.strategy.counter import CounterStrategy, replay
+        from mcsynth.synthesis.counter import CounterStrategy, replay
     except ImportError:  # pragma: no cover - the counterstrategy module ships with mcsynth
         return None
     if not isinstance(cs, CounterStrategy):

@@ -112,7 +112,7 @@ def _memory_budget() -> int:
 def _child(conn: Any, name: str, spec: GR1Spec, init: InitSemantics, strategy: bool,
            timeout: float | None) -> None:
     """Run engine ``name`` and send ``("ok", Result)`` or ``("error", message)`` as pickle."""
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     try:
         r = get_engine(name).synthesize(spec, init=init, strategy=strategy, timeout=timeout)
         try:
@@ -210,7 +210,7 @@ class AutoEngine:
     def synthesize(self, spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
                    strategy: bool = True, timeout: float | None = None,
                    progress: Progress | None = None) -> Result:
-        from mcsynth.engines import get_engine
+        from mcsynth.synthesis.registry import get_engine
         t0 = time.perf_counter()
         choice = choose(spec, explicit_bits=self.explicit_bits)
         if len(choice.engines) == 1:

@@ -21,9 +21,11 @@ form of Janota et al.'s RAReQS expansion for QBF):
   abstraction, which excludes the candidate for good.
 
 Each position is concrete, so the unrolled formula folds the first step to
-constants.  The encodings live behind :class:`Encoder`: :class:`SatEncoder`
-bit-blasts onto CaDiCaL/Glucose through PySAT (:mod:`mcsynth.engines.bitblast`),
-and :class:`mcsynth.engines.smt.Z3Encoder` keeps integers as Z3 integers.
+constants.  The encodings live behind :class:`mcsynth.engines.encoding.Encoder`
+(chosen by :func:`mcsynth.engines.backends.make_encoder`):
+:class:`mcsynth.engines.sat_encoder.SatEncoder` bit-blasts onto
+CaDiCaL/Glucose through PySAT (:mod:`mcsynth.engines.bitblast`), and
+:class:`mcsynth.engines.smt.Z3Encoder` keeps integers as Z3 integers.
 
 A winning bounded-horizon strategy is extracted into a
 :class:`~mcsynth.strategy.mealy.Mealy` machine whose ``mode`` is the number
@@ -37,220 +39,27 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
+from mcsynth.engines.backends import make_encoder
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.bitblast import BV, CnfAlg, Compiler, bits_needed, make_var_bits
+from mcsynth.engines.encoding import Codes, Encoder, Terms, all_models
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError
-from mcsynth.logic.ast import TRUE, Const, Formula, Name, Op, conj
-from mcsynth.logic.domains import Variable
+from mcsynth.logic.ast import TRUE, Formula, conj
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = [
-    "Encoder", "SatEncoder", "BoundedGame", "BoundedResult", "solve_bounded",
-    "check_bounded", "all_models", "make_encoder",
-]
-
-Codes = tuple[int, ...]
-Terms = dict[str, Any]      # variable name -> term on an encoder
-
-
-class Encoder(Protocol):
-    """One solver with the operations the game encodings need."""
-
-    true: Any
-    false: Any
-
-    def and_(self, xs: Sequence[Any]) -> Any: ...
-
-    def or_(self, xs: Sequence[Any]) -> Any: ...
-
-    def not_(self, a: Any) -> Any: ...
-
-    def flag(self) -> Any:
-        """A fresh Boolean (activation literal, stuck flag)."""
-        ...
-
-    def fresh(self, vs: Sequence[Variable]) -> tuple[Terms, Any]:
-        """Fresh copies of ``vs`` and the condition that they lie in their domains."""
-        ...
-
-    def const(self, vs: Sequence[Variable], codes: Sequence[int]) -> Terms: ...
-
-    def formula(self, f: Formula, env: dict[str, Any]) -> Any: ...
-
-    def equals(self, var: Variable, term: Any, code: int) -> Any: ...
-
-    def assert_under(self, guard: Any, lit: Any) -> None: ...
-
-    def assert_clause(self, guard: Any, lits: Sequence[Any]) -> None:
-        """``guard -> (l1 | l2 | ...)``, without a gate for the disjunction."""
-        ...
-
-    def begin(self) -> Any:
-        """Open a query scope; returns the guard its assertions hang off."""
-        ...
-
-    def end(self, guard: Any) -> None:
-        """Close the scope of ``guard``: its assertions no longer hold."""
-        ...
-
-    def solve(self, assumptions: Sequence[Any]) -> bool: ...
-
-    def value(self, var: Variable, term: Any) -> int: ...
-
-
-class SatEncoder:
-    """:class:`Encoder` on a PySAT solver (CaDiCaL by default), integers bit-blasted."""
-
-    def __init__(self, spec: GR1Spec, solver: str = "cadical153") -> None:
-        from mcsynth.engines.support import require
-        solvers: Any = require("pysat", "sat")
-        try:
-            self._solver = solvers.Solver(name=solver)
-        except solvers.NoSuchSolverError:
-            names = sorted(k for k in vars(solvers.SolverNames) if not k.startswith("_"))
-            raise McsynthError(f'unknown SAT solver "{solver}"; PySAT offers: '
-                               + ", ".join(names)) from None
-        self._top = 0
-        self.alg = CnfAlg(self._solver.add_clause, self._new)
-        self.true, self.false = self.alg.true, self.alg.false
-        self.comp = Compiler(self.alg, {v.name: v for v in spec.variables})
-        self._model: list[int] = []
-
-    def _new(self) -> int:
-        self._top += 1
-        return self._top
-
-    def and_(self, xs: Sequence[Any]) -> Any:
-        return self.alg.and_(list(xs))
-
-    def or_(self, xs: Sequence[Any]) -> Any:
-        return self.alg.or_(list(xs))
-
-    def not_(self, a: Any) -> Any:
-        return -a
-
-    def flag(self) -> Any:
-        return self._new()
-
-    def fresh_block(self, n: int) -> int:
-        """The first of ``n`` new consecutive variables (for clauses built elsewhere)."""
-        base = self._top + 1
-        self._top += n
-        return base
-
-    def add_clauses(self, clauses: Sequence[list[int]]) -> None:
-        for c in clauses:
-            self._solver.add_clause(c)
-
-    def fresh(self, vs: Sequence[Variable]) -> tuple[Terms, Any]:
-        terms: Terms = {}
-        oks = []
-        for v in vs:
-            vb = make_var_bits(self.alg, v, [self._new() for _ in range(bits_needed(v.domain))])
-            terms[v.name] = vb.term()
-            oks.append(vb.domain_ok)
-        return terms, self.alg.and_(oks)
-
-    def const(self, vs: Sequence[Variable], codes: Sequence[int]) -> Terms:
-        return {v.name: self.comp.const_term(v, int(c)) for v, c in zip(vs, codes)}
-
-    def formula(self, f: Formula, env: dict[str, Any]) -> Any:
-        return self.comp.formula(f, env)
-
-    def equals(self, var: Variable, term: Any, code: int) -> Any:
-        if var.domain.is_bool:
-            return term if code else -term
-        if isinstance(term, BV):
-            return self.comp.formula(Op("=", (Name("_t"), Const(int(code)))), {"_t": term})
-        return term.get(int(code), self.false)
-
-    def assert_under(self, guard: Any, lit: Any) -> None:
-        self._solver.add_clause([-guard, lit])
-
-    def assert_clause(self, guard: Any, lits: Sequence[Any]) -> None:
-        if guard == self.true:
-            self._solver.add_clause(list(lits))
-        else:
-            self._solver.add_clause([-guard] + list(lits))
-
-    def begin(self) -> Any:
-        return self._new()
-
-    def end(self, guard: Any) -> None:
-        # an activation literal retired for good: its clauses are satisfied from now on
-        self._solver.add_clause([-guard])
-
-    def solve(self, assumptions: Sequence[Any]) -> bool:
-        ok = bool(self._solver.solve(assumptions=list(assumptions)))
-        self._model = (self._solver.get_model() or []) if ok else []
-        return ok
-
-    def _true_in_model(self, lit: Any) -> bool:
-        v = abs(lit)
-        # the model lists variable v at index v - 1; a variable no clause mentions may be
-        # missing at the end: read it as false
-        val = v <= len(self._model) and self._model[v - 1] > 0
-        return val if lit > 0 else not val
-
-    def value(self, var: Variable, term: Any) -> int:
-        if var.domain.is_bool:
-            return int(self._true_in_model(term))
-        if isinstance(term, BV):
-            w = len(term.bits)
-            u = sum(1 << k for k, b in enumerate(term.bits) if self._true_in_model(b))
-            return u - (1 << w) if u >= 1 << (w - 1) else u
-        for code, cond in term.items():
-            if self._true_in_model(cond):
-                return int(code)
-        raise McsynthError("internal error: no value of an integer term holds in the model")
-
-
-def make_encoder(spec: GR1Spec, backend: str) -> Encoder:
-    """``sat`` (PySAT, CaDiCaL), ``sat:<solver name>`` or ``smt`` (Z3)."""
-    if backend == "smt":
-        from mcsynth.engines.smt import Z3Encoder
-        return Z3Encoder(spec)
-    if backend == "sat" or backend.startswith("sat:"):
-        return SatEncoder(spec, backend[4:] or "cadical153") if ":" in backend else SatEncoder(spec)
-    raise McsynthError(f'unknown bounded-game backend "{backend}"; the backends are: sat, smt')
-
+__all__ = ["BoundedGame", "BoundedResult", "solve_bounded", "check_bounded"]
 
 def _env_of(spec: GR1Spec, cur: Terms, nxt: Terms | None) -> dict[str, Any]:
     env = {v.name: cur[v.name] for v in spec.variables if v.name in cur}
     if nxt is not None:
         env.update({key(n, True): t for n, t in nxt.items()})
     return env
-
-
-def all_models(enc: Encoder, vs: Sequence[Variable], build: Callable[[Terms], Any],
-               deadline: Deadline | None = None, limit: int | None = None) -> list[Codes]:
-    """Every valuation of ``vs`` satisfying ``build(terms)``: AllSAT with blocking clauses.
-
-    The query and its blocking clauses hang off one activation literal that
-    is retired afterwards, so the solver can be reused.
-    """
-    guard = enc.begin()
-    terms, ok = enc.fresh(vs)
-    enc.assert_under(guard, enc.and_([ok, build(terms)]))
-    out: list[Codes] = []
-    while enc.solve([guard]):
-        if deadline is not None:
-            deadline.check()
-        codes = tuple(enc.value(v, terms[v.name]) for v in vs)
-        out.append(codes)
-        if limit is not None and len(out) >= limit:
-            break
-        enc.assert_clause(guard, [enc.not_(enc.equals(v, terms[v.name], c))
-                                  for v, c in zip(vs, codes)])
-    enc.end(guard)
-    return out
 
 
 # A tree of opponent moves: move codes -> subtree (the opponent's next level)

@@ -35,7 +35,8 @@ import time
 from typing import Any, Sequence
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
-from mcsynth.engines.bounded import Codes, Encoder, Terms, all_models, make_encoder
+from mcsynth.engines.backends import make_encoder
+from mcsynth.engines.encoding import Codes, Encoder, Terms, all_models
 from mcsynth.engines.support import Deadline, check_domains, verified_for_init
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import Name, Op, conj

@@ -1,7 +1,8 @@
-"""The ``explicit`` engine: GR(1) synthesis on the enumerated game graph (the default).
+"""The explicit GR(1) solver: the nested fixpoint on an enumerated game graph.
 
-Pipeline: :func:`mcsynth.engines.game.build_game` enumerates the reachable
-game; :func:`solve` runs the nested fixpoint of Piterman, Pnueli and Sa'ar
+The game comes from :func:`mcsynth.engines.game.build_game` (or a solver's
+successor enumeration, :mod:`mcsynth.engines.satsucc`); :func:`solve` runs
+the nested fixpoint of Piterman, Pnueli and Sa'ar
 in the form of Bloem, Jobstmann, Piterman, Pnueli and Sa'ar, *Synthesis of
 Reactive(1) Designs*, JCSS 78(3) 2012, eq. (3)::
 
@@ -14,21 +15,16 @@ segment reductions (``logical_or.reduceat`` over each move's answers, then
 moves is winning for the system (the environment cannot keep its safety
 assumption); an env move without answers is a dead end the system loses.
 The operators run on a compressed arena (:class:`Arena`: states with equal
-env-move sets share one core), and with gr1c's default init semantics the
-game is first solved without the outputs only system clauses read
-(:mod:`mcsynth.engines.reduce`, a cone-of-influence reduction).  Before
-any of this, a large game whose environment has one move per state (the
-holistic C_S) is tried as a one-player lasso search on a SAT solver
-(:mod:`mcsynth.engines.oneplayer`); its machine is verified like any other.
+env-move sets share one core).
 ``Z`` is updated as ``Z & Y_j`` after each goal, as omega does, so it
 decreases monotonically and each state leaves ``Z`` at exactly one
 *removal event* (outer iteration, goal) -- the environment's counterstrategy
-is read off those events (:mod:`mcsynth.strategy.counter`).  Empty
+is read off those events (:mod:`mcsynth.synthesis.counter`).  Empty
 sys_justice is one goal ``true``; empty env_justice one assumption ``true``.
 
 Strategy (JCSS 2012, Sec. 5): memory is the goal ``j`` pursued (gr1c's
-``mode``); a Mealy node is ``(mode, state)``.  For the last outer iteration
-the engine keeps, per goal ``j`` and assumption ``i``, a rank ``r`` of each
+``mode``; :func:`advance_mode`); a Mealy node is ``(mode, state)``.  For the
+last outer iteration the solver keeps, per goal ``j`` and assumption ``i``, a rank ``r`` of each
 ``s`` in the ``X_j^i`` of the ``mu Y`` (in the order states joined it, see
 :func:`_y_fixpoint`), as int32 arrays.  At a node in mode ``j`` whose state is not a ``j``-goal, each env
 move is answered by a successor of lower rank if there is one, else one
@@ -38,9 +34,11 @@ stays out of ``Je_i`` forever).  When a successor satisfies the goal of its
 mode, the mode advances (possibly several times on one state).  Ties are
 broken first in favour of an answer whose node exists already, then by the
 lower rank and the smaller output code, so the machine reuses nodes and
-stays small; :mod:`mcsynth.strategy.minimize` then merges equivalent
-nodes.  Every strategy is checked by :func:`mcsynth.strategy.verify.verify`
-before it is returned.
+stays small (:mod:`mcsynth.synthesis.extract` builds that machine;
+:mod:`mcsynth.strategy.minimize` then merges equivalent nodes).  This
+module solves the game and checks the initial condition
+(:func:`initial_check`); extraction, the counterstrategy, the core and
+verification are the synthesis layer's (:mod:`mcsynth.synthesis.explicit`).
 
 Initial states (:class:`~mcsynth.engines.base.InitSemantics`), and what
 mcsynth answers on the edge cases where peers differ:
@@ -72,8 +70,8 @@ mcsynth answers on the edge cases where peers differ:
   The strategy is verified against the spec restricted to the state it
   picked.
 
-Vacuity is reported, never hidden: ``Result.stats['vacuous']`` is set and
-``mcsynth explain`` prints why.
+Vacuity is reported, never hidden: :attr:`InitCheck.vacuous` becomes
+``Result.stats['vacuous']`` and ``mcsynth explain`` prints why.
 """
 
 from __future__ import annotations
@@ -84,19 +82,14 @@ from typing import Any
 
 import numpy as np
 
-from mcsynth.engines.base import InitSemantics, Progress, Result, Status
-from mcsynth.engines.game import Game, GameLimits, build_game, expand, unique, unique_inverse
-from mcsynth.engines.reduce import reduce_spec
+from mcsynth.engines.base import InitSemantics, Progress
+from mcsynth.engines.game import Game, expand, unique, unique_inverse
 from mcsynth.errors import McsynthError, TimeoutExpired
-from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq
-from mcsynth.logic.ast import Name as NameNode
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.spec import Clause, GR1Spec
-from mcsynth.strategy.extract import advance_mode, extract_strategy
-from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["ExplicitEngine", "ENGINE", "Arena", "Solution", "solve", "extract_strategy",
-           "initial_check", "InitCheck", "synthesize", "solve_game"]
+__all__ = ["Arena", "Solution", "solve", "advance_mode", "initial_check", "InitCheck",
+           "init_roots"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
 
@@ -562,7 +555,7 @@ def _y_fixpoint(ar: Arena, z: np.ndarray, start_goal: np.ndarray, je: np.ndarray
     round above the round's attractor ranks.  From a state of attractor rank
     every env move has an answer of lower rank; from the others, which lie
     outside ``Je_i``, every move has one in ``X_i``: of lower rank, or of the
-    same rank and ``xr_j[i] <=`` it -- what :mod:`mcsynth.strategy.extract`
+    same rank and ``xr_j[i] <=`` it -- what :mod:`mcsynth.synthesis.extract`
     asks of ranks.
     """
     n = z.shape[0]
@@ -678,6 +671,21 @@ def init_roots(spec: GR1Spec, init: InitSemantics) -> str:
     return "both"
 
 
+def advance_mode(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """The goal pursued after visiting ``ids`` in ``mode``: skip goals met there (at most k)."""
+    k, n = sol.js.shape
+    flat = sol.js.reshape(-1)
+    m = np.array(mode, dtype=np.int64, copy=True)
+    ids = np.asarray(ids, dtype=np.int64)
+    act = np.flatnonzero(flat[m * n + ids])
+    for _ in range(k):
+        if act.size == 0:
+            break
+        m[act] = (m[act] + 1) % k
+        act = act[flat[m[act] * n + ids[act]]]
+    return m
+
+
 def _rank_of(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
     if sol.xr is None:
         return np.zeros(ids.shape[0], dtype=np.int64)
@@ -741,227 +749,3 @@ def initial_check(game: Game, sol: Solution, init: InitSemantics) -> InitCheck:
     if bad.size:
         return InitCheck(False, bad[:1], False, "some initial state is losing for the system")
     return InitCheck(True, roots)
-
-
-def _state_formula(game: Game, sid: int) -> Formula:
-    vals = game.state_matrix(np.array([sid]))[0]
-    parts: list[Formula] = []
-    for v, c in zip(game.variables, vals):
-        if v.domain.is_bool:
-            parts.append(NameNode(v.name) if c else Op("!", (NameNode(v.name),)))
-        elif v.domain.is_enum:
-            parts.append(eq(NameNode(v.name), Const(v.domain.values[int(c)])))
-        else:
-            parts.append(eq(NameNode(v.name), Const(int(c))))
-    return conj(parts) if parts else TRUE
-
-
-def _verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics, game: Game,
-            chk: InitCheck) -> dict[str, Any]:
-    from mcsynth.strategy.verify import verify
-    vspec, vinit = spec, init
-    if init is InitSemantics.ONE_SIDE_INIT and spec.sys_init:
-        # the strategy picked one state of sys_init: check it from exactly that state
-        f = _state_formula(game, int(chk.starts[0]))
-        vspec = spec.with_sections(sys_init=(Clause(f, None, "chosen initial state"),))
-    t0 = time.perf_counter()
-    res = verify(mealy, vspec, vinit)
-    if not res.ok:
-        raise McsynthError(f"internal error: the explicit engine's strategy fails verification "
-                           f"({res.kind}: {res.message})")
-    return {"verify_seconds": time.perf_counter() - t0, "verified": True}
-
-
-# seconds the one-player lasso search may take when synthesis has no timeout
-ONE_PLAYER_BUDGET = 120.0
-
-
-def synthesize(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
-               strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
-               timeout: float | None = None, progress: Progress | None = None,
-               limits: GameLimits | None = None, verify: bool = True,
-               core: bool = False, reduce: bool = True, one_player: bool = True) -> Result:
-    """Decide realizability of ``spec`` explicitly; optionally a verified Mealy machine.
-
-    Unrealizable: ``Result.counterstrategy`` (unless ``counterstrategy`` is
-    False) and, with ``core``, ``Result.core`` from
-    :func:`mcsynth.explain.core.unrealizable_core` (one synthesis per clause).
-    With ``reduce`` (gr1c's default init semantics only) the game is first
-    solved without the outputs nobody reads (:mod:`mcsynth.engines.reduce`).
-    With ``one_player`` a large game whose environment has one move per
-    state is first tried as a lasso search (:mod:`mcsynth.engines.oneplayer`),
-    given half the timeout (or :data:`ONE_PLAYER_BUDGET` seconds without one).
-    """
-    t0 = time.perf_counter()
-    from mcsynth.engines.support import check_domains
-    check_domains(spec, "explicit")
-    if one_player:
-        from mcsynth.engines.oneplayer_gate import worth_trying
-        if worth_trying(spec, init):
-            from mcsynth.engines.oneplayer import synthesize_one_player
-            budget = ONE_PLAYER_BUDGET if timeout is None else timeout / 2
-            got = synthesize_one_player(spec, timeout=budget, progress=progress)
-            if got is not None:
-                got.stats["seconds"] = time.perf_counter() - t0
-                if not strategy:
-                    got.strategy = None
-                return got
-    if reduce and init is InitSemantics.ALL_ENV_EXIST_SYS_INIT:
-        got = _synthesize_reduced(spec, init=init, strategy=strategy,
-                                  counterstrategy=counterstrategy, minimize=minimize,
-                                  timeout=timeout, progress=progress, limits=limits,
-                                  verify=verify, core=core, t0=t0)
-        if got is not None:
-            return got
-    deadline = None if timeout is None else t0 + timeout
-    try:
-        game = build_game(spec, init_roots=init_roots(spec, init), deadline=deadline,
-                          progress=progress, limits=limits)
-    except TimeoutExpired as e:
-        return Result(Status.UNKNOWN, "explicit", reason=e.message,
-                      stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
-    except MemoryError:
-        raise McsynthError("the explicit game does not fit in memory; try --engine bdd") from None
-    return solve_game(spec, game, engine="explicit", init=init, strategy=strategy,
-                      counterstrategy=counterstrategy, minimize=minimize, verify=verify,
-                      core=core, t0=t0, timeout=timeout, progress=progress)
-
-
-def _synthesize_reduced(spec: GR1Spec, *, init: InitSemantics, strategy: bool,
-                        counterstrategy: bool, minimize: bool, timeout: float | None,
-                        progress: Progress | None, limits: GameLimits | None, verify: bool,
-                        core: bool, t0: float) -> Result | None:
-    """Synthesis through the cone-of-influence reduction, or None to solve the full game.
-
-    The reduced game drops guarantees, so its UNREALIZABLE is final; but the
-    counterstrategy and core of the full game are what users replay, so the
-    full game is solved when they are asked for.  A realizable reduced game
-    counts only once its strategy lifts back to the original variables; the
-    lifted machine is minimized and verified against the original ``spec``.
-    """
-    red = reduce_spec(spec)
-    if red is None:
-        return None
-    # realizability only: the lift is the witness, nobody reads the machine,
-    # so it is neither minimized nor verified (as on the full game, where
-    # no machine is built at all)
-    minimize = minimize and strategy
-    verify = verify and strategy
-    res = synthesize(red.spec, init=init, strategy=True, counterstrategy=False,
-                     minimize=minimize, timeout=timeout, progress=progress, limits=limits,
-                     verify=False, core=False, reduce=False, one_player=False)
-    if res.status is Status.UNKNOWN:
-        return res
-    stats = dict(res.stats, reduced_outputs=list(red.names))
-    if res.status is Status.UNREALIZABLE:
-        if counterstrategy or core:
-            return None
-        stats["seconds"] = time.perf_counter() - t0
-        return Result(Status.UNREALIZABLE, "explicit", stats=stats, reason=res.reason)
-    assert res.strategy is not None
-    t1 = time.perf_counter()
-    mealy = red.lift(res.strategy)
-    if mealy is None:
-        return None
-    stats["lift_seconds"] = time.perf_counter() - t1
-    stats["strategy_states_before"] = mealy.n_nodes
-    if minimize:
-        from mcsynth.strategy.minimize import minimize as _min
-        mealy = _min(mealy)
-    stats["strategy_states"] = mealy.n_nodes
-    stats["strategy_transitions"] = mealy.n_transitions
-    if verify:
-        from mcsynth.strategy.verify import verify as _check
-        t2 = time.perf_counter()
-        vres = _check(mealy, spec, init)
-        if not vres.ok:
-            raise McsynthError(f"internal error: the lifted strategy fails verification "
-                               f"({vres.kind}: {vres.message})")
-        stats.update(verify_seconds=time.perf_counter() - t2, verified=True)
-    stats["seconds"] = time.perf_counter() - t0
-    return Result(Status.REALIZABLE, "explicit", strategy=mealy if strategy else None,
-                  stats=stats, reason=res.reason)
-
-
-def solve_game(spec: GR1Spec, game: Game, *, engine: str, init: InitSemantics,
-               strategy: bool = True, counterstrategy: bool = True, minimize: bool = True,
-               verify: bool = True, core: bool = False, t0: float | None = None,
-               timeout: float | None = None, progress: Progress | None = None) -> Result:
-    """Solve an enumerated game of ``spec`` and build the :class:`Result` of ``engine``.
-
-    Shared by every engine that enumerates the game its own way (explicit
-    clause joins, SAT or SMT successor enumeration): the fixpoint, the
-    initial-state check, the counterstrategy, strategy extraction,
-    minimization and verification are the same for all of them.  ``t0`` is
-    when the engine started; ``timeout`` counts from it.
-    """
-    t0 = time.perf_counter() if t0 is None else t0
-    deadline = None if timeout is None else t0 + timeout
-    try:
-        arena = Arena(game)
-        sol = solve(game, arena, keep_ranks=strategy, deadline=deadline, progress=progress)
-    except TimeoutExpired as e:
-        return Result(Status.UNKNOWN, engine, reason=e.message,
-                      stats={"seconds": time.perf_counter() - t0, "timeout": timeout})
-    except MemoryError:
-        raise McsynthError("the explicit game does not fit in memory; try --engine bdd") from None
-    chk = initial_check(game, sol, init)
-    stats: dict[str, Any] = dict(game.stats)
-    stats.update(sol.stats)
-    stats["init"] = init.value
-    if chk.vacuous:
-        stats["vacuous"] = True
-    if not chk.ok:
-        cs = None
-        if counterstrategy:
-            from mcsynth.strategy.counter import counterstrategy as build_cs
-            try:
-                cs = build_cs(game, sol, chk, init, arena=arena, deadline=deadline)
-            except TimeoutExpired:
-                cs = None
-        core_clauses = None
-        if core:
-            from mcsynth.explain.core import unrealizable_core
-            left = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
-            try:
-                core_clauses = unrealizable_core(spec, init=init, timeout=left)
-            except TimeoutExpired:
-                core_clauses = None
-        stats["seconds"] = time.perf_counter() - t0
-        return Result(Status.UNREALIZABLE, engine, counterstrategy=cs, core=core_clauses,
-                      stats=stats, reason=chk.reason)
-    mealy = None
-    if strategy:
-        try:
-            mealy = extract_strategy(game, sol, chk.starts, deadline=deadline, shrink=minimize)
-        except TimeoutExpired as e:
-            return Result(Status.UNKNOWN, engine, reason=e.message,
-                          stats=dict(stats, seconds=time.perf_counter() - t0))
-        stats["strategy_states_before"] = mealy.n_nodes
-        if minimize:
-            from mcsynth.strategy.minimize import minimize as _min
-            mealy = _min(mealy)
-        stats["strategy_states"] = mealy.n_nodes
-        stats["strategy_transitions"] = mealy.n_transitions
-        if verify:
-            stats.update(_verify(mealy, spec, init, game, chk))
-    stats["seconds"] = time.perf_counter() - t0
-    return Result(Status.REALIZABLE, engine, strategy=mealy, stats=stats, reason=chk.reason)
-
-
-class ExplicitEngine:
-    """Explicit-state GR(1) synthesis (see module docstring)."""
-
-    name = "explicit"
-
-    def __init__(self, limits: GameLimits | None = None) -> None:
-        self.limits = limits
-
-    def synthesize(self, spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
-                   strategy: bool = True, timeout: float | None = None,
-                   progress: Progress | None = None) -> Result:
-        return synthesize(spec, init=init, strategy=strategy, timeout=timeout,
-                          progress=progress, limits=self.limits)
-
-
-ENGINE = ExplicitEngine()

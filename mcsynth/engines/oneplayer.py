@@ -51,7 +51,8 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bitblast import CnfAlg, Compiler, bits_needed, make_var_bits
-from mcsynth.engines.bounded import SatEncoder, all_models
+from mcsynth.engines.encoding import all_models
+from mcsynth.engines.sat_encoder import SatEncoder
 from mcsynth.engines.oneplayer_gate import worth_trying
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError, TimeoutExpired

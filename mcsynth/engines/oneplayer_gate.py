@@ -1,6 +1,6 @@
 """Whether the one-player lasso search (:mod:`mcsynth.engines.oneplayer`) is worth trying.
 
-A syntactic test, asked by :func:`mcsynth.engines.explicit.synthesize` on
+A syntactic test, asked by :func:`mcsynth.synthesis.explicit.synthesize` on
 every call and by the consistency checker, kept apart from the search so
 that answering it does not import the SAT encoder and bit-blaster the
 search is built on (tens of milliseconds in a fresh process, for a

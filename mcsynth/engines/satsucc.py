@@ -17,7 +17,7 @@ enter the graph, so the result is exactly the ``Game`` that
 :func:`mcsynth.engines.game.build_game` would build, state for state, and
 :func:`mcsynth.engines.explicit.solve` runs on it unchanged.
 
-The solver is any :class:`~mcsynth.engines.bounded.Encoder`: PySAT
+The solver is any :class:`~mcsynth.engines.encoding.Encoder`: PySAT
 (bit-blasted) for the ``sat`` engine, Z3 (integers kept as integers) for
 ``smt``.
 """
@@ -30,7 +30,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from mcsynth.engines.base import Progress
-from mcsynth.engines.bounded import Encoder, Terms, make_encoder
+from mcsynth.engines.backends import make_encoder
+from mcsynth.engines.encoding import Encoder, Terms
 from mcsynth.engines.game import _CODE_LIMIT, Game, _space, encode_cols
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError

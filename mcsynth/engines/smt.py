@@ -1,15 +1,13 @@
-"""The ``smt`` engine (Z3): games with integers kept as integers, and mission timing.
+"""Z3 in mcsynth: an encoder with integers kept as integers, and mission timing.
 
-* :class:`Z3Encoder` is the :class:`~mcsynth.engines.bounded.Encoder` on a Z3
+* :class:`Z3Encoder` is the :class:`~mcsynth.engines.encoding.Encoder` on a Z3
   solver: Booleans are Z3 Booleans, bounded integers and enums are Z3
   integers with range constraints, and the language's arithmetic maps to
   linear/non-linear integer arithmetic directly (floor ``/`` and ``%``, with
   the evaluator's ``x / 0 = 0``) -- no bit-blasting.
-* :class:`SmtEngine` decides GR(1) realizability completely the way the
-  ``sat`` engine does: the game graph is enumerated by Z3 (projected
-  AllSAT, :mod:`mcsynth.engines.satsucc`) and solved by the explicit
-  fixpoint; ``method="bounded"`` runs bounded synthesis on Z3 instead.
-  Bounded-horizon games are :func:`solve_bounded` with ``backend="smt"``.
+  The ``smt`` engine (:mod:`mcsynth.synthesis.smt`) enumerates and solves
+  games on it; bounded-horizon games are
+  :func:`mcsynth.engines.bounded.solve_bounded` with ``backend="smt"``.
 * :func:`check_timing` checks a mission's timing -- travel times along each
   robot's task sequence, precedence between tasks, deadlines -- as a
   difference-logic problem (the start-time formulation of job-shop
@@ -24,15 +22,14 @@ import itertools
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
-from mcsynth.engines.base import InitSemantics, Progress, Result
-from mcsynth.engines.bounded import Terms, solve_bounded
+from mcsynth.engines.encoding import Terms
 from mcsynth.engines.support import require
 from mcsynth.errors import McsynthError
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.spec import GR1Spec
 
-__all__ = ["Z3Encoder", "SmtEngine", "ENGINE", "check_timing", "TimingCheck", "solve_bounded"]
+__all__ = ["Z3Encoder", "check_timing", "TimingCheck"]
 
 _z3: Any = None
 
@@ -45,7 +42,7 @@ def _z3mod() -> Any:
 
 
 class Z3Encoder:
-    """:class:`~mcsynth.engines.bounded.Encoder` on one Z3 solver (integers as integers)."""
+    """:class:`~mcsynth.engines.encoding.Encoder` on one Z3 solver (integers as integers)."""
 
     def __init__(self, spec: GR1Spec) -> None:
         z3 = _z3mod()
@@ -224,34 +221,6 @@ def _compile(z3: Any, f: Formula, env: Mapping[str, Any], vmap: Mapping[str, Var
             return z3.If(b == 0, 0, q)
         return z3.If(b == 0, 0, a - b * q)
     raise ValueError(f"cannot compile temporal operator {op!r}: classify the clause first")
-
-
-class SmtEngine:
-    """Z3-based GR(1) synthesis (see module docstring)."""
-
-    name = "smt"
-
-    def __init__(self, method: str = "graph", max_states: int = 8) -> None:
-        if method not in ("graph", "bounded"):
-            raise McsynthError(f'unknown smt method "{method}"; the methods are: graph, bounded')
-        self.method = method
-        self.max_states = max_states
-
-    def synthesize(self, spec: GR1Spec, *,
-                   init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
-                   strategy: bool = True, timeout: float | None = None,
-                   progress: Progress | None = None) -> Result:
-        _z3mod()
-        if self.method == "bounded":
-            from mcsynth.engines.bounded_synthesis import bounded_synthesis
-            return bounded_synthesis(spec, self.max_states, init=init, backend="smt",
-                                     timeout=timeout, progress=progress, engine=self.name)
-        from mcsynth.engines.sat import synthesize_via_graph
-        return synthesize_via_graph(spec, self.name, "smt", init=init, strategy=strategy,
-                                    timeout=timeout, progress=progress)
-
-
-ENGINE = SmtEngine()
 
 
 # ---------------------------------------------------------------------------

@@ -1,22 +1,11 @@
-"""Unrealizable cores and the text of ``mcsynth explain``.
-
-:func:`unrealizable_core` shrinks the system guarantees of an unrealizable
-spec to a minimal set that is still unrealizable, by deletion (the
-classic linear deletion filter for minimal unsatisfiable subsets, e.g.
-Marques-Silva, *Minimal unsatisfiability: models, algorithms and
-applications*, ISMVL 2010; used for GR(1) by Cimatti, Roveri, Schuppan and
-Tchaltsev, *Diagnostic information for realizability*, VMCAI 2008): try
-each guarantee clause in turn, drop it for good when the rest is still
-unrealizable.  Every clause that remains is necessary: without it (and
-with the other remaining ones) the spec becomes realizable.  Assumptions
-are kept whole.  Each realizability check is one run of the explicit
-engine without strategy extraction.
+"""The text of ``mcsynth explain``: verdict, semantics, core and a played counterstrategy.
 
 :func:`explain` builds the report: the verdict, the initial-state semantics
 and what mcsynth answers on its edge cases, for an unrealizable spec the
-core (each clause with its ``file:line``) and the environment's
-counterstrategy played against a system that always takes its first legal
-answer, as a step table (:func:`mcsynth.strategy.counter.play_table`).
+core (:func:`mcsynth.synthesis.explicit.unrealizable_core`, each clause with its
+``file:line``) and the environment's counterstrategy played against a
+system that always takes its first legal answer, as a step table
+(:func:`mcsynth.synthesis.counter.play_table`).
 """
 
 from __future__ import annotations
@@ -29,9 +18,7 @@ from mcsynth.engines.base import InitSemantics, Result, Status
 from mcsynth.errors import TimeoutExpired
 from mcsynth.logic.spec import Clause, GR1Spec
 
-__all__ = ["unrealizable_core", "explain", "Explanation", "SEMANTICS_NOTE"]
-
-_GUARANTEES = ("sys_init", "sys_safety", "sys_justice")
+__all__ = ["explain", "Explanation", "SEMANTICS_NOTE"]
 
 SEMANTICS_NOTE = {
     InitSemantics.ALL_ENV_EXIST_SYS_INIT:
@@ -50,45 +37,6 @@ SEMANTICS_NOTE = {
         "only one of env_init / sys_init may be given: every state of env_init must be winning, "
         "or some state of sys_init (the strategy picks it); both empty means env_init = true",
 }
-
-
-def _check(spec: GR1Spec, init: InitSemantics, deadline: float | None) -> Status:
-    from mcsynth.engines.explicit import synthesize
-    left = None if deadline is None else deadline - time.perf_counter()
-    if left is not None and left <= 0:
-        raise TimeoutExpired("the unrealizable core did not finish within the timeout")
-    r = synthesize(spec, init=init, strategy=False, counterstrategy=False, timeout=left)
-    if r.status is Status.UNKNOWN:
-        raise TimeoutExpired("the unrealizable core did not finish within the timeout")
-    return r.status
-
-
-def unrealizable_core(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT,
-                      timeout: float | None = None,
-                      progress: Callable[[int, int | None, str], None] | None = None
-                      ) -> tuple[Clause, ...]:
-    """A minimal set of guarantee clauses that is still unrealizable (see module docstring).
-
-    ``spec`` must be unrealizable under ``init``; the result is in the
-    order of the spec's sections (sys_init, sys_safety, sys_justice).
-    """
-    deadline = None if timeout is None else time.perf_counter() + timeout
-    keep: dict[str, list[Clause]] = {s: list(spec.section(s)) for s in _GUARANTEES}  # type: ignore[arg-type]
-    total = sum(len(v) for v in keep.values())
-    done = 0
-    for sec in _GUARANTEES:
-        idx = 0
-        while idx < len(keep[sec]):
-            trial = {s: tuple(v) for s, v in keep.items()}
-            trial[sec] = tuple(keep[sec][:idx] + keep[sec][idx + 1:])
-            if _check(spec.with_sections(**trial), init, deadline) is Status.UNREALIZABLE:
-                keep[sec].pop(idx)
-            else:
-                idx += 1
-            done += 1
-            if progress is not None:
-                progress(done, total, "core candidates")
-    return tuple(c for s in _GUARANTEES for c in keep[s])
 
 
 @dataclass
@@ -145,8 +93,8 @@ def explain(spec: GR1Spec, *, init: InitSemantics = InitSemantics.ALL_ENV_EXIST_
             timeout: float | None = None, result: Result | None = None,
             progress: Callable[[int, int | None, str], None] | None = None) -> Explanation:
     """Realizability, and for an unrealizable spec its core and a played counterstrategy."""
-    from mcsynth.engines.explicit import synthesize
-    from mcsynth.strategy.counter import play_table, replay
+    from mcsynth.synthesis.counter import play_table, replay
+    from mcsynth.synthesis.explicit import synthesize, unrealizable_core
     t0 = time.perf_counter()
     r = result or synthesize(spec, init=init, strategy=False, timeout=timeout, progress=progress)
     ex = Explanation(None if r.status is Status.UNKNOWN else r.realizable, init.value,

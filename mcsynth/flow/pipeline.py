@@ -184,7 +184,7 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
 
 def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress | None,
               machines: dict[str, Mealy] | None, *, freeze: bool) -> FlowResult:
-    from mcsynth.engines import get_engine
+    from mcsynth.synthesis.registry import get_engine
     from mcsynth.robots.contracts import (
         environment_contract, mission_contract, robot_contract, system_contract)
 
@@ -458,7 +458,7 @@ def _synthesize(engine: Any, spec: Any, timeout: float | None, *, verify: bool) 
     its synthesis, and the robots' machines are cut from it anyway.
     """
     if not verify and getattr(engine, "name", None) == "explicit":
-        from mcsynth.engines import explicit
+        from mcsynth.synthesis import explicit
         return explicit.synthesize(spec, timeout=timeout, verify=False, minimize=False,
                                    limits=getattr(engine, "limits", None))
     return engine.synthesize(spec, timeout=timeout)

@@ -30,20 +30,20 @@ which the environment meets all its assumptions and some goal is never met.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping, Sequence
+from typing import Any, Callable, Literal, Mapping, Sequence
 
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics
+from mcsynth.engines.explicit import Arena, InitCheck, Solution
+from mcsynth.engines.game import Game
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 
-if TYPE_CHECKING:
-    from mcsynth.engines.explicit import Arena, InitCheck, Solution
-    from mcsynth.engines.game import Game
 
 __all__ = ["CounterStrategy", "Play", "counterstrategy", "replay", "play_table",
            "first_legal", "SystemChoice", "Value"]
@@ -133,7 +133,7 @@ def _env_advance(je: np.ndarray, mem: np.ndarray, ids: np.ndarray) -> np.ndarray
 class _EventPlan:
     """The environment's choices for the states of one removal event."""
 
-    def __init__(self, ar: "Arena", sol: "Solution", e: int) -> None:
+    def __init__(self, ar: "Arena", sol: Solution, e: int) -> None:
         game = ar.game
         ev = sol.event
         region = ev <= e
@@ -182,13 +182,10 @@ class _EventPlan:
             self.choice[i] = best
 
 
-def counterstrategy(game: "Game", sol: "Solution", chk: "InitCheck", init: InitSemantics, *,
-                    arena: "Arena | None" = None, deadline: float | None = None
+def counterstrategy(game: Game, sol: Solution, chk: InitCheck, init: InitSemantics, *,
+                    arena: Arena | None = None, deadline: float | None = None
                     ) -> CounterStrategy:
     """The environment's strategy from the losing initial choice ``chk`` (module docstring)."""
-    import time
-
-    from mcsynth.engines.explicit import Arena
     ar = arena or Arena(game)
     n = game.n_states
     a = sol.je.shape[0]

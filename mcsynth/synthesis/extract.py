@@ -37,26 +37,25 @@ nodes, where they cost milliseconds; a larger machine gets one more greedy
 pass (popular, preferring a rank drop to a known node) if its nodes have at
 most :data:`LARGE_WORK` answers, and the fewer nodes win.
 
-Kept apart from the engine so extraction heuristics can change without
-touching the fixpoint; every machine it returns is verified by the caller.
+Kept apart from the solver (it is the synthesis layer's, over any engine that
+solves an enumerated game) so extraction heuristics can change without
+touching the fixpoint; every machine it returns is verified by the caller
+(:func:`mcsynth.synthesis.explicit.solve_game`).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mcsynth.engines.explicit import Solution, advance_mode
 from mcsynth.engines.game import Game, expand, unique, unique_inverse
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.strategy.mealy import Mealy, by_input
 
-if TYPE_CHECKING:
-    from mcsynth.engines.explicit import Solution
-
-__all__ = ["extract_strategy", "candidate_strategies", "advance_mode", "VARIANT_NODES",
+__all__ = ["extract_strategy", "candidate_strategies", "VARIANT_NODES",
            "LARGE_WORK", "MERGE_CHECKS"]
 
 _INF = np.int32(np.iinfo(np.int32).max)
@@ -73,21 +72,6 @@ LARGE_WORK = 1 << 21
 MERGE_CHECKS = 128
 # (mode, state) key spaces up to this size use dense id maps
 _DENSE_KEYS = 1 << 26
-
-
-def advance_mode(sol: Solution, mode: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """The goal pursued after visiting ``ids`` in ``mode``: skip goals met there (at most k)."""
-    k, n = sol.js.shape
-    flat = sol.js.reshape(-1)
-    m = np.array(mode, dtype=np.int64, copy=True)
-    ids = np.asarray(ids, dtype=np.int64)
-    act = np.flatnonzero(flat[m * n + ids])
-    for _ in range(k):
-        if act.size == 0:
-            break
-        m[act] = (m[act] + 1) % k
-        act = act[flat[m[act] * n + ids[act]]]
-    return m
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,8 @@ Three SAT techniques, one engine:
   reachable game graph is enumerated by incremental projected AllSAT
   (:mod:`mcsynth.engines.satsucc`) -- no brute-force product of domains --
   and the explicit engine's GR(1) fixpoint, strategy extraction and
-  minimization (:mod:`mcsynth.engines.explicit`) run on it unchanged;
+  minimization (:func:`mcsynth.synthesis.explicit.solve_game`) run on it
+  unchanged;
 * ``method="bounded"``: bounded synthesis (:mod:`mcsynth.engines.bounded_synthesis`),
   the smallest Mealy machine with at most ``max_states`` states; it proves
   realizability only, and answers UNKNOWN when the bound is reached;
@@ -14,13 +15,16 @@ Three SAT techniques, one engine:
   question, :func:`mcsynth.engines.bounded.solve_bounded`, re-exported here.
 
 Every strategy goes through :func:`mcsynth.strategy.verify.verify`.
+The ``smt`` engine (:mod:`mcsynth.synthesis.smt`) is the same on Z3.
 """
 
 from __future__ import annotations
 
 import time
+
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.bounded import solve_bounded
+from mcsynth.engines.explicit import init_roots
 from mcsynth.engines.support import Deadline, check_domains, require
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.spec import GR1Spec
@@ -32,8 +36,8 @@ def synthesize_via_graph(spec: GR1Spec, engine: str, backend: str, *,
                          init: InitSemantics, strategy: bool, timeout: float | None,
                          progress: Progress | None) -> Result:
     """Solver-enumerated game graph + the explicit fixpoint (see module docstring)."""
-    from mcsynth.engines.explicit import init_roots, solve_game
     from mcsynth.engines.satsucc import build_game_sat
+    from mcsynth.synthesis.explicit import solve_game
     t0 = time.perf_counter()
     check_domains(spec, engine)
     deadline = Deadline(timeout, f"{engine} synthesis")
@@ -75,3 +79,4 @@ class SatEngine:
 
 
 ENGINE = SatEngine()
+
