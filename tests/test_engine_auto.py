@@ -100,13 +100,13 @@ def test_huge_domain_spec_picks_bdd() -> None:
 
 
 def test_radix_weights_past_int64_are_refused_not_wrapped() -> None:
-    from mcsynth.engines.game import _Radix
+    from mcsynth.engines.codec import Radix
     spec = spec_of(HUGE)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.raises(McsynthError, match="2\\^6"):
-            _Radix(spec.variables)
-        r = _Radix(spec.outputs)
+            Radix(spec.variables)
+        r = Radix(spec.outputs)
     assert r.w[:, 0].tolist() == [1]
 
 
@@ -207,5 +207,5 @@ def test_gr1c_corpus_default_engine_verdict(name: str, expected: str) -> None:
 
 
 def test_code_bits_match_the_explicit_engine() -> None:
-    from mcsynth.engines import game
-    assert 1 << CODE_BITS == game._CODE_LIMIT
+    from mcsynth.engines.codec import CODE_LIMIT
+    assert 1 << CODE_BITS == CODE_LIMIT

@@ -145,7 +145,7 @@ def test_bench_cpu_step_clock_runs_the_command_and_is_tabulated_apart() -> None:
 
 def test_robust_flow_imports_no_masked_arrays_nor_lark(tmp_path: "Path") -> None:
     unwanted = ("numpy.ma", "lark", "numpy.random", "mcsynth.engines.bounded",
-                "mcsynth.engines.oneplayer", "pysat")
+                "mcsynth.engines.oneplayer", "mcsynth.engines.sat_encoder", "pysat")
     import subprocess
     import sys
     from tests.conftest import ENCODINGS

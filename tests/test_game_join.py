@@ -1,6 +1,6 @@
 """The clause join of game construction and verify: exact models, wide encodings.
 
-The join (``mcsynth.engines.game.Join``) must return exactly the assignments a
+The join (``mcsynth.engines.join.Join``) must return exactly the assignments a
 brute-force enumeration finds, whatever shortcuts its plan takes (bitmask
 intersection of tables, Boolean definitions computed instead of enumerated,
 split implications, retired partial checks).  Games whose ``x * ysize + y``
@@ -17,7 +17,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from mcsynth.engines.game import GameLimits, Join, build_game, decode_codes
+from mcsynth.engines.codec import decode_codes
+from mcsynth.engines.game import build_game
+from mcsynth.engines.game_limits import GameLimits
+from mcsynth.engines.join import Join
 from mcsynth.logic.ast import Const, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key

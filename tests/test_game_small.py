@@ -2,10 +2,10 @@
 
 Safety sections whose keys span a small grid are evaluated whole
 (:mod:`mcsynth.engines.dense`) and answered from that table
-(``game._DenseJoin``); when both are, a BFS batch takes its moves and answers
-straight from state codes (``game._DenseMoves``).  One-hot encodings list
+(``move_tables.DenseJoin``); when both are, a BFS batch takes its moves and answers
+straight from state codes (``move_tables.DenseMoves``).  One-hot encodings list
 their next valuations (``exactly one`` clauses): their relations are tabulated
-over the listed valuations (``game._ListedMoves``).  The game must be the one
+over the listed valuations (``move_tables.ListedMoves``).  The game must be the one
 the join planner builds, array for array (states and their ids, CSR arrays,
 roots, the input projection of env_init): on the gr1c grid worlds, on random
 specs over int, enum and Boolean domains, and on edge cases.  The join path
@@ -24,9 +24,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import mcsynth.engines.game as game_mod
+import mcsynth.engines.move_tables as tables_mod
 from mcsynth.engines.dense import TooLarge, dense_table
-from mcsynth.engines.game import Game, GameLimits, build_game, split_conjuncts
+from mcsynth.engines.clause_tables import split_conjuncts
+from mcsynth.engines.game import Game, build_game
+from mcsynth.engines.game_limits import GameLimits
 from mcsynth.formats.load import load_module
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.parser import parse_text
@@ -44,20 +46,20 @@ class _path:
 
     def __init__(self, small: bool | str) -> None:
         self.small = small
-        self.saved = game_mod.DENSE_CELLS, game_mod.LISTED_CELLS
+        self.saved = tables_mod.DENSE_CELLS, tables_mod.LISTED_CELLS
 
     def __enter__(self) -> None:
-        game_mod.DENSE_CELLS = self.saved[0] if self.small is True else 0
-        game_mod.LISTED_CELLS = self.saved[1] if self.small else 0
-        game_mod._SHARED.clear()
+        tables_mod.DENSE_CELLS = self.saved[0] if self.small is True else 0
+        tables_mod.LISTED_CELLS = self.saved[1] if self.small else 0
+        tables_mod._SHARED.clear()
 
     def __exit__(self, *exc: Any) -> None:
-        game_mod.DENSE_CELLS, game_mod.LISTED_CELLS = self.saved
-        game_mod._SHARED.clear()
+        tables_mod.DENSE_CELLS, tables_mod.LISTED_CELLS = self.saved
+        tables_mod._SHARED.clear()
 
 
 def _dense_sections() -> int:
-    return sum(isinstance(j, game_mod._DenseJoin) for j in game_mod._SHARED.values())
+    return sum(isinstance(j, tables_mod.DenseJoin) for j in tables_mod._SHARED.values())
 
 
 def _arrays(g: Game) -> Iterator[tuple[str, Any]]:
@@ -84,13 +86,13 @@ def _both(spec: GR1Spec, **kw: Any) -> tuple[Game, Game, int]:
     with _path(True):
         g = build_game(spec, **kw)
         used = _dense_sections()
-    saved = game_mod._SMALL_EDGES
-    game_mod._SMALL_EDGES = 0
+    saved = tables_mod._SMALL_EDGES
+    tables_mod._SMALL_EDGES = 0
     try:
         with _path(True):
             layered = build_game(spec, **kw)
     finally:
-        game_mod._SMALL_EDGES = saved
+        tables_mod._SMALL_EDGES = saved
     assert_same_game(g, layered)
     with _path(False):
         ref = build_game(spec, **kw)
@@ -125,15 +127,15 @@ def test_gridworlds_dense_path_gives_the_join_game(path: str) -> None:
 def test_a_dropped_clause_is_caught() -> None:
     """The comparison above sees a dense path that loses one clause of a section."""
     spec = load_module(Path(GRIDWORLDS[3])).contracts[0].to_spec()   # 2x10, ints
-    real = game_mod.dense_table
+    real = tables_mod.dense_table
 
     def lossy(formulas: Any, *args: Any) -> Any:
         return real(formulas[:-1], *args)
-    game_mod.dense_table = lossy    # type: ignore[assignment]
+    tables_mod.dense_table = lossy    # type: ignore[assignment]
     try:
         g, ref, used = _both(spec)
     finally:
-        game_mod.dense_table = real
+        tables_mod.dense_table = real
     assert used
     with pytest.raises(AssertionError):
         assert_same_game(g, ref)
@@ -142,16 +144,16 @@ def test_a_dropped_clause_is_caught() -> None:
 def test_a_dropped_clause_of_a_listed_table_is_caught() -> None:
     """Likewise for the tables over listed valuations (a one-hot grid world)."""
     spec = load_module(Path(GRIDWORLDS[4])).contracts[0].to_spec()   # 2x10, one-hot
-    real = game_mod.listed_table
+    real = tables_mod.listed_table
 
     def lossy(formulas: Any, *args: Any) -> Any:
         return real(formulas[1:], *args)
-    game_mod.listed_table = lossy    # type: ignore[assignment]
+    tables_mod.listed_table = lossy    # type: ignore[assignment]
     try:
         with _path(True):
             g = build_game(spec)
     finally:
-        game_mod.listed_table = real
+        tables_mod.listed_table = real
     with _path(False):
         ref = build_game(spec)
     assert g.stats["tables"] == "listed"

@@ -22,8 +22,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import mcsynth.engines.game as game_mod
-from mcsynth.engines.game import GameLimits, Join, build_game, shared_join
+import mcsynth.engines.join as join_mod
+import mcsynth.engines.move_tables as tables_mod
+from mcsynth.engines.game import build_game
+from mcsynth.engines.game_limits import GameLimits
+from mcsynth.engines.join import Join
+from mcsynth.engines.move_tables import shared_join
 from mcsynth.logic.evaluate import key
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import GR1Spec
@@ -135,17 +139,22 @@ class _general_path:
     def __enter__(self) -> None:
         names = ["LIT_FAMILIES"] + (["_CTX_SPACE", "_FUSED_SMALL", "_SHARED_CELLS",
                                      "DENSE_CELLS"] if self.every else [])
-        self.saved = {k: getattr(game_mod, k) for k in names}
-        game_mod.LIT_FAMILIES = False
+        self.saved = {k: getattr(_owner(k), k) for k in names}
+        join_mod.LIT_FAMILIES = False
         if self.every:
-            game_mod._CTX_SPACE = game_mod._FUSED_SMALL = game_mod.DENSE_CELLS = 0
-            game_mod._SHARED_CELLS = -1
-        game_mod._SHARED.clear()
+            join_mod._CTX_SPACE = join_mod._FUSED_SMALL = tables_mod.DENSE_CELLS = 0
+            tables_mod._SHARED_CELLS = -1
+        tables_mod._SHARED.clear()
 
     def __exit__(self, *exc: Any) -> None:
         for k, v in self.saved.items():
-            setattr(game_mod, k, v)
-        game_mod._SHARED.clear()
+            setattr(_owner(k), k, v)
+        tables_mod._SHARED.clear()
+
+
+def _owner(name: str) -> Any:
+    """The module whose setting ``name`` is (the join's or the move tables')."""
+    return tables_mod if name in ("_SHARED_CELLS", "DENSE_CELLS") else join_mod
 
 
 def _joins(spec: GR1Spec, limits: GameLimits) -> Iterator[tuple[Join, Any, list[str], list[str]]]:
@@ -167,8 +176,8 @@ _SETTINGS = settings(max_examples=60, deadline=None, database=None,
 def test_literal_families_join_like_enumeration(spec: GR1Spec, seed: int,
                                                 tabled: bool) -> None:
     """Also with and without the context table (10 rows: the second run builds it)."""
-    saved = game_mod._CTX_SPACE
-    game_mod._CTX_SPACE = saved if tabled else 0
+    saved = join_mod._CTX_SPACE
+    join_mod._CTX_SPACE = saved if tabled else 0
     try:
         for limits in (GameLimits(), NO_TABLES, SOME_TABLES):
             for join, clauses, fixed, bind in _joins(spec, limits):
@@ -176,7 +185,7 @@ def test_literal_families_join_like_enumeration(spec: GR1Spec, seed: int,
                                             seed=seed)
                 assert (join._ctx is not None) == (tabled and join._ctx_space > 0)
     finally:
-        game_mod._CTX_SPACE = saved
+        join_mod._CTX_SPACE = saved
 
 
 def _edges(g: Any) -> np.ndarray:
@@ -371,7 +380,7 @@ def test_shared_robot_target_family_on_a_10x10_scenario() -> None:
 def test_radix_matrices_code_like_the_column_encoder(n: int) -> None:
     """The BFS's radix matrices (one vectorized pass on few cells, Horner's rule
     row by row on many) give the codes and values of encode_cols/decode_codes."""
-    from mcsynth.engines.game import _Radix, decode_codes, encode_cols
+    from mcsynth.engines.codec import Radix, decode_codes, encode_cols
     from mcsynth.logic.domains import Domain, Variable
     vs = [Variable("a", Domain.int_range(-3, 4), "sys"), Variable("b", Domain.boolean(), "sys"),
           Variable("c", Domain.enum(("u", "v", "w")), "sys"),
@@ -379,7 +388,7 @@ def test_radix_matrices_code_like_the_column_encoder(n: int) -> None:
     rng = np.random.default_rng(n)
     cols = {v.name: rng.integers(v.domain.lo, v.domain.hi + 1, n) for v in vs}
     rows = np.stack([cols[v.name] for v in vs])
-    radix = _Radix(vs)
+    radix = Radix(vs)
     codes = encode_cols(vs, cols)
     assert np.array_equal(radix.encode(rows), codes)
     assert np.array_equal(radix.encode(rows.astype(np.int16)), codes)

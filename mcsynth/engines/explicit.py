@@ -83,7 +83,8 @@ from typing import Any
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress
-from mcsynth.engines.game import Game, expand, unique, unique_inverse
+from mcsynth.engines.arrays import expand, unique, unique_inverse
+from mcsynth.engines.game import Game
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.spec import Clause, GR1Spec

@@ -40,7 +40,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from mcsynth.engines.game import expand, split_conjuncts, unique
+from mcsynth.engines.arrays import expand, unique
+from mcsynth.engines.clause_tables import split_conjuncts
 from mcsynth.logic.ast import Formula, Name, Op, conj, names, walk
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula

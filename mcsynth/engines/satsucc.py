@@ -32,7 +32,8 @@ import numpy as np
 from mcsynth.engines.base import Progress
 from mcsynth.engines.backends import make_encoder
 from mcsynth.engines.encoding import Encoder, Terms
-from mcsynth.engines.game import _CODE_LIMIT, Game, _space, encode_cols
+from mcsynth.engines.codec import CODE_LIMIT, encode_cols, space_size
+from mcsynth.engines.game import Game
 from mcsynth.engines.support import Deadline
 from mcsynth.errors import McsynthError
 from mcsynth.logic.ast import conj
@@ -157,12 +158,13 @@ def build_game_sat(spec: GR1Spec, *, init_roots: str = "both", backend: str = "s
     ins, outs, vs = spec.inputs, spec.outputs, spec.variables
     if not vs:
         raise McsynthError("the spec declares no variables")
-    if _space(vs) >= _CODE_LIMIT:
+    if space_size(vs) >= CODE_LIMIT:
         # the game's state codes are x * ysize + y in one int64: beyond that
         # they would wrap and the initial-state check would read garbage
         raise McsynthError(
             f"the {backend} engine encodes a state's inputs and outputs in 64 bits; this spec "
-            f"has {_space(ins)} input and {_space(outs)} output valuations (try --engine bdd)")
+            f"has {space_size(ins)} input and {space_size(outs)} output valuations "
+            f"(try --engine bdd)")
     init_clauses: tuple[Clause, ...] = {
         "both": tuple(spec.env_init) + tuple(spec.sys_init), "env": tuple(spec.env_init),
         "sys": tuple(spec.sys_init), "all": ()}[init_roots]

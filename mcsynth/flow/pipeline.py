@@ -599,7 +599,7 @@ def _reachable(ptr: np.ndarray, dst: np.ndarray, node_ok: np.ndarray, sources: n
     """Nodes reachable from ``sources`` through nodes where ``node_ok`` holds (CSR, BFS by levels)."""
     # game's unique: a plain np.unique makes numpy import its masked arrays (~20 ms);
     # imported here, as the synthesis that runs before this imports it anyway
-    from mcsynth.engines.game import unique
+    from mcsynth.engines.arrays import unique
     seen = np.zeros(n, dtype=bool)
     seen[sources] = True
     front = unique(sources)

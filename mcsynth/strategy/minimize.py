@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcsynth.engines.game import unique, unique_inverse
+from mcsynth.engines.arrays import unique, unique_inverse
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["minimize", "quotient", "equivalence_classes", "merge_equal_labels"]

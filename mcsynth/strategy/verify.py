@@ -29,7 +29,7 @@ of the solver that produced the machine:
    contexts is too large (the one-hot ``free_i`` cells and sensors of a
    holistic multi-robot spec tie 2^32 input valuations to a few positions)
    is enumerated instead by the clause join of game construction
-   (:class:`mcsynth.engines.game.Join`, binding one variable at a time and
+   (:class:`mcsynth.engines.join.Join`, binding one variable at a time and
    dropping partial rows as soon as a clause fails), which costs about the
    number of admissible moves; it shares no code with the solver's
    fixpoint.  Only when a node has fewer distinct successors than allowed
@@ -61,7 +61,9 @@ import numpy as np
 
 from mcsynth import limits
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.game import GameLimits, Join, JoinTooLarge, unique
+from mcsynth.engines.arrays import unique
+from mcsynth.engines.game_limits import GameLimits
+from mcsynth.engines.join import Join, JoinTooLarge
 from mcsynth.errors import McsynthError
 from mcsynth.graphs import edge_index, scc_labels
 from mcsynth.logic.ast import Const, Formula, Name, Op, conj
@@ -991,7 +993,7 @@ class _Join:
     def _sparse(self, pieces: list[_Piece], vmap: dict[str, Variable], members: tuple[int, ...],
                 ctx_keys: list[str], ctx: Mapping[str, np.ndarray], rows: np.ndarray,
                 u: int) -> _Group:
-        """Models by a clause join (:class:`mcsynth.engines.game.Join`), contexts in batches.
+        """Models by a clause join (:class:`mcsynth.engines.join.Join`), contexts in batches.
 
         The join binds one free variable at a time and drops partial rows as
         soon as a clause fails, so its work follows the number of models, not

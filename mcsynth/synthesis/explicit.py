@@ -30,7 +30,8 @@ import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
 from mcsynth.engines.explicit import Arena, InitCheck, init_roots, initial_check, solve
-from mcsynth.engines.game import Game, GameLimits, build_game
+from mcsynth.engines.game import Game, build_game
+from mcsynth.engines.game_limits import GameLimits
 from mcsynth.engines.reduce import reduce_spec
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.ast import TRUE, Const, Formula, Op, conj, eq

@@ -51,7 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcsynth.engines.explicit import Solution, advance_mode
-from mcsynth.engines.game import Game, expand, unique, unique_inverse
+from mcsynth.engines.arrays import expand, unique, unique_inverse
+from mcsynth.engines.game import Game
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.strategy.mealy import Mealy, by_input
 
