@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mcsynth.engines.explicit import Arena
+from mcsynth.engines.arena import Arena
 from mcsynth.engines.game import Game, build_game
 from mcsynth.logic.parser import parse_text
 
@@ -114,10 +114,10 @@ def test_member_is_isin(a: list[int], b: list[int]) -> None:
 
 
 def _grow_sequence(game: Game, seed: int, lists: bool, dense: bool) -> list[np.ndarray]:
-    from mcsynth.engines.explicit import _Growing
+    from mcsynth.engines.arena import Growing
     ar = Arena(game, compress_above=0 if seed % 2 else game.ans_to.shape[0])
     ar.dense = dense
-    grown = _Growing(ar, lists=lists)
+    grown = Growing(ar, lists=lists)
     rng = np.random.default_rng(seed)
     target = np.zeros(game.n_states, dtype=bool)
     out = []

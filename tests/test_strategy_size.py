@@ -24,7 +24,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mcsynth.engines.base import InitSemantics, Status
-from mcsynth.engines.explicit import Arena, initial_check, init_roots, solve
+from mcsynth.engines.arena import Arena
+from mcsynth.engines.explicit import initial_check, init_roots, solve
 from mcsynth.synthesis.explicit import synthesize
 from mcsynth.engines.game import Game, build_game
 from mcsynth.logic.domains import BOOL, Variable

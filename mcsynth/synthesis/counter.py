@@ -37,7 +37,8 @@ from typing import Any, Callable, Literal, Mapping, Sequence
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics
-from mcsynth.engines.explicit import Arena, InitCheck, Solution
+from mcsynth.engines.arena import Arena
+from mcsynth.engines.explicit import InitCheck, Solution
 from mcsynth.engines.game import Game
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.logic.domains import Variable

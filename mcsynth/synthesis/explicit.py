@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from mcsynth.engines.base import InitSemantics, Progress, Result, Status
-from mcsynth.engines.explicit import Arena, InitCheck, init_roots, initial_check, solve
+from mcsynth.engines.arena import Arena
+from mcsynth.engines.explicit import InitCheck, init_roots, initial_check, solve
 from mcsynth.engines.game import Game, build_game
 from mcsynth.engines.game_limits import GameLimits
 from mcsynth.engines.reduce import reduce_spec
