@@ -1,8 +1,9 @@
 """Fast paths of game construction give the game the general path and enumeration give.
 
 * untabulated disjunctions of literals (``t = i & p != j -> t' = k`` families
-  over keys too wide for a truth table) are checked as one :class:`_Lits`
-  family and fix the key of their consequent on the rows where they fire;
+  over keys too wide for a truth table) are checked as one
+  :class:`mcsynth.engines.clause_tables.LitFamily` family and fix the key of
+  their consequent on the rows where they fire;
 * joins of small specs are shared between builds (:func:`shared_join`);
 * a join reading few source valuations answers from a table of all of them;
 * fused table checks on few rows compute their indices by matrix products.
