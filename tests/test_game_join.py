@@ -1,6 +1,6 @@
 """The clause join of game construction and verify: exact models, wide encodings.
 
-The join (``mcsynth.engines.game.Join``) must return exactly the assignments a
+The join (``mcsynth.engines.join.Join``) must return exactly the assignments a
 brute-force enumeration finds, whatever shortcuts its plan takes (bitmask
 intersection of tables, Boolean definitions computed instead of enumerated,
 split implications, retired partial checks).  Games whose ``x * ysize + y``
@@ -17,7 +17,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from mcsynth.engines.game import GameLimits, Join, build_game, decode_codes
+from mcsynth.engines.codec import decode_codes
+from mcsynth.engines.game import build_game
+from mcsynth.engines.game_limits import GameLimits
+from mcsynth.engines.join import Join
 from mcsynth.logic.ast import Const, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.evaluate import compile_formula, key
@@ -137,7 +140,7 @@ def test_join_models_equal_brute_force(section: str) -> None:
 
 
 def test_line_synthesizes_and_verifies() -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     spec = _spec(_line_text())
     res = synthesize(spec)
     assert res.realizable and res.strategy is not None
@@ -176,7 +179,7 @@ def test_game_codes_do_not_overflow_on_wide_encodings() -> None:
 
 
 def test_wide_spec_synthesizes_and_verifies() -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     spec = _spec(_wide_text())
     res = synthesize(spec)
     assert res.realizable and res.strategy is not None
@@ -220,7 +223,7 @@ def test_verify_joins_wide_input_groups_like_the_dense_grid() -> None:
 
 
 def test_verify_on_wide_inputs_accepts_the_synthesized_and_rejects_a_broken_one() -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     spec = _spec(_hot_text())
     res = synthesize(spec, minimize=False)
     assert res.realizable and res.strategy is not None
@@ -305,7 +308,7 @@ def test_join_binds_point_lists_and_pinned_keys_at_once(section: str) -> None:
 def test_onehot_game_matches_the_integer_encoding() -> None:
     """The one-hot line and the same line with an integer position have the same
     reachable game up to the encoding: as many states, moves and answers."""
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     hot = _spec(_onehot_text())
     n = ONEHOT_CELLS
     moves = "".join(f"    always pos = {i} -> " + " || ".join(

@@ -1,8 +1,9 @@
 """Fast paths of game construction give the game the general path and enumeration give.
 
 * untabulated disjunctions of literals (``t = i & p != j -> t' = k`` families
-  over keys too wide for a truth table) are checked as one :class:`_Lits`
-  family and fix the key of their consequent on the rows where they fire;
+  over keys too wide for a truth table) are checked as one
+  :class:`mcsynth.engines.clause_tables.LitFamily` family and fix the key of
+  their consequent on the rows where they fire;
 * joins of small specs are shared between builds (:func:`shared_join`);
 * a join reading few source valuations answers from a table of all of them;
 * fused table checks on few rows compute their indices by matrix products.
@@ -22,8 +23,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import mcsynth.engines.game as game_mod
-from mcsynth.engines.game import GameLimits, Join, build_game, shared_join
+import mcsynth.engines.join as join_mod
+import mcsynth.engines.move_tables as tables_mod
+from mcsynth.engines.game import build_game
+from mcsynth.engines.game_limits import GameLimits
+from mcsynth.engines.join import Join
+from mcsynth.engines.move_tables import shared_join
 from mcsynth.logic.evaluate import key
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import GR1Spec
@@ -135,17 +140,22 @@ class _general_path:
     def __enter__(self) -> None:
         names = ["LIT_FAMILIES"] + (["_CTX_SPACE", "_FUSED_SMALL", "_SHARED_CELLS",
                                      "DENSE_CELLS"] if self.every else [])
-        self.saved = {k: getattr(game_mod, k) for k in names}
-        game_mod.LIT_FAMILIES = False
+        self.saved = {k: getattr(_owner(k), k) for k in names}
+        join_mod.LIT_FAMILIES = False
         if self.every:
-            game_mod._CTX_SPACE = game_mod._FUSED_SMALL = game_mod.DENSE_CELLS = 0
-            game_mod._SHARED_CELLS = -1
-        game_mod._SHARED.clear()
+            join_mod._CTX_SPACE = join_mod._FUSED_SMALL = tables_mod.DENSE_CELLS = 0
+            tables_mod._SHARED_CELLS = -1
+        tables_mod._SHARED.clear()
 
     def __exit__(self, *exc: Any) -> None:
         for k, v in self.saved.items():
-            setattr(game_mod, k, v)
-        game_mod._SHARED.clear()
+            setattr(_owner(k), k, v)
+        tables_mod._SHARED.clear()
+
+
+def _owner(name: str) -> Any:
+    """The module whose setting ``name`` is (the join's or the move tables')."""
+    return tables_mod if name in ("_SHARED_CELLS", "DENSE_CELLS") else join_mod
 
 
 def _joins(spec: GR1Spec, limits: GameLimits) -> Iterator[tuple[Join, Any, list[str], list[str]]]:
@@ -167,8 +177,8 @@ _SETTINGS = settings(max_examples=60, deadline=None, database=None,
 def test_literal_families_join_like_enumeration(spec: GR1Spec, seed: int,
                                                 tabled: bool) -> None:
     """Also with and without the context table (10 rows: the second run builds it)."""
-    saved = game_mod._CTX_SPACE
-    game_mod._CTX_SPACE = saved if tabled else 0
+    saved = join_mod._CTX_SPACE
+    join_mod._CTX_SPACE = saved if tabled else 0
     try:
         for limits in (GameLimits(), NO_TABLES, SOME_TABLES):
             for join, clauses, fixed, bind in _joins(spec, limits):
@@ -176,7 +186,7 @@ def test_literal_families_join_like_enumeration(spec: GR1Spec, seed: int,
                                             seed=seed)
                 assert (join._ctx is not None) == (tabled and join._ctx_space > 0)
     finally:
-        game_mod._CTX_SPACE = saved
+        join_mod._CTX_SPACE = saved
 
 
 def _edges(g: Any) -> np.ndarray:
@@ -272,7 +282,7 @@ def test_target_family_fixes_the_target_and_keeps_the_game(limits: GameLimits) -
     assert (got.n_states, got.n_moves, got.n_edges) == (want.n_states, want.n_moves,
                                                          want.n_edges)
     assert np.array_equal(np.sort(got.codes), np.sort(want.codes))
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     res = synthesize(spec, minimize=False)
     assert res.realizable and res.strategy is not None
     assert verify(res.strategy, spec).ok
@@ -281,7 +291,7 @@ def test_target_family_fixes_the_target_and_keeps_the_game(limits: GameLimits) -
 @_SETTINGS
 @given(spec=_specs())
 def test_strategies_on_literal_families_verify(spec: GR1Spec) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     with _general_path():
         ref = synthesize(spec, strategy=False, limits=NO_TABLES)
     res = synthesize(spec, minimize=False, limits=NO_TABLES)
@@ -312,7 +322,7 @@ GRIDWORLDS = sorted(p for p in (CORPUS / "gr1c").glob("*gridworld*.spc") if "dre
 
 @pytest.mark.parametrize("path", GRIDWORLDS, ids=[p.stem for p in GRIDWORLDS])
 def test_gridworld_games_equal_the_general_path_and_strategies_verify(path: Any) -> None:
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     from mcsynth.formats.load import load_module
     spec = load_module(path).contracts[0].to_spec()
     _same_game(spec, GameLimits())
@@ -371,7 +381,7 @@ def test_shared_robot_target_family_on_a_10x10_scenario() -> None:
 def test_radix_matrices_code_like_the_column_encoder(n: int) -> None:
     """The BFS's radix matrices (one vectorized pass on few cells, Horner's rule
     row by row on many) give the codes and values of encode_cols/decode_codes."""
-    from mcsynth.engines.game import _Radix, decode_codes, encode_cols
+    from mcsynth.engines.codec import Radix, decode_codes, encode_cols
     from mcsynth.logic.domains import Domain, Variable
     vs = [Variable("a", Domain.int_range(-3, 4), "sys"), Variable("b", Domain.boolean(), "sys"),
           Variable("c", Domain.enum(("u", "v", "w")), "sys"),
@@ -379,7 +389,7 @@ def test_radix_matrices_code_like_the_column_encoder(n: int) -> None:
     rng = np.random.default_rng(n)
     cols = {v.name: rng.integers(v.domain.lo, v.domain.hi + 1, n) for v in vs}
     rows = np.stack([cols[v.name] for v in vs])
-    radix = _Radix(vs)
+    radix = Radix(vs)
     codes = encode_cols(vs, cols)
     assert np.array_equal(radix.encode(rows), codes)
     assert np.array_equal(radix.encode(rows.astype(np.int16)), codes)
