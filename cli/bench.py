@@ -4,7 +4,8 @@ Subcommands: ``paper`` (the paper's Tables 1-3, holistic against
 decomposed, the generated code on a real ROS master), ``scaling`` (beyond
 the paper: the largest instance each engine solves, the decomposed flow on
 the same instances), ``engines`` (our engines against peer tools),
-``parse`` (parser throughput), ``smoke`` (the smallest rows, quickly; what
+``parse`` (parser throughput), ``certify`` (strategies re-verified by
+SPIN), ``smoke`` (the smallest rows, quickly; what
 the tests run).  Every file records commit, machine, versions, date and
 the seed.
 """
@@ -373,6 +374,60 @@ def strategies_cmd(timeout: float, out: Path, quiet: bool) -> None:
         for x in res["larger"]:
             click.echo(f"mcsynth: strategy larger than the peer's: {x}", err=True)
         sys.exit(3)
+
+
+@bench.command("certify")
+@click.option("--specs", help="comma-separated corpus specs (default: every realizable one)")
+@click.option("--rows", "row_names", help="comma-separated Table 1 scenarios, e.g. table1_9_2_2 "
+              "(default: all); --rows none skips them")
+@click.option("--corpus", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="the peers' corpus folder (default: shared/corpus beside the checkout)")
+@click.option("--timeout", type=_SECONDS, default=60.0, show_default=True,
+              help="seconds per explicit synthesis (a spec not done in time is skipped)")
+@click.option("--spin-timeout", type=_SECONDS, default=900.0, show_default=True,
+              help="seconds per SPIN check")
+@click.option("--flow-timeout", type=_SECONDS, default=900.0, show_default=True,
+              help="seconds per Table 1 row (flow and certification)")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="strategies checked at once")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"),
+              default=Path("results"), show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
+@click.option("--quiet", "-q", is_flag=True)
+def certify_cmd(specs: str | None, row_names: str | None, corpus: Path | None, timeout: float,
+                spin_timeout: float, flow_timeout: float, jobs: int, out: Path, as_json: bool,
+                quiet: bool) -> None:
+    """SPIN re-verifies every strategy of the corpus and Table 1, and refuses broken copies.
+
+    Exit 3 when SPIN and mcsynth disagree (or SPIN accepts a broken strategy),
+    4 when a check did not finish.
+    """
+    from mcsynth.bench.certify_bench import CertifyOptions, bench_certify
+
+    def names(text: str | None) -> tuple[str, ...] | None:
+        if text is None:
+            return None
+        return () if text.strip() == "none" else tuple(
+            x.strip() for x in text.split(",") if x.strip())
+    opts = CertifyOptions(out=_out_dir(out), specs=names(specs), rows=names(row_names),
+                          timeout=timeout, spin_timeout=spin_timeout, flow_timeout=flow_timeout,
+                          jobs=jobs, **({"corpus": corpus} if corpus is not None else {}))
+    with _Bar("certify", quiet or as_json) as update:
+        res = bench_certify(opts, progress=update)
+    if as_json:
+        click.echo(json.dumps(res, default=str, indent=1))
+    else:
+        click.echo(f"wrote {out / 'spin_certificates.md'} and {out / 'spin_certificates.csv'} "
+                   f"({len(res['rows'])} strategies, {len(res['skipped'])} skipped)")
+    for name in res["disagree"]:
+        click.echo(f"mcsynth: SPIN and mcsynth disagree on {name}", err=True)
+    for name in res["unfinished"]:
+        click.echo(f"mcsynth: a check did not finish on {name}", err=True)
+    if res["disagree"]:
+        sys.exit(3)
+    if res["unfinished"]:
+        sys.exit(4)
 
 
 COMMANDS = [bench]
