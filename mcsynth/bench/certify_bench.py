@@ -386,8 +386,11 @@ def bench_certify(opts: CertifyOptions,
             progress(done, len(items), path.stem)
         return r
 
+    # the largest rows start first, so that they do not run alone at the end
+    order = list(range(len(specs), len(items)))[::-1] + list(range(len(specs)))
     with ThreadPoolExecutor(max_workers=max(opts.jobs, 1)) as pool:
-        rows = list(pool.map(run, items))
+        ran = dict(zip(order, pool.map(run, [items[i] for i in order])))
+    rows = [ran[i] for i in range(len(items))]
     robots = [r for row in rows for r in row.get("robots", [])]
     disagree = [r["name"] for r in rows if not r["agree"]]
     unfinished = [r["name"] for r in rows if r.get("unfinished")]
