@@ -114,3 +114,16 @@ def test_unknown_spec_names_are_one_line_errors(tmp_path: Path) -> None:
     assert r.returncode == 1
     assert "no realizable corpus spec named no_such.spc" in r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_search_cut_short_by_memory_is_no_proof() -> None:
+    """pan prints "errors: 0" when it stops at its memory bound: that must read *unknown*."""
+    _need_corpus()
+    from mcsynth.checking.spin import check_with_spin
+    spec = _spec("examples_counter.spc")
+    m = synthesize(spec).strategy
+    assert m is not None
+    assert check_with_spin(m, spec, timeout=300).status == "holds"
+    # pan's hash table alone takes 32 MB: a 16 MB bound stops it before the first state
+    v = check_with_spin(m, spec, timeout=300, memory_mb=16)
+    assert v.status == "unknown" and "memory" in v.message

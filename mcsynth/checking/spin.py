@@ -40,6 +40,10 @@ SpinStatus = Literal["holds", "fails", "unknown"]
 # pan's search depth bound and hash table (2^bits slots); the state stack grows on demand
 _DEPTH = 1_000_000
 _HASH_BITS = 22
+# pan's memory bound (-DMEMLIM, MB): pan takes memory as it needs it, so a high bound
+# costs nothing on small machines; the robot machines of Table 1's 25-cell rows need
+# more than 1 GB
+MEMORY_MB = 4096
 # nodes times input valuations past which pan is compiled optimized: -O2 costs
 # about 4 s more of gcc and halves the search (1e6 states: 9.9 -> 5.3 s)
 _OPTIMIZE_FROM = 200_000
@@ -86,11 +90,16 @@ def parse_pan(text: str) -> SpinVerdict:
     if "max search depth too small" in text:
         return SpinVerdict("unknown", "pan: the search depth bound was reached",
                            states, trans, depth, errors)
-    if re.search(r"out of memory|memory limit", text, re.I):
-        return SpinVerdict("unknown", "pan: out of memory", states, trans, depth, errors)
+    if re.search(r"out of memory|memory limit|MEMLIM bound", text, re.I):
+        return SpinVerdict("unknown", "pan: out of memory (the search was cut short)",
+                           states, trans, depth, errors)
     if errors is None:
         last = next((ln for ln in reversed(text.splitlines()) if ln.strip()), "no output")
         return SpinVerdict("unknown", f"pan gave no verdict: {last.strip()}")
+    if errors == 0 and "Search not completed" in text:
+        # pan prints "errors: 0" on any search it stopped early: that proves nothing
+        return SpinVerdict("unknown", "pan: the search was not completed", states, trans,
+                           depth, errors)
     if errors == 0:
         return SpinVerdict("holds", f"errors: 0 ({states} states)", states, trans, depth, 0)
     err = re.search(r"^pan:\d*:?\s*(.+)$", text, re.M)
@@ -111,7 +120,7 @@ def _run(cmd: list[str], cwd: Path, timeout: float | None, what: str) -> str:
 
 def check_with_spin(mealy: Mealy, spec: GR1Spec,
                     init: InitSemantics = InitSemantics.ALL_ENV_EXIST_SYS_INIT, *,
-                    timeout: float | None = 600.0, memory_mb: int = 1024,
+                    timeout: float | None = 600.0, memory_mb: int = MEMORY_MB,
                     keep: str | Path | None = None, c_table: bool | None = None) -> SpinVerdict:
     """SPIN's verdict on ``mealy`` against ``spec`` (see module docstring).
 

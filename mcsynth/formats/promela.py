@@ -345,6 +345,10 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
         parts += ["if :: stuck -> env_round = 1 :: else -> "
                   + "; ".join(rounds(je, "ej", "env_round")) + " fi"]
         parts += rounds(js, "sj", "sys_round")
+        if ph == 2:
+            # the previous state is read: forget it, so that a state is stored once
+            # whatever step led to it (else once per predecessor)
+            parts += [f"p{base[v.name][1:]} = 0" for v in variables]
         return "; ".join(parts)
 
     def choose(scope: Sequence[Variable], checks: list[list[Clause]], w: _Writer,
@@ -410,7 +414,9 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
     out.append("  :: stuck")
     copy = "; ".join(f"p{base[v.name][1:]} = {base[v.name]}" for v in variables)
     neutral = "ph = 0; env_ok = 1; sys_ok = 1; env_round = 0; sys_round = 0"
-    out.append(f"  :: d_step {{ !stuck; {copy + '; ' if copy else ''}{neutral} }};")
+    # one step is one atomic sequence: pan stores the states between steps only,
+    # not those in which the inputs are being chosen
+    out.append(f"  :: atomic {{ !stuck -> d_step {{ {copy + '; ' if copy else ''}{neutral} }};")
     checks = _staged(spec.env_safety, [v.name for v in inputs],
                      lambda c: {n for n, p in names(c.formula) if p})
     out += choose(inputs, checks, w_step, "     ")
@@ -427,6 +433,7 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
         out[at:at] = decl + [""]
     else:
         out += _promela_lookup(mealy, answers, match, assign, settle(2))
+    out.append("     }")
     out.append("  od;")
     zero = "; ".join(f"{base[v.name]} = 0; p{base[v.name][1:]} = 0" for v in variables)
     out.append("abandon:")
