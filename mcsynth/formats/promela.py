@@ -36,6 +36,13 @@ the next inputs, then the machine answers seeing them.
   reduction of generalized Buchi acceptance): SPIN's LTL translation is
   exponential in the number of ``[]<>`` terms, and this keeps the never
   claim a few states whatever the spec's size.
+* **One stored state per step.**  A step (the inputs chosen, the answer,
+  the bits) is one ``atomic`` sequence, so pan stores only the states
+  between steps; in them the ``p_`` copies are cleared (they are read by
+  the bits only) and the sink is entered with every variable cleared, so
+  that a state is stored once, not once per way of reaching it.  This is
+  exact (no state is merged with one that has another future); it halves
+  pan's states and more on the robot machines of Table 1.
 * **Initial states** follow :class:`~mcsynth.engines.base.InitSemantics` as
   :func:`mcsynth.strategy.verify.verify` reads it: a run may start in any
   initial node (its sys_init is checked where env_init holds), and the
@@ -351,6 +358,14 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
             parts += [f"p{base[v.name][1:]} = 0" for v in variables]
         return "; ".join(parts)
 
+    # the sink, entered with every variable cleared: one state however the
+    # environment broke its assumptions (a jump with the values kept would store
+    # one state per broken move)
+    zero = "; ".join(f"{base[v.name]} = 0; p{base[v.name][1:]} = 0" for v in variables)
+    sink = (f"d_step {{ gone = 1; {zero + '; ' if zero else ''}node = 0; stuck = 0; ph = 2; "
+            "env_ok = 0; sys_ok = 1; env_round = 0; sys_round = 0; ej = 0; sj = 0 }; "
+            "goto abandon")
+
     def choose(scope: Sequence[Variable], checks: list[list[Clause]], w: _Writer,
                pad: str) -> list[str]:
         lines: list[str] = []
@@ -360,7 +375,7 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
                 opts = " ".join(f":: {base[v.name]} = {c}" for c in v.domain.codes())
                 lines.append(f"{pad}if {opts} fi;")
             if checks[i]:
-                lines.append(f"{pad}if :: {w.conj(checks[i])} -> skip :: else -> goto abandon fi;")
+                lines.append(f"{pad}if :: {w.conj(checks[i])} -> skip :: else -> {sink} fi;")
         return lines
 
     def match(node: int, cols: Sequence[int]) -> str:
@@ -403,7 +418,7 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
         out.append("  :: skip ->")
         out += choose(scope, _staged(cover, [v.name for v in scope],
                                      lambda c: {n for n, _ in names(c.formula)}), w_now, "     ")
-        out.append(f"     if :: ({covered}) -> goto abandon "
+        out.append(f"     if :: ({covered}) -> {sink} "
                    f":: else -> stuck = 1 fi")
     out.append("  fi;")
     # the first state is complete: its bits, once for every way of starting
@@ -435,11 +450,7 @@ def promela_files(mealy: Mealy, spec: GR1Spec,
         out += _promela_lookup(mealy, answers, match, assign, settle(2))
     out.append("     }")
     out.append("  od;")
-    zero = "; ".join(f"{base[v.name]} = 0; p{base[v.name][1:]} = 0" for v in variables)
     out.append("abandon:")
-    out.append("  gone = 1;")
-    out.append(f"  d_step {{ {zero + '; ' if zero else ''}node = 0; stuck = 0; ph = 2; "
-               f"env_ok = 0; sys_ok = 1; env_round = 0; sys_round = 0 }};")
     out.append("  do :: gone od")
     out.append("}")
     out.append("")
