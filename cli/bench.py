@@ -393,11 +393,13 @@ def strategies_cmd(timeout: float, out: Path, quiet: bool) -> None:
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
               callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
+@click.option("--join", "joins", multiple=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="run nothing: write the rows of earlier runs' --json outputs as one table")
 @click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
 @click.option("--quiet", "-q", is_flag=True)
 def certify_cmd(specs: str | None, row_names: str | None, corpus: Path | None, timeout: float,
-                spin_timeout: float, flow_timeout: float, jobs: int, out: Path, as_json: bool,
-                quiet: bool) -> None:
+                spin_timeout: float, flow_timeout: float, jobs: int, out: Path,
+                joins: tuple[Path, ...], as_json: bool, quiet: bool) -> None:
     """SPIN re-verifies every strategy of the corpus and Table 1, and refuses broken copies.
 
     Exit 3 when SPIN and mcsynth disagree (or SPIN accepts a broken strategy),
@@ -413,8 +415,22 @@ def certify_cmd(specs: str | None, row_names: str | None, corpus: Path | None, t
     opts = CertifyOptions(out=_out_dir(out), specs=names(specs), rows=names(row_names),
                           timeout=timeout, spin_timeout=spin_timeout, flow_timeout=flow_timeout,
                           jobs=jobs, **({"corpus": corpus} if corpus is not None else {}))
-    with _Bar("certify", quiet or as_json) as update:
-        res = bench_certify(opts, progress=update)
+    if joins:
+        from mcsynth.bench.certify_bench import write_results
+        from mcsynth.errors import McsynthError
+        rows: list[Any] = []
+        for j in joins:
+            try:
+                rows += json.loads(j.read_text(encoding="utf-8"))["rows"]
+            except (OSError, ValueError, KeyError, TypeError) as e:
+                raise McsynthError(f"{j}: not the --json output of bench certify: {e}") from None
+        # the corpus in its order, then the Table 1 rows smallest first
+        rows.sort(key=lambda r: (0,) if r.get("set") != "Table 1" else
+                  (1, *(int(x) for x in str(r["name"]).split("_")[1:])))
+        res = write_results(rows, opts)
+    else:
+        with _Bar("certify", quiet or as_json) as update:
+            res = bench_certify(opts, progress=update)
     if as_json:
         click.echo(json.dumps(res, default=str, indent=1))
     else:

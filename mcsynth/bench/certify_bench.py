@@ -24,9 +24,12 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -43,7 +46,8 @@ from mcsynth.engines.base import InitSemantics
 from mcsynth.logic.spec import GR1Spec
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["CertifyOptions", "Broken", "break_machine", "bench_certify", "corpus_files",
+__all__ = ["CertifyOptions", "Broken", "break_machine", "bench_certify", "write_results",
+           "corpus_files",
            "table1_scenarios", "COLUMNS"]
 
 _ROOT = Path(__file__).resolve().parents[2]
@@ -185,12 +189,20 @@ def break_machine(m: Mealy, spec: GR1Spec,
 def _cli(args: list[str], timeout: float) -> tuple[int | None, str, str, float]:
     """``python -m mcsynth ARGS``: (exit code or None on time-out, stdout, stderr, seconds)."""
     t0 = time.perf_counter()
+    # a session of its own: on a time-out the whole group goes (pan, gcc), not the
+    # command alone, whose children would run on
+    p = subprocess.Popen([sys.executable, "-m", "mcsynth", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        p = subprocess.run([sys.executable, "-m", "mcsynth", *args], capture_output=True,
-                           text=True, timeout=timeout)
+        out, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.communicate()
         return None, "", "", time.perf_counter() - t0
-    return p.returncode, p.stdout, p.stderr, time.perf_counter() - t0
+    return p.returncode, out, err, time.perf_counter() - t0
 
 
 def _verify(spec: Path, strategy: Path, timeout: float,
@@ -377,28 +389,49 @@ def bench_certify(opts: CertifyOptions,
     if progress:
         progress(0, len(items), "start")
 
-    def run(item: tuple[Callable[[Path, CertifyOptions], dict[str, Any]], Path]) -> dict[str, Any]:
+    lock = threading.Lock()
+    finished: dict[int, dict[str, Any]] = {}
+    opts.out.mkdir(parents=True, exist_ok=True)
+
+    def run(i: int) -> dict[str, Any]:
         nonlocal done
-        fn, path = item
+        fn, path = items[i]
         r = fn(path, opts)
-        done += 1
-        if progress:
-            progress(done, len(items), path.stem)
+        with lock:
+            done += 1
+            finished[i] = r
+            # the files so far, so that a run stopped early leaves what it measured
+            if done < len(items):
+                write_results([finished[j] for j in sorted(finished)], opts,
+                              f"partial: {done} of {len(items)} done")
+            if progress:
+                progress(done, len(items), path.stem)
         return r
 
     # the largest rows start first, so that they do not run alone at the end
     order = list(range(len(specs), len(items)))[::-1] + list(range(len(specs)))
     with ThreadPoolExecutor(max_workers=max(opts.jobs, 1)) as pool:
-        ran = dict(zip(order, pool.map(run, [items[i] for i in order])))
-    rows = [ran[i] for i in range(len(items))]
+        ran = dict(zip(order, pool.map(run, order)))
+    result = write_results([ran[i] for i in range(len(items))], opts)
+    result["seconds"] = time.perf_counter() - t0
+    return result
+
+
+def write_results(rows: list[dict[str, Any]], opts: CertifyOptions,
+                  partial: str = "") -> dict[str, Any]:
+    """Write ``spin_certificates.md`` and ``.csv`` of ``rows`` into ``opts.out``; the summary.
+
+    Also used to join the rows of several runs (``mcsynth bench certify --join``).
+    """
     robots = [r for row in rows for r in row.get("robots", [])]
-    disagree = [r["name"] for r in rows if not r["agree"]]
-    unfinished = [r["name"] for r in rows if r.get("unfinished")]
-    skipped = [r for r in rows if r.get("skipped")]
-    result = {"rows": rows, "robots": robots, "disagree": disagree, "unfinished": unfinished,
-              "skipped": [r["name"] for r in skipped], "seconds": time.perf_counter() - t0}
-    opts.out.mkdir(parents=True, exist_ok=True)
-    write_atomic(opts.out / "spin_certificates.md", _markdown(rows, robots, opts))
+    result = {"rows": rows, "robots": robots,
+              "disagree": [r["name"] for r in rows if not r["agree"]],
+              "unfinished": [r["name"] for r in rows if r.get("unfinished")],
+              "skipped": [r["name"] for r in rows if r.get("skipped")]}
+    text = _markdown(rows, robots, opts)
+    if partial:
+        text = text.replace("\n\n", f"\n\n**({partial}.)**\n\n", 1)
+    write_atomic(opts.out / "spin_certificates.md", text)
     write_csv(opts.out / "spin_certificates.csv", rows, [k for k, _ in COLUMNS] + _CSV_EXTRA)
     return result
 
