@@ -394,7 +394,8 @@ def strategies_cmd(timeout: float, out: Path, quiet: bool) -> None:
               callback=not_stdout("a folder"),
               default=Path("results"), show_default=True)
 @click.option("--join", "joins", multiple=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="run nothing: write the rows of earlier runs' --json outputs as one table")
+              help="run nothing: write the rows of earlier runs' --json outputs as one table "
+                   "(a row of a later file replaces one of the same name)")
 @click.option("--json", "as_json", is_flag=True, help="print the rows as JSON")
 @click.option("--quiet", "-q", is_flag=True)
 def certify_cmd(specs: str | None, row_names: str | None, corpus: Path | None, timeout: float,
@@ -424,10 +425,14 @@ def certify_cmd(specs: str | None, row_names: str | None, corpus: Path | None, t
                 rows += json.loads(j.read_text(encoding="utf-8"))["rows"]
             except (OSError, ValueError, KeyError, TypeError) as e:
                 raise McsynthError(f"{j}: not the --json output of bench certify: {e}") from None
+        # a name run again (a later file) replaces its earlier row
+        rows = list({(r.get("set"), r.get("name")): r for r in rows}.values())
         # the corpus in its order, then the Table 1 rows smallest first
         rows.sort(key=lambda r: (0,) if r.get("set") != "Table 1" else
                   (1, *(int(x) for x in str(r["name"]).split("_")[1:])))
-        res = write_results(rows, opts)
+        res = write_results(rows, opts, note=f"The rows of {len(joins)} runs of `mcsynth bench "
+                            "certify`, joined by `--join` (the line above names the joining "
+                            "checkout).")
     else:
         with _Bar("certify", quiet or as_json) as update:
             res = bench_certify(opts, progress=update)

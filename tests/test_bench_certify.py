@@ -81,6 +81,16 @@ def test_the_bench_confirms_real_strategies_and_refuses_broken_ones(tmp_path: Pa
     assert [t["name"] for t in table] == ["examples_trivial", "tests_specs_empty", "table1_9_2_2"]
     assert {t["broken"] for t in table} == {"fails"}
     assert not list(out.glob(".*tmp*"))          # written atomically: no temp file left
+    # --join: the rows of runs as one table, a name run twice counted once
+    (tmp_path / "run.json").write_text(r.stdout, encoding="utf-8")
+    j = subprocess.run([sys.executable, "-m", "mcsynth", "bench", "certify", "--join",
+                        str(tmp_path / "run.json"), "--join", str(tmp_path / "run.json"),
+                        "-o", str(tmp_path / "joined"), "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert j.returncode == 0, j.stderr
+    assert [x["name"] for x in json.loads(j.stdout)["rows"]] == [t["name"] for t in table]
+    assert (tmp_path / "joined" / "spin_certificates.md").read_text(encoding="utf-8") \
+        .split("Written by", 1)[1] == md.split("Written by", 1)[1]   # but for provenance
 
 
 def test_break_machine_changes_one_transition_the_same_way_every_time() -> None:

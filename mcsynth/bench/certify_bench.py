@@ -418,10 +418,11 @@ def bench_certify(opts: CertifyOptions,
 
 
 def write_results(rows: list[dict[str, Any]], opts: CertifyOptions,
-                  partial: str = "") -> dict[str, Any]:
+                  partial: str = "", note: str = "") -> dict[str, Any]:
     """Write ``spin_certificates.md`` and ``.csv`` of ``rows`` into ``opts.out``; the summary.
 
-    Also used to join the rows of several runs (``mcsynth bench certify --join``).
+    Also used to join the rows of several runs (``mcsynth bench certify --join``),
+    with ``note`` saying so under the provenance line.
     """
     robots = [r for row in rows for r in row.get("robots", [])]
     result = {"rows": rows, "robots": robots,
@@ -431,6 +432,8 @@ def write_results(rows: list[dict[str, Any]], opts: CertifyOptions,
     text = _markdown(rows, robots, opts)
     if partial:
         text = text.replace("\n\n", f"\n\n**({partial}.)**\n\n", 1)
+    if note:
+        text = text.replace("\n\nWritten by", f"\n\n{note}\n\nWritten by", 1)
     write_atomic(opts.out / "spin_certificates.md", text)
     write_csv(opts.out / "spin_certificates.csv", rows, [k for k, _ in COLUMNS] + _CSV_EXTRA)
     return result
