@@ -29,7 +29,7 @@ from mcsynth.robots.grid import COMMANDS, Grid
 from mcsynth.robots.scenario import Scenario
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["world_of", "robot_port", "schedule_of", "compose", "cmd_dir_of"]
+__all__ = ["world_of", "robot_port", "schedule_of", "compose", "cmd_dir_of", "make_way_rule"]
 
 
 def world_of(grid: Grid) -> World:
@@ -128,6 +128,12 @@ def schedule_of(scenario: Scenario, alloc: Mapping[str, Sequence[str]] | Allocat
                           preds, scenario.deadlines)
 
 
+def make_way_rule(scenario: Scenario) -> str:
+    """Who raises the robots' ``make_way`` inputs: ``lanes`` on a lanes map, else ``priority``."""
+    from mcsynth.robots.lanes import LaneGrid
+    return "lanes" if isinstance(scenario.grid, LaneGrid) else "priority"
+
+
 def compose(scenario: Scenario, machines: Mapping[str, Mealy],
             alloc: Mapping[str, Sequence[str]] | Allocation,
             tables: Mapping[str, MachineTable] | None = None) -> ComposedSystem:
@@ -135,4 +141,5 @@ def compose(scenario: Scenario, machines: Mapping[str, Mealy],
     tasks = scenario.target_names
     ports = tuple(robot_port(r, machines[r], scenario, tasks, (tables or {}).get(r))
                   for r in scenario.robot_names)
-    return ComposedSystem(world_of(scenario.grid), ports, schedule_of(scenario, alloc))
+    return ComposedSystem(world_of(scenario.grid), ports, schedule_of(scenario, alloc),
+                          make_way_rule(scenario))

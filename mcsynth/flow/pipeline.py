@@ -46,7 +46,7 @@ import numpy as np
 
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.flow.allocate import Allocation, AllocationProblem, greedy_allocate
-from mcsynth.flow.compose import robot_port, schedule_of, world_of
+from mcsynth.flow.compose import make_way_rule, robot_port, schedule_of, world_of
 from mcsynth.flow.simulate import ComposedSystem, MachineTable, RobotPort, World
 from mcsynth.flow.travel import TravelTable, allocation_problem, travel_times
 from mcsynth.flow.validate import CHUNK_SIZE, Validation, count_initial_conditions, validate
@@ -60,6 +60,7 @@ if TYPE_CHECKING:
     # Z3 is imported only when an SMT allocation is asked for (its import alone
     # is a noticeable part of a small flow)
     from mcsynth.flow.allocate_smt import DeadlineConflict
+    from mcsynth.robots.traffic import Conflict
 
 __all__ = ["FlowOptions", "FlowResult", "run_flow", "STEPS", "FlowProgress", "instantiate"]
 
@@ -120,7 +121,8 @@ class FlowResult:
     allocation: Allocation | None
     validation: Validation | None
     tried: list[tuple[Allocation, Validation]] = field(default_factory=list)
-    conflict: DeadlineConflict | None = None
+    # why no allocation exists: Z3's deadline core, or a check before synthesis (traffic)
+    conflict: DeadlineConflict | Conflict | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     world: World | None = None
     ports: dict[str, RobotPort] = field(default_factory=dict)
@@ -140,7 +142,7 @@ class FlowResult:
     def system(self, alloc: Allocation) -> ComposedSystem:
         assert self.world is not None
         return ComposedSystem(self.world, tuple(self.ports[r] for r in self.scenario.robot_names),
-                              schedule_of(self.scenario, alloc))
+                              schedule_of(self.scenario, alloc), make_way_rule(self.scenario))
 
 
 class _Clock:
@@ -195,6 +197,19 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
 
     def timed(step: str, t0: float) -> None:
         clock.seconds[step] = clock.seconds.get(step, 0.0) + time.perf_counter() - t0
+
+    # 0. a mission no coordination can do is refused before anything is synthesized
+    from mcsynth.robots.traffic import infeasible
+    refused = infeasible(scenario)
+    if refused:
+        table0 = TravelTable(())
+        out0 = FlowResult(scenario, options, {}, {}, {}, table0,
+                          allocation_problem(names, tasks, table0, scenario.order,
+                                             scenario.chains, scenario.deadlines, handover=1),
+                          None, None, conflict=refused[0], seconds=clock.seconds)
+        out0.notes.extend(str(c) for c in refused[1:])
+        out0.notes.append("refused before synthesis: nothing was synthesized or simulated")
+        return out0
 
     # 1. contracts
     t0 = time.perf_counter()
@@ -288,7 +303,7 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     # C_M refined by the triples is contract generation (step 1's generator), timed as such
     t0 = time.perf_counter()
     if options.contracts:
-        contracts["C_M"] = mission_contract(scenario, triples)
+        contracts["C_M"] = mission_contract(scenario, triples, make_way=options.robust)
         hide()
     timed("contracts", t0)
 

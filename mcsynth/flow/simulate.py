@@ -64,6 +64,7 @@ import numpy as np
 
 from mcsynth import limits
 from mcsynth.errors import TimeoutExpired
+from mcsynth.robots.traffic import make_way_requests
 from mcsynth.strategy.mealy import Mealy, transition_keys
 
 __all__ = [
@@ -327,6 +328,9 @@ class ComposedSystem:
     world: World
     robots: tuple[RobotPort, ...]
     schedule: Schedule
+    # who raises a ``make_way`` input: "lanes" (a robot on its target with a robot behind
+    # it, mcsynth.robots.lanes) or "priority" (priority make-way, mcsynth.robots.traffic)
+    make_way_rule: str = "lanes"
 
     def __post_init__(self) -> None:
         for p in self.robots:
@@ -436,6 +440,12 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
         adj[src * C + world.nbr[src, d]] |= 1 << d
         into[d][world.nbr[src, d]] = src
     with_make_way = [p.make_way_in >= 0 for p in ports]
+    priority = system.make_way_rule == "priority" and any(with_make_way)
+    # the requests of this step (priority make-way), and the scratch grid they are read from
+    asked = np.zeros((R, B), dtype=bool)
+    home = np.stack([np.where(p.hold_value[cells0[:, r]] >= 0, cells0[:, r], -1)
+                     for r, p in enumerate(ports)]) if R else np.zeros((0, B), dtype=np.int64)
+    scratch = np.full(B * W if priority else 1, R, dtype=np.int16 if R < 32000 else np.int64)
     deadlines = [(int(d), i) for i, d in enumerate(sched.deadline) if d < _NO_DEADLINE]
     latch = [p.latch_target for p in ports]
 
@@ -540,6 +550,14 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             wait = ~rel[r]
             row = np.where(wait & (hold >= 0), hold, want_all[r])
             nohold = wait & (hold < 0)
+            if priority:
+                # priority make-way: a holding robot pushed off to a cell it cannot hold on
+                # goes back to the cell it last held on (its start cell at first)
+                home[r] = np.where(wait & (hold >= 0), cells[r], home[r])
+                back = nohold & (home[r] >= 0)
+                if back.any():
+                    row[back] = p.hold_value[home[r, back]]
+                    nohold = nohold & ~back
             if nohold.any():
                 # no hold value: the robot pursues its goal early; sitting on it is an order error
                 k = idx[r]
@@ -560,6 +578,9 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
         number) and another robot on a cell whose lane leads into r's cell.
         """
         c = cells[r]
+        if priority:
+            sb = static_bits[c] & ~_blocked(r, dest, c)
+            return sb | (asked[r].astype(np.int64) << 4) if with_make_way[r] else sb
         if small:
             blocked = np.zeros(c.shape[0], dtype=np.int64)
             cc = c * C
@@ -585,6 +606,22 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
                 beh |= occ[base + into[d][c]] & 1
             sb |= ((beh != 0) & (tvr == c)).astype(np.int64) << 4
         return sb
+
+    def _blocked(r: int, dest: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """The directions robot r reads blocked by a robot or an earlier robot's claim."""
+        if small:
+            blocked = np.zeros(c.shape[0], dtype=np.int64)
+            cc = c * C
+            for q in range(R):
+                if q != r:
+                    blocked |= adj[cc + cells[q]]
+                if q < r:
+                    blocked |= adj[cc + dest[q]]
+            return blocked
+        blocked = (occ[base + nbrw[0][c]] != 0).astype(np.int64)
+        for d in range(1, 4):
+            blocked |= (occ[base + nbrw[d][c]] != 0).astype(np.int64) << d
+        return blocked
 
     def claim(r: int, nn: np.ndarray, dest: np.ndarray) -> None:
         """Record where robot r's new command takes it, for the sensors of the robots after it."""
@@ -632,6 +669,7 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             lane, mask = lane[keep_l], mask[keep_l]
             g_task, g_cell, g_gv, g_pm = (a[:, keep_l] for a in (g_task, g_cell, g_gv, g_pm))
             cells, nodes, idx, tv = cells[:, keep_l], nodes[:, keep_l], idx[:, keep_l], tv[:, keep_l]
+            home = home[:, keep_l]
             status, fstep, frob, foth = status[keep_l], fstep[keep_l], frob[keep_l], foth[keep_l]
             saved_nodes, saved_mask = saved_nodes[:, keep_l], saved_mask[keep_l]
             B = keep_l.shape[0]
@@ -691,6 +729,8 @@ def _run_chunk(system: ComposedSystem, cells0: np.ndarray, horizon: int, out: Ba
             keep[r] = old[r] != tv[r]
         goal, rel = schedule_step(t, keep, tv)
         ntv = targets(goal, rel, keep, tv, t)
+        if priority:
+            asked = make_way_requests(nbrw, cells, old, ntv, C, scratch)
         # 3. every robot, in priority order, reads its inputs and steps its machine
         dest = np.empty((R, B), dtype=np.int64)
         for r, p in enumerate(ports):

@@ -774,7 +774,8 @@ def _explain_deadline(system: ComposedSystem, tr: Trace, initial: tuple[int, ...
     if when is None and 0 <= t < len(tasks):
         free = replace(system.schedule, deadline=np.full_like(system.schedule.deadline,
                                                               np.iinfo(np.int64).max // 4))
-        full = run_trace(ComposedSystem(system.world, system.robots, free), list(initial),
+        full = run_trace(ComposedSystem(system.world, system.robots, free, system.make_way_rule),
+                         list(initial),
                          horizon=4 * (s + system.world.n_cells) + 16)
         when = full.reached.get(t)
     seq = system.schedule.seq

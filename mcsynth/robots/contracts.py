@@ -109,6 +109,7 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.spec import Contract
 from mcsynth.logic.typecheck import Kind, RawClause, build_contract
 from mcsynth.robots.grid import COMMANDS, DIRECTIONS, Grid
+from mcsynth.robots import traffic
 from mcsynth.robots.lanes import LaneGrid
 from mcsynth.robots.scenario import Scenario
 
@@ -496,8 +497,11 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
         raise ValueError(f"steps_bound must be at least 0, got {bound}")
     b = _Builder()
     _declare_robot_inputs(b, s, r, with_target=True)
+    lanes = isinstance(s.grid, LaneGrid)
     if yielding is None:
-        yielding = robust and isinstance(s.grid, LaneGrid)
+        yielding = robust
+    # off lanes the robust robot makes way anywhere, when asked (mcsynth.robots.traffic)
+    priority = yielding and not lanes
     if yielding:
         b.add_var(var("make_way", r), BOOL, "env")
     b.add_var(var("command", r), COMMAND_DOMAIN, "sys")
@@ -509,7 +513,9 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     _target_rules(b, s, r, "assume", allowed)
     _static_sensor_clauses(b, s, r, robust=robust, init_cells=init)
     _movement_clauses(b, s, r, "assume")
-    if yielding:
+    if priority:
+        traffic.robot_assumptions(b, s, r)
+    elif yielding:
         # the scheduler asks only a robot that stands on its target (C_M)
         mw, at = _n(var("make_way", r)), _same(pos, tgt, allowed)
         b.where = s.loc(f"robot:{r}")
@@ -527,10 +533,15 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
         for t in allowed:
             label = _goal_label(s, r, t)
             b.where = s.loc(f"target:{label[len('reach_'):]}") or s.loc(f"robot:{r}")
-            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t)]), label)
+            mw = [_n(var("make_way", r))] if priority else []
+            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t), *mw]), label)
     else:
         b.where = s.loc(f"robot:{r}")
-        b.guarantee("justice", _same(pos, tgt, allowed), f"reach_target_{r}")
+        reach = _same(pos, tgt, allowed)
+        if priority:
+            # GF(reach | make_way) = (FG !make_way -> GF reach): see mcsynth.robots.traffic
+            reach = disj([reach, _n(var("make_way", r))])
+        b.guarantee("justice", reach, f"reach_target_{r}")
     kind = "R" if not robust else "Rrobust"
     return b.build(name or contract_name(kind, r))
 
@@ -865,7 +876,7 @@ def _mission_guarantees(b: _Builder, s: Scenario, H: int) -> None:
 
 @_gc_paused
 def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None, *,
-                     name: str | None = None) -> Contract:
+                     make_way: bool = False, name: str | None = None) -> Contract:
     """C_M (section 4.4): the mission over abstract robots.
 
     Inputs: every ``position`` and the ``timer`` (when there is a time
@@ -883,6 +894,9 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
     On a lanes map (:mod:`mcsynth.robots.lanes`) also the outputs
     ``make_way_r``: the scheduler asks a robot resting on its target to step
     aside when another robot waits behind it (:func:`_make_way_clauses`).
+    With ``make_way`` (the robust robots' default) off lanes: the outputs
+    ``make_way_r`` of priority make-way (:mod:`mcsynth.robots.traffic`), and
+    a robot asked to make way may leave its target.
     """
     s = scenario
     g = s.grid
@@ -899,7 +913,10 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
             b.add_var(var("from", r), Domain.int_range(0, g.ncells - 1), "env")
             b.add_var(var("leg", r), Domain.int_range(0, lmax + 1), "env")
     lanes = isinstance(g, LaneGrid)
+    priority = make_way and not lanes
     _declare_mission_outputs(b, s, make_way=lanes)
+    if priority:
+        traffic.declare_mission_make_way(b, s)
     _initial_positions(b, s, "assume")
     if H:
         _timer_assumptions(b, s, H)
@@ -907,8 +924,9 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
         b.where = s.loc(f"robot:{r}")
         pos, tgt = var("position", r), var("target", r)
         allowed = s.allowed_targets(r)
+        asked = [neg(_n(var("make_way", r)))] if priority else []
         for c in allowed:
-            b.assume("safety", _imp(conj([_eq(pos, c), _eq(tgt, c)]), _eq(pos, c, True)),
+            b.assume("safety", _imp(conj([_eq(pos, c), _eq(tgt, c), *asked]), _eq(pos, c, True)),
                      f"wait_at_target_{r}_{c}")
         b.assume("justice", _same(pos, tgt, allowed), f"robot_reaches_{r}")
     if tt:
@@ -940,6 +958,8 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
     _mission_guarantees(b, s, H)
     if lanes:
         _make_way_clauses(b, s)
+    elif priority:
+        traffic.mission_clauses(b, s)
     return b.build(name or contract_name("M"))
 
 
@@ -1010,7 +1030,7 @@ def all_contracts(scenario: Scenario, *, robust: bool = False,
             out[c.name] = c
     c = environment_contract(scenario)
     out[c.name] = c
-    c = mission_contract(scenario, travel_times)
+    c = mission_contract(scenario, travel_times, make_way=robust)
     out[c.name] = c
     return out
 
