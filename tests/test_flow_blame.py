@@ -60,10 +60,11 @@ def test_deadlock_names_the_robot_on_its_way_the_cell_the_parked_robot_and_the_c
     f = r.validation.failure if r.validation else None
     assert f is not None and f.kind == "deadlock"
     b = f.blame
-    # r1 (not the idle r2) cannot progress: it wants cell 3, where r2 is parked
-    assert (b.robot, b.cell, b.other) == ("r1", 3, "r2")
-    # pick at step 1, the new target at step 2, cell 2 at step 3: stuck from there on
-    assert b.step == 3 == f.trace.loop_start
+    # r1 (not the idle r2) cannot progress: r2 made way twice (priority make-way), from
+    # cell 3 to 4 and to 5, the corridor's end, where r1 wants to drop: stuck from step 10 on
+    assert (b.robot, b.cell, b.other) == ("r1", 5, "r2")
+    assert b.step == 10 == f.trace.loop_start
+    assert "r2 was asked to make way, make_way_r2, but cell 5 has no free neighbour" in b.message
     assert b.contract == "C_Rrobust_r1" and b.side == "assumption"
     assert b.clause is not None and b.clause.name == "free_again_right_r1"
     assert b.clause in r.contracts["C_Rrobust_r1"].assumptions.justice
@@ -104,20 +105,20 @@ def test_collision_names_the_robot_that_ignored_its_sensor(tmp_path: Path) -> No
 
 
 def test_a_deadline_planned_too_late_is_a_deadline_miss_with_its_step() -> None:
-    s = parse_scenario(_CROSSING.format(dl=1), "crossing.toml")
-    r = run_flow(s, FlowOptions(max_allocations=1))
+    # below's deadline (2) is its shortest path from r1; Algorithm 1 sends r1 above first
+    r = run_flow(load_scenario(SCEN / "flow_greedy_late.toml"), FlowOptions(max_allocations=1))
     f = r.validation.failure if r.validation else None
     assert f is not None and f.kind == "deadline"
-    # overdue at step 2; the run followed on: r2 waits two steps for r1 and arrives at 4
-    assert f.step == 2
-    assert "east is reached at step 4, after its deadline 1 (robot r2, cell 5)" in f.message
+    # overdue at step 3; the run followed on: r1 arrives at step 4
+    assert f.step == 3
+    assert "below is reached at step 4, after its deadline 2 (robot r1, cell 16)" in f.message
     b = f.blame
-    assert (b.robot, b.cell, b.step) == ("r2", 5, 4)
-    # Algorithm 1 itself planned east for step 2: the allocation broke C_M's guarantee
+    assert (b.robot, b.cell, b.step) == ("r1", 16, 4)
+    # Algorithm 1 itself planned below for step 4: the allocation broke C_M's guarantee
     assert b.contract == "C_M" and b.side == "guarantee"
-    assert "plans east for step 2, after its deadline 1" in b.message
+    assert "plans below for step 4, after its deadline 2" in b.message
     assert r.notes[-1].startswith("suggested repair: a later deadline")
-    assert f.violated is not None and f.violated.name == "deadline_east"
+    assert f.violated is not None and f.violated.name == "deadline_below"
 
 
 def test_a_deadline_missed_by_waiting_says_who_waited_for_whom() -> None:
@@ -140,6 +141,9 @@ def test_a_deadline_before_the_shortest_path_is_infeasible_and_named() -> None:
     s = parse_scenario(_CROSSING.format(dl=1), "crossing.toml")
     r = run_flow(s, FlowOptions(allocator="smt"))
     assert r.verdict == "infeasible" and r.conflict is not None
+    # refused before synthesis (mcsynth.robots.traffic), whatever the allocator
+    assert r.machines == {} and r.validation is None and r.tried == []
+    assert run_flow(s).verdict == "infeasible"
     c = r.conflict
     assert c.core == ("deadline east",)
     # both robots are two cells from east

@@ -44,19 +44,16 @@ def test_a_deadline_equal_to_the_shortest_path_validates_with_both_allocators() 
         assert ex.cells[1].tolist() == [1]
 
 
-def test_a_deadline_one_step_short_is_infeasible_for_smt_and_a_deadline_miss_for_greedy() -> None:
+def test_a_deadline_one_step_short_is_infeasible_for_both_allocators() -> None:
     s = _corridor(2)
-    smt = run_flow(s, FlowOptions(allocator="smt"))
-    assert smt.verdict == "infeasible" and smt.conflict is not None
-    assert smt.conflict.earliest == (("t", 2, 3),)
-    greedy = run_flow(s)
-    assert greedy.verdict == "fails"
-    v = greedy.validation
-    assert v is not None and v.failure is not None
-    f = v.failure
-    assert f.kind == "deadline" and f.step == 3
-    assert "reached at step 3" in f.message and "deadline 2" in f.message
-    assert f.violated is not None and f.violated.name == "deadline_t"
+    # refused before synthesis (mcsynth.robots.traffic): nothing is synthesized or simulated
+    for alloc in ("smt", "greedy"):
+        r = run_flow(s, FlowOptions(allocator=alloc))   # type: ignore[arg-type]
+        assert r.verdict == "infeasible" and r.conflict is not None
+        assert r.conflict.earliest == (("t", 2, 3),)
+        assert "t is reached at step 3 at the earliest (by robot r1), after its deadline 2" \
+            in r.conflict.message
+        assert r.validation is None and r.machines == {}
 
 
 # ---------------------------------------------------------------- property

@@ -187,8 +187,7 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
 def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress | None,
               machines: dict[str, Mealy] | None, *, freeze: bool) -> FlowResult:
     from mcsynth.engines import get_engine
-    from mcsynth.robots.contracts import (
-        environment_contract, mission_contract, robot_contract, system_contract)
+    from mcsynth.robots.contracts import environment_contract, robot_contract, system_contract
 
     clock = _Clock(options.timeout)
     note: FlowProgress = progress or (lambda step, done, total: None)
@@ -199,11 +198,15 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
         clock.seconds[step] = clock.seconds.get(step, 0.0) + time.perf_counter() - t0
 
     # 0. a mission no coordination can do is refused before anything is synthesized
+    from mcsynth.robots.contracts import mission_contract
     from mcsynth.robots.traffic import infeasible
     refused = infeasible(scenario)
     if refused:
         table0 = TravelTable(())
-        out0 = FlowResult(scenario, options, {}, {}, {}, table0,
+        # C_M only, for the deadline clause the refusal names (no travel times: none measured)
+        cm = {"C_M": mission_contract(scenario, make_way=options.robust)} if options.contracts \
+            else {}
+        out0 = FlowResult(scenario, options, cm, {}, {}, table0,
                           allocation_problem(names, tasks, table0, scenario.order,
                                              scenario.chains, scenario.deadlines, handover=1),
                           None, None, conflict=refused[0], seconds=clock.seconds)

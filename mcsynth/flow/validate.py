@@ -598,6 +598,21 @@ def _by(system: ComposedSystem, tr: Trace, robots: Sequence[str], cell: int, ste
     return robots[q] if how == "there" else f"{robots[q]} (entering)"
 
 
+def _make_way_note(system: ComposedSystem, tr: Trace, robots: Sequence[str],
+                   others: Sequence[int], s: int) -> str:
+    """Why a robot in the way did not leave although it was asked to (priority make-way)."""
+    if tr.make_way is None or not others:
+        return ""
+    q = others[0]
+    if not bool(tr.make_way[s, q]):
+        return ""
+    c = int(tr.cells[s, q])
+    if bool(tr.sensors[s, q].any()):
+        return f" ({robots[q]} was asked to make way, make_way_{robots[q]}, and did not)"
+    return (f" ({robots[q]} was asked to make way, make_way_{robots[q]}, but cell {c} has no "
+            f"free neighbour to move to)")
+
+
 def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots: Sequence[str],
             contracts: Mapping[str, Contract], planned: Mapping[str, int]) -> Failure:
     """Kind, violated C_S clause and blame of one failing run (see module docstring)."""
@@ -716,6 +731,7 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                 msg_b = (f"robot {robots[r]} at cell {c} {wanted} from step {lo} on, but {in_way} "
                          f"stayed there: its C_R assumed a blocked neighbour cell is eventually "
                          f"free")
+                msg_b += _make_way_note(system, tr, robots, others, s)
                 blame = Blame(name, "assumption", msg_b, jc, format_formula(jc.formula),
                               robots[r], w.cell if w is not None else None,
                               robots[others[0]] if others else None, lo)

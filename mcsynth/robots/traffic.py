@@ -209,6 +209,7 @@ class Conflict:
     reason: str
     earliest: tuple[tuple[str, int, int], ...] = ()   # (target, deadline, earliest step)
     who: dict[str, str] = field(default_factory=dict)
+    label: str = ""                # the C_M clause that cannot be kept (default: the deadline's)
 
     def __str__(self) -> str:
         return self.reason
@@ -217,6 +218,11 @@ class Conflict:
     @property
     def message(self) -> str:
         return self.reason
+
+    @property
+    def clause(self) -> str:
+        """The label of the C_M guarantee that cannot be kept (the target's deadline)."""
+        return self.label or f"deadline_{self.target}"
 
     @property
     def core(self) -> tuple[str, ...]:
@@ -294,7 +300,8 @@ def deadline_conflicts(s: "Scenario") -> list[Conflict]:
                 "deadline", (who,), (t.cell,), t.name,
                 f"{t.name} is reached at step {e} at the earliest (by robot {who}), after its "
                 f"{what} {dl}: the mission is infeasible whatever the allocation (cell {t.cell})",
-                earliest=((t.name, dl, e),), who={t.name: who}))
+                earliest=((t.name, dl, e),), who={t.name: who},
+                label="" if what == "deadline" else "mission_in_time"))
     return out
 
 
