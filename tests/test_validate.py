@@ -65,8 +65,10 @@ def corridor_plain() -> FlowResult:
 
 @pytest.fixture(scope="module")
 def corridor_robust() -> FlowResult:
+    # Algorithm 1's allocation only: Z3's next one passes (r1 pushes r2 to the far end and
+    # back, mcsynth.robots.traffic; tests/test_traffic.py)
     return run_flow(load_scenario(SCEN / "flow_corridor_swap.toml"),
-                    FlowOptions(robust=True, max_allocations=2))
+                    FlowOptions(robust=True, max_allocations=1))
 
 
 def _neighbours_in_row(tr_cells: np.ndarray) -> bool:
@@ -144,11 +146,10 @@ def test_unmeetable_deadline(tmp_path: Path) -> None:
     assert smt.conflict.core == ("deadline far",)
     (task, dl, earliest), = smt.conflict.earliest
     assert (task, dl) == ("far", 3) and earliest == 6   # the shortest path, exactly
+    # Algorithm 1 too: refused before synthesis, the same earliest step (mcsynth.robots.traffic)
     greedy = run_flow(s)
-    assert greedy.verdict == "fails"
-    assert greedy.validation is not None and greedy.validation.failure is not None
-    assert greedy.validation.failure.kind == "deadline"
-    assert greedy.validation.failure.blame.contract == "C_M"
+    assert greedy.verdict == "infeasible" and greedy.conflict is not None
+    assert greedy.conflict.earliest == smt.conflict.earliest and greedy.validation is None
 
 
 _CROSSING = '''

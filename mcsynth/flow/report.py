@@ -155,6 +155,7 @@ def summary(result: FlowResult, files: Sequence[str] = (), cs_where: str | None 
         "initial_conditions_expected": result.expected_initial_conditions,
         "initial_conditions_per_second": round(v.rate, 1) if v and v.seconds > 0 else None,
         "validation_counts": dict(v.counts) if v else {},
+        "traffic": v.scheme if v else None,
         "allocations_tried": [{"robots": {r: list(q) for r, q in a.robots.items()},
                                "method": a.method, "makespan": a.makespan, "passed": val.passed,
                                "counts": dict(val.counts),
@@ -195,6 +196,7 @@ def validation_markdown(result: FlowResult, cs_where: str | None = None, max_row
         lines += [f"- initial conditions simulated: {v.initial_conditions} "
                   f"(closed form: {result.expected_initial_conditions})",
                   f"- outcomes: " + ", ".join(f"{k} {n}" for k, n in v.counts.items()),
+                  f"- traffic: {v.scheme}",
                   f"- {v.seconds:.4f} s, {v.rate:,.0f} initial conditions per second", ""]
     a = result.allocation
     if a is not None:

@@ -149,6 +149,8 @@ class Validation:
     first_failing: tuple[int, ...] | None = None
     first_failing_index: int = -1
     first_failing_kind: str = ""
+    # the traffic rule the robots ran under (mcsynth.robots.traffic): priority make-way, lanes
+    scheme: str = ""
 
     @property
     def rate(self) -> float:
@@ -159,7 +161,7 @@ class Validation:
                 "counts": dict(self.counts), "seconds": self.seconds,
                 "initial_conditions_per_second": self.rate,
                 "worst_finish": dict(self.worst_finish),
-                "executor": self.executor, "chunks": self.chunks,
+                "executor": self.executor, "chunks": self.chunks, "scheme": self.scheme,
                 "first_failing": (
                     {"index": self.first_failing_index, "kind": self.first_failing_kind,
                      "initial": {r: int(c) for r, c in zip(robots, self.first_failing)}}
@@ -407,7 +409,8 @@ def _validate(system: ComposedSystem, initial: Sequence[Sequence[int]], horizon:
     if n_failing == 0:
         example = run_trace(system, list(first), horizon=horizon) \
             if first is not None else None
-        return Validation(True, total, counts, seconds, None, worst, example, where, len(chunks))
+        return Validation(True, total, counts, seconds, None, worst, example, where, len(chunks),
+                          scheme=scheme_of(system))
     if deadline is not None and time.monotonic() > deadline:
         raise TimeoutExpired("timeout during validation")
     shortest = min(((p.shortest_step, off + p.shortest, p.shortest_ic)
@@ -420,7 +423,14 @@ def _validate(system: ComposedSystem, initial: Sequence[Sequence[int]], horizon:
                    fail.blame, fail.trace, n_failing)
     st = Status(ff_status)
     return Validation(False, total, counts, seconds, fail, worst, None, where, len(chunks),
-                      ff_ic, ff_index, KIND.get(st, st.name.lower()))
+                      ff_ic, ff_index, KIND.get(st, st.name.lower()), scheme_of(system))
+
+
+def scheme_of(system: ComposedSystem) -> str:
+    """The coordination scheme the composition runs (:func:`mcsynth.robots.traffic.scheme_name`)."""
+    from mcsynth.robots.traffic import scheme_name
+    asked = any(p.make_way_in >= 0 for p in system.robots)
+    return scheme_name(system.make_way_rule == "lanes", asked)
 
 
 def _counts(res: BatchResult) -> dict[str, int]:

@@ -129,16 +129,29 @@ def make_way_requests(nbr: Sequence[np.ndarray], cells: np.ndarray, old: np.ndar
 # ---------------------------------------------------------------- the contracts' side
 
 def robot_assumptions(b: Any, s: "Scenario", r: str) -> None:
-    """C_R's assumption on ``make_way_r`` (priority make-way): false at the start.
+    """C_R's assumptions on ``make_way_r`` (priority make-way): false at the start, and
+    raised only while a sensor shows a robot beside r (the one that asks).
 
     The rest of the robot's side lives in ``robot_contract`` beside the
     lanes variant it generalizes: ``give_way_r``, ``stay_at_target_r``
     (unless asked) and the goal ``[]<>(position = target | make_way)``.
     """
-    from mcsynth.robots.contracts import _n, var
-    from mcsynth.logic.ast import neg
+    from mcsynth.logic.ast import conj, disj, neg
+    from mcsynth.robots.contracts import _eq, _imp, _n, var
+    from mcsynth.robots.grid import DIRECTIONS
     b.where = s.loc(f"robot:{r}")
-    b.assume("init", neg(_n(var("make_way", r))), f"init_make_way_{r}")
+    mw = _n(var("make_way", r))
+    b.assume("init", neg(mw), f"init_make_way_{r}")
+    # the robot that asks stands next to r: a sensor towards an open neighbour reads blocked
+    # (this also keeps the game small: no request while every neighbour is free)
+    g = s.grid
+    pos = var("position", r)
+    for n in g.free_cells:
+        dirs = [d for d in DIRECTIONS if g.is_open(n, d)]
+        b.where = s.loc(f"cell:{n}")
+        b.assume("safety", _imp(conj([_eq(pos, n, True), _n(mw.name, True)]),
+                                disj([neg(_n(var(f"sensor_{d}", r), True)) for d in dirs])),
+                 f"make_way_beside_{r}_{n}")
 
 
 def mission_clauses(b: Any, s: "Scenario") -> None:
