@@ -61,9 +61,10 @@ def test_the_counterexample_names_the_blocked_robot_and_what_blocks_it() -> None
     r, tr = _flow("flow_corridor_swap")
     s = r.scenario
     f = r.validation.failure
-    # the run's own reading: in a head-on deadlock both robots are blocked, each by the other
+    # the run's own reading: r2 made way up to the corridor's end and rests there (waiting
+    # for a release), r1 is blocked by it (priority make-way, mcsynth.robots.traffic)
     both = failure_marks(s.grid, tr)
-    assert sorted((m.robot, m.blocker_robot) for m in both) == [(0, 1), (1, 0)]
+    assert sorted((m.robot, m.blocker_robot) for m in both) == [(0, 1)]
     # the picture marks the validator's blame: one robot, the one in its way, the cell it wants
     marks = blame_marks(s, tr, f)
     assert len(marks) == 1

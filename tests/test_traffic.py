@@ -158,7 +158,10 @@ def test_the_dead_end_with_a_later_deadline_is_not_refused() -> None:
 def test_the_corridor_swap_passes_with_the_allocation_that_pushes_through() -> None:
     # Algorithm 1 sends each robot to the pick-up behind it and they meet head-on; Z3's next
     # allocation sends r1 right and r2 left: r1 pushes r2 to the far end, then r2 follows r1
-    r = run_flow(load_scenario(SCEN / "flow_corridor_swap.toml"), FlowOptions(max_allocations=2))
+    # the swap without its order (drop_right before drop_left), which rules this allocation out
+    text = (SCEN / "flow_corridor_swap.toml").read_text().replace(
+        'order = [["drop_right", "drop_left"]]\n', "")
+    r = run_flow(parse_scenario(text, "swap.toml"), FlowOptions(max_allocations=2))
     assert r.verdict == "validated"
     assert [(a.method, v.passed) for a, v in r.tried] == [("greedy", False),
                                                          ("smt-makespan", True)]

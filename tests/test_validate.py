@@ -84,22 +84,18 @@ def test_corridor_swap_breaks_the_paper_robot_contract_and_blames_the_robot_on_i
     v = r.validation
     assert v is not None and v.failure is not None
     f = v.failure
-    # not a deadlock: the paper's C_R assumes nobody in the way, and the robots meet
-    assert f.kind == "assumption"
-    assert _neighbours_in_row(f.trace.cells[f.step])
-    stuck = f.blame.robot
-    assert stuck is not None
-    i = r.scenario.robot_names.index(stuck)
-    other = [n for n in r.scenario.robot_names if n != stuck][0]
-    # the robot that cannot progress, the cell it wants (the other's), the step
-    assert f.blame.other == other and f.blame.step == f.step
-    assert f.blame.cell == int(f.trace.cells[f.step][1 - i])
-    assert f.blame.contract == f"C_R_{stuck}" and f.blame.side == "assumption"
-    assert f.blame.clause is not None and f.blame.clause.name is not None
-    assert f.blame.clause.name.startswith(f"sensors_{stuck}_")
-    assert f"but {other} was there" in f.blame.message
-    # the clause really is in the robot's contract
-    assert f.blame.clause in r.contracts[f"C_R_{stuck}"].assumptions.safety
+    # not a deadlock: the paper's C_R assumes nobody in the way.  r2 rests on pick_right
+    # (cell 8: drop_left waits for drop_right) and r1 comes up beside it on its way to D
+    assert f.kind == "assumption" and f.step == 7
+    assert f.trace.cells[f.step].tolist() == [6, 8]
+    b = f.blame
+    # the robot that cannot progress, the cell it wants (the parked robot's), the step
+    assert (b.robot, b.cell, b.other, b.step) == ("r1", 8, "r2", 7)
+    assert "r1 cannot pass parked robot r2" in f.message
+    # the clause broken is the parked robot's: its C_R assumed the cell beside it free
+    assert b.contract == "C_R_r2" and b.side == "assumption"
+    assert b.clause is not None and b.clause.name == "sensors_r2_8"
+    assert b.clause in r.contracts["C_R_r2"].assumptions.safety
     assert f.violated is not None and f.violated in r.contracts["C_S"].guarantees.justice
 
 

@@ -33,7 +33,12 @@ so that validation can simulate every admissible initial condition:
   lane-closed directions, and a machine with a ``make_way`` input reads it
   as bit 4 of its sensor reading: true iff the robot stands on its target
   and another robot stands on a cell whose lane leads into its cell (the
-  scheduler's ``make_way_r`` of C_M, and the ROS environment node's);
+  scheduler's ``make_way_r`` of C_M, and the ROS environment node's).  Off
+  lanes (``ComposedSystem.make_way_rule = "priority"``) the bit is priority
+  make-way (:func:`mcsynth.robots.traffic.make_way_requests`): a waiting
+  robot listed earlier stands beside the robot, or the robot rests on its
+  target and any waiting robot stands beside it; a robot pushed off a cell
+  it can hold on goes back to the cell it last held on;
 * the scheduler (:class:`Schedule`): each robot pursues the tasks of its
   allocated sequence in order; a task is *released* once every task
   ordered before it is reached; until then the robot holds (its target is

@@ -90,6 +90,14 @@ Choices the paper leaves open, and why:
   free-again assumption of the robot behind it is kept.  C_R assumes
   ``make_way_r`` only on its target; the step counter, when kept, restarts
   when the robot leaves its target that way.
+* **Robust C_R off lanes: priority make-way** (the default,
+  :mod:`mcsynth.robots.traffic`).  The robust C_R reads ``make_way_r``
+  anywhere: the scheduler raises it when a robot listed earlier (or any
+  robot, if r rests on its target) waits beside r; r then moves to a free
+  neighbour (``give_way_r``).  Its goal becomes ``[]<>(position = target |
+  make_way_r)``, i.e. it reaches its target once the requests stop for
+  good; the module explains why the requests stop and the robots do not
+  deadlock, and the validation checks it.
 """
 
 from __future__ import annotations
@@ -476,6 +484,10 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
     the state space by ``B+1`` on large maps where travel times are
     measured by simulation anyway.
 
+    ``yielding`` (default: ``robust``) adds the input ``make_way``: on a
+    lanes map the lanes variant (asked only on its target), elsewhere
+    priority make-way (:mod:`mcsynth.robots.traffic`).
+
     ``any_cell`` lets the target be any free cell, not only the mission's
     targets and the robot's start cells: the machine then does not depend
     on the mission at all, as in the paper's Table 2, where the robot
@@ -533,8 +545,8 @@ def robot_contract(scenario: Scenario, robot: str, *, robust: bool = False,
         for t in allowed:
             label = _goal_label(s, r, t)
             b.where = s.loc(f"target:{label[len('reach_'):]}") or s.loc(f"robot:{r}")
-            mw = [_n(var("make_way", r))] if priority else []
-            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t), *mw]), label)
+            asked: list[Formula] = [_n(var("make_way", r))] if priority else []
+            b.guarantee("justice", disj([_ne(tgt, t), _eq(pos, t), *asked]), label)
     else:
         b.where = s.loc(f"robot:{r}")
         reach = _same(pos, tgt, allowed)
