@@ -74,6 +74,8 @@ def _drive(m: Mealy, s: Scenario, robot: str, node: int, goal: int, *,
         sens = g.sensors(new_pos, occupied - {new_pos})
         inputs = {f"position_{robot}": new_pos, f"target_{robot}": new_tgt}
         inputs.update({f"sensor_{d}_{robot}": v for d, v in zip(DIRECTIONS, sens)})
+        # the robust C_R's make-way request (mcsynth.robots.traffic): nobody asks here
+        inputs[f"make_way_{robot}"] = False
         codes = [m.inputs[i].domain.encode(inputs[n]) for i, n in enumerate(names)]
         nxt = m.step(node, codes)
         assert nxt is not None, f"the strategy has no answer at {val} for inputs {inputs}"
