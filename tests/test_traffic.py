@@ -116,7 +116,11 @@ def test_the_swap_without_a_pocket_still_fails_with_a_deadlock_at_the_corridor_e
     assert f is not None and f.kind == "deadlock"
     b = f.blame
     assert (b.robot, b.cell, b.other) == ("r1", 9, "r2")
+    # r2 stands on the end from step 12 on; the state repeats at step 17
+    assert b.step == 12 == f.trace.loop_start and f.step == 17
     assert b.clause is not None and b.clause.name == "free_again_right_r1"
+    assert b.clause in r.contracts["C_Rrobust_r1"].assumptions.justice
+    assert f.violated is not None and f.violated.name == "reach_target_r1"
     assert "r2 was asked to make way, make_way_r2, but cell 9 has no free neighbour" in b.message
 
 

@@ -53,7 +53,18 @@ one wanted (:func:`dead_end_conflicts` refuses such a mission before
 synthesis).  A robot that reached its target drops out and the argument
 applies to the next; a robot that makes way is never asked again once the
 robots before it are done, so the requests are released for good (C_R's
-justice assumption).  The argument is a sketch: the validation
+justice assumption).
+
+Limits, stated plainly.  A robot makes way into *any* free neighbour its
+machine picks, not necessarily one off the asker's way: in a one-wide
+corridor it may be pushed ahead of the asker to the corridor's end instead
+of into a pocket behind it, so a corridor swap validates when the pocket
+lies on the pushed robot's side of the meeting point (tests/test_traffic.py)
+and may deadlock otherwise; corridors are not reserved as a whole before
+entering.  The flow then tries the next allocation (Z3), which often
+passes (r1 pushing r2 to the far end and r2 following back).
+
+The argument is a sketch: the validation
 (:mod:`mcsynth.flow.validate`) checks it on every admissible initial
 condition of the allocation at hand, which is the proof the flow reports.
 """
