@@ -172,3 +172,51 @@ def test_the_corridor_swap_passes_with_the_allocation_that_pushes_through() -> N
     assert r.allocation is not None
     assert r.allocation.robots == {"r1": ("pick_right", "drop_left"),
                                    "r2": ("pick_left", "drop_right")}
+
+
+def _cm_agrees_with_the_run(s, tr) -> int:  # type: ignore[no-untyped-def]
+    """Evaluate C_M's waiting_/make_way_ clauses on every step of a recorded run; count them."""
+    from mcsynth.logic.evaluate import compile_formula
+    from mcsynth.robots.contracts import mission_contract
+    cm = mission_contract(s, make_way=True)
+    byname = {v.name: v for v in cm.variables}
+    R = len(s.robot_names)
+    S = tr.cells.shape[0]
+    vals: dict[str, np.ndarray] = {}
+    for i, r in enumerate(s.robot_names):
+        vals[f"position_{r}"] = tr.cells[:, i]
+        vals[f"target_{r}"] = tr.targets[:, i]
+        vals[f"make_way_{r}"] = tr.make_way[:, i].astype(np.int64)
+    for c in s.grid.free_cells:
+        w = np.full(S, R, dtype=np.int64)
+        for t in range(1, S):
+            for q in range(R):
+                if tr.cells[t, q] == c == tr.cells[t - 1, q] and tr.targets[t, q] != c:
+                    w[t] = q
+                    break
+        vals[f"waiting_{c}"] = w
+    clauses = [c for c in cm.guarantees.safety
+               if c.name and c.name.startswith(("make_way_", "waiting_"))]
+    assert clauses
+    checked = 0
+    for c in clauses:
+        f = compile_formula(c.formula, byname)
+        for t in range(1, S):
+            a = {}
+            for n, arr in vals.items():
+                a[n], a[n + "'"] = int(arr[t - 1]), int(arr[t])
+            assert bool(f(a)), (c.name, t)
+            checked += 1
+    for c in cm.guarantees.init:
+        if c.name and c.name.startswith("init_make_way_"):
+            f = compile_formula(c.formula, byname)
+            assert bool(f({n: int(arr[0]) for n, arr in vals.items()})), c.name
+    return checked
+
+
+def test_the_mission_contract_raises_make_way_exactly_where_the_simulator_does() -> None:
+    s = parse_scenario(scenario_text(Instance("open", 10, 10, 4, 8), 3), "open.toml")
+    r = run_flow(s, FlowOptions(max_allocations=1))
+    ex = r.validation.example if r.validation else None
+    assert ex is not None and ex.make_way is not None and bool(ex.make_way.any())
+    assert _cm_agrees_with_the_run(s, ex) > 1000
