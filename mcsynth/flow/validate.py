@@ -149,6 +149,8 @@ class Validation:
     first_failing: tuple[int, ...] | None = None
     first_failing_index: int = -1
     first_failing_kind: str = ""
+    # the traffic rule the robots ran under (mcsynth.robots.traffic): priority make-way, lanes
+    scheme: str = ""
 
     @property
     def rate(self) -> float:
@@ -159,7 +161,7 @@ class Validation:
                 "counts": dict(self.counts), "seconds": self.seconds,
                 "initial_conditions_per_second": self.rate,
                 "worst_finish": dict(self.worst_finish),
-                "executor": self.executor, "chunks": self.chunks,
+                "executor": self.executor, "chunks": self.chunks, "scheme": self.scheme,
                 "first_failing": (
                     {"index": self.first_failing_index, "kind": self.first_failing_kind,
                      "initial": {r: int(c) for r, c in zip(robots, self.first_failing)}}
@@ -407,7 +409,8 @@ def _validate(system: ComposedSystem, initial: Sequence[Sequence[int]], horizon:
     if n_failing == 0:
         example = run_trace(system, list(first), horizon=horizon) \
             if first is not None else None
-        return Validation(True, total, counts, seconds, None, worst, example, where, len(chunks))
+        return Validation(True, total, counts, seconds, None, worst, example, where, len(chunks),
+                          scheme=scheme_of(system))
     if deadline is not None and time.monotonic() > deadline:
         raise TimeoutExpired("timeout during validation")
     shortest = min(((p.shortest_step, off + p.shortest, p.shortest_ic)
@@ -420,7 +423,14 @@ def _validate(system: ComposedSystem, initial: Sequence[Sequence[int]], horizon:
                    fail.blame, fail.trace, n_failing)
     st = Status(ff_status)
     return Validation(False, total, counts, seconds, fail, worst, None, where, len(chunks),
-                      ff_ic, ff_index, KIND.get(st, st.name.lower()))
+                      ff_ic, ff_index, KIND.get(st, st.name.lower()), scheme_of(system))
+
+
+def scheme_of(system: ComposedSystem) -> str:
+    """The coordination scheme the composition runs (:func:`mcsynth.robots.traffic.scheme_name`)."""
+    from mcsynth.robots.traffic import scheme_name
+    asked = any(p.make_way_in >= 0 for p in system.robots)
+    return scheme_name(system.make_way_rule == "lanes", asked)
 
 
 def _counts(res: BatchResult) -> dict[str, int]:
@@ -598,6 +608,21 @@ def _by(system: ComposedSystem, tr: Trace, robots: Sequence[str], cell: int, ste
     return robots[q] if how == "there" else f"{robots[q]} (entering)"
 
 
+def _make_way_note(system: ComposedSystem, tr: Trace, robots: Sequence[str],
+                   others: Sequence[int], s: int) -> str:
+    """Why a robot in the way did not leave although it was asked to (priority make-way)."""
+    if tr.make_way is None or not others:
+        return ""
+    q = others[0]
+    if not bool(tr.make_way[s, q]):
+        return ""
+    c = int(tr.cells[s, q])
+    if bool(tr.sensors[s, q].any()):
+        return f" ({robots[q]} was asked to make way, make_way_{robots[q]}, and did not)"
+    return (f" ({robots[q]} was asked to make way, make_way_{robots[q]}, but cell {c} has no "
+            f"free neighbour to move to)")
+
+
 def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots: Sequence[str],
             contracts: Mapping[str, Contract], planned: Mapping[str, int]) -> Failure:
     """Kind, violated C_S clause and blame of one failing run (see module docstring)."""
@@ -716,6 +741,7 @@ def explain(system: ComposedSystem, tr: Trace, initial: tuple[int, ...], robots:
                 msg_b = (f"robot {robots[r]} at cell {c} {wanted} from step {lo} on, but {in_way} "
                          f"stayed there: its C_R assumed a blocked neighbour cell is eventually "
                          f"free")
+                msg_b += _make_way_note(system, tr, robots, others, s)
                 blame = Blame(name, "assumption", msg_b, jc, format_formula(jc.formula),
                               robots[r], w.cell if w is not None else None,
                               robots[others[0]] if others else None, lo)
@@ -774,7 +800,8 @@ def _explain_deadline(system: ComposedSystem, tr: Trace, initial: tuple[int, ...
     if when is None and 0 <= t < len(tasks):
         free = replace(system.schedule, deadline=np.full_like(system.schedule.deadline,
                                                               np.iinfo(np.int64).max // 4))
-        full = run_trace(ComposedSystem(system.world, system.robots, free), list(initial),
+        full = run_trace(ComposedSystem(system.world, system.robots, free, system.make_way_rule),
+                         list(initial),
                          horizon=4 * (s + system.world.n_cells) + 16)
         when = full.reached.get(t)
     seq = system.schedule.seq
