@@ -57,7 +57,11 @@ def test_open_floors_that_deadlocked_validate_with_algorithm_1(size: int, robots
     r = run_flow(s, FlowOptions(max_allocations=1))
     assert r.verdict == "validated", r.validation.failure if r.validation else r.notes
     assert r.allocation is not None and r.allocation.method == "greedy"
-    assert len(r.tried) == 1
+    # robots that only wait deadlock on it; the flow's repair, make-way, passes it
+    assert [a.method for a, _ in r.tried] == ["greedy, robots only wait", "greedy"]
+    first = r.tried[0][1]
+    assert first.failure is not None and first.failure.kind == "deadlock"
+    assert first.scheme != SCHEME and any(n.startswith("repair:") for n in r.notes)
     v = r.validation
     assert v is not None and v.scheme == SCHEME
     # someone was asked to make way on the way (the rule did something)
@@ -167,8 +171,10 @@ def test_the_corridor_swap_passes_with_the_allocation_that_pushes_through() -> N
         'order = [["drop_right", "drop_left"]]\n', "")
     r = run_flow(parse_scenario(text, "swap.toml"), FlowOptions(max_allocations=2))
     assert r.verdict == "validated"
-    assert [(a.method, v.passed) for a, v in r.tried] == [("greedy", False),
-                                                         ("smt-makespan", True)]
+    # robots that only wait fail both; with the make-way repair the second passes
+    assert [(a.method, v.passed) for a, v in r.tried] == [
+        ("greedy, robots only wait", False), ("smt-makespan, robots only wait", False),
+        ("greedy", False), ("smt-makespan", True)]
     assert r.allocation is not None
     assert r.allocation.robots == {"r1": ("pick_right", "drop_left"),
                                    "r2": ("pick_left", "drop_right")}
@@ -220,3 +226,18 @@ def test_the_mission_contract_raises_make_way_exactly_where_the_simulator_does()
     ex = r.validation.example if r.validation else None
     assert ex is not None and ex.make_way is not None and bool(ex.make_way.any())
     assert _cm_agrees_with_the_run(s, ex) > 1000
+
+
+def test_make_way_is_a_repair_a_mission_that_validates_without_it_never_pays_for_it() -> None:
+    # Table 1's flagship row validates with robots that only wait: one synthesis, no
+    # make_way input (priority make-way multiplies the robot game about fourfold)
+    r = run_flow(load_scenario(SCEN / "table1_16_2_2.toml"))
+    assert r.verdict == "validated" and len(r.tried) == 1
+    assert r.validation is not None and r.validation.scheme != SCHEME
+    assert not any(n.startswith("repair:") for n in r.notes)
+    assert all("make_way" not in {v.name.rsplit("_", 1)[0] for v in m.inputs}
+               for m in r.machines.values())
+    forced = run_flow(load_scenario(SCEN / "table1_16_2_2.toml"), FlowOptions(make_way=True))
+    assert forced.verdict == "validated"
+    assert forced.validation is not None and forced.validation.scheme == SCHEME
+

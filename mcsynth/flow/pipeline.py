@@ -96,6 +96,10 @@ class FlowOptions:
     executor: str = "local"
     workers: int | None = None
     chunk_size: int = CHUNK_SIZE
+    # priority make-way off lanes (mcsynth.robots.traffic; robust robots only): None lets
+    # the flow decide -- robots that only wait or detour first, and make-way as the repair
+    # when they deadlock (it multiplies the robot game about fourfold; see run_flow)
+    make_way: bool | None = None
 
 
 LARGE_MAP = 49
@@ -178,10 +182,68 @@ def run_flow(scenario: Scenario, options: FlowOptions = FlowOptions(),
     """
     frozen_before = gc.get_freeze_count()
     try:
-        return _run_flow(scenario, options, progress, machines, freeze=frozen_before == 0)
+        first = _run_flow(scenario, options, progress, machines, freeze=frozen_before == 0)
+        if not _repair_by_making_way(scenario, options, machines, first):
+            return first
+        if frozen_before == 0 and gc.get_freeze_count():
+            gc.unfreeze()
+        return _made_way(first, _run_flow(scenario, _with_make_way(options, first), progress,
+                                          None, freeze=frozen_before == 0))
     finally:
         if frozen_before == 0 and gc.get_freeze_count():
             gc.unfreeze()
+
+
+def _yielding(scenario: Scenario, options: FlowOptions) -> bool:
+    """Whether the robust robots read ``make_way``: on lanes always (the lanes rule);
+    off lanes with priority make-way when ``options.make_way`` says so (None: not on
+    the first run, see :func:`run_flow`)."""
+    from mcsynth.robots.lanes import LaneGrid
+
+    if not options.robust:
+        return False
+    if isinstance(scenario.grid, LaneGrid):
+        return True
+    return bool(options.make_way)
+
+
+def _repair_by_making_way(scenario: Scenario, options: FlowOptions,
+                          machines: dict[str, Mealy] | None, result: FlowResult) -> bool:
+    """Whether to run the flow again with priority make-way: the flow decides
+    (``make_way`` None, robust robots off lanes, machines synthesized here) and every
+    allocation tried deadlocked or livelocked, the failures making way removes."""
+    from mcsynth.robots.lanes import LaneGrid
+
+    if (options.make_way is not None or not options.robust or machines is not None
+            or isinstance(scenario.grid, LaneGrid) or result.verdict != "fails"
+            or not result.tried):
+        return False
+    return any(v.failure is not None and v.failure.kind in ("deadlock", "livelock")
+               for _, v in result.tried)
+
+
+def _with_make_way(options: FlowOptions, first: FlowResult) -> FlowOptions:
+    """``options`` for the repair run: make-way on, the time the first run left."""
+    spent = sum(v for k, v in first.seconds.items() if k != "total")
+    left = None if options.timeout is None else options.timeout - spent
+    if left is not None and left <= 0:
+        raise TimeoutExpired("the flow's --timeout ran out before the make-way repair")
+    return replace(options, make_way=True, timeout=left)
+
+
+def _made_way(first: FlowResult, second: FlowResult) -> FlowResult:
+    """The repair run's result, with the first run's allocations (marked) and a note."""
+    from mcsynth.robots.traffic import SCHEME
+
+    kinds = sorted({v.failure.kind for _, v in first.tried if v.failure is not None})
+    second.tried[:0] = [(replace(a, method=f"{a.method}, robots only wait"), v)
+                        for a, v in first.tried]
+    second.notes.insert(0, f"repair: the robots that only wait or detour failed every "
+                           f"allocation tried ({', '.join(kinds)}); synthesized again with "
+                           f"{SCHEME} (mcsynth.robots.traffic)")
+    for k, v in first.seconds.items():
+        second.seconds[k] = second.seconds.get(k, 0.0) + v
+    return second
 
 
 def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress | None,
@@ -204,7 +266,8 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     if refused:
         table0 = TravelTable(())
         # C_M only, for the deadline clause the refusal names (no travel times: none measured)
-        cm = {"C_M": mission_contract(scenario, make_way=options.robust)} if options.contracts \
+        cm = {"C_M": mission_contract(scenario, make_way=_yielding(scenario, options))} \
+            if options.contracts \
             else {}
         out0 = FlowResult(scenario, options, cm, {}, {}, table0,
                           allocation_problem(names, tasks, table0, scenario.order,
@@ -228,7 +291,8 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
         hide()
         for r in names:
             c = robot_contract(scenario, r, robust=options.robust,
-                               steps_bound=_steps_bound(scenario, options))
+                               steps_bound=_steps_bound(scenario, options),
+                               yielding=_yielding(scenario, options))
             contracts[c.name] = robot_cs[r] = c
             hide()
         c = environment_contract(scenario)
@@ -306,7 +370,8 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     # C_M refined by the triples is contract generation (step 1's generator), timed as such
     t0 = time.perf_counter()
     if options.contracts:
-        contracts["C_M"] = mission_contract(scenario, triples, make_way=options.robust)
+        contracts["C_M"] = mission_contract(scenario, triples,
+                                            make_way=_yielding(scenario, options))
         hide()
     timed("contracts", t0)
 
@@ -500,7 +565,8 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
 
     names = scenario.robot_names
     bound = _steps_bound(scenario, options)
-    contract = shared_robot_contract(scenario, robust=options.robust, steps_bound=bound)
+    contract = shared_robot_contract(scenario, robust=options.robust, steps_bound=bound,
+                                     yielding=_yielding(scenario, options))
     hide()                  # the template's contract lives as long as the flow (run_flow)
     t0 = time.perf_counter()
     res = _synthesize(engine, contract.to_spec(), clock.left(), verify=False)

@@ -572,7 +572,8 @@ def shared_robot_name(scenario: Scenario) -> str:
 
 @_gc_paused
 def shared_robot_contract(scenario: Scenario, *, robust: bool = False,
-                          steps_bound: int | None = None) -> Contract:
+                          steps_bound: int | None = None,
+                          yielding: bool | None = None) -> Contract:
     """One C_R shape for every robot of ``scenario`` (a synthesis shared by all robots).
 
     The robot contracts C_R_r differ only in their names, their initial
@@ -598,7 +599,7 @@ def shared_robot_contract(scenario: Scenario, *, robust: bool = False,
     tmpl = replace(scenario, robots=(Robot(name, cells),))
     assert tmpl.allowed_targets(name) == allowed
     bound = _steps_bound(scenario) if steps_bound is None else steps_bound
-    return robot_contract(tmpl, name, robust=robust, steps_bound=bound)
+    return robot_contract(tmpl, name, robust=robust, steps_bound=bound, yielding=yielding)
 
 
 # ---------------------------------------------------------------- occupancy
