@@ -27,7 +27,10 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from mcsynth import limits
+from mcsynth.engines.bdd_enum import Packer, unique_rows
 from mcsynth.engines.bdd_fixpoint import Fixpoint
 from mcsynth.engines.bdd_game import SymbolicGame
 from mcsynth.engines.support import Deadline
@@ -39,10 +42,7 @@ __all__ = ["strategy_relations", "determinize", "enumerate_strategy", "MAX_NODES
 
 #: more nodes than this are never enumerated, whatever the budget (Python lists index them)
 MAX_NODES = 1 << 27
-# bytes one node / one transition costs while enumerating (Python objects), per state bit
-_NODE_BYTES = 240
-_NODE_BYTES_PER_VAR = 48
-_EDGE_BYTES = 72
+# bytes one packed row costs while listing (the row, its copy in the sort, the inverse)
 
 
 def _msb_first(g: SymbolicGame, vs: tuple[Variable, ...], primed: bool) -> list[str]:
@@ -97,21 +97,6 @@ def strategy_relations(g: SymbolicGame, fix: Fixpoint, deadline: Deadline) -> li
     return out
 
 
-def _decoder(g: SymbolicGame, primed: bool) -> list[tuple[list[str], int]]:
-    return [(g.bit_names[(v.name, primed)], v.domain.lo) for v in g.inputs + g.outputs]
-
-
-def _codes(dec: list[tuple[list[str], int]], m: dict[str, bool]) -> tuple[int, ...]:
-    out = []
-    for names, lo in dec:
-        off = 0
-        for k, n in enumerate(names):
-            if m[n]:
-                off |= 1 << k
-        out.append(lo + off)
-    return tuple(out)
-
-
 def enumerate_strategy(g: SymbolicGame, fix: Fixpoint, init: Any, deadline: Deadline,
                        stats: dict[str, Any]) -> Mealy:
     """The reachable part of the strategy from the initial states ``init`` (mode 0).
@@ -151,49 +136,41 @@ def enumerate_strategy(g: SymbolicGame, fix: Fixpoint, init: Any, deadline: Dead
     stats["strategy_reachable_transitions"] = edges
     stats["strategy_image_rounds"] = rounds
     width = len(g.inputs) + len(g.outputs)
-    need = nodes * (_NODE_BYTES + _NODE_BYTES_PER_VAR * width) + edges * _EDGE_BYTES
+    row = 8 * (2 + -(-nvars // 62))
+    need = (2 * nodes + 2 * edges) * 3 * row + nodes * 8 * width + edges * 32
     if nodes > MAX_NODES:
         raise LimitExceeded(f"the strategy's reachable part has {nodes:,} nodes, more than "
                             f"the {MAX_NODES:,} a strategy can list")
     limits.require(need, f"the strategy's reachable part ({nodes:,} nodes, {edges:,} "
                          f"transitions)")
-    dec, dec_next = _decoder(g, False), _decoder(g, True)
-    cur_set = set(cur)
-    all_set = cur_set | set(g.xp) | set(g.yp)
-    ids: dict[tuple[tuple[int, ...], int], int] = {}
-    states: list[tuple[int, ...]] = []
-    modes: list[int] = []
-    ranks: list[int] = []
-    tick = 0
-    for j in range(n):
-        bands = [(reach[j] & g.js[j], -1)]
-        seen = g.js[j]
-        for r, y in enumerate(fix.ys[j]):
-            bands.append((reach[j] & y & ~seen, r))
-            seen = seen | y
-        for u, rank in bands:
-            if u == bdd.false:
-                continue
-            for m in bdd.pick_iter(u, care_vars=cur_set):
-                tick += 1
-                if not tick & 4095:
-                    deadline.check()
-                s = _codes(dec, m)
-                ids[(s, j)] = len(states)
-                states.append(s)
-                modes.append(j)
-                ranks.append(rank)
-    succ: list[list[int]] = [[] for _ in states]
+    pk = Packer(g)
+    tick_n = [0]
+
+    def tick() -> None:
+        tick_n[0] += 1
+        if not tick_n[0] & 255:
+            deadline.check()
+
+    parts: list[np.ndarray] = [pk.states(init, 0, tick)]
+    parts += [pk.states(reach[j], j, tick) for j in range(n)]
+    src_rows, dst_rows = [], []
     for j in range(n):
         for e, k in moves[j]:
             u = e & reach[j]
-            if u == bdd.false:
-                continue
-            for m in bdd.pick_iter(u, care_vars=all_set):
-                tick += 1
-                if not tick & 4095:
-                    deadline.check()
-                succ[ids[(_codes(dec, m), j)]].append(ids[(_codes(dec_next, m), k)])
-    initial = [ids[(_codes(dec, m), 0)] for m in bdd.pick_iter(init, care_vars=cur_set)]
-    return Mealy.from_lists(g.inputs, g.outputs, [list(s) for s in states], modes, initial,
-                            succ, ranks, meta={"engine": "bdd"})
+            if u != bdd.false:
+                a, b = pk.moves(u, j, k, tick)
+                src_rows.append(a)
+                dst_rows.append(b)
+    n_init = parts[0].shape[0]
+    n_listed = sum(p.shape[0] for p in parts)
+    rows = np.concatenate(parts + src_rows + dst_rows)
+    uniq, inv = unique_rows(rows)
+    n_edges = (rows.shape[0] - n_listed) // 2
+    src = inv[n_listed:n_listed + n_edges]
+    dst = inv[n_listed + n_edges:]
+    order = np.argsort(src, kind="stable")
+    ptr = np.zeros(uniq.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=uniq.shape[0]), out=ptr[1:])
+    return Mealy(g.inputs, g.outputs, pk.decode(uniq), uniq[:, 0].copy(),
+                 np.asarray(inv[:n_init], dtype=np.int64), ptr,
+                 np.asarray(dst[order], dtype=np.int64), None, {"engine": "bdd"})
