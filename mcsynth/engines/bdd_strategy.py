@@ -138,11 +138,15 @@ def enumerate_strategy(g: SymbolicGame, fix: Fixpoint, init: Any, deadline: Dead
     width = len(g.inputs) + len(g.outputs)
     row = 8 * (2 + -(-nvars // 62))
     need = (2 * nodes + 2 * edges) * 3 * row + nodes * 8 * width + edges * 32
+    what = f"the strategy's reachable part ({nodes:,} nodes, {edges:,} transitions"
+    if g.inputs:
+        # the environment's values multiply the machine: name the widest input
+        widest = max(g.inputs, key=lambda v: v.domain.size)
+        what += f"; input {widest.name} has {widest.domain.size:,} values"
+    what += ")"
     if nodes > MAX_NODES:
-        raise LimitExceeded(f"the strategy's reachable part has {nodes:,} nodes, more than "
-                            f"the {MAX_NODES:,} a strategy can list")
-    limits.require(need, f"the strategy's reachable part ({nodes:,} nodes, {edges:,} "
-                         f"transitions)")
+        raise LimitExceeded(f"{what} is more than the {MAX_NODES:,} nodes a strategy can list")
+    limits.require(need, what)
     pk = Packer(g)
     tick_n = [0]
 
