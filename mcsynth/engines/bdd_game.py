@@ -168,6 +168,7 @@ class SymbolicGame:
         self._rho_e: Any = None
         self._rho_s: Any = None
         self._memo: dict[Any, Any] = {}
+        self._swap = getattr(self.bdd, "_swap", None) if self.cudd else None
         self.inputs = spec.inputs
         self.outputs = spec.outputs
         self.vmap = {v.name: v for v in spec.variables}
@@ -347,10 +348,18 @@ class SymbolicGame:
         return int(self.bdd.count(u, nvars=n)) if n else int(u == self.bdd.true)
 
     def prime(self, u: Any) -> Any:
-        return self.bdd.let(self.to_next, u) if self.to_next else u
+        """``u`` over the current bits, renamed to the next ones."""
+        if not self.to_next:
+            return u
+        # a set over one copy only: swapping the copies renames it, and CUDD swaps
+        # in one pass where a general substitution composes bit by bit
+        return self._swap(u, self.to_next) if self._swap else self.bdd.let(self.to_next, u)
 
     def unprime(self, u: Any) -> Any:
-        return self.bdd.let(self.to_cur, u) if self.to_cur else u
+        """``u`` over the next bits, renamed to the current ones."""
+        if not self.to_cur:
+            return u
+        return self._swap(u, self.to_next) if self._swap else self.bdd.let(self.to_cur, u)
 
     def exist(self, qvars: Sequence[str], u: Any) -> Any:
         return self.bdd.exist(list(qvars), u) if qvars else u
