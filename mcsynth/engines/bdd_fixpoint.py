@@ -8,7 +8,8 @@ Reactive(1) Designs*, JCSS 78(3) 2012, eq. (3)::
 With ``keep`` the intermediate ``Y_j^r`` and ``X_j^{r,i}`` of the last
 outer iteration are kept ("memoized", JCSS 2012 Sec. 5) so that the
 strategy of :mod:`mcsynth.engines.bdd_strategy` can be read off them;
-without it (realizability only) nothing but ``Z`` is held.
+without it (realizability only) only the ``X`` of the previous outer
+iteration are held, as the warm start below needs them.
 
 The outer fixpoint descends: every ``Y`` it yields contains its own
 ``cpre`` (``cpre(Y)`` is part of each ``X``), so the ``X`` iterations,
@@ -16,9 +17,9 @@ started from ``Z``, stay inside it.  Two consequences.  First, the ``X``
 of one outer iteration bound those of the next (rank by rank, all sets
 shrink with ``Z``), so each ``nu X`` starts from its previous value
 instead of from ``Z`` -- a sound warm start.  Second, every intermediate
-``Z`` over-approximates the winning region, and the initial conditions ask for a set that grows
-with ``Z``: so once ``still_ok(Z)`` fails, the spec is unrealizable and the
-fixpoint stops there (``Fixpoint.early``) -- gr1c and slugs answer
+``Z`` over-approximates the winning region, and the initial conditions
+ask for a set that grows with ``Z``: so once ``still_ok(Z)`` fails, the
+spec is unrealizable and the fixpoint stops there (``Fixpoint.early``) -- gr1c and slugs answer
 unrealizable specs early the same way.
 """
 

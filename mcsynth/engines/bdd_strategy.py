@@ -18,9 +18,10 @@ exists, so every ``(x, y, x')`` keeps exactly its least output code (the
 small codes keep answers alike, which helps minimization).  The machine's
 nodes are the pairs (state, mode) reachable from the initial states; they
 are found by forward images over the ``T_j`` first, *counted* on the BDDs,
-and enumerated only when the count fits in the memory budget
-(:mod:`mcsynth.limits`); the enumeration itself answers to the deadline.
-So neither the initial states nor anything unreachable is ever listed.
+and listed (in bulk, :mod:`mcsynth.engines.bdd_enum`) only when the count
+fits in the memory budget (:mod:`mcsynth.limits`); the listing itself
+answers to the deadline.  So neither the initial states nor anything
+unreachable is ever listed.
 """
 
 from __future__ import annotations
