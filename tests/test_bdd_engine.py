@@ -82,5 +82,6 @@ def test_reduction_drops_the_unread_counter_and_lifts_a_verified_strategy() -> N
     assert red.strategy is not None
     assert [v.name for v in red.strategy.variables] == [v.name for v in spec.variables]
     assert verify(red.strategy, spec).ok
-    # realizability alone still lifts and checks the strategy before answering
-    assert BddEngine(reduce=True).synthesize(spec, strategy=False).realizable
+    # realizability alone is decided on the spec itself: no reduced strategy to lift
+    alone = BddEngine(reduce=True).synthesize(spec, strategy=False)
+    assert alone.realizable and alone.strategy is None and "reduced_outputs" not in alone.stats
