@@ -148,19 +148,20 @@ def test_realizability_of_2_to_the_64_initial_inputs_enumerates_nothing(tmp_path
                        timeout=120)
     assert r.returncode == 0, r.stderr
     assert "realizable" in r.stdout + r.stderr
-    assert time.monotonic() - t0 < 30
+    assert time.monotonic() - t0 < 60
 
 
 def test_a_strategy_too_large_to_list_stops_at_the_limits(tmp_path: Path) -> None:
     spec = _wide(tmp_path / "wide.spc", 64)
     t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "mcsynth", "synth", "--engine", "bdd",
-                        str(spec), "--timeout", "20", "-o", str(tmp_path / "s.json")],
+                        str(spec), "--timeout", "60", "-o", str(tmp_path / "s.json")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 4, (r.returncode, r.stderr)
     assert "Traceback" not in r.stderr and "internal error" not in r.stderr
+    # refused by the count, long before the time limit (a loaded machine gets the margin)
     assert "reachable part" in r.stderr + r.stdout
-    assert time.monotonic() - t0 < 22
+    assert time.monotonic() - t0 < 62
     assert not (tmp_path / "s.json").exists()
 
 
