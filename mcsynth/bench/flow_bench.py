@@ -7,7 +7,10 @@
   validation; then write and codegen), wall and CPU totals, and the
   verdict; robots share one synthesis unless ``shared=False``.  Targets of
   issue 6: 25 cells / 5 robots / 15 targets under 1 s, 20x20 with 10 robots
-  and 30 targets under 30 s.
+  and 30 targets under 30 s; issue 18: the 30x30 open floor with 12
+  robots and 40 targets and the 32x32 warehouse with 20 robots and 60
+  targets under 20 s, the 64x64 warehouse with 50 robots and 200 targets
+  under 120 s (:data:`LARGE_FLOORS`, rows skipped while a file is missing).
 * ``validation``: initial conditions validated per second on one core, on
   a generated scenario of separate rooms (every run completes its mission,
   so each run is simulated to the end): target >= 100,000 per second.
@@ -28,10 +31,13 @@ from typing import Any, Sequence
 
 from mcsynth.atomic import write_text
 
-__all__ = ["bench_flow", "bench_composition", "bench_validation", "rooms_scenario", "run_all"]
+__all__ = ["LARGE_FLOORS", "bench_flow", "bench_composition", "bench_validation", "rooms_scenario", "run_all"]
 
 _ROOT = Path(__file__).resolve().parent.parent.parent
 SCENARIOS = _ROOT / "encodings" / "scenarios"
+#: the large floors of issue 18 (``encodings/scenarios``), benchmarked when present
+LARGE_FLOORS = ("open_30x30_12_40.toml", "warehouse_32x32_20_60.toml",
+                "warehouse_64x64_50_200.toml")
 
 
 def _cpu() -> float:
@@ -205,6 +211,10 @@ def run_all(out_dir: str | Path | None = None, *, quick: bool = False) -> list[d
     if not quick:
         rows.append(bench_flow(SCENARIOS / "large_10x10_10_30.toml", robust=True))
         rows.append(bench_flow(SCENARIOS / "large_20x20_10_30.toml", robust=True))
+        # issue 18: open floors and warehouses in the default mode (targets: 20 s, 20 s, 120 s)
+        for name in LARGE_FLOORS:
+            if (SCENARIOS / name).exists():
+                rows.append(bench_flow(SCENARIOS / name, robust=True))
     rows.append(bench_validation())
     if out_dir is not None:
         d = Path(out_dir)
