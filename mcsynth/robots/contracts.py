@@ -3,9 +3,14 @@
 Spellini et al., CODES+ISSS 2019, section 4, made into a generator.  Every
 contract is built through :func:`mcsynth.logic.typecheck.build_contract`, so
 it is type-checked and classified into GR(1) sections like a parsed file.
-Formulas are written as the paper writes them, one clause per cell, value
-and command, comparing a variable with a constant (``position_r = n &
-command_r = c -> position_r' = m``); gr1c can read such atoms directly.
+C_R and C_M are written as the paper writes them, one clause per cell,
+value and command, comparing a variable with a constant (``position_r = n
+& command_r = c -> position_r' = m``); gr1c can read such atoms directly.
+C_E (:mod:`mcsynth.robots.environment`) and C_S
+(:mod:`mcsynth.robots.holistic`) relate every pair of robots, and are
+written with one clause per robot pair comparing two variables
+(``position_r1' != position_r2'``), so that they grow linearly with cells
+x robots; this module re-exports them.
 
 Variables (robot ``r``'s names carry the suffix ``_r``, so contracts of
 different robots share nothing and the composition lines them up by name):
@@ -578,71 +583,6 @@ def shared_robot_contract(scenario: Scenario, *, robust: bool = False,
     return robot_contract(tmpl, name, robust=robust, steps_bound=bound)
 
 
-# ---------------------------------------------------------------- occupancy
-
-def _declare_free(b: _Builder, s: Scenario, owner: str) -> None:
-    for p in range(s.grid.ncells):
-        b.add_var(f"free_{p}", BOOL, owner)
-
-
-def _occupancy_clauses(b: _Builder, s: Scenario, side: str, *, initial: bool,
-                       claims: bool = False) -> None:
-    """``free_p`` from the obstacles and the positions; sensors from ``free`` (4.1).
-
-    With ``claims`` (C_E) the robots read their sensors in the order they are
-    listed, and a free cell that a robot listed earlier is commanded into in
-    the same step reads occupied: ``sensor_d_r' <-> free_m' & !entering_q(m)'``
-    for every q before r, so robots that obey their sensors never claim one
-    cell together (the flow's simulator and the ROS environment node do the
-    same).
-    """
-    g = s.grid
-    # open_[i, m]: m is free and no robot before robots[i] enters it; one node per (i, m),
-    # each built on the previous robot's
-    open_: dict[tuple[int, int], Formula] = {}
-
-    def unclaimed(i: int, m: int) -> Formula:
-        if (i, m) not in open_:
-            if i == 0:
-                open_[i, m] = _n(f"free_{m}", True)
-            else:
-                q = robots[i - 1]
-                entering = disj([conj([_eq(var("position", q), n, True),
-                                       _eq(var("command", q), c, True)])
-                                 for _, n in around[m] if n in around
-                                 for c in DIRECTIONS if g.move(n, c) == m])
-                open_[i, m] = conj([unclaimed(i - 1, m), neg(entering)])
-        return open_[i, m]
-    add = b.assume if side == "assume" else b.guarantee
-    robots = s.robot_names
-    around = {n: [(d, g.neighbor(n, d)) for d in DIRECTIONS] for n in g.free_cells}
-    for primed in ((False, True) if initial else (True,)):
-        kind: Kind = "safety" if primed else "init"
-        tag = "" if primed else "init_"
-        for p in range(g.ncells):
-            b.where = s.loc(f"cell:{p}")
-            fp = _n(f"free_{p}", primed)
-            if p in g.obstacles:
-                add(kind, neg(fp), f"{tag}obstacle_{p}")
-            else:
-                add(kind, _iff(fp, conj([_ne(var("position", r), p, primed) for r in robots])),
-                    f"{tag}free_{p}")
-        for r in robots:
-            pos = var("position", r)
-            for n in g.free_cells:
-                b.where = s.loc(f"cell:{n}")
-                parts = []
-                for d, m in around[n]:
-                    sens = _n(var(f"sensor_{d}", r), primed)
-                    free: Formula = _n(f"free_{m}", primed) if m is not None else TRUE
-                    if claims and primed and m in around:
-                        free = unclaimed(robots.index(r), m)
-                    # a lane-closed direction reads blocked like a wall
-                    shut = m is None or (m in around and not g.is_open(n, d))
-                    parts.append(neg(sens) if shut else _iff(sens, free))
-                add(kind, _imp(_eq(pos, n, primed), conj(parts)), f"{tag}sensors_{r}_{n}")
-
-
 def _make_way_clauses(b: _Builder, s: Scenario) -> None:
     """``make_way_r`` (lanes): r stands on its target and another robot waits behind it.
 
@@ -675,81 +615,11 @@ def _make_way_clauses(b: _Builder, s: Scenario) -> None:
                                        _iff(mw, there)), f"{tag}make_way_{r}_{n}")
 
 
-def _distinct_positions(b: _Builder, s: Scenario, side: str, kind: Kind) -> None:
-    add = b.assume if side == "assume" else b.guarantee
-    primed = kind == "safety"
-    robots = s.robots
-    for i, ri in enumerate(robots):
-        for rj in robots[i + 1:]:
-            if kind == "init":
-                cells = sorted(set(ri.initial) & set(rj.initial))
-            else:
-                cells = list(s.grid.free_cells)
-            for n in cells:
-                b.where = s.loc(f"cell:{n}")
-                add(kind, neg(conj([_eq(var("position", ri.name), n, primed),
-                                    _eq(var("position", rj.name), n, primed)])),
-                    f"{'no_collision' if primed else 'init_apart'}_{ri.name}_{rj.name}_{n}")
-
-
 def _initial_positions(b: _Builder, s: Scenario, side: str) -> None:
     add = b.assume if side == "assume" else b.guarantee
     for r in s.robots:
         b.where = s.loc(f"robot:{r.name}")
         add("init", _in(var("position", r.name), r.initial), f"init_position_{r.name}")
-
-
-# ---------------------------------------------------------------- C_E
-
-@_gc_paused
-def environment_contract(scenario: Scenario, *, name: str | None = None) -> Contract:
-    """C_E (section 4.3): the world computes positions, occupancy and sensors.
-
-    Inputs: every robot's ``command``; outputs: every ``position``, the
-    sensors and ``free_p``.  It guarantees the start cells, the occupancy grid, the sensors, the
-    movement (a move into a cell that is occupied, or claimed in the same
-    step by a robot listed earlier, is refused: the robot stays) and that
-    no two robots ever share a cell.
-    """
-    s = scenario
-    g = s.grid
-    b = _Builder()
-    for r in s.robot_names:
-        b.add_var(var("command", r), COMMAND_DOMAIN, "env")
-    for r in s.robot_names:
-        for d in DIRECTIONS:
-            b.add_var(var(f"sensor_{d}", r), BOOL, "sys")
-        b.add_var(var("position", r), Domain.int_range(0, g.ncells - 1), "sys")
-    _declare_free(b, s, "sys")
-    _initial_positions(b, s, "guarantee")
-    _distinct_positions(b, s, "guarantee", "init")
-    _occupancy_clauses(b, s, "guarantee", initial=True, claims=True)
-    names = s.robot_names
-    for i, r in enumerate(names):
-        pos, cmd = var("position", r), var("command", r)
-        # "cell m can be entered by robot i", and its negation: one node per cell, shared
-        # by the up to four moves into m
-        entry: dict[int, tuple[Formula, Formula]] = {}
-        for n in g.free_cells:
-            b.where = s.loc(f"cell:{n}")
-            for c in COMMANDS:
-                here = conj([_eq(pos, n), _eq(cmd, c)])
-                m = g.move(n, c)
-                if m == n:
-                    b.guarantee("safety", _imp(here, _eq(pos, n, True)), f"move_{r}_{n}_{c}")
-                    continue
-                if m not in entry:
-                    # robots listed earlier move first: the cell is taken iff one of them ends there
-                    taken = [_eq(var("position", j), m, True) for j in names[:i]]
-                    ok = conj([_n(f"free_{m}")] + [neg(t) for t in taken])
-                    entry[m] = (ok, neg(ok))
-                ok, blocked = entry[m]
-                b.guarantee("safety", _imp(conj([here, ok]), _eq(pos, m, True)),
-                            f"move_{r}_{n}_{c}")
-                b.guarantee("safety", _imp(conj([here, blocked]), _eq(pos, n, True)),
-                            f"refuse_{r}_{n}_{c}")
-    _distinct_positions(b, s, "guarantee", "safety")
-    return b.build(name or contract_name("E"))
 
 
 # ---------------------------------------------------------------- mission pieces
@@ -943,53 +813,6 @@ def mission_contract(scenario: Scenario, travel_times: TravelTimes | None = None
     return b.build(name or contract_name("M"))
 
 
-# ---------------------------------------------------------------- C_S
-
-@_gc_paused
-def system_contract(scenario: Scenario, *, steps_bound: int | None = None,
-                    name: str | None = None) -> Contract:
-    """C_S (section 4.1): every robot, the occupancy grid, timer and mission in one game.
-
-    Inputs: every robot's sensors and position, ``free_p`` for every cell,
-    the ``timer``.  Outputs: every robot's ``command``, ``steps`` and
-    ``target`` (the holistic system allocates the targets itself), the
-    ``done_t`` flags and chain owners.  Assumptions: distinct start cells,
-    occupancy and sensors from the positions (initially and at every step),
-    the movement of the paper, time advancing.  Guarantees: no two robots
-    in one cell, every robot's guarantees of C_R, and the mission of C_M.
-    """
-    s = scenario
-    g = s.grid
-    H = horizon(s)
-    bound = _steps_bound(s) if steps_bound is None else steps_bound
-    b = _Builder()
-    for r in s.robot_names:
-        _declare_robot_inputs(b, s, r, with_target=False)
-    _declare_free(b, s, "env")
-    if H:
-        b.add_var("timer", Domain.int_range(0, H), "env")
-    for r in s.robot_names:
-        b.add_var(var("command", r), COMMAND_DOMAIN, "sys")
-        b.add_var(var("steps", r), Domain.int_range(0, bound), "sys")
-    _declare_mission_outputs(b, s)
-    _initial_positions(b, s, "assume")
-    _distinct_positions(b, s, "assume", "init")
-    _occupancy_clauses(b, s, "assume", initial=True)
-    for r in s.robot_names:
-        _movement_clauses(b, s, r, "assume")
-    if H:
-        _timer_assumptions(b, s, H)
-    _distinct_positions(b, s, "guarantee", "safety")
-    for r in s.robot_names:
-        _robot_guarantees(b, s, r, bound)
-    _mission_guarantees(b, s, H)
-    for r in s.robot_names:
-        b.where = s.loc(f"robot:{r}")
-        b.guarantee("justice", _same(var("position", r), var("target", r), s.allowed_targets(r)),
-                    f"reach_target_{r}")
-    return b.build(name or contract_name("S"))
-
-
 @_gc_paused
 def all_contracts(scenario: Scenario, *, robust: bool = False,
                   travel_times: TravelTimes | None = None, steps_bound: int | None = None,
@@ -1014,3 +837,8 @@ def all_contracts(scenario: Scenario, *, robust: bool = False,
     out[c.name] = c
     return out
 
+
+# C_E and C_S live in their own modules, written compactly; they build on the helpers
+# above, so they are imported after them (the package imports this module first)
+from mcsynth.robots.environment import environment_contract  # noqa: E402
+from mcsynth.robots.holistic import system_contract  # noqa: E402
