@@ -123,13 +123,18 @@ def test_realizability_verdicts_agree(engine: str) -> None:
 
 
 def test_size_grows_linearly_with_cells_times_robots() -> None:
-    """Doubling the robots at most doubles C_E's text (the per-cell one grew ~4x)."""
-    rows = "\n".join(" ".join("." for _ in range(8)) for _ in range(8))
+    """Twice the robots, at most ~twice C_E's and C_S's text; four times the cells, at most
+    four times (the per-cell C_E grew with cells x robots^2: 3.5x from 6 to 12 robots)."""
 
-    def size(k: int) -> int:
+    def size(n: int, k: int) -> tuple[int, int]:
+        rows = "\n".join(" ".join("." for _ in range(n)) for _ in range(n))
         robots = "\n".join(f'r{i} = {i * 2}' for i in range(1, k + 1))
-        s = _scenario(rows, robots, "T1 = 63")
-        return len(format_contract(environment_contract(s)))
+        s = _scenario(rows, robots, "T1 = 3")
+        return (len(format_contract(environment_contract(s))),
+                len(format_contract(system_contract(s))))
 
-    small, large = size(3), size(6)
-    assert large < 2.5 * small, (small, large)
+    few, many, wide = size(16, 6), size(16, 12), size(32, 12)
+    for a, b in zip(few, many):
+        assert b < 2.6 * a, (few, many)
+    for a, b in zip(many, wide):
+        assert b < 4.2 * a, (many, wide)

@@ -40,9 +40,7 @@ from __future__ import annotations
 import gc
 import time
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, Callable, Literal, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, Callable, Literal
 
 from mcsynth.errors import McsynthError, TimeoutExpired
 from mcsynth.flow.allocate import Allocation, AllocationProblem, greedy_allocate
@@ -50,10 +48,10 @@ from mcsynth.flow.compose import robot_port, schedule_of, world_of
 from mcsynth.flow.simulate import ComposedSystem, MachineTable, RobotPort, World
 from mcsynth.flow.travel import TravelTable, allocation_problem, travel_times
 from mcsynth.flow.validate import CHUNK_SIZE, Validation, count_initial_conditions, validate
-from mcsynth.logic.domains import Variable
 from mcsynth.logic.spec import Contract
 from mcsynth.parallel import open_executor, parse_executor
 from mcsynth.robots.scenario import Scenario
+from mcsynth.strategy.instance import instance_record, instantiate
 from mcsynth.strategy.mealy import Mealy
 
 if TYPE_CHECKING:
@@ -128,6 +126,9 @@ class FlowResult:
     notes: list[str] = field(default_factory=list)
     # outside checkers' verdicts on each robot machine (mcsynth.flow.certify)
     certificates: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # the shared machines the robots' machines are instances of, by robot name of the
+    # template (meta "instance" of a machine names its template): written once
+    templates: dict[str, Mealy] = field(default_factory=dict)
 
     @property
     def verdict(self) -> Verdict:
@@ -229,9 +230,11 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     shared: dict[str, Mealy] = {}
     synth: dict[str, dict[str, Any]] = {}
     notes: list[str] = []
+    templates: dict[str, Mealy] = {}
     if given is None and options.shared and options.contracts and len(names) > 1:
         note("synthesis", 0, len(names))
-        shared, synth, notes = _shared(scenario, engine, options, clock, robot_cs, hide)
+        shared, synth, notes, templates = _shared(scenario, engine, options, clock, robot_cs,
+                                                  hide)
     machines = {}
     for i, r in enumerate(names):
         if r in shared:
@@ -293,7 +296,7 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     timed("contracts", t0)
 
     result = FlowResult(scenario, options, contracts, machines, synth, table, problem, None, None,
-                        world=world, ports=ports,
+                        world=world, ports=ports, templates=templates,
                         expected_initial_conditions=count_initial_conditions(
                             [scenario.robot(r).initial for r in names]))
     result.seconds = clock.seconds
@@ -466,7 +469,7 @@ def _synthesize(engine: Any, spec: Any, timeout: float | None, *, verify: bool) 
 
 def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock,
             robot_cs: dict[str, Contract], hide: Callable[[], None] = lambda: None
-            ) -> tuple[dict[str, Mealy], dict[str, dict[str, Any]], list[str]]:
+            ) -> tuple[dict[str, Mealy], dict[str, dict[str, Any]], list[str], dict[str, Mealy]]:
     """One synthesis for every robot: the machines and stats of the robots it serves.
 
     The template is :func:`~mcsynth.robots.contracts.shared_robot_contract`
@@ -476,7 +479,9 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
     (:func:`mcsynth.strategy.verify.verify`); a robot whose instance fails,
     or every robot when the template is unrealizable, is left out of the
     answer (the caller synthesizes those one by one).  Returns the machines,
-    their stats and notes for the report.
+    their stats, notes for the report and the template by its robot name
+    (each machine's meta ``instance`` says how to rebuild it from the
+    template: :func:`~mcsynth.strategy.instance.instance_record`).
     """
     from mcsynth.robots.contracts import shared_robot_contract, shared_robot_name
 
@@ -491,7 +496,7 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
         raise TimeoutExpired(f"synthesis of {contract.name}: {res.reason or 'timeout'}")
     if not res.realizable or res.strategy is None:
         return {}, {}, [f"{contract.name} (one machine for every robot) is unrealizable; "
-                        "each robot was synthesized on its own"]
+                        "each robot was synthesized on its own"], {}
     tmpl: Mealy = res.strategy
     base = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, bool))}
     base.update(status=res.status.value, shared=contract.name, template_seconds=tsyn,
@@ -509,7 +514,10 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
         rob = scenario.robot(r)
         m = instantiate(tmpl, suffix, f"_{r}", position=rob.initial,
                         targets=scenario.allowed_targets(r))
-        m = replace(m, meta=dict(m.meta, shared_from=contract.name, contract=robot_cs[r].name))
+        rec = instance_record(suffix[1:], suffix, f"_{r}", position=rob.initial,
+                              targets=scenario.allowed_targets(r))
+        m = replace(m, meta=dict(m.meta, shared_from=contract.name, contract=robot_cs[r].name,
+                                 instance=rec))
         made.append((r, m, time.perf_counter() - t1))
     checks = _verify_each([(m, robot_cs[r].to_spec()) for r, m, _ in made], clock)
     for (r, m, tinst), (ok, kind, message, tver) in zip(made, checks):
@@ -520,7 +528,7 @@ def _shared(scenario: Scenario, engine: Any, options: FlowOptions, clock: _Clock
         out[r] = m
         stats[r] = dict(base, strategy_states=m.n_nodes, strategy_transitions=m.n_transitions,
                         instantiate_seconds=tinst, verify_seconds=tver, verified=True)
-    return out, stats, notes
+    return out, stats, notes, ({suffix[1:]: tmpl} if out else {})
 
 
 # (passed, failure kind, message, seconds) of one verification
@@ -542,88 +550,6 @@ def _verify_each(jobs: list[tuple[Mealy, Any]], clock: _Clock) -> list[_Check]:
 
     return [(res.ok, res.kind, res.message, float(res.stats.get("seconds", 0.0)))
             for res in verify_all(jobs, before=clock.left)]
-
-
-def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
-                targets: Sequence[int]) -> Mealy:
-    """Robot ``new``'s machine from a shared robot machine (see :func:`_shared`).
-
-    Variables ending in ``old`` are renamed to end in ``new``.  Kept: the
-    initial nodes whose ``position`` is one of the robot's start cells and
-    whose ``target`` one of its targets, the nodes whose ``target`` is one
-    of its targets (any other target value breaks the robot's assumption
-    ``target_range``, so its contract never sees it), and of those the
-    part reachable from the kept initial nodes (a breadth-first search on
-    the CSR arrays, one numpy step per level).
-    """
-    names = [v.name for v in template.inputs]
-    ip, it = names.index("position" + old), names.index("target" + old)
-    width = int(max(template.state[:, ip].max(initial=0), template.state[:, it].max(initial=0),
-                    max(position, default=0), max(targets, default=0))) + 1
-    in_targets = np.zeros(width, dtype=bool)
-    in_targets[list(targets)] = True
-    in_start = np.zeros(width, dtype=bool)
-    in_start[list(position)] = True
-    n = template.n_nodes
-    ok = in_targets[template.state[:, it]]
-    init = template.initial[ok[template.initial] & in_start[template.state[template.initial, ip]]]
-    ptr, dst = np.asarray(template.trans_ptr, dtype=np.int64), template.trans_to
-    # the search enters kept nodes only, so every node it reaches is kept and an
-    # edge is kept exactly when both of its ends are reached
-    reach = _reachable(ptr, dst, ok, init, n)
-    inputs = tuple(_renamed(v, old, new) for v in template.inputs)
-    outputs = tuple(_renamed(v, old, new) for v in template.outputs)
-    edge = np.repeat(reach, np.diff(ptr)) & reach[dst]
-    if reach.all() and edge.all():
-        # nothing to cut: the robot's machine shares the template's arrays
-        return replace(template, inputs=inputs, outputs=outputs, initial=np.sort(init),
-                       meta=dict(template.meta))
-    keep = np.nonzero(reach)[0]
-    renum = np.full(n, -1, dtype=np.int64)
-    renum[keep] = np.arange(keep.size, dtype=np.int64)
-    # CSR order is by source, and the kept sources keep their order: the kept edges
-    # stay sorted, and as only kept nodes have kept edges, the kept edges before a
-    # kept node's first edge are exactly those of the kept nodes before it
-    eids = np.flatnonzero(edge)
-    to = renum[dst[eids]]
-    new_ptr = np.empty(keep.size + 1, dtype=np.int64)
-    new_ptr[:-1] = np.searchsorted(eids, ptr[keep])
-    new_ptr[-1] = eids.shape[0]
-    return Mealy(inputs, outputs, template.state[keep], template.mode[keep],
-                 np.sort(renum[init]), new_ptr, to,
-                 None if template.rgrad is None else template.rgrad[keep], dict(template.meta))
-
-
-def _reachable(ptr: np.ndarray, dst: np.ndarray, node_ok: np.ndarray, sources: np.ndarray,
-               n: int) -> np.ndarray:
-    """Nodes reachable from ``sources`` through nodes where ``node_ok`` holds (CSR, BFS by levels)."""
-    # game's unique: a plain np.unique makes numpy import its masked arrays (~20 ms);
-    # imported here, as the synthesis that runs before this imports it anyway
-    from mcsynth.engines.game import unique
-    seen = np.zeros(n, dtype=bool)
-    seen[sources] = True
-    front = unique(sources)
-    while front.size:
-        lo, hi = ptr[front], ptr[front + 1]
-        cnt = hi - lo
-        # the edge indices of every frontier node, concatenated
-        idx = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
-        nxt = dst[idx]
-        nxt = nxt[node_ok[nxt] & ~seen[nxt]]
-        seen[nxt] = True
-        # the new level, without duplicates: a sort only for a small one
-        front = unique(nxt) if nxt.shape[0] * 8 <= n else np.nonzero(_mark(n, nxt))[0]
-    return seen
-
-
-def _mark(n: int, nodes: np.ndarray) -> np.ndarray:
-    out = np.zeros(n, dtype=bool)
-    out[nodes] = True
-    return out
-
-
-def _renamed(v: Variable, old: str, new: str) -> Variable:
-    return replace(v, name=v.name[:-len(old)] + new) if v.name.endswith(old) else v
 
 
 def _budget(clock: _Clock, budget: float) -> float:

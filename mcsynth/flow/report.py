@@ -10,7 +10,10 @@ file.  Layout::
     DIR/contracts/C_*.mcs          each contract in the native language
     DIR/contracts/C_*.spc          ... and as gr1c input
     DIR/contracts/system.mcs       every contract plus the relations to check
-    DIR/strategies/<robot>.json    the robot's Mealy machine (gr1c automaton layout)
+    DIR/strategies/<robot>.json    the robot's Mealy machine (gr1c automaton layout), or,
+                                   when it is an instance of the robots' shared machine,
+                                   the instance (renaming, start cells, targets) of
+    DIR/strategies/<shared>.json   that machine, written once
     DIR/strategies/<robot>.dot
     DIR/travel_times.csv / .json   the (I, D, T) triples of C_M
     DIR/allocation.json            {"method", "robots", "cost", "makespan", ...}
@@ -369,10 +372,9 @@ def _write_files(result: FlowResult, scenario_text: str,
     """Every file of the design directory but ``flow.json``; returns where C_S's violated
     clause is (``file:line:col``), if validation failed on one."""
     from mcsynth.formats.dot import mealy_to_dot
-    from mcsynth.formats.gr1c import write_gr1c
-    from mcsynth.formats.strategy_json import encode_strategy
+    from mcsynth.formats.strategy_json import encode_instance, encode_strategy
     from mcsynth.logic.printer import format_contract
-    from mcsynth.robots.system import system_text
+    from mcsynth.robots.system import gr1c_text, system_text
 
     s = result.scenario
     # the pictures (matplotlib) are drawn in a child process while the other files are written
@@ -385,13 +387,24 @@ def _write_files(result: FlowResult, scenario_text: str,
         if name == "C_S":
             cs_text = text
         put(f"contracts/{name}.mcs", text)
-        try:
-            put(f"contracts/{name}.spc", write_gr1c(c))
-        except (ValueError, KeyError) as e:  # a construct gr1c cannot express
-            put(f"contracts/{name}.spc", f"# not expressible in gr1c: {comment_line(str(e))}\n")
+        put(f"contracts/{name}.spc", gr1c_text(c))
     put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
+    written: set[str] = set()
     for r, m in result.machines.items():
-        put(f"strategies/{r}.json", encode_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
+        inst = m.meta.get("instance")
+        tname = inst.get("template") if isinstance(inst, dict) else None
+        if isinstance(tname, str) and tname in result.templates:
+            # the shared machine once, each robot as its instance (strategy_json.read_strategy)
+            if tname not in written:
+                written.add(tname)
+                put(f"strategies/{tname}.json", encode_strategy(
+                    result.templates[tname],
+                    extra=f"mcsynth flow: the machine every robot of {s.name} is an instance of"))
+            put(f"strategies/{r}.json", encode_instance(
+                m, extra=f"mcsynth flow: robot {r} of {s.name}, an instance of {tname}.json"))
+        else:
+            put(f"strategies/{r}.json",
+                encode_strategy(m, extra=f"mcsynth flow: robot {r} of {s.name}"))
         put(f"strategies/{r}.dot", mealy_to_dot(m, name=r, max_nodes=2000))
     put("travel_times.csv", result.travel.to_csv())
     put("travel_times.json", json_rows(result.travel.to_json()))

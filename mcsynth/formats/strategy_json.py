@@ -8,6 +8,12 @@ listing the values of ENV then SYS, Booleans as 0/1.  That is exactly the
 :class:`~mcsynth.strategy.mealy.Mealy` IR, so TuLiP and gr1c users can load
 our strategies and we can load theirs.
 
+An *instance file* (:func:`encode_instance`) is the header alone, its
+``mcsynth.meta.instance`` naming a template strategy file beside it: a
+robot's machine when it is the shared machine of several robots cut to its
+own start cells and targets (:mod:`mcsynth.strategy.instance`);
+:func:`read_strategy` rebuilds it.
+
 What gr1c cannot express goes into one extra top-level key, ``"mcsynth"``,
 that gr1c's readers ignore: enum value names (an enum of n values is
 declared ``[0, n-1]`` and stored by index) and free-form metadata.
@@ -20,6 +26,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence, Union
 
@@ -32,7 +39,8 @@ from mcsynth.strategy.mealy import Mealy
 
 from mcsynth.formats._common import atomic_write
 
-__all__ = ["mealy_to_json", "dumps_strategy", "encode_strategy", "loads_strategy", "read_strategy",
+__all__ = ["mealy_to_json", "dumps_strategy", "encode_strategy", "encode_instance",
+           "loads_strategy", "read_strategy",
            "write_strategy", "joined_slices", "format_rows", "word_table"]
 
 
@@ -342,10 +350,79 @@ def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
 
 
 def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None) -> Mealy:
-    """Read a gr1c automaton JSON file (see :func:`loads_strategy`)."""
+    """Read a gr1c automaton JSON file (see :func:`loads_strategy`), or an instance file.
+
+    An instance file (:func:`encode_instance`) has no ``nodes``: the machine is
+    its template's (the file it names, in the same folder) cut to the
+    robot's start cells and targets, its variables renamed
+    (:func:`mcsynth.strategy.instance.from_record`).
+    """
     p = Path(path)
     text = read_source(p, "strategy")
-    return loads_strategy(text, str(p), variables)
+    rec = _instance_of(text)
+    if rec is None:
+        return loads_strategy(text, str(p), variables)
+    from mcsynth.strategy.instance import from_record
+    tfile = p.parent / f"{rec['template']}.json"
+    if not tfile.is_file():
+        raise _err(str(p), f'its template "{tfile.name}" is missing from {p.parent}')
+    obj = json.loads(text)
+    m = from_record(read_strategy(tfile), rec)
+    got = m.inputs + m.outputs
+    declared = [next(iter(d)) for d in obj.get("ENV", []) + obj.get("SYS", []) if isinstance(d, dict)]
+    if declared and declared != [v.name for v in got]:
+        raise _err(str(p), "its variables " + ", ".join(declared) + " are not those of its "
+                   "template renamed: " + ", ".join(v.name for v in got))
+    meta = obj.get("mcsynth", {}).get("meta", {})
+    m = replace(m, meta=dict(meta) if isinstance(meta, dict) else dict(m.meta))
+    if variables is None:
+        return m
+    want = list(variables)
+    if [(v.name, v.owner, v.domain.size, v.domain.lo if v.domain.is_int else 0) for v in want] \
+            != [(v.name, v.owner, v.domain.size, v.domain.lo if v.domain.is_int else 0)
+                for v in got]:
+        raise _err(str(p), "its variables " + ", ".join(v.name for v in got)
+                   + " do not match the spec's " + ", ".join(v.name for v in want))
+    return replace(m, inputs=tuple(v for v in want if v.owner == "env"),
+                   outputs=tuple(v for v in want if v.owner == "sys"))
+
+
+_INSTANCE_KEY = re.compile(rb'"instance"\s*:')
+
+
+def _instance_of(text: str) -> dict[str, Any] | None:
+    """The instance record of an instance file, or None for a full strategy.
+
+    Only a short text is parsed: a full strategy (which has ``nodes``) is
+    left to :func:`loads_strategy`.
+    """
+    if len(text) > 1 << 20 or not _INSTANCE_KEY.search(text.encode("utf-8", "replace")):
+        return None
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError:
+        return None
+    if not isinstance(obj, dict) or "nodes" in obj:
+        return None
+    ext = obj.get("mcsynth")
+    meta = ext.get("meta") if isinstance(ext, dict) else None
+    rec = meta.get("instance") if isinstance(meta, dict) else None
+    if not (isinstance(rec, dict) and isinstance(rec.get("template"), str)
+            and isinstance(rec.get("rename"), list) and len(rec["rename"]) == 2
+            and isinstance(rec.get("position"), list) and isinstance(rec.get("targets"), list)):
+        return None
+    return rec
+
+
+def encode_instance(m: Mealy, extra: str = "") -> bytes:
+    """An instance file of ``m``: its variables and meta, whose ``instance`` names the template.
+
+    ``m.meta["instance"]`` is :func:`mcsynth.strategy.instance.instance_record`;
+    :func:`read_strategy` rebuilds ``m`` from the template file beside it.
+    """
+    if not isinstance(m.meta.get("instance"), dict):
+        raise ValueError("the machine is not an instance of a template (no meta 'instance')")
+    return (json.dumps(_header(m, extra), indent=1) + "\n").encode("ascii")
 
 
 def _err(filename: str, msg: str) -> SpecError:

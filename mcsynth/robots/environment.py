@@ -191,16 +191,17 @@ def sensor_definitions(b: _Builder, s: Scenario, side: str, *, primed: bool,
             parts = [in_cells(pos, good, free - good, hi, primed)]
             parts += [neg(offset_eq(var("position", q), pos, delta(g, d), primed))
                       for q in names if q != r]
-            if claims:
-                for q in names[:i]:
-                    for c in DIRECTIONS:
-                        guard = _claim_guard(g, pos, d, c, primed)
-                        if guard is None:
-                            continue
-                        enters = conj([_eq(var("command", q), c, primed), guard,
-                                       offset_eq(var("position", q), pos,
-                                                 delta(g, d) - delta(g, c), primed)])
-                        parts.append(neg(enters))
+            if claims and i:
+                for c in DIRECTIONS:
+                    guard = _claim_guard(g, pos, d, c, primed)
+                    if guard is None:
+                        continue
+                    k = delta(g, d) - delta(g, c)
+                    # some robot listed before r is commanded into the cell
+                    enters = disj([conj([_eq(var("command", q), c, primed),
+                                         offset_eq(var("position", q), pos, k, primed)])
+                                   for q in names[:i]])
+                    parts.append(neg(conj([guard, enters])))
             add(kind, _iff(_n(var(f"sensor_{d}", r), primed), conj(parts)),
                 f"{tag}sensor_{d}_{r}")
 

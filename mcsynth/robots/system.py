@@ -66,6 +66,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
+from mcsynth.logic.ast import CMP_OPS, Formula, Op, names
 from mcsynth.logic.printer import format_contract, format_module
 from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, ContractRef, Module
 from mcsynth.robots.contracts import TravelTimes, all_contracts, contract_name
@@ -73,10 +74,58 @@ from mcsynth.robots.scenario import Scenario
 from mcsynth.text import comment_line
 
 __all__ = ["system_checks", "system_module", "system_text", "paper_relations", "PaperRelation",
-           "contract_files", "EXPORT_FORMATS"]
+           "contract_files", "EXPORT_FORMATS", "gr1c_text", "GR1C_PAIR_LIMIT"]
 
 #: export formats of :func:`contract_files`: name -> file extension
 EXPORT_FORMATS = {"gr1c": ".spc", "slugs": ".structuredslugs"}
+
+
+#: a comparison of two variables is written for gr1c only up to this many value pairs
+GR1C_PAIR_LIMIT = 1 << 12
+
+
+def _paired(c: Contract) -> tuple[str, str, int] | None:
+    """Two integer variables one atom of ``c`` compares, with their value pairs, if too many."""
+    dom = {v.name: v.domain for v in c.variables}
+    seen: set[int] = set()
+    stack: list[Formula] = [cl.formula for _, cl in list(c.assumptions.clauses())
+                            + list(c.guarantees.clauses())]
+    while stack:
+        f = stack.pop()
+        if not isinstance(f, Op) or id(f) in seen:
+            continue
+        seen.add(id(f))
+        if f.op in CMP_OPS:
+            vs = sorted({n for n, _ in names(f)})
+            if len(vs) == 2 and not any(dom[v].is_bool for v in vs):
+                pairs = dom[vs[0]].size * dom[vs[1]].size
+                if pairs > GR1C_PAIR_LIMIT:
+                    return vs[0], vs[1], pairs
+            continue
+        stack.extend(f.args)
+    return None
+
+
+def gr1c_text(c: Contract) -> str:
+    """The gr1c export of ``c``, or a one-comment file saying why there is none.
+
+    gr1c compares variables with constants only, so a comparison of two
+    variables is written value by value; C_E and C_S compare the cells of
+    two robots (:mod:`mcsynth.robots.environment`), which on a large map
+    would take ``ncells`` cases per atom and hundreds of MB.  Up to
+    :data:`GR1C_PAIR_LIMIT` value pairs the export is written.
+    """
+    from mcsynth.formats.gr1c import write_gr1c
+    big = _paired(c)
+    if big is not None:
+        a, b, n = big
+        return (f"# {c.name} is not written for gr1c: it compares {a} with {b}, which gr1c "
+                f"spells out value by value ({n} pairs); see {c.name}.mcs or "
+                f"{c.name}.structuredslugs\n")
+    try:
+        return write_gr1c(c)
+    except (ValueError, KeyError) as e:  # a construct gr1c cannot express
+        return f"# not expressible in gr1c: {comment_line(str(e))}\n"
 
 
 def _ref(name: str) -> ContractRef:
@@ -232,9 +281,8 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
                    formats: tuple[str, ...] = ("gr1c", "slugs"),
                    steps_bound: int | None = None, any_cell: bool = False) -> dict[str, str]:
     """``{file name: text}``: ``C_*.mcs``, ``system.mcs`` and the exports of each contract."""
-    from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.slugs import write_structuredslugs
-    writers = {"gr1c": write_gr1c, "slugs": write_structuredslugs}
+    writers = {"gr1c": gr1c_text, "slugs": write_structuredslugs}
     for f in formats:
         if f not in writers:
             raise ValueError(f'unknown export format "{f}", the formats are: '
