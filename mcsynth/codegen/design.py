@@ -307,7 +307,9 @@ def load_design(design_dir: str | Path, *, initial: Mapping[str, int] | None = N
         path = d / "strategies" / f"{r.name}.json"
         if not path.is_file():
             raise McsynthError(f"{path}: missing strategy for robot {r.name!r}")
-        got[r.name] = read_strategy(path)
+        # an instance of the robots' shared machine: its template, so that the
+        # robots' controllers share one table (strategy_json.read_strategy)
+        got[r.name] = read_strategy(path, cut=False)
     return design_from_scenario(scen, got, robots, initial=initial)
 
 

@@ -37,7 +37,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal, Mapping
 
-from mcsynth.codegen.design import RosDesign, load_design
+from mcsynth.codegen.design import (
+    RosDesign, command_index, input_fields, load_design, output_index,
+)
 from mcsynth.codegen.mealy_cpp import emit_strategy_cpp, strategy_function
 from mcsynth.codegen.names import c_string, comment_text
 from mcsynth.codegen.table import MealyTable, build_table
@@ -445,8 +447,17 @@ def generate_files(design: RosDesign, *, language: Language = "cpp",
     owners: list[list[str]] = []
     robot_sid: list[str] = []
     by_size: dict[tuple[object, ...], list[int]] = {}
+    # robots whose machines hold the same arrays (instances of one shared machine under
+    # their own names, strategy.instance.shared_view) share one table, built once
+    built: dict[tuple[object, ...], MealyTable] = {}
     for r in design.robots:
-        t = build_table(r.strategy, r.name)
+        m = r.strategy
+        # the table reads the arrays and which input, command and steps variable is which
+        same = (id(m.state), id(m.trans_ptr), id(m.trans_to), id(m.initial),
+                tuple(input_fields(m, r.name)), command_index(m, r.name),
+                output_index(m, "steps", r.name))
+        t = built.get(same) or build_table(m, r.name)
+        built[same] = t
         size = (t.inputs, t.n_nodes, t.succ_node.size, t.init_node.size)
         k = next((j for j in by_size.get(size, ()) if tables[j].same_content(t)), -1)
         if k < 0:

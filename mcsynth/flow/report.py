@@ -454,6 +454,20 @@ def write_summary(result: FlowResult, out_dir: str | Path, files: Sequence[str],
     return data
 
 
+def _code_machines(machines: Mapping[str, Mealy], templates: Mapping[str, Mealy]
+                   ) -> dict[str, Mealy]:
+    """The machines code is generated from: an instance of a shared template is the
+    template renamed (:func:`mcsynth.strategy.instance.shared_view`), so every robot's
+    controller uses one table instead of a table per robot."""
+    from mcsynth.strategy.instance import shared_view
+    out: dict[str, Mealy] = {}
+    for r, m in machines.items():
+        rec = m.meta.get("instance")
+        t = rec.get("template") if isinstance(rec, dict) else None
+        out[r] = shared_view(templates[t], rec) if isinstance(t, str) and t in templates else m
+    return out
+
+
 def generate_ros(design_dir: str | Path, machines: Mapping[str, Mealy] | None = None,
                  result: FlowResult | None = None) -> dict[str, Any]:
     """Step 8: ROS packages under ``DIR/ros/src`` via :mod:`mcsynth.codegen.ros`, when present.
@@ -476,9 +490,11 @@ def generate_ros(design_dir: str | Path, machines: Mapping[str, Mealy] | None = 
     d = Path(design_dir)
     try:
         design = None
+        if result is not None:
+            machines = _code_machines(machines or result.machines, result.templates)
         if result is not None and result.allocation is not None:
             design = design_from_scenario(
-                result.scenario, machines or result.machines,
+                result.scenario, machines,
                 {r: list(q) for r, q in result.allocation.robots.items()})
         files = ros.generate(d, d / "ros" / "src", machines=machines, design=design)
     except (McsynthError, TypeError, ValueError, KeyError, AttributeError) as e:

@@ -349,25 +349,31 @@ def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
     atomic_write(path, dumps_strategy(m, extra))
 
 
-def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None) -> Mealy:
+def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None, *,
+                  cut: bool = True) -> Mealy:
     """Read a gr1c automaton JSON file (see :func:`loads_strategy`), or an instance file.
 
     An instance file (:func:`encode_instance`) has no ``nodes``: the machine is
     its template's (the file it names, in the same folder) cut to the
     robot's start cells and targets, its variables renamed
-    (:func:`mcsynth.strategy.instance.from_record`).
+    (:func:`mcsynth.strategy.instance.from_record`).  With ``cut=False`` it
+    is the template renamed, not cut (:func:`~mcsynth.strategy.instance.shared_view`:
+    what code generation shares between robots).
     """
     p = Path(path)
     text = read_source(p, "strategy")
     rec = _instance_of(text)
     if rec is None:
         return loads_strategy(text, str(p), variables)
-    from mcsynth.strategy.instance import from_record
+    from mcsynth.strategy.instance import from_record, shared_view
     tfile = p.parent / f"{rec['template']}.json"
     if not tfile.is_file():
         raise _err(str(p), f'its template "{tfile.name}" is missing from {p.parent}')
     obj = json.loads(text)
-    m = from_record(read_strategy(tfile), rec)
+    template = _read_template(tfile)
+    if not cut:
+        return shared_view(template, rec)
+    m = from_record(template, rec)
     got = m.inputs + m.outputs
     declared = [next(iter(d)) for d in obj.get("ENV", []) + obj.get("SYS", []) if isinstance(d, dict)]
     if declared and declared != [v.name for v in got]:
@@ -386,6 +392,19 @@ def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None)
     return replace(m, inputs=tuple(v for v in want if v.owner == "env"),
                    outputs=tuple(v for v in want if v.owner == "sys"))
 
+
+def _read_template(path: Path) -> Mealy:
+    """A template file, read once per file version (the robots of a design share it)."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    hit = _TEMPLATES.get(key)
+    if hit is None:
+        _TEMPLATES.clear()          # one template at a time: they are large
+        hit = _TEMPLATES[key] = read_strategy(path)
+    return hit
+
+
+_TEMPLATES: dict[tuple[str, int, int], Mealy] = {}
 
 _INSTANCE_KEY = re.compile(rb'"instance"\s*:')
 

@@ -19,7 +19,7 @@ import numpy as np
 from mcsynth.logic.domains import Variable
 from mcsynth.strategy.mealy import Mealy
 
-__all__ = ["instantiate", "instance_record", "from_record"]
+__all__ = ["instantiate", "instance_record", "from_record", "shared_view"]
 
 
 def instance_record(template: str, old: str, new: str, *, position: Sequence[int],
@@ -34,6 +34,21 @@ def from_record(template: Mealy, record: dict[str, Any]) -> Mealy:
     old, new = record["rename"]
     return instantiate(template, str(old), str(new), position=[int(c) for c in record["position"]],
                        targets=[int(c) for c in record["targets"]])
+
+
+def shared_view(template: Mealy, record: dict[str, Any]) -> Mealy:
+    """The template under the robot's variable names, its arrays shared, not cut.
+
+    For code generation: from the robot's start inputs it behaves as the
+    instance does (its initial nodes for those inputs are the instance's, and
+    on targets the robot's contract allows it visits the instance's nodes
+    only), and every robot's view holds the same arrays, so the generated
+    controllers share one table.
+    """
+    old, new = (str(x) for x in record["rename"])
+    return replace(template, inputs=tuple(_renamed(v, old, new) for v in template.inputs),
+                   outputs=tuple(_renamed(v, old, new) for v in template.outputs),
+                   meta=dict(template.meta, instance=dict(record)))
 
 
 def instantiate(template: Mealy, old: str, new: str, *, position: Sequence[int],
