@@ -88,9 +88,12 @@ def test_the_environment_contract_loses_its_sensors_and_counts_without_occupancy
     s = load_scenario(ENCODINGS / "scenarios" / "table1_9_2_2.toml")
     spec = all_contracts(s)["C_E"].to_spec()
     dropped = set(drop_free_outputs(spec)[1])
-    assert dropped == {v.name for v in spec.outputs if v.name.startswith("sensor_")}
+    # C_E's sensors and moves read the positions, so the occupancy bits go as well
+    assert dropped == {v.name for v in spec.outputs if v.name.startswith(("sensor_", "free_"))}
     sub, defined = substitute_definitions(spec)
-    assert set(defined) == {v.name for v in spec.outputs if v.name.startswith("free_")}
+    # the occupancy bits, and the first robot's sensors (no robot claims cells before it)
+    assert set(defined) == {v.name for v in spec.outputs if v.name.startswith("free_")
+                            or v.name.startswith("sensor_") and v.name.endswith("_r1")}
     red = reduce_game(spec)
     assert red is not None and _status(red.spec) is Status.REALIZABLE
     assert effective_size(spec) == effective_size(sub) < _joint(spec)

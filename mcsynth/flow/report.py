@@ -464,7 +464,8 @@ def _code_machines(machines: Mapping[str, Mealy], templates: Mapping[str, Mealy]
     for r, m in machines.items():
         rec = m.meta.get("instance")
         t = rec.get("template") if isinstance(rec, dict) else None
-        out[r] = shared_view(templates[t], rec) if isinstance(t, str) and t in templates else m
+        out[r] = shared_view(templates[t], rec) if isinstance(rec, dict) and isinstance(t, str) \
+            and t in templates else m
     return out
 
 
@@ -492,7 +493,7 @@ def generate_ros(design_dir: str | Path, machines: Mapping[str, Mealy] | None = 
         design = None
         if result is not None:
             machines = _code_machines(machines or result.machines, result.templates)
-        if result is not None and result.allocation is not None:
+        if result is not None and machines is not None and result.allocation is not None:
             design = design_from_scenario(
                 result.scenario, machines,
                 {r: list(q) for r, q in result.allocation.robots.items()})
