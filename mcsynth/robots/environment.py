@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from typing import Iterable, Sequence
 
-from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Op, conj, disj, neg
+from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, disj, neg
 from mcsynth.logic.domains import BOOL, Domain
 from mcsynth.logic.spec import Contract
 from mcsynth.logic.typecheck import Kind
@@ -58,12 +58,16 @@ def delta(g: Grid, command: str) -> int:
 
 def offset_eq(a: str, b: str, k: int, primed: bool) -> Formula:
     """``a = b + k`` with non-negative constants only (``a + 1 = b`` for k = -1): slugs reads it."""
-    na, nb = _n(a, primed), _n(b, primed)
+    return _plus(_n(a, primed), _n(b, primed), k)
+
+
+def _plus(a: Name, b: Name, k: int) -> Formula:
+    """``a = b + k``, written with non-negative constants."""
     if k > 0:
-        return Op("=", (na, Op("+", (nb, Const(k)))))
+        return Op("=", (a, Op("+", (b, Const(k)))))
     if k < 0:
-        return Op("=", (Op("+", (na, Const(-k))), nb))
-    return Op("=", (na, nb))
+        return Op("=", (Op("+", (a, Const(-k))), b))
+    return Op("=", (a, b))
 
 
 def _runs(cells: Sequence[int]) -> list[tuple[int, int]]:
@@ -245,10 +249,7 @@ def static_movement(b: _Builder, s: Scenario, r: str, side: str) -> None:
 
 def _moved(pos: str, k: int) -> Formula:
     """``pos' = pos + k``."""
-    nxt, cur = _n(pos, True), _n(pos)
-    if k > 0:
-        return Op("=", (nxt, Op("+", (cur, Const(k)))))
-    return Op("=", (Op("+", (nxt, Const(-k))), cur))
+    return _plus(_n(pos, True), _n(pos), k)
 
 
 # ---------------------------------------------------------------- C_E
@@ -304,7 +305,4 @@ def environment_contract(scenario: Scenario, *, name: str | None = None) -> Cont
 
 def _ahead(q_pos: str, pos: str, k: int) -> Formula:
     """``q_pos' = pos + k``: robot q's next cell is the one r moves into."""
-    nq, cur = _n(q_pos, True), _n(pos)
-    if k > 0:
-        return Op("=", (nq, Op("+", (cur, Const(k)))))
-    return Op("=", (Op("+", (nq, Const(-k))), cur))
+    return _plus(_n(q_pos, True), _n(pos), k)
