@@ -366,11 +366,17 @@ def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None,
     if rec is None:
         return loads_strategy(text, str(p), variables)
     from mcsynth.strategy.instance import from_record, shared_view
+    _check_record(rec, str(p))
     tfile = p.parent / f"{rec['template']}.json"
     if not tfile.is_file():
         raise _err(str(p), f'its template "{tfile.name}" is missing from {p.parent}')
     obj = json.loads(text)
     template = _read_template(tfile)
+    old, _new = rec["rename"]
+    names = [v.name for v in template.inputs]
+    if f"position{old}" not in names or f"target{old}" not in names:
+        raise _err(str(p), f'its template "{tfile.name}" has no inputs position{old} and '
+                   f'target{old} to instantiate')
     if not cut:
         return shared_view(template, rec)
     m = from_record(template, rec)
@@ -426,11 +432,24 @@ def _instance_of(text: str) -> dict[str, Any] | None:
     ext = obj.get("mcsynth")
     meta = ext.get("meta") if isinstance(ext, dict) else None
     rec = meta.get("instance") if isinstance(meta, dict) else None
-    if not (isinstance(rec, dict) and isinstance(rec.get("template"), str)
-            and isinstance(rec.get("rename"), list) and len(rec["rename"]) == 2
-            and isinstance(rec.get("position"), list) and isinstance(rec.get("targets"), list)):
+    if not isinstance(rec, dict):
         return None
     return rec
+
+
+def _check_record(rec: dict[str, Any], filename: str) -> None:
+    """An instance record names a template file beside it, a renaming and cell lists."""
+    def cells(x: Any) -> bool:
+        return isinstance(x, list) and all(isinstance(c, int) and not isinstance(c, bool)
+                                           and 0 <= c for c in x)
+    t, ren = rec.get("template"), rec.get("rename")
+    if not (isinstance(t, str) and re.fullmatch(r"[A-Za-z0-9_.-]+", t) and not t.startswith(".")):
+        raise _err(filename, 'instance: "template" must be the name of a strategy file beside it')
+    if not (isinstance(ren, list) and len(ren) == 2 and all(isinstance(x, str) and x for x in ren)):
+        raise _err(filename, 'instance: "rename" must be [old suffix, new suffix]')
+    for k in ("position", "targets"):
+        if not cells(rec.get(k)):
+            raise _err(filename, f'instance: "{k}" must be a list of cell numbers')
 
 
 def encode_instance(m: Mealy, extra: str = "") -> bytes:
