@@ -14,6 +14,7 @@ from mcsynth.errors import ScenarioError
 from mcsynth.flow.compose import compose, world_of
 from mcsynth.flow.pipeline import FlowOptions, run_flow
 from mcsynth.flow.simulate import Status, run_trace
+from mcsynth.logic.ast import conj
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.robots.contracts import environment_contract, mission_contract, robot_contract
 from mcsynth.robots.grid import DIRECTIONS, Grid
@@ -118,8 +119,10 @@ def test_contracts_on_lanes_carry_make_way() -> None:
     # C_E: a lane-closed sensor is false like a wall
     ce = environment_contract(s)
     byname = {x.name: x for x in ce.variables}
-    clause = next(c for c in ce.to_spec().sys_safety if c.name == "sensors_r1_0")
-    f = compile_formula(clause.formula, byname)
+    # r1's next-state sensor definitions (one per direction, read at r1's cell 0 below)
+    sensors = {f"sensor_{d}_r1" for d in DIRECTIONS}
+    f = compile_formula(conj([c.formula for c in ce.to_spec().sys_safety if c.name in sensors]),
+                        byname)
     closed = [d for d in DIRECTIONS if not s.grid.is_open(0, d)]
     assert closed
     vals: dict[str, np.ndarray] = {}
