@@ -23,8 +23,9 @@ from mcsynth.engines.base import Status
 from mcsynth.logic.ast import Formula, Op, Const, Name, conj, disj, neg
 from mcsynth.logic.printer import format_contract
 from mcsynth.logic.spec import Clause, Contract
-from mcsynth.robots.contracts import environment_contract, system_contract
+from mcsynth.robots.contracts import all_contracts, environment_contract, system_contract
 from mcsynth.robots.scenario import Scenario, parse_scenario
+from mcsynth.robots.system import contract_files, system_text
 
 
 def _scenario(rows: str, robots: str, targets: str, head: str = "") -> Scenario:
@@ -138,3 +139,13 @@ def test_size_grows_linearly_with_cells_times_robots() -> None:
         assert b < 2.6 * a, (few, many)
     for a, b in zip(many, wide):
         assert b < 4.2 * a, (many, wide)
+
+
+def test_system_file_from_printed_contracts_is_the_same_text() -> None:
+    """The flow and ``scenario contracts`` print each contract once and reuse the text."""
+    s = SCENARIOS["3x3_3"]
+    cons = all_contracts(s, robust=True)
+    texts = {n: format_contract(c) for n, c in cons.items()}
+    assert system_text(s, cons, robust=True, texts=texts) == system_text(s, cons, robust=True)
+    files = contract_files(s, robust=True, formats=())
+    assert files["system.mcs"] == system_text(s, cons, robust=True)

@@ -382,13 +382,15 @@ def _write_files(result: FlowResult, scenario_text: str,
     pictures = paths_png(result, trace, svg=True, background=True)
     put("scenario.toml", scenario_text)
     cs_text = ""
+    texts: dict[str, str] = {}
     for name, c in result.contracts.items():
-        text = format_contract(c)
+        text = texts[name] = format_contract(c)
         if name == "C_S":
             cs_text = text
         put(f"contracts/{name}.mcs", text)
         put(f"contracts/{name}.spc", gr1c_text(c))
-    put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust))
+    put("contracts/system.mcs", system_text(s, result.contracts, robust=result.options.robust,
+                                            texts=texts))
     written: set[str] = set()
     for r, m in result.machines.items():
         inst = m.meta.get("instance")

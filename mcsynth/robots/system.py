@@ -260,9 +260,25 @@ _SYSTEM_NOTE = """\
 """
 
 
+def _module_text(mod: Module, texts: Mapping[str, str] | None) -> str:
+    """:func:`format_module` of ``mod``, reusing the contracts' texts already printed."""
+    if not texts:
+        return format_module(mod)
+    parts = [texts[c.name] if c.name in texts else format_contract(c) for c in mod.contracts]
+    text = "\n".join(parts)
+    if mod.checks:
+        text += ("\n" if parts else "") + format_module(Module((), mod.checks))
+    return text
+
+
 def system_text(scenario: Scenario, contracts: Mapping[str, Contract] | None = None, *,
-                robust: bool = False, travel_times: TravelTimes | None = None) -> str:
-    """The system file: header, contracts, :func:`system_checks`, the paper's relations."""
+                robust: bool = False, travel_times: TravelTimes | None = None,
+                texts: Mapping[str, str] | None = None) -> str:
+    """The system file: header, contracts, :func:`system_checks`, the paper's relations.
+
+    ``texts``: ``format_contract`` of contracts by name, when the caller has
+    printed them already (a large design prints each contract once).
+    """
     cons = dict(contracts) if contracts is not None else all_contracts(
         scenario, robust=robust, travel_times=travel_times)
     mod = system_module(scenario, cons, robust=robust)
@@ -273,7 +289,7 @@ def system_text(scenario: Scenario, contracts: Mapping[str, Contract] | None = N
         # every line commented out, should the printer ever wrap a long check
         tail.extend("# " + ln for ln in format_module(Module((), (p.check,))).strip().split("\n"))
     return (_header(scenario, "system file (contracts and relations)") + _SYSTEM_NOTE
-            + format_module(mod) + "\n".join(tail) + "\n")
+            + _module_text(mod, texts) + "\n".join(tail) + "\n")
 
 
 def contract_files(scenario: Scenario, *, robust: bool = False,
@@ -290,9 +306,11 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
     cons = all_contracts(scenario, robust=robust, travel_times=travel_times,
                          steps_bound=steps_bound, any_cell=any_cell)
     files: dict[str, str] = {}
+    texts: dict[str, str] = {}
     for name, c in cons.items():
-        files[f"{name}.mcs"] = _header(scenario, f"contract {name}") + format_contract(c)
+        texts[name] = format_contract(c)
+        files[f"{name}.mcs"] = _header(scenario, f"contract {name}") + texts[name]
         for f in formats:
             files[f"{name}{EXPORT_FORMATS[f]}"] = writers[f](c)
-    files["system.mcs"] = system_text(scenario, cons, robust=robust)
+    files["system.mcs"] = system_text(scenario, cons, robust=robust, texts=texts)
     return files
