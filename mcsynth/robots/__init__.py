@@ -3,7 +3,9 @@
 Spellini et al., "Compositional Design of Multi-Robot Systems Control
 Software on ROS" (CODES+ISSS 2019), sections 2.5 and 4.  Modules:
 ``grid`` (cell geometry), ``scenario`` (TOML loader), ``contracts``
-(contract generation), ``system`` (the system file of relations),
+(contract generation: C_R, C_M and the shared pieces), ``environment``
+and ``holistic`` (C_E and C_S, one clause per robot pair), ``system``
+(the system file of relations),
 ``render`` (terminal drawing, JSON data), ``draw`` (the map pictures,
 PNG and SVG, with paths, lanes, mission annotations and failure marks).
 """
