@@ -25,7 +25,7 @@ from mcsynth.logic.printer import format_contract
 from mcsynth.logic.spec import Clause, Contract
 from mcsynth.robots.contracts import all_contracts, environment_contract, system_contract
 from mcsynth.robots.scenario import Scenario, parse_scenario
-from mcsynth.robots.system import contract_files, system_text
+from mcsynth.robots.system import contract_files, gr1c_text, system_text
 
 
 def _scenario(rows: str, robots: str, targets: str, head: str = "") -> Scenario:
@@ -149,3 +149,15 @@ def test_system_file_from_printed_contracts_is_the_same_text() -> None:
     assert system_text(s, cons, robust=True, texts=texts) == system_text(s, cons, robust=True)
     files = contract_files(s, robust=True, formats=())
     assert files["system.mcs"] == system_text(s, cons, robust=True)
+
+
+def test_gr1c_export_is_written_on_small_maps_and_declined_on_large_ones() -> None:
+    """gr1c compares variables with constants only: the export spells ``position_r1' !=
+    position_r2'`` value by value, fine on 9 cells, hundreds of MB on 900."""
+    small = gr1c_text(environment_contract(SCENARIOS["3x3_2"]))
+    assert not small.startswith("# C_E is not written") and "position_r1" in small
+    rows = "\n".join(" ".join("." for _ in range(10)) for _ in range(10))
+    big = _scenario(rows, 'r1 = 0\nr2 = 99', "T1 = 50")
+    for c in (environment_contract(big), system_contract(big)):
+        text = gr1c_text(c)
+        assert text.count("\n") == 1 and text.startswith(f"# {c.name} is not written for gr1c")

@@ -96,9 +96,10 @@ def _paired(c: Contract) -> tuple[str, str, int] | None:
             continue
         seen.add(id(f))
         if f.op in CMP_OPS:
-            vs = sorted({n for n, _ in names(f)})
-            if len(vs) == 2 and not any(dom[v].is_bool for v in vs):
-                pairs = dom[vs[0]].size * dom[vs[1]].size
+            # x' = x + 1 compares two variables too (x now and x next)
+            vs = sorted(n + ("'" if p else "") for n, p in names(f))
+            if len(vs) == 2 and not any(dom[v.rstrip("'")].is_bool for v in vs):
+                pairs = dom[vs[0].rstrip("'")].size * dom[vs[1].rstrip("'")].size
                 if pairs > GR1C_PAIR_LIMIT:
                     return vs[0], vs[1], pairs
             continue
