@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from compact_reference import old_environment_contract, old_system_contract
-from mcsynth.engines import get_engine
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.bdd import SymbolicGame
 from mcsynth.engines.bitblast import Compiler
 from mcsynth.engines.base import Status

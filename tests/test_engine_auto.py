@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from conftest import CORPUS
-from mcsynth.engines import get_engine
+from conftest import CORPUS, ENCODINGS
+from mcsynth.synthesis.registry import get_engine
 from mcsynth.engines.auto import CODE_BITS, EXPLICIT_BITS, choose, measure, race
 from mcsynth.engines.base import InitSemantics, Status
 from mcsynth.errors import McsynthError
@@ -30,20 +30,8 @@ from mcsynth.strategy.verify import verify
 
 GR1C = CORPUS / "gr1c"
 
-SMALL = """\
-contract Door {
-  input  door : bool;
-  output pos  : 0..3;
-  assume { init !door; always door -> !door'; infinitely often !door; }
-  guarantee {
-    init pos = 0;
-    always door -> pos' = pos;
-    always pos' <= pos + 1 && pos' + 1 >= pos;
-    infinitely often pos = 3;
-    infinitely often pos = 0;
-  }
-}
-"""
+# a shuttle behind a door (realizable), shared with the engine tests
+SMALL = (ENCODINGS / "specs" / "door_shuttle.mcs").read_text(encoding="utf-8")
 
 # 300 x 300 valuations: over the explicit limit, small enough for both engines
 MEDIUM = """\
@@ -92,7 +80,7 @@ def test_huge_domain_spec_picks_bdd() -> None:
     assert r.status is Status.REALIZABLE and r.engine == "bdd", r.reason
     assert r.stats["engine_choice"] == c.why
     # the explicit engine refuses it with a message, never an overflow warning
-    from mcsynth.engines.explicit import synthesize
+    from mcsynth.synthesis.explicit import synthesize
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.raises(McsynthError, match="64 bits"):
@@ -100,13 +88,13 @@ def test_huge_domain_spec_picks_bdd() -> None:
 
 
 def test_radix_weights_past_int64_are_refused_not_wrapped() -> None:
-    from mcsynth.engines.game import _Radix
+    from mcsynth.engines.codec import Radix
     spec = spec_of(HUGE)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.raises(McsynthError, match="2\\^6"):
-            _Radix(spec.variables)
-        r = _Radix(spec.outputs)
+            Radix(spec.variables)
+        r = Radix(spec.outputs)
     assert r.w[:, 0].tolist() == [1]
 
 
@@ -207,5 +195,5 @@ def test_gr1c_corpus_default_engine_verdict(name: str, expected: str) -> None:
 
 
 def test_code_bits_match_the_explicit_engine() -> None:
-    from mcsynth.engines import game
-    assert 1 << CODE_BITS == game._CODE_LIMIT
+    from mcsynth.engines.codec import CODE_LIMIT
+    assert 1 << CODE_BITS == CODE_LIMIT

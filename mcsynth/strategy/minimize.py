@@ -30,9 +30,11 @@ machines, Pfleeger 1973).
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
-from mcsynth.engines.game import unique, unique_inverse
+from mcsynth.engines.arrays import unique, unique_inverse
 from mcsynth.strategy.mealy import Mealy
 
 __all__ = ["minimize", "quotient", "equivalence_classes", "merge_equal_labels"]
@@ -57,11 +59,23 @@ def _renumber(rows: np.ndarray) -> np.ndarray:
     return key
 
 
-def equivalence_classes(m: Mealy) -> np.ndarray:
-    """Block id of every node in the coarsest stable partition (see module docstring)."""
+#: machines of at most this many edges are refined in Python: numpy's cost per call
+#: dominates on them (a tiny spec's extraction quotients several candidates)
+PYTHON_REFINE_EDGES = 512
+
+
+def equivalence_classes(m: Mealy, *, method: str = "auto") -> np.ndarray:
+    """Block id of every node in the coarsest stable partition (see module docstring).
+
+    ``method``: ``numpy`` (vectorized rounds), ``python`` (the same rounds
+    over lists) or ``auto`` (``python`` up to :data:`PYTHON_REFINE_EDGES`
+    edges).  Both give the same partition; the ids may differ.
+    """
     n = m.n_nodes
     if n == 0:
         return np.zeros(0, dtype=np.int64)
+    if method == "python" or (method == "auto" and m.n_transitions <= PYTHON_REFINE_EDGES):
+        return np.asarray(_classes_python(m), dtype=np.int64)
     k = len(m.inputs)
     ptr = np.asarray(m.trans_ptr, dtype=np.int64)
     to = np.asarray(m.trans_to, dtype=np.int64)
@@ -94,6 +108,30 @@ def equivalence_classes(m: Mealy) -> np.ndarray:
         if count == nblocks:
             return new
         block, nblocks = new, count
+
+
+def _classes_python(m: Mealy) -> list[int]:
+    """:func:`equivalence_classes` over Python lists: rounds of ``(block, successor
+    blocks ordered by the successor's input valuation)`` numbered until stable."""
+    n, k = m.n_nodes, len(m.inputs)
+    ptr = np.asarray(m.trans_ptr, dtype=np.int64).tolist()
+    to = np.asarray(m.trans_to, dtype=np.int64).tolist()
+    rows = [tuple(r) for r in np.asarray(m.state, dtype=np.int64).tolist()]
+    succ = [sorted(to[ptr[v]:ptr[v + 1]], key=lambda w: rows[w][:k]) for v in range(n)]
+
+    def number(keys: list[tuple[int, ...]]) -> list[int]:
+        ids: dict[tuple[int, ...], int] = {}
+        return [ids.setdefault(key, len(ids)) for key in keys]
+
+    block = number(rows)
+    count = max(block) + 1
+    while count < n:
+        new = number([(block[v], *[block[w] for w in succ[v]]) for v in range(n)])
+        new_count = max(new) + 1
+        if new_count == count:
+            break
+        block, count = new, new_count
+    return block
 
 
 def minimize(m: Mealy) -> Mealy:
@@ -132,23 +170,70 @@ def quotient(m: Mealy) -> tuple[Mealy, np.ndarray]:
                  initial, new_ptr, new_to, rg, dict(m.meta, nodes_before=n)), reps
 
 
-def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray) -> np.ndarray:
-    """Nodes reachable from ``roots`` over CSR edges ``ptr``/``to`` (one BFS, scipy)."""
+def _reach(n: int, ptr: np.ndarray, to: np.ndarray, roots: np.ndarray, *,
+           method: str = "auto") -> np.ndarray:
+    """Nodes reachable from ``roots`` over CSR edges ``ptr``/``to`` (one search).
+
+    ``auto``: small graphs are searched in Python (``python``), because
+    importing ``scipy.sparse.csgraph`` costs more than the whole search
+    there (see :mod:`mcsynth.graphs`); large ones by scipy's breadth-first
+    order (``scipy``), see :func:`_in_python`.
+    """
+    r = unique(roots)
+    if method == "python" or (method == "auto" and _in_python(to.shape[0])):
+        seen = [False] * n
+        nxt = to.tolist()
+        starts = ptr.tolist()
+        stack = r.tolist()
+        for v in stack:
+            seen[v] = True
+        while stack:
+            v = stack.pop()
+            for i in range(starts[v], starts[v + 1]):
+                w = nxt[i]
+                if not seen[w]:
+                    seen[w] = True
+                    stack.append(w)
+        return np.array(seen, dtype=bool)
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import breadth_first_order
     # a virtual root n with an edge to every root: one traversal for all of them
-    r = unique(roots)
     full_ptr = np.concatenate([ptr, [ptr[-1] + r.shape[0]]])
     mat = csr_matrix((np.ones(to.shape[0] + r.shape[0], dtype=np.int8),
                       np.concatenate([to, r]), full_ptr), shape=(n + 1, n + 1))
-    seen = np.zeros(n + 1, dtype=bool)
-    seen[breadth_first_order(mat, n, directed=True, return_predecessors=False)] = True
-    return seen[:n]
+    mask = np.zeros(n + 1, dtype=bool)
+    mask[breadth_first_order(mat, n, directed=True, return_predecessors=False)] = True
+    return mask[:n]
 
 
-def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """:func:`mcsynth.graphs.scc_labels` for edges already sorted by source (CSR built
-    directly, without the sparse COO conversion that dominates on small graphs)."""
+#: edges the searches of this process may walk in Python in all, before scipy is imported
+#: (about a tenth of a second of Python, what that import costs; see :func:`_in_python`)
+PYTHON_EDGES = 50_000
+_python_edges = 0
+
+
+def _in_python(edges: int) -> bool:
+    """Whether a search over ``edges`` edges runs in Python (and counts them) or in scipy.
+
+    Python while scipy is not loaded and the searches of this process have
+    walked at most :data:`PYTHON_EDGES` edges in all: a tiny strategy never
+    pays for the import, a large one, or a long run of merge checks, pays it
+    once (and at most about twice what the better choice would have cost).
+    """
+    global _python_edges
+    if "scipy.sparse.csgraph" in sys.modules or _python_edges + edges > PYTHON_EDGES:
+        return False
+    _python_edges += edges
+    return True
+
+
+def _scc_sorted(n: int, src: np.ndarray, dst: np.ndarray, *, method: str = "auto") -> np.ndarray:
+    """:func:`mcsynth.graphs.scc_labels` for edges already sorted by source (for scipy,
+    CSR built directly, without the sparse COO conversion that dominates on small graphs);
+    ``method`` as for :func:`_reach`."""
+    if method == "python" or (method == "auto" and _in_python(src.shape[0])):
+        from mcsynth.graphs import scc_labels
+        return scc_labels(n, src, dst, method="python")
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
     ptr = np.zeros(n + 1, dtype=np.int64)
