@@ -379,8 +379,15 @@ class Reduction:
             parts.append("values merged: " + ", ".join(
                 f"{n} {original.var(n).domain.size} -> {len(v)}"
                 for n, v in self.collapse.values.items()))
-        return "; ".join(parts) + f"; {_joint(original):.3g} -> {_joint(self.spec):.3g} " \
-            "joint valuations"
+        return "; ".join(parts) + f"; {_magnitude(_joint(original))} -> " \
+            f"{_magnitude(_joint(self.spec))} joint valuations"
+
+
+def _magnitude(n: int) -> str:
+    """``n`` to three digits; as a power of two beyond a float (a 30x30 C_E has ~2^4000)."""
+    if n.bit_length() < 1000:
+        return f"{n:.3g}"
+    return f"2^{n.bit_length() - 1}"
 
 
 def reduce_game(spec: GR1Spec) -> Reduction | None:
