@@ -8,6 +8,12 @@ listing the values of ENV then SYS, Booleans as 0/1.  That is exactly the
 :class:`~mcsynth.strategy.mealy.Mealy` IR, so TuLiP and gr1c users can load
 our strategies and we can load theirs.
 
+An *instance file* (:func:`encode_instance`) is the header alone, its
+``mcsynth.meta.instance`` naming a template strategy file beside it: a
+robot's machine when it is the shared machine of several robots cut to its
+own start cells and targets (:mod:`mcsynth.strategy.instance`);
+:func:`read_strategy` rebuilds it.
+
 What gr1c cannot express goes into one extra top-level key, ``"mcsynth"``,
 that gr1c's readers ignore: enum value names (an enum of n values is
 declared ``[0, n-1]`` and stored by index) and free-form metadata.
@@ -20,6 +26,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence, Union
 
@@ -32,7 +39,8 @@ from mcsynth.strategy.mealy import Mealy
 
 from mcsynth.formats._common import atomic_write
 
-__all__ = ["mealy_to_json", "dumps_strategy", "encode_strategy", "loads_strategy", "read_strategy",
+__all__ = ["mealy_to_json", "dumps_strategy", "encode_strategy", "encode_instance",
+           "loads_strategy", "read_strategy",
            "write_strategy", "joined_slices", "format_rows", "word_table"]
 
 
@@ -341,11 +349,118 @@ def write_strategy(m: Mealy, path: str | Path, extra: str = "") -> None:
     atomic_write(path, dumps_strategy(m, extra))
 
 
-def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None) -> Mealy:
-    """Read a gr1c automaton JSON file (see :func:`loads_strategy`)."""
+def read_strategy(path: str | Path, variables: Sequence[Variable] | None = None, *,
+                  cut: bool = True) -> Mealy:
+    """Read a gr1c automaton JSON file (see :func:`loads_strategy`), or an instance file.
+
+    An instance file (:func:`encode_instance`) has no ``nodes``: the machine is
+    its template's (the file it names, in the same folder) cut to the
+    robot's start cells and targets, its variables renamed
+    (:func:`mcsynth.strategy.instance.from_record`).  With ``cut=False`` it
+    is the template renamed, not cut (:func:`~mcsynth.strategy.instance.shared_view`:
+    what code generation shares between robots).
+    """
     p = Path(path)
     text = read_source(p, "strategy")
-    return loads_strategy(text, str(p), variables)
+    rec = _instance_of(text)
+    if rec is None:
+        return loads_strategy(text, str(p), variables)
+    from mcsynth.strategy.instance import from_record, shared_view
+    _check_record(rec, str(p))
+    tfile = p.parent / f"{rec['template']}.json"
+    if not tfile.is_file():
+        raise _err(str(p), f'its template "{tfile.name}" is missing from {p.parent}')
+    obj = json.loads(text)
+    template = _read_template(tfile)
+    old, _new = rec["rename"]
+    names = [v.name for v in template.inputs]
+    if f"position{old}" not in names or f"target{old}" not in names:
+        raise _err(str(p), f'its template "{tfile.name}" has no inputs position{old} and '
+                   f'target{old} to instantiate')
+    if not cut:
+        return shared_view(template, rec)
+    m = from_record(template, rec)
+    got = m.inputs + m.outputs
+    declared = [next(iter(d)) for d in obj.get("ENV", []) + obj.get("SYS", []) if isinstance(d, dict)]
+    if declared and declared != [v.name for v in got]:
+        raise _err(str(p), "its variables " + ", ".join(declared) + " are not those of its "
+                   "template renamed: " + ", ".join(v.name for v in got))
+    meta = obj.get("mcsynth", {}).get("meta", {})
+    m = replace(m, meta=dict(meta) if isinstance(meta, dict) else dict(m.meta))
+    if variables is None:
+        return m
+    want = list(variables)
+    if [(v.name, v.owner, v.domain.size, v.domain.lo if v.domain.is_int else 0) for v in want] \
+            != [(v.name, v.owner, v.domain.size, v.domain.lo if v.domain.is_int else 0)
+                for v in got]:
+        raise _err(str(p), "its variables " + ", ".join(v.name for v in got)
+                   + " do not match the spec's " + ", ".join(v.name for v in want))
+    return replace(m, inputs=tuple(v for v in want if v.owner == "env"),
+                   outputs=tuple(v for v in want if v.owner == "sys"))
+
+
+def _read_template(path: Path) -> Mealy:
+    """A template file, read once per file version (the robots of a design share it)."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    hit = _TEMPLATES.get(key)
+    if hit is None:
+        _TEMPLATES.clear()          # one template at a time: they are large
+        hit = _TEMPLATES[key] = read_strategy(path)
+    return hit
+
+
+_TEMPLATES: dict[tuple[str, int, int], Mealy] = {}
+
+_INSTANCE_KEY = re.compile(rb'"instance"\s*:')
+
+
+def _instance_of(text: str) -> dict[str, Any] | None:
+    """The instance record of an instance file, or None for a full strategy.
+
+    Only a short text is parsed: a full strategy (which has ``nodes``) is
+    left to :func:`loads_strategy`.
+    """
+    if len(text) > 1 << 20 or not _INSTANCE_KEY.search(text.encode("utf-8", "replace")):
+        return None
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError:
+        return None
+    if not isinstance(obj, dict) or "nodes" in obj:
+        return None
+    ext = obj.get("mcsynth")
+    meta = ext.get("meta") if isinstance(ext, dict) else None
+    rec = meta.get("instance") if isinstance(meta, dict) else None
+    if not isinstance(rec, dict):
+        return None
+    return rec
+
+
+def _check_record(rec: dict[str, Any], filename: str) -> None:
+    """An instance record names a template file beside it, a renaming and cell lists."""
+    def cells(x: Any) -> bool:
+        return isinstance(x, list) and all(isinstance(c, int) and not isinstance(c, bool)
+                                           and 0 <= c for c in x)
+    t, ren = rec.get("template"), rec.get("rename")
+    if not (isinstance(t, str) and re.fullmatch(r"[A-Za-z0-9_.-]+", t) and not t.startswith(".")):
+        raise _err(filename, 'instance: "template" must be the name of a strategy file beside it')
+    if not (isinstance(ren, list) and len(ren) == 2 and all(isinstance(x, str) and x for x in ren)):
+        raise _err(filename, 'instance: "rename" must be [old suffix, new suffix]')
+    for k in ("position", "targets"):
+        if not cells(rec.get(k)):
+            raise _err(filename, f'instance: "{k}" must be a list of cell numbers')
+
+
+def encode_instance(m: Mealy, extra: str = "") -> bytes:
+    """An instance file of ``m``: its variables and meta, whose ``instance`` names the template.
+
+    ``m.meta["instance"]`` is :func:`mcsynth.strategy.instance.instance_record`;
+    :func:`read_strategy` rebuilds ``m`` from the template file beside it.
+    """
+    if not isinstance(m.meta.get("instance"), dict):
+        raise ValueError("the machine is not an instance of a template (no meta 'instance')")
+    return (json.dumps(_header(m, extra), indent=1) + "\n").encode("ascii")
 
 
 def _err(filename: str, msg: str) -> SpecError:

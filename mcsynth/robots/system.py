@@ -66,6 +66,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
+from mcsynth.logic.ast import CMP_OPS, Formula, Op, names
 from mcsynth.logic.printer import format_contract, format_module
 from mcsynth.logic.spec import CheckDecl, Contract, ContractExpr, ContractOp, ContractRef, Module
 from mcsynth.robots.contracts import TravelTimes, all_contracts, contract_name
@@ -73,10 +74,59 @@ from mcsynth.robots.scenario import Scenario
 from mcsynth.text import comment_line
 
 __all__ = ["system_checks", "system_module", "system_text", "paper_relations", "PaperRelation",
-           "contract_files", "EXPORT_FORMATS"]
+           "contract_files", "EXPORT_FORMATS", "gr1c_text", "GR1C_PAIR_LIMIT"]
 
 #: export formats of :func:`contract_files`: name -> file extension
 EXPORT_FORMATS = {"gr1c": ".spc", "slugs": ".structuredslugs"}
+
+
+#: a comparison of two variables is written for gr1c only up to this many value pairs
+GR1C_PAIR_LIMIT = 1 << 12
+
+
+def _paired(c: Contract) -> tuple[str, str, int] | None:
+    """Two integer variables one atom of ``c`` compares, with their value pairs, if too many."""
+    dom = {v.name: v.domain for v in c.variables}
+    seen: set[int] = set()
+    stack: list[Formula] = [cl.formula for _, cl in list(c.assumptions.clauses())
+                            + list(c.guarantees.clauses())]
+    while stack:
+        f = stack.pop()
+        if not isinstance(f, Op) or id(f) in seen:
+            continue
+        seen.add(id(f))
+        if f.op in CMP_OPS:
+            # x' = x + 1 compares two variables too (x now and x next)
+            vs = sorted(n + ("'" if p else "") for n, p in names(f))
+            if len(vs) == 2 and not any(dom[v.rstrip("'")].is_bool for v in vs):
+                pairs = dom[vs[0].rstrip("'")].size * dom[vs[1].rstrip("'")].size
+                if pairs > GR1C_PAIR_LIMIT:
+                    return vs[0], vs[1], pairs
+            continue
+        stack.extend(f.args)
+    return None
+
+
+def gr1c_text(c: Contract) -> str:
+    """The gr1c export of ``c``, or a one-comment file saying why there is none.
+
+    gr1c compares variables with constants only, so a comparison of two
+    variables is written value by value; C_E and C_S compare the cells of
+    two robots (:mod:`mcsynth.robots.environment`), which on a large map
+    would take ``ncells`` cases per atom and hundreds of MB.  Up to
+    :data:`GR1C_PAIR_LIMIT` value pairs the export is written.
+    """
+    from mcsynth.formats.gr1c import write_gr1c
+    big = _paired(c)
+    if big is not None:
+        a, b, n = big
+        return (f"# {c.name} is not written for gr1c: it compares {a} with {b}, which gr1c "
+                f"spells out value by value ({n} pairs); see {c.name}.mcs or "
+                f"{c.name}.structuredslugs\n")
+    try:
+        return write_gr1c(c)
+    except (ValueError, KeyError) as e:  # a construct gr1c cannot express
+        return f"# not expressible in gr1c: {comment_line(str(e))}\n"
 
 
 def _ref(name: str) -> ContractRef:
@@ -211,9 +261,25 @@ _SYSTEM_NOTE = """\
 """
 
 
+def _module_text(mod: Module, texts: Mapping[str, str] | None) -> str:
+    """:func:`format_module` of ``mod``, reusing the contracts' texts already printed."""
+    if not texts:
+        return format_module(mod)
+    parts = [texts[c.name] if c.name in texts else format_contract(c) for c in mod.contracts]
+    text = "\n".join(parts)
+    if mod.checks:
+        text += ("\n" if parts else "") + format_module(Module((), mod.checks))
+    return text
+
+
 def system_text(scenario: Scenario, contracts: Mapping[str, Contract] | None = None, *,
-                robust: bool = False, travel_times: TravelTimes | None = None) -> str:
-    """The system file: header, contracts, :func:`system_checks`, the paper's relations."""
+                robust: bool = False, travel_times: TravelTimes | None = None,
+                texts: Mapping[str, str] | None = None) -> str:
+    """The system file: header, contracts, :func:`system_checks`, the paper's relations.
+
+    ``texts``: ``format_contract`` of contracts by name, when the caller has
+    printed them already (a large design prints each contract once).
+    """
     cons = dict(contracts) if contracts is not None else all_contracts(
         scenario, robust=robust, travel_times=travel_times)
     mod = system_module(scenario, cons, robust=robust)
@@ -224,7 +290,7 @@ def system_text(scenario: Scenario, contracts: Mapping[str, Contract] | None = N
         # every line commented out, should the printer ever wrap a long check
         tail.extend("# " + ln for ln in format_module(Module((), (p.check,))).strip().split("\n"))
     return (_header(scenario, "system file (contracts and relations)") + _SYSTEM_NOTE
-            + format_module(mod) + "\n".join(tail) + "\n")
+            + _module_text(mod, texts) + "\n".join(tail) + "\n")
 
 
 def contract_files(scenario: Scenario, *, robust: bool = False,
@@ -232,9 +298,8 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
                    formats: tuple[str, ...] = ("gr1c", "slugs"),
                    steps_bound: int | None = None, any_cell: bool = False) -> dict[str, str]:
     """``{file name: text}``: ``C_*.mcs``, ``system.mcs`` and the exports of each contract."""
-    from mcsynth.formats.gr1c import write_gr1c
     from mcsynth.formats.slugs import write_structuredslugs
-    writers = {"gr1c": write_gr1c, "slugs": write_structuredslugs}
+    writers = {"gr1c": gr1c_text, "slugs": write_structuredslugs}
     for f in formats:
         if f not in writers:
             raise ValueError(f'unknown export format "{f}", the formats are: '
@@ -242,9 +307,11 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
     cons = all_contracts(scenario, robust=robust, travel_times=travel_times,
                          steps_bound=steps_bound, any_cell=any_cell)
     files: dict[str, str] = {}
+    texts: dict[str, str] = {}
     for name, c in cons.items():
-        files[f"{name}.mcs"] = _header(scenario, f"contract {name}") + format_contract(c)
+        texts[name] = format_contract(c)
+        files[f"{name}.mcs"] = _header(scenario, f"contract {name}") + texts[name]
         for f in formats:
             files[f"{name}{EXPORT_FORMATS[f]}"] = writers[f](c)
-    files["system.mcs"] = system_text(scenario, cons, robust=robust)
+    files["system.mcs"] = system_text(scenario, cons, robust=robust, texts=texts)
     return files
