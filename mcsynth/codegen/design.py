@@ -90,6 +90,11 @@ class RosDesign:
     tasks: tuple[Task, ...] = ()
     cell_size: float = 0.5
     closed: frozenset[tuple[int, int]] = frozenset()
+    # who raises a robot's ``make_way`` input (a robust robot that has one): "lanes" (it
+    # rests on its target and a lane leads another robot into it, mcsynth.robots.lanes)
+    # or "priority" (priority make-way off lanes, mcsynth.robots.traffic), as the flow's
+    # simulator does (mcsynth.flow.compose.make_way_rule)
+    make_way_rule: str = "lanes"
     # why this design is generated although it did not pass validation (codegen --force),
     # said in the generated README; None for a validated design
     unvalidated: str | None = None
@@ -258,9 +263,10 @@ def design_from_scenario(scenario: Any, machines: Mapping[str, Mealy],
         robots.append(RobotDesign(r.name, start, m, tuple(ix[t] for t in seq), frozenset(hold)))
     # one-way lanes (a LaneGrid's closed (cell, direction) pairs), by canonical command
     closed = frozenset((int(c), COMMANDS.index(d)) for c, d in getattr(grid, "closed", ()))
+    from mcsynth.flow.compose import make_way_rule
     design = RosDesign(str(scenario.name), int(grid.cols), int(grid.rows),
                        tuple(bool(grid.is_free(c)) for c in range(grid.ncells)),
-                       tuple(robots), tasks, cell_size, closed)
+                       tuple(robots), tasks, cell_size, closed, make_way_rule(scenario))
     design.validate()
     return design
 

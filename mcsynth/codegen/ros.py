@@ -128,6 +128,8 @@ def _scenario_h(design: RosDesign) -> str:
         _c_array("bool", "kOpen", ["false" if (c, k) in design.closed else "true"
                                    for c in range(design.n_cells) for k in range(5)],
                  "kCells * 5"),
+        "// true: make_way is priority make-way (mcsynth.robots.traffic); false: the lanes rule\n",
+        f"constexpr bool kPriorityMakeWay = {'true' if design.make_way_rule == 'priority' else 'false'};\n",
         _c_array("int", "kInitial", [r.initial for r in design.robots], "kRobots"),
         "// the tasks: cell, deadline (-1: none), predecessors kPred[kPredPtr[t]..kPredPtr[t+1])\n",
         _c_array("int", "kTaskCell", [t.cell for t in design.tasks], one(nt)),

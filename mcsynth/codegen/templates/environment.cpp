@@ -56,6 +56,7 @@ class Environment {
       : wait_motion_(wait_motion), max_rounds_(max_rounds) {
     const int n = scenario::kRobots;
     pos_.assign(scenario::kInitial, scenario::kInitial + n);
+    prev_pos_ = pos_;
     target_.assign(n, -1);
     have_output_.assign(n, false);
     have_motion_.assign(n, false);
@@ -190,7 +191,9 @@ class Environment {
     for (int i = 0; i < n; ++i) {
       if (next[i] != pos_[i]) ++steps_;
     }
+    prev_pos_ = pos_;
     pos_ = next;
+    moved_ = true;
   }
 
   // Held by a robot, or claimed by the command of a robot served before robot `i` this round.
@@ -214,6 +217,22 @@ class Environment {
       }
     }
     return false;
+  }
+
+  // Priority make-way (mcsynth.robots.traffic, the flow simulator's rule): a robot waits
+  // when it stood still in the last round away from its target; robot `i` is asked when a
+  // waiting robot listed before it stands beside it, or when it rests on its target and
+  // any robot waits beside it.  Nobody is asked before the first move.
+  bool asked_priority(int i) const {
+    if (!moved_) return false;
+    int first = scenario::kRobots;
+    for (int j = 0; j < scenario::kRobots; ++j) {
+      if (j == i || pos_[j] != prev_pos_[j] || pos_[j] == target_[j]) continue;
+      for (int c = 1; c < kCommandCount; ++c) {
+        if (neighbour(pos_[i], c) == pos_[j] && j < first) first = j;
+      }
+    }
+    return first < i || (target_[i] == pos_[i] && first < scenario::kRobots);
   }
 
   void publish_state() {
@@ -246,7 +265,8 @@ class Environment {
     out.sensor_right = right >= 0 && !occupied(right, i);
     out.position = pos_[i];
     out.target = target_[i];
-    out.make_way = target_[i] == pos_[i] && waited_on(i);
+    out.make_way = scenario::kPriorityMakeWay ? asked_priority(i)
+                                              : target_[i] == pos_[i] && waited_on(i);
     pubs_[i].publish(out);
   }
 
@@ -255,7 +275,8 @@ class Environment {
   ros::Publisher state_pub_;
   std::vector<ros::Publisher> pubs_;
   std::vector<ros::Subscriber> subs_;
-  std::vector<int> pos_, target_;
+  std::vector<int> pos_, prev_pos_, target_;
+  bool moved_ = false;  // a round of commands was applied (make_way reads the last one)
   std::vector<bool> have_output_, have_motion_;
   std::vector<std::int32_t> command_;
   Wait wait_ = Wait::kNone;

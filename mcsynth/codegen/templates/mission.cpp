@@ -36,6 +36,11 @@ class Mission {
     idx_.assign(sc::kRobots, 0);
     target_.assign(sc::kRobots, -1);
     prev_pos_.assign(sc::kRobots, -1);
+    // priority make-way: the cell a holding robot last held on (its start cell at first)
+    home_.assign(sc::kRobots, -1);
+    for (int i = 0; i < sc::kRobots; ++i) {
+      if (sc::kHold[i * sc::kCells + sc::kInitial[i]]) home_[i] = sc::kInitial[i];
+    }
     reached_.assign(sc::kTasks, false);
     pub_ = nh.advertise<mcsynth_msgs::MissionState>("/mission/state", 4);
     sub_ = nh.subscribe("/environment/state", 4, &Mission::on_world, this);
@@ -103,8 +108,12 @@ class Mission {
       const bool wait = g < 0 || !released(g);
       const int hold = sc::kHold[i * sc::kCells + pos[i]] ? pos[i] : -1;
       int value = g >= 0 ? sc::kTaskCell[g] : sc::kTaskCell[0];
+      if (sc::kPriorityMakeWay && wait && hold >= 0) home_[i] = pos[i];
       if (wait && hold >= 0) {
         value = hold;
+      } else if (sc::kPriorityMakeWay && wait && home_[i] >= 0) {
+        // pushed off to a cell it may not hold on: it goes back to the one it last held on
+        value = home_[i];
       } else if (wait && g >= 0 && pos[i] == sc::kTaskCell[g]) {
         ROS_ERROR("mission: round %u: robot %s is on %s before it is released", m->round,
                   sc::kRobotName[i], sc::kTaskName[g]);
@@ -124,7 +133,7 @@ class Mission {
 
   ros::Publisher pub_;
   ros::Subscriber sub_;
-  std::vector<int> idx_, target_, prev_pos_;
+  std::vector<int> idx_, target_, prev_pos_, home_;
   std::vector<bool> reached_;
   int reached_count_ = 0;
   std::uint32_t next_round_ = 0;
