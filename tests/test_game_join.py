@@ -24,7 +24,9 @@ from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
-from mcsynth.strategy.verify import _Join, replay, verify
+from mcsynth.strategy.clause_join import ClauseJoin
+from mcsynth.strategy.replay import replay
+from mcsynth.strategy.verify import verify
 from hypothesis import strategies as st
 from test_engines_common import _OUT, _atoms, random_specs
 
@@ -207,7 +209,7 @@ def test_verify_joins_wide_input_groups_like_the_dense_grid() -> None:
     ctx.update({f"h{i}": (ctx["pos"] == i).astype(np.int64) for i in range(HOT)})
     ctx["at3"] = rng.integers(0, 2, 50)
     free = [(key(v.name, True), v) for v in spec.inputs]
-    sparse = _Join(spec.env_safety, vmap, free, ctx, 50, dense_cells=0.0)
+    sparse = ClauseJoin(spec.env_safety, vmap, free, ctx, 50, dense_cells=0.0)
     assert all(g.vals is not None for g in sparse.groups if g.free)
     counts = sparse.counts()
     # pos' in {pos, pos + 1, 0} (pos + 1 only below 16); h' follows pos'

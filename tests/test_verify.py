@@ -17,7 +17,8 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
-from mcsynth.strategy.verify import replay, verify
+from mcsynth.strategy.replay import replay
+from mcsynth.strategy.verify import verify
 
 R = Variable("r", BOOL, "env")
 G = Variable("g", BOOL, "sys")

@@ -25,7 +25,9 @@ from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.logic.spec import Clause, GR1Spec
 from mcsynth.strategy.mealy import Mealy
-from mcsynth.strategy.verify import _pieces, replay, verify
+from mcsynth.strategy.guarded import cached_pieces
+from mcsynth.strategy.replay import replay
+from mcsynth.strategy.verify import verify
 from test_verify import agrees_with_brute, atoms_next, formulas
 
 P = Variable("p", Domain.int_range(0, 3), "env")
@@ -78,7 +80,7 @@ def test_pieces_preserve_the_clause(f: Formula, known_set: str) -> None:
     keys = [key(n, pr) for n in variables for pr in (False, True)]
     known = {"cur": lambda k: not k.endswith("'"), "all": lambda k: True,
              "none": lambda k: False}[known_set]
-    pieces = _pieces([Clause(f)], variables, known)
+    pieces = cached_pieces([Clause(f)], variables, known)
     whole = compile_formula(f, variables)
     for bits in itertools.product((0, 1), repeat=len(keys)):
         a = dict(zip(keys, bits))

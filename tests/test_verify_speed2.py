@@ -2,7 +2,7 @@
 
 * liveness: the strongly connected components over the rank-keeping edges
   only, when the machine's ``rgrad`` never rises along an edge
-  (:func:`mcsynth.strategy.verify._cycle_edges`) -- the same partition as
+  (:func:`mcsynth.strategy.paths.cycle_edges`) -- the same partition as
   over all edges, and the same verdicts as the brute-force definition;
 """
 
@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+import mcsynth.strategy.guarded as G
+import mcsynth.strategy.tabulate as T
 import mcsynth.strategy.verify as V
+from mcsynth.strategy.clause_join import ClauseJoin
+from mcsynth.strategy.paths import cycle_edges
+from mcsynth.strategy.replay import replay
+from mcsynth.strategy.verify_batch import verify_all
 from mcsynth.graphs import scc_labels
 from mcsynth.logic.ast import Op
 from mcsynth.logic.spec import Clause, GR1Spec
@@ -58,7 +64,7 @@ def test_rank_keeping_edges_have_the_same_components(n: int, edges: list[tuple[i
     src = np.asarray([a for a, _ in e], dtype=np.int64)
     dst = np.asarray([b for _, b in e], dtype=np.int64)
     rank = _condensation_rank(n, src, dst) if hint else np.arange(n, dtype=np.int64)
-    s, t = V._cycle_edges(src, dst, rank, n)
+    s, t = cycle_edges(src, dst, rank, n)
     if hint:
         assert s.shape[0] <= src.shape[0]
     else:
@@ -111,7 +117,7 @@ def test_robot_machines_judged_alike_with_and_without_the_rank_hint(flow: Any) -
         assert got.ok == plain.ok
         if not got.ok:
             assert got.kind == plain.kind == "liveness"
-            assert V.replay(bad, got, m) is None
+            assert replay(bad, got, m) is None
 
 
 def _renamed(spec: GR1Spec, m: Mealy, suffix: str) -> tuple[GR1Spec, Mealy]:
@@ -143,14 +149,14 @@ def _mixed(a: GR1Spec, b: GR1Spec) -> GR1Spec:
 
 
 def _same_as_one_by_one(jobs: list[tuple[GR1Spec, Mealy]]) -> None:
-    together = V.verify_all([(m, s) for s, m in jobs])
+    together = verify_all([(m, s) for s, m in jobs])
     for (spec, m), got in zip(jobs, together):
         alone = V.verify(m, spec)
         assert got.ok == alone.ok == brute(spec, m)
         if not got.ok:
             assert (got.kind, got.clause, got.trace, got.loop, got.message) == \
                 (alone.kind, alone.clause, alone.trace, alone.loop, alone.message)
-            assert V.replay(spec, got, m) is None
+            assert replay(spec, got, m) is None
         assert got.stats["seconds"] >= 0
 
 
@@ -170,21 +176,21 @@ def test_verify_all_judges_each_job_as_verify(c1: tuple[GR1Spec, Mealy],
 def test_verify_all_on_guarded_families_with_tables_forced(c1: tuple[GR1Spec, Mealy],
                                                            c2: tuple[GR1Spec, Mealy],
                                                            forced: bool) -> None:
-    saved = V._BUCKET_ROWS_PER_CELL, V._TABLE_LIMIT
+    saved = G._BUCKET_ROWS_PER_CELL, T._TABLE_LIMIT
     if forced:
-        V._BUCKET_ROWS_PER_CELL, V._TABLE_LIMIT = 0, 1 << 16
+        G._BUCKET_ROWS_PER_CELL, T._TABLE_LIMIT = 0, 1 << 16
     try:
         (s1, m1), (s2, m2) = c1, c2
         _same_as_one_by_one([(s1, m1), _renamed(s1, m2, "_b"), _renamed(s2, m1, "_c")])
     finally:
-        V._BUCKET_ROWS_PER_CELL, V._TABLE_LIMIT = saved
+        G._BUCKET_ROWS_PER_CELL, T._TABLE_LIMIT = saved
 
 
 def test_verify_all_of_specs_of_other_shapes_checks_each_alone() -> None:
     from test_verify import ARBITER, arbiter
     from test_verify import FAIR, follower
     jobs = [(ARBITER, arbiter()), (FAIR, follower(0)), (FAIR, follower(1)), (ARBITER, arbiter())]
-    together = V.verify_all([(m, s) for s, m in jobs])
+    together = verify_all([(m, s) for s, m in jobs])
     assert [r.ok for r in together] == [V.verify(m, s).ok for s, m in jobs]
 
 
@@ -192,7 +198,7 @@ def test_flow_robots_verified_together_as_one_by_one(flow: Any) -> None:
     scen, res = flow
     jobs = [(res.machines[r], res.contracts[res.machines[r].meta["contract"]].to_spec())
             for r in scen.robot_names]
-    assert all(r.ok for r in V.verify_all(jobs))
+    assert all(r.ok for r in verify_all(jobs))
     # robot 2's machine with eight transitions redirected at random: verify_all says
     # what verify says about it, in r2's names, and the others still pass
     m2, s2 = jobs[1]
@@ -201,14 +207,14 @@ def test_flow_robots_verified_together_as_one_by_one(flow: Any) -> None:
     e = rng.choice(to.shape[0], size=8, replace=False)
     to[e] = rng.integers(0, m2.n_nodes, size=8)
     broken = replace(m2, trans_to=to)
-    got = V.verify_all([jobs[0], (broken, s2), jobs[2]])
+    got = verify_all([jobs[0], (broken, s2), jobs[2]])
     alone = V.verify(broken, s2)
     assert got[0].ok and got[2].ok and got[1].ok == alone.ok
     if not alone.ok:
         assert (got[1].kind, got[1].trace, got[1].message) == (alone.kind, alone.trace,
                                                                alone.message)
         assert all(k.endswith("_r2") for k in got[1].trace[0])
-        assert V.replay(s2, got[1], broken) is None
+        assert replay(s2, got[1], broken) is None
 
 
 _JV = (Variable("p", Domain.int_range(0, 4), "env"), Variable("q", BOOL, "env"),
@@ -227,8 +233,8 @@ _JATOMS: list[Formula] = ([Op("=", (Name("p"), Const(i))) for i in range(5)] + [
 def test_dense_join_lists_the_models_of_full_enumeration(fs: list[Formula],
                                                          order: list[int]) -> None:
     free = [(_JV[i].name, _JV[i]) for i in order]
-    vmap = V._VarMap({v.name: v for v in _JV})
-    join = V._Join([Clause(f) for f in fs], vmap, free, {}, 1)
+    vmap = T.VarMap({v.name: v for v in _JV})
+    join = ClauseJoin([Clause(f) for f in fs], vmap, free, {}, 1)
     want = []
     for vals in itertools.product(*(list(v.domain.codes()) for _, v in free)):
         a = {k: np.asarray([x]) for (k, _), x in zip(free, vals)}

@@ -1,6 +1,6 @@
 """verify()'s table look-ups change no verdict.
 
-:mod:`mcsynth.strategy.verify` evaluates small Boolean sub-formulas by truth
+:func:`mcsynth.strategy.verify.verify` evaluates small Boolean sub-formulas by truth
 table, whole buckets of clauses over few variables by one table per bucket,
 and families of equality-guarded clauses by one table over their guards.
 These tests run the same checks with every fast path forced on (even on tiny
@@ -17,10 +17,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-import mcsynth.strategy.verify as V
+import mcsynth.strategy.guarded as G
+import mcsynth.strategy.tabulate as T
 from mcsynth.logic.evaluate import compile_formula
 from mcsynth.strategy.mealy import Mealy
-from mcsynth.strategy.verify import replay, verify
+from mcsynth.strategy.replay import replay
+from mcsynth.strategy.verify import verify
 from mcsynth.logic.ast import Const, Name, Op, eq
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from test_verify import agrees_with_brute, cases, formulas
@@ -38,12 +40,12 @@ ATOMS = ([Name("q"), Name("q", True), Op("<", (Name("p"), Name("p", True))),
 
 def _set(mode: str, mp: pytest.MonkeyPatch) -> None:
     if mode == "forced":
-        mp.setattr(V, "_BUCKET_ROWS_PER_CELL", 0)
-        mp.setattr(V, "_TABLE_LIMIT", 1 << 16)
+        mp.setattr(G, "_BUCKET_ROWS_PER_CELL", 0)
+        mp.setattr(T, "_TABLE_LIMIT", 1 << 16)
     elif mode == "off":
-        mp.setattr(V, "_BUCKET_LIMIT", 0)
-        mp.setattr(V, "_TABLE_LIMIT", 0)
-        mp.setattr(V, "_FAMILY_TABLE", 0)
+        mp.setattr(G, "_BUCKET_LIMIT", 0)
+        mp.setattr(T, "_TABLE_LIMIT", 0)
+        mp.setattr(G, "_FAMILY_TABLE", 0)
 
 
 @pytest.fixture(params=["forced", "off", "default"])
@@ -69,14 +71,14 @@ def test_guarded_families_agree_with_brute_force(mode: str, case: Any) -> None:
 @settings(max_examples=200, deadline=None)
 @given(formulas(ATOMS), st.integers(0, 2 ** 32 - 1))
 def test_tabulated_formula_equals_compile_formula(f: Any, seed: int) -> None:
-    vmap = V._VarMap({v.name: v for v in VARS})
+    vmap = T.VarMap({v.name: v for v in VARS})
     rng = np.random.default_rng(seed)
     a = {}
     for v in VARS:
         for k in (v.name, v.name + "'"):
             a[k] = rng.integers(v.domain.lo, v.domain.hi + 1, size=64)
     want = np.broadcast_to(np.asarray(compile_formula(f, vmap)(a), dtype=bool), (64,))
-    got = np.broadcast_to(np.asarray(V._tabulated(f, vmap)(a), dtype=bool), (64,))
+    got = np.broadcast_to(np.asarray(T.tabulated(f, vmap)(a), dtype=bool), (64,))
     assert np.array_equal(want, got)
 
 

@@ -223,7 +223,7 @@ def _run_flow(scenario: Scenario, options: FlowOptions, progress: FlowProgress |
     # imported before the step's clock starts, as the writers are before theirs
     # (report.write_design): without bytecode caches an import is a compile
     engine = get_engine(options.engine)
-    import mcsynth.strategy.verify  # noqa: F401
+    import mcsynth.strategy.verify_batch  # noqa: F401
     t0 = time.perf_counter()
     given = machines
     shared: dict[str, Mealy] = {}
@@ -530,7 +530,7 @@ _Check = tuple[bool, "str | None", str, float]
 def _verify_each(jobs: list[tuple[Mealy, Any]], clock: _Clock) -> list[_Check]:
     """Model-check every (machine, spec), in robot order, in this process.
 
-    One :func:`~mcsynth.strategy.verify.verify_all` call: each machine is
+    One :func:`~mcsynth.strategy.verify_batch.verify_all` call: each machine is
     checked against its own spec, and the robots' specs, which differ in
     little but their variables' names, are split and compiled once.  Not
     on a process pool: on the 20x20 scenario (ten 87k-node machines) the
@@ -538,7 +538,7 @@ def _verify_each(jobs: list[tuple[Mealy, Any]], clock: _Clock) -> list[_Check]:
     here, with no wall-time gain on the shared 2-core machine, and on 25
     cells the pool's start-up and pickling cost more than the checks.
     """
-    from mcsynth.strategy.verify import verify_all
+    from mcsynth.strategy.verify_batch import verify_all
 
     return [(res.ok, res.kind, res.message, float(res.stats.get("seconds", 0.0)))
             for res in verify_all(jobs, before=clock.left)]
