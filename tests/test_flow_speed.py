@@ -25,7 +25,8 @@ from hypothesis import given, settings, strategies as st
 
 from mcsynth.codegen.table import _dedupe_sorted
 from mcsynth.logic import printer
-from mcsynth.logic.parser import RESERVED, parse_text
+from mcsynth.logic.parser import parse_text
+from mcsynth.logic.tokens import RESERVED
 from mcsynth.logic.ast import Name, Op
 from mcsynth.logic.domains import BOOL, Variable
 from mcsynth.logic.spec import Assertion, Clause, Contract

@@ -34,6 +34,7 @@ from mcsynth.errors import ScenarioError, SpecError
 from mcsynth.formats.gr1c import parse_gr1c
 from mcsynth.formats.slugs import parse_structuredslugs
 from mcsynth.logic import parser as mcs_parser
+from mcsynth.logic.lalr import lalr_parser
 from mcsynth.logic.ast import Op
 from mcsynth.logic.parser import parse_text
 from mcsynth.logic.spec import ContractOp, Module
@@ -353,7 +354,7 @@ def test_mcs_chain_with_an_undeclared_name_copies_operands_linearly(
 
 def test_lalr_path_builds_one_flat_chain(counter: _OperandCount) -> None:
     text = _mcs(" && ".join(["x"] * N))
-    lalr = mcs_parser._module(mcs_parser._parser(), text, "c.mcs")
+    lalr = mcs_parser._module(lalr_parser(), text, "c.mcs")
     f = lalr.contracts[0].guarantees.safety[0].formula
     assert isinstance(f, Op) and f.op == "&" and len(f.args) == N
     assert counter.total <= 4 * N

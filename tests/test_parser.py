@@ -12,9 +12,9 @@ from mcsynth.engines.base import InitSemantics
 from mcsynth.errors import SpecError
 from mcsynth.logic.ast import Const, Name, Op, walk
 from mcsynth.logic.domains import Domain
-from mcsynth.logic.parser import (
-    MAX_DEPTH, _LarkDriver, _lark, _module, parse_file, parse_formula, parse_text,
-)
+from mcsynth.logic.ast import MAX_DEPTH
+from mcsynth.logic.lalr import LarkDriver, lark_parser
+from mcsynth.logic.parser import _module, parse_file, parse_formula, parse_text
 from mcsynth.logic.printer import format_module
 from mcsynth.logic.spec import CheckDecl, ContractOp, ContractRef, Module
 
@@ -87,7 +87,7 @@ def test_spec_clause_locations_point_at_their_text(path: Path) -> None:
 @pytest.mark.parametrize("path", SPECS, ids=ids(SPECS))
 def test_lark_driver_agrees_with_fast_driver(path: Path) -> None:
     text = path.read_text(encoding="utf-8")
-    assert _module(_LarkDriver(_lark()), text, str(path)) == parse_file(path)
+    assert _module(LarkDriver(lark_parser()), text, str(path)) == parse_file(path)
 
 
 def test_corpus_covers_every_construct() -> None:
@@ -329,7 +329,7 @@ def test_reserved_words_cannot_be_names() -> None:
         with pytest.raises(SpecError, match="reserved word"):
             parse_text(text)
     with pytest.raises(SpecError, match="reserved word"):
-        _module(_LarkDriver(_lark()), "contract A { input a : bool; guarantee { R: init a; } }",
+        _module(LarkDriver(lark_parser()), "contract A { input a : bool; guarantee { R: init a; } }",
                 "<string>")
 
 
@@ -369,22 +369,22 @@ def test_crlf_lines_keep_clean_source_lines() -> None:
 
 
 def test_fast_lexer_agrees_with_lark_on_every_fixed_token() -> None:
-    from mcsynth.logic.parser import _KEYWORDS, _SYMBOLS, _DriverState, _tokens
-    lk = _lark()
-    for text, kind in {**_KEYWORDS, **_SYMBOLS}.items():
+    from mcsynth.logic.tokens import KEYWORDS, SYMBOLS, DriverState, scan_tokens
+    lk = lark_parser()
+    for text, kind in {**KEYWORDS, **SYMBOLS}.items():
         # lark's context-free lexer splits "<>" into two comparisons; its
         # contextual lexer never offers both at once, and neither do we
         if text != "<>":
             (tok,) = list(lk.lex(text))
             assert tok.type == kind, text
-        (mine,) = list(_tokens(text, _DriverState(0, None)))
+        (mine,) = list(scan_tokens(text, DriverState(0, None)))
         assert (mine.type, str(mine), mine.line, mine.column) == (kind, text, 1, 1)
     # and the variable-length ones, with positions across lines and comments
     text = "a1 # c\n  = -12 x'' // d\n\t42"
-    mine = [(t.type, str(t), t.line, t.column) for t in _tokens(text, _DriverState(0, None))]
+    mine = [(t.type, str(t), t.line, t.column) for t in scan_tokens(text, DriverState(0, None))]
     assert mine == [("NAME", "a1", 1, 1), ("CMP", "=", 2, 3), ("SIGNED_INT", "-12", 2, 5),
                     ("NAME", "x", 2, 9), ("PRIME", "''", 2, 10), ("INT", "42", 3, 2)]
-    after_operand = [t.type for t in _tokens("x -1", _DriverState(0, None))]
+    after_operand = [t.type for t in scan_tokens("x -1", DriverState(0, None))]
     assert after_operand == ["NAME", "MINUS", "INT"]
 
 

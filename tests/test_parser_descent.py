@@ -1,6 +1,6 @@
 """The recursive-descent fast path against the LALR path of the parser.
 
-``parse_text`` first tries :func:`mcsynth.logic.parser._descent`; whatever
+``parse_text`` first tries :func:`mcsynth.logic.descent.descent`; whatever
 that path accepts must be exactly what the grammar (lark's tables) gives --
 the same contracts, clauses and nodes with the same locations (line, column
 and source line of every node) -- and whatever the grammar rejects it must
@@ -22,9 +22,9 @@ from hypothesis import strategies as st
 from conftest import ENCODINGS
 from mcsynth.errors import Loc, SpecError
 from mcsynth.logic.ast import Const, Name, Op
-from mcsynth.logic.parser import (
-    _Decline, _descent, _LarkDriver, _lark, _module, _parser, _run, parse_formula, parse_text,
-)
+from mcsynth.logic.descent import Decline, descent
+from mcsynth.logic.lalr import LarkDriver, lalr_parser, lark_parser
+from mcsynth.logic.parser import _module, _run, parse_formula, parse_text
 from mcsynth.logic.spec import Module
 
 SCALE = int(os.environ.get("MCSYNTH_FUZZ_EXAMPLES", "300"))
@@ -55,7 +55,7 @@ def same(a: Any, b: Any, path: str = "module") -> None:
 def lark_outcome(text: str, filename: str = "t.mcs") -> Module | SpecError:
     """What the LALR path (lark's tables, the driver that reports errors) gives."""
     try:
-        return _module(_parser(), text, filename)
+        return _module(lalr_parser(), text, filename)
     except SpecError as e:
         return e
 
@@ -65,7 +65,7 @@ def descent_outcome(text: str, filename: str = "t.mcs") -> Module | SpecError | 
     checks both paths share after parsing (contract names)."""
     try:
         return _module(_DescentOnly(filename), text, filename)
-    except (_Decline, RecursionError):
+    except (Decline, RecursionError):
         return None
     except SpecError as e:
         return e
@@ -79,7 +79,7 @@ class _DescentOnly:
 
     def parse(self, text: str, start: str = "start") -> Any:
         lines = [ln.rstrip("\r") for ln in text.split("\n")]
-        return _descent(text, self.filename, lines, start)
+        return descent(text, self.filename, lines, start)
 
 
 def agree(text: str) -> None:
@@ -100,7 +100,7 @@ def agree(text: str) -> None:
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_descent_builds_what_the_grammar_builds(path: Path) -> None:
     text = path.read_text(encoding="utf-8")
-    ref = _module(_LarkDriver(_lark()), text, str(path))
+    ref = _module(LarkDriver(lark_parser()), text, str(path))
     same(_module(_DescentOnly(str(path)), text, str(path)), ref)
 
 
@@ -152,12 +152,12 @@ def test_formulas_agree() -> None:
     for text in ("-5 * x", "- 5 * x", "x-5", "x = -5", "next(a & b) & c", "!x = 1 U y",
                  "if a then b else c", "a U b U c", "a -> b -> c", "a <-> b <-> c"):
         lines = [text]
-        ref, _ = _run(_LarkDriver(_lark()), text, "<string>", "formula_only")
-        same(_descent(text, "<string>", lines, "formula_only"), ref)
+        ref, _ = _run(LarkDriver(lark_parser()), text, "<string>", "formula_only")
+        same(descent(text, "<string>", lines, "formula_only"), ref)
         same(parse_formula(text), ref)
     for bad in ("a = b = c", "x + !y", "(a", "a b"):
-        with pytest.raises(_Decline):
-            _descent(bad, "<string>", [bad], "formula_only")
+        with pytest.raises(Decline):
+            descent(bad, "<string>", [bad], "formula_only")
 
 
 TOKENS = [

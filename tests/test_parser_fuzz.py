@@ -18,7 +18,8 @@ from conftest import ENCODINGS
 from mcsynth.errors import SpecError
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import Domain, Variable
-from mcsynth.logic.parser import _LarkDriver, _lark, _module, parse_formula, parse_text
+from mcsynth.logic.lalr import LarkDriver, lark_parser
+from mcsynth.logic.parser import _module, parse_formula, parse_text
 from mcsynth.logic.printer import format_formula, format_module
 from mcsynth.logic.spec import Module
 from mcsynth.logic.typecheck import check_formula
@@ -70,7 +71,7 @@ def check_outcome(text: str) -> None:
         assert isinstance(got, Module)
         # whatever parses also prints and parses back to itself
         assert parse_text(format_module(got), "fuzz.mcs") == got
-    other = outcome(text, _LarkDriver(_lark()))
+    other = outcome(text, LarkDriver(lark_parser()))
     assert isinstance(other, SpecError) == isinstance(got, SpecError), (text, got, other)
     if isinstance(got, Module):
         assert other == got

@@ -177,7 +177,7 @@ def _decl(v: Variable, width: int) -> str:
     return f"  {kw} {v.name.ljust(width)} : {format_domain(v.domain)};"
 
 
-# the words of the language that cannot be a label: :data:`mcsynth.logic.parser.RESERVED`,
+# the words of the language that cannot be a label: :data:`mcsynth.logic.tokens.RESERVED`,
 # spelled out here because importing the parser imports lark, which costs more
 # than printing a robot design (a test keeps the two equal)
 _RESERVED = frozenset({
