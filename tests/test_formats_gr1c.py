@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 
 from conftest import CORPUS
 from mcsynth.errors import SpecError
-from mcsynth.formats.gr1c import parse_gr1c, read_gr1c, write_gr1c
+from mcsynth.formats.gr1c import parse_gr1c, read_gr1c
+from mcsynth.formats.gr1c_writer import write_gr1c
 from mcsynth.logic.ast import Const, Name, Op
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.evaluate import compile_formula

@@ -20,7 +20,8 @@ from hypothesis import strategies as st
 from conftest import ENCODINGS
 from mcsynth.errors import SpecError
 from mcsynth.formats._common import free_names
-from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
+from mcsynth.formats.gr1c import parse_gr1c
+from mcsynth.formats.gr1c_writer import write_gr1c
 from mcsynth.formats.slugs import (
     parse_slugsin, parse_structuredslugs, write_slugsin, write_structuredslugs,
 )

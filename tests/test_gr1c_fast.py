@@ -1,6 +1,6 @@
 """The gr1c reader's fast path against its careful path.
 
-``parse_gr1c`` first tries :func:`mcsynth.formats.gr1c._fast_parse`; at any
+``parse_gr1c`` first tries :func:`mcsynth.formats.gr1c_fast_reader.fast_parse`; at any
 doubt the careful :class:`_Parser` reads the text.  Whatever path a text
 takes, the result must be the careful path's: an equal module with equal
 locations on the contract, every variable, every clause and every formula
@@ -21,8 +21,10 @@ from hypothesis import strategies as st
 
 from conftest import CORPUS, ENCODINGS
 from mcsynth.errors import Loc, SpecError
-from mcsynth.formats import gr1c
-from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
+from mcsynth.formats.gr1c import parse_gr1c
+from mcsynth.formats.gr1c_fast_reader import Decline, fast_parse
+from mcsynth.formats.gr1c_reader import Reader
+from mcsynth.formats.gr1c_writer import write_gr1c
 from mcsynth.logic.ast import walk
 from mcsynth.logic.spec import Module
 
@@ -59,7 +61,7 @@ def outcome(parse: Any, text: str, filename: str) -> tuple[Any, ...]:
 
 
 def careful(text: str, filename: str) -> Module:
-    return gr1c._Parser(text, filename).parse()
+    return Reader(text, filename).parse()
 
 
 def assert_same(text: str, filename: str = "spec.spc") -> tuple[Any, ...]:
@@ -74,8 +76,8 @@ def assert_same(text: str, filename: str = "spec.spc") -> tuple[Any, ...]:
 
 def takes(text: str, filename: str = "spec.spc") -> bool:
     try:
-        gr1c._fast_parse(text, filename)
-    except gr1c._Decline:
+        fast_parse(text, filename)
+    except Decline:
         return False
     return True
 

@@ -16,7 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from conftest import CORPUS, ENCODINGS
 from mcsynth.errors import SpecError
 from mcsynth.formats._common import expand_atom
-from mcsynth.formats.gr1c import _Writer, read_gr1c, write_gr1c
+from mcsynth.formats.gr1c import read_gr1c
+from mcsynth.formats.gr1c_writer import Writer, write_gr1c
 from mcsynth.logic.ast import CMP_OPS, Const, Formula, Name, Op
 from mcsynth.logic.domains import Variable
 from mcsynth.logic.spec import Contract
@@ -95,7 +96,7 @@ def _outcome(fn: object, *args: object) -> tuple[str, str]:
 
 def assert_writes_like_reference(c: Contract) -> None:
     vs = {v.name: v for v in c.inputs + c.outputs}
-    w = _Writer(c.inputs + c.outputs)
+    w = Writer(c.inputs + c.outputs)
     pieces: list[str] = []
     for side in (c.assumptions, c.guarantees):
         for kind, sec in (("init", side.init), ("safety", side.safety),

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from conftest import ENCODINGS
-from mcsynth.formats.gr1c import write_gr1c
+from mcsynth.formats.gr1c_writer import write_gr1c
 from mcsynth.formats.load import load_module
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import BOOL, Domain, Variable

@@ -1,6 +1,6 @@
 """The gr1c fast reader's shortcuts against what they stand for.
 
-The fast reader (:func:`mcsynth.formats.gr1c._fast_parse`) builds nodes,
+The fast reader (:func:`mcsynth.formats.gr1c_fast_reader.fast_parse`) builds nodes,
 Locs and Clauses without their constructors, reads a word and its operator
 as one scan item, checks types and the GR(1) prime/output rules itself
 instead of calling ``build_contract``, and leaves no reference cycle for the
@@ -21,8 +21,9 @@ import pytest
 
 from conftest import CORPUS
 from mcsynth.errors import Loc, SpecError
-from mcsynth.formats import gr1c
-from mcsynth.formats.gr1c import _contract_name, parse_gr1c
+from mcsynth.formats.gr1c import parse_gr1c
+from mcsynth.formats.gr1c_fast_reader import fast_parse
+from mcsynth.formats.gr1c_syntax import contract_name
 from mcsynth.formats.load import load_module
 from mcsynth.logic.ast import Const, Name, Op, walk
 from mcsynth.logic.spec import Clause, Module
@@ -61,7 +62,7 @@ def _objects(m: Module) -> list[Any]:
 @pytest.mark.parametrize("path", GRID_WORLDS, ids=lambda p: p.name)
 def test_fast_nodes_locs_and_clauses_are_the_constructors(path: Path) -> None:
     text = path.read_text()
-    m = gr1c._fast_parse(text, str(path))
+    m = fast_parse(text, str(path))
     objs = _objects(m)
     assert len(objs) > 100
     for x in objs:
@@ -77,7 +78,7 @@ def test_fast_parse_leaves_no_cycle_for_the_collector() -> None:
     gc.disable()
     try:
         gc.collect()
-        m = gr1c._fast_parse(text, "c.spc")
+        m = fast_parse(text, "c.spc")
         assert gc.collect() == 0
         assert m.contracts[0].name == "c"
     finally:
@@ -196,4 +197,4 @@ def test_contract_name_is_the_path_stem_rule(name: str) -> None:
     stem = Path(name).stem if name and not name.startswith("<") else "spec"
     want = re.sub(r"[^A-Za-z0-9_]", "_", stem) or "spec"
     want = want if not want[0].isdigit() else "c_" + want
-    assert _contract_name(name) == want
+    assert contract_name(name) == want

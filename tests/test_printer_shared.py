@@ -14,7 +14,8 @@ import gc
 from pathlib import Path
 from typing import Literal
 
-from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
+from mcsynth.formats.gr1c import parse_gr1c
+from mcsynth.formats.gr1c_writer import write_gr1c
 from mcsynth.logic.ast import Const, Formula, Name, Op
 from mcsynth.logic.domains import BOOL, Domain, Variable
 from mcsynth.logic.parser import parse_text

@@ -12,7 +12,8 @@ import pytest
 from mcsynth.engines import get_engine
 from mcsynth.engines.base import Status
 from mcsynth.explain.core import unrealizable_core
-from mcsynth.formats.gr1c import parse_gr1c, write_gr1c
+from mcsynth.formats.gr1c import parse_gr1c
+from mcsynth.formats.gr1c_writer import write_gr1c
 from mcsynth.formats.slugs import parse_structuredslugs, write_structuredslugs
 from mcsynth.logic.ast import conj
 from mcsynth.logic.evaluate import compile_formula

@@ -109,8 +109,9 @@ def _load(p: Path) -> object:
 def _careful_load(p: Path) -> object:
     """:func:`_load` with the reader as it was: the careful path alone, collector on."""
     from mcsynth.formats import gr1c
+    from mcsynth.formats.gr1c_reader import Reader
     fast = gr1c.parse_gr1c
-    gr1c.parse_gr1c = lambda text, filename="<string>": gr1c._Parser(text, filename).parse()
+    gr1c.parse_gr1c = lambda text, filename="<string>": Reader(text, filename).parse()
     try:
         return _load(p)
     finally:
@@ -126,7 +127,7 @@ def bench_gr1c(paths: Sequence[str | Path] | None = None, repeat: int = 15) -> l
     (a file it declines is read twice).  Files that do not parse are skipped.
     """
     from mcsynth.errors import SpecError, read_source
-    from mcsynth.formats import gr1c
+    from mcsynth.formats.gr1c_fast_reader import Decline, fast_parse
     from mcsynth.formats.load import load_module
 
     files = [Path(p) for p in paths] if paths else [
@@ -139,9 +140,9 @@ def bench_gr1c(paths: Sequence[str | Path] | None = None, repeat: int = 15) -> l
         except SpecError:
             continue
         try:
-            gr1c._fast_parse(text, str(p))
+            fast_parse(text, str(p))
             took = True
-        except gr1c._Decline:
+        except Decline:
             took = False
         careful, fast = _best_cpu((lambda: _careful_load(p), lambda: _load(p)), repeat)
         out.append({"file": p.name, "careful_ms": careful * 1e3, "fast_ms": fast * 1e3,

@@ -189,7 +189,7 @@ def run_peer(peer: str, spec: GR1Spec, timeout: float = 600.0,
             if strategy:
                 cmd.append("--strategy")
         else:
-            from mcsynth.formats.gr1c import write_gr1c
+            from mcsynth.formats.gr1c_writer import write_gr1c
             path = Path(tmp) / "spec.spc"
             path.write_text(write_gr1c(spec), encoding="utf-8")
             cmd = [str(py), str(_SCRIPTS / "gr1py_run.py"), str(path)]

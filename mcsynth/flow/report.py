@@ -333,7 +333,7 @@ def write_design(result: FlowResult, out_dir: str | Path, scenario_text: str, *,
     a compile of the module).
     """
     from mcsynth.formats.dot import mealy_to_dot
-    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.gr1c_writer import write_gr1c
     from mcsynth.formats.strategy_json import encode_strategy
     from mcsynth.logic.printer import format_contract
     from mcsynth.flow import replay  # noqa: F401  (trace.json)
@@ -369,7 +369,7 @@ def _write_files(result: FlowResult, scenario_text: str,
     """Every file of the design directory but ``flow.json``; returns where C_S's violated
     clause is (``file:line:col``), if validation failed on one."""
     from mcsynth.formats.dot import mealy_to_dot
-    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.gr1c_writer import write_gr1c
     from mcsynth.formats.strategy_json import encode_strategy
     from mcsynth.logic.printer import format_contract
     from mcsynth.robots.system import system_text

@@ -160,7 +160,7 @@ def dumps_module(obj: Module | Contract | GR1Spec, fmt: str,
     c = pick_contract(obj, contract) if isinstance(obj, Module) else obj
     writer: Callable[[Contract | GR1Spec], str]
     if f == "gr1c":
-        from mcsynth.formats.gr1c import write_gr1c as writer
+        from mcsynth.formats.gr1c_writer import write_gr1c as writer
     elif f == "slugs":
         from mcsynth.formats.slugs import write_structuredslugs as writer
     elif f == "slugsin":

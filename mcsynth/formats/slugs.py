@@ -49,7 +49,7 @@ from mcsynth.text import comment_line
 from mcsynth.formats._common import (
     Pragmas, Token, TokenStream, expand_atom, parse_pragma, pragma_lines, tokenize, value_set,
 )
-from mcsynth.formats.gr1c import _contract_name
+from mcsynth.formats.gr1c_syntax import contract_name
 
 __all__ = [
     "parse_structuredslugs", "read_structuredslugs", "write_structuredslugs",
@@ -449,7 +449,7 @@ def _build(secs: dict[str, list[tuple[str, Loc]]], variables: list[Variable],
                     extra_vars.append(aux[0])
                     raw.append(RawClause("guarantee", "safety", aux[1], loc))
             raw.append(RawClause(side, kind, f, loc))  # type: ignore[arg-type]
-    name = prag.contract or _contract_name(filename)
+    name = prag.contract or contract_name(filename)
     contract = build_contract(name, variables + extra_vars, raw, first)
     return Module((contract,), (), filename)
 

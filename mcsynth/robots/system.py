@@ -232,7 +232,7 @@ def contract_files(scenario: Scenario, *, robust: bool = False,
                    formats: tuple[str, ...] = ("gr1c", "slugs"),
                    steps_bound: int | None = None, any_cell: bool = False) -> dict[str, str]:
     """``{file name: text}``: ``C_*.mcs``, ``system.mcs`` and the exports of each contract."""
-    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.gr1c_writer import write_gr1c
     from mcsynth.formats.slugs import write_structuredslugs
     writers = {"gr1c": write_gr1c, "slugs": write_structuredslugs}
     for f in formats:
