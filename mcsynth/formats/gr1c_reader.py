@@ -37,6 +37,7 @@ _TOKENS = [
 
 
 class Reader:
+    """The careful reader of one text: ``Reader(text, filename).parse()`` gives its Module."""
     def __init__(self, text: str, filename: str) -> None:
         self.filename = filename
         self.lines = text.splitlines()

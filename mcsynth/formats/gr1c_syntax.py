@@ -32,6 +32,7 @@ _NOT_NAME = re.compile(r"[^A-Za-z0-9_]")
 
 
 def contract_name(filename: str) -> str:
+    """The contract name of a file read without a pragma: its stem, made an identifier."""
     if not filename or filename.startswith("<"):
         stem = "spec"
     else:

@@ -270,6 +270,7 @@ def _line_col(text: str, offset: int) -> tuple[int, int]:
 
 def syntax_error(e: UnexpectedInput, text: str, filename: str, lines: list[str],
                  start: str = "start") -> SpecError:
+    """The :class:`SpecError` for lark's error ``e`` on ``text``: plain words, exact place."""
     def at(line: int, col: int) -> Loc:
         src = lines[line - 1] if 0 < line <= len(lines) else None
         return Loc(filename, line, col, src)

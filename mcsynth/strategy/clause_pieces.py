@@ -26,6 +26,8 @@ __all__ = ["Piece", "formula_keys", "forget_keys", "equalities", "clause_pieces"
 
 @dataclass(frozen=True)
 class Piece:
+    """A conjunctive piece of a clause: its guard (where it applies) and its body."""
+
     guard: Formula | None                          # None: holds everywhere
     eqs: tuple[tuple[str, int], ...] | None        # guard as ``key = code`` conjunction
     body: Formula
@@ -42,6 +44,7 @@ _KEYS_SEEN: dict[int, tuple[Formula, frozenset[str]]] = {}
 
 
 def formula_keys(f: Formula) -> frozenset[str]:
+    """The keys (``x``, ``x'``) that ``f`` reads; remembered until :func:`forget_keys`."""
     hit = _KEYS_SEEN.get(id(f))
     if hit is not None and hit[0] is f:
         return hit[1]
@@ -125,6 +128,7 @@ def _split(f: Formula, known: Callable[[str], bool]) -> list[_Split]:
 
 def clause_pieces(clauses: Sequence[Clause], vmap: Mapping[str, Variable],
                   known: Callable[[str], bool]) -> list[Piece]:
+    """The guarded pieces of ``clauses``, guards reading ``known`` keys only."""
     out = []
     for c in clauses:
         for guards, greads, body, reads in _split(c.formula, known):

@@ -72,6 +72,7 @@ def cycle_edges(src: np.ndarray, dst: np.ndarray, rank: np.ndarray | None,
 
 
 def path_to(parent: np.ndarray, node: int) -> list[int]:
+    """The nodes from a BFS source to ``node``, following ``parent``."""
     out = [node]
     while parent[out[-1]] != out[-1]:
         out.append(int(parent[out[-1]]))

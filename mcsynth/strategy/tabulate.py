@@ -34,10 +34,12 @@ __all__ = ["VarMap", "Columns", "vars_by_name", "truth", "clause_masks", "all_ma
 
 
 def vars_by_name(spec: GR1Spec) -> "VarMap":
+    """The spec's variables by name, in a fresh :class:`VarMap` (empty caches)."""
     return VarMap({v.name: v for v in spec.variables})
 
 
 def truth(fn: Callable[[Mapping[str, Any]], Any], a: Mapping[str, Any], n: int) -> np.ndarray:
+    """``fn(a)`` as a Boolean array of ``n`` rows (a constant is broadcast)."""
     out = np.asarray(fn(a)).astype(bool, copy=False)
     if out.shape != (n,):
         out = np.broadcast_to(out, (n,)).copy()
@@ -46,10 +48,12 @@ def truth(fn: Callable[[Mapping[str, Any]], Any], a: Mapping[str, Any], n: int) 
 
 def clause_masks(clauses: Sequence[Clause], vmap: dict[str, Variable],
                  a: Mapping[str, Any], n: int) -> list[np.ndarray]:
+    """One truth array of ``n`` rows per clause."""
     return [truth(compile_cached(c.formula, vmap), a, n) for c in clauses]
 
 
 def all_masks(masks: list[np.ndarray], n: int) -> np.ndarray:
+    """The rows where every mask holds (all rows for no mask)."""
     out = np.ones(n, dtype=bool)
     for m in masks:
         out &= m
@@ -59,6 +63,7 @@ def all_masks(masks: list[np.ndarray], n: int) -> np.ndarray:
 def state_assignment(variables: Sequence[Variable], state: np.ndarray,
                      rows: np.ndarray | None = None,
                      primed: bool = False) -> dict[str, np.ndarray]:
+    """The assignment of rows ``rows`` of ``state`` (None: all), current or primed keys."""
     # one contiguous array per column: numpy passes over strided columns are slower
     if rows is None:
         return {key(v.name, primed): np.ascontiguousarray(state[:, i])

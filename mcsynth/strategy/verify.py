@@ -105,6 +105,7 @@ def _distinct_rows(variables: Sequence[Variable], rows: np.ndarray) -> int:
 
 
 def check_variables(mealy: Mealy, spec: GR1Spec) -> None:
+    """Raise unless ``mealy`` is a well-formed machine over the spec's variables."""
     want = ([(v.name, v.domain) for v in spec.inputs], [(v.name, v.domain) for v in spec.outputs])
     have = ([(v.name, v.domain) for v in mealy.inputs], [(v.name, v.domain) for v in mealy.outputs])
     if want != have:
@@ -142,6 +143,8 @@ def verify(mealy: Mealy, spec: GR1Spec, init: InitSemantics = ALL_ENV_EXIST_SYS_
 
 
 class Verifier:
+    """One model check of one machine against one spec (:func:`verify` runs it)."""
+
     def __init__(self, mealy: Mealy, spec: GR1Spec, init: InitSemantics,
                  deterministic: bool, vmap: "VarMap | None" = None) -> None:
         self.m = mealy
