@@ -116,7 +116,7 @@ def gr1c_text(c: Contract) -> str:
     would take ``ncells`` cases per atom and hundreds of MB.  Up to
     :data:`GR1C_PAIR_LIMIT` value pairs the export is written.
     """
-    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.gr1c_writer import write_gr1c
     big = _paired(c)
     if big is not None:
         a, b, n = big
