@@ -90,10 +90,12 @@ def _engines(text: str) -> tuple[str, ...]:
 
 def _peers(text: str) -> tuple[str, ...]:
     from mcsynth.bench.peers import PEERS
+    from mcsynth.bench.peers_native import NATIVE_PEERS
+    known = (*PEERS, *NATIVE_PEERS)
     names = tuple(p.strip() for p in text.split(",") if p.strip())
     for p in names:
-        if p not in PEERS:
-            raise click.BadParameter(f'unknown peer "{p}"; the peers are: ' + ", ".join(PEERS),
+        if p not in known:
+            raise click.BadParameter(f'unknown peer "{p}"; the peers are: ' + ", ".join(known),
                                      param_hint="--peers")
     return names
 
@@ -214,7 +216,12 @@ def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tup
 
 @bench.command("engines")
 @click.option("--engines", default="explicit", show_default=True)
-@click.option("--peers", default="omega,gr1py", show_default=True)
+@click.option("--peers", default="omega,gr1py", show_default=True,
+              help="omega, gr1py (own venvs); gr1c, slugs (binaries, whole processes)")
+@click.option("--peer-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="folder holding the gr1c and slugs binaries (else $MCSYNTH_PEER_DIR, PATH)")
+@click.option("--corpus-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+              default=None, help="the peers' corpus (default: shared/corpus beside the checkout)")
 @click.option("--family", "families", multiple=True,
               help="only these families (robot C_R, holistic C_S, arbiter, lift, gridworld, spectra)")
 @click.option("--timeout", type=_SECONDS, default=120.0, show_default=True)
@@ -225,18 +232,57 @@ def scaling_cmd(engines: str, timeout: float, flow_timeout: float, families: tup
               default=Path("results"), show_default=True)
 @click.option("--json", "as_json", is_flag=True)
 @click.option("--quiet", "-q", is_flag=True)
-def engines_cmd(engines: str, peers: str, families: tuple[str, ...], timeout: float,
-                repeat: int, out: Path, as_json: bool, quiet: bool) -> None:
-    """Our engines against omega and gr1py on the same specs; exit 3 if verdicts disagree."""
+def engines_cmd(engines: str, peers: str, peer_dir: Path | None, corpus_dir: Path | None,
+                families: tuple[str, ...],
+                timeout: float, repeat: int, out: Path, as_json: bool, quiet: bool) -> None:
+    """Our engines against omega, gr1py, gr1c and slugs on the same specs; exit 3 if verdicts disagree."""
     from mcsynth.bench.peers_bench import EnginesOptions, bench_engines
     opts = EnginesOptions(engines=_engines(engines), peers=_peers(peers), timeout=timeout,
-                          out=_out_dir(out), only=families, repeat=repeat)
+                          out=_out_dir(out), only=families, repeat=repeat, peer_dir=peer_dir,
+                          **({"corpus": corpus_dir} if corpus_dir else {}))
     with _Bar("engines", quiet or as_json) as update:
         res = bench_engines(opts, progress=update)
     if as_json:
         click.echo(json.dumps(res, default=str, indent=1))
     else:
         click.echo(f"wrote {out / 'engines_vs_peers.md'}")
+        for n in res["notes"]:
+            if "not found" in n:
+                click.echo(f"mcsynth: note: {n}", err=True)
+    if res["disagreements"]:
+        for d in res["disagreements"]:
+            click.echo(f"mcsynth: VERDICTS DISAGREE: {d}", err=True)
+        sys.exit(3)
+
+
+@bench.command("exports")
+@click.option("--peer-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="folder holding the gr1c and slugs binaries (else $MCSYNTH_PEER_DIR, PATH)")
+@click.option("--corpus-dir", type=click.Path(file_okay=False, exists=True, path_type=Path),
+              default=None, help="the peers' corpus (default: shared/corpus beside the checkout)")
+@click.option("--corpus", "corpora", multiple=True,
+              help="only these corpora (gr1c, slugs, slugs-generated, encodings, spectra)")
+@click.option("--timeout", type=_SECONDS, default=30.0, show_default=True,
+              help="per mcsynth run and per peer run")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path),
+              callback=not_stdout("a folder"), default=Path("results"), show_default=True)
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--quiet", "-q", is_flag=True)
+def exports_cmd(peer_dir: Path | None, corpus_dir: Path | None, corpora: tuple[str, ...],
+                timeout: float, out: Path, as_json: bool, quiet: bool) -> None:
+    """gr1c and slugs decide mcsynth's exports of every corpus spec; exit 3 if a verdict differs."""
+    from mcsynth.bench.exports_bench import ExportsOptions, bench_exports
+    opts = ExportsOptions(timeout=timeout, out=_out_dir(out), peer_dir=peer_dir, only=corpora,
+                          **({"corpus": corpus_dir} if corpus_dir else {}))
+    with _Bar("exports", quiet or as_json) as update:
+        res = bench_exports(opts, progress=update)
+    if as_json:
+        click.echo(json.dumps(res, default=str, indent=1))
+    else:
+        click.echo(f"wrote {out / 'exports_vs_peers.md'}")
+    for p in res["missing"]:
+        click.echo(f"mcsynth: note: {p} not found in --peer-dir, $MCSYNTH_PEER_DIR or on PATH",
+                   err=True)
     if res["disagreements"]:
         for d in res["disagreements"]:
             click.echo(f"mcsynth: VERDICTS DISAGREE: {d}", err=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import gc
 import math
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -28,7 +29,7 @@ from mcsynth.bench.harness import (
 )
 from mcsynth.logic.spec import GR1Spec
 
-__all__ = ["BenchSpec", "families", "spectra_specs", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis",
+__all__ = ["BenchSpec", "families", "peer_families", "spectra_specs", "bench_engines", "EnginesOptions", "spec_file", "timed_synthesis",
            "family_summary"]
 
 _ROOT = Path(__file__).resolve().parents[2]
@@ -79,6 +80,49 @@ def families(corpus: Path = _CORPUS) -> list[BenchSpec]:
     for p in sorted((corpus / "slugs-generated").glob("moving_obstacle_16x16*.structuredslugs")):
         out.append(BenchSpec("moving obstacle", p.stem, f"file:{p}"))
     return out + spectra_specs(corpus)
+
+
+def _gr1c_verdicts(corpus: Path) -> dict[str, str]:
+    """gr1c corpus file name to its expected verdict (VERDICTS.tsv), GR(1) specs only."""
+    table = corpus / "gr1c" / "VERDICTS.tsv"
+    out: dict[str, str] = {}
+    if table.is_file():
+        for line in table.read_text(encoding="utf-8").splitlines():
+            cols = line.split("\t")
+            if line.startswith("#") or len(cols) < 4:
+                continue
+            if cols[3] in ("realizable", "unrealizable"):
+                out[cols[0]] = cols[3]
+    return out
+
+
+_SLUGS_FAMILIES = (("moving_obstacle_", "moving obstacle"), ("factory_assembly_", "factory assembly"),
+                   ("cinderella_", "cinderella"))
+
+
+def peer_families(corpus: Path = _CORPUS) -> list[BenchSpec]:
+    """:func:`families`, then the rest of the gr1c corpus and of slugs' generated families.
+
+    The gr1c corpus adds each GR(1) spec of VERDICTS.tsv not yet listed
+    (family ``gr1c corpus``); ``slugs-generated`` adds each of its files,
+    smallest grid first within a family.
+    """
+    gen = corpus / "slugs-generated"
+    # slugs' families come last, each in size order (families() has two of them)
+    out = [b for b in families(corpus) if not b.loader.startswith(f"file:{gen}")]
+    have = {b.loader for b in out}
+    for name in sorted(_gr1c_verdicts(corpus)):
+        loader = f"file:{corpus / 'gr1c' / name}"
+        if loader not in have and (corpus / "gr1c" / name).is_file():
+            out.append(BenchSpec("gr1c corpus", Path(name).stem, loader))
+
+    def size(p: Path) -> tuple[int, ...]:
+        return tuple(int(x) for x in re.findall(r"\d+", p.stem))
+
+    for prefix, fam in _SLUGS_FAMILIES:
+        for p in sorted(gen.glob(prefix + "*.structuredslugs"), key=size):
+            out.append(BenchSpec(fam, p.stem, f"file:{p}"))
+    return out
 
 
 def spectra_specs(corpus: Path = _CORPUS) -> list[BenchSpec]:
@@ -208,6 +252,8 @@ class EnginesOptions:
     out: Path = Path("results")
     only: tuple[str, ...] = ()     # family names to keep (empty: all)
     repeat: int = 3                # runs (each its own process) of a cell under 2 s; the least counts
+    peer_dir: Path | None = None   # where gr1c and slugs are looked for first (then PATH)
+    corpus: Path = _CORPUS         # the peers' corpus (gr1c, slugs-generated, spectra)
 
 
 # a cell whose first run took longer than this is not repeated: its noise is small
@@ -271,10 +317,77 @@ def family_summary(rows: Sequence[dict[str, Any]], peer: str, engine: str = "exp
     return out
 
 
+def _native_cells(bs: BenchSpec, opts: EnginesOptions, found: dict[str, Path | None],
+                  row: dict[str, Any], verdicts: dict[str, str], notes: list[str]) -> None:
+    """The whole-process columns of one spec: mcsynth, then each native peer found."""
+    import tempfile
+
+    from mcsynth.bench.peers_native import best_of, native_input, run_mcsynth, run_native, \
+        slugs_compiler
+    from mcsynth.errors import McsynthError
+    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.slugs import write_slugsin
+    kind, _, arg = bs.loader.partition(":")
+    source = Path(arg) if kind == "file" else None
+    writers = {"gr1c": write_gr1c, "slugs": write_slugsin}
+    with tempfile.TemporaryDirectory(prefix="mcsynth-peers-") as tmp:
+        folder = Path(tmp)
+        path = spec_file(bs.loader, folder)
+        r = best_of(lambda: run_mcsynth(path, opts.timeout), opts.repeat, _REPEAT_BELOW)
+        row["mcsynth_s"] = r.seconds if r.verdict in ("realizable", "unrealizable") else r.verdict
+        if r.verdict in ("realizable", "unrealizable"):
+            verdicts["mcsynth"] = r.verdict
+        elif r.detail:
+            notes.append(f"{bs.family} {bs.name}: mcsynth {r.detail}")
+        for peer, exe in found.items():
+            if exe is None:
+                row[f"{peer}_s"] = "-"
+                continue
+            try:
+                inp = native_input(peer, source, lambda: writers[peer](load_bench_spec(bs.loader)),
+                                   folder, slugs_compiler(exe) if peer == "slugs" else None)
+            except McsynthError as e:
+                row[f"{peer}_s"] = "no input"
+                notes.append(f"{bs.family} {bs.name}: {peer}: {e}")
+                continue
+            pr = best_of(lambda: run_native(peer, exe, inp, opts.timeout), opts.repeat,
+                         _REPEAT_BELOW)
+            if pr.verdict in ("realizable", "unrealizable"):
+                row[f"{peer}_s"] = pr.seconds
+                verdicts[peer] = pr.verdict
+            else:
+                row[f"{peer}_s"] = pr.verdict
+                if pr.detail:
+                    notes.append(f"{bs.family} {bs.name}: {peer} {pr.detail}")
+            ratio = _ratio(row.get(f"{peer}_s"), row.get("mcsynth_s"))
+            if ratio is not None:
+                row[f"{peer}_vs_mcsynth"] = ratio
+
+
+# how the native peers of the committed results were built (the README has the same steps)
+BUILD_NOTES = (
+    "gr1c and slugs are built from their public sources outside the repository: "
+    "gr1c 0.13 (tulip-control/gr1c) against CUDD 3.0.0 (the copy slugs ships in "
+    "`lib/cudd-3.0.0`, placed in gr1c's `extern/src/` and built by gr1c's `build-deps.sh`), "
+    "then `make` (bison and flex from Debian); slugs (VerifiableRobotics/slugs) by "
+    "`make` in `src/`. Both binaries go in one folder, given as `--peer-dir` (or "
+    "`$MCSYNTH_PEER_DIR`, or on `PATH`), with slugs' `tools/StructuredSlugsParser` beside them.")
+
+
 def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None] | None = None
                   ) -> dict[str, Any]:
+    """Run every spec of :func:`peer_families` on our engines and the peers; write the table."""
+    from mcsynth.bench.peers_native import NATIVE_PEERS, find_peer, peer_version
     opts.out.mkdir(parents=True, exist_ok=True)
-    specs = [s for s in families() if not opts.only or s.family in opts.only]
+    specs = [s for s in peer_families(opts.corpus) if not opts.only or s.family in opts.only]
+    inproc = tuple(p for p in opts.peers if p not in NATIVE_PEERS)
+    native = tuple(p for p in opts.peers if p in NATIVE_PEERS)
+    found = {p: find_peer(p, opts.peer_dir) for p in native}
+    notes: list[str] = []
+    for p, exe in found.items():
+        if exe is None:
+            notes.append(f"{p}: not found in --peer-dir, $MCSYNTH_PEER_DIR or on PATH; its "
+                         f"column is `-`")
     rows: list[dict[str, Any]] = []
     disagreements: list[str] = []
     for i, bs in enumerate(specs):
@@ -290,7 +403,7 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
                 verdicts[eng] = val["verdict"]
             else:
                 row[f"{eng}_s"] = st
-        for peer in opts.peers:
+        for peer in inproc:
             st, val = _best(_peer, (bs.loader, peer, opts.timeout), opts.timeout + 60,
                             opts.repeat)
             if st == "ok" and val is not None and val["verdict"] in ("realizable",
@@ -301,12 +414,14 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
                 verdicts[peer] = val["verdict"]
             else:
                 row[f"{peer}_s"] = val["verdict"] if st == "ok" and val is not None else st
+        if native:
+            _native_cells(bs, opts, found, row, verdicts, notes)
         distinct = set(verdicts.values())
         row["verdict"] = "/".join(sorted(distinct)) or "–"
         if len(distinct) > 1:
             disagreements.append(f"{bs.family} {bs.name}: {verdicts}")
             row["verdict"] = "DISAGREE " + ", ".join(f"{k}={v}" for k, v in verdicts.items())
-        for peer in opts.peers:
+        for peer in inproc:
             r = _ratio(row.get(f"{peer}_s"), row.get("explicit_s"))
             if r is not None:
                 row[f"{peer}_ratio"] = r
@@ -317,32 +432,53 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
     if progress:
         progress(len(specs), len(specs), "done")
     info = machine_info()
+    for p, exe in found.items():
+        info["versions"][p] = peer_version(p, exe) if exe is not None else "not found"
     cols: list[tuple[str, str]] = [("family", "family"), ("spec", "spec")]
     cols += [(f"{e}_s", f"{e} (s)") for e in opts.engines]
-    cols += [(f"{p}_s", f"{p} (s)") for p in opts.peers]
-    cols += [(f"{p}_ratio", f"{p} / explicit") for p in opts.peers]
+    cols += [(f"{p}_s", f"{p} (s)") for p in inproc]
+    cols += [(f"{p}_ratio", f"{p} / explicit") for p in inproc]
     if "explicit" in opts.engines:
         cols += [("explicit_synth_s", "explicit, no parse (s)")]
-        cols += [(f"{p}_synth_s", f"{p}, no parse (s)") for p in opts.peers if p == "omega"]
-        cols += [(f"{p}_synth_ratio", f"{p} / explicit, no parse") for p in opts.peers
+        cols += [(f"{p}_synth_s", f"{p}, no parse (s)") for p in inproc if p == "omega"]
+        cols += [(f"{p}_synth_ratio", f"{p} / explicit, no parse") for p in inproc
                  if p == "omega"]
+    if native:
+        cols += [("mcsynth_s", "mcsynth process (s)")]
+        cols += [(f"{p}_s", f"{p} process (s)") for p in native]
+        cols += [(f"{p}_vs_mcsynth", f"{p} / mcsynth") for p in native]
     cols += [("verdict", "verdict")]
     summary = ""
-    for peer in opts.peers:
-        fam_rows = family_summary(rows, peer) if "explicit" in opts.engines else []
+    pairs = [(p, "explicit") for p in inproc if "explicit" in opts.engines]
+    pairs += [(p, "mcsynth") for p in native]
+    for peer, base in pairs:
+        fam_rows = family_summary(rows, peer, base)
         if fam_rows:
-            summary += (f"\n## {peer} / explicit per family\n\nOver the specs both decided "
+            summary += (f"\n## {peer} / {base} per family\n\nOver the specs both decided "
                         f"(`specs` of `of`): the smallest ratio, the geometric mean of the "
-                        f"ratios, and the ratio of the summed times; then the first two "
-                        f"without parsing.\n\n" + markdown_table(fam_rows, [
+                        f"ratios, and the ratio of the summed times"
+                        + ("; then the first two without parsing" if base == "explicit" else "")
+                        + ".\n\n" + markdown_table(fam_rows, [
                             ("family", "family"), ("specs", "specs"), ("of", "of"),
                             ("min", "min"), ("geomean", "geomean"), ("total", "total"),
                             ("min_synth", "min, no parse"),
-                            ("geomean_synth", "geomean, no parse")]))
+                            ("geomean_synth", "geomean, no parse")][:6 if base == "mcsynth"
+                                                                   else 8]))
     loud = ("\n**VERDICTS DISAGREE** -- this run failed:\n\n" +
             "\n".join(f"- {d}" for d in disagreements) + "\n\n") if disagreements else ""
+    whole = (f"\nThe `process` columns are whole processes timed by the wall clock, "
+             f"start-up included, best of {opts.repeat} under {_REPEAT_BELOW:.0f} s, "
+             f"{opts.timeout:.0f} s time-out: `python -m mcsynth synth -r FILE` (default "
+             f"engine, default `--init`, reading the spec's own file; generated specs as "
+             f"`.mcs`), `gr1c -r` on the gr1c `.spc` (the corpus file itself, otherwise "
+             f"mcsynth's export) and `slugs --onlyRealizability` on `.slugsin` (slugs' own "
+             f"files; a `.structuredslugs` file compiled by slugs' `compiler.py` first, "
+             f"untimed; otherwise mcsynth's export). `peer / mcsynth` > 1: the peer is "
+             f"slower. " + BUILD_NOTES + "\n") if native else ""
+    note_text = ("\n## Notes\n\n" + "\n".join(f"- {n}" for n in notes) + "\n") if notes else ""
     text = ("# Engines against peers\n\n" + provenance_header(info) +
-            f"\nWhat is timed, on both sides alike: CPU seconds (`time.process_time`) inside "
+            f"\nWhat is timed in the in-process columns, on both sides alike: CPU seconds "
+            f"(`time.process_time`) inside "
             f"the solving process, from reading the spec file to the realizability verdict "
             f"-- parsing the file, building the game, solving it; no strategy is asked for. "
             f"Interpreter start-up and imports are outside the span, and so is one warm-up "
@@ -351,8 +487,8 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
             f"mcsynth reads the "
             f"spec file itself (gr1c `.spc` from the corpus; generated specs as `.mcs`); "
             + ("omega reads the same spec exported to TLA+ formulas (parsed by omega's own "
-               "parser) in a JSON file. " if "omega" in opts.peers else "")
-            + ("gr1py reads the gr1c `.spc` export. " if "gr1py" in opts.peers else "")
+               "parser) in a JSON file. " if "omega" in inproc else "")
+            + ("gr1py reads the gr1c `.spc` export. " if "gr1py" in inproc else "")
             + f"Each cell is its own new interpreter (mcsynth's too: not a fork of the "
             f"benchmark's process, whose heap a fork shares copy-on-write) with a "
             f"{opts.timeout:.0f} s time-out; a cell under {_REPEAT_BELOW:.0f} s is run "
@@ -360,9 +496,9 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
             f"parsing out on both sides: mcsynth's time without its reader (synthesis from "
             f"the parsed spec), omega's without its TLA+ parser (timed on its own on the "
             f"same formulas after the run, and subtracted). Ratios > 1: the peer is slower. "
-            f"Written by `mcsynth bench engines`.\n" + loud + "\n" + markdown_table(rows, cols)
-            + summary)
+            f"Written by `mcsynth bench engines`.\n" + whole + loud + "\n"
+            + markdown_table(rows, cols) + summary + note_text)
     write_atomic(opts.out / "engines_vs_peers.md", text)
     write_csv(opts.out / "engines_vs_peers.csv", rows, [k for k, _ in cols])
-    return {"rows": rows, "disagreements": disagreements, "info": info,
-            "families": {p: family_summary(rows, p) for p in opts.peers}}
+    return {"rows": rows, "disagreements": disagreements, "info": info, "notes": notes,
+            "families": {p: family_summary(rows, p, b) for p, b in pairs}}
