@@ -115,7 +115,8 @@ def test_a_peer_dir_is_searched_before_path(monkeypatch: pytest.MonkeyPatch,
                                             tmp_path: Path) -> None:
     _empty_path(monkeypatch, tmp_path)
     first, second = tmp_path / "a", tmp_path / "b"
-    first.mkdir(), second.mkdir()
+    first.mkdir()
+    second.mkdir()
     a = _script(first, "gr1c", "exit 0")
     _script(second, "gr1c", "exit 0")
     monkeypatch.setenv("MCSYNTH_PEER_DIR", str(second))
@@ -152,6 +153,42 @@ def test_the_benchmark_covers_the_gr1c_corpus_and_slugs_families() -> None:
     ex = export_specs(CORPUS)
     assert {s.path.stem for s in ex if s.corpus == "gr1c"} == gr1
     assert any(s.path.parent.name == "semantics" for s in ex)
+
+
+def test_a_peer_that_disagrees_fails_the_exports_bench(monkeypatch: pytest.MonkeyPatch,
+                                                        tmp_path: Path) -> None:
+    """A stand-in gr1c that answers realizable to everything: the unrealizable spec is listed."""
+    from mcsynth.formats.load import load_module, save_module
+    empty = _empty_path(monkeypatch, tmp_path)
+    corpus = tmp_path / "corpus" / "gr1c"
+    corpus.mkdir(parents=True)
+    lines = ["# file\tgr1c\tomega\texpected\tnote"]
+    for name, verdict in (("arbiter2", "realizable"), ("arbiter2_unrealizable", "unrealizable")):
+        save_module(load_module(ENCODINGS / "specs" / f"{name}.mcs").contracts[0],
+                    corpus / f"{name}.spc")
+        lines.append(f"{name}.spc\t{verdict}\t{verdict}\t{verdict}\t")
+    (corpus / "VERDICTS.tsv").write_text("\n".join(lines) + "\n")
+    peers = tmp_path / "peers"
+    peers.mkdir()
+    _script(peers, "gr1c", 'echo "Realizable."; exit 0')
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "mcsynth", "bench", "exports", "--peer-dir",
+                        str(peers), "--corpus-dir", str(tmp_path / "corpus"), "--corpus", "gr1c",
+                        "-o", str(out), "--timeout", "120"],
+                       capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, PATH=str(empty)))
+    assert r.returncode == 3, r.stderr
+    assert "VERDICTS DISAGREE" in r.stderr and "arbiter2_unrealizable.spc" in r.stderr
+    assert "slugs not found" in r.stderr
+    md = (out / "exports_vs_peers.md").read_text()
+    assert "**DISAGREEMENTS**" in md
+    row = next(ln for ln in md.splitlines() if ln.startswith("| gr1c | arbiter2_unrealizable"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2:8] == ["unrealizable", "unrealizable", "realizable", "NO", "-", "–"]
+    ok = next(ln for ln in md.splitlines() if ln.startswith("| gr1c | arbiter2.spc"))
+    assert "| yes |" in ok
+    csv = (out / "exports_vs_peers.csv").read_text()
+    assert csv.splitlines()[0].startswith("corpus,spec,mcsynth,")
 
 
 def test_unknown_peer_is_a_usage_error() -> None:
@@ -211,6 +248,7 @@ def test_gr1c_on_the_export_of_a_corpus_spec_matches_its_verdict_table(tmp_path:
     table = {ln.split("\t")[0]: ln.split("\t")[3]
              for ln in (CORPUS / "gr1c" / "VERDICTS.tsv").read_text().splitlines()
              if not ln.startswith("#")}
+    assert GR1C is not None
     for name in ("gen_lift5_unreal.spc", "gen_arbiter5_noenvgoal.spc", "examples_gridworld_env.spc"):
         direct = run_native("gr1c", GR1C, CORPUS / "gr1c" / name, timeout=60)
         row = compare_one(ExportSpec("gr1c", CORPUS / "gr1c" / name), {"gr1c": GR1C},
@@ -223,6 +261,7 @@ def test_slugs_on_its_own_file_and_on_the_export_agree() -> None:
     src = CORPUS / "slugs" / "unrealizable1.slugsin"
     if not src.is_file():
         pytest.skip("the peers' corpus is not beside the checkout")
+    assert SLUGS is not None
     direct = run_native("slugs", SLUGS, src, timeout=60)
     row = compare_one(ExportSpec("slugs", src), {"slugs": SLUGS}, timeout=120)
     assert direct.verdict == row["slugs"] == row["mcsynth"] == "unrealizable"

@@ -5,7 +5,7 @@ families, ``encodings/specs`` with its ``semantics/`` cases, the Spectra
 specs) that mcsynth reads and decides within the time-out, the spec is
 converted by mcsynth (the writers ``mcsynth convert`` uses) to gr1c
 ``.spc`` and to ``.slugsin``, and the real tools decide the exported
-files: ``gr1c -r`` and ``slugs --onlyRealizability``.
+files: ``gr1c -r`` and ``slugs`` without options (realizability only).
 
 Each peer is compared with mcsynth under the initial-state semantics that
 peer has by default (``encodings/specs/semantics/README.md``):
@@ -40,7 +40,7 @@ _CORPUS = _ROOT.parent / "shared" / "corpus"
 # peer -> (mcsynth's --init the peer's default corresponds to, what the peer runs)
 COMPARISONS: dict[str, tuple[str, str]] = {
     "gr1c": ("GR1C_DEFAULT", "gr1c -r"),
-    "slugs": ("ALL_ENV_EXIST_SYS_INIT", "slugs --onlyRealizability"),
+    "slugs": ("ALL_ENV_EXIST_SYS_INIT", "slugs FILE"),
 }
 
 _DECIDED = ("realizable", "unrealizable")

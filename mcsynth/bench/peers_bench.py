@@ -471,7 +471,7 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
              f"{opts.timeout:.0f} s time-out: `python -m mcsynth synth -r FILE` (default "
              f"engine, default `--init`, reading the spec's own file; generated specs as "
              f"`.mcs`), `gr1c -r` on the gr1c `.spc` (the corpus file itself, otherwise "
-             f"mcsynth's export) and `slugs --onlyRealizability` on `.slugsin` (slugs' own "
+             f"mcsynth's export) and `slugs FILE` (no option: realizability only) on `.slugsin` (slugs' own "
              f"files; a `.structuredslugs` file compiled by slugs' `compiler.py` first, "
              f"untimed; otherwise mcsynth's export). `peer / mcsynth` > 1: the peer is "
              f"slower. " + BUILD_NOTES + "\n") if native else ""

@@ -2,9 +2,10 @@
 
 gr1c (C, CUDD; tulip-control/gr1c) reads gr1c ``.spc`` and answers
 ``gr1c -r FILE`` with ``Realizable.`` (exit 0) or ``Not realizable.``
-(exit 3).  slugs (C++, CUDD; VerifiableRobotics/slugs) reads ``.slugsin``
-and answers ``slugs --onlyRealizability FILE`` with ``RESULT: Specification
-is realizable.`` or ``... unrealizable.`` on standard error.  Neither ships
+(exit 3).  slugs (C++, CUDD; VerifiableRobotics/slugs) reads ``.slugsin``;
+without options it checks realizability only: ``slugs FILE`` answers
+``RESULT: Specification is realizable.`` or ``... unrealizable.`` on
+standard error.  Neither ships
 with mcsynth: each is looked up in a folder the user names
 (``--peer-dir``), then in ``$MCSYNTH_PEER_DIR``, then on ``PATH``; a peer
 that is not found is reported as missing, never raised.
@@ -131,8 +132,8 @@ def peer_verdict(name: str, returncode: int | None, out: str, err: str) -> tuple
 
 def run_native(name: str, exe: Path, path: Path, timeout: float) -> ProcessRun:
     """One realizability run of peer ``name`` (at ``exe``) on its input file ``path``."""
-    cmd = [str(exe), "-r", str(path)] if name == "gr1c" else \
-        [str(exe), "--onlyRealizability", str(path)]
+    # slugs without options decides realizability and builds no strategy
+    cmd = [str(exe), "-r", str(path)] if name == "gr1c" else [str(exe), str(path)]
     try:
         rc, out, err, wall = run_process(cmd, timeout)
     except OSError as e:
