@@ -137,20 +137,21 @@ def compare_one(s: ExportSpec, found: dict[str, Path | None], timeout: float
                 row["status"] = "not read"
                 row["notes"] = str(e)
                 return row
-        modes = {"ALL_ENV_EXIST_SYS_INIT"}
+        r = run_mcsynth(src, timeout)          # the default mode, ALL_ENV_EXIST_SYS_INIT
+        row["mcsynth"] = r.verdict
+        if r.verdict not in _DECIDED:
+            row["status"] = "not solved" if r.verdict == "timeout" else "not read"
+            row["notes"] = f"mcsynth: {r.verdict} {r.detail}".strip()
+            return row
+        ours = {"ALL_ENV_EXIST_SYS_INIT": r.verdict}
+        row["mcsynth_gr1c_mode"] = "-"
         if found.get("gr1c") is not None:
-            modes.add("GR1C_DEFAULT")
-        ours: dict[str, str] = {}
-        for mode in sorted(modes):
-            r = run_mcsynth(src, timeout, init=mode)
-            ours[mode] = r.verdict
-            if r.verdict not in _DECIDED:
-                row["status"] = "not solved" if r.verdict == "timeout" else "not read"
-                row["notes"] = f"mcsynth --init {mode}: {r.verdict} {r.detail}".strip()
-                row["mcsynth"] = r.verdict
-                return row
-        row["mcsynth"] = ours["ALL_ENV_EXIST_SYS_INIT"]
-        row["mcsynth_gr1c_mode"] = ours.get("GR1C_DEFAULT", "-")
+            g = run_mcsynth(src, timeout, init="GR1C_DEFAULT")
+            row["mcsynth_gr1c_mode"] = g.verdict
+            if g.verdict in _DECIDED:
+                ours["GR1C_DEFAULT"] = g.verdict
+            else:
+                notes.append(f"mcsynth --init GR1C_DEFAULT: {g.verdict} {g.detail}".strip())
         row["status"] = "compared"
         for peer, exe in found.items():
             mode = COMPARISONS[peer][0]
@@ -166,7 +167,9 @@ def compare_one(s: ExportSpec, found: dict[str, Path | None], timeout: float
             pr = run_native(peer, exe, path, timeout)
             row[peer] = pr.verdict
             if pr.verdict in _DECIDED:
-                row[f"{peer}_agrees"] = "yes" if pr.verdict == ours[mode] else "NO"
+                # without mcsynth's verdict in the peer's mode there is nothing to compare
+                row[f"{peer}_agrees"] = "n/a" if mode not in ours else \
+                    "yes" if pr.verdict == ours[mode] else "NO"
             elif pr.detail:
                 notes.append(f"{peer}: {pr.detail}")
     row["notes"] = "; ".join(notes)
@@ -193,6 +196,7 @@ def _counts(rows: list[dict[str, Any]], peers: tuple[str, ...]) -> list[dict[str
                 "peer_error": sum(1 for r in solved if r.get(peer) == "error"),
                 "peer_timeout": sum(1 for r in solved if r.get(peer) == "timeout"),
                 "refused": sum(1 for r in solved if r.get(peer) == "export refused"),
+                "no_mode": sum(1 for r in solved if r.get(f"{peer}_agrees") == "n/a"),
                 "missing": sum(1 for r in solved if r.get(peer) == "-")})
     return out
 
@@ -242,13 +246,18 @@ def bench_exports(opts: ExportsOptions, progress: Callable[[int, int, str], None
                + "\n".join(f"- {d}" for d in disagreements) + "\n" if disagreements
                else "\nNo disagreement.\n")
             + "\n## Counts\n\n`solved`: decided by mcsynth within the time-out (the specs "
-              "compared).\n\n"
+              "compared). `no mcsynth verdict in the mode`: the peer decided, but mcsynth "
+              "gave no verdict under the peer's mode (`--init GR1C_DEFAULT` stops at its "
+              "limit on the number of initial valuations it enumerates), so the row is "
+              "not counted as agreeing (`n/a`).\n\n"
             + markdown_table(counts, [("corpus", "corpus"), ("peer", "peer"),
                                       ("specs", "specs"), ("solved", "solved"),
                                       ("agree", "agree"), ("disagree", "disagree"),
                                       ("peer_error", "peer error"),
                                       ("peer_timeout", "peer time-out"),
-                                      ("refused", "export refused"), ("missing", "peer missing")])
+                                      ("refused", "export refused"),
+                                      ("no_mode", "no mcsynth verdict in the mode"),
+                                      ("missing", "peer missing")])
             + f"\n{len(gr1c_vs_default)} spec(s) where gr1c's default verdict differs from "
               f"mcsynth's default one (and agrees with `--init GR1C_DEFAULT`)"
             + (": " + ", ".join(r["spec"] for r in gr1c_vs_default) if gr1c_vs_default else "")

@@ -434,6 +434,19 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
     info = machine_info()
     for p, exe in found.items():
         info["versions"][p] = peer_version(p, exe) if exe is not None else "not found"
+    return write_engines_report(rows, opts, info, notes, disagreements)
+
+
+def write_engines_report(rows: list[dict[str, Any]], opts: EnginesOptions, info: dict[str, Any],
+                         notes: list[str], disagreements: list[str], remark: str = ""
+                         ) -> dict[str, Any]:
+    """``engines_vs_peers.md`` and ``.csv`` under ``opts.out`` from the rows of a run.
+
+    ``remark`` is a sentence added to the header (how runs were combined, say).
+    """
+    from mcsynth.bench.peers_native import NATIVE_PEERS
+    inproc = tuple(p for p in opts.peers if p not in NATIVE_PEERS)
+    native = tuple(p for p in opts.peers if p in NATIVE_PEERS)
     cols: list[tuple[str, str]] = [("family", "family"), ("spec", "spec")]
     cols += [(f"{e}_s", f"{e} (s)") for e in opts.engines]
     cols += [(f"{p}_s", f"{p} (s)") for p in inproc]
@@ -496,7 +509,8 @@ def bench_engines(opts: EnginesOptions, progress: Callable[[int, int, str], None
             f"parsing out on both sides: mcsynth's time without its reader (synthesis from "
             f"the parsed spec), omega's without its TLA+ parser (timed on its own on the "
             f"same formulas after the run, and subtracted). Ratios > 1: the peer is slower. "
-            f"Written by `mcsynth bench engines`.\n" + whole + loud + "\n"
+            f"Written by `mcsynth bench engines`.\n" + whole
+            + (f"\n{remark}\n" if remark else "") + loud + "\n"
             + markdown_table(rows, cols) + summary + note_text)
     write_atomic(opts.out / "engines_vs_peers.md", text)
     write_csv(opts.out / "engines_vs_peers.csv", rows, [k for k, _ in cols])
