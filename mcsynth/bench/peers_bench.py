@@ -325,7 +325,7 @@ def _native_cells(bs: BenchSpec, opts: EnginesOptions, found: dict[str, Path | N
     from mcsynth.bench.peers_native import best_of, native_input, run_mcsynth, run_native, \
         slugs_compiler
     from mcsynth.errors import McsynthError
-    from mcsynth.formats.gr1c import write_gr1c
+    from mcsynth.formats.gr1c_writer import write_gr1c
     from mcsynth.formats.slugs import write_slugsin
     kind, _, arg = bs.loader.partition(":")
     source = Path(arg) if kind == "file" else None

@@ -24,7 +24,7 @@ import numpy as np
 
 from mcsynth.atomic import write_bytes
 from mcsynth.errors import Loc, SpecError
-from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, disj, walk
+from mcsynth.logic.ast import FALSE, TRUE, Const, Formula, Name, Op, conj, disj, neg, walk
 from mcsynth.logic.domains import Domain, Variable
 from mcsynth.logic.evaluate import compile_formula, key
 from mcsynth.text import IDENT_RE, one_line
@@ -242,6 +242,9 @@ def expand_atom(f: Formula, vars_: dict[str, Variable], what: str = "this format
     values with the same cofactor, so ``x' = x + 1`` becomes
     ``(x = 0 & x' = 1) | (x = 1 & x' = 2) | ...``.
     """
+    fast = _offset_pair(f, vars_)
+    if fast is not None:
+        return fast
     fn = free_names(f)
     doms = [vars_[n].domain for n, _ in fn]
     cells = 1
@@ -258,6 +261,45 @@ def expand_atom(f: Formula, vars_: dict[str, Variable], what: str = "this format
     table = np.broadcast_to(np.asarray(compile_formula(f, vars_)(assignment), dtype=bool),
                             grids.shape[1:])
     return _decompose(table, fn, [vars_[n] for n, _ in fn], 0)
+
+
+def _side(g: Formula) -> tuple[Name, int] | None:
+    """``x`` or ``x + k`` (k a constant): the name and k, else None."""
+    if isinstance(g, Name):
+        return g, 0
+    if (isinstance(g, Op) and g.op == "+" and len(g.args) == 2 and isinstance(g.args[0], Name)
+            and isinstance(g.args[1], Const) and isinstance(g.args[1].value, int)
+            and not isinstance(g.args[1].value, bool)):
+        return g.args[0], g.args[1].value
+    return None
+
+
+def _offset_pair(f: Formula, vars_: dict[str, Variable]) -> Formula | None:
+    """``x + i = y + j`` or ``x + i != y + j`` over two integer variables, value by value.
+
+    The cell relations of the robot contracts (``position_q' = position_r' +
+    k``, ``position_r != position_q``) are of this form; listing the values of
+    ``y`` directly gives the same atoms as the truth-table decomposition of
+    :func:`expand_atom` at a fraction of its cost.  Anything else: None.
+    """
+    if not (isinstance(f, Op) and f.op in ("=", "!=") and len(f.args) == 2):
+        return None
+    a, b = _side(f.args[0]), _side(f.args[1])
+    if a is None or b is None or a[0] == b[0]:
+        return None
+    (x, i), (y, j) = a, b
+    vx, vy = vars_.get(x.name), vars_.get(y.name)
+    if vx is None or vy is None or not (vx.domain.is_int and vy.domain.is_int):
+        return None
+    xs = range(vx.domain.lo, vx.domain.hi + 1)
+    ys = range(vy.domain.lo, vy.domain.hi + 1)
+    # x + i = y + j  <=>  x = y + j - i
+    d = j - i
+    if f.op == "=":
+        return disj([conj([Op("=", (x, Const(v + d))), Op("=", (y, Const(v)))])
+                     for v in ys if v + d in xs])
+    return disj([conj([Op("=", (y, Const(v))), neg(Op("=", (x, Const(v + d))))])
+                 if v + d in xs else Op("=", (y, Const(v))) for v in ys])
 
 
 def _decompose(table: np.ndarray, fn: list[tuple[str, bool]], vs: list[Variable],

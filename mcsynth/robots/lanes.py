@@ -27,8 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable
 
-import networkx as nx
-
 from mcsynth.robots.grid import DIRECTIONS, Grid
 
 __all__ = ["LaneGrid", "orient", "lane_edges"]
@@ -90,6 +88,8 @@ def _manhattan(grid: Grid, row_phase: int, col_phase: int) -> frozenset[tuple[in
 
 def orient(grid: Grid) -> LaneGrid:
     """Manhattan lanes on ``grid`` (see the module docstring), strongly connected."""
+    import networkx as nx
+
     best: tuple[int, LaneGrid, list[set[int]]] | None = None
     for rp in (0, 1):
         for cp in (0, 1):

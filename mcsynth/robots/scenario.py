@@ -69,8 +69,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
-import networkx as nx
-
 from mcsynth.errors import Loc, ScenarioError, read_source
 from mcsynth.robots.grid import UNREACHABLE, Grid
 from mcsynth.robots.lanes import orient
@@ -733,6 +731,10 @@ class _Loader:
 
     def check_acyclic(self, order: tuple[tuple[str, str], ...],
                       chains: tuple[tuple[str, ...], ...]) -> None:
+        if not order and not chains:
+            return
+        import networkx as nx   # (imported when there is an order to check: it costs 0.2 s)
+
         g = nx.DiGraph()
         g.add_edges_from(order)
         for ch in chains:
@@ -750,6 +752,11 @@ class _Loader:
     # feasibility ---------------------------------------------------------
     def check_starts(self, robots: tuple[Robot, ...]) -> None:
         """Distinct start cells must exist for all robots at once (a matching)."""
+        if all(len(r.initial) == 1 for r in robots) \
+                and len({r.initial[0] for r in robots}) == len(robots):
+            return              # one start cell each, all distinct: the matching is plain
+        import networkx as nx
+
         g = nx.Graph()
         left = [("r", r.name) for r in robots]
         g.add_nodes_from(left)
