@@ -23,7 +23,7 @@ import pytest
 
 from conftest import CORPUS
 from mcsynth.bench.certify_bench import COLUMNS, break_machine
-from mcsynth.engines.explicit import synthesize
+from mcsynth.synthesis.explicit import synthesize
 from mcsynth.formats.load import load_module, pick_contract
 from mcsynth.strategy.verify import verify
 
