@@ -57,7 +57,8 @@ def test_two_robot_world_is_proved_and_explicit_agrees(world: str) -> None:
 
 def test_world_without_conflict_resolution_is_not_proved(world: str) -> None:
     # R2 no longer yields to R1: both may enter one free cell in the same step
-    greedy = re.sub(r" && !\(position_R1' = \d+\)", "", world)
+    # (the yield is ``!(position_R1' + k = position_R2)`` in R2's move and refuse clauses)
+    greedy = re.sub(r" && !\(position_R1' (\+ \d+ )?= position_R2( \+ \d+)?\)", "", world)
     assert greedy != world
     game = reduce_game(spec_of(greedy))
     assert game is not None

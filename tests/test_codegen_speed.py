@@ -109,9 +109,12 @@ def test_flow_codegen_from_memory_is_codegen_from_the_directory(tmp_path: Path) 
     assert trees[0] == trees[1]
     tree = trees[1]
     cpp = [tree[f].decode() for f in sorted(tree) if f.startswith("mcsynth_control/src/strategies/")]
-    for r, m in result.machines.items():
+    from mcsynth.flow.report import _code_machines
+    # robots whose machines are instances of one shared template run that template's
+    # table, renamed (mcsynth.strategy.instance.shared_view): one file serves them all
+    for r, m in _code_machines(result.machines, result.templates).items():
         t = build_table(m, r)
-        # each robot's machine is one of the strategy files, table for table
+        # each robot's code machine is one of the strategy files, table for table
         assert any(np.array_equal(_hex_table(c, "kNext"), t.succ_node)
                    and np.array_equal(_hex_table(c, "kPtr"), t.ptr)
                    and np.array_equal(_hex_table(c, "kNodeKey"), t.node_key)

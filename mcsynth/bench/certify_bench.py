@@ -221,8 +221,10 @@ def _verify(spec: Path, strategy: Path, timeout: float,
 
 
 def _nodes(strategy: Path) -> int:
-    """The number of nodes of a strategy file (gr1c JSON: a ``nodes`` object)."""
-    return len(json.loads(strategy.read_text(encoding="utf-8"))["nodes"])
+    """The number of nodes of a strategy file (gr1c JSON, or a robot's instance of the
+    flow's shared machine, counted as the robot's own machine)."""
+    from mcsynth.formats.strategy_json import read_strategy
+    return read_strategy(strategy).n_nodes
 
 
 def _spin_seconds(spin: dict[str, Any] | None) -> float | None:

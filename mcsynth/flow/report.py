@@ -476,6 +476,21 @@ def _code_machines(machines: Mapping[str, Mealy], templates: Mapping[str, Mealy]
     return out
 
 
+def _templates_in(d: Path, machines: Mapping[str, Mealy]) -> dict[str, Mealy]:
+    """The shared templates the instances among ``machines`` name, read from the design
+    folder ``d`` (``strategies/<template>.json``), so that code generated from a folder
+    shares one table between robots as code generated from the flow's memory does."""
+    from mcsynth.formats.strategy_json import read_strategy
+    out: dict[str, Mealy] = {}
+    for m in machines.values():
+        rec = m.meta.get("instance")
+        t = rec.get("template") if isinstance(rec, dict) else None
+        f = d / "strategies" / f"{t}.json"
+        if isinstance(t, str) and t not in out and f.is_file():
+            out[t] = read_strategy(f)
+    return out
+
+
 def generate_ros(design_dir: str | Path, machines: Mapping[str, Mealy] | None = None,
                  result: FlowResult | None = None) -> dict[str, Any]:
     """Step 8: ROS packages under ``DIR/ros/src`` via :mod:`mcsynth.codegen.ros`, when present.
@@ -500,6 +515,8 @@ def generate_ros(design_dir: str | Path, machines: Mapping[str, Mealy] | None = 
         design = None
         if result is not None:
             machines = _code_machines(machines or result.machines, result.templates)
+        elif machines is not None:
+            machines = _code_machines(machines, _templates_in(d, machines))
         if result is not None and machines is not None and result.allocation is not None:
             design = design_from_scenario(
                 result.scenario, machines,
