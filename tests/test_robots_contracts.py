@@ -353,7 +353,7 @@ def test_dropping_the_step_counter_keeps_shortest_paths() -> None:
 
 # the large maps' robot contracts take minutes each (the flow synthesizes them once, shared)
 SCENARIO_FILES = sorted(p for p in (ENCODINGS / "scenarios").glob("*.toml")
-                        if not p.stem.startswith(("large_", "warehouse_")))
+                        if not p.stem.startswith(("large_", "warehouse_", "open_")))
 
 
 @pytest.mark.parametrize("path", SCENARIO_FILES, ids=[p.stem for p in SCENARIO_FILES])
