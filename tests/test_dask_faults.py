@@ -118,7 +118,8 @@ def local_design(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     assert r.returncode == 3, r.stderr
     d = design(out)
     assert d["flow"]["verdict"] == "fails" and d["flow"]["initial_conditions_validated"] == 9
-    assert len(d["flow"]["allocations_tried"]) == 2 and d["strategies"]
+    # two allocations with robots that only wait, two more after the make-way repair
+    assert len(d["flow"]["allocations_tried"]) == 4 and d["strategies"]
     return d
 
 

@@ -125,7 +125,12 @@ def test_executors_and_chunkings_agree_with_one_batch(cluster: Any, text: str,
 
 @pytest.fixture(scope="module")
 def corridor_inprocess() -> FlowResult:
-    return run_flow(load_scenario(SCEN / "flow_corridor_starts.toml"),
+    # the paper's robots, without the file's order (which is there for the make-way
+    # repair of the robust robots): the shortest failing run then starts elsewhere than
+    # the first failing initial condition, so both selections of the merge are exercised
+    text = (SCEN / "flow_corridor_starts.toml").read_text(encoding="utf-8").replace(
+        'order = [["drop_right", "drop_left"]]\n', "")
+    return run_flow(parse_scenario(text, "flow_corridor_starts.toml"),
                     FlowOptions(robust=False, executor="inprocess", max_allocations=2,
                                 chunk_size=2))
 
