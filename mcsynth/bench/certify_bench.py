@@ -24,9 +24,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -187,22 +184,13 @@ def break_machine(m: Mealy, spec: GR1Spec,
 
 
 def _cli(args: list[str], timeout: float) -> tuple[int | None, str, str, float]:
-    """``python -m mcsynth ARGS``: (exit code or None on time-out, stdout, stderr, seconds)."""
-    t0 = time.perf_counter()
-    # a session of its own: on a time-out the whole group goes (pan, gcc), not the
-    # command alone, whose children would run on
-    p = subprocess.Popen([sys.executable, "-m", "mcsynth", *args], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        out, err = p.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        try:
-            os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        p.communicate()
-        return None, "", "", time.perf_counter() - t0
-    return p.returncode, out, err, time.perf_counter() - t0
+    """``python -m mcsynth ARGS``: (exit code or None on time-out, stdout, stderr, seconds).
+
+    In a process group of its own (:func:`mcsynth.bench.peers_native.run_process`): on a
+    time-out the whole group goes (pan, gcc), not the command alone.
+    """
+    from mcsynth.bench.peers_native import run_process
+    return run_process([sys.executable, "-m", "mcsynth", *args], timeout)
 
 
 def _verify(spec: Path, strategy: Path, timeout: float,
