@@ -199,13 +199,9 @@ def _yielding(scenario: Scenario, options: FlowOptions) -> bool:
     """Whether the robust robots read ``make_way``: on lanes always (the lanes rule);
     off lanes with priority make-way when ``options.make_way`` says so (None: not on
     the first run, see :func:`run_flow`)."""
-    from mcsynth.robots.lanes import LaneGrid
-
     if not options.robust:
         return False
-    if isinstance(scenario.grid, LaneGrid):
-        return True
-    return bool(options.make_way)
+    return make_way_rule(scenario) == "lanes" or bool(options.make_way)
 
 
 def _repair_by_making_way(scenario: Scenario, options: FlowOptions,
@@ -213,10 +209,8 @@ def _repair_by_making_way(scenario: Scenario, options: FlowOptions,
     """Whether to run the flow again with priority make-way: the flow decides
     (``make_way`` None, robust robots off lanes, machines synthesized here) and every
     allocation tried deadlocked or livelocked, the failures making way removes."""
-    from mcsynth.robots.lanes import LaneGrid
-
     if (options.make_way is not None or not options.robust or machines is not None
-            or isinstance(scenario.grid, LaneGrid) or result.verdict != "fails"
+            or make_way_rule(scenario) == "lanes" or result.verdict != "fails"
             or not result.tried):
         return False
     return any(v.failure is not None and v.failure.kind in ("deadlock", "livelock")
